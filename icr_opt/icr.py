@@ -40,6 +40,7 @@ import numpy as np
 from .analysis import as_grasp
 from .backends import get_backend
 from .backends.base import Facets
+from .cone_rule import cone_zone_margins_closed_form
 from .errors import IcrError, InputError
 from .grasp import Grasp
 from .model import ArticulatedObject
@@ -222,11 +223,10 @@ def qualifying_points(prims: np.ndarray, zones: list, q: float, scale: float, ru
         A = np.concatenate(zones, axis=0)
         return np.any(np.all(prims @ A.T >= threshold, axis=2), axis=1)
     if rule == "cone":
-        conic = get_backend("conic")
         if backend == "conic":
-            margins = conic.cone_zone_margins(G, mu, zones, q, tol=tol)
+            margins = get_backend("conic").cone_zone_margins(G, mu, zones, q, tol=tol)
             return np.all(margins >= -zone_slack(scale, tol, solver=True), axis=1)
-        margins = conic.cone_zone_margins_closed_form(G, mu, zones, q, tol=tol)
+        margins = cone_zone_margins_closed_form(G, mu, zones, q, tol=tol)
         return np.all(margins >= -zone_slack(scale, tol), axis=1)
     raise InputError(f"unknown rule {rule!r} (choose one of {', '.join(RULES)})", field="rule")
 

@@ -14,6 +14,7 @@ import pytest
 from scipy.spatial import ConvexHull, QhullError
 
 from icr_opt.backends import conic
+from icr_opt.backends.conic import problems, solver
 from icr_opt.errors import InputError, SolverError
 from icr_opt.tolerance import DEFAULT, Tolerances, wrench_scale
 from icr_opt.wrench import ContactSet
@@ -174,7 +175,7 @@ def test_dual_sign_convention():
     """cvxpy's dual y of ``W λ == 0`` in ``Maximize(t)`` satisfies w_i·y ≥ -t*; u = -y separates."""
     cs = cross_polytope_set(4, shift=3.0)
     X = cs.points / wrench_scale(cs.points)
-    spec = conic._build_fc_polyhedral(4, X.shape[0])
+    spec = problems._build_fc_polyhedral(4, X.shape[0])
     spec.params["W"].value = X.T
     spec.problem.solve(solver="CLARABEL")
     t = float(spec.variables["t"].value)
@@ -448,9 +449,9 @@ def test_invalid_cone_and_inputs():
 
 
 def test_formulations_are_dpp_and_cached():
-    specs = [conic._build_fc_polyhedral(4, 8), conic._build_fc_circular(4, 4, 1), conic._build_fc_circular(6, 3, 2),
-             conic._build_support_polyhedral(8), conic._build_support_circular(4, 2),
-             conic._build_margins_polyhedral(16, 4), conic._build_margins_circular(16, 4, 2)]
+    specs = [problems._build_fc_polyhedral(4, 8), problems._build_fc_circular(4, 4, 1), problems._build_fc_circular(6, 3, 2),
+             problems._build_support_polyhedral(8), problems._build_support_circular(4, 2),
+             problems._build_margins_polyhedral(16, 4), problems._build_margins_circular(16, 4, 2)]
     assert all(s.problem.is_dpp() for s in specs)
     rng = np.random.default_rng(4)
     sets = fc_sets(rng, 6, 6, 4)
@@ -471,11 +472,11 @@ def test_fast_path_equals_cvxpy_path():
     fast = [conic.force_closure(cs) for cs in sets]
     key = ("fc", "polyhedral", 5, 10)
     assert conic.cache_info()[key]["fast"] is True
-    conic._CACHE[key].fast = False
+    solver._CACHE[key].fast = False
     try:
         slow = [conic.force_closure(cs) for cs in sets]
     finally:
-        conic._CACHE[key].fast = True
+        solver._CACHE[key].fast = True
     for a, b in zip(fast, slow):
         assert a.force_closure == b.force_closure
         assert a.margin == pytest.approx(b.margin, abs=1e-9)
@@ -485,13 +486,13 @@ def test_fast_path_equals_cvxpy_path():
 
 def test_solver_failure_raises(monkeypatch):
     def one_iteration(tol):
-        st = conic.clarabel.DefaultSettings()
+        st = solver.clarabel.DefaultSettings()
         st.verbose = False
         st.max_iter = 1
         return st
 
-    monkeypatch.setattr(conic, "_settings_object", one_iteration)
-    monkeypatch.setattr(conic, "_clarabel_settings", lambda tol: {"max_iter": 1})
+    monkeypatch.setattr(solver, "_settings_object", one_iteration)
+    monkeypatch.setattr(solver, "_clarabel_settings", lambda tol: {"max_iter": 1})
     with pytest.raises(SolverError) as err:
         conic.force_closure(cross_polytope_set(3))
     assert err.value.status is not None

@@ -1,0 +1,198 @@
+"""Force closure by the margin LP (polyhedral cones) or SOCP (circular cones)."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from ...cone_rule import check_cone as _check_cone
+from ...errors import InputError
+from ...tolerance import DEFAULT, Tolerances, column_scales
+from ...wrench import ContactSet, primitive_wrenches
+from ..base import Facets, ForceClosureResult
+from .problems import _build_fc_circular, _build_fc_polyhedral
+from .solver import _add_timing, _compiled, _Infeasible
+
+__all__ = ["NAME", "force_closure"]
+
+NAME = "conic"
+
+
+def _contact_arrays(cs: ContactSet) -> tuple[np.ndarray, np.ndarray]:
+    """``G`` (k, d, 2) and ``mu`` (k,) as finite float arrays."""
+    G = np.asarray(cs.G, dtype=float)
+    if G.ndim != 3 or G.shape[2] != 2:
+        raise InputError(f"contact set G must have shape (k, d, 2), got {G.shape}")
+    mu = np.broadcast_to(np.asarray(cs.mu, dtype=float), G.shape[:1]).astype(float)
+    if not (np.all(np.isfinite(G)) and np.all(np.isfinite(mu))):
+        raise InputError("contact set contains non-finite force maps or friction coefficients")
+    return G, mu
+
+
+def _span(X: np.ndarray, tol: Tolerances) -> tuple[int, np.ndarray]:
+    """Rank of the rows of ``X`` (N, d) and the right singular vectors ``V`` (d, d).
+
+    The rank counts singular values above ``tol.rank_rtol`` times the largest;
+    ``V[:, :rank]`` spans the rows, ``V[:, rank:]`` their orthogonal complement.
+    """
+    N, d = X.shape
+    if N == 0 or not np.any(X):
+        return 0, np.eye(d)
+    _, s, vt = np.linalg.svd(X, full_matrices=True)
+    rank = int(np.count_nonzero(s > tol.rank_rtol * s[0]))
+    return rank, vt.T
+
+
+def _affine_separator(Xr: np.ndarray, tol: Tolerances) -> np.ndarray | None:
+    """``u`` with ``Xr u = -1`` (all points on a hyperplane missing the origin), or None.
+
+    ``Xr`` (N, r) has full column rank r.  The system ``Σ λ_i x_i = 0, Σ λ_i = 1``
+    is solvable iff ``[Xr, 1]`` has rank ``r + 1``; otherwise its null vector
+    ``(u, c)`` (with ``c ≠ 0``) gives ``Xr u = −c 1``.
+    """
+    N, r = Xr.shape
+    M = np.concatenate([Xr, np.ones((N, 1))], axis=1)
+    _, s, vt = np.linalg.svd(M, full_matrices=True)
+    if N >= r + 1 and s[-1] > tol.rank_rtol * s[0]:
+        return None
+    u, c = vt[-1, :r], vt[-1, r]
+    if abs(c) < 1e-300:  # pragma: no cover - impossible when Xr has full column rank
+        return None
+    return u / c
+
+
+def _fc_solve(G: np.ndarray, mu: np.ndarray, Xs: np.ndarray, V: np.ndarray | None, cone: str,
+              tol: Tolerances, timings: dict):
+    """Margin LP / SOCP on normalised data.
+
+    ``Xs`` (N, r) are the primitives in the coordinates of their span (``V``
+    (d, r), or None for the identity when full rank); ``G`` is normalised the
+    same way.  Returns ``(t*, λ (N,), y (d,))`` with ``y`` cvxpy's dual of the
+    wrench equality, mapped back to ``R^d``.
+    """
+    k = G.shape[0]
+    N, r = Xs.shape
+    if cone == "polyhedral":
+        prob = _compiled(("fc", "polyhedral", r, N), lambda: _build_fc_polyhedral(r, N))
+        sol = prob.solve({"W": Xs.T}, tol)
+        lam = sol.values["lam"]
+    else:
+        nt = G.shape[2] - 1
+        Gr = G if V is None else np.einsum("kdj,dr->krj", G, V)
+        prob = _compiled(("fc", "circular", r, k, nt), lambda: _build_fc_circular(r, k, nt))
+        values = {"Gn": Gr[:, :, 0].T}
+        for j in range(nt):
+            values[f"Gt{j}"] = (Gr[:, :, 1 + j] * mu[:, None]).T
+        sol = prob.solve(values, tol)
+        fn = sol.values["fn"]
+        tau = sol.values["tau"][0]
+        # edge multipliers: f_n = λ_l + λ_r, τ = λ_l − λ_r
+        lam = np.stack([(fn + tau) / 2, (fn - tau) / 2], axis=1).reshape(-1)
+    _add_timing(timings, sol)
+    y = np.asarray(sol.duals["eq"], dtype=float)
+    if V is not None:
+        y = V @ y
+    return float(sol.values["t"]), np.asarray(lam, dtype=float), y
+
+
+def force_closure(cs: ContactSet, tol: Tolerances = DEFAULT, F: Facets | None = None,
+                  cone: str = "polyhedral") -> ForceClosureResult:
+    """Force-closure test by the margin LP (polyhedral) or SOCP (circular).
+
+    Solves ``max t  s.t.  Σ λ_i w_i = 0, Σ λ_i = 1, λ_i ≥ t`` (DESIGN.md §3)
+    over the primitive wrenches (each coordinate divided by its largest
+    absolute value, :func:`icr_opt.tolerance.column_scales`).  The circular
+    model solves ``Σ G_c f_c = 0, Σ f_n = 1, ‖f_t‖ ≤ μ (f_n − 2t)``, which in
+    2D is the same LP (``λ_l, λ_r ≥ t ⟺ μ f_n − |f_t| ≥ 2 μ t``).
+
+    Parameters
+    ----------
+    cs : ContactSet
+        ``k`` contacts in ``R^d``.
+    tol : Tolerances
+    F : Facets, optional
+        Accepted for the common backend interface and not used: the LP needs
+        no facets.
+    cone : {"polyhedral", "circular"}
+
+    Returns
+    -------
+    ForceClosureResult
+        ``margin = t*``; FC iff rank ``d`` and ``t* > tol.margin``.  ``margin``
+        is ``-inf`` when the LP is infeasible (the origin is not even in the
+        affine hull of the primitives, e.g. ``2k ≤ d``, or no contact); this is
+        detected in numpy before any solve.  Rank-deficient sets are solved in
+        the span of their primitives (``rank`` equality rows, full row rank).
+        ``multipliers`` (2k,) edge multipliers when FC (``λ > 0``, ``Σ λ w = 0``,
+        ``Σ λ = 1``); otherwise ``direction`` (d,), unit, with ``u · w_i ≤ 0``
+        (the LP dual, or a vector orthogonal to the primitives when
+        rank-deficient, whichever checks out better).  When full rank and
+        ``0 < t* ≤ tol.margin`` the origin is (barely) inside and no exact
+        separating direction exists: the dual's ``u`` then has ``u · w_i ≤ t*``
+        only.  ``timings``: ``compile``, ``solve``, ``total``.
+
+    Raises
+    ------
+    InputError
+        Unknown ``cone`` or non-finite input.
+    SolverError
+        Clarabel did not solve the problem.
+    """
+    t_start = time.perf_counter()
+    cone = _check_cone(cone)
+    G, mu = _contact_arrays(cs)
+    k, d = G.shape[0], G.shape[1]
+    X = primitive_wrenches(G, mu).reshape(-1, d)
+    N = X.shape[0]
+    timings = {"compile": 0.0, "solve": 0.0}
+    e0 = np.zeros(d)
+    e0[0] = 1.0
+
+    def result(fc, margin, rank, multipliers=None, direction=None):
+        timings["total"] = time.perf_counter() - t_start
+        return ForceClosureResult(bool(fc), float(margin), int(rank), d, NAME, multipliers, direction,
+                                  tol, timings)
+
+    if k == 0:
+        return result(False, float("-inf"), 0, direction=e0)
+    # Decide in column-normalized coordinates (the shared policy, see
+    # icr_opt.tolerance.column_scales): t* and λ do not change under this
+    # diagonal map; a direction u found for w / D is u / D for w.
+    D = column_scales(X)
+    Xs = X / D
+
+    def back(u):
+        u = u / D
+        return u / max(float(np.linalg.norm(u)), 1e-300)
+
+    rank, V = _span(Xs, tol)
+    if rank == 0:  # every primitive is 0: λ uniform, t* = 1/N; any u certifies
+        return result(False, 1.0 / N, 0, direction=e0)
+    # Work in the span of the primitives (r × N equalities of full row rank).
+    Vr = None if rank == d else V[:, :rank]
+    Xr = Xs if Vr is None else Xs @ Vr
+    sep = _affine_separator(Xr, tol)
+    if sep is not None:
+        # No affine combination of the primitives reaches the origin: they all lie
+        # on the hyperplane u·w = −1 (exact certificate); the LP is infeasible.
+        u = sep if Vr is None else Vr @ sep
+        return result(False, float("-inf"), rank, direction=back(u))
+    try:
+        t_star, lam, y = _fc_solve(G / D[None, :, None], mu, Xr, Vr, cone, tol, timings)
+    except _Infeasible as exc:  # borderline case the numpy test let through
+        timings["solve"] += exc.solve_time
+        u = np.linalg.lstsq(Xs, -np.ones(N), rcond=None)[0]
+        return result(False, float("-inf"), rank, direction=back(u))
+    if rank == d and t_star > tol.margin:
+        return result(True, t_star, rank, multipliers=lam)
+    candidates = []
+    ny = float(np.linalg.norm(y))
+    if ny > 0 and np.isfinite(ny):
+        candidates.append(-y / ny)  # cvxpy's sign: w_i · y ≥ -t*  (module docstring)
+    if rank < d:  # orthogonal to every primitive
+        candidates += [V[:, -1], -V[:, -1]]
+    if not candidates:  # pragma: no cover - y ≠ 0 whenever t* < 1/N
+        candidates.append(e0)
+    dots = [float(np.max(Xs @ u)) for u in candidates]
+    return result(False, t_star, rank, direction=back(candidates[int(np.argmin(dots))]))
