@@ -7,12 +7,14 @@ Layout (model → wrench → backends → icr, with I/O, CLI and plots at the ed
 * :mod:`icr_opt.tolerance` – the one tolerance policy
 * :mod:`icr_opt.backends` – ``hull`` (Qhull) and ``conic`` (LP/SOCP, Clarabel)
 * :mod:`icr_opt.analysis` – certify a grasp (FC, Q, nearest facet)
+* :mod:`icr_opt.batch` – certify many grasps at once (columnar results)
 * :mod:`icr_opt.search` – find an FC grasp (paper Algorithm 1)
 * :mod:`icr_opt.icr` – independent contact regions (paper Algorithm 2)
 * :mod:`icr_opt.io`, :mod:`icr_opt.plotting`, :mod:`icr_opt.cli`
 """
 
 from .analysis import GraspAnalysis, analyze_grasp
+from .batch import BatchCertification, certify_many
 from .errors import BackendNotFound, IcrError, InputError, SearchFailed, SolverError
 from .grasp import Contact, Grasp
 from .io import builtin_examples, load_grasp, load_object
@@ -24,10 +26,11 @@ from .wrench import WrenchBasis
 __version__ = "0.1.0"
 
 __all__ = [
+    "DEFAULT_TOLERANCES",
     "ArticulatedObject",
     "BackendNotFound",
+    "BatchCertification",
     "Contact",
-    "DEFAULT_TOLERANCES",
     "Grasp",
     "GraspAnalysis",
     "IcrError",
@@ -39,6 +42,7 @@ __all__ = [
     "WrenchBasis",
     "analyze_grasp",
     "builtin_examples",
+    "certify_many",
     "link_from_ellipse",
     "link_from_points",
     "link_from_polygon",

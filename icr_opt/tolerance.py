@@ -38,6 +38,12 @@ Zones
     The cone rule decided by LPs adds the solver's accuracy to that slack
     (:func:`zone_slack` with ``solver=True``).
 
+Backend agreement
+    Two backends agree on a grasp (``icr-opt certify --backend both``,
+    :func:`icr_opt.batch.compare_certifications`) when their FC verdicts are
+    equal or either margin is within ``±margin_band``, and their ``Q`` differ
+    by at most ``BACKEND_Q_RTOL`` times the grasp's :func:`wrench_scale`.
+
 Solver
     Clarabel's gap and feasibility tolerances (``solver``); the conic
     backend's answers are trusted to ``SOLVER_SLACK · solver`` (relative).
@@ -49,10 +55,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Tolerances", "DEFAULT", "SOLVER_SLACK", "column_scales", "wrench_scale", "zone_slack"]
+__all__ = ["Tolerances", "DEFAULT", "SOLVER_SLACK", "BACKEND_Q_RTOL", "column_scales", "wrench_scale", "zone_slack"]
 
 #: Answers computed by Clarabel are trusted to ``SOLVER_SLACK * tol.solver`` (relative to the scale).
 SOLVER_SLACK = 100.0
+
+#: Two backends' ``Q`` agree when they differ by at most this times the grasp's wrench scale.
+BACKEND_Q_RTOL = 1e-6
 
 
 @dataclass(frozen=True)

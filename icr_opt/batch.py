@@ -1,0 +1,558 @@
+"""Certify many grasps of one object at once: columnar results.
+
+:func:`certify_many` answers the questions of
+:func:`~icr_opt.analysis.analyze_grasp` (force closure, quality ``Q``,
+dimensionless margin, optionally the certificate) for a whole list of
+grasps on one object, and returns them as arrays (:class:`BatchCertification`).
+The answers are those of ``analyze_grasp`` grasp by grasp (the tests check
+FC exactly and ``Q`` to 1e-9 relative on thousands of random grasps); only
+the work is organised differently:
+
+* the force maps of every boundary sample are computed once per link and
+  gathered for all grasps with one fancy-indexing step (no per-contact
+  Python loop);
+* ``hull``: the numpy side of the test (column normalization, rank, the
+  flatness check) runs on the stacked ``(B, 2k, d)`` array at once; only
+  Qhull itself runs grasp by grasp.  A grasp where the shortcut could differ
+  from the backend (degenerate hulls, nearly coincident nearest facets) is
+  handed to the backend's own functions;
+* ``conic``: force closure is decided by *batched* margin LPs, several
+  grasps per Clarabel call (one block-diagonal problem, built in scipy CSC
+  and solved through Clarabel's public API); a call whose status is not
+  ``Solved`` is split in halves, down to single grasps, and a single grasp
+  that still does not solve cleanly, a rank-deficient grasp, or a margin
+  within :data:`RECHECK_BAND` of the FC threshold is decided by the
+  backend's own ``force_closure``.  ``Q`` of the FC grasps comes from the
+  backend's ``quality``.
+
+The margin LP of grasp ``b`` (DESIGN.md §3), on its column-normalized
+primitives ``x_i`` (rows of ``X_b``, see
+:func:`icr_opt.tolerance.column_scales`)::
+
+    minimise  -t   s.t.   Σ_i λ_i x_i = 0,  Σ_i λ_i = 1   (zero cone)
+                          λ_i - t ≥ 0,      1 - t ≥ 0     (non-negative cone)
+
+Clarabel's form is ``A z + s = b, s ∈ K`` with dual ``y``: the dual part of
+the wrench rows gives ``u = -y`` with ``u · x_i ≤ t*`` for every primitive
+(a separating direction whenever ``t* ≤ 0``; the same sign as the conic
+backend's).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .backends import get_backend
+from .errors import InputError
+from .grasp import Grasp
+from .model import ArticulatedObject
+from .tolerance import BACKEND_Q_RTOL, DEFAULT, Tolerances
+from .wrench import PAPER_BASIS, ContactSet, WrenchBasis, as_basis, friction_of, link_wrench_maps, primitive_wrenches
+
+__all__ = [
+    "DEFAULT_CHUNK",
+    "RECHECK_BAND",
+    "BackendComparison",
+    "BatchCertification",
+    "certify_many",
+    "compare_certifications",
+    "gather_contacts",
+]
+
+#: Grasps per Clarabel call in the batched margin LPs of the ``conic`` backend.
+DEFAULT_CHUNK = 32
+
+#: A batched LP margin ``t*`` with ``|t* - tol.margin| ≤ RECHECK_BAND`` is re-decided by the backend alone,
+#: so that the verdict equals ``analyze_grasp``'s even where solver accuracy could tip it.
+RECHECK_BAND = 1e-8
+
+
+@dataclass(frozen=True, eq=False)
+class BatchCertification:
+    """Answers for ``B`` grasps of one object, one array per quantity.
+
+    Attributes
+    ----------
+    force_closure : ndarray of bool, shape (B,)
+    quality : ndarray, shape (B,)
+        ``Q`` (0 when not force closure; NaN everywhere when computed with
+        ``compute_quality=False``).
+    margin : ndarray, shape (B,)
+        The backend's dimensionless FC margin (``-inf`` when the conic LP is
+        infeasible).
+    rank : ndarray of int, shape (B,)
+        Rank of each grasp's primitive wrenches.
+    scale : ndarray, shape (B,)
+        Largest primitive-wrench norm of each grasp (the length that relative
+        tolerances multiply, :func:`icr_opt.tolerance.wrench_scale`).
+    dim : int
+        Wrench-space dimension ``d``.
+    backend : str
+    certificates : list of dict, optional
+        Per grasp, the ``certificate`` of :meth:`GraspAnalysis.to_dict`
+        (``multipliers`` proving FC, or a ``separating_direction``).
+    """
+
+    force_closure: np.ndarray
+    quality: np.ndarray
+    margin: np.ndarray
+    rank: np.ndarray
+    scale: np.ndarray
+    dim: int
+    backend: str
+    certificates: list | None = field(default=None)
+
+    def __len__(self) -> int:
+        return int(self.force_closure.shape[0])
+
+    def row(self, i: int) -> dict:
+        """JSON form of grasp ``i``: ``force_closure``, ``quality``, ``margin``, ``rank``, ``dim``, ``backend``."""
+        m = float(self.margin[i])
+        q = float(self.quality[i])
+        out = {
+            "force_closure": bool(self.force_closure[i]),
+            "quality": q if np.isfinite(q) else None,
+            "margin": m if np.isfinite(m) else None,
+            "rank": int(self.rank[i]),
+            "dim": int(self.dim),
+            "backend": self.backend,
+        }
+        if self.certificates is not None:
+            out["certificate"] = self.certificates[i]
+        return out
+
+    def rows(self) -> list:
+        """:meth:`row` for every grasp."""
+        return [self.row(i) for i in range(len(self))]
+
+
+# --------------------------------------------------------------------------
+# gathering
+# --------------------------------------------------------------------------
+
+def _pairs_array(obj: ArticulatedObject, grasps) -> list:
+    """Each grasp as an int array (k, 2) of checked ``(link, index)`` pairs."""
+    if isinstance(grasps, np.ndarray):
+        if grasps.ndim != 3 or grasps.shape[2] != 2 or not np.issubdtype(grasps.dtype, np.integer):
+            raise InputError(f"a grasp array must be integer of shape (B, k, 2), got {grasps.dtype} {grasps.shape}",
+                             field="grasps")
+        arrays = list(grasps.astype(np.int64))
+    else:
+        arrays = []
+        for b, g in enumerate(grasps):
+            if isinstance(g, Grasp) and not g.is_resolved:
+                g = g.resolve(obj)
+            try:
+                a = np.asarray(g.pairs() if isinstance(g, Grasp) else g)
+            except (TypeError, ValueError):
+                a = np.zeros((0, 3))
+            if a.size == 0:
+                a = a.reshape(0, 2)
+            if a.ndim != 2 or a.shape[1] != 2 or not (a.size == 0 or np.issubdtype(a.dtype, np.integer)):
+                raise InputError(f"a grasp is a list of (link, index) integer pairs, got {g!r}"[:160],
+                                 field=f"grasps[{b}]")
+            arrays.append(a.astype(np.int64))
+    sizes = np.array([L.size for L in obj.links])
+    for b, a in enumerate(arrays):
+        bad = np.flatnonzero((a[:, 0] < 0) | (a[:, 0] >= obj.n_links))
+        if bad.size:
+            j = int(bad[0])
+            raise InputError(f"link {a[j, 0]} does not exist (the object has links 0..{obj.n_links - 1})",
+                             field=f"grasps[{b}].contacts[{j}].link")
+        bad = np.flatnonzero((a[:, 1] < 0) | (a[:, 1] >= sizes[a[:, 0]]))
+        if bad.size:
+            j = int(bad[0])
+            raise InputError(f"index {a[j, 1]} is out of range (link {a[j, 0]} has points 0..{sizes[a[j, 0]] - 1})",
+                             field=f"grasps[{b}].contacts[{j}].index")
+    return arrays
+
+
+def gather_contacts(obj: ArticulatedObject, pairs: np.ndarray, basis: WrenchBasis = PAPER_BASIS,
+                    tables: list | None = None) -> np.ndarray:
+    """Force maps of many grasps with the same number of contacts.
+
+    Parameters
+    ----------
+    pairs : ndarray of int, shape (B, k, 2)
+        ``(link, index)`` of every contact (checked by the caller).
+    tables : list of ndarray, optional
+        ``link_wrench_maps(obj, i, basis)`` for every link ``i`` (computed
+        when not given).
+
+    Returns
+    -------
+    ndarray, shape (B, k, d, 2)
+        ``G[b, c]`` is the force map of contact ``c`` of grasp ``b``
+        (see :func:`icr_opt.wrench.wrench_maps`).
+    """
+    if tables is None:
+        tables = [link_wrench_maps(obj, i, basis) for i in range(obj.n_links)]
+    offsets = np.concatenate([[0], np.cumsum([t.shape[0] for t in tables])])
+    table = np.concatenate(tables, axis=0)
+    flat = offsets[pairs[..., 0]] + pairs[..., 1]
+    return table[flat]
+
+
+# --------------------------------------------------------------------------
+# hull
+# --------------------------------------------------------------------------
+
+def _row_scale(X: np.ndarray) -> np.ndarray:
+    """:func:`~icr_opt.tolerance.wrench_scale` of each ``X[b]`` (B, N, d) -> (B,)."""
+    if X.shape[1] == 0:
+        return np.ones(X.shape[0])
+    s = np.max(np.linalg.norm(X, axis=2), axis=1)
+    return np.where((s > 0) & np.isfinite(s), s, 1.0)
+
+
+def _column_scales(P: np.ndarray) -> np.ndarray:
+    """:func:`~icr_opt.tolerance.column_scales` of each ``P[b]`` (B, N, d) -> (B, d)."""
+    if P.shape[1] == 0:
+        return np.ones((P.shape[0], P.shape[2]))
+    s = np.max(np.abs(P), axis=1)
+    return np.where(s > 0, s, 1.0)
+
+
+def _singular_values(X: np.ndarray) -> np.ndarray:
+    """Singular values of each ``X[b]``, padded with zeros to ``d``; shape (B, d)."""
+    B, N, d = X.shape
+    out = np.zeros((B, d))
+    if N:
+        s = np.linalg.svd(X, compute_uv=False)
+        out[:, : s.shape[1]] = s
+    return out
+
+
+def _hull_one(points: np.ndarray, tol: Tolerances, certificates: bool):
+    """The hull backend's own answer for one grasp: (fc, Q, margin, rank, certificate)."""
+    hull = get_backend("hull")
+    F = hull.compute_facets(points, tol)
+    margin, rank, u = hull.fc_margin(points, F, tol)
+    fc = rank == points.shape[1] and margin > tol.margin
+    q = float(F.offsets[F.nearest()]) if fc and F.n_facets else 0.0
+    cert = None
+    if certificates:
+        cert = {"kind": "none"} if fc or u is None else {"kind": "separating_direction", "direction": u.tolist()}
+    return fc, q, margin, rank, cert
+
+
+def _hull_batch(P: np.ndarray, tol: Tolerances, certificates: bool):
+    """Hull answers for ``P`` (B, N, d); see the module docstring."""
+    from scipy.spatial import ConvexHull, QhullError
+
+    B, N, d = P.shape
+    fc = np.zeros(B, dtype=bool)
+    Q = np.zeros(B)
+    margin = np.zeros(B)
+    certs = [None] * B if certificates else None
+    D = _column_scales(P)                       # (B, d)
+    X = P / D[:, None, :]                       # column-normalized, as the backend decides
+    s = _singular_values(X)
+    rank = np.where(s[:, 0] > 0, np.sum(s > tol.rank_rtol * s[:, :1], axis=1), 0).astype(int)
+    scale_x = _row_scale(X)
+    centred = _singular_values(X - X.mean(axis=1, keepdims=True)) if N else np.zeros((B, d))
+    flat = centred[:, -1] <= tol.rank_rtol * np.maximum(centred[:, 0], scale_x)
+    finite = np.all(np.isfinite(P), axis=(1, 2))
+    easy = finite & ~flat & (N >= d + 1)
+    for b in range(B):
+        if easy[b]:
+            try:
+                eq = ConvexHull(X[b]).equations
+            except (QhullError, ValueError):
+                eq = None
+            if eq is not None:
+                nx, hx = eq[:, :d], -eq[:, d]
+                k = int(np.argmin(hx))
+                # the backend merges triangles with equal incidence sets and keeps the first;
+                # when the near-minimal offsets are not all one number, let it decide
+                near = hx <= hx[k] + tol.incidence * scale_x[b]
+                if np.ptp(hx[near]) <= 1e-12 * scale_x[b]:
+                    a = nx / D[b]
+                    offsets = hx / np.linalg.norm(a, axis=1)
+                    m = float(hx[k] / scale_x[b])
+                    margin[b] = m
+                    fc[b] = rank[b] == d and m > tol.margin
+                    Q[b] = float(np.min(offsets)) if fc[b] else 0.0
+                    if certificates:
+                        u = a[k] / np.linalg.norm(a[k])
+                        certs[b] = ({"kind": "separating_direction", "direction": u.tolist()} if m <= tol.margin
+                                    else {"kind": "none"})
+                    continue
+        fc[b], Q[b], margin[b], rank[b], c = _hull_one(P[b], tol, certificates)
+        if certificates:
+            certs[b] = c
+    return fc, Q, margin, rank, certs
+
+
+# --------------------------------------------------------------------------
+# conic: batched margin LPs
+# --------------------------------------------------------------------------
+
+def _clarabel_settings(tol: Tolerances):
+    """Clarabel settings matching the conic backend's accuracy (from ``tol.solver``)."""
+    import clarabel
+
+    eps = float(max(tol.solver, 1e-14))
+    st = clarabel.DefaultSettings()
+    st.verbose = False
+    st.tol_gap_abs = eps
+    st.tol_gap_rel = eps
+    st.tol_feas = eps
+    st.tol_infeas_abs = max(eps, 1e-12)
+    st.tol_infeas_rel = max(eps, 1e-12)
+    st.max_iter = 200
+    return st
+
+
+def _margin_lps(X: np.ndarray, settings):
+    """Solve the margin LP of every ``X[b]`` (M, N, d) in one Clarabel call.
+
+    Returns ``(status, t (M,), lam (M, N), y (M, d))`` (Clarabel's dual of the
+    wrench rows), or ``(status, None, None, None)`` when not ``Solved``.
+    """
+    import clarabel
+    import scipy.sparse as sp
+
+    M, N, d = X.shape
+    nv = N + 1                      # λ (N), t
+    ne = d + 1                      # wrench rows, Σλ row
+    ni = N + 1                      # λ_i - t ≥ 0, 1 - t ≥ 0
+    col0 = np.arange(M)[:, None] * nv
+    # zero-cone rows of block b start at b * ne; non-negative rows after all zero rows
+    eq0 = np.arange(M)[:, None] * ne
+    in0 = M * ne + np.arange(M)[:, None] * ni
+    lam_cols = col0 + np.arange(N)[None, :]                       # (M, N)
+    t_col = col0[:, 0] + N                                        # (M,)
+    # wrench rows: A[eq0 + r, λ_i] = X[b, i, r]
+    r_w = np.broadcast_to(eq0[:, :, None] + np.arange(d)[None, None, :], (M, N, d))
+    c_w = np.broadcast_to(lam_cols[:, :, None], (M, N, d))
+    v_w = X
+    # Σλ row
+    r_s = np.broadcast_to(eq0 + d, (M, N))
+    c_s = lam_cols
+    v_s = np.ones((M, N))
+    # λ_i - t ≥ 0  <=>  s = 0 - (-λ_i + t) ≥ 0
+    r_l = in0 + np.arange(N)[None, :]
+    c_l = lam_cols
+    v_l = -np.ones((M, N))
+    r_t = in0 + np.arange(N)[None, :]
+    c_t = np.broadcast_to(t_col[:, None], (M, N))
+    v_t = np.ones((M, N))
+    # 1 - t ≥ 0
+    r_1 = in0[:, 0] + N
+    rows = np.concatenate([r_w.ravel(), r_s.ravel(), r_l.ravel(), r_t.ravel(), r_1])
+    cols = np.concatenate([c_w.ravel(), c_s.ravel(), c_l.ravel(), c_t.ravel(), t_col])
+    vals = np.concatenate([v_w.ravel(), v_s.ravel(), v_l.ravel(), v_t.ravel(), np.ones(M)])
+    n_rows, n_cols = M * (ne + ni), M * nv
+    A = sp.csc_matrix((vals, (rows, cols)), shape=(n_rows, n_cols))
+    b = np.zeros(n_rows)
+    b[eq0[:, 0] + d] = 1.0
+    b[r_1] = 1.0
+    q = np.zeros(n_cols)
+    q[t_col] = -1.0
+    P = sp.csc_matrix((n_cols, n_cols))
+    cones = [clarabel.ZeroConeT(M * ne), clarabel.NonnegativeConeT(M * ni)]
+    sol = clarabel.DefaultSolver(P, q, A, b, cones, settings).solve()
+    status = str(sol.status)
+    if status != "Solved":
+        return status, None, None, None
+    x = np.asarray(sol.x).reshape(M, nv)
+    z = np.asarray(sol.z)
+    y = z[: M * ne].reshape(M, ne)[:, :d]
+    return status, x[:, N].copy(), x[:, :N].copy(), y.copy()
+
+
+def _conic_one(cs: ContactSet, tol: Tolerances, certificates: bool):
+    """The conic backend's own FC answer for one grasp: (fc, margin, rank, certificate)."""
+    from .analysis import _certificate
+
+    r = get_backend("conic").force_closure(cs, tol)
+    return r.force_closure, r.margin, r.rank, (_certificate(r) if certificates else None)
+
+
+def _conic_batch(G: np.ndarray, mu: float, tol: Tolerances, certificates: bool, chunk: int, compute_quality: bool):
+    """Conic answers for force maps ``G`` (B, k, d, 2); see the module docstring."""
+    B, k, d, _ = G.shape
+    conic = get_backend("conic")
+    P = primitive_wrenches(G.reshape(-1, d, 2), mu).reshape(B, 2 * k, d)
+    N = 2 * k
+    fc = np.zeros(B, dtype=bool)
+    margin = np.full(B, np.nan)
+    Q = np.zeros(B) if compute_quality else np.full(B, np.nan)
+    certs = [None] * B if certificates else None
+    D = _column_scales(P)
+    X = P / D[:, None, :]
+    s = _singular_values(X)
+    rank = np.where(s[:, 0] > 0, np.sum(s > tol.rank_rtol * s[:, :1], axis=1), 0).astype(int)
+    # batch only clearly full-rank grasps whose affine system Σλx = 0, Σλ = 1 is clearly solvable
+    safe = 100.0 * tol.rank_rtol
+    ok = np.all(np.isfinite(P), axis=(1, 2)) & (N >= d + 2) & (k > 0)
+    ok &= s[:, -1] > safe * s[:, 0]
+    if N:
+        aug = np.concatenate([X, np.ones((B, N, 1))], axis=2)
+        sa = np.linalg.svd(aug, compute_uv=False) if N >= d + 1 else np.zeros((B, 1))
+        ok &= sa[:, -1] > safe * sa[:, 0]
+    todo = [np.flatnonzero(ok)[i:i + chunk] for i in range(0, int(ok.sum()), max(1, chunk))]
+    settings = _clarabel_settings(tol) if todo else None
+    single: list = list(np.flatnonzero(~ok))
+    while todo:
+        idx = todo.pop()
+        _, t, lam, y = _margin_lps(X[idx], settings)
+        if t is None:
+            if idx.size == 1:
+                single.append(int(idx[0]))
+            else:
+                h = idx.size // 2
+                todo += [idx[:h], idx[h:]]
+            continue
+        for j, b in enumerate(idx):
+            if abs(t[j] - tol.margin) <= RECHECK_BAND:
+                single.append(int(b))
+                continue
+            margin[b] = t[j]
+            fc[b] = t[j] > tol.margin
+            if certificates:
+                if fc[b]:
+                    certs[b] = {"kind": "multipliers", "multipliers": lam[j].tolist()}
+                else:
+                    u = -y[j] / D[b]
+                    certs[b] = {"kind": "separating_direction", "direction": (u / np.linalg.norm(u)).tolist()}
+    for b in single:
+        cs = ContactSet.from_arrays(G[b], mu)
+        fc[b], margin[b], rank[b], c = _conic_one(cs, tol, certificates)
+        if certificates:
+            certs[b] = c
+    if compute_quality:
+        for b in np.flatnonzero(fc):
+            Q[b] = conic.quality(ContactSet.from_arrays(G[b], mu), tol).quality
+    return fc, Q, margin, rank, certs
+
+
+# --------------------------------------------------------------------------
+# entry point
+# --------------------------------------------------------------------------
+
+def certify_many(obj: ArticulatedObject, grasps, backend: str = "hull", basis: WrenchBasis = PAPER_BASIS,
+                 mu: float | None = None, tol: Tolerances = DEFAULT, certificates: bool = False,
+                 compute_quality: bool = True, chunk: int = DEFAULT_CHUNK) -> BatchCertification:
+    """Force closure, quality and margin of many grasps on ``obj``.
+
+    Equal, grasp by grasp, to :func:`~icr_opt.analysis.analyze_grasp` with
+    the same options (see the module docstring for how the work is shared).
+
+    Parameters
+    ----------
+    obj : ArticulatedObject
+    grasps : sequence of Grasp or of lists of ``(link, index)`` pairs, or ndarray of int, shape (B, k, 2)
+        Grasps may have different numbers of contacts.
+    backend : ``"hull"`` or ``"conic"``
+    basis, mu, tol
+        As for ``analyze_grasp``.
+    certificates : bool
+        Also return each grasp's certificate (:attr:`BatchCertification.certificates`).
+    compute_quality : bool
+        ``False`` skips ``Q`` (left NaN): force closure and margin only.
+    chunk : int
+        Grasps per Clarabel call (``conic`` only).
+
+    Raises
+    ------
+    InputError
+        A contact that does not exist on ``obj`` (the field names the grasp
+        and contact), an unknown basis or friction.
+    BackendNotFound
+        Unknown backend name.
+    """
+    be = get_backend(backend)
+    name = be.NAME
+    if name not in ("hull", "conic"):
+        raise InputError(f"certify_many supports the hull and conic backends, got {name!r}", field="backend")
+    if isinstance(chunk, bool) or not isinstance(chunk, (int, np.integer)) or chunk < 1:
+        raise InputError(f"chunk must be a positive integer, got {chunk!r}", field="chunk")
+    basis = as_basis(basis)
+    mu_value = friction_of(obj, mu)
+    arrays = _pairs_array(obj, grasps)
+    B, d = len(arrays), obj.dim
+    out_fc = np.zeros(B, dtype=bool)
+    out_q = np.zeros(B)
+    out_m = np.zeros(B)
+    out_r = np.zeros(B, dtype=int)
+    out_s = np.ones(B)
+    certs = [None] * B if certificates else None
+    tables = [link_wrench_maps(obj, i, basis) for i in range(obj.n_links)] if B else []
+    by_k: dict = {}
+    for b, a in enumerate(arrays):
+        by_k.setdefault(a.shape[0], []).append(b)
+    for k, members in by_k.items():
+        idx = np.array(members)
+        pairs = np.stack([arrays[b] for b in members]) if k else np.zeros((idx.size, 0, 2), dtype=np.int64)
+        G = gather_contacts(obj, pairs, basis, tables) if k else np.zeros((idx.size, 0, d, 2))
+        P = primitive_wrenches(G.reshape(-1, d, 2), mu_value).reshape(idx.size, 2 * k, d)
+        out_s[idx] = _row_scale(P)
+        if name == "hull":
+            fc, Q, m, r, c = _hull_batch(P, tol, certificates)
+            if not compute_quality:
+                Q = np.full(idx.size, np.nan)
+        else:
+            fc, Q, m, r, c = _conic_batch(G, mu_value, tol, certificates, int(chunk), compute_quality)
+        out_fc[idx], out_q[idx], out_m[idx], out_r[idx] = fc, Q, m, r
+        if certificates:
+            for j, b in enumerate(members):
+                certs[b] = c[j]
+    return BatchCertification(out_fc, out_q, out_m, out_r, out_s, d, name, certs)
+
+
+# --------------------------------------------------------------------------
+# hull vs conic
+# --------------------------------------------------------------------------
+
+@dataclass(frozen=True, eq=False)
+class BackendComparison:
+    """Where two certifications of the same grasps agree.
+
+    Attributes
+    ----------
+    fc_agree : ndarray of bool, shape (B,)
+        Same FC verdict, or a verdict inside the tolerance band of either
+        backend (margin within ``±tol.margin_band``: too close to call).
+    quality_difference : ndarray, shape (B,)
+        ``Q_first − Q_second``.
+    quality_agree : ndarray of bool, shape (B,)
+        ``|Q_first − Q_second| ≤ BACKEND_Q_RTOL · scale`` (always true inside
+        the FC band).
+    """
+
+    fc_agree: np.ndarray
+    quality_difference: np.ndarray
+    quality_agree: np.ndarray
+
+    @property
+    def agree(self) -> np.ndarray:
+        """Both FC and Q agree, shape (B,)."""
+        return self.fc_agree & self.quality_agree
+
+
+def compare_certifications(first: BatchCertification, second: BatchCertification,
+                           tol: Tolerances = DEFAULT) -> BackendComparison:
+    """Compare two certifications of the same grasps (e.g. ``hull`` and ``conic``).
+
+    The documented tolerances (``docs/batch.md``): FC verdicts must be equal
+    unless either margin is within ``±tol.margin_band`` with full rank; ``Q``
+    must agree to :data:`~icr_opt.tolerance.BACKEND_Q_RTOL` times the grasp's
+    wrench scale.
+    """
+    if len(first) != len(second):
+        raise InputError(f"cannot compare {len(first)} results with {len(second)}")
+
+    def band(c: BatchCertification) -> np.ndarray:
+        with np.errstate(invalid="ignore"):
+            return (c.rank == c.dim) & (np.abs(c.margin) <= tol.margin_band)
+
+    undecided = band(first) | band(second)
+    fc_agree = (first.force_closure == second.force_closure) | undecided
+    diff = first.quality - second.quality
+    with np.errstate(invalid="ignore"):
+        q_agree = (np.abs(diff) <= BACKEND_Q_RTOL * np.maximum(first.scale, second.scale)) | undecided
+    return BackendComparison(fc_agree, diff, q_agree)

@@ -1,0 +1,188 @@
+"""certify_many against analyze_grasp, grasp by grasp, on both backends.
+
+Over more than 2,000 grasps per backend — random grasps on every built-in
+example (FC and not), FC grasps from the search, and degenerate ones (a
+contact repeated, too few contacts, grasps of several sizes in one call) —
+the batch must give the FC verdict of ``analyze_grasp`` exactly and its Q to
+1e-9 relative; the certificates it returns must prove what they claim.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import icr_opt
+from icr_opt import analyze_grasp
+from icr_opt.batch import BatchCertification, certify_many, compare_certifications
+from icr_opt.errors import InputError
+from icr_opt.search import default_contacts_per_link, find_fc_grasp
+from icr_opt.wrench import contact_set
+
+#: grasps per example; 6 examples -> 2,100 random grasps plus the special ones below
+PER_EXAMPLE = 350
+
+
+def _random_grasps(obj, n, rng):
+    links = np.repeat(np.arange(obj.n_links), default_contacts_per_link(obj))
+    sizes = np.array([link.size for link in obj.links])
+    return [list(zip(links.tolist(), rng.integers(0, sizes[links]).tolist())) for _ in range(n)]
+
+
+def _special_grasps(obj, rng):
+    """FC grasps from the search, repeated contacts, short grasps: the paths off the batched fast path."""
+    out = [find_fc_grasp(obj, seed=s).grasp.pairs() for s in range(3)]
+    g = out[0]
+    out.append(g[:1] + g[:1] + g[1:])          # a contact repeated
+    out.append(g[:2])                            # too few contacts for FC
+    out.append([g[0]] * len(g))                  # every contact the same point (rank 2)
+    out.append(g + [g[-1]])                      # one more contact than the others
+    return out
+
+
+@pytest.fixture(scope="module")
+def grasp_sets(examples):
+    rng = np.random.default_rng(20261214)
+    return {name: _random_grasps(obj, PER_EXAMPLE, rng) + _special_grasps(obj, rng)
+            for name, obj in examples.items()}
+
+
+def _check_against_analyze(obj, grasps, backend, **kw):
+    batch = certify_many(obj, grasps, backend=backend, certificates=True, **kw)
+    assert isinstance(batch, BatchCertification) and len(batch) == len(grasps)
+    for i, g in enumerate(grasps):
+        ref = analyze_grasp(obj, g, backend=backend, **kw)
+        assert batch.force_closure[i] == ref.force_closure, (i, g)
+        assert batch.quality[i] == pytest.approx(ref.quality, rel=1e-9, abs=1e-300), (i, g)
+        assert batch.rank[i] == ref.fc.rank
+        if np.isfinite(ref.fc.margin):
+            assert batch.margin[i] == pytest.approx(ref.fc.margin, rel=1e-8, abs=1e-12 if backend == "hull" else 1e-8)
+        else:
+            assert batch.margin[i] == ref.fc.margin
+        _check_certificate(contact_set(obj, g, ref.basis, kw.get("mu")).points, batch.row(i))
+    return batch
+
+
+def _check_certificate(points, row):
+    cert = row["certificate"]
+    scale = np.max(np.linalg.norm(points, axis=1))
+    if cert["kind"] == "multipliers":
+        lam = np.asarray(cert["multipliers"])
+        assert row["force_closure"]
+        assert lam.min() > 0
+        assert np.linalg.norm(points.T @ lam) <= 1e-7 * scale * lam.sum()
+    elif cert["kind"] == "separating_direction":
+        u = np.asarray(cert["direction"])
+        assert not row["force_closure"]
+        assert np.linalg.norm(u) == pytest.approx(1.0)
+        assert np.max(points @ u) <= 1e-6 * scale
+
+
+@pytest.mark.parametrize("backend", ["hull", "conic"])
+def test_certify_many_equals_analyze_grasp(examples, grasp_sets, backend):
+    n = 0
+    n_fc = 0
+    for name, obj in examples.items():
+        batch = _check_against_analyze(obj, grasp_sets[name], backend)
+        n += len(batch)
+        n_fc += int(batch.force_closure.sum())
+    assert n >= 2000
+    assert n_fc >= 200  # FC and non-FC grasps both well represented
+
+
+@pytest.mark.parametrize("backend", ["hull", "conic"])
+def test_certify_many_other_basis_and_friction(examples, grasp_sets, backend):
+    obj = examples["paper_ex2"]
+    _check_against_analyze(obj, grasp_sets["paper_ex2"][:120], backend,
+                           basis=icr_opt.WrenchBasis("relative", 0.05), mu=0.3)
+
+
+def test_conic_batch_splits_and_falls_back_on_unsolved_chunks(examples, grasp_sets, monkeypatch):
+    """A chunk Clarabel does not solve cleanly is split, down to the backend's own per-grasp test."""
+    import icr_opt.batch as batch_mod
+
+    obj = examples["paper_ex3"]
+    grasps = grasp_sets["paper_ex3"][:40]
+    real = batch_mod._margin_lps
+    calls = []
+
+    def flaky(X, settings):
+        calls.append(X.shape[0])
+        if X.shape[0] > 5:
+            return "AlmostSolved", None, None, None
+        return real(X, settings)
+
+    monkeypatch.setattr(batch_mod, "_margin_lps", flaky)
+    got = certify_many(obj, grasps, backend="conic", chunk=16)
+    assert max(calls) == 16 and min(calls) <= 5
+    for i, g in enumerate(grasps):
+        ref = analyze_grasp(obj, g, backend="conic")
+        assert got.force_closure[i] == ref.force_closure
+        assert got.quality[i] == pytest.approx(ref.quality, rel=1e-9, abs=1e-300)
+
+
+def test_conic_fc_only_leaves_quality_unset(examples, grasp_sets):
+    obj = examples["paper_ex1"]
+    full = certify_many(obj, grasp_sets["paper_ex1"][:60], backend="conic")
+    fc_only = certify_many(obj, grasp_sets["paper_ex1"][:60], backend="conic", compute_quality=False)
+    assert np.array_equal(full.force_closure, fc_only.force_closure)
+    assert np.all(np.isnan(fc_only.quality))
+    assert np.all(full.quality[full.force_closure] > 0)
+
+
+def test_certify_many_accepts_grasp_objects_and_arrays(examples):
+    obj = examples["paper_ex1"]
+    g = find_fc_grasp(obj, seed=0).grasp
+    as_points = icr_opt.Grasp([icr_opt.Contact(c.link, None, tuple(obj.links[c.link].points[c.index]))
+                               for c in g.contacts])
+    arr = np.array([g.pairs(), g.pairs()])
+    a = certify_many(obj, [g, as_points])
+    b = certify_many(obj, arr)
+    ref = analyze_grasp(obj, g)
+    assert list(a.force_closure) == list(b.force_closure) == [True, True]
+    assert a.quality == pytest.approx([ref.quality] * 2, rel=1e-12)
+    assert b.quality == pytest.approx([ref.quality] * 2, rel=1e-12)
+
+
+@pytest.mark.parametrize("bad, field", [
+    ([[(0, 0), (5, 1)]], "grasps[0].contacts[1].link"),
+    ([[(0, 1)], [(1, 10_000)]], "grasps[1].contacts[0].index"),
+    ([[(0, -1)]], "grasps[0].contacts[0].index"),
+    ([["a", "b"]], "grasps[0]"),
+])
+def test_certify_many_names_the_bad_contact(examples, bad, field):
+    with pytest.raises(InputError) as err:
+        certify_many(examples["paper_ex1"], bad)
+    assert err.value.field == field
+
+
+def test_certify_many_rejects_bad_options(examples):
+    obj = examples["rigid_box"]
+    with pytest.raises(InputError):
+        certify_many(obj, [[(0, 0)]], chunk=0)
+    with pytest.raises(icr_opt.BackendNotFound):
+        certify_many(obj, [[(0, 0)]], backend="qhull")
+    empty = certify_many(obj, [])
+    assert len(empty) == 0 and empty.rows() == []
+
+
+def test_compare_certifications_agrees_on_backends_and_flags_a_difference(examples, grasp_sets):
+    obj = examples["paper_ex2"]
+    grasps = grasp_sets["paper_ex2"][:80]
+    h = certify_many(obj, grasps, backend="hull")
+    c = certify_many(obj, grasps, backend="conic")
+    cmp = compare_certifications(h, c)
+    assert cmp.agree.all()
+    assert np.max(np.abs(cmp.quality_difference)) < 1e-9
+    i = int(np.flatnonzero(h.force_closure)[0])
+    q = c.quality.copy()
+    q[i] *= 1.01
+    skewed = BatchCertification(c.force_closure, q, c.margin, c.rank, c.scale, c.dim, "conic")
+    cmp = compare_certifications(h, skewed)
+    assert not cmp.quality_agree[i] and cmp.fc_agree.all()
+    assert cmp.agree.sum() == len(grasps) - 1
+    fc = c.force_closure.copy()
+    fc[i] = False
+    flipped = BatchCertification(fc, c.quality, c.margin, c.rank, c.scale, c.dim, "conic")
+    assert not compare_certifications(h, flipped).fc_agree[i]
+
