@@ -25,7 +25,7 @@ the work is organised differently:
   backend's own ``force_closure``.  ``Q`` of the FC grasps comes from the
   backend's ``quality``.
 
-The margin LP of grasp ``b`` (DESIGN.md §3), on its column-normalized
+The margin LP of grasp ``b`` (docs/concepts.md §4), on its column-normalized
 primitives ``x_i`` (rows of ``X_b``, see
 :func:`icr_opt.tolerance.column_scales`)::
 

@@ -14,6 +14,7 @@ import time
 from . import __version__
 from .analysis import analyze_grasp
 from .errors import IcrError
+from .grasp import check_reachable
 from .io import builtin_examples, dumps, load_grasp, load_object, read_json, write_atomic
 from .wrench import WrenchBasis
 
@@ -56,6 +57,11 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
+def _add_reach(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--allow-unreachable", action="store_true",
+                   help="accept contacts on boundary samples buried inside another link (refused by default)")
+
+
 def _add_common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--backend", choices=["hull", "conic"], default="hull",
                    help="hull (Qhull, default) or conic (LP/SOCP, Clarabel)")
@@ -75,6 +81,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("object", help="object JSON file or built-in example name")
     p.add_argument("grasp", help="grasp JSON file")
     p.add_argument("--json", action="store_true", help="print one JSON object")
+    _add_reach(p)
     _add_common(p)
 
     p = sub.add_parser("solve", help="find an FC grasp (Algorithm 1) and its ICRs (Algorithm 2)")
@@ -90,6 +97,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--out", metavar="RESULT.json", help="write the result as JSON")
     p.add_argument("--plot", metavar="FIG.png", help="write the two-panel figure")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    _add_reach(p)
     _add_common(p)
 
     p = sub.add_parser("verify", help="re-test the ICR guarantee of a result file on sampled grasps")
@@ -114,7 +122,9 @@ def _fmt_vec(v) -> str:
 
 def _certify(args) -> int:
     obj = load_object(args.object)
-    grasp = load_grasp(args.grasp)
+    grasp = load_grasp(args.grasp).resolve(obj)
+    if not args.allow_unreachable:
+        check_reachable(obj, grasp)
     res = analyze_grasp(obj, grasp, backend=args.backend, basis=_basis(args), mu=args.mu)
     if args.json:
         sys.stdout.write(dumps(res.to_dict(obj)))
@@ -149,7 +159,9 @@ def _solve(args) -> int:
         figure_format(args.plot)
     search = None
     if args.grasp:
-        grasp = load_grasp(args.grasp)
+        grasp = load_grasp(args.grasp).resolve(obj)
+        if not args.allow_unreachable:
+            check_reachable(obj, grasp)
         initial = None
         if args.contacts is not None or args.improve:
             say("note: --contacts and --improve apply to the grasp search, which --grasp skips")
@@ -168,7 +180,8 @@ def _solve(args) -> int:
         say(f"  FC after {search.iterations} iterations ({search.restarts} restarts) in {1e3 * search.seconds:.1f} ms")
         grasp, initial = search.grasp, search.initial_grasp
     say(f"computing ICRs (rule {args.rule}, backend {args.backend}, fraction {args.fraction:g}) ...")
-    result = compute_icrs(obj, grasp, fraction=args.fraction, rule=args.rule, backend=args.backend, basis=basis, mu=args.mu)
+    result = compute_icrs(obj, grasp, fraction=args.fraction, rule=args.rule, backend=args.backend, basis=basis, mu=args.mu,
+                          allow_unreachable=args.allow_unreachable)
     print(f"object: {obj.name} ({obj.n_links} links, mu = {result.mu:g})")
     print(f"FC grasp: Q0 = {result.quality:.6g}, threshold q = {result.quality_threshold:.6g}")
     for c, r in enumerate(result.regions):
@@ -214,6 +227,36 @@ def _examples(args) -> int:
     return 0
 
 
+#: API parameter names and the command-line flags that set them (error messages use the flags).
+_FLAGS = {
+    "allow_unreachable=True": "--allow-unreachable",
+    "contacts_per_link": "--contacts",
+    "max_iter": "--max-iter",
+    "torque_length": "--torque-length",
+    "fraction": "--fraction",
+    "min_quality": "--min-quality",
+    "improve": "--improve",
+    "budget": "--budget",
+    "seed": "--seed",
+    "samples": "--samples",
+}
+
+
+def _cli_words(exc: IcrError) -> str:
+    """The error's message with API parameter names replaced by the flags that set them.
+
+    Only errors about arguments (no source file) are reworded, so that a
+    field of an input file keeps its name; the override hint always is.
+    """
+    import re
+
+    message = str(exc)
+    names = _FLAGS if getattr(exc, "source", None) is None else {"allow_unreachable=True": "--allow-unreachable"}
+    for name, flag in names.items():
+        message = re.sub(rf"(?<![\w\-.\[]){re.escape(name)}(?![\w\]])", flag, message)
+    return message
+
+
 def main(argv=None) -> int:
     """Entry point of ``icr-opt``; returns the exit status."""
     args = _parser().parse_args(argv)
@@ -221,7 +264,7 @@ def main(argv=None) -> int:
     try:
         return handlers[args.command](args)
     except IcrError as exc:
-        print(f"icr-opt: error: {exc}", file=sys.stderr)
+        print(f"icr-opt: error: {_cli_words(exc)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("icr-opt: interrupted", file=sys.stderr)

@@ -15,7 +15,7 @@ import numpy as np
 from .errors import InputError
 from .model import ArticulatedObject
 
-__all__ = ["Contact", "Grasp"]
+__all__ = ["Contact", "Grasp", "unreachable_contacts", "check_reachable"]
 
 
 @dataclass(frozen=True)
@@ -151,3 +151,36 @@ class Grasp:
                 row["snap_distance"] = float(c.snap_distance)
             rows.append(row)
         return {"contacts": rows}
+
+
+def unreachable_contacts(obj: ArticulatedObject, grasp: Grasp) -> list:
+    """Contacts of a resolved ``grasp`` on unreachable samples (docs/concepts.md §8).
+
+    Returns
+    -------
+    list of (int, int, int, int)
+        ``(position in the grasp, link, index, link it lies inside)`` for each
+        buried contact, in grasp order; empty when every contact is reachable.
+    """
+    out = []
+    for c, (link, index) in enumerate(grasp.pairs()):
+        inside = int(obj.buried_in(link)[index])
+        if inside >= 0:
+            out.append((c, link, index, inside))
+    return out
+
+
+def check_reachable(obj: ArticulatedObject, grasp: Grasp) -> None:
+    """InputError naming the first contact of ``grasp`` (resolved) that no finger can reach.
+
+    The message names the contact, its sample and the link it lies inside,
+    and how to accept it anyway (``allow_unreachable=True``; on the command
+    line ``--allow-unreachable``).
+    """
+    bad = unreachable_contacts(obj, grasp)
+    if bad:
+        c, link, index, inside = bad[0]
+        more = f" ({len(bad) - 1} more contact(s) too)" if len(bad) > 1 else ""
+        raise InputError(f"contact {c} (link {link}, index {index}) lies inside link {inside}, where no finger can"
+                         f" reach{more}; pass allow_unreachable=True to accept it", grasp.source,
+                         f"contacts[{c}]")

@@ -1,4 +1,4 @@
-"""Independent contact regions (DESIGN.md §4, paper Algorithm 2).
+"""Independent contact regions (docs/concepts.md §6–7, paper Algorithm 2).
 
 From an FC grasp with quality ``Q_0`` and threshold ``q = fraction · Q_0``:
 
@@ -14,8 +14,9 @@ From an FC grasp with quality ``Q_0`` and threshold ``q = fraction · Q_0``:
     zones (the paper's literal wording; the most conservative; when even the
     contact's own point fails, its region is empty);
 
-* the region of a contact is the run of qualifying points along its closed
-  contour that contains the contact (what Algorithm 2's flood fill finds).
+* the region of a contact is the run of *reachable* qualifying points along
+  its closed contour that contains the contact (what Algorithm 2's flood
+  fill finds), so it never crosses a stretch buried inside another link.
 
 Any grasp with one point from each region is FC with quality ≥ q
 (``verify_icrs`` re-tests that).  Containment: ``paper ⊆ primitive ⊆ cone``.
@@ -42,7 +43,7 @@ from .backends import get_backend
 from .backends.base import Facets
 from .cone_rule import cone_zone_margins_closed_form
 from .errors import IcrError, InputError
-from .grasp import Grasp
+from .grasp import Grasp, check_reachable
 from .model import ArticulatedObject
 from .tolerance import DEFAULT, Tolerances, wrench_scale, zone_slack
 from .wrench import PAPER_BASIS, WrenchBasis, as_basis, contact_set, friction_of, link_primitive_wrenches, primitive_wrenches, wrench_maps
@@ -299,7 +300,8 @@ def _setup(obj, grasp, fraction, rule, backend, basis, mu, tol):
 
 
 def compute_icrs(obj: ArticulatedObject, grasp, fraction: float = 0.5, rule: str = "primitive", backend: str = "hull",
-                 basis: WrenchBasis = PAPER_BASIS, mu: float | None = None, tol: Tolerances = DEFAULT) -> IcrResult:
+                 basis: WrenchBasis = PAPER_BASIS, mu: float | None = None, tol: Tolerances = DEFAULT,
+                 allow_unreachable: bool = False) -> IcrResult:
     """Independent contact regions of an FC ``grasp``.
 
     Parameters
@@ -312,21 +314,33 @@ def compute_icrs(obj: ArticulatedObject, grasp, fraction: float = 0.5, rule: str
     rule : ``"primitive"`` (default), ``"cone"`` or ``"paper"``
     backend : ``"hull"`` or ``"conic"``
     basis, mu, tol : wrench basis, friction override, tolerances
+    allow_unreachable : bool
+        A contact on a sample buried inside another link
+        (docs/concepts.md §8) is an :class:`~icr_opt.errors.InputError`
+        unless this is True; its region then holds the contact and the
+        reachable qualifying samples connected to it.
 
     Returns
     -------
     IcrResult
+        One region per contact: the run of reachable qualifying samples
+        containing the contact.
     """
     t0 = time.perf_counter()
     g, be, basis, mu_used, q0, q, zones, scale = _setup(obj, grasp, fraction, rule, backend, basis, mu, tol)
+    if not allow_unreachable:
+        check_reachable(obj, g)
     t1 = time.perf_counter()
     regions = []
     for c, (link, index) in enumerate(g.pairs()):
         L = obj.links[link]
+        reach = obj.reachable(link).copy()
+        reach[index] = True  # only differs when allow_unreachable accepted a buried contact
 
-        def qualify(js, link=link, c=c, L=L):
+        def qualify(js, link=link, c=c, L=L, reach=reach):
             G = wrench_maps(obj, link, L.points[js], L.normals[js], basis)
-            return qualifying_points(primitive_wrenches(G, mu_used), zones[c], q, scale, rule, be.NAME, G, mu_used, tol)
+            ok = qualifying_points(primitive_wrenches(G, mu_used), zones[c], q, scale, rule, be.NAME, G, mu_used, tol)
+            return ok & reach[js]
 
         idx, first, last = grow_run(qualify, index, L.size)
         regions.append(Region(link, index, idx, first, last, L.size))
@@ -349,7 +363,8 @@ def compute_icrs_naive(obj: ArticulatedObject, grasp, fraction: float = 0.5, rul
     """Reference flood fill, one point at a time (rules ``primitive``/``paper``, hull zones).
 
     Deliberately slow: walks each contour both ways from the contact and
-    tests each point with Python loops.  For tests and benchmarks only.
+    tests each point with Python loops, stopping at unreachable samples like
+    :func:`compute_icrs`.  For tests and benchmarks only.
     """
     if rule not in ("primitive", "paper"):
         raise InputError("the naive reference supports rules 'primitive' and 'paper'", field="rule")
@@ -360,6 +375,7 @@ def compute_icrs_naive(obj: ArticulatedObject, grasp, fraction: float = 0.5, rul
     for c, (link, index) in enumerate(g.pairs()):
         prims = link_primitive_wrenches(obj, link, basis, mu_used)
         m = prims.shape[0]
+        reach = obj.reachable(link)
         if not _point_qualifies_naive(prims[index], zones[c], threshold, rule):
             regions.append(Region(link, index, np.zeros(0, dtype=int), -1, -1, m))
             continue
@@ -367,14 +383,14 @@ def compute_icrs_naive(obj: ArticulatedObject, grasp, fraction: float = 0.5, rul
         first = last = index
         for step in range(1, m):  # walk forward
             j = (index + step) % m
-            if not _point_qualifies_naive(prims[j], zones[c], threshold, rule):
+            if not reach[j] or not _point_qualifies_naive(prims[j], zones[c], threshold, rule):
                 break
             members.add(j)
             last = j
         if len(members) < m:
             for step in range(1, m):  # walk backward
                 j = (index - step) % m
-                if j in members or not _point_qualifies_naive(prims[j], zones[c], threshold, rule):
+                if j in members or not reach[j] or not _point_qualifies_naive(prims[j], zones[c], threshold, rule):
                     break
                 members.add(j)
                 first = j

@@ -7,6 +7,8 @@ Object file::
               | {"polygon": [[x, y], ...], "spacing": s}
               | {"ellipse": {"center": [x, y], "axes": [a, b], "angle": rad}, "samples": m} ]}
 
+``joints`` may be omitted for a rigid (one-link) object: the torque
+reference point is then the link's area centroid (docs/concepts.md §2).
 ``description`` (text) and ``default_contacts`` (contacts per link for the
 grasp search, e.g. ``[2, 1, 0, 2]``) are optional.
 
@@ -49,7 +51,7 @@ __all__ = [
 ]
 
 _OBJECT_KEYS = {"name", "description", "friction", "joints", "links", "default_contacts"}
-_OBJECT_REQUIRED = {"friction", "joints", "links"}
+_OBJECT_REQUIRED = {"friction", "links"}
 _LINK_KINDS = {
     "points": ({"points", "normals"}, {"points", "normals"}),
     "polygon": ({"polygon", "spacing"}, {"polygon", "spacing"}),
@@ -129,11 +131,14 @@ def object_from_dict(data: Any, source: str | None = None, default_name: str = "
     mu = _scalar(data["friction"], source, "friction", "friction")
     if mu <= 0:
         raise InputError(f"friction must be > 0, got {mu:g}", source, "friction")
-    j = _pairs(data["joints"], source, "joints", "joints")
     links_data = data["links"]
     if not isinstance(links_data, list) or not links_data:
         raise InputError("links must be a non-empty list", source, "links")
-    if j.shape[0] != len(links_data) + 1:
+    if "joints" not in data and len(links_data) != 1:
+        raise InputError(f"missing field 'joints' ({len(links_data)} links need {len(links_data) + 1} points; only a"
+                         " rigid, one-link object may omit them)", source)
+    j = _pairs(data["joints"], source, "joints", "joints") if "joints" in data else None
+    if j is not None and j.shape[0] != len(links_data) + 1:
         raise InputError(f"{len(links_data)} links need {len(links_data) + 1} joints (base, joints, free end), got {j.shape[0]}",
                          source, "joints")
     links = []

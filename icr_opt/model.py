@@ -1,4 +1,4 @@
-"""Articulated 2D objects: links, contours, joints and kinematics (DESIGN.md §1).
+"""Articulated 2D objects: links, contours, joints and kinematics (docs/concepts.md §1).
 
 Conventions
 -----------
@@ -14,6 +14,10 @@ Conventions
   of the joint between them (for a serial chain ``anchors = joints[:-1]``).
   The wrench map (:mod:`icr_opt.wrench`) only uses ``parents`` and
   ``anchors``, so branched objects fit without a rewrite.
+* A rigid object (one link) may be built without joints: the torque
+  reference point is then the link's area centroid (:func:`area_centroid`).
+* Reachability (docs/concepts.md §8): :meth:`ArticulatedObject.reachable`
+  is the mask of boundary samples not buried inside another link.
 """
 
 from __future__ import annotations
@@ -33,6 +37,7 @@ __all__ = [
     "link_from_ellipse",
     "serial_object",
     "positive_number",
+    "area_centroid",
 ]
 
 _NORMAL_UNIT_TOL = 1e-6
@@ -76,6 +81,33 @@ def _unit_rows(v: np.ndarray, what: str, field_name: str | None) -> np.ndarray:
 def _signed_area(points: np.ndarray) -> float:
     x, y = points[:, 0], points[:, 1]
     return 0.5 * float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
+
+
+def area_centroid(points) -> np.ndarray:
+    """Centroid of the region enclosed by the closed polygon ``points`` ``(m, 2)``; shape (2,).
+
+    The centroid of the enclosed area (shoelace formula), not the mean of the
+    samples, so it does not depend on how densely the contour is sampled.
+    Coordinates are taken relative to the first point to avoid cancellation.
+    """
+    pts = np.asarray(points, dtype=float)
+    o = pts[0]
+    p = pts - o
+    q = np.roll(p, -1, axis=0)
+    cross = p[:, 0] * q[:, 1] - q[:, 0] * p[:, 1]
+    a = cross.sum()
+    if a == 0.0:
+        raise InputError("the contour encloses no area, so it has no area centroid")
+    return o + ((p + q) * cross[:, None]).sum(axis=0) / (3.0 * a)
+
+
+def _check_simple_polygon(verts: np.ndarray, field_name: str | None) -> None:
+    """InputError when the polygon's edges cross or touch each other (not a simple polygon)."""
+    import shapely
+
+    ring = shapely.LinearRing(verts)
+    if not ring.is_simple:
+        raise InputError("the polygon's edges cross each other (a link must be a simple polygon)", field=field_name)
 
 
 @dataclass(frozen=True, eq=False)
@@ -178,6 +210,7 @@ def link_from_polygon(vertices, spacing: float, field_name: str | None = None) -
     lengths = np.linalg.norm(edges, axis=1)
     if np.any(lengths == 0):
         raise InputError(f"polygon vertex {int(np.flatnonzero(lengths == 0)[0])} repeats the next one", field=vf)
+    _check_simple_polygon(verts, vf)
     left = np.stack([-edges[:, 1], edges[:, 0]], axis=1) / lengths[:, None]
     inward = left if area > 0 else -left
     with np.errstate(over="ignore"):
@@ -293,7 +326,46 @@ class ArticulatedObject:
 
     def with_friction(self, mu: float) -> "ArticulatedObject":
         """The same object with friction coefficient ``mu``."""
-        return ArticulatedObject(self.links, self.joints, mu, self.parents, self.anchors, self.name, self.default_contacts)
+        out = ArticulatedObject(self.links, self.joints, mu, self.parents, self.anchors, self.name, self.default_contacts)
+        if "_burial" in self.__dict__:  # same geometry: reuse the reachability masks
+            object.__setattr__(out, "_burial", self.__dict__["_burial"])
+        return out
+
+    def _burial_table(self) -> tuple:
+        """Per link, an int array ``(m_i,)``: a link the sample is buried in, or -1 (computed once)."""
+        cached = self.__dict__.get("_burial")
+        if cached is None:
+            cached = _burial(self.links)
+            object.__setattr__(self, "_burial", cached)
+        return cached
+
+    def reachable(self, link: int) -> np.ndarray:
+        """Which boundary samples of ``link`` a finger can touch (docs/concepts.md §8).
+
+        Returns
+        -------
+        ndarray of bool, shape (m,)
+            False for a sample that lies inside another link's closed contour,
+            farther than :data:`icr_opt.tolerance.REACH_RTOL` times the
+            object's bounding-box diagonal from it.  Read-only; computed once
+            per object for all links.
+        """
+        return self._burial_table()[self._link_number(link)] < 0
+
+    def buried_in(self, link: int) -> np.ndarray:
+        """For each boundary sample of ``link``, a link it lies inside, or -1 when reachable.
+
+        Returns
+        -------
+        ndarray of int, shape (m,)
+            The lowest-numbered link whose contour buries the sample.
+        """
+        return self._burial_table()[self._link_number(link)]
+
+    def _link_number(self, link) -> int:
+        if isinstance(link, bool) or not isinstance(link, (int, np.integer)) or not 0 <= link < self.n_links:
+            raise InputError(f"link {link!r} does not exist (the object has links 0..{self.n_links - 1})", field="link")
+        return int(link)
 
     def transformed(self, rotation_angle: float = 0.0, translation=(0.0, 0.0), scale: float = 1.0) -> "ArticulatedObject":
         """The object after a similarity ``x -> scale * R(angle) x + translation`` (``scale > 0``)."""
@@ -312,12 +384,60 @@ class ArticulatedObject:
         )
 
 
+def _burial(links) -> tuple:
+    """For every link, the index of a link burying each sample (-1 for reachable ones).
+
+    Vectorized point-in-polygon and point-to-contour distance (shapely), with a
+    bounding-box prefilter; the tolerance is ``REACH_RTOL`` times the bounding-box
+    diagonal of all the links.
+    """
+    import shapely
+
+    from .tolerance import REACH_RTOL
+
+    allpts = np.concatenate([L.points for L in links])
+    tol = REACH_RTOL * float(np.linalg.norm(np.ptp(allpts, axis=0)))
+    polys = [shapely.Polygon(L.points) for L in links]
+    rings = [shapely.LinearRing(L.points) for L in links]
+    shapely.prepare(polys)  # spatial indexes: point-in-polygon and distance tests in O(log m) per point
+    shapely.prepare(rings)
+    lo = [L.points.min(axis=0) for L in links]
+    hi = [L.points.max(axis=0) for L in links]
+    out = []
+    for i, L in enumerate(links):
+        owner = np.full(L.size, -1, dtype=int)
+        for j in range(len(links)):
+            if j == i:
+                continue
+            cand = np.flatnonzero(np.all((L.points >= lo[j]) & (L.points <= hi[j]), axis=1) & (owner < 0))
+            if cand.size == 0:
+                continue
+            pts = L.points[cand]
+            inside = shapely.contains_xy(polys[j], pts[:, 0], pts[:, 1])
+            if not inside.any():
+                continue
+            cand, pts = cand[inside], pts[inside]
+            far = ~shapely.dwithin(rings[j], shapely.points(pts), tol)
+            owner[cand[far]] = j
+        owner.setflags(write=False)
+        out.append(owner)
+    return tuple(out)
+
+
 def serial_object(links: Sequence[Link], joints, friction: float, name: str = "",
                   default_contacts=None) -> ArticulatedObject:
     """A serial chain: link ``i`` hangs from link ``i - 1`` at ``joints[i]``.
 
-    ``joints`` must have ``len(links) + 1`` rows.
+    ``joints`` must have ``len(links) + 1`` rows.  For a rigid object (one
+    link) ``joints=None`` places the torque reference point at the link's
+    area centroid (docs/concepts.md §2).
     """
+    if joints is None:
+        if len(links) != 1:
+            raise InputError(f"{len(links)} links need {len(links) + 1} joints; only a one-link (rigid) object may"
+                             " omit them", field="joints")
+        c = area_centroid(links[0].points)
+        joints = [c, c]
     j = _as_array(joints, (2,), "joints", "joints")
     if j.shape[0] != len(links) + 1:
         raise InputError(f"{len(links)} links need {len(links) + 1} joints, got {j.shape[0]}", field="joints")

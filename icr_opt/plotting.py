@@ -46,12 +46,30 @@ def _extent(obj: ArticulatedObject) -> float:
 
 
 def draw_object(ax, obj: ArticulatedObject, alpha: float = 0.35, labels: bool = True):
-    """Links filled (light grey tones), outlines, joints as open circles, link numbers."""
+    """Links filled (light grey tones), outlines, joints as open circles, link numbers.
+
+    Boundary a finger can reach is drawn solid; boundary buried inside
+    another link (docs/concepts.md §8) dashed light grey.
+
+    Returns
+    -------
+    matplotlib Axes
+        ``ax``.
+    """
+    from matplotlib.collections import LineCollection
+
+    buried_label = True
     for i, link in enumerate(obj.links):
         shade = 0.55 + 0.3 * (i % 2)
         ax.fill(link.points[:, 0], link.points[:, 1], color=(shade, shade, shade), alpha=alpha, zorder=1)
-        closed = np.vstack([link.points, link.points[:1]])
-        ax.plot(closed[:, 0], closed[:, 1], color="0.3", lw=0.8, zorder=2)
+        segs = np.stack([link.points, np.roll(link.points, -1, axis=0)], axis=1)  # (m, 2, 2): sample j to j + 1
+        reach = obj.reachable(i)
+        open_seg = reach & np.roll(reach, -1)
+        ax.add_collection(LineCollection(segs[open_seg], colors="0.3", linewidths=0.8, zorder=2))
+        if not open_seg.all():
+            ax.add_collection(LineCollection(segs[~open_seg], colors="0.6", linewidths=0.8, linestyles=(0, (3, 2)),
+                                             zorder=2, label="unreachable boundary" if buried_label else None))
+            buried_label = False
         if labels:
             c = link.points.mean(axis=0)
             ax.text(c[0], c[1], f"L{i}", ha="center", va="center", fontsize=8, color="0.2", zorder=5)
@@ -65,7 +83,13 @@ def draw_object(ax, obj: ArticulatedObject, alpha: float = 0.35, labels: bool = 
 
 def draw_grasp(ax, obj: ArticulatedObject, grasp: Grasp, mu: float | None = None, cone_length: float | None = None,
                color: str = "black"):
-    """Contacts as dots with their friction cones (edges ``n ± μ t``, drawn into the link)."""
+    """Contacts as dots with their friction cones (edges ``n ± μ t``, drawn into the link).
+
+    Returns
+    -------
+    matplotlib Axes
+        ``ax``.
+    """
     mu = obj.friction if mu is None else mu
     L = 0.08 * _extent(obj) if cone_length is None else cone_length
     for c, (link, index) in enumerate(grasp.pairs()):

@@ -1,4 +1,4 @@
-"""Find a force-closure grasp: the paper's Algorithm 1 (DESIGN.md §5).
+"""Find a force-closure grasp: the paper's Algorithm 1 (docs/concepts.md §4).
 
 Start from a seeded random grasp with ``contacts_per_link[i]`` contacts on
 link ``i``.  While it is not force closure:
@@ -17,7 +17,10 @@ link ``i``.  While it is not force closure:
 When every replacement leads to a visited grasp, the hull is degenerate,
 or the centroid distance has not reached a new low for ``patience`` steps,
 the search restarts from a new random grasp (seeded too).  Everything is
-vectorized over the candidate points.
+vectorized over the candidate points.  Only reachable boundary samples
+(:meth:`~icr_opt.model.ArticulatedObject.reachable`) are ever used: random
+grasps, candidates and improvement moves all skip samples buried inside
+another link.
 
 ``improve > 0`` keeps going after force closure: up to ``improve`` rounds of
 replacing a contact on the nearest facet by the candidate (among the
@@ -37,7 +40,7 @@ from .backends.hull import compute_facets, facet_margins, is_force_closure
 from .errors import InputError, SearchFailed
 from .grasp import Grasp
 from .model import ArticulatedObject
-from .tolerance import DEFAULT, Tolerances
+from .tolerance import DEFAULT, Tolerances, column_scales
 from .wrench import PAPER_BASIS, WrenchBasis, as_basis, friction_of, link_primitive_wrenches
 
 __all__ = ["SearchResult", "default_contacts_per_link", "find_fc_grasp", "MAX_CONTACTS"]
@@ -113,7 +116,7 @@ def _check_counts(obj: ArticulatedObject, counts) -> tuple:
     except TypeError:
         raise InputError("contacts_per_link must be a list of integers", field="contacts_per_link") from None
     if len(counts) != n:
-        raise InputError(f"contacts_per_link has {len(counts)} entries for {n} links", field="contacts_per_link")
+        raise InputError(f"{len(counts)} entries for {n} links", field="contacts_per_link")
     if any(isinstance(c, bool) or not isinstance(c, (int, np.integer)) or c < 0 for c in counts):
         raise InputError(f"contacts_per_link must be non-negative integers, got {list(counts)}", field="contacts_per_link")
     counts = tuple(int(c) for c in counts)
@@ -159,7 +162,7 @@ def find_fc_grasp(obj: ArticulatedObject, contacts_per_link: Sequence[int] | Non
     candidate_side : ``"centroid"`` (default) or ``"origin"``
         Which side of the hyperplane through the origin parallel to a critical
         facet a candidate's mean primitive wrench must lie on: the centroid
-        ``P``'s side (DESIGN.md §5, the paper's wording) or the origin's far
+        ``P``'s side (the paper's wording) or the origin's far
         side (points that push the hull across the origin).  Both reach FC;
         on the built-in examples ``"origin"`` takes somewhat fewer iterations.
     improve : int
@@ -187,14 +190,22 @@ def find_fc_grasp(obj: ArticulatedObject, contacts_per_link: Sequence[int] | Non
         raise InputError(f"candidate_side must be 'centroid' or 'origin', got {candidate_side!r}", field="candidate_side")
     side = -1.0 if candidate_side == "centroid" else 1.0  # candidates have side * (a · w̄) > 0
     rng = np.random.default_rng(seed)
+    reach = [obj.reachable(i) for i in range(obj.n_links)]  # (m_i,) bool
+    for i, c in enumerate(counts):
+        if c and not reach[i].any():
+            raise InputError(f"link {i} has no reachable boundary sample (it lies inside link"
+                             f" {int(obj.buried_in(i)[0])}), so it cannot carry a contact", field="contacts_per_link")
     prims = [link_primitive_wrenches(obj, i, basis, mu) for i in range(obj.n_links)]  # (m_i, 2, d)
+    _check_layout_rank(prims, reach, counts)
     sums = [p.sum(axis=1) for p in prims]  # (m_i, d)
     links = np.repeat(np.arange(obj.n_links), counts)  # link of each contact, shape (k,)
     k = links.size
-    sizes = np.array([obj.links[i].size for i in range(obj.n_links)])
+    pool = [np.flatnonzero(r) for r in reach]  # reachable indices per link
+    n_pool = np.array([p.size for p in pool])
 
     def random_grasp() -> np.ndarray:
-        return rng.integers(0, sizes[links])
+        draw = rng.integers(0, n_pool[links])
+        return np.array([pool[l][r] for l, r in zip(links, draw)], dtype=int)
 
     def key_of(idx: np.ndarray) -> tuple:
         return tuple(sorted(zip(links.tolist(), idx.tolist())))
@@ -239,7 +250,7 @@ def find_fc_grasp(obj: ArticulatedObject, contacts_per_link: Sequence[int] | Non
                     continue
                 l = links[c]
                 mean_w = 0.5 * sums[l]  # (m, d)
-                ok = np.any(side * (mean_w @ crit_normals[touching].T) > 0, axis=1)
+                ok = np.any(side * (mean_w @ crit_normals[touching].T) > 0, axis=1) & reach[l]
                 js = np.flatnonzero(ok)
                 if js.size == 0:
                     continue
@@ -268,7 +279,7 @@ def find_fc_grasp(obj: ArticulatedObject, contacts_per_link: Sequence[int] | Non
     q = q_fc
     rounds = 0
     for _ in range(int(improve)):
-        gained = _improve_once(idx, links, prims, q, improve_candidates, tol)
+        gained = _improve_once(idx, links, prims, q, improve_candidates, tol, reach)
         if gained is None:
             break
         idx, q = gained
@@ -277,7 +288,43 @@ def find_fc_grasp(obj: ArticulatedObject, contacts_per_link: Sequence[int] | Non
     return SearchResult(grasp, initial, q, q_fc, it, restarts, rounds, time.perf_counter() - t0, distances, seed, counts)
 
 
-def _improve_once(idx, links, prims, q, n_cand, tol):
+def _check_layout_rank(prims, reach, counts) -> None:
+    """Refuse a contact layout whose wrenches can never span the wrench space.
+
+    The wrenches of contacts on link ``i`` lie in the span ``V_i`` of all of
+    that link's primitive wrenches (dimension ≤ 3), and ``c_i`` contacts give
+    at most ``2 c_i`` of its directions.  Stacking ``min(2 c_i, dim V_i)``
+    generic directions of each ``V_i`` gives the largest rank any grasp with
+    this layout can reach; below ``d`` no grasp can be force closure.
+    """
+    d = prims[0].shape[2]
+    gen = np.random.default_rng(12345)
+    used = [prims[i][reach[i]].reshape(-1, d) for i, c in enumerate(counts) if c]
+    scales = column_scales(np.concatenate(used))  # rank is invariant under this diagonal map
+    rows = []
+    for i, c in enumerate(counts):
+        if c == 0:
+            continue
+        P = prims[i][reach[i]].reshape(-1, d) / scales
+        u, sv, vt = np.linalg.svd(P, full_matrices=False)
+        r = int(np.sum(sv > 1e-9 * sv[0])) if sv.size and sv[0] > 0 else 0
+        take = min(2 * c, r)
+        if take:
+            rows.append(gen.normal(size=(take, r)) @ vt[:r])
+    if not rows:
+        rank = 0
+    else:
+        M = np.concatenate(rows)
+        M = M / np.linalg.norm(M, axis=1, keepdims=True)
+        sv = np.linalg.svd(M, compute_uv=False)
+        rank = int(np.sum(sv > 1e-9 * sv[0]))
+    if rank < d:
+        raise InputError(f"the contact layout {list(counts)} can never be force closure: their primitive wrenches span"
+                         f" at most {rank} of the {d} dimensions of the wrench space (put contacts on more links)",
+                         field="contacts_per_link")
+
+
+def _improve_once(idx, links, prims, q, n_cand, tol, reach):
     """One improvement round: (new idx, new Q) if some replacement raises Q, else None."""
     W = np.concatenate([prims[l][j] for l, j in zip(links, idx)], axis=0)
     F = compute_facets(W, tol)
@@ -285,8 +332,10 @@ def _improve_once(idx, links, prims, q, n_cand, tol):
     a = F.normals[f]
     best = None
     for c in np.flatnonzero(F.incidence[f, 0::2] | F.incidence[f, 1::2]):
-        push = (prims[links[c]] @ a).max(axis=1)  # (m,) how far beyond the facet each point reaches
+        push = np.where(reach[links[c]], (prims[links[c]] @ a).max(axis=1), -np.inf)  # (m,) reach beyond the facet
         for j in np.argsort(-push)[:n_cand]:
+            if not np.isfinite(push[j]):
+                break
             trial = idx.copy()
             trial[c] = j
             Wt = np.concatenate([prims[l][jj] for l, jj in zip(links, trial)], axis=0)

@@ -24,7 +24,7 @@ Force closure margin
       the object's size and of ``torque_length``), divided by the scale of
       the normalized points;
     * ``conic``: the optimal ``t`` of the LP ``max t  s.t.  Σ λ_i w_i = 0,
-      Σ λ_i = 1, λ_i ≥ t`` (DESIGN.md §3).
+      Σ λ_i = 1, λ_i ≥ t`` (docs/concepts.md §4).
 
     A grasp is force closure when it has full rank and its margin exceeds
     ``margin``.  Grasps whose margin lies in ``[-margin_band, margin_band]``
@@ -44,6 +44,11 @@ Backend agreement
     equal or either margin is within ``±margin_band``, and their ``Q`` differ
     by at most ``BACKEND_Q_RTOL`` times the grasp's :func:`wrench_scale`.
 
+Reachability
+    A boundary sample of one link is unreachable when it lies inside another
+    link's closed contour and farther than ``REACH_RTOL`` times the object's
+    bounding-box diagonal from that contour (docs/concepts.md §8).
+
 Solver
     Clarabel's gap and feasibility tolerances (``solver``); the conic
     backend's answers are trusted to ``SOLVER_SLACK · solver`` (relative).
@@ -55,13 +60,18 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Tolerances", "DEFAULT", "SOLVER_SLACK", "BACKEND_Q_RTOL", "column_scales", "wrench_scale", "zone_slack"]
+__all__ = ["Tolerances", "DEFAULT", "SOLVER_SLACK", "BACKEND_Q_RTOL", "REACH_RTOL", "column_scales", "wrench_scale",
+           "zone_slack"]
 
 #: Answers computed by Clarabel are trusted to ``SOLVER_SLACK * tol.solver`` (relative to the scale).
 SOLVER_SLACK = 100.0
 
 #: Two backends' ``Q`` agree when they differ by at most this times the grasp's wrench scale.
 BACKEND_Q_RTOL = 1e-6
+
+#: A sample inside another link counts as unreachable only when it is farther than
+#: ``REACH_RTOL`` times the object's bounding-box diagonal from that link's contour.
+REACH_RTOL = 1e-6
 
 
 @dataclass(frozen=True)

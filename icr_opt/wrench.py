@@ -1,4 +1,4 @@
-"""Generalized wrenches and primitive wrenches (DESIGN.md §2).
+"""Generalized wrenches and primitive wrenches (docs/concepts.md §2–3).
 
 Wrench layout: ``W = [f_x, f_y, τ_0, …, τ_{n-1}]`` in ``R^d``, ``d = n + 2``.
 

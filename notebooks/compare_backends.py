@@ -311,7 +311,7 @@ print(f"\npaper ≤ primitive ≤ cone in every case: {contained}")
 # and Q the two cost about the same (a millisecond or so); for the `cone` rule
 # the closed form of `hull` is one to two orders of magnitude faster than
 # solving the LPs, which is why it is the `hull` default. The rules order as
-# DESIGN.md says they must, `paper ⊆ primitive ⊆ cone`: `paper` (one primitive
+# docs/concepts.md says they must, `paper ⊆ primitive ⊆ cone`: `paper` (one primitive
 # wrench in the intersection of all of a contact's zones) is usually empty,
 # `cone` (any force of the friction cone may be used to reach each zone) adds a
 # few points at the ends of some `primitive` regions.

@@ -154,7 +154,7 @@ plt.show()
 # %% [markdown]
 # ## Region sizes for q = Q_0 and q = 0.5·Q_0
 #
-# The paper uses q = Q_0. Two rules are compared (DESIGN.md §4):
+# The paper uses q = Q_0. Two rules are compared (docs/concepts.md §6):
 #
 # * `paper`, the paper's literal wording: one primitive wrench of the point
 #   lies in the intersection of *all* the contact's search zones;

@@ -1,6 +1,6 @@
 """Shared fixtures: built-in objects and an independent wrench / quality reference.
 
-The reference functions below re-derive everything from DESIGN.md §2–3 with
+The reference functions below re-derive everything from docs/concepts.md §2–5 with
 plain loops and ``scipy.spatial.ConvexHull``; they do not import the
 library's wrench or backend code, so tests can compare against them.
 """
@@ -19,7 +19,7 @@ def _cross(a, b) -> float:
 
 
 def reference_wrench(joints, link: int, point, force) -> np.ndarray:
-    """Paper-basis wrench of ``force`` at ``point`` on ``link`` of a serial chain (DESIGN.md §2)."""
+    """Paper-basis wrench of ``force`` at ``point`` on ``link`` of a serial chain (docs/concepts.md §2)."""
     joints = np.asarray(joints, dtype=float)
     n = joints.shape[0] - 1
     f = np.asarray(force, dtype=float)
@@ -74,3 +74,27 @@ def ref():
 def examples():
     """Every built-in example object, by name."""
     return {name: icr_opt.load_object(name) for name in icr_opt.builtin_examples()}
+
+
+def reference_buried(obj, link: int, rtol: float = 1e-6) -> np.ndarray:
+    """Samples of ``link`` inside another link's contour and farther than ``rtol · diagonal`` from it.
+
+    Independent of the library's shapely code: matplotlib's point-in-polygon
+    test and a plain point-to-segment distance.
+    """
+    from matplotlib.path import Path
+
+    allpts = np.concatenate([L.points for L in obj.links])
+    tol = rtol * float(np.linalg.norm(allpts.max(axis=0) - allpts.min(axis=0)))
+    P = obj.links[link].points
+    out = np.zeros(P.shape[0], dtype=bool)
+    for j, other in enumerate(obj.links):
+        if j == link:
+            continue
+        inside = Path(other.points).contains_points(P)
+        a, b = other.points, np.roll(other.points, -1, axis=0)
+        ab = b - a
+        t = np.clip(np.einsum("pmk,mk->pm", P[:, None, :] - a[None], ab) / np.einsum("mk,mk->m", ab, ab), 0, 1)
+        dist = np.linalg.norm(P[:, None, :] - (a[None] + t[..., None] * ab[None]), axis=2).min(axis=1)
+        out |= inside & (dist > tol)
+    return out

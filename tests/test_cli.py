@@ -73,10 +73,14 @@ def generated(tmp_path_factory, ref):
         contacts = [(l, links[l][0][j], links[l][1][j]) for l, j in pairs]
         return ref.quality(ref.primitives(joints, contacts, mu))
 
+    # contacts only on samples a finger can reach (not buried in the other link)
+    from conftest import reference_buried
+
+    loaded = icr_opt.io.object_from_dict(obj_data)
+    pool = [np.flatnonzero(~reference_buried(loaded, i)) for i in range(2)]
     fc_pairs = nonfc_pairs = None
     for _ in range(20000):
-        pairs = [(0, int(rng.integers(len(p0)))), (0, int(rng.integers(len(p0)))),
-                 (1, int(rng.integers(len(p1)))), (1, int(rng.integers(len(p1))))]
+        pairs = [(l, int(rng.choice(pool[l]))) for l in (0, 0, 1, 1)]
         q = quality_of(pairs)
         if q > 1e-3 and fc_pairs is None:
             fc_pairs, fc_q = pairs, q
@@ -175,7 +179,7 @@ def _bad_inputs(generated):
         "index out of range": (["certify", obj, bad / "out_of_range.json"], "contacts[0].index"),
         "missing link": (["certify", obj, bad / "no_link.json"], "contacts[0].link"),
         "solve from non-FC grasp": (["solve", obj, "--grasp", generated["nonfc"], "--quiet"], "force closure"),
-        "impossible contacts": (["solve", obj, "--contacts", "3,0", "--quiet"], "contacts_per_link"),
+        "impossible contacts": (["solve", obj, "--contacts", "3,0", "--quiet"], "--contacts:"),
         "unknown builtin": (["solve", "no_such_example", "--quiet"], "no_such_example"),
         "verify without result": (["verify", obj, bad / "absent_result.json"], "absent_result.json"),
         "negative seed": (["solve", obj, "--seed", "-1", "--quiet"], "seed"),

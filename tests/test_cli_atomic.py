@@ -76,7 +76,7 @@ def test_out_into_missing_directory_fails_cleanly(workdir, capsys):
 
 
 def test_failing_search_keeps_previous_result(workdir, capsys):
-    code, _, err = run_main(["solve", "paper_ex2", "--quiet", "--contacts", "0,0,4", "--max-iter", "20",
+    code, _, err = run_main(["solve", "paper_ex2", "--quiet", "--contacts", "1,1,1", "--max-iter", "3",
                              "--out", "result.json", "--plot", "fig.png"], capsys)
     assert code == 2 and "force-closure" in err
     assert_untouched(workdir)
@@ -253,8 +253,9 @@ def _interrupt_and_collect(proc: subprocess.Popen, timeout: float = 30.0) -> tup
 
 
 def test_sigint_during_search_leaves_previous_result(workdir):
-    # all contacts on the last link can never be force closure: the search runs until interrupted
-    proc = _spawn(["solve", "paper_ex2", "--contacts", "0,0,4", "--max-iter", "100000000", "--out", "result.json"],
+    # three contacts (six primitives in R^5, the fewest possible) on links 0 and 2: the search runs for
+    # well over 15 s here (measured), so it is still running when interrupted
+    proc = _spawn(["solve", "paper_ex2", "--contacts", "1,0,2", "--max-iter", "100000000", "--out", "result.json"],
                   workdir)
     _wait_for(proc, "searching")
     time.sleep(0.3)

@@ -335,7 +335,7 @@ def test_enumerate_facets_degenerate_and_guard():
 # --------------------------------------------------------------------------- cone rule margins
 
 def _hull_zones(cs):
-    """Zones of every hull vertex: normals of the facets incident to it (DESIGN.md §4)."""
+    """Zones of every hull vertex: normals of the facets incident to it (docs/concepts.md)."""
     hull = ConvexHull(cs.points)
     eq = distinct_planes(hull.equations)
     zones = []

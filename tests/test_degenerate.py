@@ -166,7 +166,7 @@ def test_search_refuses_or_fails_cleanly_when_a_link_carries_no_contact():
     with pytest.raises(InputError):  # link 1 and 2 have no torque at all
         find_fc_grasp(obj, (4, 0, 0))
     t0 = time.perf_counter()
-    with pytest.raises(SearchFailed):  # all on the last link: structurally rank 3 < 5
+    with pytest.raises(InputError, match="never be force closure"):  # all on the last link: rank 3 < 5, refused up front
         find_fc_grasp(obj, (0, 0, 4), max_iter=300)
     assert time.perf_counter() - t0 < 5.0
 

@@ -1,4 +1,4 @@
-"""The hull backend: facets, force closure and the quality Q (DESIGN.md §3)."""
+"""The hull backend: facets, force closure and the quality Q (docs/concepts.md)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Independent contact regions, paper Algorithm 2 (DESIGN.md §4)."""
+"""Independent contact regions, paper Algorithm 2 (docs/concepts.md)."""
 
 from __future__ import annotations
 
@@ -14,6 +14,7 @@ from icr_opt.backends import hull
 from icr_opt.icr import compute_icrs, compute_icrs_naive, cyclic_run, verify_icrs
 from icr_opt.search import find_fc_grasp
 from icr_opt.wrench import contact_set, link_primitive_wrenches
+from conftest import reference_buried
 
 SEEDS = range(50)
 
@@ -49,7 +50,7 @@ def test_regions_contain_contacts_and_guarantee_holds_on_every_seed(examples, na
 
 
 def test_empty_paper_rule_regions_cannot_be_verified(examples):
-    # The paper's literal rule often rejects the contact itself (DESIGN.md §4); then there is
+    # The paper's literal rule often rejects the contact itself (docs/concepts.md); then there is
     # no grasp to draw and verify_icrs says so instead of inventing one.
     empty_seen = 0
     for seed in range(4):
@@ -116,7 +117,10 @@ def test_vectorized_regions_equal_naive_reference(examples):
 # --- an independent reimplementation of the regions --------------------------------------------------
 
 def _independent_regions(obj, pairs, fraction):
-    """Zones and the ``primitive`` rule from scratch: scipy facets, tolerance-free qualification."""
+    """Zones and the ``primitive`` rule from scratch: scipy facets, tolerance-free qualification.
+
+    Runs stop at samples buried inside another link (matplotlib point-in-polygon, not the library's).
+    """
     pts = contact_set(obj, pairs).points  # (2k, d), contact-major
     h = ConvexHull(pts)
     A, b = h.equations[:, :-1], -h.equations[:, -1]
@@ -132,7 +136,7 @@ def _independent_regions(obj, pairs, fraction):
         for Z in zones:
             per_prim = (prims @ Z.T - q).min(axis=2)  # (m, 2): worst facet of the zone
             margin = np.minimum(margin, per_prim.max(axis=1))
-        ok = margin >= 0
+        ok = (margin >= 0) & ~reference_buried(obj, link)
         run = {index} if ok[index] else set()
         for step in (1, -1):
             j = (index + step) % m

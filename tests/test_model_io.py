@@ -1,4 +1,4 @@
-"""Objects and grasps: link builders, JSON loading and input validation (DESIGN.md §1)."""
+"""Objects and grasps: link builders, JSON loading and input validation (docs/concepts.md)."""
 
 from __future__ import annotations
 

@@ -149,9 +149,10 @@ def test_fc_quality_and_regions_are_invariant_under_contact_reordering(case, dat
         return
     assert a.force_closure == b.force_closure
     assert close(a.quality, b.quality)
+    # random grasps may touch buried samples; reachability is not what is tested here
     if a.force_closure:
-        ra = compute_icrs(case.obj, case.grasp)
-        rb = compute_icrs(case.obj, shuffled)
+        ra = compute_icrs(case.obj, case.grasp, allow_unreachable=True)
+        rb = compute_icrs(case.obj, shuffled, allow_unreachable=True)
         for new_pos, old_pos in enumerate(perm):
             assert ra.regions[old_pos].indices.tolist() == rb.regions[new_pos].indices.tolist()
 
@@ -172,8 +173,8 @@ def test_fc_quality_and_regions_are_invariant_under_contour_start_index(case, da
     assert a.force_closure == b.force_closure
     assert close(a.quality, b.quality)
     if a.force_closure:
-        ra = compute_icrs(obj, case.grasp)
-        rb = compute_icrs(rolled, moved)
+        ra = compute_icrs(obj, case.grasp, allow_unreachable=True)
+        rb = compute_icrs(rolled, moved, allow_unreachable=True)
         for c, (l, _) in enumerate(case.grasp):
             m = obj.links[l].size
             expected = sorted(((ra.regions[c].indices - shifts[l]) % m).tolist())

@@ -1,4 +1,4 @@
-"""The force-closure grasp search, paper Algorithm 1 (DESIGN.md §5)."""
+"""The force-closure grasp search, paper Algorithm 1 (docs/concepts.md)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Generalized wrenches, primitive wrenches and wrench bases (DESIGN.md §2)."""
+"""Generalized wrenches, primitive wrenches and wrench bases (docs/concepts.md)."""
 
 from __future__ import annotations
 

@@ -4,7 +4,7 @@ No Qhull here.  Every question of the ``hull`` backend is posed over the
 friction cones and solved by Clarabel through cvxpy; facets, when they are
 needed, come from a brute-force enumeration in numpy.
 
-Conventions (see DESIGN.md §2–§4 and :mod:`icr_opt.backends.base`)
+Conventions (see docs/concepts.md §2–§6 and :mod:`icr_opt.backends.base`)
 ------------------------------------------------------------------
 * A contact set ``cs`` has force maps ``cs.G`` of shape ``(k, d, 2)``: column 0
   is the wrench of the unit inward normal force, column 1 that of the unit

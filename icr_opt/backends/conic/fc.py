@@ -100,7 +100,7 @@ def force_closure(cs: ContactSet, tol: Tolerances = DEFAULT, F: Facets | None = 
                   cone: str = "polyhedral") -> ForceClosureResult:
     """Force-closure test by the margin LP (polyhedral) or SOCP (circular).
 
-    Solves ``max t  s.t.  Σ λ_i w_i = 0, Σ λ_i = 1, λ_i ≥ t`` (DESIGN.md §3)
+    Solves ``max t  s.t.  Σ λ_i w_i = 0, Σ λ_i = 1, λ_i ≥ t`` (docs/concepts.md §4)
     over the primitive wrenches (each coordinate divided by its largest
     absolute value, :func:`icr_opt.tolerance.column_scales`).  The circular
     model solves ``Σ G_c f_c = 0, Σ f_n = 1, ‖f_t‖ ≤ μ (f_n − 2t)``, which in
