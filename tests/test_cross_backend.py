@@ -152,7 +152,8 @@ def test_cli_certify_conic_json_prints_the_certificate(tmp_path, capsys):
     cs = contact_set(obj, fc.pairs())
     assert conic.check_fc_certificate(cs.points, lam)["residual"] < 1e-7
     assert out["quality"] == pytest.approx(hull.quality(cs).quality, rel=1e-6)
-    assert main(["certify", "paper_ex2", str(tmp_path / "bad.json"), "--backend", "conic", "--json"]) == 0
+    assert main(["certify", "paper_ex2", str(tmp_path / "bad.json"), "--backend", "conic", "--json",
+                 "--allow-unreachable"]) == 0  # (1, 0) lies inside link 2; only FC is tested here
     out = json.loads(capsys.readouterr().out)
     assert out["force_closure"] is False and out["certificate"]["kind"] == "separating_direction"
     u = np.array(out["certificate"]["direction"])

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import re
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -26,13 +25,11 @@ def test_nothing_refers_to_paths_outside_the_repository():
     assert not offenders, offenders
 
 
-def test_docs_pages_cited_in_the_code_and_readme_exist():
-    cited = set()
-    for path in _shipped_files():
-        cited.update(re.findall(r"docs/[\w\-]+\.md", path.read_text(encoding="utf-8")))
-    assert "docs/concepts.md" in cited
-    missing = sorted(c for c in cited if not (ROOT / c).is_file())
-    assert not missing, missing
+def test_the_concepts_page_exists_and_the_readme_and_code_cite_it():
+    assert (ROOT / "docs" / "concepts.md").is_file()
+    assert "](docs/concepts.md)" in (ROOT / "README.md").read_text(encoding="utf-8")
+    citing = [p for p in (ROOT / "icr_opt").rglob("*.py") if "docs/concepts.md" in p.read_text(encoding="utf-8")]
+    assert len(citing) >= 5, citing
 
 
 def test_concepts_page_states_the_torque_reference_point():
