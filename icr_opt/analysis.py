@@ -109,13 +109,13 @@ def analyze_grasp(obj: ArticulatedObject, grasp, backend: str = "hull", basis: W
     obj : ArticulatedObject
     grasp : Grasp or list of (link, index)
     backend : ``"hull"`` (Qhull) or ``"conic"`` (LP/SOCP with Clarabel)
-    basis : wrench coordinates (default: the paper's absolute-angle basis)
+    basis : wrench coordinates (default ``auto``: the paper's absolute-angle basis where defined)
     mu : friction coefficient overriding the object's
     tol : tolerance policy
     """
     g = as_grasp(grasp).resolve(obj)
     be = get_backend(backend)
-    basis = as_basis(basis)
+    basis = as_basis(basis, obj)
     cs = contact_set(obj, g.pairs(), basis, mu)
     F = be.facets(cs, tol) if be.NAME == "hull" else None  # all facets come cheap from Qhull only
     fc = be.force_closure(cs, tol, F)

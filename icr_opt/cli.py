@@ -48,6 +48,7 @@ _fraction = _checked(float, lambda v: 0 < v <= 1, "a number in (0, 1]")
 _count = _checked(int, lambda v: v >= 0, "a non-negative integer")
 _positive_int = _checked(int, lambda v: v >= 1, "a positive integer")
 _positive = _checked(float, lambda v: 0 < v < float("inf"), "a finite number > 0")
+_nonnegative = _checked(float, lambda v: 0 <= v < float("inf"), "a finite number ≥ 0")
 
 
 class _Parser(argparse.ArgumentParser):
@@ -65,10 +66,12 @@ def _add_reach(p: argparse.ArgumentParser) -> None:
 def _add_common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--backend", choices=["hull", "conic"], default="hull",
                    help="hull (Qhull, default) or conic (LP/SOCP, Clarabel)")
-    p.add_argument("--basis", choices=["absolute", "relative"], default="absolute",
-                   help="wrench basis: absolute link angles (the paper's, default) or relative joint angles")
+    p.add_argument("--basis", choices=["auto", "absolute", "relative"], default="auto",
+                   help="wrench basis: absolute link angles (the paper's) or relative joint coordinates; auto"
+                        " (default): absolute where defined (revolute joints, no loops), else relative")
     p.add_argument("--torque-length", type=_positive, default=1.0, metavar="L", help="divide torques by L (default 1)")
-    p.add_argument("--mu", type=_positive, default=None, help="friction coefficient (default: the object file's)")
+    p.add_argument("--mu", type=_nonnegative, default=None,
+                   help="friction coefficient, 0 for frictionless contacts (default: the object file's)")
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -87,7 +90,7 @@ def _parser() -> argparse.ArgumentParser:
     p = sub.add_parser("solve", help="find an FC grasp (Algorithm 1) and its ICRs (Algorithm 2)")
     p.add_argument("object", help="object JSON file or built-in example name")
     p.add_argument("--grasp", help="start from this FC grasp instead of searching")
-    p.add_argument("--contacts", type=_contacts, help="contacts per link, e.g. 2,1,2 (default 2,1,…,1,2)")
+    p.add_argument("--contacts", type=_contacts, help="contacts per link, e.g. 2,1,2 (default: the object file's, else 2 on the root and on leaf links, 1 on the others, one more each when frictionless)")
     p.add_argument("--seed", type=_count, default=0, help="seed of the grasp search (default 0)")
     p.add_argument("--max-iter", type=_positive_int, default=2000, help="cap on search iterations (default 2000)")
     p.add_argument("--improve", type=_count, default=0, metavar="N",
@@ -129,7 +132,7 @@ def _certify(args) -> int:
     if args.json:
         sys.stdout.write(dumps(res.to_dict(obj)))
         return 0
-    print(f"object: {obj.name} ({obj.n_links} links, mu = {args.mu or obj.friction:g}), backend: {res.backend}")
+    print(f"object: {obj.name} ({obj.n_links} links, mu = {obj.friction if args.mu is None else args.mu:g}), backend: {res.backend}")
     for c, contact in enumerate(res.grasp.contacts):
         extra = f" (snapped {contact.snap_distance:.3g} from {_fmt_vec(contact.point)})" if contact.point is not None else ""
         print(f"  contact {c}: link {contact.link}, index {contact.index}{extra}")

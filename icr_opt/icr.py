@@ -282,7 +282,7 @@ def _setup(obj, grasp, fraction, rule, backend, basis, mu, tol):
         raise InputError(f"fraction must be in (0, 1], got {fraction!r}", field="fraction")
     g = as_grasp(grasp).resolve(obj)
     be = get_backend(backend)
-    basis = as_basis(basis)
+    basis = as_basis(basis, obj)
     mu_used = friction_of(obj, mu)
     cs = contact_set(obj, g.pairs(), basis, mu_used)
     F = be.facets(cs, tol)
@@ -512,9 +512,10 @@ def icr_result_from_dict(data, obj: ArticulatedObject, source: str | None = None
         regions.append(Region(link, index, idx, first, last, m))
     basis_d = data.get("basis", {}) or {}
     try:
-        basis = WrenchBasis(basis_d.get("kind", "absolute"), basis_d.get("torque_length", 1.0))
+        basis = as_basis(WrenchBasis(basis_d.get("kind", "auto"), basis_d.get("torque_length", 1.0)), obj)
     except (InputError, AttributeError):
-        raise InputError("basis must be {'kind': 'absolute'|'relative', 'torque_length': L}", source, "basis") from None
+        raise InputError("basis must be {'kind': 'auto'|'absolute'|'relative', 'torque_length': L} and defined for"
+                         " the object", source, "basis") from None
     def number(key, default, low, strict):
         v = data.get(key, default) if default is not None else need(data, key, "")
         ok = not isinstance(v, bool) and isinstance(v, (int, float))
@@ -528,7 +529,7 @@ def icr_result_from_dict(data, obj: ArticulatedObject, source: str | None = None
 
     quality = number("quality", None, 0.0, False)
     threshold = number("quality_threshold", None, 0.0, False)
-    mu = number("friction", obj.friction, 0.0, True)
+    mu = number("friction", obj.friction, 0.0, False)
     fraction = number("fraction", 0.0, 0.0, False)
     rule, backend = data.get("rule", "primitive"), data.get("backend", "hull")
     if rule not in RULES:

@@ -7,10 +7,21 @@ Object file::
               | {"polygon": [[x, y], ...], "spacing": s}
               | {"ellipse": {"center": [x, y], "axes": [a, b], "angle": rad}, "samples": m} ]}
 
-``joints`` may be omitted for a rigid (one-link) object: the torque
-reference point is then the link's area centroid (docs/concepts.md §2).
-``description`` (text) and ``default_contacts`` (contacts per link for the
-grasp search, e.g. ``[2, 1, 0, 2]``) are optional.
+``joints`` ``[Q_0, …, Q_n]`` describes a serial revolute chain.  Instead,
+every link but link 0 may carry its own joint (trees, prismatic joints), and
+``loops`` may close kinematic loops (docs/kinematics.md)::
+
+    {"friction": 0.5, "origin": [x, y],
+     "links": [{...}, {..., "joint": {"type": "revolute", "parent": 0, "at": [x, y]}},
+               {..., "joint": {"type": "prismatic", "parent": 0, "axis": [ax, ay]}}],
+     "loops": [{"links": [a, b], "at": [x, y]}]}
+
+``origin`` (the root's rotation reference) defaults to link 0's area
+centroid; a prismatic joint may give ``at`` (where its axis is drawn).
+Neither ``joints`` nor per-link joints: a rigid object (one link).
+``friction`` ≥ 0 (0: frictionless).  ``description`` (text) and
+``default_contacts`` (contacts per link for the grasp search, e.g.
+``[2, 1, 0, 2]``) are optional.
 
 Grasp file::
 
@@ -35,7 +46,16 @@ import numpy as np
 
 from .errors import InputError
 from .grasp import Contact, Grasp
-from .model import MAX_MAGNITUDE, ArticulatedObject, link_from_ellipse, link_from_points, link_from_polygon, serial_object
+from .model import (
+    MAX_MAGNITUDE,
+    ArticulatedObject,
+    LoopJoint,
+    area_centroid,
+    link_from_ellipse,
+    link_from_points,
+    link_from_polygon,
+    serial_object,
+)
 
 __all__ = [
     "builtin_examples",
@@ -50,13 +70,15 @@ __all__ = [
     "dumps",
 ]
 
-_OBJECT_KEYS = {"name", "description", "friction", "joints", "links", "default_contacts"}
+_OBJECT_KEYS = {"name", "description", "friction", "joints", "links", "default_contacts", "origin", "loops"}
 _OBJECT_REQUIRED = {"friction", "links"}
 _LINK_KINDS = {
-    "points": ({"points", "normals"}, {"points", "normals"}),
-    "polygon": ({"polygon", "spacing"}, {"polygon", "spacing"}),
-    "ellipse": ({"ellipse", "samples"}, {"ellipse"}),
+    "points": ({"points", "normals", "joint"}, {"points", "normals"}),
+    "polygon": ({"polygon", "spacing", "joint"}, {"polygon", "spacing"}),
+    "ellipse": ({"ellipse", "samples", "joint"}, {"ellipse"}),
 }
+_JOINT_KEYS = {"revolute": ({"type", "parent", "at"}, {"type", "parent", "at"}),
+               "prismatic": ({"type", "parent", "axis", "at"}, {"type", "parent", "axis"})}
 _ELLIPSE_KEYS = {"center", "axes", "angle"}
 
 
@@ -129,18 +151,25 @@ def object_from_dict(data: Any, source: str | None = None, default_name: str = "
     if not isinstance(name, str):
         raise InputError("name must be a string", source, "name")
     mu = _scalar(data["friction"], source, "friction", "friction")
-    if mu <= 0:
-        raise InputError(f"friction must be > 0, got {mu:g}", source, "friction")
+    if mu < 0:
+        raise InputError(f"friction must be ≥ 0 (0: frictionless), got {mu:g}", source, "friction")
     links_data = data["links"]
     if not isinstance(links_data, list) or not links_data:
         raise InputError("links must be a non-empty list", source, "links")
-    if "joints" not in data and len(links_data) != 1:
-        raise InputError(f"missing field 'joints' ({len(links_data)} links need {len(links_data) + 1} points; only a"
-                         " rigid, one-link object may omit them)", source)
-    j = _pairs(data["joints"], source, "joints", "joints") if "joints" in data else None
-    if j is not None and j.shape[0] != len(links_data) + 1:
-        raise InputError(f"{len(links_data)} links need {len(links_data) + 1} joints (base, joints, free end), got {j.shape[0]}",
-                         source, "joints")
+    per_link = [i for i, ld in enumerate(links_data) if isinstance(ld, dict) and "joint" in ld]
+    j = None
+    if "joints" in data:
+        if per_link:
+            raise InputError(f"give either the joints list or a joint per link, not both (links[{per_link[0]}] has a"
+                             " joint)", source, "joints")
+        if "origin" in data or "loops" in data:
+            raise InputError(f"a joints list fixes the origin (joints[0]) and has no loops; drop"
+                             f" {'origin' if 'origin' in data else 'loops'} or describe the joints per link",
+                             source, "origin" if "origin" in data else "loops")
+        j = _pairs(data["joints"], source, "joints", "joints")
+        if j.shape[0] != len(links_data) + 1:
+            raise InputError(f"{len(links_data)} links need {len(links_data) + 1} joints (base, joints, free end),"
+                             f" got {j.shape[0]}", source, "joints")
     links = []
     for i, ld in enumerate(links_data):
         where = f"links[{i}]"
@@ -179,9 +208,77 @@ def object_from_dict(data: Any, source: str | None = None, default_name: str = "
     if dc is not None and not (isinstance(dc, list) and all(isinstance(c, int) and not isinstance(c, bool) for c in dc)):
         raise InputError("default_contacts must be a list of integers", source, "default_contacts")
     try:
-        return serial_object(links, j, mu, name, dc)
+        if j is not None:
+            return serial_object(links, j, mu, name, dc)
+        return _tree_from_dict(data, links, mu, name, dc, source)
     except InputError as exc:
         raise _relabel(exc, source) from None
+
+
+def _tree_from_dict(data: dict, links: list, mu: float, name: str, dc, source: str | None) -> ArticulatedObject:
+    """An object described joint by joint (``links[i].joint``, ``origin``, ``loops``)."""
+    n = len(links)
+    parents, types = [-1], ["root"]
+    anchors, axes = np.zeros((n, 2)), np.zeros((n, 2))
+    for i, ld in enumerate(data["links"]):
+        where = f"links[{i}].joint"
+        if i == 0:
+            if "joint" in ld:
+                raise InputError("link 0 is the root and has no joint; its pose is the object's", source, where)
+            continue
+        if "joint" not in ld:
+            raise InputError("missing field 'joint' (every link but link 0 hangs from a parent; or give a joints list"
+                             " for a serial chain)", source, f"links[{i}]")
+        jd = ld["joint"]
+        if not isinstance(jd, dict):
+            raise InputError(f"must be a JSON object, got {type(jd).__name__}", source, where)
+        kind = jd.get("type")
+        if not isinstance(kind, str) or kind not in _JOINT_KEYS:
+            raise InputError(f"joint type must be 'revolute' or 'prismatic', got {json.dumps(kind)[:40]}", source,
+                             f"{where}.type")
+        _check_keys(jd, *_JOINT_KEYS[kind], source, where)
+        parent = jd["parent"]
+        if isinstance(parent, bool) or not isinstance(parent, int) or not 0 <= parent < i:
+            raise InputError(f"parent must be an earlier link (0..{i - 1}), got {json.dumps(parent)[:40]}", source,
+                             f"{where}.parent")
+        parents.append(parent)
+        types.append(kind)
+        if "at" in jd:
+            anchors[i] = _pair(jd["at"], source, f"{where}.at", "at")
+        else:
+            anchors[i] = area_centroid(links[i].points)
+        if kind == "prismatic":
+            axis = np.array(_pair(jd["axis"], source, f"{where}.axis", "axis"))
+            if not np.max(np.abs(axis)) > 0:
+                raise InputError("axis must be a non-zero direction [x, y]", source, f"{where}.axis")
+            axes[i] = axis
+    if "origin" in data:
+        origin = _pair(data["origin"], source, "origin", "origin")
+    else:
+        origin = area_centroid(links[0].points)
+    loops_data = data.get("loops", [])
+    if not isinstance(loops_data, list):
+        raise InputError("loops must be a list of {\"links\": [a, b], \"at\": [x, y]}", source, "loops")
+    loops = []
+    for i, lp in enumerate(loops_data):
+        where = f"loops[{i}]"
+        _check_keys(lp, {"links", "at"}, {"links", "at"}, source, where)
+        pair = lp["links"]
+        if (not isinstance(pair, list) or len(pair) != 2
+                or any(isinstance(v, bool) or not isinstance(v, int) for v in pair)):
+            raise InputError(f"links must be a pair of link numbers [a, b], got {json.dumps(pair)[:40]}", source,
+                             f"{where}.links")
+        bad = [v for v in pair if not 0 <= v < n]
+        if bad:
+            raise InputError(f"link {bad[0]} does not exist (the object has links 0..{n - 1})", source, f"{where}.links")
+        if pair[0] == pair[1]:
+            raise InputError(f"a loop joint links two different links, got link {pair[0]} twice", source,
+                             f"{where}.links")
+        loops.append(LoopJoint(pair[0], pair[1], tuple(_pair(lp["at"], source, f"{where}.at", "at"))))
+    if n == 1 and not loops:  # a rigid object: the one-link chain about its origin
+        return serial_object(links, [origin, origin], mu, name, dc)
+    return ArticulatedObject(tuple(links), None, mu, np.array(parents), anchors, name, dc, tuple(types), axes,
+                             origin, tuple(loops))
 
 
 def builtin_examples() -> dict[str, str]:

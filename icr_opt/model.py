@@ -10,18 +10,24 @@ Conventions
   ``m ≥ 3`` and ``normals`` ``(m, 2)``, unit vectors pointing **into** the
   link.  Index ``j`` is followed by ``(j + 1) % m``.
 * The kinematic description is a tree: ``parents[i]`` is the link that link
-  ``i`` hangs from (``-1`` for the base link) and ``anchors[i]`` the position
-  of the joint between them (for a serial chain ``anchors = joints[:-1]``).
-  The wrench map (:mod:`icr_opt.wrench`) only uses ``parents`` and
-  ``anchors``, so branched objects fit without a rewrite.
+  ``i`` hangs from (``-1`` for the root, link 0, always; every other parent
+  is an earlier link), ``joint_types[i]`` says whether that joint is
+  revolute (about ``anchors[i]``) or prismatic (along the unit ``axes[i]``),
+  and ``origin`` is the point about which the root's angle is measured.  For
+  a serial chain given by ``joints``: ``origin = joints[0]`` and
+  ``anchors = joints[:-1]``.  ``loops`` are extra revolute joints between
+  two links that close kinematic loops.  The wrench map
+  (:mod:`icr_opt.wrench`, model in docs/kinematics.md) uses only these.
+* ``friction`` may be 0: frictionless contacts.
 * A rigid object (one link) may be built without joints: the torque
-  reference point is then the link's area centroid (:func:`area_centroid`).
+  reference point (``origin``) is then the link's area centroid.
 * Reachability (docs/concepts.md §8): :meth:`ArticulatedObject.reachable`
   is the mask of boundary samples not buried inside another link.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 from typing import Sequence
 
@@ -36,8 +42,12 @@ __all__ = [
     "link_from_polygon",
     "link_from_ellipse",
     "serial_object",
+    "tree_object",
     "positive_number",
+    "nonnegative_friction",
     "area_centroid",
+    "LoopJoint",
+    "JOINT_TYPES",
 ]
 
 _NORMAL_UNIT_TOL = 1e-6
@@ -264,48 +274,154 @@ def link_from_ellipse(center, axes, angle: float = 0.0, samples: int = 100, fiel
     return Link(pts, nrm)
 
 
+#: Joint kinds of non-root links.
+JOINT_TYPES = ("revolute", "prismatic")
+
+
+@dataclass(frozen=True)
+class LoopJoint:
+    """A revolute joint closing a kinematic loop: links ``a`` and ``b`` are pinned together at ``at``.
+
+    Attributes
+    ----------
+    a, b : int
+        The two links (distinct).
+    at : tuple of float
+        The joint's position ``(x, y)``.
+    """
+
+    a: int
+    b: int
+    at: tuple
+
+
+def nonnegative_friction(value, name: str = "friction") -> float:
+    """``value`` as a float if it is a finite real number ≥ 0 (0: frictionless), else an InputError."""
+    if (isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer))
+            or not np.isfinite(value) or value < 0):
+        raise InputError(f"{name} must be a finite number ≥ 0, got {value!r}", field=name)
+    return float(value)
+
+
 @dataclass(frozen=True, eq=False)
 class ArticulatedObject:
-    """A planar articulated object.
+    """A planar articulated object: a kinematic tree of links, optionally closed by loop joints.
+
+    Generalized coordinates (docs/kinematics.md): the root link's pose
+    ``(x, y, θ)`` with θ about ``origin``, then one coordinate per non-root
+    link ``i``: the relative angle of its revolute joint at ``anchors[i]``,
+    or its displacement along the unit ``axes[i]`` (prismatic).
 
     Attributes
     ----------
     links : tuple of Link, length n
-    joints : ndarray, shape (n + 1, 2)
-        ``Q_0 .. Q_n`` (see module docstring).
+    joints : ndarray, shape (n + 1, 2), or None
+        ``Q_0 .. Q_n`` of a serial revolute chain given that way (see the
+        module docstring); None for objects described joint by joint.
     friction : float
-        Coulomb friction coefficient μ > 0, shared by all contacts.
+        Coulomb friction coefficient μ ≥ 0 shared by all contacts (0:
+        frictionless, one primitive wrench per contact).
     parents : ndarray of int, shape (n,)
-        ``parents[i]`` is the link link ``i`` hangs from, ``-1`` for the base.
+        ``parents[i]`` is the link link ``i`` hangs from (an earlier link),
+        ``-1`` for link 0, the root.
     anchors : ndarray, shape (n, 2)
-        Position of the joint between link ``i`` and its parent (for the
-        base link, the point about which it rotates).
+        ``anchors[0]`` is ``origin``; for a revolute link the joint's
+        position; for a prismatic link where its axis is drawn (default the
+        link's area centroid; it does not enter the wrenches).
     name : str
     default_contacts : tuple of int, optional
         Contacts per link the grasp search uses when none are given.
+    joint_types : tuple of str, length n
+        ``"root"`` for link 0, ``"revolute"`` or ``"prismatic"`` for the others.
+    axes : ndarray, shape (n, 2)
+        Unit axis of each prismatic link (rows of other links are 0).
+    origin : ndarray, shape (2,)
+        Reference point of the root's rotation: ``joints[0]`` for a chain
+        given by ``joints``, else link 0's area centroid unless given.
+    loops : tuple of LoopJoint
+        Revolute joints that close kinematic loops.
     """
 
     links: tuple
-    joints: np.ndarray
+    joints: np.ndarray | None
     friction: float
     parents: np.ndarray = field(default=None)
     anchors: np.ndarray = field(default=None)
     name: str = ""
     default_contacts: tuple | None = None
+    joint_types: tuple | None = None
+    axes: np.ndarray | None = None
+    origin: np.ndarray | None = None
+    loops: tuple = ()
 
     def __post_init__(self) -> None:
         n = len(self.links)
         if n < 1:
             raise InputError("an object needs at least one link", field="links")
+        if self.joints is not None:
+            j = _as_array(self.joints, (2,), "joints", "joints")
+            if j.shape[0] != n + 1:
+                raise InputError(f"{n} links need {n + 1} joints, got {j.shape[0]}", field="joints")
+            object.__setattr__(self, "joints", j)
         if self.parents is None:
             object.__setattr__(self, "parents", np.arange(n) - 1)
-        if self.anchors is None:
-            object.__setattr__(self, "anchors", np.asarray(self.joints, dtype=float)[:n])
         parents = np.asarray(self.parents, dtype=int)
         if parents.shape != (n,) or parents[0] != -1 or np.any(parents[1:] < 0) or np.any(parents[1:] >= np.arange(1, n)):
             raise InputError("parents must list, for each link, an earlier link (-1 for link 0)", field="parents")
         object.__setattr__(self, "parents", parents)
-        object.__setattr__(self, "friction", positive_number(self.friction, "friction"))
+        types = ("root",) + ("revolute",) * (n - 1) if self.joint_types is None else tuple(self.joint_types)
+        if len(types) != n or types[0] != "root" or any(t not in JOINT_TYPES for t in types[1:]):
+            raise InputError(f"joint_types must be 'root' then one of {', '.join(JOINT_TYPES)} per link",
+                             field="joint_types")
+        object.__setattr__(self, "joint_types", types)
+        prismatic = np.array([t == "prismatic" for t in types])
+        axes = np.zeros((n, 2)) if self.axes is None else _as_array(self.axes, (2,), "axes", "axes")
+        if axes.shape[0] != n:
+            raise InputError(f"axes must have {n} rows, got {axes.shape[0]}", field="axes")
+        axes = axes.copy()
+        axes[~prismatic] = 0.0
+        if prismatic.any():
+            axes[prismatic] = _unit_rows(axes[prismatic], "prismatic axis", "axes")
+        object.__setattr__(self, "axes", axes)
+        if self.anchors is None:
+            if self.joints is not None:
+                anchors = self.joints[:n].copy()
+            elif n == 1:
+                anchors = np.zeros((1, 2))
+            else:
+                raise InputError("links 1.. need joint positions (anchors or joints)", field="anchors")
+        else:
+            anchors = _as_array(self.anchors, (2,), "anchors", "anchors").copy()
+            if anchors.shape[0] != n:
+                raise InputError(f"anchors must have {n} rows, got {anchors.shape[0]}", field="anchors")
+        if self.origin is not None:
+            origin = _as_array([self.origin], (2,), "origin", "origin")[0]
+        elif self.joints is not None:
+            origin = self.joints[0].copy()
+        elif self.anchors is not None:
+            origin = anchors[0].copy()
+        else:
+            origin = area_centroid(self.links[0].points)
+        anchors[0] = origin
+        object.__setattr__(self, "origin", origin)
+        object.__setattr__(self, "anchors", anchors)
+        loops = []
+        for i, lp in enumerate(self.loops):
+            if not isinstance(lp, LoopJoint):
+                try:
+                    lp = LoopJoint(*lp)
+                except TypeError:
+                    raise InputError(f"a loop joint is (a, b, at), got {lp!r}", field=f"loops[{i}]") from None
+            a, b = lp.a, lp.b
+            if any(isinstance(v, bool) or not isinstance(v, (int, np.integer)) or not 0 <= v < n for v in (a, b)):
+                raise InputError(f"loop links must be links of the object (0..{n - 1}), got {[a, b]!r}",
+                                 field=f"loops[{i}].links")
+            if a == b:
+                raise InputError(f"a loop joint links two different links, got link {a} twice", field=f"loops[{i}].links")
+            at = _as_array([lp.at], (2,), "loop joint position", f"loops[{i}].at")[0]
+            loops.append(LoopJoint(int(a), int(b), (float(at[0]), float(at[1]))))
+        object.__setattr__(self, "loops", tuple(loops))
+        object.__setattr__(self, "friction", nonnegative_friction(self.friction, "friction"))
         dc = self.default_contacts
         if dc is not None:
             if (not isinstance(dc, (list, tuple)) or len(dc) != n or sum(1 for c in dc if isinstance(c, bool)
@@ -313,6 +429,7 @@ class ArticulatedObject:
                 raise InputError(f"default_contacts must list {n} integers in 0..1000, not all 0, got {dc!r}",
                                  field="default_contacts")
             object.__setattr__(self, "default_contacts", tuple(int(c) for c in dc))
+        object.__setattr__(self, "_cache", {})  # derived data (loop null spaces), filled on first use
 
     @property
     def n_links(self) -> int:
@@ -320,15 +437,33 @@ class ArticulatedObject:
         return len(self.links)
 
     @property
-    def dim(self) -> int:
-        """Dimension ``n + 2`` of the generalized wrench space."""
+    def n_coordinates(self) -> int:
+        """Generalized coordinates before loop constraints: ``n + 2``."""
         return len(self.links) + 2
 
+    @property
+    def dim(self) -> int:
+        """Dimension of the generalized wrench space: ``n + 2`` minus the rank of the loop constraints."""
+        if not self.loops:
+            return len(self.links) + 2
+        from .wrench import loop_null_space  # local import: the wrench module builds on this one
+
+        return int(loop_null_space(self).shape[1])
+
+    @property
+    def is_serial_revolute(self) -> bool:
+        """True for a loop-free object whose joints are all revolute (trees included)."""
+        return not self.loops and all(t != "prismatic" for t in self.joint_types)
+
+    def _replace(self, **changes) -> "ArticulatedObject":
+        return dataclasses.replace(self, **changes)
+
     def with_friction(self, mu: float) -> "ArticulatedObject":
-        """The same object with friction coefficient ``mu``."""
-        out = ArticulatedObject(self.links, self.joints, mu, self.parents, self.anchors, self.name, self.default_contacts)
+        """The same object with friction coefficient ``mu`` (≥ 0)."""
+        out = self._replace(friction=mu)
         if "_burial" in self.__dict__:  # same geometry: reuse the reachability masks
             object.__setattr__(out, "_burial", self.__dict__["_burial"])
+        out._cache.update(self._cache)  # and the loop null spaces
         return out
 
     def _burial_table(self) -> tuple:
@@ -373,14 +508,17 @@ class ArticulatedObject:
         c, s = np.cos(rotation_angle), np.sin(rotation_angle)
         rot = np.array([[c, -s], [s, c]])
         t = np.asarray(translation, dtype=float)
-        return ArticulatedObject(
-            tuple(l.transformed(rot, t, scale) for l in self.links),
-            scale * self.joints @ rot.T + t,
-            self.friction,
-            self.parents,
-            scale * self.anchors @ rot.T + t,
-            self.name,
-            self.default_contacts,
+
+        def move(p):
+            return scale * np.asarray(p, dtype=float) @ rot.T + t
+
+        return self._replace(
+            links=tuple(l.transformed(rot, t, scale) for l in self.links),
+            joints=None if self.joints is None else move(self.joints),
+            anchors=move(self.anchors),
+            axes=self.axes @ rot.T,
+            origin=move(self.origin),
+            loops=tuple(LoopJoint(lp.a, lp.b, tuple(move(lp.at))) for lp in self.loops),
         )
 
 
@@ -442,3 +580,28 @@ def serial_object(links: Sequence[Link], joints, friction: float, name: str = ""
     if j.shape[0] != len(links) + 1:
         raise InputError(f"{len(links)} links need {len(links) + 1} joints, got {j.shape[0]}", field="joints")
     return ArticulatedObject(tuple(links), j, friction, None, None, name, default_contacts)
+
+
+def tree_object(links: Sequence[Link], friction: float, parents, joint_types=None, anchors=None, axes=None,
+                origin=None, loops=(), name: str = "", default_contacts=None) -> ArticulatedObject:
+    """A kinematic tree (optionally closed by ``loops``) described joint by joint.
+
+    ``parents[i]`` is an earlier link (``-1`` for link 0); ``joint_types[i]``
+    (``"revolute"`` or ``"prismatic"``, ignored for link 0) defaults to
+    revolute; ``anchors[i]`` is a revolute joint's position (row 0 is
+    ignored); ``axes[i]`` a prismatic joint's axis; ``origin`` defaults to
+    link 0's area centroid; ``loops`` lists ``(a, b, (x, y))``.
+    """
+    n = len(links)
+    types = None if joint_types is None else ("root",) + tuple(joint_types)[1:]
+    if anchors is None:
+        anchors = np.zeros((n, 2))
+    anchors = _as_array(anchors, (2,), "anchors", "anchors").copy()
+    if anchors.shape[0] == n and types is not None:
+        for i in range(1, n):
+            if types[i] == "prismatic" and not np.any(anchors[i]):
+                anchors[i] = area_centroid(links[i].points)
+    if origin is None:
+        origin = area_centroid(links[0].points)
+    return ArticulatedObject(tuple(links), None, friction, parents, anchors, name, default_contacts, types, axes,
+                             origin, tuple(loops))

@@ -17,7 +17,7 @@ from .grasp import Grasp
 from .io import atomic_path
 from .model import ArticulatedObject
 
-__all__ = ["draw_object", "draw_grasp", "draw_regions", "figure_solution", "save_figure", "region_path",
+__all__ = ["draw_object", "draw_joints", "draw_grasp", "draw_regions", "figure_solution", "save_figure", "region_path",
            "supported_formats", "figure_format"]
 
 _COLORS = ["tab:red", "tab:blue", "tab:green", "tab:orange", "tab:purple", "tab:brown", "tab:pink", "tab:olive",
@@ -41,12 +41,33 @@ def _has_display() -> bool:
 
 
 def _extent(obj: ArticulatedObject) -> float:
-    pts = np.concatenate([l.points for l in obj.links] + [obj.joints])
+    pts = np.concatenate([l.points for l in obj.links] + [obj.anchors])
     return float(np.max(np.ptp(pts, axis=0))) or 1.0
 
 
+def draw_joints(ax, obj: ArticulatedObject):
+    """Joint markers by type: revolute joints as open circles, prismatic joints as a double arrow along
+    the axis, loop joints as open diamonds, and the origin (the root's rotation reference) as a cross."""
+    rev = [i for i, t in enumerate(obj.joint_types) if t == "revolute"]
+    if rev:
+        A = obj.anchors[rev]
+        ax.plot(A[:, 0], A[:, 1], "o", ms=6, mfc="white", mec="black", zorder=6, label="revolute joints")
+    L = 0.06 * _extent(obj)
+    for n, i in enumerate(i for i, t in enumerate(obj.joint_types) if t == "prismatic"):
+        a, u = obj.anchors[i], obj.axes[i]
+        ax.annotate("", xy=a + L * u, xytext=a - L * u, zorder=6,
+                    arrowprops={"arrowstyle": "<|-|>", "color": "black", "lw": 1.2, "shrinkA": 0, "shrinkB": 0})
+        ax.plot([], [], marker=r"$\leftrightarrow$", ls="", color="black", ms=9,
+                label="prismatic joints" if n == 0 else None)
+    if obj.loops:
+        C = np.array([lp.at for lp in obj.loops])
+        ax.plot(C[:, 0], C[:, 1], "D", ms=6, mfc="white", mec="tab:red", mew=1.5, zorder=6, label="loop joints")
+    ax.plot(obj.origin[0], obj.origin[1], "+", ms=7, color="black", zorder=6, label="origin")
+    return ax
+
+
 def draw_object(ax, obj: ArticulatedObject, alpha: float = 0.35, labels: bool = True):
-    """Links filled (light grey tones), outlines, joints as open circles, link numbers.
+    """Links filled (light grey tones), outlines, link numbers and joint markers (:func:`draw_joints`).
 
     Boundary a finger can reach is drawn solid; boundary buried inside
     another link (docs/concepts.md §8) dashed light grey.
@@ -73,8 +94,7 @@ def draw_object(ax, obj: ArticulatedObject, alpha: float = 0.35, labels: bool = 
         if labels:
             c = link.points.mean(axis=0)
             ax.text(c[0], c[1], f"L{i}", ha="center", va="center", fontsize=8, color="0.2", zorder=5)
-    J = obj.joints
-    ax.plot(J[:-1, 0], J[:-1, 1], "o", ms=6, mfc="white", mec="black", zorder=6, label="joints")
+    draw_joints(ax, obj)
     ax.set_aspect("equal")
     ax.set_xticks([])
     ax.set_yticks([])

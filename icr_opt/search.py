@@ -41,7 +41,14 @@ from .errors import InputError, SearchFailed
 from .grasp import Grasp
 from .model import ArticulatedObject
 from .tolerance import DEFAULT, Tolerances, column_scales
-from .wrench import PAPER_BASIS, WrenchBasis, as_basis, friction_of, link_primitive_wrenches
+from .wrench import (
+    PAPER_BASIS,
+    WrenchBasis,
+    as_basis,
+    distinct_primitives,
+    friction_of,
+    link_primitive_wrenches,
+)
 
 __all__ = ["SearchResult", "default_contacts_per_link", "find_fc_grasp", "MAX_CONTACTS"]
 
@@ -101,15 +108,31 @@ class SearchResult:
         }
 
 
-def default_contacts_per_link(obj: ArticulatedObject) -> tuple:
-    """The object's ``default_contacts``, else ``[2, 1, …, 1, 2]`` (``[3]`` for one link)."""
+def default_contacts_per_link(obj: ArticulatedObject, mu: float | None = None) -> tuple:
+    """The object's ``default_contacts``, else a count per link from the kinematic tree.
+
+    With friction: 2 on the root and on every leaf link, 1 on the others
+    (``[2, 1, …, 1, 2]`` for a chain, ``[3]`` for one link).  Frictionless
+    (``mu``, else the object's friction, is 0): one more on every link
+    (``[4]`` for one link), since each contact then gives one primitive and
+    force closure in ``R^d`` needs at least ``d + 1``.
+    """
     if obj.default_contacts is not None:
         return tuple(obj.default_contacts)
     n = obj.n_links
-    return (3,) if n == 1 else tuple([2] + [1] * (n - 2) + [2])
+    mu = obj.friction if mu is None else mu
+    if n == 1:
+        counts = [3]
+    else:
+        has_child = np.zeros(n, dtype=bool)
+        has_child[obj.parents[1:]] = True
+        counts = [2 if (i == 0 or not has_child[i]) else 1 for i in range(n)]
+    if mu == 0:
+        counts = [c + 1 for c in counts]
+    return tuple(counts)
 
 
-def _check_counts(obj: ArticulatedObject, counts) -> tuple:
+def _check_counts(obj: ArticulatedObject, counts, mu: float) -> tuple:
     n = obj.n_links
     try:
         counts = tuple(counts)
@@ -124,17 +147,21 @@ def _check_counts(obj: ArticulatedObject, counts) -> tuple:
     if k > MAX_CONTACTS:
         raise InputError(f"{k} contacts in all; the search handles at most {MAX_CONTACTS}", field="contacts_per_link")
     d = obj.dim
-    if 2 * k < d + 1:
-        raise InputError(f"{k} contacts give {2 * k} primitive wrenches; force closure in R^{d} needs at least {d + 1}"
-                         f" (at least {(d + 2) // 2} contacts)", field="contacts_per_link")
-    # A link whose subtree holds no contact has a torque coordinate that is always 0.
-    below = np.array(counts)
-    for i in range(n - 1, 0, -1):
-        below[obj.parents[i]] += below[i]
-    empty = np.flatnonzero(below == 0)
-    if empty.size:
-        raise InputError(f"no contact on link {int(empty[0])} or any link it carries: its torque is always 0, so no grasp"
-                         " can be force closure", field="contacts_per_link")
+    n_prim = distinct_primitives(k, mu)
+    if n_prim < d + 1:
+        per = 1 if mu == 0 else 2
+        need = -(-(d + 1) // per)
+        raise InputError(f"{k} contacts give {n_prim} {'frictionless ' if mu == 0 else ''}primitive wrenches; force"
+                         f" closure in R^{d} needs at least {d + 1} (at least {need} contacts)", field="contacts_per_link")
+    if not obj.loops:  # (with loops, _check_layout_rank decides)
+        # A link whose subtree holds no contact has a joint coordinate that is always 0.
+        below = np.array(counts)
+        for i in range(n - 1, 0, -1):
+            below[obj.parents[i]] += below[i]
+        empty = np.flatnonzero(below == 0)
+        if empty.size:
+            raise InputError(f"no contact on link {int(empty[0])} or any link it carries: its joint coordinate is always"
+                             " 0, so no grasp can be force closure", field="contacts_per_link")
     return counts
 
 
@@ -177,15 +204,16 @@ def find_fc_grasp(obj: ArticulatedObject, contacts_per_link: Sequence[int] | Non
     SearchResult
     """
     t0 = time.perf_counter()
-    counts = _check_counts(obj, default_contacts_per_link(obj) if contacts_per_link is None else contacts_per_link)
+    basis = as_basis(basis, obj)
+    mu = friction_of(obj, mu)
+    counts = _check_counts(obj, default_contacts_per_link(obj, mu) if contacts_per_link is None else contacts_per_link,
+                           mu)
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise InputError(f"seed must be a non-negative integer, got {seed!r}", field="seed")
     for name, v, low in (("max_iter", max_iter, 1), ("patience", patience, 1), ("improve", improve, 0),
                          ("improve_candidates", improve_candidates, 1)):
         if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < low:
             raise InputError(f"{name} must be an integer ≥ {low}, got {v!r}", field=name)
-    basis = as_basis(basis)
-    mu = friction_of(obj, mu)
     if candidate_side not in ("centroid", "origin"):
         raise InputError(f"candidate_side must be 'centroid' or 'origin', got {candidate_side!r}", field="candidate_side")
     side = -1.0 if candidate_side == "centroid" else 1.0  # candidates have side * (a · w̄) > 0
@@ -196,7 +224,7 @@ def find_fc_grasp(obj: ArticulatedObject, contacts_per_link: Sequence[int] | Non
             raise InputError(f"link {i} has no reachable boundary sample (it lies inside link"
                              f" {int(obj.buried_in(i)[0])}), so it cannot carry a contact", field="contacts_per_link")
     prims = [link_primitive_wrenches(obj, i, basis, mu) for i in range(obj.n_links)]  # (m_i, 2, d)
-    _check_layout_rank(prims, reach, counts)
+    _check_layout_rank(prims, reach, counts, mu)
     sums = [p.sum(axis=1) for p in prims]  # (m_i, d)
     links = np.repeat(np.arange(obj.n_links), counts)  # link of each contact, shape (k,)
     k = links.size
@@ -288,12 +316,12 @@ def find_fc_grasp(obj: ArticulatedObject, contacts_per_link: Sequence[int] | Non
     return SearchResult(grasp, initial, q, q_fc, it, restarts, rounds, time.perf_counter() - t0, distances, seed, counts)
 
 
-def _check_layout_rank(prims, reach, counts) -> None:
+def _check_layout_rank(prims, reach, counts, mu: float) -> None:
     """Refuse a contact layout whose wrenches can never span the wrench space.
 
     The wrenches of contacts on link ``i`` lie in the span ``V_i`` of all of
     that link's primitive wrenches (dimension ≤ 3), and ``c_i`` contacts give
-    at most ``2 c_i`` of its directions.  Stacking ``min(2 c_i, dim V_i)``
+    at most ``2 c_i`` of its directions (``c_i`` when frictionless).  Stacking ``min(2 c_i, dim V_i)``
     generic directions of each ``V_i`` gives the largest rank any grasp with
     this layout can reach; below ``d`` no grasp can be force closure.
     """
@@ -308,7 +336,7 @@ def _check_layout_rank(prims, reach, counts) -> None:
         P = prims[i][reach[i]].reshape(-1, d) / scales
         u, sv, vt = np.linalg.svd(P, full_matrices=False)
         r = int(np.sum(sv > 1e-9 * sv[0])) if sv.size and sv[0] > 0 else 0
-        take = min(2 * c, r)
+        take = min(distinct_primitives(c, mu), r)
         if take:
             rows.append(gen.normal(size=(take, r)) @ vt[:r])
     if not rows:

@@ -1,30 +1,45 @@
-"""Generalized wrenches and primitive wrenches (docs/concepts.md §2–3).
+"""Generalized wrenches and primitive wrenches through the contact Jacobian (docs/kinematics.md).
 
-Wrench layout: ``W = [f_x, f_y, τ_0, …, τ_{n-1}]`` in ``R^d``, ``d = n + 2``.
+Coordinates: the root link's pose ``(x, y, θ)`` (θ about ``obj.origin``),
+then one coordinate per non-root link ``j`` (column ``2 + j``): the relative
+angle of its revolute joint at ``anchors[j]``, or its displacement along the
+unit ``axes[j]`` (prismatic).  The generalized wrench of a force ``f`` at
+``p`` on link ``i`` is ``W = J_i(p)ᵀ f`` ``∈ R^{n+2}``::
 
-Paper basis (``basis="absolute"``, default): ``τ_k`` is the generalized
-force conjugate to the absolute angle of link ``k``.  For a force ``f`` at
-``P`` on link ``i``::
+    W = [f_x, f_y, (p - origin) × f, τ_1, …, τ_{n-1}]
+    τ_j = (p - anchors[j]) × f    if j is i or an ancestor of i, revolute
+    τ_j = axes[j] · f             if j is i or an ancestor of i, prismatic
+    τ_j = 0                       otherwise
 
-    τ_k = (anchors[c] - anchors[k]) × f   if k is a proper ancestor of i and
-                                           c is its child on the path to i
-    τ_k = (P - anchors[k]) × f            if k == i
-    τ_k = 0                               otherwise
+with ``a × b = a_x b_y - a_y b_x``.  This is the ``relative`` basis.
 
-with ``a × b = a_x b_y - a_y b_x``.  For a serial chain this is the paper's
-``τ_k = r_k × f`` (k < i), ``p × f`` (k = i), 0 (k > i).
+Absolute basis (``basis="absolute"``, the paper's; revolute joints and no
+loops only): column ``2 + k`` is conjugate to the absolute angle of link
+``k``, ``φ_k = φ_parent(k) + q_k``, so ``τ_abs[k] = τ_rel[k] - Σ τ_rel[c]``
+over the children ``c`` of ``k``.  For a force at ``P`` on link ``i`` that
+is ``(anchors[c] - anchors[k]) × f`` for a proper ancestor ``k`` whose child
+on the path to ``i`` is ``c``, ``(P - anchors[i]) × f`` for ``k = i`` and 0
+otherwise: for a serial chain, the paper's ``τ_k = r_k × f`` (k < i),
+``p × f`` (k = i), 0 (k > i).
 
-Relative basis (``basis="relative"``): ``τ_k`` is conjugate to the angle of
-link ``k`` relative to its parent, i.e. the torque of ``f`` about joint ``k``
-for every ancestor-or-self ``k`` of ``i``: ``τ_rel = T τ_abs`` with
-``T[k, j] = 1`` when ``j`` is ``k`` or a descendant of ``k``.
+``basis="auto"`` (the default) is ``absolute`` where it is defined and
+``relative`` otherwise (prismatic joints or loops).
 
-``torque_length = L`` divides every torque by ``L`` (makes all coordinates
-forces).  Force closure is the same in every basis; Q is not.
+``torque_length = L`` divides the rotational coordinates (θ and revolute
+joints) by ``L``; prismatic coordinates are forces already.
+
+Loops: a loop joint at ``c`` between links ``a`` and ``b`` constrains the
+velocities to ``(J_a(c) - J_b(c)) q̇ = 0``.  With ``N`` ``(n+2, d)`` an
+orthonormal basis of the null space of every loop constraint (computed once
+per object and ``torque_length``), the reduced wrench is ``Nᵀ W`` ``∈ R^d``.
+Force closure is the same in every basis and for every ``N``; Q is the same
+for every orthonormal ``N``, not across bases.
 
 Primitive wrenches: with inward normal ``n``, tangent ``t = rot90(n) =
 (-n_y, n_x)`` and friction ``μ``, the edges of the friction cone are
-``f^l = n + μ t`` (index 0) and ``f^r = n - μ t`` (index 1).
+``f^l = n + μ t`` (index 0) and ``f^r = n - μ t`` (index 1).  For ``μ = 0``
+(frictionless) both are the normal force: one distinct primitive per
+contact, kept in the same ``(…, 2, d)`` layout.
 """
 
 from __future__ import annotations
@@ -34,14 +49,21 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import InputError
-from .model import ArticulatedObject, positive_number
+from .model import ArticulatedObject, nonnegative_friction, positive_number
+from .tolerance import DEFAULT
 
 __all__ = [
+    "BASIS_KINDS",
     "WrenchBasis",
+    "DEFAULT_BASIS",
+    "PAPER_BASIS",
     "ContactSet",
     "cross2",
-    "torque_arms",
+    "ancestry",
+    "resolve_basis",
     "basis_matrix",
+    "loop_constraints",
+    "loop_null_space",
     "wrench_maps",
     "link_wrench_maps",
     "generalized_wrenches",
@@ -49,28 +71,37 @@ __all__ = [
     "link_primitive_wrenches",
     "contact_set",
     "friction_of",
+    "distinct_primitives",
     "as_basis",
 ]
+
+#: Wrench bases: ``auto`` resolves per object (:func:`resolve_basis`).
+BASIS_KINDS = ("auto", "absolute", "relative")
 
 
 @dataclass(frozen=True)
 class WrenchBasis:
     """Choice of coordinates for the torque part of the wrench.
 
-    kind : ``"absolute"`` (the paper's, default) or ``"relative"``.
-    torque_length : torques are divided by this length (default 1.0).
+    kind : ``"auto"`` (default: the paper's ``"absolute"`` where defined,
+        else ``"relative"``), ``"absolute"`` or ``"relative"``.
+    torque_length : rotational coordinates are divided by this length (default 1.0).
     """
 
-    kind: str = "absolute"
+    kind: str = "auto"
     torque_length: float = 1.0
 
     def __post_init__(self) -> None:
-        if self.kind not in ("absolute", "relative"):
-            raise InputError(f"unknown wrench basis {self.kind!r} (choose 'absolute' or 'relative')", field="basis")
+        if self.kind not in BASIS_KINDS:
+            raise InputError(f"unknown wrench basis {self.kind!r} (choose one of {', '.join(BASIS_KINDS)})",
+                             field="basis")
         positive_number(self.torque_length, "torque_length")
 
 
-PAPER_BASIS = WrenchBasis()
+#: The default basis: the paper's absolute angles where defined (see :func:`resolve_basis`).
+DEFAULT_BASIS = WrenchBasis()
+#: Kept for callers written before ``auto``: the same default.
+PAPER_BASIS = DEFAULT_BASIS
 
 
 def cross2(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -78,7 +109,7 @@ def cross2(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
 
 
-def _ancestry(parents: np.ndarray) -> np.ndarray:
+def ancestry(parents: np.ndarray) -> np.ndarray:
     """``A[i, k]`` True when ``k`` is ``i`` or an ancestor of ``i``; shape (n, n)."""
     n = parents.shape[0]
     A = np.eye(n, dtype=bool)
@@ -89,58 +120,134 @@ def _ancestry(parents: np.ndarray) -> np.ndarray:
     return A
 
 
-def torque_arms(obj: ArticulatedObject, link: int, points: np.ndarray) -> np.ndarray:
-    """Moment arms of each torque coordinate for points on ``link``.
+def resolve_basis(obj: ArticulatedObject, basis=DEFAULT_BASIS) -> WrenchBasis:
+    """The concrete basis (``absolute`` or ``relative``) ``basis`` means on ``obj``.
 
-    Parameters
-    ----------
-    points : ndarray, shape (m, 2)
-
-    Returns
-    -------
-    ndarray, shape (m, n, 2)
-        ``arms[j, k]`` such that ``τ_k = arms[j, k] × f`` (absolute basis).
+    ``auto`` is ``absolute`` for objects with revolute joints only and no
+    loops, ``relative`` otherwise; ``absolute`` on an object with prismatic
+    joints or loops is an InputError (absolute link angles are not
+    coordinates there).
     """
-    n = obj.n_links
-    fixed = np.zeros((n, 2))
-    # Walk from link up to the root: each proper ancestor's arm runs from its
-    # anchor to the anchor of its child on the path.
-    child = link
-    k = obj.parents[link]
-    while k >= 0:
-        fixed[k] = obj.anchors[child] - obj.anchors[k]
-        child, k = k, obj.parents[k]
-    arms = np.broadcast_to(fixed, (points.shape[0], n, 2)).copy()
-    arms[:, link, :] = points - obj.anchors[link]
-    return arms
+    basis = as_basis(basis)
+    if basis.kind == "auto":
+        return WrenchBasis("absolute" if obj.is_serial_revolute else "relative", basis.torque_length)
+    if basis.kind == "absolute" and not obj.is_serial_revolute:
+        why = "prismatic joints" if "prismatic" in obj.joint_types else "loop joints"
+        raise InputError(f"the absolute basis (link angles) is not defined for an object with {why}; use 'relative'"
+                         " or 'auto'", field="basis")
+    return basis
 
 
-def basis_matrix(obj: ArticulatedObject, basis: WrenchBasis = PAPER_BASIS) -> np.ndarray:
-    """Matrix ``B`` (d, d) mapping paper-basis wrenches to ``basis``: ``W_basis = B @ W``."""
+def _rotational(obj: ArticulatedObject) -> np.ndarray:
+    """Bool (n + 2,): which coordinates are rotational (θ and revolute joints)."""
+    return np.array([False, False] + [t != "prismatic" for t in obj.joint_types])
+
+
+def basis_matrix(obj: ArticulatedObject, basis=DEFAULT_BASIS) -> np.ndarray:
+    """Matrix ``B`` (n+2, n+2) with ``W_basis = B @ W_jac`` for the unscaled Jacobian wrench ``W_jac``.
+
+    Before loop reduction.  ``relative``: ``B = S`` (the ``torque_length``
+    scaling of rotational rows); ``absolute``: ``B = S · (I - C)`` with
+    ``C[k, c] = 1`` when link ``c``'s parent is ``k`` (torque columns).
+    """
+    basis = resolve_basis(obj, basis)
     n = obj.n_links
     B = np.eye(n + 2)
-    if basis.kind == "relative":
-        # τ_rel[k] = Σ_j τ_abs[j] over j in the subtree of k  <=>  T[k, j] = anc[j, k]
-        B[2:, 2:] = _ancestry(obj.parents).T.astype(float)
-    B[2:, :] /= basis.torque_length
+    if basis.kind == "absolute":
+        for c in range(1, n):
+            B[2 + obj.parents[c], 2 + c] -= 1.0
+    B[_rotational(obj)] /= basis.torque_length
     return B
 
 
-def generalized_wrenches(obj: ArticulatedObject, link: int, points: np.ndarray, forces: np.ndarray,
-                         basis: WrenchBasis = PAPER_BASIS) -> np.ndarray:
-    """Generalized wrenches of forces ``(m, 2)`` applied at ``points (m, 2)`` on ``link``; shape (m, d)."""
-    points = np.asarray(points, dtype=float).reshape(-1, 2)
-    forces = np.asarray(forces, dtype=float).reshape(-1, 2)
-    arms = torque_arms(obj, link, points)
-    tau = cross2(arms, forces[:, None, :])  # (m, n)
-    W = np.concatenate([forces, tau], axis=1)
-    if basis != PAPER_BASIS:
-        W = W @ basis_matrix(obj, basis).T
+def _jacobian_wrenches(obj: ArticulatedObject, link: int, points: np.ndarray, forces: np.ndarray) -> np.ndarray:
+    """Unscaled relative-basis wrenches ``J_link(p)ᵀ f``, before loop reduction.
+
+    ``points`` (m, 2), ``forces`` (m, s, 2) → (m, s, n + 2).
+    """
+    anc = obj._cache.get("ancestry")
+    if anc is None:
+        anc = obj._cache.setdefault("ancestry", ancestry(obj.parents))
+    on_path = anc[link]  # (n,): links whose coordinate the force drives
+    prismatic = np.array([t == "prismatic" for t in obj.joint_types])
+    m, s = forces.shape[:2]
+    W = np.zeros((m, s, obj.n_links + 2))
+    W[:, :, :2] = forces
+    rev = np.flatnonzero(on_path & ~prismatic)
+    if rev.size:
+        arms = points[:, None, :] - obj.anchors[rev][None, :, :]  # (m, r, 2)
+        W[:, :, 2 + rev] = cross2(arms[:, None, :, :], forces[:, :, None, :])
+    pri = np.flatnonzero(on_path & prismatic)
+    if pri.size:
+        W[:, :, 2 + pri] = forces @ obj.axes[pri].T
     return W
 
 
+def loop_constraints(obj: ArticulatedObject, basis=DEFAULT_BASIS) -> np.ndarray:
+    """Velocity constraints ``A`` (2 · loops, n + 2) of the loop joints, in ``basis``'s coordinates.
+
+    Loop ``(a, b, c)`` gives the rows ``J_a(c) - J_b(c)``: the two links'
+    points at ``c`` move alike (``A q̇ = 0``).  ``J`` is the transpose of the
+    wrench map, so in a scaled basis the constraint is in scaled coordinates.
+    """
+    basis = resolve_basis(obj, basis)
+    B = basis_matrix(obj, basis)
+    rows = []
+    unit = np.eye(2)[None]  # forces e_x, e_y: (1, 2, 2)
+    for lp in obj.loops:
+        c = np.asarray(lp.at, dtype=float)[None]
+        Ja = _jacobian_wrenches(obj, lp.a, c, unit)[0]  # (2, n+2) = J_a(c)
+        Jb = _jacobian_wrenches(obj, lp.b, c, unit)[0]
+        rows.append((Ja - Jb) @ B.T)
+    return np.concatenate(rows, axis=0) if rows else np.zeros((0, obj.n_links + 2))
+
+
+def loop_null_space(obj: ArticulatedObject, basis=DEFAULT_BASIS) -> np.ndarray:
+    """Orthonormal basis ``N`` (n + 2, d) of the null space of :func:`loop_constraints`.
+
+    The identity when the object has no loops.  Computed once per object
+    and ``torque_length`` (cached on the object).  The rank uses
+    ``DEFAULT.rank_rtol`` relative to the largest singular value.
+    """
+    basis = resolve_basis(obj, basis)
+    key = ("null_space", basis.kind, basis.torque_length)
+    N = obj._cache.get(key)
+    if N is None:
+        A = loop_constraints(obj, basis)
+        if A.shape[0] == 0:
+            N = np.eye(obj.n_links + 2)
+        else:
+            _, sv, vt = np.linalg.svd(A)
+            rank = int(np.sum(sv > DEFAULT.rank_rtol * sv[0])) if sv[0] > 0 else 0
+            N = vt[rank:].T.copy()
+        N.setflags(write=False)
+        obj._cache[key] = N
+    return N
+
+
+def _basis_wrenches(obj: ArticulatedObject, link: int, points: np.ndarray, forces: np.ndarray,
+                    basis) -> np.ndarray:
+    """Wrenches (m, s, d) of forces (m, s, 2) at ``points`` (m, 2) in ``basis``, loop-reduced."""
+    basis = resolve_basis(obj, basis)
+    W = _jacobian_wrenches(obj, link, points, forces)
+    M = basis_matrix(obj, basis).T
+    if obj.loops:
+        M = M @ loop_null_space(obj, basis)
+    elif basis.kind == "relative" and basis.torque_length == 1.0:
+        return W
+    return W @ M
+
+
+def generalized_wrenches(obj: ArticulatedObject, link: int, points: np.ndarray, forces: np.ndarray,
+                         basis=DEFAULT_BASIS) -> np.ndarray:
+    """Generalized wrenches of forces ``(m, 2)`` applied at ``points (m, 2)`` on ``link``; shape (m, d)."""
+    points = np.asarray(points, dtype=float).reshape(-1, 2)
+    forces = np.asarray(forces, dtype=float).reshape(-1, 2)
+    return _basis_wrenches(obj, link, points, forces[:, None, :], basis)[:, 0, :]
+
+
 def wrench_maps(obj: ArticulatedObject, link: int, points: np.ndarray, normals: np.ndarray,
-                basis: WrenchBasis = PAPER_BASIS) -> np.ndarray:
+                basis=DEFAULT_BASIS) -> np.ndarray:
     """Contact force maps ``G`` of shape (m, d, 2).
 
     Column 0 is the wrench of the unit inward normal force ``n``, column 1 that
@@ -150,18 +257,11 @@ def wrench_maps(obj: ArticulatedObject, link: int, points: np.ndarray, normals: 
     points = np.asarray(points, dtype=float).reshape(-1, 2)
     normals = np.asarray(normals, dtype=float).reshape(-1, 2)
     tangents = np.stack([-normals[:, 1], normals[:, 0]], axis=1)
-    arms = torque_arms(obj, link, points)  # (m, n, 2)
-    G = np.empty((points.shape[0], obj.dim, 2))
-    G[:, :2, 0] = normals
-    G[:, :2, 1] = tangents
-    G[:, 2:, 0] = cross2(arms, normals[:, None, :])
-    G[:, 2:, 1] = cross2(arms, tangents[:, None, :])
-    if basis != PAPER_BASIS:
-        G = np.einsum("ij,mjk->mik", basis_matrix(obj, basis), G)
-    return G
+    W = _basis_wrenches(obj, link, points, np.stack([normals, tangents], axis=1), basis)  # (m, 2, d)
+    return W.transpose(0, 2, 1)
 
 
-def link_wrench_maps(obj: ArticulatedObject, link: int, basis: WrenchBasis = PAPER_BASIS) -> np.ndarray:
+def link_wrench_maps(obj: ArticulatedObject, link: int, basis=DEFAULT_BASIS) -> np.ndarray:
     """:func:`wrench_maps` for every boundary sample of ``link``; shape (m, d, 2)."""
     L = obj.links[link]
     return wrench_maps(obj, link, L.points, L.normals, basis)
@@ -178,7 +278,7 @@ def primitive_wrenches(G: np.ndarray, mu) -> np.ndarray:
     Returns
     -------
     ndarray, shape (m, 2, d)
-        ``[:, 0]`` is ``f^l = n + μ t``, ``[:, 1]`` is ``f^r = n - μ t``.
+        ``[:, 0]`` is ``f^l = n + μ t``, ``[:, 1]`` is ``f^r = n - μ t`` (equal when μ = 0).
     """
     mu = np.broadcast_to(np.asarray(mu, dtype=float), G.shape[:1])
     n_part = G[:, :, 0]
@@ -186,7 +286,7 @@ def primitive_wrenches(G: np.ndarray, mu) -> np.ndarray:
     return np.stack([n_part + t_part, n_part - t_part], axis=1)
 
 
-def link_primitive_wrenches(obj: ArticulatedObject, link: int, basis: WrenchBasis = PAPER_BASIS,
+def link_primitive_wrenches(obj: ArticulatedObject, link: int, basis=DEFAULT_BASIS,
                             mu: float | None = None) -> np.ndarray:
     """Primitive wrenches of every boundary sample of ``link``; shape (m, 2, d)."""
     return primitive_wrenches(link_wrench_maps(obj, link, basis), friction_of(obj, mu))
@@ -238,23 +338,29 @@ class ContactSet:
 
 
 def friction_of(obj: ArticulatedObject, mu=None) -> float:
-    """The friction to use: ``mu`` when given (checked: a finite number > 0), else the object's."""
-    return obj.friction if mu is None else positive_number(mu, "friction")
+    """The friction to use: ``mu`` when given (checked: a finite number ≥ 0), else the object's."""
+    return obj.friction if mu is None else nonnegative_friction(mu, "friction")
 
 
-def as_basis(basis) -> WrenchBasis:
-    """Accept a :class:`WrenchBasis` or its kind as a string (``"absolute"``, ``"relative"``)."""
-    if isinstance(basis, WrenchBasis):
-        return basis
+def distinct_primitives(k: int, mu: float) -> int:
+    """Distinct primitive wrenches of ``k`` contacts: ``2k``, or ``k`` when frictionless."""
+    return k if mu == 0 else 2 * k
+
+
+def as_basis(basis, obj: ArticulatedObject | None = None) -> WrenchBasis:
+    """Accept a :class:`WrenchBasis` or its kind as a string; with ``obj``, :func:`resolve_basis` it."""
     if isinstance(basis, str):
-        return WrenchBasis(basis)
-    raise InputError(f"basis must be a WrenchBasis or 'absolute'/'relative', got {basis!r}", field="basis")
+        basis = WrenchBasis(basis)
+    if not isinstance(basis, WrenchBasis):
+        raise InputError(f"basis must be a WrenchBasis or one of {', '.join(BASIS_KINDS)}, got {basis!r}", field="basis")
+    return basis if obj is None else resolve_basis(obj, basis)
 
 
-def contact_set(obj: ArticulatedObject, contacts, basis: WrenchBasis = PAPER_BASIS,
+def contact_set(obj: ArticulatedObject, contacts, basis=DEFAULT_BASIS,
                 mu: float | None = None) -> ContactSet:
     """ContactSet of ``contacts`` (pairs ``(link, index)``) on ``obj``, in grasp order."""
     pairs = np.asarray(list(contacts), dtype=int).reshape(-1, 2)
+    basis = resolve_basis(obj, basis)
     G = np.zeros((pairs.shape[0], obj.dim, 2))
     for link in np.unique(pairs[:, 0]):
         rows = np.flatnonzero(pairs[:, 0] == link)

@@ -32,15 +32,67 @@ def reference_wrench(joints, link: int, point, force) -> np.ndarray:
     return np.concatenate([f, tau])
 
 
-def reference_primitives(joints, contacts, mu: float) -> np.ndarray:
-    """Primitive wrenches ``(2k, d)`` of ``contacts`` = [(link, point, inward normal), ...]."""
+def _reference_jacobian_wrench(obj, link: int, point, force) -> np.ndarray:
+    """Relative-basis wrench ``J_link(point)ᵀ force`` before loop reduction (docs/kinematics.md), plain loops."""
+    f = np.asarray(force, dtype=float)
+    p = np.asarray(point, dtype=float)
+    path = set()
+    k = link
+    while k >= 0:
+        path.add(k)
+        k = int(obj.parents[k])
+    w = [f[0], f[1], _cross(p - obj.origin, f)]
+    for j in range(1, obj.n_links):
+        if j not in path:
+            w.append(0.0)
+        elif obj.joint_types[j] == "prismatic":
+            w.append(float(np.dot(obj.axes[j], f)))
+        else:
+            w.append(_cross(p - obj.anchors[j], f))
+    return np.array(w)
+
+
+def reference_object_wrench(obj, link: int, point, force) -> np.ndarray:
+    """Default-basis wrench on any object: the paper's formula for chains given by ``joints``, else the
+    Jacobian; absolute link angles for revolute trees, relative otherwise; loops reduced by
+    ``scipy.linalg.null_space`` (an orthonormal basis computed independently of the library)."""
+    from scipy.linalg import null_space
+
+    if obj.joints is not None:
+        return reference_wrench(obj.joints, link, point, force)
+    w = _reference_jacobian_wrench(obj, link, point, force)
+    if obj.loops:
+        rows = []
+        for lp in obj.loops:
+            for e in np.eye(2):
+                rows.append(_reference_jacobian_wrench(obj, lp.a, lp.at, e) - _reference_jacobian_wrench(obj, lp.b, lp.at, e))
+        return null_space(np.array(rows)).T @ w
+    if "prismatic" in obj.joint_types:
+        return w
+    tau = w[2:].copy()
+    for c in range(1, obj.n_links):  # absolute angles: subtract each child's relative torque from its parent's
+        tau[obj.parents[c]] -= w[2 + c]
+    return np.concatenate([w[:2], tau])
+
+
+def reference_object_primitives(obj, contacts, mu: float) -> np.ndarray:
+    """Primitive wrenches ``(2k, d)`` of ``contacts`` = [(link, point, inward normal), ...] on ``obj``."""
+    return _primitives(lambda link, p, f: reference_object_wrench(obj, link, p, f), contacts, mu)
+
+
+def _primitives(wrench, contacts, mu: float) -> np.ndarray:
     rows = []
     for link, p, nrm in contacts:
         nrm = np.asarray(nrm, dtype=float)
         t = np.array([-nrm[1], nrm[0]])
-        rows.append(reference_wrench(joints, link, p, nrm + mu * t))
-        rows.append(reference_wrench(joints, link, p, nrm - mu * t))
+        rows.append(wrench(link, p, nrm + mu * t))
+        rows.append(wrench(link, p, nrm - mu * t))
     return np.array(rows)
+
+
+def reference_primitives(joints, contacts, mu: float) -> np.ndarray:
+    """Primitive wrenches ``(2k, d)`` of ``contacts`` = [(link, point, inward normal), ...]."""
+    return _primitives(lambda link, p, f: reference_wrench(joints, link, p, f), contacts, mu)
 
 
 def reference_quality(points) -> float:
@@ -65,6 +117,8 @@ def ref():
     class Ref:
         wrench = staticmethod(reference_wrench)
         primitives = staticmethod(reference_primitives)
+        object_wrench = staticmethod(reference_object_wrench)
+        object_primitives = staticmethod(reference_object_primitives)
         quality = staticmethod(reference_quality)
 
     return Ref

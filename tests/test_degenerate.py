@@ -352,7 +352,7 @@ def test_every_public_entry_point_raises_only_icr_errors_on_nonsense():
         lambda: find_fc_grasp(obj, (3, 1)),
         lambda: find_fc_grasp(obj, (-3,)),
         lambda: find_fc_grasp(obj, (3,), max_iter=0),
-        lambda: obj.with_friction(0.0),
+        lambda: obj.with_friction(-0.1),
         lambda: obj.with_friction(float("inf")),
         lambda: WrenchBasis("absolute", 0.0),
         lambda: WrenchBasis("polar"),

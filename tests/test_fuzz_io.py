@@ -9,7 +9,7 @@ with random bytes.  Each damaged file goes through ``load_object`` /
 
 * an :class:`icr_opt.IcrError` (any subclass), or
 * success, and then the object is usable: finite coordinates, unit
-  normals, at least 3 samples per link, ``n + 1`` joints, finite μ > 0,
+  normals, at least 3 samples per link, ``n + 1`` joints, finite μ ≥ 0,
   and ``analyze_grasp`` on it answers or raises an IcrError (for a grasp:
   integer links, integer indices or finite 2D points).
 
@@ -230,8 +230,10 @@ def mutations(seeds: list, n: int, seed: int):
 def check_object(obj) -> None:
     assert isinstance(obj, ArticulatedObject)
     n = obj.n_links
-    assert n >= 1 and obj.joints.shape == (n + 1, 2) and np.all(np.isfinite(obj.joints))
-    assert np.isfinite(obj.friction) and obj.friction > 0
+    assert n >= 1 and (obj.joints is None or (obj.joints.shape == (n + 1, 2) and np.all(np.isfinite(obj.joints))))
+    assert obj.anchors.shape == (n, 2) and np.all(np.isfinite(obj.anchors)) and np.all(np.isfinite(obj.origin))
+    assert np.isfinite(obj.friction) and obj.friction >= 0
+    assert 3 <= obj.dim <= n + 2
     for i, L in enumerate(obj.links):
         assert L.points.ndim == 2 and L.points.shape[1] == 2 and L.size >= 3, f"link {i}: shape {L.points.shape}"
         assert L.normals.shape == L.points.shape

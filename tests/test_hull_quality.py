@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -92,8 +94,7 @@ def test_quality_invariant_under_contour_start_index(examples, fc_grasps):
     rng = np.random.default_rng(2)
     for name, obj in examples.items():
         shifts = [int(rng.integers(1, l.size)) for l in obj.links]
-        rolled = ArticulatedObject(tuple(l.rolled(s) for l, s in zip(obj.links, shifts)), obj.joints, obj.friction,
-                                   obj.parents, obj.anchors, obj.name)
+        rolled = dataclasses.replace(obj, links=tuple(l.rolled(s) for l, s in zip(obj.links, shifts)))
         for i, (l, s) in enumerate(zip(obj.links, shifts)):
             j = int(rng.integers(l.size))
             np.testing.assert_array_equal(rolled.links[i].points[(j - s) % l.size], l.points[j])
@@ -206,7 +207,7 @@ def test_quality_matches_independent_reference_on_real_grasps(examples, ref):
                 c = int(rng.integers(len(g)))
                 g[c] = (g[c][0], int(rng.integers(obj.links[g[c][0]].size)))
             contacts = [(l, obj.links[l].points[j], obj.links[l].normals[j]) for l, j in g]
-            expect = ref.quality(ref.primitives(obj.joints, contacts, obj.friction))
+            expect = ref.quality(ref.object_primitives(obj, contacts, obj.friction))
             got = analyze_grasp(obj, g)
             assert got.quality == pytest.approx(expect, rel=1e-9, abs=1e-12)
 

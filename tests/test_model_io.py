@@ -117,7 +117,8 @@ def test_builtin_examples_load_by_name():
     assert {"paper_ex1", "paper_ex2", "paper_ex3", "paper_ex4", "rigid_box", "rigid_ellipse"} <= set(names)
     for name, desc in names.items():
         obj = load_object(name)
-        assert obj.joints.shape == (obj.n_links + 1, 2)
+        assert obj.joints is None or obj.joints.shape == (obj.n_links + 1, 2)
+        assert obj.anchors.shape == (obj.n_links, 2) and 3 <= obj.dim <= obj.n_links + 2
         assert isinstance(desc, str) and desc
     assert load_object("paper_ex4").default_contacts == (2, 1, 0, 2)
 
@@ -167,7 +168,7 @@ BAD_OBJECTS = {
                        "links[0].points"),
     "collinear_points": (lambda d: (d["links"][0].update(points=[[0, 0], [1, 0], [2, 0]],
                                                          normals=[[0, 1], [0, 1], [0, 1]]), d)[1], "links[0].points"),
-    "zero_friction": (_mutate(["friction"], 0), "friction"),
+    "tiny_negative_friction": (_mutate(["friction"], -1e-9), "friction"),
     "negative_friction": (_mutate(["friction"], -0.5), "friction"),
     "string_friction": (_mutate(["friction"], "0.5"), "friction"),
     "zero_spacing": (_mutate(["links", 1, "spacing"], 0), "links[1].spacing"),
@@ -239,7 +240,7 @@ def test_missing_file_and_directory_are_input_errors(tmp_path):
 
 def test_friction_below_zero_rejected_by_model_too():
     L = link_from_points(SQUARE_POINTS, SQUARE_NORMALS)
-    for mu in (0.0, -1.0, float("nan"), float("inf")):
+    for mu in (-1e-12, -1.0, float("nan"), float("inf")):
         with pytest.raises(InputError, match="friction"):
             icr_opt.serial_object([L], [(0, 0), (1, 0)], mu)
 

@@ -26,6 +26,8 @@ Invariances checked, and why they must hold:
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 from hypothesis import event, given
@@ -65,7 +67,7 @@ def tally(case, res) -> None:
 
 def roll_links(obj: ArticulatedObject, shifts) -> ArticulatedObject:
     links = tuple(L.rolled(int(s)) for L, s in zip(obj.links, shifts))
-    return ArticulatedObject(links, obj.joints, obj.friction, obj.parents, obj.anchors, obj.name, obj.default_contacts)
+    return dataclasses.replace(obj, links=tuple(links))
 
 
 any_case = st.one_of(fc_cases(), random_cases())

@@ -108,12 +108,15 @@ def test_torque_length_divides_torques_only(three_link):
 
 
 def test_basis_matrix_is_invertible_and_maps_paper_to_relative(three_link):
-    B = basis_matrix(three_link, WrenchBasis("relative"))
+    # basis_matrix maps the Jacobian (relative) wrench to a basis; paper -> relative is B_rel B_abs^-1.
+    B_abs = basis_matrix(three_link, WrenchBasis("absolute"))
+    B_rel = basis_matrix(three_link, WrenchBasis("relative"))
+    np.testing.assert_allclose(B_rel, np.eye(5))
     # Serial chain: tau_rel_k = sum of tau_abs_j for j >= k (upper triangular ones).
     expect = np.eye(5)
     expect[2:, 2:] = np.triu(np.ones((3, 3)))
-    np.testing.assert_allclose(B, expect)
-    assert abs(np.linalg.det(B)) > 0.5
+    np.testing.assert_allclose(B_rel @ np.linalg.inv(B_abs), expect, atol=1e-12)
+    assert abs(np.linalg.det(B_abs)) > 0.5
 
 
 # --- primitive wrenches --------------------------------------------------------------------------
@@ -185,6 +188,8 @@ def test_force_closure_is_basis_independent_but_quality_is_not(examples):
         for g in _random_grasps(obj, rng, 40):
             a0 = analyze_grasp(obj, g)
             for b in bases:
+                if b.kind == "absolute" and not obj.is_serial_revolute:
+                    continue  # link angles are no coordinates with prismatic joints or loops
                 a1 = analyze_grasp(obj, g, basis=b)
                 # Margins of exactly ~0 are structural (a facet through the origin, e.g. the hyperplane
                 # tau_k = 0 when link k's contacts all push one way): not FC in every basis.  Only
