@@ -101,7 +101,7 @@ def _certificate(fc: ForceClosureResult) -> dict:
 
 
 def analyze_grasp(obj: ArticulatedObject, grasp, backend: str = "hull", basis: WrenchBasis = PAPER_BASIS,
-                  mu: float | None = None, tol: Tolerances = DEFAULT) -> GraspAnalysis:
+                  mu: float | None = None, tol: Tolerances = DEFAULT, cone_edges: int = 8) -> GraspAnalysis:
     """Force closure and quality of ``grasp`` on ``obj``.
 
     Parameters
@@ -112,7 +112,13 @@ def analyze_grasp(obj: ArticulatedObject, grasp, backend: str = "hull", basis: W
     basis : wrench coordinates (default ``auto``: the paper's absolute-angle basis where defined)
     mu : friction coefficient overriding the object's
     tol : tolerance policy
+    cone_edges : edges of the friction pyramid of a 3D object's ``hull`` backend
+        (3D objects only, see :func:`icr_opt.three_d.analysis.analyze_grasp_3d`)
     """
+    if getattr(obj, "space_dim", 2) == 3:
+        from .three_d.analysis import analyze_grasp_3d, basis_3d
+
+        return analyze_grasp_3d(obj, grasp, backend, basis_3d(basis), mu, tol, cone_edges)
     g = as_grasp(grasp).resolve(obj)
     be = get_backend(backend)
     basis = as_basis(basis, obj)

@@ -72,6 +72,8 @@ def _add_common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--torque-length", type=_positive, default=1.0, metavar="L", help="divide torques by L (default 1)")
     p.add_argument("--mu", type=_nonnegative, default=None,
                    help="friction coefficient, 0 for frictionless contacts (default: the object file's)")
+    p.add_argument("--cone-edges", type=_checked(int, lambda v: 3 <= v <= 4096, "an integer in 3..4096"), default=8,
+                   metavar="M", help="3D objects: edges of the friction pyramid of the hull backend (default 8)")
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -128,7 +130,7 @@ def _certify(args) -> int:
     grasp = load_grasp(args.grasp).resolve(obj)
     if not args.allow_unreachable:
         check_reachable(obj, grasp)
-    res = analyze_grasp(obj, grasp, backend=args.backend, basis=_basis(args), mu=args.mu)
+    res = analyze_grasp(obj, grasp, backend=args.backend, basis=_basis(args), mu=args.mu, cone_edges=args.cone_edges)
     if args.json:
         sys.stdout.write(dumps(res.to_dict(obj)))
         return 0
@@ -137,7 +139,8 @@ def _certify(args) -> int:
         extra = f" (snapped {contact.snap_distance:.3g} from {_fmt_vec(contact.point)})" if contact.point is not None else ""
         print(f"  contact {c}: link {contact.link}, index {contact.index}{extra}")
     print(f"force closure: {'yes' if res.force_closure else 'no'} (margin {res.fc.margin:.6g}, rank {res.fc.rank}/{res.fc.dim})")
-    print(f"quality Q: {res.quality:.9g}")
+    bounds = "" if res.q.upper <= res.q.lower else f" (proven bounds {res.q.lower:.9g} ≤ Q ≤ {res.q.upper:.9g})"
+    print(f"quality Q: {res.quality:.9g}{bounds}")
     if res.q.normal is not None:
         print(f"nearest facet: normal {_fmt_vec(res.q.normal)}, offset {res.q.offset:.9g}, "
               f"contacts on it: {', '.join(map(str, res.nearest_facet_contacts)) or 'none'}")
@@ -225,8 +228,12 @@ def _verify(args) -> int:
 
 
 def _examples(args) -> int:
+    from .three_d.examples import EXAMPLES_3D
+
     for name, desc in builtin_examples().items():
         print(f"{name:16s} {desc}")
+    for name, data in EXAMPLES_3D.items():
+        print(f"{name:16s} {data['description']}")
     return 0
 
 

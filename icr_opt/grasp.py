@@ -126,7 +126,11 @@ class Grasp:
                     p = np.asarray(c.point, dtype=float)
                 except (TypeError, ValueError):
                     p = np.zeros(0)
-                if p.shape != (2,) or not np.all(np.isfinite(p)):
+                if getattr(obj, "space_dim", 2) == 3:  # a 3D object: snap to the nearest mesh vertex
+                    if p.shape != (3,) or not np.all(np.isfinite(p)):
+                        raise InputError(f"point must be three finite numbers [x, y, z], got {c.point!r}",
+                                         self.source, f"contacts[{i}].point")
+                elif p.shape != (2,) or not np.all(np.isfinite(p)):
                     raise InputError(f"point must be two finite numbers [x, y], got {c.point!r}", self.source,
                                      f"contacts[{i}].point")
                 j, dist = L.nearest_index(p)

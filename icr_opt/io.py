@@ -144,8 +144,20 @@ def _relabel(exc: InputError, src: str | None) -> InputError:
     return InputError(exc.reason, src, exc.field)
 
 
-def object_from_dict(data: Any, source: str | None = None, default_name: str = "") -> ArticulatedObject:
-    """Build an :class:`ArticulatedObject` from the parsed object JSON."""
+def object_from_dict(data: Any, source: str | None = None, default_name: str = "", base_dir: str | None = None):
+    """Build an :class:`ArticulatedObject` from the parsed object JSON.
+
+    ``"dim": 3`` data gives a 3D object (:func:`icr_opt.three_d.io.object3d_from_dict`;
+    mesh paths are relative to ``base_dir``).
+    """
+    if isinstance(data, dict) and "dim" in data:
+        from .three_d.io import is_3d_data, object3d_from_dict
+
+        if is_3d_data(data):
+            return object3d_from_dict(data, source, default_name, base_dir)
+        if data["dim"] != 2 or isinstance(data["dim"], bool):
+            raise InputError(f"dim must be 2 or 3, got {json.dumps(data['dim'])[:40]}", source, "dim")
+        data = {k: v for k, v in data.items() if k != "dim"}
     _check_keys(data, _OBJECT_KEYS, _OBJECT_REQUIRED, source, "")
     name = data.get("name", default_name)
     if not isinstance(name, str):
@@ -305,11 +317,15 @@ def load_object(path_or_name: str | os.PathLike) -> ArticulatedObject:
         is_file = False
     if is_file or p.suffix == ".json" or os.sep in str(path_or_name):
         data = read_json(p)
-        return object_from_dict(data, str(p), p.stem)
+        return object_from_dict(data, str(p), p.stem, str(p.parent))
     name = str(path_or_name)
     text = _builtin_text(name) if name in builtin_examples() else None
     if text is None:
-        known = ", ".join(builtin_examples())
+        from .three_d.examples import EXAMPLES_3D, load_example_3d
+
+        if name in EXAMPLES_3D:
+            return load_example_3d(name)
+        known = ", ".join(list(builtin_examples()) + list(EXAMPLES_3D))
         raise InputError(f"no such file, and no built-in example of that name (built-ins: {known})", name)
     return object_from_dict(json.loads(text), f"<built-in {name}>", name)
 
@@ -335,8 +351,12 @@ def grasp_from_dict(data: Any, source: str | None = None) -> Grasp:
                 raise InputError(f"index must be an integer, got {json.dumps(idx)[:40]}", source, f"{where}.index")
             contacts.append(Contact(link, idx))
         else:
-            pt = _pair(row["point"], source, f"{where}.point", "point")
-            contacts.append(Contact(link, None, (pt[0], pt[1])))
+            p = row["point"]
+            if isinstance(p, list) and len(p) == 3:  # a point on a 3D object
+                pt = [_scalar(x, source, f"{where}.point[{i}]", "point") for i, x in enumerate(p)]
+            else:
+                pt = _pair(p, source, f"{where}.point", "point")
+            contacts.append(Contact(link, None, tuple(pt)))
     return Grasp(contacts, source)
 
 

@@ -1,0 +1,222 @@
+"""3D objects: mesh links joined by revolute or prismatic joints (see ``docs/three_d.md``).
+
+Conventions
+-----------
+* Links are numbered from 0; link 0 is the root.  Every other link ``i`` has
+  a :class:`Joint3D` whose ``parent`` is an earlier link (a kinematic tree;
+  closed chains are refused for now).
+* A revolute joint turns about the unit ``axis`` through the point ``at``; a
+  prismatic joint slides along the unit ``axis`` (``at`` unused).
+* ``origin`` ``(3,)`` is the point the root's moments are taken about
+  (default: link 0's volume centroid).
+* The generalized wrench space has dimension ``d = 6 + (n − 1)``: the root's
+  force and moment, then one coordinate per non-root link
+  (:mod:`icr_opt.three_d.wrench`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import InputError
+from ..model import positive_number
+from .mesh import MeshLink
+
+__all__ = ["JOINT_TYPES", "Joint3D", "Object3D"]
+
+JOINT_TYPES = ("revolute", "prismatic")
+
+
+@dataclass(frozen=True, eq=False)
+class Joint3D:
+    """The joint between a link and its parent.
+
+    Attributes
+    ----------
+    kind : ``"revolute"`` or ``"prismatic"``
+    parent : int
+        An earlier link.
+    axis : ndarray, shape (3,)
+        Unit axis (rotation axis or sliding direction).
+    at : ndarray, shape (3,)
+        A point on a revolute joint's axis (zeros for prismatic joints).
+    """
+
+    kind: str
+    parent: int
+    axis: np.ndarray
+    at: np.ndarray = field(default_factory=lambda: np.zeros(3))
+
+    def __post_init__(self) -> None:
+        if self.kind not in JOINT_TYPES:
+            raise InputError(f"unknown joint type {self.kind!r} (one of {', '.join(JOINT_TYPES)})", field="joint.type")
+        axis = np.asarray(self.axis, dtype=float).reshape(-1)
+        if axis.shape != (3,) or not np.all(np.isfinite(axis)):
+            raise InputError("axis must be three finite numbers", field="joint.axis")
+        big = float(np.max(np.abs(axis)))
+        if not big > 0:
+            raise InputError("axis must not be zero", field="joint.axis")
+        axis = axis / big
+        object.__setattr__(self, "axis", axis / np.linalg.norm(axis))
+        at = np.asarray(self.at, dtype=float).reshape(-1)
+        if at.shape != (3,) or not np.all(np.isfinite(at)):
+            raise InputError("at must be three finite numbers", field="joint.at")
+        object.__setattr__(self, "at", at)
+
+    def to_dict(self) -> dict:
+        out = {"type": self.kind, "parent": int(self.parent), "axis": self.axis.tolist()}
+        if self.kind == "revolute":
+            out["at"] = self.at.tolist()
+        return out
+
+
+@dataclass(frozen=True, eq=False)
+class Object3D:
+    """A rigid or articulated 3D object.
+
+    Attributes
+    ----------
+    links : tuple of MeshLink, length n
+    joints : tuple, length n
+        ``joints[0]`` is None (the root), ``joints[i]`` a :class:`Joint3D`.
+    friction : float
+        μ > 0, shared by all contacts.
+    origin : ndarray, shape (3,)
+        Default: link 0's volume centroid.
+    name : str
+    default_contacts : tuple of int, optional
+        Contacts per link for the grasp search.
+    """
+
+    links: tuple
+    joints: tuple
+    friction: float
+    origin: np.ndarray | None = None
+    name: str = ""
+    default_contacts: tuple | None = None
+
+    #: Dimension of the space the object lives in (2D objects have no such attribute).
+    space_dim = 3
+
+    def __post_init__(self) -> None:
+        links = tuple(self.links)
+        n = len(links)
+        if n < 1:
+            raise InputError("an object needs at least one link", field="links")
+        if not all(isinstance(L, MeshLink) for L in links):
+            raise InputError("3D links must be MeshLink objects", field="links")
+        object.__setattr__(self, "links", links)
+        joints = tuple(self.joints) if self.joints is not None else (None,) * n
+        if len(joints) != n or joints[0] is not None:
+            raise InputError("joints must list None for link 0 and a Joint3D for every other link", field="joints")
+        for i, j in enumerate(joints[1:], start=1):
+            if not isinstance(j, Joint3D):
+                raise InputError(f"link {i} needs a joint", field=f"links[{i}].joint")
+            if isinstance(j.parent, bool) or not isinstance(j.parent, (int, np.integer)) or not 0 <= j.parent < i:
+                raise InputError(f"parent must be an earlier link (0..{i - 1}), got {j.parent!r}",
+                                 field=f"links[{i}].joint.parent")
+        object.__setattr__(self, "joints", joints)
+        object.__setattr__(self, "friction", positive_number(self.friction, "friction"))
+        origin = links[0].centroid if self.origin is None else self.origin
+        origin = np.asarray(origin, dtype=float).reshape(-1)
+        if origin.shape != (3,) or not np.all(np.isfinite(origin)):
+            raise InputError("origin must be three finite numbers", field="origin")
+        object.__setattr__(self, "origin", origin)
+        dc = self.default_contacts
+        if dc is not None:
+            if (not isinstance(dc, (list, tuple)) or len(dc) != n or any(isinstance(c, bool)
+                    or not isinstance(c, (int, np.integer)) or not 0 <= c <= 1000 for c in dc) or sum(dc) == 0):
+                raise InputError(f"default_contacts must list {n} integers in 0..1000, not all 0, got {dc!r}",
+                                 field="default_contacts")
+            object.__setattr__(self, "default_contacts", tuple(int(c) for c in dc))
+
+    @property
+    def n_links(self) -> int:
+        return len(self.links)
+
+    @property
+    def dim(self) -> int:
+        """Dimension ``6 + n − 1`` of the generalized wrench space."""
+        return 5 + len(self.links)
+
+    @property
+    def parents(self) -> np.ndarray:
+        """``parents[i]`` (``-1`` for the root), shape (n,)."""
+        return np.array([-1] + [j.parent for j in self.joints[1:]], dtype=int)
+
+    def ancestry(self) -> np.ndarray:
+        """``A[i, j]`` True when link ``j`` is ``i`` or an ancestor of ``i``; shape (n, n)."""
+        from ..wrench import ancestry
+
+        return ancestry(self.parents)
+
+    def with_friction(self, mu: float) -> Object3D:
+        """The same object with friction ``mu`` (the reachability table is shared)."""
+        out = Object3D(self.links, self.joints, mu, self.origin, self.name, self.default_contacts)
+        if "_burial" in self.__dict__:
+            object.__setattr__(out, "_burial", self.__dict__["_burial"])
+        return out
+
+    def reachable(self, link: int) -> np.ndarray:
+        """Which vertices of ``link`` a finger can touch, shape (V,) bool (read-only, computed once).
+
+        False for a vertex inside another link's closed mesh, farther than
+        :data:`icr_opt.tolerance.REACH_RTOL` times the object's bounding-box
+        diagonal from that mesh's surface.
+        """
+        return self._burial_table()[self._link_number(link)] < 0
+
+    def buried_in(self, link: int) -> np.ndarray:
+        """For each vertex of ``link``, the lowest-numbered link burying it, or -1; shape (V,)."""
+        return self._burial_table()[self._link_number(link)]
+
+    def _link_number(self, link) -> int:
+        if isinstance(link, bool) or not isinstance(link, (int, np.integer)) or not 0 <= link < self.n_links:
+            raise InputError(f"link {link!r} does not exist (the object has links 0..{self.n_links - 1})", field="link")
+        return int(link)
+
+    def _burial_table(self) -> tuple:
+        cached = self.__dict__.get("_burial")
+        if cached is None:
+            cached = _burial(self.links)
+            object.__setattr__(self, "_burial", cached)
+        return cached
+
+    def transformed(self, rotation: np.ndarray | None = None, translation=(0.0, 0.0, 0.0),
+                    scale: float = 1.0) -> Object3D:
+        """The object after ``x -> scale · R x + t`` (joints and origin move with it)."""
+        R = np.eye(3) if rotation is None else np.asarray(rotation, dtype=float)
+        if R.shape != (3, 3) or not np.allclose(R @ R.T, np.eye(3), atol=1e-9) or np.linalg.det(R) < 0:
+            raise InputError("rotation must be a proper 3×3 rotation matrix", field="rotation")
+        scale = positive_number(scale, "scale")
+        t = np.asarray(translation, dtype=float)
+        joints = (None,) + tuple(Joint3D(j.kind, j.parent, R @ j.axis, scale * R @ j.at + t) for j in self.joints[1:])
+        return Object3D(tuple(L.transformed(R, t, scale) for L in self.links), joints, self.friction,
+                        scale * R @ self.origin + t, self.name, self.default_contacts)
+
+
+def _burial(links) -> tuple:
+    """Per link, an int array ``(V_i,)``: a link whose closed mesh buries the vertex, or -1."""
+    from ..tolerance import REACH_RTOL
+
+    allv = np.concatenate([L.vertices for L in links], axis=0)
+    tol = REACH_RTOL * float(np.linalg.norm(allv.max(axis=0) - allv.min(axis=0)))
+    out = []
+    for i, L in enumerate(links):
+        buried = np.full(L.size, -1, dtype=np.int64)
+        for j, M in enumerate(links):
+            if j == i:
+                continue
+            free = np.flatnonzero(buried < 0)
+            if free.size == 0:
+                break
+            inside = M.contains(L.vertices[free])
+            rows = free[inside]
+            if rows.size:
+                far = M.surface_distance(L.vertices[rows]) > tol
+                buried[rows[far]] = j
+        buried.setflags(write=False)
+        out.append(buried)
+    return tuple(out)

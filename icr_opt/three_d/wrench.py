@@ -1,0 +1,188 @@
+"""3D generalized wrenches, tangent frames and pyramid primitives (see ``docs/three_d.md``).
+
+Wrench of a force ``f`` at ``p`` on link ``i`` (the transposed contact
+Jacobian, ``W = J_i(p)ᵀ f``), shape ``(d,)`` with ``d = 6 + n − 1``::
+
+    W[0:3] = f
+    W[3:6] = (p − origin) × f / L
+    W[5 + j] = axis_j · ((p − at_j) × f) / L   revolute link j, i == j or a descendant of j
+             = axis_j · f                        prismatic link j, same condition
+             = 0                                 otherwise
+
+``L`` is ``torque_length`` (default 1): it divides the rotational
+components only.
+
+Tangent frame (fixed, so results are reproducible across tools): for an
+inward unit normal ``n``, ``a = e_x`` unless ``|n_x| ≥ 0.9``, then ``a = e_y``;
+``t₁ = (n × a) / ‖n × a‖``, ``t₂ = n × t₁``.
+
+Force maps ``G`` ``(m, d, 3)``: columns are the wrenches of ``n``, ``t₁``,
+``t₂``; a contact force ``f_n n + f₁ t₁ + f₂ t₂`` has wrench ``G @ [f_n, f₁, f₂]``.
+Primitive wrenches (the inscribed pyramid of ``M = cone_edges`` edges, unit
+normal component): edge ``e`` is ``n + μ (cos(2πe/M) t₁ + sin(2πe/M) t₂)``,
+shape ``(m, M, d)``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import InputError
+from ..model import positive_number
+from .model import Object3D
+
+__all__ = [
+    "DEFAULT_CONE_EDGES",
+    "MAX_CONE_EDGES",
+    "ContactSet3D",
+    "check_cone_edges",
+    "contact_set_3d",
+    "force_maps",
+    "generalized_wrenches",
+    "jacobian_transpose",
+    "link_force_maps",
+    "pyramid_primitives",
+    "tangent_frames",
+]
+
+#: Default number of edges of the inscribed friction pyramid.
+DEFAULT_CONE_EDGES = 8
+
+#: Largest accepted ``cone_edges``.
+MAX_CONE_EDGES = 4096
+
+
+def check_cone_edges(m) -> int:
+    """``m`` as an int if it is an integer in ``3..MAX_CONE_EDGES``, else an InputError."""
+    if isinstance(m, bool) or not isinstance(m, (int, np.integer)) or not 3 <= m <= MAX_CONE_EDGES:
+        raise InputError(f"cone_edges must be an integer in 3..{MAX_CONE_EDGES}, got {m!r}", field="cone_edges")
+    return int(m)
+
+
+def tangent_frames(normals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The fixed tangent frame ``(t₁, t₂)`` of unit normals ``(m, 3)``; each ``(m, 3)``, unit, ``n, t₁, t₂`` right-handed."""
+    n = np.asarray(normals, dtype=float).reshape(-1, 3)
+    a = np.zeros_like(n)
+    use_y = np.abs(n[:, 0]) >= 0.9
+    a[~use_y, 0] = 1.0
+    a[use_y, 1] = 1.0
+    t1 = np.cross(n, a)
+    t1 /= np.linalg.norm(t1, axis=1)[:, None]
+    t2 = np.cross(n, t1)
+    return t1, t2
+
+
+def _skew_rows(r: np.ndarray) -> np.ndarray:
+    """``S`` ``(m, 3, 3)`` with ``S @ f = r × f``."""
+    S = np.zeros(r.shape[:-1] + (3, 3))
+    S[..., 0, 1], S[..., 0, 2] = -r[..., 2], r[..., 1]
+    S[..., 1, 0], S[..., 1, 2] = r[..., 2], -r[..., 0]
+    S[..., 2, 0], S[..., 2, 1] = -r[..., 1], r[..., 0]
+    return S
+
+
+def jacobian_transpose(obj: Object3D, link: int, points: np.ndarray, torque_length: float = 1.0) -> np.ndarray:
+    """``Jᵀ`` of ``points`` ``(m, 3)`` on ``link``: ``W = Jᵀ f``, shape ``(m, d, 3)``."""
+    L = positive_number(torque_length, "torque_length")
+    P = np.asarray(points, dtype=float).reshape(-1, 3)
+    m, d = P.shape[0], obj.dim
+    JT = np.zeros((m, d, 3))
+    JT[:, 0:3, :] = np.eye(3)
+    JT[:, 3:6, :] = _skew_rows(P - obj.origin) / L
+    anc = obj.ancestry()[link]
+    for j in np.flatnonzero(anc[1:]) + 1:
+        jt = obj.joints[j]
+        if jt.kind == "revolute":
+            # axis · ((p − at) × f) = (axis × (p − at)) · f
+            JT[:, 5 + j, :] = np.cross(jt.axis[None, :], P - jt.at) / L
+        else:
+            JT[:, 5 + j, :] = jt.axis
+    return JT
+
+
+def generalized_wrenches(obj: Object3D, link: int, points: np.ndarray, forces: np.ndarray,
+                         torque_length: float = 1.0) -> np.ndarray:
+    """Wrenches ``(m, d)`` of forces ``(m, 3)`` at ``points`` ``(m, 3)`` on ``link``."""
+    F = np.asarray(forces, dtype=float).reshape(-1, 3)
+    return np.einsum("mdi,mi->md", jacobian_transpose(obj, link, points, torque_length), F)
+
+
+def force_maps(obj: Object3D, link: int, points: np.ndarray, normals: np.ndarray,
+               torque_length: float = 1.0) -> np.ndarray:
+    """Force maps ``G`` ``(m, d, 3)``: wrenches of ``n``, ``t₁``, ``t₂`` (module docstring)."""
+    n = np.asarray(normals, dtype=float).reshape(-1, 3)
+    t1, t2 = tangent_frames(n)
+    frame = np.stack([n, t1, t2], axis=2)  # (m, 3, 3), columns n, t1, t2
+    return jacobian_transpose(obj, link, points, torque_length) @ frame
+
+
+def link_force_maps(obj: Object3D, link: int, torque_length: float = 1.0) -> np.ndarray:
+    """:func:`force_maps` of every vertex of ``link``; shape ``(V, d, 3)``."""
+    L = obj.links[link]
+    return force_maps(obj, link, L.vertices, L.normals, torque_length)
+
+
+def pyramid_primitives(G: np.ndarray, mu, cone_edges: int = DEFAULT_CONE_EDGES) -> np.ndarray:
+    """Edges of the inscribed friction pyramid: ``(m, M, d)`` from ``G`` ``(m, d, 3)``.
+
+    Edge ``e`` is ``G @ [1, μ cos(2πe/M), μ sin(2πe/M)]``.
+    """
+    M = check_cone_edges(cone_edges)
+    G = np.asarray(G, dtype=float)
+    mu = np.broadcast_to(np.asarray(mu, dtype=float), G.shape[:1])
+    ang = 2 * np.pi * np.arange(M) / M
+    c, s = np.cos(ang), np.sin(ang)
+    return (G[:, None, :, 0] + mu[:, None, None] * (c[None, :, None] * G[:, None, :, 1]
+                                                    + s[None, :, None] * G[:, None, :, 2]))
+
+
+@dataclass(frozen=True, eq=False)
+class ContactSet3D:
+    """The contacts of one 3D grasp.
+
+    Attributes
+    ----------
+    G : ndarray, shape (k, d, 3)
+        Force maps (module docstring).
+    mu : ndarray, shape (k,)
+    cone_edges : int
+        ``M``, edges of the pyramid the ``hull`` backend uses.
+    """
+
+    G: np.ndarray
+    mu: np.ndarray
+    cone_edges: int = DEFAULT_CONE_EDGES
+
+    @property
+    def k(self) -> int:
+        return int(self.G.shape[0])
+
+    @property
+    def dim(self) -> int:
+        return int(self.G.shape[1])
+
+    @property
+    def primitives(self) -> np.ndarray:
+        """Pyramid edge wrenches, shape (k, M, d)."""
+        return pyramid_primitives(self.G, self.mu, self.cone_edges)
+
+    @property
+    def points(self) -> np.ndarray:
+        """Primitives flattened contact-major, shape (k·M, d): row ``M c + e``."""
+        return self.primitives.reshape(-1, self.dim)
+
+
+def contact_set_3d(obj: Object3D, pairs, mu: float | None = None, torque_length: float = 1.0,
+                   cone_edges: int = DEFAULT_CONE_EDGES) -> ContactSet3D:
+    """ContactSet3D of ``pairs`` ``(link, vertex)`` in grasp order."""
+    pairs = np.asarray(list(pairs), dtype=int).reshape(-1, 2)
+    mu = obj.friction if mu is None else positive_number(mu, "friction")
+    G = np.zeros((pairs.shape[0], obj.dim, 3))
+    for link in np.unique(pairs[:, 0]):
+        rows = np.flatnonzero(pairs[:, 0] == link)
+        L = obj.links[int(link)]
+        j = pairs[rows, 1]
+        G[rows] = force_maps(obj, int(link), L.vertices[j], L.normals[j], torque_length)
+    return ContactSet3D(G, np.full(pairs.shape[0], float(mu)), check_cone_edges(cone_edges))
