@@ -284,7 +284,7 @@ BAD_GRASPS = {
     "neither": ({"contacts": [{"link": 0}]}, "contacts[0]"),
     "float_index": ({"contacts": [{"link": 0, "index": 1.5}]}, "contacts[0].index"),
     "bool_link": ({"contacts": [{"link": True, "index": 1}]}, "contacts[0].link"),
-    "point_wrong_shape": ({"contacts": [{"link": 0, "point": [0, 0, 0]}]}, "contacts[0].point"),
+    "point_wrong_shape": ({"contacts": [{"link": 0, "point": [0, 0, 0, 0]}]}, "contacts[0].point"),  # 2 or 3 numbers
     "point_string": ({"contacts": [{"link": 0, "point": ["x", 0]}]}, "contacts[0].point"),
 }
 
