@@ -249,7 +249,7 @@ def check_grasp(g) -> None:
         if c.index is not None:
             assert isinstance(c.index, int) and not isinstance(c.index, bool)
         else:
-            assert len(c.point) == 2 and all(isinstance(x, float) and np.isfinite(x) for x in c.point)
+            assert len(c.point) in (2, 3) and all(isinstance(x, float) and np.isfinite(x) for x in c.point)
 
 
 def run_loader(loader, oracle, path: Path):
