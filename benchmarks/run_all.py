@@ -20,11 +20,12 @@ sys.path.insert(0, str(HERE))
 
 import bench_conic  # noqa: E402
 import bench_icr  # noqa: E402
+import bench_kinematics  # noqa: E402
 from _common import machine  # noqa: E402
 
 from icr_opt.io import dumps, write_atomic  # noqa: E402
 
-BENCHMARKS = {"icr": bench_icr, "conic": bench_conic}
+BENCHMARKS = {"icr": bench_icr, "conic": bench_conic, "kinematics": bench_kinematics}
 
 
 def main(argv=None) -> int:

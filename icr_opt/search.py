@@ -168,7 +168,7 @@ def _check_counts(obj: ArticulatedObject, counts, mu: float) -> tuple:
 def find_fc_grasp(obj: ArticulatedObject, contacts_per_link: Sequence[int] | None = None, seed: int = 0,
                   max_iter: int = 2000, basis: WrenchBasis = PAPER_BASIS, mu: float | None = None,
                   tol: Tolerances = DEFAULT, patience: int = 25, improve: int = 0, improve_candidates: int = 16,
-                  candidate_side: str = "centroid",
+                  candidate_side: str | None = None,
                   progress: Callable[[int, float], None] | None = None) -> SearchResult:
     """Search a force-closure grasp with the paper's Algorithm 1.
 
@@ -186,12 +186,15 @@ def find_fc_grasp(obj: ArticulatedObject, contacts_per_link: Sequence[int] | Non
         Wrench basis, friction override, tolerance policy.
     patience : int
         Restart after this many steps without a new smallest centroid distance.
-    candidate_side : ``"centroid"`` (default) or ``"origin"``
+    candidate_side : ``"centroid"``, ``"origin"`` or None (default)
         Which side of the hyperplane through the origin parallel to a critical
         facet a candidate's mean primitive wrench must lie on: the centroid
         ``P``'s side (the paper's wording) or the origin's far
         side (points that push the hull across the origin).  Both reach FC;
         on the built-in examples ``"origin"`` takes somewhat fewer iterations.
+        None: ``"centroid"`` with friction (the paper), ``"origin"`` for
+        frictionless contacts, where the centroid side needs about 100 times
+        more iterations (docs/kinematics.md, measured there).
     improve : int
         Extra rounds that try to raise Q after force closure (0 = off).
     improve_candidates : int
@@ -214,6 +217,8 @@ def find_fc_grasp(obj: ArticulatedObject, contacts_per_link: Sequence[int] | Non
                          ("improve_candidates", improve_candidates, 1)):
         if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < low:
             raise InputError(f"{name} must be an integer ≥ {low}, got {v!r}", field=name)
+    if candidate_side is None:
+        candidate_side = "centroid" if mu > 0 else "origin"
     if candidate_side not in ("centroid", "origin"):
         raise InputError(f"candidate_side must be 'centroid' or 'origin', got {candidate_side!r}", field="candidate_side")
     side = -1.0 if candidate_side == "centroid" else 1.0  # candidates have side * (a · w̄) > 0

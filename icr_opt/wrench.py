@@ -128,13 +128,20 @@ def resolve_basis(obj: ArticulatedObject, basis=DEFAULT_BASIS) -> WrenchBasis:
     joints or loops is an InputError (absolute link angles are not
     coordinates there).
     """
+    if isinstance(basis, WrenchBasis):
+        hit = obj._cache.get(("resolved", basis))
+        if hit is not None:
+            return hit
     basis = as_basis(basis)
     if basis.kind == "auto":
-        return WrenchBasis("absolute" if obj.is_serial_revolute else "relative", basis.torque_length)
+        resolved = WrenchBasis("absolute" if obj.is_serial_revolute else "relative", basis.torque_length)
+        obj._cache[("resolved", basis)] = resolved
+        return resolved
     if basis.kind == "absolute" and not obj.is_serial_revolute:
         why = "prismatic joints" if "prismatic" in obj.joint_types else "loop joints"
         raise InputError(f"the absolute basis (link angles) is not defined for an object with {why}; use 'relative'"
                          " or 'auto'", field="basis")
+    obj._cache[("resolved", basis)] = basis
     return basis
 
 
@@ -160,27 +167,40 @@ def basis_matrix(obj: ArticulatedObject, basis=DEFAULT_BASIS) -> np.ndarray:
     return B
 
 
+def _link_terms(obj: ArticulatedObject, link: int) -> tuple:
+    """Per link (cached): the revolute and prismatic coordinates on its path, their anchors and axes."""
+    key = ("link_terms", link)
+    terms = obj._cache.get(key)
+    if terms is None:
+        anc = obj._cache.get("ancestry")
+        if anc is None:
+            anc = obj._cache.setdefault("ancestry", ancestry(obj.parents))
+        on_path = anc[link]  # (n,): links whose coordinate a force on ``link`` drives
+        prismatic = np.array([t == "prismatic" for t in obj.joint_types])
+        rev = np.flatnonzero(on_path & ~prismatic)
+        pri = np.flatnonzero(on_path & prismatic)
+        terms = obj._cache.setdefault(key, (2 + rev, obj.anchors[rev], 2 + pri, obj.axes[pri].T.copy()))
+    return terms
+
+
 def _jacobian_wrenches(obj: ArticulatedObject, link: int, points: np.ndarray, forces: np.ndarray) -> np.ndarray:
     """Unscaled relative-basis wrenches ``J_link(p)ᵀ f``, before loop reduction.
 
     ``points`` (m, 2), ``forces`` (m, s, 2) → (m, s, n + 2).
     """
-    anc = obj._cache.get("ancestry")
-    if anc is None:
-        anc = obj._cache.setdefault("ancestry", ancestry(obj.parents))
-    on_path = anc[link]  # (n,): links whose coordinate the force drives
-    prismatic = np.array([t == "prismatic" for t in obj.joint_types])
+    rev_cols, rev_at, pri_cols, pri_axes = _link_terms(obj, link)
     m, s = forces.shape[:2]
-    W = np.zeros((m, s, obj.n_links + 2))
-    W[:, :, :2] = forces
-    rev = np.flatnonzero(on_path & ~prismatic)
-    if rev.size:
-        arms = points[:, None, :] - obj.anchors[rev][None, :, :]  # (m, r, 2)
-        W[:, :, 2 + rev] = cross2(arms[:, None, :, :], forces[:, :, None, :])
-    pri = np.flatnonzero(on_path & prismatic)
-    if pri.size:
-        W[:, :, 2 + pri] = forces @ obj.axes[pri].T
-    return W
+    f = forces.reshape(m * s, 2)
+    W = np.zeros((m * s, obj.n_links + 2))
+    W[:, :2] = f
+    if rev_cols.size:
+        p = np.repeat(points, s, axis=0) if s > 1 else points
+        ax = p[:, 0, None] - rev_at[None, :, 0]  # (m s, r): arms p - at_j
+        ay = p[:, 1, None] - rev_at[None, :, 1]
+        W[:, rev_cols] = ax * f[:, 1, None] - ay * f[:, 0, None]
+    if pri_cols.size:
+        W[:, pri_cols] = f @ pri_axes
+    return W.reshape(m, s, -1)
 
 
 def loop_constraints(obj: ArticulatedObject, basis=DEFAULT_BASIS) -> np.ndarray:
@@ -225,17 +245,30 @@ def loop_null_space(obj: ArticulatedObject, basis=DEFAULT_BASIS) -> np.ndarray:
     return N
 
 
+def _coordinate_map(obj: ArticulatedObject, basis: WrenchBasis) -> np.ndarray | None:
+    """``M`` (n + 2, d) with ``W = W_jac @ M`` in the resolved ``basis``; None for the identity (cached)."""
+    key = ("coordinate_map", basis.kind, basis.torque_length)
+    if key not in obj._cache:
+        M = basis_matrix(obj, basis).T
+        if obj.loops:
+            M = M @ loop_null_space(obj, basis)
+        elif basis.kind == "relative" and basis.torque_length == 1.0:
+            M = None
+        if M is not None:
+            M.setflags(write=False)
+        obj._cache[key] = M
+    return obj._cache[key]
+
+
 def _basis_wrenches(obj: ArticulatedObject, link: int, points: np.ndarray, forces: np.ndarray,
                     basis) -> np.ndarray:
     """Wrenches (m, s, d) of forces (m, s, 2) at ``points`` (m, 2) in ``basis``, loop-reduced."""
-    basis = resolve_basis(obj, basis)
     W = _jacobian_wrenches(obj, link, points, forces)
-    M = basis_matrix(obj, basis).T
-    if obj.loops:
-        M = M @ loop_null_space(obj, basis)
-    elif basis.kind == "relative" and basis.torque_length == 1.0:
+    M = _coordinate_map(obj, resolve_basis(obj, basis))
+    if M is None:
         return W
-    return W @ M
+    m, s, c = W.shape
+    return (W.reshape(m * s, c) @ M).reshape(m, s, M.shape[1])
 
 
 def generalized_wrenches(obj: ArticulatedObject, link: int, points: np.ndarray, forces: np.ndarray,
@@ -256,9 +289,11 @@ def wrench_maps(obj: ArticulatedObject, link: int, points: np.ndarray, normals: 
     """
     points = np.asarray(points, dtype=float).reshape(-1, 2)
     normals = np.asarray(normals, dtype=float).reshape(-1, 2)
-    tangents = np.stack([-normals[:, 1], normals[:, 0]], axis=1)
-    W = _basis_wrenches(obj, link, points, np.stack([normals, tangents], axis=1), basis)  # (m, 2, d)
-    return W.transpose(0, 2, 1)
+    forces = np.empty((normals.shape[0], 2, 2))
+    forces[:, 0] = normals
+    forces[:, 1, 0] = -normals[:, 1]  # the tangent rot90(n)
+    forces[:, 1, 1] = normals[:, 0]
+    return _basis_wrenches(obj, link, points, forces, basis).transpose(0, 2, 1)  # (m, d, 2)
 
 
 def link_wrench_maps(obj: ArticulatedObject, link: int, basis=DEFAULT_BASIS) -> np.ndarray:

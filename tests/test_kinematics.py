@@ -268,6 +268,13 @@ def test_frictionless_cone_rule_equals_primitive_rule():
         assert verify_icrs(obj, a, samples=60).ok
 
 
+def test_frictionless_search_defaults_to_the_origin_side_and_keeps_the_paper_side_as_an_option():
+    obj = icr_opt.load_object("frictionless_polygon")
+    fast = [find_fc_grasp(obj, seed=s).iterations for s in range(5)]
+    slow = [find_fc_grasp(obj, seed=s, candidate_side="centroid").iterations for s in range(5)]
+    assert max(fast) <= 10 and sum(slow) > 5 * sum(fast)
+
+
 def test_frictionless_quality_never_exceeds_the_frictional_one():
     obj = icr_opt.load_object("frictionless_pair")
     for g in _fc_grasps(obj, range(2)):
@@ -304,6 +311,7 @@ def test_unseen_objects_hull_and_conic_agree_and_regions_verify(kind):
         v = verify_icrs(obj, res, samples=40)
         assert v.ok, (kind, s, v.worst_quality, res.quality_threshold)
         assert sum(r.size for r in res.regions) > len(pairs)
+        assert all(obj.reachable(r.link)[r.indices].all() for r in res.regions)
 
 
 # --- built-in examples --------------------------------------------------------------------------------
@@ -317,7 +325,7 @@ def test_new_builtin_examples_solve_and_verify(name):
     s = find_fc_grasp(obj, seed=0)
     res = compute_icrs(obj, s.grasp)
     assert verify_icrs(obj, res, samples=50).ok
-    assert all(r.size >= 1 for r in res.regions)
+    assert all(r.size >= 1 and obj.reachable(r.link)[r.indices].all() for r in res.regions)
 
 
 def test_kinds_of_the_builtin_examples():
