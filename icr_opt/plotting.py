@@ -93,6 +93,8 @@ def draw_object(ax, obj: ArticulatedObject, alpha: float = 0.35, labels: bool = 
             buried_label = False
         if labels:
             c = link.points.mean(axis=0)
+            if np.linalg.norm(c - obj.origin) < 0.03 * _extent(obj):  # keep the label off the origin marker
+                c = c + np.array([0.0, 0.04 * _extent(obj)])
             ax.text(c[0], c[1], f"L{i}", ha="center", va="center", fontsize=8, color="0.2", zorder=5)
     draw_joints(ax, obj)
     ax.set_aspect("equal")
