@@ -1,8 +1,15 @@
 """Command line: ``icr-opt certify | solve | verify | examples``.
 
 Errors of the project (bad files, non-FC grasps, failed searches) print one
-line on stderr and exit with status 2; so do usage errors.  Output files are
-written atomically: an interrupted or failed run leaves no partial file.
+line on stderr and exit with status 2; so do usage errors.  Progress lines
+on stderr are held back until their stage succeeds, so an error is the only
+line (a search running longer than a second reports as it goes).
+
+Every output path is checked before any work (directory exists and is
+writable, not a directory, no two outputs to one file, a figure format
+matplotlib can write).  Outputs are written atomically and together: each is
+rendered to a temporary file beside its target, and none replaces its target
+unless all were written, so a failed or interrupted run leaves no file.
 """
 
 from __future__ import annotations
@@ -13,9 +20,19 @@ import time
 
 from . import __version__
 from .analysis import analyze_grasp
-from .errors import IcrError
+from .errors import IcrError, InputError
 from .grasp import check_reachable
-from .io import builtin_examples, dumps, load_grasp, load_object, read_json, write_atomic
+from .icr import MAX_VERIFY_SAMPLES
+from .io import (
+    atomic_paths,
+    builtin_examples,
+    check_output_paths,
+    dumps,
+    load_grasp,
+    load_object,
+    read_json,
+    write_text,
+)
 from .wrench import WrenchBasis
 
 __all__ = ["main"]
@@ -47,6 +64,7 @@ def _checked(convert, ok, expected: str):
 _fraction = _checked(float, lambda v: 0 < v <= 1, "a number in (0, 1]")
 _count = _checked(int, lambda v: v >= 0, "a non-negative integer")
 _positive_int = _checked(int, lambda v: v >= 1, "a positive integer")
+_samples = _checked(int, lambda v: 0 <= v <= MAX_VERIFY_SAMPLES, f"an integer in 0..{MAX_VERIFY_SAMPLES}")
 _positive = _checked(float, lambda v: 0 < v < float("inf"), "a finite number > 0")
 _nonnegative = _checked(float, lambda v: 0 <= v < float("inf"), "a finite number ≥ 0")
 
@@ -108,7 +126,8 @@ def _parser() -> argparse.ArgumentParser:
     p = sub.add_parser("verify", help="re-test the ICR guarantee of a result file on sampled grasps")
     p.add_argument("object", help="object JSON file or built-in example name")
     p.add_argument("result", help="RESULT.json written by solve --out")
-    p.add_argument("--samples", type=_count, default=200, help="random grasps drawn from the regions (default 200)")
+    p.add_argument("--samples", type=_samples, default=200,
+                   help=f"random grasps drawn from the regions (default 200, at most {MAX_VERIFY_SAMPLES})")
     p.add_argument("--seed", type=_count, default=0)
     p.add_argument("--backend", choices=["hull", "conic"], default="hull")
     p.add_argument("--json", action="store_true")
@@ -149,20 +168,50 @@ def _certify(args) -> int:
     return 0
 
 
-def _solve(args) -> int:
-    from .icr import compute_icrs
-    from .search import find_fc_grasp
+class _Progress:
+    """Progress lines on stderr that never come before an error.
 
-    def say(msg: str) -> None:
-        if not args.quiet:
-            print(msg, file=sys.stderr, flush=True)
+    Messages are held back and printed only once the stage they belong to
+    has finished or reports periodic progress (a long search), so that a run
+    failing early prints its error as the only line.  ``quiet`` drops them.
+    """
 
-    obj = load_object(args.object)
-    basis = _basis(args)
+    def __init__(self, quiet: bool):
+        self.quiet = quiet
+        self.pending: list = []
+
+    def hold(self, msg: str) -> None:
+        if not self.quiet:
+            self.pending.append(msg)
+
+    def say(self, msg: str) -> None:
+        """Print held messages and then ``msg``."""
+        if self.quiet:
+            return
+        for m in self.pending + [msg]:
+            print(m, file=sys.stderr, flush=True)
+        self.pending = []
+
+
+def _solve_outputs(args) -> list:
+    """The output files of ``solve`` as ``(path, kind)``, checked before any work (InputError if one cannot be written)."""
+    outputs = [(p, kind) for p, kind in ((args.out, "result"), (args.plot, "figure")) if p]
+    check_output_paths([p for p, _ in outputs])
     if args.plot:  # refuse an unknown figure format before any work
         from .plotting import figure_format
 
         figure_format(args.plot)
+    return outputs
+
+
+def _solve(args) -> int:
+    from .icr import compute_icrs
+    from .search import find_fc_grasp
+
+    progress = _Progress(args.quiet)
+    outputs = _solve_outputs(args)
+    obj = load_object(args.object)
+    basis = _basis(args)
     search = None
     if args.grasp:
         grasp = load_grasp(args.grasp).resolve(obj)
@@ -170,43 +219,56 @@ def _solve(args) -> int:
             check_reachable(obj, grasp)
         initial = None
         if args.contacts is not None or args.improve:
-            say("note: --contacts and --improve apply to the grasp search, which --grasp skips")
+            progress.hold("note: --contacts and --improve apply to the grasp search, which --grasp skips")
     else:
         last = [time.perf_counter()]
 
-        def progress(it, dist):
+        def report(it, dist):
             now = time.perf_counter()
             if now - last[0] > 1.0:
                 last[0] = now
-                say(f"  searching: iteration {it}, centroid distance {dist:.4g}")
+                progress.say(f"  searching: iteration {it}, centroid distance {dist:.4g}")
 
-        say(f"searching an FC grasp on {obj.name} (seed {args.seed}) ...")
+        progress.hold(f"searching an FC grasp on {obj.name} (seed {args.seed}) ...")
         search = find_fc_grasp(obj, args.contacts, seed=args.seed, max_iter=args.max_iter, basis=basis, mu=args.mu,
-                               improve=args.improve, progress=progress)
-        say(f"  FC after {search.iterations} iterations ({search.restarts} restarts) in {1e3 * search.seconds:.1f} ms")
+                               improve=args.improve, progress=report)
+        progress.say(f"  FC after {search.iterations} iterations ({search.restarts} restarts)"
+                     f" in {1e3 * search.seconds:.1f} ms")
         grasp, initial = search.grasp, search.initial_grasp
-    say(f"computing ICRs (rule {args.rule}, backend {args.backend}, fraction {args.fraction:g}) ...")
     result = compute_icrs(obj, grasp, fraction=args.fraction, rule=args.rule, backend=args.backend, basis=basis, mu=args.mu,
                           allow_unreachable=args.allow_unreachable)
+    progress.say(f"computed ICRs (rule {args.rule}, backend {args.backend}, fraction {args.fraction:g})")
     print(f"object: {obj.name} ({obj.n_links} links, mu = {result.mu:g})")
     print(f"FC grasp: Q0 = {result.quality:.6g}, threshold q = {result.quality_threshold:.6g}")
     for c, r in enumerate(result.regions):
         print(f"  contact {c}: link {r.link}, index {r.contact_index}: region of {r.size} points"
               + (f" ({r.start}..{r.stop})" if r.size else ""))
     print(f"ICR time: {1e3 * result.timings['total']:.2f} ms")
-    if args.out:
-        data = result.to_dict(obj)
-        data["object"] = obj.name
-        if search is not None:
-            data["search"] = search.to_dict()
-        write_atomic(args.out, dumps(data))
-        print(f"wrote {args.out}")
-    if args.plot:
-        from .plotting import figure_solution, save_figure
+    writers = []
+    for path, kind in outputs:
+        if kind == "result":
+            data = result.to_dict(obj)
+            data["object"] = obj.name
+            if search is not None:
+                data["search"] = search.to_dict()
+            text = dumps(data)
+            writers.append(lambda tmp, text=text: write_text(tmp, text))
+        else:
+            from .plotting import figure_format, figure_solution, write_figure
 
-        fig = figure_solution(obj, initial, result, title=obj.name)
-        save_figure(fig, args.plot)
-        print(f"wrote {args.plot}")
+            fig, fmt = figure_solution(obj, initial, result, title=obj.name), figure_format(path)
+            writers.append(lambda tmp, fig=fig, fmt=fmt: write_figure(fig, tmp, fmt))
+    if outputs:  # every output is rendered to a temporary file first; none replaces its target unless all succeeded
+        with atomic_paths([p for p, _ in outputs]) as tmps:
+            for write, tmp, (path, _) in zip(writers, tmps, outputs):
+                try:
+                    write(tmp)
+                except InputError as exc:
+                    raise InputError(exc.reason, path) from None
+                except OSError as exc:
+                    raise InputError(f"cannot write: {exc.strerror or exc}", path) from None
+        for path, _ in outputs:
+            print(f"wrote {path}")
     return 0
 
 
@@ -214,16 +276,16 @@ def _verify(args) -> int:
     from .icr import icr_result_from_dict, verify_icrs
 
     obj = load_object(args.object)
-    result = icr_result_from_dict(read_json(args.result), obj, args.result)
+    result = icr_result_from_dict(read_json(args.result), obj, args.result, backend=args.backend)
     v = verify_icrs(obj, result, samples=args.samples, seed=args.seed, backend=args.backend)
     if args.json:
         sys.stdout.write(dumps(v.to_dict()))
     else:
         print(f"re-tested {v.n_grasps} grasps ({v.n_endpoint_grasps} from region end points, "
               f"{v.n_grasps - v.n_endpoint_grasps} random)")
-        print(f"threshold q = {v.threshold:.6g}; worst Q seen = {v.worst_quality:.6g}"
-              f" (at {v.worst_grasp.pairs()})")
-        print(f"failures: {v.failures}" + ("  -> guarantee holds on every tested grasp" if v.ok else "  -> GUARANTEE VIOLATED"))
+        print(f"threshold q = {v.threshold:.9g} (numerical allowance {v.allowance:.3g});"
+              f" worst Q seen = {v.worst_quality:.9g} (at {v.worst_grasp.pairs()})")
+        print(f"failures: {v.failures}  -> {v.verdict}")
     return 0 if v.ok else 1
 
 

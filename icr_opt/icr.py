@@ -45,7 +45,7 @@ from .cone_rule import cone_zone_margins_closed_form
 from .errors import IcrError, InputError
 from .grasp import Grasp, check_reachable
 from .model import ArticulatedObject
-from .tolerance import DEFAULT, Tolerances, wrench_scale, zone_slack
+from .tolerance import DEFAULT, Tolerances, check_zone_slack, wrench_scale, zone_slack
 from .wrench import PAPER_BASIS, WrenchBasis, as_basis, contact_set, friction_of, link_primitive_wrenches, primitive_wrenches, wrench_maps
 
 __all__ = [
@@ -61,9 +61,17 @@ __all__ = [
     "compute_icrs_naive",
     "verify_icrs",
     "icr_result_from_dict",
+    "zone_test_slack",
+    "MAX_VERIFY_SAMPLES",
 ]
 
 RULES = ("primitive", "cone", "paper")
+
+#: Largest number of random grasps :func:`verify_icrs` draws (and of end-point grasps it tests).
+MAX_VERIFY_SAMPLES = 1_000_000
+
+#: Relative agreement asked of a result file's ``quality`` and ``quality_threshold`` with their recomputed values.
+RESULT_RTOL = 1e-6
 
 
 @dataclass(frozen=True, eq=False)
@@ -214,7 +222,7 @@ def qualifying_points(prims: np.ndarray, zones: list, q: float, scale: float, ru
     m = prims.shape[0]
     if not zones:
         return np.ones(m, dtype=bool)
-    threshold = q - zone_slack(scale, tol)
+    threshold = q - zone_test_slack(scale, rule, "hull", tol)
     if rule == "primitive":
         ok = np.ones(m, dtype=bool)
         for A in zones:
@@ -226,10 +234,21 @@ def qualifying_points(prims: np.ndarray, zones: list, q: float, scale: float, ru
     if rule == "cone":
         if backend == "conic":
             margins = get_backend("conic").cone_zone_margins(G, mu, zones, q, tol=tol)
-            return np.all(margins >= -zone_slack(scale, tol, solver=True), axis=1)
-        margins = cone_zone_margins_closed_form(G, mu, zones, q, tol=tol)
-        return np.all(margins >= -zone_slack(scale, tol), axis=1)
+        else:
+            margins = cone_zone_margins_closed_form(G, mu, zones, q, tol=tol)
+        return np.all(margins >= -zone_test_slack(scale, rule, backend, tol), axis=1)
     raise InputError(f"unknown rule {rule!r} (choose one of {', '.join(RULES)})", field="rule")
+
+
+def zone_test_slack(scale: float, rule: str, backend: str, tol: Tolerances = DEFAULT) -> float:
+    """Absolute slack of the zone tests of ``rule`` decided by ``backend``, for a grasp of wrench ``scale``.
+
+    Exact numpy tests (rules ``primitive`` and ``paper``, and ``cone`` by the
+    closed form of ``hull``) get :func:`~icr_opt.tolerance.zone_slack`; the
+    cone rule decided by Clarabel LPs (``conic``) adds the solver's accuracy.
+    """
+    name = getattr(backend, "NAME", backend)
+    return zone_slack(scale, tol, solver=(rule == "cone" and name == "conic"))
 
 
 def cyclic_run(mask: np.ndarray, start: int) -> tuple:
@@ -291,10 +310,8 @@ def _setup(obj, grasp, fraction, rule, backend, basis, mu, tol):
         raise IcrError("the grasp is not force closure, so it has no independent contact regions")
     q0 = float(F.offsets.min())
     q = float(fraction) * q0
-    if q <= zone_slack(scale, tol, solver=True):
-        raise IcrError(f"the quality threshold q = {q:.3g} is below the numerical tolerance of this grasp's wrenches"
-                       f" ({zone_slack(scale, tol, solver=True):.3g}); use a larger fraction or a torque_length"
-                       " basis that brings forces and torques to similar sizes")
+    check_zone_slack(zone_test_slack(scale, rule, be.NAME, tol), q, tol,
+                     f"zone tests of this grasp (rule {rule}, backend {be.NAME})")
     zones = search_zones(F, cs.k)
     return g, be, basis, mu_used, q0, q, zones, scale
 
@@ -370,7 +387,7 @@ def compute_icrs_naive(obj: ArticulatedObject, grasp, fraction: float = 0.5, rul
         raise InputError("the naive reference supports rules 'primitive' and 'paper'", field="rule")
     t0 = time.perf_counter()
     g, be, basis, mu_used, q0, q, zones, scale = _setup(obj, grasp, fraction, rule, "hull", basis, mu, tol)
-    threshold = q - zone_slack(scale, tol)
+    threshold = q - zone_test_slack(scale, rule, "hull", tol)
     regions = []
     for c, (link, index) in enumerate(g.pairs()):
         prims = link_primitive_wrenches(obj, link, basis, mu_used)
@@ -414,8 +431,12 @@ class VerifyResult:
         Smallest Q seen.
     worst_grasp : Grasp
     failures : int
-        Grasps with Q below the threshold (beyond the zone tolerance).
+        Grasps with ``Q < threshold - allowance``.
     threshold : float
+        ``q`` of the result.
+    allowance : float
+        Numerical allowance: the slack of the result's zone tests plus the
+        accuracy of the Q re-computation (each at most ``tol.zone_rtol · q``).
     """
 
     n_grasps: int
@@ -424,15 +445,27 @@ class VerifyResult:
     worst_grasp: Grasp
     failures: int
     threshold: float
+    allowance: float = 0.0
 
     @property
     def ok(self) -> bool:
+        """No tested grasp below ``threshold - allowance``; equivalently ``worst_quality ≥ threshold - allowance``."""
         return self.failures == 0
+
+    @property
+    def verdict(self) -> str:
+        """One phrase that agrees with ``ok`` and with how ``worst_quality`` compares to ``threshold``."""
+        if not self.ok:
+            return "GUARANTEE VIOLATED"
+        if self.worst_quality >= self.threshold:
+            return "guarantee holds on every tested grasp"
+        return (f"every tested grasp reaches q up to the numerical allowance (worst Q is"
+                f" {self.threshold - self.worst_quality:.3g} below q, allowance {self.allowance:.3g})")
 
     def to_dict(self) -> dict:
         return {"n_grasps": self.n_grasps, "n_endpoint_grasps": self.n_endpoint_grasps,
                 "worst_quality": self.worst_quality, "worst_grasp": self.worst_grasp.to_dict(),
-                "failures": self.failures, "threshold": self.threshold, "ok": self.ok}
+                "failures": self.failures, "threshold": self.threshold, "allowance": self.allowance, "ok": self.ok}
 
 
 def verify_icrs(obj: ArticulatedObject, result: IcrResult, samples: int = 200, seed: int = 0,
@@ -441,19 +474,30 @@ def verify_icrs(obj: ArticulatedObject, result: IcrResult, samples: int = 200, s
 
     Tests ``samples`` grasps with one uniformly random point per region, and
     every combination of region end points (a random subset of ``endpoint_cap``
-    of them when there are more).  A grasp fails when its Q is below
-    ``quality_threshold`` by more than the zone tolerance.
+    of them when there are more).  A grasp fails when ``Q < q - allowance``,
+    where the allowance is the slack the result's zone tests were allowed
+    (:func:`zone_test_slack`, but at most ``tol.zone_rtol · q``) plus the
+    accuracy of ``backend``'s Q (refused, :class:`~icr_opt.errors.IcrError`,
+    when that is not small against ``q``).
     """
     for name, v in (("samples", samples), ("seed", seed), ("endpoint_cap", endpoint_cap)):
         if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 0:
             raise InputError(f"{name} must be a non-negative integer, got {v!r}", field=name)
+        if name != "seed" and v > MAX_VERIFY_SAMPLES:
+            raise InputError(f"{name} {v} is above the limit {MAX_VERIFY_SAMPLES}", field=name)
     if samples == 0 and endpoint_cap == 0:
         raise InputError("nothing to test: samples and endpoint_cap are both 0", field="samples")
     if any(r.size == 0 for r in result.regions):
         raise IcrError("a region is empty (rule 'paper' can give that): there is no grasp to draw")
+    q = float(result.quality_threshold)
+    if not (np.isfinite(q) and q > 0):
+        raise InputError(f"the quality threshold must be a finite number > 0, got {q!r}", field="quality_threshold")
     rng = np.random.default_rng(seed)
     be = get_backend(backend)
     links = [r.link for r in result.regions]
+    scale0 = wrench_scale(contact_set(obj, result.grasp.pairs(), result.basis, result.mu).points)
+    # What the result's zone tests may have lost, but never more than a policy-conforming run could have.
+    zone_part = min(zone_test_slack(scale0, result.rule, result.backend, tol), tol.zone_rtol * q)
     grasps = []
     ends = [r.ends for r in result.regions]
     n_combos = int(np.prod([len(e) for e in ends]))
@@ -464,21 +508,32 @@ def verify_icrs(obj: ArticulatedObject, result: IcrResult, samples: int = 200, s
     n_end = len(grasps)
     for _ in range(int(samples)):
         grasps.append(tuple(int(r.indices[rng.integers(r.size)]) for r in result.regions))
-    worst, worst_g, failures = np.inf, None, 0
+    worst, worst_g, worst_allowance, failures = np.inf, None, zone_part, 0
     for idx in grasps:
         cs = contact_set(obj, list(zip(links, idx)), result.basis, result.mu)
         Q = be.quality(cs, tol).quality
-        slack = zone_slack(wrench_scale(cs.points), tol, solver=True)
-        if Q < result.quality_threshold - slack:
+        q_part = zone_slack(wrench_scale(cs.points), tol, solver=be.NAME == "conic")  # accuracy of this Q
+        check_zone_slack(q_part, q, tol, f"quality values of backend {be.NAME} on the tested grasps")
+        if Q < q - (zone_part + q_part):
             failures += 1
         if Q < worst:
-            worst, worst_g = Q, idx
-    return VerifyResult(len(grasps), n_end, float(worst), Grasp(list(zip(links, worst_g))), failures,
-                        result.quality_threshold)
+            worst, worst_g, worst_allowance = Q, idx, zone_part + q_part
+    return VerifyResult(len(grasps), n_end, float(worst), Grasp(list(zip(links, worst_g))), failures, q,
+                        float(worst_allowance))
 
 
-def icr_result_from_dict(data, obj: ArticulatedObject, source: str | None = None) -> IcrResult:
-    """Rebuild an :class:`IcrResult` from the JSON of ``icr-opt solve --out`` (validated against ``obj``)."""
+def icr_result_from_dict(data, obj: ArticulatedObject, source: str | None = None, backend: str = "hull",
+                         tol: Tolerances = DEFAULT) -> IcrResult:
+    """Rebuild an :class:`IcrResult` from the JSON of ``icr-opt solve --out`` (validated against ``obj``).
+
+    Nothing stored is trusted that can be recomputed: ``Q_0`` of the grasp is
+    recomputed by ``backend`` from the object, the grasp, the basis and the
+    friction, and ``quality`` must agree with it, ``fraction`` must lie in
+    ``(0, 1]`` and ``quality_threshold`` must equal ``fraction · Q_0`` (both to
+    :data:`RESULT_RTOL`); region indices must be distinct, in range, and one
+    run containing the contact.  Every disagreement is an
+    :class:`~icr_opt.errors.InputError` naming the field.
+    """
     from .io import grasp_from_dict, result_grasp_rows
 
     def need(d, key, where):
@@ -502,6 +557,9 @@ def icr_result_from_dict(data, obj: ArticulatedObject, source: str | None = None
         m = obj.links[link].size
         if not isinstance(ind, list) or any(isinstance(i, bool) or not isinstance(i, int) or not 0 <= i < m for i in ind):
             raise InputError(f"indices must be integers in 0..{m - 1}", source, f"{where}.indices")
+        if len(set(ind)) != len(ind):
+            dup = next(i for i in ind if ind.count(i) > 1)
+            raise InputError(f"index {dup} is listed twice", source, f"{where}.indices")
         mask = np.zeros(m, dtype=bool)
         mask[np.array(ind, dtype=int)] = True
         if ind and not mask[index]:
@@ -530,10 +588,25 @@ def icr_result_from_dict(data, obj: ArticulatedObject, source: str | None = None
     quality = number("quality", None, 0.0, False)
     threshold = number("quality_threshold", None, 0.0, False)
     mu = number("friction", obj.friction, 0.0, False)
-    fraction = number("fraction", 0.0, 0.0, False)
-    rule, backend = data.get("rule", "primitive"), data.get("backend", "hull")
+    fraction = number("fraction", None, 0.0, True)
+    rule, made_by = data.get("rule", "primitive"), data.get("backend", "hull")
     if rule not in RULES:
         raise InputError(f"unknown rule {rule!r} (one of {', '.join(RULES)})", source, "rule")
-    if backend not in ("hull", "conic"):
-        raise InputError(f"unknown backend {backend!r}", source, "backend")
-    return IcrResult(g, tuple(regions), quality, threshold, fraction, rule, backend, basis, mu)
+    if made_by not in ("hull", "conic"):
+        raise InputError(f"unknown backend {made_by!r}", source, "backend")
+    if fraction > 1:
+        raise InputError(f"fraction must be in (0, 1], got {fraction:g}", source, "fraction")
+    if threshold > quality:
+        raise InputError(f"quality_threshold {threshold:.6g} is above the quality {quality:.6g}", source,
+                         "quality_threshold")
+    q0 = float(get_backend(backend).quality(contact_set(obj, g.pairs(), basis, mu), tol).quality)
+    if q0 <= 0:
+        raise InputError(f"the grasp is not force closure with friction {mu:g} (recomputed by {backend})", source,
+                         "grasp")
+    if not abs(quality - q0) <= RESULT_RTOL * q0:
+        raise InputError(f"quality {quality:.9g} differs from Q0 = {q0:.9g} recomputed by {backend} from the object,"
+                         f" grasp, basis and friction {mu:g}", source, "quality")
+    if not abs(threshold - fraction * q0) <= RESULT_RTOL * q0:
+        raise InputError(f"quality_threshold {threshold:.9g} is not fraction * Q0 = {fraction:g} * {q0:.9g}", source,
+                         "quality_threshold")
+    return IcrResult(g, tuple(regions), quality, threshold, fraction, rule, made_by, basis, mu)

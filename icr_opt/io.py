@@ -37,7 +37,7 @@ import json
 import math
 import os
 import tempfile
-from contextlib import contextmanager
+from contextlib import ExitStack, contextmanager
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -65,10 +65,19 @@ __all__ = [
     "grasp_from_dict",
     "result_grasp_rows",
     "read_json",
+    "parse_json",
     "write_atomic",
+    "write_text",
     "atomic_path",
+    "atomic_paths",
+    "check_output_path",
+    "check_output_paths",
     "dumps",
+    "MAX_JSON_BYTES",
 ]
+
+#: Largest JSON file read (bytes): a larger one is refused before it is parsed.
+MAX_JSON_BYTES = 64 * 1024 * 1024
 
 _OBJECT_KEYS = {"name", "description", "friction", "joints", "links", "default_contacts", "origin", "loops"}
 _OBJECT_REQUIRED = {"friction", "links"}
@@ -82,11 +91,40 @@ _JOINT_KEYS = {"revolute": ({"type", "parent", "at"}, {"type", "parent", "at"}),
 _ELLIPSE_KEYS = {"center", "axes", "angle"}
 
 
+class _DuplicateKey(ValueError):
+    pass
+
+
+def _no_duplicate_keys(pairs: list) -> dict:
+    out: dict = {}
+    for key, value in pairs:
+        if key in out:
+            raise _DuplicateKey(key)
+        out[key] = value
+    return out
+
+
+def parse_json(text: str) -> Any:
+    """``json.loads`` that refuses duplicate keys (raises ``ValueError`` naming the key)."""
+    return json.loads(text, object_pairs_hook=_no_duplicate_keys)
+
+
 def read_json(path: str | os.PathLike) -> Any:
-    """Parse a JSON file; errors name the file (and line/column of a syntax error)."""
+    """Parse a JSON file; errors name the file (and line/column of a syntax error).
+
+    Files above :data:`MAX_JSON_BYTES` and objects with a duplicate key (where
+    ``json`` would silently keep the last value) are refused.
+    """
     src = str(path)
     try:
-        text = Path(path).read_text(encoding="utf-8")
+        with open(path, "rb") as fh:
+            size = os.fstat(fh.fileno()).st_size
+            if size > MAX_JSON_BYTES:
+                raise InputError(f"file of {size} bytes is above the limit of {MAX_JSON_BYTES} bytes", src)
+            raw = fh.read(MAX_JSON_BYTES + 1)  # also bounds what a pipe or device can feed
+        if len(raw) > MAX_JSON_BYTES:
+            raise InputError(f"more than {MAX_JSON_BYTES} bytes, the limit for a JSON file", src)
+        text = raw.decode("utf-8")
     except FileNotFoundError:
         raise InputError("no such file", src) from None
     except IsADirectoryError:
@@ -95,7 +133,9 @@ def read_json(path: str | os.PathLike) -> Any:
         raise InputError(f"cannot read: {exc}", src) from None
     try:
         # NaN/Infinity literals parse to floats here; the field checks reject them by name.
-        return json.loads(text)
+        return parse_json(text)
+    except _DuplicateKey as exc:
+        raise InputError(f"duplicate key {exc.args[0]!r} in one JSON object", src) from None
     except json.JSONDecodeError as exc:
         raise InputError(f"malformed JSON: {exc.msg} at line {exc.lineno} column {exc.colno}", src) from None
     except (ValueError, RecursionError) as exc:
@@ -327,7 +367,7 @@ def load_object(path_or_name: str | os.PathLike) -> ArticulatedObject:
             return load_example_3d(name)
         known = ", ".join(list(builtin_examples()) + list(EXAMPLES_3D))
         raise InputError(f"no such file, and no built-in example of that name (built-ins: {known})", name)
-    return object_from_dict(json.loads(text), f"<built-in {name}>", name)
+    return object_from_dict(parse_json(text), f"<built-in {name}>", name)
 
 
 def grasp_from_dict(data: Any, source: str | None = None) -> Grasp:
@@ -399,12 +439,10 @@ def _read_umask() -> int:
 _UMASK = _read_umask()  # read once at import, so writes never touch the process umask
 
 
-@contextmanager
-def atomic_path(path: str | os.PathLike):
-    """Yield a temporary path beside ``path``; on success it replaces ``path`` atomically.
+def check_output_path(path: str | os.PathLike) -> Path:
+    """Refuse an output path that cannot be written (before any work is done); returns it as a Path.
 
-    On any exception (including KeyboardInterrupt) the temporary file is
-    removed and ``path`` is left as it was.
+    The directory must exist and be writable, and the target must not be a directory.
     """
     target = Path(path)
     directory = target.parent if str(target.parent) else Path(".")
@@ -412,6 +450,34 @@ def atomic_path(path: str | os.PathLike):
         raise InputError("directory does not exist", str(directory))
     if target.is_dir():
         raise InputError("is a directory; give a file name", str(target))
+    if not os.access(directory, os.W_OK | os.X_OK):
+        raise InputError("cannot write here: permission denied", str(target))
+    return target
+
+
+def check_output_paths(paths) -> list:
+    """:func:`check_output_path` of every path; two outputs to one file are refused too."""
+    seen: dict = {}
+    out = []
+    for p in paths:
+        target = check_output_path(p)
+        key = os.path.realpath(target)
+        if key in seen:
+            raise InputError(f"is given as two outputs ({seen[key]} and {p})", str(p))
+        seen[key] = str(p)
+        out.append(target)
+    return out
+
+
+@contextmanager
+def atomic_path(path: str | os.PathLike):
+    """Yield a temporary path beside ``path``; on success it replaces ``path`` atomically.
+
+    On any exception (including KeyboardInterrupt) the temporary file is
+    removed and ``path`` is left as it was.
+    """
+    target = check_output_path(path)
+    directory = target.parent if str(target.parent) else Path(".")
     try:
         fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp" + target.suffix, dir=directory)
     except OSError as exc:
@@ -432,13 +498,33 @@ def atomic_path(path: str | os.PathLike):
         raise
 
 
+@contextmanager
+def atomic_paths(paths):
+    """:func:`atomic_path` for several outputs at once: yields one temporary path per output.
+
+    No output is replaced unless the whole ``with`` body succeeded (every
+    temporary file written); on any exception every temporary is removed and
+    every target is left as it was.
+    """
+    with ExitStack() as stack:
+        yield [stack.enter_context(atomic_path(p)) for p in check_output_paths(paths)]
+
+
+def write_text(path: str | os.PathLike, text: str) -> None:
+    """Write ``text`` to ``path`` and flush it to disk (not atomic: for a temporary path of :func:`atomic_paths`)."""
+    try:
+        with open(path, "w", encoding="utf-8") as fh:
+            fh.write(text)
+            fh.flush()
+            os.fsync(fh.fileno())
+    except OSError as exc:
+        raise InputError(f"cannot write: {exc.strerror}", str(path)) from None
+
+
 def write_atomic(path: str | os.PathLike, text: str) -> None:
     """Write ``text`` to ``path`` so that readers see the old file or the whole new one."""
     with atomic_path(path) as tmp:
         try:
-            with open(tmp, "w", encoding="utf-8") as fh:
-                fh.write(text)
-                fh.flush()
-                os.fsync(fh.fileno())
-        except OSError as exc:
-            raise InputError(f"cannot write: {exc.strerror}", str(path)) from None
+            write_text(tmp, text)
+        except InputError as exc:
+            raise InputError(exc.reason, str(path)) from None

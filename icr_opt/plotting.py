@@ -18,7 +18,7 @@ from .io import atomic_path
 from .model import ArticulatedObject
 
 __all__ = ["draw_object", "draw_joints", "draw_grasp", "draw_regions", "figure_solution", "save_figure", "region_path",
-           "supported_formats", "figure_format"]
+           "supported_formats", "figure_format", "write_figure"]
 
 _COLORS = ["tab:red", "tab:blue", "tab:green", "tab:orange", "tab:purple", "tab:brown", "tab:pink", "tab:olive",
            "tab:cyan", "tab:gray"]
@@ -201,8 +201,13 @@ def figure_format(path) -> str:
     return fmt
 
 
-def save_figure(fig, path, dpi: int = 120) -> None:
-    """Save ``fig`` atomically (format from the file suffix; png when there is none)."""
-    fmt = figure_format(path)
+def save_figure(fig, path, dpi: int = 120, fmt: str | None = None) -> None:
+    """Save ``fig`` atomically (format ``fmt``, else from the file suffix; png when there is none)."""
+    fmt = figure_format(path) if fmt is None else fmt
     with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=dpi, format=fmt, bbox_inches="tight")
+        write_figure(fig, tmp, fmt, dpi)
+
+
+def write_figure(fig, path, fmt: str, dpi: int = 120) -> None:
+    """Write ``fig`` to ``path`` in format ``fmt`` (not atomic: for a temporary path of :func:`icr_opt.io.atomic_paths`)."""
+    fig.savefig(path, dpi=dpi, format=fmt, bbox_inches="tight")

@@ -27,7 +27,10 @@ Force closure margin
       Σ λ_i = 1, λ_i ≥ t`` (docs/concepts.md §4).
 
     A grasp is force closure when it has full rank and its margin exceeds
-    ``margin``.  Grasps whose margin lies in ``[-margin_band, margin_band]``
+    ``margin`` (:func:`force_closure_verdict`, the one copy of that
+    decision).  ``margin`` may not be below the solver's accuracy
+    ``SOLVER_SLACK · solver``: a smaller one would let the LP's rounding
+    decide.  Grasps whose margin lies in ``[-margin_band, margin_band]``
     are *undecided*: the two backends may legitimately differ there.
 
 Zones
@@ -37,6 +40,14 @@ Zones
 
     The cone rule decided by LPs adds the solver's accuracy to that slack
     (:func:`zone_slack` with ``solver=True``).
+
+    A zone test is only meaningful when its slack is small against ``q``:
+    a grasp drawn from the regions is guaranteed ``Q ≥ q - slack``, not
+    ``Q ≥ q``.  So regions are refused (an :class:`~icr_opt.errors.IcrError`
+    saying why) whenever the slack exceeds ``zone_rtol · q``
+    (:func:`check_zone_slack`), whatever the backend and rule; ``verify``
+    counts a grasp as a failure when ``Q < q - allowance`` with an allowance
+    of the same size (at most ``2 · zone_rtol · q``).
 
 Backend agreement
     Two backends agree on a grasp (``icr-opt certify --backend both``,
@@ -61,7 +72,7 @@ from dataclasses import dataclass
 import numpy as np
 
 __all__ = ["Tolerances", "DEFAULT", "SOLVER_SLACK", "BACKEND_Q_RTOL", "REACH_RTOL", "column_scales", "wrench_scale",
-           "zone_slack"]
+           "zone_slack", "check_zone_slack", "force_closure_verdict"]
 
 #: Answers computed by Clarabel are trusted to ``SOLVER_SLACK * tol.solver`` (relative to the scale).
 SOLVER_SLACK = 100.0
@@ -81,17 +92,24 @@ class Tolerances:
     rank_rtol: float = 1e-9
     margin: float = 1e-7
     margin_band: float = 1e-6
-    zone: float = 1e-9
+    zone: float = 1e-12
     incidence: float = 1e-7
     solver: float = 1e-10
+    zone_rtol: float = 1e-3
 
     def __post_init__(self) -> None:
-        for name in ("rank_rtol", "margin", "margin_band", "zone", "incidence", "solver"):
+        from .errors import InputError
+
+        for name in ("rank_rtol", "margin", "margin_band", "zone", "incidence", "solver", "zone_rtol"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not (np.isfinite(value) and value >= 0):
-                from .errors import InputError
-
                 raise InputError(f"tolerance {name} must be a finite non-negative number, got {value!r}", field=name)
+        if self.margin < SOLVER_SLACK * self.solver:
+            raise InputError(f"tolerance margin {self.margin:g} is below the solver's accuracy"
+                             f" SOLVER_SLACK * solver = {SOLVER_SLACK * self.solver:g}: the verdict would be rounding",
+                             field="margin")
+        if not 0 < self.zone_rtol < 0.5:
+            raise InputError(f"tolerance zone_rtol must be in (0, 0.5), got {self.zone_rtol:g}", field="zone_rtol")
 
 
 DEFAULT = Tolerances()
@@ -116,6 +134,25 @@ def zone_slack(scale: float, tol: Tolerances = DEFAULT, solver: bool = False) ->
     ``SOLVER_SLACK · tol.solver · scale`` for margins computed by Clarabel.
     """
     return float((tol.zone + (SOLVER_SLACK * tol.solver if solver else 0.0)) * scale)
+
+
+def check_zone_slack(slack: float, q: float, tol: Tolerances = DEFAULT, what: str = "zone tests of this grasp") -> None:
+    """Refuse (:class:`~icr_opt.errors.IcrError`) a zone ``slack`` that is not small against the threshold ``q``.
+
+    Small means ``slack ≤ tol.zone_rtol · q``: regions grown with that slack
+    guarantee ``Q ≥ q - slack ≥ (1 - zone_rtol) · q``.
+    """
+    if not slack <= tol.zone_rtol * q:
+        from .errors import IcrError
+
+        raise IcrError(f"the {what} are accurate to {slack:.3g}, which is not small against the quality"
+                       f" threshold q = {q:.3g} (allowed: {tol.zone_rtol:g} * q); use a larger fraction, the hull"
+                       " backend, or a torque_length basis that brings forces and torques to similar sizes")
+
+
+def force_closure_verdict(rank: int, dim: int, margin: float, tol: Tolerances = DEFAULT) -> bool:
+    """The force-closure decision of every backend: full rank and a margin strictly above ``tol.margin``."""
+    return bool(rank == dim and margin > tol.margin)
 
 
 def column_scales(points: np.ndarray) -> np.ndarray:

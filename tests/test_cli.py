@@ -292,15 +292,15 @@ def test_certify_accepts_a_solve_result_as_grasp(capsys, generated, solved):
     assert json.loads(text)["quality"] == pytest.approx(data["quality"], rel=1e-12)
 
 
-def test_verify_detects_an_inflated_threshold(capsys, generated, solved):
-    # negative control: claim a threshold above Q0 itself; the contact grasp alone must fail it.
+def test_verify_refuses_an_inflated_threshold(capsys, generated, solved):
+    # a threshold above Q0 itself cannot come from solve: refused as bad input, naming the field
     out, _ = solved
     data = json.loads(out.read_text())
     data["quality_threshold"] = 1.5 * data["quality"]
     bad = generated["tmp"] / "inflated.json"
     bad.write_text(json.dumps(data))
-    rc, text, _ = _run(capsys, ["verify", generated["obj"], bad, "--samples", "10", "--json"])
-    assert rc == 1 and json.loads(text)["failures"] > 0
+    rc, text, err = _run(capsys, ["verify", generated["obj"], bad, "--samples", "10", "--json"])
+    assert rc == 2 and text == "" and "quality_threshold" in err and len(err.strip().splitlines()) == 1
 
 
 def test_verify_rejects_a_result_whose_region_misses_its_contact(capsys, generated, solved):

@@ -111,21 +111,44 @@ def _assert_complete_result_or_previous(path: Path):
         assert data["force_closure"] is True and len(data["regions"]) == 3
 
 
-def test_plot_into_missing_directory_after_out(workdir, capsys):
-    code, _, err = run_main(["solve", "rigid_box", "--quiet", "--out", "result.json", "--plot", "nowhere/fig.png"],
-                            capsys)
-    assert code == 2 and "Traceback" not in err
-    _assert_complete_result_or_previous(workdir / "result.json")
-    assert listing(workdir) == {"result.json", "fig.png"}
-    assert (workdir / "fig.png").read_bytes() == b"previous figure"
+def test_plot_into_missing_directory_writes_no_result(workdir, capsys, monkeypatch):
+    """Every output path is checked before any work: nothing is computed, nothing written."""
+    import icr_opt.search
+
+    monkeypatch.setattr(icr_opt.search, "find_fc_grasp", _interrupt)  # would exit 130 if the work had started
+    for out in ("result.json", "o.json"):
+        code, _, err = run_main(["solve", "rigid_box", "--out", out, "--plot", "nowhere/fig.png"], capsys)
+        assert code == 2 and len(err.strip().splitlines()) == 1 and "nowhere" in err
+        assert_untouched(workdir)
 
 
-def test_plot_with_unknown_format_after_out_is_a_clean_error(workdir, capsys):
-    """matplotlib refuses the suffix: the CLI must report it as an error, not crash."""
-    code, _, err = run_main(["solve", "rigid_box", "--quiet", "--out", "result.json", "--plot", "fig.xyz"], capsys)
-    assert code == 2
-    _assert_complete_result_or_previous(workdir / "result.json")
-    assert listing(workdir) == {"result.json", "fig.png"}
+def test_plot_with_unknown_format_writes_no_result(workdir, capsys, monkeypatch):
+    """matplotlib refuses the suffix: refused before any work, and no result file appears."""
+    import icr_opt.search
+
+    monkeypatch.setattr(icr_opt.search, "find_fc_grasp", _interrupt)
+    code, _, err = run_main(["solve", "rigid_box", "--out", "new.json", "--plot", "fig.xyz"], capsys)
+    assert code == 2 and "fig.xyz" in err and len(err.strip().splitlines()) == 1
+    assert_untouched(workdir)
+
+
+def test_two_outputs_to_one_file_are_refused(workdir, capsys):
+    code, _, err = run_main(["solve", "rigid_box", "--quiet", "--out", "same.png", "--plot", "./same.png"], capsys)
+    assert code == 2 and "two outputs" in err
+    assert_untouched(workdir)
+
+
+def test_failed_figure_leaves_no_result(workdir, capsys, monkeypatch):
+    """The figure fails after the work: the result file is not written either (all outputs or none)."""
+    from matplotlib.figure import Figure
+
+    def failing_savefig(self, fname, *args, **kwargs):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(Figure, "savefig", failing_savefig)
+    code, _, err = run_main(["solve", "rigid_box", "--quiet", "--out", "new.json", "--plot", "fig.png"], capsys)
+    assert code == 2 and "No space left" in err and "fig.png" in err
+    assert_untouched(workdir)
 
 
 def test_success_replaces_the_file_whole_with_usual_permissions(workdir, capsys):
@@ -212,8 +235,7 @@ def test_interrupt_while_saving_the_figure_keeps_previous_figure(workdir, capsys
     monkeypatch.setattr(Figure, "savefig", partial_savefig)
     code, _, _ = run_main(["solve", "rigid_box", "--quiet", "--out", "new.json", "--plot", "fig.png"], capsys)
     assert code == 130
-    json.loads((workdir / "new.json").read_text())  # written completely before the figure
-    assert_untouched(workdir, {"result.json", "fig.png", "new.json"})
+    assert_untouched(workdir)  # the result is written only together with the figure: neither, here
 
 
 # --------------------------------------------------------------------------- real SIGINT (subprocess)

@@ -1,0 +1,103 @@
+"""The last input gaps of issue 10, defect 8, and the outputs of defect 6.
+
+* A JSON object with a duplicate key is bad input (``json`` would keep the last value silently).
+* An oversized file is refused from its size, before it is read or parsed.
+* Errors are the only line on stderr, also without ``--quiet``: progress lines never come first.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+import icr_opt.io
+from icr_opt.cli import main
+from icr_opt.errors import InputError
+from icr_opt.io import MAX_JSON_BYTES, load_grasp, load_object, parse_json, read_json
+
+DATA = Path(__file__).resolve().parent / "data"
+
+
+def run(capsys, argv):
+    rc = main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    return rc, out, err
+
+
+@pytest.mark.parametrize("text, key", [
+    ('{"friction": 0.5, "friction": 5.0, "joints": [[0, 0], [1, 0]], "links": []}', "friction"),
+    ('{"contacts": [{"link": 0, "index": 1, "index": 7}]}', "index"),
+    ('{"a": {"b": 1, "b": 1}}', "b"),
+])
+def test_duplicate_keys_are_bad_input(tmp_path, text, key):
+    p = tmp_path / "dup.json"
+    p.write_text(text)
+    with pytest.raises(InputError, match=f"duplicate key '{key}'") as exc:
+        read_json(p)
+    assert str(p) in str(exc.value)
+    with pytest.raises(ValueError):
+        parse_json(text)
+    assert parse_json('{"a": 1, "b": {"a": 2}}') == {"a": 1, "b": {"a": 2}}  # the same key in two objects is fine
+
+
+def test_duplicate_key_in_a_grasp_file_exits_2(tmp_path, capsys):
+    p = tmp_path / "grasp.json"
+    p.write_text('{"contacts": [{"link": 0, "index": 3}, {"link": 0, "index": 40}, {"link": 0, "index": 90, '
+                 '"link": 0}]}')
+    rc, out, err = run(capsys, ["certify", "rigid_box", p])
+    assert rc == 2 and out == "" and "duplicate key 'link'" in err and len(err.strip().splitlines()) == 1
+
+
+def test_oversized_object_file_fails_fast_on_its_size(tmp_path):
+    p = tmp_path / "big.json"
+    with open(p, "wb") as fh:  # a sparse 100 MB file: refused from its size, before reading
+        fh.truncate(100 * 10 ** 6)
+    t0 = time.perf_counter()
+    with pytest.raises(InputError, match="above the limit") as exc:
+        load_object(p)
+    assert time.perf_counter() - t0 < 1.0 and str(p) in str(exc.value)
+    assert 100 * 10 ** 6 > MAX_JSON_BYTES
+
+
+def test_limit_applies_to_streams_without_a_size(tmp_path, monkeypatch):
+    monkeypatch.setattr(icr_opt.io, "MAX_JSON_BYTES", 64)
+    fifo = tmp_path / "pipe.json"
+    os.mkfifo(fifo)
+    text = '{"contacts": [' + ", ".join(['{"link": 0, "index": 1}'] * 20) + "]}"
+
+    def feed():
+        with open(fifo, "w") as fh:
+            try:
+                fh.write(text)
+            except BrokenPipeError:
+                pass
+
+    writer = threading.Thread(target=feed, daemon=True)
+    writer.start()
+    with pytest.raises(InputError, match="limit"):
+        load_grasp(fifo)
+    writer.join(timeout=10)
+
+
+def test_not_fc_grasp_error_is_one_line_without_quiet(tmp_path, capsys):
+    g = tmp_path / "nonfc.json"
+    g.write_text(json.dumps({"contacts": [{"link": 0, "index": 0}, {"link": 0, "index": 1}, {"link": 0, "index": 2}]}))
+    rc, out, err = run(capsys, ["solve", "rigid_box", "--grasp", g, "--contacts", "3", "--improve", "2"])
+    assert rc == 2 and out == ""
+    assert len(err.strip().splitlines()) == 1 and "not force closure" in err
+
+
+def test_failed_search_error_is_one_line_without_quiet(capsys):
+    rc, out, err = run(capsys, ["solve", "paper_ex2", "--contacts", "0,0,4", "--max-iter", "20"])
+    assert rc == 2 and out == "" and len(err.strip().splitlines()) == 1
+
+
+def test_progress_lines_appear_after_success(capsys):
+    rc, out, err = run(capsys, ["solve", "rigid_box"])
+    assert rc == 0 and "searching an FC grasp on rigid_box" in err and "computed ICRs" in err
+    assert "Q0 =" in out
