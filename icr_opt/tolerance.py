@@ -28,9 +28,9 @@ Force closure margin
 
     A grasp is force closure when it has full rank and its margin exceeds
     ``margin`` (:func:`force_closure_verdict`, the one copy of that
-    decision).  ``margin`` may not be below the solver's accuracy
-    ``SOLVER_SLACK · solver``: a smaller one would let the LP's rounding
-    decide.  Grasps whose margin lies in ``[-margin_band, margin_band]``
+    decision).  ``margin`` must be positive and not below the solver's
+    accuracy ``solver``: a smaller one would let the LP's rounding decide
+    (with ``margin = 0`` the LP calls a grasp FC at ``t* = 1e-12``).  Grasps whose margin lies in ``[-margin_band, margin_band]``
     are *undecided*: the two backends may legitimately differ there.
 
 Zones
@@ -104,10 +104,9 @@ class Tolerances:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not (np.isfinite(value) and value >= 0):
                 raise InputError(f"tolerance {name} must be a finite non-negative number, got {value!r}", field=name)
-        if self.margin < SOLVER_SLACK * self.solver:
-            raise InputError(f"tolerance margin {self.margin:g} is below the solver's accuracy"
-                             f" SOLVER_SLACK * solver = {SOLVER_SLACK * self.solver:g}: the verdict would be rounding",
-                             field="margin")
+        if not self.margin > 0 or self.margin < self.solver:
+            raise InputError(f"tolerance margin {self.margin:g} is below the solver's accuracy (solver ="
+                             f" {self.solver:g}): the force-closure verdict would be decided by rounding", field="margin")
         if not 0 < self.zone_rtol < 0.5:
             raise InputError(f"tolerance zone_rtol must be in (0, 0.5), got {self.zone_rtol:g}", field="zone_rtol")
 
