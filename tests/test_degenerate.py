@@ -333,7 +333,7 @@ def test_extreme_scale_pipeline_answers_or_raises_icr_error(name, s):
     except IcrError as exc:
         # Tiny objects in the paper basis have torques, hence Q, far below the
         # force scale; compute_icrs refuses thresholds under the zone tolerance.
-        assert "numerical tolerance" in str(exc)
+        assert "not small against the quality threshold" in str(exc)  # refused: zone tests cannot resolve q
         scaled = compute_icrs(obj, found.grasp, basis=WrenchBasis(torque_length=s))
         assert all(r.contains(r.contact_index) for r in scaled.regions)
 
