@@ -471,7 +471,7 @@ def certify_many(obj: ArticulatedObject, grasps, backend: str = "hull", basis: W
         raise InputError(f"certify_many supports the hull and conic backends, got {name!r}", field="backend")
     if isinstance(chunk, bool) or not isinstance(chunk, (int, np.integer)) or chunk < 1:
         raise InputError(f"chunk must be a positive integer, got {chunk!r}", field="chunk")
-    basis = as_basis(basis)
+    basis = as_basis(basis, obj)
     mu_value = friction_of(obj, mu)
     arrays = _pairs_array(obj, grasps)
     B, d = len(arrays), obj.dim

@@ -263,8 +263,9 @@ def test_frictionless_cone_rule_equals_primitive_rule():
         obj = icr_opt.load_object(name)
         g = find_fc_grasp(obj, seed=1).grasp
         a = compute_icrs(obj, g, rule="primitive")
-        b = compute_icrs(obj, g, rule="cone")
-        assert [r.indices.tolist() for r in a.regions] == [r.indices.tolist() for r in b.regions]
+        for backend in ("hull", "conic"):  # closed form and LPs
+            b = compute_icrs(obj, g, rule="cone", backend=backend)
+            assert [r.indices.tolist() for r in a.regions] == [r.indices.tolist() for r in b.regions]
         assert verify_icrs(obj, a, samples=60).ok
 
 
@@ -420,3 +421,40 @@ def test_serial_joints_list_still_means_the_revolute_chain(examples):
     tree = tree_object(obj.links, obj.friction, obj.parents, anchors=obj.anchors, origin=obj.origin)
     for l in range(obj.n_links):
         np.testing.assert_allclose(link_wrench_maps(tree, l), link_wrench_maps(obj, l), atol=1e-12)
+
+
+# --- command line ---------------------------------------------------------------------------------------
+
+def _cli(capsys, argv):
+    from icr_opt.cli import main
+
+    rc = main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    return rc, out, err
+
+
+def test_cli_solves_a_closed_chain_and_verifies_it(capsys, tmp_path):
+    out = tmp_path / "r.json"
+    rc, _, err = _cli(capsys, ["solve", "four_bar", "--out", out, "--quiet"])
+    assert rc == 0, err
+    data = json.loads(out.read_text())
+    assert data["basis"]["kind"] == "relative" and len(data["regions"]) == 6
+    rc, _, err = _cli(capsys, ["verify", "four_bar", out])
+    assert rc == 0, err
+
+
+def test_cli_absolute_basis_on_a_prismatic_object_is_one_line_error(capsys):
+    rc, _, err = _cli(capsys, ["solve", "slider", "--basis", "absolute", "--quiet"])
+    assert rc == 2 and len(err.strip().splitlines()) == 1 and "absolute" in err
+
+
+def test_cli_mu_zero_makes_a_rigid_box_frictionless(capsys, tmp_path):
+    out = tmp_path / "r.json"
+    rc, stdout, err = _cli(capsys, ["solve", "rigid_box", "--mu", "0", "--out", out, "--quiet"])
+    assert rc == 0, err
+    data = json.loads(out.read_text())
+    assert data["friction"] == 0.0 and len(data["regions"]) == 4  # d + 1 = 4 frictionless contacts
+    rc, _, err = _cli(capsys, ["verify", "rigid_box", out])
+    assert rc == 0, err
+    rc, _, err = _cli(capsys, ["solve", "rigid_box", "--mu", "0", "--contacts", "3", "--quiet"])
+    assert rc == 2 and "at least 4" in err
