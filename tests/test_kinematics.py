@@ -258,6 +258,15 @@ def test_frictionless_search_refuses_too_few_contacts():
         find_fc_grasp(box, (3,), mu=0.0)
 
 
+def test_impossible_layouts_on_a_closed_chain_are_refused_up_front():
+    fb = icr_opt.load_object("four_bar")
+    with pytest.raises(InputError, match="3 of the 4"):  # link 0 alone moves as one rigid body
+        find_fc_grasp(fb, (6, 0, 0, 0), mu=0.0)
+    with pytest.raises(InputError, match="at least 5 contacts"):
+        find_fc_grasp(fb, (1, 1, 1, 1), mu=0.0)
+    assert find_fc_grasp(fb, (2, 1, 1, 1), mu=0.0).quality > 0
+
+
 def test_frictionless_cone_rule_equals_primitive_rule():
     for name in ("frictionless_polygon", "frictionless_pair"):
         obj = icr_opt.load_object(name)
