@@ -46,7 +46,7 @@ class GraspAnalysis:
         nearest facet hyperplane.
     contact_set : ContactSet
     facets : Facets or None
-        All facets (``hull`` backend only).
+        All facets (backends with ``cheap_facets`` only, e.g. ``hull``).
     basis : WrenchBasis
     backend : str
     """
@@ -108,7 +108,8 @@ def analyze_grasp(obj: ArticulatedObject, grasp, backend: str = "hull", basis: W
     ----------
     obj : ArticulatedObject
     grasp : Grasp or list of (link, index)
-    backend : ``"hull"`` (Qhull) or ``"conic"`` (LP/SOCP with Clarabel)
+    backend : backend name (``"hull"``: Qhull, ``"conic"``: LP/SOCP with Clarabel) or a
+        :class:`~icr_opt.backends.base.Backend` object
     basis : wrench coordinates (default ``auto``: the paper's absolute-angle basis where defined)
     mu : friction coefficient overriding the object's
     tol : tolerance policy
@@ -123,12 +124,12 @@ def analyze_grasp(obj: ArticulatedObject, grasp, backend: str = "hull", basis: W
     be = get_backend(backend)
     basis = as_basis(basis, obj)
     cs = contact_set(obj, g.pairs(), basis, mu)
-    F = be.facets(cs, tol) if be.NAME == "hull" else None  # all facets come cheap from Qhull only
+    F = be.facets(cs, tol) if be.cheap_facets else None  # an expensive enumeration is not worth it here
     fc = be.force_closure(cs, tol, F)
-    q = be.quality(cs, tol, F)
+    q = be.quality(cs, tol, F, fc=fc)  # FC decided once
     on_facet: list = []
     if q.normal is not None and cs.k:
         pts = cs.primitives  # (k, 2, d)
         gap = np.abs(pts @ q.normal - q.offset)  # (k, 2)
         on_facet = np.flatnonzero(np.any(gap <= tol.incidence * wrench_scale(cs.points), axis=1)).tolist()
-    return GraspAnalysis(g, bool(fc.force_closure), float(q.quality), fc, q, on_facet, cs, F, basis, be.NAME)
+    return GraspAnalysis(g, bool(fc.force_closure), float(q.quality), fc, q, on_facet, cs, F, basis, be.name)

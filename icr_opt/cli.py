@@ -22,7 +22,8 @@ from . import __version__
 from .analysis import analyze_grasp
 from .errors import IcrError, InputError
 from .grasp import check_reachable
-from .icr import MAX_VERIFY_SAMPLES
+from .backends import backend_names, get_backend
+from .icr import MAX_VERIFY_SAMPLES, RULES
 from .io import (
     atomic_paths,
     builtin_examples,
@@ -82,8 +83,9 @@ def _add_reach(p: argparse.ArgumentParser) -> None:
 
 
 def _add_common(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--backend", choices=["hull", "conic"], default="hull",
-                   help="hull (Qhull, default) or conic (LP/SOCP, Clarabel)")
+    p.add_argument("--backend", choices=backend_names(), default="hull",
+                   help="hull (Qhull, default) or conic (LP/SOCP, Clarabel); the grasp search of solve always uses"
+                        " hull, its result is then decided by this backend")
     p.add_argument("--basis", choices=["auto", "absolute", "relative"], default="auto",
                    help="wrench basis: absolute link angles (the paper's) or relative joint coordinates; auto"
                         " (default): absolute where defined (revolute joints, no loops), else relative")
@@ -116,7 +118,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--improve", type=_count, default=0, metavar="N",
                    help="after FC, up to N rounds raising Q (default 0)")
     p.add_argument("--fraction", type=_fraction, default=0.5, help="q = fraction * Q0 (default 0.5; the paper uses 1)")
-    p.add_argument("--rule", choices=["primitive", "cone", "paper"], default="primitive", help="qualification rule")
+    p.add_argument("--rule", choices=RULES, default="primitive", help="qualification rule")
     p.add_argument("--out", metavar="RESULT.json", help="write the result as JSON")
     p.add_argument("--plot", metavar="FIG.png", help="write the two-panel figure")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
@@ -129,11 +131,21 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--samples", type=_samples, default=200,
                    help=f"random grasps drawn from the regions (default 200, at most {MAX_VERIFY_SAMPLES})")
     p.add_argument("--seed", type=_count, default=0)
-    p.add_argument("--backend", choices=["hull", "conic"], default="hull")
+    p.add_argument("--backend", choices=backend_names(), default="hull")
     p.add_argument("--json", action="store_true")
 
     sub.add_parser("examples", help="list the built-in example objects")
     return ap
+
+
+def _use_file_backend() -> None:
+    """The CLI only writes figure files: draw with matplotlib's non-interactive Agg backend.
+
+    Process-wide state, so chosen here and never by the library.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
 
 
 def _basis(args) -> WrenchBasis:
@@ -212,6 +224,7 @@ def _solve(args) -> int:
     outputs = _solve_outputs(args)
     obj = load_object(args.object)
     basis = _basis(args)
+    get_backend("hull"), get_backend(args.backend)  # import (or refuse) the backends before any work
     search = None
     if args.grasp:
         grasp = load_grasp(args.grasp).resolve(obj)
@@ -254,6 +267,7 @@ def _solve(args) -> int:
             text = dumps(data)
             writers.append(lambda tmp, text=text: write_text(tmp, text))
         else:
+            _use_file_backend()
             from .plotting import figure_format, figure_solution, write_figure
 
             fig, fmt = figure_solution(obj, initial, result, title=obj.name), figure_format(path)

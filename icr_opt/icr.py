@@ -41,12 +41,11 @@ import numpy as np
 from .analysis import as_grasp
 from .backends import get_backend
 from .backends.base import Facets
-from .cone_rule import cone_zone_margins_closed_form
 from .errors import IcrError, InputError
 from .grasp import Grasp, check_reachable
 from .model import ArticulatedObject
 from .tolerance import DEFAULT, Tolerances, check_zone_slack, wrench_scale, zone_slack
-from .wrench import PAPER_BASIS, WrenchBasis, as_basis, contact_set, friction_of, link_primitive_wrenches, primitive_wrenches, wrench_maps
+from .wrench import PAPER_BASIS, WrenchBasis, as_basis, contact_set, friction_of, link_primitive_wrenches, link_wrench_maps
 
 __all__ = [
     "RULES",
@@ -72,6 +71,10 @@ MAX_VERIFY_SAMPLES = 1_000_000
 
 #: Relative agreement asked of a result file's ``quality`` and ``quality_threshold`` with their recomputed values.
 RESULT_RTOL = 1e-6
+
+#: Links with fewer boundary samples than this are tested all at once; larger
+#: ones on windows that grow around the contact (:func:`grow_run`).
+WHOLE_LINK_BELOW = 1000
 
 
 @dataclass(frozen=True, eq=False)
@@ -212,7 +215,8 @@ def qualifying_points(prims: np.ndarray, zones: list, q: float, scale: float, ru
     scale : float
         Wrench scale of the grasp.
     rule : ``"primitive"``, ``"cone"`` or ``"paper"``
-    backend : decides the ``cone`` rule (closed form for ``hull``, LPs for ``conic``)
+    backend : backend name or :class:`~icr_opt.backends.base.Backend`
+        Decides the ``cone`` rule (:meth:`~icr_opt.backends.base.Backend.cone_zone_hits`).
     G, mu : force maps ``(m, d, 2)`` and friction, needed by the ``cone`` rule.
 
     Returns
@@ -232,11 +236,7 @@ def qualifying_points(prims: np.ndarray, zones: list, q: float, scale: float, ru
         A = np.concatenate(zones, axis=0)
         return np.any(np.all(prims @ A.T >= threshold, axis=2), axis=1)
     if rule == "cone":
-        if backend == "conic":
-            margins = get_backend("conic").cone_zone_margins(G, mu, zones, q, tol=tol)
-        else:
-            margins = cone_zone_margins_closed_form(G, mu, zones, q, tol=tol)
-        return np.all(margins >= -zone_test_slack(scale, rule, backend, tol), axis=1)
+        return np.all(get_backend(backend).cone_zone_hits(G, mu, zones, q, scale, tol), axis=1)
     raise InputError(f"unknown rule {rule!r} (choose one of {', '.join(RULES)})", field="rule")
 
 
@@ -247,8 +247,7 @@ def zone_test_slack(scale: float, rule: str, backend: str, tol: Tolerances = DEF
     closed form of ``hull``) get :func:`~icr_opt.tolerance.zone_slack`; the
     cone rule decided by Clarabel LPs (``conic``) adds the solver's accuracy.
     """
-    name = getattr(backend, "NAME", backend)
-    return zone_slack(scale, tol, solver=(rule == "cone" and name == "conic"))
+    return zone_slack(scale, tol, solver=(rule == "cone" and get_backend(backend).numerical_solver))
 
 
 def cyclic_run(mask: np.ndarray, start: int) -> tuple:
@@ -310,8 +309,8 @@ def _setup(obj, grasp, fraction, rule, backend, basis, mu, tol):
         raise IcrError("the grasp is not force closure, so it has no independent contact regions")
     q0 = float(F.offsets.min())
     q = float(fraction) * q0
-    check_zone_slack(zone_test_slack(scale, rule, be.NAME, tol), q, tol,
-                     f"zone tests of this grasp (rule {rule}, backend {be.NAME})")
+    check_zone_slack(zone_test_slack(scale, rule, be, tol), q, tol,
+                     f"zone tests of this grasp (rule {rule}, backend {be.name})")
     zones = search_zones(F, cs.k)
     return g, be, basis, mu_used, q0, q, zones, scale
 
@@ -350,19 +349,23 @@ def compute_icrs(obj: ArticulatedObject, grasp, fraction: float = 0.5, rule: str
     t1 = time.perf_counter()
     regions = []
     for c, (link, index) in enumerate(g.pairs()):
-        L = obj.links[link]
+        m = obj.links[link].size
         reach = obj.reachable(link).copy()
         reach[index] = True  # only differs when allow_unreachable accepted a buried contact
+        prims = link_primitive_wrenches(obj, link, basis, mu_used)  # (m, 2, d), computed once per object
+        maps = link_wrench_maps(obj, link, basis) if rule == "cone" else None
 
-        def qualify(js, link=link, c=c, L=L, reach=reach):
-            G = wrench_maps(obj, link, L.points[js], L.normals[js], basis)
-            ok = qualifying_points(primitive_wrenches(G, mu_used), zones[c], q, scale, rule, be.NAME, G, mu_used, tol)
-            return ok & reach[js]
+        def qualify(js, c=c, prims=prims, maps=maps, reach=reach):
+            G = None if maps is None else maps[js]
+            return qualifying_points(prims[js], zones[c], q, scale, rule, be, G, mu_used, tol) & reach[js]
 
-        idx, first, last = grow_run(qualify, index, L.size)
-        regions.append(Region(link, index, idx, first, last, L.size))
+        if m < WHOLE_LINK_BELOW:
+            idx, first, last = cyclic_run(qualify(slice(None)), index)
+        else:
+            idx, first, last = grow_run(qualify, index, m)
+        regions.append(Region(link, index, idx, first, last, m))
     t2 = time.perf_counter()
-    return IcrResult(g, tuple(regions), q0, q, float(fraction), rule, be.NAME, basis, mu_used,
+    return IcrResult(g, tuple(regions), q0, q, float(fraction), rule, be.name, basis, mu_used,
                      [len(z) for z in zones], {"zones": t1 - t0, "regions": t2 - t1, "total": t2 - t0})
 
 
@@ -512,8 +515,8 @@ def verify_icrs(obj: ArticulatedObject, result: IcrResult, samples: int = 200, s
     for idx in grasps:
         cs = contact_set(obj, list(zip(links, idx)), result.basis, result.mu)
         Q = be.quality(cs, tol).quality
-        q_part = zone_slack(wrench_scale(cs.points), tol, solver=be.NAME == "conic")  # accuracy of this Q
-        check_zone_slack(q_part, q, tol, f"quality values of backend {be.NAME} on the tested grasps")
+        q_part = zone_slack(wrench_scale(cs.points), tol, solver=be.numerical_solver)  # accuracy of this Q
+        check_zone_slack(q_part, q, tol, f"quality values of backend {be.name} on the tested grasps")
         if Q < q - (zone_part + q_part):
             failures += 1
         if Q < worst:

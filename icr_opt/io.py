@@ -36,7 +36,7 @@ from __future__ import annotations
 import json
 import math
 import os
-import tempfile
+import secrets
 from contextlib import ExitStack, contextmanager
 from importlib import resources
 from pathlib import Path
@@ -430,13 +430,23 @@ def dumps(data: Any) -> str:
     return json.dumps(data, cls=_NumpyEncoder, indent=2, allow_nan=False) + "\n"
 
 
-def _read_umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
+def _create_beside(directory: Path, name: str) -> str:
+    """Create a new empty file with a random name in ``directory``; return its path.
 
-
-_UMASK = _read_umask()  # read once at import, so writes never touch the process umask
+    Opened with mode ``0o666`` so that the kernel applies the process umask,
+    exactly as for a file created by ``open(path, "w")`` (the process umask is
+    never read or changed).
+    """
+    flags = os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_CLOEXEC", 0)
+    for _ in range(100):
+        tmp = directory / f".{name}.{secrets.token_hex(6)}.tmp{Path(name).suffix}"
+        try:
+            fd = os.open(tmp, flags, 0o666)
+        except FileExistsError:
+            continue
+        os.close(fd)
+        return str(tmp)
+    raise FileExistsError(f"no free temporary name beside {name}")  # pragma: no cover
 
 
 def check_output_path(path: str | os.PathLike) -> Path:
@@ -474,18 +484,17 @@ def atomic_path(path: str | os.PathLike):
     """Yield a temporary path beside ``path``; on success it replaces ``path`` atomically.
 
     On any exception (including KeyboardInterrupt) the temporary file is
-    removed and ``path`` is left as it was.
+    removed and ``path`` is left as it was.  The new file gets the mode a
+    plain ``open(path, "w")`` would give it (``0o666`` less the umask).
     """
     target = check_output_path(path)
     directory = target.parent if str(target.parent) else Path(".")
     try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp" + target.suffix, dir=directory)
+        tmp = _create_beside(directory, target.name)
     except OSError as exc:
-        raise InputError(f"cannot write here: {exc.strerror}", str(target)) from None
-    os.close(fd)
+        raise InputError(f"cannot write here: {exc.strerror or exc}", str(target)) from None
     try:
         yield tmp
-        os.chmod(tmp, 0o666 & ~_UMASK)
         try:
             os.replace(tmp, target)
         except OSError as exc:

@@ -34,6 +34,7 @@ from typing import Sequence
 import numpy as np
 
 from .errors import InputError
+from .tolerance import DEGENERATE_LENGTH, ELLIPSE_MIN_RATIO, NORMAL_UNIT_TOL, SPACING_RTOL
 
 __all__ = [
     "Link",
@@ -49,8 +50,6 @@ __all__ = [
     "LoopJoint",
     "JOINT_TYPES",
 ]
-
-_NORMAL_UNIT_TOL = 1e-6
 
 #: Largest coordinate magnitude accepted (beyond it, squared lengths overflow).
 MAX_MAGNITUDE = 1e12
@@ -173,7 +172,7 @@ def link_from_points(points, normals, field_name: str | None = None, check_inwar
     if nrm.shape[0] != pts.shape[0]:
         raise InputError(f"{nrm.shape[0]} normals for {pts.shape[0]} points", field=nf)
     length = np.linalg.norm(nrm, axis=1)
-    bad = np.flatnonzero(np.abs(length - 1.0) > _NORMAL_UNIT_TOL)
+    bad = np.flatnonzero(np.abs(length - 1.0) > NORMAL_UNIT_TOL)
     if bad.size:
         j = int(bad[0])
         what = "zero" if length[j] == 0 else f"not unit (length {length[j]:.6g})"
@@ -224,7 +223,7 @@ def link_from_polygon(vertices, spacing: float, field_name: str | None = None) -
     left = np.stack([-edges[:, 1], edges[:, 0]], axis=1) / lengths[:, None]
     inward = left if area > 0 else -left
     with np.errstate(over="ignore"):
-        pieces_f = np.maximum(1.0, np.ceil(lengths / spacing - 1e-9))
+        pieces_f = np.maximum(1.0, np.ceil(lengths / spacing - SPACING_RTOL))
     if not np.all(np.isfinite(pieces_f)) or pieces_f.sum() > 10_000_000:
         raise InputError(f"spacing {spacing:g} gives {pieces_f.sum():.3g} samples (limit 10^7)",
                          field=None if field_name is None else f"{field_name}.spacing")
@@ -238,7 +237,7 @@ def link_from_polygon(vertices, spacing: float, field_name: str | None = None) -
     prev_edge = (edge_id[corner] - 1) % len(verts)
     bis = inward[edge_id[corner]] + inward[prev_edge]
     bn = np.linalg.norm(bis, axis=1)
-    ok = bn > 1e-12
+    ok = bn > DEGENERATE_LENGTH
     nrm[np.flatnonzero(corner)[ok]] = bis[ok] / bn[ok, None]
     return Link(pts, _unit_rows(nrm, "normal", vf))
 
@@ -250,8 +249,8 @@ def link_from_ellipse(center, axes, angle: float = 0.0, samples: int = 100, fiel
     ab = _as_array([axes], (2,), "ellipse axes", None if ef is None else f"{ef}.axes")[0]
     if np.any(ab <= 0):
         raise InputError(f"ellipse axes must be positive, got {ab.tolist()}", field=None if ef is None else f"{ef}.axes")
-    if ab.min() < 1e-9 * ab.max():
-        raise InputError(f"ellipse is too flat (axes {ab.tolist()}; the ratio must be at least 1e-9)",
+    if ab.min() < ELLIPSE_MIN_RATIO * ab.max():
+        raise InputError(f"ellipse is too flat (axes {ab.tolist()}; the ratio must be at least {ELLIPSE_MIN_RATIO:g})",
                          field=None if ef is None else f"{ef}.axes")
     if np.abs(c).max() + ab.max() > MAX_MAGNITUDE:
         raise InputError(f"ellipse coordinates must stay within {MAX_MAGNITUDE:g}", field=ef)

@@ -3,7 +3,9 @@
 Functions draw on a given ``Axes`` and return it; :func:`figure_solution`
 builds the paper-style two-panel figure (a: initial grasp, b: FC grasp and
 its regions).  matplotlib is imported lazily so the rest of the package does
-not need it.
+not need it.  Importing or calling this module changes no process-wide state:
+which matplotlib backend draws is left to the caller (the CLI selects the
+file-only ``Agg`` backend).
 """
 
 from __future__ import annotations
@@ -25,19 +27,10 @@ _COLORS = ["tab:red", "tab:blue", "tab:green", "tab:orange", "tab:purple", "tab:
 
 
 def _plt():
-    import matplotlib
-
-    if matplotlib.get_backend().lower() not in ("agg", "module://matplotlib_inline.backend_inline") and not _has_display():
-        matplotlib.use("Agg")
+    """pyplot, imported on first use.  The matplotlib backend is the caller's choice (the CLI picks Agg)."""
     import matplotlib.pyplot as plt
 
     return plt
-
-
-def _has_display() -> bool:
-    import os
-
-    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
 
 
 def _extent(obj: ArticulatedObject) -> float:

@@ -36,18 +36,21 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from .backends.hull import compute_facets, facet_margins, is_force_closure
+from .backends import get_backend
+from .backends.base import facet_margins
 from .errors import InputError, SearchFailed
 from .grasp import Grasp
 from .model import ArticulatedObject
-from .tolerance import DEFAULT, Tolerances, column_scales
+from .tolerance import DEFAULT, IMPROVE_RTOL, Tolerances, column_scales, numerical_rank, numerical_span
 from .wrench import (
     PAPER_BASIS,
+    ContactSet,
     WrenchBasis,
     as_basis,
     distinct_primitives,
     friction_of,
     link_primitive_wrenches,
+    link_wrench_maps,
 )
 
 __all__ = ["SearchResult", "default_contacts_per_link", "find_fc_grasp", "MAX_CONTACTS"]
@@ -169,7 +172,7 @@ def find_fc_grasp(obj: ArticulatedObject, contacts_per_link: Sequence[int] | Non
                   max_iter: int = 2000, basis: WrenchBasis = PAPER_BASIS, mu: float | None = None,
                   tol: Tolerances = DEFAULT, patience: int = 25, improve: int = 0, improve_candidates: int = 16,
                   candidate_side: str | None = None,
-                  progress: Callable[[int, float], None] | None = None) -> SearchResult:
+                  progress: Callable[[int, float], None] | None = None, backend="hull") -> SearchResult:
     """Search a force-closure grasp with the paper's Algorithm 1.
 
     Parameters
@@ -201,6 +204,8 @@ def find_fc_grasp(obj: ArticulatedObject, contacts_per_link: Sequence[int] | Non
         Candidates per contact evaluated exactly in each improvement round.
     progress : callable, optional
         Called as ``progress(iteration, centroid_distance)`` each step.
+    backend : backend name or :class:`~icr_opt.backends.base.Backend`
+        Decides facets, force closure and Q at every step (default ``"hull"``).
 
     Returns
     -------
@@ -222,6 +227,7 @@ def find_fc_grasp(obj: ArticulatedObject, contacts_per_link: Sequence[int] | Non
     if candidate_side not in ("centroid", "origin"):
         raise InputError(f"candidate_side must be 'centroid' or 'origin', got {candidate_side!r}", field="candidate_side")
     side = -1.0 if candidate_side == "centroid" else 1.0  # candidates have side * (a · w̄) > 0
+    be = get_backend(backend)
     rng = np.random.default_rng(seed)
     reach = [obj.reachable(i) for i in range(obj.n_links)]  # (m_i,) bool
     for i, c in enumerate(counts):
@@ -235,16 +241,14 @@ def find_fc_grasp(obj: ArticulatedObject, contacts_per_link: Sequence[int] | Non
     k = links.size
     pool = [np.flatnonzero(r) for r in reach]  # reachable indices per link
     n_pool = np.array([p.size for p in pool])
+    contacts = _ContactSets(obj, counts, basis, mu, prims)
 
     def random_grasp() -> np.ndarray:
         draw = rng.integers(0, n_pool[links])
         return np.array([pool[l][r] for l, r in zip(links, draw)], dtype=int)
 
     def key_of(idx: np.ndarray) -> tuple:
-        return tuple(sorted(zip(links.tolist(), idx.tolist())))
-
-    def wrenches(idx: np.ndarray) -> np.ndarray:
-        return np.concatenate([prims[l][j] for l, j in zip(links, idx)], axis=0)  # (2k, d)
+        return contacts.key(idx)
 
     idx = random_grasp()
     initial = Grasp(list(zip(links.tolist(), idx.tolist())))
@@ -255,8 +259,9 @@ def find_fc_grasp(obj: ArticulatedObject, contacts_per_link: Sequence[int] | Non
     best_dist, since_best = np.inf, 0
     while True:
         visited.add(key_of(idx))
-        W = wrenches(idx)
-        F = compute_facets(W, tol)
+        cs = contacts(idx)
+        W = cs.points
+        F = be.facets(cs, tol)
         P = W.mean(axis=0)
         distances.append(float(np.linalg.norm(P)))
         if progress is not None:
@@ -265,7 +270,7 @@ def find_fc_grasp(obj: ArticulatedObject, contacts_per_link: Sequence[int] | Non
             best_dist, since_best = distances[-1], 0
         else:
             since_best += 1
-        if is_force_closure(W, F, tol):
+        if be.is_force_closure(cs, tol, F):
             break
         if it >= max_iter:
             raise SearchFailed(f"no force-closure grasp after {max_iter} iterations ({restarts} restarts); try another"
@@ -273,7 +278,8 @@ def find_fc_grasp(obj: ArticulatedObject, contacts_per_link: Sequence[int] | Non
         it += 1
         best = None
         if F.n_facets and since_best < patience:
-            critical = facet_margins(W, F) <= tol.margin  # origin not strictly inside
+            margins = F.margins if F.margins is not None else facet_margins(W, F)
+            critical = margins <= tol.margin  # origin not strictly inside
             crit_normals = F.normals[critical]
             crit_inc = F.incidence[critical]  # (r, 2k)
             cand_c, cand_j, cand_dist = [], [], []
@@ -308,11 +314,11 @@ def find_fc_grasp(obj: ArticulatedObject, contacts_per_link: Sequence[int] | Non
             best_dist, since_best = np.inf, 0
         idx = best
 
-    q_fc = float(F.offsets.min())
+    q_fc = float(be.quality(cs, tol, F).quality)
     q = q_fc
     rounds = 0
     for _ in range(int(improve)):
-        gained = _improve_once(idx, links, prims, q, improve_candidates, tol, reach)
+        gained = _improve_once(be, contacts, idx, links, prims, q, improve_candidates, tol, reach)
         if gained is None:
             break
         idx, q = gained
@@ -339,28 +345,51 @@ def _check_layout_rank(prims, reach, counts, mu: float) -> None:
         if c == 0:
             continue
         P = prims[i][reach[i]].reshape(-1, d) / scales
-        u, sv, vt = np.linalg.svd(P, full_matrices=False)
-        r = int(np.sum(sv > 1e-9 * sv[0])) if sv.size and sv[0] > 0 else 0
+        r, V = numerical_span(P, DEFAULT.rank_rtol)
         take = min(distinct_primitives(c, mu), r)
         if take:
-            rows.append(gen.normal(size=(take, r)) @ vt[:r])
+            rows.append(gen.normal(size=(take, r)) @ V[:, :r].T)
     if not rows:
         rank = 0
     else:
         M = np.concatenate(rows)
         M = M / np.linalg.norm(M, axis=1, keepdims=True)
-        sv = np.linalg.svd(M, compute_uv=False)
-        rank = int(np.sum(sv > 1e-9 * sv[0]))
+        rank = numerical_rank(M, DEFAULT.rank_rtol)
     if rank < d:
         raise InputError(f"the contact layout {list(counts)} can never be force closure: their primitive wrenches span"
                          f" at most {rank} of the {d} dimensions of the wrench space (put contacts on more links)",
                          field="contacts_per_link")
 
 
-def _improve_once(idx, links, prims, q, n_cand, tol, reach):
+class _ContactSets:
+    """Contact sets of grasps ``idx`` (one boundary index per contact, contacts grouped by link).
+
+    Slices the per-link force maps and primitive wrenches (computed once per
+    object, see :func:`icr_opt.wrench.link_wrench_maps`) instead of
+    recomputing them at every step.
+    """
+
+    def __init__(self, obj, counts, basis, mu, prims):
+        self.maps = [link_wrench_maps(obj, i, basis) for i in range(obj.n_links)]
+        self.prims = prims
+        ends = np.cumsum(counts)
+        self.blocks = [(i, int(e - c), int(e)) for i, (c, e) in enumerate(zip(counts, ends)) if c]
+        self.mu = np.full(int(ends[-1]) if len(ends) else 0, float(mu))
+
+    def __call__(self, idx: np.ndarray) -> ContactSet:
+        G = np.concatenate([self.maps[i][idx[a:b]] for i, a, b in self.blocks], axis=0)  # (k, d, 2)
+        P = np.concatenate([self.prims[i][idx[a:b]] for i, a, b in self.blocks], axis=0)  # (k, 2, d)
+        return ContactSet.with_primitives(G, self.mu, P)
+
+    def key(self, idx: np.ndarray) -> tuple:
+        """A grasp's identity regardless of the order of contacts on one link."""
+        return tuple(tuple(sorted(idx[a:b].tolist())) for _, a, b in self.blocks)
+
+
+def _improve_once(be, contacts, idx, links, prims, q, n_cand, tol, reach):
     """One improvement round: (new idx, new Q) if some replacement raises Q, else None."""
-    W = np.concatenate([prims[l][j] for l, j in zip(links, idx)], axis=0)
-    F = compute_facets(W, tol)
+    cs = contacts(idx)
+    F = be.facets(cs, tol)
     f = F.nearest()
     a = F.normals[f]
     best = None
@@ -371,11 +400,11 @@ def _improve_once(idx, links, prims, q, n_cand, tol, reach):
                 break
             trial = idx.copy()
             trial[c] = j
-            Wt = np.concatenate([prims[l][jj] for l, jj in zip(links, trial)], axis=0)
-            Ft = compute_facets(Wt, tol)
-            if not is_force_closure(Wt, Ft, tol):
+            cst = contacts(trial)
+            Ft = be.facets(cst, tol)
+            if not be.is_force_closure(cst, tol, Ft):
                 continue
-            qt = float(Ft.offsets.min())
-            if qt > q * (1 + 1e-9) and (best is None or qt > best[1]):
+            qt = float(be.quality(cst, tol, Ft).quality)
+            if qt > q * (1 + IMPROVE_RTOL) and (best is None or qt > best[1]):
                 best = (trial, qt)
     return best

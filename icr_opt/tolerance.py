@@ -63,6 +63,16 @@ Reachability
 Solver
     Clarabel's gap and feasibility tolerances (``solver``); the conic
     backend's answers are trusted to ``SOLVER_SLACK · solver`` (relative).
+
+Numerical rank
+    :func:`numerical_rank` (and :func:`numerical_span`, which also returns
+    the singular vectors) is the one rank helper: both backends count the
+    singular values above ``rank_rtol`` times the largest.
+
+Fixed thresholds
+    The module-level constants below (``IMPROVE_RTOL``, ``NORMAL_UNIT_TOL``,
+    ...) are the remaining thresholds of the library, named here so that no
+    other module hides a bare number in a comparison.
 """
 
 from __future__ import annotations
@@ -71,8 +81,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Tolerances", "DEFAULT", "SOLVER_SLACK", "BACKEND_Q_RTOL", "REACH_RTOL", "column_scales", "wrench_scale",
-           "zone_slack", "check_zone_slack", "force_closure_verdict"]
+__all__ = ["Tolerances", "DEFAULT", "SOLVER_SLACK", "BACKEND_Q_RTOL", "REACH_RTOL", "IMPROVE_RTOL", "NORMAL_UNIT_TOL",
+           "SPACING_RTOL", "DEGENERATE_LENGTH", "ELLIPSE_MIN_RATIO", "column_scales", "wrench_scale", "zone_slack",
+           "check_zone_slack", "force_closure_verdict", "numerical_rank", "numerical_span"]
 
 #: Answers computed by Clarabel are trusted to ``SOLVER_SLACK * tol.solver`` (relative to the scale).
 SOLVER_SLACK = 100.0
@@ -83,6 +94,23 @@ BACKEND_Q_RTOL = 1e-6
 #: A sample inside another link counts as unreachable only when it is farther than
 #: ``REACH_RTOL`` times the object's bounding-box diagonal from that link's contour.
 REACH_RTOL = 1e-6
+
+#: The grasp search's improvement rounds accept a replacement only when it
+#: raises Q by more than this fraction of the current Q.
+IMPROVE_RTOL = 1e-9
+
+#: Given contour normals must have unit length within this tolerance.
+NORMAL_UNIT_TOL = 1e-6
+
+#: Polygon edges are cut into ``ceil(length / spacing - SPACING_RTOL)`` pieces,
+#: so an edge whose length is a whole multiple of the spacing is not cut once more by rounding.
+SPACING_RTOL = 1e-9
+
+#: Below this length a polygon's edge or normal is treated as degenerate (zero).
+DEGENERATE_LENGTH = 1e-12
+
+#: An ellipse's smaller axis must be at least this fraction of the larger one.
+ELLIPSE_MIN_RATIO = 1e-9
 
 
 @dataclass(frozen=True)
@@ -167,3 +195,29 @@ def column_scales(points: np.ndarray) -> np.ndarray:
     points = np.asarray(points, dtype=float)
     s = np.max(np.abs(points), axis=0) if points.shape[0] else np.ones(points.shape[-1])
     return np.where(s > 0, s, 1.0)
+
+
+def numerical_span(points: np.ndarray, rtol: float) -> tuple[int, np.ndarray]:
+    """Numerical rank of the rows of ``points`` ``(N, d)`` and the right singular vectors ``V`` ``(d, d)``.
+
+    The rank counts the singular values above ``rtol`` times the largest (0
+    for an empty or all-zero matrix); ``V[:, :rank]`` spans the rows and
+    ``V[:, rank:]`` their orthogonal complement.  The one rank rule of the
+    project (see :func:`numerical_rank`).
+    """
+    points = np.asarray(points, dtype=float)
+    d = points.shape[-1]
+    if points.shape[0] == 0 or not np.any(points):
+        return 0, np.eye(d)
+    # the full V is (d, d) either way; U is only needed (and small) when N < d
+    _, s, vt = np.linalg.svd(points, full_matrices=points.shape[0] < d)
+    return int(np.count_nonzero(s > rtol * s[0])), vt.T
+
+
+def numerical_rank(points: np.ndarray, rtol: float) -> int:
+    """Numerical rank of ``points`` ``(N, d)``: singular values above ``rtol`` times the largest."""
+    points = np.asarray(points, dtype=float)
+    if points.shape[0] == 0 or not np.any(points):
+        return 0
+    s = np.linalg.svd(points, compute_uv=False)
+    return int(np.count_nonzero(s > rtol * s[0]))

@@ -44,7 +44,9 @@ contact, kept in the same ``(…, 2, d)`` layout.
 
 from __future__ import annotations
 
+import weakref
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -296,10 +298,32 @@ def wrench_maps(obj: ArticulatedObject, link: int, points: np.ndarray, normals: 
     return _basis_wrenches(obj, link, points, forces, basis).transpose(0, 2, 1)  # (m, d, 2)
 
 
+# Per-object cache of whole-link arrays: obj -> {key: read-only array}.  Weak
+# keys, so an object's arrays go when the object goes; objects are immutable.
+_LINK_CACHE: "weakref.WeakKeyDictionary[ArticulatedObject, dict]" = weakref.WeakKeyDictionary()
+
+
+def _cached(obj: ArticulatedObject, key: tuple, compute) -> np.ndarray:
+    try:
+        store = _LINK_CACHE.setdefault(obj, {})
+    except TypeError:  # an object that cannot be weakly referenced: no cache
+        return compute()
+    arr = store.get(key)
+    if arr is None:
+        arr = compute()
+        arr.setflags(write=False)
+        store[key] = arr
+    return arr
+
+
 def link_wrench_maps(obj: ArticulatedObject, link: int, basis=DEFAULT_BASIS) -> np.ndarray:
-    """:func:`wrench_maps` for every boundary sample of ``link``; shape (m, d, 2)."""
+    """:func:`wrench_maps` for every boundary sample of ``link``; shape (m, d, 2).
+
+    Computed once per object, link and basis, then shared (read-only): slice
+    it rather than recomputing windows.
+    """
     L = obj.links[link]
-    return wrench_maps(obj, link, L.points, L.normals, basis)
+    return _cached(obj, ("maps", int(link), basis), lambda: wrench_maps(obj, link, L.points, L.normals, basis))
 
 
 def primitive_wrenches(G: np.ndarray, mu) -> np.ndarray:
@@ -323,8 +347,13 @@ def primitive_wrenches(G: np.ndarray, mu) -> np.ndarray:
 
 def link_primitive_wrenches(obj: ArticulatedObject, link: int, basis=DEFAULT_BASIS,
                             mu: float | None = None) -> np.ndarray:
-    """Primitive wrenches of every boundary sample of ``link``; shape (m, 2, d)."""
-    return primitive_wrenches(link_wrench_maps(obj, link, basis), friction_of(obj, mu))
+    """Primitive wrenches of every boundary sample of ``link``; shape (m, 2, d).
+
+    Computed once per object, link, basis and friction, then shared (read-only).
+    """
+    mu = friction_of(obj, mu)
+    return _cached(obj, ("primitives", int(link), basis, float(mu)),
+                   lambda: primitive_wrenches(link_wrench_maps(obj, link, basis), mu))
 
 
 @dataclass(frozen=True, eq=False)
@@ -352,15 +381,27 @@ class ContactSet:
         """Wrench-space dimension ``d``."""
         return int(self.G.shape[1])
 
-    @property
+    @cached_property
     def primitives(self) -> np.ndarray:
-        """Primitive wrenches, shape (k, 2, d)."""
-        return primitive_wrenches(self.G, self.mu)
+        """Primitive wrenches, shape (k, 2, d) (computed once, read-only)."""
+        p = primitive_wrenches(self.G, self.mu)
+        p.setflags(write=False)
+        return p
 
-    @property
+    @cached_property
     def points(self) -> np.ndarray:
-        """Primitive wrenches flattened contact-major, shape (2k, d): row ``2c + e``."""
+        """Primitive wrenches flattened contact-major, shape (2k, d): row ``2c + e`` (read-only)."""
         return self.primitives.reshape(-1, self.dim)
+
+    @staticmethod
+    def with_primitives(G: np.ndarray, mu: np.ndarray, primitives: np.ndarray) -> "ContactSet":
+        """A contact set whose primitive wrenches ``(k, 2, d)`` are already known (sliced from a link's cache).
+
+        ``primitives`` must equal ``primitive_wrenches(G, mu)``; it is stored, not recomputed.
+        """
+        cs = ContactSet(G, mu)
+        cs.__dict__["primitives"] = primitives  # fills the cached property
+        return cs
 
     @staticmethod
     def from_arrays(G, mu) -> "ContactSet":
@@ -399,7 +440,5 @@ def contact_set(obj: ArticulatedObject, contacts, basis=DEFAULT_BASIS,
     G = np.zeros((pairs.shape[0], obj.dim, 2))
     for link in np.unique(pairs[:, 0]):
         rows = np.flatnonzero(pairs[:, 0] == link)
-        L = obj.links[link]
-        j = pairs[rows, 1]
-        G[rows] = wrench_maps(obj, int(link), L.points[j], L.normals[j], basis)
+        G[rows] = link_wrench_maps(obj, int(link), basis)[pairs[rows, 1]]  # the same numbers the regions test
     return ContactSet.from_arrays(G, friction_of(obj, mu))

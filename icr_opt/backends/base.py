@@ -1,4 +1,10 @@
-"""Result types shared by every backend.
+"""The backend protocol and the result types shared by every backend.
+
+A backend is an object satisfying :class:`Backend`: a name, capability
+flags, and four questions about a grasp's contact set (facets, force
+closure, quality, which friction cones hit which search zones).  The
+registry (:func:`icr_opt.backends.get_backend`) hands out such objects;
+analysis, the grasp search and the ICR growth only talk to this interface.
 
 Sign convention for facets (used everywhere in the project): a facet is the
 hyperplane ``{w : a · w = h}`` with unit outward normal ``a`` and offset
@@ -9,12 +15,16 @@ the distance from the origin to the hyperplane, so ``Q = min_k h_k``.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Protocol, Sequence, runtime_checkable
 
 import numpy as np
 
-from ..tolerance import DEFAULT, Tolerances
+from ..tolerance import DEFAULT, Tolerances, column_scales, wrench_scale
 
-__all__ = ["Facets", "ForceClosureResult", "QualityResult", "array_or_none"]
+if TYPE_CHECKING:  # pragma: no cover
+    from ..wrench import ContactSet
+
+__all__ = ["Backend", "Facets", "ForceClosureResult", "QualityResult", "array_or_none", "facet_margins"]
 
 
 def array_or_none(a):
@@ -38,12 +48,16 @@ class Facets:
         ``Tolerances.incidence · scale``).
     vertices : ndarray of int, shape (V,)
         Indices of the points that are hull vertices, sorted.
+    margins : ndarray, shape (F,), optional
+        Each facet's dimensionless margin (:func:`facet_margins`) when the
+        backend had it at hand; None means "compute it from the points".
     """
 
     normals: np.ndarray
     offsets: np.ndarray
     incidence: np.ndarray
     vertices: np.ndarray
+    margins: np.ndarray | None = None
 
     @classmethod
     def empty(cls, n_points: int, d: int) -> "Facets":
@@ -167,3 +181,86 @@ class QualityResult:
             "iterations": int(self.iterations),
             "timings": dict(self.timings),
         }
+
+
+def facet_margins(points: np.ndarray, F: Facets) -> np.ndarray:
+    """Dimensionless signed margin of each facet of ``points`` ``(N, d)``, shape (F,).
+
+    The origin's distance to the facet hyperplane in column-normalized
+    coordinates (:func:`icr_opt.tolerance.column_scales`), divided by the
+    normalized points' scale; negative when the origin is outside.  The
+    ``hull`` backend decides force closure on the smallest of them; the grasp
+    search calls a facet *critical* when its margin is at most ``tol.margin``.
+    """
+    D = column_scales(points)
+    # facet (a, h) in original coordinates is (a * D, h) before normalization
+    hx = F.offsets / np.linalg.norm(F.normals * D, axis=1)
+    return hx / wrench_scale(points / D)
+
+
+@runtime_checkable
+class Backend(Protocol):
+    """What every backend offers (one small interface, capability flags).
+
+    Attributes
+    ----------
+    name : str
+        Registry name (``"hull"``, ``"conic"``).
+    requirement : str
+        pip requirement(s) that provide its dependencies (install hint).
+    certificates : bool
+        Force-closure answers carry a certificate (multipliers ``λ`` proving
+        FC, or a separating direction proving the opposite).
+    exact_circular : bool
+        Can decide exact circular friction cones (SOCP), not only their
+        polyhedral (edge) model.
+    cheap_facets : bool
+        :meth:`facets` lists every facet at the cost of one hull
+        computation, so callers may ask for them on every grasp (analysis
+        reports them); otherwise facets are an expensive enumeration that
+        callers ask for only when an algorithm needs them (zones, search).
+    numerical_solver : bool
+        Answers (cone-rule decisions, Q) come from a numerical solver, so the
+        slacks of tests on them include the solver's accuracy
+        (:func:`icr_opt.tolerance.zone_slack` with ``solver=True``).
+
+    Methods
+    -------
+    facets(cs, tol) -> Facets
+        Facets of ``CH(cs.points)`` (sign convention above).
+    force_closure(cs, tol, F=None) -> ForceClosureResult
+        ``F``: facets already computed for ``cs`` (a backend may ignore it).
+    is_force_closure(cs, tol, F=None) -> bool
+        The verdict of :meth:`force_closure` alone, skipping the evidence
+        (rank, certificate) the verdict does not need; the grasp search's
+        inner test.
+    quality(cs, tol, F=None, fc=None) -> QualityResult
+        ``fc``: the force-closure answer already computed for ``cs``, so that
+        FC is decided once per grasp.
+    cone_zone_hits(G, mu, zones, threshold, scale, tol) -> ndarray of bool, shape (m, Z)
+        For candidate points with force maps ``G`` ``(m, d, 2)`` and friction
+        ``mu``: does point ``j``'s friction cone (unit normal force) contain a
+        wrench ``w`` with ``A_z w ≥ threshold − slack`` for zone ``z`` (rows
+        ``A_z`` ``(r_z, d)``)?  ``scale`` is the grasp's wrench scale, which
+        the slack is relative to.
+    """
+
+    name: str
+    requirement: str
+    certificates: bool
+    exact_circular: bool
+    cheap_facets: bool
+    numerical_solver: bool
+
+    def facets(self, cs: "ContactSet", tol: Tolerances = DEFAULT) -> Facets: ...
+
+    def force_closure(self, cs: "ContactSet", tol: Tolerances = DEFAULT,
+                      F: Facets | None = None) -> ForceClosureResult: ...
+
+    def is_force_closure(self, cs: "ContactSet", tol: Tolerances = DEFAULT, F: Facets | None = None) -> bool: ...
+
+    def quality(self, cs: "ContactSet", tol: Tolerances = DEFAULT, F: Facets | None = None,
+                fc: ForceClosureResult | None = None) -> QualityResult: ...
+
+    def cone_zone_hits(self, G: np.ndarray, mu, zones: Sequence[np.ndarray], threshold: float, scale: float,
+                       tol: Tolerances = DEFAULT) -> np.ndarray: ...

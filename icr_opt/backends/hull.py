@@ -3,7 +3,8 @@
 Decides force closure, computes Q and lists the facets of ``CH(W_c)`` with
 their incidences.  Degenerate input (too few points, rank-deficient or flat
 point sets, Qhull precision errors) is "not force closure, Q = 0", never an
-exception.  Sign convention: see :mod:`icr_opt.backends.base`.
+exception.  Sign convention: see :mod:`icr_opt.backends.base`.  The backend
+object is :data:`BACKEND` (see :class:`icr_opt.backends.base.Backend`).
 """
 
 from __future__ import annotations
@@ -13,12 +14,12 @@ import time
 import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
-from ..tolerance import DEFAULT, Tolerances, column_scales, wrench_scale
+from ..tolerance import DEFAULT, Tolerances, column_scales, numerical_rank, wrench_scale, zone_slack
 from ..wrench import ContactSet
-from .base import Facets, ForceClosureResult, QualityResult
+from .base import Facets, ForceClosureResult, QualityResult, facet_margins
 
-__all__ = ["NAME", "compute_facets", "facet_margins", "fc_margin", "is_force_closure", "facets", "force_closure",
-           "quality", "linear_rank"]
+__all__ = ["NAME", "BACKEND", "HullBackend", "compute_facets", "facet_margins", "fc_margin", "is_force_closure",
+           "facets", "force_closure", "quality", "linear_rank", "cone_zone_hits"]
 
 NAME = "hull"
 
@@ -27,21 +28,34 @@ def linear_rank(points: np.ndarray, tol: Tolerances = DEFAULT) -> int:
     """Rank of the ``(N, d)`` matrix ``points`` (columns normalized) under ``tol.rank_rtol``."""
     if points.shape[0] == 0:
         return 0
-    s = np.linalg.svd(points / column_scales(points), compute_uv=False)
-    return int(np.sum(s > tol.rank_rtol * s[0])) if s[0] > 0 else 0
+    return numerical_rank(points / column_scales(points), tol.rank_rtol)
+
+
+def _is_flat(X: np.ndarray, tol: Tolerances) -> bool:
+    """The points ``X`` ``(N, d)`` lie in an affine hyperplane (within ``tol.rank_rtol``)."""
+    centred = X - X.mean(axis=0)
+    s = np.linalg.svd(centred, compute_uv=False)
+    smallest = s[-1] if s.size == X.shape[1] else 0.0
+    return bool(smallest <= tol.rank_rtol * max(s[0], wrench_scale(X)))
 
 
 def _flat_normal(points: np.ndarray, tol: Tolerances) -> np.ndarray | None:
     """If the points lie in an affine hyperplane, its unit normal ``u`` with ``u · points ≤ 0``; else None."""
-    centred = points - points.mean(axis=0)
-    _, s, vt = np.linalg.svd(centred, full_matrices=True)
-    d = points.shape[1]
-    sv = np.zeros(d)
-    sv[: s.size] = s
-    if sv[-1] > tol.rank_rtol * max(sv[0], wrench_scale(points)):
+    if not _is_flat(points, tol):
         return None
-    u = vt[-1]
+    u = np.linalg.svd(points - points.mean(axis=0), full_matrices=True)[2][-1]
     return u if points.mean(axis=0) @ u <= 0 else -u
+
+
+def _row_keys(incidence: np.ndarray) -> np.ndarray:
+    """One 1-D key per row of a bool matrix ``(F, N)``: equal keys iff equal rows."""
+    packed = np.packbits(incidence, axis=1)  # (F, ceil(N / 8)) bytes
+    width = packed.shape[1]
+    if width <= 8:  # the row fits one unsigned 64-bit integer
+        padded = np.zeros((packed.shape[0], 8), dtype=np.uint8)
+        padded[:, :width] = packed
+        return padded.view(np.uint64).ravel()
+    return np.ascontiguousarray(packed).view(np.dtype((np.void, width))).ravel()
 
 
 def compute_facets(points: np.ndarray, tol: Tolerances = DEFAULT) -> Facets:
@@ -50,8 +64,11 @@ def compute_facets(points: np.ndarray, tol: Tolerances = DEFAULT) -> Facets:
     Qhull runs on column-normalized points (:func:`column_scales`); the
     facets are mapped back to the original coordinates.  Qhull triangulates
     facets; triangles on one hyperplane have the same set of incident points
-    and are merged into one facet.  Returns no facets (shapes ``(0, d)`` …)
-    for degenerate input.
+    and are merged into one facet (the first of them in Qhull's order is
+    kept; rows compared through one 1-D key each).  ``Facets.margins`` holds
+    the facets' dimensionless margins (:func:`facet_margins`), read off the
+    normalized hull.  Returns no facets (shapes ``(0, d)`` …) for degenerate
+    input.
     """
     points = np.asarray(points, dtype=float)
     N, d = points.shape
@@ -59,21 +76,25 @@ def compute_facets(points: np.ndarray, tol: Tolerances = DEFAULT) -> Facets:
         return Facets.empty(N, d)
     D = column_scales(points)
     X = points / D
-    if _flat_normal(X, tol) is not None:
+    if _is_flat(X, tol):
         return Facets.empty(N, d)
     try:
         hull = ConvexHull(X)
     except (QhullError, ValueError):
         return Facets.empty(N, d)
-    nx = hull.equations[:, :d]
-    hx = -hull.equations[:, d]
-    incidence = np.abs(nx @ X.T - hx[:, None]) <= tol.incidence * wrench_scale(X)
-    _, keep = np.unique(incidence, axis=0, return_index=True)
-    keep = np.sort(keep)
+    eq = hull.equations
+    nx = eq[:, :d]
+    hx = -eq[:, d]
+    sx = wrench_scale(X)
+    incidence = np.abs(nx @ X.T - hx[:, None]) <= tol.incidence * sx
+    _, keep = np.unique(_row_keys(incidence), return_index=True)
+    keep.sort()
     # a'·(w / D) = h'  <=>  (a' / D)·w = h'
     a = nx[keep] / D
     norm = np.linalg.norm(a, axis=1)
-    return Facets(a / norm[:, None], hx[keep] / norm, incidence[keep], np.sort(hull.vertices).astype(int))
+    hk = hx[keep]
+    return Facets(a / norm[:, None], hk / norm, incidence[keep], np.sort(hull.vertices).astype(int),
+                  hk / np.linalg.norm(nx[keep], axis=1) / sx)
 
 
 def facets(cs: ContactSet, tol: Tolerances = DEFAULT) -> Facets:
@@ -81,17 +102,20 @@ def facets(cs: ContactSet, tol: Tolerances = DEFAULT) -> Facets:
     return compute_facets(cs.points, tol)
 
 
-def facet_margins(points: np.ndarray, F: Facets) -> np.ndarray:
-    """Dimensionless signed margin of each facet, shape (F,).
+def _margins_of(points: np.ndarray, F: Facets) -> np.ndarray:
+    return F.margins if F.margins is not None else facet_margins(points, F)
 
-    The origin's distance to the facet hyperplane in column-normalized
-    coordinates (:func:`column_scales`), divided by the normalized points'
-    scale; negative when the origin is outside.
+
+def _rank_is_full(N: int, margin: float, tol: Tolerances) -> bool:
+    """Whether ``margin > tol.margin`` already proves full rank (no SVD needed).
+
+    The origin at normalized distance ``r = margin · s`` from every facet puts
+    the ball of radius ``r`` inside the hull, so ``‖X u‖ ≥ r`` for every unit
+    ``u``: ``σ_min(X) ≥ r`` while ``σ_max(X) ≤ √N · s``.  Hence
+    ``σ_min / σ_max ≥ margin / √N``, above ``tol.rank_rtol`` when
+    ``tol.margin ≥ tol.rank_rtol · √N``.
     """
-    D = column_scales(points)
-    # facet (a, h) in original coordinates is (a * D, h) before normalization
-    hx = F.offsets / np.linalg.norm(F.normals * D, axis=1)
-    return hx / wrench_scale(points / D)
+    return margin > tol.margin and tol.margin >= tol.rank_rtol * np.sqrt(N)
 
 
 def fc_margin(points: np.ndarray, F: Facets, tol: Tolerances = DEFAULT) -> tuple[float, int, np.ndarray | None]:
@@ -101,15 +125,16 @@ def fc_margin(points: np.ndarray, F: Facets, tol: Tolerances = DEFAULT) -> tuple
     The margin is the signed distance from the origin to the nearest facet in
     column-normalized coordinates, divided by the normalized points' scale.
     """
-    rank = linear_rank(points, tol)
-    d = points.shape[1]
-    D = column_scales(points)
-    X = points / D
+    N, d = points.shape
     if F.n_facets:
-        margins = facet_margins(points, F)
+        margins = _margins_of(points, F)
         k = int(np.argmin(margins))
         m = float(margins[k])
+        rank = d if _rank_is_full(N, m, tol) else linear_rank(points, tol)
         return m, rank, (F.normals[k].copy() if m <= tol.margin else None)
+    rank = linear_rank(points, tol)
+    D = column_scales(points)
+    X = points / D
     # Degenerate hull: the origin is not interior.  Report how far it is.
     if rank < d:
         vt = np.linalg.svd(X, full_matrices=True)[2] if points.shape[0] else np.eye(d)
@@ -123,9 +148,14 @@ def fc_margin(points: np.ndarray, F: Facets, tol: Tolerances = DEFAULT) -> tuple
 
 
 def is_force_closure(points: np.ndarray, F: Facets, tol: Tolerances = DEFAULT) -> bool:
-    """The verdict of :func:`fc_margin` for ``points`` ``(N, d)`` and their facets."""
-    margin, rank, _ = fc_margin(points, F, tol)
-    return rank == points.shape[1] and margin > tol.margin
+    """The verdict of :func:`fc_margin` for ``points`` ``(N, d)`` and their facets (no SVD when it is implied)."""
+    if not F.n_facets:
+        return False  # a degenerate hull never contains the origin in its interior
+    N, d = points.shape
+    m = float(np.min(_margins_of(points, F)))
+    if m <= tol.margin:
+        return False
+    return _rank_is_full(N, m, tol) or linear_rank(points, tol) == d
 
 
 def force_closure(cs: ContactSet, tol: Tolerances = DEFAULT, F: Facets | None = None) -> ForceClosureResult:
@@ -143,16 +173,60 @@ def force_closure(cs: ContactSet, tol: Tolerances = DEFAULT, F: Facets | None = 
                               {"total": time.perf_counter() - t0})
 
 
-def quality(cs: ContactSet, tol: Tolerances = DEFAULT, F: Facets | None = None) -> QualityResult:
-    """Q = smallest facet offset when force closure, else 0 (exact: ``lower == upper``)."""
+def quality(cs: ContactSet, tol: Tolerances = DEFAULT, F: Facets | None = None,
+            fc: ForceClosureResult | None = None) -> QualityResult:
+    """Q = smallest facet offset when force closure, else 0 (exact: ``lower == upper``).
+
+    ``F`` and ``fc`` may pass the facets and the force-closure answer already
+    computed for ``cs`` (then neither is recomputed).
+    """
     t0 = time.perf_counter()
     F = facets(cs, tol) if F is None else F
-    fcr = force_closure(cs, tol, F)
+    is_fc = force_closure(cs, tol, F).force_closure if fc is None else bool(fc.force_closure)
     if F.n_facets:
         k = F.nearest()
         normal, offset = F.normals[k].copy(), float(F.offsets[k])
     else:
         normal, offset = None, 0.0
-    q = offset if fcr.force_closure else 0.0
-    return QualityResult(q, q, q if fcr.force_closure else max(offset, 0.0), normal, offset, fcr.force_closure, NAME, 0,
+    q = offset if is_fc else 0.0
+    return QualityResult(q, q, q if is_fc else max(offset, 0.0), normal, offset, is_fc, NAME, 0,
                          {"total": time.perf_counter() - t0})
+
+
+def cone_zone_hits(G: np.ndarray, mu, zones, threshold: float, scale: float, tol: Tolerances = DEFAULT) -> np.ndarray:
+    """Cone-rule hits ``(m, Z)`` decided exactly in numpy (slack ``zone_slack(scale, tol)``)."""
+    from ..cone_rule import cone_zone_margins_closed_form
+
+    margins = cone_zone_margins_closed_form(G, mu, zones, threshold, tol=tol)
+    return margins >= -zone_slack(scale, tol)
+
+
+def _fc_verdict(cs: ContactSet, tol: Tolerances = DEFAULT, F: Facets | None = None) -> bool:
+    points = cs.points
+    return is_force_closure(points, compute_facets(points, tol) if F is None else F, tol)
+
+
+class HullBackend:
+    """The ``hull`` backend as a :class:`~icr_opt.backends.base.Backend` object."""
+
+    name = NAME
+    NAME = NAME  # the module attribute older callers read
+    requirement = "scipy"
+    certificates = False
+    exact_circular = False
+    cheap_facets = True
+    numerical_solver = False
+
+    facets = staticmethod(facets)
+    force_closure = staticmethod(force_closure)
+    is_force_closure = staticmethod(_fc_verdict)
+    quality = staticmethod(quality)
+    cone_zone_hits = staticmethod(cone_zone_hits)
+    compute_facets = staticmethod(compute_facets)
+
+    def __repr__(self) -> str:
+        return "<backend 'hull' (Qhull)>"
+
+
+#: The backend object the registry hands out.
+BACKEND = HullBackend()
