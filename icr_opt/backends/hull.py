@@ -224,6 +224,13 @@ class HullBackend:
     cone_zone_hits = staticmethod(cone_zone_hits)
     compute_facets = staticmethod(compute_facets)
 
+    def __getattr__(self, attr):
+        # the module-level helpers (fc_margin, linear_rank, ...) for callers of the module-style interface
+        try:
+            return globals()[attr]
+        except KeyError:
+            raise AttributeError(attr) from None
+
     def __repr__(self) -> str:
         return "<backend 'hull' (Qhull)>"
 
