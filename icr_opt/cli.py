@@ -121,6 +121,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--rule", choices=RULES, default="primitive", help="qualification rule")
     p.add_argument("--out", metavar="RESULT.json", help="write the result as JSON")
     p.add_argument("--plot", metavar="FIG.png", help="write the two-panel figure")
+    p.add_argument("--export-mesh", metavar="OUT.ply", help="3D objects: write the mesh with region colours (PLY)")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
     _add_reach(p)
     _add_common(p)
@@ -223,6 +224,12 @@ def _solve(args) -> int:
     progress = _Progress(args.quiet)
     outputs = _solve_outputs(args)
     obj = load_object(args.object)
+    if getattr(obj, "space_dim", 2) == 3:
+        from .three_d.cli import solve_3d
+
+        return solve_3d(args, obj)
+    if args.export_mesh:
+        raise InputError("--export-mesh needs a 3D object")
     basis = _basis(args)
     get_backend("hull"), get_backend(args.backend)  # import (or refuse) the backends before any work
     search = None
@@ -290,6 +297,10 @@ def _verify(args) -> int:
     from .icr import icr_result_from_dict, verify_icrs
 
     obj = load_object(args.object)
+    if getattr(obj, "space_dim", 2) == 3:
+        from .three_d.cli import verify_3d
+
+        return verify_3d(args, obj)
     result = icr_result_from_dict(read_json(args.result), obj, args.result, backend=args.backend)
     v = verify_icrs(obj, result, samples=args.samples, seed=args.seed, backend=args.backend)
     if args.json:

@@ -1,0 +1,364 @@
+"""Independent contact regions on mesh surfaces (see ``docs/three_d.md``).
+
+From an FC grasp with pyramid quality ``Q_0`` (``cone_edges`` edges, the
+``hull`` backend's) and threshold ``q = fraction · Q_0``:
+
+* every pyramid edge wrench ``v`` that is a hull vertex gets the zone
+  ``S_v = {w : a_k · w ≥ q for every facet k incident to v}`` (the zones come
+  from Qhull for both backends);
+* a vertex of the contact's link qualifies under the rule:
+
+  - ``primitive``: each zone holds one of the vertex's ``m`` pyramid edges;
+  - ``cone``: each zone holds some force of the vertex's **exact** circular
+    cone — in the tangent plane a disc against a polygon: ``τ`` with
+    ``‖τ‖ ≤ 1`` and ``c_r + g_r · τ ≥ 0`` for the zone's rows
+    (``c_r = a_r · G n − q``, ``g_r = μ (a_r · G t₁, a_r · G t₂)``); decided in
+    closed form (``hull``: the polygon's point nearest the centre, among the
+    centre, the feet on its edge lines and its corners) or by batched SOCPs
+    (``conic``, :func:`icr_opt.three_d.conic.cone_zone_margins`);
+  - ``paper``: one pyramid edge lies in every zone of the contact;
+
+* the region of a contact is the connected set of qualifying, reachable
+  vertices containing the contact on the mesh-edge graph (grown breadth
+  first, each ring tested in one vectorized batch).
+
+Guarantee: any grasp with one vertex from each region is FC with quality
+≥ q — on the pyramid for rules ``primitive`` and ``paper``, on the exact
+cones for rule ``cone`` (the exact cone contains the pyramid, so the exact Q
+is ≥ q for every rule).  :func:`verify_icrs_3d` re-tests it.
+"""
+
+from __future__ import annotations
+
+import itertools
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import IcrError, InputError
+from ..grasp import check_reachable
+from ..icr import RULES, IcrResult, Region, VerifyResult
+from ..tolerance import DEFAULT, Tolerances, wrench_scale, zone_slack
+from ..wrench import WrenchBasis
+from . import conic
+from .analysis import hull_certify, resolve_grasp_3d
+from .model import Object3D
+from .wrench import DEFAULT_CONE_EDGES, check_cone_edges, contact_set_3d, force_maps, pyramid_primitives
+
+__all__ = [
+    "IcrResult3D",
+    "compute_icrs_3d",
+    "disc_hits_polygon",
+    "icr_result_3d_from_dict",
+    "region_boundary",
+    "verify_icrs_3d",
+]
+
+
+@dataclass(frozen=True, eq=False)
+class IcrResult3D(IcrResult):
+    """:class:`~icr_opt.icr.IcrResult` on a 3D object; regions hold mesh vertex indices (``start = stop = -1``)."""
+
+    cone_edges: int = DEFAULT_CONE_EDGES
+
+    def to_dict(self, obj=None) -> dict:
+        out = super().to_dict(obj)
+        out["space_dim"] = 3
+        out["cone_edges"] = int(self.cone_edges)
+        return out
+
+
+def disc_hits_polygon(c: np.ndarray, g: np.ndarray, slack: float = 0.0) -> np.ndarray:
+    """Does the unit disc meet the polygon ``{τ : c_r + g_r · τ ≥ −slack ∀r}``? (exact, vectorized).
+
+    Parameters
+    ----------
+    c : ndarray, shape (P, R)
+    g : ndarray, shape (P, R, 2)
+        Rows padded with ``c = +inf`` (or any always-true line) are ignored.
+
+    Returns
+    -------
+    ndarray of bool, shape (P,)
+        The polygon's point nearest the origin (the origin, the foot of the
+        perpendicular on an edge line, or a corner) has norm ≤ 1.
+    """
+    c = np.asarray(c, dtype=float)
+    g = np.asarray(g, dtype=float)
+    P, R = c.shape
+    if R == 0:
+        return np.ones(P, dtype=bool)
+    cs = c + slack
+    gn2 = np.einsum("prj,prj->pr", g, g)
+    eps = 1e-12 * max(1.0, float(np.max(np.abs(cs[np.isfinite(cs)]), initial=1.0)))
+
+    def hits(T):  # candidates T (p, C, 2) of rows `rows`: some feasible one within the disc
+        with np.errstate(invalid="ignore"):
+            val = cs[rows, None, :] + np.einsum("pcj,prj->pcr", T, g[rows])
+            feas = np.all(val >= -eps, axis=2) & np.all(np.isfinite(T), axis=2)
+            return np.any(feas & (np.linalg.norm(np.nan_to_num(T, nan=np.inf), axis=2) <= 1.0 + 1e-12), axis=1)
+
+    out = np.zeros(P, dtype=bool)
+    rows = np.arange(P)
+    out[rows] = hits(np.zeros((P, 1, 2)))                           # the centre
+    rows = np.flatnonzero(~out)
+    if rows.size:
+        with np.errstate(divide="ignore", invalid="ignore"):
+            foot = np.where((gn2[rows] > 0)[:, :, None], -cs[rows, :, None] * g[rows] / gn2[rows, :, None], np.nan)
+        out[rows] = hits(foot)                                      # feet on the edge lines
+    rows = np.flatnonzero(~out)
+    if rows.size and R >= 2:                                        # corners, in chunks of bounded memory
+        ii, jj = np.triu_indices(R, k=1)
+        step = max(1, int(4_000_000 // max(ii.size * R, 1)))
+        all_rows = rows
+        for s0 in range(0, all_rows.size, step):
+            rows = all_rows[s0:s0 + step]
+            g1, g2 = g[rows][:, ii], g[rows][:, jj]
+            det = g1[..., 0] * g2[..., 1] - g1[..., 1] * g2[..., 0]
+            b1, b2 = -cs[rows][:, ii], -cs[rows][:, jj]
+            with np.errstate(divide="ignore", invalid="ignore"):
+                x = np.where(det != 0, (b1 * g2[..., 1] - b2 * g1[..., 1]) / det, np.nan)
+                y = np.where(det != 0, (g1[..., 0] * b2 - g2[..., 0] * b1) / det, np.nan)
+            out[rows] = hits(np.stack([x, y], axis=2))
+    return out
+
+
+def _zones(F, k: int, M: int) -> list:
+    """Zones per contact: a list of ``(r, d)`` facet-normal arrays, one per pyramid edge that is a hull vertex."""
+    is_vertex = np.zeros(k * M, dtype=bool)
+    is_vertex[F.vertices] = True
+    out = []
+    for c in range(k):
+        zc = [F.normals[F.incidence[:, p]] for p in range(c * M, (c + 1) * M) if is_vertex[p]]
+        out.append([z for z in zc if z.shape[0]])
+    return out
+
+
+def _qualify(G: np.ndarray, mu: float, zones: list, q: float, scale: float, rule: str, backend: str, M: int,
+             tol: Tolerances) -> np.ndarray:
+    """Which points (force maps ``G`` ``(p, d, 3)``) qualify for one contact; shape (p,) bool."""
+    p = G.shape[0]
+    if not zones:
+        return np.ones(p, dtype=bool)
+    thr = q - zone_slack(scale, tol)
+    prims = pyramid_primitives(G, mu, M)                      # (p, M, d)
+    if rule == "paper":
+        A = np.concatenate(zones, axis=0)
+        return np.any(np.all(prims @ A.T >= thr, axis=2), axis=1)
+    ok = np.ones(p, dtype=bool)
+    if rule == "primitive":
+        for A in zones:
+            ok &= np.any(np.all(prims @ A.T >= thr, axis=2), axis=1)
+        return ok
+    if backend == "conic":
+        s = conic.cone_zone_margins(G[ok], mu, zones, q, tol)
+        ok[ok] = np.all(s >= -zone_slack(scale, tol, solver=True), axis=1)
+        return ok
+    for A in zones:
+        rows = np.flatnonzero(ok)
+        if rows.size == 0:
+            break
+        Gr = G[rows]
+        cn = Gr[:, :, 0] @ A.T - q                                     # (p', r)
+        gt = mu * np.einsum("pdj,rd->prj", Gr[:, :, 1:], A)            # (p', r, 2)
+        slack = zone_slack(scale, tol)
+        reach = cn + np.linalg.norm(gt, axis=2)                        # best value of each line on the disc
+        miss = np.any(reach < -slack, axis=1)
+        easy = np.any(np.all(prims[rows] @ A.T >= thr, axis=2), axis=1)  # a pyramid edge already hits
+        hard = ~miss & ~easy
+        res = easy & ~miss
+        if np.any(hard):
+            h = np.flatnonzero(hard)
+            c, g = cn[h], gt[h]
+            active = (c - np.linalg.norm(g, axis=2)) < slack           # lines not satisfied on the whole disc
+            width = max(int(active.sum(axis=1).max(initial=0)), 1)
+            order = np.argsort(~active, axis=1, kind="stable")[:, :width]
+            cc = np.take_along_axis(c, order, axis=1)
+            gg = np.take_along_axis(g, order[:, :, None], axis=1)
+            keep = np.take_along_axis(active, order, axis=1)
+            cc = np.where(keep, cc, np.inf)
+            gg = np.where(keep[:, :, None], gg, 0.0)
+            res[h] = disc_hits_polygon(cc, gg, slack)
+        ok[rows] = res
+    return ok
+
+
+def _grow(L, reach: np.ndarray, start: int, qualify) -> np.ndarray:
+    """Connected qualifying, reachable vertices containing ``start`` (BFS, one batch per ring); sorted indices."""
+    seen = np.zeros(L.size, dtype=bool)
+    member = np.zeros(L.size, dtype=bool)
+    seen[start] = True
+    frontier = np.array([start])
+    while frontier.size:
+        ok = qualify(frontier) & reach[frontier]
+        good = frontier[ok]
+        member[good] = True
+        if good.size == 0:
+            break
+        nb = np.unique(np.concatenate([L.neighbours(j) for j in good]))
+        nb = nb[~seen[nb]]
+        seen[nb] = True
+        frontier = nb
+    return np.flatnonzero(member)
+
+
+def compute_icrs_3d(obj: Object3D, grasp, fraction: float = 0.5, rule: str = "primitive", backend: str = "hull",
+                    torque_length: float = 1.0, mu: float | None = None, tol: Tolerances = DEFAULT,
+                    cone_edges: int = DEFAULT_CONE_EDGES, allow_unreachable: bool = False) -> IcrResult3D:
+    """Independent contact regions of an FC grasp on a 3D object (module docstring).
+
+    Returns
+    -------
+    IcrResult3D
+        ``quality`` is the pyramid's ``Q_0``; each region's ``indices`` are
+        mesh vertices (``start``/``stop`` are -1: a surface patch has no ends).
+    """
+    t0 = time.perf_counter()
+    if rule not in RULES:
+        raise InputError(f"unknown rule {rule!r} (choose one of {', '.join(RULES)})", field="rule")
+    if backend not in ("hull", "conic"):
+        raise InputError(f"unknown backend {backend!r} (choose hull or conic)", field="backend")
+    if isinstance(fraction, bool) or not isinstance(fraction, (int, float, np.floating)) or not 0 < fraction <= 1:
+        raise InputError(f"fraction must be in (0, 1], got {fraction!r}", field="fraction")
+    M = check_cone_edges(cone_edges)
+    g = resolve_grasp_3d(grasp, obj)
+    if not allow_unreachable:
+        check_reachable(obj, g)
+    mu_used = obj.friction if mu is None else float(mu)
+    cs = contact_set_3d(obj, g.pairs(), mu_used, torque_length, M)
+    F, fc, _ = hull_certify(cs, tol)
+    if not fc.force_closure:
+        raise IcrError("the grasp is not force closure (on the friction pyramids), so it has no independent"
+                       " contact regions")
+    scale = wrench_scale(cs.points)
+    q0 = float(F.offsets.min())
+    q = float(fraction) * q0
+    if q <= zone_slack(scale, tol, solver=True):
+        raise IcrError(f"the quality threshold q = {q:.3g} is below the numerical tolerance of this grasp's wrenches")
+    zones = _zones(F, cs.k, M)
+    t1 = time.perf_counter()
+    regions = []
+    for c, (link, index) in enumerate(g.pairs()):
+        L = obj.links[link]
+
+        def qualify(js, link=link, c=c, L=L):
+            G = force_maps(obj, link, L.vertices[js], L.normals[js], torque_length)
+            return _qualify(G, mu_used, zones[c], q, scale, rule, backend, M, tol)
+
+        reach = np.ones(L.size, dtype=bool) if allow_unreachable else obj.reachable(link)
+        idx = _grow(L, reach, index, qualify)
+        regions.append(Region(link, index, idx, -1, -1, L.size))
+    t2 = time.perf_counter()
+    return IcrResult3D(g, tuple(regions), q0, q, float(fraction), rule, backend,
+                       WrenchBasis("relative", torque_length), mu_used, [len(z) for z in zones],
+                       {"zones": t1 - t0, "regions": t2 - t1, "total": t2 - t0}, M)
+
+
+def region_boundary(L, region: Region) -> np.ndarray:
+    """Vertices of ``region`` with a mesh neighbour outside it (all of them for a one-vertex region); sorted."""
+    inside = np.zeros(L.size, dtype=bool)
+    inside[region.indices] = True
+    out = [j for j in region.indices if not np.all(inside[L.neighbours(j)])]
+    return np.array(out if out else region.indices.tolist(), dtype=int)
+
+
+def verify_icrs_3d(obj: Object3D, result: IcrResult, samples: int = 200, seed: int = 0, endpoint_cap: int = 1024,
+                   tol: Tolerances = DEFAULT) -> VerifyResult:
+    """Re-test the guarantee on grasps drawn from 3D regions.
+
+    ``samples`` grasps with one uniformly random vertex per region, and the
+    combinations of region boundary vertices (all when there are at most
+    ``endpoint_cap``, else that many drawn at random).  Rules ``primitive`` and
+    ``paper`` are checked on the pyramid (Qhull), rule ``cone`` on the exact
+    cones; a grasp fails when its Q (the exact cones' proven upper bound for
+    ``cone``) is below the threshold by more than the zone tolerance.
+    """
+    for name, v in (("samples", samples), ("seed", seed), ("endpoint_cap", endpoint_cap)):
+        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 0:
+            raise InputError(f"{name} must be a non-negative integer, got {v!r}", field=name)
+    if any(r.size == 0 for r in result.regions):
+        raise IcrError("a region is empty (rule 'paper' can give that): there is no grasp to draw")
+    rng = np.random.default_rng(seed)
+    M = int(getattr(result, "cone_edges", DEFAULT_CONE_EDGES))
+    links = [r.link for r in result.regions]
+    ends = [region_boundary(obj.links[r.link], r) for r in result.regions]
+    n_combos = int(np.prod([float(len(e)) for e in ends]))
+    if n_combos <= endpoint_cap:
+        grasps = list(itertools.product(*[e.tolist() for e in ends]))
+    else:
+        grasps = [tuple(int(e[rng.integers(len(e))]) for e in ends) for _ in range(endpoint_cap)]
+    n_end = len(grasps)
+    grasps += [tuple(int(r.indices[rng.integers(r.size)]) for r in result.regions) for _ in range(int(samples))]
+    worst, worst_g, failures = np.inf, grasps[0], 0
+    L = result.basis.torque_length
+    for idx in grasps:
+        cs = contact_set_3d(obj, list(zip(links, idx)), result.mu, L, M)
+        if result.rule == "cone":
+            Q = conic.quality(cs, tol).upper
+        else:
+            Q = hull_certify(cs, tol)[2].quality
+        if Q < result.quality_threshold - zone_slack(wrench_scale(cs.points), tol, solver=True):
+            failures += 1
+        if Q < worst:
+            worst, worst_g = Q, idx
+    from ..grasp import Grasp
+
+    return VerifyResult(len(grasps), n_end, float(worst), Grasp(list(zip(links, worst_g))), failures,
+                        result.quality_threshold)
+
+
+def icr_result_3d_from_dict(data, obj: Object3D, source: str | None = None) -> IcrResult3D:
+    """Rebuild an :class:`IcrResult3D` from the JSON of ``icr-opt solve --out`` on a 3D object."""
+    from ..io import grasp_from_dict, result_grasp_rows
+
+    def need(d, key, where):
+        if not isinstance(d, dict) or key not in d:
+            raise InputError(f"missing field {key!r}", source, where or None)
+        return d[key]
+
+    name = data.get("object") if isinstance(data, dict) else None
+    if name is not None and obj.name and name != obj.name:
+        raise InputError(f"the result is for object {name!r}, not {obj.name!r}", source, "object")
+    g = resolve_grasp_3d(grasp_from_dict(result_grasp_rows(need(data, "grasp", "")), source), obj)
+    rd_all = need(data, "regions", "")
+    if not isinstance(rd_all, list) or len(rd_all) != len(g):
+        raise InputError(f"regions must be a list with one entry per contact ({len(g)})", source, "regions")
+    regions = []
+    for c, (rd, (link, index)) in enumerate(zip(rd_all, g.pairs())):
+        where = f"regions[{c}]"
+        if need(rd, "link", where) != link:
+            raise InputError(f"link {rd['link']!r} differs from the contact's link {link}", source, f"{where}.link")
+        ind = need(rd, "indices", where)
+        V = obj.links[link].size
+        if not isinstance(ind, list) or any(isinstance(i, bool) or not isinstance(i, int) or not 0 <= i < V for i in ind):
+            raise InputError(f"indices must be integers in 0..{V - 1}", source, f"{where}.indices")
+        idx = np.unique(np.array(ind, dtype=int))
+        if idx.size and index not in set(idx.tolist()):
+            raise InputError(f"the region does not contain its contact (vertex {index})", source, f"{where}.indices")
+        regions.append(Region(link, index, idx, -1, -1, V))
+
+    def number(key, low):
+        v = need(data, key, "")
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not np.isfinite(v) or v < low:
+            raise InputError(f"must be a finite number ≥ {low:g}", source, key)
+        return float(v)
+
+    rule = data.get("rule", "primitive")
+    if rule not in RULES:
+        raise InputError(f"unknown rule {rule!r}", source, "rule")
+    M = data.get("cone_edges", DEFAULT_CONE_EDGES)
+    try:
+        M = check_cone_edges(M)
+    except InputError:
+        raise InputError(f"cone_edges must be an integer in 3..4096, got {M!r}", source, "cone_edges") from None
+    basis = data.get("basis", {}) or {}
+    tl = basis.get("torque_length", 1.0) if isinstance(basis, dict) else 1.0
+    if isinstance(tl, bool) or not isinstance(tl, (int, float)) or not np.isfinite(tl) or tl <= 0:
+        raise InputError("basis.torque_length must be a finite number > 0", source, "basis")
+    mu = data.get("friction", obj.friction)
+    if isinstance(mu, bool) or not isinstance(mu, (int, float)) or not np.isfinite(mu) or mu <= 0:
+        raise InputError("friction must be a finite number > 0", source, "friction")
+    return IcrResult3D(g, tuple(regions), number("quality", 0.0), number("quality_threshold", 0.0),
+                       float(data.get("fraction", 0.0) or 0.0), rule, data.get("backend", "hull"),
+                       WrenchBasis("relative", float(tl)), float(mu), cone_edges=M)

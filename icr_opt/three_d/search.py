@@ -1,0 +1,227 @@
+"""Find a force-closure grasp on a 3D object: Algorithm 1 in the higher-dimensional wrench space.
+
+Hull enumeration costs explode with the dimension (6 + joints), so the
+search decides force closure with a margin LP (``hull`` backend: the
+pyramid's primitive wrenches; ``conic`` backend: the exact-cone SOCP of
+:func:`icr_opt.three_d.conic.force_closure`) and uses the optimal dual
+direction ``u`` as the critical hyperplane: every primitive has
+``u · w ≤ t* ≤ 0``, so the origin lies on the far side of the hyperplane
+``u · w = 0`` that the current wrenches cannot cross.  Each step:
+
+1. the candidates of every contact are the reachable vertices of its link
+   whose mean primitive wrench (the normal force's wrench ``G n``, the mean of
+   a symmetric pyramid's edges) lies on the origin's far side, ``u · G n > 0``;
+2. among all (contact, candidate) replacements, take the one that brings the
+   centroid ``P`` of the mean wrenches closest to the origin, skipping grasps
+   already visited;
+3. restart from a seeded random grasp when no replacement is left or the
+   centroid distance has not reached a new low for ``patience`` steps.
+
+With the ``hull`` backend the grasp found is confirmed by Qhull (the FC
+verdict of :func:`icr_opt.three_d.analysis.analyze_grasp_3d`) before it is
+returned.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+
+import numpy as np
+import scipy.sparse as sp
+
+from ..errors import InputError, SearchFailed
+from ..grasp import Grasp
+from ..search import SearchResult
+from ..tolerance import DEFAULT, Tolerances, column_scales
+from . import conic
+from .analysis import hull_certify
+from .model import Object3D
+from .wrench import DEFAULT_CONE_EDGES, ContactSet3D, check_cone_edges, link_force_maps
+
+__all__ = ["default_contacts_3d", "find_fc_grasp_3d", "pyramid_fc_lp"]
+
+
+def default_contacts_3d(obj: Object3D) -> tuple:
+    """The object's ``default_contacts``, else 4 on a rigid object, 3 on the root and 2 on every other link."""
+    if obj.default_contacts is not None:
+        return tuple(obj.default_contacts)
+    return (4,) if obj.n_links == 1 else tuple([3] + [2] * (obj.n_links - 1))
+
+
+def pyramid_fc_lp(X: np.ndarray, tol: Tolerances = DEFAULT) -> tuple[bool, float, np.ndarray]:
+    """Force closure of the points ``X`` ``(N, d)`` by the margin LP (Clarabel), no facets.
+
+    ``max t  s.t.  Σ λ_i x_i = 0, Σ λ_i = 1, λ_i ≥ t`` in column-normalized
+    coordinates.  Returns ``(fc, t*, u)`` with ``u`` ``(d,)`` unit and
+    ``u · x_i ≤ ~t*`` (a separating direction when ``t* ≤ 0``).  Rank
+    deficiency gives ``(False, 0, null vector)``.
+    """
+    import clarabel
+
+    N, d = X.shape
+    D = column_scales(X)
+    Xs = X / D
+    _, s, vt = np.linalg.svd(Xs, full_matrices=True)
+    rank = int(np.count_nonzero(s > tol.rank_rtol * s[0])) if s.size and s[0] > 0 else 0
+    if rank < d:
+        u = vt[-1] / D
+        return False, 0.0, u / np.linalg.norm(u)
+    # x = [λ (N), t];  rows: Xsᵀλ = 0 (d), Σλ = 1, t − λ_i ≤ 0 (N)
+    A_eq = np.concatenate([np.concatenate([Xs.T, np.ones((1, N))], axis=0), np.zeros((d + 1, 1))], axis=1)
+    A_in = sp.hstack([-sp.eye(N), sp.csc_matrix(np.ones((N, 1)))])
+    A = sp.vstack([sp.csc_matrix(A_eq), A_in], format="csc")
+    b = np.concatenate([np.zeros(d), [1.0], np.zeros(N)])
+    q = np.zeros(N + 1)
+    q[-1] = -1.0
+    try:
+        x, z, _ = conic._solve(q, A, b, [clarabel.ZeroConeT(d + 1), clarabel.NonnegativeConeT(N)], tol)
+    except Exception:  # noqa: BLE001 - infeasible: the origin is outside the affine hull
+        u = np.linalg.lstsq(Xs, -np.ones(N), rcond=None)[0] / D
+        return False, float("-inf"), u / max(np.linalg.norm(u), 1e-300)
+    t = float(x[-1])
+    y = z[:d]
+    best = None
+    for c in (y, -y):
+        if np.linalg.norm(c) > 0:
+            v = float(np.max(Xs @ c) / np.linalg.norm(c))
+            if best is None or v < best[0]:
+                best = (v, c)
+    u = (best[1] if best is not None else np.eye(d)[0]) / D
+    return t > tol.margin, t, u / np.linalg.norm(u)
+
+
+def find_fc_grasp_3d(obj: Object3D, contacts_per_link: Sequence[int] | None = None, seed: int = 0,
+                     max_iter: int = 2000, torque_length: float = 1.0, mu: float | None = None,
+                     tol: Tolerances = DEFAULT, patience: int = 25, backend: str = "hull",
+                     cone_edges: int = DEFAULT_CONE_EDGES, progress=None) -> SearchResult:
+    """Search a force-closure grasp on a 3D object (module docstring).
+
+    Parameters
+    ----------
+    obj : Object3D
+    contacts_per_link : contacts per link (default :func:`default_contacts_3d`)
+    seed : seeds the random initial grasp and the restarts
+    max_iter : cap on replacement steps (:class:`~icr_opt.errors.SearchFailed` past it)
+    torque_length, mu, tol : wrench scaling, friction override, tolerances
+    backend : ``"hull"`` (pyramids of ``cone_edges`` edges) or ``"conic"`` (exact cones)
+    progress : called as ``progress(iteration, centroid_distance)``
+
+    Returns
+    -------
+    SearchResult
+        ``quality`` is Q of the grasp found (the pyramid's for ``hull``, the
+        proven lower bound on the exact cones for ``conic``).
+    """
+    t0 = time.perf_counter()
+    if backend not in ("hull", "conic"):
+        raise InputError(f"unknown backend {backend!r} (choose hull or conic)", field="backend")
+    cone_edges = check_cone_edges(cone_edges)
+    counts = default_contacts_3d(obj) if contacts_per_link is None else contacts_per_link
+    try:
+        counts = tuple(int(c) if not isinstance(c, bool) and float(c) == int(c) else -1 for c in counts)
+    except (TypeError, ValueError):
+        raise InputError("contacts_per_link must be a list of integers", field="contacts_per_link") from None
+    n = obj.n_links
+    if len(counts) != n or any(c < 0 for c in counts) or sum(counts) == 0 or sum(counts) > 1000:
+        raise InputError(f"contacts_per_link must list {n} non-negative integers (1..1000 contacts in all), got"
+                         f" {list(counts)}", field="contacts_per_link")
+    below = np.array(counts)
+    for i in range(n - 1, 0, -1):
+        below[obj.parents[i]] += below[i]
+    if np.any(below == 0):
+        raise InputError(f"no contact on link {int(np.flatnonzero(below == 0)[0])} or any link it carries: its joint"
+                         " coordinate is never loaded, so no grasp can be force closure", field="contacts_per_link")
+    if sum(counts) < 3:
+        raise InputError("a 3D grasp needs at least 3 contacts (two point contacts never resist rotation about the"
+                         " line through them)", field="contacts_per_link")
+    for name, v, low in (("seed", seed, 0), ("max_iter", max_iter, 1), ("patience", patience, 1)):
+        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < low:
+            raise InputError(f"{name} must be an integer ≥ {low}, got {v!r}", field=name)
+    mu = obj.friction if mu is None else float(mu)
+    rng = np.random.default_rng(seed)
+    Gs = [link_force_maps(obj, i, torque_length) for i in range(n)]            # (V_i, d, 3)
+    means = [G[:, :, 0] for G in Gs]                                           # (V_i, d): mean primitive
+    pool = [np.flatnonzero(obj.reachable(i)) for i in range(n)]
+    for i in range(n):
+        if counts[i] and pool[i].size == 0:
+            raise InputError(f"link {i} has no reachable vertex", field="contacts_per_link")
+    links = np.repeat(np.arange(n), counts)
+    k = links.size
+
+    def random_grasp():
+        return np.array([pool[l][rng.integers(pool[l].size)] for l in links])
+
+    def key_of(idx):
+        return tuple(sorted(zip(links.tolist(), idx.tolist())))
+
+    def fc_test(idx):
+        G = np.stack([Gs[l][j] for l, j in zip(links, idx)])
+        cs = ContactSet3D(G, np.full(k, mu), cone_edges)
+        if backend == "hull":
+            ok, _, u = pyramid_fc_lp(cs.points, tol)
+            if ok:
+                ok = hull_certify(cs, tol)[1].force_closure
+        else:
+            fc = conic.force_closure(cs, tol)
+            ok, u = fc.force_closure, fc.direction
+        return ok, u
+
+    idx = random_grasp()
+    initial = Grasp(list(zip(links.tolist(), idx.tolist())))
+    visited: set = set()
+    distances: list = []
+    restarts = it = 0
+    best_dist, since_best = np.inf, 0
+    while True:
+        visited.add(key_of(idx))
+        P = np.mean([means[l][j] for l, j in zip(links, idx)], axis=0)
+        distances.append(float(np.linalg.norm(P)))
+        if progress is not None:
+            progress(it, distances[-1])
+        if distances[-1] < best_dist:
+            best_dist, since_best = distances[-1], 0
+        else:
+            since_best += 1
+        ok, u = fc_test(idx)
+        if ok:
+            break
+        if it >= max_iter:
+            raise SearchFailed(f"no force-closure grasp after {max_iter} iterations ({restarts} restarts); try another"
+                               " seed, more contacts or a larger max_iter")
+        it += 1
+        best = None
+        if u is not None and since_best < patience:
+            cand_c, cand_j, cand_d = [], [], []
+            for c in range(k):
+                l = links[c]
+                js = pool[l][means[l][pool[l]] @ u > 0]
+                if js.size == 0:
+                    continue
+                newP = P + (means[l][js] - means[l][idx[c]]) / k
+                cand_c.append(np.full(js.size, c))
+                cand_j.append(js)
+                cand_d.append(np.linalg.norm(newP, axis=1))
+            if cand_c:
+                cc, jj, dd = (np.concatenate(a) for a in (cand_c, cand_j, cand_d))
+                for pos in np.argsort(dd, kind="stable")[:256]:
+                    trial = idx.copy()
+                    trial[cc[pos]] = jj[pos]
+                    if key_of(trial) not in visited:
+                        best = trial
+                        break
+        if best is None:
+            restarts += 1
+            for _ in range(100):
+                best = random_grasp()
+                if key_of(best) not in visited:
+                    break
+            best_dist, since_best = np.inf, 0
+        idx = best
+    G = np.stack([Gs[l][j] for l, j in zip(links, idx)])
+    cs = ContactSet3D(G, np.full(k, mu), cone_edges)
+    q = hull_certify(cs, tol)[2].quality if backend == "hull" else conic.quality(cs, tol).quality
+    grasp = Grasp(list(zip(links.tolist(), idx.tolist())))
+    return SearchResult(grasp, initial, q, q, it, restarts, 0, time.perf_counter() - t0, distances, seed, counts)
+
+
