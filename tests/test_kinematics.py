@@ -102,6 +102,21 @@ def test_four_bar_has_one_internal_degree_of_freedom_and_the_parallelogram_motio
     assert W @ (N.T @ qdot) == pytest.approx(f @ v, abs=1e-12)
 
 
+def test_slider_crank_has_one_internal_degree_of_freedom():
+    obj = _slider_crank(np.random.default_rng(0))
+    assert obj.n_coordinates == 6 and obj.dim == 4
+    A = loop_constraints(obj)
+    # Hand-derived: with the ground fixed, turning the crank by w moves the pin C along x only; the slider
+    # follows at the same speed.  Rod angle rate from the loop, slider speed = C's x-velocity.
+    B, C = obj.anchors[2], obj.anchors[3]
+    vB = np.array([-B[1], B[0]])  # crank about A = (0, 0) at w = 1
+    rod = C - B
+    w_rod_abs = -vB[1] / rod[0]  # C's y-velocity vB_y + w_rod * rod_x must vanish
+    vC = vB + w_rod_abs * np.array([-rod[1], rod[0]])
+    qdot = np.array([0, 0, 0, 1.0, w_rod_abs - 1.0, vC[0]])
+    np.testing.assert_allclose(A @ qdot, 0, atol=1e-12)
+
+
 def test_absolute_basis_is_refused_for_prismatic_joints_and_loops():
     with pytest.raises(InputError, match="absolute"):
         resolve_basis(_four_bar(), "absolute")
@@ -164,6 +179,21 @@ def _quad_loop(rng, locked=False, mu=0.5):
     links = [_bar(P[i], P[(i + 1) % k]) for i in range(k)]
     anchors = [P[0]] + [P[i] for i in range(1, k)]
     return tree_object(links, mu, list(range(-1, k - 1)), anchors=anchors, loops=[(k - 1, 0, P[0])])
+
+
+def _slider_crank(rng, mu=0.5):
+    """A random slider-crank: ground 0, crank 1 (revolute), rod 2 (revolute), slider 3 (prismatic on the
+    ground), the rod pinned to the slider by a loop joint: a closed chain through a prismatic joint."""
+    A = np.zeros(2)
+    r = rng.uniform(0.8, 1.2)
+    phi = rng.uniform(0.4, 1.2)
+    B = A + r * np.array([np.cos(phi), np.sin(phi)])
+    C = np.array([B[0] + rng.uniform(2.0, 2.8), 0.0])
+    links = [_bar((-1.0, -0.6), (C[0] + 1.2, -0.6), w=0.2), _bar(A, B, w=0.15), _bar(B, C, w=0.12),
+             link_from_polygon([C + (-0.4, -0.25), C + (0.4, -0.25), C + (0.4, 0.25), C + (-0.4, 0.25)], 0.05)]
+    return tree_object(links, mu, [-1, 0, 1, 0], ["root", "revolute", "revolute", "prismatic"],
+                       anchors=[A, A, B, C], axes=[[0, 0], [0, 0], [0, 0], [1, 0]], origin=(0.0, -0.6),
+                       loops=[(2, 3, C)])
 
 
 def _fc_grasps(obj, seeds, **kw):
@@ -300,28 +330,43 @@ _KINDS = {
     "four_bar": lambda rng: _quad_loop(rng),
     "locked": lambda rng: _quad_loop(rng, locked=True),
     "frictionless": lambda rng: _tree(rng, 2, mu=0.0),
+    "slider_crank": lambda rng: _slider_crank(rng),
 }
 
 
-@pytest.mark.parametrize("kind", sorted(_KINDS))
-def test_unseen_objects_hull_and_conic_agree_and_regions_verify(kind):
-    rng = np.random.default_rng(sum(map(ord, kind)))
+def _check_unseen(kind: int, obj_seed: int, n_search: int, n_random: int) -> None:
+    """One generated object: hull and conic agree on FC and Q, the regions of a solve verify and are reachable."""
+    rng = np.random.default_rng(1000 * obj_seed + sum(map(ord, kind)))
     obj = _KINDS[kind](rng)
-    for s in range(2):
+    reach = [np.flatnonzero(obj.reachable(l)) for l in range(obj.n_links)]
+    for s in range(n_search):
         g = find_fc_grasp(obj, seed=s).grasp
         pairs = g.pairs()
-        trial = list(pairs)
-        trial[0] = (trial[0][0], (trial[0][1] + obj.links[trial[0][0]].size // 2) % obj.links[trial[0][0]].size)
-        for gg in (pairs, trial):
+        # the FC grasp and random grasps with the same layout (mostly not FC)
+        grasps = [pairs] + [[(l, int(rng.choice(reach[l]))) for l, _ in pairs] for _ in range(n_random)]
+        for gg in grasps:
             h, c = analyze_grasp(obj, gg, backend="hull"), analyze_grasp(obj, gg, backend="conic")
             if not (h.fc.undecided or c.fc.undecided):
-                assert h.force_closure == c.force_closure, gg
-            assert c.quality == pytest.approx(h.quality, rel=1e-6, abs=1e-9)
+                assert h.force_closure == c.force_closure, (kind, obj_seed, gg)
+            assert c.quality == pytest.approx(h.quality, rel=1e-6, abs=1e-9), (kind, obj_seed, gg)
         res = compute_icrs(obj, g, fraction=0.5)
         v = verify_icrs(obj, res, samples=40)
-        assert v.ok, (kind, s, v.worst_quality, res.quality_threshold)
+        assert v.ok, (kind, obj_seed, s, v.worst_quality, res.quality_threshold)
         assert sum(r.size for r in res.regions) > len(pairs)
         assert all(obj.reachable(r.link)[r.indices].all() for r in res.regions)
+
+
+@pytest.mark.parametrize("obj_seed", range(3))
+@pytest.mark.parametrize("kind", sorted(_KINDS))
+def test_unseen_objects_hull_and_conic_agree_and_regions_verify(kind, obj_seed):
+    _check_unseen(kind, obj_seed, n_search=2, n_random=3)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("kind", sorted(_KINDS))
+def test_unseen_objects_sweep(kind):
+    for obj_seed in range(3, 23):
+        _check_unseen(kind, obj_seed, n_search=3, n_random=10)
 
 
 # --- built-in examples --------------------------------------------------------------------------------
