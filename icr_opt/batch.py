@@ -291,19 +291,10 @@ def _hull_batch(P: np.ndarray, tol: Tolerances, certificates: bool):
 # --------------------------------------------------------------------------
 
 def _clarabel_settings(tol: Tolerances):
-    """Clarabel settings matching the conic backend's accuracy (from ``tol.solver``)."""
-    import clarabel
+    """Clarabel settings matching the conic backend's accuracy (from ``tol.solver``): the backend's own."""
+    from .backends.conic.solver import settings
 
-    eps = float(max(tol.solver, 1e-14))
-    st = clarabel.DefaultSettings()
-    st.verbose = False
-    st.tol_gap_abs = eps
-    st.tol_gap_rel = eps
-    st.tol_feas = eps
-    st.tol_infeas_abs = max(eps, 1e-12)
-    st.tol_infeas_rel = max(eps, 1e-12)
-    st.max_iter = 200
-    return st
+    return settings(tol)
 
 
 def _margin_lps(X: np.ndarray, settings):

@@ -12,7 +12,7 @@ input handling (:func:`margin_lines`) defined here.
 
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -135,7 +135,7 @@ def prune_lines(v0: np.ndarray, v1: np.ndarray):
         Kept row indices, ``-1`` beyond ``count``.
     count : ndarray of int, shape (P,)
     """
-    P, R = v0.shape
+    P = v0.shape[0]
     order = np.lexsort((v1, v0), axis=-1)
     s0 = np.take_along_axis(v0, order, axis=1)
     s1 = np.take_along_axis(v1, order, axis=1)

@@ -243,9 +243,11 @@ def qualifying_points(prims: np.ndarray, zones: list, q: float, scale: float, ru
 def zone_test_slack(scale: float, rule: str, backend: str, tol: Tolerances = DEFAULT) -> float:
     """Absolute slack of the zone tests of ``rule`` decided by ``backend``, for a grasp of wrench ``scale``.
 
-    Exact numpy tests (rules ``primitive`` and ``paper``, and ``cone`` by the
-    closed form of ``hull``) get :func:`~icr_opt.tolerance.zone_slack`; the
-    cone rule decided by Clarabel LPs (``conic``) adds the solver's accuracy.
+    :func:`~icr_opt.tolerance.zone_slack` for every rule and backend: the
+    tests are exact numpy tests (rules ``primitive`` and ``paper``, ``cone``
+    by the closed form of ``hull``), or, for the cone rule decided by Clarabel
+    LPs (``conic``), exact margins of the wrenches the LPs found, which never
+    exceed the true margins (:func:`icr_opt.backends.conic.cone_zone_margins`).
     """
     return zone_slack(scale, tol, solver=(rule == "cone" and get_backend(backend).numerical_solver))
 

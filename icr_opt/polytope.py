@@ -15,11 +15,11 @@ import math
 import numpy as np
 
 from .backends.base import Facets
-from .errors import InputError
+from .errors import IcrError, InputError
 from .tolerance import DEFAULT, Tolerances, wrench_scale
 
-__all__ = ["MAX_SUBSETS", "affine_rank", "dedupe_planes", "enumerate_facets", "facet_planes", "subset_chunks",
-           "supporting_planes"]
+__all__ = ["MAX_SUBSETS", "HullError", "IncrementalHull", "affine_rank", "dedupe_planes", "enumerate_facets",
+           "facet_planes", "grow_hull", "initial_simplex", "merge_coplanar", "subset_chunks", "supporting_planes"]
 
 #: Largest number of ``d``-subsets :func:`enumerate_facets` will examine.
 MAX_SUBSETS = 5_000_000
@@ -49,7 +49,7 @@ def supporting_planes(X: np.ndarray, subsets: np.ndarray, eps: float):
     Returns outward unit normals (M', d) and offsets (M',) for the subsets that
     are affinely independent and leave every point on one side (within ``eps``).
     """
-    N, d = X.shape
+    d = X.shape[1]
     Y = X[subsets]                            # (M, d, d)
     if d == 1:
         a = np.ones((Y.shape[0], 1))
@@ -189,3 +189,228 @@ def enumerate_facets(points: np.ndarray, tol: Tolerances = DEFAULT) -> Facets:
     is_first[first] = True
     vertices = np.flatnonzero(is_vertex & is_first).astype(np.int64)
     return Facets(a, h * scale, inc, vertices)
+
+
+# --------------------------------------------------------------------------
+# incremental convex hull (beneath-beyond)
+# --------------------------------------------------------------------------
+
+class HullError(IcrError):
+    """The incremental hull met a numerically inconsistent configuration."""
+
+
+def initial_simplex(X: np.ndarray, rtol: float) -> np.ndarray | None:
+    """Indices of ``d + 1`` affinely independent rows of ``X`` (N, d), or None when ``X`` is flat.
+
+    Greedy pivoting, ``d`` steps: start with the point farthest from the
+    centroid, then repeatedly take the point farthest from the affine hull of
+    those chosen.  None when that distance is ``≤ rtol`` times the points'
+    spread at some step (affine rank below ``d`` at that tolerance).
+    """
+    N, d = X.shape
+    if N < d + 1:
+        return None
+    C = X - X.mean(axis=0)
+    spread = float(np.max(np.linalg.norm(C, axis=1), initial=0.0))
+    if spread == 0.0:
+        return None
+    chosen = [int(np.argmax(np.linalg.norm(C, axis=1)))]
+    V = X - X[chosen[0]]
+    basis = np.zeros((d, 0))
+    for _ in range(d):
+        res = V - (V @ basis) @ basis.T
+        r = np.linalg.norm(res, axis=1)
+        j = int(np.argmax(r))
+        if not r[j] > rtol * spread:
+            return None
+        chosen.append(j)
+        u = res[j] / r[j]
+        u = u - basis @ (basis.T @ u)          # re-orthogonalize once
+        basis = np.concatenate([basis, (u / np.linalg.norm(u))[:, None]], axis=1)
+    return np.array(chosen, dtype=np.int64)
+
+
+def _simplex_planes(Y: np.ndarray, inside: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Planes through the ``d`` points of each row of ``Y`` (M, d, d), oriented away from ``inside`` (d,).
+
+    Returns unit normals (M, d), offsets (M,) and the smallest relative
+    diagonal of the QR factor (M,) (≈ 0 for an affinely dependent row).
+    """
+    D = Y[:, 1:, :] - Y[:, :1, :]
+    Qm, Rm = np.linalg.qr(np.swapaxes(D, 1, 2), mode="complete")
+    diag = np.abs(np.diagonal(Rm, axis1=1, axis2=2))
+    quality = diag.min(axis=1) / np.maximum(diag.max(axis=1), 1e-300)
+    a = Qm[:, :, -1]
+    h = np.einsum("md,md->m", a, Y[:, 0, :])
+    flip = a @ inside > h
+    a = np.where(flip[:, None], -a, a)
+    h = np.where(flip, -h, h)
+    return a, h, quality
+
+
+class IncrementalHull:
+    """Convex hull of rows of ``X`` (N, d), ``d ≥ 2``, grown one point at a time (beneath-beyond).
+
+    The boundary is kept as simplicial facets: ``simplices`` (F, d) vertex
+    indices into ``X``, unit outward ``normals`` (F, d) and ``offsets`` (F,)
+    (the hull is ``normals @ w ≤ offsets``), and ``neighbours`` (F, d): the
+    facet across the ridge opposite ``simplices[f, i]``.  Adding a point
+    removes the facets it sees (``a · p > h + eps``) and cones the horizon
+    ridges to it; every other facet is untouched.  Points within ``eps`` of a
+    facet plane count as beneath it, so coplanar points are not vertices and
+    the facets of one face stay separate simplices (see :meth:`distinct`).
+
+    Parameters
+    ----------
+    X : ndarray, shape (N, d)
+    start : ndarray of int, shape (d + 1,)
+        Affinely independent rows (:func:`initial_simplex`).
+    eps : float
+        Absolute visibility tolerance, in the units of ``X``.
+    """
+
+    def __init__(self, X: np.ndarray, start: np.ndarray, eps: float):
+        self.X = X
+        self.eps = float(eps)
+        N, d = X.shape
+        if d < 2:
+            raise InputError(f"IncrementalHull needs d ≥ 2, got d = {d}")
+        start = np.asarray(start, dtype=np.int64)
+        self.inside = X[start].mean(axis=0)
+        # facet j omits start[j]; the facet across the ridge opposite start[i] (i ≠ j) omits start[i]
+        S = np.array([np.delete(start, j) for j in range(d + 1)])
+        nb = np.array([[i if i < j else i + 1 for i in range(d)] for j in range(d + 1)])
+        a, h, qual = _simplex_planes(X[S], self.inside)
+        if not np.all(qual > 1e-13):
+            raise HullError("the starting simplex is degenerate")
+        self.simplices, self.neighbours, self.normals, self.offsets = S, nb, a, h
+        self.in_hull = np.zeros(N, dtype=bool)
+        self.in_hull[start] = True
+
+    @property
+    def n_facets(self) -> int:
+        return int(self.offsets.shape[0])
+
+    def heights(self, idx: np.ndarray | None = None) -> np.ndarray:
+        """``max_f (a_f · x − h_f)`` for the rows ``idx`` of ``X`` (all rows by default): > eps means outside."""
+        Y = self.X if idx is None else self.X[idx]
+        return np.max(Y @ self.normals.T - self.offsets, axis=1)
+
+    def add(self, i: int) -> bool:
+        """Add row ``i`` of ``X``; False (nothing changes) when it is not beyond any facet."""
+        p = self.X[i]
+        vis = self.normals @ p - self.offsets > self.eps
+        self.in_hull[i] = True
+        if not vis.any():
+            return False
+        S, nb = self.simplices, self.neighbours
+        F, d = S.shape
+        fv = np.flatnonzero(vis)
+        across = nb[fv]                                   # (v, d)
+        hf, hk = np.nonzero(~vis[across])                 # horizon ridges: (visible facet, position)
+        f_old, g = fv[hf], across[hf, hk]
+        n_new = f_old.shape[0]
+        new_S = S[f_old].copy()
+        new_S[np.arange(n_new), hk] = i
+        new_ids = F + np.arange(n_new)
+        new_nb = np.full((n_new, d), -1, dtype=np.int64)
+        new_nb[np.arange(n_new), hk] = g
+        # the horizon facet g now borders the new facet instead of f_old
+        pos_g = np.argmax(nb[g] == f_old[:, None], axis=1)
+        nb = nb.copy()
+        nb[g, pos_g] = new_ids
+        # the other ridges of a new facet contain p: pair them by their other d − 2 vertices
+        if d > 2:
+            others = np.array([[m for m in range(d) if m != k] for k in range(d)])  # positions ≠ k
+            rows, cols = [], []
+            for m in range(d - 1):
+                cols.append(others[hk, m])
+                rows.append(np.arange(n_new))
+            rows = np.concatenate(rows)
+            cols = np.concatenate(cols)                       # position of the dropped vertex
+            keep_mask = np.ones((rows.shape[0], d), dtype=bool)
+            keep_mask[np.arange(rows.shape[0]), cols] = False
+            keep_mask[np.arange(rows.shape[0]), hk[rows]] = False   # drop p's position too
+            keys = np.sort(new_S[rows][keep_mask].reshape(rows.shape[0], d - 2), axis=1)
+            order = np.lexsort(keys.T[::-1])
+            ks = keys[order]
+            if order.shape[0] % 2 or not np.array_equal(ks[0::2], ks[1::2]) or (
+                    ks.shape[0] > 2 and np.any(np.all(ks[2::2] == ks[1:-1:2], axis=1))):
+                raise HullError("the horizon is not a closed ridge cycle (numerically inconsistent visibility)")
+            a_, b_ = order[0::2], order[1::2]
+            new_nb[rows[a_], cols[a_]] = new_ids[rows[b_]]
+            new_nb[rows[b_], cols[b_]] = new_ids[rows[a_]]
+        else:
+            if n_new != 2:
+                raise HullError("the horizon of a polygon must have two vertices")
+            other = 1 - hk
+            new_nb[np.arange(2), other] = new_ids[::-1]
+        a, h, qual = _simplex_planes(self.X[new_S], self.inside)
+        if not np.all(qual > 1e-14):
+            raise HullError("a new facet is degenerate")
+        # drop the visible facets, renumber
+        keep = ~vis
+        remap = np.full(F + n_new, -1, dtype=np.int64)
+        remap[np.flatnonzero(keep)] = np.arange(int(keep.sum()))
+        remap[F:] = int(keep.sum()) + np.arange(n_new)
+        all_nb = np.concatenate([nb[keep], new_nb])
+        if np.any(all_nb < 0):  # pragma: no cover - every ridge is paired above
+            raise HullError("unpaired ridge")
+        self.neighbours = remap[all_nb]
+        if np.any(self.neighbours < 0):
+            raise HullError("a kept facet borders a removed one")
+        self.simplices = np.concatenate([S[keep], new_S])
+        self.normals = np.concatenate([self.normals[keep], a])
+        self.offsets = np.concatenate([self.offsets[keep], h])
+        return True
+
+    def vertices(self) -> np.ndarray:
+        """Sorted indices of the rows of ``X`` that are vertices of some facet."""
+        return np.unique(self.simplices)
+
+    def check(self, slack: float) -> None:
+        """Raise :class:`HullError` unless the facets bound every added point (within ``slack``) and close up.
+
+        Checks that every point added so far lies beneath every facet plane and
+        that the neighbour relation is symmetric (each ridge is shared by
+        exactly two facets): together, the facets are the boundary of the
+        convex hull of the added points.
+        """
+        idx = np.flatnonzero(self.in_hull)
+        if np.any(self.heights(idx) > slack):
+            raise HullError("a point lies beyond a facet")
+        F = self.n_facets
+        back = self.neighbours[self.neighbours]            # (F, d, d)
+        if not np.all(np.any(back == np.arange(F)[:, None, None], axis=2)):
+            raise HullError("the neighbour relation is not symmetric")
+
+
+def grow_hull(X: np.ndarray, eps: float, rtol: float, start: np.ndarray | None = None) -> IncrementalHull | None:
+    """The :class:`IncrementalHull` of every row of ``X``, farthest point first; None when ``X`` is flat."""
+    start = initial_simplex(X, rtol) if start is None else start
+    if start is None:
+        return None
+    H = IncrementalHull(X, start, eps)
+    for _ in range(X.shape[0]):                       # at most one addition per point
+        out = np.flatnonzero(~H.in_hull)
+        if out.size == 0:
+            break
+        ht = H.heights(out)
+        j = int(np.argmax(ht))
+        if ht[j] <= eps:
+            break
+        H.add(int(out[j]))
+    return H
+
+
+def merge_coplanar(X: np.ndarray, normals: np.ndarray, offsets: np.ndarray, eps: float):
+    """One plane per set of incident points: ``(keep indices, incidence (F', N))``.
+
+    ``incidence[k, j]``: ``|a_k · x_j − h_k| ≤ eps``.  Planes with the same
+    incident set are the same facet (simplices of one face); the first is kept.
+    """
+    inc = np.abs(normals @ X.T - offsets[:, None]) <= eps
+    keys = np.packbits(inc, axis=1)
+    _, keep = np.unique(keys, axis=0, return_index=True)
+    keep = np.sort(keep)
+    return keep, inc[keep]

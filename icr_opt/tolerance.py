@@ -38,8 +38,11 @@ Zones
     every facet normal ``a_k`` of the zone.  A facet is incident to a wrench
     when the wrench lies within ``incidence · scale`` of its hyperplane.
 
-    The cone rule decided by LPs adds the solver's accuracy to that slack
-    (:func:`zone_slack` with ``solver=True``).
+    The ``conic`` backend decides the cone rule by LPs but judges the exact
+    margin (in numpy) of the wrench each LP found, a lower bound of the true
+    margin, so its zone tests use the same slack as the exact ones.
+    ``zone_slack(..., solver=True)`` is the accuracy of a margin read from a
+    solver's objective.
 
     A zone test is only meaningful when its slack is small against ``q``:
     a grasp drawn from the regions is guaranteed ``Q ≥ q - slack``, not

@@ -96,7 +96,7 @@ def test_force_closure_matches_hull(d, k):
         for cone, r in res.items():
             assert r.backend == "conic" and r.dim == d
             assert_certificate(cs, r)
-            assert set(r.timings) >= {"compile", "solve", "total"}
+            assert set(r.timings) >= {"build", "solve", "total"}
             undecided = abs(r.margin) <= band or (ref_margin is not None and abs(ref_margin) <= band)
             if not undecided:
                 assert r.force_closure == ref_fc, (cone, r.margin, ref_margin)
@@ -172,17 +172,19 @@ def test_coincident_contacts_and_zero_friction(cone):
 
 
 def test_dual_sign_convention():
-    """cvxpy's dual y of ``W λ == 0`` in ``Maximize(t)`` satisfies w_i·y ≥ -t*; u = -y separates."""
+    """The FC LP's dual y of ``W λ = 0`` satisfies w_i·y ≥ -t*, so u = -y separates (cvxpy and Clarabel alike)."""
     cs = cross_polytope_set(4, shift=3.0)
     X = cs.points / wrench_scale(cs.points)
-    spec = problems._build_fc_polyhedral(4, X.shape[0])
-    spec.params["W"].value = X.T
-    spec.problem.solve(solver="CLARABEL")
-    t = float(spec.variables["t"].value)
-    y = spec.equalities["eq"].dual_value
+    prob, var, cons = problems.fc_polyhedral_cvxpy(X.T)
+    prob.solve(solver="CLARABEL")
+    t = float(var["t"].value)
+    y = cons["eq"].dual_value
     assert t < 0
     assert np.all(X @ y >= -t - 1e-7)
     assert np.max(X @ -y) <= 1e-9
+    sol = solver.solve(problems.fc_polyhedral(X.T), DEFAULT)
+    assert float(sol.values["t"]) == pytest.approx(t, abs=1e-9)
+    assert np.allclose(sol.duals["eq"], y, atol=1e-7)
 
 
 def test_check_functions_by_hand():
@@ -207,7 +209,7 @@ def test_quality_matches_hull(d, k):
         _, _, ref_q = hull_reference(cs.points)
         X = cs.points
         results = {cone: conic.quality(cs, cone=cone) for cone in CONES}
-        for cone, q in results.items():
+        for q in results.values():
             assert q.force_closure and q.backend == "conic"
             assert q.quality == pytest.approx(ref_q, rel=1e-6)
             assert abs(q.quality - ref_q) <= 1e-9 * max(ref_q, wrench_scale(X))
@@ -217,7 +219,7 @@ def test_quality_matches_hull(d, k):
             assert np.linalg.norm(q.normal) == pytest.approx(1.0)
             assert np.max(X @ q.normal) <= q.upper + 1e-12 * wrench_scale(X)
             assert q.iterations >= 1
-            assert set(q.timings) >= {"compile", "solve", "total"}
+            assert set(q.timings) >= {"build", "solve", "total"}
         assert results["circular"].quality == pytest.approx(results["polyhedral"].quality, rel=1e-9)
 
 
@@ -448,54 +450,30 @@ def test_invalid_cone_and_inputs():
         conic.force_closure(ContactSet(np.full((2, 3, 2), np.nan), np.ones(2)))
 
 
-def test_formulations_are_dpp_and_cached():
-    specs = [problems._build_fc_polyhedral(4, 8), problems._build_fc_circular(4, 4, 1), problems._build_fc_circular(6, 3, 2),
-             problems._build_support_polyhedral(8), problems._build_support_circular(4, 2),
-             problems._build_margins_polyhedral(16, 4), problems._build_margins_circular(16, 4, 2)]
-    assert all(s.problem.is_dpp() for s in specs)
+def test_solves_are_counted():
     rng = np.random.default_rng(4)
     sets = fc_sets(rng, 6, 6, 4)
+    conic.clear_cache()
     for cone in CONES:
-        first = conic.force_closure(sets[0], cone=cone)
-        later = [conic.force_closure(cs, cone=cone) for cs in sets[1:]]
-        assert all(r.timings["compile"] == 0.0 for r in later)
-        assert all(0 < r.timings["solve"] <= r.timings["total"] for r in later + [first])
+        res = [conic.force_closure(cs, cone=cone) for cs in sets]
+        assert all(0 < r.timings["solve"] <= r.timings["total"] for r in res)
     info = conic.cache_info()
-    assert info[("fc", "polyhedral", 6, 12)]["fast"] is True
-    assert info[("fc", "circular", 6, 6, 1)]["fast"] is True
-
-
-def test_fast_path_equals_cvxpy_path():
-    """The validated fast path and cvxpy's own solve give the same answers."""
-    rng = np.random.default_rng(9)
-    sets = random_sets(rng, 5, 5, 8)
-    fast = [conic.force_closure(cs) for cs in sets]
-    key = ("fc", "polyhedral", 5, 10)
-    assert conic.cache_info()[key]["fast"] is True
-    solver._CACHE[key].fast = False
-    try:
-        slow = [conic.force_closure(cs) for cs in sets]
-    finally:
-        solver._CACHE[key].fast = True
-    for a, b in zip(fast, slow):
-        assert a.force_closure == b.force_closure
-        assert a.margin == pytest.approx(b.margin, abs=1e-9)
-        if not a.force_closure:
-            assert np.allclose(a.direction, b.direction, atol=1e-7)
+    assert info["fc_polyhedral"]["solves"] == len(sets)
+    assert info["fc_circular"]["solves"] == len(sets)
 
 
 def test_solver_failure_raises(monkeypatch):
+    """A Clarabel status other than Solved is a SolverError carrying that status, never a fallback."""
     def one_iteration(tol):
         st = solver.clarabel.DefaultSettings()
         st.verbose = False
         st.max_iter = 1
         return st
 
-    monkeypatch.setattr(solver, "_settings_object", one_iteration)
-    monkeypatch.setattr(solver, "_clarabel_settings", lambda tol: {"max_iter": 1})
+    monkeypatch.setattr(solver, "settings", one_iteration)
     with pytest.raises(SolverError) as err:
         conic.force_closure(cross_polytope_set(3))
-    assert err.value.status is not None
+    assert err.value.status == "MaxIterations"
 
 
 def test_other_tolerances():

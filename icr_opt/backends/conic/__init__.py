@@ -1,8 +1,8 @@
 """The ``conic`` backend: hull questions as LP / SOCP problems, solved by Clarabel.
 
 No Qhull here.  Every question of the ``hull`` backend is posed over the
-friction cones and solved by Clarabel through cvxpy; facets, when they are
-needed, come from a brute-force enumeration in numpy.
+friction cones and solved by Clarabel; facets and Q come from an incremental
+(beneath-beyond) hull in numpy, certified by LPs.
 
 Conventions (see docs/concepts.md §2–§6 and :mod:`icr_opt.backends.base`)
 ------------------------------------------------------------------
@@ -31,79 +31,76 @@ Cone models
 
 Solving
 -------
-Each problem is written once in cvxpy with :class:`cvxpy.Parameter` objects
-(DPP, checked with ``problem.is_dpp()``) and cached in a module-level dict
-keyed by its shape.  The first solve of a cached problem goes through
-``problem.solve(solver=cp.CLARABEL)``; it compiles the problem.  After that a
-*fast path* is used when it could be validated: the affine map from parameter
-values to Clarabel's ``(q, A, b)`` that cvxpy built during compilation is
-applied with one sparse product, Clarabel is called directly, and the
-variables (and equality duals) are read back at the offsets cvxpy assigned.
-The fast path reads cvxpy's compiled parametric program (``ParamConeProg``:
-its reduced parameter tensor, ``param_id_to_col`` and ``var_id_to_col``),
-which is not public API, so it is checked against cvxpy's own answer on the
-first solves (problem data, primal values and duals must agree); if anything
-differs the problem keeps using ``problem.solve`` (about 2–3 ms per small LP
-instead of about 0.5 ms).  Timings: ``compile`` is the time cvxpy spent
-compiling (the first solve of a shape, including the fast-path check; 0 on
-re-solves through the fast path; cvxpy's parameter re-application time on the
-public path), ``solve`` is Clarabel's own ``solve_time``, ``total`` the wall
-time of the call.
+Each problem is written once in cvxpy as its readable specification
+(``problems.<name>_cvxpy``) and built directly in Clarabel's standard form
+with scipy CSC matrices and explicit cones (``problems.<name>``; the FC LP
+reuses its sparsity pattern per shape); the hot path uses only the direct
+build and ``clarabel.DefaultSolver`` (:mod:`.solver`).  The tests solve every
+problem both ways and compare values and duals.  A status other than
+``Solved``/``AlmostSolved`` is a :class:`~icr_opt.errors.SolverError` carrying
+Clarabel's status.  Timings: ``build`` is the numpy time to assemble the
+problem data, ``solve`` Clarabel's own ``solve_time``, ``total`` the wall time
+of the call.
 
 Infeasible margin LPs are avoided rather than detected: whether the origin
 is in the affine hull of the primitives is decided in numpy first (Clarabel's
 infeasibility detection proved unreliable on such degenerate equality
 systems), and rank-deficient sets are solved in the span of their primitives.
 
-Dual sign convention (measured for cvxpy 1.9 + Clarabel)
---------------------------------------------------------
-For ``Maximize(t)`` with the constraint ``W @ λ == 0`` cvxpy reports the dual
-``y`` of the equivalent minimisation of ``-t`` with Lagrangian term
-``+ yᵀ (W λ)``; the dual LP then gives ``w_i · y ≥ -t*`` for every primitive
+Dual sign convention (checked by the tests for the pinned cvxpy and Clarabel)
+-----------------------------------------------------------------------------
+The FC LP's dual ``y`` of ``W λ = 0`` (Clarabel's ``z`` of those rows, equal
+to cvxpy's ``dual_value``) satisfies ``w_i · y ≥ -t*`` for every primitive
 ``w_i``.  So ``u = -y`` satisfies ``u · w_i ≤ t*``: a separating direction
 whenever ``t* ≤ 0``.
 
 Layout
 ------
-:mod:`.solver` (compiled problems and Clarabel calls), :mod:`.problems` (the
-cvxpy formulations), :mod:`.fc` (force closure), :mod:`.quality` (facets and
+:mod:`.solver` (Clarabel calls), :mod:`.problems` (each problem in cvxpy and
+in Clarabel's form), :mod:`.fc` (force closure), :mod:`.quality` (facets and
 Q), :mod:`.margins` (cone-rule margins).  Solver-free pieces live outside the
-backend: :mod:`icr_opt.polytope` (facets by brute force),
+backend: :mod:`icr_opt.polytope` (incremental and brute-force facets),
 :mod:`icr_opt.certificates` (certificate checks) and :mod:`icr_opt.cone_rule`
 (the closed-form cone-rule margins); they are re-exported here under their
 old names.
 
-Not thread-safe: the problem cache is shared module state.
+Not thread-safe: the settings, pattern and solve-count caches are module state.
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
+import numpy as np
+
 from ...certificates import check_fc_certificate, check_separating_direction
 from ...cone_rule import CONES, cone_zone_margins_closed_form, hit_slack
 from ...polytope import MAX_SUBSETS, enumerate_facets
-from ...tolerance import DEFAULT, SOLVER_SLACK, zone_slack
+from ...tolerance import DEFAULT, SOLVER_SLACK, Tolerances, zone_slack
+from ...wrench import ContactSet
+from ..base import Facets
 from .fc import NAME, force_closure
 from .margins import cone_zone_margins
 from .quality import facets, quality
 from .solver import cache_info, clear_cache
 
 __all__ = [
-    "NAME",
     "CONES",
     "MAX_SUBSETS",
+    "NAME",
     "SOLVER_SLACK",
     "ZONE_SLACK",
-    "force_closure",
+    "cache_info",
     "check_fc_certificate",
     "check_separating_direction",
-    "quality",
-    "enumerate_facets",
-    "facets",
+    "clear_cache",
     "cone_zone_margins",
     "cone_zone_margins_closed_form",
+    "enumerate_facets",
+    "facets",
+    "force_closure",
     "hit_slack",
-    "clear_cache",
-    "cache_info",
+    "quality",
 ]
 
 #: Relative hit slack for LP margins with the default tolerances:
@@ -111,3 +108,54 @@ __all__ = [
 #: when ``s ≥ −ZONE_SLACK · scale``; :func:`hit_slack` does the same for any
 #: ``Tolerances`` and scale (the policy lives in :mod:`icr_opt.tolerance`).
 ZONE_SLACK = zone_slack(1.0, DEFAULT, solver=True)
+
+
+def cone_zone_hits(G: np.ndarray, mu, zones: Sequence[np.ndarray], threshold: float, scale: float,
+                   tol: Tolerances = DEFAULT) -> np.ndarray:
+    """Cone-rule hits ``(m, Z)`` decided by batched Clarabel LPs (:func:`cone_zone_margins`).
+
+    The margins are exact margins of wrenches the LPs found, never above the
+    true margins, so the slack is the exact tests' ``zone_slack(scale, tol)``.
+    """
+    return cone_zone_margins(G, mu, zones, threshold, tol=tol) >= -zone_slack(scale, tol)
+
+
+def _fc_verdict(cs: ContactSet, tol: Tolerances = DEFAULT, F: Facets | None = None) -> bool:
+    return bool(force_closure(cs, tol, F).force_closure)
+
+
+class ConicBackend:
+    """The ``conic`` backend as a :class:`~icr_opt.backends.base.Backend` object.
+
+    ``numerical_solver`` is False: Clarabel finds the evidence, but every
+    number the backend reports is checked exactly (cone-rule margins of the
+    wrenches the LPs found, Q from the incremental hull).
+    """
+
+    name = NAME
+    NAME = NAME  # the module attribute older callers read
+    requirement = "cvxpy clarabel"
+    certificates = True
+    exact_circular = True
+    cheap_facets = False
+    numerical_solver = False
+
+    facets = staticmethod(facets)
+    force_closure = staticmethod(force_closure)
+    is_force_closure = staticmethod(_fc_verdict)
+    quality = staticmethod(quality)
+    cone_zone_hits = staticmethod(cone_zone_hits)
+
+    def __getattr__(self, attr):
+        # the module-level functions for callers of the module-style interface
+        try:
+            return globals()[attr]
+        except KeyError:
+            raise AttributeError(attr) from None
+
+    def __repr__(self) -> str:
+        return "<backend 'conic' (Clarabel)>"
+
+
+#: The backend object the registry hands out.
+BACKEND = ConicBackend()

@@ -11,8 +11,7 @@ from ...errors import InputError
 from ...tolerance import DEFAULT, Tolerances, column_scales
 from ...wrench import ContactSet, primitive_wrenches
 from ..base import Facets, ForceClosureResult
-from .problems import _build_fc_circular, _build_fc_polyhedral
-from .solver import _add_timing, _compiled, _Infeasible
+from . import problems, solver
 
 __all__ = ["NAME", "force_closure"]
 
@@ -68,28 +67,26 @@ def _fc_solve(G: np.ndarray, mu: np.ndarray, Xs: np.ndarray, V: np.ndarray | Non
 
     ``Xs`` (N, r) are the primitives in the coordinates of their span (``V``
     (d, r), or None for the identity when full rank); ``G`` is normalised the
-    same way.  Returns ``(t*, λ (N,), y (d,))`` with ``y`` cvxpy's dual of the
-    wrench equality, mapped back to ``R^d``.
+    same way.  Returns ``(t*, λ (N,), y (d,))`` with ``y`` the dual of the
+    wrench equality (sign: :mod:`.problems`), mapped back to ``R^d``.
     """
-    k = G.shape[0]
-    N, r = Xs.shape
+    t0 = time.perf_counter()
     if cone == "polyhedral":
-        prob = _compiled(("fc", "polyhedral", r, N), lambda: _build_fc_polyhedral(r, N))
-        sol = prob.solve({"W": Xs.T}, tol)
-        lam = sol.values["lam"]
+        data = problems.fc_polyhedral(Xs.T)
     else:
         nt = G.shape[2] - 1
         Gr = G if V is None else np.einsum("kdj,dr->krj", G, V)
-        prob = _compiled(("fc", "circular", r, k, nt), lambda: _build_fc_circular(r, k, nt))
-        values = {"Gn": Gr[:, :, 0].T}
-        for j in range(nt):
-            values[f"Gt{j}"] = (Gr[:, :, 1 + j] * mu[:, None]).T
-        sol = prob.solve(values, tol)
+        data = problems.fc_circular(Gr[:, :, 0].T, np.stack([(Gr[:, :, 1 + j] * mu[:, None]).T for j in range(nt)]))
+    build = time.perf_counter() - t0
+    sol = solver.solve(data, tol)
+    solver.add_timing(timings, sol, build)
+    if cone == "polyhedral":
+        lam = sol.values["lam"]
+    else:
         fn = sol.values["fn"]
         tau = sol.values["tau"][0]
         # edge multipliers: f_n = λ_l + λ_r, τ = λ_l − λ_r
         lam = np.stack([(fn + tau) / 2, (fn - tau) / 2], axis=1).reshape(-1)
-    _add_timing(timings, sol)
     y = np.asarray(sol.duals["eq"], dtype=float)
     if V is not None:
         y = V @ y
@@ -130,7 +127,7 @@ def force_closure(cs: ContactSet, tol: Tolerances = DEFAULT, F: Facets | None = 
         rank-deficient, whichever checks out better).  When full rank and
         ``0 < t* ≤ tol.margin`` the origin is (barely) inside and no exact
         separating direction exists: the dual's ``u`` then has ``u · w_i ≤ t*``
-        only.  ``timings``: ``compile``, ``solve``, ``total``.
+        only.  ``timings``: ``build`` (numpy assembly of the LP), ``solve`` (Clarabel), ``total``.
 
     Raises
     ------
@@ -145,7 +142,7 @@ def force_closure(cs: ContactSet, tol: Tolerances = DEFAULT, F: Facets | None = 
     k, d = G.shape[0], G.shape[1]
     X = primitive_wrenches(G, mu).reshape(-1, d)
     N = X.shape[0]
-    timings = {"compile": 0.0, "solve": 0.0}
+    timings = {"build": 0.0, "solve": 0.0}
     e0 = np.zeros(d)
     e0[0] = 1.0
 
@@ -180,7 +177,7 @@ def force_closure(cs: ContactSet, tol: Tolerances = DEFAULT, F: Facets | None = 
         return result(False, float("-inf"), rank, direction=back(u))
     try:
         t_star, lam, y = _fc_solve(G / D[None, :, None], mu, Xr, Vr, cone, tol, timings)
-    except _Infeasible as exc:  # borderline case the numpy test let through
+    except solver.Infeasible as exc:  # borderline case the numpy test let through
         timings["solve"] += exc.solve_time
         u = np.linalg.lstsq(Xs, -np.ones(N), rcond=None)[0]
         return result(False, float("-inf"), rank, direction=back(u))
@@ -189,7 +186,7 @@ def force_closure(cs: ContactSet, tol: Tolerances = DEFAULT, F: Facets | None = 
     candidates = []
     ny = float(np.linalg.norm(y))
     if ny > 0 and np.isfinite(ny):
-        candidates.append(-y / ny)  # cvxpy's sign: w_i · y ≥ -t*  (module docstring)
+        candidates.append(-y / ny)  # w_i · y ≥ -t*  (sign: see .problems)
     if rank < d:  # orthogonal to every primitive
         candidates += [V[:, -1], -V[:, -1]]
     if not candidates:  # pragma: no cover - y ≠ 0 whenever t* < 1/N

@@ -6,40 +6,39 @@ The exact, solver-free closed form of the same margins is
 
 from __future__ import annotations
 
-import math
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 
 from ...cone_rule import margin_lines
 from ...tolerance import DEFAULT, Tolerances
-from .problems import _build_margins_circular, _build_margins_polyhedral
-from .solver import _compiled
+from . import problems, solver
 
 __all__ = ["cone_zone_margins"]
 
 
-def _chunks_by_rows(count: np.ndarray, B: int):
-    """Pairs with at least one row, sorted by their number of rows, cut into chunks of ``B``.
+def _witness_margins(beta: np.ndarray, delta: np.ndarray, mask: np.ndarray, lam: np.ndarray) -> np.ndarray:
+    """Exact capped margins ``min(0, max_c min_r (β_r + λ_c Δ_r))`` over a few candidate ``λ_c`` per pair.
 
-    Rows are padded to a multiple of 4.  Yields ``(pairs (≤ B,), R_pad)``.
-    Pairs without rows (every row ≥ 0 on the whole cone) have ``s = 0`` and are
-    not sent to the solver.
+    ``beta``, ``delta``, ``mask`` (n, R): each pair's lines; ``lam`` (n,): the
+    solver's ``λ``.  Candidates: ``lam``, the two edges 0 and 1, and where the
+    line lowest at ``lam`` crosses each other line and the cap 0 (the
+    optimum is such a crossing when the solver's ``λ`` lies next to it, so
+    the polish recovers it exactly).  Every candidate is a wrench of the
+    cone, so the result never exceeds the true margin.
     """
-    active = np.flatnonzero(count > 0)
-    order = active[np.argsort(count[active], kind="stable")]
-    for start in range(0, order.shape[0], B):
-        pairs = order[start:start + B]
-        r_pad = 4 * int(math.ceil(max(int(count[pairs].max(initial=0)), 1) / 4))
-        yield pairs, r_pad
-
-
-def _pad_rows(v: np.ndarray, pairs: np.ndarray, B: int, R: int) -> np.ndarray:
-    """``v[pairs, :R]`` as an (R, B) array, zero-padded (zero lines) in both directions."""
-    out = np.zeros((R, B))
-    w = min(R, v.shape[1])
-    out[:w, :pairs.shape[0]] = v[pairs, :w].T
-    return out
+    n = beta.shape[0]
+    vals = np.where(mask, beta + lam[:, None] * delta, np.inf)
+    k = np.argmin(vals, axis=1)
+    bk, dk = beta[np.arange(n), k], delta[np.arange(n), k]
+    b2 = np.concatenate([beta, np.zeros((n, 1))], axis=1)
+    d2 = np.concatenate([delta, np.zeros((n, 1))], axis=1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        cross = (b2 - bk[:, None]) / (dk[:, None] - d2)
+    cross = np.clip(np.nan_to_num(cross, nan=0.0, posinf=0.0, neginf=0.0), 0.0, 1.0)
+    cand = np.concatenate([lam[:, None], np.zeros((n, 1)), np.ones((n, 1)), cross], axis=1)     # (n, C)
+    phi = np.where(mask[:, None, :], beta[:, None, :] + cand[:, :, None] * delta[:, None, :], np.inf).min(axis=2)
+    return np.minimum(phi.max(axis=1), 0.0)
 
 
 def cone_zone_margins(G: np.ndarray, mu, zones: Sequence[np.ndarray], threshold: float,
@@ -54,13 +53,20 @@ def cone_zone_margins(G: np.ndarray, mu, zones: Sequence[np.ndarray], threshold:
 
     The (point, zone) pairs are solved ``chunk`` at a time, one Clarabel call
     per chunk: a block-diagonal LP (polyhedral: ``λ ∈ [0, 1]`` per pair) or
-    SOCP (circular: ``f_t = μ τ``, ``‖τ‖ ≤ 1``), objective ``Σ s`` with ``s ≤ 0``.  Rows are
-    padded with the zero line (which is the cap, so padding changes nothing)
-    to a multiple of 4, and chunks to ``chunk`` pairs (a power of two ≥ 16 for
-    small batches), so few compiled problems are reused.  With ``presolve`` (default) each pair's rows are
-    first reduced exactly to the Pareto-minimal set (see :func:`_prune_lines`:
-    rows dominated at both edges of the cone are dropped); pairs are grouped
-    by their number of remaining rows.
+    SOCP (circular: ``f_t = μ τ``, ``‖τ‖ ≤ 1``), objective ``Σ s`` with ``s ≤ 0``,
+    built directly in Clarabel's form (:mod:`.problems`).  With ``presolve``
+    (default) each pair's rows are first reduced exactly to the Pareto-minimal
+    set (:func:`icr_opt.cone_rule.prune_lines`: rows dominated at both edges of
+    the cone are dropped); pairs are grouped by their number of remaining rows.
+
+    The value returned is not the solver's objective but the *exact* margin
+    (in numpy) of the best of a few wrenches of the cone: the one the solver
+    found (its ``λ`` clipped to ``[0, 1]``, or ``τ = 2λ − 1`` to ``[−1, 1]``),
+    the two edges, and the crossings of the line lowest there with the others
+    (:func:`_witness_margins`).  They are feasible, so ``s`` never exceeds the
+    true margin and a point is accepted only on evidence that holds exactly;
+    ``s`` is at least the primitive rule's margin, and equals the true margin
+    once the solver's ``λ`` is next to the optimum.
 
     Parameters
     ----------
@@ -81,32 +87,27 @@ def cone_zone_margins(G: np.ndarray, mu, zones: Sequence[np.ndarray], threshold:
     Returns
     -------
     ndarray, shape (m, Z)
-        ``s ≤ 0``; accurate to about ``SOLVER_SLACK · tol.solver`` times the
-        wrench scale of the points' primitives.
+        ``s ≤ 0``, with ``s ≤`` the exact margin ``≤ s + SOLVER_SLACK · tol.solver · scale``
+        (``scale`` the wrench scale of the points' primitives).
     """
     m, Z, scale, lines = margin_lines(G, mu, zones, threshold, cone, chunk, presolve)
     if lines is None:
         return np.zeros((m, Z))
     out = np.zeros(lines.n_pairs)
-    n_active = int(np.count_nonzero(lines.count))
-    if n_active == 0:
-        return out.reshape(m, Z)
-    # Few distinct shapes: B is ``chunk`` or, for small batches, a power of two ≥ 16.
-    B = min(int(chunk), max(16, 1 << (n_active - 1).bit_length()))
-    for pairs, R in _chunks_by_rows(lines.count, B):
-        n = pairs.shape[0]
+    active = np.flatnonzero(lines.count > 0)
+    # pairs with similar numbers of lines share a chunk (less padding in the mask)
+    active = active[np.argsort(lines.count[active], kind="stable")]
+    for start in range(0, active.shape[0], int(chunk)):
+        pairs = active[start:start + int(chunk)]
+        R = max(int(lines.count[pairs].max(initial=0)), 1)
+        mask = np.arange(R)[None, :] < lines.count[pairs][:, None]
         if cone == "polyhedral":
-            beta = _pad_rows(lines.beta, pairs, B, R)
-            delta = _pad_rows(lines.delta, pairs, B, R)
-            values = {f"beta{r}": beta[r] for r in range(R)}
-            values.update({f"delta{r}": delta[r] for r in range(R)})
-            prob = _compiled(("margins", "polyhedral", B, R), lambda: _build_margins_polyhedral(B, R))
+            beta, delta = lines.beta[pairs, :R], lines.delta[pairs, :R]
+            sol = solver.solve(problems.margins_polyhedral(beta, delta, mask), tol)
+            lam = np.clip(sol.values["lam"], 0.0, 1.0)
         else:
-            c = _pad_rows(lines.c, pairs, B, R)
-            g = _pad_rows(lines.g, pairs, B, R)
-            values = {f"c{r}": c[r] for r in range(R)}
-            values.update({f"g{r}_0": g[r] for r in range(R)})
-            prob = _compiled(("margins", "circular", B, R, 1), lambda: _build_margins_circular(B, R, 1))
-        sol = prob.solve(values, tol)
-        out[pairs] = sol.values["s"][:n]
+            c, g = lines.c[pairs, :R], lines.g[pairs, :R]
+            sol = solver.solve(problems.margins_circular(c, g[:, :, None], mask), tol)
+            lam = (np.clip(sol.values["tau"][:, 0], -1.0, 1.0) + 1.0) / 2      # τ = 2λ − 1
+        out[pairs] = _witness_margins(lines.beta[pairs, :R], lines.delta[pairs, :R], mask, lam)
     return np.minimum(out, 0.0).reshape(m, Z) * scale

@@ -1,40 +1,170 @@
-"""The conic backend's problems, each written once in cvxpy (DPP, parameters for the data).
+"""The conic backend's problems: each written once in cvxpy, and built directly for Clarabel.
 
-Builders return a :class:`~icr_opt.backends.conic.solver._Spec`; they are
-compiled and cached by :func:`~icr_opt.backends.conic.solver._compiled`.
+For every problem there are two functions with the same inputs:
+
+* ``<name>_cvxpy(...)`` — the readable specification: a ``cvxpy.Problem``
+  over constant data, with its variables and the constraints whose duals
+  matter (cvxpy is imported only when one of these is called; the backend's
+  hot path never uses them, the tests solve both and compare);
+* ``<name>(...)`` — the same problem as :class:`~.solver.ConicData` in
+  Clarabel's form ``min qᵀx  s.t.  A x + s = b, s ∈ K``.
+
+Layout and sign conventions of the Clarabel form (``x`` blocks in order):
+
+``fc_polyhedral(W)`` — ``W`` (r, N): ``max t  s.t.  W λ = 0, Σ λ = 1, λ ≥ t, t ≤ 1``.
+    ``x = [λ (N), t]``; rows ``eq`` (r, zero cone: ``W λ = 0``), ``sum``
+    (1, zero), ``lower`` (N, nonnegative: ``λ − t ≥ 0``), ``cap`` (1:
+    ``1 − t ≥ 0``).  The dual ``y = z[eq]`` satisfies ``w_i · y ≥ −t*`` for
+    every column ``w_i`` of ``W`` (so ``u = −y`` has ``u · w_i ≤ t*``), the
+    same sign as cvxpy's ``dual_value`` of ``W @ lam == 0``.
+``fc_circular(Gn, Gt)`` — ``Gn`` (r, k), ``Gt`` (nt, r, k) (tangent columns times μ):
+    ``max t  s.t.  Gn f_n + Σ_j Gt_j τ_j = 0, Σ f_n = 1, ‖τ_c‖ ≤ f_n,c − 2t, t ≤ 1``.
+    ``x = [f_n (k), τ (nt, k), t]``; rows ``eq`` (r, zero), ``sum``,
+    ``cap``, then one second-order cone ``(f_n,c − 2t, τ_c)`` per contact.
+``support_polyhedral(v)`` — ``max v · λ  s.t.  Σ λ = 1, λ ≥ 0``; ``x = [λ]``.
+``support_circular(pn, pt)`` — ``max pn · f_n + Σ_j pt_j · τ_j  s.t.  Σ f_n = 1, ‖τ_c‖ ≤ f_n,c``;
+    ``x = [f_n (k), τ (nt, k)]``.
+``margins_polyhedral(beta, delta, mask)`` — (B, R) arrays; pair j:
+    ``max s_j  s.t.  s_j ≤ β_rj + λ_j Δ_rj (rows r with mask), 0 ≤ λ_j ≤ 1, s_j ≤ 0``,
+    objective ``Σ_j s_j``; ``x = [λ (B), s (B)]``.
+``margins_circular(c, g, mask)`` — (B, R, nt) ``g``; pair j:
+    ``max s_j  s.t.  s_j ≤ c_rj + g_rj · τ_j, ‖τ_j‖ ≤ 1, s_j ≤ 0``; ``x = [τ (B, nt), s (B)]``.
+
+Every problem is an LP or SOCP (``P = 0``).
 """
 
 from __future__ import annotations
 
+import clarabel
 import numpy as np
+import scipy.sparse as sp
 
-import cvxpy as cp
+from .solver import PATTERNS, ConicData
 
-from .solver import _Spec
+__all__ = [
+    "fc_circular",
+    "fc_circular_cvxpy",
+    "fc_polyhedral",
+    "fc_polyhedral_cvxpy",
+    "margins_circular",
+    "margins_circular_cvxpy",
+    "margins_polyhedral",
+    "margins_polyhedral_cvxpy",
+    "support_circular",
+    "support_circular_cvxpy",
+    "support_polyhedral",
+    "support_polyhedral_cvxpy",
+]
 
 
-def _build_fc_polyhedral(d: int, N: int) -> _Spec:
-    """max t  s.t.  W λ = 0,  Σ λ = 1,  λ ≥ t,  t ≤ 1.   Parameter W: (d, N)."""
-    W = cp.Parameter((d, N), name="W")
+def _zero_P(n: int) -> sp.csc_matrix:
+    return sp.csc_matrix((n, n))
+
+
+def _put(rows: list, cols: list, vals: list, r, c, v) -> None:
+    """Append one block of COO triplets."""
+    rows.append(r)
+    cols.append(c)
+    vals.append(v)
+
+
+def _csc(rows, cols, vals, shape) -> sp.csc_matrix:
+    return sp.csc_matrix((np.asarray(vals, dtype=float), (np.asarray(rows), np.asarray(cols))), shape=shape)
+
+
+# --------------------------------------------------------------------------- force closure
+
+def _fc_polyhedral_pattern(r: int, N: int):
+    """CSC ``indices``/``indptr`` of the FC LP's ``A`` (shape (r + N + 2, N + 1)), cached per shape."""
+    key = ("fc_polyhedral", r, N)
+    pat = PATTERNS.get(key)
+    if pat is None:
+        # column j < N: rows 0..r-1 (W), r (sum), r + 1 + j (lower); column N: lower rows and cap
+        cols = [np.r_[np.arange(r), r, r + 1 + j] for j in range(N)] + [np.arange(r + 1, r + N + 2)]
+        indices = np.concatenate(cols).astype(np.int32)
+        indptr = np.r_[0, np.cumsum([c.size for c in cols])].astype(np.int32)
+        tail = np.ones(N + 1)
+        b = np.zeros(r + N + 2)
+        b[r] = 1.0
+        b[-1] = 1.0
+        q = np.zeros(N + 1)
+        q[-1] = -1.0
+        pat = (indices, indptr, tail, b, q)
+        PATTERNS[key] = pat
+    return pat
+
+
+def fc_polyhedral(W: np.ndarray) -> ConicData:
+    W = np.asarray(W, dtype=float)
+    r, N = W.shape
+    indices, indptr, tail, b, q = _fc_polyhedral_pattern(r, N)
+    body = np.empty((N, r + 2))
+    body[:, :r] = W.T
+    body[:, r] = 1.0
+    body[:, r + 1] = -1.0
+    data = np.concatenate([body.ravel(), tail])
+    m = r + N + 2
+    A = sp.csc_matrix((data, indices, indptr), shape=(m, N + 1), copy=False)
+    cones = [clarabel.ZeroConeT(r + 1), clarabel.NonnegativeConeT(N + 1)]
+    return ConicData(_zero_P(N + 1), q.copy(), A, b.copy(), cones, {"lam": (0, (N,)), "t": (N, ())},
+                     {"eq": (0, (r,)), "sum": (r, ())}, "fc_polyhedral")
+
+
+def fc_polyhedral_cvxpy(W: np.ndarray):
+    import cvxpy as cp
+
+    N = W.shape[1]
     lam = cp.Variable(N, name="lam")
     t = cp.Variable(name="t")
     eq = W @ lam == 0
-    prob = cp.Problem(cp.Maximize(t), [eq, cp.sum(lam) == 1, lam >= t, t <= 1])
-    return _Spec(prob, {"W": W}, {"lam": lam, "t": t}, {"eq": eq})
+    total = cp.sum(lam) == 1
+    prob = cp.Problem(cp.Maximize(t), [eq, total, lam >= t, t <= 1])
+    return prob, {"lam": lam, "t": t}, {"eq": eq, "sum": total}
 
 
-def _build_fc_circular(d: int, k: int, nt: int) -> _Spec:
-    """max t  s.t.  Σ_c G_c [f_n,c; μ_c τ_c] = 0,  Σ f_n = 1,  ‖τ_c‖ ≤ f_n,c − 2t,  t ≤ 1.
+def fc_circular(Gn: np.ndarray, Gt: np.ndarray) -> ConicData:
+    Gn = np.asarray(Gn, dtype=float)
+    Gt = np.asarray(Gt, dtype=float)
+    r, k = Gn.shape
+    nt = Gt.shape[0]
+    n = k + nt * k + 1
+    it = n - 1
+    tau0 = k                                             # τ[j, c] at tau0 + j * k + c
+    rows, cols, vals = [], [], []
+    # eq rows 0..r-1
+    rr, cc = np.meshgrid(np.arange(r), np.arange(k), indexing="ij")
+    _put(rows, cols, vals, rr.ravel(), cc.ravel(), Gn.ravel())
+    for j in range(nt):
+        _put(rows, cols, vals, rr.ravel(), tau0 + j * k + cc.ravel(), Gt[j].ravel())
+    # sum row r, cap row r + 1
+    _put(rows, cols, vals, np.full(k, r), np.arange(k), np.ones(k))
+    _put(rows, cols, vals, [r + 1], [it], [1.0])
+    # SOC block of contact c at rows base + c (1 + nt) ...: s = (f_n,c − 2t, τ_c)
+    base = r + 2
+    c = np.arange(k)
+    head = base + c * (1 + nt)
+    _put(rows, cols, vals, head, c, -np.ones(k))
+    _put(rows, cols, vals, head, np.full(k, it), np.full(k, 2.0))
+    for j in range(nt):
+        _put(rows, cols, vals, head + 1 + j, tau0 + j * k + c, -np.ones(k))
+    m = base + k * (1 + nt)
+    A = _csc(np.concatenate(rows), np.concatenate(cols), np.concatenate(vals), (m, n))
+    b = np.zeros(m)
+    b[r] = 1.0
+    b[r + 1] = 1.0
+    q = np.zeros(n)
+    q[it] = -1.0
+    cones = [clarabel.ZeroConeT(r + 1), clarabel.NonnegativeConeT(1)] + \
+        [clarabel.SecondOrderConeT(1 + nt) for _ in range(k)]
+    return ConicData(_zero_P(n), q, A, b, cones, {"fn": (0, (k,)), "tau": (tau0, (nt, k)), "t": (it, ())},
+                     {"eq": (0, (r,)), "sum": (r, ())}, "fc_circular")
 
-    The tangent force is written ``f_t = μ τ``, so the cone ``‖f_t‖ ≤ μ (f_n − 2t)``
-    becomes ``‖τ‖ ≤ f_n − 2t``: the second-order cones do not depend on the data
-    and stay strictly feasible when ``μ = 0`` (then ``τ`` does not act).
-    Parameters: ``Gn`` (d, k) normal columns, ``Gt{j}`` (d, k) the j-th tangent
-    columns times ``μ``.  Variables ``fn`` (k,), ``tau`` (nt, k), ``t``.
-    In 2D ``τ = λ_l − λ_r`` and ``f_n = λ_l + λ_r``.
-    """
-    Gn = cp.Parameter((d, k), name="Gn")
-    Gt = [cp.Parameter((d, k), name=f"Gt{j}") for j in range(nt)]
+
+def fc_circular_cvxpy(Gn: np.ndarray, Gt: np.ndarray):
+    import cvxpy as cp
+
+    k = Gn.shape[1]
+    nt = Gt.shape[0]
     fn = cp.Variable(k, name="fn")
     tau = cp.Variable((nt, k), name="tau")
     t = cp.Variable(name="t")
@@ -42,77 +172,140 @@ def _build_fc_circular(d: int, k: int, nt: int) -> _Spec:
     for j in range(nt):
         wrench = wrench + Gt[j] @ tau[j, :]
     eq = wrench == 0
-    cons = [eq, cp.sum(fn) == 1, t <= 1, cp.SOC(fn - 2 * t, tau, axis=0)]
-    params = {"Gn": Gn}
-    params.update({f"Gt{j}": g for j, g in enumerate(Gt)})
-    return _Spec(cp.Problem(cp.Maximize(t), cons), params, {"fn": fn, "tau": tau, "t": t}, {"eq": eq})
+    total = cp.sum(fn) == 1
+    cons = [eq, total, t <= 1, cp.SOC(fn - 2 * t, tau, axis=0)]
+    return cp.Problem(cp.Maximize(t), cons), {"fn": fn, "tau": tau, "t": t}, {"eq": eq, "sum": total}
 
 
-def _build_support_polyhedral(N: int) -> _Spec:
-    """max v · λ  s.t.  Σ λ = 1, λ ≥ 0, with v = W a  (the support of the hull in direction a)."""
-    v = cp.Parameter(N, name="v")
-    lam = cp.Variable(N, name="lam")
-    prob = cp.Problem(cp.Maximize(v @ lam), [cp.sum(lam) == 1, lam >= 0])
-    return _Spec(prob, {"v": v}, {"lam": lam})
+# --------------------------------------------------------------------------- support function
+
+def support_polyhedral(v: np.ndarray) -> ConicData:
+    v = np.asarray(v, dtype=float)
+    N = v.shape[0]
+    rows = np.r_[np.zeros(N, dtype=int), 1 + np.arange(N)]
+    cols = np.r_[np.arange(N), np.arange(N)]
+    vals = np.r_[np.ones(N), -np.ones(N)]
+    A = _csc(rows, cols, vals, (N + 1, N))
+    b = np.zeros(N + 1)
+    b[0] = 1.0
+    return ConicData(_zero_P(N), -v, A, b, [clarabel.ZeroConeT(1), clarabel.NonnegativeConeT(N)],
+                     {"lam": (0, (N,))}, {"sum": (0, ())}, "support_polyhedral")
 
 
-def _build_support_circular(k: int, nt: int) -> _Spec:
-    """max pn·fn + Σ_j pt_j·τ_j  s.t.  Σ fn = 1, ‖τ_c‖ ≤ fn_c.
+def support_polyhedral_cvxpy(v: np.ndarray):
+    import cvxpy as cp
 
-    ``pn[c] = a · G_c[:, 0]`` and ``pt_j[c] = μ_c a · G_c[:, 1 + j]`` (``f_t = μ τ``).
-    """
-    pn = cp.Parameter(k, name="pn")
-    pt = [cp.Parameter(k, name=f"pt{j}") for j in range(nt)]
+    lam = cp.Variable(v.shape[0], name="lam")
+    total = cp.sum(lam) == 1
+    return cp.Problem(cp.Maximize(v @ lam), [total, lam >= 0]), {"lam": lam}, {"sum": total}
+
+
+def support_circular(pn: np.ndarray, pt: np.ndarray) -> ConicData:
+    pn = np.asarray(pn, dtype=float)
+    pt = np.asarray(pt, dtype=float)
+    k = pn.shape[0]
+    nt = pt.shape[0]
+    n = k * (1 + nt)
+    c = np.arange(k)
+    head = 1 + c * (1 + nt)
+    rows = [np.zeros(k, dtype=int), head]
+    cols = [c, c]
+    vals = [np.ones(k), -np.ones(k)]
+    for j in range(nt):
+        _put(rows, cols, vals, head + 1 + j, k + j * k + c, -np.ones(k))
+    m = 1 + k * (1 + nt)
+    A = _csc(np.concatenate(rows), np.concatenate(cols), np.concatenate(vals), (m, n))
+    b = np.zeros(m)
+    b[0] = 1.0
+    q = -np.concatenate([pn, pt.ravel()])
+    cones = [clarabel.ZeroConeT(1)] + [clarabel.SecondOrderConeT(1 + nt) for _ in range(k)]
+    return ConicData(_zero_P(n), q, A, b, cones, {"fn": (0, (k,)), "tau": (k, (nt, k))}, {"sum": (0, ())},
+                     "support_circular")
+
+
+def support_circular_cvxpy(pn: np.ndarray, pt: np.ndarray):
+    import cvxpy as cp
+
+    k, nt = pn.shape[0], pt.shape[0]
     fn = cp.Variable(k, name="fn")
     tau = cp.Variable((nt, k), name="tau")
-    obj = pn @ fn
-    for j in range(nt):
-        obj = obj + pt[j] @ tau[j, :]
-    cons = [cp.sum(fn) == 1, cp.SOC(fn, tau, axis=0)]
-    params = {"pn": pn}
-    params.update({f"pt{j}": p for j, p in enumerate(pt)})
-    return _Spec(cp.Problem(cp.Maximize(obj), cons), params, {"fn": fn, "tau": tau})
+    obj = pn @ fn + sum(pt[j] @ tau[j, :] for j in range(nt))
+    total = cp.sum(fn) == 1
+    cons = [total, cp.SOC(fn, tau, axis=0)]
+    return cp.Problem(cp.Maximize(obj), cons), {"fn": fn, "tau": tau}, {"sum": total}
 
 
-def _build_margins_polyhedral(B: int, R: int) -> _Spec:
-    """Block-diagonal margin LP for B (point, zone) pairs with R rows each.
+# --------------------------------------------------------------------------- cone-rule margins
 
-    Pair j: ``max s_j  s.t.  s_j ≤ β_rj + λ_j Δ_rj  (r < R),  0 ≤ λ_j ≤ 1,  s_j ≤ 0``;
-    objective ``Σ_j s_j`` (the blocks are independent).  One parameter vector
-    per row index r (``beta{r}``, ``delta{r}``, shape (B,)): cvxpy's
-    canonicalisation of an elementwise parameter product costs memory
-    quadratic in the parameter's size, so R vectors of size B stay small where
-    one (R·B,) vector would not.
-    """
-    beta = [cp.Parameter(B, name=f"beta{r}") for r in range(R)]
-    delta = [cp.Parameter(B, name=f"delta{r}") for r in range(R)]
+def margins_polyhedral(beta: np.ndarray, delta: np.ndarray, mask: np.ndarray) -> ConicData:
+    beta = np.asarray(beta, dtype=float)
+    delta = np.asarray(delta, dtype=float)
+    B = beta.shape[0]
+    pj, pr = np.nonzero(mask)                         # line rows, pair-major
+    L = pj.shape[0]
+    n = 2 * B
+    j = np.arange(B)
+    # line rows: s_j − Δ λ_j ≤ β ; then λ ≥ 0, λ ≤ 1, s ≤ 0
+    rows = [np.arange(L), np.arange(L), L + j, L + B + j, L + 2 * B + j]
+    cols = [pj, B + pj, j, j, B + j]
+    vals = [-delta[pj, pr], np.ones(L), -np.ones(B), np.ones(B), np.ones(B)]
+    m = L + 3 * B
+    A = _csc(np.concatenate(rows), np.concatenate(cols), np.concatenate(vals), (m, n))
+    b = np.concatenate([beta[pj, pr], np.zeros(B), np.ones(B), np.zeros(B)])
+    q = np.r_[np.zeros(B), -np.ones(B)]
+    return ConicData(_zero_P(n), q, A, b, [clarabel.NonnegativeConeT(m)], {"lam": (0, (B,)), "s": (B, (B,))},
+                     {"lines": (0, (L,))},
+                     "margins_polyhedral")
+
+
+def margins_polyhedral_cvxpy(beta: np.ndarray, delta: np.ndarray, mask: np.ndarray):
+    import cvxpy as cp
+
+    B = beta.shape[0]
     lam = cp.Variable(B, name="lam")
     s = cp.Variable(B, name="s")
-    cons = [s <= beta[r] + cp.multiply(delta[r], lam) for r in range(R)]
-    cons += [lam >= 0, lam <= 1, s <= 0]
-    params = {f"beta{r}": p for r, p in enumerate(beta)}
-    params.update({f"delta{r}": p for r, p in enumerate(delta)})
-    return _Spec(cp.Problem(cp.Maximize(cp.sum(s)), cons), params, {"s": s, "lam": lam})
+    pj, pr = np.nonzero(mask)
+    lines = s[pj] <= beta[pj, pr] + cp.multiply(delta[pj, pr], lam[pj])
+    cons = [lines, lam >= 0, lam <= 1, s <= 0]
+    return cp.Problem(cp.Maximize(cp.sum(s)), cons), {"lam": lam, "s": s}, {"lines": lines}
 
 
-def _build_margins_circular(B: int, R: int, nt: int) -> _Spec:
-    """Block-diagonal margin SOCP, pair j: ``max s_j  s.t.  s_j ≤ c_rj + g_rj · τ_j, ‖τ_j‖ ≤ 1, s_j ≤ 0``.
+def margins_circular(c: np.ndarray, g: np.ndarray, mask: np.ndarray) -> ConicData:
+    c = np.asarray(c, dtype=float)
+    g = np.asarray(g, dtype=float)
+    B, _, nt = g.shape
+    pj, pr = np.nonzero(mask)
+    L = pj.shape[0]
+    n = B * nt + B
+    j = np.arange(B)
+    s0 = B * nt                                       # τ[j, i] at j * nt + i
+    rows = [np.arange(L), L + j]
+    cols = [s0 + pj, s0 + j]
+    vals = [np.ones(L), np.ones(B)]
+    for i in range(nt):
+        _put(rows, cols, vals, np.arange(L), pj * nt + i, -g[pj, pr, i])
+    head = L + B + j * (1 + nt)                       # SOC (1, τ_j): s = (1, τ_j)
+    for i in range(nt):
+        _put(rows, cols, vals, head + 1 + i, j * nt + i, -np.ones(B))
+    m = L + B + B * (1 + nt)
+    A = _csc(np.concatenate(rows), np.concatenate(cols), np.concatenate(vals), (m, n))
+    b = np.zeros(m)
+    b[:L] = c[pj, pr]
+    b[head] = 1.0
+    q = np.r_[np.zeros(B * nt), -np.ones(B)]
+    cones = [clarabel.NonnegativeConeT(L + B)] + [clarabel.SecondOrderConeT(1 + nt) for _ in range(B)]
+    return ConicData(_zero_P(n), q, A, b, cones, {"tau": (0, (B, nt)), "s": (s0, (B,))},
+                     {"lines": (0, (L,))}, "margins_circular")
 
-    ``f_t = μ τ``: ``c_rj = a_r · G_j[:, 0] − q`` and ``g_rj = μ_j a_r · G_j[:, 1:]``.
-    Parameters ``c{r}`` (B,), ``g{r}_{i}`` (B,) per tangent component i;
-    variables ``tau`` (nt, B), ``s`` (B,).
-    """
-    c = [cp.Parameter(B, name=f"c{r}") for r in range(R)]
-    g = [[cp.Parameter(B, name=f"g{r}_{i}") for i in range(nt)] for r in range(R)]
-    tau = cp.Variable((nt, B), name="tau")
+
+def margins_circular_cvxpy(c: np.ndarray, g: np.ndarray, mask: np.ndarray):
+    import cvxpy as cp
+
+    B, _, nt = g.shape
+    tau = cp.Variable((B, nt), name="tau")
     s = cp.Variable(B, name="s")
-    cons = []
-    for r in range(R):
-        rhs = c[r]
-        for i in range(nt):
-            rhs = rhs + cp.multiply(g[r][i], tau[i, :])
-        cons.append(s <= rhs)
-    cons += [s <= 0, cp.SOC(np.ones(B), tau, axis=0)]
-    params = {f"c{r}": p for r, p in enumerate(c)}
-    params.update({f"g{r}_{i}": g[r][i] for r in range(R) for i in range(nt)})
-    return _Spec(cp.Problem(cp.Maximize(cp.sum(s)), cons), params, {"s": s, "tau": tau})
+    pj, pr = np.nonzero(mask)
+    rhs = c[pj, pr] + cp.sum(cp.multiply(g[pj, pr, :], tau[pj, :]), axis=1)
+    lines = s[pj] <= rhs
+    cons = [lines, s <= 0, cp.SOC(np.ones(B), tau, axis=1)]
+    return cp.Problem(cp.Maximize(cp.sum(s)), cons), {"tau": tau, "s": s}, {"lines": lines}

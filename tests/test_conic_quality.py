@@ -1,0 +1,107 @@
+"""Conic Q (incremental inner polytope, LP-certified) against hull Q, where hull Q works.
+
+Serial chains of 1–10 links with FC grasps from the search, and 48 contacts
+on chains of 1, 2 and 4 links: conic Q equals hull Q to 1e-9 relative, its
+bounds bracket it, the attaining plane supports every primitive, and the
+number of support queries stays below the number of primitives (each query
+adds a new one).  Conic facets equal hull facets (same planes).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from icr_opt.backends import conic, hull
+from icr_opt.polytope import IncrementalHull, grow_hull, initial_simplex
+from icr_opt.search import find_fc_grasp
+from icr_opt.tolerance import wrench_scale
+from icr_opt.wrench import contact_set
+
+try:
+    from strategies import build_object, default_counts
+except ImportError:  # pragma: no cover - when run from the repository root as a package
+    from tests.strategies import build_object, default_counts
+
+
+def _assert_same_quality(cs):
+    qh = hull.quality(cs)
+    qc = conic.quality(cs)
+    assert qh.force_closure and qc.force_closure
+    assert abs(qc.quality - qh.quality) <= 1e-9 * qh.quality
+    assert qc.lower <= qc.quality <= qc.upper
+    assert qc.upper - qc.lower <= 1e-9 * qh.quality
+    assert np.max(cs.points @ qc.normal) <= qc.upper * (1 + 1e-12)
+    assert 1 <= qc.iterations <= cs.points.shape[0]
+    return qh, qc
+
+
+@pytest.mark.parametrize("n_links", range(1, 11))
+def test_conic_quality_equals_hull_on_chains(n_links):
+    obj = build_object(["ellipse"] * n_links, 0.5, 10 + n_links, 48)
+    res = find_fc_grasp(obj, contacts_per_link=default_counts(n_links), seed=2)
+    cs = contact_set(obj, res.grasp.pairs())
+    _assert_same_quality(cs)
+    if n_links <= 8:  # the full facet list: at 9–10 links only slower, not different
+        fh, fc = hull.facets(cs), conic.facets(cs)
+        assert fc.n_facets == fh.n_facets
+        assert np.array_equal(fc.vertices, fh.vertices)
+        assert abs(fc.offsets.min() - fh.offsets.min()) <= 1e-9 * fh.offsets.min()
+
+
+@pytest.mark.parametrize("n_links", [1, 2, 4])
+def test_conic_quality_with_48_contacts(n_links):
+    obj = build_object(["ellipse"] * n_links, 0.5, 3, 60)
+    rng = np.random.default_rng(n_links)
+    counts = np.full(n_links, 48 // n_links)
+    links = np.repeat(np.arange(n_links), counts)
+    checked = 0
+    for _ in range(6):
+        cs = contact_set(obj, list(zip(links.tolist(), rng.integers(0, 60, size=48).tolist())))
+        if not hull.force_closure(cs).force_closure:
+            continue
+        _assert_same_quality(cs)
+        checked += 1
+    assert checked >= 3
+
+
+def test_incremental_hull_matches_qhull_on_random_and_integer_points():
+    """Facets of the beneath-beyond hull = Qhull's (distinct planes), including coplanar/duplicate points."""
+    from scipy.spatial import ConvexHull
+
+    rng = np.random.default_rng(8)
+    for d, n in [(2, 15), (3, 30), (5, 30), (7, 25)]:
+        for integer in (False, True):
+            X = rng.integers(-2, 3, size=(n, d)).astype(float) if integer else rng.normal(size=(n, d))
+            H = grow_hull(X, 1e-12, 1e-9)
+            H.check(1e-9)
+            ref = ConvexHull(X)
+            inc = np.abs(ref.equations[:, :d] @ X.T + ref.equations[:, -1:]) <= 1e-9
+            mine = np.abs(H.normals @ X.T - H.offsets[:, None]) <= 1e-9
+            assert {r.tobytes() for r in np.packbits(mine, axis=1)} == {r.tobytes() for r in np.packbits(inc, axis=1)}
+            assert np.isclose(H.offsets.min(), np.min(-ref.equations[:, -1]), rtol=1e-12)
+            assert np.array_equal(H.vertices(), np.sort(ref.vertices))
+
+
+def test_initial_simplex_refuses_flat_points():
+    rng = np.random.default_rng(1)
+    flat = np.c_[rng.normal(size=(10, 3)), np.zeros(10)]
+    assert initial_simplex(flat, 1e-9) is None
+    X = rng.normal(size=(10, 4))
+    start = initial_simplex(X, 1e-9)
+    assert start.shape == (5,) and np.linalg.matrix_rank(X[start[1:]] - X[start[0]]) == 4
+    H = IncrementalHull(X, start, 1e-12)
+    assert H.n_facets == 5
+    H.check(1e-12)
+
+
+def test_quality_bounds_when_capped():
+    """With max_iter below what is needed, the answer is the proven lower bound and the gap shows."""
+    obj = build_object(["ellipse"] * 6, 0.5, 4, 48)
+    cs = contact_set(obj, find_fc_grasp(obj, contacts_per_link=default_counts(6), seed=0).grasp.pairs())
+    full = conic.quality(cs)
+    capped = conic.quality(cs, max_iter=1)
+    assert capped.iterations == 1
+    assert capped.lower <= full.quality <= capped.upper
+    assert capped.quality == capped.lower
+    assert wrench_scale(cs.points) > 0
