@@ -75,7 +75,9 @@ def test_capability_flags_say_what_each_backend_does():
     assert hull.cheap_facets and not hull.certificates and not hull.exact_circular and not hull.numerical_solver
     if "conic" in available_backends():
         conic = get_backend("conic")
-        assert conic.certificates and conic.exact_circular and conic.numerical_solver and not conic.cheap_facets
+        assert conic.certificates and conic.exact_circular and not conic.cheap_facets
+        # its cone-rule margins and Q are checked exactly (witness wrenches, incremental hull)
+        assert not conic.numerical_solver
 
 
 def test_hull_module_still_resolves_to_its_backend():
