@@ -21,11 +21,12 @@ sys.path.insert(0, str(HERE))
 import bench_conic  # noqa: E402
 import bench_icr  # noqa: E402
 import bench_kinematics  # noqa: E402
+import bench_three_d  # noqa: E402
 from _common import machine  # noqa: E402
 
 from icr_opt.io import dumps, write_atomic  # noqa: E402
 
-BENCHMARKS = {"icr": bench_icr, "conic": bench_conic, "kinematics": bench_kinematics}
+BENCHMARKS = {"icr": bench_icr, "conic": bench_conic, "kinematics": bench_kinematics, "three_d": bench_three_d}
 
 
 def main(argv=None) -> int:

@@ -319,7 +319,7 @@ def _setup(obj, grasp, fraction, rule, backend, basis, mu, tol):
 
 def compute_icrs(obj: ArticulatedObject, grasp, fraction: float = 0.5, rule: str = "primitive", backend: str = "hull",
                  basis: WrenchBasis = PAPER_BASIS, mu: float | None = None, tol: Tolerances = DEFAULT,
-                 allow_unreachable: bool = False) -> IcrResult:
+                 allow_unreachable: bool = False, cone_edges: int = 8) -> IcrResult:
     """Independent contact regions of an FC ``grasp``.
 
     Parameters
@@ -344,6 +344,12 @@ def compute_icrs(obj: ArticulatedObject, grasp, fraction: float = 0.5, rule: str
         One region per contact: the run of reachable qualifying samples
         containing the contact.
     """
+    if getattr(obj, "space_dim", 2) == 3:  # 3D objects: regions on the mesh graph (docs/three_d.md)
+        from .three_d.analysis import basis_3d
+        from .three_d.icr import compute_icrs_3d
+
+        return compute_icrs_3d(obj, grasp, fraction, rule, backend, basis_3d(basis), mu, tol, cone_edges,
+                               allow_unreachable)
     t0 = time.perf_counter()
     g, be, basis, mu_used, q0, q, zones, scale = _setup(obj, grasp, fraction, rule, backend, basis, mu, tol)
     if not allow_unreachable:
@@ -485,6 +491,10 @@ def verify_icrs(obj: ArticulatedObject, result: IcrResult, samples: int = 200, s
     accuracy of ``backend``'s Q (refused, :class:`~icr_opt.errors.IcrError`,
     when that is not small against ``q``).
     """
+    if getattr(obj, "space_dim", 2) == 3:  # 3D: boundary-vertex combinations, see docs/three_d.md
+        from .three_d.icr import verify_icrs_3d
+
+        return verify_icrs_3d(obj, result, samples, seed, endpoint_cap, tol)
     for name, v in (("samples", samples), ("seed", seed), ("endpoint_cap", endpoint_cap)):
         if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 0:
             raise InputError(f"{name} must be a non-negative integer, got {v!r}", field=name)

@@ -172,7 +172,8 @@ def find_fc_grasp(obj: ArticulatedObject, contacts_per_link: Sequence[int] | Non
                   max_iter: int = 2000, basis: WrenchBasis = PAPER_BASIS, mu: float | None = None,
                   tol: Tolerances = DEFAULT, patience: int = 25, improve: int = 0, improve_candidates: int = 16,
                   candidate_side: str | None = None,
-                  progress: Callable[[int, float], None] | None = None, backend="hull") -> SearchResult:
+                  progress: Callable[[int, float], None] | None = None, backend="hull",
+                  cone_edges: int = 8) -> SearchResult:
     """Search a force-closure grasp with the paper's Algorithm 1.
 
     Parameters
@@ -211,6 +212,12 @@ def find_fc_grasp(obj: ArticulatedObject, contacts_per_link: Sequence[int] | Non
     -------
     SearchResult
     """
+    if getattr(obj, "space_dim", 2) == 3:  # 3D objects: docs/three_d.md (improve is not offered there)
+        from .three_d.analysis import basis_3d
+        from .three_d.search import find_fc_grasp_3d
+
+        return find_fc_grasp_3d(obj, contacts_per_link, seed, max_iter, basis_3d(basis), mu, tol, patience, backend,
+                                cone_edges, progress)
     t0 = time.perf_counter()
     basis = as_basis(basis, obj)
     mu = friction_of(obj, mu)

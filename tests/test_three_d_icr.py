@@ -157,3 +157,16 @@ def test_cli_solve_verify_and_export_mesh(tmp_path, capsys):
     assert "regions[0].indices" in capsys.readouterr().err
     assert main(["solve", "box_3d", "--export-mesh", str(tmp_path / "m.obj"), "--quiet"]) == 2
     assert ".ply" in capsys.readouterr().err
+
+
+def test_public_api_dispatches_on_3d_objects():
+    obj = icr_opt.load_object("box_3d")
+    s = icr_opt.search.find_fc_grasp(obj, seed=3, cone_edges=6)
+    assert s.grasp == find_fc_grasp_3d(obj, seed=3, cone_edges=6).grasp
+    res = icr_opt.icr.compute_icrs(obj, s.grasp, cone_edges=6)
+    assert res.cone_edges == 6
+    assert [r.indices.tolist() for r in res.regions] == [
+        r.indices.tolist() for r in compute_icrs_3d(obj, s.grasp, cone_edges=6).regions]
+    assert icr_opt.icr.verify_icrs(obj, res, samples=5, endpoint_cap=5).ok
+    with pytest.raises(icr_opt.InputError, match="absolute basis"):
+        icr_opt.icr.compute_icrs(obj, s.grasp, basis="absolute")

@@ -287,7 +287,7 @@ def _hull_planes(X: np.ndarray):
 
 
 def quality(cs: ContactSet3D, tol: Tolerances = DEFAULT, rel_gap: float = QUALITY_REL_GAP, max_iter: int = 4,
-            initial_edges: int = 8, fc: ForceClosureResult | None = None) -> QualityResult:
+            initial_edges: int = 4, fc: ForceClosureResult | None = None) -> QualityResult:
     """Q on the exact circular cones with proven bounds (module docstring).
 
     ``lower`` is the Q of an inner polytope of cap points (the inscribed
@@ -344,7 +344,7 @@ def quality(cs: ContactSet3D, tol: Tolerances = DEFAULT, rel_gap: float = QUALIT
         if hs[order[0]] < upper:
             upper, best_u = float(hs[order[0]]), a[order[0]].copy()
         if it == 0:
-            for j in order[:2]:
+            for j in order[:1]:
                 u = _local_min(Gs, mu, a[j])
                 hu = float(np.max(cap_support(Gs, mu, u[None, :])))
                 if hu < upper:

@@ -148,8 +148,14 @@ def _qualify(G: np.ndarray, mu: float, zones: list, q: float, scale: float, rule
         return np.any(np.all(prims @ A.T >= thr, axis=2), axis=1)
     ok = np.ones(p, dtype=bool)
     if rule == "primitive":
+        # one product with every zone's rows, then each zone on its own column block
+        A_all = np.concatenate(zones, axis=0)
+        S = prims @ A_all.T >= thr                      # (p, M, R_total)
+        start = 0
         for A in zones:
-            ok &= np.any(np.all(prims @ A.T >= thr, axis=2), axis=1)
+            stop = start + A.shape[0]
+            ok &= np.any(np.all(S[:, :, start:stop], axis=2), axis=1)
+            start = stop
         return ok
     if backend == "conic":
         s = conic.cone_zone_margins(G[ok], mu, zones, q, tol)
@@ -184,19 +190,31 @@ def _qualify(G: np.ndarray, mu: float, zones: list, q: float, scale: float, rule
     return ok
 
 
+def _ring_neighbours(L, verts: np.ndarray) -> np.ndarray:
+    """All mesh neighbours of ``verts`` (with repeats), by one gather over the CSR adjacency."""
+    lo, hi = L.indptr[verts], L.indptr[verts + 1]
+    cnt = hi - lo
+    pos = np.repeat(lo - np.cumsum(cnt) + cnt, cnt) + np.arange(int(cnt.sum()))
+    return L.indices[pos]
+
+
 def _grow(L, reach: np.ndarray, start: int, qualify) -> np.ndarray:
-    """Connected qualifying, reachable vertices containing ``start`` (BFS, one batch per ring); sorted indices."""
+    """Connected qualifying, reachable vertices containing ``start`` (breadth first on the mesh graph).
+
+    Each ring of new neighbours is qualified in one vectorized call, so only
+    the region and its one-vertex border are ever tested.  Sorted indices.
+    """
     seen = np.zeros(L.size, dtype=bool)
     member = np.zeros(L.size, dtype=bool)
     seen[start] = True
     frontier = np.array([start])
     while frontier.size:
-        ok = qualify(frontier) & reach[frontier]
-        good = frontier[ok]
+        frontier = frontier[reach[frontier]]
+        good = frontier[np.asarray(qualify(frontier), dtype=bool)] if frontier.size else frontier
         member[good] = True
         if good.size == 0:
             break
-        nb = np.unique(np.concatenate([L.neighbours(j) for j in good]))
+        nb = np.unique(_ring_neighbours(L, good))
         nb = nb[~seen[nb]]
         seen[nb] = True
         frontier = nb
@@ -239,12 +257,15 @@ def compute_icrs_3d(obj: Object3D, grasp, fraction: float = 0.5, rule: str = "pr
     zones = _zones(F, cs.k, M)
     t1 = time.perf_counter()
     regions = []
+    maps: dict = {}
     for c, (link, index) in enumerate(g.pairs()):
         L = obj.links[link]
 
-        def qualify(js, link=link, c=c, L=L):
-            G = force_maps(obj, link, L.vertices[js], L.normals[js], torque_length)
-            return _qualify(G, mu_used, zones[c], q, scale, rule, backend, M, tol)
+        if link not in maps:
+            maps[link] = force_maps(obj, link, L.vertices, L.normals, torque_length)  # (V, d, 3), once per link
+
+        def qualify(js, c=c, G_all=maps[link]):
+            return _qualify(G_all[js], mu_used, zones[c], q, scale, rule, backend, M, tol)
 
         reach = np.ones(L.size, dtype=bool) if allow_unreachable else obj.reachable(link)
         idx = _grow(L, reach, index, qualify)
