@@ -49,7 +49,7 @@ from .errors import InputError
 from .grasp import Grasp
 from .model import ArticulatedObject
 from .tolerance import BACKEND_Q_RTOL, DEFAULT, Tolerances
-from .wrench import PAPER_BASIS, ContactSet, WrenchBasis, as_basis, friction_of, link_wrench_maps, primitive_wrenches
+from .wrench import DEFAULT_BASIS, ContactSet, WrenchBasis, as_basis, friction_of, link_wrench_maps, primitive_wrenches
 
 __all__ = [
     "DEFAULT_CHUNK",
@@ -106,6 +106,22 @@ class BatchCertification:
 
     def __len__(self) -> int:
         return int(self.force_closure.shape[0])
+
+    @classmethod
+    def from_analyses(cls, analyses) -> BatchCertification:
+        """The columns of a list of :class:`~icr_opt.analysis.GraspAnalysis` (one object, one backend)."""
+        from .analysis import _certificate
+        from .tolerance import wrench_scale
+
+        analyses = list(analyses)
+        if not analyses:
+            raise InputError("no analyses to collect")
+        return cls(np.array([a.force_closure for a in analyses], dtype=bool),
+                   np.array([a.quality for a in analyses], dtype=float),
+                   np.array([a.fc.margin for a in analyses], dtype=float),
+                   np.array([a.fc.rank for a in analyses], dtype=int),
+                   np.array([wrench_scale(a.contact_set.points) for a in analyses], dtype=float),
+                   int(analyses[0].fc.dim), analyses[0].backend, [_certificate(a.fc) for a in analyses])
 
     def row(self, i: int) -> dict:
         """JSON form of grasp ``i``: ``force_closure``, ``quality``, ``margin``, ``rank``, ``dim``, ``backend``."""
@@ -169,7 +185,7 @@ def _pairs_array(obj: ArticulatedObject, grasps) -> list:
     return arrays
 
 
-def gather_contacts(obj: ArticulatedObject, pairs: np.ndarray, basis: WrenchBasis = PAPER_BASIS,
+def gather_contacts(obj: ArticulatedObject, pairs: np.ndarray, basis: WrenchBasis = DEFAULT_BASIS,
                     tables: list | None = None) -> np.ndarray:
     """Force maps of many grasps with the same number of contacts.
 
@@ -425,7 +441,7 @@ def _conic_batch(G: np.ndarray, mu: float, tol: Tolerances, certificates: bool, 
 # entry point
 # --------------------------------------------------------------------------
 
-def certify_many(obj: ArticulatedObject, grasps, backend: str = "hull", basis: WrenchBasis = PAPER_BASIS,
+def certify_many(obj: ArticulatedObject, grasps, backend: str = "hull", basis: WrenchBasis = DEFAULT_BASIS,
                  mu: float | None = None, tol: Tolerances = DEFAULT, certificates: bool = False,
                  compute_quality: bool = True, chunk: int = DEFAULT_CHUNK) -> BatchCertification:
     """Force closure, quality and margin of many grasps on ``obj``.

@@ -1,4 +1,4 @@
-"""Command line: ``icr-opt certify | solve | verify | examples``.
+"""Command line: ``icr-opt certify | solve | verify | batch | examples``.
 
 Errors of the project (bad files, non-FC grasps, failed searches) print one
 line on stderr and exit with status 2; so do usage errors.  Progress lines
@@ -20,6 +20,7 @@ import time
 
 from . import __version__
 from .analysis import analyze_grasp
+from .cli_batch import add_batch_parser, add_certify_batch_arguments, certify_batch, certify_both, run_batch_command
 from .errors import IcrError, InputError
 from .grasp import check_reachable
 from .backends import backend_names, get_backend
@@ -82,10 +83,11 @@ def _add_reach(p: argparse.ArgumentParser) -> None:
                    help="accept contacts on boundary samples buried inside another link (refused by default)")
 
 
-def _add_common(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--backend", choices=backend_names(), default="hull",
+def _add_common(p: argparse.ArgumentParser, both: bool = False) -> None:
+    p.add_argument("--backend", choices=list(backend_names()) + (["both"] if both else []), default="hull",
                    help="hull (Qhull, default) or conic (LP/SOCP, Clarabel); the grasp search of solve always uses"
-                        " hull, its result is then decided by this backend")
+                        " hull, its result is then decided by this backend"
+                        + ("; both: run hull and conic and exit 1 when they disagree" if both else ""))
     p.add_argument("--basis", choices=["auto", "absolute", "relative"], default="auto",
                    help="wrench basis: absolute link angles (the paper's) or relative joint coordinates; auto"
                         " (default): absolute where defined (revolute joints, no loops), else relative")
@@ -104,10 +106,12 @@ def _parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("certify", help="force closure, quality Q and the nearest facet of a given grasp")
     p.add_argument("object", help="object JSON file or built-in example name")
-    p.add_argument("grasp", help="grasp JSON file")
+    p.add_argument("grasp", nargs="?", help="grasp JSON file (or --batch GRASPS.jsonl)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     _add_reach(p)
-    _add_common(p)
+    add_certify_batch_arguments(p)
+    _add_common(p, both=True)
+    p.set_defaults(usage_error=p.error)
 
     p = sub.add_parser("solve", help="find an FC grasp (Algorithm 1) and its ICRs (Algorithm 2)")
     p.add_argument("object", help="object JSON file or built-in example name")
@@ -135,6 +139,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--backend", choices=backend_names(), default="hull")
     p.add_argument("--json", action="store_true")
 
+    add_batch_parser(sub, _add_common, _add_reach)
+
     sub.add_parser("examples", help="list the built-in example objects")
     return ap
 
@@ -158,6 +164,12 @@ def _fmt_vec(v) -> str:
 
 
 def _certify(args) -> int:
+    if (args.grasp is None) == (args.batch is None):
+        args.usage_error("give a GRASP file or --batch GRASPS.jsonl (exactly one)")
+    if args.batch is not None:
+        return certify_batch(args)
+    if args.backend == "both":
+        return certify_both(args)
     obj = load_object(args.object)
     grasp = load_grasp(args.grasp).resolve(obj)
     if not args.allow_unreachable:
@@ -357,7 +369,8 @@ def _cli_words(exc: IcrError) -> str:
 def main(argv=None) -> int:
     """Entry point of ``icr-opt``; returns the exit status."""
     args = _parser().parse_args(argv)
-    handlers = {"certify": _certify, "solve": _solve, "verify": _verify, "examples": _examples}
+    handlers = {"certify": _certify, "solve": _solve, "verify": _verify, "batch": run_batch_command,
+                "examples": _examples}
     try:
         return handlers[args.command](args)
     except IcrError as exc:

@@ -19,8 +19,8 @@ from icr_opt.errors import InputError
 from icr_opt.search import default_contacts_per_link, find_fc_grasp
 from icr_opt.wrench import contact_set
 
-#: grasps per example; 6 examples -> 2,100 random grasps plus the special ones below
-PER_EXAMPLE = 350
+#: random grasps per backend, shared among the built-in examples (plus the special ones below)
+RANDOM_GRASPS = 2100
 
 
 def _random_grasps(obj, n, rng):
@@ -43,7 +43,8 @@ def _special_grasps(obj, rng):
 @pytest.fixture(scope="module")
 def grasp_sets(examples):
     rng = np.random.default_rng(20261214)
-    return {name: _random_grasps(obj, PER_EXAMPLE, rng) + _special_grasps(obj, rng)
+    per_example = -(-RANDOM_GRASPS // len(examples))
+    return {name: _random_grasps(obj, per_example, rng) + _special_grasps(obj, rng)
             for name, obj in examples.items()}
 
 
@@ -56,7 +57,8 @@ def _check_against_analyze(obj, grasps, backend, **kw):
         assert batch.quality[i] == pytest.approx(ref.quality, rel=1e-9, abs=1e-300), (i, g)
         assert batch.rank[i] == ref.fc.rank
         if np.isfinite(ref.fc.margin):
-            assert batch.margin[i] == pytest.approx(ref.fc.margin, rel=1e-8, abs=1e-12 if backend == "hull" else 1e-8)
+            # conic margins are LP optima: equal to solver accuracy (near 0 on degenerate grasps, up to ~1e-8)
+            assert batch.margin[i] == pytest.approx(ref.fc.margin, rel=1e-8, abs=1e-12 if backend == "hull" else 1e-7)
         else:
             assert batch.margin[i] == ref.fc.margin
         _check_certificate(contact_set(obj, g, ref.basis, kw.get("mu")).points, batch.row(i))

@@ -1,0 +1,179 @@
+"""Command line for many grasps and jobs: ``icr-opt batch``, ``certify --batch`` and ``--backend both``.
+
+Kept apart from :mod:`icr_opt.cli`, which registers these parsers and
+handlers.  Exit status: 0 when every job ran (and, with ``--backend both``,
+the backends agree), 1 when some job failed or the backends disagree, 2 for
+bad input (nothing runs), 130 when interrupted (the results written so far
+stay valid; run the same command again to resume).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from .errors import InputError
+
+__all__ = ["add_batch_parser", "add_certify_batch_arguments", "certify_batch", "certify_both", "run_batch_command"]
+
+
+def add_certify_batch_arguments(p: argparse.ArgumentParser) -> None:
+    """``certify`` options for many grasps of one object."""
+    p.add_argument("--batch", metavar="GRASPS.jsonl",
+                   help="certify every grasp of this file (one grasp JSON per line, optional \"id\") instead of GRASP")
+    p.add_argument("--out", metavar="RESULTS.jsonl",
+                   help="with --batch: where the result lines go (.jsonl, or .parquet with pyarrow); "
+                        "a rerun skips the ids already there")
+    p.add_argument("--certificates", action="store_true", help="with --batch: add each grasp's certificate")
+    p.add_argument("--quiet", action="store_true", help="with --batch: no progress bar on stderr")
+
+
+def _positive_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text}")
+    return v
+
+
+def add_batch_parser(sub, add_common, add_reach) -> None:
+    """Register ``icr-opt batch``; ``add_common`` and ``add_reach`` add the options shared with ``certify``."""
+    p = sub.add_parser("batch", help="run a file of certify and solve jobs (JSON lines), resumably",
+                       description="Run the jobs of JOBS.jsonl and append one result line per job id to --out. "
+                                   "A rerun with the same --out skips the ids already done. See docs/batch.md.")
+    p.add_argument("jobs", metavar="JOBS.jsonl", help="one job per line: {\"id\", \"object\", \"grasp\" | \"solve\"}")
+    p.add_argument("--out", metavar="RESULTS.jsonl", required=True,
+                   help="results: .jsonl, or .parquet (needs pyarrow); appended, never rewritten")
+    p.add_argument("--workers", type=_positive_int, default=1, metavar="N",
+                   help="local worker processes (default 1: this process); with --scheduler local, Dask workers")
+    p.add_argument("--scheduler", metavar="ADDRESS|local",
+                   help="run on Dask: the address of a running scheduler (tcp://HOST:PORT) or 'local' for a "
+                        "LocalCluster (needs dask[distributed])")
+    p.add_argument("--chunk", type=_positive_int, default=None, metavar="K", help="jobs per task (default 32)")
+    p.add_argument("--certificates", action="store_true", help="add each certify job's certificate")
+    p.add_argument("--quiet", action="store_true", help="no progress bar or summary on stderr")
+    add_reach(p)
+    add_common(p, both=True)
+
+
+def _say(args, msg: str) -> None:
+    if not getattr(args, "quiet", False):
+        print(msg, file=sys.stderr, flush=True)
+
+
+def _defaults(args):
+    from .jobs import JobDefaults
+
+    return JobDefaults(args.backend, args.basis, args.torque_length, args.mu, bool(getattr(args, "certificates", False)),
+                       bool(getattr(args, "allow_unreachable", False)))
+
+
+def _progress_bar(args, total: int):
+    if args.quiet or total == 0:
+        return None
+    try:
+        from tqdm import tqdm
+    except ImportError:  # the bar is a convenience; the run does not need it
+        return None
+    return tqdm(total=total, unit="job", file=sys.stderr, dynamic_ncols=True, smoothing=0.05, mininterval=0.5)
+
+
+def _run(args, source: str, jobs, workers: int = 1, scheduler: str | None = None) -> int:
+    import os
+
+    from .jobs import DEFAULT_JOB_CHUNK, ResultLog, run_batch
+
+    if os.path.realpath(source) == os.path.realpath(args.out):
+        raise InputError("is both the input and --out; give another results file", args.out, "--out")
+    log = ResultLog(args.out)
+    if log.dropped_bytes:
+        _say(args, f"note: dropped a torn last line ({log.dropped_bytes} bytes) of {args.out}; that job runs again")
+    bar = [None]
+
+    def started(summary):
+        if summary.skipped:
+            _say(args, f"resuming: {summary.skipped} of {summary.total} jobs already in {args.out}")
+        bar[0] = _progress_bar(args, summary.total - summary.skipped)
+
+    def progress(n: int) -> None:
+        if bar[0] is not None:
+            bar[0].update(n)
+
+    completed = False
+    try:
+        summary = run_batch(jobs, log, _defaults(args), workers=workers, scheduler=scheduler,
+                            chunk=getattr(args, "chunk", None) or DEFAULT_JOB_CHUNK, progress=progress,
+                            started=started)
+        completed = True
+    finally:
+        if bar[0] is not None:
+            bar[0].close()
+        if completed:
+            log.finish()
+        else:
+            log.close()
+    rate = summary.ran / summary.seconds if summary.seconds > 0 else 0.0
+    _say(args, f"{summary.ran} jobs ran in {summary.where} in {summary.seconds:.1f} s ({rate:.1f} jobs/s); "
+               f"{summary.skipped} already done; {summary.failed} of {summary.total} failed"
+               + (f" (first: {summary.failed_ids[0]!r})" if summary.failed_ids else "") + f"; results in {args.out}")
+    return 1 if summary.failed else 0
+
+
+def run_batch_command(args) -> int:
+    """``icr-opt batch``."""
+    from .jobs import read_jobs
+
+    if args.scheduler is not None and args.scheduler != "local" and "://" not in args.scheduler:
+        raise InputError("expected 'local' or an address like tcp://HOST:PORT", args.scheduler, "--scheduler")
+    jobs = read_jobs(args.jobs)
+    return _run(args, args.jobs, jobs, workers=args.workers, scheduler=args.scheduler)
+
+
+def certify_batch(args) -> int:
+    """``icr-opt certify OBJECT --batch GRASPS.jsonl --out RESULTS.jsonl``."""
+    from .io import load_object
+    from .jobs import jobs_from_grasps
+
+    if not args.out:
+        raise InputError("--batch needs --out RESULTS.jsonl", field="--out")
+    load_object(args.object)  # a bad object is bad input for the whole run, not a failure of each grasp
+    jobs = jobs_from_grasps(args.batch, args.object)
+    return _run(args, args.batch, jobs)
+
+
+def certify_both(args) -> int:
+    """``icr-opt certify OBJECT GRASP --backend both``: hull and conic side by side; 1 when they disagree."""
+    from .analysis import analyze_grasp
+    from .batch import BatchCertification, compare_certifications
+    from .grasp import check_reachable
+    from .io import dumps, load_grasp, load_object
+    from .tolerance import BACKEND_Q_RTOL, DEFAULT
+    from .wrench import WrenchBasis
+
+    obj = load_object(args.object)
+    grasp = load_grasp(args.grasp).resolve(obj)
+    if not args.allow_unreachable:
+        check_reachable(obj, grasp)
+    basis = WrenchBasis(args.basis, args.torque_length)
+    res = {name: analyze_grasp(obj, grasp, backend=name, basis=basis, mu=args.mu) for name in ("hull", "conic")}
+    one = {name: BatchCertification.from_analyses([r]) for name, r in res.items()}
+    cmp = compare_certifications(one["hull"], one["conic"])
+    comparison = {"fc_agree": bool(cmp.fc_agree[0]), "quality_difference": float(cmp.quality_difference[0]),
+                  "quality_agree": bool(cmp.quality_agree[0]), "agree": bool(cmp.agree[0]),
+                  "tolerances": {"margin_band": DEFAULT.margin_band, "quality_rtol": BACKEND_Q_RTOL,
+                                 "scale": float(one["hull"].scale[0])}}
+    if args.json:
+        sys.stdout.write(dumps({"hull": res["hull"].to_dict(obj), "conic": res["conic"].to_dict(obj),
+                                "comparison": comparison}))
+    else:
+        print(f"object: {obj.name} ({obj.n_links} links), backends: hull and conic")
+        for name, r in res.items():
+            print(f"{name:5s}: force closure {'yes' if r.force_closure else 'no'} (margin {r.fc.margin:.6g}, "
+                  f"rank {r.fc.rank}/{r.fc.dim}), Q = {r.quality:.9g}")
+        verdict = "agree" if comparison["agree"] else "DISAGREE"
+        print(f"difference: Q_hull - Q_conic = {comparison['quality_difference']:.3g}; FC "
+              f"{'same' if comparison['fc_agree'] else 'DIFFERENT'}; the backends {verdict} (tolerance: FC band "
+              f"±{DEFAULT.margin_band:g}, Q {BACKEND_Q_RTOL:g} × wrench scale {comparison['tolerances']['scale']:.6g})")
+    return 0 if comparison["agree"] else 1

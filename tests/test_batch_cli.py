@@ -1,0 +1,275 @@
+"""``icr-opt batch``, ``certify --batch`` and ``--backend both``: nothing lost, nothing twice.
+
+Interrupted runs (SIGINT and SIGKILL part-way, a torn last line) resume to
+exactly the results of an uninterrupted run; a Dask LocalCluster and a
+process pool give the results of one process; bad jobs become error lines;
+``--backend both`` fails the run when one backend is made to disagree.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import icr_opt
+from icr_opt.backends import get_backend
+from icr_opt.cli import main
+from icr_opt.jobs import iter_results, strip_timings
+from icr_opt.search import default_contacts_per_link, find_fc_grasp
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _grasp_json(pairs):
+    return {"contacts": [{"link": int(a), "index": int(b)} for a, b in pairs]}
+
+
+def _certify_jobs(name, n, rng, prefix):
+    """Random grasps on reachable boundary samples."""
+    obj = icr_opt.load_object(name)
+    links = np.repeat(np.arange(obj.n_links), default_contacts_per_link(obj))
+    reach = [np.flatnonzero(obj.reachable(i)) for i in range(obj.n_links)]
+    return [{"id": f"{prefix}{i}", "object": name,
+             "grasp": _grasp_json((a, rng.choice(reach[a])) for a in links)} for i in range(n)]
+
+
+def _write_jobs(path, jobs):
+    path.write_text("".join(json.dumps(j) + "\n" for j in jobs), encoding="utf-8")
+    return path
+
+
+@pytest.fixture(scope="module")
+def job_file(tmp_path_factory):
+    """Certify jobs on two objects (an FC grasp among them), solve jobs, and four bad jobs."""
+    rng = np.random.default_rng(5)
+    jobs = _certify_jobs("paper_ex1", 300, rng, "a") + _certify_jobs("rigid_box", 300, rng, "b")
+    fc = find_fc_grasp(icr_opt.load_object("paper_ex1"), seed=0).grasp.pairs()
+    jobs.append({"id": "fc", "object": "paper_ex1", "grasp": _grasp_json(fc)})
+    jobs += [{"id": 1000 + s, "object": "rigid_ellipse", "solve": {"seed": s, "fraction": 0.5}} for s in range(4)]
+    obj = icr_opt.load_object("paper_ex1")
+    link = next(i for i in range(obj.n_links) if not obj.reachable(i).all())
+    buried = _grasp_json([(link, int(np.flatnonzero(~obj.reachable(link))[0]))] + fc[1:])
+    jobs += [
+        {"id": "buried", "object": "paper_ex1", "grasp": buried},
+        {"id": "buried-allowed", "object": "paper_ex1", "grasp": buried, "allow_unreachable": True},
+        {"id": "missing-object", "object": "no_such_object.json", "grasp": _grasp_json(fc)},
+        {"id": "bad-contact", "object": "paper_ex1", "grasp": _grasp_json([(7, 0)])},
+        {"id": "bad-solve", "object": "paper_ex1", "solve": {"fraction": 3}},
+    ]
+    return _write_jobs(tmp_path_factory.mktemp("jobs") / "jobs.jsonl", jobs)
+
+
+@pytest.fixture(scope="module")
+def reference(job_file, tmp_path_factory):
+    """An uninterrupted in-process run: id -> result (timings removed)."""
+    out = tmp_path_factory.mktemp("ref") / "ref.jsonl"
+    assert main(["batch", str(job_file), "--out", str(out), "--quiet"]) == 1  # the four bad jobs
+    return _by_id(out)
+
+
+def _by_id(path):
+    lines = [json.loads(t) for t in Path(path).read_text(encoding="utf-8").splitlines() if t.strip()] \
+        if str(path).endswith(".jsonl") else list(iter_results(path))
+    ids = [json.dumps(r["id"]) for r in lines]
+    assert len(ids) == len(set(ids)), "a job appears twice"
+    return {k: strip_timings(r) for k, r in zip(ids, lines)}
+
+
+def _cli(*args, **kw):
+    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    return subprocess.Popen([sys.executable, "-m", "icr_opt", *args], env=env, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, **kw)
+
+
+def test_reference_run_has_every_job_and_error_lines(job_file, reference):
+    n_jobs = sum(1 for t in job_file.read_text().splitlines() if t.strip())
+    assert len(reference) == n_jobs
+    assert "no finger can reach" in reference['"buried"']["error"]["message"]
+    assert "error" not in reference['"buried-allowed"']
+    for key in ('"missing-object"', '"bad-contact"', '"bad-solve"'):
+        assert "error" in reference[key] and reference[key]["error"]["message"]
+    assert reference['"fc"']["force_closure"] is True and reference['"fc"']["quality"] > 0
+    ref = icr_opt.analyze_grasp(icr_opt.load_object("paper_ex1"), [(c["link"], c["index"]) for c in
+                                                                  reference['"fc"']["grasp"]["contacts"]])
+    assert reference['"fc"']["quality"] == pytest.approx(ref.quality, rel=1e-12)
+    solve = reference["1002"]
+    assert solve["kind"] == "solve" and len(solve["regions"]) > 0 and "error" not in solve
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGKILL], ids=["SIGINT", "SIGKILL"])
+def test_interrupted_batch_resumes_to_the_uninterrupted_results(job_file, reference, tmp_path, sig):
+    out = tmp_path / "out.jsonl"
+    proc = _cli("batch", str(job_file), "--out", str(out), "--chunk", "4", "--quiet")
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and proc.poll() is None:
+        if out.exists() and out.read_bytes().count(b"\n") >= 40:
+            break
+        time.sleep(0.005)
+    assert proc.poll() is None, "the batch finished before it could be interrupted"
+    proc.send_signal(sig)
+    proc.communicate(timeout=60)
+    partial = out.read_bytes().count(b"\n")
+    assert 40 <= partial < len(reference)
+    if sig == signal.SIGINT:
+        assert proc.returncode == 130
+    rerun = _cli("batch", str(job_file), "--out", str(out), "--chunk", "4")
+    _, err = rerun.communicate(timeout=120)
+    assert rerun.returncode == 1, err  # the four bad jobs, recorded again as failed
+    assert "already in" in err
+    assert _by_id(out) == reference
+
+
+def test_torn_last_line_is_dropped_and_its_job_runs_once(job_file, reference, tmp_path):
+    out = tmp_path / "out.jsonl"
+    good = [json.dumps(r) for r in list(reference.values())[:10]]
+    torn = json.dumps(list(reference.values())[10])[:37]
+    out.write_text("\n".join(good) + "\n" + torn, encoding="utf-8")
+    assert main(["batch", str(job_file), "--out", str(out), "--quiet"]) == 1
+    assert _by_id(out) == reference
+
+
+def test_workers_and_dask_local_cluster_match_one_process(job_file, reference, tmp_path):
+    pool = tmp_path / "pool.jsonl"
+    assert main(["batch", str(job_file), "--out", str(pool), "--workers", "2", "--quiet"]) == 1
+    assert _by_id(pool) == reference
+    pytest.importorskip("dask.distributed")
+    dask_out = tmp_path / "dask.parquet"
+    pytest.importorskip("pyarrow")
+    assert main(["batch", str(job_file), "--out", str(dask_out), "--scheduler", "local", "--workers", "2",
+                 "--quiet"]) == 1
+    assert _by_id(dask_out) == reference
+    assert not Path(str(dask_out) + ".journal.jsonl").exists()
+
+
+def test_parquet_output_resumes_and_has_columns(job_file, reference, tmp_path):
+    pq = pytest.importorskip("pyarrow.parquet")
+    small = _write_jobs(tmp_path / "small.jsonl", [json.loads(t) for t in job_file.read_text().splitlines()[:20]])
+    out = tmp_path / "r.parquet"
+    assert main(["batch", str(small), "--out", str(out), "--quiet"]) == 0
+    assert main(["batch", str(job_file), "--out", str(out), "--quiet"]) == 1
+    table = pq.read_table(out)
+    assert table.num_rows == len(reference)
+    assert {"id", "force_closure", "quality", "margin", "error", "result"} <= set(table.column_names)
+    assert _by_id(out) == reference
+
+
+@pytest.mark.parametrize("lines, field", [
+    (['{"id": "x", "object": "paper_ex1", "grasp": {"contacts": []}}', "{not json"], "line 2"),
+    (['{"id": "x", "object": "a", "grasp": {}}', '{"id": "x", "object": "a", "grasp": {}}'], "line 2.id"),
+    (['{"id": true, "object": "a", "grasp": {}}'], "line 1.id"),
+    (['[1, 2]'], "line 1"),
+])
+def test_bad_job_file_is_bad_input_and_runs_nothing(tmp_path, capsys, lines, field):
+    jobs = tmp_path / "jobs.jsonl"
+    jobs.write_text("\n".join(lines) + "\n")
+    out = tmp_path / "out.jsonl"
+    assert main(["batch", str(jobs), "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and str(jobs) in err[0] and field in err[0]
+    assert not out.exists()
+
+
+def test_bad_out_and_scheduler_are_bad_input(job_file, tmp_path, capsys):
+    assert main(["batch", str(job_file), "--out", str(tmp_path / "no" / "dir.jsonl")]) == 2
+    assert main(["batch", str(job_file), "--out", str(tmp_path)]) == 2
+    assert main(["batch", str(job_file), "--out", str(tmp_path / "o.jsonl"), "--scheduler", "somewhere"]) == 2
+    assert main(["batch", str(job_file), "--out", str(job_file)]) == 2  # the job file is not a results file
+    not_results = tmp_path / "notes.jsonl"
+    not_results.write_text("hello\n")
+    assert main(["batch", str(job_file), "--out", str(not_results)]) == 2
+    assert not_results.read_text() == "hello\n"
+    capsys.readouterr()
+
+
+def test_certify_batch_ids_default_to_line_numbers(tmp_path):
+    rng = np.random.default_rng(2)
+    grasps = [j["grasp"] for j in _certify_jobs("paper_ex2", 30, rng, "g")]
+    grasps[4] = dict(grasps[4], id="named")
+    path = tmp_path / "grasps.jsonl"
+    path.write_text("".join(json.dumps(g) + "\n" for g in grasps) + "\n")
+    out = tmp_path / "res.jsonl"
+    assert main(["certify", "paper_ex2", "--batch", str(path), "--out", str(out), "--quiet"]) == 0
+    res = _by_id(out)
+    assert set(res) == {json.dumps(i) for i in range(1, 31) if i != 5} | {'"named"'}
+    obj = icr_opt.load_object("paper_ex2")
+    for i, g in enumerate(grasps, start=1):
+        row = res['"named"' if i == 5 else str(i)]
+        assert {"id", "force_closure", "quality", "margin"} <= set(row)
+        ref = icr_opt.analyze_grasp(obj, [(c["link"], c["index"]) for c in g["contacts"]])
+        assert row["force_closure"] == ref.force_closure
+        assert row["quality"] == pytest.approx(ref.quality, rel=1e-9, abs=1e-300)
+
+
+def test_certify_batch_bad_object_is_bad_input(tmp_path):
+    path = tmp_path / "g.jsonl"
+    path.write_text('{"contacts": [{"link": 0, "index": 0}]}\n')
+    assert main(["certify", "no_such.json", "--batch", str(path), "--out", str(tmp_path / "o.jsonl")]) == 2
+    assert main(["certify", "paper_ex1", "--batch", str(path)]) == 2  # --out is required
+    with pytest.raises(SystemExit) as usage:  # neither GRASP nor --batch: a usage error
+        main(["certify", "paper_ex1"])
+    assert usage.value.code == 2
+
+
+@pytest.fixture()
+def fc_grasp_file(tmp_path):
+    obj = icr_opt.load_object("paper_ex2")
+    path = tmp_path / "grasp.json"
+    path.write_text(json.dumps(_grasp_json(find_fc_grasp(obj, seed=3).grasp.pairs())))
+    return path
+
+
+def skew_conic(monkeypatch):
+    """Make the conic backend report a Q 1% too high: the backends then disagree on FC grasps."""
+    conic = get_backend("conic")
+    real = conic.quality
+    monkeypatch.setattr(conic, "quality", lambda *a, **k: _scaled(real(*a, **k), 1.01))
+
+
+def test_certify_backend_both_agrees(fc_grasp_file, capsys):
+    assert main(["certify", "paper_ex2", str(fc_grasp_file), "--backend", "both", "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["comparison"]["agree"] is True
+    assert data["hull"]["force_closure"] and data["conic"]["force_closure"]
+    assert abs(data["comparison"]["quality_difference"]) <= 1e-6 * data["comparison"]["tolerances"]["scale"]
+
+
+def test_certify_backend_both_fails_on_disagreement(fc_grasp_file, monkeypatch, capsys):
+    skew_conic(monkeypatch)
+    assert main(["certify", "paper_ex2", str(fc_grasp_file), "--backend", "both"]) == 1
+    assert "DISAGREE" in capsys.readouterr().out
+
+
+def test_batch_backend_both_fails_only_on_disagreement(fc_grasp_file, tmp_path, monkeypatch):
+    g = json.loads(fc_grasp_file.read_text())
+    rng = np.random.default_rng(9)
+    jobs = _certify_jobs("paper_ex2", 40, rng, "r") + [{"id": "fc", "object": "paper_ex2", "grasp": g}]
+    path = _write_jobs(tmp_path / "jobs.jsonl", jobs)
+    grasps = tmp_path / "grasps.jsonl"
+    grasps.write_text("".join(json.dumps(j["grasp"]) + "\n" for j in jobs))
+    ok = tmp_path / "ok.jsonl"
+    assert main(["batch", str(path), "--out", str(ok), "--backend", "both", "--quiet"]) == 0
+    assert main(["certify", "paper_ex2", "--batch", str(grasps), "--out", str(tmp_path / "c.jsonl"),
+                 "--backend", "both", "--quiet"]) == 0
+    rows = _by_id(ok)
+    assert all(r["comparison"]["agree"] for r in rows.values())
+    skew_conic(monkeypatch)
+    bad = tmp_path / "bad.jsonl"
+    assert main(["batch", str(path), "--out", str(bad), "--backend", "both", "--quiet"]) == 1
+    rows = _by_id(bad)
+    assert rows['"fc"']["comparison"]["agree"] is False
+    assert rows['"fc"']["comparison"]["quality_agree"] is False
+    assert main(["certify", "paper_ex2", "--batch", str(grasps), "--out", str(tmp_path / "c2.jsonl"),
+                 "--backend", "both", "--quiet"]) == 1
+
+
+def _scaled(r, factor):
+    return dataclasses.replace(r, quality=r.quality * factor, upper=r.upper * factor)
