@@ -119,9 +119,11 @@ def test_analysis_search_and_icrs_dispatch_through_the_given_backend(examples):
 def test_cli_choices_come_from_the_registry_and_the_rules(monkeypatch, capsys):
     parser = cli._parser()
     sub = next(a for a in parser._actions if a.dest == "command").choices
-    for cmd in ("certify", "solve", "verify"):
+    for cmd in ("certify", "solve", "verify", "batch"):
         backend = next(a for a in sub[cmd]._actions if a.dest == "backend")
-        assert tuple(backend.choices) == backend_names() == tuple(BACKENDS)
+        both = ("both",) if cmd in ("certify", "batch") else ()  # hull and conic side by side
+        assert tuple(backend.choices) == backend_names() + both
+        assert backend_names() == tuple(BACKENDS)
     rule = next(a for a in sub["solve"]._actions if a.dest == "rule")
     assert tuple(rule.choices) == RULES
     monkeypatch.setitem(BACKENDS, "extra", ("icr_opt.backends.hull", "scipy"))
