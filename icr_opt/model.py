@@ -587,19 +587,21 @@ def tree_object(links: Sequence[Link], friction: float, parents, joint_types=Non
 
     ``parents[i]`` is an earlier link (``-1`` for link 0); ``joint_types[i]``
     (``"revolute"`` or ``"prismatic"``, ignored for link 0) defaults to
-    revolute; ``anchors[i]`` is a revolute joint's position (row 0 is
-    ignored); ``axes[i]`` a prismatic joint's axis; ``origin`` defaults to
-    link 0's area centroid; ``loops`` lists ``(a, b, (x, y))``.
+    revolute; ``anchors[i]`` is a revolute joint's position, or where a
+    prismatic joint's axis is drawn (row 0 is ignored; may be omitted when
+    every joint is prismatic: the links' area centroids); ``axes[i]`` a
+    prismatic joint's axis; ``origin`` defaults to link 0's area centroid;
+    ``loops`` lists ``(a, b, (x, y))``.
     """
     n = len(links)
-    types = None if joint_types is None else ("root",) + tuple(joint_types)[1:]
+    types = ("root",) + ("revolute",) * (n - 1) if joint_types is None else ("root",) + tuple(joint_types)[1:]
     if anchors is None:
+        if "revolute" in types[1:]:
+            raise InputError("revolute joints need their positions: give anchors", field="anchors")
         anchors = np.zeros((n, 2))
+        for i in range(1, n):  # prismatic joints only: draw each axis at its link's centroid
+            anchors[i] = area_centroid(links[i].points)
     anchors = _as_array(anchors, (2,), "anchors", "anchors").copy()
-    if anchors.shape[0] == n and types is not None:
-        for i in range(1, n):
-            if types[i] == "prismatic" and not np.any(anchors[i]):
-                anchors[i] = area_centroid(links[i].points)
     if origin is None:
         origin = area_centroid(links[0].points)
     return ArticulatedObject(tuple(links), None, friction, parents, anchors, name, default_contacts, types, axes,

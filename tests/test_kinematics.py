@@ -512,3 +512,11 @@ def test_cli_mu_zero_makes_a_rigid_box_frictionless(capsys, tmp_path):
     assert rc == 0, err
     rc, _, err = _cli(capsys, ["solve", "rigid_box", "--mu", "0", "--contacts", "3", "--quiet"])
     assert rc == 2 and "at least 4" in err
+
+
+def test_tree_object_needs_the_positions_of_revolute_joints():
+    with pytest.raises(InputError, match="anchors"):
+        tree_object([_blob((0, 0)), _blob((2, 0))], 0.5, [-1, 0])
+    slide = tree_object([_blob((0, 0)), _blob((2, 0))], 0.5, [-1, 0], ["root", "prismatic"], axes=[[0, 0], [0, 2]])
+    np.testing.assert_allclose(slide.anchors[1], area_centroid(slide.links[1].points))
+    np.testing.assert_allclose(slide.axes[1], [0, 1])
