@@ -50,7 +50,7 @@ def examples_table(seeds: int) -> list:
             s = find_fc_grasp(obj, seed=seed)
             iters.append(s.iterations)
             search_t.append(s.seconds)
-            icr_t.append(best_of(lambda: compute_icrs(obj, s.grasp), 3))
+            icr_t.append(best_of(lambda obj=obj, g=s.grasp: compute_icrs(obj, g), 3))
             sizes.append(sum(r.size for r in compute_icrs(obj, s.grasp).regions))
         rows.append({"example": name, "kind": _kind(obj), "links": obj.n_links, "dim": obj.dim,
                      "contacts": len(s.grasp), "seeds": seeds, "search_iterations_median": median(iters),

@@ -504,7 +504,7 @@ def test_cli_absolute_basis_on_a_prismatic_object_is_one_line_error(capsys):
 
 def test_cli_mu_zero_makes_a_rigid_box_frictionless(capsys, tmp_path):
     out = tmp_path / "r.json"
-    rc, stdout, err = _cli(capsys, ["solve", "rigid_box", "--mu", "0", "--out", out, "--quiet"])
+    rc, _, err = _cli(capsys, ["solve", "rigid_box", "--mu", "0", "--out", out, "--quiet"])
     assert rc == 0, err
     data = json.loads(out.read_text())
     assert data["friction"] == 0.0 and len(data["regions"]) == 4  # d + 1 = 4 frictionless contacts
