@@ -5,9 +5,12 @@ of its friction cone with unit normal force are ``λ w_l + (1 − λ) w_r``,
 ``λ ∈ [0, 1]`` (both cone models in 2D).  A zone ``{w : a_k · w ≥ q}`` is hit
 when some such wrench satisfies every row; the capped margin
 ``s = min(0, max_λ min_k (a_k · w(λ)) − q)`` measures it.  The ``hull``
-backend decides the rule with :func:`cone_zone_margins_closed_form`; the
-``conic`` backend solves the same margins as batched LPs and shares the
-input handling (:func:`margin_lines`) defined here.
+backend decides the rule with :func:`cone_zone_hits` (an interval
+intersection per point and zone, linear in the zone's rows);
+:func:`cone_zone_margins_closed_form` gives the margins' values (cubic in
+the rows: a reference); the ``conic`` backend solves the same margins as
+batched LPs and shares the input handling (:func:`margin_lines`) defined
+here.
 """
 
 from __future__ import annotations
@@ -20,8 +23,8 @@ from .errors import InputError
 from .tolerance import DEFAULT, Tolerances, wrench_scale, zone_slack
 from .wrench import primitive_wrenches
 
-__all__ = ["CONES", "ZoneLines", "check_cone", "cone_zone_margins_closed_form", "hit_slack", "margin_inputs",
-           "margin_lines", "prune_lines", "zone_rows"]
+__all__ = ["CONES", "ZoneLines", "check_cone", "cone_zone_hits", "cone_zone_margins_closed_form", "hit_slack",
+           "margin_inputs", "margin_lines", "prune_lines", "zone_rows"]
 
 #: Friction-cone models: the conic hull of the two edges, or ``‖f_t‖ ≤ μ f_n``.
 CONES = ("polyhedral", "circular")
@@ -204,3 +207,64 @@ def cone_zone_margins_closed_form(G: np.ndarray, mu, zones: Sequence[np.ndarray]
         phi = np.min(b[:, None, :] + cand[:, :, None] * dl[:, None, :], axis=2)   # (n, C)
         out[pairs] = np.max(phi, axis=1)
     return np.minimum(out, 0.0).reshape(m, Z) * scale
+
+
+def cone_zone_hits(prims: np.ndarray, zones: Sequence[np.ndarray], threshold: float, slack: float,
+                   max_elements: int = 4_000_000) -> np.ndarray:
+    """Which friction cones hit which zones, by one interval intersection per (point, zone).
+
+    The wrenches of point ``j``'s cone with unit normal force are ``w(λ) = λ w_l
+    + (1 − λ) w_r``, ``λ ∈ [0, 1]`` (both cone models in 2D).  Row ``a_k`` of a
+    zone holds on ``w(λ)`` when ``b_k + λ (c_k − b_k) ≥ 0`` with ``b_k = a_k · w_r
+    − t`` and ``c_k = a_k · w_l − t`` (``t = threshold − slack``): for every
+    ``λ`` if both are ≥ 0, never if both are < 0, else for ``λ`` on one side of
+    ``b_k / (b_k − c_k)``.  The cone hits the zone iff the intersection of these
+    intervals with ``[0, 1]`` is not empty — the one-variable LP ``max_λ
+    min_k`` decided exactly, in time and memory linear in the number of rows.
+    A primitive in the zone makes ``λ = 0`` or ``1`` feasible, so the rule is
+    never stricter than ``primitive`` (exactly, in floating point too).
+
+    Parameters
+    ----------
+    prims : ndarray, shape (m, 2, d)
+        ``[:, 0]`` is ``w_l``, ``[:, 1]`` is ``w_r`` (see :func:`icr_opt.wrench.primitive_wrenches`).
+    zones : list of ndarray, each (r_z, d)
+        Unit facet normals of each zone (an empty zone is always hit).
+    threshold : float
+        ``q``.
+    slack : float
+        Absolute slack: a row holds when ``a_k · w ≥ threshold − slack``.
+    max_elements : int
+        Points are processed in batches of at most this many ``(point, row)`` values.
+
+    Returns
+    -------
+    ndarray of bool, shape (m, Z)
+    """
+    prims = np.asarray(prims, dtype=float)
+    m = prims.shape[0]
+    t = float(threshold) - float(slack)
+    out = np.ones((m, len(zones)), dtype=bool)
+    for z, A in enumerate(zones):
+        A = np.asarray(A, dtype=float)
+        r = A.shape[0]
+        if r == 0:
+            continue
+        step = max(1, int(max_elements) // (2 * r))
+        for s in range(0, m, step):
+            V = prims[s:s + step] @ A.T                       # (n, 2, r): rows at w_l (λ = 1) and w_r (λ = 0)
+            V -= t
+            neg = V < 0
+            # a row negative at both edges is negative on the whole segment: those points miss the zone
+            alive = np.flatnonzero(~np.any(neg[:, 0] & neg[:, 1], axis=1))
+            hit = np.zeros(V.shape[0], dtype=bool)
+            if alive.size:
+                c, b = V[alive, 0], V[alive, 1]
+                neg_c, neg_b = neg[alive, 0], neg[alive, 1]
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    cross = b / (b - c)                       # where a row changes sign (used where the signs differ)
+                lo = np.max(np.where(neg_b, cross, 0.0), axis=1)
+                hi = np.min(np.where(neg_c, cross, 1.0), axis=1)
+                hit[alive] = lo <= hi
+            out[s:s + step, z] = hit
+    return out

@@ -236,7 +236,7 @@ def qualifying_points(prims: np.ndarray, zones: list, q: float, scale: float, ru
         A = np.concatenate(zones, axis=0)
         return np.any(np.all(prims @ A.T >= threshold, axis=2), axis=1)
     if rule == "cone":
-        return np.all(get_backend(backend).cone_zone_hits(G, mu, zones, q, scale, tol), axis=1)
+        return np.all(get_backend(backend).cone_zone_hits(G, mu, zones, q, scale, tol, primitives=prims), axis=1)
     raise InputError(f"unknown rule {rule!r} (choose one of {', '.join(RULES)})", field="rule")
 
 

@@ -56,9 +56,9 @@ class CountingBackend:
         self.quality_got_fc.append(fc is not None)
         return self.hull.quality(cs, tol, F, fc=fc)
 
-    def cone_zone_hits(self, G, mu, zones, threshold, scale, tol=DEFAULT):
+    def cone_zone_hits(self, G, mu, zones, threshold, scale, tol=DEFAULT, primitives=None):
         self.calls["cone_zone_hits"] += 1
-        return self.hull.cone_zone_hits(G, mu, zones, threshold, scale, tol)
+        return self.hull.cone_zone_hits(G, mu, zones, threshold, scale, tol, primitives)
 
 
 @pytest.mark.parametrize("name", available_backends())

@@ -65,7 +65,7 @@ class _ModuleBackend:
             return self._module.quality(*args, F=F, fc=fc)
         return self._module.quality(*args, F=F)  # a quality() that decides FC itself
 
-    def cone_zone_hits(self, G, mu, zones, threshold, scale, tol=None):
+    def cone_zone_hits(self, G, mu, zones, threshold, scale, tol=None, primitives=None):
         from ..tolerance import DEFAULT, zone_slack
 
         tol = DEFAULT if tol is None else tol

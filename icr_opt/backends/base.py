@@ -237,12 +237,13 @@ class Backend(Protocol):
     quality(cs, tol, F=None, fc=None) -> QualityResult
         ``fc``: the force-closure answer already computed for ``cs``, so that
         FC is decided once per grasp.
-    cone_zone_hits(G, mu, zones, threshold, scale, tol) -> ndarray of bool, shape (m, Z)
+    cone_zone_hits(G, mu, zones, threshold, scale, tol, primitives=None) -> ndarray of bool, shape (m, Z)
         For candidate points with force maps ``G`` ``(m, d, 2)`` and friction
         ``mu``: does point ``j``'s friction cone (unit normal force) contain a
         wrench ``w`` with ``A_z w ≥ threshold − slack`` for zone ``z`` (rows
         ``A_z`` ``(r_z, d)``)?  ``scale`` is the grasp's wrench scale, which
-        the slack is relative to.
+        the slack is relative to; ``primitives`` ``(m, 2, d)`` may pass the
+        points' primitive wrenches when the caller has them.
     """
 
     name: str
@@ -263,4 +264,4 @@ class Backend(Protocol):
                 fc: ForceClosureResult | None = None) -> QualityResult: ...
 
     def cone_zone_hits(self, G: np.ndarray, mu, zones: Sequence[np.ndarray], threshold: float, scale: float,
-                       tol: Tolerances = DEFAULT) -> np.ndarray: ...
+                       tol: Tolerances = DEFAULT, primitives: np.ndarray | None = None) -> np.ndarray: ...

@@ -14,8 +14,9 @@ import time
 import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
+from ..cone_rule import cone_zone_hits as _cone_zone_hits
 from ..tolerance import DEFAULT, Tolerances, column_scales, numerical_rank, wrench_scale, zone_slack
-from ..wrench import ContactSet
+from ..wrench import ContactSet, primitive_wrenches
 from .base import Facets, ForceClosureResult, QualityResult, facet_margins
 
 __all__ = ["NAME", "BACKEND", "HullBackend", "compute_facets", "facet_margins", "fc_margin", "is_force_closure",
@@ -193,12 +194,16 @@ def quality(cs: ContactSet, tol: Tolerances = DEFAULT, F: Facets | None = None,
                          {"total": time.perf_counter() - t0})
 
 
-def cone_zone_hits(G: np.ndarray, mu, zones, threshold: float, scale: float, tol: Tolerances = DEFAULT) -> np.ndarray:
-    """Cone-rule hits ``(m, Z)`` decided exactly in numpy (slack ``zone_slack(scale, tol)``)."""
-    from ..cone_rule import cone_zone_margins_closed_form
+def cone_zone_hits(G: np.ndarray, mu, zones, threshold: float, scale: float, tol: Tolerances = DEFAULT,
+                   primitives: np.ndarray | None = None) -> np.ndarray:
+    """Cone-rule hits ``(m, Z)`` decided exactly in numpy, one interval intersection per (point, zone).
 
-    margins = cone_zone_margins_closed_form(G, mu, zones, threshold, tol=tol)
-    return margins >= -zone_slack(scale, tol)
+    See :func:`icr_opt.cone_rule.cone_zone_hits`; slack ``zone_slack(scale, tol)``.
+    ``primitives`` ``(m, 2, d)`` may pass ``primitive_wrenches(G, mu)`` when the
+    caller has them.
+    """
+    P = primitive_wrenches(np.asarray(G, dtype=float), mu) if primitives is None else primitives
+    return _cone_zone_hits(P, zones, threshold, zone_slack(scale, tol))
 
 
 def _fc_verdict(cs: ContactSet, tol: Tolerances = DEFAULT, F: Facets | None = None) -> bool:

@@ -1,0 +1,98 @@
+"""The cone rule decided by interval intersections (:func:`icr_opt.cone_rule.cone_zone_hits`)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from icr_opt.cone_rule import cone_zone_hits, cone_zone_margins_closed_form
+from icr_opt.wrench import primitive_wrenches
+
+
+def _random_case(seed: int, m: int = 300, d: int = 5, sizes=(1, 3, 6, 0, 12), mu: float = 0.6):
+    rng = np.random.default_rng(seed)
+    G = rng.normal(size=(m, d, 2))
+    zones = []
+    for r in sizes:
+        A = rng.normal(size=(r, d))
+        zones.append(A / np.linalg.norm(A, axis=1, keepdims=True) if r else A.reshape(0, d))
+    return G, np.full(m, mu), zones, float(rng.uniform(-0.5, 0.5))
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_interval_hits_equal_the_closed_form_margins(seed):
+    G, mu, zones, q = _random_case(seed, mu=[0.6, 0.0, 2.0, 0.3, 1e-3, 0.9][seed])
+    P = primitive_wrenches(G, mu)
+    slack = 1e-9
+    hits = cone_zone_hits(P, zones, q, slack)
+    margins = cone_zone_margins_closed_form(G, mu, zones, q)
+    assert hits.shape == margins.shape == (G.shape[0], len(zones))
+    assert np.array_equal(hits, margins >= -slack)
+    assert hits[:, 3].all()  # the empty zone is always hit
+    assert 0 < hits[:, [0, 1, 2, 4]].mean() < 1  # the cases are not trivial
+
+
+def test_interval_hits_agree_with_a_dense_grid_of_cone_wrenches():
+    G, mu, zones, q = _random_case(11, m=200)
+    P = primitive_wrenches(G, mu)
+    hits = cone_zone_hits(P, zones, q, 0.0)
+    lam = np.linspace(0.0, 1.0, 2001)
+    W = lam[None, :, None] * P[:, None, 0] + (1 - lam)[None, :, None] * P[:, None, 1]  # (m, L, d)
+    for z, A in enumerate(zones):
+        if not A.shape[0]:
+            continue
+        grid = np.any(np.all(W @ A.T >= q, axis=2), axis=1)
+        assert not np.any(grid & ~hits[:, z]), "a cone wrench in the zone was missed"
+        # the other way only up to the grid's resolution: widen the zone a little
+        coarse = np.any(np.all(W @ A.T >= q - 1e-2, axis=2), axis=1)
+        assert not np.any(hits[:, z] & ~coarse)
+
+
+def test_cone_rule_contains_the_primitive_rule_exactly():
+    G, mu, zones, q = _random_case(5, m=500, sizes=(4, 9))
+    P = primitive_wrenches(G, mu)
+    for z, A in enumerate(zones):
+        prim = np.any(np.all(P @ A.T >= q, axis=2), axis=1)
+        assert np.all(cone_zone_hits(P, [A], q, 0.0)[prim, 0])
+
+
+def test_batches_do_not_change_the_answer():
+    G, mu, zones, q = _random_case(3, m=257)
+    P = primitive_wrenches(G, mu)
+    assert np.array_equal(cone_zone_hits(P, zones, q, 1e-9), cone_zone_hits(P, zones, q, 1e-9, max_elements=7))
+
+
+def test_work_is_linear_in_the_rows_of_a_zone():
+    # 5000 rows: the closed form would build ~1.25e7 crossings per pair; the interval test holds 2 x 5000 values.
+    rng = np.random.default_rng(2)
+    d, r = 14, 5000
+    A = rng.normal(size=(r, d))
+    A /= np.linalg.norm(A, axis=1, keepdims=True)
+    w = rng.normal(size=d)
+    P = np.stack([w + 0.1 * rng.normal(size=d), w + 0.1 * rng.normal(size=d)])[None]  # (1, 2, d)
+    q = float(np.min(A @ w)) - 0.5  # both edges in the zone: a hit
+    assert cone_zone_hits(P, [A], q, 0.0).all()
+    assert not cone_zone_hits(P, [A], float(np.max(P @ A.T)) + 1.0, 0.0).any()
+
+
+def test_cone_rule_regions_at_twelve_links():
+    """12 links (d = 14): zones of ~10^4 facet rows each; the old closed form needed ~R^3 memory here."""
+    from icr_opt.icr import compute_icrs, verify_icrs
+    from icr_opt.model import link_from_ellipse, serial_object
+
+    n = 12
+    links = [link_from_ellipse([1.0 + 2 * i, 0.0], [1.2, 0.5], 0.0, 120) for i in range(n)]
+    obj = serial_object(links, [[2.0 * i, 0.0] for i in range(n + 1)], 1.0, "chain12")
+    # an FC grasp found by find_fc_grasp(obj, seed=0) (27 iterations)
+    grasp = [(0, 23), (0, 62), (1, 81), (2, 23), (3, 73), (4, 104), (5, 48), (6, 12), (7, 84), (8, 12), (9, 12),
+             (10, 73), (11, 76), (11, 4)]
+    cone = compute_icrs(obj, grasp, rule="cone")
+    prim = compute_icrs(obj, grasp, rule="primitive")
+    assert max(cone.n_zones) == 2 and cone.quality == prim.quality > 0
+    grown = 0
+    for rc, rp, (link, index) in zip(cone.regions, prim.regions, grasp):
+        assert rc.contains(index) and set(rp.indices.tolist()) <= set(rc.indices.tolist())
+        grown += rc.size > rp.size
+    assert grown > 0  # the cone rule admits points the primitive rule does not
+    v = verify_icrs(obj, cone, samples=1, endpoint_cap=1)
+    assert v.ok and v.worst_quality >= cone.quality_threshold * (1 - 1e-6)
