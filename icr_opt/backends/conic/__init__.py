@@ -111,8 +111,10 @@ ZONE_SLACK = zone_slack(1.0, DEFAULT, solver=True)
 
 
 def cone_zone_hits(G: np.ndarray, mu, zones: Sequence[np.ndarray], threshold: float, scale: float,
-                   tol: Tolerances = DEFAULT) -> np.ndarray:
+                   tol: Tolerances = DEFAULT, primitives: np.ndarray | None = None) -> np.ndarray:
     """Cone-rule hits ``(m, Z)`` decided by batched Clarabel LPs (:func:`cone_zone_margins`).
+
+    ``primitives`` (the protocol's optional precomputed primitive wrenches) is not needed by the LPs.
 
     The margins are exact margins of wrenches the LPs found, never above the
     true margins, so the slack is the exact tests' ``zone_slack(scale, tol)``.
