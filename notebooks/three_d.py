@@ -1,0 +1,131 @@
+# ---
+# jupyter:
+#   jupytext:
+#     formats: ipynb,py:percent
+#     text_representation:
+#       extension: .py
+#       format_name: percent
+#       format_version: '1.3'
+#       jupytext_version: 1.19.7
+#   kernelspec:
+#     display_name: Python 3
+#     language: python
+#     name: python3
+# ---
+
+# %% [markdown]
+# # 3D objects: meshes, circular friction cones, regions on surfaces
+#
+# A 3D link is a closed triangle mesh; contacts are its vertices and the
+# friction cone is circular. The `hull` backend replaces each cone by an
+# inscribed pyramid of `m` edges (Qhull in the wrench space), the `conic`
+# backend works on the exact cones (an SOCP for force closure, proven bounds
+# on Q). This notebook certifies a grasp on a can with both, shows how
+# `Q_hull(m)` approaches the exact quality as `m` grows, inside the bracket
+# `Q_exact(μ cos(π/m)) ≤ Q_hull(m, μ) ≤ Q_exact(μ)`, and computes contact
+# regions on the hinged two-plate object. Definitions: `docs/three_d.md`.
+
+# %%
+import time
+
+import matplotlib.pyplot as plt
+import numpy as np
+
+import icr_opt
+from icr_opt.three_d import analyze_grasp_3d, conic, contact_set_3d
+from icr_opt.three_d.analysis import hull_certify
+from icr_opt.three_d.icr import compute_icrs_3d, verify_icrs_3d
+from icr_opt.three_d.plotting import figure_3d
+from icr_opt.three_d.search import find_fc_grasp_3d
+
+can = icr_opt.load_object("can_3d")
+print(can.name, "—", can.links[0].size, "vertices, μ =", can.friction, ", wrench space R^%d" % can.dim)
+
+# %% [markdown]
+# ## Certify a grasp on the can, with both backends
+#
+# Four fingers given as points (snapped to the nearest vertices): two on the
+# side, opposite each other, one on the top and one on the bottom lid.
+
+# %%
+points = [[0.35, 0.0, 0.2], [-0.35, 0.0, -0.2], [0.0, 0.1, 0.6], [0.0, -0.1, -0.6]]
+grasp = icr_opt.Grasp([icr_opt.grasp.Contact(0, None, tuple(p)) for p in points]).resolve(can)
+print("vertices:", [c.index for c in grasp.contacts], " snap distances:",
+      [round(c.snap_distance, 4) for c in grasp.contacts])
+for backend in ("hull", "conic"):
+    t0 = time.perf_counter()
+    res = analyze_grasp_3d(can, grasp, backend)
+    ms = 1e3 * (time.perf_counter() - t0)
+    print(f"{backend:5s}: FC = {res.force_closure}, Q = {res.quality:.6f}, bounds [{res.q.lower:.6f}, "
+          f"{res.q.upper:.6f}], {ms:.1f} ms")
+
+# %% [markdown]
+# The conic answer comes with evidence that needs no solver to check: the
+# contact forces (each strictly inside its circular cone) that balance.
+
+# %%
+c = analyze_grasp_3d(can, grasp, "conic")
+forces = c.fc.multipliers.reshape(-1, 3)
+print(np.round(forces, 4))
+print(conic.check_contact_forces(c.contact_set.G, c.contact_set.mu, forces))
+
+# %%
+fig = figure_3d(can, grasp, title="can_3d: a 4-finger grasp and its friction pyramids (m = 8)")
+plt.show()
+
+# %% [markdown]
+# ## Q_hull(m) against the exact cones
+#
+# The inscribed pyramid of `m` edges lies inside the cone of `μ` and contains
+# the cone of `μ cos(π/m)`. So the pyramid's quality is squeezed between the
+# exact qualities at those two friction coefficients, and tends to the exact
+# one as `m` grows (each exact value is drawn as its proven interval). The
+# approach is not monotone: an `m`-gon is not inside an `(m + 2)`-gon with the
+# same first edge, so `Q_hull` may dip from one `m` to the next.
+
+# %%
+ms = [3, 4, 5, 6, 8, 10, 12]
+q_hull = [hull_certify(contact_set_3d(can, grasp.pairs(), cone_edges=m))[2].quality for m in ms]
+exact = conic.quality(contact_set_3d(can, grasp.pairs()), rel_gap=1e-6, max_iter=10)
+inner = [conic.quality(contact_set_3d(can, grasp.pairs(), mu=can.friction * np.cos(np.pi / m)), rel_gap=1e-6,
+                       max_iter=10) for m in ms]
+for m, qh, qi in zip(ms, q_hull, inner):
+    print(f"m = {m:2d}: Q_exact(μ cos(π/m)) ∈ [{qi.lower:.5f}, {qi.upper:.5f}]  ≤  Q_hull = {qh:.5f}  ≤  "
+          f"Q_exact(μ) ∈ [{exact.lower:.5f}, {exact.upper:.5f}]")
+fig, ax = plt.subplots(figsize=(6, 3.5))
+ax.plot(ms, q_hull, "o-", label="Q_hull(m, μ)")
+ax.fill_between(ms, [q.lower for q in inner], [q.upper for q in inner], alpha=0.4, label="Q_exact(μ cos(π/m))")
+ax.axhspan(exact.lower, exact.upper, color="k", alpha=0.3, label="Q_exact(μ)")
+ax.axhline(exact.upper, color="k", lw=0.8)
+ax.set_xlabel("cone edges m")
+ax.set_ylabel("Q")
+ax.legend()
+plt.show()
+
+# %% [markdown]
+# ## Regions on the hinged object
+#
+# `hinged_3d` has two plates joined by a revolute hinge about y, so its wrench
+# space is R^7. The search (Algorithm 1, with force closure decided by the
+# margin LP and its dual direction as the critical hyperplane) finds an FC
+# grasp; the regions are the connected sets of vertices around each contact
+# where every search zone is still hit. Any grasp with one vertex from each
+# region keeps Q ≥ q, which `verify_icrs_3d` re-tests on region boundary
+# vertices and random draws.
+
+# %%
+hinged = icr_opt.load_object("hinged_3d")
+search = find_fc_grasp_3d(hinged, seed=1)
+print("FC grasp:", search.grasp.pairs(), f"after {search.iterations} iterations, Q = {search.quality:.5f}")
+rows = []
+for rule in ("primitive", "cone"):
+    res = compute_icrs_3d(hinged, search.grasp, fraction=0.5, rule=rule)
+    v = verify_icrs_3d(hinged, res, samples=20, endpoint_cap=40)
+    rows.append(res)
+    print(f"rule {rule:9s}: region sizes {[r.size for r in res.regions]}, {1e3 * res.timings['total']:.0f} ms;"
+          f" verify: {v.n_grasps} grasps, worst Q {v.worst_quality:.5f} ≥ q = {res.quality_threshold:.5f}:"
+          f" {v.ok}")
+
+# %%
+fig = figure_3d(hinged, result=rows[1], title="hinged_3d: regions (rule cone, q = 0.5·Q0)")
+plt.show()
