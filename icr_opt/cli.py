@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import argparse
 import sys
-import time
 
 from . import __version__
 from .analysis import analyze_grasp
@@ -27,6 +26,7 @@ from .backends import backend_names, get_backend
 from .icr import MAX_VERIFY_SAMPLES, RULES
 from .io import (
     atomic_paths,
+    builtin_example_text,
     builtin_examples,
     check_output_paths,
     dumps,
@@ -78,6 +78,12 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
+_EXIT_CODES = """exit status:
+  0  done; every requested check passed
+  1  a check or gate failed (certify --require-fc / --min-quality, verify: a grasp below q)
+  2  bad input: one line on stderr naming the file, the field and why (also usage errors)"""
+
+
 def _add_reach(p: argparse.ArgumentParser) -> None:
     p.add_argument("--allow-unreachable", action="store_true",
                    help="accept contacts on boundary samples buried inside another link (refused by default)")
@@ -100,20 +106,33 @@ def _add_common(p: argparse.ArgumentParser, both: bool = False) -> None:
 
 def _parser() -> argparse.ArgumentParser:
     ap = _Parser(prog="icr-opt", description="Force-closure grasps and independent contact regions "
-                                 "on 2D articulated objects.")
+                                 "on 2D articulated objects.", epilog=_EXIT_CODES,
+                 formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--version", action="version", version=f"icr-opt {__version__}")
     sub = ap.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
-    p = sub.add_parser("certify", help="force closure, quality Q and the nearest facet of a given grasp")
+    p = sub.add_parser("certify", help="force closure, quality Q and the nearest facet of a given grasp",
+                       description="Certify a grasp: force closure, quality Q and the nearest facet. With the gate"
+                                   " options it is a CI check.", epilog=_EXIT_CODES,
+                       formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("object", help="object JSON file or built-in example name")
     p.add_argument("grasp", nargs="?", help="grasp JSON file (or --batch GRASPS.jsonl)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--require-fc", action="store_true", help="gate: exit 1 when the grasp is not force closure")
+    p.add_argument("--min-quality", type=_positive, default=None, metavar="X", help="gate: exit 1 when Q < X")
+    p.add_argument("--max-snap", type=_nonnegative, default=None, metavar="D",
+                   help="refuse (exit 2) a contact given by 'point' that lies farther than D from its link's"
+                        " nearest sample")
     _add_reach(p)
     add_certify_batch_arguments(p)
     _add_common(p, both=True)
     p.set_defaults(usage_error=p.error)
 
-    p = sub.add_parser("solve", help="find an FC grasp (Algorithm 1) and its ICRs (Algorithm 2)")
+    p = sub.add_parser("solve", help="find an FC grasp (Algorithm 1) and its ICRs (Algorithm 2)",
+                       description="Find an FC grasp (Algorithm 1) and its independent contact regions (Algorithm 2);"
+                                   " with --optimize regions, the FC grasp with the largest regions found within"
+                                   " --budget seconds.", epilog=_EXIT_CODES,
+                       formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("object", help="object JSON file or built-in example name")
     p.add_argument("--grasp", help="start from this FC grasp instead of searching")
     p.add_argument("--contacts", type=_contacts, help="contacts per link, e.g. 2,1,2 (default: the object file's, else 2 on the root and on leaf links, 1 on the others, one more each when frictionless)")
@@ -121,9 +140,20 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--max-iter", type=_positive_int, default=2000, help="cap on search iterations (default 2000)")
     p.add_argument("--improve", type=_count, default=0, metavar="N",
                    help="after FC, up to N rounds raising Q (default 0)")
-    p.add_argument("--fraction", type=_fraction, default=0.5, help="q = fraction * Q0 (default 0.5; the paper uses 1)")
+    threshold = p.add_mutually_exclusive_group()
+    threshold.add_argument("--fraction", type=_fraction, default=None,
+                           help="q = fraction * Q0 (default 0.5; the paper uses 1)")
+    threshold.add_argument("--min-quality", type=_positive, default=None, metavar="Q",
+                           help="absolute threshold q (0 < q <= Q0) instead of --fraction")
     p.add_argument("--rule", choices=RULES, default="primitive", help="qualification rule")
+    p.add_argument("--optimize", choices=["regions"], default=None,
+                   help="regions: explore FC grasps and return the one whose smallest region is longest (ties:"
+                        " largest total); default: the paper's first FC grasp")
+    p.add_argument("--budget", type=_positive, default=2.0, metavar="SECONDS",
+                   help="time for --optimize after the first FC grasp (default 2)")
     p.add_argument("--out", metavar="RESULT.json", help="write the result as JSON")
+    p.add_argument("--csv", metavar="REGIONS.csv", help="write one row per region sample: contact, link, index, x, y,"
+                                                        " nx, ny")
     p.add_argument("--plot", metavar="FIG.png", help="write the two-panel figure")
     p.add_argument("--export-mesh", metavar="OUT.ply", help="3D objects: write the mesh with region colours (PLY)")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
@@ -141,7 +171,8 @@ def _parser() -> argparse.ArgumentParser:
 
     add_batch_parser(sub, _add_common, _add_reach)
 
-    sub.add_parser("examples", help="list the built-in example objects")
+    p = sub.add_parser("examples", help="list the built-in example objects, or print one's JSON")
+    p.add_argument("name", nargs="?", help="print this example's object JSON")
     return ap
 
 
@@ -172,12 +203,27 @@ def _certify(args) -> int:
         return certify_both(args)
     obj = load_object(args.object)
     grasp = load_grasp(args.grasp).resolve(obj)
+    if args.max_snap is not None:
+        for c, contact in enumerate(grasp.contacts):
+            if contact.point is not None and contact.snap_distance > args.max_snap:
+                raise InputError(f"the point lies {contact.snap_distance:.6g} from link {contact.link}'s nearest sample"
+                                 f" (index {contact.index}), more than --max-snap {args.max_snap:g}", grasp.source,
+                                 f"contacts[{c}].point")
     if not args.allow_unreachable:
         check_reachable(obj, grasp)
     res = analyze_grasp(obj, grasp, backend=args.backend, basis=_basis(args), mu=args.mu, cone_edges=args.cone_edges)
+    failed = []
+    if args.require_fc and not res.force_closure:
+        failed.append("--require-fc: the grasp is not force closure")
+    if args.min_quality is not None and not res.quality >= args.min_quality:
+        failed.append(f"--min-quality: Q = {res.quality:.6g} is below {args.min_quality:g}")
+    gated = args.require_fc or args.min_quality is not None
     if args.json:
-        sys.stdout.write(dumps(res.to_dict(obj)))
-        return 0
+        data = res.to_dict(obj)
+        if gated:
+            data["gates"] = {"passed": not failed, "failed": failed}
+        sys.stdout.write(dumps(data))
+        return 1 if failed else 0
     print(f"object: {obj.name} ({obj.n_links} links, mu = {obj.friction if args.mu is None else args.mu:g}), backend: {res.backend}")
     for c, contact in enumerate(res.grasp.contacts):
         extra = f" (snapped {contact.snap_distance:.3g} from {_fmt_vec(contact.point)})" if contact.point is not None else ""
@@ -190,7 +236,9 @@ def _certify(args) -> int:
               f"contacts on it: {', '.join(map(str, res.nearest_facet_contacts)) or 'none'}")
     else:
         print("nearest facet: none (degenerate hull)")
-    return 0
+    if gated:
+        print("gates: " + ("passed" if not failed else "FAILED: " + "; ".join(failed)))
+    return 1 if failed else 0
 
 
 class _Progress:
@@ -220,7 +268,7 @@ class _Progress:
 
 def _solve_outputs(args) -> list:
     """The output files of ``solve`` as ``(path, kind)``, checked before any work (InputError if one cannot be written)."""
-    outputs = [(p, kind) for p, kind in ((args.out, "result"), (args.plot, "figure")) if p]
+    outputs = [(p, kind) for p, kind in ((args.out, "result"), (args.csv, "csv"), (args.plot, "figure")) if p]
     check_output_paths([p for p, _ in outputs])
     if args.plot:  # refuse an unknown figure format before any work
         from .plotting import figure_format
@@ -230,8 +278,7 @@ def _solve_outputs(args) -> list:
 
 
 def _solve(args) -> int:
-    from .icr import compute_icrs
-    from .search import find_fc_grasp
+    from .optimize import solve
 
     progress = _Progress(args.quiet)
     outputs = _solve_outputs(args)
@@ -244,52 +291,62 @@ def _solve(args) -> int:
         raise InputError("--export-mesh needs a 3D object")
     basis = _basis(args)
     get_backend("hull"), get_backend(args.backend)  # import (or refuse) the backends before any work
-    search = None
+    grasp = None
     if args.grasp:
         grasp = load_grasp(args.grasp).resolve(obj)
         if not args.allow_unreachable:
             check_reachable(obj, grasp)
-        initial = None
         if args.contacts is not None or args.improve:
             progress.hold("note: --contacts and --improve apply to the grasp search, which --grasp skips")
-    else:
-        last = [time.perf_counter()]
-
-        def report(it, dist):
-            now = time.perf_counter()
-            if now - last[0] > 1.0:
-                last[0] = now
-                progress.say(f"  searching: iteration {it}, centroid distance {dist:.4g}")
-
+    elif args.optimize is None:
         progress.hold(f"searching an FC grasp on {obj.name} (seed {args.seed}) ...")
-        search = find_fc_grasp(obj, args.contacts, seed=args.seed, max_iter=args.max_iter, basis=basis, mu=args.mu,
-                               improve=args.improve, progress=report)
-        progress.say(f"  FC after {search.iterations} iterations ({search.restarts} restarts)"
-                     f" in {1e3 * search.seconds:.1f} ms")
-        grasp, initial = search.grasp, search.initial_grasp
-    result = compute_icrs(obj, grasp, fraction=args.fraction, rule=args.rule, backend=args.backend, basis=basis, mu=args.mu,
-                          allow_unreachable=args.allow_unreachable)
-    progress.say(f"computed ICRs (rule {args.rule}, backend {args.backend}, fraction {args.fraction:g})")
+    fraction = 0.5 if args.fraction is None else args.fraction
+    if args.optimize:
+        progress.hold(f"optimizing regions on {obj.name} for {args.budget:g} s (seed {args.seed}) ...")
+    sol = solve(obj, args.contacts, grasp=grasp, seed=args.seed, fraction=fraction, min_quality=args.min_quality,
+                rule=args.rule, backend=args.backend, basis=basis, mu=args.mu, max_iter=args.max_iter,
+                improve=args.improve, optimize=args.optimize, budget=args.budget,
+                allow_unreachable=args.allow_unreachable, progress=progress.say)
+    if sol.search is not None:
+        s = sol.search
+        progress.say(f"  first FC grasp after {s.iterations} iterations ({s.restarts} restarts)"
+                     f" in {1e3 * s.seconds:.1f} ms")
+    result = sol.icrs
+    progress.say(f"computed ICRs (rule {args.rule}, backend {args.backend})")
     print(f"object: {obj.name} ({obj.n_links} links, mu = {result.mu:g})")
-    print(f"FC grasp: Q0 = {result.quality:.6g}, threshold q = {result.quality_threshold:.6g}")
+    if sol.optimize:
+        sm = sol.summary()
+        print(f"optimized ({sol.optimize}, budget {sol.budget:g} s): {sol.evaluations} FC grasps evaluated,"
+              f" {sol.restarts} restarts, {sol.seconds:.2f} s")
+        print(f"  Q0: {sm['quality_before']:.6g} (first FC grasp) -> {sm['quality_after']:.6g} (optimized)")
+        print(f"  region sizes: {sm['sizes_before']} -> {sm['sizes_after']};"
+              f" smallest arc {sm['smallest_arc_before']:.4g} -> {sm['smallest_arc_after']:.4g},"
+              f" total arc {sm['total_arc_before']:.4g} -> {sm['total_arc_after']:.4g}")
+    if sol.optimize:
+        rule = "the first FC grasp's q, kept while optimizing"
+    else:
+        rule = f"q = {result.fraction:g} * Q0" if result.min_quality is None else "--min-quality"
+    print(f"FC grasp: Q0 = {result.quality:.6g}, threshold q = {result.quality_threshold:.6g} ({rule})")
     for c, r in enumerate(result.regions):
         print(f"  contact {c}: link {r.link}, index {r.contact_index}: region of {r.size} points"
-              + (f" ({r.start}..{r.stop})" if r.size else ""))
+              + (f" ({r.start}..{r.stop}), arc length {r.arc_length:.4g}" if r.size else "")
+              + (", redundant" if r.redundant else ""))
     print(f"ICR time: {1e3 * result.timings['total']:.2f} ms")
     writers = []
     for path, kind in outputs:
         if kind == "result":
-            data = result.to_dict(obj)
+            data = sol.to_dict(obj)
             data["object"] = obj.name
-            if search is not None:
-                data["search"] = search.to_dict()
             text = dumps(data)
+            writers.append(lambda tmp, text=text: write_text(tmp, text))
+        elif kind == "csv":
+            text = _regions_csv(result, obj)
             writers.append(lambda tmp, text=text: write_text(tmp, text))
         else:
             _use_file_backend()
             from .plotting import figure_format, figure_solution, write_figure
 
-            fig, fmt = figure_solution(obj, initial, result, title=obj.name), figure_format(path)
+            fig, fmt = figure_solution(obj, sol.initial_grasp, result, title=obj.name), figure_format(path)
             writers.append(lambda tmp, fig=fig, fmt=fmt: write_figure(fig, tmp, fmt))
     if outputs:  # every output is rendered to a temporary file first; none replaces its target unless all succeeded
         with atomic_paths([p for p, _ in outputs]) as tmps:
@@ -303,6 +360,18 @@ def _solve(args) -> int:
         for path, _ in outputs:
             print(f"wrote {path}")
     return 0
+
+
+def _regions_csv(result, obj) -> str:
+    """CSV text: a header, then one row per region sample (floats written to round-trip exactly)."""
+    import csv
+    import io
+
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(["contact", "link", "index", "x", "y", "nx", "ny"])
+    w.writerows(result.csv_rows(obj))
+    return buf.getvalue()
 
 
 def _verify(args) -> int:
@@ -329,6 +398,12 @@ def _verify(args) -> int:
 def _examples(args) -> int:
     from .three_d.examples import EXAMPLES_3D
 
+    if args.name is not None:
+        if args.name in EXAMPLES_3D:
+            sys.stdout.write(dumps(EXAMPLES_3D[args.name]))
+        else:
+            sys.stdout.write(builtin_example_text(args.name))
+        return 0
     for name, desc in builtin_examples().items():
         print(f"{name:16s} {desc}")
     for name, data in EXAMPLES_3D.items():

@@ -34,7 +34,7 @@ from __future__ import annotations
 
 import itertools
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -43,13 +43,14 @@ from .backends import get_backend
 from .backends.base import Facets
 from .errors import IcrError, InputError
 from .grasp import Grasp, check_reachable
-from .model import ArticulatedObject
+from .model import ArticulatedObject, positive_number
 from .tolerance import DEFAULT, Tolerances, check_zone_slack, wrench_scale, zone_slack
 from .wrench import PAPER_BASIS, WrenchBasis, as_basis, contact_set, friction_of, link_primitive_wrenches, link_wrench_maps
 
 __all__ = [
     "RULES",
     "Region",
+    "make_region",
     "IcrResult",
     "VerifyResult",
     "search_zones",
@@ -58,6 +59,7 @@ __all__ = [
     "grow_run",
     "compute_icrs",
     "compute_icrs_naive",
+    "redundant_contacts",
     "verify_icrs",
     "icr_result_from_dict",
     "zone_test_slack",
@@ -94,6 +96,14 @@ class Region:
         past index 0); ``-1`` when empty.
     link_size : int
         Number of boundary samples on the link.
+    arc_length : float
+        Length of the contour from ``start`` to ``stop`` along the run (the
+        perimeter when the region is the whole contour, 0 for one sample).
+    end_points : ndarray, shape (e, 2)
+        Coordinates of the samples ``ends`` (``e`` = 0, 1 or 2).
+    redundant : bool
+        True when the grasp without this contact is still force closure with
+        quality ≥ the threshold ``q`` (that finger may be lifted).
     """
 
     link: int
@@ -102,9 +112,18 @@ class Region:
     start: int
     stop: int
     link_size: int
+    arc_length: float = 0.0
+    end_points: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+    redundant: bool = False
+
+    def __repr__(self) -> str:
+        span = f"{self.start}..{self.stop}" if self.size else "empty"
+        return (f"Region(link={self.link}, contact_index={self.contact_index}, {self.size} samples {span},"
+                f" arc_length={self.arc_length:.4g}{', redundant' if self.redundant else ''})")
 
     @property
     def size(self) -> int:
+        """Number of samples in the region."""
         return int(self.indices.size)
 
     @property
@@ -119,8 +138,36 @@ class Region:
         return bool(i < self.indices.size and self.indices[i] == index)
 
     def to_dict(self) -> dict:
+        """JSON form: the sorted ``indices``, the run's ``start``/``stop``, ``size``, ``arc_length``,
+        ``end_points`` (``[[x, y], …]``) and ``redundant``."""
         return {"link": int(self.link), "contact_index": int(self.contact_index), "indices": self.indices.tolist(),
-                "start": int(self.start), "stop": int(self.stop), "size": self.size}
+                "start": int(self.start), "stop": int(self.stop), "size": self.size,
+                "arc_length": float(self.arc_length), "end_points": np.asarray(self.end_points).tolist(),
+                "redundant": bool(self.redundant)}
+
+
+def make_region(obj: ArticulatedObject, link: int, contact_index: int, indices: np.ndarray, start: int,
+                stop: int, redundant: bool = False) -> Region:
+    """A :class:`Region` with its arc length and end-point coordinates measured on ``obj``.
+
+    Returns
+    -------
+    Region
+    """
+    pts = obj.links[link].points
+    m = pts.shape[0]
+    size = int(np.asarray(indices).size)
+    if size == 0:
+        arc, ends = 0.0, np.zeros((0, 2))
+    else:
+        if size == m:
+            arc = float(np.linalg.norm(np.roll(pts, -1, axis=0) - pts, axis=1).sum())
+        else:
+            run = pts[(start + np.arange(size)) % m]
+            arc = float(np.linalg.norm(np.diff(run, axis=0), axis=1).sum())
+        ends = pts[[start] if start == stop else [start, stop]].copy()
+    return Region(int(link), int(contact_index), np.asarray(indices, dtype=int), int(start), int(stop), m, arc, ends,
+                  bool(redundant))
 
 
 @dataclass(frozen=True, eq=False)
@@ -135,8 +182,10 @@ class IcrResult:
     quality : float
         ``Q_0`` of the grasp.
     quality_threshold : float
-        ``q = fraction · Q_0``: every grasp drawn from the regions has Q ≥ q.
+        ``q``: every grasp drawn from the regions has Q ≥ q.  Either
+        ``fraction · Q_0`` or the absolute ``min_quality``.
     fraction : float
+        ``q / Q_0``.
     rule, backend : str
     basis : WrenchBasis
     mu : float
@@ -146,6 +195,8 @@ class IcrResult:
     timings : dict
         Seconds: ``zones`` (hull + zones), ``regions`` (qualification and
         runs), ``total``.
+    min_quality : float or None
+        The absolute threshold asked for, when ``q`` was set that way.
     """
 
     grasp: Grasp
@@ -159,9 +210,26 @@ class IcrResult:
     mu: float
     n_zones: list = field(default_factory=list)
     timings: dict = field(default_factory=dict)
+    min_quality: float | None = None
+
+    def __repr__(self) -> str:
+        sizes = ", ".join(str(r.size) for r in self.regions)
+        return (f"IcrResult(Q0={self.quality:.4g}, q={self.quality_threshold:.4g}, rule={self.rule!r},"
+                f" backend={self.backend!r}, region sizes [{sizes}])")
+
+    @property
+    def sizes(self) -> list:
+        """Number of samples of each region, in grasp order."""
+        return [r.size for r in self.regions]
+
+    @property
+    def arc_lengths(self) -> list:
+        """Arc length of each region, in grasp order."""
+        return [float(r.arc_length) for r in self.regions]
 
     def to_dict(self, obj: ArticulatedObject | None = None) -> dict:
-        return {
+        """JSON form (``icr-opt solve --out``; :func:`icr_result_from_dict` reads it back)."""
+        out = {
             "force_closure": True,
             "quality": float(self.quality),
             "quality_threshold": float(self.quality_threshold),
@@ -175,12 +243,31 @@ class IcrResult:
             "n_zones": list(self.n_zones),
             "timings": dict(self.timings),
         }
+        if self.min_quality is not None:
+            out["min_quality"] = float(self.min_quality)
+        return out
 
     def to_json(self, obj: ArticulatedObject | None = None) -> str:
         """:meth:`to_dict` as JSON text (``icr-opt verify`` reads it back)."""
         from .io import dumps
 
         return dumps(self.to_dict(obj))
+
+    def csv_rows(self, obj: ArticulatedObject) -> list:
+        """One row per region sample: ``(contact, link, index, x, y, nx, ny)``, regions in grasp order.
+
+        Returns
+        -------
+        list of tuple
+            Samples of each region in contour order from ``start``.
+        """
+        rows = []
+        for c, r in enumerate(self.regions):
+            L = obj.links[r.link]
+            order = (r.start + np.arange(r.size)) % r.link_size if r.size else np.zeros(0, dtype=int)
+            for j in order.tolist():
+                rows.append((c, r.link, j, *L.points[j].tolist(), *L.normals[j].tolist()))
+        return rows
 
 
 def search_zones(F: Facets, k: int) -> list:
@@ -295,11 +382,13 @@ def grow_run(qualify, start: int, m: int, window: int = 32) -> tuple:
         w *= 4
 
 
-def _setup(obj, grasp, fraction, rule, backend, basis, mu, tol):
+def _setup(obj, grasp, fraction, rule, backend, basis, mu, tol, min_quality=None):
     if rule not in RULES:
         raise InputError(f"unknown rule {rule!r} (choose one of {', '.join(RULES)})", field="rule")
     if isinstance(fraction, bool) or not isinstance(fraction, (int, float, np.floating)) or not (0 < fraction <= 1):
         raise InputError(f"fraction must be in (0, 1], got {fraction!r}", field="fraction")
+    if min_quality is not None:
+        min_quality = positive_number(min_quality, "min_quality")
     g = as_grasp(grasp).resolve(obj)
     be = get_backend(backend)
     basis = as_basis(basis, obj)
@@ -310,7 +399,10 @@ def _setup(obj, grasp, fraction, rule, backend, basis, mu, tol):
     if F.n_facets == 0 or not be.force_closure(cs, tol, F).force_closure:
         raise IcrError("the grasp is not force closure, so it has no independent contact regions")
     q0 = float(F.offsets.min())
-    q = float(fraction) * q0
+    if min_quality is not None and min_quality > q0:
+        raise IcrError(f"min_quality {min_quality:.6g} is above the grasp's quality Q0 = {q0:.6g}: no region can"
+                       " guarantee it")
+    q = float(fraction) * q0 if min_quality is None else min_quality
     check_zone_slack(zone_test_slack(scale, rule, be, tol), q, tol,
                      f"zone tests of this grasp (rule {rule}, backend {be.name})")
     zones = search_zones(F, cs.k)
@@ -319,7 +411,8 @@ def _setup(obj, grasp, fraction, rule, backend, basis, mu, tol):
 
 def compute_icrs(obj: ArticulatedObject, grasp, fraction: float = 0.5, rule: str = "primitive", backend: str = "hull",
                  basis: WrenchBasis = PAPER_BASIS, mu: float | None = None, tol: Tolerances = DEFAULT,
-                 allow_unreachable: bool = False, cone_edges: int = 8) -> IcrResult:
+                 allow_unreachable: bool = False, cone_edges: int = 8, min_quality: float | None = None,
+                 redundant: bool = True) -> IcrResult:
     """Independent contact regions of an FC ``grasp``.
 
     Parameters
@@ -337,6 +430,13 @@ def compute_icrs(obj: ArticulatedObject, grasp, fraction: float = 0.5, rule: str
         (docs/concepts.md §8) is an :class:`~icr_opt.errors.InputError`
         unless this is True; its region then holds the contact and the
         reachable qualifying samples connected to it.
+    min_quality : float, optional
+        An absolute threshold ``q`` (``0 < q ≤ Q_0``) instead of
+        ``fraction · Q_0``.
+    redundant : bool
+        Mark each region's contact ``redundant`` when the grasp without it is
+        still FC with quality ≥ q (one extra quality computation per
+        contact; False skips it and leaves every flag False).
 
     Returns
     -------
@@ -348,10 +448,13 @@ def compute_icrs(obj: ArticulatedObject, grasp, fraction: float = 0.5, rule: str
         from .three_d.analysis import basis_3d
         from .three_d.icr import compute_icrs_3d
 
+        if min_quality is not None:
+            raise InputError("min_quality is available for 2D objects only", field="min_quality")
         return compute_icrs_3d(obj, grasp, fraction, rule, backend, basis_3d(basis), mu, tol, cone_edges,
                                allow_unreachable)
     t0 = time.perf_counter()
-    g, be, basis, mu_used, q0, q, zones, scale = _setup(obj, grasp, fraction, rule, backend, basis, mu, tol)
+    g, be, basis, mu_used, q0, q, zones, scale = _setup(obj, grasp, fraction, rule, backend, basis, mu, tol,
+                                                        min_quality)
     if not allow_unreachable:
         check_reachable(obj, g)
     t1 = time.perf_counter()
@@ -371,10 +474,45 @@ def compute_icrs(obj: ArticulatedObject, grasp, fraction: float = 0.5, rule: str
             idx, first, last = cyclic_run(qualify(slice(None)), index)
         else:
             idx, first, last = grow_run(qualify, index, m)
-        regions.append(Region(link, index, idx, first, last, m))
+        regions.append(make_region(obj, link, index, idx, first, last))
+    if redundant:
+        flags = redundant_contacts(obj, g, q, be, basis, mu_used, tol)
+        regions = [replace(r, redundant=bool(x)) for r, x in zip(regions, flags)]
     t2 = time.perf_counter()
-    return IcrResult(g, tuple(regions), q0, q, float(fraction), rule, be.name, basis, mu_used,
-                     [len(z) for z in zones], {"zones": t1 - t0, "regions": t2 - t1, "total": t2 - t0})
+    return IcrResult(g, tuple(regions), q0, q, float(fraction) if min_quality is None else q / q0, rule, be.name,
+                     basis, mu_used,
+                     [len(z) for z in zones], {"zones": t1 - t0, "regions": t2 - t1, "total": t2 - t0}, min_quality)
+
+
+def redundant_contacts(obj: ArticulatedObject, grasp: Grasp, q: float, backend="hull",
+                       basis: WrenchBasis = PAPER_BASIS, mu: float | None = None, tol: Tolerances = DEFAULT) -> list:
+    """Which contacts may be removed: the grasp without contact ``c`` is FC with quality ≥ ``q``.
+
+    Parameters
+    ----------
+    grasp : Grasp
+        Resolved.
+    q : float
+        Quality the remaining contacts must still reach (within the zone
+        tolerance of :func:`icr_opt.tolerance.zone_slack`).
+
+    Returns
+    -------
+    list of bool
+        One entry per contact, in grasp order.
+    """
+    be = get_backend(backend) if isinstance(backend, str) else backend
+    pairs = grasp.pairs()
+    out = []
+    for c in range(len(pairs)):
+        rest = pairs[:c] + pairs[c + 1:]
+        if 2 * len(rest) < obj.dim + 1:
+            out.append(False)
+            continue
+        cs = contact_set(obj, rest, basis, mu)
+        Q = be.quality(cs, tol).quality
+        out.append(bool(Q > 0 and Q >= q - zone_slack(wrench_scale(cs.points), tol, solver=True)))
+    return out
 
 
 def _point_qualifies_naive(w_pair: np.ndarray, zones: list, threshold: float, rule: str) -> bool:
@@ -405,7 +543,7 @@ def compute_icrs_naive(obj: ArticulatedObject, grasp, fraction: float = 0.5, rul
         m = prims.shape[0]
         reach = obj.reachable(link)
         if not _point_qualifies_naive(prims[index], zones[c], threshold, rule):
-            regions.append(Region(link, index, np.zeros(0, dtype=int), -1, -1, m))
+            regions.append(make_region(obj, link, index, np.zeros(0, dtype=int), -1, -1))
             continue
         members = {index}
         first = last = index
@@ -424,7 +562,7 @@ def compute_icrs_naive(obj: ArticulatedObject, grasp, fraction: float = 0.5, rul
                 first = j
         else:
             first, last = (index + 1) % m, index
-        regions.append(Region(link, index, np.array(sorted(members)), first, last, m))
+        regions.append(make_region(obj, link, index, np.array(sorted(members)), first, last))
     return IcrResult(g, tuple(regions), q0, q, float(fraction), rule, "hull", basis, mu_used,
                      [len(z) for z in zones], {"total": time.perf_counter() - t0})
 
@@ -582,7 +720,7 @@ def icr_result_from_dict(data, obj: ArticulatedObject, source: str | None = None
         idx, first, last = cyclic_run(mask, index)
         if ind and idx.size != len(set(ind)):
             raise InputError("indices are not one connected run along the contour", source, f"{where}.indices")
-        regions.append(Region(link, index, idx, first, last, m))
+        regions.append(make_region(obj, link, index, idx, first, last))
     basis_d = data.get("basis", {}) or {}
     try:
         basis = as_basis(WrenchBasis(basis_d.get("kind", "auto"), basis_d.get("torque_length", 1.0)), obj)
@@ -624,4 +762,6 @@ def icr_result_from_dict(data, obj: ArticulatedObject, source: str | None = None
     if not abs(threshold - fraction * q0) <= RESULT_RTOL * q0:
         raise InputError(f"quality_threshold {threshold:.9g} is not fraction * Q0 = {fraction:g} * {q0:.9g}", source,
                          "quality_threshold")
-    return IcrResult(g, tuple(regions), quality, threshold, fraction, rule, made_by, basis, mu)
+    mq = data.get("min_quality")
+    mq = number("min_quality", None, 0.0, True) if mq is not None else None
+    return IcrResult(g, tuple(regions), quality, threshold, fraction, rule, made_by, basis, mu, min_quality=mq)

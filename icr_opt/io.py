@@ -74,6 +74,7 @@ __all__ = [
     "check_output_paths",
     "dumps",
     "MAX_JSON_BYTES",
+    "builtin_example_text",
 ]
 
 #: Largest JSON file read (bytes): a larger one is refused before it is parsed.
@@ -346,6 +347,20 @@ def builtin_examples() -> dict[str, str]:
 def _builtin_text(name: str) -> str | None:
     entry = resources.files("icr_opt.examples").joinpath(f"{name}.json")
     return entry.read_text(encoding="utf-8") if entry.is_file() else None
+
+
+def builtin_example_text(name: str) -> str:
+    """The object JSON of the built-in example ``name`` (``icr-opt examples NAME`` prints it).
+
+    Returns
+    -------
+    str
+        The file's text, ready to save and edit.
+    """
+    text = _builtin_text(name) if name in builtin_examples() else None
+    if text is None:
+        raise InputError(f"no built-in example of that name (built-ins: {', '.join(builtin_examples())})", name)
+    return text if text.endswith("\n") else text + "\n"
 
 
 def load_object(path_or_name: str | os.PathLike) -> ArticulatedObject:

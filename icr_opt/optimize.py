@@ -1,0 +1,345 @@
+"""One call from an object to regions, optionally looking for a grasp with larger regions.
+
+:func:`solve` runs the paper's pipeline — Algorithm 1 (:func:`~icr_opt.search.find_fc_grasp`)
+then Algorithm 2 (:func:`~icr_opt.icr.compute_icrs`) — and returns a :class:`Solution`.
+With ``optimize=None`` (default) that is all: the first FC grasp and its regions.
+
+With ``optimize="regions"`` the first FC grasp is only a start.  For
+``budget`` seconds the search explores other FC grasps with the same number
+of contacts per link and keeps the one whose regions are largest, compared
+by
+
+1. the arc length of the smallest region (larger is better), then
+2. the total arc length of all regions,
+
+every grasp's regions computed with the same ``rule`` and the same
+threshold ``q``: the first grasp's (``fraction · Q_0`` of the first FC
+grasp, or the absolute ``min_quality``).  So the optimized regions carry
+exactly the guarantee of the paper's regions, and a candidate grasp must
+have ``Q ≥ q``.  Moves, always on reachable samples only:
+
+* **re-centre**: move one contact to the middle sample of its own region
+  (the grasp stays FC with Q ≥ q by the region guarantee);
+* **slide**: move one contact a few samples along its contour (1, 2, 3, 5,
+  8, … samples either way);
+* **raise Q**: one round of the ``--improve`` move (replace a contact on the
+  nearest facet by the candidate that raises Q most);
+* **restart**: after a run of moves without gain, a new Algorithm 1 search
+  from a fresh seed.
+
+A move is kept when it makes the comparison above larger (hill climbing from
+the current start); the best grasp over all starts is returned.  Every
+region of the result is still a region of its own grasp, so the guarantee of
+docs/concepts.md §7 holds unchanged.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Callable, Sequence
+
+import numpy as np
+
+from .errors import IcrError, InputError
+from .grasp import Grasp
+from . import icr as _icr
+from . import search as _search
+from .icr import IcrResult
+from .model import ArticulatedObject, positive_number
+from .search import SearchResult, _improve_once
+from .tolerance import DEFAULT, Tolerances
+from .wrench import PAPER_BASIS, WrenchBasis, as_basis, friction_of, link_primitive_wrenches
+
+__all__ = ["OPTIMIZE_MODES", "Solution", "solve", "region_score"]
+
+OPTIMIZE_MODES = ("regions",)
+
+#: Local moves without gain before the optimizer restarts from a new Algorithm 1 grasp (times the contacts).
+_STALE_PER_CONTACT = 10
+
+#: Share of the budget spent on fresh Algorithm 1 starts before hill climbing.
+_SCREEN = 0.1
+
+
+def region_score(result: IcrResult) -> tuple:
+    """What ``optimize="regions"`` maximizes: ``(smallest region arc length, total arc length)``.
+
+    Returns
+    -------
+    tuple of float
+        Compared lexicographically.
+    """
+    arcs = result.arc_lengths
+    return (min(arcs), float(sum(arcs))) if arcs else (0.0, 0.0)
+
+
+@dataclass(frozen=True, eq=False)
+class Solution:
+    """What :func:`solve` found.
+
+    Attributes
+    ----------
+    icrs : IcrResult
+        The returned grasp and its regions.
+    first : IcrResult
+        The first FC grasp (Algorithm 1, or the given grasp) and its regions;
+        the same object as ``icrs`` without optimization.
+    search : SearchResult or None
+        The Algorithm 1 search of the first grasp (None when a grasp was given).
+    optimize : str or None
+        ``"regions"`` or None.
+    evaluations : int
+        FC grasps whose regions were computed (1 without optimization).
+    restarts : int
+        Fresh Algorithm 1 starts during optimization.
+    seconds : float
+        Wall time of the whole call.
+    budget : float or None
+        Seconds allowed for the optimization.
+    """
+
+    icrs: IcrResult
+    first: IcrResult
+    search: SearchResult | None
+    optimize: str | None = None
+    evaluations: int = 1
+    restarts: int = 0
+    seconds: float = 0.0
+    budget: float | None = None
+    moves: dict = field(default_factory=dict)
+
+    @property
+    def grasp(self) -> Grasp:
+        """The returned FC grasp."""
+        return self.icrs.grasp
+
+    @property
+    def initial_grasp(self) -> Grasp | None:
+        """The random grasp Algorithm 1 started from (None when a grasp was given)."""
+        return None if self.search is None else self.search.initial_grasp
+
+    def __repr__(self) -> str:
+        opt = f", optimize={self.optimize!r}, {self.evaluations} grasps evaluated" if self.optimize else ""
+        return f"Solution({self.icrs!r}{opt})"
+
+    def summary(self) -> dict:
+        """Q and region sizes of the first FC grasp against the returned one.
+
+        Returns
+        -------
+        dict
+            ``quality_before``/``quality_after``, ``sizes_before``/``sizes_after``
+            (samples per region), ``smallest_arc_before``/``after`` and
+            ``total_arc_before``/``after``.
+        """
+        (a0, t0), (a1, t1) = region_score(self.first), region_score(self.icrs)
+        return {"quality_before": float(self.first.quality), "quality_after": float(self.icrs.quality),
+                "sizes_before": self.first.sizes, "sizes_after": self.icrs.sizes,
+                "smallest_arc_before": a0, "smallest_arc_after": a1, "total_arc_before": t0, "total_arc_after": t1}
+
+    def to_dict(self, obj: ArticulatedObject | None = None) -> dict:
+        """The regions' JSON (:meth:`IcrResult.to_dict`) plus ``search`` and, when optimized, ``optimization``."""
+        out = self.icrs.to_dict(obj)
+        if self.search is not None:
+            out["search"] = self.search.to_dict()
+        if self.optimize is not None:
+            out["optimization"] = {"mode": self.optimize, "budget": self.budget, "evaluations": self.evaluations,
+                                   "restarts": self.restarts, "seconds": self.seconds, "moves": dict(self.moves),
+                                   "first_grasp": self.first.grasp.to_dict(), **self.summary()}
+        return out
+
+
+def solve(obj: ArticulatedObject, contacts_per_link: Sequence[int] | None = None, *, grasp=None, seed: int = 0,
+          fraction: float = 0.5, min_quality: float | None = None, rule: str = "primitive", backend: str = "hull",
+          basis: WrenchBasis = PAPER_BASIS, mu: float | None = None, tol: Tolerances = DEFAULT, max_iter: int = 2000,
+          improve: int = 0, optimize: str | None = None, budget: float = 2.0, max_evaluations: int | None = None,
+          allow_unreachable: bool = False, progress: Callable[[str], None] | None = None) -> Solution:
+    """An FC grasp and its independent contact regions; optionally the grasp with the largest regions.
+
+    Parameters
+    ----------
+    obj : ArticulatedObject
+    contacts_per_link : sequence of int, optional
+        For the grasp search (default :func:`~icr_opt.search.default_contacts_per_link`).
+    grasp : Grasp or list of (link, index), optional
+        Start from this FC grasp instead of searching.
+    seed, max_iter, improve
+        As in :func:`~icr_opt.search.find_fc_grasp`.
+    fraction, min_quality, rule, backend, basis, mu, tol, allow_unreachable
+        As in :func:`~icr_opt.icr.compute_icrs`.
+    optimize : None or ``"regions"``
+        None: the paper's algorithm (first FC grasp).  ``"regions"``: explore
+        FC grasps for ``budget`` seconds and return the one whose smallest
+        region is longest (ties: the largest total), see the module docstring.
+    budget : float
+        Seconds of exploration after the first FC grasp (``optimize`` only).
+    max_evaluations : int, optional
+        Also stop after this many grasps evaluated (makes a run reproducible
+        regardless of the machine's speed).
+    progress : callable, optional
+        Called with a short text now and then (the CLI prints it on stderr).
+
+    Returns
+    -------
+    Solution
+    """
+    t0 = time.perf_counter()
+    if optimize is not None and optimize not in OPTIMIZE_MODES:
+        raise InputError(f"unknown optimize mode {optimize!r} (choose one of {', '.join(OPTIMIZE_MODES)})",
+                         field="optimize")
+    budget = positive_number(budget, "budget")
+    if max_evaluations is not None and (isinstance(max_evaluations, bool) or not isinstance(max_evaluations, int)
+                                        or max_evaluations < 1):
+        raise InputError(f"max_evaluations must be a positive integer, got {max_evaluations!r}", field="max_evaluations")
+    basis = as_basis(basis)
+    icr_kw = dict(fraction=fraction, min_quality=min_quality, rule=rule, backend=backend, basis=basis, mu=mu, tol=tol)
+    search = None
+    if grasp is None:
+        last = [time.perf_counter()]
+
+        def report(it, dist):  # at most one line a second during a long search
+            now = time.perf_counter()
+            if progress is not None and now - last[0] > 1.0:
+                last[0] = now
+                progress(f"  searching: iteration {it}, centroid distance {dist:.4g}")
+
+        search = _search.find_fc_grasp(obj, contacts_per_link, seed=seed, max_iter=max_iter, basis=basis, mu=mu,
+                                       tol=tol, improve=improve, progress=report)
+        grasp = search.grasp
+    first = _icr.compute_icrs(obj, grasp, allow_unreachable=allow_unreachable, **icr_kw)
+    if optimize is None:
+        return Solution(first, first, search, None, 1, 0, time.perf_counter() - t0, None)
+    best, evals, restarts, moves = _explore(obj, first, seed, max_iter, basis, mu, tol, budget, max_evaluations,
+                                            icr_kw, progress)
+    if best is not first:  # the returned grasp also gets its redundancy flags (skipped while exploring)
+        best = _icr.compute_icrs(obj, best.grasp, **dict(icr_kw, min_quality=first.quality_threshold))
+    return Solution(best, first, search, optimize, evals, restarts, time.perf_counter() - t0, budget, moves)
+
+
+def _explore(obj, first, seed, max_iter, basis, mu, tol, budget, max_evaluations, icr_kw, progress):
+    """Hill climbing with restarts; returns (best IcrResult, evaluations, restarts, accepted moves per kind)."""
+    deadline = time.perf_counter() + budget
+    rng = np.random.default_rng([int(seed), 7919])
+    links = first.grasp.links()
+    k = links.size
+    counts = tuple(int(np.sum(links == i)) for i in range(obj.n_links))
+    reach = [obj.reachable(i) for i in range(obj.n_links)]
+    mu_used = friction_of(obj, mu)
+    prims = [link_primitive_wrenches(obj, i, basis, mu_used) for i in range(obj.n_links)]
+    fast_kw = dict(icr_kw, redundant=False, min_quality=first.quality_threshold)  # one q for every candidate
+    seen = {_key(first.grasp)}
+    evals, restarts = 1, 0
+    moves = {"recentre": 0, "recentre_all": 0, "slide": 0, "jump": 0, "raise_q": 0, "restart": 0}
+    best = current = first
+    best_score = cur_score = region_score(first)
+    stale = 0
+    next_seed = int(seed) + 1
+
+    def evaluate(pairs):
+        nonlocal evals
+        g = Grasp(pairs)
+        key = _key(g)
+        if key in seen:
+            return None
+        seen.add(key)
+        evals += 1
+        try:
+            return _icr.compute_icrs(obj, g, **fast_kw)
+        except IcrError:  # not FC, or Q below q: not a candidate
+            return None
+
+    # Phase 1, a quarter of the budget: many Algorithm 1 starts, keep the best as the climb's start.
+    screen_until = time.perf_counter() + _SCREEN * budget
+    screen_evals = None if max_evaluations is None else max(1, int(_SCREEN * max_evaluations))
+    while time.perf_counter() < screen_until and (screen_evals is None or evals < screen_evals):
+        try:
+            found = _search.find_fc_grasp(obj, counts, seed=next_seed, max_iter=max_iter, basis=basis, mu=mu,
+                                          tol=tol)
+        except IcrError:
+            found = None
+        next_seed += 1
+        restarts += 1
+        cand = None if found is None else evaluate(found.grasp.pairs())
+        if cand is not None and region_score(cand) > best_score:
+            best, best_score = cand, region_score(cand)
+            moves["restart"] += 1
+    current, cur_score = best, best_score
+    # Phase 2: hill climbing from the best start, with kicks and fresh starts when stuck.
+    while time.perf_counter() < deadline and (max_evaluations is None or evals < max_evaluations):
+        if stale >= _STALE_PER_CONTACT * k:
+            restarts += 1
+            stale = 0
+            if restarts % 2:  # kick: move two contacts of the best grasp to random reachable samples
+                trial = list(best.grasp.pairs())
+                for c in rng.choice(k, size=min(2, k), replace=False):
+                    l = trial[c][0]
+                    pool = np.flatnonzero(reach[l])
+                    trial[c] = (l, int(pool[rng.integers(pool.size)]))
+                cand = evaluate(trial)
+            else:  # a fresh Algorithm 1 grasp
+                try:
+                    found = _search.find_fc_grasp(obj, counts, seed=next_seed, max_iter=max_iter, basis=basis,
+                                                  mu=mu, tol=tol)
+                except IcrError:
+                    found = None
+                next_seed += 1
+                cand = None if found is None else evaluate(found.grasp.pairs())
+            if cand is not None:
+                current, cur_score = cand, region_score(cand)
+                if cur_score > best_score:
+                    best, best_score = cand, cur_score
+                    moves["restart"] += 1
+            continue
+        pairs = current.grasp.pairs()
+        arcs = current.arc_lengths
+        c = int(np.argmin(arcs)) if rng.random() < 0.5 else int(rng.integers(k))
+        link, index = pairs[c]
+        kind = str(rng.choice(["recentre", "recentre_all", "slide", "jump", "raise_q"], p=[0.2, 0.05, 0.4, 0.15, 0.2]))
+        trial = list(pairs)
+        if kind == "recentre_all":
+            for cc, r in enumerate(current.regions):
+                trial[cc] = (pairs[cc][0], int((r.start + (r.size - 1) // 2) % r.link_size))
+        if kind == "jump":
+            pool = np.flatnonzero(reach[link])
+            trial[c] = (link, int(pool[rng.integers(pool.size)]))
+        if kind == "recentre":
+            r = current.regions[c]
+            mid = int((r.start + (r.size - 1) // 2) % r.link_size)
+            if mid == index:
+                kind = "slide"
+            else:
+                trial[c] = (link, mid)
+        if kind == "slide":
+            m = obj.links[link].size
+            step = int(rng.choice([1, 2, 3, 5, 8, 13, 21])) * int(rng.choice([-1, 1]))
+            j = (index + step) % m
+            if not reach[link][j]:
+                stale += 1
+                continue
+            trial[c] = (link, j)
+        if kind == "raise_q":
+            idx = np.array([j for _, j in pairs])
+            gained = _improve_once(idx, links, prims, current.quality, 4, tol, reach)
+            if gained is None:
+                stale += 1
+                continue
+            trial = list(zip(links.tolist(), gained[0].tolist()))
+        cand = evaluate(trial)
+        if cand is not None and region_score(cand) >= cur_score:  # sideways moves cross plateaus
+            gain = region_score(cand) > cur_score
+            current, cur_score = cand, region_score(cand)
+            stale = 0 if gain else stale + 1
+            if cur_score > best_score:
+                best, best_score = cand, cur_score
+                moves[str(kind)] += 1
+                if progress is not None:
+                    progress(f"  optimizing: smallest region {best_score[0]:.4g}, total {best_score[1]:.4g}"
+                             f" after {evals} grasps")
+        else:
+            stale += 1
+    return best, evals, restarts, moves
+
+
+def _key(g: Grasp) -> tuple:
+    return tuple(sorted(g.pairs()))
