@@ -41,6 +41,7 @@ from typing import Callable, Sequence
 
 import numpy as np
 
+from .backends import get_backend
 from .errors import IcrError, InputError
 from .grasp import Grasp
 from . import icr as _icr
@@ -227,6 +228,9 @@ def _explore(obj, first, seed, max_iter, basis, mu, tol, budget, max_evaluations
     reach = [obj.reachable(i) for i in range(obj.n_links)]
     mu_used = friction_of(obj, mu)
     prims = [link_primitive_wrenches(obj, i, basis, mu_used) for i in range(obj.n_links)]
+    order = np.argsort(links, kind="stable")  # the raise-Q move works on contacts grouped by link
+    grouped = _search._ContactSets(obj, counts, basis, mu_used, prims)
+    hull = get_backend("hull")  # proposes raise-Q moves; every candidate is then judged by the chosen backend
     fast_kw = dict(icr_kw, redundant=False, min_quality=first.quality_threshold)  # one q for every candidate
     seen = {_key(first.grasp)}
     evals, restarts = 1, 0
@@ -319,12 +323,14 @@ def _explore(obj, first, seed, max_iter, basis, mu, tol, budget, max_evaluations
                 continue
             trial[c] = (link, j)
         if kind == "raise_q":
-            idx = np.array([j for _, j in pairs])
-            gained = _improve_once(idx, links, prims, current.quality, 4, tol, reach)
+            idx = np.array([j for _, j in pairs])[order]
+            gained = _improve_once(hull, grouped, idx, links[order], prims, current.quality, 4, tol, reach)
             if gained is None:
                 stale += 1
                 continue
-            trial = list(zip(links.tolist(), gained[0].tolist()))
+            moved = np.empty_like(idx)
+            moved[order] = gained[0]
+            trial = list(zip(links.tolist(), moved.tolist()))
         cand = evaluate(trial)
         if cand is not None and region_score(cand) >= cur_score:  # sideways moves cross plateaus
             gain = region_score(cand) > cur_score
