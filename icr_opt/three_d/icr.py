@@ -273,7 +273,7 @@ def compute_icrs_3d(obj: Object3D, grasp, fraction: float = 0.5, rule: str = "pr
     t2 = time.perf_counter()
     return IcrResult3D(g, tuple(regions), q0, q, float(fraction), rule, backend,
                        WrenchBasis("relative", torque_length), mu_used, [len(z) for z in zones],
-                       {"zones": t1 - t0, "regions": t2 - t1, "total": t2 - t0}, M)
+                       {"zones": t1 - t0, "regions": t2 - t1, "total": t2 - t0}, cone_edges=M)
 
 
 def region_boundary(L, region: Region) -> np.ndarray:
