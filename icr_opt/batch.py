@@ -40,11 +40,13 @@ backend's).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from .analysis import _certificate
 from .backends import get_backend
+from .backends.base import ForceClosureResult
 from .errors import InputError
 from .grasp import Grasp
 from .model import ArticulatedObject
@@ -110,7 +112,6 @@ class BatchCertification:
     @classmethod
     def from_analyses(cls, analyses) -> BatchCertification:
         """The columns of a list of :class:`~icr_opt.analysis.GraspAnalysis` (one object, one backend)."""
-        from .analysis import _certificate
         from .tolerance import wrench_scale
 
         analyses = list(analyses)
@@ -371,12 +372,6 @@ def _margin_lps(X: np.ndarray, settings):
     return status, x[:, N].copy(), x[:, :N].copy(), y.copy()
 
 
-def _conic_one(cs: ContactSet, tol: Tolerances, certificates: bool):
-    """The conic backend's own FC answer for one grasp: (fc, margin, rank, certificate)."""
-    from .analysis import _certificate
-
-    r = get_backend("conic").force_closure(cs, tol)
-    return r.force_closure, r.margin, r.rank, (_certificate(r) if certificates else None)
 
 
 def _conic_batch(G: np.ndarray, mu: float, tol: Tolerances, certificates: bool, chunk: int, compute_quality: bool):
@@ -426,14 +421,17 @@ def _conic_batch(G: np.ndarray, mu: float, tol: Tolerances, certificates: bool, 
                 else:
                     u = -y[j] / D[b]
                     certs[b] = {"kind": "separating_direction", "direction": (u / np.linalg.norm(u)).tolist()}
+    own: dict = {}  # grasps decided by the backend itself: its ForceClosureResult
     for b in single:
-        cs = ContactSet.from_arrays(G[b], mu)
-        fc[b], margin[b], rank[b], c = _conic_one(cs, tol, certificates)
+        r = own[b] = conic.force_closure(ContactSet.from_arrays(G[b], mu), tol)
+        fc[b], margin[b], rank[b] = r.force_closure, r.margin, r.rank
         if certificates:
-            certs[b] = c
+            certs[b] = _certificate(r)
     if compute_quality:
         for b in np.flatnonzero(fc):
-            Q[b] = conic.quality(ContactSet.from_arrays(G[b], mu), tol).quality
+            # the verdict is known: the backend's quality then skips its own FC test (as in analyze_grasp)
+            r = own.get(b) or ForceClosureResult(True, float(margin[b]), int(rank[b]), d, conic.name, tolerances=tol)
+            Q[b] = conic.quality(ContactSet.from_arrays(G[b], mu), tol, None, fc=r).quality
     return fc, Q, margin, rank, certs
 
 
@@ -472,8 +470,19 @@ def certify_many(obj: ArticulatedObject, grasps, backend: str = "hull", basis: W
     BackendNotFound
         Unknown backend name.
     """
+    if getattr(obj, "space_dim", 2) == 3:  # 3D objects: the per-grasp path of analyze_grasp, same columns
+        from .analysis import analyze_grasp
+
+        grasps = list(grasps)
+        if not grasps:
+            return BatchCertification(np.zeros(0, dtype=bool), np.zeros(0), np.zeros(0), np.zeros(0, dtype=int),
+                                      np.ones(0), obj.dim, get_backend(backend).name, [] if certificates else None)
+        out = BatchCertification.from_analyses([analyze_grasp(obj, g, backend, basis, mu, tol) for g in grasps])
+        if not compute_quality:
+            out = replace(out, quality=np.full(len(out), np.nan))
+        return out if certificates else replace(out, certificates=None)
     be = get_backend(backend)
-    name = be.NAME
+    name = be.name
     if name not in ("hull", "conic"):
         raise InputError(f"certify_many supports the hull and conic backends, got {name!r}", field="backend")
     if isinstance(chunk, bool) or not isinstance(chunk, (int, np.integer)) or chunk < 1:
@@ -542,13 +551,18 @@ class BackendComparison:
 
 
 def compare_certifications(first: BatchCertification, second: BatchCertification,
-                           tol: Tolerances = DEFAULT) -> BackendComparison:
+                           tol: Tolerances = DEFAULT, inscribed: bool = False) -> BackendComparison:
     """Compare two certifications of the same grasps (e.g. ``hull`` and ``conic``).
 
     The documented tolerances (``docs/batch.md``): FC verdicts must be equal
     unless either margin is within ``±tol.margin_band`` with full rank; ``Q``
     must agree to :data:`~icr_opt.tolerance.BACKEND_Q_RTOL` times the grasp's
     wrench scale.
+
+    ``inscribed=True`` (3D objects, where ``first`` is the hull of inscribed
+    friction pyramids and ``second`` the exact cones): ``first`` may only be
+    weaker — FC of ``first`` implies FC of ``second``, and ``Q_first ≤
+    Q_second`` within the same tolerance.
     """
     if len(first) != len(second):
         raise InputError(f"cannot compare {len(first)} results with {len(second)}")
@@ -558,8 +572,13 @@ def compare_certifications(first: BatchCertification, second: BatchCertification
             return (c.rank == c.dim) & (np.abs(c.margin) <= tol.margin_band)
 
     undecided = band(first) | band(second)
-    fc_agree = (first.force_closure == second.force_closure) | undecided
     diff = first.quality - second.quality
+    slack = BACKEND_Q_RTOL * np.maximum(first.scale, second.scale)
     with np.errstate(invalid="ignore"):
-        q_agree = (np.abs(diff) <= BACKEND_Q_RTOL * np.maximum(first.scale, second.scale)) | undecided
+        if inscribed:
+            fc_agree = ~first.force_closure | second.force_closure | undecided
+            q_agree = (diff <= slack) | undecided
+        else:
+            fc_agree = (first.force_closure == second.force_closure) | undecided
+            q_agree = (np.abs(diff) <= slack) | undecided
     return BackendComparison(fc_agree, diff, q_agree)

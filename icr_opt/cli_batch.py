@@ -159,7 +159,7 @@ def certify_both(args) -> int:
     basis = WrenchBasis(args.basis, args.torque_length)
     res = {name: analyze_grasp(obj, grasp, backend=name, basis=basis, mu=args.mu) for name in ("hull", "conic")}
     one = {name: BatchCertification.from_analyses([r]) for name, r in res.items()}
-    cmp = compare_certifications(one["hull"], one["conic"])
+    cmp = compare_certifications(one["hull"], one["conic"], inscribed=getattr(obj, "space_dim", 2) == 3)
     comparison = {"fc_agree": bool(cmp.fc_agree[0]), "quality_difference": float(cmp.quality_difference[0]),
                   "quality_agree": bool(cmp.quality_agree[0]), "agree": bool(cmp.agree[0]),
                   "tolerances": {"margin_band": DEFAULT.margin_band, "quality_rtol": BACKEND_Q_RTOL,

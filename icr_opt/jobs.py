@@ -309,7 +309,7 @@ def _certify_rows(obj, grasps: list, opts: _Options) -> list:
             for n in names}
     if opts.backend != "both":
         return runs[opts.backend].rows()
-    cmp = compare_certifications(runs["hull"], runs["conic"])
+    cmp = compare_certifications(runs["hull"], runs["conic"], inscribed=getattr(obj, "space_dim", 2) == 3)
     rows = []
     for i in range(len(grasps)):
         h, c = runs["hull"].row(i), runs["conic"].row(i)

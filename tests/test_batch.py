@@ -188,3 +188,31 @@ def test_compare_certifications_agrees_on_backends_and_flags_a_difference(exampl
     flipped = BatchCertification(fc, c.quality, c.margin, c.rank, c.scale, c.dim, "conic")
     assert not compare_certifications(h, flipped).fc_agree[i]
 
+
+
+def test_certify_many_on_a_3d_object_equals_analyze_grasp():
+    obj = icr_opt.load_object("box_3d")
+    rng = np.random.default_rng(3)
+    grasps = [find_fc_grasp(obj, seed=s).grasp.pairs() for s in range(2)]
+    grasps += [[(0, int(i)) for i in rng.integers(0, obj.links[0].size, 4)] for _ in range(6)]
+    for backend in ("hull", "conic"):
+        batch = certify_many(obj, grasps, backend=backend)
+        for i, g in enumerate(grasps):
+            ref = analyze_grasp(obj, g, backend=backend)
+            assert batch.force_closure[i] == ref.force_closure
+            assert batch.quality[i] == pytest.approx(ref.quality, rel=1e-9, abs=1e-300)
+        assert batch.force_closure[:2].all()
+
+
+def test_compare_inscribed_allows_only_a_weaker_first_backend():
+    """3D: the hull's inscribed pyramids may only be weaker than the exact cones."""
+    def cert(fc, q):
+        n = len(fc)
+        return BatchCertification(np.array(fc), np.array(q, dtype=float), np.full(n, 0.1), np.full(n, 6),
+                                  np.ones(n), 6, "x")
+
+    hull = cert([True, False, True, True], [0.09, 0.0, 0.2, 0.1])
+    exact = cert([True, True, False, True], [0.10, 0.05, 0.0, 0.1])
+    cmp = compare_certifications(hull, exact, inscribed=True)
+    assert cmp.agree.tolist() == [True, True, False, True]
+    assert compare_certifications(hull, exact).agree.tolist() == [False, False, False, True]
