@@ -66,7 +66,9 @@ BACKEND_CHOICES = ("hull", "conic", "both")
 DEFAULT_JOB_CHUNK = 32
 
 _JOB_KEYS = {"id", "object", "grasp", "solve", "backend", "basis", "torque_length", "mu", "allow_unreachable"}
-_SOLVE_KEYS = {"seed", "fraction", "rule", "contacts", "max_iter", "improve", "grasp", "optimize"}
+_SOLVE_KEYS = {"seed", "fraction", "rule", "contacts", "max_iter", "improve", "grasp", "optimize", "budget",
+               "max_evaluations", "min_quality"}
+_OPTIMIZE_KEYS = ("optimize", "budget", "max_evaluations", "min_quality")
 
 
 @dataclass(frozen=True)
@@ -345,8 +347,8 @@ def _solve(job: Job, obj, opts: _Options) -> dict:
     if extra:
         raise InputError(f"unknown option {extra[0]!r} (allowed: {', '.join(sorted(_SOLVE_KEYS))})",
                          field=f"solve.{extra[0]}")
-    if "optimize" in s:
-        _check_optimize(s["optimize"])
+    if any(key in s for key in _OPTIMIZE_KEYS):
+        return _solve_optimized(job, s, obj, opts)
     seed = _int_option(s, "seed", 0, 0)
     max_iter = _int_option(s, "max_iter", 2000, 1)
     improve = _int_option(s, "improve", 0, 0)
@@ -375,9 +377,24 @@ def _solve(job: Job, obj, opts: _Options) -> dict:
     return out
 
 
-def _check_optimize(value: Any) -> None:
-    raise InputError(f"optimize {json.dumps(value)[:40]} is not available in this version of icr_opt",
-                     field="solve.optimize")
+def _solve_optimized(job: Job, s: dict, obj, opts: _Options) -> dict:
+    """A solve job with ``optimize`` (or ``budget``, ``max_evaluations``, ``min_quality``): :func:`icr_opt.optimize.solve`."""
+    try:
+        from .optimize import solve
+    except ImportError:
+        raise InputError("optimize, budget, max_evaluations and min_quality need icr_opt.optimize, which this "
+                         "version of icr_opt does not have", field="solve.optimize") from None
+    kw = {k: s[k] for k in ("seed", "fraction", "rule", "max_iter", "improve") + _OPTIMIZE_KEYS if k in s}
+    grasp = _grasp(s["grasp"], job, obj, opts) if "grasp" in s else None
+    backend = "hull" if opts.backend == "both" else opts.backend
+    sol = solve(obj, s.get("contacts"), grasp=grasp, backend=backend, basis=opts.basis, mu=opts.mu,
+                allow_unreachable=opts.allow_unreachable, **kw)
+    out = sol.to_dict(obj)
+    out["object_name"] = obj.name
+    if opts.backend == "both":
+        both = _certify_rows(obj, [sol.icrs.grasp], opts)[0]
+        out["certification"] = {k: both[k] for k in ("hull", "conic", "comparison")}
+    return out
 
 
 def run_chunk(jobs: list, defaults: JobDefaults = JobDefaults(), cache: ObjectCache | None = None) -> list:

@@ -273,3 +273,21 @@ def test_batch_backend_both_fails_only_on_disagreement(fc_grasp_file, tmp_path, 
 
 def _scaled(r, factor):
     return dataclasses.replace(r, quality=r.quality * factor, upper=r.upper * factor)
+
+
+def test_solve_job_with_optimize_regions(tmp_path):
+    """``"optimize": "regions"`` runs icr_opt.optimize.solve where it exists, else is that job's clear error."""
+    import importlib.util
+
+    jobs = _write_jobs(tmp_path / "jobs.jsonl", [
+        {"id": "opt", "object": "paper_ex1", "solve": {"optimize": "regions", "max_evaluations": 4, "seed": 1}},
+        {"id": "plain", "object": "paper_ex1", "solve": {"seed": 1}}])
+    out = tmp_path / "out.jsonl"
+    status = main(["batch", str(jobs), "--out", str(out), "--quiet"])
+    res = _by_id(out)
+    assert "error" not in res['"plain"']
+    if importlib.util.find_spec("icr_opt.optimize") is None:
+        assert status == 1 and "optimize" in res['"opt"']["error"]["message"]
+    else:
+        assert status == 0 and res['"opt"']["optimization"]["mode"] == "regions"
+        assert len(res['"opt"']["regions"]) == len(res['"plain"']["regions"])
