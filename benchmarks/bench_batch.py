@@ -58,15 +58,20 @@ def certify_rates(name: str, n: int, repeat: int, rng) -> dict:
     [icr_opt.analyze_grasp(obj, g, backend="conic") for g in grasps[:5]]
     t_loop_h = best_of(lambda: [icr_opt.analyze_grasp(obj, g) for g in grasps], repeat)
     t_batch_h = best_of(lambda: certify_many(obj, grasps), repeat)
+    t_fast_h = best_of(lambda: certify_many(obj, grasps, margins=False), repeat)
     t_loop_fc = best_of(lambda: [conic.force_closure(contact_set(obj, g)) for g in grasps], repeat)
     t_batch_fc = best_of(lambda: certify_many(obj, grasps, backend="conic", compute_quality=False), repeat)
+    t_fast_fc = best_of(lambda: certify_many(obj, grasps, backend="conic", compute_quality=False, margins=False),
+                        repeat)
     t_loop_c = best_of(lambda: [icr_opt.analyze_grasp(obj, g, backend="conic") for g in grasps], 1)
     t_batch_c = best_of(lambda: certify_many(obj, grasps, backend="conic"), 1)
     fc = certify_many(obj, grasps).force_closure
     return {"example": name, "grasps": n, "fc_fraction": float(fc.mean()),
             "hull_loop_per_s": n / t_loop_h, "hull_batch_per_s": n / t_batch_h, "hull_ratio": t_loop_h / t_batch_h,
+            "hull_fast_per_s": n / t_fast_h, "hull_fast_ratio": t_loop_h / t_fast_h,
             "conic_fc_loop_per_s": n / t_loop_fc, "conic_fc_batch_per_s": n / t_batch_fc,
-            "conic_fc_ratio": t_loop_fc / t_batch_fc,
+            "conic_fc_ratio": t_loop_fc / t_batch_fc, "conic_fc_fast_per_s": n / t_fast_fc,
+            "conic_fc_fast_ratio": t_loop_fc / t_fast_fc,
             "conic_loop_per_s": n / t_loop_c, "conic_batch_per_s": n / t_batch_c, "conic_ratio": t_loop_c / t_batch_c}
 
 
@@ -86,7 +91,7 @@ def worker_scaling(n_jobs: int) -> dict:
             res = Path(tmp) / f"r{w}.jsonl"
             t0 = time.perf_counter()
             subprocess.run([sys.executable, "-m", "icr_opt", "batch", str(jobs), "--out", str(res), "--workers",
-                            str(w), "--chunk", "2", "--quiet"], env=env, check=False)
+                            str(w), "--chunk", "8", "--quiet"], env=env, check=False)
             out[f"workers_{w}_s"] = time.perf_counter() - t0
             out[f"workers_{w}_lines"] = sum(1 for _ in res.open())
     out["speedup"] = out["workers_1_s"] / out["workers_2_s"]
@@ -95,7 +100,7 @@ def worker_scaling(n_jobs: int) -> dict:
 
 def run(quick: bool = False) -> dict:
     rng = np.random.default_rng(0)
-    n, repeat, n_jobs = (300, 1, 16) if quick else (2000, 3, 120)
+    n, repeat, n_jobs = (300, 1, 40) if quick else (2000, 3, 1200)
     rows = [certify_rates(name, n, repeat, rng) for name in ("paper_ex1", "paper_ex3", "palm_two_fingers")]
     return {"machine": machine(), "rows": rows, "scaling": worker_scaling(n_jobs),
             "targets": {"hull_ratio": 4.0, "conic_fc_ratio": 3.0}}
@@ -103,17 +108,22 @@ def run(quick: bool = False) -> dict:
 
 def markdown(res: dict) -> str:
     out = ["### Batch certification (`certify_many`) vs per-grasp loops, same grasps, one run", "",
-           "| example | grasps | FC share | hull loop /s | hull batch /s | ratio | conic FC loop /s | conic FC batch /s"
-           " | ratio | conic FC+Q loop /s | conic FC+Q batch /s | ratio |",
-           "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+           "Grasps per second; ratio = loop time / batch time.", "",
+           "| example | grasps | FC share | hull loop | hull batch | ratio | hull batch, margins=False | ratio |"
+           " conic FC loop | conic FC batch | ratio | conic FC batch, margins=False | ratio |"
+           " conic FC+Q loop | conic FC+Q batch | ratio |",
+           "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in res["rows"]:
         out.append(f"| {r['example']} | {r['grasps']} | {r['fc_fraction']:.2f} | {r['hull_loop_per_s']:.0f} | "
-                   f"{r['hull_batch_per_s']:.0f} | {r['hull_ratio']:.1f}x | {r['conic_fc_loop_per_s']:.0f} | "
-                   f"{r['conic_fc_batch_per_s']:.0f} | {r['conic_fc_ratio']:.1f}x | {r['conic_loop_per_s']:.0f} | "
+                   f"{r['hull_batch_per_s']:.0f} | {r['hull_ratio']:.1f}x | {r['hull_fast_per_s']:.0f} | "
+                   f"{r['hull_fast_ratio']:.1f}x | {r['conic_fc_loop_per_s']:.0f} | "
+                   f"{r['conic_fc_batch_per_s']:.0f} | {r['conic_fc_ratio']:.1f}x | {r['conic_fc_fast_per_s']:.0f} | "
+                   f"{r['conic_fc_fast_ratio']:.1f}x | {r['conic_loop_per_s']:.0f} | "
                    f"{r['conic_batch_per_s']:.0f} | {r['conic_ratio']:.1f}x |")
     s = res["scaling"]
     out += ["", "Loops: `analyze_grasp` per grasp (hull; conic FC+Q) and the conic backend's `force_closure` per"
-            " grasp (conic FC). Targets: hull ratio ≥ 4×, conic FC ratio ≥ 3×.", "",
+            " grasp (conic FC). `margins=False`: grasps a numpy test proves not FC skip the backend (same FC"
+            " and Q, NaN margin for those). Targets: hull ratio ≥ 4×, conic FC ratio ≥ 3×.", "",
             f"`icr-opt batch` on {s['jobs']} solve jobs (search + ICRs; paper_ex1–3, rigid_ellipse), whole command:"
             f" `--workers 1` {s['workers_1_s']:.1f} s, `--workers 2` {s['workers_2_s']:.1f} s, speed-up"
             f" {s['speedup']:.2f}× on {res['machine']['cores']} cores (results: {s['workers_1_lines']} and"

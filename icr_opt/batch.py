@@ -66,6 +66,10 @@ __all__ = [
 #: Grasps per Clarabel call in the batched margin LPs of the ``conic`` backend.
 DEFAULT_CHUNK = 32
 
+#: Relaxation steps and the clear gap of the numpy non-FC test of ``certify_many(margins=False)``.
+SCREEN_STEPS = 20
+SCREEN_GAP = 1e-6
+
 #: A batched LP margin ``t*`` with ``|t* - tol.margin| ≤ RECHECK_BAND`` is re-decided by the backend alone,
 #: so that the verdict equals ``analyze_grasp``'s even where solver accuracy could tip it.
 RECHECK_BAND = 1e-8
@@ -439,9 +443,38 @@ def _conic_batch(G: np.ndarray, mu: float, tol: Tolerances, certificates: bool, 
 # entry point
 # --------------------------------------------------------------------------
 
+def _separated(P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Grasps proven not FC in numpy: a direction ``u`` with ``u · w_i < 0`` for every primitive.
+
+    ``P`` (B, N, d) primitives.  A least-squares start (``X̂ u ≈ -1`` on the
+    column-normalized, unit-length primitives ``X̂``) and a few relaxation
+    steps; a grasp counts as separated when ``max_i u · x̂_i < -SCREEN_GAP``,
+    so the origin lies outside the hull by a clear gap and every backend
+    says "not FC".  Returns the mask (B,) and unit directions (B, d) in the
+    original coordinates (a separating-direction certificate).
+    """
+    B, N, d = P.shape
+    if N == 0 or B == 0:
+        return np.zeros(B, dtype=bool), np.zeros((B, d))
+    D = _column_scales(P)
+    X = P / D[:, None, :]
+    norms = np.linalg.norm(X, axis=2, keepdims=True)
+    Xn = X / np.where(norms > 0, norms, 1.0)
+    u = -np.einsum("bdn,bn->bd", np.linalg.pinv(Xn), np.ones((B, N)))
+    for _ in range(SCREEN_STEPS):
+        u = u / np.maximum(np.linalg.norm(u, axis=1, keepdims=True), 1e-300)
+        viol = np.maximum(np.einsum("bnd,bd->bn", Xn, u) + 1e-3, 0.0)
+        u = u - 0.3 * np.einsum("bn,bnd->bd", viol, Xn)
+    u = u / np.maximum(np.linalg.norm(u, axis=1, keepdims=True), 1e-300)
+    sep = np.all(np.isfinite(P), axis=(1, 2)) & (np.einsum("bnd,bd->bn", Xn, u).max(axis=1) < -SCREEN_GAP)
+    w = u / D
+    return sep, w / np.maximum(np.linalg.norm(w, axis=1, keepdims=True), 1e-300)
+
+
 def certify_many(obj: ArticulatedObject, grasps, backend: str = "hull", basis: WrenchBasis = DEFAULT_BASIS,
                  mu: float | None = None, tol: Tolerances = DEFAULT, certificates: bool = False,
-                 compute_quality: bool = True, chunk: int = DEFAULT_CHUNK) -> BatchCertification:
+                 compute_quality: bool = True, margins: bool = True, chunk: int = DEFAULT_CHUNK
+                 ) -> BatchCertification:
     """Force closure, quality and margin of many grasps on ``obj``.
 
     Equal, grasp by grasp, to :func:`~icr_opt.analysis.analyze_grasp` with
@@ -459,6 +492,12 @@ def certify_many(obj: ArticulatedObject, grasps, backend: str = "hull", basis: W
         Also return each grasp's certificate (:attr:`BatchCertification.certificates`).
     compute_quality : bool
         ``False`` skips ``Q`` (left NaN): force closure and margin only.
+    margins : bool
+        ``False``: grasps that a quick numpy test proves not FC (a direction
+        separating the origin from every primitive wrench by a clear gap, see
+        :func:`_separated`) skip the backend; their ``margin`` is NaN (FC,
+        ``Q = 0`` and, with ``certificates``, the separating direction are
+        still given).  FC and ``Q`` are those of ``analyze_grasp`` either way.
     chunk : int
         Grasps per Clarabel call (``conic`` only).
 
@@ -507,16 +546,31 @@ def certify_many(obj: ArticulatedObject, grasps, backend: str = "hull", basis: W
         G = gather_contacts(obj, pairs, basis, tables) if k else np.zeros((idx.size, 0, d, 2))
         P = primitive_wrenches(G.reshape(-1, d, 2), mu_value).reshape(idx.size, 2 * k, d)
         out_s[idx] = _row_scale(P)
-        if name == "hull":
-            fc, Q, m, r, c = _hull_batch(P, tol, certificates)
-            if not compute_quality:
-                Q = np.full(idx.size, np.nan)
+        if margins:
+            sep, U = np.zeros(idx.size, dtype=bool), None
         else:
-            fc, Q, m, r, c = _conic_batch(G, mu_value, tol, certificates, int(chunk), compute_quality)
-        out_fc[idx], out_q[idx], out_m[idx], out_r[idx] = fc, Q, m, r
+            sep, U = _separated(P)
+            s = _singular_values(P / _column_scales(P)[:, None, :])
+            j = idx[sep]
+            out_fc[j], out_q[j], out_m[j] = False, 0.0 if compute_quality else np.nan, np.nan
+            out_r[j] = np.where(s[sep, 0] > 0, np.sum(s[sep] > tol.rank_rtol * s[sep, :1], axis=1), 0)
+            if certificates:
+                for b, u in zip(j, U[sep]):
+                    certs[b] = {"kind": "separating_direction", "direction": u.tolist()}
+        rest = ~sep
+        if not rest.any():
+            continue
+        if name == "hull":
+            fc, Q, m, r, c = _hull_batch(P[rest], tol, certificates)
+            if not compute_quality:
+                Q = np.full(int(rest.sum()), np.nan)
+        else:
+            fc, Q, m, r, c = _conic_batch(G[rest], mu_value, tol, certificates, int(chunk), compute_quality)
+        j = idx[rest]
+        out_fc[j], out_q[j], out_m[j], out_r[j] = fc, Q, m, r
         if certificates:
-            for j, b in enumerate(members):
-                certs[b] = c[j]
+            for i, b in enumerate(j):
+                certs[b] = c[i]
     return BatchCertification(out_fc, out_q, out_m, out_r, out_s, d, name, certs)
 
 

@@ -216,3 +216,21 @@ def test_compare_inscribed_allows_only_a_weaker_first_backend():
     cmp = compare_certifications(hull, exact, inscribed=True)
     assert cmp.agree.tolist() == [True, True, False, True]
     assert compare_certifications(hull, exact).agree.tolist() == [False, False, False, True]
+
+
+@pytest.mark.parametrize("backend", ["hull", "conic"])
+def test_margins_false_skips_only_grasps_proven_not_fc(examples, grasp_sets, backend):
+    """The numpy separation test changes no FC verdict and no Q; its certificates separate."""
+    obj = examples["paper_ex3"]
+    grasps = grasp_sets["paper_ex3"]
+    full = certify_many(obj, grasps, backend=backend)
+    fast = certify_many(obj, grasps, backend=backend, margins=False, certificates=True)
+    assert np.array_equal(full.force_closure, fast.force_closure)
+    assert np.array_equal(full.quality, fast.quality) or np.allclose(full.quality, fast.quality, rtol=1e-12, atol=0)
+    assert np.array_equal(full.rank, fast.rank)
+    skipped = np.isnan(fast.margin)
+    assert 0 < skipped.sum() < len(grasps) and not fast.force_closure[skipped].any()
+    assert np.all(full.margin[skipped] <= 0)  # 0: degenerate hulls (e.g. every contact at one point)
+    for i in np.flatnonzero(skipped):
+        u = np.asarray(fast.certificates[i]["direction"])
+        assert np.max(contact_set(obj, grasps[i]).points @ u) < 0
