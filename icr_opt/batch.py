@@ -473,8 +473,8 @@ def _separated(P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 def certify_many(obj: ArticulatedObject, grasps, backend: str = "hull", basis: WrenchBasis = DEFAULT_BASIS,
                  mu: float | None = None, tol: Tolerances = DEFAULT, certificates: bool = False,
-                 compute_quality: bool = True, margins: bool = True, chunk: int = DEFAULT_CHUNK
-                 ) -> BatchCertification:
+                 compute_quality: bool = True, margins: bool = True, chunk: int = DEFAULT_CHUNK,
+                 cone_edges: int = 8) -> BatchCertification:
     """Force closure, quality and margin of many grasps on ``obj``.
 
     Equal, grasp by grasp, to :func:`~icr_opt.analysis.analyze_grasp` with
@@ -500,6 +500,9 @@ def certify_many(obj: ArticulatedObject, grasps, backend: str = "hull", basis: W
         still given).  FC and ``Q`` are those of ``analyze_grasp`` either way.
     chunk : int
         Grasps per Clarabel call (``conic`` only).
+    cone_edges : int
+        Edges of the friction pyramid of a 3D object's ``hull`` backend (as
+        for ``analyze_grasp``; 3D objects go grasp by grasp through it).
 
     Raises
     ------
@@ -516,7 +519,8 @@ def certify_many(obj: ArticulatedObject, grasps, backend: str = "hull", basis: W
         if not grasps:
             return BatchCertification(np.zeros(0, dtype=bool), np.zeros(0), np.zeros(0), np.zeros(0, dtype=int),
                                       np.ones(0), obj.dim, get_backend(backend).name, [] if certificates else None)
-        out = BatchCertification.from_analyses([analyze_grasp(obj, g, backend, basis, mu, tol) for g in grasps])
+        out = BatchCertification.from_analyses([analyze_grasp(obj, g, backend, basis, mu, tol, cone_edges)
+                                                for g in grasps])
         if not compute_quality:
             out = replace(out, quality=np.full(len(out), np.nan))
         return out if certificates else replace(out, certificates=None)

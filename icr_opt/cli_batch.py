@@ -67,7 +67,7 @@ def _defaults(args):
     from .jobs import JobDefaults
 
     return JobDefaults(args.backend, args.basis, args.torque_length, args.mu, bool(getattr(args, "certificates", False)),
-                       bool(getattr(args, "allow_unreachable", False)))
+                       bool(getattr(args, "allow_unreachable", False)), int(getattr(args, "cone_edges", 8)))
 
 
 def _progress_bar(args, total: int):
@@ -157,7 +157,8 @@ def certify_both(args) -> int:
     if not args.allow_unreachable:
         check_reachable(obj, grasp)
     basis = WrenchBasis(args.basis, args.torque_length)
-    res = {name: analyze_grasp(obj, grasp, backend=name, basis=basis, mu=args.mu) for name in ("hull", "conic")}
+    res = {name: analyze_grasp(obj, grasp, backend=name, basis=basis, mu=args.mu, cone_edges=args.cone_edges)
+           for name in ("hull", "conic")}
     one = {name: BatchCertification.from_analyses([r]) for name, r in res.items()}
     cmp = compare_certifications(one["hull"], one["conic"], inscribed=getattr(obj, "space_dim", 2) == 3)
     comparison = {"fc_agree": bool(cmp.fc_agree[0]), "quality_difference": float(cmp.quality_difference[0]),

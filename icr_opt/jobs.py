@@ -81,6 +81,7 @@ class JobDefaults:
     mu: float | None = None
     certificates: bool = False
     allow_unreachable: bool = False
+    cone_edges: int = 8
 
 
 @dataclass(frozen=True)
@@ -254,6 +255,7 @@ class _Options:
     mu: float | None
     certificates: bool
     allow_unreachable: bool
+    cone_edges: int
 
 
 def _options(job: Job, defaults: JobDefaults) -> _Options:
@@ -280,7 +282,7 @@ def _options(job: Job, defaults: JobDefaults) -> _Options:
     allow = d.get("allow_unreachable", defaults.allow_unreachable)
     if not isinstance(allow, bool):
         raise InputError("allow_unreachable must be true or false", field="allow_unreachable")
-    return _Options(backend, basis, mu, defaults.certificates, allow)
+    return _Options(backend, basis, mu, defaults.certificates, allow, defaults.cone_edges)
 
 
 def _positive(value: Any, name: str) -> float:
@@ -307,8 +309,8 @@ def _certify_rows(obj, grasps: list, opts: _Options) -> list:
     from .batch import certify_many, compare_certifications
 
     names = ("hull", "conic") if opts.backend == "both" else (opts.backend,)
-    runs = {n: certify_many(obj, grasps, backend=n, basis=opts.basis, mu=opts.mu, certificates=opts.certificates)
-            for n in names}
+    runs = {n: certify_many(obj, grasps, backend=n, basis=opts.basis, mu=opts.mu, certificates=opts.certificates,
+                            cone_edges=opts.cone_edges) for n in names}
     if opts.backend != "both":
         return runs[opts.backend].rows()
     cmp = compare_certifications(runs["hull"], runs["conic"], inscribed=getattr(obj, "space_dim", 2) == 3)
@@ -363,10 +365,10 @@ def _solve(job: Job, obj, opts: _Options) -> dict:
         grasp = _grasp(s["grasp"], job, obj, opts)
     else:
         search = find_fc_grasp(obj, contacts, seed=seed, max_iter=max_iter, basis=opts.basis, mu=opts.mu,
-                               improve=improve)
+                               improve=improve, cone_edges=opts.cone_edges)
         grasp = search.grasp
     result = compute_icrs(obj, grasp, fraction=float(fraction), rule=rule, backend=backend, basis=opts.basis,
-                          mu=opts.mu, allow_unreachable=opts.allow_unreachable)
+                          mu=opts.mu, allow_unreachable=opts.allow_unreachable, cone_edges=opts.cone_edges)
     out = result.to_dict(obj)
     out["object_name"] = obj.name
     if search is not None:
