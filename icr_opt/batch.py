@@ -50,7 +50,7 @@ from .backends.base import ForceClosureResult
 from .errors import InputError
 from .grasp import Grasp
 from .model import ArticulatedObject
-from .tolerance import BACKEND_Q_RTOL, DEFAULT, Tolerances
+from .tolerance import BACKEND_Q_RTOL, DEFAULT, Tolerances, force_closure_verdict, margin_coordinates, plane_margins
 from .wrench import DEFAULT_BASIS, ContactSet, WrenchBasis, as_basis, friction_of, link_wrench_maps, primitive_wrenches
 
 __all__ = [
@@ -251,7 +251,7 @@ def _hull_one(points: np.ndarray, tol: Tolerances, certificates: bool):
     hull = get_backend("hull")
     F = hull.compute_facets(points, tol)
     margin, rank, u = hull.fc_margin(points, F, tol)
-    fc = rank == points.shape[1] and margin > tol.margin
+    fc = force_closure_verdict(rank, points.shape[1], margin, tol)
     q = float(F.offsets[F.nearest()]) if fc and F.n_facets else 0.0
     cert = None
     if certificates:
@@ -291,13 +291,18 @@ def _hull_batch(P: np.ndarray, tol: Tolerances, certificates: bool):
                 near = hx <= hx[k] + tol.incidence * scale_x[b]
                 if np.ptp(hx[near]) <= 1e-12 * scale_x[b]:
                     a = nx / D[b]
-                    offsets = hx / np.linalg.norm(a, axis=1)
-                    m = float(hx[k] / scale_x[b])
+                    norm = np.linalg.norm(a, axis=1)
+                    a, offsets = a / norm[:, None], hx / norm
+                    # the margin of the hull backend: in its margin coordinates, like fc_margin
+                    T, _ = margin_coordinates(P[b], tol.rank_rtol)
+                    margins = plane_margins(a, offsets, P[b], T)
+                    j = int(np.argmin(margins))
+                    m = float(margins[j])
                     margin[b] = m
-                    fc[b] = rank[b] == d and m > tol.margin
+                    fc[b] = force_closure_verdict(rank[b], d, m, tol)
                     Q[b] = float(np.min(offsets)) if fc[b] else 0.0
                     if certificates:
-                        u = a[k] / np.linalg.norm(a[k])
+                        u = a[j]
                         certs[b] = ({"kind": "separating_direction", "direction": u.tolist()} if m <= tol.margin
                                     else {"kind": "none"})
                     continue

@@ -82,6 +82,11 @@ class SearchResult:
         Wall time of the whole search.
     centroid_distances : list of float
         ‖P‖ at each iteration.
+    path : tuple of (str, tuple)
+        Every grasp the search evaluated, in order, as ``(how, indices)``:
+        ``how`` is ``"start"``, ``"step"`` (one contact replaced by a
+        candidate of the grasp before) or ``"restart"``; ``indices`` are the
+        boundary indices in contact order (links as in ``grasp``).
     seed : int
     contacts_per_link : tuple of int
     """
@@ -97,6 +102,7 @@ class SearchResult:
     centroid_distances: list = field(default_factory=list)
     seed: int = 0
     contacts_per_link: tuple = ()
+    path: tuple = ()
 
     def to_dict(self) -> dict:
         return {
@@ -260,12 +266,15 @@ def find_fc_grasp(obj: ArticulatedObject, contacts_per_link: Sequence[int] | Non
     idx = random_grasp()
     initial = Grasp(list(zip(links.tolist(), idx.tolist())))
     visited: set = set()
+    path: list = []
+    how = "start"
     distances: list = []
     restarts = 0
     it = 0
     best_dist, since_best = np.inf, 0
     while True:
         visited.add(key_of(idx))
+        path.append((how, tuple(idx.tolist())))
         cs = contacts(idx)
         W = cs.points
         F = be.facets(cs, tol)
@@ -312,7 +321,9 @@ def find_fc_grasp(obj: ArticulatedObject, contacts_per_link: Sequence[int] | Non
                     if key_of(trial) not in visited:
                         best = trial
                         break
+        how = "step"
         if best is None:
+            how = "restart"
             restarts += 1
             for _ in range(100):  # a fresh start, never a grasp already visited (when one can be found)
                 best = random_grasp()
@@ -331,7 +342,8 @@ def find_fc_grasp(obj: ArticulatedObject, contacts_per_link: Sequence[int] | Non
         idx, q = gained
         rounds += 1
     grasp = Grasp(list(zip(links.tolist(), idx.tolist())))
-    return SearchResult(grasp, initial, q, q_fc, it, restarts, rounds, time.perf_counter() - t0, distances, seed, counts)
+    return SearchResult(grasp, initial, q, q_fc, it, restarts, rounds, time.perf_counter() - t0, distances, seed, counts,
+                        tuple(path))
 
 
 def _check_layout_rank(prims, reach, counts, mu: float) -> None:

@@ -18,11 +18,16 @@ Force closure margin
     Each backend reports a dimensionless margin:
 
     * ``hull``: the signed distance from the origin to the nearest facet
-      hyperplane after each coordinate is divided by its largest absolute
-      value over the primitives (an invertible diagonal map: it changes
-      neither FC nor facet incidences, and makes the verdict independent of
-      the object's size and of ``torque_length``), divided by the scale of
-      the normalized points;
+      hyperplane in *margin coordinates* (each coordinate divided by its
+      largest absolute value over the primitives, then, at full rank, the
+      points whitened by their singular values: invertible linear maps that
+      change neither FC nor facet incidences), divided by the scale of the
+      points there.  The verdict is then independent of the object's size,
+      of ``torque_length`` and of how wide the friction cones are (at
+      ``μ = 10⁶`` each contact's two primitives are nearly opposite and the
+      hull is thin in column-normalized coordinates, not in these), like
+      the conic margin, which no linear map changes.  Qhull runs and the
+      incidence test is made in the same coordinates;
     * ``conic``: the optimal ``t`` of the LP ``max t  s.t.  Σ λ_i w_i = 0,
       Σ λ_i = 1, λ_i ≥ t`` (docs/concepts.md §4).
 
@@ -215,6 +220,43 @@ def numerical_span(points: np.ndarray, rtol: float) -> tuple[int, np.ndarray]:
     # the full V is (d, d) either way; U is only needed (and small) when N < d
     _, s, vt = np.linalg.svd(points, full_matrices=points.shape[0] < d)
     return int(np.count_nonzero(s > rtol * s[0])), vt.T
+
+
+def margin_coordinates(points: np.ndarray, rtol: float = DEFAULT.rank_rtol) -> tuple[np.ndarray, int]:
+    """``(T, rank)``: the map ``Y = points @ T`` (``(d, d)``) to the coordinates of FC margins, and the rank.
+
+    Columns are first normalized (:func:`column_scales`); when the points
+    have full rank (singular values above ``rtol`` times the largest) they
+    are then whitened by their singular values (``Y = U`` of the SVD
+    ``X = U S Vᵀ``), an invertible linear map that changes neither force
+    closure nor facet incidences.  In these coordinates a hull that is thin
+    only because of the data's units or conditioning (torques far below
+    forces, or friction cones so wide that each contact's two primitives are
+    nearly opposite: ``μ = 10⁶``) is not thin, so the margin, like the conic
+    backend's LP margin (which no linear map changes), does not shrink with
+    ``μ`` or the units.  Rank-deficient points keep the column-normalized
+    coordinates.
+    """
+    points = np.asarray(points, dtype=float)
+    D = column_scales(points)
+    if points.shape[0] == 0 or not np.any(points):
+        return np.diag(1.0 / D), 0
+    _, s, vt = np.linalg.svd(points / D, full_matrices=False)
+    rank = int(np.count_nonzero(s > rtol * s[0]))
+    if rank < points.shape[1]:
+        return np.diag(1.0 / D), rank
+    return (vt.T / s) / D[:, None], rank
+
+
+def plane_margins(normals: np.ndarray, offsets: np.ndarray, points: np.ndarray, T: np.ndarray) -> np.ndarray:
+    """Dimensionless signed margins of the hyperplanes ``normals @ w = offsets`` (normals ``(F, d)``), shape (F,).
+
+    The origin's distance to each hyperplane in the coordinates ``Y = points @ T``
+    (:func:`margin_coordinates`), divided by the scale of the points there.
+    """
+    # a · p = h with p = y T⁻¹  <=>  (T⁻¹ a) · y = h
+    ny = np.linalg.solve(T, np.asarray(normals, dtype=float).T).T
+    return np.asarray(offsets, dtype=float) / np.linalg.norm(ny, axis=1) / wrench_scale(points @ T)
 
 
 def numerical_rank(points: np.ndarray, rtol: float) -> int:

@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING, Protocol, Sequence, runtime_checkable
 
 import numpy as np
 
-from ..tolerance import DEFAULT, Tolerances, column_scales, wrench_scale
+from ..tolerance import DEFAULT, Tolerances, margin_coordinates, plane_margins
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..wrench import ContactSet
@@ -186,16 +186,15 @@ class QualityResult:
 def facet_margins(points: np.ndarray, F: Facets) -> np.ndarray:
     """Dimensionless signed margin of each facet of ``points`` ``(N, d)``, shape (F,).
 
-    The origin's distance to the facet hyperplane in column-normalized
-    coordinates (:func:`icr_opt.tolerance.column_scales`), divided by the
-    normalized points' scale; negative when the origin is outside.  The
-    ``hull`` backend decides force closure on the smallest of them; the grasp
-    search calls a facet *critical* when its margin is at most ``tol.margin``.
+    The origin's distance to the facet hyperplane in the margin coordinates
+    of :func:`icr_opt.tolerance.margin_coordinates` (column-normalized, then
+    whitened at full rank), divided by the points' scale there; negative when
+    the origin is outside.  The ``hull`` backend decides force closure on the
+    smallest of them; the grasp search calls a facet *critical* when its
+    margin is at most ``tol.margin``.
     """
-    D = column_scales(points)
-    # facet (a, h) in original coordinates is (a * D, h) before normalization
-    hx = F.offsets / np.linalg.norm(F.normals * D, axis=1)
-    return hx / wrench_scale(points / D)
+    T, _ = margin_coordinates(points)
+    return plane_margins(F.normals, F.offsets, points, T)
 
 
 @runtime_checkable

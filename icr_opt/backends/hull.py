@@ -15,7 +15,8 @@ import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
 from ..cone_rule import cone_zone_hits as _cone_zone_hits
-from ..tolerance import DEFAULT, Tolerances, column_scales, numerical_rank, wrench_scale, zone_slack
+from ..tolerance import (DEFAULT, Tolerances, column_scales, force_closure_verdict, margin_coordinates, numerical_rank,
+                         wrench_scale, zone_slack)
 from ..wrench import ContactSet, primitive_wrenches
 from .base import Facets, ForceClosureResult, QualityResult, facet_margins
 
@@ -62,21 +63,24 @@ def _row_keys(incidence: np.ndarray) -> np.ndarray:
 def compute_facets(points: np.ndarray, tol: Tolerances = DEFAULT) -> Facets:
     """Distinct facets of the hull of ``points`` ``(N, d)`` through Qhull.
 
-    Qhull runs on column-normalized points (:func:`column_scales`); the
-    facets are mapped back to the original coordinates.  Qhull triangulates
+    Qhull runs, and the incidence test is made, in the margin coordinates of
+    :func:`~icr_opt.tolerance.margin_coordinates` (column-normalized, then
+    whitened at full rank), where a hull is never thin because of units or
+    very wide friction cones; the facets are mapped back to the original
+    coordinates.  Qhull triangulates
     facets; triangles on one hyperplane have the same set of incident points
     and are merged into one facet (the first of them in Qhull's order is
     kept; rows compared through one 1-D key each).  ``Facets.margins`` holds
     the facets' dimensionless margins (:func:`facet_margins`), read off the
-    normalized hull.  Returns no facets (shapes ``(0, d)`` …) for degenerate
+    hull in margin coordinates.  Returns no facets (shapes ``(0, d)`` …) for degenerate
     input.
     """
     points = np.asarray(points, dtype=float)
     N, d = points.shape
     if N < d + 1 or not np.all(np.isfinite(points)):
         return Facets.empty(N, d)
-    D = column_scales(points)
-    X = points / D
+    T, _ = margin_coordinates(points, tol.rank_rtol)
+    X = points @ T
     if _is_flat(X, tol):
         return Facets.empty(N, d)
     try:
@@ -90,8 +94,8 @@ def compute_facets(points: np.ndarray, tol: Tolerances = DEFAULT) -> Facets:
     incidence = np.abs(nx @ X.T - hx[:, None]) <= tol.incidence * sx
     _, keep = np.unique(_row_keys(incidence), return_index=True)
     keep.sort()
-    # a'·(w / D) = h'  <=>  (a' / D)·w = h'
-    a = nx[keep] / D
+    # a'·(w T) = h'  <=>  (T a')·w = h'
+    a = nx[keep] @ T.T
     norm = np.linalg.norm(a, axis=1)
     hk = hx[keep]
     return Facets(a / norm[:, None], hk / norm, incidence[keep], np.sort(hull.vertices).astype(int),
@@ -107,32 +111,20 @@ def _margins_of(points: np.ndarray, F: Facets) -> np.ndarray:
     return F.margins if F.margins is not None else facet_margins(points, F)
 
 
-def _rank_is_full(N: int, margin: float, tol: Tolerances) -> bool:
-    """Whether ``margin > tol.margin`` already proves full rank (no SVD needed).
-
-    The origin at normalized distance ``r = margin · s`` from every facet puts
-    the ball of radius ``r`` inside the hull, so ``‖X u‖ ≥ r`` for every unit
-    ``u``: ``σ_min(X) ≥ r`` while ``σ_max(X) ≤ √N · s``.  Hence
-    ``σ_min / σ_max ≥ margin / √N``, above ``tol.rank_rtol`` when
-    ``tol.margin ≥ tol.rank_rtol · √N``.
-    """
-    return margin > tol.margin and tol.margin >= tol.rank_rtol * np.sqrt(N)
-
-
 def fc_margin(points: np.ndarray, F: Facets, tol: Tolerances = DEFAULT) -> tuple[float, int, np.ndarray | None]:
     """(dimensionless margin, rank, separating direction or None) of ``points`` with facets ``F``.
 
-    Force closure iff ``rank == d`` and ``margin > tol.margin``.
-    The margin is the signed distance from the origin to the nearest facet in
-    column-normalized coordinates, divided by the normalized points' scale.
+    Force closure iff :func:`~icr_opt.tolerance.force_closure_verdict` (rank
+    ``d`` and ``margin > tol.margin``).  The margin is the signed distance
+    from the origin to the nearest facet in margin coordinates
+    (:func:`facet_margins`).
     """
     N, d = points.shape
     if F.n_facets:
         margins = _margins_of(points, F)
         k = int(np.argmin(margins))
         m = float(margins[k])
-        rank = d if _rank_is_full(N, m, tol) else linear_rank(points, tol)
-        return m, rank, (F.normals[k].copy() if m <= tol.margin else None)
+        return m, linear_rank(points, tol), (F.normals[k].copy() if m <= tol.margin else None)
     rank = linear_rank(points, tol)
     D = column_scales(points)
     X = points / D
@@ -149,14 +141,13 @@ def fc_margin(points: np.ndarray, F: Facets, tol: Tolerances = DEFAULT) -> tuple
 
 
 def is_force_closure(points: np.ndarray, F: Facets, tol: Tolerances = DEFAULT) -> bool:
-    """The verdict of :func:`fc_margin` for ``points`` ``(N, d)`` and their facets (no SVD when it is implied)."""
+    """The verdict of :func:`fc_margin` for ``points`` ``(N, d)`` and their facets (no rank SVD when the margin decides)."""
     if not F.n_facets:
         return False  # a degenerate hull never contains the origin in its interior
-    N, d = points.shape
     m = float(np.min(_margins_of(points, F)))
-    if m <= tol.margin:
+    if m <= tol.margin:  # decided without the rank
         return False
-    return _rank_is_full(N, m, tol) or linear_rank(points, tol) == d
+    return force_closure_verdict(linear_rank(points, tol), points.shape[1], m, tol)
 
 
 def force_closure(cs: ContactSet, tol: Tolerances = DEFAULT, F: Facets | None = None) -> ForceClosureResult:
@@ -169,7 +160,7 @@ def force_closure(cs: ContactSet, tol: Tolerances = DEFAULT, F: Facets | None = 
     points = cs.points
     F = facets(cs, tol) if F is None else F
     margin, rank, u = fc_margin(points, F, tol)
-    fc = rank == cs.dim and margin > tol.margin
+    fc = force_closure_verdict(rank, cs.dim, margin, tol)
     return ForceClosureResult(fc, margin, rank, cs.dim, NAME, None, None if fc else u, tol,
                               {"total": time.perf_counter() - t0})
 
