@@ -179,12 +179,22 @@ def test_fc_verdict_without_rank_svd_equals_the_full_test(examples):
     assert n_fc > 0
 
 
-def test_rank_shortcut_needs_the_margin_to_imply_full_rank():
-    # with rank_rtol above margin / sqrt(N) the shortcut must not be taken
-    tol = Tolerances(rank_rtol=1e-2, margin=1e-3)
-    assert not hull_module._rank_is_full(16, 0.5, tol)
-    assert hull_module._rank_is_full(16, 0.5, DEFAULT)
-    assert not hull_module._rank_is_full(16, DEFAULT.margin, DEFAULT)
+def test_a_numerically_rank_deficient_grasp_is_never_force_closure():
+    """The margin coordinates whiten only full-rank points: a hull flat below rank_rtol stays not FC."""
+    rng = np.random.default_rng(1)
+    for eps in (1e-11, 1e-13):
+        base = rng.normal(size=(12, 3))
+        base -= base.mean(axis=0)  # the origin well inside the 3-D hull
+        # 4th coordinate = 1st + noise far below rank_rtol: flat in a direction no column scaling undoes
+        points = np.column_stack([base, base[:, 0] + eps * rng.normal(size=12)])
+        F = hull_module.compute_facets(points, DEFAULT)
+        assert not hull_module.is_force_closure(points, F, DEFAULT)
+        margin, rank, _ = hull_module.fc_margin(points, F, DEFAULT)
+        assert rank < 4 and not (rank == 4 and margin > DEFAULT.margin)
+    # thin (1e-6) but of full rank: FC, and decided so in the whitened margin coordinates
+    wide = np.column_stack([base, base[:, 0]])
+    wide = np.vstack([wide, [0, 0, 0, 1e-6], [0, 0, 0, -1e-6]])
+    assert hull_module.is_force_closure(wide, hull_module.compute_facets(wide, DEFAULT), DEFAULT)
 
 
 def test_numerical_rank_helpers_agree():
