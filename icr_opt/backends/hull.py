@@ -15,8 +15,16 @@ import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
 from ..cone_rule import cone_zone_hits as _cone_zone_hits
-from ..tolerance import (DEFAULT, Tolerances, column_scales, force_closure_verdict, margin_coordinates, numerical_rank,
-                         wrench_scale, zone_slack)
+from ..tolerance import (
+    DEFAULT,
+    Tolerances,
+    column_scales,
+    force_closure_verdict,
+    margin_coordinates,
+    numerical_rank,
+    wrench_scale,
+    zone_slack,
+)
 from ..wrench import ContactSet, primitive_wrenches
 from .base import Facets, ForceClosureResult, QualityResult, facet_margins
 
@@ -119,7 +127,7 @@ def fc_margin(points: np.ndarray, F: Facets, tol: Tolerances = DEFAULT) -> tuple
     from the origin to the nearest facet in margin coordinates
     (:func:`facet_margins`).
     """
-    N, d = points.shape
+    d = points.shape[1]
     if F.n_facets:
         margins = _margins_of(points, F)
         k = int(np.argmin(margins))
