@@ -438,6 +438,9 @@ def compute_icrs(obj: ArticulatedObject, grasp, fraction: float = 0.5, rule: str
         still FC with quality ≥ q (one extra quality computation per
         contact; False skips it and leaves every flag False).
 
+    cone_edges : int
+        3D objects only: edges of the friction pyramid (``docs/three_d.md``).
+
     Returns
     -------
     IcrResult

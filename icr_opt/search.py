@@ -214,6 +214,9 @@ def find_fc_grasp(obj: ArticulatedObject, contacts_per_link: Sequence[int] | Non
     backend : backend name or :class:`~icr_opt.backends.base.Backend`
         Decides facets, force closure and Q at every step (default ``"hull"``).
 
+    cone_edges : int
+        3D objects only: edges of the friction pyramid (``docs/three_d.md``).
+
     Returns
     -------
     SearchResult

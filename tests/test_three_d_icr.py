@@ -170,3 +170,11 @@ def test_public_api_dispatches_on_3d_objects():
     assert icr_opt.icr.verify_icrs(obj, res, samples=5, endpoint_cap=5).ok
     with pytest.raises(icr_opt.InputError, match="absolute basis"):
         icr_opt.icr.compute_icrs(obj, s.grasp, basis="absolute")
+
+
+def test_cli_solve_writes_all_outputs_or_none(tmp_path, capsys):
+    out = tmp_path / "r.json"
+    rc = main(["solve", "box_3d", "--quiet", "--out", str(out), "--export-mesh", str(tmp_path / "missing" / "m.ply")])
+    err = capsys.readouterr().err
+    assert rc == 2 and "missing" in err and len(err.strip().splitlines()) == 1
+    assert not out.exists() and list(tmp_path.iterdir()) == []

@@ -6,7 +6,7 @@ import sys
 import time
 
 from ..errors import InputError
-from ..io import dumps, load_grasp, read_json, write_atomic
+from ..io import atomic_paths, check_output_paths, dumps, load_grasp, read_json, write_text
 from .analysis import basis_3d
 
 __all__ = ["solve_3d", "verify_3d"]
@@ -26,6 +26,7 @@ def solve_3d(args, obj) -> int:
     export = getattr(args, "export_mesh", None)
     if export and not str(export).lower().endswith(".ply"):
         raise InputError("the exported mesh must be a .ply file", str(export))
+    check_output_paths([p for p in (args.out, args.plot, export) if p])  # before any work
     if args.plot:
         from ..plotting import figure_format
 
@@ -58,25 +59,43 @@ def solve_3d(args, obj) -> int:
     for c, r in enumerate(result.regions):
         print(f"  contact {c}: link {r.link}, vertex {r.contact_index}: region of {r.size} vertices")
     print(f"ICR time: {1e3 * result.timings['total']:.2f} ms")
+    # every output is rendered first, then all replace their targets together (or none does)
+    writers = []
     if args.out:
         data = result.to_dict(obj)
         data["object"] = obj.name
         if search is not None:
             data["search"] = search.to_dict()
-        write_atomic(args.out, dumps(data))
-        print(f"wrote {args.out}")
+        text = dumps(data)
+        writers.append((args.out, lambda tmp: write_text(tmp, text)))
     if args.plot:
-        from ..plotting import save_figure
+        from ..plotting import figure_format, write_figure
         from .plotting import figure_3d
 
-        save_figure(figure_3d(obj, result=result, title=obj.name, cone_edges=args.cone_edges), args.plot)
-        print(f"wrote {args.plot}")
+        fig = figure_3d(obj, result=result, title=obj.name, cone_edges=args.cone_edges)
+        fmt = figure_format(args.plot)
+        writers.append((args.plot, lambda tmp: write_figure(fig, tmp, fmt)))
     if export:
-        from .plotting import export_region_mesh
+        from .plotting import region_mesh_ply
 
-        export_region_mesh(obj, result, export)
-        print(f"wrote {export}")
+        ply = region_mesh_ply(obj, result)
+        writers.append((export, lambda tmp: _write_bytes(tmp, ply)))
+    if writers:
+        with atomic_paths([p for p, _ in writers]) as tmps:
+            for (path, write), tmp in zip(writers, tmps):
+                try:
+                    write(tmp)
+                except OSError as exc:
+                    raise InputError(f"cannot write: {exc.strerror or exc}", str(path)) from None
+        for path, _ in writers:
+            print(f"wrote {path}")
     return 0
+
+
+def _write_bytes(path, data: bytes) -> None:
+    with open(path, "wb") as fh:
+        fh.write(data)
+        fh.flush()
 
 
 def _basis(args):

@@ -83,21 +83,15 @@ def figure_3d(obj: Object3D, grasp=None, result=None, title: str = "", cone_edge
     return fig
 
 
-def export_region_mesh(obj: Object3D, result, path: str) -> None:
-    """Write all links as one PLY mesh with per-vertex region colours (atomically).
+def region_mesh_ply(obj: Object3D, result) -> bytes:
+    """All links as one PLY mesh (bytes) with per-vertex region colours.
 
     Vertices are the links' vertices in order (link 0 first); colours as in
-    :func:`region_vertex_colors`.  Opens in any mesh viewer.
+    :func:`region_vertex_colors`.
     """
-    import os
-
     from .mesh import _trimesh
 
-    if os.path.splitext(str(path))[1].lower() != ".ply":
-        raise InputError("the exported mesh must be a .ply file", str(path))
     trimesh = _trimesh()
-    from ..io import atomic_path
-
     cols = region_vertex_colors(obj, result)
     V, F, C, off = [], [], [], 0
     for L, col in zip(obj.links, cols):
@@ -108,6 +102,17 @@ def export_region_mesh(obj: Object3D, result, path: str) -> None:
     rgba = np.concatenate([np.round(255 * np.concatenate(C)).astype(np.uint8),
                            np.full((off, 1), 255, dtype=np.uint8)], axis=1)
     m = trimesh.Trimesh(np.concatenate(V), np.concatenate(F), vertex_colors=rgba, process=False)
-    data = m.export(file_type="ply")
+    return m.export(file_type="ply")
+
+
+def export_region_mesh(obj: Object3D, result, path: str) -> None:
+    """Write :func:`region_mesh_ply` to ``path`` (a ``.ply`` file) atomically; opens in any mesh viewer."""
+    import os
+
+    from ..io import atomic_path
+
+    if os.path.splitext(str(path))[1].lower() != ".ply":
+        raise InputError("the exported mesh must be a .ply file", str(path))
+    data = region_mesh_ply(obj, result)
     with atomic_path(path) as tmp, open(tmp, "wb") as fh:
         fh.write(data)
