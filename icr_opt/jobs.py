@@ -10,7 +10,8 @@ job's result; ``object`` is an object file or a built-in example name
 (relative paths are relative to the current directory); exactly one of
 ``grasp`` (certify that grasp) and ``solve`` (grasp search + ICRs, options
 ``seed``, ``fraction``, ``rule``, ``contacts``, ``max_iter``, ``improve``,
-``grasp`` to skip the search, ``optimize``) says what to do.  Optional
+``grasp`` to skip the search; ``optimize``, ``budget``, ``max_evaluations``
+and ``min_quality`` go to :func:`icr_opt.optimize.solve`) says what to do.  Optional
 ``backend`` (``hull``, ``conic``, ``both``), ``basis``, ``torque_length``
 and ``mu`` override the run's defaults for that job.
 
