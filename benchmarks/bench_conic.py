@@ -1,11 +1,16 @@
-"""Benchmark: the ``conic`` backend (cvxpy + Clarabel) against ``hull`` (Qhull).
+"""Benchmark: the ``conic`` backend (Clarabel's API) against ``hull`` (Qhull) and against the Clarabel floor.
 
 Per operation — FC test, quality Q, ICRs per rule — both backends run on
-the same grasps in this one run, and the table reports the median times and
-their ratio conic / hull.  For the conic backend, cvxpy's compile time (the
-first solve of each problem shape) is shown apart from Clarabel's own solve
-time.  Targets: conic FC test ≤ 3 ms per grasp; ``cone``-rule ICRs on a
-4-link example ≤ 300 ms.
+the same grasps in this one run, and the tables report median times and
+their ratios conic / hull.  Three targets of issue 9, each a ratio measured
+in this run:
+
+* conic FC ≤ 1.5× one direct ``clarabel.DefaultSolver`` solve of the same LP
+  (the two timed alternately on the same grasp, so they see the same machine
+  state);
+* cone-rule ICRs on conic (batched Clarabel LPs) ≤ 10× the cone rule on hull;
+* conic Q on serial chains of 1–10 links equal to hull Q (1e-9 relative) and
+  ≤ 5× its time.
 
 Run: ``python benchmarks/bench_conic.py [--quick]``.
 """
@@ -19,13 +24,17 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import cli, machine, median  # noqa: E402
+import clarabel
+from _common import cli, machine, median
 
-import icr_opt  # noqa: E402
-from icr_opt.backends import conic, hull  # noqa: E402
-from icr_opt.icr import compute_icrs  # noqa: E402
-from icr_opt.search import default_contacts_per_link, find_fc_grasp  # noqa: E402
-from icr_opt.wrench import contact_set  # noqa: E402
+import icr_opt
+from icr_opt.backends import conic, hull
+from icr_opt.backends.conic import problems, solver
+from icr_opt.icr import compute_icrs
+from icr_opt.model import link_from_ellipse, serial_object
+from icr_opt.search import default_contacts_per_link, find_fc_grasp
+from icr_opt.tolerance import DEFAULT, column_scales
+from icr_opt.wrench import contact_set
 
 
 def _random_grasps(obj, n, rng):
@@ -44,21 +53,24 @@ def _timed(fn, items):
     return out, times
 
 
-def compile_vs_solve(obj, cs_list, fc_cs) -> dict:
-    """First (compiling) call vs. re-solves for FC (random grasps) and Q (an FC grasp)."""
-    conic.clear_cache()
-    first_fc = conic.force_closure(cs_list[0])
-    first_q = conic.quality(fc_cs[0])
-    fcs = [conic.force_closure(cs) for cs in cs_list[1:]]
-    return {
-        "fc_first_call_ms": 1e3 * first_fc.timings.get("total", float("nan")),
-        "fc_compile_ms": 1e3 * first_fc.timings.get("compile", 0.0),
-        "q_first_call_ms": 1e3 * first_q.timings.get("total", float("nan")),
-        "q_compile_ms": 1e3 * first_q.timings.get("compile", 0.0),
-        "fc_resolve_total_ms_median": 1e3 * median([r.timings["total"] for r in fcs]),
-        "fc_resolve_clarabel_ms_median": 1e3 * median([r.timings.get("solve", 0.0) for r in fcs]),
-        "fc_resolve_compile_ms_median": 1e3 * median([r.timings.get("compile", 0.0) for r in fcs]),
-    }
+def fc_floor(cs_list, repeat: int) -> dict:
+    """conic.force_closure vs one direct Clarabel solve of the same LP, timed alternately (medians, s)."""
+    st = solver.settings(DEFAULT)
+    t_full, t_direct = [], []
+    for cs in cs_list:
+        X = cs.points / column_scales(cs.points)
+        data = problems.fc_polyhedral(X.T)
+        args = (data.P, data.q.copy(), data.A.copy(), data.b.copy(), data.cones, st)
+        for _ in range(repeat):
+            t0 = time.perf_counter()
+            clarabel.DefaultSolver(*args).solve()
+            t1 = time.perf_counter()
+            conic.force_closure(cs)
+            t2 = time.perf_counter()
+            t_direct.append(t1 - t0)
+            t_full.append(t2 - t1)
+    return {"fc_conic_us": 1e6 * median(t_full), "fc_direct_clarabel_us": 1e6 * median(t_direct),
+            "fc_over_floor": median(t_full) / median(t_direct)}
 
 
 def per_example(name: str, n_grasps: int, n_icr: int, rng) -> dict:
@@ -67,8 +79,7 @@ def per_example(name: str, n_grasps: int, n_icr: int, rng) -> dict:
     cs_list = [contact_set(obj, g) for g in grasps]
     fc_grasps = [find_fc_grasp(obj, seed=s).grasp for s in range(n_icr)]
     fc_cs = [contact_set(obj, g.pairs()) for g in fc_grasps]
-    cvs = compile_vs_solve(obj, cs_list, fc_cs)
-    # warm: every shape compiled; now time both backends on the same grasps
+    floor = fc_floor(fc_cs + cs_list[:10], 20)
     fc_h, t_fc_h = _timed(lambda cs: hull.force_closure(cs), cs_list)
     fc_c, t_fc_c = _timed(lambda cs: conic.force_closure(cs), cs_list)
     q_h, t_q_h = _timed(lambda cs: hull.quality(cs), fc_cs)
@@ -79,48 +90,84 @@ def per_example(name: str, n_grasps: int, n_icr: int, rng) -> dict:
     row = {"example": name, "links": obj.n_links, "grasps": n_grasps, "fc_fraction": float(np.mean([r.force_closure for r in fc_h])),
            "fc_agree": agree, "fc_decided": len(decided), "q_max_rel_diff": rel,
            "fc_hull_ms": 1e3 * median(t_fc_h), "fc_conic_ms": 1e3 * median(t_fc_c),
-           "q_hull_ms": 1e3 * median(t_q_h), "q_conic_ms": 1e3 * median(t_q_c), **cvs}
-    compute_icrs(obj, fc_grasps[0], rule="cone", backend="conic")  # compile the margin batches
+           "q_hull_ms": 1e3 * median(t_q_h), "q_conic_ms": 1e3 * median(t_q_c), **floor}
     for rule in ("paper", "primitive", "cone"):
         for be in ("hull", "conic"):
-            _, ts = _timed(lambda g: compute_icrs(obj, g, rule=rule, backend=be), fc_grasps)
+            _, ts = _timed(lambda g, rule=rule, be=be: compute_icrs(obj, g, rule=rule, backend=be), fc_grasps)
             row[f"icr_{rule}_{be}_ms"] = 1e3 * median(ts)
     return row
+
+
+def _chain(n: int, samples: int = 48):
+    """A serial chain of ``n`` ellipses along a gentle arc (joints 1.5 apart)."""
+    angles = 0.3 * np.sin(np.arange(n + 1))
+    joints = np.concatenate([[[0.0, 0.0]], 1.5 * np.cumsum(np.c_[np.cos(angles[:n]), np.sin(angles[:n])], axis=0)])
+    links = [link_from_ellipse(0.5 * (joints[i] + joints[i + 1]), (0.95, 0.45),
+                               float(np.arctan2(*(joints[i + 1] - joints[i])[::-1])), samples) for i in range(n)]
+    return serial_object(links, joints, 0.5, f"chain{n}")
+
+
+def chains(max_links: int, repeat: int) -> list:
+    """Conic Q vs hull Q on FC grasps of chains of 1..max_links links (medians over ``repeat`` calls)."""
+    rows = []
+    for n in range(1, max_links + 1):
+        obj = _chain(n)
+        counts = (3,) if n == 1 else tuple([2] + [1] * (n - 2) + [2])
+        cs = contact_set(obj, find_fc_grasp(obj, contacts_per_link=counts, seed=1).grasp.pairs())
+        qh, th = _timed(lambda c: hull.quality(c), [cs] * repeat)
+        qc, tc = _timed(lambda c: conic.quality(c), [cs] * repeat)
+        rows.append({"links": n, "primitives": int(cs.points.shape[0]), "q_hull": qh[0].quality,
+                     "q_conic": qc[0].quality, "rel_diff": abs(qc[0].quality - qh[0].quality) / qh[0].quality,
+                     "gap": (qc[0].upper - qc[0].lower) / qh[0].quality, "iterations": qc[0].iterations,
+                     "q_hull_ms": 1e3 * median(th), "q_conic_ms": 1e3 * median(tc)})
+    return rows
 
 
 def run(quick: bool = False) -> dict:
     rng = np.random.default_rng(0)
     n_grasps, n_icr = (60, 3) if quick else (300, 10)
     rows = [per_example(name, n_grasps, n_icr, rng) for name in icr_opt.builtin_examples()]
-    return {"machine": machine(), "rows": rows, "targets": {"fc_conic_ms": 3.0, "icr_cone_conic_ms_4link": 300.0}}
+    return {"machine": machine(), "rows": rows, "chains": chains(6 if quick else 10, 3 if quick else 7),
+            "targets": {"fc_over_floor": 1.5, "icr_cone_conic_over_hull": 10.0, "chain_q_rel_diff": 1e-9,
+                        "chain_q_conic_over_hull": 5.0}}
 
 
 def markdown(res: dict) -> str:
-    out = ["### Conic (cvxpy + Clarabel) vs hull (Qhull), same grasps, one run", "",
-           "| example | FC hull ms | FC conic ms | ratio | Q hull ms | Q conic ms | ratio | FC agree (decided) | both undecided | Q max rel diff |",
-           "|---|---|---|---|---|---|---|---|---|---|"]
+    out = ["### Conic (Clarabel's API) vs hull (Qhull), same grasps, one run", "",
+           "| example | FC hull ms | FC conic ms | ratio | FC conic / direct Clarabel solve | Q hull ms | Q conic ms |"
+           " ratio | FC agree (decided) | both undecided | Q max rel diff |",
+           "|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in res["rows"]:
-        out.append(f"| {r['example']} | {r['fc_hull_ms']:.3f} | {r['fc_conic_ms']:.3f} | {r['fc_conic_ms'] / r['fc_hull_ms']:.1f}x"
-                   f" | {r['q_hull_ms']:.3f} | {r['q_conic_ms']:.2f} | {r['q_conic_ms'] / r['q_hull_ms']:.1f}x"
-                   f" | {r['fc_agree']}/{r['fc_decided']} | {r['grasps'] - r['fc_decided']} | {r['q_max_rel_diff']:.1e} |")
+        out.append(f"| {r['example']} | {r['fc_hull_ms']:.3f} | {r['fc_conic_ms']:.3f} | "
+                   f"{r['fc_conic_ms'] / r['fc_hull_ms']:.1f}x | {r['fc_over_floor']:.2f}x "
+                   f"({r['fc_conic_us']:.0f} / {r['fc_direct_clarabel_us']:.0f} µs) | {r['q_hull_ms']:.3f} | "
+                   f"{r['q_conic_ms']:.2f} | {r['q_conic_ms'] / r['q_hull_ms']:.1f}x | {r['fc_agree']}/{r['fc_decided']}"
+                   f" | {r['grasps'] - r['fc_decided']} | {r['q_max_rel_diff']:.1e} |")
     out += ["", "FC over random grasps (default contacts per link); Q over FC grasps from the search. "
             "'both undecided': both margins inside the shared band (origin on the hull boundary), where the"
-            " verdicts may differ; the ratio columns are conic / hull.", "",
+            " verdicts may differ; the ratio columns are conic / hull.  'FC conic / direct Clarabel solve':"
+            " the whole conic FC test against one `clarabel.DefaultSolver` build and solve of the same LP, timed"
+            " alternately on the FC grasps and 10 random ones.", "",
             "ICR time (ms, median over FC grasps) per rule and backend:", "",
-            "| example | paper hull | paper conic | primitive hull | primitive conic | cone hull (closed form) | cone conic (LPs) | cone conic / hull |",
+            "| example | paper hull | paper conic | primitive hull | primitive conic | cone hull (closed form) |"
+            " cone conic (LPs) | cone conic / hull |",
             "|---|---|---|---|---|---|---|---|"]
     for r in res["rows"]:
         out.append(f"| {r['example']} | {r['icr_paper_hull_ms']:.2f} | {r['icr_paper_conic_ms']:.2f} | "
-                   f"{r['icr_primitive_hull_ms']:.2f} | {r['icr_primitive_conic_ms']:.2f} | {r['icr_cone_hull_ms']:.2f} | "
-                   f"{r['icr_cone_conic_ms']:.1f} | {r['icr_cone_conic_ms'] / r['icr_cone_hull_ms']:.1f}x |")
-    out += ["", "cvxpy compile vs Clarabel solve (conic backend):", "",
-            "| example | FC first call ms (compile) | FC re-solve ms: total / Clarabel / compile | Q first call ms (compile) |",
-            "|---|---|---|---|"]
-    for r in res["rows"]:
-        out.append(f"| {r['example']} | {r['fc_first_call_ms']:.1f} ({r['fc_compile_ms']:.1f}) | "
-                   f"{r['fc_resolve_total_ms_median']:.3f} / {r['fc_resolve_clarabel_ms_median']:.3f} / "
-                   f"{r['fc_resolve_compile_ms_median']:.3f} | {r['q_first_call_ms']:.1f} ({r['q_compile_ms']:.1f}) |")
-    out += ["", "Targets: conic FC test ≤ 3 ms per grasp; cone-rule ICRs on a 4-link example ≤ 300 ms."]
+                   f"{r['icr_primitive_hull_ms']:.2f} | {r['icr_primitive_conic_ms']:.2f} | "
+                   f"{r['icr_cone_hull_ms']:.2f} | {r['icr_cone_conic_ms']:.1f} | "
+                   f"{r['icr_cone_conic_ms'] / r['icr_cone_hull_ms']:.1f}x |")
+    out += ["", "Conic Q (incremental inner polytope, LP-certified) vs hull Q on serial chains:", "",
+            "| links | primitives | Q hull | rel. diff | bound gap / Q | support queries | Q hull ms | Q conic ms |"
+            " conic / hull |", "|---|---|---|---|---|---|---|---|---|"]
+    for c in res["chains"]:
+        out.append(f"| {c['links']} | {c['primitives']} | {c['q_hull']:.4g} | {c['rel_diff']:.1e} | {c['gap']:.1e} | "
+                   f"{c['iterations']} | {c['q_hull_ms']:.2f} | {c['q_conic_ms']:.2f} | "
+                   f"{c['q_conic_ms'] / c['q_hull_ms']:.2f}x |")
+    t = res["targets"]
+    out += ["", f"Targets: FC conic ≤ {t['fc_over_floor']}× the direct Clarabel solve; cone rule conic ≤ "
+            f"{t['icr_cone_conic_over_hull']:.0f}× cone rule hull; chain Q equal to {t['chain_q_rel_diff']:.0e} "
+            f"relative and ≤ {t['chain_q_conic_over_hull']:.0f}× hull's time."]
     return "\n".join(out) + "\n"
 
 

@@ -101,10 +101,15 @@ def test_direct_clarabel_equals_cvxpy_specification(kind):
 
 
 def test_direct_build_reuses_the_sparsity_pattern():
-    """Two FC LPs of the same shape share the CSC structure; only the values differ."""
+    """FC LPs of one shape share one CSC matrix; each build writes its own values into it."""
     rng = np.random.default_rng(5)
     solver.clear_cache()
-    a = problems.fc_polyhedral(rng.normal(size=(4, 9)))
-    b = problems.fc_polyhedral(rng.normal(size=(4, 9)))
-    assert np.shares_memory(a.A.indices, b.A.indices) and np.shares_memory(a.A.indptr, b.A.indptr)
-    assert not np.array_equal(a.A.data, b.A.data)
+    W1, W2 = rng.normal(size=(4, 9)), rng.normal(size=(4, 9))
+    a = problems.fc_polyhedral(W1)
+    t1 = float(solver.solve(a, DEFAULT).values["t"])
+    b = problems.fc_polyhedral(W2)
+    assert b.A is a.A
+    assert np.array_equal(b.A.toarray()[:4, :9], W2)
+    fresh = problems.fc_polyhedral_cvxpy(W1)[0]
+    fresh.solve(solver=cp.CLARABEL, **SETTINGS)
+    assert t1 == pytest.approx(fresh.value, abs=1e-9)

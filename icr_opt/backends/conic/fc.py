@@ -5,10 +5,11 @@ from __future__ import annotations
 import time
 
 import numpy as np
+from scipy.linalg import lapack
 
 from ...cone_rule import check_cone as _check_cone
 from ...errors import InputError
-from ...tolerance import DEFAULT, Tolerances, column_scales
+from ...tolerance import DEFAULT, Tolerances
 from ...wrench import ContactSet, primitive_wrenches
 from ..base import Facets, ForceClosureResult
 from . import problems, solver
@@ -23,8 +24,10 @@ def _contact_arrays(cs: ContactSet) -> tuple[np.ndarray, np.ndarray]:
     G = np.asarray(cs.G, dtype=float)
     if G.ndim != 3 or G.shape[2] != 2:
         raise InputError(f"contact set G must have shape (k, d, 2), got {G.shape}")
-    mu = np.broadcast_to(np.asarray(cs.mu, dtype=float), G.shape[:1]).astype(float)
-    if not (np.all(np.isfinite(G)) and np.all(np.isfinite(mu))):
+    mu = np.asarray(cs.mu, dtype=float)
+    if mu.shape != G.shape[:1]:
+        mu = np.full(G.shape[0], float(mu)) if mu.ndim == 0 else np.broadcast_to(mu, G.shape[:1]).astype(float)
+    if not (np.isfinite(G).all() and np.isfinite(mu).all()):
         raise InputError("contact set contains non-finite force maps or friction coefficients")
     return G, mu
 
@@ -41,6 +44,41 @@ def _span(X: np.ndarray, tol: Tolerances) -> tuple[int, np.ndarray]:
     _, s, vt = np.linalg.svd(X, full_matrices=True)
     rank = int(np.count_nonzero(s > tol.rank_rtol * s[0]))
     return rank, vt.T
+
+
+def _points(cs: ContactSet) -> np.ndarray:
+    """The primitive wrenches (2k, d), checked finite (the contact set's cached ones when it has them)."""
+    G = np.asarray(cs.G)
+    if G.ndim != 3 or G.shape[2] != 2:
+        raise InputError(f"contact set G must have shape (k, d, 2), got {G.shape}")
+    pts = getattr(cs, "points", None)
+    if not (isinstance(pts, np.ndarray) and pts.shape == (2 * G.shape[0], G.shape[1])):
+        G, mu = _contact_arrays(cs)
+        pts = primitive_wrenches(G, mu).reshape(-1, G.shape[1])
+    if not np.isfinite(pts).all():
+        raise InputError("contact set contains non-finite force maps or friction coefficients")
+    return pts
+
+
+def _affinely_full(Xs: np.ndarray, tol: Tolerances) -> bool:
+    """``[Xs, 1]`` (N, d + 1) has full column rank under ``tol.rank_rtol`` (N ≥ d + 1).
+
+    Then ``Xs`` has rank ``d`` under the same threshold (interlacing:
+    ``σ_d(Xs) ≥ σ_{d+1}([Xs, 1])`` and ``σ_1(Xs) ≤ σ_1([Xs, 1])``) and
+    :func:`_affine_separator` finds no separator: the tests of the general
+    path, decided by one SVD.
+    """
+    N, d = Xs.shape
+    if N < d + 1:
+        return False
+    M = np.empty((N, d + 1))
+    M[:, :d] = Xs
+    M[:, d] = 1.0
+    # LAPACK's singular values directly (numpy's wrapper costs as much as the SVD of so small a matrix)
+    _, s, _, info = lapack.dgesdd(M, compute_uv=0)
+    if info != 0:  # pragma: no cover - LAPACK did not converge: numpy's driver decides
+        s = np.linalg.svd(M, compute_uv=False)
+    return bool(s[-1] > tol.rank_rtol * s[0])
 
 
 def _affine_separator(Xr: np.ndarray, tol: Tolerances) -> np.ndarray | None:
@@ -138,9 +176,13 @@ def force_closure(cs: ContactSet, tol: Tolerances = DEFAULT, F: Facets | None = 
     """
     t_start = time.perf_counter()
     cone = _check_cone(cone)
-    G, mu = _contact_arrays(cs)
+    if cone == "circular":
+        G, mu = _contact_arrays(cs)
+        X = primitive_wrenches(G, mu).reshape(-1, G.shape[1])
+    else:  # the LP needs only the primitives: finite primitives mean finite force maps and friction
+        G, mu = cs.G, cs.mu
+        X = _points(cs)
     k, d = G.shape[0], G.shape[1]
-    X = primitive_wrenches(G, mu).reshape(-1, d)
     N = X.shape[0]
     timings = {"build": 0.0, "solve": 0.0}
     e0 = np.zeros(d)
@@ -156,27 +198,34 @@ def force_closure(cs: ContactSet, tol: Tolerances = DEFAULT, F: Facets | None = 
     # Decide in column-normalized coordinates (the shared policy, see
     # icr_opt.tolerance.column_scales): t* and λ do not change under this
     # diagonal map; a direction u found for w / D is u / D for w.
-    D = column_scales(X)
+    D = np.abs(X).max(axis=0)   # column_scales(X), inlined on this hot path
+    D[D == 0] = 1.0
     Xs = X / D
 
     def back(u):
         u = u / D
         return u / max(float(np.linalg.norm(u)), 1e-300)
 
-    rank, V = _span(Xs, tol)
-    if rank == 0:  # every primitive is 0: λ uniform, t* = 1/N; any u certifies
-        return result(False, 1.0 / N, 0, direction=e0)
-    # Work in the span of the primitives (r × N equalities of full row rank).
-    Vr = None if rank == d else V[:, :rank]
-    Xr = Xs if Vr is None else Xs @ Vr
-    sep = _affine_separator(Xr, tol)
+    if _affinely_full(Xs, tol):
+        # [Xs, 1] has full column rank: so has Xs (rank d), and the origin is in the
+        # affine hull of the primitives (the common case: one SVD)
+        rank, V, Vr, Xr, sep = d, None, None, Xs, None
+    else:
+        rank, V = _span(Xs, tol)
+        if rank == 0:  # every primitive is 0: λ uniform, t* = 1/N; any u certifies
+            return result(False, 1.0 / N, 0, direction=e0)
+        # Work in the span of the primitives (r × N equalities of full row rank).
+        Vr = None if rank == d else V[:, :rank]
+        Xr = Xs if Vr is None else Xs @ Vr
+        sep = _affine_separator(Xr, tol)
     if sep is not None:
         # No affine combination of the primitives reaches the origin: they all lie
         # on the hyperplane u·w = −1 (exact certificate); the LP is infeasible.
         u = sep if Vr is None else Vr @ sep
         return result(False, float("-inf"), rank, direction=back(u))
     try:
-        t_star, lam, y = _fc_solve(G / D[None, :, None], mu, Xr, Vr, cone, tol, timings)
+        t_star, lam, y = _fc_solve(G / D[None, :, None] if cone == "circular" else G, mu, Xr, Vr, cone, tol,
+                                   timings)
     except solver.Infeasible as exc:  # borderline case the numpy test let through
         timings["solve"] += exc.solve_time
         u = np.linalg.lstsq(Xs, -np.ones(N), rcond=None)[0]

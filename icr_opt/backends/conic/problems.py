@@ -74,40 +74,44 @@ def _csc(rows, cols, vals, shape) -> sp.csc_matrix:
 
 # --------------------------------------------------------------------------- force closure
 
-def _fc_polyhedral_pattern(r: int, N: int):
-    """CSC ``indices``/``indptr`` of the FC LP's ``A`` (shape (r + N + 2, N + 1)), cached per shape."""
+def _fc_polyhedral_template(r: int, N: int):
+    """The FC LP's data for shape (r, N), cached: ``A`` (r + N + 2, N + 1) has a fixed sparsity pattern."""
     key = ("fc_polyhedral", r, N)
-    pat = PATTERNS.get(key)
-    if pat is None:
+    tpl = PATTERNS.get(key)
+    if tpl is None:
         # column j < N: rows 0..r-1 (W), r (sum), r + 1 + j (lower); column N: lower rows and cap
         cols = [np.r_[np.arange(r), r, r + 1 + j] for j in range(N)] + [np.arange(r + 1, r + N + 2)]
-        indices = np.concatenate(cols).astype(np.int32)
-        indptr = np.r_[0, np.cumsum([c.size for c in cols])].astype(np.int32)
-        tail = np.ones(N + 1)
+        indices = np.concatenate(cols).astype(np.int64)
+        indptr = np.r_[0, np.cumsum([c.size for c in cols])].astype(np.int64)
+        values = np.ones(indices.shape[0])
+        body = values[:N * (r + 2)].reshape(N, r + 2)    # a view: column j's values are body[j]
+        body[:, r + 1] = -1.0
+        A = sp.csc_matrix((values, indices, indptr), shape=(r + N + 2, N + 1))
+        A.data = values                                   # keep the view's buffer
         b = np.zeros(r + N + 2)
         b[r] = 1.0
         b[-1] = 1.0
         q = np.zeros(N + 1)
         q[-1] = -1.0
-        pat = (indices, indptr, tail, b, q)
-        PATTERNS[key] = pat
-    return pat
+        cones = [clarabel.ZeroConeT(r + 1), clarabel.NonnegativeConeT(N + 1)]
+        tpl = (A, body, _zero_P(N + 1), q, b, cones)
+        PATTERNS[key] = tpl
+    return tpl
 
 
 def fc_polyhedral(W: np.ndarray) -> ConicData:
+    """The FC LP of the columns of ``W`` (r, N).
+
+    The returned data share one cached ``A`` per shape whose values are
+    overwritten by the next call of the same shape (Clarabel copies them when
+    a solver is built, so solve before building the next problem).
+    """
     W = np.asarray(W, dtype=float)
     r, N = W.shape
-    indices, indptr, tail, b, q = _fc_polyhedral_pattern(r, N)
-    body = np.empty((N, r + 2))
+    A, body, P, q, b, cones = _fc_polyhedral_template(r, N)
     body[:, :r] = W.T
-    body[:, r] = 1.0
-    body[:, r + 1] = -1.0
-    data = np.concatenate([body.ravel(), tail])
-    m = r + N + 2
-    A = sp.csc_matrix((data, indices, indptr), shape=(m, N + 1), copy=False)
-    cones = [clarabel.ZeroConeT(r + 1), clarabel.NonnegativeConeT(N + 1)]
-    return ConicData(_zero_P(N + 1), q.copy(), A, b.copy(), cones, {"lam": (0, (N,)), "t": (N, ())},
-                     {"eq": (0, (r,)), "sum": (r, ())}, "fc_polyhedral")
+    return ConicData(P, q, A, b, cones, {"lam": (0, (N,)), "t": (N, ())}, {"eq": (0, (r,)), "sum": (r, ())},
+                     "fc_polyhedral")
 
 
 def fc_polyhedral_cvxpy(W: np.ndarray):

@@ -21,6 +21,7 @@ cache of Clarabel settings and of sparsity patterns (:func:`clear_cache`).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import clarabel
@@ -108,8 +109,7 @@ def settings(tol: Tolerances) -> clarabel.DefaultSettings:
 
 
 def _read(vec: np.ndarray, layout: dict) -> dict:
-    return {name: vec[start:start + int(np.prod(shape, dtype=int))].reshape(shape)
-            for name, (start, shape) in layout.items()}
+    return {name: vec[start:start + math.prod(shape)].reshape(shape) for name, (start, shape) in layout.items()}
 
 
 def solve(data: ConicData, tol: Tolerances) -> Solution:
