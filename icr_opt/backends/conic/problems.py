@@ -186,14 +186,18 @@ def fc_circular_cvxpy(Gn: np.ndarray, Gt: np.ndarray):
 def support_polyhedral(v: np.ndarray) -> ConicData:
     v = np.asarray(v, dtype=float)
     N = v.shape[0]
-    rows = np.r_[np.zeros(N, dtype=int), 1 + np.arange(N)]
-    cols = np.r_[np.arange(N), np.arange(N)]
-    vals = np.r_[np.ones(N), -np.ones(N)]
-    A = _csc(rows, cols, vals, (N + 1, N))
-    b = np.zeros(N + 1)
-    b[0] = 1.0
-    return ConicData(_zero_P(N), -v, A, b, [clarabel.ZeroConeT(1), clarabel.NonnegativeConeT(N)],
-                     {"lam": (0, (N,))}, {"sum": (0, ())}, "support_polyhedral")
+    key = ("support_polyhedral", N)
+    tpl = PATTERNS.get(key)
+    if tpl is None:  # A, b and the cones depend on N only
+        rows = np.r_[np.zeros(N, dtype=int), 1 + np.arange(N)]
+        cols = np.r_[np.arange(N), np.arange(N)]
+        vals = np.r_[np.ones(N), -np.ones(N)]
+        b = np.zeros(N + 1)
+        b[0] = 1.0
+        tpl = (_csc(rows, cols, vals, (N + 1, N)), b, _zero_P(N), [clarabel.ZeroConeT(1), clarabel.NonnegativeConeT(N)])
+        PATTERNS[key] = tpl
+    A, b, P, cones = tpl
+    return ConicData(P, -v, A, b, cones, {"lam": (0, (N,))}, {"sum": (0, ())}, "support_polyhedral")
 
 
 def support_polyhedral_cvxpy(v: np.ndarray):
