@@ -33,12 +33,14 @@ def machine() -> dict:
                     break
     except OSError:
         pass
-    import numpy, scipy
+    import numpy
+    import scipy
 
     info = {"cpu": cpu, "cores": os.cpu_count(), "python": platform.python_version(), "numpy": numpy.__version__,
             "scipy": scipy.__version__}
     try:
-        import clarabel, cvxpy
+        import clarabel
+        import cvxpy
 
         info["cvxpy"] = cvxpy.__version__
         info["clarabel"] = getattr(clarabel, "__version__", "?")

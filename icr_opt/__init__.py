@@ -18,8 +18,16 @@ from .batch import BatchCertification, certify_many
 from .errors import BackendNotFound, IcrError, InputError, SearchFailed, SolverError
 from .grasp import Contact, Grasp
 from .io import builtin_examples, load_grasp, load_object
-from .model import (ArticulatedObject, Link, LoopJoint, link_from_ellipse, link_from_points, link_from_polygon,
-                    serial_object, tree_object)
+from .model import (
+                    ArticulatedObject,
+                    Link,
+                    LoopJoint,
+                    link_from_ellipse,
+                    link_from_points,
+                    link_from_polygon,
+                    serial_object,
+                    tree_object,
+)
 from .tolerance import DEFAULT as DEFAULT_TOLERANCES
 from .tolerance import Tolerances
 from .wrench import WrenchBasis

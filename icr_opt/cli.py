@@ -19,10 +19,10 @@ import sys
 
 from . import __version__
 from .analysis import analyze_grasp
+from .backends import backend_names, get_backend
 from .cli_batch import add_batch_parser, add_certify_batch_arguments, certify_batch, certify_both, run_batch_command
 from .errors import IcrError, InputError
 from .grasp import check_reachable
-from .backends import backend_names, get_backend
 from .icr import MAX_VERIFY_SAMPLES, RULES
 from .io import (
     atomic_paths,

@@ -45,7 +45,15 @@ from .errors import IcrError, InputError
 from .grasp import Grasp, check_reachable
 from .model import ArticulatedObject, positive_number
 from .tolerance import DEFAULT, Tolerances, check_zone_slack, wrench_scale, zone_slack
-from .wrench import PAPER_BASIS, WrenchBasis, as_basis, contact_set, friction_of, link_primitive_wrenches, link_wrench_maps
+from .wrench import (
+    PAPER_BASIS,
+    WrenchBasis,
+    as_basis,
+    contact_set,
+    friction_of,
+    link_primitive_wrenches,
+    link_wrench_maps,
+)
 
 __all__ = [
     "RULES",

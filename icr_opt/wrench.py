@@ -437,8 +437,8 @@ def contact_set(obj: ArticulatedObject, contacts, basis=DEFAULT_BASIS,
     """ContactSet of ``contacts`` (pairs ``(link, index)``) on ``obj``, in grasp order."""
     pairs = np.asarray(list(contacts), dtype=int).reshape(-1, 2)
     basis = resolve_basis(obj, basis)
-    G = np.zeros((pairs.shape[0], obj.dim, 2))
-    for link in np.unique(pairs[:, 0]):
-        rows = np.flatnonzero(pairs[:, 0] == link)
-        G[rows] = link_wrench_maps(obj, int(link), basis)[pairs[rows, 1]]  # the same numbers the regions test
-    return ContactSet.from_arrays(G, friction_of(obj, mu))
+    if pairs.shape[0] == 0:
+        return ContactSet.from_arrays(np.zeros((0, obj.dim, 2)), friction_of(obj, mu))
+    # slices of the cached per-link maps: the same numbers the regions test
+    G = np.stack([link_wrench_maps(obj, int(link), basis)[j] for link, j in pairs.tolist()])
+    return ContactSet(G, np.full(G.shape[0], float(friction_of(obj, mu))))

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import functools
 import itertools
+
 import numpy as np
 from hypothesis import HealthCheck, reject, settings
 from hypothesis import strategies as st

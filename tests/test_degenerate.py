@@ -13,8 +13,18 @@ import time
 import numpy as np
 import pytest
 
-from icr_opt import (IcrError, InputError, SearchFailed, WrenchBasis, analyze_grasp, link_from_ellipse,
-                     link_from_points, link_from_polygon, load_object, serial_object)
+from icr_opt import (
+    IcrError,
+    InputError,
+    SearchFailed,
+    WrenchBasis,
+    analyze_grasp,
+    link_from_ellipse,
+    link_from_points,
+    link_from_polygon,
+    load_object,
+    serial_object,
+)
 from icr_opt.icr import compute_icrs, compute_icrs_naive, verify_icrs
 from icr_opt.search import find_fc_grasp
 from icr_opt.wrench import contact_set

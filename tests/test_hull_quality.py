@@ -7,7 +7,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from icr_opt import ArticulatedObject, analyze_grasp, link_from_ellipse, link_from_polygon, serial_object
+from icr_opt import analyze_grasp, link_from_ellipse, link_from_polygon, serial_object
 from icr_opt.backends import hull
 from icr_opt.search import find_fc_grasp
 from icr_opt.wrench import ContactSet

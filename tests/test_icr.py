@@ -6,6 +6,7 @@ import itertools
 
 import numpy as np
 import pytest
+from conftest import reference_buried
 from scipy.spatial import ConvexHull
 
 import icr_opt
@@ -14,7 +15,6 @@ from icr_opt.backends import hull
 from icr_opt.icr import compute_icrs, compute_icrs_naive, cyclic_run, verify_icrs
 from icr_opt.search import find_fc_grasp
 from icr_opt.wrench import contact_set, link_primitive_wrenches
-from conftest import reference_buried
 
 SEEDS = range(50)
 

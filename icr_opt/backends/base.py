@@ -51,6 +51,9 @@ class Facets:
     margins : ndarray, shape (F,), optional
         Each facet's dimensionless margin (:func:`facet_margins`) when the
         backend had it at hand; None means "compute it from the points".
+    rank : int, optional
+        The points' numerical rank (:func:`icr_opt.tolerance.numerical_rank`
+        of the column-normalized points) when the backend had it at hand.
     """
 
     normals: np.ndarray
@@ -58,6 +61,7 @@ class Facets:
     incidence: np.ndarray
     vertices: np.ndarray
     margins: np.ndarray | None = None
+    rank: int | None = None
 
     @classmethod
     def empty(cls, n_points: int, d: int) -> "Facets":

@@ -80,17 +80,20 @@ def compute_facets(points: np.ndarray, tol: Tolerances = DEFAULT) -> Facets:
     and are merged into one facet (the first of them in Qhull's order is
     kept; rows compared through one 1-D key each).  ``Facets.margins`` holds
     the facets' dimensionless margins (:func:`facet_margins`), read off the
-    hull in margin coordinates.  Returns no facets (shapes ``(0, d)`` …) for degenerate
-    input.
+    hull in margin coordinates, and ``Facets.rank`` the points' numerical rank
+    (from the same SVD).  Returns no facets (shapes ``(0, d)`` …) for degenerate
+    input: non-finite, fewer than ``d + 1`` points, a Qhull error, or points
+    in an affine hyperplane (:func:`_is_flat`; its SVD is skipped when
+    Qhull's facets already prove the points are not flat, see below).
     """
     points = np.asarray(points, dtype=float)
     N, d = points.shape
-    if N < d + 1 or not np.all(np.isfinite(points)):
+    if N < d + 1:
         return Facets.empty(N, d)
-    T, _ = margin_coordinates(points, tol.rank_rtol)
+    if not np.all(np.isfinite(points)):
+        return Facets.empty(N, d)
+    T, rank = margin_coordinates(points, tol.rank_rtol)
     X = points @ T
-    if _is_flat(X, tol):
-        return Facets.empty(N, d)
     try:
         hull = ConvexHull(X)
     except (QhullError, ValueError):
@@ -98,16 +101,24 @@ def compute_facets(points: np.ndarray, tol: Tolerances = DEFAULT) -> Facets:
     eq = hull.equations
     nx = eq[:, :d]
     hx = -eq[:, d]
-    sx = wrench_scale(X)
-    incidence = np.abs(nx @ X.T - hx[:, None]) <= tol.incidence * sx
+    sx = float(np.sqrt(np.max(np.einsum("ij,ij->i", X, X))))  # = wrench_scale(X)
+    sx = sx if sx > 0 else 1.0
+    dots = nx @ X.T  # (F_tri, N)
+    # The centroid's distance to the nearest facet is the radius r of a ball inside the hull, and then
+    # σ_min(X - mean) ≥ r while σ_max ≤ 2 √N · sx: r above tol.rank_rtol · 2 √N · sx proves the points are
+    # not flat without the SVD of _is_flat (which decides alone otherwise).
+    r = float(np.min(hx - dots.sum(axis=1) / N))
+    if not r > tol.rank_rtol * 2.0 * np.sqrt(N) * sx and _is_flat(X, tol):
+        return Facets.empty(N, d)
+    incidence = np.abs(dots - hx[:, None]) <= tol.incidence * sx
     _, keep = np.unique(_row_keys(incidence), return_index=True)
     keep.sort()
     # a'·(w T) = h'  <=>  (T a')·w = h'
     a = nx[keep] @ T.T
-    norm = np.linalg.norm(a, axis=1)
+    norm = np.sqrt(np.einsum("ij,ij->i", a, a))
     hk = hx[keep]
-    return Facets(a / norm[:, None], hk / norm, incidence[keep], np.sort(hull.vertices).astype(int),
-                  hk / np.linalg.norm(nx[keep], axis=1) / sx)
+    # Qhull's normals are unit in the margin coordinates, so hk / sx is each facet's margin
+    return Facets(a / norm[:, None], hk / norm, incidence[keep], np.sort(hull.vertices).astype(int), hk / sx, rank)
 
 
 def facets(cs: ContactSet, tol: Tolerances = DEFAULT) -> Facets:
@@ -117,6 +128,11 @@ def facets(cs: ContactSet, tol: Tolerances = DEFAULT) -> Facets:
 
 def _margins_of(points: np.ndarray, F: Facets) -> np.ndarray:
     return F.margins if F.margins is not None else facet_margins(points, F)
+
+
+def _rank_of(points: np.ndarray, F: Facets, tol: Tolerances) -> int:
+    """The points' rank: the one :func:`compute_facets` found with their margin coordinates, else by SVD."""
+    return F.rank if F.rank is not None else linear_rank(points, tol)
 
 
 def fc_margin(points: np.ndarray, F: Facets, tol: Tolerances = DEFAULT) -> tuple[float, int, np.ndarray | None]:
@@ -132,7 +148,7 @@ def fc_margin(points: np.ndarray, F: Facets, tol: Tolerances = DEFAULT) -> tuple
         margins = _margins_of(points, F)
         k = int(np.argmin(margins))
         m = float(margins[k])
-        return m, linear_rank(points, tol), (F.normals[k].copy() if m <= tol.margin else None)
+        return m, _rank_of(points, F, tol), (F.normals[k].copy() if m <= tol.margin else None)
     rank = linear_rank(points, tol)
     D = column_scales(points)
     X = points / D
@@ -155,7 +171,7 @@ def is_force_closure(points: np.ndarray, F: Facets, tol: Tolerances = DEFAULT) -
     m = float(np.min(_margins_of(points, F)))
     if m <= tol.margin:  # decided without the rank
         return False
-    return force_closure_verdict(linear_rank(points, tol), points.shape[1], m, tol)
+    return force_closure_verdict(_rank_of(points, F, tol), points.shape[1], m, tol)
 
 
 def force_closure(cs: ContactSet, tol: Tolerances = DEFAULT, F: Facets | None = None) -> ForceClosureResult:

@@ -1,0 +1,273 @@
+"""Acceptance benchmarks of the hull path's floor: ICRs, FC search, cone rule (ratios measured in one run).
+
+1. ICRs, rule ``primitive``, backend ``hull``, on paper_ex1–4 against a lean
+   baseline that this benchmark runs itself: one ``scipy.spatial.ConvexHull``
+   of the grasp's primitive wrenches plus a numpy zone test over every
+   boundary sample (same zones, slack and reachable mask, so the regions
+   must come out identical; they are compared).  Both read the per-link
+   primitive wrenches of the object's cache (``link_primitive_wrenches``).
+2. FC search (``find_fc_grasp``, default options) against the code of a
+   baseline revision (default: the commit before these hot-path changes),
+   checked out into a temporary ``git worktree`` and run in subprocesses
+   alternating with the current checkout: same grasps and iterations per
+   seed are asserted, times are the best of several runs per seed.  ``cold``
+   builds a new object for every call (no cached link wrenches: what one
+   ``icr-opt solve`` does); ``warm`` reuses one object per example.
+3. Cone rule against the primitive rule on ``hull`` (same grasps), and the
+   ``conic`` backend's cone rule on the same grasps: its time, and whether
+   its regions are identical to ``hull``'s.
+
+Run: ``python benchmarks/bench_core.py [--quick] [--json]`` (``--baseline REV``
+and ``ICR_BASELINE_REV`` choose the revision of part 2).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+from scipy.spatial import ConvexHull
+
+HERE = Path(__file__).resolve().parent
+REPO = HERE.parent
+sys.path.insert(0, str(HERE))
+from _common import best_of, machine, median  # noqa: E402
+
+import icr_opt  # noqa: E402
+from icr_opt.icr import compute_icrs, cyclic_run  # noqa: E402
+from icr_opt.search import find_fc_grasp  # noqa: E402
+from icr_opt.tolerance import DEFAULT, wrench_scale, zone_slack  # noqa: E402
+from icr_opt.wrench import link_primitive_wrenches  # noqa: E402
+
+EXAMPLES = ("paper_ex1", "paper_ex2", "paper_ex3", "paper_ex4")
+
+#: The commit before the hot-path changes (Backend protocol, facet keys, rank shortcut, link cache).
+BASELINE_REV = "9f3d923"
+
+
+# --------------------------------------------------------------------------- 1. ICRs against a lean baseline
+
+def lean_icrs(obj, pairs, fraction: float) -> list:
+    """Regions of ``pairs`` (rule primitive) with one ConvexHull and a zone test over every sample."""
+    prims = [link_primitive_wrenches(obj, link) for link in range(obj.n_links)]
+    W = np.concatenate([prims[link][j] for link, j in pairs])  # (2k, d)
+    hull = ConvexHull(W)
+    A, h = hull.equations[:, :-1], -hull.equations[:, -1]
+    scale = wrench_scale(W)
+    q = fraction * float(h.min())
+    incident = np.abs(W @ A.T - h) <= DEFAULT.incidence * scale  # (2k, F)
+    vertex = np.zeros(W.shape[0], dtype=bool)
+    vertex[hull.vertices] = True
+    threshold = q - zone_slack(scale)
+    regions = []
+    for c, (link, j) in enumerate(pairs):
+        ok = obj.reachable(link).copy()
+        ok[j] = True
+        for p in (2 * c, 2 * c + 1):
+            if vertex[p]:
+                ok &= np.any(np.all(prims[link] @ A[incident[p]].T >= threshold, axis=2), axis=1)
+        regions.append(cyclic_run(ok, j)[0])
+    return regions
+
+
+def fc_grasps(obj, seeds: int) -> list:
+    return [find_fc_grasp(obj, seed=s).grasp.pairs() for s in range(seeds)]
+
+
+def icr_table(seeds: int, repeat: int) -> list:
+    rows = []
+    for name in EXAMPLES:
+        obj = icr_opt.load_object(name)
+        ratios, ours_t, lean_t, same = [], [], [], True
+        for pairs in fc_grasps(obj, seeds):
+            res = compute_icrs(obj, pairs)
+            lean = lean_icrs(obj, pairs, 0.5)
+            same &= all(np.array_equal(r.indices, x) for r, x in zip(res.regions, lean))
+            t_ours = best_of(lambda pairs=pairs: compute_icrs(obj, pairs), repeat)
+            t_lean = best_of(lambda pairs=pairs: lean_icrs(obj, pairs, 0.5), repeat)
+            ours_t.append(t_ours)
+            lean_t.append(t_lean)
+            ratios.append(t_ours / t_lean)
+        rows.append({"example": name, "grasps": seeds, "icr_ms": 1e3 * median(ours_t), "lean_ms": 1e3 * median(lean_t),
+                     "ratio_median": median(ratios), "ratio_max": float(max(ratios)), "identical_regions": bool(same)})
+    return rows
+
+
+# --------------------------------------------------------------------------- 2. FC search against a baseline revision
+
+_WORKER = r"""
+import json, sys, time
+import icr_opt
+from icr_opt.search import find_fc_grasp
+names, seeds, repeat, fresh = json.loads(sys.argv[1])
+out = {}
+for name in names:
+    shared = icr_opt.load_object(name)
+    for seed in range(seeds):
+        best, grasp, iters = float("inf"), None, None
+        for _ in range(repeat):
+            obj = icr_opt.load_object(name) if fresh else shared
+            if hasattr(obj, "reachable"):  # the same up-front work in both trees, outside the timing
+                [obj.reachable(i) for i in range(obj.n_links)]
+            t0 = time.perf_counter()
+            s = find_fc_grasp(obj, seed=seed)
+            best = min(best, time.perf_counter() - t0)
+            grasp, iters = s.grasp.pairs(), s.iterations
+        out[f"{name}/{seed}"] = {"seconds": best, "grasp": grasp, "iterations": iters}
+print(json.dumps(out))
+"""
+
+
+def _run_worker(tree: Path, names, seeds: int, repeat: int, fresh: bool) -> dict:
+    env = dict(os.environ, PYTHONPATH=str(tree))
+    args = json.dumps([list(names), seeds, repeat, fresh])
+    out = subprocess.run([sys.executable, "-c", _WORKER, args], env=env, capture_output=True, text=True, cwd=tree,
+                         timeout=1800)
+    if out.returncode:
+        raise RuntimeError(f"search worker failed in {tree}:\n{out.stderr}")
+    return json.loads(out.stdout)
+
+
+def search_table(seeds: int, repeat: int, rounds: int, rev: str) -> dict:
+    with tempfile.TemporaryDirectory(prefix="icr_baseline_") as tmp:
+        old = Path(tmp) / "tree"
+        subprocess.run(["git", "-C", str(REPO), "worktree", "add", "--detach", str(old), rev], check=True,
+                       capture_output=True)
+        try:
+            commit = subprocess.run(["git", "-C", str(old), "rev-parse", "--short", "HEAD"], check=True,
+                                    capture_output=True, text=True).stdout.strip()
+            result = {"baseline": commit}
+            for mode, fresh in (("cold", True), ("warm", False)):
+                best = {"old": {}, "new": {}}
+                for _ in range(rounds):  # alternate, so both see the same machine load
+                    for who, tree in (("old", old), ("new", REPO)):
+                        for key, v in _run_worker(tree, EXAMPLES, seeds, repeat, fresh).items():
+                            prev = best[who].get(key)
+                            if prev is None or v["seconds"] < prev["seconds"]:
+                                best[who][key] = v
+                rows = []
+                for name in EXAMPLES:
+                    keys = [f"{name}/{s}" for s in range(seeds)]
+                    o = np.array([best["old"][k]["seconds"] for k in keys])
+                    n = np.array([best["new"][k]["seconds"] for k in keys])
+                    same = all(best["old"][k]["grasp"] == best["new"][k]["grasp"]
+                               and best["old"][k]["iterations"] == best["new"][k]["iterations"] for k in keys)
+                    rows.append({"example": name, "seeds": seeds,
+                                 "iterations_total": int(sum(best["new"][k]["iterations"] for k in keys)),
+                                 "old_ms_total": 1e3 * float(o.sum()), "new_ms_total": 1e3 * float(n.sum()),
+                                 "speedup": float(o.sum() / n.sum()), "same_grasps_and_iterations": bool(same)})
+                result[mode] = rows
+        finally:
+            subprocess.run(["git", "-C", str(REPO), "worktree", "remove", "--force", str(old)], capture_output=True)
+    return result
+
+
+# --------------------------------------------------------------------------- 3. cone rule against primitive rule
+
+def cone_table(seeds: int, repeat: int, with_conic: bool) -> list:
+    rows = []
+    for name in EXAMPLES:
+        obj = icr_opt.load_object(name)
+        ratios, conic_ratios, identical, grown = [], [], True, 0
+        for pairs in fc_grasps(obj, seeds):
+            t_prim = best_of(lambda pairs=pairs: compute_icrs(obj, pairs, rule="primitive"), repeat)
+            t_cone = best_of(lambda pairs=pairs: compute_icrs(obj, pairs, rule="cone"), repeat)
+            ratios.append(t_cone / t_prim)
+            cone = compute_icrs(obj, pairs, rule="cone")
+            prim = compute_icrs(obj, pairs, rule="primitive")
+            grown += sum(c.size - p.size for c, p in zip(cone.regions, prim.regions))
+            if with_conic:
+                t_conic = best_of(lambda pairs=pairs: compute_icrs(obj, pairs, rule="cone", backend="conic"), 1)
+                conic_ratios.append(t_conic / t_cone)
+                other = compute_icrs(obj, pairs, rule="cone", backend="conic")
+                identical &= all(np.array_equal(a.indices, b.indices) for a, b in zip(cone.regions, other.regions))
+        row = {"example": name, "grasps": seeds, "cone_over_primitive_median": median(ratios),
+               "cone_over_primitive_max": float(max(ratios)), "extra_points_cone": int(grown)}
+        if with_conic:
+            row.update({"conic_over_hull_cone_median": median(conic_ratios),
+                        "conic_over_hull_cone_max": float(max(conic_ratios)), "identical_regions": bool(identical)})
+        rows.append(row)
+    return rows
+
+
+def run(quick: bool = False, rev: str | None = None) -> dict:
+    seeds = 5 if quick else 20
+    rev = rev or os.environ.get("ICR_BASELINE_REV", BASELINE_REV)
+    try:
+        from icr_opt.backends import available_backends
+
+        with_conic = "conic" in available_backends()
+    except Exception:  # pragma: no cover
+        with_conic = False
+    out = {"machine": machine(), "icr": icr_table(seeds, 3 if quick else 7),
+           "cone": cone_table(seeds, 3 if quick else 7, with_conic)}
+    try:
+        out["search"] = search_table(seeds, 3 if quick else 5, 1 if quick else 2, rev)
+    except (subprocess.CalledProcessError, RuntimeError, FileNotFoundError) as exc:
+        out["search"] = {"error": f"baseline {rev} could not be run: {exc}"}
+    out["targets"] = {"icr_over_lean_max": 1.3, "search_speedup_min": 1.8, "cone_over_primitive_max": 2.0,
+                      "conic_over_hull_cone_max": 10.0}
+    return out
+
+
+def markdown(res: dict) -> str:
+    out = ["### Hull path against its floor (ICRs, FC search, cone rule)", "",
+           "ICRs (rule primitive, fraction 0.5) against the lean baseline (one `ConvexHull` + a numpy zone test over"
+           " every sample), same grasps (FC grasps of seeds 0..n-1):", "",
+           "| example | grasps | ICR ms (median) | lean ms (median) | ICR / lean (median / max) | identical regions |",
+           "|---|---|---|---|---|---|"]
+    for r in res["icr"]:
+        out.append(f"| {r['example']} | {r['grasps']} | {r['icr_ms']:.3f} | {r['lean_ms']:.3f} | "
+                   f"{r['ratio_median']:.2f} / {r['ratio_max']:.2f} | {'yes' if r['identical_regions'] else 'NO'} |")
+    s = res["search"]
+    out += [""]
+    if "error" in s:
+        out.append(f"FC search: {s['error']}")
+    else:
+        out += [f"FC search (default options) against commit `{s['baseline']}` (the code before these changes), run in"
+                " the same benchmark from a temporary git worktree, alternating; sums over seeds of the best time per"
+                " seed:", "",
+                "| example | seeds | iterations | mode | before ms | now ms | speed-up | same grasps and iterations |",
+                "|---|---|---|---|---|---|---|---|"]
+        for mode in ("cold", "warm"):
+            for r in s[mode]:
+                out.append(f"| {r['example']} | {r['seeds']} | {r['iterations_total']} | {mode} | {r['old_ms_total']:.1f}"
+                           f" | {r['new_ms_total']:.1f} | {r['speedup']:.2f}x |"
+                           f" {'yes' if r['same_grasps_and_iterations'] else 'NO'} |")
+        out += ["", "`cold`: a new object per call (what one `icr-opt solve` does); `warm`: one object per example"
+                " (per-link wrenches cached)."]
+    out += ["", "Cone rule against the primitive rule (hull, same grasps); the conic backend's cone rule on the same"
+            " grasps:", "",
+            "| example | grasps | cone / primitive, hull (median / max) | extra points (cone) |"
+            " conic cone / hull cone (median / max) | identical regions hull vs conic |", "|---|---|---|---|---|---|"]
+    for r in res["cone"]:
+        conic = (f"{r['conic_over_hull_cone_median']:.1f} / {r['conic_over_hull_cone_max']:.1f} | "
+                 f"{'yes' if r['identical_regions'] else 'NO'}") if "identical_regions" in r else "- | -"
+        out.append(f"| {r['example']} | {r['grasps']} | {r['cone_over_primitive_median']:.2f} / "
+                   f"{r['cone_over_primitive_max']:.2f} | {r['extra_points_cone']} | {conic} |")
+    t = res["targets"]
+    out += ["", f"Targets: ICR / lean ≤ {t['icr_over_lean_max']}, search speed-up ≥ {t['search_speedup_min']}x,"
+            f" cone / primitive ≤ {t['cone_over_primitive_max']}, conic cone / hull cone ≤"
+            f" {t['conic_over_hull_cone_max']}."]
+    return "\n".join(out) + "\n"
+
+
+def main() -> None:
+    import argparse
+
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--quick", action="store_true", help="fewer seeds and repeats (a smoke run)")
+    ap.add_argument("--json", action="store_true", help="print the raw results as JSON")
+    ap.add_argument("--baseline", default=None, help=f"revision for the FC search comparison (default {BASELINE_REV})")
+    a = ap.parse_args()
+    res = run(a.quick, a.baseline)
+    print(json.dumps(res, indent=2) if a.json else markdown(res))
+
+
+if __name__ == "__main__":
+    main()
