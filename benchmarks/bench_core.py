@@ -70,7 +70,9 @@ def lean_icrs(obj, pairs, fraction: float) -> list:
         ok[j] = True
         for p in (2 * c, 2 * c + 1):
             if vertex[p]:
-                ok &= np.any(np.all(prims[link] @ A[incident[p]].T >= threshold, axis=2), axis=1)
+                Z = A[incident[p]]
+                flat = prims[link].reshape(-1, W.shape[1])  # (2m, d): one 2-D product
+                ok &= np.any(np.all((flat @ Z.T >= threshold).reshape(-1, 2, Z.shape[0]), axis=2), axis=1)
         regions.append(cyclic_run(ok, j)[0])
     return regions
 

@@ -20,6 +20,7 @@ sys.path.insert(0, str(HERE))
 
 import bench_batch  # noqa: E402
 import bench_conic  # noqa: E402
+import bench_core  # noqa: E402
 import bench_icr  # noqa: E402
 import bench_kinematics  # noqa: E402
 import bench_three_d  # noqa: E402
@@ -27,8 +28,8 @@ from _common import machine  # noqa: E402
 
 from icr_opt.io import dumps, write_atomic  # noqa: E402
 
-BENCHMARKS = {"icr": bench_icr, "conic": bench_conic, "kinematics": bench_kinematics, "three_d": bench_three_d,
-              "batch": bench_batch}
+BENCHMARKS = {"icr": bench_icr, "core": bench_core, "conic": bench_conic, "kinematics": bench_kinematics,
+              "three_d": bench_three_d, "batch": bench_batch}
 
 
 def main(argv=None) -> int:

@@ -252,7 +252,9 @@ def cone_zone_hits(prims: np.ndarray, zones: Sequence[np.ndarray], threshold: fl
             continue
         step = max(1, int(max_elements) // (2 * r))
         for s in range(0, m, step):
-            V = prims[s:s + step] @ A.T                       # (n, 2, r): rows at w_l (λ = 1) and w_r (λ = 0)
+            chunk = prims[s:s + step]
+            # (n, 2, r): rows at w_l (λ = 1) and w_r (λ = 0); one 2-D product instead of n small ones
+            V = (chunk.reshape(-1, chunk.shape[-1]) @ A.T).reshape(chunk.shape[0], chunk.shape[1], r)
             V -= t
             neg = V < 0
             # a row negative at both edges is negative on the whole segment: those points miss the zone

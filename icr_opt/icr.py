@@ -322,14 +322,15 @@ def qualifying_points(prims: np.ndarray, zones: list, q: float, scale: float, ru
     if not zones:
         return np.ones(m, dtype=bool)
     threshold = q - zone_test_slack(scale, rule, "hull", tol)
+    flat = prims.reshape(-1, prims.shape[-1])  # (2m, d): one 2-D product instead of m small ones
     if rule == "primitive":
         ok = np.ones(m, dtype=bool)
         for A in zones:
-            ok &= np.any(np.all(prims @ A.T >= threshold, axis=2), axis=1)
+            ok &= np.any(np.all((flat @ A.T >= threshold).reshape(m, -1, A.shape[0]), axis=2), axis=1)
         return ok
     if rule == "paper":
         A = np.concatenate(zones, axis=0)
-        return np.any(np.all(prims @ A.T >= threshold, axis=2), axis=1)
+        return np.any(np.all((flat @ A.T >= threshold).reshape(m, -1, A.shape[0]), axis=2), axis=1)
     if rule == "cone":
         return np.all(get_backend(backend).cone_zone_hits(G, mu, zones, q, scale, tol, primitives=prims), axis=1)
     raise InputError(f"unknown rule {rule!r} (choose one of {', '.join(RULES)})", field="rule")

@@ -439,6 +439,9 @@ def contact_set(obj: ArticulatedObject, contacts, basis=DEFAULT_BASIS,
     basis = resolve_basis(obj, basis)
     if pairs.shape[0] == 0:
         return ContactSet.from_arrays(np.zeros((0, obj.dim, 2)), friction_of(obj, mu))
-    # slices of the cached per-link maps: the same numbers the regions test
-    G = np.stack([link_wrench_maps(obj, int(link), basis)[j] for link, j in pairs.tolist()])
-    return ContactSet(G, np.full(G.shape[0], float(friction_of(obj, mu))))
+    # slices of the cached per-link arrays: the same numbers the regions test
+    mu = float(friction_of(obj, mu))
+    rows = pairs.tolist()
+    G = np.stack([link_wrench_maps(obj, link, basis)[j] for link, j in rows])
+    P = np.stack([link_primitive_wrenches(obj, link, basis, mu)[j] for link, j in rows])
+    return ContactSet.with_primitives(G, np.full(G.shape[0], mu), P)

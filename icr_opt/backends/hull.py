@@ -118,7 +118,8 @@ def compute_facets(points: np.ndarray, tol: Tolerances = DEFAULT) -> Facets:
     norm = np.sqrt(np.einsum("ij,ij->i", a, a))
     hk = hx[keep]
     # Qhull's normals are unit in the margin coordinates, so hk / sx is each facet's margin
-    return Facets(a / norm[:, None], hk / norm, incidence[keep], np.sort(hull.vertices).astype(int), hk / sx, rank)
+    vertices = np.flatnonzero(np.bincount(hull.simplices.ravel(), minlength=N))  # = np.sort(hull.vertices)
+    return Facets(a / norm[:, None], hk / norm, incidence[keep], vertices, hk / sx, rank)
 
 
 def facets(cs: ContactSet, tol: Tolerances = DEFAULT) -> Facets:
