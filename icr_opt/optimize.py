@@ -41,11 +41,11 @@ from typing import Callable, Sequence
 
 import numpy as np
 
+from . import icr as _icr
+from . import search as _search
 from .backends import get_backend
 from .errors import IcrError, InputError
 from .grasp import Grasp
-from . import icr as _icr
-from . import search as _search
 from .icr import IcrResult
 from .model import ArticulatedObject, positive_number
 from .search import SearchResult, _improve_once

@@ -18,7 +18,7 @@ from icr_opt.backends.base import Backend, facet_margins
 from icr_opt.icr import RULES, WHOLE_LINK_BELOW, compute_icrs, cyclic_run, qualifying_points, search_zones
 from icr_opt.model import link_from_ellipse, serial_object
 from icr_opt.search import find_fc_grasp
-from icr_opt.tolerance import DEFAULT, Tolerances, numerical_rank, numerical_span, wrench_scale
+from icr_opt.tolerance import DEFAULT, numerical_rank, numerical_span, wrench_scale
 from icr_opt.wrench import ContactSet, contact_set, link_primitive_wrenches, link_wrench_maps
 
 REPO = Path(__file__).resolve().parents[1]
