@@ -776,4 +776,7 @@ def icr_result_from_dict(data, obj: ArticulatedObject, source: str | None = None
                          "quality_threshold")
     mq = data.get("min_quality")
     mq = number("min_quality", None, 0.0, True) if mq is not None else None
+    if mq is not None and not abs(threshold - mq) <= RESULT_RTOL * q0:
+        raise InputError(f"quality_threshold {threshold:.9g} is not the min_quality {mq:.9g} the result was asked for",
+                         source, "quality_threshold")
     return IcrResult(g, tuple(regions), quality, threshold, fraction, rule, made_by, basis, mu, min_quality=mq)

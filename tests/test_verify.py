@@ -202,3 +202,18 @@ def test_recomputed_q0_uses_the_stored_friction_and_basis(good):
     assert res.quality == pytest.approx(analyze_grasp(obj, g, mu=0.9).quality, rel=1e-12)
     assert np.isfinite(verify_icrs(obj, res, samples=5).worst_quality)
     assert dumps(res.to_dict(obj))  # serializes again
+
+
+def test_min_quality_result_verifies_and_its_threshold_cannot_be_edited(good, capsys):
+    """A result asked with --min-quality stores q = min_quality; lowering the threshold is refused."""
+    tmp, _, data = good
+    out = tmp / "minq.json"
+    q = 0.4 * data["quality"]
+    assert main(["solve", "paper_ex1", "--quiet", "--seed", "1", "--min-quality", repr(q), "--out", str(out)]) == 0
+    rc, text, _ = run(capsys, ["verify", "paper_ex1", out, "--samples", "20"])
+    assert_consistent(rc, text)
+    d = json.loads(out.read_text())
+    assert d["quality_threshold"] == pytest.approx(q, rel=1e-12)
+    p = edited(tmp, d, "minq_lowered", lambda e: e.update(quality_threshold=0.5 * q, fraction=0.5 * q / e["quality"]))
+    rc, text, err = run(capsys, ["verify", "paper_ex1", p, "--samples", "5"])
+    assert rc == 2 and "quality_threshold" in err and len(err.strip().splitlines()) == 1
