@@ -199,6 +199,10 @@ def _certify(args) -> int:
         args.usage_error("give a GRASP file or --batch GRASPS.jsonl (exactly one)")
     if args.batch is not None:
         return certify_batch(args)
+    for flag, given in (("--out", args.out), ("--certificates", args.certificates)):
+        if given:  # meaningful only with --batch; never ignored silently
+            raise InputError("only has a meaning with --batch GRASPS.jsonl (for one grasp, print the result with "
+                             "--json and redirect stdout)", field=flag)
     if args.backend == "both":
         return certify_both(args)
     obj = load_object(args.object)

@@ -14,7 +14,7 @@ import sys
 
 from .errors import InputError
 
-__all__ = ["add_batch_parser", "add_certify_batch_arguments", "certify_batch", "certify_both", "run_batch_command"]
+__all__ = ["BATCH_EXIT_CODES", "add_batch_parser", "add_certify_batch_arguments", "certify_batch", "certify_both", "run_batch_command"]
 
 
 def add_certify_batch_arguments(p: argparse.ArgumentParser) -> None:
@@ -26,6 +26,14 @@ def add_certify_batch_arguments(p: argparse.ArgumentParser) -> None:
                         "a rerun skips the ids already there")
     p.add_argument("--certificates", action="store_true", help="with --batch: add each grasp's certificate")
     p.add_argument("--quiet", action="store_true", help="with --batch: no progress bar on stderr")
+
+
+#: The exit statuses of ``icr-opt batch`` (its ``--help`` epilog).
+BATCH_EXIT_CODES = """exit status:
+  0    every job of the file has a result without error (with --backend both: the backends agree)
+  1    some job failed (an "error" line, now or in an earlier run) or the backends disagree
+  2    bad input: the job file, --out or --scheduler is unusable; nothing runs (one line on stderr)
+  130  interrupted (Ctrl-C): the lines written so far stay valid; rerun the same command to resume"""
 
 
 def _positive_int(text: str) -> int:
@@ -42,7 +50,8 @@ def add_batch_parser(sub, add_common, add_reach) -> None:
     """Register ``icr-opt batch``; ``add_common`` and ``add_reach`` add the options shared with ``certify``."""
     p = sub.add_parser("batch", help="run a file of certify and solve jobs (JSON lines), resumably",
                        description="Run the jobs of JOBS.jsonl and append one result line per job id to --out. "
-                                   "A rerun with the same --out skips the ids already done. See docs/batch.md.")
+                                   "A rerun with the same --out skips the ids already done. See docs/batch.md.",
+                       epilog=BATCH_EXIT_CODES, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("jobs", metavar="JOBS.jsonl", help="one job per line: {\"id\", \"object\", \"grasp\" | \"solve\"}")
     p.add_argument("--out", metavar="RESULTS.jsonl", required=True,
                    help="results: .jsonl, or .parquet (needs pyarrow); appended, never rewritten")
@@ -88,8 +97,9 @@ def _run(args, source: str, jobs, workers: int = 1, scheduler: str | None = None
     if os.path.realpath(source) == os.path.realpath(args.out):
         raise InputError("is both the input and --out; give another results file", args.out, "--out")
     log = ResultLog(args.out)
-    if log.dropped_bytes:
-        _say(args, f"note: dropped a torn last line ({log.dropped_bytes} bytes) of {args.out}; that job runs again")
+    if log.dropped_bytes:  # a warning: printed with --quiet too (--quiet silences the bar and the summary)
+        print(f"note: dropped a torn last line ({log.dropped_bytes} bytes) of {args.out}; that job runs again",
+              file=sys.stderr, flush=True)
     bar = [None]
 
     def started(summary):

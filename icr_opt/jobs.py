@@ -279,17 +279,20 @@ def _options(job: Job, defaults: JobDefaults) -> _Options:
         raise InputError("basis must be 'auto', 'absolute' or 'relative'", field="basis")
     mu = d.get("mu", defaults.mu)
     if mu is not None:
-        mu = _positive(mu, "mu")
+        mu = _nonnegative(mu, "mu")
     allow = d.get("allow_unreachable", defaults.allow_unreachable)
     if not isinstance(allow, bool):
         raise InputError("allow_unreachable must be true or false", field="allow_unreachable")
     return _Options(backend, basis, mu, defaults.certificates, allow, defaults.cone_edges)
 
 
-def _positive(value: Any, name: str) -> float:
-    from .model import positive_number
-
-    return positive_number(value, name)
+def _nonnegative(value: Any, name: str) -> float:
+    """A finite number ≥ 0 (0: frictionless contacts, as ``--mu 0``)."""
+    if (isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value)
+            or value < 0):
+        raise InputError(f"{name} must be a finite number ≥ 0 (0: frictionless), got {json.dumps(value)[:40]}",
+                         field=name)
+    return float(value)
 
 
 def _grasp(data: Any, job: Job, obj, opts: _Options):
@@ -400,28 +403,38 @@ def _solve_optimized(job: Job, s: dict, obj, opts: _Options) -> dict:
     return out
 
 
-def run_chunk(jobs: list, defaults: JobDefaults = JobDefaults(), cache: ObjectCache | None = None) -> list:
+def run_chunk(jobs: list, defaults: JobDefaults = JobDefaults(), cache: ObjectCache | None = None,
+              emit: Callable[[dict], None] | None = None) -> list:
     """Run ``jobs`` and return one result dict per job (``"error"`` for a failed job), in job order.
 
     Certify jobs on the same object with the same options go through one
     :func:`~icr_opt.batch.certify_many` call.  Objects come from ``cache``
     (by default this process's own, so a worker loads each object once).
+    ``emit``, when given, is called with each result as soon as it is final
+    (in completion order), so that a caller can record it before the rest
+    of the chunk has run.
     """
     cache = _worker_cache() if cache is None else cache
     results: list = [None] * len(jobs)
     groups: dict = {}
+
+    def done(i: int, result: dict) -> None:
+        results[i] = result
+        if emit is not None:
+            emit(result)
+
     for i, job in enumerate(jobs):
         try:
             opts = _options(job, defaults)
             obj = cache.get(job.object_path)
             if "solve" in job.data:
                 body = _solve(job, obj, opts)
-                results[i] = {"id": job.id, "kind": "solve", "object": job.data.get("object"), **body}
+                done(i, {"id": job.id, "kind": "solve", "object": job.data.get("object"), **body})
                 continue
             g = _grasp(job.data["grasp"], job, obj, opts)
             groups.setdefault((job.object_path, opts), []).append((i, g, obj))
         except Exception as exc:  # noqa: BLE001 - every failure of a job is that job's result
-            results[i] = _error(job, exc)
+            done(i, _error(job, exc))
     for (_, opts), members in groups.items():
         obj = members[0][2]
         try:
@@ -436,10 +449,10 @@ def run_chunk(jobs: list, defaults: JobDefaults = JobDefaults(), cache: ObjectCa
         for (i, g, _), row in zip(members, rows):
             job = jobs[i]
             if isinstance(row, BaseException):
-                results[i] = _error(job, row)
+                done(i, _error(job, row))
             else:
-                results[i] = {"id": job.id, "kind": "certify", "object": job.data.get("object"), **row,
-                              "grasp": {"contacts": [{"link": a, "index": b} for a, b in g.pairs()]}}
+                done(i, {"id": job.id, "kind": "certify", "object": job.data.get("object"), **row,
+                         "grasp": {"contacts": [{"link": a, "index": b} for a, b in g.pairs()]}})
     return results
 
 
@@ -748,8 +761,8 @@ def run_batch(jobs: list, log: ResultLog, defaults: JobDefaults = JobDefaults(),
         if started:
             started(summary)
         cache = ObjectCache()
-        for c in chunks:
-            record(run_chunk(c, defaults, cache))
+        for c in chunks:  # each result is written (and counted) as soon as its job is done
+            run_chunk(c, defaults, cache, emit=lambda r: record([r]))
     summary.seconds = time.perf_counter() - t0
     for j in jobs:
         if log.done.get(j.key):
