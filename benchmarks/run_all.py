@@ -1,6 +1,12 @@
 """Run every benchmark and write a report: ``benchmarks/report.md`` and ``benchmarks/report.json``.
 
-Run: ``python benchmarks/run_all.py [--quick] [--out-dir benchmarks]``.
+Run: ``python benchmarks/run_all.py [--quick] [--out-dir DIR]``.
+
+The full run writes ``benchmarks/report.md`` / ``report.json`` (the committed
+report) unless ``--out-dir`` says otherwise.  A ``--quick`` smoke run never
+touches the committed report: it writes to ``--out-dir`` (default: a
+``icr_opt_bench_quick`` folder in the system's temporary directory) and
+refuses ``--out-dir benchmarks``.  A missing ``--out-dir`` is created.
 
 Each benchmark measures the things it compares in this one run, on this
 machine, so the ratios are meaningful even on a shared, noisy host; absolute
@@ -11,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import tempfile
 import time
 from datetime import datetime, timezone
 from pathlib import Path
@@ -23,21 +30,35 @@ import bench_conic  # noqa: E402
 import bench_core  # noqa: E402
 import bench_icr  # noqa: E402
 import bench_kinematics  # noqa: E402
+import bench_regions  # noqa: E402
 import bench_three_d  # noqa: E402
 from _common import machine  # noqa: E402
 
 from icr_opt.io import dumps, write_atomic  # noqa: E402
 
 BENCHMARKS = {"icr": bench_icr, "core": bench_core, "conic": bench_conic, "kinematics": bench_kinematics,
+              "regions": bench_regions,
               "three_d": bench_three_d, "batch": bench_batch}
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="fewer seeds and grasps (a smoke run)")
-    ap.add_argument("--out-dir", default=str(HERE), help="where report.md and report.json go")
+    ap.add_argument("--out-dir", default=None,
+                    help="where report.md and report.json go (default: benchmarks/; with --quick a temporary folder)")
     args = ap.parse_args(argv)
-    out = Path(args.out_dir)
+    if args.out_dir is None:
+        out = Path(tempfile.gettempdir()) / "icr_opt_bench_quick" if args.quick else HERE
+    else:
+        out = Path(args.out_dir)
+    if args.quick and out.resolve() == HERE.resolve():
+        ap.error("--quick never overwrites the committed report in benchmarks/; give another --out-dir")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        ap.error(f"--out-dir {out}: cannot create it ({exc.strerror})")
+    if not out.is_dir():
+        ap.error(f"--out-dir {out} is not a directory")
     results, sections = {}, []
     for name, mod in BENCHMARKS.items():
         print(f"running {name} ...", file=sys.stderr, flush=True)

@@ -31,6 +31,10 @@ from .model import (
 from .tolerance import DEFAULT as DEFAULT_TOLERANCES
 from .tolerance import Tolerances
 from .wrench import WrenchBasis
+from .search import SearchResult, find_fc_grasp
+from .icr import IcrResult, Region, VerifyResult, compute_icrs, verify_icrs
+from .optimize import Solution, solve
+from .plotting import draw_grasp, draw_object, draw_regions, figure_solution, save_figure
 
 __version__ = "0.1.0"
 
@@ -60,4 +64,18 @@ __all__ = [
     "serial_object",
     "tree_object",
     "LoopJoint",
+    "SearchResult",
+    "find_fc_grasp",
+    "IcrResult",
+    "Region",
+    "VerifyResult",
+    "compute_icrs",
+    "verify_icrs",
+    "Solution",
+    "solve",
+    "draw_grasp",
+    "draw_object",
+    "draw_regions",
+    "figure_solution",
+    "save_figure",
 ]

@@ -62,6 +62,10 @@ class GraspAnalysis:
     basis: WrenchBasis = field(default=PAPER_BASIS)
     backend: str = "hull"
 
+    def __repr__(self) -> str:
+        return (f"GraspAnalysis({self.grasp!r}, force_closure={self.force_closure}, Q={self.quality:.6g},"
+                f" backend={self.backend!r})")
+
     def to_dict(self, obj: ArticulatedObject | None = None) -> dict:
         """JSON form: at least ``force_closure`` and ``quality``."""
         out = {
@@ -115,6 +119,12 @@ def analyze_grasp(obj: ArticulatedObject, grasp, backend: str = "hull", basis: W
     tol : tolerance policy
     cone_edges : edges of the friction pyramid of a 3D object's ``hull`` backend
         (3D objects only, see :func:`icr_opt.three_d.analysis.analyze_grasp_3d`)
+
+    Returns
+    -------
+    GraspAnalysis
+        FC verdict with its certificate, Q with the attaining hyperplane, and
+        the contacts on the nearest facet.
     """
     if getattr(obj, "space_dim", 2) == 3:
         from .three_d.analysis import analyze_grasp_3d, basis_3d

@@ -46,15 +46,22 @@ def _is_int(v) -> bool:
 class Grasp:
     """An ordered list of contacts.
 
-    ``Grasp([(0, 17), (1, 3)])`` builds a grasp from ``(link, index)`` pairs;
-    :class:`Contact` objects are accepted too.  ``source`` names the file the
-    grasp came from, for error messages.
+    ``Grasp([(0, 17), (1, 3)])`` builds a grasp from ``(link, index)`` pairs.
+    The JSON forms of a grasp file work too: ``Grasp({"contacts": [...]})`` or
+    a list of ``{"link": 0, "index": 17}`` / ``{"link": 1, "point": [x, y]}``
+    dicts (points are snapped by :meth:`resolve`), and :class:`Contact`
+    objects.  ``source`` names the file the grasp came from, for error
+    messages.
     """
 
     __slots__ = ("contacts", "source")
 
     def __init__(self, contacts: Iterable, source: str | None = None):
         items = []
+        if isinstance(contacts, dict):
+            if "contacts" not in contacts:
+                raise InputError("a grasp dict needs a 'contacts' list", source, "contacts")
+            contacts = contacts["contacts"]
         try:
             contacts = list(contacts)
         except TypeError:
@@ -62,6 +69,14 @@ class Grasp:
         for c in contacts:
             if isinstance(c, Contact):
                 items.append(c)
+                continue
+            if isinstance(c, dict):
+                unknown = sorted(set(c) - {"link", "index", "point"})
+                if unknown or "link" not in c or ("index" in c) == ("point" in c):
+                    raise InputError(f"a contact dict has 'link' and exactly one of 'index' and 'point', got {c!r}",
+                                     source, "contacts")
+                point = c.get("point")
+                items.append(Contact(c["link"], c.get("index"), None if point is None else tuple(point)))
                 continue
             try:
                 link, index = c

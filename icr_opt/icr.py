@@ -640,6 +640,12 @@ def verify_icrs(obj: ArticulatedObject, result: IcrResult, samples: int = 200, s
     (:func:`zone_test_slack`, but at most ``tol.zone_rtol · q``) plus the
     accuracy of ``backend``'s Q (refused, :class:`~icr_opt.errors.IcrError`,
     when that is not small against ``q``).
+
+    Returns
+    -------
+    VerifyResult
+        Grasps tested, the worst Q seen and the failures (0 when the guarantee
+        held on every tested grasp).
     """
     if getattr(obj, "space_dim", 2) == 3:  # 3D: boundary-vertex combinations, see docs/three_d.md
         from .three_d.icr import verify_icrs_3d

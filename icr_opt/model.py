@@ -133,6 +133,10 @@ class Link:
     points: np.ndarray
     normals: np.ndarray
 
+    def __repr__(self) -> str:
+        lo, hi = self.points.min(axis=0), self.points.max(axis=0)
+        return (f"Link({self.size} samples, x {lo[0]:.4g}..{hi[0]:.4g}, y {lo[1]:.4g}..{hi[1]:.4g})")
+
     @property
     def size(self) -> int:
         """Number of boundary samples ``m``."""
@@ -429,6 +433,11 @@ class ArticulatedObject:
                                  field="default_contacts")
             object.__setattr__(self, "default_contacts", tuple(int(c) for c in dc))
         object.__setattr__(self, "_cache", {})  # derived data (loop null spaces), filled on first use
+
+    def __repr__(self) -> str:
+        sizes = ", ".join(str(L.size) for L in self.links)
+        return (f"ArticulatedObject({self.name!r}, {self.n_links} links with [{sizes}] samples,"
+                f" friction {self.friction:g})")
 
     @property
     def n_links(self) -> int:

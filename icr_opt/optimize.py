@@ -9,7 +9,10 @@ With ``optimize="regions"`` the first FC grasp is only a start.  For
 of contacts per link and keeps the one whose regions are largest, compared
 by
 
-1. the arc length of the smallest region (larger is better), then
+1. the arc length of the smallest region (larger is better), counted in
+   whole steps of six sample spacings (the object's median distance between
+   consecutive samples), so that grasps whose smallest regions differ by
+   less than that tie, then
 2. the total arc length of all regions,
 
 every grasp's regions computed with the same ``rule`` and the same
@@ -52,7 +55,7 @@ from .search import SearchResult, _improve_once
 from .tolerance import DEFAULT, Tolerances
 from .wrench import PAPER_BASIS, WrenchBasis, as_basis, friction_of, link_primitive_wrenches
 
-__all__ = ["OPTIMIZE_MODES", "Solution", "solve", "region_score"]
+__all__ = ["OPTIMIZE_MODES", "Solution", "solve", "region_score", "sample_spacing"]
 
 OPTIMIZE_MODES = ("regions",)
 
@@ -62,9 +65,20 @@ _STALE_PER_CONTACT = 10
 #: Share of the budget spent on fresh Algorithm 1 starts before hill climbing.
 _SCREEN = 0.1
 
+#: The smallest region is compared in steps of this many sample spacings (closer ones tie; the total decides).
+_QUANTUM_SAMPLES = 6
 
-def region_score(result: IcrResult) -> tuple:
+
+def region_score(result: IcrResult, quantum: float = 0.0) -> tuple:
     """What ``optimize="regions"`` maximizes: ``(smallest region arc length, total arc length)``.
+
+    Parameters
+    ----------
+    quantum : float
+        When > 0, the smallest arc length is counted in whole ``quantum``
+        steps (the optimizer uses the object's median sample spacing), so two
+        grasps whose smallest regions differ by less than one sample count as
+        tied and the total decides.
 
     Returns
     -------
@@ -72,7 +86,18 @@ def region_score(result: IcrResult) -> tuple:
         Compared lexicographically.
     """
     arcs = result.arc_lengths
-    return (min(arcs), float(sum(arcs))) if arcs else (0.0, 0.0)
+    if not arcs:
+        return (0.0, 0.0)
+    smallest = min(arcs)
+    if quantum > 0:
+        smallest = float(np.floor(smallest / quantum + 1e-9))
+    return (smallest, float(sum(arcs)))
+
+
+def sample_spacing(obj: ArticulatedObject) -> float:
+    """Median distance between consecutive boundary samples over all links."""
+    steps = np.concatenate([np.linalg.norm(np.roll(L.points, -1, axis=0) - L.points, axis=1) for L in obj.links])
+    return float(np.median(steps))
 
 
 @dataclass(frozen=True, eq=False)
@@ -236,6 +261,11 @@ def _explore(obj, first, seed, max_iter, basis, mu, tol, budget, max_evaluations
     evals, restarts = 1, 0
     moves = {"recentre": 0, "recentre_all": 0, "slide": 0, "jump": 0, "raise_q": 0, "restart": 0}
     best = current = first
+    quantum = _QUANTUM_SAMPLES * sample_spacing(obj)
+
+    def region_score(res):  # smallest region in whole sample spacings, then the total
+        return _score(res, quantum)
+
     best_score = cur_score = region_score(first)
     stale = 0
     next_seed = int(seed) + 1
@@ -345,6 +375,9 @@ def _explore(obj, first, seed, max_iter, basis, mu, tol, budget, max_evaluations
         else:
             stale += 1
     return best, evals, restarts, moves
+
+
+_score = region_score
 
 
 def _key(g: Grasp) -> tuple:

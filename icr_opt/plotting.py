@@ -131,12 +131,29 @@ def region_path(obj: ArticulatedObject, region) -> np.ndarray:
     return pts[order]
 
 
-def draw_regions(ax, obj: ArticulatedObject, result, lw: float = 5.0):
-    """Each region as a thick coloured arc along its contour, with a legend entry."""
+def draw_regions(ax, obj: ArticulatedObject, result, lw: float = 5.0, ticks: bool = True):
+    """Each region as a thick coloured arc along its contour, with a legend entry.
+
+    With ``ticks`` each region's two end samples also get a short tick across
+    the contour (along the normal, on both sides), so that a region of a few
+    samples stays visible beside the contact's dot and cone.
+
+    Returns
+    -------
+    matplotlib Axes
+        ``ax``.
+    """
+    tick = 0.025 * _extent(obj)
     for c, region in enumerate(result.regions):
         color = _COLORS[c % len(_COLORS)]
         path = region_path(obj, region)
         label = f"ICR {c} (link {region.link}): {region.size} pts"
+        if ticks and 0 < region.size < region.link_size:
+            L = obj.links[region.link]
+            for j in region.ends:
+                p, n = L.points[j], L.normals[j]
+                seg = np.array([p - tick * n, p + tick * n])
+                ax.plot(seg[:, 0], seg[:, 1], "-", color=color, lw=1.5, zorder=4)
         if path.shape[0] == 1:
             ax.plot(path[:, 0], path[:, 1], "s", color=color, ms=lw + 2, zorder=4, label=label)
         elif path.shape[0]:
@@ -164,7 +181,7 @@ def figure_solution(obj: ArticulatedObject, initial_grasp: Grasp | None, result,
         draw_object(ax, obj)
         draw_grasp(ax, obj, initial_grasp, result.mu, color="0.25")
         ax.set_title("(a) initial grasp")
-        ax.legend(loc="best", fontsize=7)
+        ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=7)  # beside the object, never on it
     ax = axes[-1]
     draw_object(ax, obj)
     draw_regions(ax, obj, result)

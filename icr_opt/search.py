@@ -104,7 +104,12 @@ class SearchResult:
     contacts_per_link: tuple = ()
     path: tuple = ()
 
+    def __repr__(self) -> str:
+        return (f"SearchResult({self.grasp!r}, Q={self.quality:.4g}, {self.iterations} iterations,"
+                f" {self.restarts} restarts, {1e3 * self.seconds:.1f} ms)")
+
     def to_dict(self) -> dict:
+        """JSON form (the initial grasp, iterations, timings; the FC grasp is the result's ``grasp``)."""
         return {
             "initial_grasp": self.initial_grasp.to_dict(),
             "quality_at_fc": self.quality_at_fc,

@@ -184,6 +184,42 @@ for name, run in runs.items():
 # α drops. The figures above use `primitive`.
 
 # %% [markdown]
+# ## Optimized regions (`solve --optimize regions`)
+#
+# Everything above is the paper's algorithm: the regions of the *first* FC
+# grasp the search reaches, which is barely force closure, so its regions are
+# small. `icr_opt.solve(..., optimize="regions", budget=2.0)` (the command
+# line's `solve --optimize regions`) starts from that same grasp (same seed,
+# same contacts per link) and spends 2 s exploring other FC grasps — fresh
+# Algorithm 1 starts, the Q-raising move of `--improve`, sliding or
+# re-centring single contacts — keeping the one whose smallest region is
+# longest (ties: largest total), with the *same* threshold q = 0.5·Q_0 of the
+# first grasp, so both carry the same guarantee. One panel per example: the
+# optimized grasp and its regions; the title gives Q_0 and the region sizes of
+# the first grasp against the optimized one (measured in this run; the budget
+# is wall time, so the numbers vary a little from run to run).
+
+# %%
+fig, axes = plt.subplots(2, 2, figsize=(14, 7.5), layout="constrained")
+for ax, (name, run) in zip(axes.flat, runs.items()):
+    obj = objects[name]
+    sol = icr_opt.solve(obj, run["found"].contacts_per_link, seed=run["seed"], fraction=0.5,
+                        optimize="regions", budget=2.0)
+    check = verify_icrs(obj, sol.icrs, samples=200, seed=0)
+    sm = sol.summary()
+    draw_object(ax, obj)
+    draw_regions(ax, obj, sol.icrs)
+    draw_grasp(ax, obj, sol.grasp)
+    ax.set_title(f"{name}: Q_0 {sm['quality_before']:.4f} → {sm['quality_after']:.4f}, q = {sol.icrs.quality_threshold:.4f}\n"
+                 f"regions {sm['sizes_before']} → {sm['sizes_after']} samples; verify failures: {check.failures}",
+                 fontsize=9)
+    ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=7)
+    print(f"{name}: {sol.evaluations} FC grasps evaluated in {sol.seconds:.1f} s; total region samples "
+          f"{sum(sm['sizes_before'])} → {sum(sm['sizes_after'])}; smallest {min(sm['sizes_before'])} → "
+          f"{min(sm['sizes_after'])}; re-tested {check.n_grasps} grasps, failures = {check.failures}")
+plt.show()
+
+# %% [markdown]
 # ## Iterations and run times: measured here vs. reported in the paper
 #
 # The search is re-run for 20 seeds per example (contacts per link as above,

@@ -229,3 +229,57 @@ def test_examples_name_prints_that_examples_json(tmp_path):
         np.testing.assert_array_equal(la.points, lb.points)
     r = console(["examples", "no_such_thing"], tmp_path)
     assert r.returncode == 2 and "built-ins" in r.stderr
+
+
+# --- API polish -------------------------------------------------------------------------------------
+
+def test_top_level_exports_and_short_reprs(examples):
+    for name in ("find_fc_grasp", "compute_icrs", "verify_icrs", "solve", "IcrResult", "Region", "SearchResult",
+                 "VerifyResult", "Solution", "figure_solution", "draw_object", "draw_grasp", "draw_regions"):
+        assert name in icr_opt.__all__ and hasattr(icr_opt, name)
+    obj = examples["paper_ex4"]
+    found = icr_opt.find_fc_grasp(obj, seed=0)
+    res = icr_opt.compute_icrs(obj, found.grasp)
+    for thing in (obj, obj.links[0], found, res, res.regions[0], icr_opt.analyze_grasp(obj, found.grasp),
+                  icr_opt.solve(obj)):
+        text = repr(thing)
+        assert len(text) < 300 and "array(" not in text, text
+    assert (ROOT / "icr_opt" / "py.typed").is_file()
+
+
+def test_grasp_accepts_the_json_forms(examples):
+    obj = examples["paper_ex1"]
+    L = obj.links[1]
+    p = (L.points[30] + [0.01, 0.0]).tolist()
+    rows = [{"link": 0, "index": 17}, {"link": 1, "point": p}]
+    for g in (icr_opt.Grasp({"contacts": rows}), icr_opt.Grasp(rows)):
+        r = g.resolve(obj)
+        assert r.pairs() == [(0, 17), (1, 30)] and r.contacts[1].snap_distance == pytest.approx(0.01, abs=1e-12)
+    with pytest.raises(icr_opt.InputError):
+        icr_opt.Grasp([{"link": 0, "index": 1, "point": [0, 0]}])
+
+
+def _run_all_module():
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("run_all_under_test", ROOT / "benchmarks" / "run_all.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_quick_benchmark_run_never_overwrites_the_committed_report(tmp_path, monkeypatch):
+    mod = _run_all_module()
+    monkeypatch.setattr(mod, "BENCHMARKS", {})  # the folder logic only; no benchmark is run
+    report = ROOT / "benchmarks" / "report.md"
+    before = report.read_bytes() if report.exists() else None
+    with pytest.raises(SystemExit) as exc:
+        mod.main(["--quick", "--out-dir", str(ROOT / "benchmarks")])
+    assert exc.value.code == 2
+    assert (report.read_bytes() if report.exists() else None) == before
+    target = tmp_path / "new" / "folder"
+    assert mod.main(["--quick", "--out-dir", str(target)]) == 0  # a missing --out-dir is created
+    assert (target / "report.md").is_file() and (target / "report.json").is_file()
+    (tmp_path / "file").write_text("x")
+    with pytest.raises(SystemExit):
+        mod.main(["--quick", "--out-dir", str(tmp_path / "file")])
