@@ -17,6 +17,7 @@ from .analysis import GraspAnalysis, analyze_grasp
 from .batch import BatchCertification, certify_many
 from .errors import BackendNotFound, IcrError, InputError, SearchFailed, SolverError
 from .grasp import Contact, Grasp
+from .icr import IcrResult, Region, VerifyResult, compute_icrs, verify_icrs
 from .io import builtin_examples, load_grasp, load_object
 from .model import (
                     ArticulatedObject,
@@ -28,13 +29,12 @@ from .model import (
                     serial_object,
                     tree_object,
 )
+from .optimize import Solution, solve
+from .plotting import draw_grasp, draw_object, draw_regions, figure_solution, save_figure
+from .search import SearchResult, find_fc_grasp
 from .tolerance import DEFAULT as DEFAULT_TOLERANCES
 from .tolerance import Tolerances
 from .wrench import WrenchBasis
-from .search import SearchResult, find_fc_grasp
-from .icr import IcrResult, Region, VerifyResult, compute_icrs, verify_icrs
-from .optimize import Solution, solve
-from .plotting import draw_grasp, draw_object, draw_regions, figure_solution, save_figure
 
 __version__ = "0.1.0"
 
