@@ -385,16 +385,36 @@ def load_object(path_or_name: str | os.PathLike) -> ArticulatedObject:
     return object_from_dict(parse_json(text), f"<built-in {name}>", name)
 
 
+#: Fields icr_opt itself adds to a written contact (``Grasp.to_dict(obj)``); a grasp
+#: file may carry them, and a contact that has them is read by its ``index`` alone.
+_WRITTEN_CONTACT_FIELDS = frozenset({"normal", "requested_point", "snap_distance"})
+
+
 def grasp_from_dict(data: Any, source: str | None = None) -> Grasp:
-    """Build a :class:`Grasp` from parsed grasp JSON (points are resolved later)."""
+    """Build a :class:`Grasp` from parsed grasp JSON (points are resolved later).
+
+    A contact gives ``index`` or ``point``.  A contact written by icr_opt
+    (with ``normal`` and possibly ``requested_point``/``snap_distance``
+    beside its ``index`` and ``point``) is read back by its ``index``, so the
+    ``grasp`` of any result is itself a valid grasp file.
+    """
     _check_keys(data, {"contacts", "name", "description"}, {"contacts"}, source, "")
     rows = data["contacts"]
     if not isinstance(rows, list):
         raise InputError("contacts must be a list", source, "contacts")
+    if not rows:
+        raise InputError("contacts must not be empty", source, "contacts")
     contacts = []
     for i, row in enumerate(rows):
         where = f"contacts[{i}]"
-        _check_keys(row, {"link", "index", "point"}, {"link"}, source, where)
+        _check_keys(row, {"link", "index", "point"} | _WRITTEN_CONTACT_FIELDS, {"link"}, source, where)
+        if isinstance(row, dict) and "index" in row and _WRITTEN_CONTACT_FIELDS & row.keys():
+            # a contact as written by icr_opt (to_dict with the object): its index is
+            # the contact, point/normal/snap fields are derived from it and ignored
+            row = {k: row[k] for k in ("link", "index")}
+        elif isinstance(row, dict) and _WRITTEN_CONTACT_FIELDS & row.keys():
+            extra = sorted(_WRITTEN_CONTACT_FIELDS & row.keys())[0]
+            raise InputError(f"field {extra!r} is only read beside an 'index'", source, where)
         if ("index" in row) == ("point" in row):
             raise InputError("give exactly one of 'index' and 'point'", source, where)
         link = row["link"]
