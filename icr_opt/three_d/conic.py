@@ -60,28 +60,15 @@ QUALITY_REL_GAP = 1e-3
 _OK = ("Solved", "AlmostSolved")
 
 
-def _settings(tol: Tolerances):
-    import clarabel
-
-    eps = float(max(tol.solver, 1e-14))
-    st = clarabel.DefaultSettings()
-    st.verbose = False
-    st.tol_gap_abs = eps
-    st.tol_gap_rel = eps
-    st.tol_feas = eps
-    st.tol_infeas_abs = max(eps, 1e-12)
-    st.tol_infeas_rel = max(eps, 1e-12)
-    st.max_iter = 200
-    return st
-
-
 def _solve(q, A, b, cones, tol: Tolerances):
     """One Clarabel call: ``min qᵀx  s.t.  A x + s = b, s ∈ cones``; returns (x, z, solve_time)."""
     import clarabel
 
+    from ..backends.conic.solver import settings as _clarabel_settings
+
     n = A.shape[1]
     solver = clarabel.DefaultSolver(sp.csc_matrix((n, n)), np.asarray(q, dtype=float), sp.csc_matrix(A),
-                                    np.asarray(b, dtype=float), cones, _settings(tol))
+                                    np.asarray(b, dtype=float), cones, _clarabel_settings(tol))
     res = solver.solve()
     status = str(res.status)
     if status not in _OK:
