@@ -14,6 +14,7 @@ the distance from the origin to the hyperplane, so ``Q = min_k h_k``.
 
 from __future__ import annotations
 
+import sys
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Protocol, Sequence, runtime_checkable
 
@@ -199,6 +200,23 @@ def facet_margins(points: np.ndarray, F: Facets) -> np.ndarray:
     """
     T, _ = margin_coordinates(points)
     return plane_margins(F.normals, F.offsets, points, T)
+
+
+class ModuleForwarding:
+    """Mixin for backend objects: attributes they lack are read from their module.
+
+    Callers written against the module-style interface (``backend.fc_margin``,
+    ``backend.linear_rank``, ...) keep working on the registry's objects.
+    Subclasses set ``_module`` to their module's ``__name__``.
+    """
+
+    _module: str
+
+    def __getattr__(self, attr):
+        try:
+            return getattr(sys.modules[self._module], attr)
+        except AttributeError:
+            raise AttributeError(attr) from None
 
 
 @runtime_checkable

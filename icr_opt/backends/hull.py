@@ -26,7 +26,7 @@ from ..tolerance import (
     zone_slack,
 )
 from ..wrench import ContactSet, primitive_wrenches
-from .base import Facets, ForceClosureResult, QualityResult, facet_margins
+from .base import Facets, ForceClosureResult, ModuleForwarding, QualityResult, facet_margins
 
 __all__ = ["NAME", "BACKEND", "HullBackend", "compute_facets", "facet_margins", "fc_margin", "is_force_closure",
            "facets", "force_closure", "quality", "linear_rank", "cone_zone_hits"]
@@ -227,9 +227,10 @@ def _fc_verdict(cs: ContactSet, tol: Tolerances = DEFAULT, F: Facets | None = No
     return is_force_closure(points, compute_facets(points, tol) if F is None else F, tol)
 
 
-class HullBackend:
+class HullBackend(ModuleForwarding):
     """The ``hull`` backend as a :class:`~icr_opt.backends.base.Backend` object."""
 
+    _module = __name__
     name = NAME
     NAME = NAME  # the module attribute older callers read
     requirement = "scipy"
@@ -244,13 +245,6 @@ class HullBackend:
     quality = staticmethod(quality)
     cone_zone_hits = staticmethod(cone_zone_hits)
     compute_facets = staticmethod(compute_facets)
-
-    def __getattr__(self, attr):
-        # the module-level helpers (fc_margin, linear_rank, ...) for callers of the module-style interface
-        try:
-            return globals()[attr]
-        except KeyError:
-            raise AttributeError(attr) from None
 
     def __repr__(self) -> str:
         return "<backend 'hull' (Qhull)>"

@@ -78,7 +78,7 @@ from ...cone_rule import CONES, cone_zone_margins_closed_form, hit_slack
 from ...polytope import MAX_SUBSETS, enumerate_facets
 from ...tolerance import DEFAULT, SOLVER_SLACK, Tolerances, zone_slack
 from ...wrench import ContactSet
-from ..base import Facets
+from ..base import Facets, ModuleForwarding
 from .fc import NAME, force_closure
 from .margins import cone_zone_margins
 from .quality import facets, quality
@@ -126,7 +126,7 @@ def _fc_verdict(cs: ContactSet, tol: Tolerances = DEFAULT, F: Facets | None = No
     return bool(force_closure(cs, tol, F).force_closure)
 
 
-class ConicBackend:
+class ConicBackend(ModuleForwarding):
     """The ``conic`` backend as a :class:`~icr_opt.backends.base.Backend` object.
 
     ``numerical_solver`` is False: Clarabel finds the evidence, but every
@@ -134,6 +134,7 @@ class ConicBackend:
     wrenches the LPs found, Q from the incremental hull).
     """
 
+    _module = __name__
     name = NAME
     NAME = NAME  # the module attribute older callers read
     requirement = "cvxpy clarabel"
@@ -147,13 +148,6 @@ class ConicBackend:
     is_force_closure = staticmethod(_fc_verdict)
     quality = staticmethod(quality)
     cone_zone_hits = staticmethod(cone_zone_hits)
-
-    def __getattr__(self, attr):
-        # the module-level functions for callers of the module-style interface
-        try:
-            return globals()[attr]
-        except KeyError:
-            raise AttributeError(attr) from None
 
     def __repr__(self) -> str:
         return "<backend 'conic' (Clarabel)>"
