@@ -423,7 +423,7 @@ def _conic_batch(G: np.ndarray, mu: float, tol: Tolerances, certificates: bool, 
                 single.append(int(b))
                 continue
             margin[b] = t[j]
-            fc[b] = t[j] > tol.margin
+            fc[b] = force_closure_verdict(int(rank[b]), d, float(t[j]), tol)   # rank[b] == d: batched grasps are full rank
             if certificates:
                 if fc[b]:
                     certs[b] = {"kind": "multipliers", "multipliers": lam[j].tolist()}

@@ -73,9 +73,10 @@ Solver
     backend's answers are trusted to ``SOLVER_SLACK · solver`` (relative).
 
 Numerical rank
-    :func:`numerical_rank` (and :func:`numerical_span`, which also returns
-    the singular vectors) is the one rank helper: both backends count the
-    singular values above ``rank_rtol`` times the largest.
+    :func:`rank_from_singular_values` is the one rank rule (the singular
+    values above ``rank_rtol`` times the largest); :func:`numerical_rank`
+    and :func:`numerical_span` (which also returns the singular vectors)
+    apply it to a matrix, and both backends use them.
 
 Fixed thresholds
     The module-level constants below (``IMPROVE_RTOL``, ``NORMAL_UNIT_TOL``,
@@ -88,10 +89,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.linalg import lapack
 
 __all__ = ["Tolerances", "DEFAULT", "SOLVER_SLACK", "BACKEND_Q_RTOL", "REACH_RTOL", "IMPROVE_RTOL", "NORMAL_UNIT_TOL",
            "SPACING_RTOL", "DEGENERATE_LENGTH", "ELLIPSE_MIN_RATIO", "column_scales", "wrench_scale", "zone_slack",
-           "check_zone_slack", "force_closure_verdict", "numerical_rank", "numerical_span"]
+           "check_zone_slack", "force_closure_verdict", "numerical_rank", "numerical_span",
+           "rank_from_singular_values"]
 
 #: Answers computed by Clarabel are trusted to ``SOLVER_SLACK * tol.solver`` (relative to the scale).
 SOLVER_SLACK = 100.0
@@ -205,13 +208,27 @@ def column_scales(points: np.ndarray) -> np.ndarray:
     return np.where(s > 0, s, 1.0)
 
 
+def rank_from_singular_values(s: np.ndarray, rtol: float):
+    """The project's one rank rule: how many singular values exceed ``rtol`` times the largest.
+
+    ``s`` ``(..., k)`` sorted in decreasing order (LAPACK's order); 0 when the
+    largest is 0 or ``k = 0``.  An int for one vector, an int array for a stack.
+    """
+    if not isinstance(s, np.ndarray):
+        s = np.asarray(s, dtype=float)
+    if s.ndim == 1:
+        return int(np.count_nonzero(s > rtol * s[0])) if s.size and s[0] > 0 else 0
+    if s.shape[-1] == 0:
+        return np.zeros(s.shape[:-1], dtype=int)
+    return np.where(s[..., 0] > 0, np.sum(s > rtol * s[..., :1], axis=-1), 0).astype(int)
+
+
 def numerical_span(points: np.ndarray, rtol: float) -> tuple[int, np.ndarray]:
     """Numerical rank of the rows of ``points`` ``(N, d)`` and the right singular vectors ``V`` ``(d, d)``.
 
-    The rank counts the singular values above ``rtol`` times the largest (0
-    for an empty or all-zero matrix); ``V[:, :rank]`` spans the rows and
-    ``V[:, rank:]`` their orthogonal complement.  The one rank rule of the
-    project (see :func:`numerical_rank`).
+    The rank is :func:`rank_from_singular_values` (0 for an empty or
+    all-zero matrix); ``V[:, :rank]`` spans the rows and ``V[:, rank:]``
+    their orthogonal complement.
     """
     points = np.asarray(points, dtype=float)
     d = points.shape[-1]
@@ -219,7 +236,7 @@ def numerical_span(points: np.ndarray, rtol: float) -> tuple[int, np.ndarray]:
         return 0, np.eye(d)
     # the full V is (d, d) either way; U is only needed (and small) when N < d
     _, s, vt = np.linalg.svd(points, full_matrices=points.shape[0] < d)
-    return int(np.count_nonzero(s > rtol * s[0])), vt.T
+    return rank_from_singular_values(s, rtol), vt.T
 
 
 def margin_coordinates(points: np.ndarray, rtol: float = DEFAULT.rank_rtol) -> tuple[np.ndarray, int]:
@@ -242,7 +259,7 @@ def margin_coordinates(points: np.ndarray, rtol: float = DEFAULT.rank_rtol) -> t
     if points.shape[0] == 0 or not np.any(points):
         return np.diag(1.0 / D), 0
     _, s, vt = np.linalg.svd(points / D, full_matrices=False)
-    rank = int(np.count_nonzero(s > rtol * s[0]))
+    rank = rank_from_singular_values(s, rtol)
     if rank < points.shape[1]:
         return np.diag(1.0 / D), rank
     return (vt.T / s) / D[:, None], rank
@@ -260,9 +277,15 @@ def plane_margins(normals: np.ndarray, offsets: np.ndarray, points: np.ndarray, 
 
 
 def numerical_rank(points: np.ndarray, rtol: float) -> int:
-    """Numerical rank of ``points`` ``(N, d)``: singular values above ``rtol`` times the largest."""
+    """Numerical rank of ``points`` ``(N, d)`` (:func:`rank_from_singular_values`).
+
+    The singular values come from LAPACK's ``dgesdd`` directly (numpy's
+    wrapper costs as much as the SVD itself for the small matrices here).
+    """
     points = np.asarray(points, dtype=float)
-    if points.shape[0] == 0 or not np.any(points):
+    if points.shape[0] == 0 or points.shape[-1] == 0:
         return 0
-    s = np.linalg.svd(points, compute_uv=False)
-    return int(np.count_nonzero(s > rtol * s[0]))
+    _, s, _, info = lapack.dgesdd(points, compute_uv=0)
+    if info != 0:  # pragma: no cover - LAPACK did not converge: numpy's driver decides
+        s = np.linalg.svd(points, compute_uv=False)
+    return rank_from_singular_values(s, rtol)

@@ -464,16 +464,24 @@ def test_solves_are_counted():
 
 def test_solver_failure_raises(monkeypatch):
     """A Clarabel status other than Solved is a SolverError carrying that status, never a fallback."""
-    def one_iteration(tol):
+    def one_iteration(tol, updatable=False):
         st = solver.clarabel.DefaultSettings()
         st.verbose = False
         st.max_iter = 1
+        st.presolve_enable = not updatable
         return st
 
+    solver.clear_cache()  # no kept solver built with the real settings
     monkeypatch.setattr(solver, "settings", one_iteration)
     with pytest.raises(SolverError) as err:
         conic.force_closure(cross_polytope_set(3))
     assert err.value.status == "MaxIterations"
+    # the failed kept solver is dropped: the next call builds a new one (and fails the same way)
+    with pytest.raises(SolverError):
+        conic.force_closure(cross_polytope_set(3))
+    monkeypatch.undo()
+    solver.clear_cache()
+    assert conic.force_closure(cross_polytope_set(3)).force_closure
 
 
 def test_other_tolerances():

@@ -5,11 +5,10 @@ from __future__ import annotations
 import time
 
 import numpy as np
-from scipy.linalg import lapack
 
 from ...cone_rule import check_cone as _check_cone
 from ...errors import InputError
-from ...tolerance import DEFAULT, Tolerances
+from ...tolerance import DEFAULT, Tolerances, force_closure_verdict, numerical_rank, numerical_span
 from ...wrench import ContactSet, primitive_wrenches
 from ..base import Facets, ForceClosureResult
 from . import problems, solver
@@ -32,20 +31,6 @@ def _contact_arrays(cs: ContactSet) -> tuple[np.ndarray, np.ndarray]:
     return G, mu
 
 
-def _span(X: np.ndarray, tol: Tolerances) -> tuple[int, np.ndarray]:
-    """Rank of the rows of ``X`` (N, d) and the right singular vectors ``V`` (d, d).
-
-    The rank counts singular values above ``tol.rank_rtol`` times the largest;
-    ``V[:, :rank]`` spans the rows, ``V[:, rank:]`` their orthogonal complement.
-    """
-    N, d = X.shape
-    if N == 0 or not np.any(X):
-        return 0, np.eye(d)
-    _, s, vt = np.linalg.svd(X, full_matrices=True)
-    rank = int(np.count_nonzero(s > tol.rank_rtol * s[0]))
-    return rank, vt.T
-
-
 def _points(cs: ContactSet) -> np.ndarray:
     """The primitive wrenches (2k, d), checked finite (the contact set's cached ones when it has them)."""
     G = np.asarray(cs.G)
@@ -61,7 +46,7 @@ def _points(cs: ContactSet) -> np.ndarray:
 
 
 def _affinely_full(Xs: np.ndarray, tol: Tolerances) -> bool:
-    """``[Xs, 1]`` (N, d + 1) has full column rank under ``tol.rank_rtol`` (N ≥ d + 1).
+    """``[Xs, 1]`` (N, d + 1) has full column rank (:func:`~icr_opt.tolerance.numerical_rank`, N ≥ d + 1).
 
     Then ``Xs`` has rank ``d`` under the same threshold (interlacing:
     ``σ_d(Xs) ≥ σ_{d+1}([Xs, 1])`` and ``σ_1(Xs) ≤ σ_1([Xs, 1])``) and
@@ -74,11 +59,7 @@ def _affinely_full(Xs: np.ndarray, tol: Tolerances) -> bool:
     M = np.empty((N, d + 1))
     M[:, :d] = Xs
     M[:, d] = 1.0
-    # LAPACK's singular values directly (numpy's wrapper costs as much as the SVD of so small a matrix)
-    _, s, _, info = lapack.dgesdd(M, compute_uv=0)
-    if info != 0:  # pragma: no cover - LAPACK did not converge: numpy's driver decides
-        s = np.linalg.svd(M, compute_uv=False)
-    return bool(s[-1] > tol.rank_rtol * s[0])
+    return numerical_rank(M, tol.rank_rtol) == d + 1
 
 
 def _affine_separator(Xr: np.ndarray, tol: Tolerances) -> np.ndarray | None:
@@ -89,11 +70,10 @@ def _affine_separator(Xr: np.ndarray, tol: Tolerances) -> np.ndarray | None:
     ``(u, c)`` (with ``c ≠ 0``) gives ``Xr u = −c 1``.
     """
     N, r = Xr.shape
-    M = np.concatenate([Xr, np.ones((N, 1))], axis=1)
-    _, s, vt = np.linalg.svd(M, full_matrices=True)
-    if N >= r + 1 and s[-1] > tol.rank_rtol * s[0]:
+    rank, V = numerical_span(np.concatenate([Xr, np.ones((N, 1))], axis=1), tol.rank_rtol)
+    if rank == r + 1:
         return None
-    u, c = vt[-1, :r], vt[-1, r]
+    u, c = V[:r, -1], V[r, -1]
     if abs(c) < 1e-300:  # pragma: no cover - impossible when Xr has full column rank
         return None
     return u / c
@@ -116,7 +96,8 @@ def _fc_solve(G: np.ndarray, mu: np.ndarray, Xs: np.ndarray, V: np.ndarray | Non
         Gr = G if V is None else np.einsum("kdj,dr->krj", G, V)
         data = problems.fc_circular(Gr[:, :, 0].T, np.stack([(Gr[:, :, 1 + j] * mu[:, None]).T for j in range(nt)]))
     build = time.perf_counter() - t0
-    sol = solver.solve(data, tol)
+    # full rank: Xs has unit largest magnitude per coordinate, the kept solver of its shape is updated
+    sol = solver.solve(data, tol, reuse=cone == "polyhedral" and V is None)
     solver.add_timing(timings, sol, build)
     if cone == "polyhedral":
         lam = sol.values["lam"]
@@ -211,7 +192,7 @@ def force_closure(cs: ContactSet, tol: Tolerances = DEFAULT, F: Facets | None = 
         # affine hull of the primitives (the common case: one SVD)
         rank, V, Vr, Xr, sep = d, None, None, Xs, None
     else:
-        rank, V = _span(Xs, tol)
+        rank, V = numerical_span(Xs, tol.rank_rtol)
         if rank == 0:  # every primitive is 0: λ uniform, t* = 1/N; any u certifies
             return result(False, 1.0 / N, 0, direction=e0)
         # Work in the span of the primitives (r × N equalities of full row rank).
@@ -230,15 +211,13 @@ def force_closure(cs: ContactSet, tol: Tolerances = DEFAULT, F: Facets | None = 
         timings["solve"] += exc.solve_time
         u = np.linalg.lstsq(Xs, -np.ones(N), rcond=None)[0]
         return result(False, float("-inf"), rank, direction=back(u))
-    if rank == d and t_star > tol.margin:
+    if force_closure_verdict(rank, d, t_star, tol):
         return result(True, t_star, rank, multipliers=lam)
-    candidates = []
     ny = float(np.linalg.norm(y))
-    if ny > 0 and np.isfinite(ny):
-        candidates.append(-y / ny)  # w_i · y ≥ -t*  (sign: see .problems)
-    if rank < d:  # orthogonal to every primitive
-        candidates += [V[:, -1], -V[:, -1]]
-    if not candidates:  # pragma: no cover - y ≠ 0 whenever t* < 1/N
-        candidates.append(e0)
+    u_dual = -y / ny if ny > 0 and np.isfinite(ny) else None   # w_i · y ≥ -t*  (sign: see .problems)
+    if rank == d:
+        return result(False, t_star, rank, direction=back(e0 if u_dual is None else u_dual))
+    # rank-deficient: the dual's u or a vector orthogonal to every primitive, whichever checks out better
+    candidates = [V[:, -1], -V[:, -1]] + ([] if u_dual is None else [u_dual])
     dots = [float(np.max(Xs @ u)) for u in candidates]
     return result(False, t_star, rank, direction=back(candidates[int(np.argmin(dots))]))

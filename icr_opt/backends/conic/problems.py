@@ -104,14 +104,15 @@ def fc_polyhedral(W: np.ndarray) -> ConicData:
 
     The returned data share one cached ``A`` per shape whose values are
     overwritten by the next call of the same shape (Clarabel copies them when
-    a solver is built, so solve before building the next problem).
+    a solver is built or updated, so solve before building the next
+    problem); ``pattern`` is the shape's key (a kept solver can be updated).
     """
     W = np.asarray(W, dtype=float)
     r, N = W.shape
     A, body, P, q, b, cones = _fc_polyhedral_template(r, N)
     body[:, :r] = W.T
     return ConicData(P, q, A, b, cones, {"lam": (0, (N,)), "t": (N, ())}, {"eq": (0, (r,)), "sum": (r, ())},
-                     "fc_polyhedral")
+                     "fc_polyhedral", ("fc_polyhedral", r, N))
 
 
 def fc_polyhedral_cvxpy(W: np.ndarray):

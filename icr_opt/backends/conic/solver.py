@@ -14,14 +14,28 @@ A solve that does not end ``Solved`` or ``AlmostSolved`` raises
 :class:`~icr_opt.errors.SolverError` carrying Clarabel's status (never a
 silent fallback); a proven infeasibility is its subclass :class:`Infeasible`.
 
+Problems whose data carry a ``pattern`` key (a fixed sparsity pattern and
+cone list, e.g. the FC LP of one shape) can be solved with ``reuse=True``:
+one ``clarabel.DefaultSolver`` per pattern is kept and its numbers are
+replaced by Clarabel's public ``DefaultSolver.update`` (no new KKT
+structure, no symbolic factorization).  Data updates need Clarabel's
+presolve off; equilibration is off too, so that a kept solver holds no
+scaling computed from an earlier problem and every answer is a function of
+its own data only.  The callers use this only for data whose rows and
+columns already have unit largest magnitude (where Clarabel's equilibration
+is the identity), so the answer equals that of a fresh solver with the
+default settings (tested).
+
 The module counts solves per problem kind (:func:`cache_info`), which the
 tests use to bound the work of a call; it keeps no other state besides a
-cache of Clarabel settings and of sparsity patterns (:func:`clear_cache`).
+cache of Clarabel settings, of sparsity patterns and of the kept solvers
+(:func:`clear_cache`).
 """
 
 from __future__ import annotations
 
 import math
+import threading
 from dataclasses import dataclass, field
 
 import clarabel
@@ -38,6 +52,9 @@ INFEASIBLE_STATUS = ("PrimalInfeasible", "AlmostPrimalInfeasible")
 
 #: Interior-point iterations allowed per solve (Clarabel's own cap; reaching it is a SolverError).
 MAX_ITER = 200
+
+#: Kept solvers (``reuse=True``) per thread; the oldest is dropped beyond this many patterns.
+MAX_KEPT = 64
 
 
 class Infeasible(SolverError):
@@ -62,6 +79,12 @@ class ConicData:
         Rows of ``A`` whose duals ``z`` are returned under ``name``.
     kind : str
         Problem kind, for :func:`cache_info`.
+    pattern : tuple, optional
+        Key of a fixed sparsity pattern of ``P`` and ``A`` and of the cones:
+        equal keys promise equal structure, which :func:`solve` needs to
+        update a kept solver (``reuse=True``).  ``A``'s values are always
+        copied into it; ``q`` and ``b`` are compared by identity, so data
+        with a pattern never change them in place (new values, new arrays).
     """
 
     P: sp.csc_matrix
@@ -72,6 +95,7 @@ class ConicData:
     variables: dict
     rows: dict = field(default_factory=dict)
     kind: str = "problem"
+    pattern: tuple | None = None
 
 
 @dataclass
@@ -88,11 +112,16 @@ class Solution:
 _SETTINGS: dict = {}
 _SOLVES: dict = {}
 PATTERNS: dict = {}
+_KEPT = threading.local()
 
 
-def settings(tol: Tolerances) -> clarabel.DefaultSettings:
-    """Clarabel settings for ``tol.solver`` (gap and feasibility tolerances), cached per value."""
-    key = float(tol.solver)
+def settings(tol: Tolerances, updatable: bool = False) -> clarabel.DefaultSettings:
+    """Clarabel settings for ``tol.solver`` (gap and feasibility tolerances), cached per value.
+
+    ``updatable``: the same with presolve and equilibration off, for solvers
+    kept and updated (``solve(..., reuse=True)``).
+    """
+    key = (float(tol.solver), bool(updatable))
     st = _SETTINGS.get(key)
     if st is None:
         eps = float(max(tol.solver, 1e-14))
@@ -104,29 +133,69 @@ def settings(tol: Tolerances) -> clarabel.DefaultSettings:
         st.tol_infeas_abs = max(eps, 1e-12)
         st.tol_infeas_rel = max(eps, 1e-12)
         st.max_iter = MAX_ITER
+        if updatable:
+            st.presolve_enable = False
+            st.equilibrate_enable = False
         _SETTINGS[key] = st
     return st
+
+
+def _kept() -> dict:
+    kept = getattr(_KEPT, "solvers", None)
+    if kept is None:
+        kept = _KEPT.solvers = {}
+    return kept
+
+
+def _solver_for(data: ConicData, tol: Tolerances, reuse: bool):
+    """A fresh ``DefaultSolver`` for ``data``, or (``reuse``) the kept one of its pattern, updated."""
+    if not (reuse and data.pattern is not None):
+        return clarabel.DefaultSolver(data.P, data.q, data.A, data.b, data.cones, settings(tol))
+    kept = _kept()
+    key = (data.pattern, float(tol.solver))
+    entry = kept.get(key)
+    if entry is None:
+        solver = clarabel.DefaultSolver(data.P, data.q, data.A, data.b, data.cones, settings(tol, updatable=True))
+        if len(kept) >= MAX_KEPT:
+            kept.pop(next(iter(kept)))
+        kept[key] = [solver, data.q, data.b]
+        return solver
+    solver = entry[0]
+    solver.update(A=data.A.data)
+    # q and b are compared by identity (a template's constant arrays): new values come in new arrays
+    if data.q is not entry[1]:
+        solver.update(q=data.q)
+        entry[1] = data.q
+    if data.b is not entry[2]:
+        solver.update(b=data.b)
+        entry[2] = data.b
+    return solver
 
 
 def _read(vec: np.ndarray, layout: dict) -> dict:
     return {name: vec[start:start + math.prod(shape)].reshape(shape) for name, (start, shape) in layout.items()}
 
 
-def solve(data: ConicData, tol: Tolerances) -> Solution:
-    """Solve ``data`` with a fresh ``clarabel.DefaultSolver``.
+def solve(data: ConicData, tol: Tolerances, reuse: bool = False, accept: tuple = OK_STATUS) -> Solution:
+    """Solve ``data`` with a fresh ``clarabel.DefaultSolver`` (or, ``reuse``, the kept one of its pattern).
+
+    ``accept``: the statuses returned as answers (default ``Solved`` and
+    ``AlmostSolved``); any other raises.
 
     Raises
     ------
     Infeasible
         Clarabel proved primal infeasibility.
     SolverError
-        Any other status than ``Solved`` / ``AlmostSolved``; ``status`` is Clarabel's.
+        Any other status than those in ``accept``; ``status`` is Clarabel's.
     """
     _SOLVES[data.kind] = _SOLVES.get(data.kind, 0) + 1
-    solver = clarabel.DefaultSolver(data.P, data.q, data.A, data.b, data.cones, settings(tol))
+    solver = _solver_for(data, tol, reuse)
     res = solver.solve()
     status = str(res.status)
-    if status not in OK_STATUS:
+    if status not in accept:
+        if reuse:  # start the next problem of this pattern from a fresh solver
+            _kept().pop((data.pattern, float(tol.solver)), None)
         cls = Infeasible if status in INFEASIBLE_STATUS else SolverError
         err = cls(f"Clarabel did not solve the {data.kind} problem", status)
         err.solve_time = float(res.solve_time or 0.0)
@@ -138,10 +207,11 @@ def solve(data: ConicData, tol: Tolerances) -> Solution:
 
 
 def clear_cache() -> None:
-    """Forget the cached settings and sparsity patterns and reset the solve counts."""
+    """Forget the cached settings, sparsity patterns and kept solvers, and reset the solve counts."""
     _SETTINGS.clear()
     _SOLVES.clear()
     PATTERNS.clear()
+    _kept().clear()
 
 
 def cache_info() -> dict:

@@ -1,0 +1,59 @@
+"""The conic FC LP solved by a kept Clarabel solver (data updates) equals a fresh solve."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from icr_opt.backends import conic
+from icr_opt.backends.conic import problems, solver
+from icr_opt.tolerance import DEFAULT, column_scales
+from icr_opt.wrench import ContactSet
+
+
+def _sets(rng, n):
+    """Random contact sets of a few shapes (FC and not FC mixed), k contacts in R^d."""
+    shapes = [(3, 2), (3, 3), (4, 3), (5, 4), (6, 5)]
+    return [ContactSet.from_arrays(rng.normal(size=(k, d, 2)) * rng.uniform(0.1, 10.0, size=(1, d, 1)),
+                                   rng.uniform(0.2, 1.0, size=k)) for d, k in (shapes[i % len(shapes)] for i in range(n))]
+
+
+def _fresh(cs):
+    """t* and λ of the same LP from a new DefaultSolver with the default settings (presolve, equilibration on)."""
+    X = cs.points / column_scales(cs.points)
+    data = problems.fc_polyhedral(X.T)
+    res = solver.clarabel.DefaultSolver(data.P, data.q, data.A.copy(), data.b, data.cones,
+                                        solver.settings(DEFAULT)).solve()
+    x = np.asarray(res.x)
+    return x[-1], x[:-1]
+
+
+def test_kept_solver_answers_equal_fresh_solves_in_any_order():
+    rng = np.random.default_rng(3)
+    sets = _sets(rng, 60)
+    full = [cs for cs in sets if np.linalg.matrix_rank(cs.points) == cs.points.shape[1]]
+    assert len(full) >= 50
+    solver.clear_cache()
+    first = [conic.force_closure(cs) for cs in full]
+    solver.clear_cache()
+    order = rng.permutation(len(full))
+    second = {int(i): conic.force_closure(full[i]) for i in order}
+    n_fc = 0
+    for i, cs in enumerate(full):
+        a, b = first[i], second[i]
+        if not np.isfinite(a.margin):   # decided in numpy (origin outside the affine hull): no LP
+            continue
+        t, lam = _fresh(cs)
+        # the same numbers whichever problem the kept solver saw before
+        assert a.margin == b.margin
+        # and those of a fresh solver with Clarabel's default presolve and equilibration
+        assert abs(a.margin - t) <= 1e-13
+        if a.force_closure:
+            n_fc += 1
+            assert np.max(np.abs(a.multipliers - lam)) <= 1e-12
+            assert np.array_equal(a.multipliers, b.multipliers)
+        else:
+            assert np.array_equal(a.direction, b.direction)
+    assert n_fc >= 5
+    # one kept solver per shape, not one per call
+    assert solver.cache_info()["fc_polyhedral"]["solves"] == len(order) - sum(not np.isfinite(r.margin) for r in first)
+    assert len(solver._kept()) <= 5
