@@ -68,7 +68,26 @@ def _row_keys(incidence: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(packed).view(np.dtype((np.void, width))).ravel()
 
 
-def compute_facets(points: np.ndarray, tol: Tolerances = DEFAULT) -> Facets:
+def _spans_facet(X: np.ndarray, simplices: np.ndarray, normals: np.ndarray, incidence: np.ndarray,
+                 tol: Tolerances) -> np.ndarray:
+    """Which planes are facets: their incident points span ``d − 1`` dimensions; bool ``(F,)``.
+
+    First the plane's own simplex (``simplices`` ``(F, d)``): the volume
+    ``|det [edges; unit normal]|`` of its edge vectors (all in the plane)
+    against the product of their lengths; a plane whose simplex is
+    degenerate is decided by the rank of all its incident points.
+    """
+    d = X.shape[1]
+    E = X[simplices[:, 1:]] - X[simplices[:, :1]]                  # (F, d - 1, d)
+    vol = np.abs(np.linalg.det(np.concatenate([E, normals[:, None, :]], axis=1)))
+    ok = vol > 1e-9 * np.sqrt(np.prod(np.einsum("fij,fij->fi", E, E), axis=1))
+    for f in np.flatnonzero(~ok):
+        Y = X[incidence[f]]
+        ok[f] = Y.shape[0] >= d and numerical_rank(Y[1:] - Y[0], tol.rank_rtol) >= d - 1
+    return ok
+
+
+def compute_facets(points: np.ndarray, tol: Tolerances = DEFAULT, unmerged_first: bool = False) -> Facets:
     """Distinct facets of the hull of ``points`` ``(N, d)`` through Qhull.
 
     Qhull runs, and the incidence test is made, in the margin coordinates of
@@ -85,6 +104,19 @@ def compute_facets(points: np.ndarray, tol: Tolerances = DEFAULT) -> Facets:
     input: non-finite, fewer than ``d + 1`` points, a Qhull error, or points
     in an affine hyperplane (:func:`_is_flat`; its SVD is skipped when
     Qhull's facets already prove the points are not flat, see below).
+
+    ``unmerged_first`` (used for the very degenerate point sets of 3D
+    friction pyramids, ``docs/three_d.md``): first run Qhull without
+    pre-merging (option ``Q0``, about 3× faster there), and keep that
+    answer only when Qhull finished without a precision error and every
+    point lies on the inner side of every facet hyperplane within the
+    incidence tolerance; otherwise run Qhull again with its default
+    merging.  Without merging, Qhull's triangulation may hold degenerate
+    simplices (zero volume; their planes support the hull along a face of
+    lower dimension): a plane whose incident points do not span a ``d − 1``
+    dimensional face is dropped (:func:`_spans_facet`).  Every plane kept
+    supports the hull, and the non-degenerate simplices cover its boundary,
+    so the facets are the hull's.
     """
     points = np.asarray(points, dtype=float)
     N, d = points.shape
@@ -94,16 +126,29 @@ def compute_facets(points: np.ndarray, tol: Tolerances = DEFAULT) -> Facets:
         return Facets.empty(N, d)
     T, rank = margin_coordinates(points, tol.rank_rtol)
     X = points @ T
-    try:
-        hull = ConvexHull(X)
-    except (QhullError, ValueError):
-        return Facets.empty(N, d)
+    sx = float(np.sqrt(np.max(np.einsum("ij,ij->i", X, X))))  # = wrench_scale(X)
+    sx = sx if sx > 0 else 1.0
+    hull, unmerged = None, False
+    if unmerged_first:
+        try:
+            hull = ConvexHull(X, qhull_options="Q0")
+        except (QhullError, ValueError):
+            hull = None
+        if hull is not None:
+            eq = hull.equations
+            dots = eq[:, :d] @ X.T
+            if not np.all(dots - (-eq[:, d])[:, None] <= tol.incidence * sx):
+                hull = None
+            unmerged = hull is not None
+    if hull is None:
+        try:
+            hull = ConvexHull(X)
+        except (QhullError, ValueError):
+            return Facets.empty(N, d)
+        dots = hull.equations[:, :d] @ X.T  # (F_tri, N)
     eq = hull.equations
     nx = eq[:, :d]
     hx = -eq[:, d]
-    sx = float(np.sqrt(np.max(np.einsum("ij,ij->i", X, X))))  # = wrench_scale(X)
-    sx = sx if sx > 0 else 1.0
-    dots = nx @ X.T  # (F_tri, N)
     # The centroid's distance to the nearest facet is the radius r of a ball inside the hull, and then
     # σ_min(X - mean) ≥ r while σ_max ≤ 2 √N · sx: r above tol.rank_rtol · 2 √N · sx proves the points are
     # not flat without the SVD of _is_flat (which decides alone otherwise).
@@ -113,6 +158,8 @@ def compute_facets(points: np.ndarray, tol: Tolerances = DEFAULT) -> Facets:
     incidence = np.abs(dots - hx[:, None]) <= tol.incidence * sx
     _, keep = np.unique(_row_keys(incidence), return_index=True)
     keep.sort()
+    if unmerged and keep.size:
+        keep = keep[_spans_facet(X, hull.simplices[keep], nx[keep], incidence[keep], tol)]
     # a'·(w T) = h'  <=>  (T a')·w = h'
     a = nx[keep] @ T.T
     norm = np.sqrt(np.einsum("ij,ij->i", a, a))

@@ -74,7 +74,7 @@ def hull_certify(cs: ContactSet3D, tol: Tolerances = DEFAULT):
     """(facets, ForceClosureResult, QualityResult) of the pyramid primitives by Qhull."""
     t0 = time.perf_counter()
     X = cs.points
-    F = compute_facets(X, tol)
+    F = compute_facets(X, tol, unmerged_first=True)  # pyramids are very degenerate: Q0 first, docs/three_d.md
     margin, rank, u = fc_margin(X, F, tol)
     fc_ok = rank == cs.dim and margin > tol.margin
     t1 = time.perf_counter()

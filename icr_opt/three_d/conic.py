@@ -267,8 +267,23 @@ def _local_min(G: np.ndarray, mu: np.ndarray, u0: np.ndarray) -> np.ndarray:
     return u / n if n > 0 and np.all(np.isfinite(u)) else u0
 
 
-def _hull_planes(X: np.ndarray):
-    """Unit outward normals ``(F, d)`` and offsets ``(F,)`` of ``conv(X)`` by Qhull."""
+def _hull_planes(X: np.ndarray, tol: Tolerances, unmerged_first: bool = False):
+    """Unit outward normals ``(F, d)`` and offsets ``(F,)`` of ``conv(X)`` by Qhull.
+
+    With ``unmerged_first`` (the starting pyramid, whose points are very
+    degenerate), Qhull without pre-merging (``Q0``) first, kept when it
+    finishes and every point lies beneath every plane within the incidence
+    tolerance; else (and always otherwise) Qhull with its default merging,
+    as :func:`icr_opt.backends.hull.compute_facets` does.
+    """
+    if unmerged_first:
+        try:
+            h = ConvexHull(X, qhull_options="Q0")
+            eq = h.equations
+            if np.all(X @ eq[:, :-1].T + eq[:, -1] <= tol.incidence * wrench_scale(X)):
+                return eq[:, :-1].copy(), -eq[:, -1]
+        except (QhullError, ValueError):
+            pass
     h = ConvexHull(X)
     return h.equations[:, :-1].copy(), -h.equations[:, -1]
 
@@ -322,7 +337,7 @@ def quality(cs: ContactSet3D, tol: Tolerances = DEFAULT, rel_gap: float = QUALIT
     upper, best_u, lower, it = np.inf, None, 0.0, 0
     while True:
         try:
-            a, h = _hull_planes(X)
+            a, h = _hull_planes(X, tol, unmerged_first=it == 0)
         except QhullError:  # pragma: no cover - FC rules out flat point sets
             break
         lower = max(lower, float(h.min()), 0.0)

@@ -38,13 +38,13 @@ import numpy as np
 
 from ..errors import IcrError, InputError
 from ..grasp import check_reachable
-from ..icr import RULES, IcrResult, Region, VerifyResult
+from ..icr import RESULT_RTOL, RULES, IcrResult, Region, VerifyResult
 from ..tolerance import DEFAULT, Tolerances, wrench_scale, zone_slack
 from ..wrench import WrenchBasis
 from . import conic
 from .analysis import hull_certify, resolve_grasp_3d
 from .model import Object3D
-from .wrench import DEFAULT_CONE_EDGES, check_cone_edges, contact_set_3d, force_maps, pyramid_primitives
+from .wrench import DEFAULT_CONE_EDGES, check_cone_edges, contact_set_3d, link_force_maps, pyramid_primitives
 
 __all__ = [
     "IcrResult3D",
@@ -143,20 +143,16 @@ def _qualify(G: np.ndarray, mu: float, zones: list, q: float, scale: float, rule
         return np.ones(p, dtype=bool)
     thr = q - zone_slack(scale, tol)
     prims = pyramid_primitives(G, mu, M)                      # (p, M, d)
+    A_all, starts = _stacked(zones)
+    S = prims @ A_all.T >= thr                                # (p, M, R_total): one product with every zone's rows
     if rule == "paper":
-        A = np.concatenate(zones, axis=0)
-        return np.any(np.all(prims @ A.T >= thr, axis=2), axis=1)
-    ok = np.ones(p, dtype=bool)
+        return np.any(np.all(S, axis=2), axis=1)
+    # edge e of point j lies in zone z when all of z's rows hold: one reduceat over the zones' column blocks
+    in_zone = np.logical_and.reduceat(S, starts, axis=2)     # (p, M, Z)
+    ok = np.all(np.any(in_zone, axis=1), axis=1)
     if rule == "primitive":
-        # one product with every zone's rows, then each zone on its own column block
-        A_all = np.concatenate(zones, axis=0)
-        S = prims @ A_all.T >= thr                      # (p, M, R_total)
-        start = 0
-        for A in zones:
-            stop = start + A.shape[0]
-            ok &= np.any(np.all(S[:, :, start:stop], axis=2), axis=1)
-            start = stop
         return ok
+    ok = np.ones(p, dtype=bool)
     if backend == "conic":
         s = conic.cone_zone_margins(G[ok], mu, zones, q, tol)
         ok[ok] = np.all(s >= -zone_slack(scale, tol, solver=True), axis=1)
@@ -188,6 +184,12 @@ def _qualify(G: np.ndarray, mu: float, zones: list, q: float, scale: float, rule
             res[h] = disc_hits_polygon(cc, gg, slack)
         ok[rows] = res
     return ok
+
+
+def _stacked(zones: list) -> tuple:
+    """All zones' rows stacked ``(R_total, d)`` and each zone's first row ``(Z,)`` (for ``reduceat``)."""
+    sizes = np.array([A.shape[0] for A in zones])
+    return np.concatenate(zones, axis=0), np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(np.intp)
 
 
 def _ring_neighbours(L, verts: np.ndarray) -> np.ndarray:
@@ -262,7 +264,7 @@ def compute_icrs_3d(obj: Object3D, grasp, fraction: float = 0.5, rule: str = "pr
         L = obj.links[link]
 
         if link not in maps:
-            maps[link] = force_maps(obj, link, L.vertices, L.normals, torque_length)  # (V, d, 3), once per link
+            maps[link] = link_force_maps(obj, link, torque_length)  # (V, d, 3), cached on the object
 
         def qualify(js, c=c, G_all=maps[link]):
             return _qualify(G_all[js], mu_used, zones[c], q, scale, rule, backend, M, tol)
@@ -354,8 +356,12 @@ def icr_result_3d_from_dict(data, obj: Object3D, source: str | None = None) -> I
         V = obj.links[link].size
         if not isinstance(ind, list) or any(isinstance(i, bool) or not isinstance(i, int) or not 0 <= i < V for i in ind):
             raise InputError(f"indices must be integers in 0..{V - 1}", source, f"{where}.indices")
-        idx = np.unique(np.array(ind, dtype=int))
-        if idx.size and index not in set(idx.tolist()):
+        if len(set(ind)) != len(ind):
+            seen: set = set()
+            dup = next(i for i in ind if i in seen or seen.add(i))
+            raise InputError(f"index {dup} is listed twice", source, f"{where}.indices")
+        idx = np.array(sorted(ind), dtype=int)
+        if idx.size and index not in set(ind):
             raise InputError(f"the region does not contain its contact (vertex {index})", source, f"{where}.indices")
         regions.append(Region(link, index, idx, -1, -1, V))
 
@@ -380,6 +386,30 @@ def icr_result_3d_from_dict(data, obj: Object3D, source: str | None = None) -> I
     mu = data.get("friction", obj.friction)
     if isinstance(mu, bool) or not isinstance(mu, (int, float)) or not np.isfinite(mu) or mu <= 0:
         raise InputError("friction must be a finite number > 0", source, "friction")
-    return IcrResult3D(g, tuple(regions), number("quality", 0.0), number("quality_threshold", 0.0),
-                       float(data.get("fraction", 0.0) or 0.0), rule, data.get("backend", "hull"),
-                       WrenchBasis("relative", float(tl)), float(mu), cone_edges=M)
+    quality, threshold = number("quality", 0.0), number("quality_threshold", 0.0)
+    fraction = data.get("fraction", 0.0)
+    if isinstance(fraction, bool) or not isinstance(fraction, (int, float)) or not 0 < fraction <= 1:
+        raise InputError(f"fraction must be a number in (0, 1], got {fraction!r}"[:80], source, "fraction")
+    made_by = data.get("backend", "hull")
+    if made_by not in ("hull", "conic"):
+        raise InputError(f"unknown backend {made_by!r}", source, "backend")
+    mq = data.get("min_quality")
+    if mq is not None and (isinstance(mq, bool) or not isinstance(mq, (int, float)) or not np.isfinite(mq) or mq <= 0):
+        raise InputError("must be a finite number > 0", source, "min_quality")
+    # nothing that can be recomputed is trusted: Q0 of the pyramids, then q
+    cs = contact_set_3d(obj, g.pairs(), float(mu), float(tl), M)
+    fc, q0 = hull_certify(cs)[1:]
+    q0 = float(q0.quality)
+    if not fc.force_closure or q0 <= 0:
+        raise InputError(f"the grasp is not force closure with friction {mu:g} and {M} cone edges (recomputed)",
+                         source, "grasp")
+    if not abs(quality - q0) <= RESULT_RTOL * q0:
+        raise InputError(f"quality {quality:.9g} differs from Q0 = {q0:.9g} recomputed from the object, grasp,"
+                         f" torque length, friction {mu:g} and {M} cone edges", source, "quality")
+    want = float(mq) if mq is not None else float(fraction) * q0
+    if not abs(threshold - want) <= RESULT_RTOL * q0:
+        what = f"the min_quality {float(mq):.9g}" if mq is not None else f"fraction * Q0 = {fraction:g} * {q0:.9g}"
+        raise InputError(f"quality_threshold {threshold:.9g} is not {what}", source, "quality_threshold")
+    return IcrResult3D(g, tuple(regions), quality, threshold, float(fraction), rule, made_by,
+                       WrenchBasis("relative", float(tl)), float(mu), min_quality=None if mq is None else float(mq),
+                       cone_edges=M)

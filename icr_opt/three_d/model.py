@@ -153,10 +153,11 @@ class Object3D:
         return ancestry(self.parents)
 
     def with_friction(self, mu: float) -> Object3D:
-        """The same object with friction ``mu`` (the reachability table is shared)."""
+        """The same object with friction ``mu`` (the reachability table and the force maps are shared)."""
         out = Object3D(self.links, self.joints, mu, self.origin, self.name, self.default_contacts)
-        if "_burial" in self.__dict__:
-            object.__setattr__(out, "_burial", self.__dict__["_burial"])
+        for shared in ("_burial", "_force_maps"):  # neither depends on the friction
+            if shared in self.__dict__:
+                object.__setattr__(out, shared, self.__dict__[shared])
         return out
 
     def reachable(self, link: int) -> np.ndarray:

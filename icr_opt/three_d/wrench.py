@@ -119,9 +119,21 @@ def force_maps(obj: Object3D, link: int, points: np.ndarray, normals: np.ndarray
 
 
 def link_force_maps(obj: Object3D, link: int, torque_length: float = 1.0) -> np.ndarray:
-    """:func:`force_maps` of every vertex of ``link``; shape ``(V, d, 3)``."""
-    L = obj.links[link]
-    return force_maps(obj, link, L.vertices, L.normals, torque_length)
+    """:func:`force_maps` of every vertex of ``link``; shape ``(V, d, 3)``.
+
+    Computed once per object, link and ``torque_length``, then shared
+    (read-only): slice it rather than recomputing.
+    """
+    L = positive_number(torque_length, "torque_length")
+    cache = obj.__dict__.setdefault("_force_maps", {})
+    key = (int(link), float(L))
+    G = cache.get(key)
+    if G is None:
+        M = obj.links[int(link)]
+        G = force_maps(obj, int(link), M.vertices, M.normals, L)
+        G.setflags(write=False)
+        cache[key] = G
+    return G
 
 
 def pyramid_primitives(G: np.ndarray, mu, cone_edges: int = DEFAULT_CONE_EDGES) -> np.ndarray:
@@ -180,9 +192,7 @@ def contact_set_3d(obj: Object3D, pairs, mu: float | None = None, torque_length:
     pairs = np.asarray(list(pairs), dtype=int).reshape(-1, 2)
     mu = obj.friction if mu is None else positive_number(mu, "friction")
     G = np.zeros((pairs.shape[0], obj.dim, 3))
-    for link in np.unique(pairs[:, 0]):
+    for link in np.unique(pairs[:, 0]):  # slices of the cached per-link maps: the numbers the regions test
         rows = np.flatnonzero(pairs[:, 0] == link)
-        L = obj.links[int(link)]
-        j = pairs[rows, 1]
-        G[rows] = force_maps(obj, int(link), L.vertices[j], L.normals[j], torque_length)
+        G[rows] = link_force_maps(obj, int(link), torque_length)[pairs[rows, 1]]
     return ContactSet3D(G, np.full(pairs.shape[0], float(mu)), check_cone_edges(cone_edges))
