@@ -67,27 +67,10 @@ class GraspAnalysis:
                 f" backend={self.backend!r})")
 
     def to_dict(self, obj: ArticulatedObject | None = None) -> dict:
-        """JSON form: at least ``force_closure`` and ``quality``."""
-        out = {
-            "force_closure": bool(self.force_closure),
-            "quality": float(self.quality),
-            "backend": self.backend,
-            "basis": {"kind": self.basis.kind, "torque_length": self.basis.torque_length},
-            "grasp": self.grasp.to_dict(obj),
-            "margin": float(self.fc.margin) if np.isfinite(self.fc.margin) else None,
-            "rank": int(self.fc.rank),
-            "dim": int(self.fc.dim),
-            "nearest_facet": {
-                "normal": None if self.q.normal is None else self.q.normal.tolist(),
-                "offset": float(self.q.offset),
-                "contacts": list(self.nearest_facet_contacts),
-            },
-            "quality_bounds": [float(self.q.lower), float(self.q.upper)],
-            "certificate": _certificate(self.fc),
-        }
-        if self.facets is not None:
-            out["n_facets"] = self.facets.n_facets
-        return out
+        """JSON form: at least ``force_closure`` and ``quality`` (:func:`icr_opt.io.analysis_to_dict`)."""
+        from .io import analysis_to_dict
+
+        return analysis_to_dict(self, obj)
 
     def to_json(self, obj: ArticulatedObject | None = None) -> str:
         """:meth:`to_dict` as JSON text."""
@@ -97,11 +80,9 @@ class GraspAnalysis:
 
 
 def _certificate(fc: ForceClosureResult) -> dict:
-    if fc.force_closure and fc.multipliers is not None:
-        return {"kind": "multipliers", "multipliers": fc.multipliers.tolist()}
-    if fc.direction is not None:
-        return {"kind": "separating_direction", "direction": fc.direction.tolist()}
-    return {"kind": "none"}
+    from .io import certificate_to_dict
+
+    return certificate_to_dict(fc)
 
 
 def analyze_grasp(obj: ArticulatedObject, grasp, backend: str = "hull", basis: WrenchBasis = PAPER_BASIS,

@@ -21,18 +21,19 @@ from . import __version__
 from .analysis import analyze_grasp
 from .backends import backend_names, get_backend
 from .cli_batch import add_batch_parser, add_certify_batch_arguments, certify_batch, certify_both, run_batch_command
-from .errors import IcrError, InputError
+from .errors import IcrError, InputError, NotForceClosure
 from .grasp import check_reachable
 from .icr import MAX_VERIFY_SAMPLES, RULES
 from .io import (
+    analysis_to_dict,
     atomic_paths,
     builtin_example_text,
-    builtin_examples,
     check_output_paths,
     dumps,
     load_grasp,
     load_object,
     read_json,
+    solution_to_dict,
     write_text,
 )
 from .wrench import WrenchBasis
@@ -71,6 +72,29 @@ _positive = _checked(float, lambda v: 0 < v < float("inf"), "a finite number > 0
 _nonnegative = _checked(float, lambda v: 0 <= v < float("inf"), "a finite number ≥ 0")
 
 
+def _plural(n: int, word: str, plural: str | None = None) -> str:
+    """``"1 point"``, ``"3 points"``."""
+    return f"{n} {word if n == 1 else (plural or word + 's')}"
+
+
+class _Given(argparse.Action):
+    """Store the value and remember that the flag was given (``args.given`` holds its dest)."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        setattr(namespace, self.dest, values)
+        given = set(getattr(namespace, "given", None) or ())
+        namespace.given = given | {self.dest}
+
+
+def _given(args, dest: str) -> bool:
+    return dest in (getattr(args, "given", None) or ())
+
+
+#: A ``point`` contact snapped farther than this fraction of the object's size (bounding-box diagonal),
+#: and farther than its link's largest sample spacing, draws a warning on stderr.
+SNAP_WARN_FRACTION = 0.05
+
+
 class _Parser(argparse.ArgumentParser):
     """Usage errors as one line on stderr, exit status 2."""
 
@@ -80,8 +104,11 @@ class _Parser(argparse.ArgumentParser):
 
 _EXIT_CODES = """exit status:
   0  done; every requested check passed
-  1  a check or gate failed (certify --require-fc / --min-quality, verify: a grasp below q)
+  1  a check or gate failed (certify --require-fc / --min-quality, verify: a grasp below q,
+     batch: some job failed)
   2  bad input: one line on stderr naming the file, the field and why (also usage errors)"""
+
+_HELP = dict(epilog=_EXIT_CODES, formatter_class=argparse.RawDescriptionHelpFormatter)
 
 
 def _add_reach(p: argparse.ArgumentParser) -> None:
@@ -101,20 +128,22 @@ def _add_common(p: argparse.ArgumentParser, both: bool = False) -> None:
     p.add_argument("--mu", type=_nonnegative, default=None,
                    help="friction coefficient, 0 for frictionless contacts (default: the object file's)")
     p.add_argument("--cone-edges", type=_checked(int, lambda v: 3 <= v <= 4096, "an integer in 3..4096"), default=8,
-                   metavar="M", help="3D objects: edges of the friction pyramid of the hull backend (default 8)")
+                   metavar="M", action=_Given,
+                   help="3D objects only (refused for 2D ones): edges of the friction pyramid of the hull backend"
+                        " (default 8)")
 
 
 def _parser() -> argparse.ArgumentParser:
-    ap = _Parser(prog="icr-opt", description="Force-closure grasps and independent contact regions "
-                                 "on 2D articulated objects.", epilog=_EXIT_CODES,
-                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap = _Parser(prog="icr-opt", description="Force-closure grasps and independent contact regions on articulated"
+                                             " objects: 2D contours and 3D meshes.", **_HELP)
     ap.add_argument("--version", action="version", version=f"icr-opt {__version__}")
     sub = ap.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     p = sub.add_parser("certify", help="force closure, quality Q and the nearest facet of a given grasp",
                        description="Certify a grasp: force closure, quality Q and the nearest facet. With the gate"
-                                   " options it is a CI check.", epilog=_EXIT_CODES,
-                       formatter_class=argparse.RawDescriptionHelpFormatter)
+                                   " options it is a CI check. A 'point' contact is snapped to its link's nearest"
+                                   " sample; a snap that is large for the object draws a warning on stderr.",
+                       **_HELP)
     p.add_argument("object", help="object JSON file or built-in example name")
     p.add_argument("grasp", nargs="?", help="grasp JSON file (or --batch GRASPS.jsonl)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
@@ -131,8 +160,7 @@ def _parser() -> argparse.ArgumentParser:
     p = sub.add_parser("solve", help="find an FC grasp (Algorithm 1) and its ICRs (Algorithm 2)",
                        description="Find an FC grasp (Algorithm 1) and its independent contact regions (Algorithm 2);"
                                    " with --optimize regions, the FC grasp with the largest regions found within"
-                                   " --budget seconds.", epilog=_EXIT_CODES,
-                       formatter_class=argparse.RawDescriptionHelpFormatter)
+                                   " --budget seconds.", **_HELP)
     p.add_argument("object", help="object JSON file or built-in example name")
     p.add_argument("--grasp", help="start from this FC grasp instead of searching")
     p.add_argument("--contacts", type=_contacts, help="contacts per link, e.g. 2,1,2 (default: the object file's, else 2 on the root and on leaf links, 1 on the others, one more each when frictionless)")
@@ -160,18 +188,31 @@ def _parser() -> argparse.ArgumentParser:
     _add_reach(p)
     _add_common(p)
 
-    p = sub.add_parser("verify", help="re-test the ICR guarantee of a result file on sampled grasps")
+    p = sub.add_parser("verify", help="re-test the ICR guarantee of a result file on sampled grasps",
+                       description="Re-test the guarantee of a result of solve --out: every grasp with one point"
+                                   " from each region is FC with Q >= q. Tests random grasps drawn from the regions"
+                                   " and the combinations of region end points. The basis, friction and rule come"
+                                   " from the result file; Q0 and q are recomputed and an edited result is refused."
+                                   " A result with an empty region (rule paper: the contact itself does not"
+                                   " qualify) has no grasp to test: verify reports which regions are empty and"
+                                   " exits 0, the guarantee being vacuous.", **_HELP)
     p.add_argument("object", help="object JSON file or built-in example name")
     p.add_argument("result", help="RESULT.json written by solve --out")
     p.add_argument("--samples", type=_samples, default=200,
                    help=f"random grasps drawn from the regions (default 200, at most {MAX_VERIFY_SAMPLES})")
-    p.add_argument("--seed", type=_count, default=0)
-    p.add_argument("--backend", choices=backend_names(), default="hull")
-    p.add_argument("--json", action="store_true")
+    p.add_argument("--seed", type=_count, default=0, help="seed of the random grasps (default 0)")
+    p.add_argument("--backend", choices=backend_names(), default="hull",
+                   help="backend that recomputes Q0 and the Q of every tested grasp (default hull)")
+    p.add_argument("--json", action="store_true", help="print one JSON object instead of the text report")
 
     add_batch_parser(sub, _add_common, _add_reach)
+    p = sub.choices["batch"]
+    if not p.epilog:  # the batch parser is built in cli_batch; every subcommand lists the exit codes
+        p.epilog, p.formatter_class = _EXIT_CODES, argparse.RawDescriptionHelpFormatter
 
-    p = sub.add_parser("examples", help="list the built-in example objects, or print one's JSON")
+    p = sub.add_parser("examples", help="list the built-in example objects, or print one's JSON",
+                       description="List the built-in example objects (2D and 3D) with a line each, or print the"
+                                   " object JSON of one of them (save it and edit it to make your own).", **_HELP)
     p.add_argument("name", nargs="?", help="print this example's object JSON")
     return ap
 
@@ -194,6 +235,34 @@ def _fmt_vec(v) -> str:
     return "[" + ", ".join(f"{x:.6g}" for x in v) + "]"
 
 
+def _refuse_cone_edges_2d(args, obj) -> None:
+    """``--cone-edges`` shapes the friction pyramid of 3D objects; on a 2D object it would be ignored: refused."""
+    if _given(args, "cone_edges") and getattr(obj, "space_dim", 2) != 3:
+        raise InputError(f"applies to 3D objects only; {obj.name or 'this object'} is 2D, where each"
+                         " friction cone is exactly its two edges", field="--cone-edges")
+
+
+def _warn_far_snaps(obj, grasp) -> None:
+    """A warning on stderr for each ``point`` contact snapped far from where it was asked (see SNAP_WARN_FRACTION)."""
+    import numpy as np
+
+    far = [(c, contact) for c, contact in enumerate(grasp.contacts)
+           if contact.point is not None and contact.snap_distance > 0]
+    if not far:
+        return
+    every = np.vstack([L.points for L in obj.links])
+    size = float(np.linalg.norm(np.ptp(every, axis=0)))
+    for c, contact in far:
+        pts = obj.links[contact.link].points
+        spacing = float(np.max(np.linalg.norm(np.roll(pts, -1, axis=0) - pts, axis=1))) if pts.shape[1] == 2 else 0.0
+        if contact.snap_distance > max(SNAP_WARN_FRACTION * size, spacing):
+            where = f"{grasp.source}: " if grasp.source else ""
+            print(f"icr-opt: warning: {where}contacts[{c}].point lies {contact.snap_distance:.4g} from link"
+                  f" {contact.link}'s nearest sample (index {contact.index}), {contact.snap_distance / size:.0%} of"
+                  f" the object's size {size:.4g}; it was snapped there (refuse such snaps with --max-snap D)",
+                  file=sys.stderr)
+
+
 def _certify(args) -> int:
     if (args.grasp is None) == (args.batch is None):
         args.usage_error("give a GRASP file or --batch GRASPS.jsonl (exactly one)")
@@ -204,8 +273,11 @@ def _certify(args) -> int:
             raise InputError("only has a meaning with --batch GRASPS.jsonl (for one grasp, print the result with "
                              "--json and redirect stdout)", field=flag)
     if args.backend == "both":
+        if _given(args, "cone_edges"):
+            _refuse_cone_edges_2d(args, load_object(args.object))
         return certify_both(args)
     obj = load_object(args.object)
+    _refuse_cone_edges_2d(args, obj)
     grasp = load_grasp(args.grasp).resolve(obj)
     if args.max_snap is not None:
         for c, contact in enumerate(grasp.contacts):
@@ -215,6 +287,7 @@ def _certify(args) -> int:
                                  f"contacts[{c}].point")
     if not args.allow_unreachable:
         check_reachable(obj, grasp)
+    _warn_far_snaps(obj, grasp)
     res = analyze_grasp(obj, grasp, backend=args.backend, basis=_basis(args), mu=args.mu, cone_edges=args.cone_edges)
     failed = []
     if args.require_fc and not res.force_closure:
@@ -223,12 +296,11 @@ def _certify(args) -> int:
         failed.append(f"--min-quality: Q = {res.quality:.6g} is below {args.min_quality:g}")
     gated = args.require_fc or args.min_quality is not None
     if args.json:
-        data = res.to_dict(obj)
-        if gated:
-            data["gates"] = {"passed": not failed, "failed": failed}
-        sys.stdout.write(dumps(data))
+        gates = {"passed": not failed, "failed": failed} if gated else None
+        sys.stdout.write(dumps(analysis_to_dict(res, obj, gates)))
         return 1 if failed else 0
-    print(f"object: {obj.name} ({obj.n_links} links, mu = {obj.friction if args.mu is None else args.mu:g}), backend: {res.backend}")
+    print(f"object: {obj.name} ({_plural(obj.n_links, 'link')}, mu = {obj.friction if args.mu is None else args.mu:g}),"
+          f" backend: {res.backend}")
     for c, contact in enumerate(res.grasp.contacts):
         extra = f" (snapped {contact.snap_distance:.3g} from {_fmt_vec(contact.point)})" if contact.point is not None else ""
         print(f"  contact {c}: link {contact.link}, index {contact.index}{extra}")
@@ -287,6 +359,7 @@ def _solve(args) -> int:
     progress = _Progress(args.quiet)
     outputs = _solve_outputs(args)
     obj = load_object(args.object)
+    _refuse_cone_edges_2d(args, obj)
     if getattr(obj, "space_dim", 2) == 3:
         from .three_d.cli import solve_3d
 
@@ -304,28 +377,28 @@ def _solve(args) -> int:
         grasp = load_grasp(args.grasp).resolve(obj)
         if not args.allow_unreachable:
             check_reachable(obj, grasp)
+        _warn_far_snaps(obj, grasp)
         if args.contacts is not None or args.improve:
             progress.hold("note: --contacts and --improve apply to the grasp search, which --grasp skips")
-    elif args.optimize is None:
+    else:
         progress.hold(f"searching an FC grasp on {obj.name} (seed {args.seed}) ...")
     fraction = 0.5 if args.fraction is None else args.fraction
-    if args.optimize:
-        progress.hold(f"optimizing regions on {obj.name} for {args.budget:g} s (seed {args.seed}) ...")
-    sol = solve(obj, args.contacts, grasp=grasp, seed=args.seed, fraction=fraction, min_quality=args.min_quality,
-                rule=args.rule, backend=args.backend, basis=basis, mu=args.mu, max_iter=args.max_iter,
-                improve=args.improve, optimize=args.optimize, budget=args.budget,
-                allow_unreachable=args.allow_unreachable, progress=progress.say)
-    if sol.search is not None:
-        s = sol.search
-        progress.say(f"  first FC grasp after {s.iterations} iterations ({s.restarts} restarts)"
-                     f" in {1e3 * s.seconds:.1f} ms")
+    try:
+        sol = solve(obj, args.contacts, grasp=grasp, seed=args.seed, fraction=fraction, min_quality=args.min_quality,
+                    rule=args.rule, backend=args.backend, basis=basis, mu=args.mu, max_iter=args.max_iter,
+                    improve=args.improve, optimize=args.optimize, budget=args.budget,
+                    allow_unreachable=args.allow_unreachable, progress=progress.say)
+    except NotForceClosure as exc:
+        if grasp is None:
+            raise
+        raise InputError(str(exc), args.grasp, "contacts") from None  # the given grasp file is the bad input
     result = sol.icrs
     progress.say(f"computed ICRs (rule {args.rule}, backend {args.backend})")
-    print(f"object: {obj.name} ({obj.n_links} links, mu = {result.mu:g})")
+    print(f"object: {obj.name} ({_plural(obj.n_links, 'link')}, mu = {result.mu:g})")
     if sol.optimize:
         sm = sol.summary()
-        print(f"optimized ({sol.optimize}, budget {sol.budget:g} s): {sol.evaluations} FC grasps evaluated,"
-              f" {sol.restarts} restarts, {sol.seconds:.2f} s")
+        print(f"optimized ({sol.optimize}, budget {sol.budget:g} s): {_plural(sol.evaluations, 'FC grasp')} evaluated,"
+              f" {_plural(sol.restarts, 'restart')}, {sol.seconds:.2f} s")
         print(f"  Q0: {sm['quality_before']:.6g} (first FC grasp) -> {sm['quality_after']:.6g} (optimized)")
         print(f"  region sizes: {sm['sizes_before']} -> {sm['sizes_after']};"
               f" smallest arc {sm['smallest_arc_before']:.4g} -> {sm['smallest_arc_after']:.4g},"
@@ -336,16 +409,14 @@ def _solve(args) -> int:
         rule = f"q = {result.fraction:g} * Q0" if result.min_quality is None else "--min-quality"
     print(f"FC grasp: Q0 = {result.quality:.6g}, threshold q = {result.quality_threshold:.6g} ({rule})")
     for c, r in enumerate(result.regions):
-        print(f"  contact {c}: link {r.link}, index {r.contact_index}: region of {r.size} points"
+        print(f"  contact {c}: link {r.link}, index {r.contact_index}: region of {_plural(r.size, 'point')}"
               + (f" ({r.start}..{r.stop}), arc length {r.arc_length:.4g}" if r.size else "")
               + (", redundant" if r.redundant else ""))
     print(f"ICR time: {1e3 * result.timings['total']:.2f} ms")
     writers = []
     for path, kind in outputs:
         if kind == "result":
-            data = sol.to_dict(obj)
-            data["object"] = obj.name
-            text = dumps(data)
+            text = dumps(solution_to_dict(sol, obj))
             writers.append(lambda tmp, text=text: write_text(tmp, text))
         elif kind == "csv":
             text = _regions_csv(result, obj)
@@ -383,19 +454,29 @@ def _regions_csv(result, obj) -> str:
 
 
 def _verify(args) -> int:
-    from .icr import icr_result_from_dict, verify_icrs
+    from .icr import verify_icrs
+    from .io import icr_result_from_dict, verify_to_dict
 
     obj = load_object(args.object)
-    if getattr(obj, "space_dim", 2) == 3:
-        from .three_d.cli import verify_3d
-
-        return verify_3d(args, obj)
+    three_d = getattr(obj, "space_dim", 2) == 3
     result = icr_result_from_dict(read_json(args.result), obj, args.result, backend=args.backend)
+    empty = [c for c, r in enumerate(result.regions) if r.size == 0]
+    if empty:  # rule paper: the contact itself did not qualify; no grasp can be drawn, the guarantee is vacuous
+        if args.json:
+            sys.stdout.write(dumps(verify_to_dict(None, result)))
+        else:
+            fields = ", ".join(f"regions[{c}]" for c in empty)
+            print(f"nothing to re-test: {args.result}: {fields}: {_plural(len(empty), 'region')} of"
+                  f" {len(result.regions)} {'is' if len(empty) == 1 else 'are'} empty (under rule {result.rule} at"
+                  f" q = {result.quality_threshold:.6g} the contact itself does not qualify), so no grasp can be"
+                  f" drawn from the regions")
+        return 0
     v = verify_icrs(obj, result, samples=args.samples, seed=args.seed, backend=args.backend)
     if args.json:
-        sys.stdout.write(dumps(v.to_dict()))
+        sys.stdout.write(dumps(verify_to_dict(v, result)))
     else:
-        print(f"re-tested {v.n_grasps} grasps ({v.n_endpoint_grasps} from region end points, "
+        ends = "region boundary vertices" if three_d else "region end points"
+        print(f"re-tested {_plural(v.n_grasps, 'grasp')} ({v.n_endpoint_grasps} from {ends}, "
               f"{v.n_grasps - v.n_endpoint_grasps} random)")
         print(f"threshold q = {v.threshold:.9g} (numerical allowance {v.allowance:.3g});"
               f" worst Q seen = {v.worst_quality:.9g} (at {v.worst_grasp.pairs()})")
@@ -404,18 +485,15 @@ def _verify(args) -> int:
 
 
 def _examples(args) -> int:
-    from .three_d.examples import EXAMPLES_3D
+    from .io import all_examples
 
     if args.name is not None:
-        if args.name in EXAMPLES_3D:
-            sys.stdout.write(dumps(EXAMPLES_3D[args.name]))
-        else:
-            sys.stdout.write(builtin_example_text(args.name))
+        sys.stdout.write(builtin_example_text(args.name))
         return 0
-    for name, desc in builtin_examples().items():
-        print(f"{name:16s} {desc}")
-    for name, data in EXAMPLES_3D.items():
-        print(f"{name:16s} {data['description']}")
+    listing = all_examples()
+    width = max(map(len, listing))
+    for name, desc in listing.items():
+        print(f"{name:{width}s}  {desc}")
     return 0
 
 

@@ -179,7 +179,7 @@ def certify_both(args) -> int:
         sys.stdout.write(dumps({"hull": res["hull"].to_dict(obj), "conic": res["conic"].to_dict(obj),
                                 "comparison": comparison}))
     else:
-        print(f"object: {obj.name} ({obj.n_links} links), backends: hull and conic")
+        print(f"object: {obj.name} ({obj.n_links} link{'' if obj.n_links == 1 else 's'}), backends: hull and conic")
         for name, r in res.items():
             print(f"{name:5s}: force closure {'yes' if r.force_closure else 'no'} (margin {r.fc.margin:.6g}, "
                   f"rank {r.fc.rank}/{r.fc.dim}), Q = {r.quality:.9g}")

@@ -12,6 +12,7 @@ __all__ = [
     "InputError",
     "SolverError",
     "SearchFailed",
+    "NotForceClosure",
     "BackendNotFound",
 ]
 
@@ -55,6 +56,10 @@ class SolverError(IcrError, RuntimeError):
 
 class SearchFailed(IcrError, RuntimeError):
     """The force-closure grasp search stopped without finding an FC grasp."""
+
+
+class NotForceClosure(IcrError, ValueError):
+    """A grasp that must be force closure (to have regions) is not."""
 
 
 class BackendNotFound(IcrError, KeyError):

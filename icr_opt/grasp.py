@@ -153,23 +153,10 @@ class Grasp:
         return Grasp(out, self.source)
 
     def to_dict(self, obj: ArticulatedObject | None = None) -> dict:
-        """JSON form; with ``obj``, each contact also carries its point and normal."""
-        rows = []
-        for c in self.contacts:
-            row = {"link": int(c.link)}
-            if c.index is not None:
-                row["index"] = int(c.index)
-            if obj is not None and c.index is not None:
-                L = obj.links[c.link]
-                row["point"] = L.points[c.index].tolist()
-                row["normal"] = L.normals[c.index].tolist()
-            elif c.point is not None:
-                row["point"] = list(c.point)
-            if c.point is not None and c.index is not None:
-                row["requested_point"] = list(c.point)
-                row["snap_distance"] = float(c.snap_distance)
-            rows.append(row)
-        return {"contacts": rows}
+        """JSON form; with ``obj``, each contact also carries its point and normal (:func:`icr_opt.io.grasp_to_dict`)."""
+        from .io import grasp_to_dict
+
+        return grasp_to_dict(self, obj)
 
 
 def unreachable_contacts(obj: ArticulatedObject, grasp: Grasp) -> list:

@@ -41,7 +41,7 @@ import numpy as np
 from .analysis import as_grasp
 from .backends import get_backend
 from .backends.base import Facets
-from .errors import IcrError, InputError
+from .errors import IcrError, InputError, NotForceClosure
 from .grasp import Grasp, check_reachable
 from .model import ArticulatedObject, positive_number
 from .tolerance import DEFAULT, Tolerances, check_zone_slack, wrench_scale, zone_slack
@@ -147,11 +147,10 @@ class Region:
 
     def to_dict(self) -> dict:
         """JSON form: the sorted ``indices``, the run's ``start``/``stop``, ``size``, ``arc_length``,
-        ``end_points`` (``[[x, y], …]``) and ``redundant``."""
-        return {"link": int(self.link), "contact_index": int(self.contact_index), "indices": self.indices.tolist(),
-                "start": int(self.start), "stop": int(self.stop), "size": self.size,
-                "arc_length": float(self.arc_length), "end_points": np.asarray(self.end_points).tolist(),
-                "redundant": bool(self.redundant)}
+        ``end_points`` (``[[x, y], …]``) and ``redundant`` (:func:`icr_opt.io.region_to_dict`)."""
+        from .io import region_to_dict
+
+        return region_to_dict(self)
 
 
 def make_region(obj: ArticulatedObject, link: int, contact_index: int, indices: np.ndarray, start: int,
@@ -236,24 +235,11 @@ class IcrResult:
         return [float(r.arc_length) for r in self.regions]
 
     def to_dict(self, obj: ArticulatedObject | None = None) -> dict:
-        """JSON form (``icr-opt solve --out``; :func:`icr_result_from_dict` reads it back)."""
-        out = {
-            "force_closure": True,
-            "quality": float(self.quality),
-            "quality_threshold": float(self.quality_threshold),
-            "fraction": float(self.fraction),
-            "rule": self.rule,
-            "backend": self.backend,
-            "basis": {"kind": self.basis.kind, "torque_length": self.basis.torque_length},
-            "friction": self.mu,
-            "grasp": self.grasp.to_dict(obj),
-            "regions": [r.to_dict() for r in self.regions],
-            "n_zones": list(self.n_zones),
-            "timings": dict(self.timings),
-        }
-        if self.min_quality is not None:
-            out["min_quality"] = float(self.min_quality)
-        return out
+        """JSON form (``icr-opt solve --out``; :func:`icr_opt.io.icr_result_to_dict`, read back by
+        :func:`icr_opt.io.icr_result_from_dict`)."""
+        from .io import icr_result_to_dict
+
+        return icr_result_to_dict(self, obj)
 
     def to_json(self, obj: ArticulatedObject | None = None) -> str:
         """:meth:`to_dict` as JSON text (``icr-opt verify`` reads it back)."""
@@ -406,7 +392,7 @@ def _setup(obj, grasp, fraction, rule, backend, basis, mu, tol, min_quality=None
     F = be.facets(cs, tol)
     scale = wrench_scale(cs.points)
     if F.n_facets == 0 or not be.force_closure(cs, tol, F).force_closure:
-        raise IcrError("the grasp is not force closure, so it has no independent contact regions")
+        raise NotForceClosure("the grasp is not force closure, so it has no independent contact regions")
     q0 = float(F.offsets.min())
     if min_quality is not None and min_quality > q0:
         raise IcrError(f"min_quality {min_quality:.6g} is above the grasp's quality Q0 = {q0:.6g}: no region can"
@@ -624,9 +610,10 @@ class VerifyResult:
                 f" {self.threshold - self.worst_quality:.3g} below q, allowance {self.allowance:.3g})")
 
     def to_dict(self) -> dict:
-        return {"n_grasps": self.n_grasps, "n_endpoint_grasps": self.n_endpoint_grasps,
-                "worst_quality": self.worst_quality, "worst_grasp": self.worst_grasp.to_dict(),
-                "failures": self.failures, "threshold": self.threshold, "allowance": self.allowance, "ok": self.ok}
+        """JSON form (``icr-opt verify --json``; :func:`icr_opt.io.verify_to_dict`)."""
+        from .io import verify_to_dict
+
+        return verify_to_dict(self)
 
 
 def verify_icrs(obj: ArticulatedObject, result: IcrResult, samples: int = 200, seed: int = 0,
@@ -695,94 +682,12 @@ def verify_icrs(obj: ArticulatedObject, result: IcrResult, samples: int = 200, s
 
 def icr_result_from_dict(data, obj: ArticulatedObject, source: str | None = None, backend: str = "hull",
                          tol: Tolerances = DEFAULT) -> IcrResult:
-    """Rebuild an :class:`IcrResult` from the JSON of ``icr-opt solve --out`` (validated against ``obj``).
+    """Rebuild an :class:`IcrResult` from the JSON of ``icr-opt solve --out``: :func:`icr_opt.io.icr_result_from_dict`.
 
-    Nothing stored is trusted that can be recomputed: ``Q_0`` of the grasp is
-    recomputed by ``backend`` from the object, the grasp, the basis and the
-    friction, and ``quality`` must agree with it, ``fraction`` must lie in
-    ``(0, 1]`` and ``quality_threshold`` must equal ``fraction · Q_0`` (both to
-    :data:`RESULT_RTOL`); region indices must be distinct, in range, and one
-    run containing the contact.  Every disagreement is an
-    :class:`~icr_opt.errors.InputError` naming the field.
+    Returns
+    -------
+    IcrResult
     """
-    from .io import grasp_from_dict, result_grasp_rows
+    from .io import icr_result_from_dict as read
 
-    def need(d, key, where):
-        if not isinstance(d, dict) or key not in d:
-            raise InputError(f"missing field {key!r}", source, where or None)
-        return d[key]
-
-    name = data.get("object") if isinstance(data, dict) else None
-    if name is not None and obj.name and name != obj.name:
-        raise InputError(f"the result is for object {name!r}, not {obj.name!r}", source, "object")
-    g = grasp_from_dict(result_grasp_rows(need(data, "grasp", "")), source).resolve(obj)
-    regions_data = need(data, "regions", "")
-    if not isinstance(regions_data, list) or len(regions_data) != len(g):
-        raise InputError(f"regions must be a list with one entry per contact ({len(g)})", source, "regions")
-    regions = []
-    for c, (rd, (link, index)) in enumerate(zip(regions_data, g.pairs())):
-        where = f"regions[{c}]"
-        if need(rd, "link", where) != link:
-            raise InputError(f"link {rd['link']!r} differs from the contact's link {link}", source, f"{where}.link")
-        ind = need(rd, "indices", where)
-        m = obj.links[link].size
-        if not isinstance(ind, list) or any(isinstance(i, bool) or not isinstance(i, int) or not 0 <= i < m for i in ind):
-            raise InputError(f"indices must be integers in 0..{m - 1}", source, f"{where}.indices")
-        if len(set(ind)) != len(ind):
-            dup = next(i for i in ind if ind.count(i) > 1)
-            raise InputError(f"index {dup} is listed twice", source, f"{where}.indices")
-        mask = np.zeros(m, dtype=bool)
-        mask[np.array(ind, dtype=int)] = True
-        if ind and not mask[index]:
-            raise InputError(f"the region does not contain its contact (index {index})", source, f"{where}.indices")
-        idx, first, last = cyclic_run(mask, index)
-        if ind and idx.size != len(set(ind)):
-            raise InputError("indices are not one connected run along the contour", source, f"{where}.indices")
-        regions.append(make_region(obj, link, index, idx, first, last))
-    basis_d = data.get("basis", {}) or {}
-    try:
-        basis = as_basis(WrenchBasis(basis_d.get("kind", "auto"), basis_d.get("torque_length", 1.0)), obj)
-    except (InputError, AttributeError):
-        raise InputError("basis must be {'kind': 'auto'|'absolute'|'relative', 'torque_length': L} and defined for"
-                         " the object", source, "basis") from None
-    def number(key, default, low, strict):
-        v = data.get(key, default) if default is not None else need(data, key, "")
-        ok = not isinstance(v, bool) and isinstance(v, (int, float))
-        try:
-            ok = ok and np.isfinite(float(v)) and (float(v) > low if strict else float(v) >= low)
-        except OverflowError:
-            ok = False
-        if not ok:
-            raise InputError(f"must be a finite number {'>' if strict else '≥'} {low:g}", source, key)
-        return float(v)
-
-    quality = number("quality", None, 0.0, False)
-    threshold = number("quality_threshold", None, 0.0, False)
-    mu = number("friction", obj.friction, 0.0, False)
-    fraction = number("fraction", None, 0.0, True)
-    rule, made_by = data.get("rule", "primitive"), data.get("backend", "hull")
-    if rule not in RULES:
-        raise InputError(f"unknown rule {rule!r} (one of {', '.join(RULES)})", source, "rule")
-    if made_by not in ("hull", "conic"):
-        raise InputError(f"unknown backend {made_by!r}", source, "backend")
-    if fraction > 1:
-        raise InputError(f"fraction must be in (0, 1], got {fraction:g}", source, "fraction")
-    if threshold > quality:
-        raise InputError(f"quality_threshold {threshold:.6g} is above the quality {quality:.6g}", source,
-                         "quality_threshold")
-    q0 = float(get_backend(backend).quality(contact_set(obj, g.pairs(), basis, mu), tol).quality)
-    if q0 <= 0:
-        raise InputError(f"the grasp is not force closure with friction {mu:g} (recomputed by {backend})", source,
-                         "grasp")
-    if not abs(quality - q0) <= RESULT_RTOL * q0:
-        raise InputError(f"quality {quality:.9g} differs from Q0 = {q0:.9g} recomputed by {backend} from the object,"
-                         f" grasp, basis and friction {mu:g}", source, "quality")
-    if not abs(threshold - fraction * q0) <= RESULT_RTOL * q0:
-        raise InputError(f"quality_threshold {threshold:.9g} is not fraction * Q0 = {fraction:g} * {q0:.9g}", source,
-                         "quality_threshold")
-    mq = data.get("min_quality")
-    mq = number("min_quality", None, 0.0, True) if mq is not None else None
-    if mq is not None and not abs(threshold - mq) <= RESULT_RTOL * q0:
-        raise InputError(f"quality_threshold {threshold:.9g} is not the min_quality {mq:.9g} the result was asked for",
-                         source, "quality_threshold")
-    return IcrResult(g, tuple(regions), quality, threshold, fraction, rule, made_by, basis, mu, min_quality=mq)
+    return read(data, obj, source, backend, tol)

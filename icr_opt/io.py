@@ -59,12 +59,14 @@ from .model import (
 
 __all__ = [
     "builtin_examples",
+    "all_examples",
     "load_object",
     "object_from_dict",
     "load_grasp",
     "grasp_from_dict",
     "result_grasp_rows",
     "read_json",
+    "read_user_file",
     "parse_json",
     "write_atomic",
     "write_text",
@@ -75,6 +77,23 @@ __all__ = [
     "dumps",
     "MAX_JSON_BYTES",
     "builtin_example_text",
+    "grasp_to_dict",
+    "object_reference",
+    "check_object_reference",
+    "region_to_dict",
+    "region_from_dict",
+    "regions_from_dict",
+    "icr_result_to_dict",
+    "icr_result_from_dict",
+    "search_to_dict",
+    "search_from_dict",
+    "solution_to_dict",
+    "solution_from_dict",
+    "certificate_to_dict",
+    "analysis_to_dict",
+    "analysis_from_dict",
+    "verify_to_dict",
+    "verify_from_dict",
 ]
 
 #: Largest JSON file read (bytes): a larger one is refused before it is parsed.
@@ -110,6 +129,44 @@ def parse_json(text: str) -> Any:
     return json.loads(text, object_pairs_hook=_no_duplicate_keys)
 
 
+def read_user_file(path: str | os.PathLike, kind: str = "JSON file", max_bytes: int | None = None) -> str:
+    """The UTF-8 text of a file the user gave; every failure is an InputError naming the file and why.
+
+    Parameters
+    ----------
+    path
+        The file.
+    kind
+        What the file should be, for the messages (``"JSON file"``, ``"JSON-lines file"``).
+    max_bytes
+        Larger files are refused before they are read (None: no limit; :func:`read_json` uses
+        :data:`MAX_JSON_BYTES`).
+
+    Returns
+    -------
+    str
+    """
+    src = str(path)
+    try:
+        with open(path, "rb") as fh:
+            if max_bytes is None:
+                raw = fh.read()
+            else:
+                size = os.fstat(fh.fileno()).st_size
+                if size > max_bytes:
+                    raise InputError(f"file of {size} bytes is above the limit of {max_bytes} bytes", src)
+                raw = fh.read(max_bytes + 1)  # also bounds what a pipe or device can feed
+                if len(raw) > max_bytes:
+                    raise InputError(f"more than {max_bytes} bytes, the limit for a {kind}", src)
+        return raw.decode("utf-8")
+    except FileNotFoundError:
+        raise InputError("no such file", src) from None
+    except IsADirectoryError:
+        raise InputError(f"is a directory, not a {kind}", src) from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(f"cannot read: {exc}", src) from None
+
+
 def read_json(path: str | os.PathLike) -> Any:
     """Parse a JSON file; errors name the file (and line/column of a syntax error).
 
@@ -117,21 +174,7 @@ def read_json(path: str | os.PathLike) -> Any:
     ``json`` would silently keep the last value) are refused.
     """
     src = str(path)
-    try:
-        with open(path, "rb") as fh:
-            size = os.fstat(fh.fileno()).st_size
-            if size > MAX_JSON_BYTES:
-                raise InputError(f"file of {size} bytes is above the limit of {MAX_JSON_BYTES} bytes", src)
-            raw = fh.read(MAX_JSON_BYTES + 1)  # also bounds what a pipe or device can feed
-        if len(raw) > MAX_JSON_BYTES:
-            raise InputError(f"more than {MAX_JSON_BYTES} bytes, the limit for a JSON file", src)
-        text = raw.decode("utf-8")
-    except FileNotFoundError:
-        raise InputError("no such file", src) from None
-    except IsADirectoryError:
-        raise InputError("is a directory, not a JSON file", src) from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"cannot read: {exc}", src) from None
+    text = read_user_file(path, "JSON file", MAX_JSON_BYTES)
     try:
         # NaN/Infinity literals parse to floats here; the field checks reject them by name.
         return parse_json(text)
@@ -335,7 +378,7 @@ def _tree_from_dict(data: dict, links: list, mu: float, name: str, dc, source: s
 
 
 def builtin_examples() -> dict[str, str]:
-    """Built-in example objects: name -> one-line description."""
+    """Built-in 2D example objects: name -> one-line description (:func:`all_examples` adds the 3D ones)."""
     out = {}
     for entry in sorted(resources.files("icr_opt.examples").iterdir(), key=lambda p: p.name):
         if entry.name.endswith(".json"):
@@ -344,22 +387,33 @@ def builtin_examples() -> dict[str, str]:
     return out
 
 
+def all_examples() -> dict[str, str]:
+    """Every built-in example, the 2D ones then the 3D ones: name -> one-line description."""
+    from .three_d.examples import EXAMPLES_3D
+
+    return {**builtin_examples(), **{name: d.get("description", "") for name, d in EXAMPLES_3D.items()}}
+
+
 def _builtin_text(name: str) -> str | None:
     entry = resources.files("icr_opt.examples").joinpath(f"{name}.json")
     return entry.read_text(encoding="utf-8") if entry.is_file() else None
 
 
 def builtin_example_text(name: str) -> str:
-    """The object JSON of the built-in example ``name`` (``icr-opt examples NAME`` prints it).
+    """The object JSON of the built-in example ``name``, 2D or 3D (``icr-opt examples NAME`` prints it).
 
     Returns
     -------
     str
         The file's text, ready to save and edit.
     """
+    from .three_d.examples import EXAMPLES_3D
+
+    if name in EXAMPLES_3D:
+        return dumps(EXAMPLES_3D[name])
     text = _builtin_text(name) if name in builtin_examples() else None
     if text is None:
-        raise InputError(f"no built-in example of that name (built-ins: {', '.join(builtin_examples())})", name)
+        raise InputError(f"no built-in example of that name (built-ins: {', '.join(all_examples())})", name)
     return text if text.endswith("\n") else text + "\n"
 
 
@@ -380,23 +434,57 @@ def load_object(path_or_name: str | os.PathLike) -> ArticulatedObject:
 
         if name in EXAMPLES_3D:
             return load_example_3d(name)
-        known = ", ".join(list(builtin_examples()) + list(EXAMPLES_3D))
+        known = ", ".join(all_examples())
         raise InputError(f"no such file, and no built-in example of that name (built-ins: {known})", name)
     return object_from_dict(parse_json(text), f"<built-in {name}>", name)
 
 
-#: Fields icr_opt itself adds to a written contact (``Grasp.to_dict(obj)``); a grasp
-#: file may carry them, and a contact that has them is read by its ``index`` alone.
+#: Fields icr_opt itself adds to a written contact (:func:`grasp_to_dict` with the object); a grasp
+#: file may carry them, and a contact that has them is read by its ``index``.
 _WRITTEN_CONTACT_FIELDS = frozenset({"normal", "requested_point", "snap_distance"})
+
+
+def grasp_to_dict(grasp: Grasp, obj: ArticulatedObject | None = None) -> dict:
+    """JSON form of a grasp (:meth:`Grasp.to_dict`; :func:`grasp_from_dict` reads it back).
+
+    Each contact is ``{"link", "index"}``; with ``obj`` it also carries the
+    sample's ``point`` and ``normal``.  A contact that was asked for by
+    ``point`` and snapped keeps it as ``requested_point`` with its
+    ``snap_distance``; an unresolved one is ``{"link", "point"}``.
+    """
+    rows = []
+    for c in grasp.contacts:
+        row: dict = {"link": int(c.link)}
+        if c.index is not None:
+            row["index"] = int(c.index)
+        if obj is not None and c.index is not None:
+            L = obj.links[c.link]
+            row["point"] = L.points[c.index].tolist()
+            row["normal"] = L.normals[c.index].tolist()
+        elif c.point is not None:
+            row["point"] = list(c.point)
+        if c.point is not None and c.index is not None:
+            row["requested_point"] = list(c.point)
+            row["snap_distance"] = float(c.snap_distance)
+        rows.append(row)
+    return {"contacts": rows}
+
+
+def _coordinates(p: Any, src: str | None, where: str, what: str) -> tuple:
+    """A point of a 2D ([x, y]) or 3D ([x, y, z]) object."""
+    if isinstance(p, list) and len(p) == 3:
+        return tuple(_scalar(x, src, f"{where}[{i}]", what) for i, x in enumerate(p))
+    return tuple(_pair(p, src, where, what))
 
 
 def grasp_from_dict(data: Any, source: str | None = None) -> Grasp:
     """Build a :class:`Grasp` from parsed grasp JSON (points are resolved later).
 
     A contact gives ``index`` or ``point``.  A contact written by icr_opt
-    (with ``normal`` and possibly ``requested_point``/``snap_distance``
-    beside its ``index`` and ``point``) is read back by its ``index``, so the
-    ``grasp`` of any result is itself a valid grasp file.
+    (:func:`grasp_to_dict`: ``normal`` and possibly ``requested_point`` /
+    ``snap_distance`` beside its ``index`` and ``point``) is read back by its
+    ``index``; its requested point and snap distance are kept, so the
+    ``grasp`` of any result is itself a valid grasp file and reads back equal.
     """
     _check_keys(data, {"contacts", "name", "description"}, {"contacts"}, source, "")
     rows = data["contacts"]
@@ -408,11 +496,19 @@ def grasp_from_dict(data: Any, source: str | None = None) -> Grasp:
     for i, row in enumerate(rows):
         where = f"contacts[{i}]"
         _check_keys(row, {"link", "index", "point"} | _WRITTEN_CONTACT_FIELDS, {"link"}, source, where)
-        if isinstance(row, dict) and "index" in row and _WRITTEN_CONTACT_FIELDS & row.keys():
-            # a contact as written by icr_opt (to_dict with the object): its index is
-            # the contact, point/normal/snap fields are derived from it and ignored
+        requested, snap = None, 0.0
+        if "index" in row and _WRITTEN_CONTACT_FIELDS & row.keys():
+            # a contact as written by icr_opt: its index is the contact, point and normal are derived from it
+            if ("requested_point" in row) != ("snap_distance" in row):
+                raise InputError("requested_point and snap_distance are written together; give both or neither",
+                                 source, where)
+            if "requested_point" in row:
+                requested = _coordinates(row["requested_point"], source, f"{where}.requested_point", "requested_point")
+                snap = _scalar(row["snap_distance"], source, f"{where}.snap_distance", "snap_distance")
+                if snap < 0:
+                    raise InputError(f"snap_distance must be ≥ 0, got {snap:g}", source, f"{where}.snap_distance")
             row = {k: row[k] for k in ("link", "index")}
-        elif isinstance(row, dict) and _WRITTEN_CONTACT_FIELDS & row.keys():
+        elif _WRITTEN_CONTACT_FIELDS & row.keys():
             extra = sorted(_WRITTEN_CONTACT_FIELDS & row.keys())[0]
             raise InputError(f"field {extra!r} is only read beside an 'index'", source, where)
         if ("index" in row) == ("point" in row):
@@ -424,14 +520,9 @@ def grasp_from_dict(data: Any, source: str | None = None) -> Grasp:
             idx = row["index"]
             if isinstance(idx, bool) or not isinstance(idx, int):
                 raise InputError(f"index must be an integer, got {json.dumps(idx)[:40]}", source, f"{where}.index")
-            contacts.append(Contact(link, idx))
+            contacts.append(Contact(link, idx, requested, snap))
         else:
-            p = row["point"]
-            if isinstance(p, list) and len(p) == 3:  # a point on a 3D object
-                pt = [_scalar(x, source, f"{where}.point[{i}]", "point") for i, x in enumerate(p)]
-            else:
-                pt = _pair(p, source, f"{where}.point", "point")
-            contacts.append(Contact(link, None, tuple(pt)))
+            contacts.append(Contact(link, None, _coordinates(row["point"], source, f"{where}.point", "point")))
     return Grasp(contacts, source)
 
 
@@ -444,11 +535,510 @@ def result_grasp_rows(g: Any) -> Any:
 
 
 def load_grasp(path: str | os.PathLike) -> Grasp:
-    """Load a grasp file; also accepts a result file of ``icr-opt solve`` (its ``grasp``)."""
+    """Load a grasp file; also accepts a result file of ``icr-opt solve`` or ``certify --json`` (its ``grasp``)."""
     data = read_json(path)
     if isinstance(data, dict) and "grasp" in data and "contacts" not in data:
-        return grasp_from_dict(result_grasp_rows(data["grasp"]), f"{path} (grasp)")
+        return grasp_from_dict(data["grasp"], f"{path} (grasp)")
     return grasp_from_dict(data, str(path))
+
+
+# ---------------------------------------------------------------------------
+# Results: one to_dict / from_dict pair per thing the command line writes.
+# ``x_from_dict(x_to_dict(x, obj), obj)`` rebuilds ``x``; whatever can be
+# recomputed from the object is recomputed and must agree with the file.
+# ---------------------------------------------------------------------------
+
+
+def _need(d: Any, key: str, src: str | None, where: str) -> Any:
+    if not isinstance(d, dict) or key not in d:
+        raise InputError(f"missing field {key!r}", src, where or None)
+    return d[key]
+
+
+_REQUIRED = object()
+
+
+def _number(d: dict, key: str, src: str | None, where: str, low: float = 0.0, strict: bool = False,
+            default: Any = _REQUIRED) -> Any:
+    """``d[key]`` as a finite float ≥ ``low`` (> ``low`` when ``strict``).
+
+    Without ``default`` the field is required; with it, an absent or null field gives ``default``.
+    """
+    if default is _REQUIRED:
+        v = _need(d, key, src, where)
+    else:
+        v = d.get(key) if isinstance(d, dict) else None
+        if v is None:
+            return default
+    field_name = f"{where}.{key}" if where else key
+    ok = not isinstance(v, bool) and isinstance(v, (int, float))
+    try:
+        ok = ok and math.isfinite(float(v)) and (float(v) > low if strict else float(v) >= low)
+    except OverflowError:
+        ok = False
+    if not ok:
+        raise InputError(f"must be a finite number {'>' if strict else '≥'} {low:g}, got {json.dumps(v)[:40]}", src,
+                         field_name)
+    return float(v)
+
+
+def _integer(v: Any, src: str | None, where: str, low: int = 0) -> int:
+    if isinstance(v, bool) or not isinstance(v, int) or v < low:
+        raise InputError(f"must be an integer ≥ {low}, got {json.dumps(v)[:40]}", src, where)
+    return v
+
+
+def object_reference(obj: Any) -> str:
+    """What a result records of its object (field ``object``): the object's name."""
+    return str(getattr(obj, "name", "") or "")
+
+
+def check_object_reference(data: Any, obj: Any, source: str | None = None) -> None:
+    """InputError when ``data["object"]`` names another object than ``obj`` (an absent or empty name passes)."""
+    name = data.get("object") if isinstance(data, dict) else None
+    if name is not None and not isinstance(name, str):
+        raise InputError(f"must be the object's name, got {json.dumps(name)[:40]}", source, "object")
+    if name and obj.name and name != obj.name:
+        raise InputError(f"the result is for object {name!r}, not {obj.name!r}", source, "object")
+
+
+def _basis_to_dict(basis) -> dict:
+    return {"kind": basis.kind, "torque_length": basis.torque_length}
+
+
+def _basis_from_dict(data: dict, obj, source: str | None):
+    from .wrench import WrenchBasis, as_basis
+
+    d = data.get("basis", {}) or {}
+    try:
+        if getattr(obj, "space_dim", 2) == 3:
+            return WrenchBasis(d.get("kind", "relative"), d.get("torque_length", 1.0))
+        return as_basis(WrenchBasis(d.get("kind", "auto"), d.get("torque_length", 1.0)), obj)
+    except (InputError, AttributeError, TypeError):
+        raise InputError("basis must be {'kind': 'auto'|'absolute'|'relative', 'torque_length': L} and defined for"
+                         " the object", source, "basis") from None
+
+
+def region_to_dict(region) -> dict:
+    """JSON form of a :class:`~icr_opt.icr.Region` (:meth:`Region.to_dict`).
+
+    The sorted ``indices``, the run's ``start``/``stop``, ``size``,
+    ``arc_length``, ``end_points`` (``[[x, y], …]``) and ``redundant``.
+    """
+    return {"link": int(region.link), "contact_index": int(region.contact_index), "indices": region.indices.tolist(),
+            "start": int(region.start), "stop": int(region.stop), "size": region.size,
+            "arc_length": float(region.arc_length), "end_points": np.asarray(region.end_points).tolist(),
+            "redundant": bool(region.redundant)}
+
+
+def region_from_dict(rd: Any, obj: Any, link: int, index: int, source: str | None = None, where: str = "region"):
+    """Rebuild the :class:`~icr_opt.icr.Region` of the contact ``(link, index)`` from its JSON.
+
+    Shared by the 2D and the 3D result readers.  ``indices`` must be
+    distinct integers in range and contain the contact (or be empty: rule
+    ``paper`` when the contact itself does not qualify).  On a 2D object
+    they must also be one run along the contour, and ``start``, ``stop``,
+    ``arc_length`` and ``end_points`` are recomputed from it; on a 3D object
+    (mesh vertices) ``start = stop = -1``.  ``redundant`` is read as written.
+
+    Returns
+    -------
+    Region
+    """
+    from .icr import Region, cyclic_run, make_region
+
+    got = _need(rd, "link", source, where)
+    if got != link or isinstance(got, bool):
+        raise InputError(f"link {got!r} differs from the contact's link {link}", source, f"{where}.link")
+    ind = _need(rd, "indices", source, where)
+    m = obj.links[link].size
+    if not isinstance(ind, list) or any(isinstance(i, bool) or not isinstance(i, int) or not 0 <= i < m for i in ind):
+        raise InputError(f"indices must be integers in 0..{m - 1}", source, f"{where}.indices")
+    if len(set(ind)) != len(ind):
+        seen: set = set()
+        dup = next(i for i in ind if i in seen or seen.add(i))
+        raise InputError(f"index {dup} is listed twice", source, f"{where}.indices")
+    if ind and index not in set(ind):
+        raise InputError(f"the region does not contain its contact (index {index})", source, f"{where}.indices")
+    redundant = rd.get("redundant", False)
+    if not isinstance(redundant, bool):
+        raise InputError(f"must be true or false, got {json.dumps(redundant)[:40]}", source, f"{where}.redundant")
+    if getattr(obj, "space_dim", 2) == 3:
+        return Region(int(link), int(index), np.array(sorted(ind), dtype=int), -1, -1, m, redundant=redundant)
+    mask = np.zeros(m, dtype=bool)
+    mask[np.array(ind, dtype=int)] = True
+    idx, first, last = cyclic_run(mask, index)
+    if ind and idx.size != len(ind):
+        raise InputError("indices are not one connected run along the contour", source, f"{where}.indices")
+    return make_region(obj, link, index, idx, first, last, redundant)
+
+
+def regions_from_dict(data: Any, obj: Any, grasp: Grasp, source: str | None = None) -> tuple:
+    """The ``regions`` of a result: one :func:`region_from_dict` per contact of the resolved ``grasp``."""
+    regions_data = _need(data, "regions", source, "")
+    if not isinstance(regions_data, list) or len(regions_data) != len(grasp):
+        raise InputError(f"regions must be a list with one entry per contact ({len(grasp)})", source, "regions")
+    return tuple(region_from_dict(rd, obj, link, index, source, f"regions[{c}]")
+                 for c, (rd, (link, index)) in enumerate(zip(regions_data, grasp.pairs())))
+
+
+def icr_result_to_dict(result, obj: Any = None) -> dict:
+    """JSON form of an :class:`~icr_opt.icr.IcrResult` (``icr-opt solve --out``; :func:`icr_result_from_dict`).
+
+    With ``obj``, the grasp's contacts carry their points and normals and the
+    result names its ``object``.
+    """
+    out = {
+        "force_closure": True,
+        "quality": float(result.quality),
+        "quality_threshold": float(result.quality_threshold),
+        "fraction": float(result.fraction),
+        "rule": result.rule,
+        "backend": result.backend,
+        "basis": _basis_to_dict(result.basis),
+        "friction": result.mu,
+        "grasp": grasp_to_dict(result.grasp, obj),
+        "regions": [region_to_dict(r) for r in result.regions],
+        "n_zones": list(result.n_zones),
+        "timings": dict(result.timings),
+    }
+    if result.min_quality is not None:
+        out["min_quality"] = float(result.min_quality)
+    if hasattr(result, "cone_edges"):  # a 3D result (IcrResult3D)
+        out["space_dim"] = 3
+        out["cone_edges"] = int(result.cone_edges)
+    if obj is not None:
+        out["object"] = object_reference(obj)
+    return out
+
+
+def _recorded(result, data: dict, source: str | None):
+    """``result`` with what the file records and nothing recomputes: ``n_zones`` and ``timings``."""
+    from dataclasses import replace
+
+    n_zones = data.get("n_zones", [])
+    if not isinstance(n_zones, list) or any(isinstance(z, bool) or not isinstance(z, int) or z < 0 for z in n_zones):
+        raise InputError("n_zones must be a list of integers ≥ 0", source, "n_zones")
+    timings = data.get("timings", {})
+    if not isinstance(timings, dict):
+        raise InputError("timings must be an object of seconds", source, "timings")
+    for key in timings:
+        _number(timings, key, source, "timings")
+    return replace(result, n_zones=list(n_zones), timings={k: float(v) for k, v in timings.items()})
+
+
+def icr_result_from_dict(data: Any, obj: Any, source: str | None = None, backend: str = "hull", tol: Any = None):
+    """Rebuild an :class:`~icr_opt.icr.IcrResult` from the JSON of ``icr-opt solve --out`` (validated against ``obj``).
+
+    Nothing stored is trusted that can be recomputed: ``Q_0`` of the grasp is
+    recomputed by ``backend`` from the object, the grasp, the basis and the
+    friction, and ``quality`` must agree with it, ``fraction`` must lie in
+    ``(0, 1]`` and ``quality_threshold`` must equal ``fraction · Q_0`` (both to
+    :data:`~icr_opt.icr.RESULT_RTOL`); regions are read by
+    :func:`region_from_dict`.  ``n_zones``, ``timings`` and ``redundant`` are
+    read as written.  A 3D object's result is read by
+    :func:`icr_opt.three_d.icr.icr_result_3d_from_dict` after the same region
+    checks.  Every disagreement is an :class:`~icr_opt.errors.InputError`
+    naming the field.
+
+    Returns
+    -------
+    IcrResult
+        Equal to the result that was written: ``icr_result_to_dict`` of it
+        gives the same JSON.
+    """
+    from dataclasses import replace
+
+    from .backends import get_backend
+    from .icr import RESULT_RTOL, RULES, IcrResult
+    from .tolerance import DEFAULT
+    from .wrench import contact_set
+
+    tol = DEFAULT if tol is None else tol
+    check_object_reference(data, obj, source)
+    g = grasp_from_dict(_need(data, "grasp", source, ""), source).resolve(obj)
+    regions = regions_from_dict(data, obj, g, source)
+    if getattr(obj, "space_dim", 2) == 3:
+        from .three_d.icr import icr_result_3d_from_dict
+
+        res = icr_result_3d_from_dict(data, obj, source)
+        return _recorded(replace(res, grasp=g, regions=regions), data, source)
+    basis = _basis_from_dict(data, obj, source)
+    quality = _number(data, "quality", source, "")
+    threshold = _number(data, "quality_threshold", source, "")
+    mu = _number(data, "friction", source, "", default=obj.friction)
+    fraction = _number(data, "fraction", source, "", strict=True)
+    rule, made_by = data.get("rule", "primitive"), data.get("backend", "hull")
+    if rule not in RULES:
+        raise InputError(f"unknown rule {rule!r} (one of {', '.join(RULES)})", source, "rule")
+    if made_by not in ("hull", "conic"):
+        raise InputError(f"unknown backend {made_by!r}", source, "backend")
+    if fraction > 1:
+        raise InputError(f"fraction must be in (0, 1], got {fraction:g}", source, "fraction")
+    if threshold > quality:
+        raise InputError(f"quality_threshold {threshold:.6g} is above the quality {quality:.6g}", source,
+                         "quality_threshold")
+    q0 = float(get_backend(backend).quality(contact_set(obj, g.pairs(), basis, mu), tol).quality)
+    if q0 <= 0:
+        raise InputError(f"the grasp is not force closure with friction {mu:g} (recomputed by {backend})", source,
+                         "grasp")
+    if not abs(quality - q0) <= RESULT_RTOL * q0:
+        raise InputError(f"quality {quality:.9g} differs from Q0 = {q0:.9g} recomputed by {backend} from the object,"
+                         f" grasp, basis and friction {mu:g}", source, "quality")
+    if not abs(threshold - fraction * q0) <= RESULT_RTOL * q0:
+        raise InputError(f"quality_threshold {threshold:.9g} is not fraction * Q0 = {fraction:g} * {q0:.9g}", source,
+                         "quality_threshold")
+    mq = _number(data, "min_quality", source, "", strict=True, default=None)
+    if mq is not None and not abs(threshold - mq) <= RESULT_RTOL * q0:
+        raise InputError(f"quality_threshold {threshold:.9g} is not the min_quality {mq:.9g} the result was asked for",
+                         source, "quality_threshold")
+    res = IcrResult(g, regions, quality, threshold, fraction, rule, made_by, basis, mu, min_quality=mq)
+    return _recorded(res, data, source)
+
+
+def search_to_dict(search) -> dict:
+    """JSON form of a :class:`~icr_opt.search.SearchResult` (the ``search`` of a solve result).
+
+    The initial grasp, ``quality`` and ``quality_at_fc``, iterations,
+    restarts, timings, seed and contacts per link; the FC grasp is the
+    result's ``grasp`` and is not repeated, the path and the centroid
+    distances of every iteration are not stored.
+    """
+    return {
+        "initial_grasp": grasp_to_dict(search.initial_grasp),
+        "quality": float(search.quality),
+        "quality_at_fc": float(search.quality_at_fc),
+        "iterations": int(search.iterations),
+        "restarts": int(search.restarts),
+        "improve_rounds": int(search.improve_rounds),
+        "seconds": float(search.seconds),
+        "seed": int(search.seed),
+        "contacts_per_link": [int(c) for c in search.contacts_per_link],
+    }
+
+
+def search_from_dict(data: Any, grasp: Grasp, obj: Any = None, source: str | None = None, where: str = "search"):
+    """Rebuild a :class:`~icr_opt.search.SearchResult` whose FC grasp is ``grasp`` (the result's).
+
+    Returns
+    -------
+    SearchResult
+        With an empty ``path`` and ``centroid_distances`` (not stored);
+        ``quality`` is ``quality_at_fc`` when the file predates that field.
+    """
+    from .search import SearchResult
+
+    if not isinstance(data, dict):
+        raise InputError("must be a JSON object", source, where)
+    init = grasp_from_dict(_need(data, "initial_grasp", source, where), source)
+    if obj is not None:
+        init = init.resolve(obj)
+    at_fc = _number(data, "quality_at_fc", source, where)
+    cpl = _need(data, "contacts_per_link", source, where)
+    if not isinstance(cpl, list):
+        raise InputError("must be a list of integers ≥ 0", source, f"{where}.contacts_per_link")
+    counts = tuple(_integer(c, source, f"{where}.contacts_per_link[{i}]") for i, c in enumerate(cpl))
+    return SearchResult(grasp, init, _number(data, "quality", source, where, default=at_fc), at_fc,
+                        _integer(_need(data, "iterations", source, where), source, f"{where}.iterations"),
+                        _integer(_need(data, "restarts", source, where), source, f"{where}.restarts"),
+                        _integer(_need(data, "improve_rounds", source, where), source, f"{where}.improve_rounds"),
+                        _number(data, "seconds", source, where),
+                        seed=_integer(_need(data, "seed", source, where), source, f"{where}.seed"),
+                        contacts_per_link=counts)
+
+
+def solution_to_dict(sol, obj: Any = None) -> dict:
+    """JSON form of a :class:`~icr_opt.optimize.Solution` (what ``icr-opt solve --out`` writes).
+
+    :func:`icr_result_to_dict` of the returned regions, the ``search`` (when
+    there was one) and, when optimized, ``optimization``: the mode, budget,
+    counts, the first FC grasp (``first_grasp``) and its whole result
+    (``first``), and :meth:`Solution.summary`.
+    """
+    out = sol.icrs.to_dict(obj)  # a 3D result adds its own fields
+    if sol.search is not None:
+        out["search"] = search_to_dict(sol.search)
+    if sol.optimize is not None:
+        first = sol.first.to_dict(obj)
+        first.pop("object", None)
+        out["optimization"] = {"mode": sol.optimize, "budget": sol.budget, "evaluations": sol.evaluations,
+                               "restarts": sol.restarts, "seconds": sol.seconds, "moves": dict(sol.moves),
+                               "first_grasp": grasp_to_dict(sol.first.grasp), **sol.summary(), "first": first}
+    return out
+
+
+def solution_from_dict(data: Any, obj: Any, source: str | None = None, backend: str = "hull", tol: Any = None):
+    """Rebuild the :class:`~icr_opt.optimize.Solution` of a ``solve --out`` result (see :func:`icr_result_from_dict`).
+
+    Returns
+    -------
+    Solution
+        Equal to the written one: :func:`solution_to_dict` of it gives the same JSON.
+    """
+    from .optimize import OPTIMIZE_MODES, Solution
+
+    icrs = icr_result_from_dict(data, obj, source, backend, tol)
+    opt = data.get("optimization")
+    first = icrs
+    if opt is not None:
+        where = "optimization"
+        if not isinstance(opt, dict):
+            raise InputError("must be a JSON object", source, where)
+        mode = _need(opt, "mode", source, where)
+        if mode not in OPTIMIZE_MODES:
+            raise InputError(f"unknown optimize mode {mode!r}", source, f"{where}.mode")
+        first_data = _need(opt, "first", source, where)
+        try:
+            first = icr_result_from_dict(first_data, obj, source, backend, tol)
+        except InputError as exc:
+            raise InputError(exc.reason, source, f"{where}.first" + (f".{exc.field}" if exc.field else "")) from None
+        moves = opt.get("moves", {})
+        if not isinstance(moves, dict):
+            raise InputError("must be an object of counts", source, f"{where}.moves")
+        moves = {str(k): _integer(v, source, f"{where}.moves.{k}") for k, v in moves.items()}
+    search = None
+    if "search" in data:
+        search = search_from_dict(data["search"], first.grasp, obj, source)
+    if opt is None:
+        return Solution(icrs, icrs, search)
+    return Solution(icrs, first, search, mode, _integer(_need(opt, "evaluations", source, where), source,
+                                                         f"{where}.evaluations", 1),
+                    _integer(_need(opt, "restarts", source, where), source, f"{where}.restarts"),
+                    _number(opt, "seconds", source, where), _number(opt, "budget", source, where, strict=True),
+                    moves)
+
+
+def certificate_to_dict(fc) -> dict:
+    """JSON form of the certificate of a :class:`~icr_opt.backends.base.ForceClosureResult`.
+
+    ``{"kind": "multipliers", "multipliers": [...]}`` proving FC,
+    ``{"kind": "separating_direction", "direction": [...]}`` proving the
+    opposite, or ``{"kind": "none"}``.
+    """
+    if fc.force_closure and fc.multipliers is not None:
+        return {"kind": "multipliers", "multipliers": fc.multipliers.tolist()}
+    if fc.direction is not None:
+        return {"kind": "separating_direction", "direction": fc.direction.tolist()}
+    return {"kind": "none"}
+
+
+def analysis_to_dict(analysis, obj: Any = None, gates: dict | None = None) -> dict:
+    """JSON form of a :class:`~icr_opt.analysis.GraspAnalysis` (``icr-opt certify --json``).
+
+    At least ``force_closure`` and ``quality``; the friction used, the
+    margin, rank, nearest facet, bounds and certificate; with ``obj`` the
+    ``object`` name and contact points; ``gates`` when the CLI gates ran.
+    """
+    a = analysis
+    out = {
+        "force_closure": bool(a.force_closure),
+        "quality": float(a.quality),
+        "backend": a.backend,
+        "basis": _basis_to_dict(a.basis),
+        "grasp": grasp_to_dict(a.grasp, obj),
+        "margin": float(a.fc.margin) if np.isfinite(a.fc.margin) else None,
+        "rank": int(a.fc.rank),
+        "dim": int(a.fc.dim),
+        "nearest_facet": {
+            "normal": None if a.q.normal is None else a.q.normal.tolist(),
+            "offset": float(a.q.offset),
+            "contacts": list(a.nearest_facet_contacts),
+        },
+        "quality_bounds": [float(a.q.lower), float(a.q.upper)],
+        "certificate": certificate_to_dict(a.fc),
+    }
+    if a.facets is not None:
+        out["n_facets"] = a.facets.n_facets
+    mu = np.asarray(getattr(a.contact_set, "mu", []), dtype=float).ravel()
+    if mu.size and np.all(mu == mu[0]):
+        out["friction"] = float(mu[0])
+    if hasattr(a, "cone_edges"):  # a 3D analysis (GraspAnalysis3D): the cone model
+        out["space_dim"] = 3
+        out["cone"] = "pyramid" if a.backend == "hull" else "circular"
+        out["cone_edges"] = int(a.cone_edges) if a.backend == "hull" else None
+        if a.backend == "conic" and a.fc.force_closure and a.fc.multipliers is not None:
+            out["certificate"] = {"kind": "contact_forces", "forces": a.fc.multipliers.reshape(-1, 3).tolist()}
+    if obj is not None:
+        out["object"] = object_reference(obj)
+    if gates is not None:
+        out["gates"] = gates
+    return out
+
+
+def analysis_from_dict(data: Any, obj: Any, source: str | None = None, tol: Any = None):
+    """Rebuild the :class:`~icr_opt.analysis.GraspAnalysis` of a ``certify --json`` result by certifying again.
+
+    The grasp is certified again on ``obj`` with the backend, basis,
+    friction and cone edges the file names; ``force_closure`` must agree and
+    ``quality`` must agree to :data:`~icr_opt.icr.RESULT_RTOL`
+    (InputError naming the field otherwise).  ``gates`` is not read back:
+    it is the verdict of command-line flags, given again to certify.
+
+    Returns
+    -------
+    GraspAnalysis
+        :func:`analysis_to_dict` of it gives the written JSON (but ``gates``).
+    """
+    from .analysis import analyze_grasp
+    from .backends import backend_names
+    from .icr import RESULT_RTOL
+    from .tolerance import DEFAULT
+
+    check_object_reference(data, obj, source)
+    g = grasp_from_dict(_need(data, "grasp", source, ""), source).resolve(obj)
+    backend = _need(data, "backend", source, "")
+    if backend not in backend_names():
+        raise InputError(f"unknown backend {backend!r} (one of {', '.join(backend_names())})", source, "backend")
+    fc = _need(data, "force_closure", source, "")
+    if not isinstance(fc, bool):
+        raise InputError(f"must be true or false, got {json.dumps(fc)[:40]}", source, "force_closure")
+    quality = _number(data, "quality", source, "")
+    mu = _number(data, "friction", source, "", default=None)
+    edges = data.get("cone_edges")
+    edges = 8 if edges is None else _integer(edges, source, "cone_edges", 3)
+    res = analyze_grasp(obj, g, backend=backend, basis=_basis_from_dict(data, obj, source), mu=mu,
+                        tol=DEFAULT if tol is None else tol, cone_edges=edges)
+    if res.force_closure != fc:
+        raise InputError(f"force_closure {str(fc).lower()} differs from the recomputed verdict"
+                         f" ({str(res.force_closure).lower()}, backend {backend})", source, "force_closure")
+    if not abs(quality - res.quality) <= RESULT_RTOL * abs(res.quality):
+        raise InputError(f"quality {quality:.9g} differs from Q = {res.quality:.9g} recomputed by {backend}", source,
+                         "quality")
+    return res
+
+
+def verify_to_dict(v, result: Any = None) -> dict:
+    """JSON form of a :class:`~icr_opt.icr.VerifyResult` (``icr-opt verify --json``).
+
+    ``v`` None stands for a result with an empty region (no grasp to test):
+    ``n_grasps`` 0, ``worst_quality`` and ``worst_grasp`` null, ``ok`` true.
+    With ``result``, ``empty_regions`` lists the contacts whose region is empty.
+    """
+    if v is None:
+        out = {"n_grasps": 0, "n_endpoint_grasps": 0, "worst_quality": None, "worst_grasp": None, "failures": 0,
+               "threshold": None if result is None else float(result.quality_threshold), "allowance": 0.0,
+               "ok": True}
+    else:
+        out = {"n_grasps": v.n_grasps, "n_endpoint_grasps": v.n_endpoint_grasps, "worst_quality": v.worst_quality,
+               "worst_grasp": grasp_to_dict(v.worst_grasp), "failures": v.failures, "threshold": v.threshold,
+               "allowance": v.allowance, "ok": v.ok}
+    if result is not None:
+        out["empty_regions"] = [c for c, r in enumerate(result.regions) if r.size == 0]
+    return out
+
+
+def verify_from_dict(data: Any, source: str | None = None):
+    """Rebuild a :class:`~icr_opt.icr.VerifyResult` from ``verify --json`` (None when no grasp was tested)."""
+    from .icr import VerifyResult
+
+    n = _integer(_need(data, "n_grasps", source, ""), source, "n_grasps")
+    if n == 0:
+        return None
+    return VerifyResult(n, _integer(_need(data, "n_endpoint_grasps", source, ""), source, "n_endpoint_grasps"),
+                        float(_need(data, "worst_quality", source, "")),
+                        grasp_from_dict(_need(data, "worst_grasp", source, ""), source),
+                        _integer(_need(data, "failures", source, ""), source, "failures"),
+                        _number(data, "threshold", source, ""), _number(data, "allowance", source, ""))
 
 
 class _NumpyEncoder(json.JSONEncoder):

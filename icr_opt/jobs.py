@@ -125,16 +125,11 @@ def _valid_id(value: Any) -> bool:
 
 def _json_lines(path: str | os.PathLike):
     """``(line number, parsed value)`` for every non-blank line; errors name the file and line."""
+    from .io import read_user_file
+
     src = str(path)
-    try:
-        with open(path, encoding="utf-8") as fh:
-            lines = fh.readlines()
-    except FileNotFoundError:
-        raise InputError("no such file", src) from None
-    except IsADirectoryError:
-        raise InputError("is a directory, not a JSON-lines file", src) from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"cannot read: {exc}", src) from None
+    raw = read_user_file(path, "JSON-lines file", max_bytes=None)
+    lines = raw.replace("\r\n", "\n").replace("\r", "\n").split("\n")  # the lines text-mode reading gives
     for n, text in enumerate(lines, start=1):
         if not text.strip():
             continue

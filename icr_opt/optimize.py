@@ -165,15 +165,11 @@ class Solution:
                 "smallest_arc_before": a0, "smallest_arc_after": a1, "total_arc_before": t0, "total_arc_after": t1}
 
     def to_dict(self, obj: ArticulatedObject | None = None) -> dict:
-        """The regions' JSON (:meth:`IcrResult.to_dict`) plus ``search`` and, when optimized, ``optimization``."""
-        out = self.icrs.to_dict(obj)
-        if self.search is not None:
-            out["search"] = self.search.to_dict()
-        if self.optimize is not None:
-            out["optimization"] = {"mode": self.optimize, "budget": self.budget, "evaluations": self.evaluations,
-                                   "restarts": self.restarts, "seconds": self.seconds, "moves": dict(self.moves),
-                                   "first_grasp": self.first.grasp.to_dict(), **self.summary()}
-        return out
+        """The regions' JSON (:meth:`IcrResult.to_dict`) plus ``search`` and, when optimized, ``optimization``
+        (:func:`icr_opt.io.solution_to_dict`; :func:`icr_opt.io.solution_from_dict` reads it back)."""
+        from .io import solution_to_dict
+
+        return solution_to_dict(self, obj)
 
 
 def solve(obj: ArticulatedObject, contacts_per_link: Sequence[int] | None = None, *, grasp=None, seed: int = 0,
@@ -233,9 +229,15 @@ def solve(obj: ArticulatedObject, contacts_per_link: Sequence[int] | None = None
         search = _search.find_fc_grasp(obj, contacts_per_link, seed=seed, max_iter=max_iter, basis=basis, mu=mu,
                                        tol=tol, improve=improve, progress=report)
         grasp = search.grasp
+        if progress is not None:
+            progress(f"  first FC grasp after {search.iterations} iteration{'' if search.iterations == 1 else 's'}"
+                     f" ({search.restarts} restart{'' if search.restarts == 1 else 's'})"
+                     f" in {1e3 * search.seconds:.1f} ms")
     first = _icr.compute_icrs(obj, grasp, allow_unreachable=allow_unreachable, **icr_kw)
     if optimize is None:
         return Solution(first, first, search, None, 1, 0, time.perf_counter() - t0, None)
+    if progress is not None:
+        progress(f"optimizing regions for {budget:g} s (seed {seed}) ...")
     best, evals, restarts, moves = _explore(obj, first, seed, max_iter, basis, mu, tol, budget, max_evaluations,
                                             icr_kw, progress)
     if best is not first:  # the returned grasp also gets its redundancy flags (skipped while exploring)
@@ -370,8 +372,8 @@ def _explore(obj, first, seed, max_iter, basis, mu, tol, budget, max_evaluations
                 best, best_score = cand, cur_score
                 moves[str(kind)] += 1
                 if progress is not None:
-                    progress(f"  optimizing: smallest region {best_score[0]:.4g}, total {best_score[1]:.4g}"
-                             f" after {evals} grasps")
+                    progress(f"  optimizing: smallest region arc {min(best.arc_lengths, default=0.0):.4g},"
+                             f" total arc {best_score[1]:.4g}, after {evals} grasps")
         else:
             stale += 1
     return best, evals, restarts, moves

@@ -109,17 +109,11 @@ class SearchResult:
                 f" {self.restarts} restarts, {1e3 * self.seconds:.1f} ms)")
 
     def to_dict(self) -> dict:
-        """JSON form (the initial grasp, iterations, timings; the FC grasp is the result's ``grasp``)."""
-        return {
-            "initial_grasp": self.initial_grasp.to_dict(),
-            "quality_at_fc": self.quality_at_fc,
-            "iterations": self.iterations,
-            "restarts": self.restarts,
-            "improve_rounds": self.improve_rounds,
-            "seconds": self.seconds,
-            "seed": self.seed,
-            "contacts_per_link": list(self.contacts_per_link),
-        }
+        """JSON form (the initial grasp, iterations, timings; the FC grasp is the result's ``grasp``;
+        :func:`icr_opt.io.search_to_dict`)."""
+        from .io import search_to_dict
+
+        return search_to_dict(self)
 
 
 def default_contacts_per_link(obj: ArticulatedObject, mu: float | None = None) -> tuple:

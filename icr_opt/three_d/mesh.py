@@ -291,7 +291,7 @@ def _trimesh():
         import trimesh
     except ImportError as exc:  # pragma: no cover - exercised only without the extra
         raise InputError(f"3D meshes from files and primitives need trimesh ({exc}); install with: "
-                         "pip install 'icr_opt[mesh]'") from None
+                         'pip install "icr_opt[mesh]" (from a clone of the repository: pip install ".[mesh]")') from None
     return trimesh
 
 
