@@ -77,10 +77,10 @@ from ...certificates import check_fc_certificate, check_separating_direction
 from ...cone_rule import CONES, cone_zone_margins_closed_form, hit_slack
 from ...polytope import MAX_SUBSETS, enumerate_facets
 from ...tolerance import DEFAULT, SOLVER_SLACK, Tolerances, zone_slack
-from ...wrench import ContactSet
+from ...wrench import ContactSet, primitive_wrenches
 from ..base import Facets, ModuleForwarding
 from .fc import NAME, force_closure
-from .margins import cone_zone_margins
+from .margins import cone_zone_hits_lp, cone_zone_margins
 from .quality import facets, quality
 from .solver import cache_info, clear_cache
 
@@ -94,6 +94,7 @@ __all__ = [
     "check_fc_certificate",
     "check_separating_direction",
     "clear_cache",
+    "cone_zone_hits_lp",
     "cone_zone_margins",
     "cone_zone_margins_closed_form",
     "enumerate_facets",
@@ -112,14 +113,17 @@ ZONE_SLACK = zone_slack(1.0, DEFAULT, solver=True)
 
 def cone_zone_hits(G: np.ndarray, mu, zones: Sequence[np.ndarray], threshold: float, scale: float,
                    tol: Tolerances = DEFAULT, primitives: np.ndarray | None = None) -> np.ndarray:
-    """Cone-rule hits ``(m, Z)`` decided by batched Clarabel LPs (:func:`cone_zone_margins`).
+    """Cone-rule hits ``(m, Z)`` decided by batched Clarabel LPs (:func:`.margins.cone_zone_hits_lp`).
 
-    ``primitives`` (the protocol's optional precomputed primitive wrenches) is not needed by the LPs.
-
-    The margins are exact margins of wrenches the LPs found, never above the
-    true margins, so the slack is the exact tests' ``zone_slack(scale, tol)``.
+    Pairs that a primitive of the cone decides exactly (a primitive in the
+    zone, or a zone row violated at both primitives) are settled in numpy; the
+    others by LPs whose answers are judged by the exact margin of the wrench
+    they found, never above the true margin, so the slack is the exact tests'
+    ``zone_slack(scale, tol)``.  ``primitives`` ``(m, 2, d)`` may pass
+    ``primitive_wrenches(G, mu)`` when the caller has them.
     """
-    return cone_zone_margins(G, mu, zones, threshold, tol=tol) >= -zone_slack(scale, tol)
+    P = primitive_wrenches(np.asarray(G, dtype=float), mu) if primitives is None else primitives
+    return cone_zone_hits_lp(P, zones, threshold, zone_slack(scale, tol), tol)
 
 
 def _fc_verdict(cs: ContactSet, tol: Tolerances = DEFAULT, F: Facets | None = None) -> bool:

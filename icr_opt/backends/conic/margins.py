@@ -1,7 +1,9 @@
-"""Cone-rule margins by batched Clarabel LPs / SOCPs (the conic backend's decision).
+"""Cone-rule margins and hits by batched Clarabel LPs / SOCPs (the conic backend's decision).
 
 The exact, solver-free closed form of the same margins is
-:func:`icr_opt.cone_rule.cone_zone_margins_closed_form`.
+:func:`icr_opt.cone_rule.cone_zone_margins_closed_form`; the ``hull``
+backend decides the hits by interval intersections
+(:func:`icr_opt.cone_rule.cone_zone_hits`).
 """
 
 from __future__ import annotations
@@ -10,11 +12,39 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from ...cone_rule import margin_lines
+from ...cone_rule import margin_lines, prune_lines
+from ...errors import SolverError
 from ...tolerance import DEFAULT, Tolerances
 from . import problems, solver
 
-__all__ = ["cone_zone_margins"]
+__all__ = ["HIT_CHUNK", "cone_zone_hits_lp", "cone_zone_margins"]
+
+#: Most (point, zone) pairs in one block-diagonal LP of :func:`cone_zone_hits_lp`.  Clarabel's
+#: tolerances apply to the whole problem, so smaller blocks keep each pair's answer accurate.
+HIT_CHUNK = 64
+
+
+def _solve_blocks(kind: str, build, n: int, chunk: int, tol: Tolerances) -> list:
+    """Solve pairs ``0..n-1`` ``chunk`` at a time; ``build(idx)`` gives the data of pairs ``idx``.
+
+    Only ``Solved`` is accepted: a chunk ending otherwise (``AlmostSolved``
+    included) is split in two and solved again; a single pair that still does
+    not end ``Solved`` raises its :class:`~icr_opt.errors.SolverError`.
+    Returns ``[(idx, solution), ...]``.
+    """
+    todo = [np.arange(s, min(s + int(chunk), n)) for s in range(0, n, int(chunk))][::-1]
+    out = []
+    while todo:
+        idx = todo.pop()
+        try:
+            out.append((idx, solver.solve(build(idx), tol, accept=("Solved",))))
+        except SolverError as exc:
+            if idx.size == 1:
+                raise SolverError(f"Clarabel did not solve the {kind} problem of one (point, zone) pair",
+                                  exc.status) from exc
+            h = idx.size // 2
+            todo += [idx[h:], idx[:h]]
+    return out
 
 
 def _witness_margins(beta: np.ndarray, delta: np.ndarray, mask: np.ndarray, lam: np.ndarray) -> np.ndarray:
@@ -97,17 +127,125 @@ def cone_zone_margins(G: np.ndarray, mu, zones: Sequence[np.ndarray], threshold:
     active = np.flatnonzero(lines.count > 0)
     # pairs with similar numbers of lines share a chunk (less padding in the mask)
     active = active[np.argsort(lines.count[active], kind="stable")]
-    for start in range(0, active.shape[0], int(chunk)):
-        pairs = active[start:start + int(chunk)]
+
+    def rows(idx):
+        pairs = active[idx]
         R = max(int(lines.count[pairs].max(initial=0)), 1)
-        mask = np.arange(R)[None, :] < lines.count[pairs][:, None]
+        return pairs, R, np.arange(R)[None, :] < lines.count[pairs][:, None]
+
+    def build(idx):
+        pairs, R, mask = rows(idx)
         if cone == "polyhedral":
-            beta, delta = lines.beta[pairs, :R], lines.delta[pairs, :R]
-            sol = solver.solve(problems.margins_polyhedral(beta, delta, mask), tol)
+            return problems.margins_polyhedral(lines.beta[pairs, :R], lines.delta[pairs, :R], mask)
+        return problems.margins_circular(lines.c[pairs, :R], lines.g[pairs, :R][:, :, None], mask)
+
+    for idx, sol in _solve_blocks(f"margins_{cone}", build, active.shape[0], chunk, tol):
+        pairs, R, mask = rows(idx)
+        if cone == "polyhedral":
             lam = np.clip(sol.values["lam"], 0.0, 1.0)
         else:
-            c, g = lines.c[pairs, :R], lines.g[pairs, :R]
-            sol = solver.solve(problems.margins_circular(c, g[:, :, None], mask), tol)
             lam = (np.clip(sol.values["tau"][:, 0], -1.0, 1.0) + 1.0) / 2      # τ = 2λ − 1
         out[pairs] = _witness_margins(lines.beta[pairs, :R], lines.delta[pairs, :R], mask, lam)
     return np.minimum(out, 0.0).reshape(m, Z) * scale
+
+
+def cone_zone_hits_lp(prims: np.ndarray, zones: Sequence[np.ndarray], threshold: float, slack: float,
+                      tol: Tolerances = DEFAULT, chunk: int = HIT_CHUNK) -> np.ndarray:
+    """Which friction cones hit which zones, decided by batched one-variable LPs.
+
+    The cone of point ``j`` hits zone ``z`` when some wrench ``w(λ) = λ w_l +
+    (1 − λ) w_r``, ``λ ∈ [0, 1]``, has ``a_k · w ≥ t`` for every row ``a_k``
+    (``t = threshold − slack``).  With ``b_k = a_k · w_r − t`` and ``c_k = a_k ·
+    w_l − t`` (the row's values at ``λ = 0`` and ``1``, exact numpy margins of
+    the two primitives):
+
+    * every ``b_k ≥ 0`` or every ``c_k ≥ 0``: a primitive is a witness — hit;
+    * some row has ``b_k < 0`` and ``c_k < 0``: that row is negative on the
+      whole segment (an exact certificate) — miss;
+    * otherwise (each row negative at most at one end) the answer depends on
+      an interior ``λ``: these pairs, usually a few per cent, go to Clarabel,
+      one block-diagonal LP (:func:`~.problems.margins_polyhedral`) per
+      ``chunk`` pairs after the exact presolve
+      (:func:`~icr_opt.cone_rule.prune_lines`), each pair's lines divided by
+      their largest magnitude.  The LP's ``λ`` is then judged exactly: the pair
+      is a hit only when the numpy margin of a witness wrench of the cone (the
+      LP's ``λ`` or a crossing of the line lowest there, :func:`_witness_margins`)
+      is ``≥ 0``.
+
+    So every hit rests on an exact margin of a wrench of the cone (as for
+    :func:`cone_zone_margins`), and only ``Solved`` LPs are used
+    (:func:`_solve_blocks`).
+
+    Parameters
+    ----------
+    prims : ndarray, shape (m, 2, d)
+        ``[:, 0]`` is ``w_l``, ``[:, 1]`` is ``w_r`` (:func:`icr_opt.wrench.primitive_wrenches`).
+    zones : list of ndarray, each (r_z, d)
+        Unit facet normals of each zone (an empty zone is always hit).
+    threshold, slack : float
+        ``q`` and the absolute zone slack.
+    tol : Tolerances
+    chunk : int
+        Pairs per Clarabel call.
+
+    Returns
+    -------
+    ndarray of bool, shape (m, Z)
+    """
+    prims = np.asarray(prims, dtype=float)
+    m = prims.shape[0]
+    t = float(threshold) - float(slack)
+    out = np.ones((m, len(zones)), dtype=bool)
+    open_b, open_c, where = [], [], []
+    for z, A in enumerate(zones):
+        A = np.asarray(A, dtype=float)
+        r = A.shape[0]
+        if r == 0 or m == 0:
+            continue
+        V = (prims.reshape(-1, prims.shape[-1]) @ A.T).reshape(m, 2, r)
+        V -= t
+        c, b = V[:, 0], V[:, 1]
+        hit = np.all(b >= 0, axis=1) | np.all(c >= 0, axis=1)
+        undecided = ~hit & ~np.any((b < 0) & (c < 0), axis=1)
+        out[:, z] = hit
+        j = np.flatnonzero(undecided)
+        if j.size:
+            open_b.append(b[j])
+            open_c.append(c[j])
+            where.append((z, j))
+    if not where:
+        return out
+    R = max(v.shape[1] for v in open_b)
+    # pad with the zero line (≥ 0 at both ends: dropped by the presolve)
+    b = np.concatenate([np.pad(v, ((0, 0), (0, R - v.shape[1]))) for v in open_b])
+    c = np.concatenate([np.pad(v, ((0, 0), (0, R - v.shape[1]))) for v in open_c])
+    idx, count = prune_lines(b, c)
+    keep = idx >= 0
+    take = np.maximum(idx, 0)
+    beta = np.where(keep, np.take_along_axis(b, take, axis=1), 0.0)           # value at λ = 0
+    delta = np.where(keep, np.take_along_axis(c, take, axis=1), 0.0) - beta   # slope in λ
+    # one positive factor per pair: the LP's argmax λ is unchanged, its blocks are of unit size
+    norm = np.maximum(np.max(np.abs(beta), axis=1), np.max(np.abs(beta + delta), axis=1))
+    norm = np.where(norm > 0, norm, 1.0)
+    order = np.argsort(count, kind="stable")                                  # similar sizes share a chunk
+    hit = np.zeros(b.shape[0], dtype=bool)
+
+    def rows(i):
+        pairs = order[i]
+        Rp = max(int(count[pairs].max(initial=0)), 1)
+        return pairs, Rp, np.arange(Rp)[None, :] < count[pairs][:, None]
+
+    def build(i):
+        pairs, Rp, mask = rows(i)
+        return problems.margins_polyhedral(beta[pairs, :Rp] / norm[pairs, None],
+                                           delta[pairs, :Rp] / norm[pairs, None], mask)
+
+    for i, sol in _solve_blocks("margins_polyhedral", build, order.shape[0], chunk, tol):
+        pairs, Rp, mask = rows(i)
+        lam = np.clip(sol.values["lam"], 0.0, 1.0)
+        hit[pairs] = _witness_margins(beta[pairs, :Rp], delta[pairs, :Rp], mask, lam) >= 0.0
+    start = 0
+    for z, j in where:
+        out[j, z] = hit[start:start + j.size]
+        start += j.size
+    return out

@@ -1,0 +1,111 @@
+"""The conic backend's cone rule: batched Clarabel LPs on the pairs a primitive does not decide."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from icr_opt.backends import conic, hull
+from icr_opt.backends.conic import margins, solver
+from icr_opt.cone_rule import cone_zone_hits, cone_zone_margins_closed_form
+from icr_opt.errors import SolverError
+from icr_opt.tolerance import wrench_scale, zone_slack
+from icr_opt.wrench import primitive_wrenches
+
+
+def _case(seed, m=400, d=4, rows=(1, 2, 3, 5, 8, 0)):
+    rng = np.random.default_rng(seed)
+    G = rng.normal(size=(m, d, 2))
+    mu = rng.uniform(0.1, 1.2, size=m)
+    zones = []
+    for r in rows:
+        A = rng.normal(size=(r, d))
+        zones.append(A / np.maximum(np.linalg.norm(A, axis=1, keepdims=True), 1e-300))
+    return G, mu, zones, primitive_wrenches(G, mu)
+
+
+def _primitive_hits(P, zones, t):
+    return np.stack([np.any(np.all(P @ A.T >= t, axis=2), axis=1) for A in zones], axis=1)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_lp_hits_equal_interval_hits_and_exact_margins(seed):
+    G, mu, zones, P = _case(seed)
+    q = 0.15
+    slack = zone_slack(wrench_scale(P.reshape(-1, P.shape[-1])))
+    solver.clear_cache()
+    lp = margins.cone_zone_hits_lp(P, zones, q, slack)
+    solves = solver.cache_info().get("margins_polyhedral", {"solves": 0})["solves"]
+    assert np.array_equal(lp, cone_zone_hits(P, zones, q, slack))
+    # the same hits as the exact closed-form margins (cubic in the rows: a reference)
+    cf = cone_zone_margins_closed_form(G, mu, zones, q - slack)
+    assert np.array_equal(lp, cf >= 0.0)
+    prim = _primitive_hits(P, zones, q - slack)
+    assert np.all(lp[prim])                       # never stricter than the primitive rule
+    # pairs only an interior wrench of the cone decides were hit, and they went to Clarabel
+    assert np.count_nonzero(lp & ~prim) >= 5
+    assert solves >= 1
+    assert np.all(lp[:, -1])                      # the empty zone is always hit
+    assert 0.05 < lp[:, :-1].mean() < 0.95
+
+
+def test_lp_hits_do_not_depend_on_the_chunk():
+    G, mu, zones, P = _case(5, m=150)
+    ref = margins.cone_zone_hits_lp(P, zones, 0.1, 1e-12)
+    for chunk in (1, 7, 500):
+        assert np.array_equal(margins.cone_zone_hits_lp(P, zones, 0.1, 1e-12, chunk=chunk), ref)
+
+
+def test_backend_cone_rule_matches_hull_on_hull_zones():
+    rng = np.random.default_rng(8)
+    from scipy.spatial import ConvexHull
+
+    n_cases = 0
+    while n_cases < 3:
+        G = rng.normal(size=(5, 5, 2))
+        mu = rng.uniform(0.3, 1.0, size=5)
+        pts = primitive_wrenches(G, mu).reshape(-1, 5)
+        try:
+            h = ConvexHull(pts)
+        except Exception:
+            continue
+        if np.max(h.equations[:, -1]) >= -1e-3:       # origin not clearly inside
+            continue
+        n_cases += 1
+        eq = h.equations
+        Q = float(np.min(-eq[:, -1]))
+        zones = [eq[np.abs(eq[:, :-1] @ pts[v] + eq[:, -1]) <= 1e-9, :-1] for v in np.unique(h.vertices)]
+        cand = np.concatenate([G, rng.normal(size=(300, 5, 2))])
+        cmu = np.concatenate([mu, np.full(300, 0.6)])
+        scale = wrench_scale(pts)
+        for frac in (0.3, 0.6, 0.9):
+            a = conic.cone_zone_hits(cand, cmu, zones, frac * Q, scale)
+            b = hull.cone_zone_hits(cand, cmu, zones, frac * Q, scale)
+            assert np.array_equal(a, b)
+
+
+def test_a_chunk_not_solved_is_split_and_a_pair_not_solved_raises(monkeypatch):
+    G, mu, zones, P = _case(7, m=120)
+    ref = cone_zone_hits(P, zones, 0.1, 1e-12)
+    real = solver.solve
+    sizes = []
+
+    def almost_for_blocks(data, tol, reuse=False, accept=solver.OK_STATUS):
+        n_pairs = data.variables["lam"][1][0]
+        sizes.append(n_pairs)
+        if n_pairs > 3:   # as if Clarabel ended a larger block AlmostSolved
+            assert "AlmostSolved" not in accept
+            raise SolverError("test", "AlmostSolved")
+        return real(data, tol, reuse, accept)
+
+    monkeypatch.setattr(solver, "solve", almost_for_blocks)
+    assert np.array_equal(margins.cone_zone_hits_lp(P, zones, 0.1, 1e-12, chunk=16), ref)
+    assert max(sizes) == 16 and min(sizes) <= 3
+
+    def never(data, tol, reuse=False, accept=solver.OK_STATUS):
+        raise SolverError("test", "AlmostSolved")
+
+    monkeypatch.setattr(solver, "solve", never)
+    with pytest.raises(SolverError) as err:
+        margins.cone_zone_hits_lp(P, zones, 0.1, 1e-12)
+    assert err.value.status == "AlmostSolved"
