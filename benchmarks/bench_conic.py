@@ -54,23 +54,36 @@ def _timed(fn, items):
 
 
 def fc_floor(cs_list, repeat: int) -> dict:
-    """conic.force_closure vs one direct Clarabel solve of the same LP, timed alternately (medians, s)."""
+    """conic.force_closure vs one direct Clarabel solve of the same LP, timed alternately (medians, s).
+
+    The floor is a fresh ``clarabel.DefaultSolver`` with the backend's settings (Clarabel's default
+    presolve and equilibration) built and solved on the same LP data.  For reference the table also
+    gives Clarabel's own reuse on that LP (a solver kept and ``update``-d with the same data, then
+    solved), which the backend's FC test uses for full-rank grasps.
+    """
     st = solver.settings(DEFAULT)
-    t_full, t_direct = [], []
+    stu = solver.settings(DEFAULT, updatable=True)
+    t_full, t_direct, t_kept = [], [], []
     for cs in cs_list:
         X = cs.points / column_scales(cs.points)
         data = problems.fc_polyhedral(X.T)
-        args = (data.P, data.q.copy(), data.A.copy(), data.b.copy(), data.cones, st)
+        args = (data.P, data.q.copy(), data.A.copy(), data.b.copy(), data.cones)
+        kept = clarabel.DefaultSolver(*args, stu)
+        values = data.A.data.copy()
         for _ in range(repeat):
             t0 = time.perf_counter()
-            clarabel.DefaultSolver(*args).solve()
+            clarabel.DefaultSolver(*args, st).solve()
             t1 = time.perf_counter()
             conic.force_closure(cs)
             t2 = time.perf_counter()
+            kept.update(A=values)
+            kept.solve()
+            t3 = time.perf_counter()
             t_direct.append(t1 - t0)
             t_full.append(t2 - t1)
+            t_kept.append(t3 - t2)
     return {"fc_conic_us": 1e6 * median(t_full), "fc_direct_clarabel_us": 1e6 * median(t_direct),
-            "fc_over_floor": median(t_full) / median(t_direct)}
+            "fc_kept_clarabel_us": 1e6 * median(t_kept), "fc_over_floor": median(t_full) / median(t_direct)}
 
 
 def per_example(name: str, n_grasps: int, n_icr: int, rng) -> dict:
@@ -92,9 +105,12 @@ def per_example(name: str, n_grasps: int, n_icr: int, rng) -> dict:
            "fc_hull_ms": 1e3 * median(t_fc_h), "fc_conic_ms": 1e3 * median(t_fc_c),
            "q_hull_ms": 1e3 * median(t_q_h), "q_conic_ms": 1e3 * median(t_q_c), **floor}
     for rule in ("paper", "primitive", "cone"):
+        res = {}
         for be in ("hull", "conic"):
-            _, ts = _timed(lambda g, rule=rule, be=be: compute_icrs(obj, g, rule=rule, backend=be), fc_grasps)
+            res[be], ts = _timed(lambda g, rule=rule, be=be: compute_icrs(obj, g, rule=rule, backend=be), fc_grasps)
             row[f"icr_{rule}_{be}_ms"] = 1e3 * median(ts)
+        row[f"icr_{rule}_identical"] = all(np.array_equal(a.indices, b.indices) for x, y in zip(res["hull"], res["conic"])
+                                           for a, b in zip(x.regions, y.regions))
     return row
 
 
@@ -134,29 +150,33 @@ def run(quick: bool = False) -> dict:
 
 def markdown(res: dict) -> str:
     out = ["### Conic (Clarabel's API) vs hull (Qhull), same grasps, one run", "",
-           "| example | FC hull ms | FC conic ms | ratio | FC conic / direct Clarabel solve | Q hull ms | Q conic ms |"
-           " ratio | FC agree (decided) | both undecided | Q max rel diff |",
-           "|---|---|---|---|---|---|---|---|---|---|---|"]
+           "| example | FC hull ms | FC conic ms | ratio | FC conic / direct Clarabel solve | kept solver µs | Q hull ms |"
+           " Q conic ms | ratio | FC agree (decided) | both undecided | Q max rel diff |",
+           "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in res["rows"]:
         out.append(f"| {r['example']} | {r['fc_hull_ms']:.3f} | {r['fc_conic_ms']:.3f} | "
                    f"{r['fc_conic_ms'] / r['fc_hull_ms']:.1f}x | {r['fc_over_floor']:.2f}x "
-                   f"({r['fc_conic_us']:.0f} / {r['fc_direct_clarabel_us']:.0f} µs) | {r['q_hull_ms']:.3f} | "
+                   f"({r['fc_conic_us']:.0f} / {r['fc_direct_clarabel_us']:.0f} µs) | {r['fc_kept_clarabel_us']:.0f} | "
+                   f"{r['q_hull_ms']:.3f} | "
                    f"{r['q_conic_ms']:.2f} | {r['q_conic_ms'] / r['q_hull_ms']:.1f}x | {r['fc_agree']}/{r['fc_decided']}"
                    f" | {r['grasps'] - r['fc_decided']} | {r['q_max_rel_diff']:.1e} |")
     out += ["", "FC over random grasps (default contacts per link); Q over FC grasps from the search. "
             "'both undecided': both margins inside the shared band (origin on the hull boundary), where the"
             " verdicts may differ; the ratio columns are conic / hull.  'FC conic / direct Clarabel solve':"
             " the whole conic FC test against one `clarabel.DefaultSolver` build and solve of the same LP, timed"
-            " alternately on the FC grasps and 10 random ones.", "",
+            " alternately on the FC grasps and 10 random ones; 'kept solver': Clarabel's own `update` + `solve` of"
+            " that LP on a kept solver (what the backend calls for full-rank grasps), for reference.", "",
             "ICR time (ms, median over FC grasps) per rule and backend:", "",
             "| example | paper hull | paper conic | primitive hull | primitive conic | cone hull (closed form) |"
-            " cone conic (LPs) | cone conic / hull |",
-            "|---|---|---|---|---|---|---|---|"]
+            " cone conic (LPs) | cone conic / hull | identical regions (cone; paper, primitive) |",
+            "|---|---|---|---|---|---|---|---|---|"]
     for r in res["rows"]:
         out.append(f"| {r['example']} | {r['icr_paper_hull_ms']:.2f} | {r['icr_paper_conic_ms']:.2f} | "
                    f"{r['icr_primitive_hull_ms']:.2f} | {r['icr_primitive_conic_ms']:.2f} | "
                    f"{r['icr_cone_hull_ms']:.2f} | {r['icr_cone_conic_ms']:.1f} | "
-                   f"{r['icr_cone_conic_ms'] / r['icr_cone_hull_ms']:.1f}x |")
+                   f"{r['icr_cone_conic_ms'] / r['icr_cone_hull_ms']:.1f}x | "
+                   f"{'yes' if r['icr_cone_identical'] else 'NO'}; "
+                   f"{'yes' if r['icr_paper_identical'] and r['icr_primitive_identical'] else 'NO'} |")
     out += ["", "Conic Q (incremental inner polytope, LP-certified) vs hull Q on serial chains:", "",
             "| links | primitives | Q hull | rel. diff | bound gap / Q | support queries | Q hull ms | Q conic ms |"
             " conic / hull |", "|---|---|---|---|---|---|---|---|---|"]

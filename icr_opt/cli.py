@@ -118,8 +118,8 @@ def _add_reach(p: argparse.ArgumentParser) -> None:
 
 def _add_common(p: argparse.ArgumentParser, both: bool = False) -> None:
     p.add_argument("--backend", choices=list(backend_names()) + (["both"] if both else []), default="hull",
-                   help="hull (Qhull, default) or conic (LP/SOCP, Clarabel); the grasp search of solve always uses"
-                        " hull, its result is then decided by this backend"
+                   help="hull (Qhull, default) or conic (LP/SOCP, Clarabel): decides facets, force closure and Q"
+                        " (in solve also the grasp search and the regions)"
                         + ("; both: run hull and conic and exit 1 when they disagree" if both else ""))
     p.add_argument("--basis", choices=["auto", "absolute", "relative"], default="auto",
                    help="wrench basis: absolute link angles (the paper's) or relative joint coordinates; auto"

@@ -189,7 +189,10 @@ def solve(obj: ArticulatedObject, contacts_per_link: Sequence[int] | None = None
     seed, max_iter, improve
         As in :func:`~icr_opt.search.find_fc_grasp`.
     fraction, min_quality, rule, backend, basis, mu, tol, allow_unreachable
-        As in :func:`~icr_opt.icr.compute_icrs`.
+        As in :func:`~icr_opt.icr.compute_icrs`; ``backend`` also decides the
+        grasp search (facets, force closure and Q at every step, as in
+        :func:`~icr_opt.search.find_fc_grasp`).  With ``optimize`` the
+        explorer's extra starts are proposed on ``hull`` and judged by ``backend``.
     optimize : None or ``"regions"``
         None: the paper's algorithm (first FC grasp).  ``"regions"``: explore
         FC grasps for ``budget`` seconds and return the one whose smallest
@@ -227,7 +230,7 @@ def solve(obj: ArticulatedObject, contacts_per_link: Sequence[int] | None = None
                 progress(f"  searching: iteration {it}, centroid distance {dist:.4g}")
 
         search = _search.find_fc_grasp(obj, contacts_per_link, seed=seed, max_iter=max_iter, basis=basis, mu=mu,
-                                       tol=tol, improve=improve, progress=report)
+                                       tol=tol, improve=improve, progress=report, backend=backend)
         grasp = search.grasp
         if progress is not None:
             progress(f"  first FC grasp after {search.iterations} iteration{'' if search.iterations == 1 else 's'}"

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import time
 
 import numpy as np
@@ -32,7 +33,7 @@ def _contact_arrays(cs: ContactSet) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _points(cs: ContactSet) -> np.ndarray:
-    """The primitive wrenches (2k, d), checked finite (the contact set's cached ones when it has them)."""
+    """The primitive wrenches (2k, d) (the contact set's cached ones when it has them); not checked finite."""
     G = np.asarray(cs.G)
     if G.ndim != 3 or G.shape[2] != 2:
         raise InputError(f"contact set G must have shape (k, d, 2), got {G.shape}")
@@ -40,26 +41,19 @@ def _points(cs: ContactSet) -> np.ndarray:
     if not (isinstance(pts, np.ndarray) and pts.shape == (2 * G.shape[0], G.shape[1])):
         G, mu = _contact_arrays(cs)
         pts = primitive_wrenches(G, mu).reshape(-1, G.shape[1])
-    if not np.isfinite(pts).all():
-        raise InputError("contact set contains non-finite force maps or friction coefficients")
     return pts
 
 
-def _affinely_full(Xs: np.ndarray, tol: Tolerances) -> bool:
-    """``[Xs, 1]`` (N, d + 1) has full column rank (:func:`~icr_opt.tolerance.numerical_rank`, N ≥ d + 1).
+def _affinely_full(M: np.ndarray, tol: Tolerances) -> bool:
+    """``M = [Xs, 1]`` (N, d + 1) has full column rank (:func:`~icr_opt.tolerance.numerical_rank`, N ≥ d + 1).
 
     Then ``Xs`` has rank ``d`` under the same threshold (interlacing:
     ``σ_d(Xs) ≥ σ_{d+1}([Xs, 1])`` and ``σ_1(Xs) ≤ σ_1([Xs, 1])``) and
     :func:`_affine_separator` finds no separator: the tests of the general
     path, decided by one SVD.
     """
-    N, d = Xs.shape
-    if N < d + 1:
-        return False
-    M = np.empty((N, d + 1))
-    M[:, :d] = Xs
-    M[:, d] = 1.0
-    return numerical_rank(M, tol.rank_rtol) == d + 1
+    N, d1 = M.shape
+    return N >= d1 and numerical_rank(M, tol.rank_rtol) == d1
 
 
 def _affine_separator(Xr: np.ndarray, tol: Tolerances) -> np.ndarray | None:
@@ -166,8 +160,6 @@ def force_closure(cs: ContactSet, tol: Tolerances = DEFAULT, F: Facets | None = 
     k, d = G.shape[0], G.shape[1]
     N = X.shape[0]
     timings = {"build": 0.0, "solve": 0.0}
-    e0 = np.zeros(d)
-    e0[0] = 1.0
 
     def result(fc, margin, rank, multipliers=None, direction=None):
         timings["total"] = time.perf_counter() - t_start
@@ -175,26 +167,31 @@ def force_closure(cs: ContactSet, tol: Tolerances = DEFAULT, F: Facets | None = 
                                   tol, timings)
 
     if k == 0:
-        return result(False, float("-inf"), 0, direction=e0)
+        return result(False, float("-inf"), 0, direction=np.eye(1, d)[0])
     # Decide in column-normalized coordinates (the shared policy, see
     # icr_opt.tolerance.column_scales): t* and λ do not change under this
     # diagonal map; a direction u found for w / D is u / D for w.
     D = np.abs(X).max(axis=0)   # column_scales(X), inlined on this hot path
+    if not math.isfinite(D.sum()):   # a NaN or an infinity in X reaches its column's maximum (D ≥ 0)
+        raise InputError("contact set contains non-finite force maps or friction coefficients")
     D[D == 0] = 1.0
-    Xs = X / D
+    # M = [Xs, 1] in Fortran order (what LAPACK reads without a copy); Xs is a view of it
+    M = np.empty((N, d + 1), order="F")
+    Xs = np.divide(X, D, out=M[:, :d])
+    M[:, d] = 1.0
 
     def back(u):
         u = u / D
         return u / max(float(np.linalg.norm(u)), 1e-300)
 
-    if _affinely_full(Xs, tol):
+    if _affinely_full(M, tol):
         # [Xs, 1] has full column rank: so has Xs (rank d), and the origin is in the
         # affine hull of the primitives (the common case: one SVD)
         rank, V, Vr, Xr, sep = d, None, None, Xs, None
     else:
         rank, V = numerical_span(Xs, tol.rank_rtol)
         if rank == 0:  # every primitive is 0: λ uniform, t* = 1/N; any u certifies
-            return result(False, 1.0 / N, 0, direction=e0)
+            return result(False, 1.0 / N, 0, direction=np.eye(1, d)[0])
         # Work in the span of the primitives (r × N equalities of full row rank).
         Vr = None if rank == d else V[:, :rank]
         Xr = Xs if Vr is None else Xs @ Vr
@@ -216,7 +213,7 @@ def force_closure(cs: ContactSet, tol: Tolerances = DEFAULT, F: Facets | None = 
     ny = float(np.linalg.norm(y))
     u_dual = -y / ny if ny > 0 and np.isfinite(ny) else None   # w_i · y ≥ -t*  (sign: see .problems)
     if rank == d:
-        return result(False, t_star, rank, direction=back(e0 if u_dual is None else u_dual))
+        return result(False, t_star, rank, direction=back(np.eye(1, d)[0] if u_dual is None else u_dual))
     # rank-deficient: the dual's u or a vector orthogonal to every primitive, whichever checks out better
     candidates = [V[:, -1], -V[:, -1]] + ([] if u_dual is None else [u_dual])
     dots = [float(np.max(Xs @ u)) for u in candidates]
