@@ -17,25 +17,27 @@ the work is organised differently:
   from the backend (degenerate hulls, nearly coincident nearest facets) is
   handed to the backend's own functions;
 * ``conic``: force closure is decided by *batched* margin LPs, several
-  grasps per Clarabel call (one block-diagonal problem, built in scipy CSC
+  grasps per Clarabel call (one block-diagonal problem, written in scipy CSC
   and solved through Clarabel's public API); a call whose status is not
-  ``Solved`` is split in halves, down to single grasps, and a single grasp
-  that still does not solve cleanly, a rank-deficient grasp, or a margin
-  within :data:`RECHECK_BAND` of the FC threshold is decided by the
-  backend's own ``force_closure``.  ``Q`` of the FC grasps comes from the
-  backend's ``quality``.
+  ``Solved`` is split in halves, down to single grasps.  Each grasp's
+  solution is polished to the exact optimal vertex it names
+  (:func:`_polish`), so that its margin does not depend on the other grasps
+  of the call; a grasp without a clear vertex, a single grasp that still
+  does not solve cleanly, a rank-deficient grasp, or a margin within
+  :data:`RECHECK_BAND` of the FC threshold is decided by the backend's own
+  ``force_closure``.  ``Q`` of the FC grasps comes from the backend's
+  ``quality``.
 
 The margin LP of grasp ``b`` (docs/concepts.md §4), on its column-normalized
 primitives ``x_i`` (rows of ``X_b``, see
 :func:`icr_opt.tolerance.column_scales`)::
 
-    minimise  -t   s.t.   Σ_i λ_i x_i = 0,  Σ_i λ_i = 1   (zero cone)
-                          λ_i - t ≥ 0,      1 - t ≥ 0     (non-negative cone)
+    maximise  t   s.t.   Σ_i λ_i x_i = 0,  Σ_i λ_i = 1,  λ_i ≥ t
 
-Clarabel's form is ``A z + s = b, s ∈ K`` with dual ``y``: the dual part of
-the wrench rows gives ``u = -y`` with ``u · x_i ≤ t*`` for every primitive
-(a separating direction whenever ``t* ≤ 0``; the same sign as the conic
-backend's).
+is solved as ``min Σ μ_i  s.t.  Σ_i μ_i (x_i − x̄) = −x̄, μ ≥ 0`` with
+``λ = t·1 + μ``, ``t = (1 − Σ μ_i)/N`` (:func:`_margin_lps`).  Its dual
+``min v  s.t.  x_i · u ≤ v,  N v − (Σ_i x_i) · u = 1`` has the same optimum;
+``u`` separates the origin from the primitives whenever ``t* ≤ 0``.
 """
 
 from __future__ import annotations
@@ -73,6 +75,18 @@ SCREEN_GAP = 1e-6
 #: A batched LP margin ``t*`` with ``|t* - tol.margin| ≤ RECHECK_BAND`` is re-decided by the backend alone,
 #: so that the verdict equals ``analyze_grasp``'s even where solver accuracy could tip it.
 RECHECK_BAND = 1e-8
+
+#: Feasibility and optimality slack (relative to the size of ``λ`` and ``t``, at least 1; column-normalized
+#: data) of the exact vertex that replaces a batched LP solution (:func:`_polish`).
+POLISH_TOL = 1e-9
+
+#: The optimal support of a batched LP solution is read off when the next ``λ_i - t`` (or 1e-9 of the
+#: largest, the solver's noise, if more) is at most this times the smallest of the support (:func:`_polish`).
+BASIS_GAP = 1e-2
+
+#: A support smaller than ``d`` (a degenerate vertex) also needs the other ``λ_i - t`` at most this times
+#: the largest (:func:`_polish`).
+ZERO_RTOL = 1e-6
 
 
 @dataclass(frozen=True, eq=False)
@@ -323,64 +337,200 @@ def _clarabel_settings(tol: Tolerances):
     return settings(tol)
 
 
+_LP_STRUCTURE: dict = {}  # (M, N, d) -> the CSC pattern of the batched LP (indptr, indices) and its empty P
+
+
+def _lp_structure(M: int, N: int, d: int):
+    """Sparsity pattern of the batched margin LP of :func:`_margin_lps`, built once per shape.
+
+    Column ``b·N + i`` (``μ_i`` of grasp ``b``) has ``d + 1`` entries: the
+    wrench rows ``b·d … b·d + d − 1`` of the zero cone, then the row
+    ``M·d + b·N + i`` of the non-negative cone.
+    """
+    key = (M, N, d)
+    got = _LP_STRUCTURE.get(key)
+    if got is None:
+        import scipy.sparse as sp
+
+        eq = (np.arange(M)[:, None, None] * d + np.arange(d)[None, None, :])             # (M, 1, d)
+        nonneg = M * d + np.arange(M * N).reshape(M, N, 1)                              # (M, N, 1)
+        indices = np.concatenate([np.broadcast_to(eq, (M, N, d)), nonneg], axis=2).ravel().astype(np.int64)
+        indptr = np.arange(0, (d + 1) * M * N + 1, d + 1, dtype=np.int64)
+        P = sp.csc_matrix((M * N, M * N))
+        if len(_LP_STRUCTURE) > 64:
+            _LP_STRUCTURE.clear()
+        got = _LP_STRUCTURE[key] = (indptr, indices, P)
+    return got
+
+
 def _margin_lps(X: np.ndarray, settings):
     """Solve the margin LP of every ``X[b]`` (M, N, d) in one Clarabel call.
 
-    Returns ``(status, t (M,), lam (M, N), y (M, d))`` (Clarabel's dual of the
-    wrench rows), or ``(status, None, None, None)`` when not ``Solved``.
+    With ``λ = t·1 + μ`` and ``t = (1 − Σμ)/N`` the LP of the module
+    docstring is ``min Σ_i μ_i  s.t.  Σ_i μ_i (x_i − x̄) = −x̄, μ ≥ 0``
+    (``x̄`` the mean of the ``x_i``): ``d`` equality rows and ``N``
+    non-negative variables per grasp, block-diagonal over the grasps.  The
+    matrix is written straight in CSC form (its pattern is cached per shape,
+    :func:`_lp_structure`).
+
+    Returns ``(status, t (M,), lam (M, N), u (M, d))``, or
+    ``(status, None, None, None)`` when not ``Solved``.  ``u`` is the dual
+    point of the original LP's dual ``min v  s.t.  x_i · u ≤ v,
+    N v − (Σ_i x_i) · u = 1`` (with ``v = 1/N + x̄ · u``): from Clarabel's
+    dual ``y`` of the wrench rows, ``u = −y / N``.
     """
     import clarabel
     import scipy.sparse as sp
 
     M, N, d = X.shape
-    nv = N + 1                      # λ (N), t
-    ne = d + 1                      # wrench rows, Σλ row
-    ni = N + 1                      # λ_i - t ≥ 0, 1 - t ≥ 0
-    col0 = np.arange(M)[:, None] * nv
-    # zero-cone rows of block b start at b * ne; non-negative rows after all zero rows
-    eq0 = np.arange(M)[:, None] * ne
-    in0 = M * ne + np.arange(M)[:, None] * ni
-    lam_cols = col0 + np.arange(N)[None, :]                       # (M, N)
-    t_col = col0[:, 0] + N                                        # (M,)
-    # wrench rows: A[eq0 + r, λ_i] = X[b, i, r]
-    r_w = np.broadcast_to(eq0[:, :, None] + np.arange(d)[None, None, :], (M, N, d))
-    c_w = np.broadcast_to(lam_cols[:, :, None], (M, N, d))
-    v_w = X
-    # Σλ row
-    r_s = np.broadcast_to(eq0 + d, (M, N))
-    c_s = lam_cols
-    v_s = np.ones((M, N))
-    # λ_i - t ≥ 0  <=>  s = 0 - (-λ_i + t) ≥ 0
-    r_l = in0 + np.arange(N)[None, :]
-    c_l = lam_cols
-    v_l = -np.ones((M, N))
-    r_t = in0 + np.arange(N)[None, :]
-    c_t = np.broadcast_to(t_col[:, None], (M, N))
-    v_t = np.ones((M, N))
-    # 1 - t ≥ 0
-    r_1 = in0[:, 0] + N
-    rows = np.concatenate([r_w.ravel(), r_s.ravel(), r_l.ravel(), r_t.ravel(), r_1])
-    cols = np.concatenate([c_w.ravel(), c_s.ravel(), c_l.ravel(), c_t.ravel(), t_col])
-    vals = np.concatenate([v_w.ravel(), v_s.ravel(), v_l.ravel(), v_t.ravel(), np.ones(M)])
-    n_rows, n_cols = M * (ne + ni), M * nv
-    A = sp.csc_matrix((vals, (rows, cols)), shape=(n_rows, n_cols))
-    b = np.zeros(n_rows)
-    b[eq0[:, 0] + d] = 1.0
-    b[r_1] = 1.0
-    q = np.zeros(n_cols)
-    q[t_col] = -1.0
-    P = sp.csc_matrix((n_cols, n_cols))
-    cones = [clarabel.ZeroConeT(M * ne), clarabel.NonnegativeConeT(M * ni)]
-    sol = clarabel.DefaultSolver(P, q, A, b, cones, settings).solve()
+    indptr, indices, P = _lp_structure(M, N, d)
+    xbar = X.mean(axis=1)                                                   # (M, d)
+    data = np.empty((M, N, d + 1))
+    data[:, :, :d] = X - xbar[:, None, :]
+    data[:, :, d] = -1.0
+    A = sp.csc_matrix((data.ravel(), indices, indptr), shape=(M * (d + N), M * N))
+    b = np.zeros(M * (d + N))
+    b[: M * d] = -xbar.ravel()
+    cones = [clarabel.ZeroConeT(M * d), clarabel.NonnegativeConeT(M * N)]
+    sol = clarabel.DefaultSolver(P, np.ones(M * N), A, b, cones, settings).solve()
     status = str(sol.status)
     if status != "Solved":
         return status, None, None, None
-    x = np.asarray(sol.x).reshape(M, nv)
-    z = np.asarray(sol.z)
-    y = z[: M * ne].reshape(M, ne)[:, :d]
-    return status, x[:, N].copy(), x[:, :N].copy(), y.copy()
+    mu = np.asarray(sol.x).reshape(M, N)
+    t = (1.0 - mu.sum(axis=1)) / N
+    y = np.asarray(sol.z)[: M * d].reshape(M, d)
+    return status, t, t[:, None] + mu, -y / N
 
 
+def _polish(X: np.ndarray, t: np.ndarray, lam: np.ndarray, u: np.ndarray):
+    """The exact optimum of each margin LP, from a solver's near-optimal solution.
+
+    ``X`` (M, N, d) column-normalized primitives; ``t`` (M,), ``lam`` (M, N)
+    and the dual point ``u`` (M, d) from :func:`_margin_lps`.  With
+    ``λ = t·1 + μ`` (``μ ≥ 0``) an optimal vertex has ``μ_i = 0`` off a set
+    ``S`` of at most ``d`` indices.  ``S`` is read off the solution (the
+    largest ``μ_i``, taken only when they stand clearly apart from the others:
+    the next one at most ``BASIS_GAP`` times the smallest of them, and, when
+    fewer than ``d``, the others also at most ``ZERO_RTOL`` of the largest),
+    then everything is solved exactly in numpy:
+
+    * ``|S| = d`` (a basis): the primal ``(Σ_i x_i) t + X_Sᵀ μ_S = 0``,
+      ``N t + 1ᵀ μ_S = 1`` and the dual ``x_i · u = v`` on ``S``,
+      ``N v − (Σ_i x_i) · u = 1`` (a square system each); the vertex is
+      accepted when it proves itself optimal: ``μ_S ≥ 0`` and ``x_i · u ≤ v``
+      for every ``i`` (to ``POLISH_TOL`` times the size of ``λ`` and ``t``, as
+      are the checks below);
+    * ``|S| < d`` (a degenerate vertex, e.g. the origin exactly on the hull's
+      boundary): the same primal system, overdetermined, by least squares,
+      accepted when consistent and ``μ_S ≥ 0``, and when the solver's dual
+      point is feasible with the same objective (to ``POLISH_TOL``).  Its
+      ``u`` is the solver's, so ``exact_dual`` is False there;
+    * ``|S| > d`` (several optimal ``λ``, e.g. frictionless contacts, whose
+      two primitives coincide): the dual system on ``S``, overdetermined, by
+      least squares, accepted when consistent and feasible, and when the
+      solver's ``λ`` has the same objective; ``t = v`` and ``u`` are exact,
+      ``λ`` is the solver's (``exact_primal`` False).
+
+    The answers (``t``, and ``λ`` or ``u`` where exact) then depend on the grasp and on ``S`` only
+    (every step per grasp, in the same floating-point order whatever ``M``),
+    not on which other grasps shared the solver call or how far the solver
+    went: batched margins do not depend on the chunking.
+
+    Returns ``(ok, exact_primal, exact_dual, t)`` (each (M,)), ``lam`` (M, N)
+    and ``u`` (M, d); where ``ok`` is False (no clear ``S``, or a check
+    failed) the grasp must be decided by the backend alone.
+    """
+    M, N, d = X.shape
+    mu = lam - t[:, None]
+    order = np.argsort(-mu, axis=1, kind="stable")
+    ranked = np.take_along_axis(mu, order, axis=1)
+    top = np.maximum(ranked[:, 0], 0.0)
+    nxt = np.concatenate([ranked[:, 1:], np.zeros((M, 1))], axis=1)  # the value after each position
+    floor = 1e-9 * top                                                # solver noise: below this is zero
+    scale = np.maximum(1.0, np.maximum(top, np.abs(t)))               # of λ, t and v: the checks are relative
+    apart = np.maximum(nxt, floor[:, None]) <= BASIS_GAP * ranked     # position j+1 stands clearly below j
+    size = np.zeros(M, dtype=int)
+    size[apart[:, d - 1]] = d
+    zero = apart & (nxt <= ZERO_RTOL * top[:, None])  # position j+1 onwards is zero: a support of j + 1
+    for s in range(1, N):
+        if s != d:
+            pick = (size == 0) & zero[:, s - 1]
+            size[pick] = s
+    sx = X.sum(axis=1)                                                # (M, d)
+    ok = np.zeros(M, dtype=bool)
+    exact_dual = np.zeros(M, dtype=bool)
+    exact_primal = np.ones(M, dtype=bool)
+    tp = np.full(M, np.nan)
+    lam_p = np.full((M, N), np.nan)
+    u_p = u.copy()
+    rhs = np.zeros(d + 1)
+    rhs[d] = 1.0
+    full = np.flatnonzero(size == d)
+    if full.size:
+        basis = np.sort(order[full, :d], axis=1)                                   # (F, d)
+        XB = np.take_along_axis(X[full], basis[:, :, None], axis=1)                # (F, d, d)
+        A = np.empty((full.size, d + 1, d + 1))
+        A[:, :d, 0] = sx[full]
+        A[:, :d, 1:] = np.swapaxes(XB, 1, 2)
+        A[:, d, 0] = N
+        A[:, d, 1:] = 1.0
+        Ad = np.empty((full.size, d + 1, d + 1))
+        Ad[:, :d, :d] = XB
+        Ad[:, :d, d] = -1.0
+        Ad[:, d, :d] = -sx[full]
+        Ad[:, d, d] = N
+        with np.errstate(all="ignore"):
+            well = np.linalg.cond(A) < 1.0 / POLISH_TOL
+            A[~well] = np.eye(d + 1)
+            Ad[~well] = np.eye(d + 1)
+            b = np.broadcast_to(rhs[:, None], (full.size, d + 1, 1))
+            primal = np.linalg.solve(A, b)[:, :, 0]                                # (t, μ_S)
+            dual = np.linalg.solve(Ad, b)[:, :, 0]                                 # (u, v)
+            t_f, mu_f = primal[:, 0], primal[:, 1:]
+            u_f, v_f = dual[:, :d], dual[:, d]
+            slack = np.einsum("mnd,md->mn", X[full], u_f) - v_f[:, None]
+            eps = POLISH_TOL * scale[full]
+            good = well & np.all(mu_f >= -eps[:, None], axis=1) & np.all(slack <= eps[:, None], axis=1)
+            good &= np.isfinite(t_f) & (np.abs(t_f - v_f) <= eps)
+        lam_f = np.repeat(t_f[:, None], N, axis=1)
+        np.put_along_axis(lam_f, basis, t_f[:, None] + np.maximum(mu_f, 0.0), axis=1)
+        ok[full], exact_dual[full], tp[full], lam_p[full], u_p[full] = good, good, t_f, lam_f, u_f
+    for m in np.flatnonzero((size > 0) & (size != d)):
+        S = np.sort(order[m, : size[m]])
+        xm = X[m].mean(axis=0)
+        eps = POLISH_TOL * scale[m]
+        with np.errstate(all="ignore"):
+            if size[m] < d:  # degenerate vertex: the primal exactly, checked against the solver's dual
+                A = np.empty((d + 1, S.size + 1))
+                A[:d, 0] = sx[m]
+                A[:d, 1:] = X[m, S].T
+                A[d, 0] = N
+                A[d, 1:] = 1.0
+                z = np.linalg.lstsq(A, rhs, rcond=None)[0]
+                v = 1.0 / N + xm @ u[m]
+                good = (np.linalg.norm(A @ z - rhs) <= eps and np.all(z[1:] >= -eps)
+                        and np.max(X[m] @ u[m]) - v <= eps and abs(z[0] - v) <= eps)
+                if good:
+                    ok[m], tp[m] = True, z[0]
+                    lam_p[m] = z[0]
+                    lam_p[m, S] = z[0] + np.maximum(z[1:], 0.0)
+            else:  # several optimal λ: the dual exactly (x_i · u = v on S), checked against the solver's λ
+                A = np.empty((S.size + 1, d + 1))
+                A[:-1, :d] = X[m, S]
+                A[:-1, d] = -1.0
+                A[-1, :d] = -sx[m]
+                A[-1, d] = N
+                e = np.zeros(S.size + 1)
+                e[-1] = 1.0
+                z = np.linalg.lstsq(A, e, rcond=None)[0]
+                uz, v = z[:d], z[d]
+                good = (np.linalg.norm(A @ z - e) <= eps and np.max(X[m] @ uz) - v <= eps
+                        and np.min(mu[m]) >= -eps and abs(t[m] - v) <= eps)
+                if good:
+                    ok[m], exact_dual[m], tp[m], u_p[m] = True, True, v, uz
+                    lam_p[m] = lam[m]
+                    exact_primal[m] = False
+    return ok, exact_primal, exact_dual, tp, lam_p, u_p
 
 
 def _conic_batch(G: np.ndarray, mu: float, tol: Tolerances, certificates: bool, chunk: int, compute_quality: bool):
@@ -410,7 +560,7 @@ def _conic_batch(G: np.ndarray, mu: float, tol: Tolerances, certificates: bool, 
     single: list = list(np.flatnonzero(~ok))
     while todo:
         idx = todo.pop()
-        _, t, lam, y = _margin_lps(X[idx], settings)
+        _, t, lam, u = _margin_lps(X[idx], settings)
         if t is None:
             if idx.size == 1:
                 single.append(int(idx[0]))
@@ -418,8 +568,11 @@ def _conic_batch(G: np.ndarray, mu: float, tol: Tolerances, certificates: bool, 
                 h = idx.size // 2
                 todo += [idx[:h], idx[h:]]
             continue
+        good, exact_primal, exact_dual, t, lam, u = _polish(X[idx], t, lam, u)
+        if certificates:  # a certificate must not depend on the chunking either: else the backend's
+            good &= np.where(t > tol.margin, exact_primal, exact_dual)
         for j, b in enumerate(idx):
-            if abs(t[j] - tol.margin) <= RECHECK_BAND:
+            if not good[j] or abs(t[j] - tol.margin) <= RECHECK_BAND:
                 single.append(int(b))
                 continue
             margin[b] = t[j]
@@ -428,8 +581,8 @@ def _conic_batch(G: np.ndarray, mu: float, tol: Tolerances, certificates: bool, 
                 if fc[b]:
                     certs[b] = {"kind": "multipliers", "multipliers": lam[j].tolist()}
                 else:
-                    u = -y[j] / D[b]
-                    certs[b] = {"kind": "separating_direction", "direction": (u / np.linalg.norm(u)).tolist()}
+                    w = u[j] / D[b]
+                    certs[b] = {"kind": "separating_direction", "direction": (w / np.linalg.norm(w)).tolist()}
     own: dict = {}  # grasps decided by the backend itself: its ForceClosureResult
     for b in single:
         r = own[b] = conic.force_closure(ContactSet.from_arrays(G[b], mu), tol)

@@ -234,3 +234,41 @@ def test_margins_false_skips_only_grasps_proven_not_fc(examples, grasp_sets, bac
     for i in np.flatnonzero(skipped):
         u = np.asarray(fast.certificates[i]["direction"])
         assert np.max(contact_set(obj, grasps[i]).points @ u) < 0
+
+
+def test_conic_batch_results_do_not_depend_on_the_chunking(examples, grasp_sets):
+    """Margins, Q and certificates are bit for bit the same whatever the number of grasps per Clarabel call.
+
+    Each batched LP solution is replaced by the exact optimum its support names (``_polish``), or the grasp
+    goes to the backend alone; either way the answer depends on the grasp only.  Frictionless contacts (two
+    equal primitives: several optimal λ) and the palm (the origin often exactly on the hull's boundary)
+    exercise the degenerate cases.
+    """
+    for name in ("paper_ex3", "palm_two_fingers", "frictionless_pair", "rigid_box"):
+        obj, grasps = examples[name], grasp_sets[name][:90]
+        runs = [certify_many(obj, grasps, backend="conic", chunk=c, certificates=True) for c in (1, 7, 32)]
+        for other in runs[1:]:
+            assert np.array_equal(runs[0].margin, other.margin, equal_nan=True), name
+            assert np.array_equal(runs[0].quality, other.quality), name
+            assert np.array_equal(runs[0].force_closure, other.force_closure), name
+            assert runs[0].certificates == other.certificates, name
+
+
+def test_polished_margin_is_the_exact_lp_optimum(examples, grasp_sets):
+    """The polished vertex satisfies the LP's constraints exactly and its dual proves it optimal."""
+    import icr_opt.batch as batch_mod
+
+    obj = examples["paper_ex1"]
+    P = np.stack([contact_set(obj, g).points for g in grasp_sets["paper_ex1"][:40]])
+    X = P / np.max(np.abs(P), axis=1, keepdims=True)
+    status, t, lam, u = batch_mod._margin_lps(X, batch_mod._clarabel_settings(batch_mod.DEFAULT))
+    assert status == "Solved"
+    ok, exact_primal, exact_dual, tp, lp, up = batch_mod._polish(X, t, lam, u)
+    assert ok.sum() >= 30
+    for m in np.flatnonzero(ok & exact_primal & exact_dual):
+        assert np.linalg.norm(X[m].T @ lp[m]) <= 1e-12 and lp[m].sum() == pytest.approx(1.0, abs=1e-12)
+        assert lp[m].min() == pytest.approx(tp[m], abs=1e-12)           # t = min λ_i: primal value
+        v = 1.0 / X.shape[1] + X[m].mean(axis=0) @ up[m]
+        assert np.max(X[m] @ up[m]) <= v + 1e-12                          # dual feasible ...
+        assert v == pytest.approx(tp[m], abs=1e-12)                       # ... with the same value
+        assert abs(tp[m] - t[m]) <= 1e-7                                  # and the solver was close

@@ -291,3 +291,18 @@ def test_solve_job_with_optimize_regions(tmp_path):
     else:
         assert status == 0 and res['"opt"']["optimization"]["mode"] == "regions"
         assert len(res['"opt"']["regions"]) == len(res['"plain"']["regions"])
+
+
+def test_conic_results_are_the_same_lines_whatever_the_workers_and_chunks(tmp_path):
+    """Conic margins come from batched LPs; rerunning with other --workers/--chunk gives identical lines."""
+    rng = np.random.default_rng(11)
+    jobs = _write_jobs(tmp_path / "conic.jsonl", _certify_jobs("paper_ex3", 70, rng, "c")
+                       + _certify_jobs("palm_two_fingers", 70, rng, "p"))
+    one = tmp_path / "one.jsonl"
+    assert main(["batch", str(jobs), "--out", str(one), "--backend", "conic", "--certificates", "--quiet"]) == 0
+    pool = tmp_path / "pool.jsonl"
+    assert main(["batch", str(jobs), "--out", str(pool), "--backend", "conic", "--certificates", "--quiet",
+                 "--workers", "2", "--chunk", "7"]) == 0
+    a, b = _by_id(one), _by_id(pool)
+    assert a == b and len(a) == 140
+    assert sum(r["force_closure"] for r in a.values()) > 0
