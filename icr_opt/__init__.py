@@ -15,7 +15,7 @@ Layout (model → wrench → backends → icr, with I/O, CLI and plots at the ed
 
 from .analysis import GraspAnalysis, analyze_grasp
 from .batch import BatchCertification, certify_many
-from .errors import BackendNotFound, IcrError, InputError, SearchFailed, SolverError
+from .errors import BackendNotFound, IcrError, InputError, NotForceClosure, SearchFailed, SolverError
 from .grasp import Contact, Grasp
 from .icr import IcrResult, Region, VerifyResult, compute_icrs, verify_icrs
 from .io import builtin_examples, load_grasp, load_object
@@ -50,6 +50,7 @@ __all__ = [
     "InputError",
     "Link",
     "SearchFailed",
+    "NotForceClosure",
     "SolverError",
     "Tolerances",
     "WrenchBasis",

@@ -267,6 +267,8 @@ def _certify(args) -> int:
     if (args.grasp is None) == (args.batch is None):
         args.usage_error("give a GRASP file or --batch GRASPS.jsonl (exactly one)")
     if args.batch is not None:
+        if _given(args, "cone_edges"):
+            _refuse_cone_edges_2d(args, load_object(args.object))
         return certify_batch(args)
     for flag, given in (("--out", args.out), ("--certificates", args.certificates)):
         if given:  # meaningful only with --batch; never ignored silently

@@ -124,14 +124,17 @@ def test_solve_names_the_grasp_file_when_the_given_grasp_is_not_fc(tmp_path, cap
 
 
 @pytest.mark.parametrize("command", [["certify", "paper_ex1", "GRASP"], ["solve", "paper_ex1"],
-                                     ["certify", "paper_ex1", "GRASP", "--backend", "both"]])
+                                     ["certify", "paper_ex1", "GRASP", "--backend", "both"],
+                                     ["certify", "paper_ex1", "--batch", "GRASP", "--out", "OUT"]])
 def test_cone_edges_on_a_2d_object_is_refused(tmp_path, capsys, command):
     g = tmp_path / "g.json"
     g.write_text(json.dumps({"contacts": [{"link": 0, "index": 3}, {"link": 1, "index": 5}]}))
-    argv = [str(g) if a == "GRASP" else a for a in command] + ["--cone-edges", "6"]
+    names = {"GRASP": str(g), "OUT": str(tmp_path / "out.jsonl")}
+    argv = [names.get(a, a) for a in command] + ["--cone-edges", "6"]
     rc, out, err = run(capsys, argv)
     assert rc == 2 and out == "" and len(err.strip().splitlines()) == 1
     assert "--cone-edges" in err and "3D" in err
+    assert not (tmp_path / "out.jsonl").exists()
 
 
 def test_cone_edges_default_is_not_refused_on_2d(tmp_path, capsys):

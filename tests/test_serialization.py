@@ -54,7 +54,7 @@ def _same_regions(a, b) -> None:
         assert np.array_equal(r.end_points, s.end_points)
 
 
-@fixed(20)
+@fixed(50)
 @given(fc_cases(max_links=3), st.sampled_from(RULES), st.sampled_from([0.3, 0.5, 0.8, 1.0]))
 def test_icr_result_reads_back_equal_on_random_objects(case, rule, fraction):
     res = compute_icrs(case.obj, case.grasp, fraction=fraction, rule=rule, allow_unreachable=True)
@@ -68,7 +68,7 @@ def test_icr_result_reads_back_equal_on_random_objects(case, rule, fraction):
     _same_regions(back, res)
 
 
-@fixed(25)
+@fixed(60)
 @given(random_cases(max_links=3))
 def test_certify_result_reads_back_equal_on_random_grasps(case):
     a = analyze_grasp(case.obj, case.grasp)
@@ -220,3 +220,31 @@ def test_three_d_result_reader_refuses_duplicate_region_indices():
     edited = {**written, "regions": [{**r0, "indices": r0["indices"] + r0["indices"][:1]}] + written["regions"][1:]}
     with pytest.raises(InputError, match=r"b\.json: regions\[0\]\.indices: .*twice"):
         icr_result_from_dict(edited, obj, "b.json")
+
+
+@pytest.mark.parametrize("name", ["box_3d", "hinged_3d"])
+def test_three_d_certify_results_read_back_equal_on_random_grasps(name):
+    pytest.importorskip("trimesh")
+    obj = icr_opt.load_object(name)
+    rng = np.random.default_rng(11)
+    for trial in range(6):
+        grasp = [(link, int(rng.integers(obj.links[link].size))) for link in range(obj.n_links) for _ in range(2)]
+        for backend in ("hull", "conic") if trial < 2 else ("hull",):
+            a = analyze_grasp(obj, grasp, backend=backend, cone_edges=int(rng.integers(4, 9)))
+            written = _json(analysis_to_dict(a, obj))
+            assert written["space_dim"] == 3 and written["cone"] == ("pyramid" if backend == "hull" else "circular")
+            back = analysis_from_dict(written, obj, "c.json")
+            assert _json(analysis_to_dict(back, obj)) == written and back.grasp == a.grasp
+
+
+@pytest.mark.parametrize("name", ["four_bar", "slider", "palm_two_fingers", "frictionless_pair"])
+def test_icr_results_read_back_equal_on_jointed_objects(name):
+    obj = icr_opt.load_object(name)
+    for seed in range(3):
+        g = find_fc_grasp(obj, seed=seed).grasp
+        for rule in RULES:
+            res = compute_icrs(obj, g, rule=rule)
+            written = _json(icr_result_to_dict(res, obj))
+            back = icr_result_from_dict(written, obj, "r.json")
+            assert _json(icr_result_to_dict(back, obj)) == written
+            _same_regions(back, res)
