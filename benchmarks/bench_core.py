@@ -82,21 +82,35 @@ def fc_grasps(obj, seeds: int) -> list:
 
 
 def icr_table(seeds: int, repeat: int) -> list:
+    """Default ``compute_icrs`` (redundant-contact flags on) and ``redundant=False`` against the lean baseline.
+
+    The three are timed alternately, grasp by grasp (best of ``repeat``), so they see the same machine load.
+    """
     rows = []
     for name in EXAMPLES:
         obj = icr_opt.load_object(name)
-        ratios, ours_t, lean_t, same = [], [], [], True
+        ratios, bare_ratios, ours_t, bare_t, lean_t, same = [], [], [], [], [], True
         for pairs in fc_grasps(obj, seeds):
             res = compute_icrs(obj, pairs)
+            bare = compute_icrs(obj, pairs, redundant=False)
             lean = lean_icrs(obj, pairs, 0.5)
             same &= all(np.array_equal(r.indices, x) for r, x in zip(res.regions, lean))
-            t_ours = best_of(lambda pairs=pairs: compute_icrs(obj, pairs), repeat)
-            t_lean = best_of(lambda pairs=pairs: lean_icrs(obj, pairs, 0.5), repeat)
-            ours_t.append(t_ours)
-            lean_t.append(t_lean)
-            ratios.append(t_ours / t_lean)
-        rows.append({"example": name, "grasps": seeds, "icr_ms": 1e3 * median(ours_t), "lean_ms": 1e3 * median(lean_t),
-                     "ratio_median": median(ratios), "ratio_max": float(max(ratios)), "identical_regions": bool(same)})
+            same &= all(np.array_equal(r.indices, x) for r, x in zip(bare.regions, lean))
+            best = {"ours": float("inf"), "bare": float("inf"), "lean": float("inf")}
+            for _ in range(repeat):
+                best["ours"] = min(best["ours"], best_of(lambda pairs=pairs: compute_icrs(obj, pairs), 1))
+                best["bare"] = min(best["bare"], best_of(lambda pairs=pairs: compute_icrs(obj, pairs, redundant=False), 1))
+                best["lean"] = min(best["lean"], best_of(lambda pairs=pairs: lean_icrs(obj, pairs, 0.5), 1))
+            ours_t.append(best["ours"])
+            bare_t.append(best["bare"])
+            lean_t.append(best["lean"])
+            ratios.append(best["ours"] / best["lean"])
+            bare_ratios.append(best["bare"] / best["lean"])
+        rows.append({"example": name, "grasps": seeds, "icr_ms": 1e3 * median(ours_t),
+                     "icr_no_redundant_ms": 1e3 * median(bare_t), "lean_ms": 1e3 * median(lean_t),
+                     "ratio_median": median(ratios), "ratio_max": float(max(ratios)),
+                     "ratio_no_redundant_median": median(bare_ratios), "ratio_no_redundant_max": float(max(bare_ratios)),
+                     "identical_regions": bool(same)})
     return rows
 
 
@@ -220,12 +234,16 @@ def run(quick: bool = False, rev: str | None = None) -> dict:
 def markdown(res: dict) -> str:
     out = ["### Hull path against its floor (ICRs, FC search, cone rule)", "",
            "ICRs (rule primitive, fraction 0.5) against the lean baseline (one `ConvexHull` + a numpy zone test over"
-           " every sample), same grasps (FC grasps of seeds 0..n-1):", "",
-           "| example | grasps | ICR ms (median) | lean ms (median) | ICR / lean (median / max) | identical regions |",
-           "|---|---|---|---|---|---|"]
+           " every sample), same grasps (FC grasps of seeds 0..n-1); default options (redundant-contact flags on)"
+           " and `redundant=False`:", "",
+           "| example | grasps | ICR ms (median) | ICR ms, redundant=False | lean ms (median) |"
+           " ICR / lean (median / max) | redundant=False / lean (median / max) | identical regions |",
+           "|---|---|---|---|---|---|---|---|"]
     for r in res["icr"]:
-        out.append(f"| {r['example']} | {r['grasps']} | {r['icr_ms']:.3f} | {r['lean_ms']:.3f} | "
-                   f"{r['ratio_median']:.2f} / {r['ratio_max']:.2f} | {'yes' if r['identical_regions'] else 'NO'} |")
+        out.append(f"| {r['example']} | {r['grasps']} | {r['icr_ms']:.3f} | {r['icr_no_redundant_ms']:.3f} |"
+                   f" {r['lean_ms']:.3f} | {r['ratio_median']:.2f} / {r['ratio_max']:.2f} |"
+                   f" {r['ratio_no_redundant_median']:.2f} / {r['ratio_no_redundant_max']:.2f} |"
+                   f" {'yes' if r['identical_regions'] else 'NO'} |")
     s = res["search"]
     out += [""]
     if "error" in s:

@@ -34,7 +34,7 @@ from __future__ import annotations
 
 import itertools
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -47,6 +47,7 @@ from .model import ArticulatedObject, positive_number
 from .tolerance import DEFAULT, Tolerances, check_zone_slack, wrench_scale, zone_slack
 from .wrench import (
     PAPER_BASIS,
+    ContactSet,
     WrenchBasis,
     as_basis,
     contact_set,
@@ -63,11 +64,14 @@ __all__ = [
     "VerifyResult",
     "search_zones",
     "qualifying_points",
+    "primitive_zone_masks",
     "cyclic_run",
     "grow_run",
     "compute_icrs",
     "compute_icrs_naive",
     "redundant_contacts",
+    "redundant_contacts_plain",
+    "redundancy_refuted",
     "verify_icrs",
     "icr_result_from_dict",
     "zone_test_slack",
@@ -167,14 +171,30 @@ def make_region(obj: ArticulatedObject, link: int, contact_index: int, indices: 
     if size == 0:
         arc, ends = 0.0, np.zeros((0, 2))
     else:
+        seg = _segment_lengths(obj, link)
         if size == m:
-            arc = float(np.linalg.norm(np.roll(pts, -1, axis=0) - pts, axis=1).sum())
+            arc = float(seg.sum())
+        elif start + size <= m:  # no wrap: the same segments, summed in the same order
+            arc = float(seg[start:start + size - 1].sum())
         else:
-            run = pts[(start + np.arange(size)) % m]
-            arc = float(np.linalg.norm(np.diff(run, axis=0), axis=1).sum())
-        ends = pts[[start] if start == stop else [start, stop]].copy()
+            arc = float(seg[(start + np.arange(size - 1)) % m].sum())
+        ends = pts[[start] if start == stop else [start, stop]]
     return Region(int(link), int(contact_index), np.asarray(indices, dtype=int), int(start), int(stop), m, arc, ends,
                   bool(redundant))
+
+
+def _segment_lengths(obj: ArticulatedObject, link: int) -> np.ndarray:
+    """Length of each contour segment ``j → j+1`` (cyclic) of ``link``, shape (m,); cached on the object."""
+    cache = getattr(obj, "_cache", None)
+    key = ("segment_lengths", int(link))
+    seg = cache.get(key) if cache is not None else None
+    if seg is None:
+        pts = obj.links[link].points
+        seg = np.linalg.norm(np.roll(pts, -1, axis=0) - pts, axis=1)
+        seg.setflags(write=False)
+        if cache is not None:
+            cache[key] = seg
+    return seg
 
 
 @dataclass(frozen=True, eq=False)
@@ -322,6 +342,40 @@ def qualifying_points(prims: np.ndarray, zones: list, q: float, scale: float, ru
     raise InputError(f"unknown rule {rule!r} (choose one of {', '.join(RULES)})", field="rule")
 
 
+def primitive_zone_masks(prims: np.ndarray, zone_sets: list, threshold: float) -> np.ndarray:
+    """Rule ``primitive`` for several contacts of one link at once: which points qualify for each.
+
+    Parameters
+    ----------
+    prims : ndarray, shape (m, 2, d)
+        Primitive wrenches of the link's boundary points.
+    zone_sets : list of list of ndarray (r, d)
+        The search zones of each contact (as :func:`search_zones`).
+    threshold : float
+        ``w`` is in a zone ``A`` when ``A w ≥ threshold`` (``q`` minus the slack).
+
+    Returns
+    -------
+    ndarray of bool, shape (m, len(zone_sets))
+        Column ``j`` equals :func:`qualifying_points` of contact ``j`` (one
+        product of all points with every zone's normals instead of one per zone).
+    """
+    m = prims.shape[0]
+    out = np.ones((m, len(zone_sets)), dtype=bool)
+    rows = [A for zones in zone_sets for A in zones]
+    if not rows:
+        return out
+    sizes = np.array([A.shape[0] for A in rows])
+    inside = prims.reshape(-1, prims.shape[-1]) @ np.concatenate(rows).T >= threshold  # (2m, R)
+    hit = np.logical_and.reduceat(inside, np.cumsum(sizes) - sizes, axis=1).reshape(m, 2, -1).any(axis=1)  # (m, Z)
+    z = 0
+    for j, zones in enumerate(zone_sets):
+        if zones:
+            out[:, j] = hit[:, z:z + len(zones)].all(axis=1)
+        z += len(zones)
+    return out
+
+
 def zone_test_slack(scale: float, rule: str, backend: str, tol: Tolerances = DEFAULT) -> float:
     """Absolute slack of the zone tests of ``rule`` decided by ``backend``, for a grasp of wrench ``scale``.
 
@@ -346,12 +400,16 @@ def cyclic_run(mask: np.ndarray, start: int) -> tuple:
     bad = np.flatnonzero(~mask)
     if bad.size == 0:
         return np.arange(m), (start + 1) % m, start  # whole contour; ends are arbitrary neighbours
-    after = bad[bad > start]
-    nxt = int(after[0]) if after.size else int(bad[0]) + m
-    before = bad[bad < start]
-    prv = int(before[-1]) if before.size else int(bad[-1]) - m
-    run = np.arange(prv + 1, nxt) % m
-    return np.sort(run), int(run[0]), int(run[-1])
+    i = int(np.searchsorted(bad, start))  # bad[:i] < start < bad[i:]
+    nxt = int(bad[i]) if i < bad.size else int(bad[0]) + m  # first failing index after start (unwrapped)
+    prv = int(bad[i - 1]) if i > 0 else int(bad[-1]) - m  # last failing index before start (unwrapped)
+    if prv < -1:  # the run wraps past index 0 from below
+        idx = np.concatenate([np.arange(nxt), np.arange(prv + 1 + m, m)])
+    elif nxt > m:  # ... or from above
+        idx = np.concatenate([np.arange(nxt - m), np.arange(prv + 1, m)])
+    else:
+        idx = np.arange(prv + 1, nxt)
+    return idx, (prv + 1) % m, (nxt - 1) % m
 
 
 def grow_run(qualify, start: int, m: int, window: int = 32) -> tuple:
@@ -401,7 +459,7 @@ def _setup(obj, grasp, fraction, rule, backend, basis, mu, tol, min_quality=None
     check_zone_slack(zone_test_slack(scale, rule, be, tol), q, tol,
                      f"zone tests of this grasp (rule {rule}, backend {be.name})")
     zones = search_zones(F, cs.k)
-    return g, be, basis, mu_used, q0, q, zones, scale
+    return g, be, basis, mu_used, q0, q, zones, scale, cs, F
 
 
 def compute_icrs(obj: ArticulatedObject, grasp, fraction: float = 0.5, rule: str = "primitive", backend: str = "hull",
@@ -430,8 +488,9 @@ def compute_icrs(obj: ArticulatedObject, grasp, fraction: float = 0.5, rule: str
         ``fraction · Q_0``.
     redundant : bool
         Mark each region's contact ``redundant`` when the grasp without it is
-        still FC with quality ≥ q (one extra quality computation per
-        contact; False skips it and leaves every flag False).
+        still FC with quality ≥ q (:func:`redundant_contacts`: most contacts
+        decided from the grasp's own hull, the others by one hull each;
+        False skips it and leaves every flag False).
 
     cone_edges : int
         3D objects only: edges of the friction pyramid (``docs/three_d.md``).
@@ -451,16 +510,30 @@ def compute_icrs(obj: ArticulatedObject, grasp, fraction: float = 0.5, rule: str
         return compute_icrs_3d(obj, grasp, fraction, rule, backend, basis_3d(basis), mu, tol, cone_edges,
                                allow_unreachable)
     t0 = time.perf_counter()
-    g, be, basis, mu_used, q0, q, zones, scale = _setup(obj, grasp, fraction, rule, backend, basis, mu, tol,
-                                                        min_quality)
+    g, be, basis, mu_used, q0, q, zones, scale, cs, F = _setup(obj, grasp, fraction, rule, backend, basis, mu, tol,
+                                                               min_quality)
     if not allow_unreachable:
         check_reachable(obj, g)
     t1 = time.perf_counter()
+    flags = redundant_contacts(obj, g, q, be, basis, mu_used, tol, cs=cs, facets=F) if redundant else [False] * cs.k
+    pairs = g.pairs()
+    masks = {}  # rule primitive on links tested whole: every contact of a link from one product
+    if rule == "primitive":
+        threshold = q - zone_test_slack(scale, rule, be, tol)
+        for link in sorted({link for link, _ in pairs}):
+            if obj.links[link].size < WHOLE_LINK_BELOW:
+                on_link = [c for c, (lk, _) in enumerate(pairs) if lk == link]
+                ok = primitive_zone_masks(link_primitive_wrenches(obj, link, basis, mu_used), [zones[c] for c in on_link],
+                                          threshold)
+                masks.update((c, ok[:, j]) for j, c in enumerate(on_link))
     regions = []
-    for c, (link, index) in enumerate(g.pairs()):
+    for c, (link, index) in enumerate(pairs):
         m = obj.links[link].size
         reach = obj.reachable(link).copy()
         reach[index] = True  # only differs when allow_unreachable accepted a buried contact
+        if c in masks:
+            regions.append(make_region(obj, link, index, *cyclic_run(masks[c] & reach, index), flags[c]))
+            continue
         prims = link_primitive_wrenches(obj, link, basis, mu_used)  # (m, 2, d), computed once per object
         maps = link_wrench_maps(obj, link, basis) if rule == "cone" else None
 
@@ -472,10 +545,7 @@ def compute_icrs(obj: ArticulatedObject, grasp, fraction: float = 0.5, rule: str
             idx, first, last = cyclic_run(qualify(slice(None)), index)
         else:
             idx, first, last = grow_run(qualify, index, m)
-        regions.append(make_region(obj, link, index, idx, first, last))
-    if redundant:
-        flags = redundant_contacts(obj, g, q, be, basis, mu_used, tol)
-        regions = [replace(r, redundant=bool(x)) for r, x in zip(regions, flags)]
+        regions.append(make_region(obj, link, index, idx, first, last, flags[c]))
     t2 = time.perf_counter()
     return IcrResult(g, tuple(regions), q0, q, float(fraction) if min_quality is None else q / q0, rule, be.name,
                      basis, mu_used,
@@ -483,21 +553,97 @@ def compute_icrs(obj: ArticulatedObject, grasp, fraction: float = 0.5, rule: str
 
 
 def redundant_contacts(obj: ArticulatedObject, grasp: Grasp, q: float, backend="hull",
-                       basis: WrenchBasis = PAPER_BASIS, mu: float | None = None, tol: Tolerances = DEFAULT) -> list:
+                       basis: WrenchBasis = PAPER_BASIS, mu: float | None = None, tol: Tolerances = DEFAULT,
+                       shortcuts: bool = True, cs: ContactSet | None = None, facets: Facets | None = None) -> list:
     """Which contacts may be removed: the grasp without contact ``c`` is FC with quality ≥ ``q``.
+
+    The answer is that of :func:`redundant_contacts_plain` (the backend's Q of
+    every grasp with one contact removed, within the zone tolerance of
+    :func:`icr_opt.tolerance.zone_slack`).  With ``shortcuts`` (the default)
+    it gets there with less work:
+
+    1. most contacts are proven not redundant from the whole grasp's hull
+       alone (:func:`redundancy_refuted`: a direction in which the remaining
+       wrenches reach clearly less than ``q``);
+    2. for the others, a backend that offers ``subset_qualities`` (``hull``:
+       one Qhull run per contact in the whole grasp's margin coordinates,
+       none of the plain test's rank and margin work) estimates ``Q`` of the
+       remaining wrenches; an estimate farther than ``tol.incidence · s``
+       from the bar decides (``s`` the remaining wrenches' scale);
+    3. only what is still open gets the plain test.
 
     Parameters
     ----------
     grasp : Grasp
         Resolved.
     q : float
-        Quality the remaining contacts must still reach (within the zone
-        tolerance of :func:`icr_opt.tolerance.zone_slack`).
+        Quality the remaining contacts must still reach.
+    shortcuts : bool
+        False: the plain test for every contact.
+    cs, facets : ContactSet and Facets of the whole grasp, when the caller has them.
 
     Returns
     -------
     list of bool
         One entry per contact, in grasp order.
+    """
+    be = get_backend(backend) if isinstance(backend, str) else backend
+    pairs = grasp.pairs()
+    k = len(pairs)
+    if 2 * (k - 1) < obj.dim + 1:  # too few primitives left to span the wrench space
+        return [False] * k
+    if not shortcuts:
+        return redundant_contacts_plain(obj, grasp, q, be, basis, mu, tol)
+    cs = contact_set(obj, pairs, basis, mu) if cs is None else cs
+    F = be.facets(cs, tol) if facets is None else facets
+    W = cs.points
+    N, d = W.shape
+    owner = np.arange(N) // 2
+    rest = owner != np.arange(k)[:, None]                                 # (k, N): the rows left without contact c
+    s = _rest_scales(W, rest)
+    bar = q - zone_slack(1.0, tol, solver=True) * s                         # the plain test's bar, per contact
+    band = tol.incidence * s
+    refuted = redundancy_refuted(W, F, q, tol) if F.n_facets else np.zeros(k, dtype=bool)
+    open_ = np.flatnonzero(~refuted)
+    decided = np.where(refuted, 0, -1)
+    estimate = getattr(be, "subset_qualities", None)  # a cheap estimate of Q (hull: Qhull, no verdict)
+    if open_.size and estimate is not None:
+        big = q >= 4.0 * (N - 2) * d * max(tol.margin, tol.rank_rtol) * s  # a ball of radius q / 2 proves FC
+        for c, Q in zip(open_, estimate(W, [np.flatnonzero(rest[c]) for c in open_], tol, F)):
+            if Q < bar[c] - band[c]:  # the exact Q is below the bar too
+                decided[c] = 0
+            elif Q >= bar[c] + band[c] and big[c]:  # see redundancy_refuted for why FC follows
+                decided[c] = 1
+    out = []
+    for c in range(k):
+        if decided[c] >= 0:
+            out.append(bool(decided[c]))
+            continue
+        keep = np.arange(k) != c
+        rest_cs = ContactSet.with_primitives(cs.G[keep], cs.mu[keep], cs.primitives[keep])
+        out.append(_keeps_quality(be, rest_cs, q, tol))
+    return out
+
+
+def _rest_scales(W: np.ndarray, rest: np.ndarray) -> np.ndarray:
+    """:func:`~icr_opt.tolerance.wrench_scale` of the rows ``rest[c]`` of ``W``, for each ``c``; shape (k,)."""
+    s = np.sqrt(np.where(rest, np.add.reduce(W * W, axis=1), 0.0).max(axis=1))
+    s[~((s > 0) & np.isfinite(s))] = 1.0
+    return s
+
+
+def redundant_contacts_plain(obj: ArticulatedObject, grasp: Grasp, q: float, backend="hull",
+                             basis: WrenchBasis = PAPER_BASIS, mu: float | None = None,
+                             tol: Tolerances = DEFAULT) -> list:
+    """:func:`redundant_contacts` by one quality computation per contact (the reference; slower).
+
+    Contact ``c`` is redundant when the grasp without it is FC with quality
+    ``Q ≥ q - zone_slack(scale, solver=True)`` (``scale`` of the remaining
+    primitive wrenches).
+
+    Returns
+    -------
+    list of bool
     """
     be = get_backend(backend) if isinstance(backend, str) else backend
     pairs = grasp.pairs()
@@ -507,10 +653,81 @@ def redundant_contacts(obj: ArticulatedObject, grasp: Grasp, q: float, backend="
         if 2 * len(rest) < obj.dim + 1:
             out.append(False)
             continue
-        cs = contact_set(obj, rest, basis, mu)
-        Q = be.quality(cs, tol).quality
-        out.append(bool(Q > 0 and Q >= q - zone_slack(wrench_scale(cs.points), tol, solver=True)))
+        out.append(_keeps_quality(be, contact_set(obj, rest, basis, mu), q, tol))
     return out
+
+
+def _keeps_quality(be, cs: ContactSet, q: float, tol: Tolerances) -> bool:
+    Q = be.quality(cs, tol).quality
+    return bool(Q > 0 and Q >= q - zone_slack(wrench_scale(cs.points), tol, solver=True))
+
+
+def _planes_through(Y: np.ndarray, scale: float, tol: Tolerances = DEFAULT) -> np.ndarray:
+    """Normals ``n`` ``(M, d)`` of the hyperplanes ``n · w = 1`` through the ``d`` rows of each ``Y[i]`` ``(M, d, d)``.
+
+    Solved with ``Y + tol.rank_rtol · scale · I``, so a (nearly) singular
+    ``Y[i]``, whose rows lie in a hyperplane through the origin, gives a long
+    ``n`` along that hyperplane's normal instead of an error.  Empty when
+    even that fails.
+    """
+    d = Y.shape[-1]
+    try:
+        return np.linalg.solve(Y + tol.rank_rtol * scale * np.eye(d), np.ones(Y.shape[:2] + (1,)))[..., 0]
+    except np.linalg.LinAlgError:
+        return np.zeros((0, d))
+
+
+def redundancy_refuted(W: np.ndarray, F: Facets, q: float, tol: Tolerances = DEFAULT) -> np.ndarray:
+    """Contacts the hull of a whole grasp proves *not* redundant, without a hull per contact; shape (k,).
+
+    ``W`` ``(2k, d)`` are the grasp's primitive wrenches (rows ``2c``, ``2c+1``
+    of contact ``c``) and ``F`` their facets; ``R_c`` are the rows without
+    contact ``c``, ``s_c`` their :func:`~icr_opt.tolerance.wrench_scale` and
+    ``h_c(u) = max_{w ∈ R_c} u · w`` their support function.  Contact ``c`` is
+    refuted when some unit direction ``u`` has
+
+        h_c(u) < q - 2 zone_slack(s_c, solver=True) - tol.incidence · s_c:
+
+    ``Q(R_c) ≤ h_c(u)`` (or ``R_c`` is not FC), which lies below the bar
+    ``q - zone_slack(s_c, solver=True)`` of :func:`redundant_contacts_plain`
+    by more than any backend's error on Q, so the plain test says "not
+    redundant" too.  Any direction gives a valid bound, so the candidates
+    need no accuracy: the coordinate axes (both signs; in the paper's basis
+    a link's torque is reached only by contacts on it and the links after
+    it), at each primitive the sum ``a`` of its incident facet normals (the
+    middle of its normal cone, where removing it lowers the support most),
+    and the hyperplane through the ``d`` wrenches of ``R_c`` highest along
+    that ``a`` (where a facet of ``CH(R_c)`` replacing the removed ones
+    usually lies), both of its normals.
+
+    The converse is not tried here: :func:`redundant_contacts` decides the
+    contacts left by the hull of ``R_c``.  (Were the hull's answer ``Q ≥ q``,
+    then ``q ≥ 4 N d max(tol.margin, tol.rank_rtol) s_c``, with ``N`` rows
+    in ``R_c``, also proves the plain test's force-closure verdict for both
+    backends: a ball of radius ``r ≥ q / 2`` inside ``CH(R_c)`` gives
+    column-normalized singular values ``≥ r / s_c``, a hull margin in
+    whitened coordinates ``≥ r / (s_c √(N d))`` and the conic LP's ``t* ≥
+    r / (2 N s_c)``.)
+    """
+    W = np.asarray(W, dtype=float)
+    N, d = W.shape
+    k = N // 2
+    owner = np.arange(N) // 2
+    rest = owner != np.arange(k)[:, None]                                 # (k, N): the rows of R_c
+    s = _rest_scales(W, rest)
+    bar = q - (2.0 * zone_slack(1.0, tol, solver=True) + tol.incidence) * s
+    mid = F.incidence.T.astype(float) @ F.normals                         # (N, d): sum of incident facet normals
+    U = [np.eye(d), -np.eye(d), mid]
+    if d <= N - 2:
+        # the d rows of R_c (c = owner of row p) highest along mid[p]
+        top = np.argpartition(np.where(rest[owner], -(mid @ W.T), np.inf), d - 1, axis=1)[:, :d]
+        n = _planes_through(W[top], float(s.max()), tol)
+        U += [n, -n]
+    U = np.concatenate(U)
+    length = np.sqrt(np.add.reduce(U * U, axis=1))
+    U = U[length > 0] / length[length > 0, None]
+    lowest = np.where(rest[:, None, :], U @ W.T, -np.inf).max(axis=2).min(axis=1)  # (k,): min_u h_c(u)
+    return lowest < bar
 
 
 def _point_qualifies_naive(w_pair: np.ndarray, zones: list, threshold: float, rule: str) -> bool:
@@ -533,7 +750,7 @@ def compute_icrs_naive(obj: ArticulatedObject, grasp, fraction: float = 0.5, rul
     if rule not in ("primitive", "paper"):
         raise InputError("the naive reference supports rules 'primitive' and 'paper'", field="rule")
     t0 = time.perf_counter()
-    g, be, basis, mu_used, q0, q, zones, scale = _setup(obj, grasp, fraction, rule, "hull", basis, mu, tol)
+    g, be, basis, mu_used, q0, q, zones, scale, _, _ = _setup(obj, grasp, fraction, rule, "hull", basis, mu, tol)
     threshold = q - zone_test_slack(scale, rule, "hull", tol)
     regions = []
     for c, (link, index) in enumerate(g.pairs()):

@@ -161,7 +161,9 @@ def wrench_scale(points: np.ndarray) -> float:
     points = np.asarray(points, dtype=float)
     if points.size == 0:
         return 1.0
-    s = float(np.max(np.linalg.norm(points.reshape(-1, points.shape[-1]), axis=1)))
+    flat = points.reshape(-1, points.shape[-1])
+    # = max(np.linalg.norm(flat, axis=1)) exactly: the same sums of squares, and sqrt is monotonic
+    s = float(np.sqrt(np.add.reduce(flat * flat, axis=1).max()))
     return s if s > 0 and np.isfinite(s) else 1.0
 
 
@@ -255,9 +257,12 @@ def margin_coordinates(points: np.ndarray, rtol: float = DEFAULT.rank_rtol) -> t
     coordinates.
     """
     points = np.asarray(points, dtype=float)
-    D = column_scales(points)
-    if points.shape[0] == 0 or not np.any(points):
-        return np.diag(1.0 / D), 0
+    if points.shape[0] == 0:
+        return np.eye(points.shape[-1]), 0
+    D = np.abs(points).max(axis=0)  # column_scales, inlined (a hot path)
+    if not D.any():  # all zero
+        return np.eye(points.shape[-1]), 0
+    D[~(D > 0)] = 1.0
     _, s, vt = np.linalg.svd(points / D, full_matrices=False)
     rank = rank_from_singular_values(s, rtol)
     if rank < points.shape[1]:

@@ -298,21 +298,30 @@ def wrench_maps(obj: ArticulatedObject, link: int, points: np.ndarray, normals: 
     return _basis_wrenches(obj, link, points, forces, basis).transpose(0, 2, 1)  # (m, d, 2)
 
 
-# Per-object cache of whole-link arrays: obj -> {key: read-only array}.  Weak
-# keys, so an object's arrays go when the object goes; objects are immutable.
+# Per-object cache of whole-link arrays: {key: read-only array}.  Objects are immutable: a 2D object keeps
+# its arrays in its own ``_cache`` dict (copied by ``with_friction``, whose geometry is the same), other
+# objects in a weak-keyed table, so an object's arrays go when the object goes.
 _LINK_CACHE: "weakref.WeakKeyDictionary[ArticulatedObject, dict]" = weakref.WeakKeyDictionary()
 
 
-def _cached(obj: ArticulatedObject, key: tuple, compute) -> np.ndarray:
+def _link_store(obj: ArticulatedObject) -> dict | None:
+    store = getattr(obj, "_cache", None)
+    if isinstance(store, dict):
+        return store
     try:
-        store = _LINK_CACHE.setdefault(obj, {})
+        return _LINK_CACHE.setdefault(obj, {})
     except TypeError:  # an object that cannot be weakly referenced: no cache
-        return compute()
-    arr = store.get(key)
+        return None
+
+
+def _cached(obj: ArticulatedObject, key: tuple, compute) -> np.ndarray:
+    store = _link_store(obj)
+    arr = None if store is None else store.get(key)
     if arr is None:
         arr = compute()
         arr.setflags(write=False)
-        store[key] = arr
+        if store is not None:
+            store[key] = arr
     return arr
 
 
@@ -442,6 +451,10 @@ def contact_set(obj: ArticulatedObject, contacts, basis=DEFAULT_BASIS,
     # slices of the cached per-link arrays: the same numbers the regions test
     mu = float(friction_of(obj, mu))
     rows = pairs.tolist()
-    G = np.stack([link_wrench_maps(obj, link, basis)[j] for link, j in rows])
-    P = np.stack([link_primitive_wrenches(obj, link, basis, mu)[j] for link, j in rows])
+    arrays = {}  # each link's cached arrays, looked up once
+    for link, _ in rows:
+        if link not in arrays:
+            arrays[link] = (link_wrench_maps(obj, link, basis), link_primitive_wrenches(obj, link, basis, mu))
+    G = np.stack([arrays[link][0][j] for link, j in rows])
+    P = np.stack([arrays[link][1][j] for link, j in rows])
     return ContactSet.with_primitives(G, np.full(G.shape[0], mu), P)

@@ -55,6 +55,10 @@ class Facets:
     rank : int, optional
         The points' numerical rank (:func:`icr_opt.tolerance.numerical_rank`
         of the column-normalized points) when the backend had it at hand.
+    transform : ndarray, shape (d, d), optional
+        The map ``T`` to the margin coordinates ``points @ T``
+        (:func:`icr_opt.tolerance.margin_coordinates`) when the backend
+        computed the hull there.
     """
 
     normals: np.ndarray
@@ -63,6 +67,7 @@ class Facets:
     vertices: np.ndarray
     margins: np.ndarray | None = None
     rank: int | None = None
+    transform: np.ndarray | None = None
 
     @classmethod
     def empty(cls, n_points: int, d: int) -> "Facets":

@@ -29,7 +29,7 @@ from ..wrench import ContactSet, primitive_wrenches
 from .base import Facets, ForceClosureResult, ModuleForwarding, QualityResult, facet_margins
 
 __all__ = ["NAME", "BACKEND", "HullBackend", "compute_facets", "facet_margins", "fc_margin", "is_force_closure",
-           "facets", "force_closure", "quality", "linear_rank", "cone_zone_hits"]
+           "facets", "force_closure", "quality", "linear_rank", "cone_zone_hits", "subset_qualities"]
 
 NAME = "hull"
 
@@ -166,7 +166,33 @@ def compute_facets(points: np.ndarray, tol: Tolerances = DEFAULT, unmerged_first
     hk = hx[keep]
     # Qhull's normals are unit in the margin coordinates, so hk / sx is each facet's margin
     vertices = np.flatnonzero(np.bincount(hull.simplices.ravel(), minlength=N))  # = np.sort(hull.vertices)
-    return Facets(a / norm[:, None], hk / norm, incidence[keep], vertices, hk / sx, rank)
+    return Facets(a / norm[:, None], hk / norm, incidence[keep], vertices, hk / sx, rank, T)
+
+
+def subset_qualities(points: np.ndarray, subsets, tol: Tolerances = DEFAULT, F: Facets | None = None) -> np.ndarray:
+    """Estimates of ``Q`` of several subsets of the rows of ``points`` ``(N, d)``, one Qhull run each, shape (S,).
+
+    Each subset's hull is computed in the margin coordinates of *all* the
+    points (one SVD for every subset) and its smallest facet offset mapped
+    back: the distance from the origin to the nearest facet hyperplane,
+    negative when the origin is outside; NaN when Qhull fails.  Neither the
+    subset's own rank nor its force-closure margin is decided here: callers
+    that need the backend's exact verdict near a threshold call
+    :func:`quality` (``icr_opt.icr.redundant_contacts`` does).  ``F``: the
+    facets of all the points, whose ``transform`` is reused.
+    """
+    points = np.asarray(points, dtype=float)
+    T = F.transform if F is not None and F.transform is not None else margin_coordinates(points, tol.rank_rtol)[0]
+    X = points @ T
+    out = np.full(len(subsets), np.nan)
+    for i, idx in enumerate(subsets):
+        try:
+            eq = ConvexHull(X[idx]).equations
+        except (QhullError, ValueError):
+            continue
+        a = eq[:, :-1] @ T.T  # a'·(w T) = h'  <=>  (T a')·w = h'
+        out[i] = float(np.min(-eq[:, -1] / np.sqrt(np.einsum("ij,ij->i", a, a))))
+    return out
 
 
 def facets(cs: ContactSet, tol: Tolerances = DEFAULT) -> Facets:
@@ -292,6 +318,7 @@ class HullBackend(ModuleForwarding):
     quality = staticmethod(quality)
     cone_zone_hits = staticmethod(cone_zone_hits)
     compute_facets = staticmethod(compute_facets)
+    subset_qualities = staticmethod(subset_qualities)
 
     def __repr__(self) -> str:
         return "<backend 'hull' (Qhull)>"

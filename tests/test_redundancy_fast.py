@@ -1,0 +1,211 @@
+"""The fast redundant-contact test gives the plain test's answers (issue 9: ICRs near the hull floor).
+
+``redundant_contacts`` decides most contacts from the whole grasp's hull
+(``redundancy_refuted``) and the rest by a Qhull estimate in the whole
+grasp's margin coordinates; ``redundant_contacts_plain`` computes the
+backend's Q of every grasp with one contact removed.  They must agree on
+every grasp: built-in objects (chains, a tree, a loop, a prismatic joint,
+frictionless contacts) and unseen random chains of random polygons and
+ellipses, at several thresholds and friction coefficients.  The tests also
+check that every shortcut was taken (refutations, estimates deciding both
+ways), so that agreement is not trivially met by the plain fallback.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from strategies import build_object, default_counts
+
+import icr_opt
+from icr_opt import IcrError
+from icr_opt.backends import available_backends, get_backend
+from icr_opt.icr import (
+    compute_icrs,
+    cyclic_run,
+    make_region,
+    primitive_zone_masks,
+    qualifying_points,
+    redundancy_refuted,
+    redundant_contacts,
+    redundant_contacts_plain,
+    search_zones,
+)
+from icr_opt.search import find_fc_grasp
+from icr_opt.tolerance import DEFAULT, zone_slack
+from icr_opt.wrench import contact_set
+
+HULL = get_backend("hull")
+FRACTIONS = (0.2, 0.5, 0.9, 1.0)
+
+
+def _grasps(obj, seeds, extra=0, rng=None):
+    """FC grasps from the search, some with extra contacts (so that some contacts are redundant)."""
+    rng = np.random.default_rng(0) if rng is None else rng
+    out = []
+    for seed in seeds:
+        counts = list(obj.default_contacts or default_counts(obj.n_links))
+        for _ in range(extra):
+            counts[int(rng.integers(obj.n_links))] += 1
+        try:
+            out.append(find_fc_grasp(obj, counts, seed=seed).grasp)
+        except IcrError:
+            continue
+    return out
+
+
+def _compare(obj, grasps, stats, backend=HULL, fractions=FRACTIONS):
+    for g in grasps:
+        g = g.resolve(obj)
+        cs = contact_set(obj, g.pairs())
+        F = backend.facets(cs)
+        q0 = float(F.offsets.min())
+        for fraction in fractions:
+            q = fraction * q0
+            fast = redundant_contacts(obj, g, q, backend, cs=cs, facets=F)
+            plain = redundant_contacts_plain(obj, g, q, backend)
+            assert fast == plain, (obj.name, g.pairs(), fraction)
+            # fast without the caller's hull: recomputed, same answer
+            assert redundant_contacts(obj, g, q, backend) == plain
+            refuted = redundancy_refuted(cs.points, F, q)
+            assert not any(r and p for r, p in zip(refuted, plain)), "a refuted contact is redundant"
+            stats["refuted"] += int(np.sum(refuted))
+            stats["open_true"] += sum(1 for r, p in zip(refuted, plain) if not r and p)
+            stats["open_false"] += sum(1 for r, p in zip(refuted, plain) if not r and not p)
+
+
+def _new_stats():
+    return {"refuted": 0, "open_true": 0, "open_false": 0}
+
+
+@pytest.mark.parametrize("name", ["paper_ex1", "paper_ex2", "paper_ex3", "paper_ex4", "rigid_box", "four_bar",
+                                  "slider", "palm_two_fingers", "locked_triangle", "frictionless_polygon"])
+def test_fast_redundancy_equals_plain_on_builtin_objects(name, examples):
+    obj = examples[name]
+    stats = _new_stats()
+    _compare(obj, _grasps(obj, range(4)) + _grasps(obj, range(4, 7), extra=2), stats)
+    assert stats["refuted"] + stats["open_true"] + stats["open_false"] > 0
+
+
+def test_fast_redundancy_equals_plain_on_unseen_random_chains():
+    stats = _new_stats()
+    rng = np.random.default_rng(2024)
+    shapes = ("convex", "star", "ellipse")
+    for i in range(14):
+        n = int(rng.integers(1, 5))
+        kinds = tuple(shapes[j] for j in rng.integers(0, 3, n))
+        mu = float(rng.choice([0.0, 0.3, 0.8, 5.0])) if i % 2 else float(rng.uniform(0.2, 1.0))
+        obj = build_object(kinds, mu, int(rng.integers(2**31)), int(rng.integers(24, 60)), name=f"chain{i}")
+        _compare(obj, _grasps(obj, range(2), rng=rng) + _grasps(obj, range(2, 4), extra=2, rng=rng), stats,
+                 fractions=(0.3, 0.7, 1.0))
+    # every path was taken: contacts refuted from the whole hull, and open contacts decided both ways
+    assert stats["refuted"] > 100 and stats["open_true"] > 50 and stats["open_false"] > 50, stats
+
+
+def test_fast_redundancy_at_wide_friction_cones(examples):
+    """μ = 10³: each contact's primitives nearly opposite; hulls thin unless whitened."""
+    stats = _new_stats()
+    for name in ("paper_ex1", "rigid_box"):
+        obj = examples[name].with_friction(1e3)
+        _compare(obj, _grasps(obj, range(3), extra=1), stats)
+    assert stats["refuted"] + stats["open_true"] + stats["open_false"] > 0
+
+
+def test_refuted_contacts_are_below_the_bar_by_the_plain_quality(examples):
+    """A refuted contact's remaining grasp has Q below the bar by more than the margin the proof claims."""
+    obj = examples["paper_ex3"]
+    seen = 0
+    for g in _grasps(obj, range(5)):
+        g = g.resolve(obj)
+        cs = contact_set(obj, g.pairs())
+        F = HULL.facets(cs)
+        q = 0.5 * float(F.offsets.min())
+        pairs = g.pairs()
+        for c, r in enumerate(redundancy_refuted(cs.points, F, q)):
+            if not r:
+                continue
+            rest = contact_set(obj, pairs[:c] + pairs[c + 1:])
+            Q = HULL.quality(rest).quality
+            s = float(np.max(np.linalg.norm(rest.points, axis=1)))
+            assert Q < q - 2 * zone_slack(s, DEFAULT, solver=True)
+            seen += 1
+    assert seen > 5
+
+
+def test_compute_icrs_flags_equal_plain_and_regions_do_not_depend_on_them(examples):
+    obj = examples["paper_ex2"]
+    for g in _grasps(obj, range(3), extra=2):
+        res = compute_icrs(obj, g, fraction=0.4)
+        bare = compute_icrs(obj, g, fraction=0.4, redundant=False)
+        plain = redundant_contacts_plain(obj, res.grasp, res.quality_threshold, HULL)
+        assert [r.redundant for r in res.regions] == plain
+        assert not any(r.redundant for r in bare.regions)
+        assert [r.indices.tolist() for r in res.regions] == [r.indices.tolist() for r in bare.regions]
+
+
+@pytest.mark.skipif("conic" not in available_backends(), reason="conic backend not installed")
+def test_fast_redundancy_equals_plain_on_the_conic_backend(examples):
+    obj = examples["paper_ex1"]
+    stats = _new_stats()
+    _compare(obj, _grasps(obj, range(2), extra=1), stats, backend=get_backend("conic"), fractions=(0.5, 1.0))
+    assert stats["refuted"] > 0
+
+
+# --------------------------------------------------------------------------- the region hot path
+
+
+def _cyclic_run_reference(mask, start):
+    m = mask.size
+    if not mask[start]:
+        return [], -1, -1
+    if mask.all():
+        return list(range(m)), (start + 1) % m, start
+    first = last = start
+    while mask[(first - 1) % m]:
+        first = (first - 1) % m
+    while mask[(last + 1) % m]:
+        last = (last + 1) % m
+    run = [(first + i) % m for i in range((last - first) % m + 1)]
+    return sorted(run), first, last
+
+
+def test_cyclic_run_matches_a_walk_along_the_contour():
+    rng = np.random.default_rng(3)
+    for _ in range(3000):
+        m = int(rng.integers(1, 25))
+        mask = rng.random(m) < rng.random()
+        start = int(rng.integers(m))
+        idx, first, last = cyclic_run(mask, start)
+        ref, rf, rl = _cyclic_run_reference(mask, start)
+        assert idx.tolist() == ref and (first, last) == (rf, rl)
+
+
+def test_region_arc_length_is_the_sum_of_its_segments(examples):
+    obj = examples["paper_ex2"]
+    rng = np.random.default_rng(4)
+    for _ in range(300):
+        link = int(rng.integers(obj.n_links))
+        pts = obj.links[link].points
+        m = len(pts)
+        size, start = int(rng.integers(1, m + 1)), int(rng.integers(m))
+        r = make_region(obj, link, start, np.sort((start + np.arange(size)) % m), start, (start + size - 1) % m)
+        steps = [np.hypot(*(pts[(start + i + 1) % m] - pts[(start + i) % m])) for i in range(size - 1 if size < m else m)]
+        assert r.arc_length == pytest.approx(sum(steps), rel=1e-12, abs=0)
+
+
+def test_primitive_zone_masks_equal_one_contact_at_a_time(examples):
+    obj = examples["paper_ex3"]
+    for g in _grasps(obj, range(3)):
+        cs = contact_set(obj, g.pairs())
+        F = HULL.facets(cs)
+        zones = search_zones(F, cs.k)
+        q, scale = 0.5 * float(F.offsets.min()), float(np.max(np.linalg.norm(cs.points, axis=1)))
+        threshold = q - zone_slack(scale)
+        for link in range(obj.n_links):
+            on = [c for c, (lk, _) in enumerate(g.pairs()) if lk == link]
+            prims = icr_opt.wrench.link_primitive_wrenches(obj, link)
+            masks = primitive_zone_masks(prims, [zones[c] for c in on], threshold)
+            for j, c in enumerate(on):
+                expect = qualifying_points(prims, zones[c], q, scale, "primitive")
+                assert np.array_equal(masks[:, j], expect)
+                assert 0 < expect.sum() < expect.size  # a real test: some points in, some out
