@@ -35,8 +35,13 @@ Each problem is written once in cvxpy as its readable specification
 (``problems.<name>_cvxpy``) and built directly in Clarabel's standard form
 with scipy CSC matrices and explicit cones (``problems.<name>``; the FC LP
 reuses its sparsity pattern per shape); the hot path uses only the direct
-build and ``clarabel.DefaultSolver`` (:mod:`.solver`).  The tests solve every
-problem both ways and compare values and duals.  A status other than
+build and ``clarabel.DefaultSolver`` (:mod:`.solver`); the FC LP of a
+full-rank grasp goes to one kept solver per shape whose data are replaced
+through ``DefaultSolver.update`` (equal answers to a fresh solver, tested).
+The cone rule settles in numpy the (point, zone) pairs a primitive decides
+exactly and sends the others to block-diagonal LPs
+(:func:`.margins.cone_zone_hits_lp`).  The tests solve every problem both
+ways and compare values and duals.  A status other than
 ``Solved``/``AlmostSolved`` is a :class:`~icr_opt.errors.SolverError` carrying
 Clarabel's status.  Timings: ``build`` is the numpy time to assemble the
 problem data, ``solve`` Clarabel's own ``solve_time``, ``total`` the wall time
@@ -64,7 +69,8 @@ backend: :mod:`icr_opt.polytope` (incremental and brute-force facets),
 (the closed-form cone-rule margins); they are re-exported here under their
 old names.
 
-Not thread-safe: the settings, pattern and solve-count caches are module state.
+Not thread-safe: the settings, pattern and solve-count caches are module state
+(the kept solvers are per thread, the problem templates they are filled from are not).
 """
 
 from __future__ import annotations

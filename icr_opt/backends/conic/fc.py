@@ -79,8 +79,8 @@ def _fc_solve(G: np.ndarray, mu: np.ndarray, Xs: np.ndarray, V: np.ndarray | Non
 
     ``Xs`` (N, r) are the primitives in the coordinates of their span (``V``
     (d, r), or None for the identity when full rank); ``G`` is normalised the
-    same way.  Returns ``(t*, λ (N,), y (d,))`` with ``y`` the dual of the
-    wrench equality (sign: :mod:`.problems`), mapped back to ``R^d``.
+    same way.  Returns ``(t*, λ (N,), solution)``; :func:`_dual_direction`
+    reads the dual of the wrench equality from the solution when needed.
     """
     t0 = time.perf_counter()
     if cone == "polyhedral":
@@ -100,10 +100,13 @@ def _fc_solve(G: np.ndarray, mu: np.ndarray, Xs: np.ndarray, V: np.ndarray | Non
         tau = sol.values["tau"][0]
         # edge multipliers: f_n = λ_l + λ_r, τ = λ_l − λ_r
         lam = np.stack([(fn + tau) / 2, (fn - tau) / 2], axis=1).reshape(-1)
+    return float(sol.values["t"]), np.asarray(lam, dtype=float), sol
+
+
+def _dual_direction(sol: solver.Solution, V: np.ndarray | None) -> np.ndarray:
+    """The dual ``y`` (d,) of the wrench equality (sign: :mod:`.problems`), mapped back to ``R^d``."""
     y = np.asarray(sol.duals["eq"], dtype=float)
-    if V is not None:
-        y = V @ y
-    return float(sol.values["t"]), np.asarray(lam, dtype=float), y
+    return y if V is None else V @ y
 
 
 def force_closure(cs: ContactSet, tol: Tolerances = DEFAULT, F: Facets | None = None,
@@ -172,9 +175,11 @@ def force_closure(cs: ContactSet, tol: Tolerances = DEFAULT, F: Facets | None = 
     # icr_opt.tolerance.column_scales): t* and λ do not change under this
     # diagonal map; a direction u found for w / D is u / D for w.
     D = np.abs(X).max(axis=0)   # column_scales(X), inlined on this hot path
-    if not math.isfinite(D.sum()):   # a NaN or an infinity in X reaches its column's maximum (D ≥ 0)
+    Dl = D.tolist()              # d numbers: tested in Python, cheaper than numpy calls here
+    if not math.isfinite(sum(Dl)):   # a NaN or an infinity in X reaches its column's maximum (D ≥ 0)
         raise InputError("contact set contains non-finite force maps or friction coefficients")
-    D[D == 0] = 1.0
+    if 0.0 in Dl:
+        D[D == 0] = 1.0
     # M = [Xs, 1] in Fortran order (what LAPACK reads without a copy); Xs is a view of it
     M = np.empty((N, d + 1), order="F")
     Xs = np.divide(X, D, out=M[:, :d])
@@ -202,14 +207,15 @@ def force_closure(cs: ContactSet, tol: Tolerances = DEFAULT, F: Facets | None = 
         u = sep if Vr is None else Vr @ sep
         return result(False, float("-inf"), rank, direction=back(u))
     try:
-        t_star, lam, y = _fc_solve(G / D[None, :, None] if cone == "circular" else G, mu, Xr, Vr, cone, tol,
-                                   timings)
+        t_star, lam, sol = _fc_solve(G / D[None, :, None] if cone == "circular" else G, mu, Xr, Vr, cone, tol,
+                                     timings)
     except solver.Infeasible as exc:  # borderline case the numpy test let through
         timings["solve"] += exc.solve_time
         u = np.linalg.lstsq(Xs, -np.ones(N), rcond=None)[0]
         return result(False, float("-inf"), rank, direction=back(u))
     if force_closure_verdict(rank, d, t_star, tol):
         return result(True, t_star, rank, multipliers=lam)
+    y = _dual_direction(sol, Vr)
     ny = float(np.linalg.norm(y))
     u_dual = -y / ny if ny > 0 and np.isfinite(ny) else None   # w_i · y ≥ -t*  (sign: see .problems)
     if rank == d:

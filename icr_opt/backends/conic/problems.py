@@ -94,7 +94,9 @@ def _fc_polyhedral_template(r: int, N: int):
         q = np.zeros(N + 1)
         q[-1] = -1.0
         cones = [clarabel.ZeroConeT(r + 1), clarabel.NonnegativeConeT(N + 1)]
-        tpl = (A, body, _zero_P(N + 1), q, b, cones)
+        data = ConicData(_zero_P(N + 1), q, A, b, cones, {"lam": (0, (N,)), "t": (N, ())},
+                         {"eq": (0, (r,)), "sum": (r, ())}, "fc_polyhedral", key)
+        tpl = (data, body)
         PATTERNS[key] = tpl
     return tpl
 
@@ -102,17 +104,17 @@ def _fc_polyhedral_template(r: int, N: int):
 def fc_polyhedral(W: np.ndarray) -> ConicData:
     """The FC LP of the columns of ``W`` (r, N).
 
-    The returned data share one cached ``A`` per shape whose values are
-    overwritten by the next call of the same shape (Clarabel copies them when
-    a solver is built or updated, so solve before building the next
-    problem); ``pattern`` is the shape's key (a kept solver can be updated).
+    One :class:`~.solver.ConicData` per shape is cached and returned again:
+    its ``A`` values are overwritten by the next call of the same shape
+    (Clarabel copies them when a solver is built or updated, so solve before
+    building the next problem); ``pattern`` is the shape's key (a kept solver
+    can be updated).
     """
     W = np.asarray(W, dtype=float)
     r, N = W.shape
-    A, body, P, q, b, cones = _fc_polyhedral_template(r, N)
+    data, body = _fc_polyhedral_template(r, N)
     body[:, :r] = W.T
-    return ConicData(P, q, A, b, cones, {"lam": (0, (N,)), "t": (N, ())}, {"eq": (0, (r,)), "sum": (r, ())},
-                     "fc_polyhedral", ("fc_polyhedral", r, N))
+    return data
 
 
 def fc_polyhedral_cvxpy(W: np.ndarray):

@@ -37,6 +37,7 @@ from __future__ import annotations
 import math
 import threading
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import clarabel
 import numpy as np
@@ -98,15 +99,29 @@ class ConicData:
     pattern: tuple | None = None
 
 
-@dataclass
 class Solution:
-    """Variables and requested duals of one solve, Clarabel's status and solve time (s)."""
+    """Variables and requested duals of one solve, Clarabel's status and solve time (s).
 
-    values: dict
-    duals: dict
-    status: str
-    solve_time: float
-    objective: float
+    ``values`` and ``duals`` (dicts name -> ndarray, laid out as the data's
+    ``variables`` and ``rows``) are read from Clarabel's ``x`` and ``z`` on
+    first access.
+    """
+
+    def __init__(self, x, z, variables: dict, rows: dict, status: str, solve_time: float, objective: float):
+        self._x, self._z = x, z
+        self._variables, self._rows = variables, rows
+        self.status, self.solve_time, self.objective = status, solve_time, objective
+
+    @cached_property
+    def values(self) -> dict:
+        return _read(np.asarray(self._x, dtype=float), self._variables)
+
+    @cached_property
+    def duals(self) -> dict:
+        return _read(np.asarray(self._z, dtype=float), self._rows)
+
+    def __repr__(self) -> str:
+        return f"<Solution {self.status}, objective {self.objective:.6g}>"
 
 
 _SETTINGS: dict = {}
@@ -152,7 +167,7 @@ def _solver_for(data: ConicData, tol: Tolerances, reuse: bool):
     if not (reuse and data.pattern is not None):
         return clarabel.DefaultSolver(data.P, data.q, data.A, data.b, data.cones, settings(tol))
     kept = _kept()
-    key = (data.pattern, float(tol.solver))
+    key = (data.pattern, tol.solver)
     entry = kept.get(key)
     if entry is None:
         solver = clarabel.DefaultSolver(data.P, data.q, data.A, data.b, data.cones, settings(tol, updatable=True))
@@ -195,15 +210,12 @@ def solve(data: ConicData, tol: Tolerances, reuse: bool = False, accept: tuple =
     status = str(res.status)
     if status not in accept:
         if reuse:  # start the next problem of this pattern from a fresh solver
-            _kept().pop((data.pattern, float(tol.solver)), None)
+            _kept().pop((data.pattern, tol.solver), None)
         cls = Infeasible if status in INFEASIBLE_STATUS else SolverError
         err = cls(f"Clarabel did not solve the {data.kind} problem", status)
         err.solve_time = float(res.solve_time or 0.0)
         raise err
-    x = np.asarray(res.x, dtype=float)
-    z = np.asarray(res.z, dtype=float)
-    return Solution(_read(x, data.variables), _read(z, data.rows), status, float(res.solve_time),
-                    float(res.obj_val))
+    return Solution(res.x, res.z, data.variables, data.rows, status, float(res.solve_time), float(res.obj_val))
 
 
 def clear_cache() -> None:
