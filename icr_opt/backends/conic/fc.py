@@ -74,16 +74,19 @@ def _affine_separator(Xr: np.ndarray, tol: Tolerances) -> np.ndarray | None:
 
 
 def _fc_solve(G: np.ndarray, mu: np.ndarray, Xs: np.ndarray, V: np.ndarray | None, cone: str,
-              tol: Tolerances, timings: dict):
+              tol: Tolerances, timings: dict, data: solver.ConicData | None = None):
     """Margin LP / SOCP on normalised data.
 
     ``Xs`` (N, r) are the primitives in the coordinates of their span (``V``
     (d, r), or None for the identity when full rank); ``G`` is normalised the
-    same way.  Returns ``(t*, λ (N,), solution)``; :func:`_dual_direction`
+    same way; ``data``, when given, is the polyhedral LP of ``Xs`` already
+    built.  Returns ``(t*, λ (N,), solution)``; :func:`_dual_direction`
     reads the dual of the wrench equality from the solution when needed.
     """
     t0 = time.perf_counter()
-    if cone == "polyhedral":
+    if data is not None:  # the LP of Xs, already built in place (see force_closure)
+        pass
+    elif cone == "polyhedral":
         data = problems.fc_polyhedral(Xs.T)
     else:
         nt = G.shape[2] - 1
@@ -180,20 +183,24 @@ def force_closure(cs: ContactSet, tol: Tolerances = DEFAULT, F: Facets | None = 
         raise InputError("contact set contains non-finite force maps or friction coefficients")
     if 0.0 in Dl:
         D[D == 0] = 1.0
-    # M = [Xs, 1] in Fortran order (what LAPACK reads without a copy); Xs is a view of it
-    M = np.empty((N, d + 1), order="F")
-    Xs = np.divide(X, D, out=M[:, :d])
-    M[:, d] = 1.0
+    # Xs is written straight into the values of the FC LP of shape (d, N); next to it the
+    # LP's sum row is a column of ones, so body[:, :d + 1] = [Xs, 1] (the rank test's matrix)
+    data, body = problems.fc_polyhedral_buffer(d, N) if cone == "polyhedral" else (None, np.empty((N, d + 1)))
+    Xs = np.divide(X, D, out=body[:, :d])
+    if data is None:
+        body[:, d] = 1.0
 
     def back(u):
         u = u / D
         return u / max(float(np.linalg.norm(u)), 1e-300)
 
-    if _affinely_full(M, tol):
+    if _affinely_full(body[:, :d + 1], tol):
         # [Xs, 1] has full column rank: so has Xs (rank d), and the origin is in the
-        # affine hull of the primitives (the common case: one SVD)
+        # affine hull of the primitives (the common case: one SVD); the LP is built
         rank, V, Vr, Xr, sep = d, None, None, Xs, None
     else:
+        data = None
+        Xs = Xs.copy()  # not a view of an LP's buffer, which the general path may reuse
         rank, V = numerical_span(Xs, tol.rank_rtol)
         if rank == 0:  # every primitive is 0: λ uniform, t* = 1/N; any u certifies
             return result(False, 1.0 / N, 0, direction=np.eye(1, d)[0])
@@ -208,7 +215,7 @@ def force_closure(cs: ContactSet, tol: Tolerances = DEFAULT, F: Facets | None = 
         return result(False, float("-inf"), rank, direction=back(u))
     try:
         t_star, lam, sol = _fc_solve(G / D[None, :, None] if cone == "circular" else G, mu, Xr, Vr, cone, tol,
-                                     timings)
+                                     timings, data)
     except solver.Infeasible as exc:  # borderline case the numpy test let through
         timings["solve"] += exc.solve_time
         u = np.linalg.lstsq(Xs, -np.ones(N), rcond=None)[0]

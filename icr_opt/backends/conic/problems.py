@@ -45,6 +45,7 @@ __all__ = [
     "fc_circular",
     "fc_circular_cvxpy",
     "fc_polyhedral",
+    "fc_polyhedral_buffer",
     "fc_polyhedral_cvxpy",
     "margins_circular",
     "margins_circular_cvxpy",
@@ -99,6 +100,17 @@ def _fc_polyhedral_template(r: int, N: int):
         tpl = (data, body)
         PATTERNS[key] = tpl
     return tpl
+
+
+def fc_polyhedral_buffer(r: int, N: int) -> tuple[ConicData, np.ndarray]:
+    """The cached FC LP of shape (r, N) and the view ``body`` (N, r + 2) of its ``A`` values.
+
+    Row ``j`` of ``body`` holds column ``j`` of ``A``: ``body[j, :r]`` is
+    ``W[:, j]`` (to be written by the caller), ``body[j, r] = 1`` (the sum
+    row) and ``body[j, r + 1] = -1`` (``λ_j − t ≥ 0``), never changed.  So
+    ``body[:, :r + 1]`` is ``[Wᵀ, 1]``.  See :func:`fc_polyhedral`.
+    """
+    return _fc_polyhedral_template(int(r), int(N))
 
 
 def fc_polyhedral(W: np.ndarray) -> ConicData:
