@@ -365,9 +365,6 @@ def _solve(args) -> int:
     if getattr(obj, "space_dim", 2) == 3:
         from .three_d.cli import solve_3d
 
-        for flag, given in (("--optimize", args.optimize), ("--min-quality", args.min_quality), ("--csv", args.csv)):
-            if given is not None:
-                raise InputError(f"{flag} is available for 2D objects only", args.object)
         args.fraction = 0.5 if args.fraction is None else args.fraction
         return solve_3d(args, obj)
     if args.export_mesh:

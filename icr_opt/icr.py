@@ -505,10 +505,8 @@ def compute_icrs(obj: ArticulatedObject, grasp, fraction: float = 0.5, rule: str
         from .three_d.analysis import basis_3d
         from .three_d.icr import compute_icrs_3d
 
-        if min_quality is not None:
-            raise InputError("min_quality is available for 2D objects only", field="min_quality")
         return compute_icrs_3d(obj, grasp, fraction, rule, backend, basis_3d(basis), mu, tol, cone_edges,
-                               allow_unreachable)
+                               allow_unreachable, min_quality, redundant)
     t0 = time.perf_counter()
     g, be, basis, mu_used, q0, q, zones, scale, cs, F = _setup(obj, grasp, fraction, rule, backend, basis, mu, tol,
                                                                min_quality)

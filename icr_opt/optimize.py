@@ -85,13 +85,7 @@ def region_score(result: IcrResult, quantum: float = 0.0) -> tuple:
     tuple of float
         Compared lexicographically.
     """
-    arcs = result.arc_lengths
-    if not arcs:
-        return (0.0, 0.0)
-    smallest = min(arcs)
-    if quantum > 0:
-        smallest = float(np.floor(smallest / quantum + 1e-9))
-    return (smallest, float(sum(arcs)))
+    return _score(result, quantum, result.arc_lengths)
 
 
 def sample_spacing(obj: ArticulatedObject) -> float:
@@ -176,7 +170,8 @@ def solve(obj: ArticulatedObject, contacts_per_link: Sequence[int] | None = None
           fraction: float = 0.5, min_quality: float | None = None, rule: str = "primitive", backend: str = "hull",
           basis: WrenchBasis = PAPER_BASIS, mu: float | None = None, tol: Tolerances = DEFAULT, max_iter: int = 2000,
           improve: int = 0, optimize: str | None = None, budget: float = 2.0, max_evaluations: int | None = None,
-          allow_unreachable: bool = False, progress: Callable[[str], None] | None = None) -> Solution:
+          allow_unreachable: bool = False, progress: Callable[[str], None] | None = None,
+          cone_edges: int = 8) -> Solution:
     """An FC grasp and its independent contact regions; optionally the grasp with the largest regions.
 
     Parameters
@@ -204,6 +199,13 @@ def solve(obj: ArticulatedObject, contacts_per_link: Sequence[int] | None = None
         regardless of the machine's speed).
     progress : callable, optional
         Called with a short text now and then (the CLI prints it on stderr).
+    cone_edges : int
+        3D objects only: edges of the friction pyramid (``docs/three_d.md``).
+
+    3D objects (``docs/three_d.md``) take the same path: region sizes are
+    surface areas instead of arc lengths, "re-centre" moves a contact to
+    the region vertex nearest the region's centroid, and "slide" walks
+    along mesh edges.
 
     Returns
     -------
@@ -218,7 +220,8 @@ def solve(obj: ArticulatedObject, contacts_per_link: Sequence[int] | None = None
                                         or max_evaluations < 1):
         raise InputError(f"max_evaluations must be a positive integer, got {max_evaluations!r}", field="max_evaluations")
     basis = as_basis(basis)
-    icr_kw = dict(fraction=fraction, min_quality=min_quality, rule=rule, backend=backend, basis=basis, mu=mu, tol=tol)
+    icr_kw = dict(fraction=fraction, min_quality=min_quality, rule=rule, backend=backend, basis=basis, mu=mu, tol=tol,
+                  cone_edges=cone_edges)
     search = None
     if grasp is None:
         last = [time.perf_counter()]
@@ -230,7 +233,8 @@ def solve(obj: ArticulatedObject, contacts_per_link: Sequence[int] | None = None
                 progress(f"  searching: iteration {it}, centroid distance {dist:.4g}")
 
         search = _search.find_fc_grasp(obj, contacts_per_link, seed=seed, max_iter=max_iter, basis=basis, mu=mu,
-                                       tol=tol, improve=improve, progress=report, backend=backend)
+                                       tol=tol, improve=improve, progress=report, backend=backend,
+                                       cone_edges=cone_edges)
         grasp = search.grasp
         if progress is not None:
             progress(f"  first FC grasp after {search.iterations} iteration{'' if search.iterations == 1 else 's'}"
@@ -256,20 +260,18 @@ def _explore(obj, first, seed, max_iter, basis, mu, tol, budget, max_evaluations
     k = links.size
     counts = tuple(int(np.sum(links == i)) for i in range(obj.n_links))
     reach = [obj.reachable(i) for i in range(obj.n_links)]
-    mu_used = friction_of(obj, mu)
-    prims = [link_primitive_wrenches(obj, i, basis, mu_used) for i in range(obj.n_links)]
+    surface = _surface(obj, counts, basis, mu, icr_kw["cone_edges"])
     order = np.argsort(links, kind="stable")  # the raise-Q move works on contacts grouped by link
-    grouped = _search._ContactSets(obj, counts, basis, mu_used, prims)
-    hull = get_backend("hull")  # proposes raise-Q moves; every candidate is then judged by the chosen backend
     fast_kw = dict(icr_kw, redundant=False, min_quality=first.quality_threshold)  # one q for every candidate
+    search_kw = dict(max_iter=max_iter, basis=basis, mu=mu, tol=tol, cone_edges=icr_kw["cone_edges"])
     seen = {_key(first.grasp)}
     evals, restarts = 1, 0
     moves = {"recentre": 0, "recentre_all": 0, "slide": 0, "jump": 0, "raise_q": 0, "restart": 0}
     best = current = first
-    quantum = _QUANTUM_SAMPLES * sample_spacing(obj)
+    quantum = _QUANTUM_SAMPLES * surface.spacing
 
-    def region_score(res):  # smallest region in whole sample spacings, then the total
-        return _score(res, quantum)
+    def region_score(res):  # smallest region in whole sample spacings (areas in 3D), then the total
+        return _score(res, quantum, surface.measures(res))
 
     best_score = cur_score = region_score(first)
     stale = 0
@@ -293,8 +295,7 @@ def _explore(obj, first, seed, max_iter, basis, mu, tol, budget, max_evaluations
     screen_evals = None if max_evaluations is None else max(1, int(_SCREEN * max_evaluations))
     while time.perf_counter() < screen_until and (screen_evals is None or evals < screen_evals):
         try:
-            found = _search.find_fc_grasp(obj, counts, seed=next_seed, max_iter=max_iter, basis=basis, mu=mu,
-                                          tol=tol)
+            found = _search.find_fc_grasp(obj, counts, seed=next_seed, **search_kw)
         except IcrError:
             found = None
         next_seed += 1
@@ -318,8 +319,7 @@ def _explore(obj, first, seed, max_iter, basis, mu, tol, budget, max_evaluations
                 cand = evaluate(trial)
             else:  # a fresh Algorithm 1 grasp
                 try:
-                    found = _search.find_fc_grasp(obj, counts, seed=next_seed, max_iter=max_iter, basis=basis,
-                                                  mu=mu, tol=tol)
+                    found = _search.find_fc_grasp(obj, counts, seed=next_seed, **search_kw)
                 except IcrError:
                     found = None
                 next_seed += 1
@@ -331,35 +331,33 @@ def _explore(obj, first, seed, max_iter, basis, mu, tol, budget, max_evaluations
                     moves["restart"] += 1
             continue
         pairs = current.grasp.pairs()
-        arcs = current.arc_lengths
+        arcs = surface.measures(current)
         c = int(np.argmin(arcs)) if rng.random() < 0.5 else int(rng.integers(k))
         link, index = pairs[c]
         kind = str(rng.choice(["recentre", "recentre_all", "slide", "jump", "raise_q"], p=[0.2, 0.05, 0.4, 0.15, 0.2]))
         trial = list(pairs)
         if kind == "recentre_all":
             for cc, r in enumerate(current.regions):
-                trial[cc] = (pairs[cc][0], int((r.start + (r.size - 1) // 2) % r.link_size))
+                trial[cc] = (pairs[cc][0], surface.middle(r))
         if kind == "jump":
             pool = np.flatnonzero(reach[link])
             trial[c] = (link, int(pool[rng.integers(pool.size)]))
         if kind == "recentre":
-            r = current.regions[c]
-            mid = int((r.start + (r.size - 1) // 2) % r.link_size)
+            mid = surface.middle(current.regions[c])
             if mid == index:
                 kind = "slide"
             else:
                 trial[c] = (link, mid)
         if kind == "slide":
-            m = obj.links[link].size
-            step = int(rng.choice([1, 2, 3, 5, 8, 13, 21])) * int(rng.choice([-1, 1]))
-            j = (index + step) % m
+            j = surface.slide(link, index, int(rng.choice([1, 2, 3, 5, 8, 13, 21])) * int(rng.choice([-1, 1])), rng)
             if not reach[link][j]:
                 stale += 1
                 continue
             trial[c] = (link, j)
         if kind == "raise_q":
             idx = np.array([j for _, j in pairs])[order]
-            gained = _improve_once(hull, grouped, idx, links[order], prims, current.quality, 4, tol, reach)
+            gained = _improve_once(surface.hull, surface.contacts, idx, links[order], surface.prims, current.quality, 4,
+                                   tol, reach)
             if gained is None:
                 stale += 1
                 continue
@@ -382,7 +380,80 @@ def _explore(obj, first, seed, max_iter, basis, mu, tol, budget, max_evaluations
     return best, evals, restarts, moves
 
 
-_score = region_score
+def _score(result: IcrResult, quantum: float, measures: list) -> tuple:
+    """:func:`region_score` of the region sizes ``measures`` (arc lengths in 2D, areas in 3D)."""
+    if not measures:
+        return (0.0, 0.0)
+    smallest = min(measures)
+    if quantum > 0:
+        smallest = float(np.floor(smallest / quantum + 1e-9))
+    return (smallest, float(sum(measures)))
+
+
+class _Contours:
+    """What the optimizer's moves need on 2D objects: arc lengths, the middle of a run, steps along a contour."""
+
+    def __init__(self, obj, counts, basis, mu, cone_edges):
+        self.obj = obj
+        mu_used = friction_of(obj, mu)
+        self.prims = [link_primitive_wrenches(obj, i, basis, mu_used) for i in range(obj.n_links)]
+        self.contacts = _search._ContactSets(obj, counts, basis, mu_used, self.prims)
+        self.hull = get_backend("hull")  # proposes raise-Q moves; the chosen backend judges every candidate
+        self.spacing = sample_spacing(obj)
+
+    @staticmethod
+    def measures(res) -> list:
+        return res.arc_lengths
+
+    @staticmethod
+    def middle(r) -> int:
+        return int((r.start + (r.size - 1) // 2) % r.link_size)
+
+    def slide(self, link, index, step, rng) -> int:
+        return (index + step) % self.obj.links[link].size
+
+
+class _Meshes:
+    """The same on 3D objects: region areas, the vertex nearest a region's centroid, walks along mesh edges."""
+
+    def __init__(self, obj, counts, basis, mu, cone_edges):
+        from .three_d.analysis import basis_3d
+        from .three_d.search import PYRAMID_HULL, PyramidContacts
+        from .three_d.wrench import link_force_maps
+
+        self.obj = obj
+        mu_used = friction_of(obj, mu)
+        tl = basis_3d(basis)
+        links = np.repeat(np.arange(obj.n_links), counts)
+        self.contacts = PyramidContacts([link_force_maps(obj, i, tl) for i in range(obj.n_links)], links, mu_used,
+                                        cone_edges)
+        self.prims = self.contacts.link_primitives()
+        self.hull = PYRAMID_HULL
+        # the area quantum: the median vertex area (a sample spacing squared, roughly)
+        self.spacing = float(np.median(np.concatenate([L.vertex_areas for L in obj.links])))
+
+    def measures(self, res) -> list:
+        return res.areas(self.obj)
+
+    def middle(self, r) -> int:
+        if r.size == 0:
+            return int(r.contact_index)
+        L = self.obj.links[r.link]
+        P, w = L.vertices[r.indices], L.vertex_areas[r.indices]
+        centre = (w[:, None] * P).sum(axis=0) / max(float(w.sum()), 1e-300)
+        return int(r.indices[np.argmin(np.linalg.norm(P - centre, axis=1))])
+
+    def slide(self, link, index, step, rng) -> int:
+        L = self.obj.links[link]
+        j = int(index)
+        for _ in range(abs(int(step))):
+            nb = L.neighbours(j)
+            j = int(nb[rng.integers(nb.size)])
+        return j
+
+
+def _surface(obj, counts, basis, mu, cone_edges):
+    return (_Meshes if getattr(obj, "space_dim", 2) == 3 else _Contours)(obj, counts, basis, mu, cone_edges)
 
 
 def _key(g: Grasp) -> tuple:

@@ -220,12 +220,12 @@ def find_fc_grasp(obj: ArticulatedObject, contacts_per_link: Sequence[int] | Non
     -------
     SearchResult
     """
-    if getattr(obj, "space_dim", 2) == 3:  # 3D objects: docs/three_d.md (improve is not offered there)
+    if getattr(obj, "space_dim", 2) == 3:  # 3D objects: docs/three_d.md
         from .three_d.analysis import basis_3d
         from .three_d.search import find_fc_grasp_3d
 
         return find_fc_grasp_3d(obj, contacts_per_link, seed, max_iter, basis_3d(basis), mu, tol, patience, backend,
-                                cone_edges, progress)
+                                cone_edges, progress, improve, improve_candidates)
     t0 = time.perf_counter()
     basis = as_basis(basis, obj)
     mu = friction_of(obj, mu)
@@ -335,14 +335,7 @@ def find_fc_grasp(obj: ArticulatedObject, contacts_per_link: Sequence[int] | Non
         idx = best
 
     q_fc = float(be.quality(cs, tol, F).quality)
-    q = q_fc
-    rounds = 0
-    for _ in range(int(improve)):
-        gained = _improve_once(be, contacts, idx, links, prims, q, improve_candidates, tol, reach)
-        if gained is None:
-            break
-        idx, q = gained
-        rounds += 1
+    idx, q, rounds = _improve(be, contacts, idx, links, prims, q_fc, improve, improve_candidates, tol, reach)
     grasp = Grasp(list(zip(links.tolist(), idx.tolist())))
     return SearchResult(grasp, initial, q, q_fc, it, restarts, rounds, time.perf_counter() - t0, distances, seed, counts,
                         tuple(path))
@@ -407,14 +400,32 @@ class _ContactSets:
         return tuple(tuple(sorted(idx[a:b].tolist())) for _, a, b in self.blocks)
 
 
+def _improve(be, contacts, idx, links, prims, q, rounds, n_cand, tol, reach):
+    """Up to ``rounds`` rounds of :func:`_improve_once`; returns ``(idx, Q, rounds that raised Q)``."""
+    done = 0
+    for _ in range(int(rounds)):
+        gained = _improve_once(be, contacts, idx, links, prims, q, n_cand, tol, reach)
+        if gained is None:
+            break
+        idx, q = gained
+        done += 1
+    return idx, q, done
+
+
 def _improve_once(be, contacts, idx, links, prims, q, n_cand, tol, reach):
-    """One improvement round: (new idx, new Q) if some replacement raises Q, else None."""
+    """One improvement round: (new idx, new Q) if some replacement raises Q, else None.
+
+    Dimension-generic (3D uses it too): ``contacts(idx)`` builds the contact
+    set, ``prims[l]`` ``(m, P, d)`` holds the ``P`` primitives of every
+    point of link ``l`` (contact-major rows of the facets' incidence), and
+    ``be`` answers ``facets``, ``is_force_closure`` and ``quality``.
+    """
     cs = contacts(idx)
     F = be.facets(cs, tol)
     f = F.nearest()
     a = F.normals[f]
     best = None
-    for c in np.flatnonzero(F.incidence[f, 0::2] | F.incidence[f, 1::2]):
+    for c in np.flatnonzero(F.incidence[f].reshape(idx.size, -1).any(axis=1)):  # contacts on facet f
         push = np.where(reach[links[c]], (prims[links[c]] @ a).max(axis=1), -np.inf)  # (m,) reach beyond the facet
         for j in np.argsort(-push)[:n_cand]:
             if not np.isfinite(push[j]):

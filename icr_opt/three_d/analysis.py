@@ -62,7 +62,8 @@ class GraspAnalysis3D(GraspAnalysis):
     def to_dict(self, obj=None) -> dict:
         out = super().to_dict(obj)
         out["space_dim"] = 3
-        out["cone"] = "pyramid" if self.backend == "hull" else "circular"
+        frictionless = self.contact_set.k > 0 and bool(np.all(self.contact_set.mu == 0))
+        out["cone"] = "ray" if frictionless else "pyramid" if self.backend == "hull" else "circular"
         out["cone_edges"] = int(self.cone_edges) if self.backend == "hull" else None
         if self.backend == "conic" and self.fc.force_closure and self.fc.multipliers is not None:
             out["certificate"] = {"kind": "contact_forces",

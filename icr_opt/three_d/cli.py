@@ -1,73 +1,85 @@
-"""``icr-opt solve`` and ``icr-opt verify`` on 3D objects (called by :mod:`icr_opt.cli`)."""
+"""``icr-opt solve`` on 3D objects (called by :mod:`icr_opt.cli`; ``verify`` reads 3D results through :mod:`icr_opt.io`)."""
 
 from __future__ import annotations
 
 import sys
-import time
 
 from ..errors import InputError
-from ..io import atomic_paths, check_output_paths, dumps, load_grasp, read_json, write_text
+from ..io import atomic_paths, check_output_paths, dumps, load_grasp, write_text
 from .analysis import basis_3d
 
-__all__ = ["solve_3d", "verify_3d"]
+__all__ = ["solve_3d"]
 
 
 def solve_3d(args, obj) -> int:
-    """Search an FC grasp (or take ``--grasp``), compute its regions, write ``--out``/``--plot``/``--export-mesh``."""
+    """Search an FC grasp (or take ``--grasp``), compute its regions, write ``--out``/``--csv``/``--plot``/``--export-mesh``.
+
+    The same pipeline as 2D (:func:`icr_opt.optimize.solve`): ``--improve``,
+    ``--optimize regions``, ``--budget`` and ``--min-quality`` work alike.
+    """
     from ..grasp import check_reachable
-    from .icr import compute_icrs_3d
-    from .search import find_fc_grasp_3d
+    from ..optimize import solve
 
     def say(msg: str) -> None:
         if not args.quiet:
             print(msg, file=sys.stderr, flush=True)
 
-    tl = basis_3d(_basis(args))
+    basis_3d(_basis(args))  # refuses the absolute basis before any work
     export = getattr(args, "export_mesh", None)
     if export and not str(export).lower().endswith(".ply"):
         raise InputError("the exported mesh must be a .ply file", str(export))
-    check_output_paths([p for p in (args.out, args.plot, export) if p])  # before any work
+    csv_path = getattr(args, "csv", None)
+    check_output_paths([p for p in (args.out, csv_path, args.plot, export) if p])  # before any work
     if args.plot:
         from ..plotting import figure_format
 
         figure_format(args.plot)
-    search = None
+    grasp = None
     if args.grasp:
         grasp = load_grasp(args.grasp).resolve(obj)
         if not args.allow_unreachable:
             check_reachable(obj, grasp)
+        if args.contacts is not None or args.improve:
+            say("note: --contacts and --improve apply to the grasp search, which --grasp skips")
+    elif getattr(args, "optimize", None):
+        say(f"optimizing regions on {obj.name} for {args.budget:g} s (seed {args.seed}, backend {args.backend}) ...")
     else:
         say(f"searching an FC grasp on {obj.name} (seed {args.seed}, backend {args.backend}) ...")
-        last = [time.perf_counter()]
-
-        def progress(it, dist):
-            now = time.perf_counter()
-            if now - last[0] > 1.0:
-                last[0] = now
-                say(f"  searching: iteration {it}, centroid distance {dist:.4g}")
-
-        search = find_fc_grasp_3d(obj, args.contacts, seed=args.seed, max_iter=args.max_iter, torque_length=tl,
-                                  mu=args.mu, backend=args.backend, cone_edges=args.cone_edges, progress=progress)
-        say(f"  FC after {search.iterations} iterations ({search.restarts} restarts) in {1e3 * search.seconds:.1f} ms")
-        grasp = search.grasp
-    say(f"computing ICRs (rule {args.rule}, backend {args.backend}, fraction {args.fraction:g}) ...")
-    result = compute_icrs_3d(obj, grasp, fraction=args.fraction, rule=args.rule, backend=args.backend,
-                             torque_length=tl, mu=args.mu, cone_edges=args.cone_edges,
-                             allow_unreachable=args.allow_unreachable)
+    sol = solve(obj, args.contacts, grasp=grasp, seed=args.seed, fraction=args.fraction,
+                min_quality=getattr(args, "min_quality", None), rule=args.rule, backend=args.backend,
+                basis=_basis(args), mu=args.mu, max_iter=args.max_iter, improve=args.improve or 0,
+                optimize=getattr(args, "optimize", None), budget=getattr(args, "budget", 2.0) or 2.0,
+                allow_unreachable=args.allow_unreachable, progress=say, cone_edges=args.cone_edges)
+    search, result = sol.search, sol.icrs
+    if search is not None:
+        say(f"  FC after {search.iterations} iterations ({search.restarts} restarts) in {1e3 * search.seconds:.1f} ms"
+            + (f", {search.improve_rounds} improvement rounds" if args.improve else ""))
     print(f"object: {obj.name} (3D, {obj.n_links} links, mu = {result.mu:g}, {args.cone_edges} cone edges)")
-    print(f"FC grasp: Q0 = {result.quality:.6g}, threshold q = {result.quality_threshold:.6g}")
-    for c, r in enumerate(result.regions):
-        print(f"  contact {c}: link {r.link}, vertex {r.contact_index}: region of {r.size} vertices")
+    if sol.optimize:
+        first, best = sol.first.areas(obj), result.areas(obj)
+        print(f"optimized ({sol.optimize}, budget {sol.budget:g} s): {sol.evaluations} FC grasps evaluated,"
+              f" {sol.restarts} restarts, {sol.seconds:.2f} s")
+        print(f"  Q0: {sol.first.quality:.6g} (first FC grasp) -> {result.quality:.6g} (optimized)")
+        print(f"  region sizes: {sol.first.sizes} -> {result.sizes} vertices; smallest area {min(first):.4g} ->"
+              f" {min(best):.4g}, total area {sum(first):.4g} -> {sum(best):.4g}")
+        how = "the first FC grasp's q, kept while optimizing"
+    else:
+        how = f"q = {result.fraction:g} * Q0" if result.min_quality is None else "--min-quality"
+    print(f"FC grasp: Q0 = {result.quality:.6g}, threshold q = {result.quality_threshold:.6g} ({how})")
+    for c, (r, area) in enumerate(zip(result.regions, result.areas(obj))):
+        print(f"  contact {c}: link {r.link}, vertex {r.contact_index}: region of {r.size} vertices, area {area:.4g}"
+              + (", redundant" if r.redundant else ""))
     print(f"ICR time: {1e3 * result.timings['total']:.2f} ms")
     # every output is rendered first, then all replace their targets together (or none does)
     writers = []
     if args.out:
-        data = result.to_dict(obj)
+        data = sol.to_dict(obj)
         data["object"] = obj.name
-        if search is not None:
-            data["search"] = search.to_dict()
         text = dumps(data)
         writers.append((args.out, lambda tmp: write_text(tmp, text)))
+    if csv_path:
+        text_csv = _regions_csv(result, obj)
+        writers.append((csv_path, lambda tmp: write_text(tmp, text_csv)))
     if args.plot:
         from ..plotting import figure_format, write_figure
         from .plotting import figure_3d
@@ -92,6 +104,18 @@ def solve_3d(args, obj) -> int:
     return 0
 
 
+def _regions_csv(result, obj) -> str:
+    """CSV text: a header, then one row per region vertex (floats written to round-trip exactly)."""
+    import csv
+    import io
+
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(["contact", "link", "index", "x", "y", "z", "nx", "ny", "nz"])
+    w.writerows(result.csv_rows(obj))
+    return buf.getvalue()
+
+
 def _write_bytes(path, data: bytes) -> None:
     with open(path, "wb") as fh:
         fh.write(data)
@@ -102,20 +126,3 @@ def _basis(args):
     from ..wrench import WrenchBasis
 
     return WrenchBasis(args.basis, args.torque_length)
-
-
-def verify_3d(args, obj) -> int:
-    """Re-test a 3D result file's guarantee."""
-    from .icr import icr_result_3d_from_dict, verify_icrs_3d
-
-    result = icr_result_3d_from_dict(read_json(args.result), obj, args.result)
-    v = verify_icrs_3d(obj, result, samples=args.samples, seed=args.seed)
-    if args.json:
-        sys.stdout.write(dumps(v.to_dict()))
-    else:
-        print(f"re-tested {v.n_grasps} grasps ({v.n_endpoint_grasps} from region boundary vertices, "
-              f"{v.n_grasps - v.n_endpoint_grasps} random)")
-        print(f"threshold q = {v.threshold:.6g}; worst Q seen = {v.worst_quality:.6g} (at {v.worst_grasp.pairs()})")
-        print(f"failures: {v.failures}" + ("  -> guarantee holds on every tested grasp" if v.ok else
-                                          "  -> GUARANTEE VIOLATED"))
-    return 0 if v.ok else 1

@@ -128,9 +128,11 @@ def check_contact_forces(G: np.ndarray, mu, forces: np.ndarray) -> dict:
     scale = wrench_scale(pyramid_primitives(G, mu, 8).reshape(-1, G.shape[1]))
     W = np.einsum("kdj,kj->d", G, f)
     denom = total if total > 0 else 1.0
+    ft = np.linalg.norm(f[:, 1:], axis=1)
+    # a frictionless contact's cone is its normal ray: inside it when f_t = 0 and f_n > 0
+    slack = np.where(mu > 0, mu * f[:, 0] - ft, np.where(ft > 0, -ft, f[:, 0]))
     return {"residual": float(np.linalg.norm(W) / (scale * denom)),
-            "min_cone_slack": float(np.min(mu * f[:, 0] - np.linalg.norm(f[:, 1:], axis=1)) / denom),
-            "sum_normal": total}
+            "min_cone_slack": float(np.min(slack) / denom), "sum_normal": total}
 
 
 def check_separating_direction(G: np.ndarray, mu, u: np.ndarray) -> dict:

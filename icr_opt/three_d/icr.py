@@ -32,13 +32,15 @@ from __future__ import annotations
 
 import itertools
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
+from ..backends.hull import compute_facets, is_force_closure
 from ..errors import IcrError, InputError
 from ..grasp import check_reachable
 from ..icr import RESULT_RTOL, RULES, IcrResult, Region, VerifyResult
+from ..model import nonnegative_friction
 from ..tolerance import DEFAULT, Tolerances, wrench_scale, zone_slack
 from ..wrench import WrenchBasis
 from . import conic
@@ -51,6 +53,7 @@ __all__ = [
     "compute_icrs_3d",
     "disc_hits_polygon",
     "icr_result_3d_from_dict",
+    "redundant_contacts_3d",
     "region_boundary",
     "verify_icrs_3d",
 ]
@@ -63,10 +66,27 @@ class IcrResult3D(IcrResult):
     cone_edges: int = DEFAULT_CONE_EDGES
 
     def to_dict(self, obj=None) -> dict:
+        """JSON as in 2D, plus ``space_dim``, ``cone_edges`` and, with ``obj``, each region's surface ``area``."""
         out = super().to_dict(obj)
         out["space_dim"] = 3
         out["cone_edges"] = int(self.cone_edges)
+        if obj is not None:
+            for rd, a in zip(out["regions"], self.areas(obj)):
+                rd["area"] = a
         return out
+
+    def areas(self, obj) -> list:
+        """Surface area of each region (its vertices' shares, :attr:`MeshLink.vertex_areas`), in grasp order."""
+        return [float(obj.links[r.link].vertex_areas[r.indices].sum()) for r in self.regions]
+
+    def csv_rows(self, obj) -> list:
+        """One row per region vertex: ``(contact, link, index, x, y, z, nx, ny, nz)``, regions in grasp order."""
+        rows = []
+        for c, r in enumerate(self.regions):
+            L = obj.links[r.link]
+            for j in r.indices.tolist():
+                rows.append((c, r.link, j, *L.vertices[j].tolist(), *L.normals[j].tolist()))
+        return rows
 
 
 def disc_hits_polygon(c: np.ndarray, g: np.ndarray, slack: float = 0.0) -> np.ndarray:
@@ -125,7 +145,10 @@ def disc_hits_polygon(c: np.ndarray, g: np.ndarray, slack: float = 0.0) -> np.nd
 
 
 def _zones(F, k: int, M: int) -> list:
-    """Zones per contact: a list of ``(r, d)`` facet-normal arrays, one per pyramid edge that is a hull vertex."""
+    """Zones per contact: a list of ``(r, d)`` facet-normal arrays, one per pyramid edge that is a hull vertex.
+
+    ``M`` primitives per contact (1 when frictionless).
+    """
     is_vertex = np.zeros(k * M, dtype=bool)
     is_vertex[F.vertices] = True
     out = []
@@ -225,8 +248,15 @@ def _grow(L, reach: np.ndarray, start: int, qualify) -> np.ndarray:
 
 def compute_icrs_3d(obj: Object3D, grasp, fraction: float = 0.5, rule: str = "primitive", backend: str = "hull",
                     torque_length: float = 1.0, mu: float | None = None, tol: Tolerances = DEFAULT,
-                    cone_edges: int = DEFAULT_CONE_EDGES, allow_unreachable: bool = False) -> IcrResult3D:
+                    cone_edges: int = DEFAULT_CONE_EDGES, allow_unreachable: bool = False,
+                    min_quality: float | None = None, redundant: bool = False) -> IcrResult3D:
     """Independent contact regions of an FC grasp on a 3D object (module docstring).
+
+    Parameters are those of :func:`icr_opt.icr.compute_icrs`: ``min_quality``
+    is an absolute threshold ``q`` (``0 < q ≤ Q_0``) instead of
+    ``fraction · Q_0`` (then ``fraction`` is recorded as ``q / Q_0``);
+    ``redundant`` marks each region's contact whose removal leaves the grasp
+    FC with pyramid quality ≥ q (one more hull per contact).
 
     Returns
     -------
@@ -245,7 +275,11 @@ def compute_icrs_3d(obj: Object3D, grasp, fraction: float = 0.5, rule: str = "pr
     g = resolve_grasp_3d(grasp, obj)
     if not allow_unreachable:
         check_reachable(obj, g)
-    mu_used = obj.friction if mu is None else float(mu)
+    mu_used = obj.friction if mu is None else nonnegative_friction(mu, "friction")
+    if mu_used == 0 and rule == "cone":
+        rule_used = "primitive"  # a frictionless cone is its one ray: the cone rule is the primitive rule
+    else:
+        rule_used = rule
     cs = contact_set_3d(obj, g.pairs(), mu_used, torque_length, M)
     F, fc, _ = hull_certify(cs, tol)
     if not fc.force_closure:
@@ -253,10 +287,19 @@ def compute_icrs_3d(obj: Object3D, grasp, fraction: float = 0.5, rule: str = "pr
                        " contact regions")
     scale = wrench_scale(cs.points)
     q0 = float(F.offsets.min())
-    q = float(fraction) * q0
+    if min_quality is not None:
+        if isinstance(min_quality, bool) or not isinstance(min_quality, (int, float, np.floating)) or not (
+                np.isfinite(min_quality) and min_quality > 0):
+            raise InputError(f"min_quality must be a finite number > 0, got {min_quality!r}", field="min_quality")
+        if min_quality > q0:
+            raise IcrError(f"min_quality {min_quality:.6g} is above the grasp's quality Q0 = {q0:.6g}: no region can"
+                           " guarantee it")
+        q, fraction = float(min_quality), float(min_quality) / q0
+    else:
+        q = float(fraction) * q0
     if q <= zone_slack(scale, tol, solver=True):
         raise IcrError(f"the quality threshold q = {q:.3g} is below the numerical tolerance of this grasp's wrenches")
-    zones = _zones(F, cs.k, M)
+    zones = _zones(F, cs.k, cs.edges)
     t1 = time.perf_counter()
     regions = []
     maps: dict = {}
@@ -267,15 +310,43 @@ def compute_icrs_3d(obj: Object3D, grasp, fraction: float = 0.5, rule: str = "pr
             maps[link] = link_force_maps(obj, link, torque_length)  # (V, d, 3), cached on the object
 
         def qualify(js, c=c, G_all=maps[link]):
-            return _qualify(G_all[js], mu_used, zones[c], q, scale, rule, backend, M, tol)
+            return _qualify(G_all[js], mu_used, zones[c], q, scale, rule_used, backend, M, tol)
 
         reach = np.ones(L.size, dtype=bool) if allow_unreachable else obj.reachable(link)
         idx = _grow(L, reach, index, qualify)
         regions.append(Region(link, index, idx, -1, -1, L.size))
+    if redundant:
+        flags = redundant_contacts_3d(cs, q, tol)
+        regions = [replace(r, redundant=bool(x)) for r, x in zip(regions, flags)]
     t2 = time.perf_counter()
     return IcrResult3D(g, tuple(regions), q0, q, float(fraction), rule, backend,
                        WrenchBasis("relative", torque_length), mu_used, [len(z) for z in zones],
-                       {"zones": t1 - t0, "regions": t2 - t1, "total": t2 - t0}, cone_edges=M)
+                       {"zones": t1 - t0, "regions": t2 - t1, "total": t2 - t0},
+                       min_quality=None if min_quality is None else q, cone_edges=M)
+
+
+def redundant_contacts_3d(cs, q: float, tol: Tolerances = DEFAULT) -> list:
+    """Which contacts of the contact set may be lifted: without contact ``c`` the pyramids are FC with Q ≥ ``q``.
+
+    One entry per contact (within the zone tolerance of
+    :func:`icr_opt.tolerance.zone_slack`).  The margin LP
+    (:func:`icr_opt.three_d.search.pyramid_fc_lp`) decides first; a hull is
+    built only for the contact sets it finds force closure.
+    """
+    from .search import pyramid_fc_lp
+
+    P = cs.primitives                                         # (k, E, d)
+    k, E, d = P.shape
+    out = []
+    for c in range(k):
+        rest = np.delete(P, c, axis=0).reshape(-1, d)
+        if rest.shape[0] < d + 1 or not pyramid_fc_lp(rest, tol)[0]:  # the LP rules most out without a hull
+            out.append(False)
+            continue
+        F = compute_facets(rest, tol, unmerged_first=True)
+        ok = F.n_facets > 0 and is_force_closure(rest, F, tol)
+        out.append(bool(ok and float(F.offsets.min()) >= q - zone_slack(wrench_scale(rest), tol, solver=True)))
+    return out
 
 
 def region_boundary(L, region: Region) -> np.ndarray:
@@ -384,8 +455,8 @@ def icr_result_3d_from_dict(data, obj: Object3D, source: str | None = None) -> I
     if isinstance(tl, bool) or not isinstance(tl, (int, float)) or not np.isfinite(tl) or tl <= 0:
         raise InputError("basis.torque_length must be a finite number > 0", source, "basis")
     mu = data.get("friction", obj.friction)
-    if isinstance(mu, bool) or not isinstance(mu, (int, float)) or not np.isfinite(mu) or mu <= 0:
-        raise InputError("friction must be a finite number > 0", source, "friction")
+    if isinstance(mu, bool) or not isinstance(mu, (int, float)) or not np.isfinite(mu) or mu < 0:
+        raise InputError("friction must be a finite number ≥ 0", source, "friction")
     quality, threshold = number("quality", 0.0), number("quality_threshold", 0.0)
     fraction = data.get("fraction", 0.0)
     if isinstance(fraction, bool) or not isinstance(fraction, (int, float)) or not 0 < fraction <= 1:

@@ -151,8 +151,8 @@ def object3d_from_dict(data: Any, source: str | None = None, default_name: str =
     if not isinstance(name, str):
         raise InputError("name must be a string", source, "name")
     mu = _number(data["friction"], source, "friction")
-    if mu <= 0:
-        raise InputError(f"friction must be > 0, got {mu:g}", source, "friction")
+    if mu < 0:
+        raise InputError(f"friction must be ≥ 0 (0: frictionless), got {mu:g}", source, "friction")
     links_data = data["links"]
     if not isinstance(links_data, list) or not links_data:
         raise InputError("links must be a non-empty list", source, "links")

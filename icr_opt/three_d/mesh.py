@@ -96,6 +96,21 @@ class MeshLink:
         """The vertices (the name shared with 2D links), shape (V, 3)."""
         return self.vertices
 
+    @property
+    def vertex_areas(self) -> np.ndarray:
+        """Each vertex's share of the surface: a third of the area of every face around it; shape (V,).
+
+        Sums to the mesh's surface area (computed once, read-only).
+        """
+        A = self.__dict__.get("_vertex_areas")
+        if A is None:
+            T = self.vertices[self.faces]
+            area = 0.5 * np.linalg.norm(np.cross(T[:, 1] - T[:, 0], T[:, 2] - T[:, 0]), axis=1)
+            A = np.bincount(self.faces.ravel(), weights=np.repeat(area / 3.0, 3), minlength=self.size)
+            A.setflags(write=False)
+            object.__setattr__(self, "_vertex_areas", A)
+        return A
+
     def neighbours(self, j: int) -> np.ndarray:
         """Vertices sharing a mesh edge with vertex ``j``."""
         return self.indices[self.indptr[j]:self.indptr[j + 1]]

@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import InputError
-from ..model import positive_number
+from ..model import nonnegative_friction, positive_number
 from .mesh import MeshLink
 
 __all__ = ["JOINT_TYPES", "Joint3D", "Object3D"]
@@ -82,7 +82,7 @@ class Object3D:
     joints : tuple, length n
         ``joints[0]`` is None (the root), ``joints[i]`` a :class:`Joint3D`.
     friction : float
-        μ > 0, shared by all contacts.
+        μ ≥ 0, shared by all contacts (0: frictionless, each contact pushes along its normal only).
     origin : ndarray, shape (3,)
         Default: link 0's volume centroid.
     name : str
@@ -118,7 +118,7 @@ class Object3D:
                 raise InputError(f"parent must be an earlier link (0..{i - 1}), got {j.parent!r}",
                                  field=f"links[{i}].joint.parent")
         object.__setattr__(self, "joints", joints)
-        object.__setattr__(self, "friction", positive_number(self.friction, "friction"))
+        object.__setattr__(self, "friction", nonnegative_friction(self.friction, "friction"))
         origin = links[0].centroid if self.origin is None else self.origin
         origin = np.asarray(origin, dtype=float).reshape(-1)
         if origin.shape != (3,) or not np.all(np.isfinite(origin)):

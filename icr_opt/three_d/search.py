@@ -30,23 +30,38 @@ from collections.abc import Sequence
 import numpy as np
 import scipy.sparse as sp
 
+from ..backends.base import QualityResult
+from ..backends.hull import compute_facets, is_force_closure
 from ..errors import InputError, SearchFailed
 from ..grasp import Grasp
+from ..model import nonnegative_friction
 from ..search import SearchResult
 from ..tolerance import DEFAULT, Tolerances, column_scales
 from . import conic
 from .analysis import hull_certify
 from .model import Object3D
-from .wrench import DEFAULT_CONE_EDGES, ContactSet3D, check_cone_edges, link_force_maps
+from .wrench import DEFAULT_CONE_EDGES, ContactSet3D, check_cone_edges, link_force_maps, pyramid_primitives
 
 __all__ = ["default_contacts_3d", "find_fc_grasp_3d", "pyramid_fc_lp"]
 
 
-def default_contacts_3d(obj: Object3D) -> tuple:
-    """The object's ``default_contacts``, else 4 on a rigid object, 3 on the root and 2 on every other link."""
-    if obj.default_contacts is not None:
+def default_contacts_3d(obj: Object3D, mu: float | None = None) -> tuple:
+    """The object's ``default_contacts``, else 4 on a rigid object, 3 on the root and 2 on every other link.
+
+    Frictionless (``mu``, else the object's friction, is 0): one more on
+    every link, then more on the root until there are ``d + 1`` contacts
+    (each gives one primitive; force closure in ``R^d`` needs ``d + 1``):
+    7 on a rigid object.  The object's ``default_contacts`` are used unless
+    they are too few for frictionless contacts.
+    """
+    frictionless = (obj.friction if mu is None else mu) == 0
+    if obj.default_contacts is not None and (not frictionless or sum(obj.default_contacts) > obj.dim):
         return tuple(obj.default_contacts)
-    return (4,) if obj.n_links == 1 else tuple([3] + [2] * (obj.n_links - 1))
+    counts = [4] if obj.n_links == 1 else [3] + [2] * (obj.n_links - 1)
+    if frictionless:
+        counts = [c + 1 for c in counts]
+        counts[0] += max(0, obj.dim + 1 - sum(counts))
+    return tuple(counts)
 
 
 def pyramid_fc_lp(X: np.ndarray, tol: Tolerances = DEFAULT) -> tuple[bool, float, np.ndarray]:
@@ -94,7 +109,8 @@ def pyramid_fc_lp(X: np.ndarray, tol: Tolerances = DEFAULT) -> tuple[bool, float
 def find_fc_grasp_3d(obj: Object3D, contacts_per_link: Sequence[int] | None = None, seed: int = 0,
                      max_iter: int = 2000, torque_length: float = 1.0, mu: float | None = None,
                      tol: Tolerances = DEFAULT, patience: int = 25, backend: str = "hull",
-                     cone_edges: int = DEFAULT_CONE_EDGES, progress=None) -> SearchResult:
+                     cone_edges: int = DEFAULT_CONE_EDGES, progress=None, improve: int = 0,
+                     improve_candidates: int = 16) -> SearchResult:
     """Search a force-closure grasp on a 3D object (module docstring).
 
     Parameters
@@ -106,6 +122,12 @@ def find_fc_grasp_3d(obj: Object3D, contacts_per_link: Sequence[int] | None = No
     torque_length, mu, tol : wrench scaling, friction override, tolerances
     backend : ``"hull"`` (pyramids of ``cone_edges`` edges) or ``"conic"`` (exact cones)
     progress : called as ``progress(iteration, centroid_distance)``
+    improve, improve_candidates : as in :func:`icr_opt.search.find_fc_grasp`:
+        rounds after force closure that replace a contact on the pyramid
+        hull's nearest facet by the candidate (of the ``improve_candidates``
+        reaching farthest beyond that facet) raising the pyramid Q most
+        (:func:`icr_opt.search._improve_once`, shared with 2D).  Each
+        candidate costs one pyramid hull.
 
     Returns
     -------
@@ -117,7 +139,8 @@ def find_fc_grasp_3d(obj: Object3D, contacts_per_link: Sequence[int] | None = No
     if backend not in ("hull", "conic"):
         raise InputError(f"unknown backend {backend!r} (choose hull or conic)", field="backend")
     cone_edges = check_cone_edges(cone_edges)
-    counts = default_contacts_3d(obj) if contacts_per_link is None else contacts_per_link
+    mu = obj.friction if mu is None else nonnegative_friction(mu, "friction")
+    counts = default_contacts_3d(obj, mu) if contacts_per_link is None else contacts_per_link
     try:
         counts = tuple(int(c) if not isinstance(c, bool) and float(c) == int(c) else -1 for c in counts)
     except (TypeError, ValueError):
@@ -135,10 +158,13 @@ def find_fc_grasp_3d(obj: Object3D, contacts_per_link: Sequence[int] | None = No
     if sum(counts) < 3:
         raise InputError("a 3D grasp needs at least 3 contacts (two point contacts never resist rotation about the"
                          " line through them)", field="contacts_per_link")
-    for name, v, low in (("seed", seed, 0), ("max_iter", max_iter, 1), ("patience", patience, 1)):
+    if mu == 0 and sum(counts) < obj.dim + 1:
+        raise InputError(f"{sum(counts)} frictionless contacts give {sum(counts)} primitive wrenches; force closure in"
+                         f" R^{obj.dim} needs at least {obj.dim + 1} contacts", field="contacts_per_link")
+    for name, v, low in (("seed", seed, 0), ("max_iter", max_iter, 1), ("patience", patience, 1),
+                         ("improve", improve, 0), ("improve_candidates", improve_candidates, 1)):
         if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < low:
             raise InputError(f"{name} must be an integer ≥ {low}, got {v!r}", field=name)
-    mu = obj.friction if mu is None else float(mu)
     rng = np.random.default_rng(seed)
     Gs = [link_force_maps(obj, i, torque_length) for i in range(n)]            # (V_i, d, 3)
     means = [G[:, :, 0] for G in Gs]                                           # (V_i, d): mean primitive
@@ -220,8 +246,64 @@ def find_fc_grasp_3d(obj: Object3D, contacts_per_link: Sequence[int] | None = No
         idx = best
     G = np.stack([Gs[l][j] for l, j in zip(links, idx)])
     cs = ContactSet3D(G, np.full(k, mu), cone_edges)
-    q = hull_certify(cs, tol)[2].quality if backend == "hull" else conic.quality(cs, tol).quality
+    q_fc = hull_certify(cs, tol)[2].quality if backend == "hull" else conic.quality(cs, tol).quality
+    rounds = 0
+    if improve:
+        from ..search import _improve
+
+        contacts = PyramidContacts(Gs, links, mu, cone_edges)
+        idx, _, rounds = _improve(PYRAMID_HULL, contacts, idx, links, contacts.link_primitives(),
+                                  hull_certify(cs, tol)[2].quality, improve, improve_candidates, tol,
+                                  [obj.reachable(i) for i in range(n)])
+    q = q_fc
+    if rounds:
+        cs = ContactSet3D(np.stack([Gs[l][j] for l, j in zip(links, idx)]), np.full(k, mu), cone_edges)
+        q = hull_certify(cs, tol)[2].quality if backend == "hull" else conic.quality(cs, tol).quality
     grasp = Grasp(list(zip(links.tolist(), idx.tolist())))
-    return SearchResult(grasp, initial, q, q, it, restarts, 0, time.perf_counter() - t0, distances, seed, counts)
+    return SearchResult(grasp, initial, q, q_fc, it, restarts, rounds, time.perf_counter() - t0, distances, seed,
+                        counts)
+
+
+class PyramidContacts:
+    """Contact sets ``ContactSet3D`` of grasps ``idx`` (one vertex per contact), sliced from per-link force maps.
+
+    ``Gs[l]`` ``(V_l, d, 3)``; ``links`` ``(k,)`` the link of each contact.
+    """
+
+    def __init__(self, Gs, links, mu: float, cone_edges: int):
+        self.Gs, self.links, self.mu, self.cone_edges = Gs, np.asarray(links), float(mu), int(cone_edges)
+
+    def __call__(self, idx) -> ContactSet3D:
+        G = np.stack([self.Gs[l][j] for l, j in zip(self.links, idx)])
+        return ContactSet3D(G, np.full(len(self.links), self.mu), self.cone_edges)
+
+    def link_primitives(self) -> list:
+        """Per link, the pyramid primitives of every vertex ``(V_l, E, d)``."""
+        return [pyramid_primitives(G, self.mu, self.cone_edges) for G in self.Gs]
+
+
+class _PyramidHull:
+    """The three questions :func:`icr_opt.search._improve_once` asks, on the friction pyramids (Qhull)."""
+
+    name = "hull"
+
+    @staticmethod
+    def facets(cs: ContactSet3D, tol: Tolerances = DEFAULT):
+        return compute_facets(cs.points, tol, unmerged_first=True)
+
+    @staticmethod
+    def is_force_closure(cs: ContactSet3D, tol: Tolerances = DEFAULT, F=None) -> bool:
+        F = _PyramidHull.facets(cs, tol) if F is None else F
+        return is_force_closure(cs.points, F, tol)
+
+    @staticmethod
+    def quality(cs: ContactSet3D, tol: Tolerances = DEFAULT, F=None):
+        F = _PyramidHull.facets(cs, tol) if F is None else F
+        q = float(F.offsets.min()) if F.n_facets and is_force_closure(cs.points, F, tol) else 0.0
+        return QualityResult(q, q, q, None, q, q > 0, "hull", 0, {})
+
+
+#: The pyramid hull as a backend-like object (facets, force closure, quality of 3D contact sets).
+PYRAMID_HULL = _PyramidHull()
 
 

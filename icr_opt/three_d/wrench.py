@@ -20,7 +20,8 @@ Force maps ``G`` ``(m, d, 3)``: columns are the wrenches of ``n``, ``t₁``,
 ``t₂``; a contact force ``f_n n + f₁ t₁ + f₂ t₂`` has wrench ``G @ [f_n, f₁, f₂]``.
 Primitive wrenches (the inscribed pyramid of ``M = cone_edges`` edges, unit
 normal component): edge ``e`` is ``n + μ (cos(2πe/M) t₁ + sin(2πe/M) t₂)``,
-shape ``(m, M, d)``.
+shape ``(m, M, d)``.  Frictionless contacts (``μ = 0``): the cone is the
+normal ray, one primitive ``G n`` per contact (shape ``(m, 1, d)``).
 """
 
 from __future__ import annotations
@@ -30,7 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import InputError
-from ..model import positive_number
+from ..model import nonnegative_friction, positive_number
 from .model import Object3D
 
 __all__ = [
@@ -38,6 +39,7 @@ __all__ = [
     "MAX_CONE_EDGES",
     "ContactSet3D",
     "check_cone_edges",
+    "cone_edge_count",
     "contact_set_3d",
     "force_maps",
     "generalized_wrenches",
@@ -136,14 +138,25 @@ def link_force_maps(obj: Object3D, link: int, torque_length: float = 1.0) -> np.
     return G
 
 
+def cone_edge_count(mu, cone_edges: int = DEFAULT_CONE_EDGES) -> int:
+    """Edges per contact of the pyramids: ``cone_edges``, or 1 when every ``μ`` is 0 (frictionless: the normal ray)."""
+    M = check_cone_edges(cone_edges)
+    mu = np.asarray(mu, dtype=float)
+    return 1 if mu.size and np.all(mu == 0) else M
+
+
 def pyramid_primitives(G: np.ndarray, mu, cone_edges: int = DEFAULT_CONE_EDGES) -> np.ndarray:
     """Edges of the inscribed friction pyramid: ``(m, M, d)`` from ``G`` ``(m, d, 3)``.
 
-    Edge ``e`` is ``G @ [1, μ cos(2πe/M), μ sin(2πe/M)]``.
+    Edge ``e`` is ``G @ [1, μ cos(2πe/M), μ sin(2πe/M)]``.  Frictionless
+    contacts (every ``μ`` 0): the cone is the normal ray, one primitive
+    ``G n`` per contact, shape ``(m, 1, d)`` (:func:`cone_edge_count`).
     """
-    M = check_cone_edges(cone_edges)
     G = np.asarray(G, dtype=float)
     mu = np.broadcast_to(np.asarray(mu, dtype=float), G.shape[:1])
+    M = cone_edge_count(mu, cone_edges) if G.shape[0] else check_cone_edges(cone_edges)
+    if M == 1:
+        return G[:, None, :, 0].copy()
     ang = 2 * np.pi * np.arange(M) / M
     c, s = np.cos(ang), np.sin(ang)
     return (G[:, None, :, 0] + mu[:, None, None] * (c[None, :, None] * G[:, None, :, 1]
@@ -160,12 +173,18 @@ class ContactSet3D:
         Force maps (module docstring).
     mu : ndarray, shape (k,)
     cone_edges : int
-        ``M``, edges of the pyramid the ``hull`` backend uses.
+        ``M``, edges of the pyramid the ``hull`` backend uses (1 is used
+        when every contact is frictionless, :attr:`edges`).
     """
 
     G: np.ndarray
     mu: np.ndarray
     cone_edges: int = DEFAULT_CONE_EDGES
+
+    @property
+    def edges(self) -> int:
+        """Primitives per contact: ``cone_edges``, or 1 when frictionless."""
+        return cone_edge_count(self.mu, self.cone_edges) if self.k else int(self.cone_edges)
 
     @property
     def k(self) -> int:
@@ -177,12 +196,12 @@ class ContactSet3D:
 
     @property
     def primitives(self) -> np.ndarray:
-        """Pyramid edge wrenches, shape (k, M, d)."""
+        """Pyramid edge wrenches, shape (k, E, d) with ``E = edges``."""
         return pyramid_primitives(self.G, self.mu, self.cone_edges)
 
     @property
     def points(self) -> np.ndarray:
-        """Primitives flattened contact-major, shape (k·M, d): row ``M c + e``."""
+        """Primitives flattened contact-major, shape (k·E, d): row ``E c + e``."""
         return self.primitives.reshape(-1, self.dim)
 
 
@@ -190,7 +209,7 @@ def contact_set_3d(obj: Object3D, pairs, mu: float | None = None, torque_length:
                    cone_edges: int = DEFAULT_CONE_EDGES) -> ContactSet3D:
     """ContactSet3D of ``pairs`` ``(link, vertex)`` in grasp order."""
     pairs = np.asarray(list(pairs), dtype=int).reshape(-1, 2)
-    mu = obj.friction if mu is None else positive_number(mu, "friction")
+    mu = obj.friction if mu is None else nonnegative_friction(mu, "friction")
     G = np.zeros((pairs.shape[0], obj.dim, 3))
     for link in np.unique(pairs[:, 0]):  # slices of the cached per-link maps: the numbers the regions test
         rows = np.flatnonzero(pairs[:, 0] == link)
