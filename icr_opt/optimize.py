@@ -373,8 +373,9 @@ def _explore(obj, first, seed, max_iter, basis, mu, tol, budget, max_evaluations
                 best, best_score = cand, cur_score
                 moves[str(kind)] += 1
                 if progress is not None:
-                    progress(f"  optimizing: smallest region arc {min(best.arc_lengths, default=0.0):.4g},"
-                             f" total arc {best_score[1]:.4g}, after {evals} grasps")
+                    word = surface.word
+                    progress(f"  optimizing: smallest region {word} {min(surface.measures(best), default=0.0):.4g},"
+                             f" total {word} {best_score[1]:.4g}, after {evals} grasps")
         else:
             stale += 1
     return best, evals, restarts, moves
@@ -392,6 +393,8 @@ def _score(result: IcrResult, quantum: float, measures: list) -> tuple:
 
 class _Contours:
     """What the optimizer's moves need on 2D objects: arc lengths, the middle of a run, steps along a contour."""
+
+    word = "arc"
 
     def __init__(self, obj, counts, basis, mu, cone_edges):
         self.obj = obj
@@ -415,6 +418,8 @@ class _Contours:
 
 class _Meshes:
     """The same on 3D objects: region areas, the vertex nearest a region's centroid, walks along mesh edges."""
+
+    word = "area"
 
     def __init__(self, obj, counts, basis, mu, cone_edges):
         from .three_d.analysis import basis_3d

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import sys
 
-from ..errors import InputError
+from ..errors import InputError, NotForceClosure
 from ..io import atomic_paths, check_output_paths, dumps, load_grasp, write_text
 from .analysis import basis_3d
 
@@ -41,19 +41,22 @@ def solve_3d(args, obj) -> int:
             check_reachable(obj, grasp)
         if args.contacts is not None or args.improve:
             say("note: --contacts and --improve apply to the grasp search, which --grasp skips")
-    elif getattr(args, "optimize", None):
-        say(f"optimizing regions on {obj.name} for {args.budget:g} s (seed {args.seed}, backend {args.backend}) ...")
     else:
         say(f"searching an FC grasp on {obj.name} (seed {args.seed}, backend {args.backend}) ...")
-    sol = solve(obj, args.contacts, grasp=grasp, seed=args.seed, fraction=args.fraction,
-                min_quality=getattr(args, "min_quality", None), rule=args.rule, backend=args.backend,
-                basis=_basis(args), mu=args.mu, max_iter=args.max_iter, improve=args.improve or 0,
-                optimize=getattr(args, "optimize", None), budget=getattr(args, "budget", 2.0) or 2.0,
-                allow_unreachable=args.allow_unreachable, progress=say, cone_edges=args.cone_edges)
-    search, result = sol.search, sol.icrs
-    if search is not None:
-        say(f"  FC after {search.iterations} iterations ({search.restarts} restarts) in {1e3 * search.seconds:.1f} ms"
-            + (f", {search.improve_rounds} improvement rounds" if args.improve else ""))
+    try:
+        sol = solve(obj, args.contacts, grasp=grasp, seed=args.seed, fraction=args.fraction,
+                    min_quality=getattr(args, "min_quality", None), rule=args.rule, backend=args.backend,
+                    basis=_basis(args), mu=args.mu, max_iter=args.max_iter, improve=args.improve or 0,
+                    optimize=getattr(args, "optimize", None), budget=getattr(args, "budget", 2.0) or 2.0,
+                    allow_unreachable=args.allow_unreachable, progress=say, cone_edges=args.cone_edges)
+    except NotForceClosure as exc:
+        if grasp is None:
+            raise
+        raise InputError(str(exc), args.grasp, "contacts") from None  # the given grasp file is the bad input
+    result = sol.icrs
+    if sol.search is not None and args.improve:
+        say(f"  {sol.search.improve_rounds} improvement rounds: Q {sol.search.quality_at_fc:.6g} ->"
+            f" {sol.search.quality:.6g}")
     print(f"object: {obj.name} (3D, {obj.n_links} links, mu = {result.mu:g}, {args.cone_edges} cone edges)")
     if sol.optimize:
         first, best = sol.first.areas(obj), result.areas(obj)

@@ -37,7 +37,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from ..backends.hull import compute_facets, is_force_closure
-from ..errors import IcrError, InputError
+from ..errors import IcrError, InputError, NotForceClosure
 from ..grasp import check_reachable
 from ..icr import RESULT_RTOL, RULES, IcrResult, Region, VerifyResult
 from ..model import nonnegative_friction
@@ -283,8 +283,8 @@ def compute_icrs_3d(obj: Object3D, grasp, fraction: float = 0.5, rule: str = "pr
     cs = contact_set_3d(obj, g.pairs(), mu_used, torque_length, M)
     F, fc, _ = hull_certify(cs, tol)
     if not fc.force_closure:
-        raise IcrError("the grasp is not force closure (on the friction pyramids), so it has no independent"
-                       " contact regions")
+        raise NotForceClosure("the grasp is not force closure (on the friction pyramids), so it has no independent"
+                              " contact regions")
     scale = wrench_scale(cs.points)
     q0 = float(F.offsets.min())
     if min_quality is not None:
