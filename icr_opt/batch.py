@@ -16,17 +16,20 @@ the work is organised differently:
   Qhull itself runs grasp by grasp.  A grasp where the shortcut could differ
   from the backend (degenerate hulls, nearly coincident nearest facets) is
   handed to the backend's own functions;
-* ``conic``: force closure is decided by *batched* margin LPs, several
-  grasps per Clarabel call (one block-diagonal problem, written in scipy CSC
-  and solved through Clarabel's public API); a call whose status is not
-  ``Solved`` is split in halves, down to single grasps.  Each grasp's
-  solution is polished to the exact optimal vertex it names
-  (:func:`_polish`), so that its margin does not depend on the other grasps
-  of the call; a grasp without a clear vertex, a single grasp that still
-  does not solve cleanly, a rank-deficient grasp, or a margin within
-  :data:`RECHECK_BAND` of the FC threshold is decided by the backend's own
-  ``force_closure``.  ``Q`` of the FC grasps comes from the backend's
-  ``quality``.
+* ``conic``: force closure is decided by the margin LP of every grasp at
+  once: a revised simplex method in numpy proposes an optimal basis for all
+  grasps together (:func:`_simplex_bases`), whose vertex is solved exactly
+  and accepted only when its primal and dual prove it optimal
+  (:func:`_basis_vertex`).  The grasps it leaves undecided go to *batched*
+  Clarabel LPs, several grasps per call (one block-diagonal problem, written
+  in scipy CSC and solved through Clarabel's public API); a call whose
+  status is not ``Solved`` is split in halves, down to single grasps, and
+  each solution is polished to the exact vertex it names (:func:`_polish`).
+  So a grasp's margin does not depend on the grasps batched with it.  A
+  grasp with no proven vertex, a single grasp that still does not solve
+  cleanly, a rank-deficient grasp, or a margin within :data:`RECHECK_BAND`
+  of the FC threshold is decided by the backend's own ``force_closure``.
+  ``Q`` of the FC grasps comes from the backend's ``quality``.
 
 The margin LP of grasp ``b`` (docs/concepts.md §4), on its column-normalized
 primitives ``x_i`` (rows of ``X_b``, see
@@ -72,9 +75,21 @@ DEFAULT_CHUNK = 32
 SCREEN_STEPS = 20
 SCREEN_GAP = 1e-6
 
-#: A batched LP margin ``t*`` with ``|t* - tol.margin| ≤ RECHECK_BAND`` is re-decided by the backend alone,
+#: A batched LP margin ``t*`` with ``|t* - tol.margin| ≤ RECHECK_BAND · max(1, |u|)`` (``u`` the LP's dual
+#: point, which measures how much the data's rounding can move ``t*``) is re-decided by the backend alone,
 #: so that the verdict equals ``analyze_grasp``'s even where solver accuracy could tip it.
 RECHECK_BAND = 1e-8
+
+#: A proven LP vertex whose dual point ``u`` (:func:`_basis_vertex`) is longer than this is left to the backend:
+#: the problem is then so ill-conditioned (e.g. ``μ = 10⁶``, each contact's two primitives nearly opposite)
+#: that the backend's own solver answer, which ``certify_many`` must reproduce, may differ from the exact one.
+DUAL_NORM_MAX = 1e4
+
+#: Grasps per call of the batched numpy simplex (bounds its memory: about ``d (N + d)`` floats per grasp).
+SIMPLEX_BLOCK = 4096
+
+#: Reduced-cost and pivot tolerance of the batched numpy simplex (:func:`_simplex_bases`; column-normalized data).
+SIMPLEX_TOL = 1e-11
 
 #: Feasibility and optimality slack (relative to the size of ``λ`` and ``t``, at least 1; column-normalized
 #: data) of the exact vertex that replaces a batched LP solution (:func:`_polish`).
@@ -173,8 +188,25 @@ def _pairs_array(obj: ArticulatedObject, grasps) -> list:
         if grasps.ndim != 3 or grasps.shape[2] != 2 or not np.issubdtype(grasps.dtype, np.integer):
             raise InputError(f"a grasp array must be integer of shape (B, k, 2), got {grasps.dtype} {grasps.shape}",
                              field="grasps")
-        arrays = list(grasps.astype(np.int64))
+        stacked = grasps.astype(np.int64)
+        links, index = stacked[..., 0], stacked[..., 1]
+        sizes = np.array([L.size for L in obj.links])
+        fine = (links >= 0) & (links < obj.n_links)
+        fine &= (index >= 0) & (index < sizes[np.where(fine, links, 0)])
+        if fine.all():  # checked at once; otherwise the loop below names the first bad contact
+            return list(stacked)
+        arrays = list(stacked)
     else:
+        grasps = grasps if isinstance(grasps, list) else list(grasps)
+        stacked = None
+        if grasps and not any(isinstance(g, Grasp) for g in grasps):
+            try:  # the common case, grasps of one size as (link, index) pairs: one conversion
+                stacked = np.asarray(grasps)
+            except (TypeError, ValueError):
+                stacked = None
+        if (stacked is not None and stacked.ndim == 3 and stacked.shape[2] == 2
+                and np.issubdtype(stacked.dtype, np.integer)):
+            return _pairs_array(obj, stacked)
         arrays = []
         for b, g in enumerate(grasps):
             if isinstance(g, Grasp) and not g.is_resolved:
@@ -402,6 +434,146 @@ def _margin_lps(X: np.ndarray, settings):
     return status, t, t[:, None] + mu, -y / N
 
 
+def _solve_each(A: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``np.linalg.solve`` of each ``A[m] z = b[m]`` (A (M, n, n), b (M, n, 1)) -> (M, n); NaN where singular."""
+    try:
+        return np.linalg.solve(A, b)[:, :, 0]
+    except np.linalg.LinAlgError:  # one exactly singular matrix fails the whole stack: solve them one by one
+        out = np.full(A.shape[:2], np.nan)
+        for m in range(A.shape[0]):
+            try:
+                out[m] = np.linalg.solve(A[m], b[m])[:, 0]
+            except np.linalg.LinAlgError:
+                pass
+        return out
+
+
+def _basis_vertex(X: np.ndarray, basis: np.ndarray):
+    """The vertex of each margin LP with basis ``basis`` (M, d), solved exactly, and whether it is optimal.
+
+    ``X`` (M, N, d).  Primal: ``μ_i = 0`` off the basis ``B`` and
+    ``(Σ_i x_i) t + X_Bᵀ μ_B = 0``, ``N t + 1ᵀ μ_B = 1``; dual: ``x_i · u = v``
+    on ``B``, ``N v − (Σ_i x_i) · u = 1`` (a square system each, one
+    ``np.linalg.solve`` per grasp: the same floating-point work whatever
+    ``M``).  Optimal when both systems are solved (their residuals), ``μ_B ≥
+    0`` and ``x_i · u ≤ v`` for every ``i``, with ``t = v``, each to
+    ``POLISH_TOL`` times the size of ``λ`` and ``t`` (at least 1): a feasible
+    primal and a feasible dual with one objective.  The basis is sorted
+    first, so its order does not matter.
+
+    Returns ``(ok (M,), t (M,), lam (M, N), u (M, d))``.
+    """
+    M, N, d = X.shape
+    basis = np.sort(basis, axis=1)
+    sx = X.sum(axis=1)                                                          # (M, d)
+    XB = np.take_along_axis(X, basis[:, :, None], axis=1)                       # (M, d, d)
+    A = np.empty((M, d + 1, d + 1))
+    A[:, :d, 0] = sx
+    A[:, :d, 1:] = np.swapaxes(XB, 1, 2)
+    A[:, d, 0] = N
+    A[:, d, 1:] = 1.0
+    Ad = np.empty((M, d + 1, d + 1))
+    Ad[:, :d, :d] = XB
+    Ad[:, :d, d] = -1.0
+    Ad[:, d, :d] = -sx
+    Ad[:, d, d] = N
+    rhs = np.zeros((M, d + 1, 1))
+    rhs[:, d] = 1.0
+    with np.errstate(all="ignore"):
+        primal = _solve_each(A, rhs)                                            # (t, μ_B)
+        dual = _solve_each(Ad, rhs)                                             # (u, v)
+        t, muB = primal[:, 0], primal[:, 1:]
+        u, v = dual[:, :d], dual[:, d]
+        eps = POLISH_TOL * np.maximum(1.0, np.maximum(np.abs(t), np.max(np.abs(muB), axis=1)))
+        # both systems solved (their residuals), μ_B ≥ 0, dual feasible, equal objectives
+        res_p = np.max(np.abs(np.einsum("mij,mj->mi", A, primal) - rhs[:, :, 0]), axis=1)
+        res_d = np.max(np.abs(np.einsum("mij,mj->mi", Ad, dual) - rhs[:, :, 0]), axis=1)
+        slack = np.einsum("mnd,md->mn", X, u) - v[:, None]
+        ok = (res_p <= eps) & (res_d <= eps) & np.all(muB >= -eps[:, None], axis=1)
+        ok &= np.all(slack <= eps[:, None], axis=1) & (np.abs(t - v) <= eps)
+        ok &= np.isfinite(t) & np.all(np.isfinite(u), axis=1)
+    lam = np.repeat(t[:, None], N, axis=1)
+    np.put_along_axis(lam, basis, t[:, None] + np.maximum(muB, 0.0), axis=1)
+    return ok, t, lam, u
+
+
+def _simplex_bases(X: np.ndarray, max_iter: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """An optimal basis of each margin LP by a revised simplex method run on all grasps at once in numpy.
+
+    ``X`` (M, N, d).  The LP ``min Σ μ_i  s.t.  Σ_i μ_i (x_i − x̄) = −x̄, μ ≥ 0``
+    (see :func:`_margin_lps`), rows signed so that the right-hand side is
+    ``≥ 0``; phase 1 starts from ``d`` artificial columns and minimises their
+    sum, phase 2 the objective (artificials may not re-enter).  Each grasp
+    keeps its basis inverse ``B⁻¹`` (d, d), updated by one rank-one pivot per
+    iteration (Dantzig's entering rule, the usual ratio test), all grasps in
+    the same numpy operations.  The result is only a candidate: the caller
+    solves its vertex exactly and checks optimality (:func:`_basis_vertex`).
+
+    Returns ``(basis (M, d), found (M,))``: ``found`` is False where the method
+    stopped without an optimal basis of real columns (iteration cap, an
+    artificial left in the basis, a numerical failure).
+    """
+    M, N, d = X.shape
+    ncol = N + d
+    max_iter = max_iter or 8 * ncol
+    xbar = X.mean(axis=1)
+    sign = np.where(xbar > 0, -1.0, 1.0)                                         # rows with b = -x̄ ≥ 0
+    full = np.empty((M, d, ncol))
+    full[:, :, :N] = np.swapaxes(X - xbar[:, None, :], 1, 2) * sign[:, :, None]
+    full[:, :, N:] = np.eye(d)
+    xB = -xbar * sign                                                            # (M, d), ≥ 0
+    basis = np.broadcast_to(np.arange(N, ncol), (M, d)).copy()
+    Binv = np.broadcast_to(np.eye(d), (M, d, d)).copy()
+    found = np.ones(M, dtype=bool)
+    costs = (np.concatenate([np.zeros(N), np.ones(d)]), np.concatenate([np.ones(N), np.zeros(d)]))
+    for phase, c in enumerate(costs):
+        active = found.copy()
+        for _ in range(max_iter):
+            idx = np.flatnonzero(active)
+            if idx.size == 0:
+                break
+            Bi, bas, xb, F = Binv[idx], basis[idx], xB[idx], full[idx]
+            y = np.einsum("md,mde->me", c[bas], Bi)                               # c_Bᵀ B⁻¹
+            r = c[None, :] - np.einsum("md,mdn->mn", y, F)                       # reduced costs
+            np.put_along_axis(r, bas, np.inf, axis=1)
+            if phase == 1:
+                r[:, N:] = np.inf
+            q = np.argmin(r, axis=1)
+            rows = np.arange(idx.size)
+            done = r[rows, q] >= -SIMPLEX_TOL
+            active[idx[done]] = False
+            go = np.flatnonzero(~done)
+            if go.size == 0:
+                break
+            idx, Bi, bas, xb, F, q, rows = idx[go], Bi[go], bas[go], xb[go], F[go], q[go], rows[: go.size]
+            w = np.einsum("mde,me->md", Bi, F[rows, :, q])                         # B⁻¹ a_q
+            with np.errstate(divide="ignore", invalid="ignore"):
+                ratio = np.where(w > SIMPLEX_TOL, xb / w, np.inf)
+            p = np.argmin(ratio, axis=1)
+            theta = ratio[rows, p]
+            stuck = ~np.isfinite(theta)  # no leaving row: cannot happen for these bounded LPs
+            found[idx[stuck]] = False
+            active[idx[stuck]] = False
+            keep = ~stuck
+            idx, Bi, bas, xb, q, w, p, theta, rows = (idx[keep], Bi[keep], bas[keep], xb[keep], q[keep], w[keep],
+                                                       p[keep], theta[keep], rows[: int(keep.sum())])
+            xb = np.maximum(xb - theta[:, None] * w, 0.0)
+            xb[rows, p] = theta
+            pivot_row = Bi[rows, p, :] / w[rows, p][:, None]
+            Bi = Bi - w[:, :, None] * pivot_row[:, None, :]
+            Bi[rows, p, :] = pivot_row
+            bas[rows, p] = q
+            Binv[idx], basis[idx], xB[idx] = Bi, bas, xb
+        else:
+            found &= ~active  # iteration cap
+        found &= ~active
+        if phase == 0:  # feasible: the artificials are at zero
+            art = basis >= N
+            found &= np.sum(np.where(art, xB, 0.0), axis=1) <= SIMPLEX_TOL * np.maximum(1.0, np.abs(xbar).sum(axis=1))
+    found &= np.all(basis < N, axis=1)
+    return basis, found
+
+
 def _polish(X: np.ndarray, t: np.ndarray, lam: np.ndarray, u: np.ndarray):
     """The exact optimum of each margin LP, from a solver's near-optimal solution.
 
@@ -467,33 +639,7 @@ def _polish(X: np.ndarray, t: np.ndarray, lam: np.ndarray, u: np.ndarray):
     rhs[d] = 1.0
     full = np.flatnonzero(size == d)
     if full.size:
-        basis = np.sort(order[full, :d], axis=1)                                   # (F, d)
-        XB = np.take_along_axis(X[full], basis[:, :, None], axis=1)                # (F, d, d)
-        A = np.empty((full.size, d + 1, d + 1))
-        A[:, :d, 0] = sx[full]
-        A[:, :d, 1:] = np.swapaxes(XB, 1, 2)
-        A[:, d, 0] = N
-        A[:, d, 1:] = 1.0
-        Ad = np.empty((full.size, d + 1, d + 1))
-        Ad[:, :d, :d] = XB
-        Ad[:, :d, d] = -1.0
-        Ad[:, d, :d] = -sx[full]
-        Ad[:, d, d] = N
-        with np.errstate(all="ignore"):
-            well = np.linalg.cond(A) < 1.0 / POLISH_TOL
-            A[~well] = np.eye(d + 1)
-            Ad[~well] = np.eye(d + 1)
-            b = np.broadcast_to(rhs[:, None], (full.size, d + 1, 1))
-            primal = np.linalg.solve(A, b)[:, :, 0]                                # (t, μ_S)
-            dual = np.linalg.solve(Ad, b)[:, :, 0]                                 # (u, v)
-            t_f, mu_f = primal[:, 0], primal[:, 1:]
-            u_f, v_f = dual[:, :d], dual[:, d]
-            slack = np.einsum("mnd,md->mn", X[full], u_f) - v_f[:, None]
-            eps = POLISH_TOL * scale[full]
-            good = well & np.all(mu_f >= -eps[:, None], axis=1) & np.all(slack <= eps[:, None], axis=1)
-            good &= np.isfinite(t_f) & (np.abs(t_f - v_f) <= eps)
-        lam_f = np.repeat(t_f[:, None], N, axis=1)
-        np.put_along_axis(lam_f, basis, t_f[:, None] + np.maximum(mu_f, 0.0), axis=1)
+        good, t_f, lam_f, u_f = _basis_vertex(X[full], order[full, :d])
         ok[full], exact_dual[full], tp[full], lam_p[full], u_p[full] = good, good, t_f, lam_f, u_f
     for m in np.flatnonzero((size > 0) & (size != d)):
         S = np.sort(order[m, : size[m]])
@@ -545,19 +691,55 @@ def _conic_batch(G: np.ndarray, mu: float, tol: Tolerances, certificates: bool, 
     certs = [None] * B if certificates else None
     D = _column_scales(P)
     X = P / D[:, None, :]
-    s = _singular_values(X)
-    rank = np.where(s[:, 0] > 0, np.sum(s > tol.rank_rtol * s[:, :1], axis=1), 0).astype(int)
-    # batch only clearly full-rank grasps whose affine system Σλx = 0, Σλ = 1 is clearly solvable
+    # batch only grasps whose affine system Σλx = 0, Σλ = 1 is clearly solvable: [X, 1] clearly of full column
+    # rank, which makes X clearly of rank d too (interlacing: σ_d(X) ≥ σ_{d+1}([X, 1]), σ_1(X) ≤ σ_1([X, 1]))
     safe = 100.0 * tol.rank_rtol
     ok = np.all(np.isfinite(P), axis=(1, 2)) & (N >= d + 2) & (k > 0)
-    ok &= s[:, -1] > safe * s[:, 0]
-    if N:
+    if ok.any():
         aug = np.concatenate([X, np.ones((B, N, 1))], axis=2)
-        sa = np.linalg.svd(aug, compute_uv=False) if N >= d + 1 else np.zeros((B, 1))
+        sa = np.linalg.svd(aug, compute_uv=False)
         ok &= sa[:, -1] > safe * sa[:, 0]
-    todo = [np.flatnonzero(ok)[i:i + chunk] for i in range(0, int(ok.sum()), max(1, chunk))]
-    settings = _clarabel_settings(tol) if todo else None
+    rank = np.full(B, d, dtype=int)
+    if not ok.all():
+        s = _singular_values(X[~ok])
+        rank[~ok] = np.where(s[:, 0] > 0, np.sum(s > tol.rank_rtol * s[:, :1], axis=1), 0)
     single: list = list(np.flatnonzero(~ok))
+
+    def decide(idx, good, t, lam, u) -> None:
+        """Record the exact vertices ``good`` of the grasps ``idx``; the others go to the backend."""
+        # the backend's own answer is uncertain by about its accuracy times |u| (the LP's sensitivity to the data)
+        norm_u = np.linalg.norm(u, axis=1) if len(idx) else np.zeros(0)
+        band = RECHECK_BAND * np.maximum(1.0, norm_u)
+        for j, b in enumerate(idx):
+            if not good[j] or abs(t[j] - tol.margin) <= band[j] or not norm_u[j] <= DUAL_NORM_MAX:
+                single.append(int(b))
+                continue
+            margin[b] = t[j]
+            fc[b] = force_closure_verdict(int(rank[b]), d, float(t[j]), tol)   # rank[b] == d: batched grasps are full rank
+            if certificates:
+                if fc[b]:
+                    certs[b] = {"kind": "multipliers", "multipliers": lam[j].tolist()}
+                else:
+                    w = u[j] / D[b]
+                    certs[b] = {"kind": "separating_direction", "direction": (w / np.linalg.norm(w)).tolist()}
+
+    # 1. every batched grasp: a numpy simplex finds its optimal basis, the vertex is solved and checked exactly
+    todo_lp = []
+    for start in range(0, int(ok.sum()), SIMPLEX_BLOCK):
+        idx = np.flatnonzero(ok)[start:start + SIMPLEX_BLOCK]
+        basis, found = _simplex_bases(X[idx])
+        good = np.zeros(idx.size, dtype=bool)
+        if found.any():
+            sel = np.flatnonzero(found)
+            ok_v, t, lam, u = _basis_vertex(X[idx[sel]], basis[sel])
+            ok_v &= np.linalg.norm(u, axis=1) <= DUAL_NORM_MAX  # else Clarabel, then (by decide) the backend
+            good[sel[ok_v]] = True
+            decide(idx[sel[ok_v]], np.ones(int(ok_v.sum()), dtype=bool), t[ok_v], lam[ok_v], u[ok_v])
+        todo_lp.append(idx[~good])
+    # 2. the rest: batched Clarabel LPs, each solution polished to the vertex it names
+    rest = np.concatenate(todo_lp) if todo_lp else np.zeros(0, dtype=int)
+    todo = [rest[i:i + chunk] for i in range(0, rest.size, max(1, chunk))]
+    settings = _clarabel_settings(tol) if todo else None
     while todo:
         idx = todo.pop()
         _, t, lam, u = _margin_lps(X[idx], settings)
@@ -571,18 +753,7 @@ def _conic_batch(G: np.ndarray, mu: float, tol: Tolerances, certificates: bool, 
         good, exact_primal, exact_dual, t, lam, u = _polish(X[idx], t, lam, u)
         if certificates:  # a certificate must not depend on the chunking either: else the backend's
             good &= np.where(t > tol.margin, exact_primal, exact_dual)
-        for j, b in enumerate(idx):
-            if not good[j] or abs(t[j] - tol.margin) <= RECHECK_BAND:
-                single.append(int(b))
-                continue
-            margin[b] = t[j]
-            fc[b] = force_closure_verdict(int(rank[b]), d, float(t[j]), tol)   # rank[b] == d: batched grasps are full rank
-            if certificates:
-                if fc[b]:
-                    certs[b] = {"kind": "multipliers", "multipliers": lam[j].tolist()}
-                else:
-                    w = u[j] / D[b]
-                    certs[b] = {"kind": "separating_direction", "direction": (w / np.linalg.norm(w)).tolist()}
+        decide(idx, good, t, lam, u)
     own: dict = {}  # grasps decided by the backend itself: its ForceClosureResult
     for b in single:
         r = own[b] = conic.force_closure(ContactSet.from_arrays(G[b], mu), tol)
@@ -657,7 +828,8 @@ def certify_many(obj: ArticulatedObject, grasps, backend: str = "hull", basis: W
         ``Q = 0`` and, with ``certificates``, the separating direction are
         still given).  FC and ``Q`` are those of ``analyze_grasp`` either way.
     chunk : int
-        Grasps per Clarabel call (``conic`` only).
+        Grasps per Clarabel call (``conic`` only: the grasps the numpy simplex leaves undecided).  Answers
+        do not depend on it.
     cone_edges : int
         Edges of the friction pyramid of a 3D object's ``hull`` backend (as
         for ``analyze_grasp``; 3D objects go grasp by grasp through it).

@@ -99,6 +99,19 @@ def test_certify_many_other_basis_and_friction(examples, grasp_sets, backend):
                            basis=icr_opt.WrenchBasis("relative", 0.05), mu=0.3)
 
 
+def _without_simplex(monkeypatch):
+    """Make the numpy simplex find nothing, so that every batched grasp goes through Clarabel."""
+    import icr_opt.batch as batch_mod
+
+    real = batch_mod._simplex_bases
+
+    def nothing(X, max_iter=None):
+        basis, found = real(X, max_iter)
+        return basis, np.zeros_like(found)
+
+    monkeypatch.setattr(batch_mod, "_simplex_bases", nothing)
+
+
 def test_conic_batch_splits_and_falls_back_on_unsolved_chunks(examples, grasp_sets, monkeypatch):
     """A chunk Clarabel does not solve cleanly is split, down to the backend's own per-grasp test."""
     import icr_opt.batch as batch_mod
@@ -115,6 +128,7 @@ def test_conic_batch_splits_and_falls_back_on_unsolved_chunks(examples, grasp_se
         return real(X, settings)
 
     monkeypatch.setattr(batch_mod, "_margin_lps", flaky)
+    _without_simplex(monkeypatch)
     got = certify_many(obj, grasps, backend="conic", chunk=16)
     assert max(calls) == 16 and min(calls) <= 5
     for i, g in enumerate(grasps):
@@ -236,22 +250,30 @@ def test_margins_false_skips_only_grasps_proven_not_fc(examples, grasp_sets, bac
         assert np.max(contact_set(obj, grasps[i]).points @ u) < 0
 
 
-def test_conic_batch_results_do_not_depend_on_the_chunking(examples, grasp_sets):
-    """Margins, Q and certificates are bit for bit the same whatever the number of grasps per Clarabel call.
+@pytest.mark.parametrize("simplex", [True, False], ids=["simplex", "clarabel"])
+def test_conic_batch_results_do_not_depend_on_the_chunking(examples, grasp_sets, monkeypatch, simplex):
+    """Margins, Q and certificates are bit for bit the same whatever the grasps batched with them.
 
-    Each batched LP solution is replaced by the exact optimum its support names (``_polish``), or the grasp
-    goes to the backend alone; either way the answer depends on the grasp only.  Frictionless contacts (two
-    equal primitives: several optimal λ) and the palm (the origin often exactly on the hull's boundary)
-    exercise the degenerate cases.
+    The numpy simplex's basis, or each batched Clarabel solution's support, names a vertex that is solved
+    exactly and checked (``_basis_vertex``, ``_polish``), or the grasp goes to the backend alone; either way
+    the answer depends on the grasp only.  Frictionless contacts (two equal primitives: several optimal λ)
+    and the palm (the origin often exactly on the hull's boundary) exercise the degenerate cases.
     """
+    if not simplex:
+        _without_simplex(monkeypatch)
+    rng = np.random.default_rng(4)
     for name in ("paper_ex3", "palm_two_fingers", "frictionless_pair", "rigid_box"):
         obj, grasps = examples[name], grasp_sets[name][:90]
+        subset = np.sort(rng.choice(len(grasps), 25, replace=False))
         runs = [certify_many(obj, grasps, backend="conic", chunk=c, certificates=True) for c in (1, 7, 32)]
+        part = certify_many(obj, [grasps[i] for i in subset], backend="conic", certificates=True)
         for other in runs[1:]:
             assert np.array_equal(runs[0].margin, other.margin, equal_nan=True), name
             assert np.array_equal(runs[0].quality, other.quality), name
             assert np.array_equal(runs[0].force_closure, other.force_closure), name
             assert runs[0].certificates == other.certificates, name
+        assert np.array_equal(runs[0].margin[subset], part.margin, equal_nan=True), name
+        assert [runs[0].certificates[i] for i in subset] == part.certificates, name
 
 
 def test_polished_margin_is_the_exact_lp_optimum(examples, grasp_sets):
@@ -272,3 +294,14 @@ def test_polished_margin_is_the_exact_lp_optimum(examples, grasp_sets):
         assert np.max(X[m] @ up[m]) <= v + 1e-12                          # dual feasible ...
         assert v == pytest.approx(tp[m], abs=1e-12)                       # ... with the same value
         assert abs(tp[m] - t[m]) <= 1e-7                                  # and the solver was close
+
+
+def test_conic_batch_keeps_the_backends_verdict_on_ill_conditioned_lps(examples, grasp_sets):
+    """At μ = 1e6 each contact's primitives are nearly opposite: the exact LP vertex and the solver's answer
+    may differ there, so such grasps are left to the backend and FC stays analyze_grasp's."""
+    obj = examples["paper_ex2"]
+    grasps = grasp_sets["paper_ex2"][:60]
+    batch = certify_many(obj, grasps, backend="conic", mu=1e6, compute_quality=False)
+    ref = [analyze_grasp(obj, g, backend="conic", mu=1e6) for g in grasps]
+    assert [r.force_closure for r in ref] == batch.force_closure.tolist()
+    assert 0 < batch.force_closure.sum() < len(grasps)
