@@ -129,8 +129,8 @@ def _add_common(p: argparse.ArgumentParser, both: bool = False) -> None:
                    help="friction coefficient, 0 for frictionless contacts (default: the object file's)")
     p.add_argument("--cone-edges", type=_checked(int, lambda v: 3 <= v <= 4096, "an integer in 3..4096"), default=8,
                    metavar="M", action=_Given,
-                   help="3D objects only (refused for 2D ones): edges of the friction pyramid of the hull backend"
-                        " (default 8)")
+                   help="3D objects only: edges of the friction pyramid of the hull backend (default 8);"
+                        " certify and solve refuse it for a 2D object, batch applies it to the 3D jobs")
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -403,7 +403,8 @@ def _solve(args) -> int:
               f" smallest arc {sm['smallest_arc_before']:.4g} -> {sm['smallest_arc_after']:.4g},"
               f" total arc {sm['total_arc_before']:.4g} -> {sm['total_arc_after']:.4g}")
     if sol.optimize:
-        rule = "the first FC grasp's q, kept while optimizing"
+        asked = f"{sol.first.fraction:g} * " if sol.first.min_quality is None else "--min-quality, "
+        rule = f"q = {asked}the first FC grasp's Q0 {sol.first.quality:.6g}, kept while optimizing"
     else:
         rule = f"q = {result.fraction:g} * Q0" if result.min_quality is None else "--min-quality"
     print(f"FC grasp: Q0 = {result.quality:.6g}, threshold q = {result.quality_threshold:.6g} ({rule})")

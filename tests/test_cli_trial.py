@@ -161,6 +161,13 @@ def test_progress_lines_come_in_stage_order_with_optimize(capsys):
     assert all(header < i < done for i in steps)
 
 
+def test_optimized_threshold_line_names_the_fraction_asked_for(capsys):
+    rc, out, _ = run(capsys, ["solve", "paper_ex2", "--optimize", "regions", "--budget", "0.2", "--fraction", "0.4",
+                              "--quiet"])
+    line = next(line for line in out.splitlines() if line.startswith("FC grasp:"))
+    assert rc == 0 and "q = 0.4 * the first FC grasp's Q0" in line
+
+
 @pytest.mark.parametrize("command", ["certify", "solve", "verify", "batch", "examples"])
 def test_every_subcommand_help_lists_the_exit_codes(capsys, command):
     with pytest.raises(SystemExit) as exc:
@@ -224,6 +231,30 @@ def test_jobs_file_lines_keep_their_numbers(tmp_path):
                   b'{"id": "b\xe2\x80\xa8c", "object": "rigid_box", "grasp": {"contacts": []}}\n')
     jobs = read_jobs(p)
     assert [j.line for j in jobs] == [1, 3] and jobs[1].id == "b\u2028c"
+
+
+@pytest.mark.parametrize("name, seed", [("rigid_box", 9), ("rigid_ellipse", 3)])
+def test_overlapping_regions_of_two_fingers_on_one_link_keep_the_guarantee(name, seed):
+    """What docs/concepts.md says: regions of two contacts on one link may overlap; a grasp putting both
+    fingers in the shared stretch, even on one sample, is still FC with Q >= q (each from its own region)."""
+    from icr_opt.analysis import analyze_grasp
+    from icr_opt.icr import compute_icrs
+    from icr_opt.search import find_fc_grasp
+
+    obj = icr_opt.load_object(name)
+    res = compute_icrs(obj, find_fc_grasp(obj, seed=seed).grasp, fraction=0.1)
+    pairs = [(a, b) for a in range(len(res.regions)) for b in range(a + 1, len(res.regions))
+             if res.regions[a].link == res.regions[b].link
+             and np.intersect1d(res.regions[a].indices, res.regions[b].indices).size]
+    assert pairs, "this grasp is expected to have two overlapping regions"
+    a, b = pairs[0]
+    shared = np.intersect1d(res.regions[a].indices, res.regions[b].indices)
+    base = [(r.link, r.contact_index) for r in res.regions]
+    for j in shared.tolist():
+        grasp = list(base)
+        grasp[a] = grasp[b] = (res.regions[a].link, j)  # both fingers on one shared sample
+        q = analyze_grasp(obj, grasp).quality
+        assert q >= res.quality_threshold * (1 - 1e-9)
 
 
 def test_overlapping_regions_on_one_link_are_documented():
