@@ -218,3 +218,16 @@ def conic_problem(rule: str | None = None) -> str | None:
     except Exception as exc:  # noqa: BLE001 - any failure means: not usable yet
         return f"{type(exc).__name__}: {exc}"
     return None
+
+
+def chain12():
+    """A serial chain of 12 ellipses (d = 14) and an FC grasp on it (found by ``find_fc_grasp(obj, seed=0)``).
+
+    Its search zones have ~10^4 facet rows each: the case where the cone rule must stay linear in the rows.
+    """
+    n = 12
+    links = [link_from_ellipse([1.0 + 2 * i, 0.0], [1.2, 0.5], 0.0, 120) for i in range(n)]
+    obj = serial_object(links, [[2.0 * i, 0.0] for i in range(n + 1)], 1.0, "chain12")
+    grasp = [(0, 23), (0, 62), (1, 81), (2, 23), (3, 73), (4, 104), (5, 48), (6, 12), (7, 84), (8, 12), (9, 12),
+             (10, 73), (11, 76), (11, 4)]
+    return obj, grasp

@@ -6,6 +6,11 @@ import numpy as np
 import pytest
 
 from icr_opt.cone_rule import cone_zone_hits, cone_zone_margins_closed_form
+
+try:
+    from strategies import chain12
+except ImportError:  # pragma: no cover - when run from the repository root as a package
+    from tests.strategies import chain12
 from icr_opt.wrench import primitive_wrenches
 
 
@@ -78,14 +83,8 @@ def test_work_is_linear_in_the_rows_of_a_zone():
 def test_cone_rule_regions_at_twelve_links():
     """12 links (d = 14): zones of ~10^4 facet rows each; the old closed form needed ~R^3 memory here."""
     from icr_opt.icr import compute_icrs, verify_icrs
-    from icr_opt.model import link_from_ellipse, serial_object
 
-    n = 12
-    links = [link_from_ellipse([1.0 + 2 * i, 0.0], [1.2, 0.5], 0.0, 120) for i in range(n)]
-    obj = serial_object(links, [[2.0 * i, 0.0] for i in range(n + 1)], 1.0, "chain12")
-    # an FC grasp found by find_fc_grasp(obj, seed=0) (27 iterations)
-    grasp = [(0, 23), (0, 62), (1, 81), (2, 23), (3, 73), (4, 104), (5, 48), (6, 12), (7, 84), (8, 12), (9, 12),
-             (10, 73), (11, 76), (11, 4)]
+    obj, grasp = chain12()
     cone = compute_icrs(obj, grasp, rule="cone")
     prim = compute_icrs(obj, grasp, rule="primitive")
     assert max(cone.n_zones) == 2 and cone.quality == prim.quality > 0

@@ -12,6 +12,11 @@ from icr_opt.errors import SolverError
 from icr_opt.tolerance import wrench_scale, zone_slack
 from icr_opt.wrench import primitive_wrenches
 
+try:
+    from strategies import chain12
+except ImportError:  # pragma: no cover - when run from the repository root as a package
+    from tests.strategies import chain12
+
 
 def _case(seed, m=400, d=4, rows=(1, 2, 3, 5, 8, 0)):
     rng = np.random.default_rng(seed)
@@ -109,3 +114,22 @@ def test_a_chunk_not_solved_is_split_and_a_pair_not_solved_raises(monkeypatch):
     with pytest.raises(SolverError) as err:
         margins.cone_zone_hits_lp(P, zones, 0.1, 1e-12)
     assert err.value.status == "AlmostSolved"
+
+
+def test_lp_hits_at_twelve_links_equal_hull():
+    """d = 14, zones of ~10^4 facet rows: the LP path (presolve, witness polish linear in the rows) agrees."""
+    from icr_opt.icr import search_zones
+    from icr_opt.wrench import contact_set, link_wrench_maps
+
+    obj, grasp = chain12()
+    cs = contact_set(obj, grasp)
+    F = hull.facets(cs)
+    q = 0.5 * float(F.offsets.min())
+    zones = search_zones(F, len(grasp))
+    scale = wrench_scale(cs.points)
+    for c in (2, 3, 8):
+        assert min(z.shape[0] for z in zones[c]) > 5000
+        G = link_wrench_maps(obj, grasp[c][0])
+        a = conic.cone_zone_hits(G, obj.friction, zones[c], q, scale)
+        b = hull.cone_zone_hits(G, obj.friction, zones[c], q, scale)
+        assert np.array_equal(a, b) and a.all(axis=1).any()

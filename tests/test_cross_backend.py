@@ -122,8 +122,10 @@ def test_certificates_check_without_the_solver(grasp_pool):
 
 @pytest.mark.parametrize("name", EXAMPLES)
 def test_cone_rule_contains_primitive_and_keeps_the_guarantee(name):
-    """All 50 seeds with the closed form; LPs (conic) must give the same regions on a subset."""
+    """All 50 seeds with the closed form; LPs (conic) must give the same regions on every seed
+    whose grasp has distinct contacts."""
     obj = icr_opt.load_object(name)
+    compared = 0
     for seed in range(50):
         g = find_fc_grasp(obj, seed=seed).grasp
         prim = compute_icrs(obj, g, rule="primitive")
@@ -133,9 +135,14 @@ def test_cone_rule_contains_primitive_and_keeps_the_guarantee(name):
             assert c.contains(c.contact_index)
         v = verify_icrs(obj, cone, samples=10, endpoint_cap=32, seed=seed)
         assert v.failures == 0, (seed, v.worst_quality, v.threshold)
-        if seed % 10 == 0:
-            lp = compute_icrs(obj, g, rule="cone", backend="conic")
-            assert [r.indices.tolist() for r in lp.regions] == [r.indices.tolist() for r in cone.regions]
+        if len(set(g.pairs())) < len(g.pairs()):
+            # a contact repeated: its coincident primitives are one hull vertex, which the two
+            # backends may give to either copy (both valid), so the regions may differ
+            continue
+        compared += 1
+        lp = compute_icrs(obj, g, rule="cone", backend="conic")
+        assert [r.indices.tolist() for r in lp.regions] == [r.indices.tolist() for r in cone.regions]
+    assert compared >= 45
 
 
 def test_cli_certify_conic_json_prints_the_certificate(tmp_path, capsys):

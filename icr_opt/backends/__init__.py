@@ -38,6 +38,9 @@ def backend_names() -> tuple:
 def get_backend(name) -> Backend:
     """The backend called ``name`` (``"hull"`` or ``"conic"``); a backend object is returned as it is."""
     if not isinstance(name, str):
+        for be in _loaded.values():  # a registered backend object: no Protocol check (slow) needed
+            if name is be:
+                return be
         if isinstance(name, ModuleType) and hasattr(name, "BACKEND"):
             return name.BACKEND
         if isinstance(name, Backend):

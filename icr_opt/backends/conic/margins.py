@@ -51,22 +51,29 @@ def _witness_margins(beta: np.ndarray, delta: np.ndarray, mask: np.ndarray, lam:
     """Exact capped margins ``min(0, max_c min_r (β_r + λ_c Δ_r))`` over a few candidate ``λ_c`` per pair.
 
     ``beta``, ``delta``, ``mask`` (n, R): each pair's lines; ``lam`` (n,): the
-    solver's ``λ``.  Candidates: ``lam``, the two edges 0 and 1, and where the
-    line lowest at ``lam`` crosses each other line and the cap 0 (the
-    optimum is such a crossing when the solver's ``λ`` lies next to it, so
+    solver's ``λ``.  Candidates: ``lam``, the two edges 0 and 1, and the
+    nearest points left and right of ``lam`` where the line lowest at ``lam``
+    crosses another line or the cap 0 (the concave ``min_r`` follows that
+    line up to there, so when the solver's ``λ`` lies next to the optimum
     the polish recovers it exactly).  Every candidate is a wrench of the
-    cone, so the result never exceeds the true margin.
+    cone, so the result never exceeds the true margin.  Time and memory
+    linear in ``R`` per pair.
     """
     n = beta.shape[0]
+    rows = np.arange(n)
     vals = np.where(mask, beta + lam[:, None] * delta, np.inf)
     k = np.argmin(vals, axis=1)
-    bk, dk = beta[np.arange(n), k], delta[np.arange(n), k]
-    b2 = np.concatenate([beta, np.zeros((n, 1))], axis=1)
+    bk, dk = beta[rows, k], delta[rows, k]
+    b2 = np.concatenate([beta, np.zeros((n, 1))], axis=1)            # the lines and the cap 0
     d2 = np.concatenate([delta, np.zeros((n, 1))], axis=1)
+    live = np.concatenate([mask, np.ones((n, 1), dtype=bool)], axis=1)
     with np.errstate(divide="ignore", invalid="ignore"):
         cross = (b2 - bk[:, None]) / (dk[:, None] - d2)
-    cross = np.clip(np.nan_to_num(cross, nan=0.0, posinf=0.0, neginf=0.0), 0.0, 1.0)
-    cand = np.concatenate([lam[:, None], np.zeros((n, 1)), np.ones((n, 1)), cross], axis=1)     # (n, C)
+    cross = np.where(live & np.isfinite(cross), cross, np.nan)
+    with np.errstate(invalid="ignore"):
+        right = np.min(np.where(cross > lam[:, None], cross, np.inf), axis=1)
+        left = np.max(np.where(cross < lam[:, None], cross, -np.inf), axis=1)
+    cand = np.stack([lam, np.zeros(n), np.ones(n), np.clip(left, 0.0, 1.0), np.clip(right, 0.0, 1.0)], axis=1)
     phi = np.where(mask[:, None, :], beta[:, None, :] + cand[:, :, None] * delta[:, None, :], np.inf).min(axis=2)
     return np.minimum(phi.max(axis=1), 0.0)
 
@@ -92,7 +99,7 @@ def cone_zone_margins(G: np.ndarray, mu, zones: Sequence[np.ndarray], threshold:
     The value returned is not the solver's objective but the *exact* margin
     (in numpy) of the best of a few wrenches of the cone: the one the solver
     found (its ``λ`` clipped to ``[0, 1]``, or ``τ = 2λ − 1`` to ``[−1, 1]``),
-    the two edges, and the crossings of the line lowest there with the others
+    the two edges, and the nearest crossings of the line lowest there with the others
     (:func:`_witness_margins`).  They are feasible, so ``s`` never exceeds the
     true margin and a point is accepted only on evidence that holds exactly;
     ``s`` is at least the primitive rule's margin, and equals the true margin
@@ -169,7 +176,7 @@ def cone_zone_hits_lp(prims: np.ndarray, zones: Sequence[np.ndarray], threshold:
       (:func:`~icr_opt.cone_rule.prune_lines`), each pair's lines divided by
       their largest magnitude.  The LP's ``λ`` is then judged exactly: the pair
       is a hit only when the numpy margin of a witness wrench of the cone (the
-      LP's ``λ`` or a crossing of the line lowest there, :func:`_witness_margins`)
+      LP's ``λ`` or the nearest crossings of the line lowest there, :func:`_witness_margins`)
       is ``≥ 0``.
 
     So every hit rests on an exact margin of a wrench of the cone (as for
@@ -216,9 +223,14 @@ def cone_zone_hits_lp(prims: np.ndarray, zones: Sequence[np.ndarray], threshold:
     if not where:
         return out
     R = max(v.shape[1] for v in open_b)
-    # pad with the zero line (≥ 0 at both ends: dropped by the presolve)
-    b = np.concatenate([np.pad(v, ((0, 0), (0, R - v.shape[1]))) for v in open_b])
-    c = np.concatenate([np.pad(v, ((0, 0), (0, R - v.shape[1]))) for v in open_c])
+    P = sum(v.shape[0] for v in open_b)
+    # rows beyond a zone's own are the zero line (≥ 0 at both ends: dropped by the presolve)
+    b, c = np.zeros((P, R)), np.zeros((P, R))
+    start = 0
+    for vb, vc in zip(open_b, open_c):
+        b[start:start + vb.shape[0], :vb.shape[1]] = vb
+        c[start:start + vb.shape[0], :vb.shape[1]] = vc
+        start += vb.shape[0]
     idx, count = prune_lines(b, c)
     keep = idx >= 0
     take = np.maximum(idx, 0)

@@ -58,8 +58,15 @@ __all__ = [
 ]
 
 
+_ZERO_P: dict = {}
+
+
 def _zero_P(n: int) -> sp.csc_matrix:
-    return sp.csc_matrix((n, n))
+    """The (n, n) zero matrix, one per size (never changed: Clarabel copies what it is given)."""
+    P = _ZERO_P.get(n)
+    if P is None:
+        P = _ZERO_P[n] = sp.csc_matrix((n, n))
+    return P
 
 
 def _put(rows: list, cols: list, vals: list, r, c, v) -> None:
@@ -70,7 +77,17 @@ def _put(rows: list, cols: list, vals: list, r, c, v) -> None:
 
 
 def _csc(rows, cols, vals, shape) -> sp.csc_matrix:
-    return sp.csc_matrix((np.asarray(vals, dtype=float), (np.asarray(rows), np.asarray(cols))), shape=shape)
+    """CSC matrix of COO triplets without duplicates, assembled in numpy (sorted by column, then row).
+
+    The arrays are handed to scipy as ``(data, indices, indptr)``: no COO
+    conversion inside scipy, which costs more than the rest of a build here.
+    """
+    rows = np.asarray(rows, dtype=np.int64)
+    cols = np.asarray(cols, dtype=np.int64)
+    order = np.lexsort((rows, cols))
+    indptr = np.zeros(shape[1] + 1, dtype=np.int32)
+    np.cumsum(np.bincount(cols, minlength=shape[1]), out=indptr[1:])
+    return sp.csc_matrix((np.asarray(vals, dtype=float)[order], rows[order].astype(np.int32), indptr), shape=shape)
 
 
 # --------------------------------------------------------------------------- force closure
@@ -268,12 +285,25 @@ def margins_polyhedral(beta: np.ndarray, delta: np.ndarray, mask: np.ndarray) ->
     L = pj.shape[0]
     n = 2 * B
     j = np.arange(B)
-    # line rows: s_j − Δ λ_j ≤ β ; then λ ≥ 0, λ ≤ 1, s ≤ 0
-    rows = [np.arange(L), np.arange(L), L + j, L + B + j, L + 2 * B + j]
-    cols = [pj, B + pj, j, j, B + j]
-    vals = [-delta[pj, pr], np.ones(L), -np.ones(B), np.ones(B), np.ones(B)]
+    # rows: line rows s_j − Δ λ_j ≤ β, then −λ ≤ 0, λ ≤ 1, s ≤ 0.  Written straight in CSC:
+    # column λ_j holds its line rows, then rows L + j and L + B + j; column s_j its line rows, then L + 2B + j
+    cnt = np.bincount(pj, minlength=B)
+    off = np.cumsum(cnt) - cnt                        # first line row of each pair
+    indptr = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum(np.concatenate([cnt + 2, cnt + 1]), out=indptr[1:])
+    indices = np.empty(indptr[-1], dtype=np.int64)
+    data = np.empty(indptr[-1])
+    line = np.arange(L)
+    at_l = indptr[pj] + line - off[pj]                # a line's place in its λ column
+    at_s = indptr[B + pj] + line - off[pj]            # and in its s column
+    indices[at_l], data[at_l] = line, -delta[pj, pr]
+    indices[at_s], data[at_s] = line, 1.0
+    end_l, end_s = indptr[:B] + cnt, indptr[B:n] + cnt
+    indices[end_l], data[end_l] = L + j, -1.0
+    indices[end_l + 1], data[end_l + 1] = L + B + j, 1.0
+    indices[end_s], data[end_s] = L + 2 * B + j, 1.0
     m = L + 3 * B
-    A = _csc(np.concatenate(rows), np.concatenate(cols), np.concatenate(vals), (m, n))
+    A = sp.csc_matrix((data, indices.astype(np.int32), indptr.astype(np.int32)), shape=(m, n))
     b = np.concatenate([beta[pj, pr], np.zeros(B), np.ones(B), np.zeros(B)])
     q = np.r_[np.zeros(B), -np.ones(B)]
     return ConicData(_zero_P(n), q, A, b, [clarabel.NonnegativeConeT(m)], {"lam": (0, (B,)), "s": (B, (B,))},
