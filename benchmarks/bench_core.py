@@ -7,10 +7,13 @@
    must come out identical; they are compared).  Both read the per-link
    primitive wrenches of the object's cache (``link_primitive_wrenches``).
 2. FC search (``find_fc_grasp``, default options) against the code of a
-   baseline revision (default: the commit before these hot-path changes),
+   baseline revision (default: the commit before issue 9's work),
    checked out into a temporary ``git worktree`` and run in subprocesses
-   alternating with the current checkout: same grasps and iterations per
-   seed are asserted, times are the best of several runs per seed.  ``cold``
+   alternating with the current checkout; times are the best of several
+   runs per seed.  The whitened hull margin (issue 10) changed some seeds'
+   paths, so the speed-up is reported on the seeds whose grasp and
+   iteration count are identical in both trees, and as time per evaluated
+   grasp (``iterations + 1`` per search) over all seeds.  ``cold``
    builds a new object for every call (no cached link wrenches: what one
    ``icr-opt solve`` does); ``warm`` reuses one object per example.
 3. Cone rule against the primitive rule on ``hull`` (same grasps), and the
@@ -46,7 +49,8 @@ from icr_opt.wrench import link_primitive_wrenches  # noqa: E402
 
 EXAMPLES = ("paper_ex1", "paper_ex2", "paper_ex3", "paper_ex4")
 
-#: The commit before the hot-path changes (Backend protocol, facet keys, rank shortcut, link cache).
+#: The commit before issue 9's work (the next one, 8df2a20, brought the Backend protocol, facet keys, rank shortcut
+#: and link cache).
 BASELINE_REV = "9f3d923"
 
 
@@ -169,14 +173,23 @@ def search_table(seeds: int, repeat: int, rounds: int, rev: str) -> dict:
                 rows = []
                 for name in EXAMPLES:
                     keys = [f"{name}/{s}" for s in range(seeds)]
-                    o = np.array([best["old"][k]["seconds"] for k in keys])
-                    n = np.array([best["new"][k]["seconds"] for k in keys])
-                    same = all(best["old"][k]["grasp"] == best["new"][k]["grasp"]
-                               and best["old"][k]["iterations"] == best["new"][k]["iterations"] for k in keys)
-                    rows.append({"example": name, "seeds": seeds,
-                                 "iterations_total": int(sum(best["new"][k]["iterations"] for k in keys)),
-                                 "old_ms_total": 1e3 * float(o.sum()), "new_ms_total": 1e3 * float(n.sum()),
-                                 "speedup": float(o.sum() / n.sum()), "same_grasps_and_iterations": bool(same)})
+                    old_r, new_r = best["old"], best["new"]
+                    same = [k for k in keys if old_r[k]["grasp"] == new_r[k]["grasp"]
+                            and old_r[k]["iterations"] == new_r[k]["iterations"]]
+                    o = sum(old_r[k]["seconds"] for k in same)
+                    n = sum(new_r[k]["seconds"] for k in same)
+                    # every search evaluates iterations + 1 grasps (hull, FC test, candidates)
+                    evals_old = sum(old_r[k]["iterations"] + 1 for k in keys)
+                    evals_new = sum(new_r[k]["iterations"] + 1 for k in keys)
+                    per_old = sum(old_r[k]["seconds"] for k in keys) / evals_old
+                    per_new = sum(new_r[k]["seconds"] for k in keys) / evals_new
+                    rows.append({"example": name, "seeds": seeds, "identical_seeds": len(same),
+                                 "iterations_identical": int(sum(new_r[k]["iterations"] for k in same)),
+                                 "old_ms_identical": 1e3 * o, "new_ms_identical": 1e3 * n,
+                                 "speedup_identical": float(o / n) if n > 0 else float("nan"),
+                                 "evaluations_old": int(evals_old), "evaluations_new": int(evals_new),
+                                 "old_us_per_evaluation": 1e6 * per_old, "new_us_per_evaluation": 1e6 * per_new,
+                                 "speedup_per_evaluation": float(per_old / per_new)})
                 result[mode] = rows
         finally:
             subprocess.run(["git", "-C", str(REPO), "worktree", "remove", "--force", str(old)], capture_output=True)
@@ -249,16 +262,20 @@ def markdown(res: dict) -> str:
     if "error" in s:
         out.append(f"FC search: {s['error']}")
     else:
-        out += [f"FC search (default options) against commit `{s['baseline']}` (the code before these changes), run in"
-                " the same benchmark from a temporary git worktree, alternating; sums over seeds of the best time per"
-                " seed:", "",
-                "| example | seeds | iterations | mode | before ms | now ms | speed-up | same grasps and iterations |",
-                "|---|---|---|---|---|---|---|---|"]
+        out += [f"FC search (default options) against commit `{s['baseline']}` (the code before issue 9), run in"
+                " the same benchmark from a temporary git worktree, alternating rounds, best time per seed.  Since"
+                " the whitened hull margin (issue 10) some seeds take other paths, so two comparisons: the seeds whose"
+                " grasp and iteration count are the same in both trees (same work, timed end to end), and the time"
+                " per evaluated grasp (iterations + 1 per search) over all seeds:", "",
+                "| example | mode | identical seeds | their iterations | before ms | now ms | speed-up (identical seeds)"
+                " | µs per evaluation before / now (all seeds) | speed-up per evaluation |",
+                "|---|---|---|---|---|---|---|---|---|"]
         for mode in ("cold", "warm"):
             for r in s[mode]:
-                out.append(f"| {r['example']} | {r['seeds']} | {r['iterations_total']} | {mode} | {r['old_ms_total']:.1f}"
-                           f" | {r['new_ms_total']:.1f} | {r['speedup']:.2f}x |"
-                           f" {'yes' if r['same_grasps_and_iterations'] else 'NO'} |")
+                out.append(f"| {r['example']} | {mode} | {r['identical_seeds']} / {r['seeds']} |"
+                           f" {r['iterations_identical']} | {r['old_ms_identical']:.1f} | {r['new_ms_identical']:.1f} |"
+                           f" {r['speedup_identical']:.2f}x | {r['old_us_per_evaluation']:.0f} /"
+                           f" {r['new_us_per_evaluation']:.0f} | {r['speedup_per_evaluation']:.2f}x |")
         out += ["", "`cold`: a new object per call (what one `icr-opt solve` does); `warm`: one object per example"
                 " (per-link wrenches cached)."]
     out += ["", "Cone rule against the primitive rule (hull, same grasps); the conic backend's cone rule on the same"

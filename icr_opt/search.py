@@ -250,8 +250,16 @@ def find_fc_grasp(obj: ArticulatedObject, contacts_per_link: Sequence[int] | Non
             raise InputError(f"link {i} has no reachable boundary sample (it lies inside link"
                              f" {int(obj.buried_in(i)[0])}), so it cannot carry a contact", field="contacts_per_link")
     prims = [link_primitive_wrenches(obj, i, basis, mu) for i in range(obj.n_links)]  # (m_i, 2, d)
-    _check_layout_rank(prims, reach, counts, mu)
+    layout_key = ("layout_rank_ok", counts, basis, float(mu))
+    cache = getattr(obj, "_cache", None)
+    if not isinstance(cache, dict) or layout_key not in cache:
+        _check_layout_rank(prims, reach, counts, mu)  # deterministic: a layout found spanning once always does
+        if isinstance(cache, dict):
+            cache[layout_key] = True
     sums = [p.sum(axis=1) for p in prims]  # (m_i, d)
+    means = [0.5 * s for s in sums]  # mean primitive wrench of each point
+    flat_sums = np.concatenate(sums)  # all links' rows; link l starts at offset[l]
+    offset = np.concatenate([[0], np.cumsum([s.shape[0] for s in sums])[:-1]]).astype(int)
     links = np.repeat(np.arange(obj.n_links), counts)  # link of each contact, shape (k,)
     k = links.size
     pool = [np.flatnonzero(r) for r in reach]  # reachable indices per link
@@ -280,8 +288,8 @@ def find_fc_grasp(obj: ArticulatedObject, contacts_per_link: Sequence[int] | Non
         cs = contacts(idx)
         W = cs.points
         F = be.facets(cs, tol)
-        P = W.mean(axis=0)
-        distances.append(float(np.linalg.norm(P)))
+        P = W.sum(axis=0) / W.shape[0]  # = W.mean(axis=0), without its overhead
+        distances.append(float(np.sqrt(P.dot(P))))  # = np.linalg.norm(P)
         if progress is not None:
             progress(it, distances[-1])
         if distances[-1] < best_dist:
@@ -298,25 +306,21 @@ def find_fc_grasp(obj: ArticulatedObject, contacts_per_link: Sequence[int] | Non
         if F.n_facets and since_best < patience:
             margins = F.margins if F.margins is not None else facet_margins(W, F)
             critical = margins <= tol.margin  # origin not strictly inside
-            crit_normals = F.normals[critical]
+            crit_normals = side * F.normals[critical]  # candidates have crit_normals · w̄ > 0 (sign flip: exact)
             crit_inc = F.incidence[critical]  # (r, 2k)
-            cand_c, cand_j, cand_dist = [], [], []
-            for c in range(k):
-                touching = crit_inc[:, 2 * c] | crit_inc[:, 2 * c + 1]
-                if not touching.any():
-                    continue
+            touching = crit_inc[:, 0::2] | crit_inc[:, 1::2]  # (r, k): critical facets at each contact
+            cand_c, cand_j = [], []
+            for c in np.flatnonzero(touching.any(axis=0)).tolist():
                 l = links[c]
-                mean_w = 0.5 * sums[l]  # (m, d)
-                ok = np.any(side * (mean_w @ crit_normals[touching].T) > 0, axis=1) & reach[l]
-                js = np.flatnonzero(ok)
-                if js.size == 0:
-                    continue
-                newP = P + (sums[l][js] - sums[l][idx[c]]) / (2 * k)
-                cand_c.append(np.full(js.size, c))
-                cand_j.append(js)
-                cand_dist.append(np.linalg.norm(newP, axis=1))
+                # one product per contact with its own facets (the same shapes, so the same numbers, as before)
+                js = np.flatnonzero((means[l] @ crit_normals[touching[:, c]].T > 0).any(axis=1) & reach[l])
+                if js.size:
+                    cand_c.append(np.full(js.size, c))
+                    cand_j.append(js)
             if cand_c:
-                cc, jj, dd = (np.concatenate(a) for a in (cand_c, cand_j, cand_dist))
+                cc, jj = np.concatenate(cand_c), np.concatenate(cand_j)
+                newP = P + (flat_sums[offset[links[cc]] + jj] - flat_sums[offset[links[cc]] + idx[cc]]) / (2 * k)
+                dd = np.sqrt(np.add.reduce(newP * newP, axis=1))  # = np.linalg.norm(newP, axis=1)
                 for pos in np.argsort(dd, kind="stable"):
                     trial = idx.copy()
                     trial[cc[pos]] = jj[pos]

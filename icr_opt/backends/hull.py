@@ -122,7 +122,7 @@ def compute_facets(points: np.ndarray, tol: Tolerances = DEFAULT, unmerged_first
     N, d = points.shape
     if N < d + 1:
         return Facets.empty(N, d)
-    if not np.all(np.isfinite(points)):
+    if not np.isfinite(points).all():
         return Facets.empty(N, d)
     T, rank = margin_coordinates(points, tol.rank_rtol)
     X = points @ T
@@ -156,8 +156,12 @@ def compute_facets(points: np.ndarray, tol: Tolerances = DEFAULT, unmerged_first
     if not r > tol.rank_rtol * 2.0 * np.sqrt(N) * sx and _is_flat(X, tol):
         return Facets.empty(N, d)
     incidence = np.abs(dots - hx[:, None]) <= tol.incidence * sx
-    _, keep = np.unique(_row_keys(incidence), return_index=True)
-    keep.sort()
+    keys = _row_keys(incidence)
+    if len(set(keys.tolist())) == keys.size:  # no two triangles on one hyperplane (the usual case)
+        keep = np.arange(keys.size)
+    else:
+        _, keep = np.unique(keys, return_index=True)
+        keep.sort()
     if unmerged and keep.size:
         keep = keep[_spans_facet(X, hull.simplices[keep], nx[keep], incidence[keep], tol)]
     # a'·(w T) = h'  <=>  (T a')·w = h'
