@@ -258,8 +258,6 @@ def find_fc_grasp(obj: ArticulatedObject, contacts_per_link: Sequence[int] | Non
             cache[layout_key] = True
     sums = [p.sum(axis=1) for p in prims]  # (m_i, d)
     means = [0.5 * s for s in sums]  # mean primitive wrench of each point
-    flat_sums = np.concatenate(sums)  # all links' rows; link l starts at offset[l]
-    offset = np.concatenate([[0], np.cumsum([s.shape[0] for s in sums])[:-1]]).astype(int)
     links = np.repeat(np.arange(obj.n_links), counts)  # link of each contact, shape (k,)
     k = links.size
     pool = [np.flatnonzero(r) for r in reach]  # reachable indices per link
@@ -282,10 +280,12 @@ def find_fc_grasp(obj: ArticulatedObject, contacts_per_link: Sequence[int] | Non
     restarts = 0
     it = 0
     best_dist, since_best = np.inf, 0
+    cs, step, trial_key = None, None, None  # step: (contact, index) replaced since the last grasp; None after a start
     while True:
-        visited.add(key_of(idx))
+        key = key_of(idx) if step is None else trial_key
+        visited.add(key)
         path.append((how, tuple(idx.tolist())))
-        cs = contacts(idx)
+        cs = contacts(idx) if step is None else contacts.replaced(cs, *step)
         W = cs.points
         F = be.facets(cs, tol)
         P = W.sum(axis=0) / W.shape[0]  # = W.mean(axis=0), without its overhead
@@ -302,14 +302,14 @@ def find_fc_grasp(obj: ArticulatedObject, contacts_per_link: Sequence[int] | Non
             raise SearchFailed(f"no force-closure grasp after {max_iter} iterations ({restarts} restarts); try another"
                                " seed, more contacts or a larger max_iter")
         it += 1
-        best = None
+        best, step = None, None
         if F.n_facets and since_best < patience:
             margins = F.margins if F.margins is not None else facet_margins(W, F)
             critical = margins <= tol.margin  # origin not strictly inside
             crit_normals = side * F.normals[critical]  # candidates have crit_normals · w̄ > 0 (sign flip: exact)
             crit_inc = F.incidence[critical]  # (r, 2k)
             touching = crit_inc[:, 0::2] | crit_inc[:, 1::2]  # (r, k): critical facets at each contact
-            cand_c, cand_j = [], []
+            cand_c, cand_j, cand_diff = [], [], []
             for c in np.flatnonzero(touching.any(axis=0)).tolist():
                 l = links[c]
                 # one product per contact with its own facets (the same shapes, so the same numbers, as before)
@@ -317,15 +317,17 @@ def find_fc_grasp(obj: ArticulatedObject, contacts_per_link: Sequence[int] | Non
                 if js.size:
                     cand_c.append(np.full(js.size, c))
                     cand_j.append(js)
+                    cand_diff.append(sums[l][js] - sums[l][idx[c]])
             if cand_c:
                 cc, jj = np.concatenate(cand_c), np.concatenate(cand_j)
-                newP = P + (flat_sums[offset[links[cc]] + jj] - flat_sums[offset[links[cc]] + idx[cc]]) / (2 * k)
+                newP = P + np.concatenate(cand_diff) / (2 * k)
                 dd = np.sqrt(np.add.reduce(newP * newP, axis=1))  # = np.linalg.norm(newP, axis=1)
                 for pos in np.argsort(dd, kind="stable"):
-                    trial = idx.copy()
-                    trial[cc[pos]] = jj[pos]
-                    if key_of(trial) not in visited:
-                        best = trial
+                    c, j = int(cc[pos]), int(jj[pos])
+                    trial_key = contacts.replaced_key(key, idx, c, j)
+                    if trial_key not in visited:
+                        best, step = idx.copy(), (c, j)
+                        best[c] = j
                         break
         how = "step"
         if best is None:
@@ -393,15 +395,35 @@ class _ContactSets:
         ends = np.cumsum(counts)
         self.blocks = [(i, int(e - c), int(e)) for i, (c, e) in enumerate(zip(counts, ends)) if c]
         self.mu = np.full(int(ends[-1]) if len(ends) else 0, float(mu))
+        self.link_of = np.repeat(np.arange(len(counts)), counts)
+        self.block_of = np.zeros(len(self.mu), dtype=int)  # which block (position in the key) each contact is in
+        for pos, (_, a, b) in enumerate(self.blocks):
+            self.block_of[a:b] = pos
 
     def __call__(self, idx: np.ndarray) -> ContactSet:
         G = np.concatenate([self.maps[i][idx[a:b]] for i, a, b in self.blocks], axis=0)  # (k, d, 2)
         P = np.concatenate([self.prims[i][idx[a:b]] for i, a, b in self.blocks], axis=0)  # (k, 2, d)
         return ContactSet.with_primitives(G, self.mu, P)
 
+    def replaced(self, cs: ContactSet, c: int, j: int) -> ContactSet:
+        """``cs`` (of a grasp) with contact ``c`` moved to index ``j`` of its link: the arrays ``__call__`` builds."""
+        i = self.link_of[c]
+        G, P = cs.G.copy(), cs.primitives.copy()
+        G[c] = self.maps[i][j]
+        P[c] = self.prims[i][j]
+        return ContactSet.with_primitives(G, self.mu, P)
+
     def key(self, idx: np.ndarray) -> tuple:
         """A grasp's identity regardless of the order of contacts on one link."""
         return tuple(tuple(sorted(idx[a:b].tolist())) for _, a, b in self.blocks)
+
+    def replaced_key(self, key: tuple, idx: np.ndarray, c: int, j: int) -> tuple:
+        """:meth:`key` of ``idx`` with contact ``c`` moved to ``j``, from the key of ``idx`` (one block re-sorted)."""
+        pos = self.block_of[c]
+        _, a, b = self.blocks[pos]
+        block = idx[a:b].tolist()
+        block[c - a] = j
+        return key[:pos] + (tuple(sorted(block)),) + key[pos + 1:]
 
 
 def _improve(be, contacts, idx, links, prims, q, rounds, n_cand, tol, reach):

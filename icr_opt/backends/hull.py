@@ -87,6 +87,24 @@ def _spans_facet(X: np.ndarray, simplices: np.ndarray, normals: np.ndarray, inci
     return ok
 
 
+def _first_of_each(keys: np.ndarray) -> np.ndarray:
+    """Sorted indices of the first occurrence of each distinct key (``np.unique(keys, return_index=True)[1]``, sorted)."""
+    if len(set(keys.tolist())) == keys.size:  # all distinct (no two triangles on one hyperplane)
+        return np.arange(keys.size)
+    if keys.dtype != np.uint64:
+        keep = np.unique(keys, return_index=True)[1]
+        keep.sort()
+        return keep
+    order = keys.argsort(kind="stable")  # equal keys keep their order: the first comes first
+    first = np.empty(keys.size, dtype=bool)
+    first[0] = True
+    ordered = keys[order]
+    np.not_equal(ordered[1:], ordered[:-1], out=first[1:])
+    keep = order[first]
+    keep.sort()
+    return keep
+
+
 def compute_facets(points: np.ndarray, tol: Tolerances = DEFAULT, unmerged_first: bool = False) -> Facets:
     """Distinct facets of the hull of ``points`` ``(N, d)`` through Qhull.
 
@@ -126,7 +144,7 @@ def compute_facets(points: np.ndarray, tol: Tolerances = DEFAULT, unmerged_first
         return Facets.empty(N, d)
     T, rank = margin_coordinates(points, tol.rank_rtol)
     X = points @ T
-    sx = float(np.sqrt(np.max(np.einsum("ij,ij->i", X, X))))  # = wrench_scale(X)
+    sx = float(np.sqrt(np.einsum("ij,ij->i", X, X).max()))  # = wrench_scale(X)
     sx = sx if sx > 0 else 1.0
     hull, unmerged = None, False
     if unmerged_first:
@@ -152,16 +170,11 @@ def compute_facets(points: np.ndarray, tol: Tolerances = DEFAULT, unmerged_first
     # The centroid's distance to the nearest facet is the radius r of a ball inside the hull, and then
     # σ_min(X - mean) ≥ r while σ_max ≤ 2 √N · sx: r above tol.rank_rtol · 2 √N · sx proves the points are
     # not flat without the SVD of _is_flat (which decides alone otherwise).
-    r = float(np.min(hx - dots.sum(axis=1) / N))
+    r = float((hx - dots.sum(axis=1) / N).min())
     if not r > tol.rank_rtol * 2.0 * np.sqrt(N) * sx and _is_flat(X, tol):
         return Facets.empty(N, d)
     incidence = np.abs(dots - hx[:, None]) <= tol.incidence * sx
-    keys = _row_keys(incidence)
-    if len(set(keys.tolist())) == keys.size:  # no two triangles on one hyperplane (the usual case)
-        keep = np.arange(keys.size)
-    else:
-        _, keep = np.unique(keys, return_index=True)
-        keep.sort()
+    keep = _first_of_each(_row_keys(incidence))
     if unmerged and keep.size:
         keep = keep[_spans_facet(X, hull.simplices[keep], nx[keep], incidence[keep], tol)]
     # a'·(w T) = h'  <=>  (T a')·w = h'
