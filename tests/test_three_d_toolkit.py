@@ -258,3 +258,38 @@ def test_cli_optimize_csv_and_min_quality_on_3d(tmp_path, capsys):
     assert main(["solve", "box_3d", "--min-quality", "0.01", "--out", str(out), "--quiet"]) == 0
     assert json.loads(out.read_text())["quality_threshold"] == pytest.approx(0.01)
     assert main(["verify", "box_3d", str(out), "--samples", "10"]) == 0
+
+
+# --- the closed-form cone rule: O(R²) edge intervals, cutting planes for many lines -----------------------------
+
+
+def test_lazy_disc_test_equals_the_exact_one_and_a_grid_on_many_lines():
+    from icr_opt.three_d.icr import disc_hits_polygon, disc_hits_polygon_lazy
+
+    rng = np.random.default_rng(11)
+    P, R = 60, 80
+    c = rng.normal(size=(P, R)) * 0.4 + 0.8
+    g = rng.normal(size=(P, R, 2))
+    c[:, -20:] = np.inf  # padding rows are ignored
+    exact, lazy = disc_hits_polygon(c, g), disc_hits_polygon_lazy(c, g)
+    assert np.array_equal(exact, lazy) and exact.any() and (~exact).any()
+    ang = np.linspace(0, 2 * np.pi, 360, endpoint=False)
+    rad = np.sqrt(np.linspace(0, 1, 40))
+    T = np.stack([np.outer(rad, np.cos(ang)).ravel(), np.outer(rad, np.sin(ang)).ravel()], axis=1)
+    with np.errstate(invalid="ignore"):
+        best = np.max(np.min(np.where(np.isfinite(c)[:, None, :], c[:, None, :] + np.einsum("tj,prj->ptr", T, g),
+                                      np.inf), axis=2), axis=1)
+    clear = np.abs(best) > 0.05  # the grid is coarse next to the boundary and in slivers
+    assert np.array_equal(lazy[clear], best[clear] >= 0) and clear.mean() > 0.5
+
+
+def test_cone_rule_on_an_articulated_object_matches_the_socp_and_nests():
+    obj = icr_opt.load_object("hinged_3d")
+    g = find_fc_grasp_3d(obj, seed=1).grasp
+    prim = compute_icrs_3d(obj, g, rule="primitive", cone_edges=4)
+    cone = compute_icrs_3d(obj, g, rule="cone", cone_edges=4)
+    socp = compute_icrs_3d(obj, g, rule="cone", backend="conic", cone_edges=4)
+    for p, c, s in zip(prim.regions, cone.regions, socp.regions):
+        assert set(p.indices) <= set(c.indices)
+        assert np.array_equal(c.indices, s.indices)
+    assert icr_opt.icr.verify_icrs(obj, cone, samples=20, endpoint_cap=40).ok

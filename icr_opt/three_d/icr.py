@@ -52,6 +52,7 @@ __all__ = [
     "IcrResult3D",
     "compute_icrs_3d",
     "disc_hits_polygon",
+    "disc_hits_polygon_lazy",
     "icr_result_3d_from_dict",
     "redundant_contacts_3d",
     "region_boundary",
@@ -89,7 +90,8 @@ class IcrResult3D(IcrResult):
         return rows
 
 
-def disc_hits_polygon(c: np.ndarray, g: np.ndarray, slack: float = 0.0) -> np.ndarray:
+def disc_hits_polygon(c: np.ndarray, g: np.ndarray, slack: float = 0.0, chunk: int = 4_000_000,
+                      witness: bool = False):
     """Does the unit disc meet the polygon ``{τ : c_r + g_r · τ ≥ −slack ∀r}``? (exact, vectorized).
 
     Parameters
@@ -97,12 +99,27 @@ def disc_hits_polygon(c: np.ndarray, g: np.ndarray, slack: float = 0.0) -> np.nd
     c : ndarray, shape (P, R)
     g : ndarray, shape (P, R, 2)
         Rows padded with ``c = +inf`` (or any always-true line) are ignored.
+    chunk : int
+        Bound on the ``(p, R, R)`` work arrays' entries (points are processed
+        in chunks of at most ``chunk / R²``).
+
+    witness : bool
+        Also return, for each point, the polygon's point nearest the centre
+        when it lies in the disc (``(P, 2)``; zeros where there is no hit).
 
     Returns
     -------
     ndarray of bool, shape (P,)
-        The polygon's point nearest the origin (the origin, the foot of the
-        perpendicular on an edge line, or a corner) has norm ≤ 1.
+        (and the witnesses, with ``witness``)
+
+    Method: the polygon meets the disc iff it contains the centre or one of
+    its edges comes within distance 1 of the centre (its point nearest the
+    centre is then on its boundary).  For each line ``r`` the part of it
+    inside the polygon is an interval ``[lo, hi]`` of ``s`` in ``τ = foot_r +
+    s · dir_r`` (``foot_r`` the line's point nearest the centre): one 1-D
+    intersection over the other lines; its point nearest the centre is at
+    ``s* = clip(0, lo, hi)``, at distance ``sqrt(‖foot_r‖² + s*²)``.  So
+    ``O(R²)`` per point (the corner enumeration it replaces was ``O(R³)``).
     """
     c = np.asarray(c, dtype=float)
     g = np.asarray(g, dtype=float)
@@ -110,37 +127,86 @@ def disc_hits_polygon(c: np.ndarray, g: np.ndarray, slack: float = 0.0) -> np.nd
     if R == 0:
         return np.ones(P, dtype=bool)
     cs = c + slack
-    gn2 = np.einsum("prj,prj->pr", g, g)
-    eps = 1e-12 * max(1.0, float(np.max(np.abs(cs[np.isfinite(cs)]), initial=1.0)))
+    fin = np.isfinite(cs)
+    eps = 1e-12 * max(1.0, float(np.max(np.abs(cs[fin]), initial=1.0)))
+    out = np.all(cs >= -eps, axis=1)                                    # the centre is in the polygon
+    where = np.zeros((P, 2))
+    rows = np.flatnonzero(~out)
+    step = max(1, int(chunk) // (R * R))
+    for s0 in range(0, rows.size, step):
+        rr = rows[s0:s0 + step]
+        C, Gm = cs[rr], g[rr]                                          # (p, R), (p, R, 2)
+        gn2 = np.einsum("prj,prj->pr", Gm, Gm)
+        live = np.isfinite(C) & (gn2 > 0)                              # lines that bound something
+        gn = np.sqrt(gn2)
+        safe = np.where(live, gn2, 1.0)
+        foot = -np.where(live, C, 0.0)[:, :, None] * Gm / safe[:, :, None]                       # (p, R, 2)
+        d = np.where(live[:, :, None], np.stack([-Gm[..., 1], Gm[..., 0]], axis=2) / np.sqrt(safe)[:, :, None], 0.0)
+        Cq = np.where(np.isfinite(C), C, np.finfo(float).max)          # padded rows always hold
+        a = Cq[:, None, :] + np.einsum("prj,pqj->prq", foot, Gm)       # line r's foot against row q
+        b = np.einsum("prj,pqj->prq", d, Gm)                           # and the slope along line r
+        tiny = 1e-12 * gn[:, None, :]
+        pos, neg = b > tiny, b < -tiny
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):  # padded rows: ±inf, never binding
+            t = -a / np.where(pos | neg, b, 1.0)
+        lo = np.max(np.where(pos, t, -np.inf), axis=2)
+        hi = np.min(np.where(neg, t, np.inf), axis=2)
+        parallel_ok = np.all((pos | neg) | (a >= -eps), axis=2)
+        ok = live & parallel_ok & (lo <= hi + eps)
+        s_near = np.where(ok, np.clip(0.0, lo, hi), 0.0)
+        dist2 = np.einsum("prj,prj->pr", foot, foot) + s_near ** 2
+        good = ok & (dist2 <= 1.0 + 1e-12)
+        out[rr] = np.any(good, axis=1)
+        if witness:
+            best = np.argmin(np.where(good, dist2, np.inf), axis=1)
+            pick = np.arange(rr.size)
+            where[rr] = foot[pick, best] + s_near[pick, best, None] * d[pick, best]
+    return (out, where) if witness else out
 
-    def hits(T):  # candidates T (p, C, 2) of rows `rows`: some feasible one within the disc
-        with np.errstate(invalid="ignore"):
-            val = cs[rows, None, :] + np.einsum("pcj,prj->pcr", T, g[rows])
-            feas = np.all(val >= -eps, axis=2) & np.all(np.isfinite(T), axis=2)
-            return np.any(feas & (np.linalg.norm(np.nan_to_num(T, nan=np.inf), axis=2) <= 1.0 + 1e-12), axis=1)
 
+def disc_hits_polygon_lazy(c: np.ndarray, g: np.ndarray, slack: float = 0.0, start: int = 16) -> np.ndarray:
+    """:func:`disc_hits_polygon` for many lines, by cutting planes (exact; same arguments and answer).
+
+    Each point starts from its ``start`` lines most violated at the centre;
+    the exact test on those lines either misses (then the whole polygon,
+    a subset, misses too) or gives the polygon's point nearest the centre,
+    which is checked against every line: no line violated is a hit, else
+    the ``start`` most violated lines join the subset and the test repeats.
+    Each round adds a violated line, so it ends; typically in a few rounds
+    of ``O(K²)`` instead of one of ``O(R²)``.
+    """
+    c = np.asarray(c, dtype=float)
+    g = np.asarray(g, dtype=float)
+    P, R = c.shape
+    if R <= 2 * start:
+        return disc_hits_polygon(c, g, slack)
+    cs = c + slack
+    fin = np.isfinite(cs)
+    eps = 1e-12 * max(1.0, float(np.max(np.abs(cs[fin]), initial=1.0)))
+    gn = np.maximum(np.linalg.norm(g, axis=2), 1e-300)
+    # padded with one always-true line (index R) so that subsets can be rectangular
+    cpad = np.concatenate([c, np.full((P, 1), np.inf)], axis=1)
+    gpad = np.concatenate([g, np.zeros((P, 1, 2))], axis=1)
+    with np.errstate(invalid="ignore"):
+        score = np.where(fin, cs / gn, np.inf)                         # signed distance of the centre to each line
+    S = np.argsort(score, axis=1, kind="stable")[:, :start]
     out = np.zeros(P, dtype=bool)
-    rows = np.arange(P)
-    out[rows] = hits(np.zeros((P, 1, 2)))                           # the centre
-    rows = np.flatnonzero(~out)
-    if rows.size:
-        with np.errstate(divide="ignore", invalid="ignore"):
-            foot = np.where((gn2[rows] > 0)[:, :, None], -cs[rows, :, None] * g[rows] / gn2[rows, :, None], np.nan)
-        out[rows] = hits(foot)                                      # feet on the edge lines
-    rows = np.flatnonzero(~out)
-    if rows.size and R >= 2:                                        # corners, in chunks of bounded memory
-        ii, jj = np.triu_indices(R, k=1)
-        step = max(1, int(4_000_000 // max(ii.size * R, 1)))
-        all_rows = rows
-        for s0 in range(0, all_rows.size, step):
-            rows = all_rows[s0:s0 + step]
-            g1, g2 = g[rows][:, ii], g[rows][:, jj]
-            det = g1[..., 0] * g2[..., 1] - g1[..., 1] * g2[..., 0]
-            b1, b2 = -cs[rows][:, ii], -cs[rows][:, jj]
-            with np.errstate(divide="ignore", invalid="ignore"):
-                x = np.where(det != 0, (b1 * g2[..., 1] - b2 * g1[..., 1]) / det, np.nan)
-                y = np.where(det != 0, (g1[..., 0] * b2 - g2[..., 0] * b1) / det, np.nan)
-            out[rows] = hits(np.stack([x, y], axis=2))
+    todo = np.arange(P)
+    while todo.size:
+        Sc = np.take_along_axis(cpad[todo], S, axis=1)
+        Sg = np.take_along_axis(gpad[todo], S[:, :, None], axis=1)
+        hit, tau = disc_hits_polygon(Sc, Sg, slack, witness=True)
+        with np.errstate(invalid="ignore"):
+            val = np.where(fin[todo], cs[todo] + np.einsum("prj,pj->pr", g[todo], tau), np.inf)
+        viol = val < -eps
+        done = ~hit | ~np.any(viol, axis=1)
+        out[todo[done]] = hit[done]
+        keep = ~done
+        if not keep.any():
+            break
+        order = np.argsort(np.where(viol[keep], val[keep] / gn[todo[keep]], np.inf), axis=1, kind="stable")[:, :start]
+        fresh = np.where(np.take_along_axis(viol[keep], order, axis=1), order, R)
+        todo, S = todo[keep], np.concatenate([S[keep], fresh], axis=1)
     return out
 
 
@@ -175,37 +241,34 @@ def _qualify(G: np.ndarray, mu: float, zones: list, q: float, scale: float, rule
     ok = np.all(np.any(in_zone, axis=1), axis=1)
     if rule == "primitive":
         return ok
-    ok = np.ones(p, dtype=bool)
     if backend == "conic":
+        ok = np.ones(p, dtype=bool)
         s = conic.cone_zone_margins(G[ok], mu, zones, q, tol)
         ok[ok] = np.all(s >= -zone_slack(scale, tol, solver=True), axis=1)
         return ok
-    for A in zones:
-        rows = np.flatnonzero(ok)
-        if rows.size == 0:
-            break
-        Gr = G[rows]
-        cn = Gr[:, :, 0] @ A.T - q                                     # (p', r)
-        gt = mu * np.einsum("pdj,rd->prj", Gr[:, :, 1:], A)            # (p', r, 2)
-        slack = zone_slack(scale, tol)
-        reach = cn + np.linalg.norm(gt, axis=2)                        # best value of each line on the disc
-        miss = np.any(reach < -slack, axis=1)
-        easy = np.any(np.all(prims[rows] @ A.T >= thr, axis=2), axis=1)  # a pyramid edge already hits
-        hard = ~miss & ~easy
-        res = easy & ~miss
-        if np.any(hard):
-            h = np.flatnonzero(hard)
-            c, g = cn[h], gt[h]
-            active = (c - np.linalg.norm(g, axis=2)) < slack           # lines not satisfied on the whole disc
-            width = max(int(active.sum(axis=1).max(initial=0)), 1)
-            order = np.argsort(~active, axis=1, kind="stable")[:, :width]
-            cc = np.take_along_axis(c, order, axis=1)
-            gg = np.take_along_axis(g, order[:, :, None], axis=1)
-            keep = np.take_along_axis(active, order, axis=1)
-            cc = np.where(keep, cc, np.inf)
-            gg = np.where(keep[:, :, None], gg, 0.0)
-            res[h] = disc_hits_polygon(cc, gg, slack)
-        ok[rows] = res
+    # rule cone in closed form: per (point, zone), a disc against the zone's lines (module docstring)
+    slack = zone_slack(scale, tol)
+    cn = G[:, :, 0] @ A_all.T - q                                      # (p, R_total)
+    gt = mu * np.matmul(np.swapaxes(G[:, :, 1:], 1, 2), A_all.T).transpose(0, 2, 1)  # (p, R_total, 2)
+    gnorm = np.linalg.norm(gt, axis=2)
+    miss = np.logical_or.reduceat(cn + gnorm < -slack, starts, axis=1)  # a line no point of the disc satisfies
+    easy = np.any(in_zone, axis=1)                                      # (p, Z): a pyramid edge is in the zone
+    decided = miss | easy
+    hit = easy & ~miss
+    ok = np.all(hit | ~decided, axis=1)                                 # no zone missed yet
+    stops = np.append(starts[1:], A_all.shape[0])
+    for z in range(len(zones)):
+        h = np.flatnonzero(ok & ~decided[:, z])
+        if h.size == 0:
+            continue
+        c, g = cn[h, starts[z]:stops[z]], gt[h, starts[z]:stops[z]]
+        active = (c - gnorm[h, starts[z]:stops[z]]) < slack             # lines not satisfied on the whole disc
+        width = max(int(active.sum(axis=1).max(initial=0)), 1)
+        order = np.argsort(~active, axis=1, kind="stable")[:, :width]
+        keep = np.take_along_axis(active, order, axis=1)
+        cc = np.where(keep, np.take_along_axis(c, order, axis=1), np.inf)
+        gg = np.where(keep[:, :, None], np.take_along_axis(g, order[:, :, None], axis=1), 0.0)
+        ok[h] = disc_hits_polygon_lazy(cc, gg, slack)
     return ok
 
 
