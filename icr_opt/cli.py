@@ -270,7 +270,8 @@ def _certify(args) -> int:
         if _given(args, "cone_edges"):
             _refuse_cone_edges_2d(args, load_object(args.object))
         return certify_batch(args)
-    for flag, given in (("--out", args.out), ("--certificates", args.certificates)):
+    for flag, given in (("--out", args.out), ("--certificates", args.certificates),
+                        ("--retry-failed", getattr(args, "retry_failed", False))):
         if given:  # meaningful only with --batch; never ignored silently
             raise InputError("only has a meaning with --batch GRASPS.jsonl (for one grasp, print the result with "
                              "--json and redirect stdout)", field=flag)

@@ -25,13 +25,17 @@ def add_certify_batch_arguments(p: argparse.ArgumentParser) -> None:
                    help="with --batch: where the result lines go (.jsonl, or .parquet with pyarrow); "
                         "a rerun skips the ids already there")
     p.add_argument("--certificates", action="store_true", help="with --batch: add each grasp's certificate")
+    p.add_argument("--retry-failed", action="store_true",
+                   help="with --batch: run again the grasps whose line in --out records an error (their old lines "
+                        "are removed first)")
     p.add_argument("--quiet", action="store_true", help="with --batch: no progress bar on stderr")
 
 
 #: The exit statuses of ``icr-opt batch`` (its ``--help`` epilog).
 BATCH_EXIT_CODES = """exit status:
   0    every job of the file has a result without error (with --backend both: the backends agree)
-  1    some job failed (an "error" line, now or in an earlier run) or the backends disagree
+  1    some job failed (an "error" line, now or in an earlier run: --retry-failed runs those again) or the
+       backends disagree
   2    bad input: the job file, --out or --scheduler is unusable; nothing runs (one line on stderr)
   130  interrupted (Ctrl-C): the lines written so far stay valid; rerun the same command to resume"""
 
@@ -62,6 +66,10 @@ def add_batch_parser(sub, add_common, add_reach) -> None:
                         "LocalCluster (needs dask[distributed])")
     p.add_argument("--chunk", type=_positive_int, default=None, metavar="K", help="jobs per task (default 32)")
     p.add_argument("--certificates", action="store_true", help="add each certify job's certificate")
+    p.add_argument("--retry-failed", action="store_true",
+                   help="run again the jobs whose line in --out records an error (e.g. a worker that died); their "
+                        "old lines are removed first, so every id stays once. Without it a rerun skips every id "
+                        "already in --out, failed or not")
     p.add_argument("--quiet", action="store_true", help="no progress bar or summary on stderr")
     add_reach(p)
     add_common(p, both=True)
@@ -97,6 +105,10 @@ def _run(args, source: str, jobs, workers: int = 1, scheduler: str | None = None
     if os.path.realpath(source) == os.path.realpath(args.out):
         raise InputError("is both the input and --out; give another results file", args.out, "--out")
     log = ResultLog(args.out)
+    if getattr(args, "retry_failed", False):
+        retried = log.retry_failed()
+        if retried:
+            _say(args, f"retrying {retried} failed job{'s' if retried != 1 else ''} recorded in {args.out}")
     if log.dropped_bytes:  # a warning: printed with --quiet too (--quiet silences the bar and the summary)
         print(f"note: dropped a torn last line ({log.dropped_bytes} bytes) of {args.out}; that job runs again",
               file=sys.stderr, flush=True)

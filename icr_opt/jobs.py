@@ -24,7 +24,9 @@ a line with ``"error"``; the batch goes on.
 Results (:class:`ResultLog`) are appended as complete, fsync'd JSON lines;
 on reopening, a torn last line (a crash in the middle of a write) is
 dropped and the ids already present are skipped, so an interrupted run
-resumes without loss or duplicates.  ``.parquet`` output keeps the same
+resumes without loss or duplicates; :meth:`ResultLog.retry_failed` removes
+the error lines first, so that those jobs run again.  A pool worker that
+dies costs only the job that killed it an error line (:func:`_run_pool`).  ``.parquet`` output keeps the same
 journal beside the file (``OUT.parquet.journal.jsonl``) and writes the
 Parquet file atomically when a run completes.
 
@@ -529,6 +531,18 @@ class _JsonLines:
             os.close(self._fd)
             self._fd = None
 
+    def rewrite(self, records: list) -> None:
+        """Replace the file's lines by ``records``, atomically (the old file stays whole until the rename)."""
+        from .io import atomic_path
+
+        self.close()
+        with atomic_path(self.path) as tmp:
+            with open(tmp, "wb") as fh:
+                fh.write(b"".join(_dump_line(r) for r in records))
+                fh.flush()
+                os.fsync(fh.fileno())
+        self.records = list(records)
+
 
 _PARQUET_COLUMNS = ("id", "kind", "object", "error", "force_closure", "quality", "margin", "result")
 
@@ -589,16 +603,46 @@ class ResultLog:
     def close(self) -> None:
         self._lines.close()
 
+    def retry_failed(self) -> int:
+        """Drop the recorded results with an ``"error"``, so that their jobs run again; returns how many.
+
+        The file (for Parquet, the file and its journal) is rewritten
+        atomically without those lines before anything runs, so every id
+        still appears at most once.  Backend disagreements are answers, not
+        errors: they stay.
+        """
+        def keep(records):
+            return [r for r in records if "error" not in r]
+
+        old, lines = keep(self._old), keep(self._lines.records)
+        dropped = len(self._old) + len(self._lines.records) - len(old) - len(lines)
+        if not dropped:
+            return 0
+        if self.parquet and len(old) != len(self._old):
+            self._write_parquet(old)
+        self._old = old
+        if len(lines) != len(self._lines.records):
+            self._lines.rewrite(lines)
+        self.done = {}
+        for rec in self._old + self._lines.records:
+            self.done.setdefault(id_key(rec["id"]), result_failed(rec))
+        return dropped
+
     def finish(self) -> None:
         """Close; for Parquet, write the file (atomically) from the journal and drop the journal."""
         self.close()
         if not self.parquet:
             return
+        journal = self._lines.path
+        self._write_parquet(self._old + (_JsonLines(journal).records if journal.exists() else []))
+        if journal.exists():
+            journal.unlink()
+
+    def _write_parquet(self, records: list) -> None:
+        """Write ``records`` (first occurrence of each id) as the Parquet file, atomically."""
         from .io import atomic_path
 
         pa, pq = _parquet_module()
-        journal = self._lines.path
-        records = self._old + (_JsonLines(journal).records if journal.exists() else [])
         seen, rows = set(), []
         for rec in records:
             k = id_key(rec["id"])
@@ -622,8 +666,6 @@ class ResultLog:
         table = pa.table(columns, schema=schema)
         with atomic_path(self.path) as tmp:
             pq.write_table(table, tmp)
-        if journal.exists():
-            journal.unlink()
 
     def read_all(self) -> list:
         """Every result recorded so far (first occurrence of each id)."""
@@ -766,27 +808,76 @@ def run_batch(jobs: list, log: ResultLog, defaults: JobDefaults = JobDefaults(),
     return summary
 
 
-def _run_pool(chunks, defaults, workers, record, failed_chunk) -> None:
+def _new_pool(workers: int):
     import multiprocessing as mp
-    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+    from concurrent.futures import ProcessPoolExecutor
+
+    return ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn"), initializer=_pool_worker_init,
+                               initargs=(os.getpid(),))
+
+
+def _run_pool(chunks, defaults, workers, record, failed_chunk) -> None:
+    """Run the chunks on a local process pool, ``2 · workers`` in flight.
+
+    A worker process that dies (killed, out of memory, a crash in native
+    code) breaks the whole pool and takes every chunk in flight with it.
+    Those chunks' jobs are then run again one at a time in a fresh
+    one-process pool (:func:`_isolate`), so that only the job that kills its
+    worker gets an error line; the other chunks go on in a new pool.
+    """
+    from collections import deque
+    from concurrent.futures import FIRST_COMPLETED, wait
     from concurrent.futures.process import BrokenProcessPool
 
-    ex = ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn"), initializer=_pool_worker_init,
-                             initargs=(os.getpid(),))
-    broken: list = []
-
-    def on_done(chunk_jobs, fut):
+    queue = deque(chunks)
+    while queue:
+        ex = _new_pool(workers)
+        pending: dict = {}
+        suspects: list = []
+        broken = False
         try:
-            record(fut.result())
-        except BrokenProcessPool as exc:
-            broken.append(exc)
-            failed_chunk(chunk_jobs, IcrError(f"a worker process died ({exc})"))
-        except Exception as exc:  # noqa: BLE001
-            failed_chunk(chunk_jobs, exc)
+            while queue or pending:
+                while not broken and queue and len(pending) < 2 * workers:
+                    c = queue.popleft()
+                    try:
+                        pending[ex.submit(run_chunk, c, defaults)] = c
+                    except BrokenProcessPool:
+                        queue.appendleft(c)
+                        broken = True
+                if not pending:
+                    break
+                for fut in wait(list(pending), return_when=FIRST_COMPLETED)[0]:
+                    c = pending.pop(fut)
+                    try:
+                        record(fut.result())
+                    except BrokenProcessPool:
+                        broken = True
+                        suspects.extend(c)
+                    except Exception as exc:  # noqa: BLE001
+                        failed_chunk(c, exc)
+        finally:
+            ex.shutdown(wait=True, cancel_futures=True)
+        if suspects:
+            _isolate(suspects, defaults, record)
 
+
+def _isolate(jobs: list, defaults: JobDefaults, record) -> None:
+    """Run ``jobs`` one by one in a one-process pool; a job whose worker dies gets an error line."""
+    from concurrent.futures.process import BrokenProcessPool
+
+    ex = _new_pool(1)
     try:
-        _run_bounded(lambda c: ex.submit(run_chunk, c, defaults),
-                     lambda fs: wait(fs, return_when=FIRST_COMPLETED)[0], chunks, 2 * workers, on_done)
+        for job in jobs:
+            try:
+                record(ex.submit(run_chunk, [job], defaults).result())
+            except BrokenProcessPool:
+                record([_error(job, IcrError("the worker process running this job died (killed, out of memory,"
+                                             " or a crash in native code); rerun with --retry-failed to try"
+                                             " it again"))])
+                ex.shutdown(wait=True)
+                ex = _new_pool(1)
+            except Exception as exc:  # noqa: BLE001 - as in _run_pool: the job's error line
+                record([_error(job, exc)])
     finally:
         ex.shutdown(wait=True, cancel_futures=True)
 

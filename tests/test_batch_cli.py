@@ -86,6 +86,7 @@ def _by_id(path):
 
 def _cli(*args, **kw):
     env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    env = kw.pop("env", env)
     return subprocess.Popen([sys.executable, "-m", "icr_opt", *args], env=env, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, **kw)
 
@@ -105,23 +106,30 @@ def test_reference_run_has_every_job_and_error_lines(job_file, reference):
     assert solve["kind"] == "solve" and len(solve["regions"]) > 0 and "error" not in solve
 
 
-@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGKILL], ids=["SIGINT", "SIGKILL"])
-def test_interrupted_batch_resumes_to_the_uninterrupted_results(job_file, reference, tmp_path, sig):
+@pytest.mark.parametrize("sig, workers", [(signal.SIGINT, 1), (signal.SIGKILL, 1), (signal.SIGINT, 2),
+                                          (signal.SIGKILL, 2)],
+                         ids=["SIGINT", "SIGKILL", "SIGINT-pool", "SIGKILL-pool"])
+def test_interrupted_batch_resumes_to_the_uninterrupted_results(job_file, reference, tmp_path, sig, workers):
+    """Killed part-way (with a pool: Ctrl-C reaches the whole process group, as from a terminal), then rerun."""
     out = tmp_path / "out.jsonl"
-    proc = _cli("batch", str(job_file), "--out", str(out), "--chunk", "4", "--quiet")
+    pool = ["--workers", str(workers)] if workers > 1 else []
+    proc = _cli("batch", str(job_file), "--out", str(out), "--chunk", "4", "--quiet", *pool, start_new_session=True)
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline and proc.poll() is None:
         if out.exists() and out.read_bytes().count(b"\n") >= 40:
             break
         time.sleep(0.005)
     assert proc.poll() is None, "the batch finished before it could be interrupted"
-    proc.send_signal(sig)
+    if sig == signal.SIGINT and workers > 1:
+        os.killpg(proc.pid, sig)
+    else:
+        proc.send_signal(sig)
     proc.communicate(timeout=60)
     partial = out.read_bytes().count(b"\n")
     assert 40 <= partial < len(reference)
     if sig == signal.SIGINT:
         assert proc.returncode == 130
-    rerun = _cli("batch", str(job_file), "--out", str(out), "--chunk", "4")
+    rerun = _cli("batch", str(job_file), "--out", str(out), "--chunk", "4", *pool)
     _, err = rerun.communicate(timeout=120)
     assert rerun.returncode == 1, err  # the four bad jobs, recorded again as failed
     assert "already in" in err
@@ -306,3 +314,71 @@ def test_conic_results_are_the_same_lines_whatever_the_workers_and_chunks(tmp_pa
     a, b = _by_id(one), _by_id(pool)
     assert a == b and len(a) == 140
     assert sum(r["force_closure"] for r in a.values()) > 0
+
+
+_CRASH_HOOK = """
+import multiprocessing, os
+import icr_opt.jobs as _jobs
+
+_real = _jobs.run_chunk
+
+
+def run_chunk(jobs, *args, **kw):
+    # in a pool worker only: the job named by CRASH_ID kills its process
+    if multiprocessing.parent_process() is not None and any(j.id == os.environ["CRASH_ID"] for j in jobs):
+        os._exit(7)
+    return _real(jobs, *args, **kw)
+
+
+_jobs.run_chunk = run_chunk
+"""
+
+
+def test_a_job_that_kills_its_worker_gets_an_error_line_and_is_retried_on_request(tmp_path):
+    """A worker process that dies takes its chunk with it: only the guilty job gets an error, once."""
+    rng = np.random.default_rng(8)
+    job_path = _write_jobs(tmp_path / "jobs.jsonl", _certify_jobs("paper_ex1", 60, rng, "j"))
+    hook = tmp_path / "hook"
+    hook.mkdir()
+    (hook / "sitecustomize.py").write_text(_CRASH_HOOK, encoding="utf-8")
+    ref = tmp_path / "ref.jsonl"
+    assert main(["batch", str(job_path), "--out", str(ref), "--quiet"]) == 0
+    out = tmp_path / "out.jsonl"
+    env = {"PYTHONPATH": str(hook) + os.pathsep + str(ROOT), "CRASH_ID": "j23"}
+    run = _cli("batch", str(job_path), "--out", str(out), "--workers", "2", "--chunk", "8", "--quiet",
+               env=dict(os.environ, **env))
+    _, err = run.communicate(timeout=120)
+    assert run.returncode == 1, err
+    got, want = _by_id(out), _by_id(ref)
+    assert got.keys() == want.keys()
+    assert "worker process" in got['"j23"']["error"]["message"]
+    assert {k: v for k, v in got.items() if k != '"j23"'} == {k: v for k, v in want.items() if k != '"j23"'}
+    # a plain rerun skips it (exit 1: a recorded failure); --retry-failed (here without the hook) runs it again
+    assert main(["batch", str(job_path), "--out", str(out), "--quiet"]) == 1
+    assert "worker process" in _by_id(out)['"j23"']["error"]["message"]
+    assert main(["batch", str(job_path), "--out", str(out), "--retry-failed", "--quiet"]) == 0
+    assert _by_id(out) == want
+
+
+def test_retry_failed_reruns_error_jobs_of_a_parquet_result_once(tmp_path, monkeypatch):
+    """The object file of a failed job is fixed; --retry-failed reruns only that job, and its id stays unique."""
+    pq = pytest.importorskip("pyarrow.parquet")
+    monkeypatch.chdir(tmp_path)
+    rng = np.random.default_rng(2)
+    jobs = _certify_jobs("paper_ex1", 6, rng, "k")
+    jobs.append(dict(jobs[0], id="late", object="later.json"))
+    job_path = _write_jobs(tmp_path / "jobs.jsonl", jobs)
+    out = tmp_path / "r.parquet"
+    assert main(["batch", str(job_path), "--out", str(out), "--quiet"]) == 1
+    first = {r["id"]: r for r in iter_results(out)}
+    assert "error" in first["late"] and len(first) == 7
+    (tmp_path / "later.json").write_bytes((ROOT / "icr_opt" / "examples" / "paper_ex1.json").read_bytes())
+    assert main(["batch", str(job_path), "--out", str(out), "--quiet"]) == 1      # skipped: still failed
+    assert main(["batch", str(job_path), "--out", str(out), "--retry-failed", "--quiet"]) == 0
+    table = pq.read_table(out)
+    assert sorted(table.column("id").to_pylist()) == sorted(str(j["id"]) for j in jobs)
+    again = {r["id"]: strip_timings(r) for r in iter_results(out)}
+    assert "error" not in again["late"]
+    assert {k: v for k, v in again["late"].items() if k not in ("id", "object")} == \
+        {k: v for k, v in strip_timings(first["k0"]).items() if k not in ("id", "object")}
+    assert {k: again[k] for k in again if k != "late"} == {k: strip_timings(first[k]) for k in first if k != "late"}

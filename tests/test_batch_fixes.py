@@ -141,7 +141,7 @@ def test_quiet_keeps_the_torn_line_note(tmp_path, capsys):
     assert [r["id"] for r in _lines(out)] == ["a"]
 
 
-@pytest.mark.parametrize("flag", [["--out", "x.jsonl"], ["--certificates"]])
+@pytest.mark.parametrize("flag", [["--out", "x.jsonl"], ["--certificates"], ["--retry-failed"]])
 def test_certify_batch_only_options_without_batch_are_bad_input(tmp_path, capsys, monkeypatch, flag):
     monkeypatch.chdir(tmp_path)
     g = tmp_path / "g1.json"
