@@ -26,14 +26,15 @@ from .grasp import check_reachable
 from .icr import MAX_VERIFY_SAMPLES, RULES
 from .io import (
     analysis_to_dict,
-    atomic_paths,
     builtin_example_text,
     check_output_paths,
     dumps,
     load_grasp,
     load_object,
     read_json,
+    regions_csv,
     solution_to_dict,
+    write_outputs,
     write_text,
 )
 from .wrench import WrenchBasis
@@ -420,7 +421,7 @@ def _solve(args) -> int:
             text = dumps(solution_to_dict(sol, obj))
             writers.append(lambda tmp, text=text: write_text(tmp, text))
         elif kind == "csv":
-            text = _regions_csv(result, obj)
+            text = regions_csv(result, obj)
             writers.append(lambda tmp, text=text: write_text(tmp, text))
         else:
             _use_file_backend()
@@ -428,30 +429,11 @@ def _solve(args) -> int:
 
             fig, fmt = figure_solution(obj, sol.initial_grasp, result, title=obj.name), figure_format(path)
             writers.append(lambda tmp, fig=fig, fmt=fmt: write_figure(fig, tmp, fmt))
-    if outputs:  # every output is rendered to a temporary file first; none replaces its target unless all succeeded
-        with atomic_paths([p for p, _ in outputs]) as tmps:
-            for write, tmp, (path, _) in zip(writers, tmps, outputs):
-                try:
-                    write(tmp)
-                except InputError as exc:
-                    raise InputError(exc.reason, path) from None
-                except OSError as exc:
-                    raise InputError(f"cannot write: {exc.strerror or exc}", path) from None
-        for path, _ in outputs:
-            print(f"wrote {path}")
+    # every output is rendered to a temporary file first; none replaces its target unless all succeeded
+    write_outputs([(path, write) for (path, _), write in zip(outputs, writers)])
+    for path, _ in outputs:
+        print(f"wrote {path}")
     return 0
-
-
-def _regions_csv(result, obj) -> str:
-    """CSV text: a header, then one row per region sample (floats written to round-trip exactly)."""
-    import csv
-    import io
-
-    buf = io.StringIO()
-    w = csv.writer(buf, lineterminator="\n")
-    w.writerow(["contact", "link", "index", "x", "y", "nx", "ny"])
-    w.writerows(result.csv_rows(obj))
-    return buf.getvalue()
 
 
 def _verify(args) -> int:

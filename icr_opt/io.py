@@ -94,6 +94,8 @@ __all__ = [
     "analysis_from_dict",
     "verify_to_dict",
     "verify_from_dict",
+    "regions_csv",
+    "write_outputs",
 ]
 
 #: Largest JSON file read (bytes): a larger one is refused before it is parsed.
@@ -1153,6 +1155,51 @@ def write_text(path: str | os.PathLike, text: str) -> None:
             os.fsync(fh.fileno())
     except OSError as exc:
         raise InputError(f"cannot write: {exc.strerror}", str(path)) from None
+
+
+def write_outputs(writers) -> None:
+    """Write several outputs all together or not at all.
+
+    Parameters
+    ----------
+    writers : sequence of (path, write)
+        ``write(tmp)`` renders one output to the temporary path it is given.
+
+    Each output is rendered to a temporary file beside its target; only when
+    every one succeeded do they replace their targets.  A failure is an
+    InputError naming the output's path; no target is then touched.
+    """
+    writers = list(writers)
+    if not writers:
+        return
+    with atomic_paths([p for p, _ in writers]) as tmps:
+        for (path, write), tmp in zip(writers, tmps):
+            try:
+                write(tmp)
+            except InputError as exc:
+                raise InputError(exc.reason, str(path)) from None
+            except OSError as exc:
+                raise InputError(f"cannot write: {exc.strerror or exc}", str(path)) from None
+
+
+def regions_csv(result, obj: Any) -> str:
+    """CSV text of a result's regions (``solve --csv``): a header, then one row per region sample.
+
+    2D: ``contact, link, index, x, y, nx, ny`` (samples in contour order from
+    each region's ``start``); 3D: ``contact, link, index, x, y, z, nx, ny, nz``
+    (vertices in index order).  Floats are written so that they read back
+    exactly.
+    """
+    import csv
+    import io as _io
+
+    rows = result.csv_rows(obj)
+    axes = ("x", "y", "z") if getattr(obj, "space_dim", 2) == 3 else ("x", "y")
+    buf = _io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(["contact", "link", "index", *axes, *(f"n{a}" for a in axes)])
+    w.writerows(rows)
+    return buf.getvalue()
 
 
 def write_atomic(path: str | os.PathLike, text: str) -> None:

@@ -248,3 +248,40 @@ def test_icr_results_read_back_equal_on_jointed_objects(name):
             back = icr_result_from_dict(written, obj, "r.json")
             assert _json(icr_result_to_dict(back, obj)) == written
             _same_regions(back, res)
+
+
+def test_regions_csv_rows_are_the_region_samples_in_contour_order():
+    import csv
+    import io as _io
+
+    from icr_opt.io import regions_csv
+
+    obj = icr_opt.load_object("paper_ex4")
+    res = compute_icrs(obj, find_fc_grasp(obj, seed=3).grasp)
+    rows = list(csv.reader(_io.StringIO(regions_csv(res, obj))))
+    assert rows[0] == ["contact", "link", "index", "x", "y", "nx", "ny"]
+    body = rows[1:]
+    assert len(body) == sum(res.sizes)
+    for c, r in enumerate(res.regions):
+        mine = [row for row in body if int(row[0]) == c]
+        expect = [(r.start + t) % r.link_size for t in range(r.size)]
+        assert [int(row[2]) for row in mine] == expect
+        pts = obj.links[r.link].points[expect]
+        assert np.array_equal(np.array([[float(row[3]), float(row[4])] for row in mine]).reshape(-1, 2), pts)
+
+
+def test_write_outputs_writes_all_or_nothing(tmp_path):
+    from icr_opt.io import write_outputs, write_text
+
+    a, b = tmp_path / "a.txt", tmp_path / "b.txt"
+    b.write_text("old")
+
+    def fail(tmp):
+        raise OSError(28, "No space left on device")
+
+    with pytest.raises(InputError, match=r"b\.txt: cannot write: No space left"):
+        write_outputs([(a, lambda tmp: write_text(tmp, "new a")), (b, fail)])
+    assert not a.exists() and b.read_text() == "old"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["b.txt"]  # no temporary left behind
+    write_outputs([(a, lambda tmp: write_text(tmp, "A")), (b, lambda tmp: write_text(tmp, "B"))])
+    assert a.read_text() == "A" and b.read_text() == "B"
