@@ -293,3 +293,34 @@ def test_cone_rule_on_an_articulated_object_matches_the_socp_and_nests():
         assert set(p.indices) <= set(c.indices)
         assert np.array_equal(c.indices, s.indices)
     assert icr_opt.icr.verify_icrs(obj, cone, samples=20, endpoint_cap=40).ok
+
+
+def test_figure_colours_region_faces_and_marks_every_contact():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+
+    from icr_opt.three_d.plotting import REGION_COLORS, face_regions, figure_3d
+
+    obj = icr_opt.load_object("hinged_3d")
+    res = compute_icrs_3d(obj, find_fc_grasp_3d(obj, seed=1).grasp)
+    fr = face_regions(obj, res)
+    for i, L in enumerate(obj.links):  # a face is region c's when two or more of its vertices are
+        for f in np.flatnonzero(fr[i] >= 0)[:50]:
+            r = res.regions[fr[i][f]]
+            assert r.link == i and np.isin(L.faces[f], r.indices).sum() >= 2
+    fig = figure_3d(obj, result=res)
+    ax = fig.axes[0]
+    polys = [c for c in ax.collections if isinstance(c, Poly3DCollection)]
+    assert len(polys) == obj.n_links
+    for i, pc in enumerate(polys):  # (matplotlib may hold the faces in depth order: compare as multisets)
+        fc = pc.get_facecolor()
+        opaque = fc[:, 3] == 1.0
+        assert opaque.sum() == np.count_nonzero(fr[i] >= 0)  # region faces opaque, the rest translucent
+        for rgb in fc[opaque, :3]:  # each in the hue of some region on this link (shaded)
+            hues = [REGION_COLORS[c % len(REGION_COLORS)] for c in set(fr[i][fr[i] >= 0].tolist())]
+            assert any(np.allclose(rgb / rgb.max(), h / h.max(), atol=1e-9) for h in hues)
+    labels = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert len(labels) == len(res.regions) and all(f"({r.size} vertices)" in t for t, r in zip(labels, res.regions))
+    assert ax.get_box_aspect() is not None

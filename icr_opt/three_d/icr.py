@@ -46,7 +46,14 @@ from ..wrench import WrenchBasis
 from . import conic
 from .analysis import hull_certify, resolve_grasp_3d
 from .model import Object3D
-from .wrench import DEFAULT_CONE_EDGES, check_cone_edges, contact_set_3d, link_force_maps, pyramid_primitives
+from .wrench import (
+    DEFAULT_CONE_EDGES,
+    check_cone_edges,
+    contact_set_3d,
+    link_force_maps,
+    link_pyramids,
+    pyramid_primitives,
+)
 
 __all__ = [
     "IcrResult3D",
@@ -225,14 +232,18 @@ def _zones(F, k: int, M: int) -> list:
 
 
 def _qualify(G: np.ndarray, mu: float, zones: list, q: float, scale: float, rule: str, backend: str, M: int,
-             tol: Tolerances) -> np.ndarray:
-    """Which points (force maps ``G`` ``(p, d, 3)``) qualify for one contact; shape (p,) bool."""
+             tol: Tolerances, prims: np.ndarray | None = None, stacked: tuple | None = None) -> np.ndarray:
+    """Which points (force maps ``G`` ``(p, d, 3)``) qualify for one contact; shape (p,) bool.
+
+    ``prims`` (their pyramid primitives ``(p, E, d)``) and ``stacked``
+    (:func:`_stacked` of ``zones``) may be passed when already known.
+    """
     p = G.shape[0]
     if not zones:
         return np.ones(p, dtype=bool)
     thr = q - zone_slack(scale, tol)
-    prims = pyramid_primitives(G, mu, M)                      # (p, M, d)
-    A_all, starts = _stacked(zones)
+    prims = pyramid_primitives(G, mu, M) if prims is None else prims          # (p, E, d)
+    A_all, starts = _stacked(zones) if stacked is None else stacked
     S = prims @ A_all.T >= thr                                # (p, M, R_total): one product with every zone's rows
     if rule == "paper":
         return np.any(np.all(S, axis=2), axis=1)
@@ -365,21 +376,20 @@ def compute_icrs_3d(obj: Object3D, grasp, fraction: float = 0.5, rule: str = "pr
     zones = _zones(F, cs.k, cs.edges)
     t1 = time.perf_counter()
     regions = []
-    maps: dict = {}
     for c, (link, index) in enumerate(g.pairs()):
         L = obj.links[link]
+        G_all = link_force_maps(obj, link, torque_length)                      # (V, d, 3), cached on the object
+        P_all = link_pyramids(obj, link, mu_used, M, torque_length)             # (V, E, d), cached too
+        stacked = _stacked(zones[c]) if zones[c] else None
 
-        if link not in maps:
-            maps[link] = link_force_maps(obj, link, torque_length)  # (V, d, 3), cached on the object
-
-        def qualify(js, c=c, G_all=maps[link]):
-            return _qualify(G_all[js], mu_used, zones[c], q, scale, rule_used, backend, M, tol)
+        def qualify(js, c=c, G_all=G_all, P_all=P_all, stacked=stacked):
+            return _qualify(G_all[js], mu_used, zones[c], q, scale, rule_used, backend, M, tol, P_all[js], stacked)
 
         reach = np.ones(L.size, dtype=bool) if allow_unreachable else obj.reachable(link)
         idx = _grow(L, reach, index, qualify)
         regions.append(Region(link, index, idx, -1, -1, L.size))
     if redundant:
-        flags = redundant_contacts_3d(cs, q, tol)
+        flags = redundant_contacts_3d(cs, q, tol, F)
         regions = [replace(r, redundant=bool(x)) for r, x in zip(regions, flags)]
     t2 = time.perf_counter()
     return IcrResult3D(g, tuple(regions), q0, q, float(fraction), rule, backend,
@@ -388,27 +398,39 @@ def compute_icrs_3d(obj: Object3D, grasp, fraction: float = 0.5, rule: str = "pr
                        min_quality=None if min_quality is None else q, cone_edges=M)
 
 
-def redundant_contacts_3d(cs, q: float, tol: Tolerances = DEFAULT) -> list:
+def redundant_contacts_3d(cs, q: float, tol: Tolerances = DEFAULT, F=None) -> list:
     """Which contacts of the contact set may be lifted: without contact ``c`` the pyramids are FC with Q ≥ ``q``.
 
     One entry per contact (within the zone tolerance of
-    :func:`icr_opt.tolerance.zone_slack`).  The margin LP
-    (:func:`icr_opt.three_d.search.pyramid_fc_lp`) decides first; a hull is
-    built only for the contact sets it finds force closure.
+    :func:`icr_opt.tolerance.zone_slack`).  Decided in order of cost, each
+    step exact: with the facets ``F`` of the whole grasp, the quality of the
+    other contacts is at most their support ``max_i a_k · w_i`` along every
+    facet normal ``a_k`` (Q is the smallest support over unit directions), so
+    a support below ``q`` rules the contact out; else the hull of the other
+    contacts decides (Qhull ``Q0`` first, as for the whole grasp).
     """
-    from .search import pyramid_fc_lp
-
     P = cs.primitives                                         # (k, E, d)
     k, E, d = P.shape
+    slack = zone_slack(wrench_scale(cs.points), tol, solver=True)
+    if F is not None and F.n_facets:
+        dots = (F.normals @ cs.points.T).reshape(-1, k, E).max(axis=2)   # (F, k): best of each contact per facet
+        order = np.argsort(-dots, axis=1)
+        # the others' support along each facet normal: the best contact's, or the second best's for that contact
+        rows = np.arange(dots.shape[0])
+        first, second = dots[rows, order[:, 0]], dots[rows, order[:, 1]] if k > 1 else np.full(len(rows), -np.inf)
+        support_without = np.where(order[:, :1] == np.arange(k)[None, :], second[:, None], first[:, None])
+        possible = support_without.min(axis=0) >= q - slack               # (k,)
+    else:
+        possible = np.ones(k, dtype=bool)
     out = []
     for c in range(k):
         rest = np.delete(P, c, axis=0).reshape(-1, d)
-        if rest.shape[0] < d + 1 or not pyramid_fc_lp(rest, tol)[0]:  # the LP rules most out without a hull
+        if not possible[c] or rest.shape[0] < d + 1:
             out.append(False)
             continue
-        F = compute_facets(rest, tol, unmerged_first=True)
-        ok = F.n_facets > 0 and is_force_closure(rest, F, tol)
-        out.append(bool(ok and float(F.offsets.min()) >= q - zone_slack(wrench_scale(rest), tol, solver=True)))
+        Fr = compute_facets(rest, tol, unmerged_first=True)
+        ok = Fr.n_facets > 0 and is_force_closure(rest, Fr, tol)
+        out.append(bool(ok and float(Fr.offsets.min()) >= q - zone_slack(wrench_scale(rest), tol, solver=True)))
     return out
 
 

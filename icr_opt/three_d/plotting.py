@@ -12,7 +12,7 @@ from ..errors import InputError
 from .model import Object3D
 from .wrench import tangent_frames
 
-__all__ = ["REGION_COLORS", "export_region_mesh", "figure_3d", "region_vertex_colors"]
+__all__ = ["REGION_COLORS", "export_region_mesh", "face_regions", "figure_3d", "region_mesh_ply", "region_vertex_colors"]
 
 #: RGB colours of the regions of contacts 0, 1, … (cycled); other vertices are light grey.
 REGION_COLORS = np.array([[0.89, 0.10, 0.11], [0.22, 0.49, 0.72], [0.30, 0.69, 0.29], [0.60, 0.31, 0.64],
@@ -35,49 +35,113 @@ def region_vertex_colors(obj: Object3D, result=None) -> list:
     return cols
 
 
-def figure_3d(obj: Object3D, grasp=None, result=None, title: str = "", cone_edges: int = 8, cone_scale=None):
-    """A matplotlib figure: the meshes (faces coloured by their vertices' regions), contacts and friction cones.
+#: Direction the figures' light comes from (for the faces' shading).
+_LIGHT = np.array([0.35, -0.45, 0.82]) / np.linalg.norm([0.35, -0.45, 0.82])
+
+
+def face_regions(obj: Object3D, result) -> list:
+    """Per link, the region (contact number) each face belongs to, or -1; ``(F,)`` int arrays.
+
+    A face belongs to contact ``c``'s region when at least two of its three
+    vertices are in it (on a shared link, the lower contact number wins).
+    """
+    out = []
+    for i, L in enumerate(obj.links):
+        fr = np.full(L.faces.shape[0], -1, dtype=np.int64)
+        if result is not None:
+            for c in range(len(result.regions) - 1, -1, -1):
+                r = result.regions[c]
+                if r.link != i or r.size == 0:
+                    continue
+                inside = np.zeros(L.size, dtype=bool)
+                inside[r.indices] = True
+                fr[inside[L.faces].sum(axis=1) >= 2] = c
+        out.append(fr)
+    return out
+
+
+def figure_3d(obj: Object3D, grasp=None, result=None, title: str = "", cone_edges: int = 8, cone_scale=None,
+              view: tuple = (22.0, -58.0)):
+    """A matplotlib figure of a 3D grasp: the meshes, the regions, the contacts with their normals and cones.
+
+    * Faces are shaded by a fixed light; faces of no region are light grey
+      and translucent, faces of a region (:func:`face_regions`) are opaque in
+      ``REGION_COLORS[c % 8]``; faces whose vertices are all unreachable are
+      dark grey.
+    * Each contact is a large marker in its region's colour, with its
+      normal drawn as an arrow pushing into the link (length 25 % of the
+      object's size) and its friction pyramid of ``cone_edges`` edges drawn
+      small (``cone_scale``, default 8 % of the size; frictionless contacts
+      have no pyramid).
+    * The axes have equal scale (box aspect from the object's bounding box),
+      viewed from elevation/azimuth ``view`` (degrees); a legend names each
+      contact's link and region size.
 
     ``grasp`` (resolved) or ``result`` (an ICR result, whose grasp is used)
-    selects the contacts; each gets its inscribed pyramid of ``cone_edges``
-    edges drawn as lines of length ``cone_scale`` (default 15 % of the
-    object's size).
+    selects the contacts.
     """
     import matplotlib.pyplot as plt
+    from matplotlib.patches import Patch
     from mpl_toolkits.mplot3d.art3d import Line3DCollection, Poly3DCollection
 
     if result is not None and grasp is None:
         grasp = result.grasp
-    fig = plt.figure(figsize=(6.4, 5.6))
+    fig = plt.figure(figsize=(7.0, 6.0))
     ax = fig.add_subplot(111, projection="3d")
-    cols = region_vertex_colors(obj, result)
     allv = np.concatenate([L.vertices for L in obj.links])
     lo, hi = allv.min(axis=0), allv.max(axis=0)
     size = float(np.max(hi - lo))
-    for L, C in zip(obj.links, cols):
-        fc = C[L.faces].mean(axis=1)
-        ax.add_collection3d(Poly3DCollection(L.vertices[L.faces], facecolors=fc, edgecolors=(0, 0, 0, 0.08),
-                                             linewidths=0.2, alpha=0.9))
+    for i, (L, fr) in enumerate(zip(obj.links, face_regions(obj, result))):
+        T = L.vertices[L.faces]
+        n = np.cross(T[:, 1] - T[:, 0], T[:, 2] - T[:, 0])
+        n /= np.maximum(np.linalg.norm(n, axis=1), 1e-300)[:, None]
+        shade = 0.55 + 0.45 * np.abs(n @ _LIGHT)                              # (F,)
+        rgba = np.empty((L.faces.shape[0], 4))
+        rgba[:, :3] = _GREY[None, :] * shade[:, None]
+        rgba[:, 3] = 0.35
+        buried = ~obj.reachable(i)[L.faces].any(axis=1)
+        rgba[buried, :3] = _BURIED * shade[buried, None]
+        rgba[buried, 3] = 0.5
+        hit = fr >= 0
+        rgba[hit, :3] = REGION_COLORS[fr[hit] % len(REGION_COLORS)] * (0.6 + 0.4 * shade[hit, None])
+        rgba[hit, 3] = 1.0
+        ax.add_collection3d(Poly3DCollection(T, facecolors=rgba, edgecolors=(0, 0, 0, 0.04), linewidths=0.15))
+    handles = []
     if grasp is not None:
-        s = 0.15 * size if cone_scale is None else float(cone_scale)
-        segs = []
+        s = 0.08 * size if cone_scale is None else float(cone_scale)
+        segs, arrows = [], []
         for c, (link, j) in enumerate(grasp.pairs()):
             L = obj.links[link]
             p, n = L.vertices[j], L.normals[j]
-            t1, t2 = (t[0] for t in tangent_frames(n[None, :]))
-            ang = 2 * np.pi * np.arange(cone_edges) / cone_edges
-            for a in ang:
-                e = n + obj.friction * (np.cos(a) * t1 + np.sin(a) * t2)
-                segs.append([p - s * e / np.linalg.norm(e), p])
-            ax.scatter(*p, color=REGION_COLORS[c % len(REGION_COLORS)], edgecolors="k", s=30, depthshade=False)
-        ax.add_collection3d(Line3DCollection(segs, colors="k", linewidths=0.6))
-    mid = (lo + hi) / 2
-    for setter, m in zip((ax.set_xlim, ax.set_ylim, ax.set_zlim), mid):
-        setter(m - 0.6 * size, m + 0.6 * size)
-    ax.set_box_aspect((1, 1, 1))
+            colour = REGION_COLORS[c % len(REGION_COLORS)]
+            if obj.friction > 0:
+                t1, t2 = (t[0] for t in tangent_frames(n[None, :]))
+                for a in 2 * np.pi * np.arange(cone_edges) / cone_edges:
+                    e = n + obj.friction * (np.cos(a) * t1 + np.sin(a) * t2)
+                    segs.append([p - s * e / np.linalg.norm(e), p])
+            arrows.append((p - 0.25 * size * n, n))
+            ax.scatter(*p, color=colour, edgecolors="k", s=90, depthshade=False, zorder=5)
+            label = f"contact {c}: link {link}, vertex {j}"
+            if result is not None:
+                label += f" ({result.regions[c].size} vertices)"
+            handles.append(Patch(facecolor=colour, edgecolor="k", label=label))
+        if segs:
+            ax.add_collection3d(Line3DCollection(segs, colors=(0.1, 0.1, 0.1, 0.7), linewidths=0.7))
+        for tail, n in arrows:  # the normal force pushes into the link
+            ax.quiver(*tail, *(0.25 * size * n), color="k", linewidth=1.4, arrow_length_ratio=0.25)
+    pad = 0.08 * size
+    for setter, a, b in zip((ax.set_xlim, ax.set_ylim, ax.set_zlim), lo - pad, hi + pad):
+        setter(a, b)
+    ax.set_box_aspect(tuple(np.maximum(hi - lo + 2 * pad, 1e-9 * max(size, 1e-300))))  # equal scale on the axes
+    ax.view_init(elev=view[0], azim=view[1])
     ax.set_xlabel("x")
     ax.set_ylabel("y")
     ax.set_zlabel("z")
+    for axis in (ax.xaxis, ax.yaxis, ax.zaxis):
+        axis.pane.set_alpha(0.0)
+    ax.locator_params(nbins=4)
+    if handles:
+        ax.legend(handles=handles, loc="upper left", fontsize=7, framealpha=0.85)
     if title:
         ax.set_title(title)
     return fig

@@ -45,6 +45,7 @@ __all__ = [
     "generalized_wrenches",
     "jacobian_transpose",
     "link_force_maps",
+    "link_pyramids",
     "pyramid_primitives",
     "tangent_frames",
 ]
@@ -136,6 +137,21 @@ def link_force_maps(obj: Object3D, link: int, torque_length: float = 1.0) -> np.
         G.setflags(write=False)
         cache[key] = G
     return G
+
+
+def link_pyramids(obj: Object3D, link: int, mu, cone_edges: int = DEFAULT_CONE_EDGES,
+                  torque_length: float = 1.0) -> np.ndarray:
+    """:func:`pyramid_primitives` of every vertex of ``link``, shape ``(V, E, d)`` (cached like the force maps)."""
+    mu = nonnegative_friction(mu, "friction")
+    M = check_cone_edges(cone_edges)
+    cache = obj.__dict__.setdefault("_pyramids", {})
+    key = (int(link), float(mu), M, float(positive_number(torque_length, "torque_length")))
+    P = cache.get(key)
+    if P is None:
+        P = pyramid_primitives(link_force_maps(obj, link, torque_length), mu, M)
+        P.setflags(write=False)
+        cache[key] = P
+    return P
 
 
 def cone_edge_count(mu, cone_edges: int = DEFAULT_CONE_EDGES) -> int:
