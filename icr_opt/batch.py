@@ -116,7 +116,10 @@ class BatchCertification:
         ``compute_quality=False``).
     margin : ndarray, shape (B,)
         The backend's dimensionless FC margin (``-inf`` when the conic LP is
-        infeasible).
+        infeasible).  With the ``hull`` backend, the margins of the grasps a
+        numpy test proved not FC (see :func:`certify_many`) are computed when
+        ``margin`` is first read (one Qhull per such grasp), not before: a
+        caller who needs FC and ``Q`` only does not pay for them.
     rank : ndarray of int, shape (B,)
         Rank of each grasp's primitive wrenches.
     scale : ndarray, shape (B,)
@@ -132,12 +135,25 @@ class BatchCertification:
 
     force_closure: np.ndarray
     quality: np.ndarray
-    margin: np.ndarray
+    _margin: np.ndarray
     rank: np.ndarray
     scale: np.ndarray
     dim: int
     backend: str
     certificates: list | None = field(default=None)
+    _pending: tuple | None = field(default=None, repr=False)
+
+    @property
+    def margin(self) -> np.ndarray:
+        """The margins, shape (B,); those left pending by :func:`certify_many` are computed on this first read."""
+        pending = self._pending
+        if pending is not None:
+            idx, compute = pending
+            values = np.array(self._margin, dtype=float)
+            values[idx] = compute()
+            object.__setattr__(self, "_margin", values)
+            object.__setattr__(self, "_pending", None)
+        return self._margin
 
     def __len__(self) -> int:
         return int(self.force_closure.shape[0])
@@ -772,14 +788,20 @@ def _conic_batch(G: np.ndarray, mu: float, tol: Tolerances, certificates: bool, 
 # entry point
 # --------------------------------------------------------------------------
 
-def _separated(P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _separated(P: np.ndarray, boundary: float | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Grasps proven not FC in numpy: a direction ``u`` with ``u · w_i < 0`` for every primitive.
 
     ``P`` (B, N, d) primitives.  A least-squares start (``X̂ u ≈ -1`` on the
     column-normalized, unit-length primitives ``X̂``) and a few relaxation
-    steps; a grasp counts as separated when ``max_i u · x̂_i < -SCREEN_GAP``,
+    steps; for the grasps that leaves, the dual point of the margin LP (the
+    numpy simplex of :func:`_simplex_bases`, solved exactly by
+    :func:`_basis_vertex`).  A grasp counts as separated when ``max_i u · x̂_i < -SCREEN_GAP``,
     so the origin lies outside the hull by a clear gap and every backend
-    says "not FC".  Returns the mask (B,) and unit directions (B, d) in the
+    says "not FC".  With ``boundary`` (the ``hull`` backend, no certificates)
+    a grasp also counts when the LP's direction proves the hull margin of the
+    hull backend at most ``boundary`` (the origin on the hull's boundary to
+    within rounding, e.g. a contact structure that can never close; its
+    direction then only satisfies ``u · w_i ≤`` a rounding error).  Returns the mask (B,) and unit directions (B, d) in the
     original coordinates (a separating-direction certificate).
     """
     B, N, d = P.shape
@@ -795,7 +817,29 @@ def _separated(P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         viol = np.maximum(np.einsum("bnd,bd->bn", Xn, u) + 1e-3, 0.0)
         u = u - 0.3 * np.einsum("bn,bnd->bd", viol, Xn)
     u = u / np.maximum(np.linalg.norm(u, axis=1, keepdims=True), 1e-300)
-    sep = np.all(np.isfinite(P), axis=(1, 2)) & (np.einsum("bnd,bd->bn", Xn, u).max(axis=1) < -SCREEN_GAP)
+    finite = np.all(np.isfinite(P), axis=(1, 2))
+    sep = finite & (np.einsum("bnd,bd->bn", Xn, u).max(axis=1) < -SCREEN_GAP)
+    # the rest: the dual point of the margin LP (numpy simplex, exact vertex), when it separates by the same gap
+    rest = np.flatnonzero(finite & ~sep & (N >= d + 1))
+    if rest.size:
+        basis, found = _simplex_bases(X[rest])
+        sel = np.flatnonzero(found)
+        if sel.size:
+            Xr = X[rest[sel]]
+            ok, t, _, ul = _basis_vertex(Xr, basis[sel])
+            un = ul / np.maximum(np.linalg.norm(ul, axis=1, keepdims=True), 1e-300)
+            clear = ok & (t < 0) & (np.einsum("bnd,bd->bn", Xn[rest[sel]], un).max(axis=1) < -SCREEN_GAP)
+            if boundary is not None:
+                # every x_i within eps of the halfspace x·û ≤ 0: the hull margin (whitened coordinates, Y = U of
+                # the SVD X = U S Vᵀ, rows of length ≥ √(d/N) at the longest) is at most eps √(N/d) / σ_min(X)
+                eps = np.maximum(np.einsum("bnd,bd->bn", Xr, un).max(axis=1), 0.0)
+                smin = np.linalg.svd(Xr, compute_uv=False)[:, -1]
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    bound = eps * np.sqrt(N / d) / smin
+                clear |= ok & (smin > 0) & (bound <= boundary)
+            hit = rest[sel[clear]]
+            sep[hit] = True
+            u[hit] = un[clear]
     w = u / D
     return sep, w / np.maximum(np.linalg.norm(w, axis=1, keepdims=True), 1e-300)
 
@@ -822,11 +866,19 @@ def certify_many(obj: ArticulatedObject, grasps, backend: str = "hull", basis: W
     compute_quality : bool
         ``False`` skips ``Q`` (left NaN): force closure and margin only.
     margins : bool
-        ``False``: grasps that a quick numpy test proves not FC (a direction
-        separating the origin from every primitive wrench by a clear gap, see
-        :func:`_separated`) skip the backend; their ``margin`` is NaN (FC,
-        ``Q = 0`` and, with ``certificates``, the separating direction are
-        still given).  FC and ``Q`` are those of ``analyze_grasp`` either way.
+        ``hull`` backend: a quick numpy test first proves most non-FC grasps
+        not FC (a direction separating the origin from every primitive
+        wrench by a clear gap, or proving the origin on the hull's boundary
+        to within rounding; see :func:`_separated`), and those skip Qhull.
+        With ``True`` (the default) their margins are computed when
+        :attr:`BatchCertification.margin` is first read (one Qhull each, the
+        same numbers as without the test); with ``False`` they stay NaN.
+        ``conic`` backend: ``False`` lets the same test skip the LP of those
+        grasps (NaN margin); ``True`` solves every LP.  With ``certificates``
+        (``hull``) every grasp goes through Qhull unless ``margins=False``,
+        and the test then only accepts a clear separation, whose direction is
+        the certificate.  FC and ``Q`` are those of ``analyze_grasp`` either
+        way.
     chunk : int
         Grasps per Clarabel call (``conic`` only: the grasps the numpy simplex leaves undecided).  Answers
         do not depend on it.
@@ -871,6 +923,7 @@ def certify_many(obj: ArticulatedObject, grasps, backend: str = "hull", basis: W
     out_s = np.ones(B)
     certs = [None] * B if certificates else None
     tables = [link_wrench_maps(obj, i, basis) for i in range(obj.n_links)] if B else []
+    pending: list = []  # (grasp indices, primitives) whose hull margins are computed on first read
     by_k: dict = {}
     for b, a in enumerate(arrays):
         by_k.setdefault(a.shape[0], []).append(b)
@@ -880,14 +933,17 @@ def certify_many(obj: ArticulatedObject, grasps, backend: str = "hull", basis: W
         G = gather_contacts(obj, pairs, basis, tables) if k else np.zeros((idx.size, 0, d, 2))
         P = primitive_wrenches(G.reshape(-1, d, 2), mu_value).reshape(idx.size, 2 * k, d)
         out_s[idx] = _row_scale(P)
-        if margins:
+        if margins and (name != "hull" or certificates):
             sep, U = np.zeros(idx.size, dtype=bool), None
         else:
-            sep, U = _separated(P)
-            s = _singular_values(P / _column_scales(P)[:, None, :])
+            sep, U = _separated(P, 0.1 * tol.margin if name == "hull" and not certificates else None)
             j = idx[sep]
             out_fc[j], out_q[j], out_m[j] = False, 0.0 if compute_quality else np.nan, np.nan
-            out_r[j] = np.where(s[sep, 0] > 0, np.sum(s[sep] > tol.rank_rtol * s[sep, :1], axis=1), 0)
+            if sep.any():
+                s = _singular_values(P[sep] / _column_scales(P[sep])[:, None, :])
+                out_r[j] = np.where(s[:, 0] > 0, np.sum(s > tol.rank_rtol * s[:, :1], axis=1), 0)
+            if margins:  # hull: the margins of the grasps proven not FC wait until they are read
+                pending.append((j, P[sep]))
             if certificates:
                 for b, u in zip(j, U[sep]):
                     certs[b] = {"kind": "separating_direction", "direction": u.tolist()}
@@ -905,7 +961,14 @@ def certify_many(obj: ArticulatedObject, grasps, backend: str = "hull", basis: W
         if certificates:
             for i, b in enumerate(j):
                 certs[b] = c[i]
-    return BatchCertification(out_fc, out_q, out_m, out_r, out_s, d, name, certs)
+    later = None
+    pending = [(j, p) for j, p in pending if j.size]
+    if pending:
+        def hull_margins(groups=tuple(pending)):
+            return np.concatenate([_hull_batch(p, tol, False)[2] for _, p in groups])
+
+        later = (np.concatenate([j for j, _ in pending]), hull_margins)
+    return BatchCertification(out_fc, out_q, out_m, out_r, out_s, d, name, certs, later)
 
 
 # --------------------------------------------------------------------------

@@ -305,3 +305,20 @@ def test_conic_batch_keeps_the_backends_verdict_on_ill_conditioned_lps(examples,
     ref = [analyze_grasp(obj, g, backend="conic", mu=1e6) for g in grasps]
     assert [r.force_closure for r in ref] == batch.force_closure.tolist()
     assert 0 < batch.force_closure.sum() < len(grasps)
+
+
+def test_hull_margins_of_screened_grasps_wait_until_read_and_equal_analyze_grasp(examples, grasp_sets):
+    """Without certificates the hull path skips Qhull for grasps proven not FC; their margins, computed on the
+    first read of ``margin``, are analyze_grasp's; FC and Q are equal before anything is read."""
+    for name in ("paper_ex3", "palm_two_fingers", "rigid_box"):
+        obj, grasps = examples[name], grasp_sets[name][:120]
+        res = certify_many(obj, grasps)
+        assert res._pending is not None and res._pending[0].size >= 20, name
+        ref = [analyze_grasp(obj, g) for g in grasps]
+        assert res.force_closure.tolist() == [r.force_closure for r in ref], name
+        assert np.allclose(res.quality, [r.quality for r in ref], rtol=1e-9, atol=0), name
+        assert not res.force_closure[res._pending[0]].any()
+        assert np.allclose(res.margin, [r.fc.margin for r in ref], rtol=1e-8, atol=1e-12), name
+        assert res._pending is None
+        eager = certify_many(obj, grasps, certificates=True)
+        assert np.array_equal(res.margin, eager.margin), name
