@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import sys
+
 import numpy as np
 
 from icr_opt.backends import conic
@@ -57,3 +59,29 @@ def test_kept_solver_answers_equal_fresh_solves_in_any_order():
     # one kept solver per shape, not one per call
     assert solver.cache_info()["fc_polyhedral"]["solves"] == len(order) - sum(not np.isfinite(r.margin) for r in first)
     assert len(solver._kept()) <= 5
+
+
+def test_threads_get_the_answers_of_one_thread():
+    """Templates and kept solvers are per thread: concurrent calls on same-shaped LPs give the serial answers."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    rng = np.random.default_rng(9)
+    sets = [ContactSet.from_arrays(rng.normal(size=(5, 4, 2)), rng.uniform(0.2, 1.0, size=5)) for _ in range(40)]
+    serial = [conic.force_closure(cs).margin for cs in sets]
+
+    def run(offset):
+        out = []
+        for r in range(15):
+            i = (offset + 7 * r) % len(sets)
+            out.append((i, conic.force_closure(sets[i]).margin))
+        return out
+
+    old = sys.getswitchinterval()
+    sys.setswitchinterval(1e-6)  # switch threads between almost every bytecode: races would show
+    try:
+        with ThreadPoolExecutor(4) as pool:
+            results = [x for part in pool.map(run, range(40)) for x in part]
+    finally:
+        sys.setswitchinterval(old)
+    assert len(results) == 600
+    assert all(m == serial[i] or (np.isinf(m) and np.isinf(serial[i])) for i, m in results)

@@ -69,8 +69,8 @@ backend: :mod:`icr_opt.polytope` (incremental and brute-force facets),
 (the closed-form cone-rule margins); they are re-exported here under their
 old names.
 
-Not thread-safe: the settings, pattern and solve-count caches are module state
-(the kept solvers are per thread, the problem templates they are filled from are not).
+The problem templates and kept solvers are per thread, so threads may call the
+backend at once; the settings cache and the solve counts are shared module state.
 """
 
 from __future__ import annotations

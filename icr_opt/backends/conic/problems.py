@@ -39,7 +39,7 @@ import clarabel
 import numpy as np
 import scipy.sparse as sp
 
-from .solver import PATTERNS, ConicData
+from .solver import ConicData, patterns
 
 __all__ = [
     "fc_circular",
@@ -95,7 +95,7 @@ def _csc(rows, cols, vals, shape) -> sp.csc_matrix:
 def _fc_polyhedral_template(r: int, N: int):
     """The FC LP's data for shape (r, N), cached: ``A`` (r + N + 2, N + 1) has a fixed sparsity pattern."""
     key = ("fc_polyhedral", r, N)
-    tpl = PATTERNS.get(key)
+    tpl = patterns().get(key)
     if tpl is None:
         # column j < N: rows 0..r-1 (W), r (sum), r + 1 + j (lower); column N: lower rows and cap
         cols = [np.r_[np.arange(r), r, r + 1 + j] for j in range(N)] + [np.arange(r + 1, r + N + 2)]
@@ -115,7 +115,7 @@ def _fc_polyhedral_template(r: int, N: int):
         data = ConicData(_zero_P(N + 1), q, A, b, cones, {"lam": (0, (N,)), "t": (N, ())},
                          {"eq": (0, (r,)), "sum": (r, ())}, "fc_polyhedral", key)
         tpl = (data, body)
-        PATTERNS[key] = tpl
+        patterns()[key] = tpl
     return tpl
 
 
@@ -219,7 +219,7 @@ def support_polyhedral(v: np.ndarray) -> ConicData:
     v = np.asarray(v, dtype=float)
     N = v.shape[0]
     key = ("support_polyhedral", N)
-    tpl = PATTERNS.get(key)
+    tpl = patterns().get(key)
     if tpl is None:  # A, b and the cones depend on N only
         rows = np.r_[np.zeros(N, dtype=int), 1 + np.arange(N)]
         cols = np.r_[np.arange(N), np.arange(N)]
@@ -227,7 +227,7 @@ def support_polyhedral(v: np.ndarray) -> ConicData:
         b = np.zeros(N + 1)
         b[0] = 1.0
         tpl = (_csc(rows, cols, vals, (N + 1, N)), b, _zero_P(N), [clarabel.ZeroConeT(1), clarabel.NonnegativeConeT(N)])
-        PATTERNS[key] = tpl
+        patterns()[key] = tpl
     A, b, P, cones = tpl
     return ConicData(P, -v, A, b, cones, {"lam": (0, (N,))}, {"sum": (0, ())}, "support_polyhedral")
 

@@ -126,8 +126,19 @@ class Solution:
 
 _SETTINGS: dict = {}
 _SOLVES: dict = {}
-PATTERNS: dict = {}
-_KEPT = threading.local()
+_LOCAL = threading.local()
+
+
+def patterns() -> dict:
+    """This thread's cache of problem templates (sparsity patterns and the buffers their values are written to).
+
+    Per thread, like the kept solvers: a template's values are overwritten by
+    the next problem of its shape, so two threads must not share one.
+    """
+    cache = getattr(_LOCAL, "patterns", None)
+    if cache is None:
+        cache = _LOCAL.patterns = {}
+    return cache
 
 
 def settings(tol: Tolerances, updatable: bool = False) -> clarabel.DefaultSettings:
@@ -156,9 +167,9 @@ def settings(tol: Tolerances, updatable: bool = False) -> clarabel.DefaultSettin
 
 
 def _kept() -> dict:
-    kept = getattr(_KEPT, "solvers", None)
+    kept = getattr(_LOCAL, "solvers", None)
     if kept is None:
-        kept = _KEPT.solvers = {}
+        kept = _LOCAL.solvers = {}
     return kept
 
 
@@ -219,10 +230,10 @@ def solve(data: ConicData, tol: Tolerances, reuse: bool = False, accept: tuple =
 
 
 def clear_cache() -> None:
-    """Forget the cached settings, sparsity patterns and kept solvers, and reset the solve counts."""
+    """Forget the cached settings, this thread's sparsity patterns and kept solvers, and reset the solve counts."""
     _SETTINGS.clear()
     _SOLVES.clear()
-    PATTERNS.clear()
+    patterns().clear()
     _kept().clear()
 
 
