@@ -102,9 +102,8 @@ def run(quick: bool = False) -> dict:
     for o, counts, m in cases:
         g = [(l, int(rng.integers(o.links[l].size))) for l, c in enumerate(counts) for _ in range(c)]
         cs = contact_set_3d(o, g, cone_edges=m)
-        t0 = time.perf_counter()
         F = hull_certify(cs)[0]
-        t_h = time.perf_counter() - t0
+        t_h = best_of(lambda cs=cs: hull_certify(cs), 3)
         t_lp = best_of(lambda cs=cs: pyramid_fc_lp(cs.points), 3)
         sizes.append({"dim": cs.dim, "contacts": cs.k, "cone_edges": m, "points": cs.k * m,
                       "hull_ms": 1e3 * t_h, "facets": F.n_facets, "fc_lp_ms": 1e3 * t_lp})
@@ -136,7 +135,7 @@ def markdown(res: dict) -> str:
               f" {s['region_vertices']:.0f}; median relative gap of the conic Q bounds: {s['conic_gap_rel']:.2e}."
               f"  Articulated (hinged_3d, 7 dimensions, seed 1, no redundant flags): ICRs rule primitive"
               f" {res['hinged']['primitive_ms']:.1f} ms, rule cone {res['hinged']['cone_ms']:.1f} ms.\n"),
-             "Hull cost against dimension and cone edges (one random grasp each; the FC LP for comparison):\n",
+             "Hull cost against dimension and cone edges (one random grasp each, best of 3 calls; the FC LP for comparison):\n",
              "| d | contacts | m | points | facets | Qhull certify ms | FC LP ms |", "|---|---|---|---|---|---|---|"]
     for r in res["sizes"]:
         lines.append(f"| {r['dim']} | {r['contacts']} | {r['cone_edges']} | {r['points']} | {r['facets']} |"

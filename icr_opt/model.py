@@ -306,8 +306,54 @@ def nonnegative_friction(value, name: str = "friction") -> float:
     return float(value)
 
 
+class Reachability:
+    """Which samples of an object's links a finger can touch (shared by 2D and 3D objects).
+
+    The class sets ``_compute_burial(links)``: per link, an int array of the
+    link burying each sample (or -1); it is computed once per object and
+    kept in ``_burial``.
+    """
+
+    def _burial_table(self) -> tuple:
+        """Per link, an int array ``(m_i,)``: a link the sample is buried in, or -1 (computed once)."""
+        cached = self.__dict__.get("_burial")
+        if cached is None:
+            cached = type(self)._compute_burial(self.links)
+            object.__setattr__(self, "_burial", cached)
+        return cached
+
+    def reachable(self, link: int) -> np.ndarray:
+        """Which boundary samples of ``link`` a finger can touch (docs/concepts.md §8).
+
+        Returns
+        -------
+        ndarray of bool, shape (m,)
+            False for a sample that lies inside another link's closed contour
+            (a 3D link's closed mesh), farther than
+            :data:`icr_opt.tolerance.REACH_RTOL` times the object's
+            bounding-box diagonal from it.  Read-only; computed once per
+            object for all links.
+        """
+        return self._burial_table()[self._link_number(link)] < 0
+
+    def buried_in(self, link: int) -> np.ndarray:
+        """For each boundary sample of ``link``, a link it lies inside, or -1 when reachable.
+
+        Returns
+        -------
+        ndarray of int, shape (m,)
+            The lowest-numbered link whose contour (or mesh) buries the sample.
+        """
+        return self._burial_table()[self._link_number(link)]
+
+    def _link_number(self, link) -> int:
+        if isinstance(link, bool) or not isinstance(link, (int, np.integer)) or not 0 <= link < self.n_links:
+            raise InputError(f"link {link!r} does not exist (the object has links 0..{self.n_links - 1})", field="link")
+        return int(link)
+
+
 @dataclass(frozen=True, eq=False)
-class ArticulatedObject:
+class ArticulatedObject(Reachability):
     """A planar articulated object: a kinematic tree of links, optionally closed by loop joints.
 
     Generalized coordinates (docs/kinematics.md): the root link's pose
@@ -474,41 +520,11 @@ class ArticulatedObject:
         out._cache.update(self._cache)  # and the loop null spaces
         return out
 
-    def _burial_table(self) -> tuple:
-        """Per link, an int array ``(m_i,)``: a link the sample is buried in, or -1 (computed once)."""
-        cached = self.__dict__.get("_burial")
-        if cached is None:
-            cached = _burial(self.links)
-            object.__setattr__(self, "_burial", cached)
-        return cached
+    @staticmethod
+    def _compute_burial(links) -> tuple:
+        """:class:`Reachability`'s table for contours (shapely, docs/concepts.md §8)."""
+        return _burial(links)
 
-    def reachable(self, link: int) -> np.ndarray:
-        """Which boundary samples of ``link`` a finger can touch (docs/concepts.md §8).
-
-        Returns
-        -------
-        ndarray of bool, shape (m,)
-            False for a sample that lies inside another link's closed contour,
-            farther than :data:`icr_opt.tolerance.REACH_RTOL` times the
-            object's bounding-box diagonal from it.  Read-only; computed once
-            per object for all links.
-        """
-        return self._burial_table()[self._link_number(link)] < 0
-
-    def buried_in(self, link: int) -> np.ndarray:
-        """For each boundary sample of ``link``, a link it lies inside, or -1 when reachable.
-
-        Returns
-        -------
-        ndarray of int, shape (m,)
-            The lowest-numbered link whose contour buries the sample.
-        """
-        return self._burial_table()[self._link_number(link)]
-
-    def _link_number(self, link) -> int:
-        if isinstance(link, bool) or not isinstance(link, (int, np.integer)) or not 0 <= link < self.n_links:
-            raise InputError(f"link {link!r} does not exist (the object has links 0..{self.n_links - 1})", field="link")
-        return int(link)
 
     def transformed(self, rotation_angle: float = 0.0, translation=(0.0, 0.0), scale: float = 1.0) -> "ArticulatedObject":
         """The object after a similarity ``x -> scale * R(angle) x + translation`` (``scale > 0``)."""

@@ -5,7 +5,7 @@ from __future__ import annotations
 import sys
 
 from ..errors import InputError, NotForceClosure
-from ..io import atomic_paths, check_output_paths, dumps, load_grasp, write_text
+from ..io import check_output_paths, dumps, load_grasp, regions_csv, write_outputs, write_text
 from .analysis import basis_3d
 
 __all__ = ["solve_3d"]
@@ -81,7 +81,7 @@ def solve_3d(args, obj) -> int:
         text = dumps(data)
         writers.append((args.out, lambda tmp: write_text(tmp, text)))
     if csv_path:
-        text_csv = _regions_csv(result, obj)
+        text_csv = regions_csv(result, obj)
         writers.append((csv_path, lambda tmp: write_text(tmp, text_csv)))
     if args.plot:
         from ..plotting import figure_format, write_figure
@@ -95,28 +95,10 @@ def solve_3d(args, obj) -> int:
 
         ply = region_mesh_ply(obj, result)
         writers.append((export, lambda tmp: _write_bytes(tmp, ply)))
-    if writers:
-        with atomic_paths([p for p, _ in writers]) as tmps:
-            for (path, write), tmp in zip(writers, tmps):
-                try:
-                    write(tmp)
-                except OSError as exc:
-                    raise InputError(f"cannot write: {exc.strerror or exc}", str(path)) from None
-        for path, _ in writers:
-            print(f"wrote {path}")
+    write_outputs(writers)
+    for path, _ in writers:
+        print(f"wrote {path}")
     return 0
-
-
-def _regions_csv(result, obj) -> str:
-    """CSV text: a header, then one row per region vertex (floats written to round-trip exactly)."""
-    import csv
-    import io
-
-    buf = io.StringIO()
-    w = csv.writer(buf, lineterminator="\n")
-    w.writerow(["contact", "link", "index", "x", "y", "z", "nx", "ny", "nz"])
-    w.writerows(result.csv_rows(obj))
-    return buf.getvalue()
 
 
 def _write_bytes(path, data: bytes) -> None:

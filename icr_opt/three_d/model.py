@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import InputError
-from ..model import nonnegative_friction, positive_number
+from ..model import Reachability, nonnegative_friction, positive_number
 from .mesh import MeshLink
 
 __all__ = ["JOINT_TYPES", "Joint3D", "Object3D"]
@@ -73,7 +73,7 @@ class Joint3D:
 
 
 @dataclass(frozen=True, eq=False)
-class Object3D:
+class Object3D(Reachability):
     """A rigid or articulated 3D object.
 
     Attributes
@@ -160,30 +160,10 @@ class Object3D:
                 object.__setattr__(out, shared, self.__dict__[shared])
         return out
 
-    def reachable(self, link: int) -> np.ndarray:
-        """Which vertices of ``link`` a finger can touch, shape (V,) bool (read-only, computed once).
-
-        False for a vertex inside another link's closed mesh, farther than
-        :data:`icr_opt.tolerance.REACH_RTOL` times the object's bounding-box
-        diagonal from that mesh's surface.
-        """
-        return self._burial_table()[self._link_number(link)] < 0
-
-    def buried_in(self, link: int) -> np.ndarray:
-        """For each vertex of ``link``, the lowest-numbered link burying it, or -1; shape (V,)."""
-        return self._burial_table()[self._link_number(link)]
-
-    def _link_number(self, link) -> int:
-        if isinstance(link, bool) or not isinstance(link, (int, np.integer)) or not 0 <= link < self.n_links:
-            raise InputError(f"link {link!r} does not exist (the object has links 0..{self.n_links - 1})", field="link")
-        return int(link)
-
-    def _burial_table(self) -> tuple:
-        cached = self.__dict__.get("_burial")
-        if cached is None:
-            cached = _burial(self.links)
-            object.__setattr__(self, "_burial", cached)
-        return cached
+    @staticmethod
+    def _compute_burial(links) -> tuple:
+        """:class:`~icr_opt.model.Reachability`'s table for meshes (generalized winding numbers)."""
+        return _burial(links)
 
     def transformed(self, rotation: np.ndarray | None = None, translation=(0.0, 0.0, 0.0),
                     scale: float = 1.0) -> Object3D:

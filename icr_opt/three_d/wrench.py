@@ -27,11 +27,13 @@ normal ray, one primitive ``G n`` per contact (shape ``(m, 1, d)``).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
 from ..errors import InputError
 from ..model import nonnegative_friction, positive_number
+from ..wrench import ContactSet
 from .model import Object3D
 
 __all__ = [
@@ -180,8 +182,8 @@ def pyramid_primitives(G: np.ndarray, mu, cone_edges: int = DEFAULT_CONE_EDGES) 
 
 
 @dataclass(frozen=True, eq=False)
-class ContactSet3D:
-    """The contacts of one 3D grasp.
+class ContactSet3D(ContactSet):
+    """The contacts of one 3D grasp: a :class:`~icr_opt.wrench.ContactSet` whose force maps have three columns.
 
     Attributes
     ----------
@@ -191,10 +193,11 @@ class ContactSet3D:
     cone_edges : int
         ``M``, edges of the pyramid the ``hull`` backend uses (1 is used
         when every contact is frictionless, :attr:`edges`).
+
+    ``k``, ``dim`` and ``points`` (the primitives flattened contact-major,
+    ``(k·E, d)``, row ``E c + e``) are the 2D contact set's.
     """
 
-    G: np.ndarray
-    mu: np.ndarray
     cone_edges: int = DEFAULT_CONE_EDGES
 
     @property
@@ -202,23 +205,12 @@ class ContactSet3D:
         """Primitives per contact: ``cone_edges``, or 1 when frictionless."""
         return cone_edge_count(self.mu, self.cone_edges) if self.k else int(self.cone_edges)
 
-    @property
-    def k(self) -> int:
-        return int(self.G.shape[0])
-
-    @property
-    def dim(self) -> int:
-        return int(self.G.shape[1])
-
-    @property
+    @cached_property
     def primitives(self) -> np.ndarray:
-        """Pyramid edge wrenches, shape (k, E, d) with ``E = edges``."""
-        return pyramid_primitives(self.G, self.mu, self.cone_edges)
-
-    @property
-    def points(self) -> np.ndarray:
-        """Primitives flattened contact-major, shape (k·E, d): row ``E c + e``."""
-        return self.primitives.reshape(-1, self.dim)
+        """Pyramid edge wrenches, shape (k, E, d) with ``E = edges`` (computed once, read-only)."""
+        p = pyramid_primitives(self.G, self.mu, self.cone_edges)
+        p.setflags(write=False)
+        return p
 
 
 def contact_set_3d(obj: Object3D, pairs, mu: float | None = None, torque_length: float = 1.0,
