@@ -135,7 +135,10 @@ class Grasp:
                 if not 0 <= c.index < L.size:
                     raise InputError(f"index {c.index} is out of range (link {c.link} has points 0..{L.size - 1})",
                                      self.source, f"contacts[{i}].index")
-                out.append(Contact(int(c.link), int(c.index), c.point, c.snap_distance))
+                if type(c.link) is int and type(c.index) is int:  # already plain ints: the contact is immutable
+                    out.append(c)
+                else:
+                    out.append(Contact(int(c.link), int(c.index), c.point, c.snap_distance))
             else:
                 try:
                     p = np.asarray(c.point, dtype=float)

@@ -291,11 +291,11 @@ def search_zones(F: Facets, k: int) -> list:
     the points) that is a hull vertex; its rows are the unit normals of the
     facets incident to that vertex.
     """
-    is_vertex = np.zeros(2 * k, dtype=bool)
-    is_vertex[F.vertices] = True
+    is_vertex = set(F.vertices.tolist())
+    at = F.incidence.T  # (2k, F): the facets at each point
     zones = []
     for c in range(k):
-        zc = [F.normals[F.incidence[:, p]] for p in (2 * c, 2 * c + 1) if is_vertex[p]]
+        zc = [F.normals[at[p]] for p in (2 * c, 2 * c + 1) if p in is_vertex]
         zones.append([z for z in zc if z.shape[0]])
     return zones
 
@@ -367,11 +367,13 @@ def primitive_zone_masks(prims: np.ndarray, zone_sets: list, threshold: float) -
         return out
     sizes = np.array([A.shape[0] for A in rows])
     inside = prims.reshape(-1, prims.shape[-1]) @ np.concatenate(rows).T >= threshold  # (2m, R)
-    hit = np.logical_and.reduceat(inside, np.cumsum(sizes) - sizes, axis=1).reshape(m, 2, -1).any(axis=1)  # (m, Z)
+    # rows of one zone contiguous (reduceat along the last axis of a C array is slow)
+    in_zone = np.logical_and.reduceat(np.ascontiguousarray(inside.T), np.cumsum(sizes) - sizes, axis=0)  # (Z, 2m)
+    hit = in_zone.reshape(-1, m, 2).any(axis=2)  # (Z, m): a primitive of the point in the zone
     z = 0
     for j, zones in enumerate(zone_sets):
         if zones:
-            out[:, j] = hit[:, z:z + len(zones)].all(axis=1)
+            out[:, j] = hit[z:z + len(zones)].all(axis=0)
         z += len(zones)
     return out
 
@@ -449,7 +451,7 @@ def _setup(obj, grasp, fraction, rule, backend, basis, mu, tol, min_quality=None
     cs = contact_set(obj, g.pairs(), basis, mu_used)
     F = be.facets(cs, tol)
     scale = wrench_scale(cs.points)
-    if F.n_facets == 0 or not be.force_closure(cs, tol, F).force_closure:
+    if F.n_facets == 0 or not be.is_force_closure(cs, tol, F):
         raise NotForceClosure("the grasp is not force closure, so it has no independent contact regions")
     q0 = float(F.offsets.min())
     if min_quality is not None and min_quality > q0:
@@ -510,11 +512,12 @@ def compute_icrs(obj: ArticulatedObject, grasp, fraction: float = 0.5, rule: str
     t0 = time.perf_counter()
     g, be, basis, mu_used, q0, q, zones, scale, cs, F = _setup(obj, grasp, fraction, rule, backend, basis, mu, tol,
                                                                min_quality)
-    if not allow_unreachable:
-        check_reachable(obj, g)
+    pairs = g.pairs()
+    reach = {link: obj.reachable(link) for link in {link for link, _ in pairs}}
+    if not allow_unreachable and not all(reach[link][index] for link, index in pairs):
+        check_reachable(obj, g)  # raises, naming the first buried contact
     t1 = time.perf_counter()
     flags = redundant_contacts(obj, g, q, be, basis, mu_used, tol, cs=cs, facets=F) if redundant else [False] * cs.k
-    pairs = g.pairs()
     masks = {}  # rule primitive on links tested whole: every contact of a link from one product
     if rule == "primitive":
         threshold = q - zone_test_slack(scale, rule, be, tol)
@@ -527,17 +530,19 @@ def compute_icrs(obj: ArticulatedObject, grasp, fraction: float = 0.5, rule: str
     regions = []
     for c, (link, index) in enumerate(pairs):
         m = obj.links[link].size
-        reach = obj.reachable(link).copy()
-        reach[index] = True  # only differs when allow_unreachable accepted a buried contact
+        ok = reach[link]
+        if not ok[index]:  # allow_unreachable accepted a buried contact: its own sample counts as reachable
+            ok = ok.copy()
+            ok[index] = True
         if c in masks:
-            regions.append(make_region(obj, link, index, *cyclic_run(masks[c] & reach, index), flags[c]))
+            regions.append(make_region(obj, link, index, *cyclic_run(masks[c] & ok, index), flags[c]))
             continue
         prims = link_primitive_wrenches(obj, link, basis, mu_used)  # (m, 2, d), computed once per object
         maps = link_wrench_maps(obj, link, basis) if rule == "cone" else None
 
-        def qualify(js, c=c, prims=prims, maps=maps, reach=reach):
+        def qualify(js, c=c, prims=prims, maps=maps, ok=ok):
             G = None if maps is None else maps[js]
-            return qualifying_points(prims[js], zones[c], q, scale, rule, be, G, mu_used, tol) & reach[js]
+            return qualifying_points(prims[js], zones[c], q, scale, rule, be, G, mu_used, tol) & ok[js]
 
         if m < WHOLE_LINK_BELOW:
             idx, first, last = cyclic_run(qualify(slice(None)), index)
