@@ -252,8 +252,10 @@ def find_fc_grasp(obj: ArticulatedObject, contacts_per_link: Sequence[int] | Non
     prims = [link_primitive_wrenches(obj, i, basis, mu) for i in range(obj.n_links)]  # (m_i, 2, d)
     layout_key = ("layout_rank_ok", counts, basis, float(mu))
     cache = getattr(obj, "_cache", None)
-    if not isinstance(cache, dict) or layout_key not in cache:
-        _check_layout_rank(prims, reach, counts, mu)  # deterministic: a layout found spanning once always does
+    layout_ok = isinstance(cache, dict) and layout_key in cache  # the check below is deterministic: cached
+
+    def layout_spans() -> None:
+        _check_layout_rank(prims, reach, counts, mu)  # raises when no grasp of this layout can span
         if isinstance(cache, dict):
             cache[layout_key] = True
     sums = [p.sum(axis=1) for p in prims]  # (m_i, d)
@@ -288,6 +290,12 @@ def find_fc_grasp(obj: ArticulatedObject, contacts_per_link: Sequence[int] | Non
         cs = contacts(idx) if step is None else contacts.replaced(cs, *step)
         W = cs.points
         F = be.facets(cs, tol)
+        if not layout_ok:
+            # A grasp of full rank proves the layout can span the wrench space; otherwise check the layout
+            # (_check_layout_rank) before searching on.
+            if F.rank is None or F.rank < cs.dim:
+                layout_spans()
+            layout_ok = True
         P = W.sum(axis=0) / W.shape[0]  # = W.mean(axis=0), without its overhead
         distances.append(float(np.sqrt(P.dot(P))))  # = np.linalg.norm(P)
         if progress is not None:
