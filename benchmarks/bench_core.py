@@ -164,12 +164,14 @@ def search_table(seeds: int, repeat: int, rounds: int, rev: str) -> dict:
             result = {"baseline": commit}
             for mode, fresh in (("cold", True), ("warm", False)):
                 best = {"old": {}, "new": {}}
-                for _ in range(rounds):  # alternate, so both see the same machine load
-                    for who, tree in (("old", old), ("new", REPO)):
-                        for key, v in _run_worker(tree, EXAMPLES, seeds, repeat, fresh).items():
-                            prev = best[who].get(key)
-                            if prev is None or v["seconds"] < prev["seconds"]:
-                                best[who][key] = v
+                for r in range(rounds):  # alternate per example (and who goes first), so both see the same load
+                    for name in EXAMPLES:
+                        trees = (("old", old), ("new", REPO)) if r % 2 == 0 else (("new", REPO), ("old", old))
+                        for who, tree in trees:
+                            for key, v in _run_worker(tree, [name], seeds, repeat, fresh).items():
+                                prev = best[who].get(key)
+                                if prev is None or v["seconds"] < prev["seconds"]:
+                                    best[who][key] = v
                 rows = []
                 for name in EXAMPLES:
                     keys = [f"{name}/{s}" for s in range(seeds)]
@@ -236,7 +238,7 @@ def run(quick: bool = False, rev: str | None = None) -> dict:
     out = {"machine": machine(), "icr": icr_table(seeds, 3 if quick else 7),
            "cone": cone_table(seeds, 3 if quick else 7, with_conic)}
     try:
-        out["search"] = search_table(seeds, 3 if quick else 5, 1 if quick else 2, rev)
+        out["search"] = search_table(seeds, 3 if quick else 5, 1 if quick else 4, rev)
     except (subprocess.CalledProcessError, RuntimeError, FileNotFoundError) as exc:
         out["search"] = {"error": f"baseline {rev} could not be run: {exc}"}
     out["targets"] = {"icr_over_lean_max": 1.3, "search_speedup_min": 1.8, "cone_over_primitive_max": 2.0,
@@ -263,7 +265,7 @@ def markdown(res: dict) -> str:
         out.append(f"FC search: {s['error']}")
     else:
         out += [f"FC search (default options) against commit `{s['baseline']}` (the code before issue 9), run in"
-                " the same benchmark from a temporary git worktree, alternating rounds, best time per seed.  Since"
+                " the same benchmark from a temporary git worktree, alternating per example over 4 rounds, best time per seed.  Since"
                 " the whitened hull margin (issue 10) some seeds take other paths, so two comparisons: the seeds whose"
                 " grasp and iteration count are the same in both trees (same work, timed end to end), and the time"
                 " per evaluated grasp (iterations + 1 per search) over all seeds:", "",
