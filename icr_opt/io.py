@@ -972,8 +972,9 @@ def analysis_from_dict(data: Any, obj: Any, source: str | None = None, tol: Any 
 
     The grasp is certified again on ``obj`` with the backend, basis,
     friction and cone edges the file names; ``force_closure`` must agree and
-    ``quality`` must agree to :data:`~icr_opt.icr.RESULT_RTOL`
-    (InputError naming the field otherwise).  ``gates`` is not read back:
+    ``quality`` (relative) and ``margin`` (relative, or absolute below 1) must
+    agree to :data:`~icr_opt.icr.RESULT_RTOL` (InputError naming the field
+    otherwise).  ``gates`` is not read back:
     it is the verdict of command-line flags, given again to certify.
 
     Returns
@@ -1006,6 +1007,13 @@ def analysis_from_dict(data: Any, obj: Any, source: str | None = None, tol: Any 
     if not abs(quality - res.quality) <= RESULT_RTOL * abs(res.quality):
         raise InputError(f"quality {quality:.9g} differs from Q = {res.quality:.9g} recomputed by {backend}", source,
                          "quality")
+    margin = data.get("margin") if isinstance(data, dict) else None
+    if margin is not None:
+        margin = _number(data, "margin", source, "", low=-math.inf)
+        recomputed = float(res.fc.margin)
+        if not (np.isfinite(recomputed) and abs(margin - recomputed) <= RESULT_RTOL * max(abs(recomputed), 1.0)):
+            raise InputError(f"margin {margin:.9g} differs from {recomputed:.9g} recomputed by {backend}", source,
+                             "margin")
     return res
 
 
@@ -1037,7 +1045,7 @@ def verify_from_dict(data: Any, source: str | None = None):
     if n == 0:
         return None
     return VerifyResult(n, _integer(_need(data, "n_endpoint_grasps", source, ""), source, "n_endpoint_grasps"),
-                        float(_need(data, "worst_quality", source, "")),
+                        _number(data, "worst_quality", source, "", low=-math.inf),
                         grasp_from_dict(_need(data, "worst_grasp", source, ""), source),
                         _integer(_need(data, "failures", source, ""), source, "failures"),
                         _number(data, "threshold", source, ""), _number(data, "allowance", source, ""))

@@ -110,6 +110,10 @@ def test_an_edited_certify_result_is_refused_naming_the_field():
         analysis_from_dict({**written, "force_closure": False}, obj, "c.json")
     with pytest.raises(InputError, match=r"c\.json: object: .*paper_ex2"):
         analysis_from_dict({**written, "object": "paper_ex2"}, obj, "c.json")
+    with pytest.raises(InputError, match=r"c\.json: margin: .*differs"):
+        analysis_from_dict({**written, "margin": written["margin"] + 0.01}, obj, "c.json")
+    with pytest.raises(InputError, match=r"c\.json: margin"):
+        analysis_from_dict({**written, "margin": "big"}, obj, "c.json")
 
 
 @pytest.mark.parametrize("name, seed", [("paper_ex1", 0), ("paper_ex4", 1), ("slider", 2), ("palm_two_fingers", 3)])
@@ -155,6 +159,8 @@ def test_verify_result_reads_back_equal():
     assert written["empty_regions"] == [] and written["ok"] is True
     back = verify_from_dict(written)
     assert verify_to_dict(back) == {k: v for k, v in written.items() if k != "empty_regions"}
+    with pytest.raises(InputError, match=r"v\.json: worst_quality"):
+        verify_from_dict({**written, "worst_quality": "low"}, "v.json")
 
 
 @pytest.mark.parametrize("name", ["paper_ex1", "rigid_ellipse"])
