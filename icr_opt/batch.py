@@ -155,6 +155,11 @@ class BatchCertification:
             object.__setattr__(self, "_pending", None)
         return self._margin
 
+    def __getstate__(self) -> dict:
+        """Pickled (or deep-copied) with its margins computed: the pending computation is a closure."""
+        self.margin  # noqa: B018 - fills the pending margins
+        return dict(self.__dict__)
+
     def __len__(self) -> int:
         return int(self.force_closure.shape[0])
 

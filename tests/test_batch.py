@@ -322,3 +322,14 @@ def test_hull_margins_of_screened_grasps_wait_until_read_and_equal_analyze_grasp
         assert res._pending is None
         eager = certify_many(obj, grasps, certificates=True)
         assert np.array_equal(res.margin, eager.margin), name
+
+
+def test_a_result_with_pending_margins_pickles_with_them(examples, grasp_sets):
+    import pickle
+
+    obj = examples["paper_ex3"]
+    res = certify_many(obj, grasp_sets["paper_ex3"][:40])
+    assert res._pending is not None
+    back = pickle.loads(pickle.dumps(res))
+    assert back._pending is None and np.array_equal(back.margin, res.margin)
+    assert np.array_equal(back.force_closure, res.force_closure) and len(back) == 40
