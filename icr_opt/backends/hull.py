@@ -105,6 +105,46 @@ def _first_of_each(keys: np.ndarray) -> np.ndarray:
     return keep
 
 
+def _same_planes_only(keys: np.ndarray, keep: np.ndarray, nx: np.ndarray, hx: np.ndarray, slack: float,
+                      scale: float) -> np.ndarray:
+    """``keep`` (first triangle of each incidence row) plus every triangle whose plane is not its row's.
+
+    Triangles with one incidence row are one facet only when their planes
+    agree: ``|n − n'| · scale + |h − h'| ≤ slack`` (unit normals ``nx``,
+    offsets ``hx``; the planes then differ by at most ``slack`` over the ball
+    of radius ``scale`` holding the points).  A hull thinner than the
+    incidence tolerance (every point within ``slack`` of every plane, e.g.
+    grasps at ``μ ≈ 1e-8``) has one row for all its planes, planes on both
+    sides of the origin among them: each distinct plane stays a facet, so
+    the margin sees the facets with the origin outside.  Triangles of one
+    Qhull facet share its plane and are merged as before.
+    """
+    if keys.dtype == np.uint64:
+        order = keys.argsort(kind="stable")
+        ordered = keys[order]
+        first = np.empty(keys.size, dtype=bool)
+        first[0] = True
+        np.not_equal(ordered[1:], ordered[:-1], out=first[1:])
+        rep = np.empty(keys.size, dtype=np.intp)
+        rep[order] = order[first][np.cumsum(first) - 1]
+    else:
+        _, first_index, inverse = np.unique(keys, return_index=True, return_inverse=True)
+        rep = first_index[inverse.ravel()]
+
+    def gap(f, g) -> np.ndarray:  # how far apart the planes of triangles f and g are over the points' ball
+        return np.linalg.norm(nx[g] - nx[f], axis=-1) * scale + np.abs(hx[g] - hx[f])
+
+    others = np.flatnonzero(gap(rep, np.arange(keys.size)) > slack)
+    added: list[int] = []
+    for f in others.tolist():  # rare (thin hulls): compare with the planes already added for the same row
+        same_row = [g for g in added if rep[g] == rep[f]]
+        if not same_row or (gap(f, np.asarray(same_row)) > slack).all():
+            added.append(f)
+    if not added:
+        return keep
+    return np.sort(np.concatenate([keep, np.asarray(added, dtype=keep.dtype)]))
+
+
 def compute_facets(points: np.ndarray, tol: Tolerances = DEFAULT, unmerged_first: bool = False) -> Facets:
     """Distinct facets of the hull of ``points`` ``(N, d)`` through Qhull.
 
@@ -115,7 +155,9 @@ def compute_facets(points: np.ndarray, tol: Tolerances = DEFAULT, unmerged_first
     coordinates.  Qhull triangulates
     facets; triangles on one hyperplane have the same set of incident points
     and are merged into one facet (the first of them in Qhull's order is
-    kept; rows compared through one 1-D key each).  ``Facets.margins`` holds
+    kept; rows compared through one 1-D key each), but only when their
+    planes agree too (:func:`_same_planes_only`: in a hull thinner than the
+    incidence tolerance every point is incident to every plane).  ``Facets.margins`` holds
     the facets' dimensionless margins (:func:`facet_margins`), read off the
     hull in margin coordinates, and ``Facets.rank`` the points' numerical rank
     (from the same SVD).  Returns no facets (shapes ``(0, d)`` …) for degenerate
@@ -174,7 +216,10 @@ def compute_facets(points: np.ndarray, tol: Tolerances = DEFAULT, unmerged_first
     if not r > tol.rank_rtol * 2.0 * np.sqrt(N) * sx and _is_flat(X, tol):
         return Facets.empty(N, d)
     incidence = np.abs(dots - hx[:, None]) <= tol.incidence * sx
-    keep = _first_of_each(_row_keys(incidence))
+    keys = _row_keys(incidence)
+    keep = _first_of_each(keys)
+    if keep.size < keys.size:
+        keep = _same_planes_only(keys, keep, nx, hx, tol.incidence * sx, sx)
     if unmerged and keep.size:
         keep = keep[_spans_facet(X, hull.simplices[keep], nx[keep], incidence[keep], tol)]
     # a'·(w T) = h'  <=>  (T a')·w = h'
