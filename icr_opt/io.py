@@ -560,6 +560,16 @@ def _need(d: Any, key: str, src: str | None, where: str) -> Any:
 _REQUIRED = object()
 
 
+def is_finite_number(v: Any) -> bool:
+    """Whether ``v`` is an int or float (not a bool) with a finite value; huge JSON integers give False."""
+    if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
+        return False
+    try:
+        return math.isfinite(float(v))
+    except OverflowError:
+        return False
+
+
 def _number(d: dict, key: str, src: str | None, where: str, low: float = 0.0, strict: bool = False,
             default: Any = _REQUIRED) -> Any:
     """``d[key]`` as a finite float ≥ ``low`` (> ``low`` when ``strict``).
@@ -573,11 +583,7 @@ def _number(d: dict, key: str, src: str | None, where: str, low: float = 0.0, st
         if v is None:
             return default
     field_name = f"{where}.{key}" if where else key
-    ok = not isinstance(v, bool) and isinstance(v, (int, float))
-    try:
-        ok = ok and math.isfinite(float(v)) and (float(v) > low if strict else float(v) >= low)
-    except OverflowError:
-        ok = False
+    ok = isinstance(v, (int, float)) and is_finite_number(v) and (float(v) > low if strict else float(v) >= low)
     if not ok:
         raise InputError(f"must be a finite number {'>' if strict else '≥'} {low:g}, got {json.dumps(v)[:40]}", src,
                          field_name)

@@ -76,6 +76,11 @@ def test_result_reader_refuses_duplicates_and_edited_numbers(tmp_path, capsys):
     refused(lambda d: d.__setitem__("quality_threshold", d["quality_threshold"] * 1.01), "quality_threshold")
     refused(lambda d: d.__setitem__("friction", 0.2), "")  # Q0 differs (or no FC) with another friction
     refused(lambda d: d.__setitem__("fraction", 1.5), "fraction")
+    huge = 10 ** 30  # a JSON integer too large for a float
+    refused(lambda d: d.__setitem__("friction", huge), "friction")
+    refused(lambda d: d.__setitem__("quality", huge), "quality")
+    refused(lambda d: d.__setitem__("min_quality", huge), "min_quality")
+    refused(lambda d: d.__setitem__("basis", {"torque_length": huge}), "quality")  # read, then Q0 differs
 
 
 def test_search_and_regions_reuse_the_cached_force_maps():

@@ -57,7 +57,11 @@ def solve_3d(args, obj) -> int:
     if sol.search is not None and args.improve:
         say(f"  {sol.search.improve_rounds} improvement rounds: Q {sol.search.quality_at_fc:.6g} ->"
             f" {sol.search.quality:.6g}")
-    print(f"object: {obj.name} (3D, {obj.n_links} links, mu = {result.mu:g}, {args.cone_edges} cone edges)")
+    from ..cli import _plural
+
+    cone = ("frictionless: one normal force per contact" if result.mu == 0
+            else _plural(args.cone_edges, "cone edge"))
+    print(f"object: {obj.name} (3D, {_plural(obj.n_links, 'link')}, mu = {result.mu:g}, {cone})")
     if sol.optimize:
         first, best = sol.first.areas(obj), result.areas(obj)
         print(f"optimized ({sol.optimize}, budget {sol.budget:g} s): {sol.evaluations} FC grasps evaluated,"
@@ -76,9 +80,7 @@ def solve_3d(args, obj) -> int:
     # every output is rendered first, then all replace their targets together (or none does)
     writers = []
     if args.out:
-        data = sol.to_dict(obj)
-        data["object"] = obj.name
-        text = dumps(data)
+        text = dumps(sol.to_dict(obj))
         writers.append((args.out, lambda tmp: write_text(tmp, text)))
     if csv_path:
         text_csv = regions_csv(result, obj)

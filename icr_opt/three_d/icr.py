@@ -40,6 +40,7 @@ from ..backends.hull import compute_facets, is_force_closure
 from ..errors import IcrError, InputError, NotForceClosure
 from ..grasp import check_reachable
 from ..icr import RESULT_RTOL, RULES, IcrResult, Region, VerifyResult
+from ..io import is_finite_number
 from ..model import nonnegative_friction
 from ..tolerance import DEFAULT, Tolerances, wrench_scale, zone_slack
 from ..wrench import WrenchBasis
@@ -362,8 +363,7 @@ def compute_icrs_3d(obj: Object3D, grasp, fraction: float = 0.5, rule: str = "pr
     scale = wrench_scale(cs.points)
     q0 = float(F.offsets.min())
     if min_quality is not None:
-        if isinstance(min_quality, bool) or not isinstance(min_quality, (int, float, np.floating)) or not (
-                np.isfinite(min_quality) and min_quality > 0):
+        if not (is_finite_number(min_quality) and min_quality > 0):
             raise InputError(f"min_quality must be a finite number > 0, got {min_quality!r}", field="min_quality")
         if min_quality > q0:
             raise IcrError(f"min_quality {min_quality:.6g} is above the grasp's quality Q0 = {q0:.6g}: no region can"
@@ -523,7 +523,7 @@ def icr_result_3d_from_dict(data, obj: Object3D, source: str | None = None) -> I
 
     def number(key, low):
         v = need(data, key, "")
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not np.isfinite(v) or v < low:
+        if not isinstance(v, (int, float)) or not is_finite_number(v) or v < low:
             raise InputError(f"must be a finite number ≥ {low:g}", source, key)
         return float(v)
 
@@ -537,10 +537,10 @@ def icr_result_3d_from_dict(data, obj: Object3D, source: str | None = None) -> I
         raise InputError(f"cone_edges must be an integer in 3..4096, got {M!r}", source, "cone_edges") from None
     basis = data.get("basis", {}) or {}
     tl = basis.get("torque_length", 1.0) if isinstance(basis, dict) else 1.0
-    if isinstance(tl, bool) or not isinstance(tl, (int, float)) or not np.isfinite(tl) or tl <= 0:
+    if not isinstance(tl, (int, float)) or not is_finite_number(tl) or tl <= 0:
         raise InputError("basis.torque_length must be a finite number > 0", source, "basis")
     mu = data.get("friction", obj.friction)
-    if isinstance(mu, bool) or not isinstance(mu, (int, float)) or not np.isfinite(mu) or mu < 0:
+    if not isinstance(mu, (int, float)) or not is_finite_number(mu) or mu < 0:
         raise InputError("friction must be a finite number ≥ 0", source, "friction")
     quality, threshold = number("quality", 0.0), number("quality_threshold", 0.0)
     fraction = data.get("fraction", 0.0)
@@ -550,7 +550,7 @@ def icr_result_3d_from_dict(data, obj: Object3D, source: str | None = None) -> I
     if made_by not in ("hull", "conic"):
         raise InputError(f"unknown backend {made_by!r}", source, "backend")
     mq = data.get("min_quality")
-    if mq is not None and (isinstance(mq, bool) or not isinstance(mq, (int, float)) or not np.isfinite(mq) or mq <= 0):
+    if mq is not None and (not isinstance(mq, (int, float)) or not is_finite_number(mq) or mq <= 0):
         raise InputError("must be a finite number > 0", source, "min_quality")
     # nothing that can be recomputed is trusted: Q0 of the pyramids, then q
     cs = contact_set_3d(obj, g.pairs(), float(mu), float(tl), M)
