@@ -52,9 +52,10 @@ import numpy as np
 from .analysis import _certificate
 from .backends import get_backend
 from .backends.base import ForceClosureResult
-from .errors import InputError
+from .errors import InputError, SolverError
 from .grasp import Grasp
 from .model import ArticulatedObject
+from .polytope import HullError
 from .tolerance import BACKEND_Q_RTOL, DEFAULT, Tolerances, force_closure_verdict, margin_coordinates, plane_margins
 from .wrench import DEFAULT_BASIS, ContactSet, WrenchBasis, as_basis, friction_of, link_wrench_maps, primitive_wrenches
 
@@ -700,8 +701,21 @@ def _polish(X: np.ndarray, t: np.ndarray, lam: np.ndarray, u: np.ndarray):
     return ok, exact_primal, exact_dual, tp, lam_p, u_p
 
 
-def _conic_batch(G: np.ndarray, mu: float, tol: Tolerances, certificates: bool, chunk: int, compute_quality: bool):
-    """Conic answers for force maps ``G`` (B, k, d, 2); see the module docstring."""
+def _one_grasp(call, where: np.ndarray, b: int, *args, **kwargs):
+    """``call(*args, **kwargs)`` for grasp ``b``; a solver or hull failure is re-raised naming ``grasps[where[b]]``."""
+    try:
+        return call(*args, **kwargs)
+    except SolverError as e:
+        err = SolverError(f"grasps[{int(where[b])}]: {e}")  # the message already names the status
+        err.status = e.status
+        raise err from e
+    except HullError as e:
+        raise HullError(f"grasps[{int(where[b])}]: {e}") from e
+
+
+def _conic_batch(G: np.ndarray, mu: float, tol: Tolerances, certificates: bool, chunk: int, compute_quality: bool,
+                 where: np.ndarray):
+    """Conic answers for force maps ``G`` (B, k, d, 2) of the grasps ``where`` (their indices, for errors)."""
     B, k, d, _ = G.shape
     conic = get_backend("conic")
     P = primitive_wrenches(G.reshape(-1, d, 2), mu).reshape(B, 2 * k, d)
@@ -777,7 +791,7 @@ def _conic_batch(G: np.ndarray, mu: float, tol: Tolerances, certificates: bool, 
         decide(idx, good, t, lam, u)
     own: dict = {}  # grasps decided by the backend itself: its ForceClosureResult
     for b in single:
-        r = own[b] = conic.force_closure(ContactSet.from_arrays(G[b], mu), tol)
+        r = own[b] = _one_grasp(conic.force_closure, where, b, ContactSet.from_arrays(G[b], mu), tol)
         fc[b], margin[b], rank[b] = r.force_closure, r.margin, r.rank
         if certificates:
             certs[b] = _certificate(r)
@@ -785,7 +799,7 @@ def _conic_batch(G: np.ndarray, mu: float, tol: Tolerances, certificates: bool, 
         for b in np.flatnonzero(fc):
             # the verdict is known: the backend's quality then skips its own FC test (as in analyze_grasp)
             r = own.get(b) or ForceClosureResult(True, float(margin[b]), int(rank[b]), d, conic.name, tolerances=tol)
-            Q[b] = conic.quality(ContactSet.from_arrays(G[b], mu), tol, None, fc=r).quality
+            Q[b] = _one_grasp(conic.quality, where, b, ContactSet.from_arrays(G[b], mu), tol, None, fc=r).quality
     return fc, Q, margin, rank, certs
 
 
@@ -898,6 +912,12 @@ def certify_many(obj: ArticulatedObject, grasps, backend: str = "hull", basis: W
         and contact), an unknown basis or friction.
     BackendNotFound
         Unknown backend name.
+    SolverError, icr_opt.polytope.HullError
+        ``conic``: a grasp that neither the batched LPs nor the backend's
+        own force-closure test or Q could decide; the message starts with
+        ``grasps[i]:``, the first such grasp.  No grasp is ever left out of
+        the answer or given a verdict that was not proven: the whole call
+        raises (catch it and certify the other grasps apart if needed).
     """
     if getattr(obj, "space_dim", 2) == 3:  # 3D objects: the per-grasp path of analyze_grasp, same columns
         from .analysis import analyze_grasp
@@ -960,7 +980,8 @@ def certify_many(obj: ArticulatedObject, grasps, backend: str = "hull", basis: W
             if not compute_quality:
                 Q = np.full(int(rest.sum()), np.nan)
         else:
-            fc, Q, m, r, c = _conic_batch(G[rest], mu_value, tol, certificates, int(chunk), compute_quality)
+            fc, Q, m, r, c = _conic_batch(G[rest], mu_value, tol, certificates, int(chunk), compute_quality,
+                                           idx[rest])
         j = idx[rest]
         out_fc[j], out_q[j], out_m[j], out_r[j] = fc, Q, m, r
         if certificates:

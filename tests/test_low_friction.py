@@ -130,3 +130,119 @@ def test_fast_redundancy_equals_plain_at_nearly_zero_friction():
                 continue
             compared += _compare_redundancy(obj, g)
     assert compared >= 60
+
+
+# --- conic Q at μ = 1e-12: near-coincident primitives ------------------------------------------------------------
+
+ELLIPSE_GRASP = [(0, 177), (0, 14), (0, 186), (0, 106), (0, 71), (0, 134)]
+
+
+def test_conic_quality_of_near_coincident_primitives_equals_the_hull_quality():
+    obj = load_object("rigid_ellipse")
+    h = analyze_grasp(obj, ELLIPSE_GRASP, "hull", mu=1e-12)
+    c = analyze_grasp(obj, ELLIPSE_GRASP, "conic", mu=1e-12)  # raised HullError before
+    assert h.force_closure and c.force_closure
+    assert c.quality == pytest.approx(h.quality, rel=1e-9)
+    assert c.q.lower <= c.quality <= c.q.upper and c.q.upper - c.q.lower <= 1e-9 * h.quality
+    batch = certify_many(obj, [ELLIPSE_GRASP, ELLIPSE_GRASP[:2]], "conic", mu=1e-12)
+    assert batch.force_closure.tolist() == [True, False]
+    assert batch.quality[0] == pytest.approx(h.quality, rel=1e-9)
+
+
+@pytest.mark.parametrize("name", ["rigid_ellipse", "rigid_box", "locked_triangle"])
+def test_conic_quality_equals_hull_quality_at_nearly_zero_friction(name):
+    obj = load_object(name)
+    rng = np.random.default_rng(3)
+    compared = 0
+    for mu in (1e-12, 1e-11):
+        for _ in range(120):
+            cs = contact_set(obj, _random_pairs(obj, rng, int(rng.integers(3, 7))), mu=mu)
+            F = HULL.facets(cs)
+            hf = HULL.force_closure(cs, F=F)
+            if not hf.force_closure or hf.margin < DEFAULT.margin_band:
+                continue
+            hq = HULL.quality(cs, F=F, fc=hf).quality
+            cq = CONIC.quality(cs).quality
+            assert cq == pytest.approx(hq, rel=1e-9, abs=1e-12 * np.abs(cs.points).max()), (name, mu)
+            compared += 1
+    assert compared >= 30
+
+
+def test_certify_many_names_the_grasp_whose_quality_failed(monkeypatch):
+    import importlib
+
+    from icr_opt.polytope import HullError
+
+    conic_quality = importlib.import_module("icr_opt.backends.conic.quality")
+
+    def broken(*args, **kwargs):
+        raise HullError("a point lies beyond a facet")
+
+    monkeypatch.setattr(conic_quality, "_inner_polytope", broken)
+    obj = load_object("rigid_ellipse")
+    with pytest.raises(HullError, match=r"^grasps\[1\]: a point lies beyond a facet"):
+        certify_many(obj, [ELLIPSE_GRASP[:2], ELLIPSE_GRASP], "conic", mu=0.5)
+    assert certify_many(obj, [ELLIPSE_GRASP[:2]], "conic", mu=0.5).force_closure.tolist() == [False]
+
+
+# --- conic FC at μ ≈ 1e-8: an ill-conditioned margin LP ---------------------------------------------------------
+
+def test_conic_force_closure_of_an_ill_conditioned_lp_is_decided():
+    obj = load_object("paper_ex1")
+    grasp = [(1, 158), (1, 29), (0, 184)]
+    c = analyze_grasp(obj, grasp, "conic", mu=1e-8)  # Clarabel stalled (InsufficientProgress) before
+    h = analyze_grasp(obj, grasp, "hull", mu=1e-8)
+    assert not c.force_closure and not h.force_closure
+    assert c.fc.rank == h.fc.rank == 4 and c.fc.margin < -1.0 and h.fc.margin < -0.1
+    cs = contact_set(obj, grasp, mu=1e-8)
+    u = c.fc.direction / np.linalg.norm(c.fc.direction)
+    assert np.max(cs.points @ u) <= 1e-9 * np.abs(cs.points).max()  # the separating direction checks out
+    batch = certify_many(obj, [grasp], "conic", mu=1e-8)
+    assert not batch.force_closure[0] and batch.margin[0] == pytest.approx(c.fc.margin, rel=1e-6)
+
+
+def _failing_first(monkeypatch, failures):
+    import importlib
+
+    from icr_opt.errors import SolverError
+
+    fc_module = importlib.import_module("icr_opt.backends.conic.fc")
+    real = fc_module._fc_solve
+    calls = []
+
+    def solve(*args, **kwargs):
+        calls.append(args[3])  # the basis: None on the first call, the whitening on the retry
+        if len(calls) <= failures:
+            raise SolverError("Clarabel did not solve the fc_polyhedral problem", "InsufficientProgress")
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(fc_module, "_fc_solve", solve)
+    return calls
+
+
+@pytest.mark.parametrize("grasp", [[(0, 166), (0, 169), (1, 100), (1, 2)], [(1, 158), (1, 29), (0, 184)]])
+def test_the_whitened_retry_gives_the_direct_answer(monkeypatch, grasp):
+    from icr_opt.certificates import check_fc_certificate
+
+    obj = load_object("paper_ex1")
+    cs = contact_set(obj, grasp)
+    direct = CONIC.force_closure(cs)
+    calls = _failing_first(monkeypatch, 1)
+    retried = CONIC.force_closure(contact_set(obj, grasp))
+    assert len(calls) == 2 and calls[0] is None and calls[1] is not None
+    assert retried.force_closure == direct.force_closure == (len(grasp) == 4)  # one FC grasp, one not
+    assert retried.margin == pytest.approx(direct.margin, rel=1e-6, abs=1e-9)
+    if direct.force_closure:
+        cert = check_fc_certificate(cs.points, retried.multipliers)
+        assert cert["residual"] <= 1e-8 and cert["min_multiplier"] > 0
+    else:
+        assert np.max(cs.points @ retried.direction) <= 1e-9 * np.abs(cs.points).max()
+
+
+def test_a_second_solver_failure_is_raised_not_a_verdict(monkeypatch):
+    from icr_opt.errors import SolverError
+
+    calls = _failing_first(monkeypatch, 2)
+    with pytest.raises(SolverError, match="InsufficientProgress"):
+        CONIC.force_closure(contact_set(load_object("paper_ex1"), [(0, 10), (0, 60), (1, 30), (1, 80)]))
+    assert len(calls) == 2

@@ -8,7 +8,7 @@ import time
 import numpy as np
 
 from ...cone_rule import check_cone as _check_cone
-from ...errors import InputError
+from ...errors import InputError, SolverError
 from ...tolerance import DEFAULT, Tolerances, force_closure_verdict, numerical_rank, numerical_span
 from ...wrench import ContactSet, primitive_wrenches
 from ..base import Facets, ForceClosureResult
@@ -106,6 +106,12 @@ def _fc_solve(G: np.ndarray, mu: np.ndarray, Xs: np.ndarray, V: np.ndarray | Non
     return float(sol.values["t"]), np.asarray(lam, dtype=float), sol
 
 
+def _whitening(Xr: np.ndarray) -> np.ndarray:
+    """``W`` (r, r) with ``Xr W`` of orthonormal columns (``Xr = U S Vᵀ``, ``W = V S⁻¹``); ``Xr`` of full column rank."""
+    _, s, vt = np.linalg.svd(Xr, full_matrices=False)
+    return vt.T / s
+
+
 def _dual_direction(sol: solver.Solution, V: np.ndarray | None) -> np.ndarray:
     """The dual ``y`` (d,) of the wrench equality (sign: :mod:`.problems`), mapped back to ``R^d``."""
     y = np.asarray(sol.duals["eq"], dtype=float)
@@ -153,7 +159,8 @@ def force_closure(cs: ContactSet, tol: Tolerances = DEFAULT, F: Facets | None = 
     InputError
         Unknown ``cone`` or non-finite input.
     SolverError
-        Clarabel did not solve the problem.
+        Clarabel did not solve the problem, nor the same problem on whitened
+        primitives (tried when the first solve fails: same ``t*`` and ``λ``).
     """
     t_start = time.perf_counter()
     cone = _check_cone(cone)
@@ -213,13 +220,21 @@ def force_closure(cs: ContactSet, tol: Tolerances = DEFAULT, F: Facets | None = 
         # on the hyperplane u·w = −1 (exact certificate); the LP is infeasible.
         u = sep if Vr is None else Vr @ sep
         return result(False, float("-inf"), rank, direction=back(u))
+    Gs = G / D[None, :, None] if cone == "circular" else G
     try:
-        t_star, lam, sol = _fc_solve(G / D[None, :, None] if cone == "circular" else G, mu, Xr, Vr, cone, tol,
-                                     timings, data)
+        t_star, lam, sol = _fc_solve(Gs, mu, Xr, Vr, cone, tol, timings, data)
     except solver.Infeasible as exc:  # borderline case the numpy test let through
         timings["solve"] += exc.solve_time
         u = np.linalg.lstsq(Xs, -np.ones(N), rcond=None)[0]
         return result(False, float("-inf"), rank, direction=back(u))
+    except SolverError:
+        # Clarabel stalled on an ill-conditioned LP (e.g. μ ≈ 1e-8: each contact's two primitives nearly
+        # equal, the smallest singular value of Xr near rank_rtol).  t* and λ do not change under an
+        # invertible linear map of the wrenches: solve the same LP once more on whitened primitives
+        # (Xr W with orthonormal columns); a second failure is raised, never an unproven verdict.
+        W = _whitening(Xr)
+        Vr = W if Vr is None else Vr @ W
+        t_star, lam, sol = _fc_solve(Gs, mu, Xr @ W, Vr, cone, tol, timings)
     if force_closure_verdict(rank, d, t_star, tol):
         return result(True, t_star, rank, multipliers=lam)
     y = _dual_direction(sol, Vr)

@@ -37,6 +37,62 @@ def _normalized(points: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
     return Xc, D, HULL_EPS * wrench_scale(Xc)
 
 
+MERGE_STEPS = (0.0, 1e2, 1e4)
+"""Radii (times the hull tolerance) within which primitives are merged, tried in turn when the inner polytope fails."""
+
+
+def _spread_rows(X: np.ndarray, radius: float) -> np.ndarray:
+    """Indices of rows of ``X`` such that every row lies within ``radius`` of one of them (the first of each cluster)."""
+    kept: list[int] = []
+    for i in range(X.shape[0]):
+        if not kept or np.min(np.linalg.norm(X[kept] - X[i], axis=1)) > radius:
+            kept.append(i)
+    return np.asarray(kept, dtype=np.intp)
+
+
+def _inner_polytope(X0: np.ndarray, Xc: np.ndarray, D: np.ndarray, eps: float, tol: Tolerances,
+                    max_iter: int) -> tuple[np.ndarray, float, float, float, int]:
+    """``(normal, q, lower, upper, iterations)`` of the support-function loop of :func:`quality`.
+
+    ``Xc``: the normalized points the inner polytope is built from (all of
+    them, or a subset within a merge radius of every point: its hull lies
+    inside the whole hull, so ``lower`` stays a lower bound of Q); ``X0``:
+    all the points, which give the upper bounds.  Raises HullError.
+    """
+    start = initial_simplex(Xc, tol.rank_rtol)
+    if start is None:
+        raise HullError("the primitive wrenches are numerically flat, although the force-closure test found"
+                        " full rank; Q cannot be computed reliably for this grasp")
+    P = IncrementalHull(Xc, start, eps)
+    upper, best = np.inf, None
+    converged = False
+    iterations = 0
+    for _ in range(min(int(max_iter), Xc.shape[0] + 1)):   # each unconverged step adds a new point
+        a, h = _original(P.normals, P.offsets, D)
+        j = int(np.argmin(h))
+        above = Xc @ P.normals[j] - P.offsets[j]       # heights over facet j, normalized coordinates
+        p = int(np.argmax(above))
+        iterations += 1
+        h_exact = float(np.max(X0 @ a[j]))
+        if h_exact < upper:
+            upper, best = h_exact, a[j].copy()
+        if above[p] <= eps:
+            converged = True
+            break
+        if not P.add(p):  # pragma: no cover - p is beyond facet j, so it sees it
+            raise HullError("a point beyond the nearest facet was not added")
+    P.check(4 * eps)
+    a, h = _original(P.normals, P.offsets, D)
+    j = int(np.argmin(h))
+    lower = max(float(h[j]), 0.0)
+    if converged:
+        normal, q = a[j].copy(), lower
+        upper = float(np.max(X0 @ normal))
+    else:
+        normal, q = best, lower
+    return normal, q, lower, upper, iterations
+
+
 def _original(normals: np.ndarray, offsets: np.ndarray, D: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Planes ``a · (w / D) = h`` as unit normals and offsets in the original coordinates."""
     n = normals / D
@@ -138,37 +194,15 @@ def quality(cs: ContactSet, tol: Tolerances = DEFAULT, F: Facets | None = None,
     X0 = primitive_wrenches(G, mu).reshape(-1, d)
     N = X0.shape[0]
     Xc, D, eps = _normalized(X0)
-    start = initial_simplex(Xc, tol.rank_rtol)
-    if start is None:
-        raise HullError("the primitive wrenches are numerically flat, although the force-closure test found"
-                        " full rank; Q cannot be computed reliably for this grasp")
-    P = IncrementalHull(Xc, start, eps)
-    upper, best = np.inf, None
-    converged = False
-    iterations = 0
-    for _ in range(min(int(max_iter), N + 1)):        # each unconverged step adds a new point
-        a, h = _original(P.normals, P.offsets, D)
-        j = int(np.argmin(h))
-        above = Xc @ P.normals[j] - P.offsets[j]       # heights over facet j, normalized coordinates
-        p = int(np.argmax(above))
-        iterations += 1
-        h_exact = float(np.max(X0 @ a[j]))
-        if h_exact < upper:
-            upper, best = h_exact, a[j].copy()
-        if above[p] <= eps:
-            converged = True
+    for merge in MERGE_STEPS:  # near-coincident primitives (μ ≲ 1e-11) make degenerate simplices: merge them
+        rows = _spread_rows(Xc, merge * eps) if merge else np.arange(N)
+        try:
+            normal, q, lower, upper, iterations = _inner_polytope(X0, Xc[rows], D, eps, tol, max_iter)
             break
-        if not P.add(p):  # pragma: no cover - p is beyond facet j, so it sees it
-            raise HullError("a point beyond the nearest facet was not added")
-    P.check(4 * eps)
-    a, h = _original(P.normals, P.offsets, D)
-    j = int(np.argmin(h))
-    lower = max(float(h[j]), 0.0)
-    if converged:
-        normal, q = a[j].copy(), lower
-        upper = float(np.max(X0 @ normal))
+        except HullError as e:
+            failure = e
     else:
-        normal, q = best, lower
+        raise failure
     # Certify the upper bound: Clarabel's support value in direction ``normal``.
     scale = wrench_scale(X0)
     t0 = time.perf_counter()
