@@ -19,7 +19,7 @@ from .errors import IcrError, InputError
 from .tolerance import DEFAULT, Tolerances, wrench_scale
 
 __all__ = ["MAX_SUBSETS", "HullError", "IncrementalHull", "affine_rank", "dedupe_planes", "enumerate_facets",
-           "facet_planes", "grow_hull", "initial_simplex", "merge_coplanar", "subset_chunks", "supporting_planes"]
+           "facet_planes", "grow_hull", "initial_simplex", "merge_coplanar", "other_planes", "subset_chunks", "supporting_planes"]
 
 #: Largest number of ``d``-subsets :func:`enumerate_facets` will examine.
 MAX_SUBSETS = 5_000_000
@@ -403,14 +403,41 @@ def grow_hull(X: np.ndarray, eps: float, rtol: float, start: np.ndarray | None =
     return H
 
 
+def other_planes(rep: np.ndarray, normals: np.ndarray, offsets: np.ndarray, slack: float,
+                 scale: float) -> np.ndarray:
+    """Planes that share their incidence row with ``rep`` (the row's first plane) but are not its plane.
+
+    Two planes with unit normals ``n, n'`` and offsets ``h, h'`` are one
+    plane when ``|n − n'| · scale + |h − h'| ≤ slack`` (then they differ by at
+    most ``slack`` over the ball of radius ``scale`` that holds the points).
+    A hull thinner than the incidence tolerance has one incidence row for
+    planes on both sides of it; each distinct one must stay a facet.  Returns
+    the indices (sorted) of the planes to keep beside the rows' first ones,
+    one per distinct plane.
+    """
+    def gap(f, g) -> np.ndarray:
+        return np.linalg.norm(normals[g] - normals[f], axis=-1) * scale + np.abs(offsets[g] - offsets[f])
+
+    others = np.flatnonzero(gap(rep, np.arange(rep.size)) > slack)
+    added: list[int] = []
+    for f in others.tolist():  # rare (thin hulls): compare with the planes already added for the same row
+        same_row = [g for g in added if rep[g] == rep[f]]
+        if not same_row or (gap(f, np.asarray(same_row)) > slack).all():
+            added.append(f)
+    return np.asarray(added, dtype=np.intp)
+
+
 def merge_coplanar(X: np.ndarray, normals: np.ndarray, offsets: np.ndarray, eps: float):
-    """One plane per set of incident points: ``(keep indices, incidence (F', N))``.
+    """One plane per facet: ``(keep indices, incidence (F', N))``.
 
     ``incidence[k, j]``: ``|a_k · x_j − h_k| ≤ eps``.  Planes with the same
-    incident set are the same facet (simplices of one face); the first is kept.
+    incident set and the same plane (:func:`other_planes`, slack ``eps``) are
+    simplices of one face; the first is kept.
     """
     inc = np.abs(normals @ X.T - offsets[:, None]) <= eps
     keys = np.packbits(inc, axis=1)
-    _, keep = np.unique(keys, axis=0, return_index=True)
-    keep = np.sort(keep)
+    _, keep, inverse = np.unique(keys, axis=0, return_index=True, return_inverse=True)
+    extra = other_planes(keep[inverse.ravel()], normals, offsets, eps,
+                         float(np.linalg.norm(X, axis=1).max()) if X.size else 0.0)
+    keep = np.sort(np.concatenate([keep, extra])) if extra.size else np.sort(keep)
     return keep, inc[keep]

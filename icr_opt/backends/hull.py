@@ -15,6 +15,7 @@ import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
 from ..cone_rule import cone_zone_hits as _cone_zone_hits
+from ..polytope import other_planes
 from ..tolerance import (
     DEFAULT,
     Tolerances,
@@ -131,18 +132,10 @@ def _same_planes_only(keys: np.ndarray, keep: np.ndarray, nx: np.ndarray, hx: np
         _, first_index, inverse = np.unique(keys, return_index=True, return_inverse=True)
         rep = first_index[inverse.ravel()]
 
-    def gap(f, g) -> np.ndarray:  # how far apart the planes of triangles f and g are over the points' ball
-        return np.linalg.norm(nx[g] - nx[f], axis=-1) * scale + np.abs(hx[g] - hx[f])
-
-    others = np.flatnonzero(gap(rep, np.arange(keys.size)) > slack)
-    added: list[int] = []
-    for f in others.tolist():  # rare (thin hulls): compare with the planes already added for the same row
-        same_row = [g for g in added if rep[g] == rep[f]]
-        if not same_row or (gap(f, np.asarray(same_row)) > slack).all():
-            added.append(f)
-    if not added:
+    added = other_planes(rep, nx, hx, slack, scale)
+    if not added.size:
         return keep
-    return np.sort(np.concatenate([keep, np.asarray(added, dtype=keep.dtype)]))
+    return np.sort(np.concatenate([keep, added.astype(keep.dtype)]))
 
 
 def compute_facets(points: np.ndarray, tol: Tolerances = DEFAULT, unmerged_first: bool = False) -> Facets:
