@@ -1,7 +1,8 @@
 """Command line: ``icr-opt certify | solve | verify | batch | examples``.
 
 Errors of the project (bad files, non-FC grasps, failed searches) print one
-line on stderr and exit with status 2; so do usage errors.  Progress lines
+line on stderr and exit with status 2; so do usage errors.  A numerical
+failure (``SolverError``, ``HullError``: no proven answer) exits with 3.  Progress lines
 on stderr are held back until their stage succeeds, so an error is the only
 line (a search running longer than a second reports as it goes).
 
@@ -21,7 +22,7 @@ from . import __version__
 from .analysis import analyze_grasp
 from .backends import backend_names, get_backend
 from .cli_batch import add_batch_parser, add_certify_batch_arguments, certify_batch, certify_both, run_batch_command
-from .errors import IcrError, InputError, NotForceClosure
+from .errors import IcrError, InputError, NotForceClosure, SolverError
 from .grasp import check_reachable
 from .icr import MAX_VERIFY_SAMPLES, RULES
 from .io import (
@@ -37,6 +38,7 @@ from .io import (
     write_outputs,
     write_text,
 )
+from .polytope import HullError
 from .wrench import WrenchBasis
 
 __all__ = ["main"]
@@ -107,7 +109,9 @@ _EXIT_CODES = """exit status:
   0  done; every requested check passed
   1  a check or gate failed (certify --require-fc / --min-quality, verify: a grasp below q,
      batch: some job failed)
-  2  bad input: one line on stderr naming the file, the field and why (also usage errors)"""
+  2  bad input: one line on stderr naming the file, the field and why (also usage errors)
+  3  could not be decided: a numerical failure (the conic solver or hull did not return a
+     proven answer); the input is not at fault and nothing was checked: try --backend hull"""
 
 _HELP = dict(epilog=_EXIT_CODES, formatter_class=argparse.RawDescriptionHelpFormatter)
 
@@ -517,6 +521,10 @@ def main(argv=None) -> int:
                 "examples": _examples}
     try:
         return handlers[args.command](args)
+    except (SolverError, HullError) as exc:  # not bad input, and no check failed: undecided
+        print(f"icr-opt: error: could not decide: {exc} (a numerical failure, not bad input; try --backend hull)",
+              file=sys.stderr)
+        return 3
     except IcrError as exc:
         print(f"icr-opt: error: {_cli_words(exc)}", file=sys.stderr)
         return 2
