@@ -2,7 +2,7 @@
 
 Errors of the project (bad files, non-FC grasps, failed searches) print one
 line on stderr and exit with status 2; so do usage errors.  A numerical
-failure (``SolverError``, ``HullError``: no proven answer) exits with 3.  Progress lines
+failure (``SolverError``, ``HullError``: no proven answer) exits with 1 (the check was not passed).  Progress lines
 on stderr are held back until their stage succeeds, so an error is the only
 line (a search running longer than a second reports as it goes).
 
@@ -108,10 +108,10 @@ class _Parser(argparse.ArgumentParser):
 _EXIT_CODES = """exit status:
   0  done; every requested check passed
   1  a check or gate failed (certify --require-fc / --min-quality, verify: a grasp below q,
-     batch: some job failed)
-  2  bad input: one line on stderr naming the file, the field and why (also usage errors)
-  3  could not be decided: a numerical failure (the conic solver or hull did not return a
-     proven answer); the input is not at fault and nothing was checked: try --backend hull"""
+     batch: some job failed), or could not be decided: a numerical failure (the conic
+     solver or hull returned no proven answer; one line 'could not decide: ...'; the input
+     is not blamed: try --backend hull)
+  2  bad input: one line on stderr naming the file, the field and why (also usage errors)"""
 
 _HELP = dict(epilog=_EXIT_CODES, formatter_class=argparse.RawDescriptionHelpFormatter)
 
@@ -521,10 +521,10 @@ def main(argv=None) -> int:
                 "examples": _examples}
     try:
         return handlers[args.command](args)
-    except (SolverError, HullError) as exc:  # not bad input, and no check failed: undecided
+    except (SolverError, HullError) as exc:  # not bad input: the check could not be passed
         print(f"icr-opt: error: could not decide: {exc} (a numerical failure, not bad input; try --backend hull)",
               file=sys.stderr)
-        return 3
+        return 1
     except IcrError as exc:
         print(f"icr-opt: error: {_cli_words(exc)}", file=sys.stderr)
         return 2

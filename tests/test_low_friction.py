@@ -248,7 +248,7 @@ def test_a_second_solver_failure_is_raised_not_a_verdict(monkeypatch):
     assert len(calls) == 2
 
 
-def test_cli_exits_3_with_one_line_when_the_solver_fails(monkeypatch, tmp_path, capsys):
+def test_cli_exits_1_with_one_line_when_the_solver_fails(monkeypatch, tmp_path, capsys):
     import json
 
     from icr_opt.cli import main
@@ -259,7 +259,7 @@ def test_cli_exits_3_with_one_line_when_the_solver_fails(monkeypatch, tmp_path, 
                                               {"link": 1, "index": 100}, {"link": 1, "index": 2}]}))
     status = main(["certify", "paper_ex1", str(grasp), "--backend", "conic", "--require-fc"])
     err = capsys.readouterr().err.strip().splitlines()
-    assert status == 3 and len(err) == 1
+    assert status == 1 and len(err) == 1
     assert err[0].startswith("icr-opt: error: could not decide:") and "InsufficientProgress" in err[0]
     assert "bad input" not in err[0].replace("not bad input", "")
     assert main(["certify", "paper_ex1", str(grasp), "--backend", "hull", "--require-fc"]) == 0  # the grasp is FC
