@@ -489,7 +489,7 @@ def verify_icrs_3d(obj: Object3D, result: IcrResult, samples: int = 200, seed: i
 
 def icr_result_3d_from_dict(data, obj: Object3D, source: str | None = None) -> IcrResult3D:
     """Rebuild an :class:`IcrResult3D` from the JSON of ``icr-opt solve --out`` on a 3D object."""
-    from ..io import grasp_from_dict, result_grasp_rows
+    from ..io import grasp_from_dict, regions_from_dict, result_grasp_rows
 
     def need(d, key, where):
         if not isinstance(d, dict) or key not in d:
@@ -500,26 +500,7 @@ def icr_result_3d_from_dict(data, obj: Object3D, source: str | None = None) -> I
     if name is not None and obj.name and name != obj.name:
         raise InputError(f"the result is for object {name!r}, not {obj.name!r}", source, "object")
     g = resolve_grasp_3d(grasp_from_dict(result_grasp_rows(need(data, "grasp", "")), source), obj)
-    rd_all = need(data, "regions", "")
-    if not isinstance(rd_all, list) or len(rd_all) != len(g):
-        raise InputError(f"regions must be a list with one entry per contact ({len(g)})", source, "regions")
-    regions = []
-    for c, (rd, (link, index)) in enumerate(zip(rd_all, g.pairs())):
-        where = f"regions[{c}]"
-        if need(rd, "link", where) != link:
-            raise InputError(f"link {rd['link']!r} differs from the contact's link {link}", source, f"{where}.link")
-        ind = need(rd, "indices", where)
-        V = obj.links[link].size
-        if not isinstance(ind, list) or any(isinstance(i, bool) or not isinstance(i, int) or not 0 <= i < V for i in ind):
-            raise InputError(f"indices must be integers in 0..{V - 1}", source, f"{where}.indices")
-        if len(set(ind)) != len(ind):
-            seen: set = set()
-            dup = next(i for i in ind if i in seen or seen.add(i))
-            raise InputError(f"index {dup} is listed twice", source, f"{where}.indices")
-        idx = np.array(sorted(ind), dtype=int)
-        if idx.size and index not in set(ind):
-            raise InputError(f"the region does not contain its contact (vertex {index})", source, f"{where}.indices")
-        regions.append(Region(link, index, idx, -1, -1, V))
+    regions = regions_from_dict(data, obj, g, source)  # the region checks shared with 2D, in io
 
     def number(key, low):
         v = need(data, key, "")
