@@ -1013,9 +1013,8 @@ def analysis_from_dict(data: Any, obj: Any, source: str | None = None, tol: Any 
     if not abs(quality - res.quality) <= RESULT_RTOL * abs(res.quality):
         raise InputError(f"quality {quality:.9g} differs from Q = {res.quality:.9g} recomputed by {backend}", source,
                          "quality")
-    margin = data.get("margin") if isinstance(data, dict) else None
+    margin = _number(data, "margin", source, "", low=-math.inf, default=None)
     if margin is not None:
-        margin = _number(data, "margin", source, "", low=-math.inf)
         recomputed = float(res.fc.margin)
         if not (np.isfinite(recomputed) and abs(margin - recomputed) <= RESULT_RTOL * max(abs(recomputed), 1.0)):
             raise InputError(f"margin {margin:.9g} differs from {recomputed:.9g} recomputed by {backend}", source,
