@@ -56,7 +56,15 @@ from .errors import InputError, SolverError
 from .grasp import Grasp
 from .model import ArticulatedObject
 from .polytope import HullError
-from .tolerance import BACKEND_Q_RTOL, DEFAULT, Tolerances, force_closure_verdict, margin_coordinates, plane_margins
+from .tolerance import (
+    BACKEND_Q_RTOL,
+    DEFAULT,
+    Tolerances,
+    force_closure_verdict,
+    margin_coordinates,
+    plane_margins,
+    rank_from_singular_values,
+)
 from .wrench import DEFAULT_BASIS, ContactSet, WrenchBasis, as_basis, friction_of, link_wrench_maps, primitive_wrenches
 
 __all__ = [
@@ -339,10 +347,10 @@ def _hull_batch(P: np.ndarray, tol: Tolerances, certificates: bool):
     D = _column_scales(P)                       # (B, d)
     X = P / D[:, None, :]                       # column-normalized, as the backend decides
     s = _singular_values(X)
-    rank = np.where(s[:, 0] > 0, np.sum(s > tol.rank_rtol * s[:, :1], axis=1), 0).astype(int)
+    rank = rank_from_singular_values(s, tol.rank_rtol)
     scale_x = _row_scale(X)
     centred = _singular_values(X - X.mean(axis=1, keepdims=True)) if N else np.zeros((B, d))
-    flat = centred[:, -1] <= tol.rank_rtol * np.maximum(centred[:, 0], scale_x)
+    flat = rank_from_singular_values(centred, tol.rank_rtol, reference=scale_x) < d
     finite = np.all(np.isfinite(P), axis=(1, 2))
     easy = finite & ~flat & (N >= d + 1)
     for b in range(B):
@@ -733,11 +741,11 @@ def _conic_batch(G: np.ndarray, mu: float, tol: Tolerances, certificates: bool, 
     if ok.any():
         aug = np.concatenate([X, np.ones((B, N, 1))], axis=2)
         sa = np.linalg.svd(aug, compute_uv=False)
-        ok &= sa[:, -1] > safe * sa[:, 0]
+        ok &= rank_from_singular_values(sa, safe) == d + 1
     rank = np.full(B, d, dtype=int)
     if not ok.all():
         s = _singular_values(X[~ok])
-        rank[~ok] = np.where(s[:, 0] > 0, np.sum(s > tol.rank_rtol * s[:, :1], axis=1), 0)
+        rank[~ok] = rank_from_singular_values(s, tol.rank_rtol)
     single: list = list(np.flatnonzero(~ok))
 
     def decide(idx, good, t, lam, u) -> None:
@@ -966,7 +974,7 @@ def certify_many(obj: ArticulatedObject, grasps, backend: str = "hull", basis: W
             out_fc[j], out_q[j], out_m[j] = False, 0.0 if compute_quality else np.nan, np.nan
             if sep.any():
                 s = _singular_values(P[sep] / _column_scales(P[sep])[:, None, :])
-                out_r[j] = np.where(s[:, 0] > 0, np.sum(s > tol.rank_rtol * s[:, :1], axis=1), 0)
+                out_r[j] = rank_from_singular_values(s, tol.rank_rtol)
             if margins:  # hull: the margins of the grasps proven not FC wait until they are read
                 pending.append((j, P[sep]))
             if certificates:

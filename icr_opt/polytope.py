@@ -16,7 +16,7 @@ import numpy as np
 
 from .backends.base import Facets
 from .errors import IcrError, InputError
-from .tolerance import DEFAULT, Tolerances, wrench_scale
+from .tolerance import DEFAULT, VERTEX_RANK_RTOL, Tolerances, affine_rank, rank_from_singular_values, wrench_scale
 
 __all__ = ["MAX_SUBSETS", "HullError", "IncrementalHull", "affine_rank", "dedupe_planes", "enumerate_facets",
            "facet_planes", "grow_hull", "initial_simplex", "merge_coplanar", "other_planes", "subset_chunks", "supporting_planes"]
@@ -121,16 +121,6 @@ def facet_planes(X: np.ndarray, eps: float, pool: np.ndarray | None = None):
     return dedupe_planes(X, np.concatenate(parts_a), np.concatenate(parts_h), eps)
 
 
-def affine_rank(X: np.ndarray, rtol: float) -> int:
-    if X.shape[0] == 0:
-        return -1
-    C = X - X.mean(axis=0)
-    s = np.linalg.svd(C, compute_uv=False)
-    if s.size == 0 or s[0] == 0:
-        return 0
-    return int(np.count_nonzero(s > rtol * max(s[0], 1e-300)))
-
-
 def enumerate_facets(points: np.ndarray, tol: Tolerances = DEFAULT) -> Facets:
     """Facets of ``conv(points)`` by brute force over d-subsets (no Qhull).
 
@@ -184,7 +174,8 @@ def enumerate_facets(points: np.ndarray, tol: Tolerances = DEFAULT) -> Facets:
     inc = np.abs(a @ X.T - h[:, None]) <= eps          # (F, N)
     gram = np.einsum("kj,ka,kb->jab", inc.astype(float), a, a)
     ev = np.linalg.eigvalsh(gram)                       # (N, d) ascending
-    is_vertex = ev[:, 0] > 1e-12 * np.maximum(ev[:, -1], 1e-300)
+    sv = np.sqrt(np.maximum(ev[:, ::-1], 0.0))          # singular values of each point's incident normals
+    is_vertex = rank_from_singular_values(sv, VERTEX_RANK_RTOL) == d
     is_first = np.zeros(N, dtype=bool)
     is_first[first] = True
     vertices = np.flatnonzero(is_vertex & is_first).astype(np.int64)

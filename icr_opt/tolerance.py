@@ -74,9 +74,13 @@ Solver
 
 Numerical rank
     :func:`rank_from_singular_values` is the one rank rule (the singular
-    values above ``rank_rtol`` times the largest); :func:`numerical_rank`
-    and :func:`numerical_span` (which also returns the singular vectors)
-    apply it to a matrix, and both backends use them.
+    values above ``rank_rtol`` times the largest, or times a given reference
+    scale when that is larger); :func:`numerical_rank` and
+    :func:`numerical_span` (which also returns the singular vectors) apply it
+    to a matrix, :func:`affine_rank` to points centred on their mean.  Every
+    module that decides a rank or a flatness from singular values goes
+    through it (``tests/test_rank_rule.py`` checks that none counts them by
+    hand).
 
 Fixed thresholds
     The module-level constants below (``IMPROVE_RTOL``, ``NORMAL_UNIT_TOL``,
@@ -92,9 +96,9 @@ import numpy as np
 from scipy.linalg import lapack
 
 __all__ = ["Tolerances", "DEFAULT", "SOLVER_SLACK", "BACKEND_Q_RTOL", "REACH_RTOL", "IMPROVE_RTOL", "NORMAL_UNIT_TOL",
-           "SPACING_RTOL", "DEGENERATE_LENGTH", "ELLIPSE_MIN_RATIO", "column_scales", "wrench_scale", "zone_slack",
+           "SPACING_RTOL", "DEGENERATE_LENGTH", "VERTEX_RANK_RTOL", "ELLIPSE_MIN_RATIO", "column_scales", "wrench_scale", "zone_slack",
            "check_zone_slack", "force_closure_verdict", "numerical_rank", "numerical_span",
-           "rank_from_singular_values"]
+           "rank_from_singular_values", "affine_rank"]
 
 #: Answers computed by Clarabel are trusted to ``SOLVER_SLACK * tol.solver`` (relative to the scale).
 SOLVER_SLACK = 100.0
@@ -119,6 +123,12 @@ SPACING_RTOL = 1e-9
 
 #: Below this length a polygon's edge or normal is treated as degenerate (zero).
 DEGENERATE_LENGTH = 1e-12
+
+#: A point is a vertex of the brute-force hull (:func:`icr_opt.polytope.enumerate_facets`) when its incident
+#: facet normals span ``R^d``: their singular values, read as square roots of the eigenvalues of their Gram
+#: matrix, all above this times the largest.  Not ``rank_rtol``: those eigenvalues are accurate only to
+#: about 1e-16 of the largest, i.e. the singular values to about 1e-8.
+VERTEX_RANK_RTOL = 1e-6
 
 #: An ellipse's smaller axis must be at least this fraction of the larger one.
 ELLIPSE_MIN_RATIO = 1e-9
@@ -210,19 +220,44 @@ def column_scales(points: np.ndarray) -> np.ndarray:
     return np.where(s > 0, s, 1.0)
 
 
-def rank_from_singular_values(s: np.ndarray, rtol: float):
+def rank_from_singular_values(s: np.ndarray, rtol: float, reference=None):
     """The project's one rank rule: how many singular values exceed ``rtol`` times the largest.
 
     ``s`` ``(..., k)`` sorted in decreasing order (LAPACK's order); 0 when the
     largest is 0 or ``k = 0``.  An int for one vector, an int array for a stack.
+
+    ``reference`` (a float, or one per vector of the stack) is a floor for the
+    scale the threshold is relative to: the count is of ``s > rtol · max(s[0],
+    reference)``.  It serves matrices whose largest singular value is no
+    measure of the data's size, e.g. points centred on their mean
+    (:func:`affine_rank`), where a tiny spread must count as flat against the
+    points' distance from the origin.
     """
     if not isinstance(s, np.ndarray):
         s = np.asarray(s, dtype=float)
     if s.ndim == 1:
-        return int(np.count_nonzero(s > rtol * s[0])) if s.size and s[0] > 0 else 0
+        if not (s.size and s[0] > 0):
+            return 0
+        top = s[0] if reference is None else max(s[0], float(reference))
+        return int(np.count_nonzero(s > rtol * top))
     if s.shape[-1] == 0:
         return np.zeros(s.shape[:-1], dtype=int)
-    return np.where(s[..., 0] > 0, np.sum(s > rtol * s[..., :1], axis=-1), 0).astype(int)
+    top = s[..., :1] if reference is None else np.maximum(s[..., :1], np.asarray(reference, dtype=float)[..., None])
+    return np.where(s[..., 0] > 0, np.sum(s > rtol * top, axis=-1), 0).astype(int)
+
+
+def affine_rank(points: np.ndarray, rtol: float, reference: float | None = None) -> int:
+    """Affine rank of the rows of ``points`` ``(N, d)``: the rank (:func:`rank_from_singular_values`) of the centred rows.
+
+    -1 for no points (the empty set), 0 for coincident ones.  ``reference``
+    as in :func:`rank_from_singular_values` (e.g. the points' largest norm,
+    so that a spread far below their size counts as flat).
+    """
+    points = np.asarray(points, dtype=float)
+    if points.shape[0] == 0:
+        return -1
+    s = np.linalg.svd(points - points.mean(axis=0), compute_uv=False)
+    return rank_from_singular_values(s, rtol, reference)
 
 
 def numerical_span(points: np.ndarray, rtol: float) -> tuple[int, np.ndarray]:

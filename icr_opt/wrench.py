@@ -52,7 +52,7 @@ import numpy as np
 
 from .errors import InputError
 from .model import ArticulatedObject, nonnegative_friction, positive_number
-from .tolerance import DEFAULT
+from .tolerance import DEFAULT, rank_from_singular_values
 
 __all__ = [
     "BASIS_KINDS",
@@ -240,7 +240,7 @@ def loop_null_space(obj: ArticulatedObject, basis=DEFAULT_BASIS) -> np.ndarray:
             N = np.eye(obj.n_links + 2)
         else:
             _, sv, vt = np.linalg.svd(A)
-            rank = int(np.sum(sv > DEFAULT.rank_rtol * sv[0])) if sv[0] > 0 else 0
+            rank = rank_from_singular_values(sv, DEFAULT.rank_rtol)
             N = vt[rank:].T.copy()
         N.setflags(write=False)
         obj._cache[key] = N

@@ -19,6 +19,7 @@ from ..polytope import other_planes
 from ..tolerance import (
     DEFAULT,
     Tolerances,
+    affine_rank,
     column_scales,
     force_closure_verdict,
     margin_coordinates,
@@ -44,10 +45,7 @@ def linear_rank(points: np.ndarray, tol: Tolerances = DEFAULT) -> int:
 
 def _is_flat(X: np.ndarray, tol: Tolerances) -> bool:
     """The points ``X`` ``(N, d)`` lie in an affine hyperplane (within ``tol.rank_rtol``)."""
-    centred = X - X.mean(axis=0)
-    s = np.linalg.svd(centred, compute_uv=False)
-    smallest = s[-1] if s.size == X.shape[1] else 0.0
-    return bool(smallest <= tol.rank_rtol * max(s[0], wrench_scale(X)))
+    return affine_rank(X, tol.rank_rtol, reference=wrench_scale(X)) < X.shape[1]
 
 
 def _flat_normal(points: np.ndarray, tol: Tolerances) -> np.ndarray | None:

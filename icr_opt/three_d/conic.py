@@ -37,7 +37,7 @@ from scipy.spatial import ConvexHull, QhullError
 
 from ..backends.base import ForceClosureResult, QualityResult
 from ..errors import InputError, SolverError
-from ..tolerance import DEFAULT, Tolerances, column_scales, wrench_scale
+from ..tolerance import DEFAULT, Tolerances, column_scales, rank_from_singular_values, wrench_scale
 from .wrench import ContactSet3D, pyramid_primitives
 
 __all__ = [
@@ -191,7 +191,7 @@ def force_closure(cs: ContactSet3D, tol: Tolerances = DEFAULT) -> ForceClosureRe
         return u / max(float(np.linalg.norm(u)), 1e-300)
 
     _, s, vt = np.linalg.svd(cols, full_matrices=True)
-    rank = int(np.count_nonzero(s > tol.rank_rtol * s[0])) if s.size and s[0] > 0 else 0
+    rank = rank_from_singular_values(s, tol.rank_rtol)
     if rank < d:
         # every cap wrench is orthogonal to u: u · w = 0 (not FC, exact certificate)
         return result(False, 0.0, rank, u=back(vt[-1]))
@@ -199,7 +199,7 @@ def force_closure(cs: ContactSet3D, tol: Tolerances = DEFAULT) -> ForceClosureRe
     M = np.concatenate([np.concatenate([Gs[:, :, 0].T, mu * Gs[:, :, 1].T, mu * Gs[:, :, 2].T], axis=1),
                         np.concatenate([np.ones(k), np.zeros(2 * k)])[None, :]], axis=0)  # (d+1, 3k)
     sm = np.linalg.svd(M, compute_uv=False)
-    if sm.size < d + 1 or sm[-1] <= tol.rank_rtol * sm[0]:
+    if rank_from_singular_values(sm, tol.rank_rtol) < d + 1:
         # all caps lie on a hyperplane u · w = −c missing the origin
         _, _, vtm = np.linalg.svd(M.T, full_matrices=True)
         y = vtm[-1]

@@ -36,7 +36,7 @@ from ..errors import InputError, SearchFailed
 from ..grasp import Grasp
 from ..model import nonnegative_friction
 from ..search import SearchResult
-from ..tolerance import DEFAULT, Tolerances, column_scales
+from ..tolerance import DEFAULT, Tolerances, column_scales, rank_from_singular_values
 from . import conic
 from .analysis import hull_certify
 from .model import Object3D
@@ -78,7 +78,7 @@ def pyramid_fc_lp(X: np.ndarray, tol: Tolerances = DEFAULT) -> tuple[bool, float
     D = column_scales(X)
     Xs = X / D
     _, s, vt = np.linalg.svd(Xs, full_matrices=True)
-    rank = int(np.count_nonzero(s > tol.rank_rtol * s[0])) if s.size and s[0] > 0 else 0
+    rank = rank_from_singular_values(s, tol.rank_rtol)
     if rank < d:
         u = vt[-1] / D
         return False, 0.0, u / np.linalg.norm(u)
