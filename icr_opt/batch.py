@@ -62,7 +62,6 @@ from .tolerance import (
     Tolerances,
     force_closure_verdict,
     margin_coordinates,
-    plane_margins,
     rank_from_singular_values,
 )
 from .wrench import DEFAULT_BASIS, ContactSet, WrenchBasis, as_basis, friction_of, link_wrench_maps, primitive_wrenches
@@ -355,23 +354,29 @@ def _hull_batch(P: np.ndarray, tol: Tolerances, certificates: bool):
     easy = finite & ~flat & (N >= d + 1)
     for b in range(B):
         if easy[b]:
+            # Qhull in the hull backend's margin coordinates (compute_facets): the same hull, the same offsets
+            T, _ = margin_coordinates(P[b], tol.rank_rtol)
+            Y = P[b] @ T
+            scale_y = float(np.sqrt(np.einsum("ij,ij->i", Y, Y).max()))
             try:
-                eq = ConvexHull(X[b]).equations
+                eq = ConvexHull(Y).equations
             except (QhullError, ValueError):
+                eq = None
+            # the backend's proof that the points are not flat (else it decides, by its own SVD)
+            if eq is not None and not ((-eq[:, d] - eq[:, :d] @ Y.mean(axis=0)).min()
+                                       > tol.rank_rtol * 2.0 * np.sqrt(N) * scale_y):
                 eq = None
             if eq is not None:
                 nx, hx = eq[:, :d], -eq[:, d]
                 k = int(np.argmin(hx))
                 # the backend merges triangles with equal incidence sets and keeps the first;
                 # when the near-minimal offsets are not all one number, let it decide
-                near = hx <= hx[k] + tol.incidence * scale_x[b]
-                if np.ptp(hx[near]) <= 1e-12 * scale_x[b]:
-                    a = nx / D[b]
+                near = hx <= hx[k] + tol.incidence * scale_y
+                if np.ptp(hx[near]) <= 1e-12 * scale_y:
+                    a = nx @ T.T  # a'·(w T) = h'  <=>  (T a')·w = h'
                     norm = np.linalg.norm(a, axis=1)
                     a, offsets = a / norm[:, None], hx / norm
-                    # the margin of the hull backend: in its margin coordinates, like fc_margin
-                    T, _ = margin_coordinates(P[b], tol.rank_rtol)
-                    margins = plane_margins(a, offsets, P[b], T)
+                    margins = hx / scale_y  # Qhull's normals are unit in margin coordinates (plane_margins)
                     j = int(np.argmin(margins))
                     m = float(margins[j])
                     margin[b] = m

@@ -20,7 +20,9 @@ the search restarts from a new random grasp (seeded too).  Everything is
 vectorized over the candidate points.  Only reachable boundary samples
 (:meth:`~icr_opt.model.ArticulatedObject.reachable`) are ever used: random
 grasps, candidates and improvement moves all skip samples buried inside
-another link.
+another link.  No grasp the search evaluates has two contacts on one
+boundary sample (a random draw that has one is redrawn, such candidates are
+skipped): two fingers on one point are one contact.
 
 ``improve > 0`` keeps going after force closure: up to ``improve`` rounds of
 replacing a contact on the nearest facet by the candidate (among the
@@ -249,6 +251,9 @@ def find_fc_grasp(obj: ArticulatedObject, contacts_per_link: Sequence[int] | Non
         if c and not reach[i].any():
             raise InputError(f"link {i} has no reachable boundary sample (it lies inside link"
                              f" {int(obj.buried_in(i)[0])}), so it cannot carry a contact", field="contacts_per_link")
+        if c > np.count_nonzero(reach[i]):
+            raise InputError(f"{c} contacts on link {i}, which has only {np.count_nonzero(reach[i])} reachable boundary"
+                             " samples: two contacts would share a point", field="contacts_per_link")
     prims = [link_primitive_wrenches(obj, i, basis, mu) for i in range(obj.n_links)]  # (m_i, 2, d)
     layout_key = ("layout_rank_ok", counts, basis, float(mu))
     cache = getattr(obj, "_cache", None)
@@ -266,9 +271,13 @@ def find_fc_grasp(obj: ArticulatedObject, contacts_per_link: Sequence[int] | Non
     n_pool = np.array([p.size for p in pool])
     contacts = _ContactSets(obj, counts, basis, mu, prims)
 
+    spans = [contacts.blocks[contacts.block_of[c]][1:] for c in range(k)]  # (start, stop) of each contact's link
+
     def random_grasp() -> np.ndarray:
-        draw = rng.integers(0, n_pool[links])
-        return np.array([pool[l][r] for l, r in zip(links, draw)], dtype=int)
+        while True:  # redrawn while two contacts of a link share a point (rare; a draw without one is unchanged)
+            draw = rng.integers(0, n_pool[links])
+            if all(len(set(draw[a:b].tolist())) == b - a for _, a, b in contacts.blocks):
+                return np.array([pool[l][r] for l, r in zip(links, draw)], dtype=int)
 
     def key_of(idx: np.ndarray) -> tuple:
         return contacts.key(idx)
@@ -321,7 +330,9 @@ def find_fc_grasp(obj: ArticulatedObject, contacts_per_link: Sequence[int] | Non
             for c in np.flatnonzero(touching.any(axis=0)).tolist():
                 l = links[c]
                 # one product per contact with its own facets (the same shapes, so the same numbers, as before)
-                js = np.flatnonzero((means[l] @ crit_normals[touching[:, c]].T > 0).any(axis=1) & reach[l])
+                sel = (means[l] @ crit_normals[touching[:, c]].T > 0).any(axis=1) & reach[l]
+                sel[idx[slice(*spans[c])]] = False  # never two contacts on one point (nor the contact's own)
+                js = np.flatnonzero(sel)
                 if js.size:
                     cand_c.append(np.full(js.size, c))
                     cand_j.append(js)
@@ -461,9 +472,12 @@ def _improve_once(be, contacts, idx, links, prims, q, n_cand, tol, reach):
     best = None
     for c in np.flatnonzero(F.incidence[f].reshape(idx.size, -1).any(axis=1)):  # contacts on facet f
         push = np.where(reach[links[c]], (prims[links[c]] @ a).max(axis=1), -np.inf)  # (m,) reach beyond the facet
+        taken = set(idx[(links == links[c]) & (np.arange(idx.size) != c)].tolist())  # the link's other contacts
         for j in np.argsort(-push)[:n_cand]:
             if not np.isfinite(push[j]):
                 break
+            if j in taken:  # never two contacts on one point (the other candidates are the same as without it)
+                continue
             trial = idx.copy()
             trial[c] = j
             cst = contacts(trial)

@@ -333,3 +333,21 @@ def test_a_result_with_pending_margins_pickles_with_them(examples, grasp_sets):
     back = pickle.loads(pickle.dumps(res))
     assert back._pending is None and np.array_equal(back.margin, res.margin)
     assert np.array_equal(back.force_closure, res.force_closure) and len(back) == 40
+
+
+def test_hull_batch_q_equals_analyze_grasp_at_wide_cones(examples):
+    """At μ = 1e6 each contact's primitives are nearly opposite and the hull is thin in column-normalized
+    coordinates: the batch ran Qhull there, the backend in its whitened margin coordinates, and Q differed
+    by up to 1.5e-7 relative (1.4 % of random grasps).  Both now run Qhull on the same points."""
+    rng = np.random.default_rng(6)
+    checked = 0
+    for name in ("paper_ex1", "paper_ex2", "slider", "rigid_box"):
+        obj = examples[name]
+        grasps = _random_grasps(obj, 60, rng)
+        batch = certify_many(obj, grasps, mu=1e6)
+        for i, g in enumerate(grasps):
+            ref = analyze_grasp(obj, g, mu=1e6)
+            assert batch.force_closure[i] == ref.force_closure, (name, g)
+            assert batch.quality[i] == pytest.approx(ref.quality, rel=1e-9, abs=1e-300), (name, g)
+            checked += ref.quality > 0
+    assert checked >= 60

@@ -26,6 +26,9 @@ def test_search_reaches_force_closure_on_every_seed(examples, name):
         links = [l for l, _ in res.grasp.pairs()]
         assert [links.count(i) for i in range(obj.n_links)] == list(counts)
         assert len(res.initial_grasp) == len(res.grasp)
+        # no evaluated grasp has two contacts on one point (tests/test_search_distinct_contacts.py)
+        for _, idx in res.path:
+            assert len(set(zip(links, idx))) == len(links), (name, seed, idx)
 
 
 def test_same_seed_gives_same_grasp_and_history(examples):

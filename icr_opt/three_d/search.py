@@ -172,11 +172,17 @@ def find_fc_grasp_3d(obj: Object3D, contacts_per_link: Sequence[int] | None = No
     for i in range(n):
         if counts[i] and pool[i].size == 0:
             raise InputError(f"link {i} has no reachable vertex", field="contacts_per_link")
+        if counts[i] > pool[i].size:
+            raise InputError(f"{counts[i]} contacts on link {i}, which has only {pool[i].size} reachable vertices: two"
+                             " contacts would share a vertex", field="contacts_per_link")
     links = np.repeat(np.arange(n), counts)
     k = links.size
 
     def random_grasp():
-        return np.array([pool[l][rng.integers(pool[l].size)] for l in links])
+        while True:  # redrawn while two contacts of a link share a vertex (a draw without one is unchanged)
+            idx = np.array([pool[l][rng.integers(pool[l].size)] for l in links])
+            if len(set(zip(links.tolist(), idx.tolist()))) == k:
+                return idx
 
     def key_of(idx):
         return tuple(sorted(zip(links.tolist(), idx.tolist())))
@@ -233,6 +239,8 @@ def find_fc_grasp_3d(obj: Object3D, contacts_per_link: Sequence[int] | None = No
                 for pos in np.argsort(dd, kind="stable")[:256]:
                     trial = idx.copy()
                     trial[cc[pos]] = jj[pos]
+                    if jj[pos] in idx[links == links[cc[pos]]]:  # never two contacts on one vertex
+                        continue
                     if key_of(trial) not in visited:
                         best = trial
                         break
