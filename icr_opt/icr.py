@@ -175,10 +175,10 @@ def make_region(obj: ArticulatedObject, link: int, contact_index: int, indices: 
         if size == m:
             arc = float(seg.sum())
         elif start + size <= m:  # no wrap: the same segments, summed in the same order
-            arc = float(seg[start:start + size - 1].sum())
+            arc = float(np.add.reduce(seg[start:start + size - 1]))
         else:
             arc = float(seg[(start + np.arange(size - 1)) % m].sum())
-        ends = pts[[start] if start == stop else [start, stop]]
+        ends = pts.take([start] if start == stop else [start, stop], axis=0)
     return Region(int(link), int(contact_index), np.asarray(indices, dtype=int), int(start), int(stop), m, arc, ends,
                   bool(redundant))
 
@@ -289,14 +289,23 @@ def search_zones(F: Facets, k: int) -> list:
 
     One zone per primitive wrench of contact ``c`` (rows ``2c``, ``2c+1`` of
     the points) that is a hull vertex; its rows are the unit normals of the
-    facets incident to that vertex.
+    facets incident to that vertex (in facet order).  The arrays are read-only
+    slices of one array holding every zone's rows, zone after zone.
     """
-    is_vertex = set(F.vertices.tolist())
-    at = F.incidence.T  # (2k, F): the facets at each point
-    zones = []
-    for c in range(k):
-        zc = [F.normals[at[p]] for p in (2 * c, 2 * c + 1) if p in is_vertex]
-        zones.append([z for z in zc if z.shape[0]])
+    N = F.incidence.shape[1]
+    is_vertex = np.zeros(N, dtype=bool)
+    is_vertex[F.vertices] = True
+    ps = np.flatnonzero(is_vertex[:2 * k])
+    at = F.incidence.T[ps]                      # (V, F): the facets at each vertex
+    _, f = np.nonzero(at)                       # facet indices, vertex after vertex
+    rows = F.normals[f]
+    rows.setflags(write=False)
+    zones = [[] for _ in range(k)]
+    end = 0
+    for p, n in zip(ps.tolist(), np.add.reduce(at, axis=1).tolist()):
+        if n:
+            zones[p // 2].append(rows[end:end + n])
+            end += n
     return zones
 
 
@@ -330,13 +339,10 @@ def qualifying_points(prims: np.ndarray, zones: list, q: float, scale: float, ru
     threshold = q - zone_test_slack(scale, rule, "hull", tol)
     flat = prims.reshape(-1, prims.shape[-1])  # (2m, d): one 2-D product instead of m small ones
     if rule == "primitive":
-        ok = np.ones(m, dtype=bool)
-        for A in zones:
-            ok &= np.any(np.all((flat @ A.T >= threshold).reshape(m, -1, A.shape[0]), axis=2), axis=1)
-        return ok
+        return primitive_zone_masks(prims, [zones], threshold)[:, 0]
     if rule == "paper":
-        A = np.concatenate(zones, axis=0)
-        return np.any(np.all((flat @ A.T >= threshold).reshape(m, -1, A.shape[0]), axis=2), axis=1)
+        inside = np.logical_and.reduce(np.concatenate(zones, axis=0) @ flat.T >= threshold, axis=0)  # (2m,)
+        return np.logical_or.reduce(inside.reshape(m, -1), axis=1)
     if rule == "cone":
         return np.all(get_backend(backend).cone_zone_hits(G, mu, zones, q, scale, tol, primitives=prims), axis=1)
     raise InputError(f"unknown rule {rule!r} (choose one of {', '.join(RULES)})", field="rule")
@@ -361,21 +367,26 @@ def primitive_zone_masks(prims: np.ndarray, zone_sets: list, threshold: float) -
         product of all points with every zone's normals instead of one per zone).
     """
     m = prims.shape[0]
-    out = np.ones((m, len(zone_sets)), dtype=bool)
+    out = np.ones((len(zone_sets), m), dtype=bool)  # returned transposed: each contact's column is contiguous
     rows = [A for zones in zone_sets for A in zones]
     if not rows:
-        return out
-    sizes = np.array([A.shape[0] for A in rows])
-    inside = prims.reshape(-1, prims.shape[-1]) @ np.concatenate(rows).T >= threshold  # (2m, R)
-    # rows of one zone contiguous (reduceat along the last axis of a C array is slow)
-    in_zone = np.logical_and.reduceat(np.ascontiguousarray(inside.T), np.cumsum(sizes) - sizes, axis=0)  # (Z, 2m)
-    hit = in_zone.reshape(-1, m, 2).any(axis=2)  # (Z, m): a primitive of the point in the zone
+        return out.T
+    # (R, 2m): every zone row against every primitive (zone rows first: the reductions below run along
+    # contiguous rows of one block per zone)
+    inside = np.concatenate(rows) @ prims.reshape(-1, prims.shape[-1]).T >= threshold
+    every = np.logical_and.reduce
+    in_zone = np.empty((len(rows), 2 * m), dtype=bool)  # (Z, 2m): the primitive is in the zone
+    start = 0
+    for z, A in enumerate(rows):
+        every(inside[start:start + A.shape[0]], axis=0, out=in_zone[z])
+        start += A.shape[0]
+    hit = in_zone[:, 0::2] | in_zone[:, 1::2]  # (Z, m): one of the point's two primitives is in the zone
     z = 0
     for j, zones in enumerate(zone_sets):
         if zones:
-            out[:, j] = hit[z:z + len(zones)].all(axis=0)
+            every(hit[z:z + len(zones)], axis=0, out=out[j])
         z += len(zones)
-    return out
+    return out.T
 
 
 def zone_test_slack(scale: float, rule: str, backend: str, tol: Tolerances = DEFAULT) -> float:
@@ -399,12 +410,18 @@ def cyclic_run(mask: np.ndarray, start: int) -> tuple:
     m = mask.size
     if not mask[start]:
         return np.zeros(0, dtype=int), -1, -1
-    bad = np.flatnonzero(~mask)
-    if bad.size == 0:
-        return np.arange(m), (start + 1) % m, start  # whole contour; ends are arbitrary neighbours
-    i = int(np.searchsorted(bad, start))  # bad[:i] < start < bad[i:]
-    nxt = int(bad[i]) if i < bad.size else int(bad[0]) + m  # first failing index after start (unwrapped)
-    prv = int(bad[i - 1]) if i > 0 else int(bad[-1]) - m  # last failing index before start (unwrapped)
+    # nxt: the first failing index after start, prv: the last one before it (both unwrapped); argmin of a bool
+    # array is its first False, or 0 when there is none (index 0 of each view below is True: mask[start])
+    ahead = int(mask[start:].argmin())
+    if ahead:
+        nxt = start + ahead
+    else:
+        wrapped = int(mask[:start].argmin()) if start else 0
+        if not start or mask[wrapped]:
+            return np.arange(m), (start + 1) % m, start  # whole contour; ends are arbitrary neighbours
+        nxt = wrapped + m
+    behind = int(mask[start::-1].argmin())
+    prv = start - behind if behind else -1 - int(mask[:start:-1].argmin())  # a failing index exists: nxt
     if prv < -1:  # the run wraps past index 0 from below
         idx = np.concatenate([np.arange(nxt), np.arange(prv + 1 + m, m)])
     elif nxt > m:  # ... or from above
@@ -521,22 +538,26 @@ def compute_icrs(obj: ArticulatedObject, grasp, fraction: float = 0.5, rule: str
     masks = {}  # rule primitive on links tested whole: every contact of a link from one product
     if rule == "primitive":
         threshold = q - zone_test_slack(scale, rule, be, tol)
-        for link in sorted({link for link, _ in pairs}):
+        for link in sorted(reach):
             if obj.links[link].size < WHOLE_LINK_BELOW:
                 on_link = [c for c, (lk, _) in enumerate(pairs) if lk == link]
                 ok = primitive_zone_masks(link_primitive_wrenches(obj, link, basis, mu_used), [zones[c] for c in on_link],
-                                          threshold)
-                masks.update((c, ok[:, j]) for j, c in enumerate(on_link))
+                                          threshold).T  # (contacts, m), rows contiguous
+                mask = ok & reach[link]
+                for j, c in enumerate(on_link):
+                    index = pairs[c][1]
+                    mask[j, index] = ok[j, index]  # a buried contact (allow_unreachable): its own sample counts
+                    masks[c] = mask[j]
     regions = []
     for c, (link, index) in enumerate(pairs):
+        if c in masks:
+            regions.append(make_region(obj, link, index, *cyclic_run(masks[c], index), flags[c]))
+            continue
         m = obj.links[link].size
         ok = reach[link]
         if not ok[index]:  # allow_unreachable accepted a buried contact: its own sample counts as reachable
             ok = ok.copy()
             ok[index] = True
-        if c in masks:
-            regions.append(make_region(obj, link, index, *cyclic_run(masks[c] & ok, index), flags[c]))
-            continue
         prims = link_primitive_wrenches(obj, link, basis, mu_used)  # (m, 2, d), computed once per object
         maps = link_wrench_maps(obj, link, basis) if rule == "cone" else None
 
