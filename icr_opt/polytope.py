@@ -407,9 +407,11 @@ def other_planes(rep: np.ndarray, normals: np.ndarray, offsets: np.ndarray, slac
     one per distinct plane.
     """
     def gap(f, g) -> np.ndarray:
-        return np.linalg.norm(normals[g] - normals[f], axis=-1) * scale + np.abs(offsets[g] - offsets[f])
+        diff = normals[g] - normals[f]  # its norm below as np.linalg.norm(diff, axis=-1) takes it
+        return np.sqrt(np.add.reduce(diff * diff, axis=-1)) * scale + np.abs(offsets[g] - offsets[f])
 
-    others = np.flatnonzero(gap(rep, np.arange(rep.size)) > slack)
+    merged = np.flatnonzero(rep != np.arange(rep.size))  # a row's first plane is its own plane (gap 0)
+    others = merged[gap(rep[merged], merged) > slack]
     added: list[int] = []
     for f in others.tolist():  # rare (thin hulls): compare with the planes already added for the same row
         same_row = [g for g in added if rep[g] == rep[f]]

@@ -246,30 +246,32 @@ def find_fc_grasp(obj: ArticulatedObject, contacts_per_link: Sequence[int] | Non
     side = -1.0 if candidate_side == "centroid" else 1.0  # candidates have side * (a · w̄) > 0
     be = get_backend(backend)
     rng = np.random.default_rng(seed)
-    reach = [obj.reachable(i) for i in range(obj.n_links)]  # (m_i,) bool
+    cache = getattr(obj, "_cache", None)
+    if not isinstance(cache, dict):
+        cache = None
+    tables = _cached_tables(cache, ("search_tables", basis, float(mu)), lambda: _SearchTables(obj, basis, mu))
+    reach, prims, means, pool = tables.reach, tables.prims, tables.means, tables.pool
     for i, c in enumerate(counts):
-        if c and not reach[i].any():
+        if c and not pool[i].size:
             raise InputError(f"link {i} has no reachable boundary sample (it lies inside link"
                              f" {int(obj.buried_in(i)[0])}), so it cannot carry a contact", field="contacts_per_link")
-        if c > np.count_nonzero(reach[i]):
-            raise InputError(f"{c} contacts on link {i}, which has only {np.count_nonzero(reach[i])} reachable boundary"
+        if c > pool[i].size:
+            raise InputError(f"{c} contacts on link {i}, which has only {pool[i].size} reachable boundary"
                              " samples: two contacts would share a point", field="contacts_per_link")
-    prims = [link_primitive_wrenches(obj, i, basis, mu) for i in range(obj.n_links)]  # (m_i, 2, d)
     layout_key = ("layout_rank_ok", counts, basis, float(mu))
-    cache = getattr(obj, "_cache", None)
-    layout_ok = isinstance(cache, dict) and layout_key in cache  # the check below is deterministic: cached
+    layout_ok = cache is not None and layout_key in cache  # the check below is deterministic: cached
 
     def layout_spans() -> None:
         _check_layout_rank(prims, reach, counts, mu)  # raises when no grasp of this layout can span
-        if isinstance(cache, dict):
+        if cache is not None:
             cache[layout_key] = True
-    sums = [p.sum(axis=1) for p in prims]  # (m_i, d)
-    means = [0.5 * s for s in sums]  # mean primitive wrench of each point
     links = np.repeat(np.arange(obj.n_links), counts)  # link of each contact, shape (k,)
+    link_list = links.tolist()
     k = links.size
-    pool = [np.flatnonzero(r) for r in reach]  # reachable indices per link
-    n_pool = np.array([p.size for p in pool])
-    contacts = _ContactSets(obj, counts, basis, mu, prims)
+    n_pool = tables.n_pool
+    contacts = _cached_tables(cache, ("search_contacts", counts, basis, float(mu)),
+                              lambda: _ContactSets(obj, counts, basis, mu, prims))
+    offsets, sums_cat = tables.offsets, tables.sums_cat
 
     spans = [contacts.blocks[contacts.block_of[c]][1:] for c in range(k)]  # (start, stop) of each contact's link
 
@@ -326,20 +328,24 @@ def find_fc_grasp(obj: ArticulatedObject, contacts_per_link: Sequence[int] | Non
             crit_normals = side * F.normals[critical]  # candidates have crit_normals · w̄ > 0 (sign flip: exact)
             crit_inc = F.incidence[critical]  # (r, 2k)
             touching = crit_inc[:, 0::2] | crit_inc[:, 1::2]  # (r, k): critical facets at each contact
-            cand_c, cand_j, cand_diff = [], [], []
-            for c in np.flatnonzero(touching.any(axis=0)).tolist():
-                l = links[c]
-                # one product per contact with its own facets (the same shapes, so the same numbers, as before)
-                sel = (means[l] @ crit_normals[touching[:, c]].T > 0).any(axis=1) & reach[l]
+            cand_c, cand_j = [], []
+            for c in touching.any(axis=0).nonzero()[0].tolist():
+                l = link_list[c]
+                # One product per contact with its own facets: a mean wrench on a hyperplane through the origin
+                # (a facet normal with only rounding noise on the coordinates this link's wrenches use) gives
+                # ±1e-17 or 0 depending on the product's shape, so the shapes, hence the candidates, stay those
+                # of the paper's scan, one contact at a time.
+                beyond = means[l] @ crit_normals[touching[:, c]].T > 0  # (m_l, r_c)
+                sel = (beyond.any(axis=1) if beyond.shape[1] > 1 else beyond[:, 0]) & reach[l]
                 sel[idx[slice(*spans[c])]] = False  # never two contacts on one point (nor the contact's own)
-                js = np.flatnonzero(sel)
+                js = sel.nonzero()[0]
                 if js.size:
                     cand_c.append(np.full(js.size, c))
                     cand_j.append(js)
-                    cand_diff.append(sums[l][js] - sums[l][idx[c]])
             if cand_c:
                 cc, jj = np.concatenate(cand_c), np.concatenate(cand_j)
-                newP = P + np.concatenate(cand_diff) / (2 * k)
+                at = offsets[links[cc]]  # rows of the contacts' links in sums_cat
+                newP = P + (sums_cat[at + jj] - sums_cat[at + idx[cc]]) / (2 * k)
                 dd = np.sqrt(np.add.reduce(newP * newP, axis=1))  # = np.linalg.norm(newP, axis=1)
                 for pos in np.argsort(dd, kind="stable"):
                     c, j = int(cc[pos]), int(jj[pos])
@@ -398,6 +404,39 @@ def _check_layout_rank(prims, reach, counts, mu: float) -> None:
         raise InputError(f"the contact layout {list(counts)} can never be force closure: their primitive wrenches span"
                          f" at most {rank} of the {d} dimensions of the wrench space (put contacts on more links)",
                          field="contacts_per_link")
+
+
+def _cached_tables(cache: dict | None, key: tuple, build):
+    """``cache[key]``, built by ``build()`` the first time (every time without a cache)."""
+    if cache is None:
+        return build()
+    tables = cache.get(key)
+    if tables is None:
+        tables = cache[key] = build()
+    return tables
+
+
+class _SearchTables:
+    """What every search on one object, basis and friction reads, computed once (all arrays read-only).
+
+    ``reach[i]`` ``(m_i,)`` bool and ``pool[i]`` (its indices), ``prims[i]``
+    ``(m_i, 2, d)``, ``sums[i]`` and ``means[i]`` ``(m_i, d)`` (sum and mean of
+    each point's primitives), ``n_pool`` ``(n,)``; ``sums_cat`` ``(Σ m_i, d)``
+    stacks the ``sums``, link ``i`` from row ``offsets[i]``.
+    """
+
+    def __init__(self, obj, basis, mu):
+        n = obj.n_links
+        self.reach = [obj.reachable(i) for i in range(n)]
+        self.prims = [link_primitive_wrenches(obj, i, basis, mu) for i in range(n)]
+        self.sums = [p.sum(axis=1) for p in self.prims]
+        self.means = [0.5 * s for s in self.sums]
+        self.pool = [np.flatnonzero(r) for r in self.reach]
+        self.n_pool = np.array([p.size for p in self.pool])
+        self.offsets = np.concatenate([[0], np.cumsum([s.shape[0] for s in self.sums])[:-1]]).astype(int)
+        self.sums_cat = np.concatenate(self.sums)
+        for a in (*self.reach, *self.sums, *self.means, *self.pool, self.n_pool, self.offsets, self.sums_cat):
+            a.setflags(write=False)
 
 
 class _ContactSets:

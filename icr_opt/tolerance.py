@@ -298,7 +298,10 @@ def margin_coordinates(points: np.ndarray, rtol: float = DEFAULT.rank_rtol) -> t
     if not D.any():  # all zero
         return np.eye(points.shape[-1]), 0
     D[~(D > 0)] = 1.0
-    _, s, vt = np.linalg.svd(points / D, full_matrices=False)
+    # LAPACK's dgesdd directly, as numpy's svd calls it (numpy's wrapper costs as much as the SVD here)
+    _, s, vt, info = lapack.dgesdd(points / D, compute_uv=1, full_matrices=0)
+    if info != 0:  # pragma: no cover - LAPACK did not converge: numpy's driver decides
+        _, s, vt = np.linalg.svd(points / D, full_matrices=False)
     rank = rank_from_singular_values(s, rtol)
     if rank < points.shape[1]:
         return np.diag(1.0 / D), rank

@@ -4,7 +4,7 @@ At such μ each contact's two primitive wrenches are nearly equal; in margin
 coordinates the hull of a grasp can be thinner than the incidence tolerance
 while still full-dimensional, so every point is incident to every Qhull
 plane.  Planes with one incidence row are one facet only when they are the
-same plane (``icr_opt.backends.hull._same_planes_only``); before, all
+same plane (``icr_opt.backends.hull._distinct_planes``); before, all
 planes but the first were dropped and grasps with the origin outside the
 hull were called force closure.
 """

@@ -86,54 +86,53 @@ def _spans_facet(X: np.ndarray, simplices: np.ndarray, normals: np.ndarray, inci
     return ok
 
 
-def _first_of_each(keys: np.ndarray) -> np.ndarray:
-    """Sorted indices of the first occurrence of each distinct key (``np.unique(keys, return_index=True)[1]``, sorted)."""
-    if len(set(keys.tolist())) == keys.size:  # all distinct (no two triangles on one hyperplane)
-        return np.arange(keys.size)
-    if keys.dtype != np.uint64:
-        keep = np.unique(keys, return_index=True)[1]
-        keep.sort()
-        return keep
-    order = keys.argsort(kind="stable")  # equal keys keep their order: the first comes first
-    first = np.empty(keys.size, dtype=bool)
-    first[0] = True
-    ordered = keys[order]
-    np.not_equal(ordered[1:], ordered[:-1], out=first[1:])
-    keep = order[first]
-    keep.sort()
-    return keep
+def _distinct_planes(incidence: np.ndarray, nx: np.ndarray, hx: np.ndarray, slack: float, scale: float) -> np.ndarray:
+    """Sorted indices of the planes that are distinct facets, from Qhull's triangles' planes.
 
-
-def _same_planes_only(keys: np.ndarray, keep: np.ndarray, nx: np.ndarray, hx: np.ndarray, slack: float,
-                      scale: float) -> np.ndarray:
-    """``keep`` (first triangle of each incidence row) plus every triangle whose plane is not its row's.
-
-    Triangles with one incidence row are one facet only when their planes
-    agree: ``|n − n'| · scale + |h − h'| ≤ slack`` (unit normals ``nx``,
-    offsets ``hx``; the planes then differ by at most ``slack`` over the ball
-    of radius ``scale`` holding the points).  A hull thinner than the
+    Triangles with one incidence row (``incidence`` ``(F, N)``, compared
+    through one 1-D key per row) are one facet, and the first of them in
+    Qhull's order is kept, but only when their planes agree:
+    ``|n − n'| · scale + |h − h'| ≤ slack`` (unit normals ``nx``, offsets
+    ``hx``; the planes then differ by at most ``slack`` over the ball of
+    radius ``scale`` holding the points,
+    :func:`~icr_opt.polytope.other_planes`).  A hull thinner than the
     incidence tolerance (every point within ``slack`` of every plane, e.g.
     grasps at ``μ ≈ 1e-8``) has one row for all its planes, planes on both
     sides of the origin among them: each distinct plane stays a facet, so
     the margin sees the facets with the origin outside.  Triangles of one
-    Qhull facet share its plane and are merged as before.
+    Qhull facet share its plane and are merged.
     """
-    if keys.dtype == np.uint64:
-        order = keys.argsort(kind="stable")
-        ordered = keys[order]
-        first = np.empty(keys.size, dtype=bool)
-        first[0] = True
-        np.not_equal(ordered[1:], ordered[:-1], out=first[1:])
-        rep = np.empty(keys.size, dtype=np.intp)
-        rep[order] = order[first][np.cumsum(first) - 1]
+    F, N = incidence.shape
+    if N <= 53:  # each row as the integer of its bits, exact in a float64 (one matrix-vector product)
+        keys = incidence.astype(float) @ _BITS[:N]
     else:
-        _, first_index, inverse = np.unique(keys, return_index=True, return_inverse=True)
-        rep = first_index[inverse.ravel()]
-
+        keys = _row_keys(incidence)
+    if keys.dtype.kind != "V":  # numbers (not the bytes of long rows): sorted directly
+        order = keys.argsort(kind="stable")  # equal keys keep their order: the first comes first
+        ordered = keys[order]
+        first = np.empty(F, dtype=bool)
+        first[:1] = True
+        np.not_equal(ordered[1:], ordered[:-1], out=first[1:])
+        if first.all():  # all distinct (no two triangles on one hyperplane)
+            return np.arange(F)
+        heads = order[first]
+        rep = np.empty(F, dtype=np.intp)  # the first plane of each plane's row
+        rep[order] = heads[np.cumsum(first) - 1]
+        keep = np.sort(heads)
+    else:
+        _, keep, inverse = np.unique(keys, return_index=True, return_inverse=True)
+        if keep.size == F:
+            return np.arange(F)
+        rep = keep[inverse.ravel()]
+        keep = np.sort(keep)
     added = other_planes(rep, nx, hx, slack, scale)
     if not added.size:
         return keep
     return np.sort(np.concatenate([keep, added.astype(keep.dtype)]))
+
+
+#: 2^j for the keys of :func:`_distinct_planes` (integers below 2^53 are exact in a float64).
+_BITS = 2.0 ** np.arange(53)
 
 
 def compute_facets(points: np.ndarray, tol: Tolerances = DEFAULT, unmerged_first: bool = False) -> Facets:
@@ -147,7 +146,7 @@ def compute_facets(points: np.ndarray, tol: Tolerances = DEFAULT, unmerged_first
     facets; triangles on one hyperplane have the same set of incident points
     and are merged into one facet (the first of them in Qhull's order is
     kept; rows compared through one 1-D key each), but only when their
-    planes agree too (:func:`_same_planes_only`: in a hull thinner than the
+    planes agree too (:func:`_distinct_planes`: in a hull thinner than the
     incidence tolerance every point is incident to every plane).  ``Facets.margins`` holds
     the facets' dimensionless margins (:func:`facet_margins`), read off the
     hull in margin coordinates, and ``Facets.rank`` the points' numerical rank
@@ -207,10 +206,7 @@ def compute_facets(points: np.ndarray, tol: Tolerances = DEFAULT, unmerged_first
     if not r > tol.rank_rtol * 2.0 * np.sqrt(N) * sx and _is_flat(X, tol):
         return Facets.empty(N, d)
     incidence = np.abs(dots - hx[:, None]) <= tol.incidence * sx
-    keys = _row_keys(incidence)
-    keep = _first_of_each(keys)
-    if keep.size < keys.size:
-        keep = _same_planes_only(keys, keep, nx, hx, tol.incidence * sx, sx)
+    keep = _distinct_planes(incidence, nx, hx, tol.incidence * sx, sx)
     if unmerged and keep.size:
         keep = keep[_spans_facet(X, hull.simplices[keep], nx[keep], incidence[keep], tol)]
     # a'·(w T) = h'  <=>  (T a')·w = h'
