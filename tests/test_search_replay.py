@@ -6,7 +6,7 @@
 * Every step of a search is the paper's rule re-applied from scratch with
   plain numpy: the replaced contact and its new point are a candidate (its
   mean primitive wrench on the documented side of a critical facet at that
-  contact), the grasp is new, and no clear candidate that is not yet visited
+  contact, not a point another contact holds), the grasp is new, and no clear candidate that is not yet visited
   brings the centroid closer to the origin.  Products within rounding of 0
   (a mean wrench on the hyperplane through the origin) count either way.
 """
@@ -96,8 +96,10 @@ def _check_steps(obj, res, side: str) -> int:
             means = prims[l].mean(axis=1)  # (m, d)
             v = np.einsum("fd,md->mf", sign * F.normals[at_c], means)
             noise = 1e-12 * np.linalg.norm(means, axis=1)[:, None]
-            clear[c] = (v > noise).any(axis=1) & reach[l]
-            loose[c] = (v > -noise).any(axis=1) & reach[l]
+            free = reach[l].copy()
+            free[[j for l2, j in zip(links, cur) if l2 == l]] = False  # never onto a point a contact holds
+            clear[c] = (v > noise).any(axis=1) & free
+            loose[c] = (v > -noise).any(axis=1) & free
             sums = prims[l].sum(axis=1)
             dist[c] = np.linalg.norm(P + (sums - sums[cur[c]]) / (2 * k), axis=1)
         j_star = nxt[c_star]
