@@ -197,6 +197,21 @@ def _segment_lengths(obj: ArticulatedObject, link: int) -> np.ndarray:
     return seg
 
 
+def _link_primitives_t(obj: ArticulatedObject, link: int, basis: WrenchBasis, mu: float) -> np.ndarray:
+    """:func:`~icr_opt.wrench.link_primitive_wrenches` of ``link`` as one C-contiguous ``(d, 2m)`` array (column
+    ``2j + e`` is primitive ``e`` of sample ``j``), the layout of the zone tests' product; cached on the object."""
+    cache = getattr(obj, "_cache", None)
+    key = ("primitives_t", int(link), basis, float(mu))
+    arr = cache.get(key) if cache is not None else None
+    if arr is None:
+        prims = link_primitive_wrenches(obj, link, basis, mu)
+        arr = np.ascontiguousarray(prims.reshape(-1, prims.shape[-1]).T)
+        arr.setflags(write=False)
+        if cache is not None:
+            cache[key] = arr
+    return arr
+
+
 @dataclass(frozen=True, eq=False)
 class IcrResult:
     """Independent contact regions of one FC grasp.
@@ -366,14 +381,22 @@ def primitive_zone_masks(prims: np.ndarray, zone_sets: list, threshold: float) -
         Column ``j`` equals :func:`qualifying_points` of contact ``j`` (one
         product of all points with every zone's normals instead of one per zone).
     """
-    m = prims.shape[0]
-    out = np.ones((len(zone_sets), m), dtype=bool)  # returned transposed: each contact's column is contiguous
+    return _zone_masks(prims.reshape(-1, prims.shape[-1]).T, zone_sets, threshold).T
+
+
+def _zone_masks(flat_t: np.ndarray, zone_sets: list, threshold: float) -> np.ndarray:
+    """:func:`primitive_zone_masks` of the primitives ``flat_t`` ``(d, 2m)`` (column ``2j + e``); shape (len(zone_sets), m).
+
+    Returned contact by contact, each contact's mask contiguous.
+    """
+    m = flat_t.shape[1] // 2
+    out = np.ones((len(zone_sets), m), dtype=bool)
     rows = [A for zones in zone_sets for A in zones]
     if not rows:
-        return out.T
+        return out
     # (R, 2m): every zone row against every primitive (zone rows first: the reductions below run along
     # contiguous rows of one block per zone)
-    inside = np.concatenate(rows) @ prims.reshape(-1, prims.shape[-1]).T >= threshold
+    inside = np.concatenate(rows) @ flat_t >= threshold
     every = np.logical_and.reduce
     in_zone = np.empty((len(rows), 2 * m), dtype=bool)  # (Z, 2m): the primitive is in the zone
     start = 0
@@ -386,7 +409,7 @@ def primitive_zone_masks(prims: np.ndarray, zone_sets: list, threshold: float) -
         if zones:
             every(hit[z:z + len(zones)], axis=0, out=out[j])
         z += len(zones)
-    return out.T
+    return out
 
 
 def zone_test_slack(scale: float, rule: str, backend: str, tol: Tolerances = DEFAULT) -> float:
@@ -541,8 +564,8 @@ def compute_icrs(obj: ArticulatedObject, grasp, fraction: float = 0.5, rule: str
         for link in sorted(reach):
             if obj.links[link].size < WHOLE_LINK_BELOW:
                 on_link = [c for c, (lk, _) in enumerate(pairs) if lk == link]
-                ok = primitive_zone_masks(link_primitive_wrenches(obj, link, basis, mu_used), [zones[c] for c in on_link],
-                                          threshold).T  # (contacts, m), rows contiguous
+                ok = _zone_masks(_link_primitives_t(obj, link, basis, mu_used), [zones[c] for c in on_link],
+                                 threshold)  # (contacts, m)
                 mask = ok & reach[link]
                 for j, c in enumerate(on_link):
                     index = pairs[c][1]
