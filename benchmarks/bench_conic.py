@@ -17,6 +17,7 @@ Run: ``python benchmarks/bench_conic.py [--quick]``.
 
 from __future__ import annotations
 
+import os
 import sys
 import time
 from pathlib import Path
@@ -124,26 +125,43 @@ def _chain(n: int, samples: int = 48):
 
 
 def chains(max_links: int, repeat: int) -> list:
-    """Conic Q vs hull Q on FC grasps of chains of 1..max_links links (medians over ``repeat`` calls)."""
+    """Conic Q vs hull Q on FC grasps of chains of 1..max_links links (medians).
+
+    Hull and conic are called alternately on the same grasp (so that both see the same machine state:
+    on a shared machine a call is sometimes descheduled for a few ms, which blocks of calls of one
+    backend would charge to one side), ``repeat`` times each, and 5 times as often below 7 links,
+    where a call takes about a millisecond.
+    """
     rows = []
     for n in range(1, max_links + 1):
         obj = _chain(n)
         counts = (3,) if n == 1 else tuple([2] + [1] * (n - 2) + [2])
         cs = contact_set(obj, find_fc_grasp(obj, contacts_per_link=counts, seed=1).grasp.pairs())
-        qh, th = _timed(lambda c: hull.quality(c), [cs] * repeat)
-        qc, tc = _timed(lambda c: conic.quality(c), [cs] * repeat)
-        rows.append({"links": n, "primitives": int(cs.points.shape[0]), "q_hull": qh[0].quality,
-                     "q_conic": qc[0].quality, "rel_diff": abs(qc[0].quality - qh[0].quality) / qh[0].quality,
-                     "gap": (qc[0].upper - qc[0].lower) / qh[0].quality, "iterations": qc[0].iterations,
-                     "q_hull_ms": 1e3 * median(th), "q_conic_ms": 1e3 * median(tc)})
+        th, tc = [], []
+        for _ in range(repeat * (5 if n < 7 else 1)):
+            t0 = time.perf_counter()
+            qh = hull.quality(cs)
+            t1 = time.perf_counter()
+            qc = conic.quality(cs)
+            t2 = time.perf_counter()
+            th.append(t1 - t0)
+            tc.append(t2 - t1)
+        rows.append({"links": n, "primitives": int(cs.points.shape[0]), "q_hull": qh.quality,
+                     "q_conic": qc.quality, "rel_diff": abs(qc.quality - qh.quality) / qh.quality,
+                     "gap": (qc.upper - qc.lower) / qh.quality, "iterations": qc.iterations,
+                     "q_hull_ms": 1e3 * median(th), "q_conic_ms": 1e3 * median(tc), "calls": len(th)})
     return rows
 
 
 def run(quick: bool = False) -> dict:
     rng = np.random.default_rng(0)
     n_grasps, n_icr = (60, 3) if quick else (300, 10)
+    load = [round(x, 2) for x in os.getloadavg()]
+    started = time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())
     rows = [per_example(name, n_grasps, n_icr, rng) for name in icr_opt.builtin_examples()]
-    return {"machine": machine(), "rows": rows, "chains": chains(6 if quick else 10, 3 if quick else 7),
+    chain_rows = chains(6 if quick else 10, 3 if quick else 7)
+    return {"machine": machine(), "started": started, "load_before": load,
+            "load_after": [round(x, 2) for x in os.getloadavg()], "rows": rows, "chains": chain_rows,
             "targets": {"fc_over_floor": 1.5, "icr_cone_conic_over_hull": 10.0, "chain_q_rel_diff": 1e-9,
                         "chain_q_conic_over_hull": 5.0}}
 
@@ -177,7 +195,8 @@ def markdown(res: dict) -> str:
                    f"{r['icr_cone_conic_ms'] / r['icr_cone_hull_ms']:.1f}x | "
                    f"{'yes' if r['icr_cone_identical'] else 'NO'}; "
                    f"{'yes' if r['icr_paper_identical'] and r['icr_primitive_identical'] else 'NO'} |")
-    out += ["", "Conic Q (incremental inner polytope, LP-certified) vs hull Q on serial chains:", "",
+    out += ["", "Conic Q (incremental inner polytope, LP-certified) vs hull Q on serial chains (hull and conic"
+            " called alternately on one FC grasp per chain; median of the calls):", "",
             "| links | primitives | Q hull | rel. diff | bound gap / Q | support queries | Q hull ms | Q conic ms |"
             " conic / hull |", "|---|---|---|---|---|---|---|---|---|"]
     for c in res["chains"]:
@@ -185,6 +204,9 @@ def markdown(res: dict) -> str:
                    f"{c['iterations']} | {c['q_hull_ms']:.2f} | {c['q_conic_ms']:.2f} | "
                    f"{c['q_conic_ms'] / c['q_hull_ms']:.2f}x |")
     t = res["targets"]
+    if "started" in res:
+        out += ["", f"Run started {res['started']}; load average (1, 5, 15 min) "
+                f"{', '.join(map(str, res['load_before']))} before and {', '.join(map(str, res['load_after']))} after."]
     out += ["", f"Targets: FC conic ≤ {t['fc_over_floor']}× the direct Clarabel solve; cone rule conic ≤ "
             f"{t['icr_cone_conic_over_hull']:.0f}× cone rule hull; chain Q equal to {t['chain_q_rel_diff']:.0e} "
             f"relative and ≤ {t['chain_q_conic_over_hull']:.0f}× hull's time."]

@@ -9,10 +9,12 @@ lies in ``a · w ≤ h``.
 
 from __future__ import annotations
 
+import functools
 import itertools
 import math
 
 import numpy as np
+from scipy.linalg import lapack
 
 from .backends.base import Facets
 from .errors import IcrError, InputError
@@ -196,29 +198,55 @@ def initial_simplex(X: np.ndarray, rtol: float) -> np.ndarray | None:
     Greedy pivoting, ``d`` steps: start with the point farthest from the
     centroid, then repeatedly take the point farthest from the affine hull of
     those chosen.  None when that distance is ``≤ rtol`` times the points'
-    spread at some step (affine rank below ``d`` at that tolerance).
+    spread at some step (affine rank below ``d`` at that tolerance).  The
+    greedy steps are those of a QR factorization with column pivoting of the
+    differences to the first point (LAPACK's ``dgeqp3``: each pivot is the
+    column of largest residual norm, which is ``|R_kk|``).
     """
     N, d = X.shape
     if N < d + 1:
         return None
     C = X - X.mean(axis=0)
-    spread = float(np.max(np.linalg.norm(C, axis=1), initial=0.0))
+    dist = np.sqrt(np.add.reduce(C * C, axis=1))       # = np.linalg.norm(C, axis=1)
+    first = int(np.argmax(dist))
+    spread = float(dist[first])
     if spread == 0.0:
         return None
-    chosen = [int(np.argmax(np.linalg.norm(C, axis=1)))]
-    V = X - X[chosen[0]]
-    basis = np.zeros((d, 0))
-    for _ in range(d):
-        res = V - (V @ basis) @ basis.T
-        r = np.linalg.norm(res, axis=1)
-        j = int(np.argmax(r))
-        if not r[j] > rtol * spread:
-            return None
-        chosen.append(j)
-        u = res[j] / r[j]
-        u = u - basis @ (basis.T @ u)          # re-orthogonalize once
-        basis = np.concatenate([basis, (u / np.linalg.norm(u))[:, None]], axis=1)
-    return np.array(chosen, dtype=np.int64)
+    R, pivots, _, _, info = lapack.dgeqp3((X - X[first]).T)
+    if info != 0:  # pragma: no cover - only for invalid arguments
+        raise HullError(f"LAPACK dgeqp3 failed (info = {info})")
+    if not np.all(np.abs(R.diagonal()[:d]) > rtol * spread):
+        return None
+    chosen = np.concatenate([[first], pivots[:d] - 1])   # dgeqp3's pivots count from 1
+    # of exact duplicates take the first, as a greedy argmax does (dgeqp3 breaks ties by its swapped order)
+    return np.argmax(np.all(X[chosen][:, None, :] == X[None, :, :], axis=2), axis=1).astype(np.int64)
+
+
+@functools.lru_cache(maxsize=None)
+def _powers(base: int, n: int) -> np.ndarray:
+    """``base ** arange(n)`` as int64 (read-only): the digits of a key code."""
+    p = base ** np.arange(n, dtype=np.int64)
+    p.setflags(write=False)
+    return p
+
+
+@functools.lru_cache(maxsize=None)
+def _tables(d: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Index tables of simplicial facets in ``R^d`` (read-only), computed once per ``d``.
+
+    ``omit`` (d + 1, d): the facets of a ``d``-simplex, facet ``j`` omitting
+    vertex ``j``; ``across`` (d + 1, d): the facet across the ridge opposite
+    each of its vertices (the facet omitting that vertex); ``others`` (d, d − 1):
+    the positions other than ``k`` in a facet; ``drop`` (d − 1, d − 2): the
+    same in a ridge (empty for ``d = 2``).
+    """
+    omit = np.array([[i for i in range(d + 1) if i != j] for j in range(d + 1)], dtype=np.int64)
+    across = omit.copy()  # the vertex at position i of facet j is i (i < j) or i + 1: the facet omitting it
+    others = np.array([[m for m in range(d) if m != k] for k in range(d)], dtype=np.int64)
+    drop = np.array([[m for m in range(d - 1) if m != k] for k in range(d - 1)], dtype=np.int64).reshape(d - 1, d - 2)
+    for a in (omit, across, others, drop):
+        a.setflags(write=False)
+    return omit, across, others, drop
 
 
 def _simplex_planes(Y: np.ndarray, inside: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -233,10 +261,8 @@ def _simplex_planes(Y: np.ndarray, inside: np.ndarray) -> tuple[np.ndarray, np.n
     quality = diag.min(axis=1) / np.maximum(diag.max(axis=1), 1e-300)
     a = Qm[:, :, -1]
     h = np.einsum("md,md->m", a, Y[:, 0, :])
-    flip = a @ inside > h
-    a = np.where(flip[:, None], -a, a)
-    h = np.where(flip, -h, h)
-    return a, h, quality
+    sign = np.where(a @ inside > h, -1.0, 1.0)     # orient away from ``inside``
+    return a * sign[:, None], h * sign, quality
 
 
 class IncrementalHull:
@@ -267,10 +293,11 @@ class IncrementalHull:
         if d < 2:
             raise InputError(f"IncrementalHull needs d ≥ 2, got d = {d}")
         start = np.asarray(start, dtype=np.int64)
-        self.inside = X[start].mean(axis=0)
+        self.inside = np.add.reduce(X[start], axis=0) / (d + 1)   # = X[start].mean(axis=0)
         # facet j omits start[j]; the facet across the ridge opposite start[i] (i ≠ j) omits start[i]
-        S = np.array([np.delete(start, j) for j in range(d + 1)])
-        nb = np.array([[i if i < j else i + 1 for i in range(d)] for j in range(d + 1)])
+        omit, across, _, _ = _tables(d)
+        S = start[omit]
+        nb = across.copy()
         a, h, qual = _simplex_planes(X[S], self.inside)
         if not np.all(qual > 1e-13):
             raise HullError("the starting simplex is degenerate")
@@ -292,59 +319,62 @@ class IncrementalHull:
         p = self.X[i]
         vis = self.normals @ p - self.offsets > self.eps
         self.in_hull[i] = True
-        if not vis.any():
+        fv = np.flatnonzero(vis)
+        if not fv.size:
             return False
         S, nb = self.simplices, self.neighbours
         F, d = S.shape
-        fv = np.flatnonzero(vis)
         across = nb[fv]                                   # (v, d)
         hf, hk = np.nonzero(~vis[across])                 # horizon ridges: (visible facet, position)
         f_old, g = fv[hf], across[hf, hk]
         n_new = f_old.shape[0]
-        new_S = S[f_old].copy()
-        new_S[np.arange(n_new), hk] = i
-        new_ids = F + np.arange(n_new)
+        rows = np.arange(n_new)
+        new_S = S[f_old]                                  # a copy (fancy indexing)
+        new_S[rows, hk] = i
+        new_ids = F + rows
         new_nb = np.full((n_new, d), -1, dtype=np.int64)
-        new_nb[np.arange(n_new), hk] = g
-        # the horizon facet g now borders the new facet instead of f_old
-        pos_g = np.argmax(nb[g] == f_old[:, None], axis=1)
-        nb = nb.copy()
-        nb[g, pos_g] = new_ids
+        new_nb[rows, hk] = g
         # the other ridges of a new facet contain p: pair them by their other d − 2 vertices
         if d > 2:
-            others = np.array([[m for m in range(d) if m != k] for k in range(d)])  # positions ≠ k
-            rows, cols = [], []
-            for m in range(d - 1):
-                cols.append(others[hk, m])
-                rows.append(np.arange(n_new))
-            rows = np.concatenate(rows)
-            cols = np.concatenate(cols)                       # position of the dropped vertex
-            keep_mask = np.ones((rows.shape[0], d), dtype=bool)
-            keep_mask[np.arange(rows.shape[0]), cols] = False
-            keep_mask[np.arange(rows.shape[0]), hk[rows]] = False   # drop p's position too
-            keys = np.sort(new_S[rows][keep_mask].reshape(rows.shape[0], d - 2), axis=1)
-            order = np.lexsort(keys.T[::-1])
-            ks = keys[order]
-            if order.shape[0] % 2 or not np.array_equal(ks[0::2], ks[1::2]) or (
-                    ks.shape[0] > 2 and np.any(np.all(ks[2::2] == ks[1:-1:2], axis=1))):
+            _, _, others, drop = _tables(d)
+            r_ = rows[:, None]
+            pos = others[hk]                                      # (n_new, d − 1): positions of the horizon ridge
+            ridge = new_S[r_, pos]
+            order = ridge.argsort(axis=1)
+            keys = ridge[r_, order][:, drop].reshape(-1, d - 2)   # sorted, one vertex dropped
+            cols = pos[r_, order].reshape(-1)                     # position of the dropped vertex
+            owner = rows.repeat(d - 1)
+            n_pts = self.X.shape[0]
+            if (d - 2) * math.log2(max(n_pts, 2)) < 62:   # one int64 code per key: a 1-D sort
+                code = keys @ _powers(n_pts, d - 2)
+                srt = code.argsort(kind="stable")
+                ks = code[srt]
+                bad = ks.shape[0] % 2 or (ks[0::2] != ks[1::2]).any() or (ks[2::2] == ks[1:-1:2]).any()
+            else:
+                srt = np.lexsort(keys.T[::-1])
+                ks = keys[srt]
+                bad = ks.shape[0] % 2 or not np.array_equal(ks[0::2], ks[1::2]) or (
+                    ks.shape[0] > 2 and np.any(np.all(ks[2::2] == ks[1:-1:2], axis=1)))
+            if bad:
                 raise HullError("the horizon is not a closed ridge cycle (numerically inconsistent visibility)")
-            a_, b_ = order[0::2], order[1::2]
-            new_nb[rows[a_], cols[a_]] = new_ids[rows[b_]]
-            new_nb[rows[b_], cols[b_]] = new_ids[rows[a_]]
+            a_, b_ = srt[0::2], srt[1::2]
+            new_nb[owner[a_], cols[a_]] = new_ids[owner[b_]]
+            new_nb[owner[b_], cols[b_]] = new_ids[owner[a_]]
         else:
             if n_new != 2:
                 raise HullError("the horizon of a polygon must have two vertices")
-            other = 1 - hk
-            new_nb[np.arange(2), other] = new_ids[::-1]
+            new_nb[rows, 1 - hk] = new_ids[::-1]
         a, h, qual = _simplex_planes(self.X[new_S], self.inside)
         if not np.all(qual > 1e-14):
             raise HullError("a new facet is degenerate")
-        # drop the visible facets, renumber
+        # drop the visible facets, renumber; the horizon facet g now borders the new facet instead of f_old
         keep = ~vis
+        n_keep = F - fv.shape[0]
         remap = np.full(F + n_new, -1, dtype=np.int64)
-        remap[np.flatnonzero(keep)] = np.arange(int(keep.sum()))
-        remap[F:] = int(keep.sum()) + np.arange(n_new)
+        remap[:F][keep] = np.arange(n_keep)
+        remap[F:] = n_keep + rows
         all_nb = np.concatenate([nb[keep], new_nb])
+        all_nb[remap[g], np.argmax(nb[g] == f_old[:, None], axis=1)] = new_ids
         if np.any(all_nb < 0):  # pragma: no cover - every ridge is paired above
             raise HullError("unpaired ridge")
         self.neighbours = remap[all_nb]

@@ -95,6 +95,42 @@ def test_initial_simplex_refuses_flat_points():
     H.check(1e-12)
 
 
+def _greedy_simplex(X, rtol):
+    """The rule of initial_simplex, naively: farthest from the centroid, then farthest from the affine hull so far."""
+    dist = np.linalg.norm(X - X.mean(axis=0), axis=1)
+    first = int(np.argmax(dist))
+    chosen = [first]
+    V = X - X[first]
+    for step in range(X.shape[1]):
+        res = V
+        if step:
+            E = V[chosen[1:]].T                                   # (d, step): the chosen edges
+            res = V - (E @ np.linalg.lstsq(E, V.T, rcond=None)[0]).T
+        r = np.linalg.norm(res, axis=1)
+        j = int(np.argmax(r))
+        if not r[j] > rtol * dist.max():
+            return None
+        chosen.append(j)
+    return np.array(chosen)
+
+
+def test_initial_simplex_is_the_greedy_choice():
+    """Pivoted QR picks what the greedy rule picks: random points, duplicated points (the first copy), flat ones."""
+    rng = np.random.default_rng(21)
+    for d in (2, 3, 5, 8, 12):
+        for trial in range(20):
+            X = rng.normal(size=(2 * d + 3, d)) * rng.uniform(1e-6, 1e6)
+            if trial % 2:  # exact duplicates, shuffled: the greedy argmax takes the first of equal points
+                X = np.concatenate([X, X[rng.integers(0, X.shape[0], size=d)]])[rng.permutation(X.shape[0] + d)]
+            start = initial_simplex(X, 1e-9)
+            ref = _greedy_simplex(X, 1e-9)
+            first_copy = np.argmax(np.all(X[ref][:, None] == X[None], axis=2), axis=1)   # ties by rounding apart
+            assert np.array_equal(start, first_copy)
+        flat = rng.normal(size=(2 * d + 3, d))
+        flat[:, -1] = 0.3 * flat[:, 0] - 2.0   # an affine hyperplane
+        assert initial_simplex(flat, 1e-9) is None and _greedy_simplex(flat, 1e-9) is None
+
+
 def test_quality_bounds_when_capped():
     """With max_iter below what is needed, the answer is the proven lower bound and the gap shows."""
     obj = build_object(["ellipse"] * 6, 0.5, 4, 48)

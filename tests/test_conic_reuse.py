@@ -29,16 +29,21 @@ def _fresh(cs):
     return x[-1], x[:-1]
 
 
+def _in_two_orders(fn, items, rng):
+    """``fn`` on every item from fresh caches, then again in a random order: (first list, second dict, order)."""
+    solver.clear_cache()
+    first = [fn(x) for x in items]
+    solver.clear_cache()
+    order = rng.permutation(len(items))
+    return first, {int(i): fn(items[i]) for i in order}, order
+
+
 def test_kept_solver_answers_equal_fresh_solves_in_any_order():
     rng = np.random.default_rng(3)
     sets = _sets(rng, 60)
     full = [cs for cs in sets if np.linalg.matrix_rank(cs.points) == cs.points.shape[1]]
     assert len(full) >= 50
-    solver.clear_cache()
-    first = [conic.force_closure(cs) for cs in full]
-    solver.clear_cache()
-    order = rng.permutation(len(full))
-    second = {int(i): conic.force_closure(full[i]) for i in order}
+    first, second, order = _in_two_orders(conic.force_closure, full, rng)
     n_fc = 0
     for i, cs in enumerate(full):
         a, b = first[i], second[i]
@@ -85,3 +90,44 @@ def test_threads_get_the_answers_of_one_thread():
         sys.setswitchinterval(old)
     assert len(results) == 600
     assert all(m == serial[i] or (np.isinf(m) and np.isinf(serial[i])) for i, m in results)
+
+
+def test_kept_support_solver_answers_equal_fresh_solves():
+    """Conic Q's support LP on a kept solver (one per number of primitives, cost updated) = a fresh solve."""
+    rng = np.random.default_rng(11)
+    solver.clear_cache()
+    cases = []
+    for i in range(300):
+        N = int(rng.integers(3, 40))
+        v = rng.normal(size=N) * rng.uniform(1e-3, 1.0, size=N)
+        cases.append(v / np.max(np.abs(v)))  # unit largest |cost|, as conic quality scales it
+    kept = [solver.solve(problems.support_polyhedral(v), DEFAULT, reuse=True, accept=("Solved",)) for v in cases]
+    for v, sol in zip(cases, kept):
+        data = problems.support_polyhedral(v)
+        fresh = solver.clarabel.DefaultSolver(data.P, data.q, data.A, data.b, data.cones,
+                                              solver.settings(DEFAULT)).solve()
+        assert str(fresh.status) == "Solved"
+        assert abs(sol.objective - fresh.obj_val) <= 1e-13
+        assert np.max(np.abs(sol.values["lam"] - np.asarray(fresh.x))) <= 1e-12
+        assert abs(-sol.objective - np.max(v)) <= 1e-9   # the support value is the largest cost
+    # one kept solver per N, not one per call
+    assert sum(1 for key in solver._kept() if key[0][0] == "support_polyhedral") == len({v.size for v in cases})
+
+
+def test_conic_quality_support_lp_reuse_does_not_change_q():
+    """Q and its bounds from conic quality are the same whichever support LPs the kept solvers saw before."""
+    rng = np.random.default_rng(5)
+    sets = [cs for cs in _sets(rng, 160) if hull_fc(cs)]
+    assert len(sets) >= 20
+    first, second, _ = _in_two_orders(conic.quality, sets, rng)
+    for i, a in enumerate(first):
+        b = second[i]
+        assert (a.quality, a.lower, a.upper) == (b.quality, b.lower, b.upper)
+        assert np.array_equal(a.normal, b.normal)
+
+
+def hull_fc(cs) -> bool:
+    from icr_opt.backends import hull
+
+    fc = hull.force_closure(cs)
+    return fc.force_closure and not fc.undecided

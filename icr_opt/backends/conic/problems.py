@@ -229,7 +229,7 @@ def support_polyhedral(v: np.ndarray) -> ConicData:
         tpl = (_csc(rows, cols, vals, (N + 1, N)), b, _zero_P(N), [clarabel.ZeroConeT(1), clarabel.NonnegativeConeT(N)])
         patterns()[key] = tpl
     A, b, P, cones = tpl
-    return ConicData(P, -v, A, b, cones, {"lam": (0, (N,))}, {"sum": (0, ())}, "support_polyhedral")
+    return ConicData(P, -v, A, b, cones, {"lam": (0, (N,))}, {"sum": (0, ())}, "support_polyhedral", key, True)
 
 
 def support_polyhedral_cvxpy(v: np.ndarray):

@@ -20,7 +20,7 @@ from ...tolerance import DEFAULT, SOLVER_SLACK, Tolerances, column_scales, wrenc
 from ...wrench import ContactSet, primitive_wrenches
 from ..base import Facets, ForceClosureResult, QualityResult
 from . import problems, solver
-from .fc import NAME, _contact_arrays, force_closure
+from .fc import NAME, _contact_arrays, _points, force_closure
 
 __all__ = ["HULL_EPS", "facets", "quality"]
 
@@ -68,29 +68,30 @@ def _inner_polytope(X0: np.ndarray, Xc: np.ndarray, D: np.ndarray, eps: float, t
     converged = False
     iterations = 0
     for _ in range(min(int(max_iter), Xc.shape[0] + 1)):   # each unconverged step adds a new point
-        a, h = _original(P.normals, P.offsets, D)
+        # the facets' planes in the original coordinates (:func:`_original`), only the nearest one's normal
+        n = P.normals / D
+        norm = np.sqrt(np.add.reduce(n * n, axis=1))
+        h = P.offsets / norm
         j = int(np.argmin(h))
+        a_j = n[j] / norm[j]
         above = Xc @ P.normals[j] - P.offsets[j]       # heights over facet j, normalized coordinates
         p = int(np.argmax(above))
         iterations += 1
-        h_exact = float(np.max(X0 @ a[j]))
+        h_exact = float(np.max(X0 @ a_j))
         if h_exact < upper:
-            upper, best = h_exact, a[j].copy()
+            upper, best = h_exact, a_j
         if above[p] <= eps:
             converged = True
             break
         if not P.add(p):  # pragma: no cover - p is beyond facet j, so it sees it
             raise HullError("a point beyond the nearest facet was not added")
     P.check(4 * eps)
+    if converged:  # P is unchanged since the last query: its nearest facet is a hull facet
+        lower = max(float(h[j]), 0.0)
+        return a_j, lower, lower, h_exact, iterations
     a, h = _original(P.normals, P.offsets, D)
-    j = int(np.argmin(h))
-    lower = max(float(h[j]), 0.0)
-    if converged:
-        normal, q = a[j].copy(), lower
-        upper = float(np.max(X0 @ normal))
-    else:
-        normal, q = best, lower
-    return normal, q, lower, upper, iterations
+    lower = max(float(h[int(np.argmin(h))]), 0.0)
+    return best, lower, lower, upper, iterations
 
 
 def _original(normals: np.ndarray, offsets: np.ndarray, D: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -189,15 +190,18 @@ def quality(cs: ContactSet, tol: Tolerances = DEFAULT, F: Facets | None = None,
         u = fc.direction
         off = float(np.max(cs.points @ u)) if u is not None and cs.k else 0.0
         return QualityResult(0.0, 0.0, max(off, 0.0), u, off, False, NAME, 0, timings)
-    G, mu = _contact_arrays(cs)
-    d = G.shape[1]
-    X0 = primitive_wrenches(G, mu).reshape(-1, d)
-    N = X0.shape[0]
+    if cone == "polyhedral":
+        X0 = _points(cs)    # the contact set's primitives (finite: the FC test checked them)
+        d = X0.shape[1]
+    else:
+        G, mu = _contact_arrays(cs)
+        d = G.shape[1]
+        X0 = primitive_wrenches(G, mu).reshape(-1, d)
     Xc, D, eps = _normalized(X0)
     for merge in MERGE_STEPS:  # near-coincident primitives (μ ≲ 1e-11) make degenerate simplices: merge them
-        rows = _spread_rows(Xc, merge * eps) if merge else np.arange(N)
         try:
-            normal, q, lower, upper, iterations = _inner_polytope(X0, Xc[rows], D, eps, tol, max_iter)
+            normal, q, lower, upper, iterations = _inner_polytope(
+                X0, Xc[_spread_rows(Xc, merge * eps)] if merge else Xc, D, eps, tol, max_iter)
             break
         except HullError as e:
             failure = e
@@ -207,15 +211,21 @@ def quality(cs: ContactSet, tol: Tolerances = DEFAULT, F: Facets | None = None,
     scale = wrench_scale(X0)
     t0 = time.perf_counter()
     if cone == "polyhedral":
-        data = problems.support_polyhedral(X0 @ normal / scale)
+        # the LP of max normal · w over the primitives, scaled to unit largest |cost| (so that a kept solver,
+        # without equilibration, answers as a fresh one: tests/test_conic_reuse.py); one solver per N, updated
+        v = X0 @ normal
+        vmax = float(np.max(np.abs(v)))
+        vmax = vmax if vmax > 0 else 1.0
+        data = problems.support_polyhedral(v / vmax)
     else:
+        vmax = scale
         Gs = G / scale
         data = problems.support_circular(Gs[:, :, 0] @ normal,
                                          (np.einsum("kdj,d->jk", Gs[:, :, 1:], normal) * mu[None, :]))
     build = time.perf_counter() - t0
-    sol = solver.solve(data, tol)
+    sol = solver.solve(data, tol, reuse=cone == "polyhedral", accept=("Solved",))
     solver.add_timing(timings, sol, build)
-    h_lp = -sol.objective * scale
+    h_lp = -sol.objective * vmax
     if not abs(h_lp - upper) <= SOLVER_SLACK * tol.solver * scale:
         raise SolverError(f"the support LP gives {h_lp!r} where the closed form gives {upper!r}", sol.status)
     q = min(q, upper)

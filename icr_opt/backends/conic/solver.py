@@ -83,9 +83,13 @@ class ConicData:
     pattern : tuple, optional
         Key of a fixed sparsity pattern of ``P`` and ``A`` and of the cones:
         equal keys promise equal structure, which :func:`solve` needs to
-        update a kept solver (``reuse=True``).  ``A``'s values are always
-        copied into it; ``q`` and ``b`` are compared by identity, so data
-        with a pattern never change them in place (new values, new arrays).
+        update a kept solver (``reuse=True``).  ``A``'s values are copied
+        into it unless ``constant_A``; ``q`` and ``b`` are compared by
+        identity, so data with a pattern never change them in place (new
+        values, new arrays).
+    constant_A : bool
+        The pattern also fixes ``A``'s values (e.g. the support LP, whose
+        ``A`` depends on the number of points only): a kept solver keeps them.
     """
 
     P: sp.csc_matrix
@@ -97,6 +101,7 @@ class ConicData:
     rows: dict = field(default_factory=dict)
     kind: str = "problem"
     pattern: tuple | None = None
+    constant_A: bool = False
 
 
 class Solution:
@@ -187,7 +192,8 @@ def _solver_for(data: ConicData, tol: Tolerances, reuse: bool):
         kept[key] = [solver, data.q, data.b]
         return solver
     solver = entry[0]
-    solver.update(A=data.A.data)
+    if not data.constant_A:
+        solver.update(A=data.A.data)
     # q and b are compared by identity (a template's constant arrays): new values come in new arrays
     if data.q is not entry[1]:
         solver.update(q=data.q)
