@@ -15,7 +15,9 @@ the work is organised differently:
   flatness check) runs on the stacked ``(B, 2k, d)`` array at once; only
   Qhull itself runs grasp by grasp.  A grasp where the shortcut could differ
   from the backend (degenerate hulls, nearly coincident nearest facets) is
-  handed to the backend's own functions;
+  handed to the backend's own functions.  The margins of grasps a numpy
+  test proves not FC come from the part of their hull near the origin
+  (:mod:`icr_opt.batch_hull`), when first read;
 * ``conic``: force closure is decided by the margin LP of every grasp at
   once: a revised simplex method in numpy proposes an optimal basis for all
   grasps together (:func:`_simplex_bases`), whose vertex is solved exactly
@@ -52,6 +54,7 @@ import numpy as np
 from .analysis import _certificate
 from .backends import get_backend
 from .backends.base import ForceClosureResult
+from .batch_hull import outside_margins
 from .errors import InputError, SolverError
 from .grasp import Grasp
 from .model import ArticulatedObject
@@ -126,7 +129,8 @@ class BatchCertification:
         The backend's dimensionless FC margin (``-inf`` when the conic LP is
         infeasible).  With the ``hull`` backend, the margins of the grasps a
         numpy test proved not FC (see :func:`certify_many`) are computed when
-        ``margin`` is first read (one Qhull per such grasp), not before: a
+        ``margin`` is first read (:func:`icr_opt.batch_hull.outside_margins`,
+        the backend's own Qhull for the grasps it leaves), not before: a
         caller who needs FC and ``Q`` only does not pay for them.
     rank : ndarray of int, shape (B,)
         Rank of each grasp's primitive wrenches.
@@ -332,6 +336,19 @@ def _hull_one(points: np.ndarray, tol: Tolerances, certificates: bool):
     if certificates:
         cert = {"kind": "none"} if fc or u is None else {"kind": "separating_direction", "direction": u.tolist()}
     return fc, q, margin, rank, cert
+
+
+def _outside_hull_margins(P: np.ndarray, directions: np.ndarray, tol: Tolerances) -> np.ndarray:
+    """Hull margins of grasps proven not FC, ``P`` (B, N, d) with their separating ``directions`` (B, d).
+
+    :func:`icr_opt.batch_hull.outside_margins` settles most of them from the
+    part of the hull near the origin; the rest go through the backend itself
+    (:func:`_hull_one`: Qhull on all their points, as ``analyze_grasp``).
+    """
+    out = outside_margins(P, tol, directions)
+    for b in np.flatnonzero(np.isnan(out)):
+        out[b] = _hull_one(P[b], tol, False)[2]
+    return out
 
 
 def _hull_batch(P: np.ndarray, tol: Tolerances, certificates: bool):
@@ -903,8 +920,9 @@ def certify_many(obj: ArticulatedObject, grasps, backend: str = "hull", basis: W
         wrench by a clear gap, or proving the origin on the hull's boundary
         to within rounding; see :func:`_separated`), and those skip Qhull.
         With ``True`` (the default) their margins are computed when
-        :attr:`BatchCertification.margin` is first read (one Qhull each, the
-        same numbers as without the test); with ``False`` they stay NaN.
+        :attr:`BatchCertification.margin` is first read (from the part of the
+        hull near the origin, :mod:`icr_opt.batch_hull`, else one Qhull each:
+        ``analyze_grasp``'s numbers to rounding); with ``False`` they stay NaN.
         ``conic`` backend: ``False`` lets the same test skip the LP of those
         grasps (NaN margin); ``True`` solves every LP.  With ``certificates``
         (``hull``) every grasp goes through Qhull unless ``margins=False``,
@@ -961,7 +979,7 @@ def certify_many(obj: ArticulatedObject, grasps, backend: str = "hull", basis: W
     out_s = np.ones(B)
     certs = [None] * B if certificates else None
     tables = [link_wrench_maps(obj, i, basis) for i in range(obj.n_links)] if B else []
-    pending: list = []  # (grasp indices, primitives) whose hull margins are computed on first read
+    pending: list = []  # (grasp indices, primitives, separating directions): hull margins computed on first read
     by_k: dict = {}
     for b, a in enumerate(arrays):
         by_k.setdefault(a.shape[0], []).append(b)
@@ -981,7 +999,7 @@ def certify_many(obj: ArticulatedObject, grasps, backend: str = "hull", basis: W
                 s = _singular_values(P[sep] / _column_scales(P[sep])[:, None, :])
                 out_r[j] = rank_from_singular_values(s, tol.rank_rtol)
             if margins:  # hull: the margins of the grasps proven not FC wait until they are read
-                pending.append((j, P[sep]))
+                pending.append((j, P[sep], U[sep]))
             if certificates:
                 for b, u in zip(j, U[sep]):
                     certs[b] = {"kind": "separating_direction", "direction": u.tolist()}
@@ -1001,12 +1019,12 @@ def certify_many(obj: ArticulatedObject, grasps, backend: str = "hull", basis: W
             for i, b in enumerate(j):
                 certs[b] = c[i]
     later = None
-    pending = [(j, p) for j, p in pending if j.size]
+    pending = [group for group in pending if group[0].size]
     if pending:
         def hull_margins(groups=tuple(pending)):
-            return np.concatenate([_hull_batch(p, tol, False)[2] for _, p in groups])
+            return np.concatenate([_outside_hull_margins(p, u, tol) for _, p, u in groups])
 
-        later = (np.concatenate([j for j, _ in pending]), hull_margins)
+        later = (np.concatenate([group[0] for group in pending]), hull_margins)
     return BatchCertification(out_fc, out_q, out_m, out_r, out_s, d, name, certs, later)
 
 

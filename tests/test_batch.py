@@ -49,10 +49,18 @@ def grasp_sets(examples):
 
 
 def _check_against_analyze(obj, grasps, backend, **kw):
+    """Certificates on (every grasp through the backend's own path) and, for ``hull``, the default run whose
+    margins of screened grasps are computed on first read (:mod:`icr_opt.batch_hull`): both equal analyze_grasp."""
     batch = certify_many(obj, grasps, backend=backend, certificates=True, **kw)
+    lazy = certify_many(obj, grasps, backend=backend, **kw) if backend == "hull" else None
     assert isinstance(batch, BatchCertification) and len(batch) == len(grasps)
     for i, g in enumerate(grasps):
         ref = analyze_grasp(obj, g, backend=backend, **kw)
+        if lazy is not None:
+            assert lazy.force_closure[i] == ref.force_closure, (i, g)
+            assert lazy.quality[i] == pytest.approx(ref.quality, rel=1e-9, abs=1e-300), (i, g)
+            # margins read: rounding-level margins (|m| ~ 1e-15, the origin on the hull's boundary) to 1e-12
+            assert lazy.margin[i] == pytest.approx(ref.fc.margin, rel=1e-9, abs=1e-12), (i, g)
         assert batch.force_closure[i] == ref.force_closure, (i, g)
         assert batch.quality[i] == pytest.approx(ref.quality, rel=1e-9, abs=1e-300), (i, g)
         assert batch.rank[i] == ref.fc.rank
@@ -318,10 +326,66 @@ def test_hull_margins_of_screened_grasps_wait_until_read_and_equal_analyze_grasp
         assert res.force_closure.tolist() == [r.force_closure for r in ref], name
         assert np.allclose(res.quality, [r.quality for r in ref], rtol=1e-9, atol=0), name
         assert not res.force_closure[res._pending[0]].any()
-        assert np.allclose(res.margin, [r.fc.margin for r in ref], rtol=1e-8, atol=1e-12), name
+        assert np.allclose(res.margin, [r.fc.margin for r in ref], rtol=1e-9, atol=1e-12), name
         assert res._pending is None
         eager = certify_many(obj, grasps, certificates=True)
-        assert np.array_equal(res.margin, eager.margin), name
+        assert np.allclose(res.margin, eager.margin, rtol=1e-9, atol=1e-12), name
+
+
+@pytest.mark.parametrize("mu", [0.0, 1e-8, 1e-3, 10.0, 1e6])
+def test_hull_margins_read_equal_analyze_grasp_at_extreme_friction(examples, grasp_sets, mu):
+    """Margins read, FC and Q of the default hull run equal analyze_grasp's from μ = 0 to 10⁶ (thin hulls,
+    nearly opposite primitives, frictionless contacts) on objects of 3 to 7 wrench dimensions."""
+    for name in ("paper_ex1", "paper_ex4", "palm_two_fingers", "slider", "frictionless_pair"):
+        obj, grasps = examples[name], grasp_sets[name][:70]
+        res = certify_many(obj, grasps, mu=mu)
+        ref = [analyze_grasp(obj, g, mu=mu) for g in grasps]
+        assert res.force_closure.tolist() == [r.force_closure for r in ref], (name, mu)
+        assert np.allclose(res.quality, [r.quality for r in ref], rtol=1e-9, atol=0), (name, mu)
+        assert np.allclose(res.margin, [r.fc.margin for r in ref], rtol=1e-9, atol=1e-12), (name, mu)
+
+
+def test_outside_margins_settle_most_screened_grasps_and_equal_the_backend(examples, grasp_sets):
+    """The local method of icr_opt.batch_hull (nearest point, candidate facets) settles most non-FC grasps
+    without Qhull on all their points, and the margins it proves are the backend's own."""
+    from icr_opt.backends.hull import compute_facets, fc_margin
+    from icr_opt.batch_hull import outside_margins
+
+    for name in ("paper_ex3", "palm_two_fingers", "four_bar"):
+        obj, grasps = examples[name], grasp_sets[name][:150]
+        sets = [contact_set(obj, g).points for g in grasps]
+        ref = np.array([fc_margin(P, compute_facets(P))[0] for P in sets])
+        # the hull backend's own separating directions, as the screen supplies them
+        dirs = np.array([fc_margin(P, compute_facets(P))[2] if r <= 0 else np.full(P.shape[1], np.nan)
+                         for P, r in zip(sets, ref)], dtype=float)
+        by_shape: dict = {}
+        for i, P in enumerate(sets):
+            by_shape.setdefault(P.shape, []).append(i)
+        got = np.full(len(sets), np.nan)
+        for idx in by_shape.values():
+            got[idx] = outside_margins(np.stack([sets[i] for i in idx]), directions=dirs[idx])
+        settled = np.isfinite(got)
+        assert np.all(ref[settled] <= 0), name                  # FC grasps are never settled here
+        assert settled.sum() >= 0.5 * np.sum(ref <= 0), name
+        assert np.allclose(got[settled], ref[settled], rtol=1e-9, atol=1e-12), name
+
+
+def test_nearest_points_are_convex_combinations_at_the_minimum_distance():
+    """Wolfe's algorithm, batched: weights on the simplex, and the point's norm equals an independent QP's."""
+    import cvxpy as cp
+
+    from icr_opt.batch_hull import nearest_points
+
+    rng = np.random.default_rng(7)
+    Z = rng.normal(size=(40, 12, 5)) + np.array([2.0, 0, 0, 0, 0])      # the origin outside most hulls
+    Z /= np.linalg.norm(Z, axis=2).max(axis=1)[:, None, None]
+    lam = nearest_points(Z)
+    assert np.all(lam >= 0) and np.allclose(lam.sum(axis=1), 1.0)
+    got = np.linalg.norm(np.einsum("bn,bnd->bd", lam, Z), axis=1)
+    for b in range(Z.shape[0]):
+        w = cp.Variable(Z.shape[1], nonneg=True)
+        cp.Problem(cp.Minimize(cp.sum_squares(Z[b].T @ w)), [cp.sum(w) == 1]).solve(solver=cp.CLARABEL)
+        assert got[b] == pytest.approx(np.linalg.norm(Z[b].T @ w.value), abs=1e-6)
 
 
 def test_a_result_with_pending_margins_pickles_with_them(examples, grasp_sets):
