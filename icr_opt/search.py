@@ -249,13 +249,14 @@ def find_fc_grasp(obj: ArticulatedObject, contacts_per_link: Sequence[int] | Non
     cache = getattr(obj, "_cache", None)
     if not isinstance(cache, dict):
         cache = None
-    tables = _cached_tables(cache, ("search_tables", basis, float(mu)), lambda: _SearchTables(obj, basis, mu))
-    reach, prims, means, pool = tables.reach, tables.prims, tables.means, tables.pool
+    tables = _cached_tables(cache, ("search_tables", counts, basis, float(mu)),
+                            lambda: _SearchTables(obj, basis, mu, counts))
+    reach, prims, means, pool, n_pool = tables.reach, tables.prims, tables.means, tables.pool, tables.n_pool
     for i, c in enumerate(counts):
-        if c and not pool[i].size:
+        if c and not n_pool[i]:
             raise InputError(f"link {i} has no reachable boundary sample (it lies inside link"
                              f" {int(obj.buried_in(i)[0])}), so it cannot carry a contact", field="contacts_per_link")
-        if c > pool[i].size:
+        if c > n_pool[i]:
             raise InputError(f"{c} contacts on link {i}, which has only {pool[i].size} reachable boundary"
                              " samples: two contacts would share a point", field="contacts_per_link")
     layout_key = ("layout_rank_ok", counts, basis, float(mu))
@@ -268,7 +269,6 @@ def find_fc_grasp(obj: ArticulatedObject, contacts_per_link: Sequence[int] | Non
     links = np.repeat(np.arange(obj.n_links), counts)  # link of each contact, shape (k,)
     link_list = links.tolist()
     k = links.size
-    n_pool = tables.n_pool
     contacts = _cached_tables(cache, ("search_contacts", counts, basis, float(mu)),
                               lambda: _ContactSets(obj, counts, basis, mu, prims))
     offsets, sums_cat = tables.offsets, tables.sums_cat
@@ -381,7 +381,7 @@ def _check_layout_rank(prims, reach, counts, mu: float) -> None:
     generic directions of each ``V_i`` gives the largest rank any grasp with
     this layout can reach; below ``d`` no grasp can be force closure.
     """
-    d = prims[0].shape[2]
+    d = next(p for p in prims if p is not None).shape[2]
     gen = np.random.default_rng(12345)
     used = [prims[i][reach[i]].reshape(-1, d) for i, c in enumerate(counts) if c]
     scales = column_scales(np.concatenate(used))  # rank is invariant under this diagonal map
@@ -417,26 +417,33 @@ def _cached_tables(cache: dict | None, key: tuple, build):
 
 
 class _SearchTables:
-    """What every search on one object, basis and friction reads, computed once (all arrays read-only).
+    """What every search with one layout on one object, basis and friction reads, computed once (read-only).
 
-    ``reach[i]`` ``(m_i,)`` bool and ``pool[i]`` (its indices), ``prims[i]``
-    ``(m_i, 2, d)``, ``sums[i]`` and ``means[i]`` ``(m_i, d)`` (sum and mean of
-    each point's primitives), ``n_pool`` ``(n,)``; ``sums_cat`` ``(Σ m_i, d)``
-    stacks the ``sums``, link ``i`` from row ``offsets[i]``.
+    For each link ``i`` that carries contacts (``counts[i] > 0``; None for
+    the others, which a search never reads): ``reach[i]`` ``(m_i,)`` bool
+    and ``pool[i]`` (its indices), ``prims[i]`` ``(m_i, 2, d)``, ``sums[i]``
+    and ``means[i]`` ``(m_i, d)`` (sum and mean of each point's two
+    primitives); ``n_pool`` ``(n,)`` (0 for links without contacts);
+    ``sums_cat`` stacks the ``sums``, link ``i`` from row ``offsets[i]``.
     """
 
-    def __init__(self, obj, basis, mu):
+    def __init__(self, obj, basis, mu, counts):
+        used = [i for i, c in enumerate(counts) if c]
         n = obj.n_links
-        self.reach = [obj.reachable(i) for i in range(n)]
-        self.prims = [link_primitive_wrenches(obj, i, basis, mu) for i in range(n)]
-        self.sums = [p.sum(axis=1) for p in self.prims]
-        self.means = [0.5 * s for s in self.sums]
-        self.pool = [np.flatnonzero(r) for r in self.reach]
-        self.n_pool = np.array([p.size for p in self.pool])
-        self.offsets = np.concatenate([[0], np.cumsum([s.shape[0] for s in self.sums])[:-1]]).astype(int)
-        self.sums_cat = np.concatenate(self.sums)
+        self.reach, self.prims, self.sums, self.means, self.pool = ([None] * n for _ in range(5))
+        for i in used:
+            self.reach[i] = obj.reachable(i)
+            self.prims[i] = p = link_primitive_wrenches(obj, i, basis, mu)
+            self.sums[i] = p[:, 0] + p[:, 1]  # = p.sum(axis=1) (a sum of two is exact in either order)
+            self.means[i] = 0.5 * self.sums[i]
+            self.pool[i] = np.flatnonzero(self.reach[i])
+        self.n_pool = np.array([0 if p is None else p.size for p in self.pool])
+        sizes = [self.sums[i].shape[0] if i in used else 0 for i in range(n)]
+        self.offsets = np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(int)
+        self.sums_cat = np.concatenate([self.sums[i] for i in used])
         for a in (*self.reach, *self.sums, *self.means, *self.pool, self.n_pool, self.offsets, self.sums_cat):
-            a.setflags(write=False)
+            if a is not None:
+                a.setflags(write=False)
 
 
 class _ContactSets:
@@ -448,7 +455,7 @@ class _ContactSets:
     """
 
     def __init__(self, obj, counts, basis, mu, prims):
-        self.maps = [link_wrench_maps(obj, i, basis) for i in range(obj.n_links)]
+        self.maps = [link_wrench_maps(obj, i, basis) if c else None for i, c in enumerate(counts)]
         self.prims = prims
         ends = np.cumsum(counts)
         self.blocks = [(i, int(e - c), int(e)) for i, (c, e) in enumerate(zip(counts, ends)) if c]

@@ -348,10 +348,15 @@ def primitive_wrenches(G: np.ndarray, mu) -> np.ndarray:
     ndarray, shape (m, 2, d)
         ``[:, 0]`` is ``f^l = n + μ t``, ``[:, 1]`` is ``f^r = n - μ t`` (equal when μ = 0).
     """
-    mu = np.broadcast_to(np.asarray(mu, dtype=float), G.shape[:1])
     n_part = G[:, :, 0]
-    t_part = G[:, :, 1] * mu[:, None]
-    return np.stack([n_part + t_part, n_part - t_part], axis=1)
+    if np.ndim(mu) == 0:  # one friction for all: the same products as with a (m,) array of it
+        t_part = G[:, :, 1] * float(mu)
+    else:
+        t_part = G[:, :, 1] * np.broadcast_to(np.asarray(mu, dtype=float), G.shape[:1])[:, None]
+    out = np.empty((G.shape[0], 2, G.shape[1]))
+    np.add(n_part, t_part, out=out[:, 0])
+    np.subtract(n_part, t_part, out=out[:, 1])
+    return out
 
 
 def link_primitive_wrenches(obj: ArticulatedObject, link: int, basis=DEFAULT_BASIS,
@@ -409,7 +414,8 @@ class ContactSet:
         ``primitives`` must equal ``primitive_wrenches(G, mu)``; it is stored, not recomputed.
         """
         cs = ContactSet(G, mu)
-        cs.__dict__["primitives"] = primitives  # fills the cached property
+        cs.__dict__["primitives"] = primitives  # fills the cached properties
+        cs.__dict__["points"] = primitives.reshape(-1, primitives.shape[-1])
         return cs
 
     @staticmethod

@@ -291,7 +291,7 @@ def is_force_closure(points: np.ndarray, F: Facets, tol: Tolerances = DEFAULT) -
     """The verdict of :func:`fc_margin` for ``points`` ``(N, d)`` and their facets (no rank SVD when the margin decides)."""
     if not F.n_facets:
         return False  # a degenerate hull never contains the origin in its interior
-    m = float(np.min(_margins_of(points, F)))
+    m = float(_margins_of(points, F).min())
     if m <= tol.margin:  # decided without the rank
         return False
     return force_closure_verdict(_rank_of(points, F, tol), points.shape[1], m, tol)
