@@ -15,6 +15,7 @@ from scipy.spatial import ConvexHull, QhullError
 
 from icr_opt.backends import conic
 from icr_opt.backends.conic import problems, solver
+from icr_opt.certificates import check_fc_certificate
 from icr_opt.errors import InputError, SolverError
 from icr_opt.tolerance import DEFAULT, Tolerances, wrench_scale
 from icr_opt.wrench import ContactSet
@@ -463,7 +464,12 @@ def test_solves_are_counted():
 
 
 def test_solver_failure_raises(monkeypatch):
-    """A Clarabel status other than Solved is a SolverError carrying that status, never a fallback."""
+    """A Clarabel status other than Solved is a SolverError carrying that status unless a proven answer exists.
+
+    With Clarabel failing on the data and on whitened data, the numpy simplex's vertex, proven by
+    certificates.margin_lower_bound, decides (its phase is in the timings); without it the error is raised."""
+    from icr_opt.backends.conic import fc as fc_module
+
     def one_iteration(tol, updatable=False):
         st = solver.clarabel.DefaultSettings()
         st.verbose = False
@@ -473,6 +479,10 @@ def test_solver_failure_raises(monkeypatch):
 
     solver.clear_cache()  # no kept solver built with the real settings
     monkeypatch.setattr(solver, "settings", one_iteration)
+    res = conic.force_closure(cross_polytope_set(3))
+    assert res.force_closure and "numpy" in res.timings
+    assert check_fc_certificate(cross_polytope_set(3).points, res.multipliers)["residual"] <= 1e-14
+    monkeypatch.setattr(fc_module, "_numpy_verdict", lambda *a: None)
     with pytest.raises(SolverError) as err:
         conic.force_closure(cross_polytope_set(3))
     assert err.value.status == "MaxIterations"

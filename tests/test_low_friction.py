@@ -239,10 +239,22 @@ def test_the_whitened_retry_gives_the_direct_answer(monkeypatch, grasp):
         assert np.max(cs.points @ retried.direction) <= 1e-9 * np.abs(cs.points).max()
 
 
-def test_a_second_solver_failure_is_raised_not_a_verdict(monkeypatch):
+@pytest.mark.parametrize("grasp", [[(0, 166), (0, 169), (1, 100), (1, 2)], [(1, 158), (1, 29), (0, 184)]])
+def test_a_second_solver_failure_is_decided_by_a_proven_numpy_vertex(monkeypatch, grasp):
+    obj = load_object("paper_ex1")
+    direct = CONIC.force_closure(contact_set(obj, grasp))
+    calls = _failing_first(monkeypatch, 2)
+    got = CONIC.force_closure(contact_set(obj, grasp))
+    assert len(calls) == 2 and "numpy" in got.timings
+    assert got.force_closure == direct.force_closure
+    assert got.margin == pytest.approx(direct.margin, rel=1e-6, abs=1e-9)
+
+
+def test_a_second_solver_failure_without_a_proof_is_raised_not_a_verdict(monkeypatch):
     from icr_opt.errors import SolverError
 
     calls = _failing_first(monkeypatch, 2)
+    monkeypatch.setattr("icr_opt.backends.conic.fc._numpy_verdict", lambda *a: None)
     with pytest.raises(SolverError, match="InsufficientProgress"):
         CONIC.force_closure(contact_set(load_object("paper_ex1"), [(0, 10), (0, 60), (1, 30), (1, 80)]))
     assert len(calls) == 2
@@ -254,6 +266,7 @@ def test_cli_exits_1_with_one_line_when_the_solver_fails(monkeypatch, tmp_path, 
     from icr_opt.cli import main
 
     _failing_first(monkeypatch, 2)
+    monkeypatch.setattr("icr_opt.backends.conic.fc._numpy_verdict", lambda *a: None)
     grasp = tmp_path / "grasp.json"
     grasp.write_text(json.dumps({"contacts": [{"link": 0, "index": 166}, {"link": 0, "index": 169},
                                               {"link": 1, "index": 100}, {"link": 1, "index": 2}]}))

@@ -6,10 +6,12 @@ import math
 import time
 
 import numpy as np
+from scipy.linalg import lapack
 
+from ...certificates import margin_lower_bound, margin_upper_bound
 from ...cone_rule import check_cone as _check_cone
 from ...errors import InputError, SolverError
-from ...tolerance import DEFAULT, Tolerances, force_closure_verdict, numerical_rank, numerical_span
+from ...tolerance import DEFAULT, Tolerances, force_closure_verdict, numerical_span, rank_from_singular_values
 from ...wrench import ContactSet, primitive_wrenches
 from ..base import Facets, ForceClosureResult
 from . import problems, solver
@@ -17,6 +19,8 @@ from . import problems, solver
 __all__ = ["NAME", "force_closure"]
 
 NAME = "conic"
+
+_EPS = float(np.finfo(float).eps)
 
 
 def _contact_arrays(cs: ContactSet) -> tuple[np.ndarray, np.ndarray]:
@@ -44,16 +48,24 @@ def _points(cs: ContactSet) -> np.ndarray:
     return pts
 
 
-def _affinely_full(M: np.ndarray, tol: Tolerances) -> bool:
-    """``M = [Xs, 1]`` (N, d + 1) has full column rank (:func:`~icr_opt.tolerance.numerical_rank`, N ≥ d + 1).
+def _affinely_full(M: np.ndarray, tol: Tolerances) -> float | None:
+    """``M = [Xs, 1]`` (N, d + 1) has full column rank (:func:`~icr_opt.tolerance.rank_from_singular_values`, N ≥ d + 1).
 
     Then ``Xs`` has rank ``d`` under the same threshold (interlacing:
     ``σ_d(Xs) ≥ σ_{d+1}([Xs, 1])`` and ``σ_1(Xs) ≤ σ_1([Xs, 1])``) and
     :func:`_affine_separator` finds no separator: the tests of the general
-    path, decided by one SVD.
+    path, decided by one SVD.  Returns a lower bound of ``σ_min(M)`` (for
+    :func:`~icr_opt.certificates.margin_lower_bound`) when full, else None.
     """
     N, d1 = M.shape
-    return N >= d1 and numerical_rank(M, tol.rank_rtol) == d1
+    if N < d1:
+        return None
+    _, sv, _, info = lapack.dgesdd(M, compute_uv=0)
+    if info != 0:  # pragma: no cover - LAPACK did not converge: numpy's driver decides
+        sv = np.linalg.svd(M, compute_uv=False)
+    if rank_from_singular_values(sv, tol.rank_rtol) != d1:
+        return None
+    return max(float(sv[-1]) - 8.0 * d1 * _EPS * float(sv[0]), 0.0)
 
 
 def _affine_separator(Xr: np.ndarray, tol: Tolerances) -> np.ndarray | None:
@@ -110,6 +122,104 @@ def _whitening(Xr: np.ndarray) -> np.ndarray:
     """``W`` (r, r) with ``Xr W`` of orthonormal columns (``Xr = U S Vᵀ``, ``W = V S⁻¹``); ``Xr`` of full column rank."""
     _, s, vt = np.linalg.svd(Xr, full_matrices=False)
     return vt.T / s
+
+
+def _proven_verdict(Xs: np.ndarray, t_star: float, lam: np.ndarray | None, u: np.ndarray | None, tol: Tolerances,
+                    sigma_min: float | None = None):
+    """``(fc, margin, λ, u)`` when ``λ`` and ``u`` prove the verdict on the full-rank ``Xs`` (N, d), else None.
+
+    :func:`~icr_opt.certificates.margin_lower_bound` and
+    :func:`~icr_opt.certificates.margin_upper_bound` give ``lower ≤ t* ≤
+    upper`` from the multipliers ``λ`` and the direction ``u`` (in the
+    coordinates of ``Xs``; the side ``t_star`` points to is tried first, the
+    other only when needed).  FC is proven when ``lower > tol.margin``, not
+    FC when ``upper ≤ tol.margin``; when neither but both bounds lie in the
+    undecided band ``[-tol.margin_band, tol.margin_band]`` (docs/concepts.md
+    §9, where the backends may differ) ``t_star`` decides.  The margin is
+    ``t_star``, replaced by the proven bound when it lies on the other side
+    of ``tol.margin`` than the verdict, ``λ`` the multipliers the lower bound
+    holds for, ``u`` unit or None (when not needed).  ``u`` may be a function
+    computing it (called only when needed).  ``sigma_min``: a lower bound of the
+    smallest singular value of ``[Xs, 1]`` when known.
+    """
+    lower, upper, lam_c = float("-inf"), float("inf"), lam
+    unit = [None]
+
+    def low():
+        if lam is None:
+            return float("-inf"), lam
+        return margin_lower_bound(Xs, lam, sigma_min, tol.margin, scale=1.0)  # Xs: column-normalized
+
+    def up():
+        v = u() if callable(u) else u
+        nv = float(np.linalg.norm(v)) if v is not None else 0.0
+        if not (nv > 0 and math.isfinite(nv)):
+            return float("inf")
+        unit[0] = v / nv
+        return margin_upper_bound(Xs, unit[0], scale=1.0)
+
+    fc = None
+    if t_star > tol.margin:
+        lower, lam_c = low()
+        if lower > tol.margin:
+            fc = True
+        else:
+            upper = up()
+    else:
+        upper = up()
+        if not upper <= tol.margin:
+            lower, lam_c = low()
+            fc = True if lower > tol.margin else None
+    t = float(t_star)
+    if fc is None:
+        if upper <= tol.margin:
+            fc = False
+        elif -tol.margin_band <= lower and upper <= tol.margin_band:
+            t = float(min(max(t, lower), upper))
+            fc = force_closure_verdict(Xs.shape[1], Xs.shape[1], t, tol)
+        else:
+            return None
+    if fc != force_closure_verdict(Xs.shape[1], Xs.shape[1], t, tol):  # the solver's t* on the wrong side
+        t = lower if fc else upper
+    return fc, t, (lam_c if lam_c is not None else lam), unit[0]
+
+
+def _solution_verdict(Xs: np.ndarray, t_star: float, lam: np.ndarray, sol: solver.Solution, V: np.ndarray | None,
+                      tol: Tolerances, sigma_min: float | None = None):
+    """:func:`_proven_verdict` of a Clarabel solution (its dual mapped back by ``V``)."""
+    return _proven_verdict(Xs, t_star, lam, lambda: -_dual_direction(sol, V), tol, sigma_min)  # w·y ≥ -t* (.problems)
+
+
+def _numpy_verdict(Xs: np.ndarray, W: np.ndarray, tol: Tolerances):
+    """The verdict without Clarabel, for the full-rank ``Xs`` (N, d) that Clarabel could not decide; None if none.
+
+    First the margin LP's optimal vertex by the numpy revised simplex of the
+    batch path (:func:`icr_opt.batch._simplex_bases`, its vertex solved
+    exactly by :func:`icr_opt.batch._basis_vertex`), on ``Xs`` and on the
+    whitened ``Xs W``; then the candidate separating directions of the data's
+    SVDs (all points near an affine hyperplane missing the origin: the null
+    vector of ``[Xs, 1]``; near a hyperplane through it: ``±`` the last
+    singular vector of ``Xs``).  Each answer is proven by
+    :func:`_proven_verdict`, else discarded.
+    """
+    from ...batch import _basis_vertex, _simplex_bases  # solver-free (numpy only)
+
+    for M, Wm in ((Xs, None), (Xs @ W, W)):
+        basis, found = _simplex_bases(M[None])
+        if found[0]:
+            _, t, lam, u = _basis_vertex(M[None], basis)
+            if np.isfinite(t[0]):
+                got = _proven_verdict(Xs, float(t[0]), lam[0], u[0] if Wm is None else Wm @ u[0], tol)
+                if got is not None:
+                    return got
+    N, d = Xs.shape
+    v = np.linalg.svd(np.concatenate([Xs, np.ones((N, 1))], axis=1))[2][-1]
+    last = np.linalg.svd(Xs)[2][-1]
+    for u in ([v[:d] / v[d]] if v[d] != 0 else []) + [last, -last]:
+        got = _proven_verdict(Xs, float("inf"), None, u, tol)
+        if got is not None and not got[0]:
+            return got
+    return None
 
 
 def _dual_direction(sol: solver.Solution, V: np.ndarray | None) -> np.ndarray:
@@ -201,13 +311,15 @@ def force_closure(cs: ContactSet, tol: Tolerances = DEFAULT, F: Facets | None = 
         u = u / D
         return u / max(float(np.linalg.norm(u)), 1e-300)
 
-    if _affinely_full(body[:, :d + 1], tol):
+    sigma_min = _affinely_full(body[:, :d + 1], tol)
+    if sigma_min is not None:
         # [Xs, 1] has full column rank: so has Xs (rank d), and the origin is in the
         # affine hull of the primitives (the common case: one SVD); the LP is built
         rank, V, Vr, Xr, sep = d, None, None, Xs, None
     else:
         data = None
         Xs = Xs.copy()  # not a view of an LP's buffer, which the general path may reuse
+        sigma_min = None
         rank, V = numerical_span(Xs, tol.rank_rtol)
         if rank == 0:  # every primitive is 0: λ uniform, t* = 1/N; any u certifies
             return result(False, 1.0 / N, 0, direction=np.eye(1, d)[0])
@@ -228,20 +340,45 @@ def force_closure(cs: ContactSet, tol: Tolerances = DEFAULT, F: Facets | None = 
         u = np.linalg.lstsq(Xs, -np.ones(N), rcond=None)[0]
         return result(False, float("-inf"), rank, direction=back(u))
     except SolverError:
-        # Clarabel stalled on an ill-conditioned LP (e.g. μ ≈ 1e-8: each contact's two primitives nearly
-        # equal, the smallest singular value of Xr near rank_rtol).  t* and λ do not change under an
-        # invertible linear map of the wrenches: solve the same LP once more on whitened primitives
-        # (Xr W with orthonormal columns); a second failure is raised, never an unproven verdict.
+        sol = None  # stalled (e.g. μ ≈ 1e-8): solved again on whitened primitives below
+    if rank == d:
+        # The verdict must be proven from the solver's answer (certificates.margin_lower_bound / margin_upper_bound, exact in numpy at
+        # the data's scale).  When it is not (μ = 1e6: the equality residual of λ is large against the data's
+        # conditioning), or Clarabel stalled, t* and λ do not change under an invertible linear map of the
+        # wrenches: the same LP is solved once more on whitened primitives (Xr W with orthonormal columns) and
+        # checked again; an answer still unproven is a SolverError, never an unproven verdict.
+        # Both failing (μ = 1e-8: all points within 1e-8 of an affine hyperplane missing the origin, so the LP's
+        # optimum is -1e7 and Clarabel stalls on both), the numpy simplex or an SVD direction proves the verdict.
+        verdict = None if sol is None else _solution_verdict(Xs, t_star, lam, sol, Vr, tol, sigma_min)
+        if verdict is None:
+            Xs = Xr = Xs.copy()  # not a view of the LP buffer that the next solve may rewrite
+            W = _whitening(Xr)
+            status = "Unproven" if sol is not None else "InsufficientProgress"
+            try:
+                t_star, lam, sol = _fc_solve(Gs, mu, Xr @ W, W, cone, tol, timings)
+                verdict = _solution_verdict(Xs, t_star, lam, sol, W, tol)
+            except SolverError as exc:  # a stall, or an (unproven) infeasibility claim
+                status = exc.status
+            if verdict is None:
+                t0 = time.perf_counter()
+                verdict = _numpy_verdict(Xs, W, tol)
+                timings["numpy"] = time.perf_counter() - t0  # the phase that decided (Clarabel did not)
+            if verdict is None:
+                raise SolverError("the margin LP could not be decided: no answer of Clarabel (on the primitives and"
+                                  " on whitened ones) nor of the numpy simplex proves the optimum on one side of the"
+                                  " tolerance", status=status)
+        fc, t_star, lam_c, u_dual = verdict
+        if fc:
+            return result(True, t_star, rank, multipliers=lam_c)
+        return result(False, t_star, rank, direction=back(np.eye(1, d)[0] if u_dual is None else u_dual))
+    if sol is None:
+        Xs, Xr = Xs.copy(), Xr.copy()
         W = _whitening(Xr)
         Vr = W if Vr is None else Vr @ W
         t_star, lam, sol = _fc_solve(Gs, mu, Xr @ W, Vr, cone, tol, timings)
-    if force_closure_verdict(rank, d, t_star, tol):
-        return result(True, t_star, rank, multipliers=lam)
     y = _dual_direction(sol, Vr)
     ny = float(np.linalg.norm(y))
     u_dual = -y / ny if ny > 0 and np.isfinite(ny) else None   # w_i · y ≥ -t*  (sign: see .problems)
-    if rank == d:
-        return result(False, t_star, rank, direction=back(np.eye(1, d)[0] if u_dual is None else u_dual))
     # rank-deficient: the dual's u or a vector orthogonal to every primitive, whichever checks out better
     candidates = [V[:, -1], -V[:, -1]] + ([] if u_dual is None else [u_dual])
     dots = [float(np.max(Xs @ u)) for u in candidates]
