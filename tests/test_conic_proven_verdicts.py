@@ -174,3 +174,24 @@ def test_conic_agrees_with_hull_at_extreme_friction():
 def test_conic_agrees_with_hull_over_every_builtin_and_friction():
     counts = _sweep(sorted(icr_opt.builtin_examples()), [1e-12, 1e-10, 1e-9, 1e-8, 1e-6, 0.5, 1e3, 1e6], 40, 8)
     assert counts["grasps"] == 12 * 8 * 40
+
+
+def test_rank_boundary_is_decided_alike_by_both_backends():
+    """locked_triangle [(1,131),(1,34),(1,77)] at μ = 1e-9 = rank_rtol: σ_min/σ_max of the column-normalized
+    primitives is 1.02e-9, so both backends count rank 3 (tolerance.rank_from_singular_values).  The conic
+    backend's shortcut, the rank of [X, 1] (σ_min/σ_max 9.8e-10), took X's own thin direction for an affine
+    separator and answered margin -inf; the separator is now proven or dropped, and the LP says FC (t* =
+    0.116, proven by its multipliers), as hull does.  Across the boundary the two agree on rank and FC."""
+    obj = load_object("locked_triangle")
+    grasp = [(1, 131), (1, 34), (1, 77)]
+    ranks = set()
+    for mu in (5e-10, 9e-10, 9.8e-10, 1e-9, 1.05e-9, 2e-9, 1e-8):
+        h = analyze_grasp(obj, grasp, mu=mu)
+        c = analyze_grasp(obj, grasp, backend="conic", mu=mu)
+        assert h.fc.rank == c.fc.rank, mu
+        assert h.force_closure == c.force_closure == (h.fc.rank == 3), mu
+        ranks.add(h.fc.rank)
+        if c.force_closure:
+            assert margin_lower_bound(c.contact_set.points, c.fc.multipliers)[0] > DEFAULT.margin
+            assert c.quality == pytest.approx(h.quality, rel=1e-6)
+    assert ranks == {2, 3}

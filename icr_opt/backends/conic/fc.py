@@ -328,10 +328,13 @@ def force_closure(cs: ContactSet, tol: Tolerances = DEFAULT, F: Facets | None = 
         Xr = Xs if Vr is None else Xs @ Vr
         sep = _affine_separator(Xr, tol)
     if sep is not None:
-        # No affine combination of the primitives reaches the origin: they all lie
-        # on the hyperplane u·w = −1 (exact certificate); the LP is infeasible.
+        # No affine combination of the primitives reaches the origin: they all lie on the hyperplane
+        # u·w = −1 and the LP is infeasible.  At full rank this must be proven (the null vector of [Xs, 1]
+        # may be Xs's own smallest direction, when σ_min(Xs) is barely above rank_rtol: locked_triangle at
+        # μ = 1e-9, where u is huge and separates nothing); otherwise the LP decides.
         u = sep if Vr is None else Vr @ sep
-        return result(False, float("-inf"), rank, direction=back(u))
+        if rank < d or margin_upper_bound(Xs, u, scale=1.0) <= tol.margin:
+            return result(False, float("-inf"), rank, direction=back(u))
     Gs = G / D[None, :, None] if cone == "circular" else G
     try:
         t_star, lam, sol = _fc_solve(Gs, mu, Xr, Vr, cone, tol, timings, data)
