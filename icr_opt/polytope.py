@@ -231,22 +231,18 @@ def _powers(base: int, n: int) -> np.ndarray:
 
 
 @functools.lru_cache(maxsize=None)
-def _tables(d: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def _tables(d: int) -> tuple[np.ndarray, np.ndarray]:
     """Index tables of simplicial facets in ``R^d`` (read-only), computed once per ``d``.
 
     ``omit`` (d + 1, d): the facets of a ``d``-simplex, facet ``j`` omitting
-    vertex ``j``; ``across`` (d + 1, d): the facet across the ridge opposite
-    each of its vertices (the facet omitting that vertex); ``others`` (d, d − 1):
-    the positions other than ``k`` in a facet; ``drop`` (d − 1, d − 2): the
-    same in a ridge (empty for ``d = 2``).
+    vertex ``j``; ``others`` (d, d − 1): the positions other than ``k`` in a
+    facet (the ridge opposite position ``k``).
     """
     omit = np.array([[i for i in range(d + 1) if i != j] for j in range(d + 1)], dtype=np.int64)
-    across = omit.copy()  # the vertex at position i of facet j is i (i < j) or i + 1: the facet omitting it
     others = np.array([[m for m in range(d) if m != k] for k in range(d)], dtype=np.int64)
-    drop = np.array([[m for m in range(d - 1) if m != k] for k in range(d - 1)], dtype=np.int64).reshape(d - 1, d - 2)
-    for a in (omit, across, others, drop):
+    for a in (omit, others):
         a.setflags(write=False)
-    return omit, across, others, drop
+    return omit, others
 
 
 def _simplex_planes(Y: np.ndarray, inside: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -265,15 +261,30 @@ def _simplex_planes(Y: np.ndarray, inside: np.ndarray) -> tuple[np.ndarray, np.n
     return a * sign[:, None], h * sign, quality
 
 
+def _ridge_codes(S: np.ndarray, n_pts: int) -> np.ndarray:
+    """One int64 per ridge of each simplex of ``S`` (F, d): ``[f, k]`` codes its vertices but position ``k``.
+
+    Equal codes, equal vertex sets (the sorted vertices as digits in base ``n_pts``; when ``n_pts^(d − 1)``
+    does not fit, the ids of the distinct sorted rows).
+    """
+    F, d = S.shape
+    _, others = _tables(d)
+    ridges = np.sort(S[:, others], axis=2)              # (F, d, d − 1)
+    if (d - 1) * math.log2(max(n_pts, 2)) < 62:
+        return ridges @ _powers(n_pts, d - 1)
+    _, ids = np.unique(ridges.reshape(-1, d - 1), axis=0, return_inverse=True)
+    return ids.reshape(F, d)
+
+
 class IncrementalHull:
     """Convex hull of rows of ``X`` (N, d), ``d ≥ 2``, grown one point at a time (beneath-beyond).
 
     The boundary is kept as simplicial facets: ``simplices`` (F, d) vertex
     indices into ``X``, unit outward ``normals`` (F, d) and ``offsets`` (F,)
-    (the hull is ``normals @ w ≤ offsets``), and ``neighbours`` (F, d): the
-    facet across the ridge opposite ``simplices[f, i]``.  Adding a point
-    removes the facets it sees (``a · p > h + eps``) and cones the horizon
-    ridges to it; every other facet is untouched.  Points within ``eps`` of a
+    (the hull is ``normals @ w ≤ offsets``).  Adding a point removes the
+    facets it sees (``a · p > h + eps``) and cones the horizon ridges (the
+    ridges of exactly one visible facet, found by sorting the visible facets'
+    ridges) to it; every other facet is untouched.  Points within ``eps`` of a
     facet plane count as beneath it, so coplanar points are not vertices and
     the facets of one face stay separate simplices (see :meth:`distinct`).
 
@@ -294,14 +305,11 @@ class IncrementalHull:
             raise InputError(f"IncrementalHull needs d ≥ 2, got d = {d}")
         start = np.asarray(start, dtype=np.int64)
         self.inside = np.add.reduce(X[start], axis=0) / (d + 1)   # = X[start].mean(axis=0)
-        # facet j omits start[j]; the facet across the ridge opposite start[i] (i ≠ j) omits start[i]
-        omit, across, _, _ = _tables(d)
-        S = start[omit]
-        nb = across.copy()
+        S = start[_tables(d)[0]]                                 # facet j omits start[j]
         a, h, qual = _simplex_planes(X[S], self.inside)
         if not np.all(qual > 1e-13):
             raise HullError("the starting simplex is degenerate")
-        self.simplices, self.neighbours, self.normals, self.offsets = S, nb, a, h
+        self.simplices, self.normals, self.offsets = S, a, h
         self.in_hull = np.zeros(N, dtype=bool)
         self.in_hull[start] = True
 
@@ -322,64 +330,29 @@ class IncrementalHull:
         fv = np.flatnonzero(vis)
         if not fv.size:
             return False
-        S, nb = self.simplices, self.neighbours
-        F, d = S.shape
-        across = nb[fv]                                   # (v, d)
-        hf, hk = np.nonzero(~vis[across])                 # horizon ridges: (visible facet, position)
-        f_old, g = fv[hf], across[hf, hk]
-        n_new = f_old.shape[0]
-        rows = np.arange(n_new)
-        new_S = S[f_old]                                  # a copy (fancy indexing)
-        new_S[rows, hk] = i
-        new_ids = F + rows
-        new_nb = np.full((n_new, d), -1, dtype=np.int64)
-        new_nb[rows, hk] = g
-        # the other ridges of a new facet contain p: pair them by their other d − 2 vertices
-        if d > 2:
-            _, _, others, drop = _tables(d)
-            r_ = rows[:, None]
-            pos = others[hk]                                      # (n_new, d − 1): positions of the horizon ridge
-            ridge = new_S[r_, pos]
-            order = ridge.argsort(axis=1)
-            keys = ridge[r_, order][:, drop].reshape(-1, d - 2)   # sorted, one vertex dropped
-            cols = pos[r_, order].reshape(-1)                     # position of the dropped vertex
-            owner = rows.repeat(d - 1)
-            n_pts = self.X.shape[0]
-            if (d - 2) * math.log2(max(n_pts, 2)) < 62:   # one int64 code per key: a 1-D sort
-                code = keys @ _powers(n_pts, d - 2)
-                srt = code.argsort(kind="stable")
-                ks = code[srt]
-                bad = ks.shape[0] % 2 or (ks[0::2] != ks[1::2]).any() or (ks[2::2] == ks[1:-1:2]).any()
-            else:
-                srt = np.lexsort(keys.T[::-1])
-                ks = keys[srt]
-                bad = ks.shape[0] % 2 or not np.array_equal(ks[0::2], ks[1::2]) or (
-                    ks.shape[0] > 2 and np.any(np.all(ks[2::2] == ks[1:-1:2], axis=1)))
-            if bad:
-                raise HullError("the horizon is not a closed ridge cycle (numerically inconsistent visibility)")
-            a_, b_ = srt[0::2], srt[1::2]
-            new_nb[owner[a_], cols[a_]] = new_ids[owner[b_]]
-            new_nb[owner[b_], cols[b_]] = new_ids[owner[a_]]
-        else:
-            if n_new != 2:
-                raise HullError("the horizon of a polygon must have two vertices")
-            new_nb[rows, 1 - hk] = new_ids[::-1]
+        S = self.simplices
+        d = S.shape[1]
+        # horizon ridges: the ridges of the visible facets that only one visible facet has
+        codes = _ridge_codes(S[fv], self.X.shape[0]).ravel()     # (v·d,): ridge opposite position k of facet fv[r]
+        order = codes.argsort(kind="stable")
+        c = codes[order]
+        same = c[1:] == c[:-1]
+        if (same[1:] & same[:-1]).any():
+            raise HullError("a ridge of three visible facets (numerically inconsistent visibility)")
+        single = np.ones(c.shape[0], dtype=bool)
+        single[1:] &= ~same
+        single[:-1] &= ~same
+        hf, hk = np.divmod(np.sort(order[single]), d)              # row-major: (visible facet, position)
+        if not hf.size:
+            raise HullError("the visible facets have no horizon (numerically inconsistent visibility)")
+        new_S = S[fv[hf]]
+        new_S[np.arange(hf.shape[0]), hk] = i
+        if d == 2 and new_S.shape[0] != 2:
+            raise HullError("the horizon of a polygon must have two vertices")
         a, h, qual = _simplex_planes(self.X[new_S], self.inside)
         if not np.all(qual > 1e-14):
             raise HullError("a new facet is degenerate")
-        # drop the visible facets, renumber; the horizon facet g now borders the new facet instead of f_old
         keep = ~vis
-        n_keep = F - fv.shape[0]
-        remap = np.full(F + n_new, -1, dtype=np.int64)
-        remap[:F][keep] = np.arange(n_keep)
-        remap[F:] = n_keep + rows
-        all_nb = np.concatenate([nb[keep], new_nb])
-        all_nb[remap[g], np.argmax(nb[g] == f_old[:, None], axis=1)] = new_ids
-        if np.any(all_nb < 0):  # pragma: no cover - every ridge is paired above
-            raise HullError("unpaired ridge")
-        self.neighbours = remap[all_nb]
-        if np.any(self.neighbours < 0):
-            raise HullError("a kept facet borders a removed one")
         self.simplices = np.concatenate([S[keep], new_S])
         self.normals = np.concatenate([self.normals[keep], a])
         self.offsets = np.concatenate([self.offsets[keep], h])
@@ -393,17 +366,16 @@ class IncrementalHull:
         """Raise :class:`HullError` unless the facets bound every added point (within ``slack``) and close up.
 
         Checks that every point added so far lies beneath every facet plane and
-        that the neighbour relation is symmetric (each ridge is shared by
-        exactly two facets): together, the facets are the boundary of the
-        convex hull of the added points.
+        that each ridge is shared by exactly two facets (a closed boundary):
+        together, the facets are the boundary of the convex hull of the added
+        points.
         """
         idx = np.flatnonzero(self.in_hull)
         if np.any(self.heights(idx) > slack):
             raise HullError("a point lies beyond a facet")
-        F = self.n_facets
-        back = self.neighbours[self.neighbours]            # (F, d, d)
-        if not np.all(np.any(back == np.arange(F)[:, None, None], axis=2)):
-            raise HullError("the neighbour relation is not symmetric")
+        c = np.sort(_ridge_codes(self.simplices, self.X.shape[0]).ravel())
+        if c.shape[0] % 2 or (c[0::2] != c[1::2]).any() or (c[2::2] == c[1:-1:2]).any():
+            raise HullError("a ridge is not shared by exactly two facets")
 
 
 def grow_hull(X: np.ndarray, eps: float, rtol: float, start: np.ndarray | None = None) -> IncrementalHull | None:

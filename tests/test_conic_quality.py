@@ -95,6 +95,27 @@ def test_initial_simplex_refuses_flat_points():
     H.check(1e-12)
 
 
+def test_hull_check_refuses_an_open_or_violated_boundary():
+    """The certificate behind conic Q's lower bound: a missing facet or a point beyond one is a HullError."""
+    import copy
+
+    from icr_opt.polytope import HullError
+
+    rng = np.random.default_rng(4)
+    for d in (2, 3, 5):
+        X = rng.normal(size=(25, d))
+        H = grow_hull(X, 1e-12, 1e-9)
+        H.check(1e-12)
+        open_ = copy.copy(H)
+        open_.simplices, open_.normals, open_.offsets = H.simplices[1:], H.normals[1:], H.offsets[1:]
+        with pytest.raises(HullError, match="exactly two facets"):
+            open_.check(1e-12)
+        moved = copy.copy(H)
+        moved.offsets = H.offsets - np.eye(1, H.n_facets)[0]   # facet 0 moved inward: its vertices lie beyond it
+        with pytest.raises(HullError, match="beyond"):
+            moved.check(1e-12)
+
+
 def _greedy_simplex(X, rtol):
     """The rule of initial_simplex, naively: farthest from the centroid, then farthest from the affine hull so far."""
     dist = np.linalg.norm(X - X.mean(axis=0), axis=1)
