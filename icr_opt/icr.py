@@ -650,7 +650,7 @@ def redundant_contacts(obj: ArticulatedObject, grasp: Grasp, q: float, backend="
     s = _rest_scales(W, rest)
     bar = q - zone_slack(1.0, tol, solver=True) * s                         # the plain test's bar, per contact
     band = tol.incidence * s
-    refuted = redundancy_refuted(W, F, q, tol) if F.n_facets else np.zeros(k, dtype=bool)
+    refuted = _refuted(W, F, q, tol, rest, s) if F.n_facets else np.zeros(k, dtype=bool)
     open_ = np.flatnonzero(~refuted)
     decided = np.where(refuted, 0, -1)
     estimate = getattr(be, "subset_qualities", None)  # a cheap estimate of Q (hull: Qhull, no verdict)
@@ -757,24 +757,35 @@ def redundancy_refuted(W: np.ndarray, F: Facets, q: float, tol: Tolerances = DEF
     r / (2 N s_c)``.)
     """
     W = np.asarray(W, dtype=float)
+    N = W.shape[0]
+    rest = np.arange(N) // 2 != np.arange(N // 2)[:, None]                # (k, N): the rows of R_c
+    return _refuted(W, F, q, tol, rest, _rest_scales(W, rest))
+
+
+#: ``[I; -I]`` per dimension ``d``: the coordinate axes, both signs (directions of :func:`redundancy_refuted`).
+_AXES: dict = {}
+
+
+def _refuted(W: np.ndarray, F: Facets, q: float, tol: Tolerances, rest: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """:func:`redundancy_refuted` given ``rest`` ``(k, N)`` (the rows of each ``R_c``) and their scales ``s``."""
     N, d = W.shape
-    k = N // 2
-    owner = np.arange(N) // 2
-    rest = owner != np.arange(k)[:, None]                                 # (k, N): the rows of R_c
-    s = _rest_scales(W, rest)
     bar = q - (2.0 * zone_slack(1.0, tol, solver=True) + tol.incidence) * s
     mid = F.incidence.T.astype(float) @ F.normals                         # (N, d): sum of incident facet normals
-    U = [np.eye(d), -np.eye(d), mid]
+    axes = _AXES.get(d)
+    if axes is None:
+        axes = _AXES.setdefault(d, np.concatenate([np.eye(d), -np.eye(d)]))
     if d <= N - 2:
         # the d rows of R_c (c = owner of row p) highest along mid[p]
-        top = np.argpartition(np.where(rest[owner], -(mid @ W.T), np.inf), d - 1, axis=1)[:, :d]
-        n = _planes_through(W[top], float(s.max()), tol)
-        U += [n, -n]
-    U = np.concatenate(U)
-    length = np.sqrt(np.add.reduce(U * U, axis=1))
-    U = U[length > 0] / length[length > 0, None]
-    lowest = np.where(rest[:, None, :], U @ W.T, -np.inf).max(axis=2).min(axis=1)  # (k,): min_u h_c(u)
-    return lowest < bar
+        owner = np.arange(N) // 2
+        along = mid @ W.T
+        np.putmask(along, owner[:, None] == owner, -np.inf)
+        n = _planes_through(W[np.argpartition(along, N - d, axis=1)[:, N - d:]], float(s.max()), tol)
+        U = np.concatenate([axes, mid, n, -n])
+    else:
+        U = np.concatenate([axes, mid])
+    # h_c(u) for every direction (k, M), compared with bar_c |u| (zero directions never refute: 0 < 0 is false)
+    h = np.where(rest[:, None, :], U @ W.T, -np.inf).max(axis=2)
+    return np.logical_or.reduce(h < bar[:, None] * np.sqrt(np.add.reduce(U * U, axis=1)), axis=1)
 
 
 def _point_qualifies_naive(w_pair: np.ndarray, zones: list, threshold: float, rule: str) -> bool:
