@@ -378,12 +378,19 @@ class IncrementalHull:
             raise HullError("a ridge is not shared by exactly two facets")
 
 
-def grow_hull(X: np.ndarray, eps: float, rtol: float, start: np.ndarray | None = None) -> IncrementalHull | None:
-    """The :class:`IncrementalHull` of every row of ``X``, farthest point first; None when ``X`` is flat."""
+def grow_hull(X: np.ndarray, eps: float, rtol: float, start: np.ndarray | None = None,
+              order: np.ndarray | None = None) -> IncrementalHull | None:
+    """The :class:`IncrementalHull` of every row of ``X``, farthest point first; None when ``X`` is flat.
+
+    ``order``: add the rows in this order instead (each when beyond some facet), then the farthest ones.
+    """
     start = initial_simplex(X, rtol) if start is None else start
     if start is None:
         return None
     H = IncrementalHull(X, start, eps)
+    for i in (() if order is None else order):
+        if not H.in_hull[i]:
+            H.add(int(i))
     for _ in range(X.shape[0]):                       # at most one addition per point
         out = np.flatnonzero(~H.in_hull)
         if out.size == 0:

@@ -58,4 +58,6 @@ def test_conic_facets_decide_like_qhull_at_low_friction(name, mu):
             if qa > 0:  # FC: Q, the nearest facet, is the same (a thin hull's rim planes are not, when not FC)
                 assert abs(qa - qb) <= band, (pairs, qa, qb)
             compared += 1
-    assert compared >= 5  # palm_two_fingers (5-D) at μ = 1e-9 has few full-rank grasps outside the band
+    # palm_two_fingers at μ = 1e-9 has few full-rank grasps outside the band, and its conic facets are refused
+    # (HullError) on most of them since every hull is checked (docs/concepts.md §4)
+    assert compared >= (2 if name == "palm_two_fingers" else 5)

@@ -16,7 +16,7 @@ import numpy as np
 from ...cone_rule import check_cone as _check_cone
 from ...errors import InputError, SolverError
 from ...polytope import HullError, IncrementalHull, grow_hull, initial_simplex, merge_coplanar
-from ...tolerance import DEFAULT, SOLVER_SLACK, Tolerances, column_scales, wrench_scale
+from ...tolerance import DEFAULT, SOLVER_SLACK, Tolerances, column_scales, margin_coordinates, wrench_scale
 from ...wrench import ContactSet, primitive_wrenches
 from ..base import Facets, ForceClosureResult, QualityResult
 from . import problems, solver
@@ -104,7 +104,12 @@ def _original(normals: np.ndarray, offsets: np.ndarray, D: np.ndarray) -> tuple[
 def facets(cs: ContactSet, tol: Tolerances = DEFAULT) -> Facets:
     """Distinct facets of the hull of the primitive wrenches ``cs.points`` (2k, d), without Qhull.
 
-    The simplicial facets of :func:`icr_opt.polytope.grow_hull` are merged
+    The hull is grown by :func:`icr_opt.polytope.grow_hull` and checked
+    (every point beneath every facet within the incidence tolerance, ridges
+    paired); thin hulls (the two
+    primitives of each contact nearly equal, ``μ`` ≲ 1e-5) can make its
+    visibility tests inconsistent, so the ways of :data:`HULL_ATTEMPTS` are
+    tried in turn (other coordinates, tolerance and insertion order).  The simplicial facets are merged
     into one facet per set of incident points (incidence within
     ``tol.incidence`` times the scale of the normalized points, the ``hull``
     backend's rule), the first simplex's plane is kept.  No facets for
@@ -113,19 +118,58 @@ def facets(cs: ContactSet, tol: Tolerances = DEFAULT) -> Facets:
     Raises
     ------
     icr_opt.polytope.HullError
-        The incremental hull met numerically inconsistent visibility.
+        The incremental hull met numerically inconsistent visibility in every
+        way tried (measured in docs/concepts.md §4).
     """
     points = np.asarray(cs.points, dtype=float)
     N, d = points.shape
     if N < d + 1 or d < 2 or not np.all(np.isfinite(points)):
         return Facets.empty(N, d)
     Xc, D, eps = _normalized(points)
-    H = grow_hull(Xc, eps, tol.rank_rtol)
-    if H is None:
-        return Facets.empty(N, d)
-    keep, inc = merge_coplanar(Xc, H.normals, H.offsets, tol.incidence * wrench_scale(Xc))
-    a, h = _original(H.normals[keep], H.offsets[keep], D)
-    return Facets(a, h, inc, H.vertices().astype(int))
+    failure = None
+    for Z, T, e, order in _hull_attempts(points, Xc, eps, tol):
+        try:
+            H = grow_hull(Z, e, tol.rank_rtol, order=order)
+            if H is not None:
+                H.check(tol.incidence * wrench_scale(Z))  # the facets bound every point to the incidence tolerance
+        except HullError as exc:
+            failure = failure or exc
+            continue
+        if H is None:
+            return Facets.empty(N, d)
+        keep, inc = merge_coplanar(Z, H.normals, H.offsets, tol.incidence * wrench_scale(Z))
+        if T is None:
+            a, h = _original(H.normals[keep], H.offsets[keep], D)
+        else:
+            a = H.normals[keep] @ T.T  # a'·(w T) = h'  <=>  (T a')·w = h'
+            norm = np.linalg.norm(a, axis=1)
+            a, h = a / norm[:, None], H.offsets[keep] / norm
+        return Facets(a, h, inc, H.vertices().astype(int))
+    raise HullError(f"{failure} (in every one of the {len(HULL_ATTEMPTS)} ways tried; see docs/concepts.md §4)")
+
+
+#: The ways :func:`facets` grows the hull, in turn until one is consistent: (coordinates, visibility
+#: tolerance times HULL_EPS, insertion order).  ``"normalized"``: column-normalized; ``"margin"``: the hull
+#: backend's margin coordinates (whitened); order None: farthest point first, else a seeded shuffle.
+#: (Merging near-equal primitives is no way out here: the hull of one point per pair is not the hull.)
+HULL_ATTEMPTS = (("normalized", 1.0, None), ("margin", 1.0, None), ("normalized", 0.0, None), ("margin", 0.0, None),
+                 ("margin", 1.0, 0), ("margin", 1.0, 1))
+
+
+def _hull_attempts(points: np.ndarray, Xc: np.ndarray, eps: float, tol: Tolerances):
+    """``(Z, T, eps, order)`` per entry of :data:`HULL_ATTEMPTS`: points ``Z = points @ T`` (T None: ``Xc``)."""
+    margin = None
+    for coords, factor, seed in HULL_ATTEMPTS:
+        if coords == "normalized":
+            Z, T, e = Xc, None, factor * eps
+        else:
+            if margin is None:
+                T = margin_coordinates(points, tol.rank_rtol)[0]
+                margin = (points @ T, T)
+            Z, T = margin
+            e = factor * HULL_EPS * wrench_scale(Z)
+        order = None if seed is None else np.random.default_rng(seed).permutation(Z.shape[0])
+        yield Z, T, e, order
 
 
 def quality(cs: ContactSet, tol: Tolerances = DEFAULT, F: Facets | None = None,
