@@ -4,7 +4,8 @@ In this one run, on the same random grasps (default contacts per link,
 reachable samples):
 
 * ``certify_many(backend="hull")`` against the per-grasp ``analyze_grasp``
-  loop (target ≥ 4×), also when its lazily computed margins are read;
+  loop (target ≥ 4×), also when its lazily computed margins are read, and
+  with ``certificates=True`` (margins and certificates computed at once);
 * conic force closure: ``certify_many(backend="conic",
   compute_quality=False)`` (batched margin LPs, several grasps per Clarabel
   call) against the per-grasp loop of the conic backend's
@@ -61,6 +62,7 @@ def certify_rates(name: str, n: int, repeat: int, rng) -> dict:
     t_batch_h = best_of(lambda: certify_many(obj, grasps), repeat)
     t_read_h = best_of(lambda: certify_many(obj, grasps).margin, repeat)
     t_fast_h = best_of(lambda: certify_many(obj, grasps, margins=False), repeat)
+    t_cert_h = best_of(lambda: certify_many(obj, grasps, certificates=True), repeat)
     lazy = certify_many(obj, grasps)._pending
     screened = 0 if lazy is None else int(lazy[0].size)
     t_loop_fc = best_of(lambda: [conic.force_closure(contact_set(obj, g)) for g in grasps], repeat)
@@ -74,6 +76,7 @@ def certify_rates(name: str, n: int, repeat: int, rng) -> dict:
             "hull_loop_per_s": n / t_loop_h, "hull_batch_per_s": n / t_batch_h, "hull_ratio": t_loop_h / t_batch_h,
             "hull_read_per_s": n / t_read_h, "hull_read_ratio": t_loop_h / t_read_h,
             "hull_fast_per_s": n / t_fast_h, "hull_fast_ratio": t_loop_h / t_fast_h,
+            "hull_cert_per_s": n / t_cert_h, "hull_cert_ratio": t_loop_h / t_cert_h,
             "conic_fc_loop_per_s": n / t_loop_fc, "conic_fc_batch_per_s": n / t_batch_fc,
             "conic_fc_ratio": t_loop_fc / t_batch_fc, "conic_fc_fast_per_s": n / t_fast_fc,
             "conic_fc_fast_ratio": t_loop_fc / t_fast_fc,
@@ -120,8 +123,10 @@ def worker_scaling(n_jobs: int, repeats: int) -> dict:
 def run(quick: bool = False) -> dict:
     rng = np.random.default_rng(0)
     n, repeat, n_jobs, repeats = (300, 1, 40, 1) if quick else (2000, 3, 1200, 3)
+    start = (time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()), os.getloadavg()[0])
     rows = [certify_rates(name, n, repeat, rng) for name in ("paper_ex1", "paper_ex3", "palm_two_fingers")]
-    return {"machine": machine(), "rows": rows, "scaling": worker_scaling(n_jobs, repeats),
+    certify = {"start": start[0], "load_1min": [start[1], os.getloadavg()[0]]}
+    return {"machine": machine(), "rows": rows, "certify": certify, "scaling": worker_scaling(n_jobs, repeats),
             "targets": {"hull_ratio": 4.0, "conic_fc_ratio": 3.0}}
 
 
@@ -129,22 +134,29 @@ def markdown(res: dict) -> str:
     out = ["### Batch certification (`certify_many`) vs per-grasp loops, same grasps, one run", "",
            "Grasps per second; ratio = loop time / batch time.", "",
            "| example | grasps | FC share | screened | hull loop | hull batch | ratio | hull batch + margins read |"
-           " ratio | hull batch, margins=False | ratio | conic FC loop | conic FC batch | ratio |"
-           " conic FC batch, margins=False | ratio | conic FC+Q loop | conic FC+Q batch | ratio |",
-           "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+           " ratio | hull batch, certificates=True | ratio | hull batch, margins=False | ratio | conic FC loop |"
+           " conic FC batch | ratio | conic FC batch, margins=False | ratio | conic FC+Q loop | conic FC+Q batch |"
+           " ratio |",
+           "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in res["rows"]:
         out.append(f"| {r['example']} | {r['grasps']} | {r['fc_fraction']:.2f} | {r['screened_fraction']:.2f} | "
                    f"{r['hull_loop_per_s']:.0f} | {r['hull_batch_per_s']:.0f} | {r['hull_ratio']:.1f}x | "
-                   f"{r['hull_read_per_s']:.0f} | {r['hull_read_ratio']:.1f}x | {r['hull_fast_per_s']:.0f} | "
+                   f"{r['hull_read_per_s']:.0f} | {r['hull_read_ratio']:.1f}x | {r['hull_cert_per_s']:.0f} | "
+                   f"{r['hull_cert_ratio']:.1f}x | {r['hull_fast_per_s']:.0f} | "
                    f"{r['hull_fast_ratio']:.1f}x | {r['conic_fc_loop_per_s']:.0f} | "
                    f"{r['conic_fc_batch_per_s']:.0f} | {r['conic_fc_ratio']:.1f}x | {r['conic_fc_fast_per_s']:.0f} | "
                    f"{r['conic_fc_fast_ratio']:.1f}x | {r['conic_loop_per_s']:.0f} | "
                    f"{r['conic_batch_per_s']:.0f} | {r['conic_ratio']:.1f}x |")
     s = res["scaling"]
+    c = res["certify"]
+    out += ["", f"Certification rows started {c['start']}; 1-minute load average {c['load_1min'][0]:.1f} before them,"
+            f" {c['load_1min'][1]:.1f} after."]
     out += ["", "Loops: `analyze_grasp` per grasp (hull; conic FC+Q) and the conic backend's `force_closure` per"
             " grasp (conic FC). Screened: share of the grasps the numpy test proves not FC, which skip Qhull;"
             " `hull batch` (the default) computes their margins only when `.margin` is read, `+ margins read`"
-            " reads them, `margins=False` leaves them NaN (same FC and Q in all three)."
+            " reads them (from the part of each hull near the origin, `icr_opt.batch_hull`), `certificates=True`"
+            " computes them at once with the certificates, `margins=False` leaves them NaN (same FC and Q in all"
+            " four)."
             " Targets: hull ratio ≥ 4×, conic FC ratio ≥ 3×.", "",
             f"`icr-opt batch` on {s['jobs']} solve jobs (search + ICRs; paper_ex1–3, rigid_ellipse), whole command"
             f" (`python -m icr_opt batch JOBS --out OUT --workers W --chunk 8 --quiet`), {s['repeats']} alternated"

@@ -338,17 +338,30 @@ def _hull_one(points: np.ndarray, tol: Tolerances, certificates: bool):
     return fc, q, margin, rank, cert
 
 
-def _outside_hull_margins(P: np.ndarray, directions: np.ndarray, tol: Tolerances) -> np.ndarray:
+def _outside_hull_margins(P: np.ndarray, directions: np.ndarray, tol: Tolerances, certificates: bool = False):
     """Hull margins of grasps proven not FC, ``P`` (B, N, d) with their separating ``directions`` (B, d).
 
     :func:`icr_opt.batch_hull.outside_margins` settles most of them from the
     part of the hull near the origin; the rest go through the backend itself
     (:func:`_hull_one`: Qhull on all their points, as ``analyze_grasp``).
+    With ``certificates``, returns ``(margins, certificates)``: the normal of
+    the facet with the smallest offset, as ``analyze_grasp`` (the given
+    direction where the origin is on the hull's boundary).
     """
-    out = outside_margins(P, tol, directions)
-    for b in np.flatnonzero(np.isnan(out)):
-        out[b] = _hull_one(P[b], tol, False)[2]
-    return out
+    if not certificates:
+        out = outside_margins(P, tol, directions)
+        for b in np.flatnonzero(np.isnan(out)):
+            out[b] = _hull_one(P[b], tol, False)[2]
+        return out
+    out, A = outside_margins(P, tol, directions, normals=True)
+    certs: list = [None] * P.shape[0]
+    for b in range(P.shape[0]):
+        if np.isnan(out[b]):
+            _, _, out[b], _, certs[b] = _hull_one(P[b], tol, True)
+        else:
+            u = A[b] if np.all(np.isfinite(A[b])) else directions[b]
+            certs[b] = {"kind": "separating_direction", "direction": u.tolist()}
+    return out, certs
 
 
 def _hull_batch(P: np.ndarray, tol: Tolerances, certificates: bool):
@@ -925,9 +938,12 @@ def certify_many(obj: ArticulatedObject, grasps, backend: str = "hull", basis: W
         ``analyze_grasp``'s numbers to rounding); with ``False`` they stay NaN.
         ``conic`` backend: ``False`` lets the same test skip the LP of those
         grasps (NaN margin); ``True`` solves every LP.  With ``certificates``
-        (``hull``) every grasp goes through Qhull unless ``margins=False``,
-        and the test then only accepts a clear separation, whose direction is
-        the certificate.  FC and ``Q`` are those of ``analyze_grasp`` either
+        (``hull``) the grasps the test proves not FC get their margins at
+        once (not on first read) and the normal of their nearest facet as
+        certificate, as ``analyze_grasp`` (where facets tie, possibly another
+        of them; the test's direction where the origin is on the hull's
+        boundary to rounding); with ``margins=False`` the test only accepts a
+        clear separation, whose direction is the certificate.  FC and ``Q`` are those of ``analyze_grasp`` either
         way.
     chunk : int
         Grasps per Clarabel call (``conic`` only: the grasps the numpy simplex leaves undecided).  Answers
@@ -989,18 +1005,22 @@ def certify_many(obj: ArticulatedObject, grasps, backend: str = "hull", basis: W
         G = gather_contacts(obj, pairs, basis, tables) if k else np.zeros((idx.size, 0, d, 2))
         P = primitive_wrenches(G.reshape(-1, d, 2), mu_value).reshape(idx.size, 2 * k, d)
         out_s[idx] = _row_scale(P)
-        if margins and (name != "hull" or certificates):
+        if margins and name != "hull":
             sep, U = np.zeros(idx.size, dtype=bool), None
         else:
-            sep, U = _separated(P, 0.1 * tol.margin if name == "hull" and not certificates else None)
+            sep, U = _separated(P, 0.1 * tol.margin if name == "hull" and (margins or not certificates) else None)
             j = idx[sep]
             out_fc[j], out_q[j], out_m[j] = False, 0.0 if compute_quality else np.nan, np.nan
             if sep.any():
                 s = _singular_values(P[sep] / _column_scales(P[sep])[:, None, :])
                 out_r[j] = rank_from_singular_values(s, tol.rank_rtol)
-            if margins:  # hull: the margins of the grasps proven not FC wait until they are read
+            if margins and not certificates:  # hull: the margins of the grasps proven not FC wait until read
                 pending.append((j, P[sep], U[sep]))
-            if certificates:
+            elif margins:  # hull with certificates: margins now, the nearest facet's normal as certificate
+                out_m[j], found = _outside_hull_margins(P[sep], U[sep], tol, True)
+                for b, c in zip(j, found):
+                    certs[b] = c
+            elif certificates:
                 for b, u in zip(j, U[sep]):
                     certs[b] = {"kind": "separating_direction", "direction": u.tolist()}
         rest = ~sep

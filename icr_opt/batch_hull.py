@@ -15,8 +15,12 @@ it exactly from a small part of the hull:
    the next steps cheap.
 2. An upper bound ``U``: the offset of some true facet, the hyperplane
    through the support of ``p`` when that is ``d`` points and every point
-   lies on its inner side, else from Qhull on the few points that sort
-   first below.
+   lies on its inner side; its offset then equals ``-|p|`` (to rounding),
+   the lower bound, and is the margin.  Else the facets of the simplex of
+   ``d + 1`` points near ``p`` (the support, then the points that sort
+   first below), in closed form for all grasps at once
+   (:func:`_simplex_stage`), or Qhull on a few more points, one grasp at a
+   time (:func:`_from_candidates`), that support every point.
 3. Which points can lie on a facet with ``h ≤ U``: such a facet's unit
    normal ``u`` has ``u · p ≤ h ≤ U``, so it lies within the angle ``θ``
    (``cos θ = U / L``, ``L = -|p|``) of ``w = -p / |p|``; and each of its
@@ -28,17 +32,21 @@ it exactly from a small part of the hull:
 4. Every facet of ``conv(Y)`` with ``h ≤ U`` has its points in ``V``, so it
    is a facet of ``conv(V)``; every facet of ``conv(V)`` with ``h ≤ U``
    supports ``conv(Y)`` (the other points lie strictly on its inner side by
-   step 3, checked again in numpy).  So the smallest facet offset of
-   ``conv(V)``, one Qhull run on a handful of points (none when ``V`` is
-   the ``d`` points of step 2), is the margin.
+   step 3, checked again in numpy).  So once the points a bound allows are
+   all among those whose hull was computed (the simplex of step 2, or
+   Qhull's input, grown to the allowed points at most :data:`MAX_ROUNDS`
+   times), the smallest facet offset of that hull is the margin.
 
 The facets found are the hyperplanes Qhull finds on all the points, so the
 margins equal ``analyze_grasp``'s to rounding.  Whatever is not proven this
-way (rank-deficient or nearly flat point sets, the origin on or near the
-hull, Qhull errors, too many candidates, near-minimal facets whose offsets
-differ by less than the incidence tolerance but more than rounding, which
-the backend's facet merging could resolve either way) is left to the
-caller, who runs the backend's own computation.
+way (rank-deficient, nearly flat or ill-conditioned point sets, see
+:data:`MAX_CONDITION`; the origin near the hull but not on it to rounding;
+Qhull errors; near-minimal facets whose offsets differ by less than the
+incidence tolerance but more than rounding, which the backend's facet
+merging could resolve either way) is left to the caller, who runs the
+backend's own computation.  The origin on the hull's boundary to rounding
+(both bounds within :data:`ROUNDING_WIDTH` of 0, the upper one from a
+separating direction the caller passes) gives the margin 0.
 """
 
 from __future__ import annotations
@@ -68,8 +76,11 @@ MIN_DISTANCE = 1e-6
 #: points through which a facet found here is computed.
 MAX_CONDITION = 1e4
 
-#: A grasp is left to the caller when its candidates are more than this share of its points (little saved).
-MAX_CANDIDATE_SHARE = 0.8
+#: ``1 - N |ȳ|²`` above this proves points in margin coordinates far from flat (see :func:`margin_frames`).
+FLAT_CLEAR = 1e-8
+
+#: Qhull runs on candidate sets per grasp at most (each on more points).
+MAX_ROUNDS = 4
 
 #: Rounding allowed when checking that every point lies on the inner side of a facet (times the scale).
 SUPPORT_RTOL = 1e-12
@@ -85,11 +96,12 @@ AGREE_RTOL = 1e-12
 def margin_frames(P: np.ndarray, tol: Tolerances = DEFAULT):
     """:func:`~icr_opt.tolerance.margin_coordinates` of each ``P[b]`` (B, N, d), at once.
 
-    Returns ``(Y (B, N, d), rank (B,), scale (B,), flat (B,), Tinv (B, d, d))``:
+    Returns ``(Y (B, N, d), rank (B,), scale (B,), flat (B,), Tinv (B, d, d), T (B, d, d))``:
     the points in margin coordinates ``Y = P @ T`` (only meaningful where
     ``rank == d``), their rank, their largest norm, whether they are flat or
     nearly (the backend's flatness test of ``Y``, with a factor 10 of room)
-    and ``T⁻¹`` (so that ``u · w = (T⁻¹ u) · y``).
+    and ``T⁻¹`` (so that ``u · w = (T⁻¹ u) · y``) and ``T`` (a plane ``n · y = h``
+    is ``(T n) · w = h``).
     """
     B, N, d = P.shape
     D = np.abs(P).max(axis=1)
@@ -102,14 +114,20 @@ def margin_frames(P: np.ndarray, tol: Tolerances = DEFAULT):
     Y = np.einsum("bnd,bde->bne", P, T)
     scale = np.sqrt(np.einsum("bnd,bnd->bn", Y, Y).max(axis=1))
     flat = ~whole
-    if whole.any():
-        c = np.linalg.svd(Y[whole] - Y[whole].mean(axis=1, keepdims=True), compute_uv=False)
+    # Y = U of the SVD has orthonormal columns, so the centred points' Gram matrix is I - N ȳ ȳᵀ: their
+    # singular values are 1 and sqrt(1 - N |ȳ|²).  Where that is clearly above the flatness threshold (with
+    # room for the rounding of Y at a condition number up to MAX_CONDITION), no SVD is needed
+    mean = Y.mean(axis=1)
+    clear = whole & (1.0 - N * np.einsum("bd,bd->b", mean, mean) >= FLAT_CLEAR)
+    check = np.flatnonzero(whole & ~clear)
+    if check.size:
+        c = np.linalg.svd(Y[check] - mean[check][:, None, :], compute_uv=False)
         # the backend's flatness rule (affine rank below d) with 10 times its tolerance: nearly flat counts too
-        flat[whole] = rank_from_singular_values(c, 10.0 * tol.rank_rtol, reference=scale[whole]) < d
+        flat[check] = rank_from_singular_values(c, 10.0 * tol.rank_rtol, reference=scale[check]) < d
     Tinv = (vt * s[:, :, None]) * D[:, None, :]          # diag(s) Vᵀ diag(D)
     # condition number above MAX_CONDITION (rank below d at rtol 1 / MAX_CONDITION): left to the backend
     flat |= rank_from_singular_values(s, 1.0 / MAX_CONDITION) < d
-    return Y, rank, scale, flat, Tinv
+    return Y, rank, scale, flat, Tinv, T
 
 
 def nearest_points(Z: np.ndarray, max_iter: int | None = None) -> np.ndarray:
@@ -252,69 +270,93 @@ def _hull_planes(Y: np.ndarray):
     return eq[:, :-1], -eq[:, -1], hull.simplices
 
 
-def _well_conditioned(YS: np.ndarray) -> np.ndarray:
-    """Whether each ``(d, d)`` matrix of ``YS`` (..., d, d) has a condition number of at most MAX_CONDITION."""
-    s = np.linalg.svd(YS, compute_uv=False)
-    return rank_from_singular_values(s, 1.0 / MAX_CONDITION) == YS.shape[-1]
+def _inverses(A: np.ndarray) -> np.ndarray:
+    """``np.linalg.inv`` of each square matrix of ``A`` (M, n, n); NaN where singular."""
+    try:
+        return np.linalg.inv(A)
+    except np.linalg.LinAlgError:  # one singular matrix fails the stack: halves, down to the singular ones
+        if A.shape[0] == 1:
+            return np.full(A.shape, np.nan)
+        h = A.shape[0] // 2
+        return np.concatenate([_inverses(A[:h]), _inverses(A[h:])])
+
+
+def _well_conditioned(A: np.ndarray, inverse: np.ndarray | None = None) -> np.ndarray:
+    """Whether ``‖A‖_F ‖A⁻¹‖_F`` (at least the 2-norm condition number) is at most MAX_CONDITION, shape (M,).
+
+    ``A`` (M, n, n); ``inverse`` its inverses when known.
+    """
+    inv = _inverses(A) if inverse is None else inverse
+    with np.errstate(all="ignore"):
+        bound = np.linalg.norm(A, axis=(1, 2)) * np.linalg.norm(inv, axis=(1, 2))
+    return bound <= MAX_CONDITION
 
 
 def _from_candidates(Y: np.ndarray, p: np.ndarray, support: np.ndarray, U: float | None, scale: float,
-                     tol: Tolerances) -> float:
+                     tol: Tolerances):
     """Steps 2 (without a facet through the support) to 4 of the module docstring for one grasp; NaN if unproven.
 
     ``Y`` (N, d) in margin coordinates, ``p`` a point of their hull with
     weights on ``support`` (N,), ``U`` a known facet offset or None.
+    Returns the margin, the unit normal (margin coordinates) of the facet
+    with the smallest offset and the ``(d, d)`` matrix of its points (whose
+    conditioning the caller checks), or ``(NaN, None, None)``.
     """
     N, d = Y.shape
     slack = 2.0 * tol.incidence * scale  # room for the backend's merging of near-equal facets
+    order = None
     if U is not None:
         chosen = _candidates(Y, p, U + slack, slack)
         if chosen is None:
-            return np.nan
+            return np.nan, None, None
         chosen |= support
     else:
-        # the d + 1 points nearest the plane through p normal to p (by g / r, see _candidates), and any
-        # within a small angle of it
+        # the points nearest the plane through p normal to p first (by g / r, see _candidates)
         dist = float(np.linalg.norm(p))
         w = -p / dist
         s = Y @ w
         r = np.sqrt(np.maximum(np.einsum("nd,nd->n", Y, Y) - s * s, 0.0))
         with np.errstate(divide="ignore", invalid="ignore"):
             ratio = np.where(support, -np.inf, (-dist - s) / r)
+        order = np.argsort(ratio, kind="stable")
         chosen = np.zeros(N, dtype=bool)
-        chosen[np.argsort(ratio, kind="stable")[: d + 1]] = True
-        chosen |= support | (ratio <= 0.1)
-    # 4. Qhull on the candidates, at most twice (the second time on the candidates the first bound allows)
-    for _ in range(2):
-        if int(chosen.sum()) > MAX_CANDIDATE_SHARE * N or int(chosen.sum()) < d + 1:
-            return np.nan
-        planes = _hull_planes(Y[chosen])
-        if planes is None:
-            return np.nan
-        normals, offsets, simplices = planes
-        good = _supporting(Y, normals, offsets, scale)
-        if not good.any():
-            return np.nan
-        bound = float(offsets[good].min())
-        allowed = _candidates(Y, p, bound + slack, slack)
-        if allowed is None:
-            return np.nan
+        chosen[order[: d + 1]] = True
+        chosen |= support
+    # 4. Qhull on the candidates; without a facet that supports every point yet, on more of them
+    for _ in range(MAX_ROUNDS):
+        count = int(chosen.sum())
+        planes = _hull_planes(Y[chosen]) if count >= d + 1 else None
+        allowed = None
+        if planes is not None:
+            normals, offsets, simplices = planes
+            good = _supporting(Y, normals, offsets, scale)
+            if good.any():
+                bound = float(offsets[good].min())
+                allowed = _candidates(Y, p, bound + slack, slack)
+        if allowed is None:  # no facet of all the points on the origin's side yet (or a flat start)
+            if order is None or count >= N:
+                return np.nan, None, None
+            chosen[order[: min(count + 2, N)]] = True       # two more points
+            continue
         allowed |= support
         if not np.any(allowed & ~chosen):
             # every facet of conv(Y) with offset ≤ bound + slack is a facet of conv(Y[chosen]), and those
             # facets of conv(Y[chosen]) support conv(Y): the smallest offset is the margin
             low = offsets <= bound + slack
             if not np.all(good[low]):
-                return np.nan
+                return np.nan, None, None
             m = _min_offset(offsets[low], scale, tol)
-            if m is None or not _well_conditioned(Y[chosen][simplices[int(np.argmin(offsets))]]):
-                return np.nan
-            return m / scale
+            k = int(np.argmin(offsets))
+            if m is None:
+                return np.nan, None, None
+            return m / scale, normals[k], Y[chosen][simplices[k]]
         chosen = allowed | chosen
-    return np.nan
+        order = None                                         # from now on the bound decides which points
+    return np.nan, None, None
 
 
-def outside_margins(P: np.ndarray, tol: Tolerances = DEFAULT, directions: np.ndarray | None = None) -> np.ndarray:
+def outside_margins(P: np.ndarray, tol: Tolerances = DEFAULT, directions: np.ndarray | None = None,
+                    normals: bool = False):
     """The ``hull`` backend's margins of ``P`` (B, N, d), NaN where not proven by the module's method.
 
     Meant for grasps already known not to be force closure; every grasp the
@@ -325,22 +367,29 @@ def outside_margins(P: np.ndarray, tol: Tolerances = DEFAULT, directions: np.nda
     separating directions); they bound the margin from above, which settles
     the grasps whose origin lies on the hull's boundary to rounding: their
     margin is proven within :data:`ROUNDING_WIDTH` of 0 and reported as 0.
+    With ``normals``, returns ``(margins, A)``: ``A`` (B, d) the unit outward
+    normal, in the original coordinates, of the facet with the smallest
+    offset (a separating direction: ``A[b] · w_i ≤ 0`` for every primitive),
+    NaN where not known (margins NaN, or the origin on the boundary).
     """
     B, N, d = P.shape
     out = np.full(B, np.nan)
+    A = np.full((B, d), np.nan)
+    done_early = (out, A) if normals else out
     if B == 0 or N < d + 1:
-        return out
+        return done_early
     fine = np.all(np.isfinite(P), axis=(1, 2))
     if directions is not None:
         fine &= np.all(np.isfinite(directions), axis=1)
     idx = np.flatnonzero(fine)
     if not idx.size:
-        return out
-    Y, rank, scale, flat, Tinv = margin_frames(P[idx], tol)
+        return done_early
+    Y, rank, scale, flat, Tinv, T = margin_frames(P[idx], tol)
     keep = (rank == d) & ~flat & (scale > 0) & np.all(np.isfinite(Y), axis=(1, 2))
-    idx, Y, scale, Tinv = idx[keep], Y[keep], scale[keep], Tinv[keep]
+    idx, Y, scale, Tinv, T = idx[keep], Y[keep], scale[keep], Tinv[keep], T[keep]
     if not idx.size:
-        return out
+        return done_early
+    ny = np.full((idx.size, d), np.nan)                      # the smallest facet's normal, margin coordinates
     lam = nearest_points(Y / scale[:, None, None])
     p = np.einsum("bn,bnd->bd", lam, Y)
     dist = np.linalg.norm(p, axis=1)
@@ -363,23 +412,114 @@ def outside_margins(P: np.ndarray, tol: Tolerances = DEFAULT, directions: np.nda
     if facet.size:
         order = np.argsort(~support[facet], axis=1, kind="stable")[:, :d]
         YS = np.take_along_axis(Y[facet], order[:, :, None], axis=1)             # (F, d, d)
-        from .batch import _solve_each
-
-        n = _solve_each(YS, np.ones((facet.size, d, 1)))                          # n · y = 1 through them
+        YSinv = _inverses(YS)
+        n = YSinv.sum(axis=2)                                                     # n · y = 1 through them
         with np.errstate(all="ignore"):
             norm = np.linalg.norm(n, axis=1)
             normal, off = -n / norm[:, None], -1.0 / norm                          # outward: the origin beyond
             gap = off[:, None] - np.einsum("fnd,fd->fn", Y[facet], normal)         # ≥ 0 on the inner side
         sc = scale[facet]
         np.put_along_axis(gap, order, np.inf, axis=1)
-        ok = np.isfinite(norm) & np.all(gap >= -SUPPORT_RTOL * sc[:, None], axis=1) & _well_conditioned(YS)
+        ok = np.isfinite(norm) & np.all(gap >= -SUPPORT_RTOL * sc[:, None], axis=1) & _well_conditioned(YS, YSinv)
         U[facet[ok]] = off[ok]
         # any other point on the plane within the incidence tolerance must be on it to rounding
         ok &= np.all((gap > tol.incidence * sc[:, None]) | (np.abs(gap) <= AGREE_RTOL * sc[:, None]), axis=1)
         ok &= off / sc - lower[facet] <= AGREE_RTOL
         out[idx[facet[ok]]] = off[ok] / sc[ok]
+        ny[facet[ok]] = normal[ok]
         done[facet[ok]] = True
+    # the hull of d + 1 points near p, a simplex: its facets in closed form, for all the other grasps at once
+    rest = np.flatnonzero(far & ~done & np.isnan(U))
+    if rest.size:
+        m, bound, nrm = _simplex_stage(Y[rest], p[rest], dist[rest], support[rest], scale[rest], tol)
+        hit = np.isfinite(m)
+        out[idx[rest[hit]]] = m[hit]
+        ny[rest[hit]] = nrm[hit]
+        done[rest[hit]] = True
+        U[rest] = bound
+    settled, faces = [], []
     for i in np.flatnonzero(far & ~done):
-        out[idx[i]] = _from_candidates(Y[i], p[i], support[i], None if np.isnan(U[i]) else float(U[i]),
-                                       float(scale[i]), tol)
-    return out
+        m, nrm, face = _from_candidates(Y[i], p[i], support[i], None if np.isnan(U[i]) else float(U[i]),
+                                        float(scale[i]), tol)
+        if face is not None:
+            out[idx[i]], ny[i] = m, nrm
+            settled.append(i)
+            faces.append(face)
+    if settled:  # the facets found must be computed accurately (one check for all)
+        settled = np.array(settled)
+        poor = settled[~_well_conditioned(np.stack(faces))]
+        out[idx[poor]] = np.nan
+        ny[poor] = np.nan
+    if not normals:
+        return out
+    a = np.einsum("bde,be->bd", T, ny)                     # n · y = h  <=>  (T n) · w = h
+    A[idx] = a / np.linalg.norm(a, axis=1, keepdims=True)
+    return out, A
+
+
+def _simplex_stage(Y: np.ndarray, p: np.ndarray, dist: np.ndarray, support: np.ndarray, scale: np.ndarray,
+                   tol: Tolerances):
+    """Step 4 on ``d + 1`` candidates for many grasps at once: ``(margin, bound, normal)``, NaN where unproven.
+
+    The candidates are the support of ``p`` and the points nearest the plane
+    through ``p`` normal to ``p`` (by ``g / r``, see :func:`_candidates`), ``d + 1``
+    in all.  Their hull is a simplex: with ``M = [y_j, 1]`` (rows), the
+    barycentric coordinates of ``y`` are ``[y, 1] M⁻¹``, and the facet opposite
+    vertex ``j`` is where coordinate ``j`` is 0.  When the candidates a
+    supporting facet's offset allows (:func:`_candidates`) are all among
+    them, the smallest offset is the margin (``normal`` (M, d) its facet's
+    unit normal, margin coordinates); else ``bound`` (a facet offset of all
+    the points, NaN when none was found) helps the per-grasp step.
+    """
+    B, N, d = Y.shape
+    margin = np.full(B, np.nan)
+    bound = np.full(B, np.nan)
+    unit = np.full((B, d), np.nan)
+    w = -p / dist[:, None]
+    s = np.einsum("bnd,bd->bn", Y, w)
+    g = -dist[:, None] - s                                          # depth below the plane through p
+    r = np.sqrt(np.maximum(np.einsum("bnd,bnd->bn", Y, Y) - s * s, 0.0))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = np.where(support, -np.inf, g / r)
+    if np.any(support.sum(axis=1) > d + 1):
+        return margin, bound, unit
+    V = np.sort(np.argsort(ratio, axis=1, kind="stable")[:, : d + 1], axis=1)     # (B, d + 1)
+    M = np.ones((B, d + 1, d + 1))
+    M[:, :, :d] = np.take_along_axis(Y, V[:, :, None], axis=1)
+    Minv = _inverses(M)
+    fine = _well_conditioned(M, Minv)
+    a, c = Minv[:, :d, :], Minv[:, d, :]                        # coordinate j of y: a[:, :, j] · y + c[:, j]
+    with np.errstate(all="ignore"):
+        norm = np.linalg.norm(a, axis=1)                             # (B, d + 1)
+        normal = -a / norm[:, None, :]                               # outward unit normals, columns
+        h = c / norm                                                 # offsets: normal · y ≤ h inside
+        over = np.einsum("bnd,bdj->bjn", Y, normal) - h[:, :, None]  # (B, d + 1, N), ≤ 0 inside
+    sc = scale[:, None]
+    good = fine[:, None] & np.isfinite(h) & np.all(over <= SUPPORT_RTOL * sc[:, :, None], axis=2)
+    hg = np.where(good, h, np.inf)
+    best = hg.min(axis=1)
+    slack = 2.0 * tol.incidence * scale
+    U = best + slack
+    known = np.isfinite(best) & (U < 0)
+    bound[known] = best[known]
+    with np.errstate(all="ignore"):
+        cos = np.minimum(U / -dist, 1.0)
+        tan = np.sqrt(np.maximum(1.0 - cos * cos, 0.0)) / cos
+        allowed = (g <= tan[:, None] * r + slack[:, None]) | support
+    inside = np.zeros((B, N), dtype=bool)
+    np.put_along_axis(inside, V, True, axis=1)
+    ok = known & ~np.any(allowed & ~inside, axis=1)
+    # facets of the simplex with offsets up to the bound must support every point; near-minimal ones agree
+    low = h <= (best + slack)[:, None]
+    ok &= np.all(good | ~low, axis=1)
+    near = hg <= (best + tol.incidence * scale)[:, None]
+    with np.errstate(invalid="ignore"):
+        spread = np.where(near, hg, -np.inf).max(axis=1) - best
+        ok &= spread <= AGREE_RTOL * scale
+    j = np.argmin(hg, axis=1)
+    face = np.sort(np.where(np.arange(d + 1)[None, :] == j[:, None], -1, V), axis=1)[:, 1:]   # V without j
+    ok &= _well_conditioned(np.take_along_axis(Y, face[:, :, None], axis=1))
+    margin[ok] = best[ok] / scale[ok]
+    unit[ok] = np.take_along_axis(normal, j[:, None, None], axis=2)[ok, :, 0]
+    return margin, bound, unit
+
