@@ -125,6 +125,10 @@ def _distinct_planes(incidence: np.ndarray, nx: np.ndarray, hx: np.ndarray, slac
             return np.arange(F)
         rep = keep[inverse.ravel()]
         keep = np.sort(keep)
+    merged = (rep != np.arange(F)).nonzero()[0]
+    head = rep[merged]
+    if (nx[merged] == nx[head]).all() and (hx[merged] == hx[head]).all():
+        return keep  # the triangles of Qhull's merged facets carry their facet's plane: gaps 0, nothing to add
     added = other_planes(rep, nx, hx, slack, scale)
     if not added.size:
         return keep
@@ -214,7 +218,7 @@ def compute_facets(points: np.ndarray, tol: Tolerances = DEFAULT, unmerged_first
     norm = np.sqrt(np.einsum("ij,ij->i", a, a))
     hk = hx[keep]
     # Qhull's normals are unit in the margin coordinates, so hk / sx is each facet's margin
-    vertices = np.flatnonzero(np.bincount(hull.simplices.ravel(), minlength=N))  # = np.sort(hull.vertices)
+    vertices = np.bincount(hull.simplices.ravel(), minlength=N).nonzero()[0]  # = np.sort(hull.vertices)
     return Facets(a / norm[:, None], hk / norm, incidence[keep], vertices, hk / sx, rank, T)
 
 
