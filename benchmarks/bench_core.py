@@ -53,6 +53,9 @@ EXAMPLES = ("paper_ex1", "paper_ex2", "paper_ex3", "paper_ex4")
 #: and link cache).
 BASELINE_REV = "9f3d923"
 
+#: The benchmark's parts (``run(parts=...)``; ``--search-only`` runs part 2 alone).
+PARTS = ("icr", "search", "cone")
+
 
 # --------------------------------------------------------------------------- 1. ICRs against a lean baseline
 
@@ -226,7 +229,8 @@ def cone_table(seeds: int, repeat: int, with_conic: bool) -> list:
     return rows
 
 
-def run(quick: bool = False, rev: str | None = None) -> dict:
+def run(quick: bool = False, rev: str | None = None, parts=PARTS) -> dict:
+    """The benchmark's ``parts`` (of :data:`PARTS`, default all); the others are left out of the result."""
     seeds = 5 if quick else 20
     rev = rev or os.environ.get("ICR_BASELINE_REV", BASELINE_REV)
     try:
@@ -235,12 +239,16 @@ def run(quick: bool = False, rev: str | None = None) -> dict:
         with_conic = "conic" in available_backends()
     except Exception:  # pragma: no cover
         with_conic = False
-    out = {"machine": machine(), "icr": icr_table(seeds, 3 if quick else 7),
-           "cone": cone_table(seeds, 3 if quick else 7, with_conic)}
-    try:
-        out["search"] = search_table(seeds, 3 if quick else 5, 1 if quick else 4, rev)
-    except (subprocess.CalledProcessError, RuntimeError, FileNotFoundError) as exc:
-        out["search"] = {"error": f"baseline {rev} could not be run: {exc}"}
+    out = {"machine": machine()}
+    if "icr" in parts:
+        out["icr"] = icr_table(seeds, 3 if quick else 7)
+    if "cone" in parts:
+        out["cone"] = cone_table(seeds, 3 if quick else 7, with_conic)
+    if "search" in parts:
+        try:
+            out["search"] = search_table(seeds, 3 if quick else 5, 1 if quick else 4, rev)
+        except (subprocess.CalledProcessError, RuntimeError, FileNotFoundError) as exc:
+            out["search"] = {"error": f"baseline {rev} could not be run: {exc}"}
     out["targets"] = {"icr_over_lean_max": 1.3, "search_speedup_min": 1.8, "cone_over_primitive_max": 2.0,
                       "conic_over_hull_cone_max": 10.0}
     return out
@@ -259,8 +267,26 @@ def markdown(res: dict) -> str:
                    f" {r['lean_ms']:.3f} | {r['ratio_median']:.2f} / {r['ratio_max']:.2f} |"
                    f" {r['ratio_no_redundant_median']:.2f} / {r['ratio_no_redundant_max']:.2f} |"
                    f" {'yes' if r['identical_regions'] else 'NO'} |")
-    s = res["search"]
-    out += [""]
+    out += [""] + search_markdown(res["search"])
+    out += ["", "Cone rule against the primitive rule (hull, same grasps); the conic backend's cone rule on the same"
+            " grasps:", "",
+            "| example | grasps | cone / primitive, hull (median / max) | extra points (cone) |"
+            " conic cone / hull cone (median / max) | identical regions hull vs conic |", "|---|---|---|---|---|---|"]
+    for r in res["cone"]:
+        conic = (f"{r['conic_over_hull_cone_median']:.1f} / {r['conic_over_hull_cone_max']:.1f} | "
+                 f"{'yes' if r['identical_regions'] else 'NO'}") if "identical_regions" in r else "- | -"
+        out.append(f"| {r['example']} | {r['grasps']} | {r['cone_over_primitive_median']:.2f} / "
+                   f"{r['cone_over_primitive_max']:.2f} | {r['extra_points_cone']} | {conic} |")
+    t = res["targets"]
+    out += ["", f"Targets: ICR / lean ≤ {t['icr_over_lean_max']}, search speed-up ≥ {t['search_speedup_min']}x,"
+            f" cone / primitive ≤ {t['cone_over_primitive_max']}, conic cone / hull cone ≤"
+            f" {t['conic_over_hull_cone_max']}."]
+    return "\n".join(out) + "\n"
+
+
+def search_markdown(s: dict) -> list:
+    """Markdown lines of part 2 (the FC search against the baseline revision)."""
+    out: list = []
     if "error" in s:
         out.append(f"FC search: {s['error']}")
     else:
@@ -280,20 +306,7 @@ def markdown(res: dict) -> str:
                            f" {r['new_us_per_evaluation']:.0f} | {r['speedup_per_evaluation']:.2f}x |")
         out += ["", "`cold`: a new object per call (what one `icr-opt solve` does); `warm`: one object per example"
                 " (per-link wrenches cached)."]
-    out += ["", "Cone rule against the primitive rule (hull, same grasps); the conic backend's cone rule on the same"
-            " grasps:", "",
-            "| example | grasps | cone / primitive, hull (median / max) | extra points (cone) |"
-            " conic cone / hull cone (median / max) | identical regions hull vs conic |", "|---|---|---|---|---|---|"]
-    for r in res["cone"]:
-        conic = (f"{r['conic_over_hull_cone_median']:.1f} / {r['conic_over_hull_cone_max']:.1f} | "
-                 f"{'yes' if r['identical_regions'] else 'NO'}") if "identical_regions" in r else "- | -"
-        out.append(f"| {r['example']} | {r['grasps']} | {r['cone_over_primitive_median']:.2f} / "
-                   f"{r['cone_over_primitive_max']:.2f} | {r['extra_points_cone']} | {conic} |")
-    t = res["targets"]
-    out += ["", f"Targets: ICR / lean ≤ {t['icr_over_lean_max']}, search speed-up ≥ {t['search_speedup_min']}x,"
-            f" cone / primitive ≤ {t['cone_over_primitive_max']}, conic cone / hull cone ≤"
-            f" {t['conic_over_hull_cone_max']}."]
-    return "\n".join(out) + "\n"
+    return out
 
 
 def main() -> None:
@@ -303,9 +316,13 @@ def main() -> None:
     ap.add_argument("--quick", action="store_true", help="fewer seeds and repeats (a smoke run)")
     ap.add_argument("--json", action="store_true", help="print the raw results as JSON")
     ap.add_argument("--baseline", default=None, help=f"revision for the FC search comparison (default {BASELINE_REV})")
+    ap.add_argument("--search-only", action="store_true", help="only part 2, the FC search against the baseline")
     a = ap.parse_args()
-    res = run(a.quick, a.baseline)
-    print(json.dumps(res, indent=2) if a.json else markdown(res))
+    res = run(a.quick, a.baseline, ("search",) if a.search_only else PARTS)
+    if a.json:
+        print(json.dumps(res, indent=2))
+    else:
+        print("\n".join(search_markdown(res["search"])) + "\n" if a.search_only else markdown(res))
 
 
 if __name__ == "__main__":
