@@ -141,8 +141,11 @@ def margin_upper_bound(points: np.ndarray, direction: np.ndarray, scale: float |
     For feasible ``λ``, ``Σ λ_i (m − x_i·u) = m`` with ``m = max_i x_i·u`` and
     each term ``≥ t (m − x_i·u)``, so ``t* ≤ m / (N m − Σ_i x_i·u)`` when the
     denominator is positive; a separating ``u`` (``m ≤ 0``) gives ``t* ≤ 0``.
+    With ``m < 0`` the bound needs no positive denominator: points all on a
+    hyperplane ``x·u = m`` missing the origin (denominator 0) make the LP
+    infeasible, and the bound is then very negative (or ``-inf``).
     Rounding of the products is bounded and included.  ``+inf`` when no bound
-    follows (zero or non-finite ``u``, a zero denominator).  ``scale``: an
+    follows (zero or non-finite ``u``, ``m ≥ 0`` with a zero denominator).  ``scale``: an
     upper bound of ``max |x_ij|`` when known (1 for column-normalized points).
     """
     X = np.asarray(points, dtype=float)
@@ -158,8 +161,12 @@ def margin_upper_bound(points: np.ndarray, direction: np.ndarray, scale: float |
     xmax = float(np.abs(X).max()) if scale is None else float(scale)
     err = (d + 1) * _EPS * xmax * usum                                   # ≥ |computed − exact| of each x_i·u
     slack = 2 * N * err + N * N * _EPS * max(abs(gmax), abs(gmin))      # and of the sum
-    den = N * gmax - gsum
+    den = N * gmax - gsum  # exactly, N m − Σ x_i·u ≥ 0
+    m_hi = gmax + err
+    if m_hi < 0:
+        # m < 0: feasible λ need t · den_exact ≤ m with 0 ≤ den_exact ≤ den + slack, so t* ≤ m_hi / (den + slack),
+        # also when den_exact = 0 (every x_i·u equal: points on a hyperplane missing the origin, LP infeasible)
+        return m_hi / (den + slack) if den + slack > 0 else float("inf")
     if not den - slack > 0:
         return float("inf")
-    m_hi = gmax + err
-    return m_hi / (den - slack) if m_hi > 0 else m_hi / (den + slack)
+    return m_hi / (den - slack)
