@@ -195,3 +195,16 @@ def test_rank_boundary_is_decided_alike_by_both_backends():
             assert margin_lower_bound(c.contact_set.points, c.fc.multipliers)[0] > DEFAULT.margin
             assert c.quality == pytest.approx(h.quality, rel=1e-6)
     assert ranks == {2, 3}
+
+
+def test_an_exact_affine_separator_is_a_proof():
+    """frictionless_polygon [(0,269),(0,240),(0,270),(0,236)] at μ = 1e6 (found by the sweep): every
+    primitive lies on one affine plane missing the origin (σ_min of [X, 1] is 3e-16), so every x_i·u is -1
+    and the ratio bound has no denominator; a strict separator still proves t* ≤ 0 (was a SolverError)."""
+    obj = load_object("frictionless_polygon")
+    grasp = [(0, 269), (0, 240), (0, 270), (0, 236)]
+    conic = analyze_grasp(obj, grasp, backend="conic", mu=1e6)
+    assert not conic.force_closure and not analyze_grasp(obj, grasp, mu=1e6).force_closure
+    X = conic.contact_set.points
+    assert margin_upper_bound(X, np.linalg.lstsq(X, -np.ones(len(X)), rcond=None)[0]) <= 0.0
+    assert margin_upper_bound(np.ones((4, 2)), np.array([1.0, 0.0])) == float("inf")  # m > 0: no proof
