@@ -106,11 +106,30 @@ def test_reference_run_has_every_job_and_error_lines(job_file, reference):
     assert solve["kind"] == "solve" and len(solve["regions"]) > 0 and "error" not in solve
 
 
+@pytest.fixture(scope="module")
+def slow_tail(job_file, reference, tmp_path_factory):
+    """The job file with 80 solve jobs appended, and its reference.
+
+    Certify jobs take well under a millisecond each, so without a slow tail a
+    loaded machine could let the whole batch finish between the 40th line and
+    the signal.
+    """
+    extra = [{"id": 3000 + s, "object": "paper_ex3", "solve": {"seed": s, "fraction": 0.5}} for s in range(80)]
+    base = tmp_path_factory.mktemp("slow_tail")
+    tail_ref = base / "tail_ref.jsonl"
+    assert main(["batch", str(_write_jobs(base / "tail.jsonl", extra)), "--out", str(tail_ref), "--quiet"]) == 0
+    jobs = base / "jobs.jsonl"
+    jobs.write_text(job_file.read_text(encoding="utf-8") + "".join(json.dumps(j) + "\n" for j in extra),
+                    encoding="utf-8")
+    return jobs, {**reference, **_by_id(tail_ref)}
+
+
 @pytest.mark.parametrize("sig, workers", [(signal.SIGINT, 1), (signal.SIGKILL, 1), (signal.SIGINT, 2),
                                           (signal.SIGKILL, 2)],
                          ids=["SIGINT", "SIGKILL", "SIGINT-pool", "SIGKILL-pool"])
-def test_interrupted_batch_resumes_to_the_uninterrupted_results(job_file, reference, tmp_path, sig, workers):
+def test_interrupted_batch_resumes_to_the_uninterrupted_results(slow_tail, tmp_path, sig, workers):
     """Killed part-way (with a pool: Ctrl-C reaches the whole process group, as from a terminal), then rerun."""
+    job_file, reference = slow_tail
     out = tmp_path / "out.jsonl"
     pool = ["--workers", str(workers)] if workers > 1 else []
     proc = _cli("batch", str(job_file), "--out", str(out), "--chunk", "4", "--quiet", *pool, start_new_session=True)
