@@ -19,7 +19,8 @@ every grasp's regions computed with the same ``rule`` and the same
 threshold ``q``: the first grasp's (``fraction · Q_0`` of the first FC
 grasp, or the absolute ``min_quality``).  So the optimized regions carry
 exactly the guarantee of the paper's regions, and a candidate grasp must
-have ``Q ≥ q``.  Moves, always on reachable samples only:
+have ``Q ≥ q``.  Moves, always on reachable samples only (a candidate with
+two contacts on one sample is skipped, as in the search):
 
 * **re-centre**: move one contact to the middle sample of its own region
   (the grasp stays FC with Q ≥ q by the region guarantee);
@@ -279,6 +280,8 @@ def _explore(obj, first, seed, max_iter, basis, mu, tol, budget, max_evaluations
 
     def evaluate(pairs):
         nonlocal evals
+        if len({(int(a), int(b)) for a, b in pairs}) < len(pairs):  # two fingers on one point: not a candidate
+            return None
         g = Grasp(pairs)
         key = _key(g)
         if key in seen:

@@ -71,3 +71,25 @@ def test_three_d_search_keeps_contacts_distinct():
             res = find_fc_grasp(obj, seed=seed)
             pairs = res.grasp.pairs()
             assert len(set(pairs)) == len(pairs), (name, seed, pairs)
+
+
+def test_region_optimizer_never_evaluates_two_contacts_on_one_point(monkeypatch):
+    # the optimizer's jumps, slides and kicks on a crowded link would often land on another contact's sample
+    from icr_opt import icr as icr_module
+    from icr_opt.optimize import solve
+
+    obj = serial_object([link_from_ellipse((0, 0), (1.5, 1.0), samples=12)], [(0, 0), (1, 0)], 0.5)
+    seen = []
+    real = icr_module.compute_icrs
+
+    def recording(o, grasp, **kw):
+        seen.append(grasp.pairs())
+        return real(o, grasp, **kw)
+
+    monkeypatch.setattr(icr_module, "compute_icrs", recording)
+    for seed in range(3):
+        sol = solve(obj, (6,), seed=seed, optimize="regions", budget=30.0, max_evaluations=60)
+        pairs = sol.grasp.pairs()
+        assert len(set(pairs)) == len(pairs), pairs
+    assert len(seen) > 30
+    assert all(len(set(p)) == len(p) for p in seen), [p for p in seen if len(set(p)) < len(p)][:3]
