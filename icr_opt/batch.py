@@ -54,6 +54,7 @@ import numpy as np
 from .analysis import _certificate
 from .backends import get_backend
 from .backends.base import ForceClosureResult
+from .backends.hull import ball_proves_solid
 from .batch_hull import outside_margins
 from .errors import InputError, SolverError
 from .grasp import Grasp
@@ -393,8 +394,8 @@ def _hull_batch(P: np.ndarray, tol: Tolerances, certificates: bool):
             except (QhullError, ValueError):
                 eq = None
             # the backend's proof that the points are not flat (else it decides, by its own SVD)
-            if eq is not None and not ((-eq[:, d] - eq[:, :d] @ Y.mean(axis=0)).min()
-                                       > tol.rank_rtol * 2.0 * np.sqrt(N) * scale_y):
+            if eq is not None and not ball_proves_solid(float((-eq[:, d] - eq[:, :d] @ Y.mean(axis=0)).min()), N,
+                                                        scale_y, tol):
                 eq = None
             if eq is not None:
                 nx, hx = eq[:, :d], -eq[:, d]
@@ -895,7 +896,7 @@ def _separated(P: np.ndarray, boundary: float | None = None) -> tuple[np.ndarray
                 # every x_i within eps of the halfspace x·û ≤ 0: the hull margin (whitened coordinates, Y = U of
                 # the SVD X = U S Vᵀ, rows of length ≥ √(d/N) at the longest) is at most eps √(N/d) / σ_min(X)
                 eps = np.maximum(np.einsum("bnd,bd->bn", Xr, un).max(axis=1), 0.0)
-                smin = np.linalg.svd(Xr, compute_uv=False)[:, -1]
+                smin = _singular_values(Xr)[:, -1]
                 with np.errstate(divide="ignore", invalid="ignore"):
                     bound = eps * np.sqrt(N / d) / smin
                 clear |= ok & (smin > 0) & (bound <= boundary)

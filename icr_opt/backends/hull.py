@@ -48,6 +48,17 @@ def _is_flat(X: np.ndarray, tol: Tolerances) -> bool:
     return affine_rank(X, tol.rank_rtol, reference=wrench_scale(X)) < X.shape[1]
 
 
+def ball_proves_solid(r: float, n_points: int, scale: float, tol: Tolerances) -> bool:
+    """``n_points`` points of scale ``scale`` are proven not flat by a ball of radius ``r`` inside their hull.
+
+    ``r`` is the centroid's distance to the nearest facet of a hull Qhull
+    returned.  Then ``σ_min(X - mean) ≥ r`` while ``σ_max ≤ 2 √N · scale``, so
+    ``r`` above ``tol.rank_rtol · 2 √N · scale`` proves what :func:`_is_flat`
+    would answer, without its SVD (which decides alone otherwise).
+    """
+    return r > tol.rank_rtol * 2.0 * np.sqrt(n_points) * scale
+
+
 def _flat_normal(points: np.ndarray, tol: Tolerances) -> np.ndarray | None:
     """If the points lie in an affine hyperplane, its unit normal ``u`` with ``u · points ≤ 0``; else None."""
     if not _is_flat(points, tol):
@@ -203,11 +214,8 @@ def compute_facets(points: np.ndarray, tol: Tolerances = DEFAULT, unmerged_first
     eq = hull.equations
     nx = eq[:, :d]
     hx = -eq[:, d]
-    # The centroid's distance to the nearest facet is the radius r of a ball inside the hull, and then
-    # σ_min(X - mean) ≥ r while σ_max ≤ 2 √N · sx: r above tol.rank_rtol · 2 √N · sx proves the points are
-    # not flat without the SVD of _is_flat (which decides alone otherwise).
-    r = float((hx - dots.sum(axis=1) / N).min())
-    if not r > tol.rank_rtol * 2.0 * np.sqrt(N) * sx and _is_flat(X, tol):
+    r = float((hx - dots.sum(axis=1) / N).min())  # the centroid's distance to the nearest facet
+    if not ball_proves_solid(r, N, sx, tol) and _is_flat(X, tol):
         return Facets.empty(N, d)
     incidence = np.abs(dots - hx[:, None]) <= tol.incidence * sx
     keep = _distinct_planes(incidence, nx, hx, tol.incidence * sx, sx)
