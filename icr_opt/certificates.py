@@ -6,6 +6,13 @@ a direction ``u`` with ``u · w_i ≤ 0`` for every primitive (not FC).  These
 functions measure how well a claimed certificate holds, and
 :func:`margin_lower_bound` and :func:`margin_upper_bound` turn a solver's approximate primal and dual of the
 margin LP into proven bounds on its optimum (rounding included).
+
+The margin LP itself also has a solver-free answer here, for a batch of
+grasps at once: :func:`_simplex_bases` (a revised simplex method run on all
+grasps at once) proposes an optimal basis and :func:`_basis_vertex` solves
+its vertex exactly and accepts it only when its primal and dual prove it
+optimal (used by :mod:`icr_opt.batch` and by the ``conic`` backend when
+Clarabel's answers prove nothing).
 """
 
 from __future__ import annotations
@@ -21,6 +28,13 @@ __all__ = ["check_fc_certificate", "check_separating_direction", "margin_lower_b
            "margin_upper_bound"]
 
 _EPS = float(np.finfo(float).eps)
+
+#: Reduced-cost and pivot tolerance of the batched numpy simplex (:func:`_simplex_bases`; column-normalized data).
+SIMPLEX_TOL = 1e-11
+
+#: Feasibility and optimality slack (relative to the size of ``λ`` and ``t``, at least 1; column-normalized
+#: data) of an exact margin-LP vertex (:func:`_basis_vertex`, and the batch path's polishing of solver answers).
+POLISH_TOL = 1e-9
 
 
 def check_fc_certificate(points: np.ndarray, multipliers: np.ndarray) -> dict:
@@ -170,3 +184,143 @@ def margin_upper_bound(points: np.ndarray, direction: np.ndarray, scale: float |
     if not den - slack > 0:
         return float("inf")
     return m_hi / (den - slack)
+
+
+def _solve_each(A: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``np.linalg.solve`` of each ``A[m] z = b[m]`` (A (M, n, n), b (M, n, 1)) -> (M, n); NaN where singular."""
+    try:
+        return np.linalg.solve(A, b)[:, :, 0]
+    except np.linalg.LinAlgError:  # one exactly singular matrix fails the whole stack: solve them one by one
+        out = np.full(A.shape[:2], np.nan)
+        for m in range(A.shape[0]):
+            try:
+                out[m] = np.linalg.solve(A[m], b[m])[:, 0]
+            except np.linalg.LinAlgError:
+                pass
+        return out
+
+
+def _basis_vertex(X: np.ndarray, basis: np.ndarray):
+    """The vertex of each margin LP with basis ``basis`` (M, d), solved exactly, and whether it is optimal.
+
+    ``X`` (M, N, d).  Primal: ``μ_i = 0`` off the basis ``B`` and
+    ``(Σ_i x_i) t + X_Bᵀ μ_B = 0``, ``N t + 1ᵀ μ_B = 1``; dual: ``x_i · u = v``
+    on ``B``, ``N v − (Σ_i x_i) · u = 1`` (a square system each, one
+    ``np.linalg.solve`` per grasp: the same floating-point work whatever
+    ``M``).  Optimal when both systems are solved (their residuals), ``μ_B ≥
+    0`` and ``x_i · u ≤ v`` for every ``i``, with ``t = v``, each to
+    ``POLISH_TOL`` times the size of ``λ`` and ``t`` (at least 1): a feasible
+    primal and a feasible dual with one objective.  The basis is sorted
+    first, so its order does not matter.
+
+    Returns ``(ok (M,), t (M,), lam (M, N), u (M, d))``.
+    """
+    M, N, d = X.shape
+    basis = np.sort(basis, axis=1)
+    sx = X.sum(axis=1)                                                          # (M, d)
+    XB = np.take_along_axis(X, basis[:, :, None], axis=1)                       # (M, d, d)
+    A = np.empty((M, d + 1, d + 1))
+    A[:, :d, 0] = sx
+    A[:, :d, 1:] = np.swapaxes(XB, 1, 2)
+    A[:, d, 0] = N
+    A[:, d, 1:] = 1.0
+    Ad = np.empty((M, d + 1, d + 1))
+    Ad[:, :d, :d] = XB
+    Ad[:, :d, d] = -1.0
+    Ad[:, d, :d] = -sx
+    Ad[:, d, d] = N
+    rhs = np.zeros((M, d + 1, 1))
+    rhs[:, d] = 1.0
+    with np.errstate(all="ignore"):
+        primal = _solve_each(A, rhs)                                            # (t, μ_B)
+        dual = _solve_each(Ad, rhs)                                             # (u, v)
+        t, muB = primal[:, 0], primal[:, 1:]
+        u, v = dual[:, :d], dual[:, d]
+        eps = POLISH_TOL * np.maximum(1.0, np.maximum(np.abs(t), np.max(np.abs(muB), axis=1)))
+        # both systems solved (their residuals), μ_B ≥ 0, dual feasible, equal objectives
+        res_p = np.max(np.abs(np.einsum("mij,mj->mi", A, primal) - rhs[:, :, 0]), axis=1)
+        res_d = np.max(np.abs(np.einsum("mij,mj->mi", Ad, dual) - rhs[:, :, 0]), axis=1)
+        slack = np.einsum("mnd,md->mn", X, u) - v[:, None]
+        ok = (res_p <= eps) & (res_d <= eps) & np.all(muB >= -eps[:, None], axis=1)
+        ok &= np.all(slack <= eps[:, None], axis=1) & (np.abs(t - v) <= eps)
+        ok &= np.isfinite(t) & np.all(np.isfinite(u), axis=1)
+    lam = np.repeat(t[:, None], N, axis=1)
+    np.put_along_axis(lam, basis, t[:, None] + np.maximum(muB, 0.0), axis=1)
+    return ok, t, lam, u
+
+
+def _simplex_bases(X: np.ndarray, max_iter: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """An optimal basis of each margin LP by a revised simplex method run on all grasps at once in numpy.
+
+    ``X`` (M, N, d).  The LP ``min Σ μ_i  s.t.  Σ_i μ_i (x_i − x̄) = −x̄, μ ≥ 0``
+    (see :func:`icr_opt.batch._margin_lps`), rows signed so that the right-hand side is
+    ``≥ 0``; phase 1 starts from ``d`` artificial columns and minimises their
+    sum, phase 2 the objective (artificials may not re-enter).  Each grasp
+    keeps its basis inverse ``B⁻¹`` (d, d), updated by one rank-one pivot per
+    iteration (Dantzig's entering rule, the usual ratio test), all grasps in
+    the same numpy operations.  The result is only a candidate: the caller
+    solves its vertex exactly and checks optimality (:func:`_basis_vertex`).
+
+    Returns ``(basis (M, d), found (M,))``: ``found`` is False where the method
+    stopped without an optimal basis of real columns (iteration cap, an
+    artificial left in the basis, a numerical failure).
+    """
+    M, N, d = X.shape
+    ncol = N + d
+    max_iter = max_iter or 8 * ncol
+    xbar = X.mean(axis=1)
+    sign = np.where(xbar > 0, -1.0, 1.0)                                         # rows with b = -x̄ ≥ 0
+    full = np.empty((M, d, ncol))
+    full[:, :, :N] = np.swapaxes(X - xbar[:, None, :], 1, 2) * sign[:, :, None]
+    full[:, :, N:] = np.eye(d)
+    xB = -xbar * sign                                                            # (M, d), ≥ 0
+    basis = np.broadcast_to(np.arange(N, ncol), (M, d)).copy()
+    Binv = np.broadcast_to(np.eye(d), (M, d, d)).copy()
+    found = np.ones(M, dtype=bool)
+    costs = (np.concatenate([np.zeros(N), np.ones(d)]), np.concatenate([np.ones(N), np.zeros(d)]))
+    for phase, c in enumerate(costs):
+        active = found.copy()
+        for _ in range(max_iter):
+            idx = np.flatnonzero(active)
+            if idx.size == 0:
+                break
+            Bi, bas, xb, F = Binv[idx], basis[idx], xB[idx], full[idx]
+            y = np.einsum("md,mde->me", c[bas], Bi)                               # c_Bᵀ B⁻¹
+            r = c[None, :] - np.einsum("md,mdn->mn", y, F)                       # reduced costs
+            np.put_along_axis(r, bas, np.inf, axis=1)
+            if phase == 1:
+                r[:, N:] = np.inf
+            q = np.argmin(r, axis=1)
+            rows = np.arange(idx.size)
+            done = r[rows, q] >= -SIMPLEX_TOL
+            active[idx[done]] = False
+            go = np.flatnonzero(~done)
+            if go.size == 0:
+                break
+            idx, Bi, bas, xb, F, q, rows = idx[go], Bi[go], bas[go], xb[go], F[go], q[go], rows[: go.size]
+            w = np.einsum("mde,me->md", Bi, F[rows, :, q])                         # B⁻¹ a_q
+            with np.errstate(divide="ignore", invalid="ignore"):
+                ratio = np.where(w > SIMPLEX_TOL, xb / w, np.inf)
+            p = np.argmin(ratio, axis=1)
+            theta = ratio[rows, p]
+            stuck = ~np.isfinite(theta)  # no leaving row: cannot happen for these bounded LPs
+            found[idx[stuck]] = False
+            active[idx[stuck]] = False
+            keep = ~stuck
+            idx, Bi, bas, xb, q, w, p, theta, rows = (idx[keep], Bi[keep], bas[keep], xb[keep], q[keep], w[keep],
+                                                       p[keep], theta[keep], rows[: int(keep.sum())])
+            xb = np.maximum(xb - theta[:, None] * w, 0.0)
+            xb[rows, p] = theta
+            pivot_row = Bi[rows, p, :] / w[rows, p][:, None]
+            Bi = Bi - w[:, :, None] * pivot_row[:, None, :]
+            Bi[rows, p, :] = pivot_row
+            bas[rows, p] = q
+            Binv[idx], basis[idx], xB[idx] = Bi, bas, xb
+        else:
+            found &= ~active  # iteration cap
+        found &= ~active
+        if phase == 0:  # feasible: the artificials are at zero
+            art = basis >= N
+            found &= np.sum(np.where(art, xB, 0.0), axis=1) <= SIMPLEX_TOL * np.maximum(1.0, np.abs(xbar).sum(axis=1))
+    found &= np.all(basis < N, axis=1)
+    return basis, found

@@ -29,7 +29,7 @@ from icr_opt import analyze_grasp, certify_many, load_object
 from icr_opt.backends import get_backend
 from icr_opt.certificates import check_fc_certificate, margin_lower_bound, margin_upper_bound
 from icr_opt.search import default_contacts_per_link
-from icr_opt.tolerance import DEFAULT
+from icr_opt.tolerance import DEFAULT, margin_coordinates
 from icr_opt.wrench import contact_set
 
 CONIC = get_backend("conic")
@@ -83,7 +83,7 @@ def test_the_reported_solver_answer_proves_nothing():
     Xs = X / np.abs(X).max(axis=0)
     t, lam, _ = fc_module._fc_solve(None, None, Xs.copy(), None, "polyhedral", DEFAULT, {})
     lower, _ = margin_lower_bound(Xs, lam)
-    exact = _lp_optimum(Xs @ fc_module._whitening(Xs))  # t* does not change under a linear map
+    exact = _lp_optimum(Xs @ margin_coordinates(Xs)[0])  # t* does not change under a linear map
     assert exact < 0 and lower <= exact
     assert t > DEFAULT.margin or lower <= DEFAULT.margin  # whatever Clarabel says, it is not taken on trust
 

@@ -8,10 +8,17 @@ import time
 import numpy as np
 from scipy.linalg import lapack
 
-from ...certificates import margin_lower_bound, margin_upper_bound
+from ...certificates import _basis_vertex, _simplex_bases, margin_lower_bound, margin_upper_bound
 from ...cone_rule import check_cone as _check_cone
 from ...errors import InputError, SolverError
-from ...tolerance import DEFAULT, Tolerances, force_closure_verdict, numerical_span, rank_from_singular_values
+from ...tolerance import (
+    DEFAULT,
+    Tolerances,
+    force_closure_verdict,
+    margin_coordinates,
+    numerical_span,
+    rank_from_singular_values,
+)
 from ...wrench import ContactSet, primitive_wrenches
 from ..base import Facets, ForceClosureResult
 from . import problems, solver
@@ -118,12 +125,6 @@ def _fc_solve(G: np.ndarray, mu: np.ndarray, Xs: np.ndarray, V: np.ndarray | Non
     return float(sol.values["t"]), np.asarray(lam, dtype=float), sol
 
 
-def _whitening(Xr: np.ndarray) -> np.ndarray:
-    """``W`` (r, r) with ``Xr W`` of orthonormal columns (``Xr = U S Vᵀ``, ``W = V S⁻¹``); ``Xr`` of full column rank."""
-    _, s, vt = np.linalg.svd(Xr, full_matrices=False)
-    return vt.T / s
-
-
 def _proven_verdict(Xs: np.ndarray, t_star: float, lam: np.ndarray | None, u: np.ndarray | None, tol: Tolerances,
                     sigma_min: float | None = None):
     """``(fc, margin, λ, u)`` when ``λ`` and ``u`` prove the verdict on the full-rank ``Xs`` (N, d), else None.
@@ -194,16 +195,14 @@ def _numpy_verdict(Xs: np.ndarray, W: np.ndarray, tol: Tolerances):
     """The verdict without Clarabel, for the full-rank ``Xs`` (N, d) that Clarabel could not decide; None if none.
 
     First the margin LP's optimal vertex by the numpy revised simplex of the
-    batch path (:func:`icr_opt.batch._simplex_bases`, its vertex solved
-    exactly by :func:`icr_opt.batch._basis_vertex`), on ``Xs`` and on the
-    whitened ``Xs W``; then the candidate separating directions of the data's
+    batch path (:func:`icr_opt.certificates._simplex_bases`, its vertex solved
+    exactly by :func:`icr_opt.certificates._basis_vertex`), on ``Xs`` and on
+    the whitened ``Xs W``; then the candidate separating directions of the data's
     SVDs (all points near an affine hyperplane missing the origin: the null
     vector of ``[Xs, 1]``; near a hyperplane through it: ``±`` the last
     singular vector of ``Xs``).  Each answer is proven by
     :func:`_proven_verdict`, else discarded.
     """
-    from ...batch import _basis_vertex, _simplex_bases  # solver-free (numpy only)
-
     for M, Wm in ((Xs, None), (Xs @ W, W)):
         basis, found = _simplex_bases(M[None])
         if found[0]:
@@ -355,7 +354,7 @@ def force_closure(cs: ContactSet, tol: Tolerances = DEFAULT, F: Facets | None = 
         verdict = None if sol is None else _solution_verdict(Xs, t_star, lam, sol, Vr, tol, sigma_min)
         if verdict is None:
             Xs = Xr = Xs.copy()  # not a view of the LP buffer that the next solve may rewrite
-            W = _whitening(Xr)
+            W = margin_coordinates(Xr, tol.rank_rtol)[0]  # Xs W = U of the SVD (the columns of Xs have unit maxima)
             status = "Unproven" if sol is not None else "InsufficientProgress"
             try:
                 t_star, lam, sol = _fc_solve(Gs, mu, Xr @ W, W, cone, tol, timings)
@@ -376,7 +375,7 @@ def force_closure(cs: ContactSet, tol: Tolerances = DEFAULT, F: Facets | None = 
         return result(False, t_star, rank, direction=back(np.eye(1, d)[0] if u_dual is None else u_dual))
     if sol is None:
         Xs, Xr = Xs.copy(), Xr.copy()
-        W = _whitening(Xr)
+        W = margin_coordinates(Xr, tol.rank_rtol)[0]  # invertible (orthonormal columns of Xr W when well ranked)
         Vr = W if Vr is None else Vr @ W
         t_star, lam, sol = _fc_solve(Gs, mu, Xr @ W, Vr, cone, tol, timings)
     y = _dual_direction(sol, Vr)
