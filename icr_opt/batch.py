@@ -66,7 +66,6 @@ from .tolerance import (
     DEFAULT,
     Tolerances,
     force_closure_verdict,
-    margin_coordinates,
     rank_from_singular_values,
 )
 from .wrench import DEFAULT_BASIS, ContactSet, WrenchBasis, as_basis, friction_of, link_wrench_maps, primitive_wrenches
@@ -320,6 +319,24 @@ def _singular_values(X: np.ndarray) -> np.ndarray:
     return out
 
 
+def _spectra(X: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+    """The SVD ``X[b] = U S Vᵀ`` of each ``X[b]`` (B, N, d), computed once and shared by the steps that need it.
+
+    Returns ``(s (B, d), vt (B, d, d))``: the singular values (padded with
+    zeros to ``d`` when ``N < d``) and ``Vᵀ`` (None when ``N < d``).  The rank
+    (:func:`~icr_opt.tolerance.rank_from_singular_values`), the screen's
+    boundary bound (:func:`_separated`), the margin coordinates of the hull
+    path (:func:`_hull_batch`, ``T = V S⁻¹ D⁻¹`` as
+    :func:`~icr_opt.tolerance.margin_coordinates`) and of the margins of
+    screened grasps (:func:`icr_opt.batch_hull.margin_frames`) all read it.
+    """
+    B, N, d = X.shape
+    if N < d or B == 0:
+        return _singular_values(X), None
+    _, s, vt = np.linalg.svd(X, full_matrices=False)
+    return s, vt
+
+
 def _hull_one(points: np.ndarray, tol: Tolerances, certificates: bool):
     """The hull backend's own answer for one grasp: (fc, Q, margin, rank, certificate)."""
     hull = get_backend("hull")
@@ -333,7 +350,8 @@ def _hull_one(points: np.ndarray, tol: Tolerances, certificates: bool):
     return fc, q, margin, rank, cert
 
 
-def _outside_hull_margins(P: np.ndarray, directions: np.ndarray, tol: Tolerances, certificates: bool = False):
+def _outside_hull_margins(P: np.ndarray, directions: np.ndarray, tol: Tolerances, certificates: bool = False,
+                          spectra: tuple | None = None):
     """Hull margins of grasps proven not FC, ``P`` (B, N, d) with their separating ``directions`` (B, d).
 
     :func:`icr_opt.batch_hull.outside_margins` settles most of them from the
@@ -341,14 +359,15 @@ def _outside_hull_margins(P: np.ndarray, directions: np.ndarray, tol: Tolerances
     (:func:`_hull_one`: Qhull on all their points, as ``analyze_grasp``).
     With ``certificates``, returns ``(margins, certificates)``: the normal of
     the facet with the smallest offset, as ``analyze_grasp`` (the given
-    direction where the origin is on the hull's boundary).
+    direction where the origin is on the hull's boundary).  ``spectra``: :func:`_spectra` of the
+    column-normalized ``P``, when known.
     """
     if not certificates:
-        out = outside_margins(P, tol, directions)
+        out = outside_margins(P, tol, directions, spectra=spectra)
         for b in np.flatnonzero(np.isnan(out)):
             out[b] = _hull_one(P[b], tol, False)[2]
         return out
-    out, A = outside_margins(P, tol, directions, normals=True)
+    out, A = outside_margins(P, tol, directions, normals=True, spectra=spectra)
     certs: list = [None] * P.shape[0]
     for b in range(P.shape[0]):
         if np.isnan(out[b]):
@@ -359,8 +378,9 @@ def _outside_hull_margins(P: np.ndarray, directions: np.ndarray, tol: Tolerances
     return out, certs
 
 
-def _hull_batch(P: np.ndarray, tol: Tolerances, certificates: bool):
-    """Hull answers for ``P`` (B, N, d); see the module docstring."""
+def _hull_batch(P: np.ndarray, tol: Tolerances, certificates: bool, spectra: tuple | None = None):
+    """Hull answers for ``P`` (B, N, d); see the module docstring.  ``spectra``: :func:`_spectra` of the
+    column-normalized ``P``, when known."""
     from scipy.spatial import ConvexHull, QhullError
 
     B, N, d = P.shape
@@ -370,48 +390,69 @@ def _hull_batch(P: np.ndarray, tol: Tolerances, certificates: bool):
     certs = [None] * B if certificates else None
     D = _column_scales(P)                       # (B, d)
     X = P / D[:, None, :]                       # column-normalized, as the backend decides
-    s = _singular_values(X)
+    s, vt = _spectra(X) if spectra is None else spectra
     rank = rank_from_singular_values(s, tol.rank_rtol)
     scale_x = _row_scale(X)
     centred = _singular_values(X - X.mean(axis=1, keepdims=True)) if N else np.zeros((B, d))
     flat = rank_from_singular_values(centred, tol.rank_rtol, reference=scale_x) < d
     finite = np.all(np.isfinite(P), axis=(1, 2))
-    easy = finite & ~flat & (N >= d + 1)
-    for b in range(B):
-        if easy[b]:
-            # Qhull in the hull backend's margin coordinates (compute_facets): the same hull, the same offsets
-            T, _ = margin_coordinates(P[b], tol.rank_rtol)
-            Y = P[b] @ T
-            scale_y = float(np.sqrt(np.einsum("ij,ij->i", Y, Y).max()))
+    easy = np.flatnonzero(finite & ~flat & (N >= d + 1))
+    done = np.zeros(B, dtype=bool)
+    if easy.size:
+        # Qhull in the hull backend's margin coordinates (compute_facets, margin_coordinates): the same hull,
+        # the same offsets; T = V S⁻¹ D⁻¹ from the SVD of the column-normalized points (diag(D⁻¹) below full
+        # rank), for all grasps at once; only Qhull runs grasp by grasp
+        De = D[easy]
+        whole = (rank[easy] == d)[:, None, None]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            T = np.where(whole, np.swapaxes(vt[easy], 1, 2) / s[easy][:, None, :], np.eye(d)) / De[:, :, None]
+        Y = P[easy] @ T
+        scale_y = np.sqrt(np.einsum("bnd,bnd->bn", Y, Y).max(axis=1))
+        hulls = []
+        for i in range(easy.size):
             try:
-                eq = ConvexHull(Y).equations
+                hulls.append(ConvexHull(Y[i]).equations)
             except (QhullError, ValueError):
-                eq = None
-            # the backend's proof that the points are not flat (else it decides, by its own SVD)
-            if eq is not None and not ball_proves_solid(float((-eq[:, d] - eq[:, :d] @ Y.mean(axis=0)).min()), N,
-                                                        scale_y, tol):
-                eq = None
-            if eq is not None:
-                nx, hx = eq[:, :d], -eq[:, d]
-                k = int(np.argmin(hx))
-                # the backend merges triangles with equal incidence sets and keeps the first;
-                # when the near-minimal offsets are not all one number, let it decide
-                near = hx <= hx[k] + tol.incidence * scale_y
-                if np.ptp(hx[near]) <= 1e-12 * scale_y:
-                    a = nx @ T.T  # a'·(w T) = h'  <=>  (T a')·w = h'
-                    norm = np.linalg.norm(a, axis=1)
-                    a, offsets = a / norm[:, None], hx / norm
-                    margins = hx / scale_y  # Qhull's normals are unit in margin coordinates (plane_margins)
-                    j = int(np.argmin(margins))
-                    m = float(margins[j])
-                    margin[b] = m
-                    fc[b] = force_closure_verdict(rank[b], d, m, tol)
-                    Q[b] = float(np.min(offsets)) if fc[b] else 0.0
-                    if certificates:
-                        u = a[j]
-                        certs[b] = ({"kind": "separating_direction", "direction": u.tolist()} if m <= tol.margin
-                                    else {"kind": "none"})
-                    continue
+                hulls.append(None)
+        # every facet of every grasp in one padded array (F facets at most): unit normals (margin
+        # coordinates) and offsets, the padding with zero normals and infinite offsets
+        F = max((len(h) for h in hulls if h is not None), default=1)
+        nx = np.zeros((easy.size, F, d))
+        hx = np.full((easy.size, F), np.inf)
+        qhull = np.zeros(easy.size, dtype=bool)
+        for i, h in enumerate(hulls):
+            if h is not None and len(h):
+                nx[i, : len(h)] = h[:, :d]
+                hx[i, : len(h)] = -h[:, d]
+                qhull[i] = True
+        # the backend's proof that the points are not flat (else it decides, by its own SVD)
+        radius = (hx - np.einsum("bfd,bd->bf", nx, Y.mean(axis=1))).min(axis=1)
+        solid = qhull & ball_proves_solid(radius, N, scale_y, tol)
+        # the backend merges triangles with equal incidence sets and keeps the first; when the near-minimal
+        # offsets are not all one number, let it decide
+        low = hx.min(axis=1)
+        near = hx <= (low + tol.incidence * scale_y)[:, None]
+        spread = np.where(near, hx, -np.inf).max(axis=1) - low
+        good = solid & (spread <= 1e-12 * scale_y)
+        a = nx @ np.swapaxes(T, 1, 2)  # a'·(w T) = h'  <=>  (T a')·w = h'
+        with np.errstate(divide="ignore", invalid="ignore"):
+            norm = np.linalg.norm(a, axis=2)
+            offsets = np.where(norm > 0, hx / norm, np.inf)
+            margins = hx / scale_y[:, None]  # Qhull's normals are unit in margin coordinates (plane_margins)
+        j = np.argmin(margins, axis=1)
+        m = margins[np.arange(easy.size), j]
+        g = easy[good]
+        margin[g] = m[good]
+        fc[g] = [force_closure_verdict(int(r), d, float(v), tol) for r, v in zip(rank[g], m[good])]
+        Q[g] = np.where(fc[g], offsets[good].min(axis=1), 0.0)
+        done[g] = True
+        if certificates:
+            u = a[np.arange(easy.size), j] / norm[np.arange(easy.size), j][:, None]
+            for i in np.flatnonzero(good):
+                b = easy[i]
+                certs[b] = ({"kind": "separating_direction", "direction": u[i].tolist()} if m[i] <= tol.margin
+                            else {"kind": "none"})
+    for b in np.flatnonzero(~done):
         fc[b], Q[b], margin[b], rank[b], c = _hull_one(P[b], tol, certificates)
         if certificates:
             certs[b] = c
@@ -705,21 +746,27 @@ def _conic_batch(G: np.ndarray, mu: float, tol: Tolerances, certificates: bool, 
 # entry point
 # --------------------------------------------------------------------------
 
-def _separated(P: np.ndarray, boundary: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+def _separated(P: np.ndarray, boundary: float | None = None,
+               spectra: tuple | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Grasps proven not FC in numpy: a direction ``u`` with ``u · w_i < 0`` for every primitive.
 
     ``P`` (B, N, d) primitives.  A least-squares start (``X̂ u ≈ -1`` on the
-    column-normalized, unit-length primitives ``X̂``) and a few relaxation
-    steps; for the grasps that leaves, the dual point of the margin LP (the
-    numpy simplex of :func:`_simplex_bases`, solved exactly by
-    :func:`_basis_vertex`).  A grasp counts as separated when ``max_i u · x̂_i < -SCREEN_GAP``,
-    so the origin lies outside the hull by a clear gap and every backend
-    says "not FC".  With ``boundary`` (the ``hull`` backend, no certificates)
-    a grasp also counts when the LP's direction proves the hull margin of the
-    hull backend at most ``boundary`` (the origin on the hull's boundary to
-    within rounding, e.g. a contact structure that can never close; its
-    direction then only satisfies ``u · w_i ≤`` a rounding error).  Returns the mask (B,) and unit directions (B, d) in the
-    original coordinates (a separating-direction certificate).
+    column-normalized, unit-length primitives ``X̂``, by its normal equations)
+    and a few relaxation steps (on the grasps some primitive still violates:
+    the others no longer move); for the grasps that leaves, the dual point of
+    the margin LP (the numpy simplex of :func:`_simplex_bases`, solved exactly
+    by :func:`_basis_vertex`).  A grasp counts as separated when
+    ``max_i u · x̂_i < -SCREEN_GAP``, so the origin lies outside the hull by a
+    clear gap and every backend says "not FC" (the start and the steps only
+    propose ``u``; this test decides).  With ``boundary`` (the ``hull``
+    backend, no certificates) a grasp also counts when the LP's direction
+    proves the hull margin of the hull backend at most ``boundary`` (the
+    origin on the hull's boundary to within rounding, e.g. a contact
+    structure that can never close; its direction then only satisfies
+    ``u · w_i ≤`` a rounding error).  ``spectra``: :func:`_spectra` of the
+    column-normalized ``P``, when known.  Returns the mask (B,) and unit
+    directions (B, d) in the original coordinates (a separating-direction
+    certificate).
     """
     B, N, d = P.shape
     if N == 0 or B == 0:
@@ -728,11 +775,24 @@ def _separated(P: np.ndarray, boundary: float | None = None) -> tuple[np.ndarray
     X = P / D[:, None, :]
     norms = np.linalg.norm(X, axis=2, keepdims=True)
     Xn = X / np.where(norms > 0, norms, 1.0)
-    u = -np.einsum("bdn,bn->bd", np.linalg.pinv(Xn), np.ones((B, N)))
+    # least squares X̂ u ≈ -1 by the normal equations, a tiny ridge for rank-deficient X̂ (any u is only a proposal)
+    gram = np.einsum("bnd,bne->bde", Xn, Xn)
+    ridge = 1e-12 * np.trace(gram, axis1=1, axis2=2) + 1e-300
+    with np.errstate(all="ignore"):
+        u = _solve_each(gram + ridge[:, None, None] * np.eye(d), -Xn.sum(axis=1)[:, :, None])
+    u[~np.all(np.isfinite(u), axis=1)] = 0.0
+    active = np.arange(B)
     for _ in range(SCREEN_STEPS):
-        u = u / np.maximum(np.linalg.norm(u, axis=1, keepdims=True), 1e-300)
-        viol = np.maximum(np.einsum("bnd,bd->bn", Xn, u) + 1e-3, 0.0)
-        u = u - 0.3 * np.einsum("bn,bnd->bd", viol, Xn)
+        ua = u[active]
+        ua = ua / np.maximum(np.linalg.norm(ua, axis=1, keepdims=True), 1e-300)
+        u[active] = ua
+        Xa = Xn[active] if active.size < B else Xn
+        viol = np.maximum(np.einsum("bnd,bd->bn", Xa, ua) + 1e-3, 0.0)
+        moving = np.flatnonzero(viol.max(axis=1) > 0)  # the others have every x̂ · u ≤ -1e-3: u stays
+        if not moving.size:
+            break
+        u[active[moving]] = ua[moving] - 0.3 * np.einsum("bn,bnd->bd", viol[moving], Xa[moving])
+        active = active[moving]
     u = u / np.maximum(np.linalg.norm(u, axis=1, keepdims=True), 1e-300)
     finite = np.all(np.isfinite(P), axis=(1, 2))
     sep = finite & (np.einsum("bnd,bd->bn", Xn, u).max(axis=1) < -SCREEN_GAP)
@@ -750,7 +810,7 @@ def _separated(P: np.ndarray, boundary: float | None = None) -> tuple[np.ndarray
                 # every x_i within eps of the halfspace x·û ≤ 0: the hull margin (whitened coordinates, Y = U of
                 # the SVD X = U S Vᵀ, rows of length ≥ √(d/N) at the longest) is at most eps √(N/d) / σ_min(X)
                 eps = np.maximum(np.einsum("bnd,bd->bn", Xr, un).max(axis=1), 0.0)
-                smin = _singular_values(Xr)[:, -1]
+                smin = (_singular_values(Xr) if spectra is None else spectra[0][rest[sel]])[:, -1]
                 with np.errstate(divide="ignore", invalid="ignore"):
                     bound = eps * np.sqrt(N / d) / smin
                 clear |= ok & (smin > 0) & (bound <= boundary)
@@ -860,19 +920,24 @@ def certify_many(obj: ArticulatedObject, grasps, backend: str = "hull", basis: W
         G = gather_contacts(obj, pairs, basis, tables) if k else np.zeros((idx.size, 0, d, 2))
         P = primitive_wrenches(G.reshape(-1, d, 2), mu_value).reshape(idx.size, 2 * k, d)
         out_s[idx] = _row_scale(P)
+        s = vt = None
         if margins and name != "hull":
             sep, U = np.zeros(idx.size, dtype=bool), None
         else:
-            sep, U = _separated(P, 0.1 * tol.margin if name == "hull" and (margins or not certificates) else None)
+            if name == "hull":  # one SVD of the column-normalized primitives: rank, screen and both hull paths
+                s, vt = _spectra(P / _column_scales(P)[:, None, :])
+            sep, U = _separated(P, 0.1 * tol.margin if name == "hull" and (margins or not certificates) else None,
+                                None if s is None else (s, vt))
             j = idx[sep]
             out_fc[j], out_q[j], out_m[j] = False, 0.0 if compute_quality else np.nan, np.nan
             if sep.any():
-                s = _singular_values(P[sep] / _column_scales(P[sep])[:, None, :])
-                out_r[j] = rank_from_singular_values(s, tol.rank_rtol)
+                ss = s[sep] if s is not None else _singular_values(P[sep] / _column_scales(P[sep])[:, None, :])
+                out_r[j] = rank_from_singular_values(ss, tol.rank_rtol)
+            mine = (s[sep], vt[sep]) if vt is not None else None
             if margins and not certificates:  # hull: the margins of the grasps proven not FC wait until read
-                pending.append((j, P[sep], U[sep]))
+                pending.append((j, P[sep], U[sep], mine))
             elif margins:  # hull with certificates: margins now, the nearest facet's normal as certificate
-                out_m[j], found = _outside_hull_margins(P[sep], U[sep], tol, True)
+                out_m[j], found = _outside_hull_margins(P[sep], U[sep], tol, True, mine)
                 for b, c in zip(j, found):
                     certs[b] = c
             elif certificates:
@@ -882,7 +947,8 @@ def certify_many(obj: ArticulatedObject, grasps, backend: str = "hull", basis: W
         if not rest.any():
             continue
         if name == "hull":
-            fc, Q, m, r, c = _hull_batch(P[rest], tol, certificates)
+            fc, Q, m, r, c = _hull_batch(P[rest], tol, certificates,
+                                         None if vt is None else (s[rest], vt[rest]))
             if not compute_quality:
                 Q = np.full(int(rest.sum()), np.nan)
         else:
@@ -897,7 +963,7 @@ def certify_many(obj: ArticulatedObject, grasps, backend: str = "hull", basis: W
     pending = [group for group in pending if group[0].size]
     if pending:
         def hull_margins(groups=tuple(pending)):
-            return np.concatenate([_outside_hull_margins(p, u, tol) for _, p, u in groups])
+            return np.concatenate([_outside_hull_margins(p, u, tol, False, sv) for _, p, u, sv in groups])
 
         later = (np.concatenate([group[0] for group in pending]), hull_margins)
     return BatchCertification(out_fc, out_q, out_m, out_r, out_s, d, name, certs, later)

@@ -93,8 +93,12 @@ ROUNDING_WIDTH = 1e-13
 AGREE_RTOL = 1e-12
 
 
-def margin_frames(P: np.ndarray, tol: Tolerances = DEFAULT):
+def margin_frames(P: np.ndarray, tol: Tolerances = DEFAULT, spectra: tuple | None = None):
     """:func:`~icr_opt.tolerance.margin_coordinates` of each ``P[b]`` (B, N, d), at once.
+
+    ``spectra`` ``(s (B, d), vt (B, d, d))``: the SVD of the column-normalized
+    ``P`` (``np.linalg.svd(P / D, full_matrices=False)``), when the caller has
+    it; else computed here.
 
     Returns ``(Y (B, N, d), rank (B,), scale (B,), flat (B,), Tinv (B, d, d), T (B, d, d))``:
     the points in margin coordinates ``Y = P @ T`` (only meaningful where
@@ -106,7 +110,10 @@ def margin_frames(P: np.ndarray, tol: Tolerances = DEFAULT):
     B, N, d = P.shape
     D = np.abs(P).max(axis=1)
     D[~(D > 0)] = 1.0
-    _, s, vt = np.linalg.svd(P / D[:, None, :], full_matrices=False)
+    if spectra is None:
+        _, s, vt = np.linalg.svd(P / D[:, None, :], full_matrices=False)
+    else:
+        s, vt = spectra
     rank = rank_from_singular_values(s, tol.rank_rtol)
     whole = rank == d
     s = np.where(whole[:, None], s, 1.0)                 # the others are not used: any invertible T
@@ -185,7 +192,7 @@ def nearest_points(Z: np.ndarray, max_iter: int | None = None) -> np.ndarray:
         # the minimum-norm point of the corral's affine hull (empty slots pinned to weight 0)
         ua = used.astype(float)
         K = np.empty((a.size, k + 1, k + 1))
-        K[:, :k, :k] = np.einsum("mid,mjd->mij", Zc, Zc) + eye * (1.0 - ua)[:, None, :]
+        K[:, :k, :k] = Zc @ np.swapaxes(Zc, 1, 2) + eye * (1.0 - ua)[:, None, :]
         K[:, :k, k] = ua
         K[:, k, :k] = ua
         K[:, k, k] = 0.0
@@ -211,7 +218,9 @@ def nearest_points(Z: np.ndarray, max_iter: int | None = None) -> np.ndarray:
             b, sb, wb, ub = a[out], sol[out], wa[out], used[out]
             drop = ub & (sb <= WOLFE_ZERO)
             with np.errstate(divide="ignore", invalid="ignore"):
-                ratio = np.where(drop, wb / (wb - sb), np.inf)
+                # a weight already at or below its affine value (both at most WOLFE_ZERO) leaves at once: else
+                # its ratio would be inf or NaN, no slot would leave, and the grasp would repeat the same step
+                ratio = np.where(drop, np.where(wb > sb, wb / (wb - sb), 0.0), np.inf)
             kk = np.argmin(ratio, axis=1)
             theta = np.clip(ratio[np.arange(b.size), kk], 0.0, 1.0)
             new = wb + theta[:, None] * (sb - wb)
@@ -271,14 +280,31 @@ def _hull_planes(Y: np.ndarray):
 
 
 def _inverses(A: np.ndarray) -> np.ndarray:
-    """``np.linalg.inv`` of each square matrix of ``A`` (M, n, n); NaN where singular."""
+    """``np.linalg.inv`` of each square matrix of ``A`` (M, n, n); NaN where singular.
+
+    The exactly singular ones (an exactly zero determinant or pivot, e.g. a
+    repeated point: two contacts on one sample) are found first by their
+    determinants (the same LU factorization), so that one of them does not
+    fail the whole stack; a matrix whose determinant underflows to 0 counts
+    as singular too (NaN: the caller then leaves the grasp to the backend).
+    """
+    if A.shape[0] == 0:
+        return np.array(A, dtype=float)
+    with np.errstate(all="ignore"):
+        det = np.linalg.det(A)
+    bad = ~(np.isfinite(det) & (det != 0))
+    if bad.any():
+        A = np.where(bad[:, None, None], np.eye(A.shape[1]), A)
     try:
-        return np.linalg.inv(A)
-    except np.linalg.LinAlgError:  # one singular matrix fails the stack: halves, down to the singular ones
+        inv = np.linalg.inv(A)
+    except np.linalg.LinAlgError:  # a zero pivot the determinant did not show: halves, down to that matrix
         if A.shape[0] == 1:
             return np.full(A.shape, np.nan)
         h = A.shape[0] // 2
-        return np.concatenate([_inverses(A[:h]), _inverses(A[h:])])
+        inv = np.concatenate([_inverses(A[:h]), _inverses(A[h:])])
+    if bad.any():
+        inv[bad] = np.nan
+    return inv
 
 
 def _well_conditioned(A: np.ndarray, inverse: np.ndarray | None = None) -> np.ndarray:
@@ -356,7 +382,7 @@ def _from_candidates(Y: np.ndarray, p: np.ndarray, support: np.ndarray, U: float
 
 
 def outside_margins(P: np.ndarray, tol: Tolerances = DEFAULT, directions: np.ndarray | None = None,
-                    normals: bool = False):
+                    normals: bool = False, spectra: tuple | None = None):
     """The ``hull`` backend's margins of ``P`` (B, N, d), NaN where not proven by the module's method.
 
     Meant for grasps already known not to be force closure; every grasp the
@@ -371,6 +397,8 @@ def outside_margins(P: np.ndarray, tol: Tolerances = DEFAULT, directions: np.nda
     normal, in the original coordinates, of the facet with the smallest
     offset (a separating direction: ``A[b] · w_i ≤ 0`` for every primitive),
     NaN where not known (margins NaN, or the origin on the boundary).
+    ``spectra`` ``(s (B, d), vt (B, d, d))``: the SVD of the column-normalized
+    ``P``, when known (see :func:`margin_frames`).
     """
     B, N, d = P.shape
     out = np.full(B, np.nan)
@@ -384,7 +412,8 @@ def outside_margins(P: np.ndarray, tol: Tolerances = DEFAULT, directions: np.nda
     idx = np.flatnonzero(fine)
     if not idx.size:
         return done_early
-    Y, rank, scale, flat, Tinv, T = margin_frames(P[idx], tol)
+    Y, rank, scale, flat, Tinv, T = margin_frames(P[idx], tol, None if spectra is None else
+                                                  (spectra[0][idx], spectra[1][idx]))
     keep = (rank == d) & ~flat & (scale > 0) & np.all(np.isfinite(Y), axis=(1, 2))
     idx, Y, scale, Tinv, T = idx[keep], Y[keep], scale[keep], Tinv[keep], T[keep]
     if not idx.size:

@@ -47,3 +47,24 @@ def test_margins_just_outside_the_hull_are_the_backends():
                 checked += int(np.sum(settled))
                 assert np.allclose(got[settled], ref[settled], rtol=1e-9, atol=1e-14), (d, N, got, ref)
     assert checked >= 60   # most are settled, at margins well above rounding
+
+
+def test_inverses_of_a_stack_with_singular_matrices_are_nan_only_there():
+    """A repeated point (two contacts on one sample) makes a matrix of the stack exactly singular: that one is
+    NaN, every other is its own inverse (found without halving the stack down to the singular one)."""
+    from icr_opt.batch_hull import _inverses
+
+    rng = np.random.default_rng(3)
+    A = rng.normal(size=(9, 5, 5))
+    A[2, 1] = A[2, 3]                      # two equal rows
+    A[7] = 0.0                             # all zero
+    A[5, :, 4] = 2.0 * A[5, :, 0]          # two dependent columns
+    got = _inverses(A)
+    for m in range(A.shape[0]):
+        if m in (2, 5, 7):
+            assert np.all(np.isnan(got[m])), m
+        else:
+            assert np.allclose(got[m] @ A[m], np.eye(5), atol=1e-10), m
+            assert np.array_equal(got[m], np.linalg.inv(A[m])) or np.allclose(got[m], np.linalg.inv(A[m]),
+                                                                             rtol=1e-12, atol=0), m
+    assert _inverses(np.zeros((0, 3, 3))).shape == (0, 3, 3)
