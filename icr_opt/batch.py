@@ -56,7 +56,7 @@ from .backends import get_backend
 from .backends.base import ForceClosureResult
 from .backends.hull import ball_proves_solid
 from .batch_hull import outside_margins
-from .certificates import POLISH_TOL, _basis_vertex, _simplex_bases
+from .certificates import POLISH_TOL, _basis_vertex, _simplex_bases, _solve_each
 from .errors import InputError, SolverError
 from .grasp import Grasp
 from .model import ArticulatedObject
