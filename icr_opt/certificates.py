@@ -93,6 +93,25 @@ def check_separating_direction(points: np.ndarray, u: np.ndarray) -> dict:
     return {"max_dot": float(np.max(X @ u) / (nu * wrench_scale(X)))}
 
 
+def _lower_bound(r: list, values: list, smin: float, xmax: float = 1.0) -> float:
+    """:func:`margin_lower_bound`'s bound ``min λ − ‖Aᵀλ − e‖ / σ_min(A)`` from Python floats, rounding included.
+
+    ``r`` (d floats) the computed ``Xᵀλ``, ``values`` (N floats) ``λ``,
+    ``smin`` a lower bound of ``σ_min([X, 1])``, ``xmax ≥ max(1, |x_ij|)``.
+    ``-inf`` when no bound follows.  The one copy of this arithmetic: the
+    ``conic`` backend calls it directly on the solver's answer, with the
+    same floats, so its verdicts are those of :func:`margin_lower_bound`.
+    """
+    N, d = len(values), len(r)
+    total, lmin = math.fsum(values), min(values)
+    rr = math.fsum(x * x for x in r) + (total - 1.0) ** 2
+    abs_sum = total if lmin >= 0 else math.fsum(map(abs, values))
+    # |computed − exact| of each entry of Aᵀλ: at most (N + 1) ε Σ_i |a_ij λ_i|
+    rnorm = math.sqrt(rr) + math.sqrt(d + 1) * (N + 1) * _EPS * xmax * abs_sum
+    low = lmin - rnorm / smin if smin > 0 else float("-inf")
+    return low if math.isfinite(low) else float("-inf")
+
+
 def margin_lower_bound(points: np.ndarray, multipliers: np.ndarray, sigma_min: float | None = None,
                        target: float = 0.0, scale: float | None = None) -> tuple[float, np.ndarray | None]:
     """A proven lower bound of the margin LP's optimum ``t*`` from approximate multipliers ``λ``.
@@ -123,15 +142,8 @@ def margin_lower_bound(points: np.ndarray, multipliers: np.ndarray, sigma_min: f
     xmax = max(float(np.abs(X).max()) if scale is None else float(scale), 1.0)
 
     def bound(lam_, smin_):
-        r = (X.T @ lam_).tolist()  # reduced in Python (a few dozen numbers), cheaper than numpy calls
-        values = lam_.tolist()
-        total, lmin = math.fsum(values), min(values)
-        rr = math.fsum(x * x for x in r) + (total - 1.0) ** 2
-        abs_sum = total if lmin >= 0 else math.fsum(map(abs, values))
-        # |computed − exact| of each entry of Aᵀλ: at most (N + 1) ε Σ_i |a_ij λ_i|
-        rnorm = math.sqrt(rr) + math.sqrt(d + 1) * (N + 1) * _EPS * xmax * abs_sum
-        low = lmin - rnorm / smin_ if smin_ > 0 else float("-inf")
-        return low if math.isfinite(low) else float("-inf")
+        # reduced in Python (a few dozen numbers), cheaper than numpy calls
+        return _lower_bound((X.T @ lam_).tolist(), lam_.tolist(), smin_, xmax)
 
     if sigma_min is not None:
         lower = bound(lam, sigma_min)
@@ -145,8 +157,8 @@ def margin_lower_bound(points: np.ndarray, multipliers: np.ndarray, sigma_min: f
     e = np.zeros(d + 1)
     e[d] = 1.0
     lam_c = lam - U @ ((Vt @ (A.T @ lam - e)) / s)                          # the least-norm correction
-    lower = max(bound(lam, smin), bound(lam_c, smin))
-    return lower, (lam_c if bound(lam_c, smin) >= bound(lam, smin) else lam)
+    raw, corrected = bound(lam, smin), bound(lam_c, smin)
+    return max(raw, corrected), (lam_c if corrected >= raw else lam)
 
 
 def margin_upper_bound(points: np.ndarray, direction: np.ndarray, scale: float | None = None) -> float:
@@ -168,11 +180,20 @@ def margin_upper_bound(points: np.ndarray, direction: np.ndarray, scale: float |
     usum = math.fsum(map(abs, u.tolist()))
     if N == 0 or not (usum > 0 and math.isfinite(usum)):
         return float("inf")
-    g = (X @ u).tolist()  # a few dozen numbers: reduced in Python, cheaper than numpy calls
+    xmax = float(np.abs(X).max()) if scale is None else float(scale)
+    return _upper_bound((X @ u).tolist(), usum, d, xmax)  # a few dozen numbers: reduced in Python
+
+
+def _upper_bound(g: list, usum: float, d: int, xmax: float) -> float:
+    """:func:`margin_upper_bound` from the computed products ``g`` (N floats, ``x_i · u``) and ``usum = Σ_j |u_j|``.
+
+    ``usum`` positive and finite, ``xmax ≥ max |x_ij|``.  The one copy of
+    this arithmetic (the ``conic`` backend calls it on its dual direction).
+    """
+    N = len(g)
     gmax, gmin, gsum = max(g), min(g), math.fsum(g)
     if not math.isfinite(gmax - gmin + gsum):
         return float("inf")
-    xmax = float(np.abs(X).max()) if scale is None else float(scale)
     err = (d + 1) * _EPS * xmax * usum                                   # ≥ |computed − exact| of each x_i·u
     slack = 2 * N * err + N * N * _EPS * max(abs(gmax), abs(gmin))      # and of the sum
     den = N * gmax - gsum  # exactly, N m − Σ x_i·u ≥ 0

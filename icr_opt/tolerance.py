@@ -235,11 +235,13 @@ def rank_from_singular_values(s: np.ndarray, rtol: float, reference=None):
     """
     if not isinstance(s, np.ndarray):
         s = np.asarray(s, dtype=float)
-    if s.ndim == 1:
-        if not (s.size and s[0] > 0):
+    if s.ndim == 1:  # one vector of a few numbers: compared in Python, cheaper than numpy calls (a hot path)
+        vals = s.tolist()
+        if not (vals and vals[0] > 0):
             return 0
-        top = s[0] if reference is None else max(s[0], float(reference))
-        return int(np.count_nonzero(s > rtol * top))
+        top = vals[0] if reference is None else max(vals[0], float(reference))
+        threshold = rtol * top
+        return sum(v > threshold for v in vals)
     if s.shape[-1] == 0:
         return np.zeros(s.shape[:-1], dtype=int)
     top = s[..., :1] if reference is None else np.maximum(s[..., :1], np.asarray(reference, dtype=float)[..., None])

@@ -8,7 +8,14 @@ import time
 import numpy as np
 from scipy.linalg import lapack
 
-from ...certificates import _basis_vertex, _simplex_bases, margin_lower_bound, margin_upper_bound
+from ...certificates import (
+    _basis_vertex,
+    _lower_bound,
+    _simplex_bases,
+    _upper_bound,
+    margin_lower_bound,
+    margin_upper_bound,
+)
 from ...cone_rule import check_cone as _check_cone
 from ...errors import InputError, SolverError
 from ...tolerance import (
@@ -72,7 +79,7 @@ def _affinely_full(M: np.ndarray, tol: Tolerances) -> float | None:
         sv = np.linalg.svd(M, compute_uv=False)
     if rank_from_singular_values(sv, tol.rank_rtol) != d1:
         return None
-    return max(float(sv[-1]) - 8.0 * d1 * _EPS * float(sv[0]), 0.0)
+    return max(float(sv[d1 - 1]) - 8.0 * d1 * _EPS * float(sv[0]), 0.0)
 
 
 def _affine_separator(Xr: np.ndarray, tol: Tolerances) -> np.ndarray | None:
@@ -115,13 +122,13 @@ def _fc_solve(G: np.ndarray, mu: np.ndarray, Xs: np.ndarray, V: np.ndarray | Non
     # full rank: Xs has unit largest magnitude per coordinate, the kept solver of its shape is updated
     sol = solver.solve(data, tol, reuse=cone == "polyhedral" and V is None)
     solver.add_timing(timings, sol, build)
-    if cone == "polyhedral":
-        lam = sol.values["lam"]
-    else:
-        fn = sol.values["fn"]
-        tau = sol.values["tau"][0]
-        # edge multipliers: f_n = λ_l + λ_r, τ = λ_l − λ_r
-        lam = np.stack([(fn + tau) / 2, (fn - tau) / 2], axis=1).reshape(-1)
+    if cone == "polyhedral":  # x = [λ (N), t] (.problems): read off Clarabel's list
+        N = Xs.shape[0]
+        return sol.x[N], np.array(sol.x[:N]), sol
+    fn = sol.values["fn"]
+    tau = sol.values["tau"][0]
+    # edge multipliers: f_n = λ_l + λ_r, τ = λ_l − λ_r
+    lam = np.stack([(fn + tau) / 2, (fn - tau) / 2], axis=1).reshape(-1)
     return float(sol.values["t"]), np.asarray(lam, dtype=float), sol
 
 
@@ -183,6 +190,39 @@ def _proven_verdict(Xs: np.ndarray, t_star: float, lam: np.ndarray | None, u: np
     if fc != force_closure_verdict(Xs.shape[1], Xs.shape[1], t, tol):  # the solver's t* on the wrong side
         t = lower if fc else upper
     return fc, t, (lam_c if lam_c is not None else lam), unit[0]
+
+
+def _quick_verdict(Xs: np.ndarray, t_star: float, lam: np.ndarray, sol: solver.Solution, tol: Tolerances,
+                   sigma_min: float):
+    """:func:`_solution_verdict` in its two common cases, from Clarabel's lists directly; None otherwise.
+
+    For the LP of the full-rank ``Xs`` (N, d) itself (no change of
+    coordinates) with ``sigma_min`` known: FC when ``t* > tol.margin`` and the
+    raw ``λ``'s lower bound exceeds ``tol.margin``; not FC when ``t* ≤
+    tol.margin`` and the dual direction's upper bound is at most
+    ``tol.margin``.  The same floats as :func:`_proven_verdict` (the same
+    products, then :func:`~icr_opt.certificates._lower_bound` /
+    :func:`~icr_opt.certificates._upper_bound`), so the same answer
+    (``tests/test_conic_quick_verdict.py`` compares them); any other case is
+    None, and the caller asks :func:`_solution_verdict`.
+    """
+    N, d = Xs.shape
+    if t_star > tol.margin:
+        lower = _lower_bound((Xs.T @ lam).tolist(), sol.x[:N], sigma_min)  # Xs column-normalized: xmax = 1
+        return (True, t_star, lam, None) if lower > tol.margin else None
+    if not t_star <= tol.margin:  # NaN
+        return None
+    v = -np.array(sol.z[:d])  # u = −y, y the dual of the rows "eq" (0..d-1; sign: .problems)
+    nv = float(np.linalg.norm(v))
+    if not (nv > 0 and math.isfinite(nv)):
+        return None
+    unit = v / nv
+    usum = math.fsum(map(abs, unit.tolist()))
+    if not (usum > 0 and math.isfinite(usum)):
+        return None
+    if _upper_bound((Xs @ unit).tolist(), usum, d, 1.0) <= tol.margin:
+        return False, t_star, lam, unit
+    return None
 
 
 def _solution_verdict(Xs: np.ndarray, t_star: float, lam: np.ndarray, sol: solver.Solution, V: np.ndarray | None,
@@ -272,7 +312,8 @@ def force_closure(cs: ContactSet, tol: Tolerances = DEFAULT, F: Facets | None = 
         primitives (tried when the first solve fails: same ``t*`` and ``λ``).
     """
     t_start = time.perf_counter()
-    cone = _check_cone(cone)
+    if cone != "polyhedral":
+        cone = _check_cone(cone)
     if cone == "circular":
         G, mu = _contact_arrays(cs)
         X = primitive_wrenches(G, mu).reshape(-1, G.shape[1])
@@ -351,7 +392,12 @@ def force_closure(cs: ContactSet, tol: Tolerances = DEFAULT, F: Facets | None = 
         # checked again; an answer still unproven is a SolverError, never an unproven verdict.
         # Both failing (μ = 1e-8: all points within 1e-8 of an affine hyperplane missing the origin, so the LP's
         # optimum is -1e7 and Clarabel stalls on both), the numpy simplex or an SVD direction proves the verdict.
-        verdict = None if sol is None else _solution_verdict(Xs, t_star, lam, sol, Vr, tol, sigma_min)
+        verdict = None
+        if sol is not None:
+            if sigma_min is not None and data is not None:  # the LP of Xs itself: its common cases first
+                verdict = _quick_verdict(Xs, t_star, lam, sol, tol, sigma_min)
+            if verdict is None:
+                verdict = _solution_verdict(Xs, t_star, lam, sol, Vr, tol, sigma_min)
         if verdict is None:
             Xs = Xr = Xs.copy()  # not a view of the LP buffer that the next solve may rewrite
             W = margin_coordinates(Xr, tol.rank_rtol)[0]  # Xs W = U of the SVD (the columns of Xs have unit maxima)

@@ -109,21 +109,32 @@ class Solution:
 
     ``values`` and ``duals`` (dicts name -> ndarray, laid out as the data's
     ``variables`` and ``rows``) are read from Clarabel's ``x`` and ``z`` on
-    first access.
+    first access.  ``x`` (Clarabel's list of floats) is read at once, ``z``
+    and ``objective`` from Clarabel's result when first asked for (callers
+    on a hot path read a few entries of the lists directly).
     """
 
-    def __init__(self, x, z, variables: dict, rows: dict, status: str, solve_time: float, objective: float):
-        self._x, self._z = x, z
+    def __init__(self, result, variables: dict, rows: dict, status: str):
+        self._result = result
+        self.x = result.x
         self._variables, self._rows = variables, rows
-        self.status, self.solve_time, self.objective = status, solve_time, objective
+        self.status, self.solve_time = status, float(result.solve_time)
+
+    @cached_property
+    def z(self) -> list:
+        return self._result.z
+
+    @property
+    def objective(self) -> float:
+        return float(self._result.obj_val)
 
     @cached_property
     def values(self) -> dict:
-        return _read(np.asarray(self._x, dtype=float), self._variables)
+        return _read(np.asarray(self.x, dtype=float), self._variables)
 
     @cached_property
     def duals(self) -> dict:
-        return _read(np.asarray(self._z, dtype=float), self._rows)
+        return _read(np.asarray(self.z, dtype=float), self._rows)
 
     def __repr__(self) -> str:
         return f"<Solution {self.status}, objective {self.objective:.6g}>"
@@ -232,7 +243,7 @@ def solve(data: ConicData, tol: Tolerances, reuse: bool = False, accept: tuple =
         err = cls(f"Clarabel did not solve the {data.kind} problem", status)
         err.solve_time = float(res.solve_time or 0.0)
         raise err
-    return Solution(res.x, res.z, data.variables, data.rows, status, float(res.solve_time), float(res.obj_val))
+    return Solution(res, data.variables, data.rows, status)
 
 
 def clear_cache() -> None:
