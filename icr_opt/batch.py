@@ -350,31 +350,46 @@ def _hull_one(points: np.ndarray, tol: Tolerances, certificates: bool):
     return fc, q, margin, rank, cert
 
 
+#: Screened grasps with at most this many primitives per wrench dimension that the closed-form steps of
+#: :func:`icr_opt.batch_hull.outside_margins` leave get one lean Qhull run on all their points
+#: (:func:`_hull_batch`) instead of Qhull on growing candidate sets: with few points (paper_ex1: 8 in 4
+#: dimensions, paper_ex3: 12 in 6) one run costs about 0.1 ms, the candidate rounds several.
+LEAN_QHULL_POINTS_PER_DIM = 2
+
+
 def _outside_hull_margins(P: np.ndarray, directions: np.ndarray, tol: Tolerances, certificates: bool = False,
                           spectra: tuple | None = None):
     """Hull margins of grasps proven not FC, ``P`` (B, N, d) with their separating ``directions`` (B, d).
 
     :func:`icr_opt.batch_hull.outside_margins` settles most of them from the
-    part of the hull near the origin; the rest go through the backend itself
-    (:func:`_hull_one`: Qhull on all their points, as ``analyze_grasp``).
-    With ``certificates``, returns ``(margins, certificates)``: the normal of
-    the facet with the smallest offset, as ``analyze_grasp`` (the given
-    direction where the origin is on the hull's boundary).  ``spectra``: :func:`_spectra` of the
-    column-normalized ``P``, when known.
+    part of the hull near the origin; the rest go through the backend's
+    computation (:func:`_hull_batch`: Qhull on all their points in the margin
+    coordinates, as ``analyze_grasp``, and the backend itself where that
+    does not settle them).  With ``certificates``, returns ``(margins,
+    certificates)``: the normal of the facet with the smallest offset, as
+    ``analyze_grasp`` (the given direction where the origin is on the hull's
+    boundary).  ``spectra``: :func:`_spectra` of the column-normalized ``P``,
+    when known.
     """
+    B, N, d = P.shape
+    lean = N <= LEAN_QHULL_POINTS_PER_DIM * d
+    if certificates:
+        out, A = outside_margins(P, tol, directions, normals=True, spectra=spectra, candidates=not lean)
+    else:
+        out = outside_margins(P, tol, directions, spectra=spectra, candidates=not lean)
+    rest = np.flatnonzero(np.isnan(out))
+    found = None
+    if rest.size:
+        _, _, out[rest], _, found = _hull_batch(P[rest], tol, certificates,
+                                                None if spectra is None else (spectra[0][rest], spectra[1][rest]))
     if not certificates:
-        out = outside_margins(P, tol, directions, spectra=spectra)
-        for b in np.flatnonzero(np.isnan(out)):
-            out[b] = _hull_one(P[b], tol, False)[2]
         return out
-    out, A = outside_margins(P, tol, directions, normals=True, spectra=spectra)
-    certs: list = [None] * P.shape[0]
-    for b in range(P.shape[0]):
-        if np.isnan(out[b]):
-            _, _, out[b], _, certs[b] = _hull_one(P[b], tol, True)
-        else:
-            u = A[b] if np.all(np.isfinite(A[b])) else directions[b]
-            certs[b] = {"kind": "separating_direction", "direction": u.tolist()}
+    certs: list = [None] * B
+    for b in range(B):
+        u = A[b] if np.all(np.isfinite(A[b])) else directions[b]
+        certs[b] = {"kind": "separating_direction", "direction": u.tolist()}
+    for i, b in enumerate(rest):
+        certs[b] = found[i]
     return out, certs
 
 

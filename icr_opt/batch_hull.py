@@ -16,11 +16,13 @@ it exactly from a small part of the hull:
 2. An upper bound ``U``: the offset of some true facet, the hyperplane
    through the support of ``p`` when that is ``d`` points and every point
    lies on its inner side; its offset then equals ``-|p|`` (to rounding),
-   the lower bound, and is the margin.  Else the facets of the simplex of
-   ``d + 1`` points near ``p`` (the support, then the points that sort
-   first below), in closed form for all grasps at once
-   (:func:`_simplex_stage`), or Qhull on a few more points, one grasp at a
-   time (:func:`_from_candidates`), that support every point.
+   the lower bound, and is the margin.  Else the facets that support every
+   point of the hull of a few points near ``p``: the simplex of ``d + 1``
+   (the support, then the points that sort first below), then up to
+   :data:`LOCAL_EXTRA` more, in closed form for all grasps at once
+   (:func:`_local_hulls`, :func:`_local_facets`: every ``d``-subset in the
+   simplex's barycentric coordinates), or Qhull on a few more points, one
+   grasp at a time (:func:`_from_candidates`).
 3. Which points can lie on a facet with ``h ≤ U``: such a facet's unit
    normal ``u`` has ``u · p ≤ h ≤ U``, so it lies within the angle ``θ``
    (``cos θ = U / L``, ``L = -|p|``) of ``w = -p / |p|``; and each of its
@@ -33,15 +35,18 @@ it exactly from a small part of the hull:
    is a facet of ``conv(V)``; every facet of ``conv(V)`` with ``h ≤ U``
    supports ``conv(Y)`` (the other points lie strictly on its inner side by
    step 3, checked again in numpy).  So once the points a bound allows are
-   all among those whose hull was computed (the simplex of step 2, or
-   Qhull's input, grown to the allowed points at most :data:`MAX_ROUNDS`
-   times), the smallest facet offset of that hull is the margin.
+   all among those whose hull was computed (the closed-form hulls of step
+   2, grown to the allowed points at most :data:`LOCAL_ROUNDS` times, or
+   Qhull's input, grown at most :data:`MAX_ROUNDS` times), the smallest
+   facet offset of that hull is the margin.
 
 The facets found are the hyperplanes Qhull finds on all the points, so the
 margins equal ``analyze_grasp``'s to rounding.  Whatever is not proven this
 way (rank-deficient, nearly flat or ill-conditioned point sets, see
 :data:`MAX_CONDITION`; the origin near the hull but not on it to rounding;
-Qhull errors; near-minimal facets whose offsets differ by less than the
+Qhull errors; in the closed-form hulls, a point within :data:`SIGN_RTOL`
+of a candidate facet's hyperplane near the minimum, or an affinely dependent
+``d``-subset; near-minimal facets whose offsets differ by less than the
 incidence tolerance but more than rounding, which the backend's facet
 merging could resolve either way) is left to the caller, who runs the
 backend's own computation.  The origin on the hull's boundary to rounding
@@ -50,6 +55,8 @@ separating direction the caller passes) gives the margin 0.
 """
 
 from __future__ import annotations
+
+from itertools import combinations
 
 import numpy as np
 
@@ -87,6 +94,17 @@ SUPPORT_RTOL = 1e-12
 
 #: A margin proven within this of 0 (both bounds, times nothing: margins are dimensionless) is reported as 0.
 ROUNDING_WIDTH = 1e-13
+
+#: Points beyond the first simplex that the closed-form local hulls take at most (:func:`_local_hulls`; every
+#: ``d``-subset is tried: C(d + 1 + LOCAL_EXTRA, d), 330 at d = 7); grasps that need more go to Qhull.
+LOCAL_EXTRA = 3
+
+#: Rounds of the closed-form local hulls: each adds the points the last bound allows.
+LOCAL_ROUNDS = 3
+
+#: Barycentric signs of the closed-form local hulls this small (relative) are too close to 0 to tell: the
+#: grasp goes to Qhull (a point on a candidate facet's plane, or an affinely dependent ``d``-subset).
+SIGN_RTOL = 1e-9
 
 #: Offsets of the facets nearest the minimum that must agree (times the scale) so that the backend's
 #: facet merging (docs/concepts.md) cannot change the minimum.
@@ -382,7 +400,7 @@ def _from_candidates(Y: np.ndarray, p: np.ndarray, support: np.ndarray, U: float
 
 
 def outside_margins(P: np.ndarray, tol: Tolerances = DEFAULT, directions: np.ndarray | None = None,
-                    normals: bool = False, spectra: tuple | None = None):
+                    normals: bool = False, spectra: tuple | None = None, candidates: bool = True):
     """The ``hull`` backend's margins of ``P`` (B, N, d), NaN where not proven by the module's method.
 
     Meant for grasps already known not to be force closure; every grasp the
@@ -398,7 +416,10 @@ def outside_margins(P: np.ndarray, tol: Tolerances = DEFAULT, directions: np.nda
     offset (a separating direction: ``A[b] · w_i ≤ 0`` for every primitive),
     NaN where not known (margins NaN, or the origin on the boundary).
     ``spectra`` ``(s (B, d), vt (B, d, d))``: the SVD of the column-normalized
-    ``P``, when known (see :func:`margin_frames`).
+    ``P``, when known (see :func:`margin_frames`).  ``candidates=False`` skips
+    the per-grasp Qhull runs on candidate sets (:func:`_from_candidates`):
+    the grasps the closed-form steps leave come back NaN, for a caller to
+    whom one Qhull run on all their points is cheaper (few points).
     """
     B, N, d = P.shape
     out = np.full(B, np.nan)
@@ -458,16 +479,16 @@ def outside_margins(P: np.ndarray, tol: Tolerances = DEFAULT, directions: np.nda
         ny[facet[ok]] = normal[ok]
         done[facet[ok]] = True
     # the hull of d + 1 points near p, a simplex: its facets in closed form, for all the other grasps at once
-    rest = np.flatnonzero(far & ~done & np.isnan(U))
+    rest = np.flatnonzero(far & ~done)
     if rest.size:
-        m, bound, nrm = _simplex_stage(Y[rest], p[rest], dist[rest], support[rest], scale[rest], tol)
+        m, bound, nrm = _local_hulls(Y[rest], p[rest], dist[rest], support[rest], scale[rest], tol)
         hit = np.isfinite(m)
         out[idx[rest[hit]]] = m[hit]
         ny[rest[hit]] = nrm[hit]
         done[rest[hit]] = True
-        U[rest] = bound
+        U[rest] = np.fmin(U[rest], bound)
     settled, faces = [], []
-    for i in np.flatnonzero(far & ~done):
+    for i in np.flatnonzero(far & ~done) if candidates else ():
         m, nrm, face = _from_candidates(Y[i], p[i], support[i], None if np.isnan(U[i]) else float(U[i]),
                                         float(scale[i]), tol)
         if face is not None:
@@ -486,19 +507,176 @@ def outside_margins(P: np.ndarray, tol: Tolerances = DEFAULT, directions: np.nda
     return out, A
 
 
-def _simplex_stage(Y: np.ndarray, p: np.ndarray, dist: np.ndarray, support: np.ndarray, scale: np.ndarray,
-                   tol: Tolerances):
-    """Step 4 on ``d + 1`` candidates for many grasps at once: ``(margin, bound, normal)``, NaN where unproven.
+def _null_vectors(R: np.ndarray) -> np.ndarray:
+    """A vector orthogonal to the ``m - 1`` rows of each ``R`` (..., m - 1, m): the generalized cross product.
 
-    The candidates are the support of ``p`` and the points nearest the plane
-    through ``p`` normal to ``p`` (by ``g / r``, see :func:`_candidates`), ``d + 1``
-    in all.  Their hull is a simplex: with ``M = [y_j, 1]`` (rows), the
-    barycentric coordinates of ``y`` are ``[y, 1] M⁻¹``, and the facet opposite
-    vertex ``j`` is where coordinate ``j`` is 0.  When the candidates a
-    supporting facet's offset allows (:func:`_candidates`) are all among
-    them, the smallest offset is the margin (``normal`` (M, d) its facet's
-    unit normal, margin coordinates); else ``bound`` (a facet offset of all
-    the points, NaN when none was found) helps the per-grasp step.
+    Component ``i`` is ``(-1)^i det(R without column i)``; its length is the
+    ``(m - 1)``-volume of the rows (0 exactly when they are dependent).
+    """
+    m = R.shape[-1]
+    if m == 1:
+        return np.ones(R.shape[:-2] + (1,))
+    if m == 2:
+        return np.stack([R[..., 0, 1], -R[..., 0, 0]], axis=-1)
+    if m == 3:
+        return np.cross(R[..., 0, :], R[..., 1, :])
+    return np.stack([(-1) ** i * np.linalg.det(np.delete(R, i, axis=-1)) for i in range(m)], axis=-1)
+
+
+_SUBSETS: dict = {}  # (d, k) -> the index arrays of _subsets, built once per shape
+
+
+def _subsets(d: int, k: int) -> list:
+    """The ``d``-subsets of ``d + 1`` simplex vertices and ``k`` more points, by how many vertices they miss.
+
+    Returns, for each ``m`` (1 to ``k + 1``), ``(J (S, m), Qs (S, m - 1), rest (S, d + 1 - m), inQ (S, k))``:
+    the missing vertices, the extra points taken, the vertices kept and the extra points taken as a mask.
+    """
+    key = (d, k)
+    if key not in _SUBSETS:
+        groups = []
+        for m in range(1, min(k, d) + 2):
+            pairs = [(J, Qs) for J in combinations(range(d + 1), m) for Qs in combinations(range(k), m - 1)]
+            J = np.array([J for J, _ in pairs], dtype=int).reshape(len(pairs), m)
+            Qs = np.array([Qs for _, Qs in pairs], dtype=int).reshape(len(pairs), m - 1)
+            rest = np.array([[i for i in range(d + 1) if i not in J] for J, _ in pairs], dtype=int).reshape(
+                len(pairs), d + 1 - m)
+            inQ = np.zeros((len(pairs), k), dtype=bool)
+            if m > 1:
+                np.put_along_axis(inQ, Qs, True, axis=1)
+            groups.append((J, Qs, rest, inQ))
+        _SUBSETS[key] = groups
+    return _SUBSETS[key]
+
+
+def _local_facets(Y: np.ndarray, Minv: np.ndarray, V: np.ndarray, Q: np.ndarray):
+    """Every facet of ``conv(Y[b, V[b] ∪ Q[b]])`` for each grasp ``b``, in closed form (step 4's small hulls).
+
+    ``Y`` (G, N, d); ``V`` (G, d + 1) the vertices of a simplex with
+    ``Minv`` (G, d + 1, d + 1) the inverse of ``[Y_V, 1]`` (barycentric
+    coordinates ``β(y) = [y, 1] Minv``); ``Q`` (G, k) ``k`` more points.  A
+    hyperplane is a linear function ``ℓ(y) = a · β(y)``; the one through a
+    ``d``-subset that misses the vertices ``J`` and takes the extra points
+    ``Qs`` has ``a`` zero off ``J`` and orthogonal there to ``β_J(q)`` for
+    ``q`` in ``Qs`` (:func:`_null_vectors`).  The subset spans a facet of the
+    hull of the ``d + 1 + k`` points exactly when ``ℓ`` has one strict sign on
+    all the points off it: ``a_j`` on the vertex ``j`` of ``J``, ``a · β_J(q)``
+    on the extra points outside ``Qs``.  Every ``d``-subset is tried, so no
+    facet is missed, unless signs are too close to 0 to tell (a point on a
+    subset's hyperplane, or an affinely dependent subset: relative size
+    :data:`SIGN_RTOL`): then ``ambiguous``.
+
+    Returns ``(normal (G, F, d), h (G, F), facet (G, F), face (G, F, d),
+    ambiguous (G,))``: for every subset its hyperplane ``normal · y = h``
+    (unit outward normal, the points on the side ``≤ h`` when it is a
+    facet), whether it is a facet, its ``d`` point indices; and whether some
+    subset could not be classified.
+    """
+    G, N, d = Y.shape
+    k = Q.shape[1]
+    yq = np.take_along_axis(Y, Q[:, :, None], axis=1)                            # (G, k, d)
+    bq = yq @ Minv[:, :d, :] + Minv[:, d, None, :]                                # (G, k, d + 1)
+    normals, offsets, facets, faces, unsure = [], [], [], [], []
+    dependent_any = np.zeros(G, dtype=bool)
+    bnorm = np.linalg.norm(bq, axis=2)                                           # (G, k), each ≥ 1/√(d + 1)
+    tq = SIGN_RTOL * np.maximum(1.0, bnorm)[:, None, :]                           # (G, 1, k)
+    for J, Qs, rest, inQ in _subsets(d, k):
+        S, m = J.shape
+        # R: β_J of the subset's extra points (G, S, m - 1, m)
+        R = bq[:, Qs[:, :, None], J[:, None, :]] if m > 1 else np.zeros((G, S, 0, 1))
+        a = _null_vectors(R)                                                    # (G, S, m)
+        with np.errstate(all="ignore"):
+            na = np.sqrt(np.einsum("gsm,gsm->gs", a, a))
+            # ≥ na (Hadamard; β(q) whole, so that a point q near the affine hull of the kept vertices, β_J(q)
+            # ≈ 0, counts as dependent however small β_J(q) is); 1 for m = 1
+            volume = np.prod(bnorm[:, Qs], axis=2)
+            dependent = ~(na > SIGN_RTOL * volume)
+            full = np.zeros((G, S, d + 1))                                      # a on J, 0 elsewhere
+            full[:, np.arange(S)[:, None], J] = a / na[:, :, None]
+            lq = full @ np.swapaxes(bq, 1, 2)                                   # ℓ at the extra points (G, S, k)
+        ah = np.take_along_axis(full, np.broadcast_to(J, (G, S, m)), axis=2)   # ℓ at the vertices of J
+        off = ~inQ[None, :, :]
+        hi, lo = ah > SIGN_RTOL, ah < -SIGN_RTOL
+        qhi, qlo = (lq > tq) & off, (lq < -tq) & off
+        pos = hi.all(axis=2) & (qhi | ~off).all(axis=2)
+        neg = lo.all(axis=2) & (qlo | ~off).all(axis=2)
+        some_pos = hi.any(axis=2) | qhi.any(axis=2)
+        some_neg = lo.any(axis=2) | qlo.any(axis=2)
+        # an affinely dependent subset has no reliable hyperplane: the grasp is left to Qhull; a subset with a
+        # point too close to its hyperplane may or may not span a facet, oriented by its clear signs
+        dependent_any |= dependent.any(axis=1)
+        unsure.append(~dependent & ~(pos | neg | (some_pos & some_neg)))
+        full *= np.where(neg | (some_neg & ~some_pos), -1.0, 1.0)[:, :, None]
+        A = full @ np.swapaxes(Minv[:, :d, :], 1, 2)                            # ℓ(y) = A · y + c ≥ 0 inside
+        c = np.einsum("gsj,gj->gs", full, Minv[:, d, :])
+        with np.errstate(all="ignore"):
+            nA = np.sqrt(np.einsum("gsd,gsd->gs", A, A))
+            normals.append(-A / nA[:, :, None])
+            offsets.append(c / nA)
+        facets.append((pos | neg) & ~dependent)
+        faces.append(np.concatenate([V[:, rest], Q[:, Qs]], axis=2))
+    return (np.concatenate(normals, axis=1), np.concatenate(offsets, axis=1), np.concatenate(facets, axis=1),
+            np.concatenate(unsure, axis=1), np.concatenate(faces, axis=1), dependent_any)
+
+
+def _settle(Y, dist, support, scale, g, r, inC, normal, h, facet, unsure, face, tol: Tolerances):
+    """Steps 3 and 4 for the hulls of candidate sets ``inC`` (G, N) with the planes of :func:`_local_facets`.
+
+    ``g``, ``r`` (G, N) as in :func:`_candidates` (``-p / |p|`` the axis).
+    Returns ``(ok, margin, normal, bound, allowed)``, each per grasp: whether
+    the smallest facet offset of the candidates' hull is proven the margin,
+    that margin and its facet's unit normal, the smallest offset of a facet
+    that supports every point (NaN when none), and the points that bound
+    allows (:func:`_candidates`; the candidates must include them all).
+    """
+    G, N, d = Y.shape
+    sc = scale[:, None]
+    with np.errstate(all="ignore"):
+        over = normal @ np.swapaxes(Y, 1, 2) - h[:, :, None]                    # (G, F, N), ≤ 0 inside
+        good = facet & np.isfinite(h) & np.all(over <= SUPPORT_RTOL * sc[:, :, None], axis=2)
+    hg = np.where(good, h, np.inf)
+    best = hg.min(axis=1)
+    slack = 2.0 * tol.incidence * scale
+    U = best + slack
+    known = np.isfinite(best) & (U < 0)
+    bound = np.where(known, best, np.nan)
+    with np.errstate(all="ignore"):
+        cos = np.minimum(U / -dist, 1.0)
+        tan = np.sqrt(np.maximum(1.0 - cos * cos, 0.0)) / cos
+        allowed = (g <= tan[:, None] * r + slack[:, None]) | support
+    ok = known & ~np.any(allowed & ~inC, axis=1)
+    # facets of the candidates' hull with offsets up to the bound must support every point; near-minimal ones agree
+    with np.errstate(invalid="ignore"):
+        low = facet & (h <= (best + slack)[:, None])
+        ok &= np.all(good | ~low, axis=1)
+        # a hyperplane that may or may not be a facet must lie clearly above the bound
+        ok &= ~np.any(unsure & ~(h > (best + slack)[:, None]), axis=1)
+        near = hg <= (best + tol.incidence * scale)[:, None]
+        spread = np.where(near, hg, -np.inf).max(axis=1) - best
+        ok &= spread <= AGREE_RTOL * scale
+    j = np.argmin(hg, axis=1)
+    rows = np.arange(G)
+    fj = face[rows, j]                                                          # (G, d) the smallest facet's points
+    ok &= _well_conditioned(np.take_along_axis(Y, fj[:, :, None], axis=1))
+    return ok, best / scale, normal[rows, j], bound, allowed
+
+
+def _local_hulls(Y: np.ndarray, p: np.ndarray, dist: np.ndarray, support: np.ndarray, scale: np.ndarray,
+                 tol: Tolerances):
+    """Step 4 on small candidate sets, in closed form for many grasps at once: ``(margin, bound, normal)``.
+
+    The first candidates are the support of ``p`` and the points nearest the
+    plane through ``p`` normal to ``p`` (by ``g / r``, see :func:`_candidates`),
+    ``d + 1`` in all: a simplex, whose inverse ``[Y_V, 1]⁻¹`` gives barycentric
+    coordinates.  The facets of the candidates' hull come from
+    :func:`_local_facets`; when the candidates a supporting facet's offset
+    allows (:func:`_candidates`) are all among them, the smallest offset is the
+    margin (``normal`` (B, d) its facet's unit normal, margin coordinates).
+    Else the candidates grow, at most :data:`LOCAL_ROUNDS` times and to
+    :data:`LOCAL_EXTRA` points beyond the simplex: by the points the bound
+    allows, or without a bound yet by the next two in that order.  Where
+    this proves nothing (NaN), ``bound`` (a facet offset of all the points,
+    NaN when none was found) helps the per-grasp step.
     """
     B, N, d = Y.shape
     margin = np.full(B, np.nan)
@@ -510,45 +688,47 @@ def _simplex_stage(Y: np.ndarray, p: np.ndarray, dist: np.ndarray, support: np.n
     r = np.sqrt(np.maximum(np.einsum("bnd,bnd->bn", Y, Y) - s * s, 0.0))
     with np.errstate(divide="ignore", invalid="ignore"):
         ratio = np.where(support, -np.inf, g / r)
-    if np.any(support.sum(axis=1) > d + 1):
-        return margin, bound, unit
-    V = np.sort(np.argsort(ratio, axis=1, kind="stable")[:, : d + 1], axis=1)     # (B, d + 1)
+    order = np.argsort(ratio, axis=1, kind="stable")
+    V = np.sort(order[:, : d + 1], axis=1)                           # (B, d + 1)
     M = np.ones((B, d + 1, d + 1))
     M[:, :, :d] = np.take_along_axis(Y, V[:, :, None], axis=1)
     Minv = _inverses(M)
-    fine = _well_conditioned(M, Minv)
-    a, c = Minv[:, :d, :], Minv[:, d, :]                        # coordinate j of y: a[:, :, j] · y + c[:, j]
-    with np.errstate(all="ignore"):
-        norm = np.linalg.norm(a, axis=1)                             # (B, d + 1)
-        normal = -a / norm[:, None, :]                               # outward unit normals, columns
-        h = c / norm                                                 # offsets: normal · y ≤ h inside
-        over = np.einsum("bnd,bdj->bjn", Y, normal) - h[:, :, None]  # (B, d + 1, N), ≤ 0 inside
-    sc = scale[:, None]
-    good = fine[:, None] & np.isfinite(h) & np.all(over <= SUPPORT_RTOL * sc[:, :, None], axis=2)
-    hg = np.where(good, h, np.inf)
-    best = hg.min(axis=1)
-    slack = 2.0 * tol.incidence * scale
-    U = best + slack
-    known = np.isfinite(best) & (U < 0)
-    bound[known] = best[known]
-    with np.errstate(all="ignore"):
-        cos = np.minimum(U / -dist, 1.0)
-        tan = np.sqrt(np.maximum(1.0 - cos * cos, 0.0)) / cos
-        allowed = (g <= tan[:, None] * r + slack[:, None]) | support
-    inside = np.zeros((B, N), dtype=bool)
-    np.put_along_axis(inside, V, True, axis=1)
-    ok = known & ~np.any(allowed & ~inside, axis=1)
-    # facets of the simplex with offsets up to the bound must support every point; near-minimal ones agree
-    low = h <= (best + slack)[:, None]
-    ok &= np.all(good | ~low, axis=1)
-    near = hg <= (best + tol.incidence * scale)[:, None]
-    with np.errstate(invalid="ignore"):
-        spread = np.where(near, hg, -np.inf).max(axis=1) - best
-        ok &= spread <= AGREE_RTOL * scale
-    j = np.argmin(hg, axis=1)
-    face = np.sort(np.where(np.arange(d + 1)[None, :] == j[:, None], -1, V), axis=1)[:, 1:]   # V without j
-    ok &= _well_conditioned(np.take_along_axis(Y, face[:, :, None], axis=1))
-    margin[ok] = best[ok] / scale[ok]
-    unit[ok] = np.take_along_axis(normal, j[:, None, None], axis=2)[ok, :, 0]
+    fine = _well_conditioned(M, Minv) & (support.sum(axis=1) <= d + 1)
+    Q = np.zeros((B, LOCAL_EXTRA), dtype=int)
+    k = np.zeros(B, dtype=int)
+    todo = np.flatnonzero(fine)
+    for _ in range(LOCAL_ROUNDS):
+        grown = []
+        for kk in np.unique(k[todo]):
+            grp = todo[k[todo] == kk]
+            Qg = Q[grp, :kk]
+            normal, h, facet, unsure, face, ambiguous = _local_facets(Y[grp], Minv[grp], V[grp], Qg)
+            inC = np.zeros((grp.size, N), dtype=bool)
+            np.put_along_axis(inC, V[grp], True, axis=1)
+            np.put_along_axis(inC, Qg, True, axis=1)
+            ok, m, nrm, bnd, allowed = _settle(Y[grp], dist[grp], support[grp], scale[grp], g[grp], r[grp], inC,
+                                               normal, h, facet, unsure, face, tol)
+            ok &= ~ambiguous
+            margin[grp[ok]] = m[ok]
+            unit[grp[ok]] = nrm[ok]
+            bound[grp] = np.fmin(bound[grp], bnd)
+            # the rest grow: by the points the bound allows, or (no bound yet) by the next two in the order
+            add = allowed & ~inC
+            count = add.sum(axis=1)
+            first = np.argsort(~add, axis=1, kind="stable")
+            unseen = np.take_along_axis(~inC, order[grp], axis=1)
+            nxt = np.take_along_axis(order[grp], np.argsort(~unseen, axis=1, kind="stable")[:, :2], axis=1)
+            for i in np.flatnonzero(~ok & ~ambiguous):
+                b = grp[i]
+                if np.isfinite(bnd[i]):
+                    new = first[i, : count[i]] if 0 < count[i] <= LOCAL_EXTRA - kk else None
+                else:
+                    new = nxt[i] if kk + 2 <= LOCAL_EXTRA and N - d - 1 - kk >= 2 else None
+                if new is not None:
+                    Q[b, kk: kk + new.size] = new
+                    k[b] = kk + new.size
+                    grown.append(b)
+        todo = np.array(sorted(grown), dtype=int)
+        if not todo.size:
+            break
     return margin, bound, unit
-
