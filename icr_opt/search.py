@@ -245,13 +245,13 @@ def find_fc_grasp(obj: ArticulatedObject, contacts_per_link: Sequence[int] | Non
         raise InputError(f"candidate_side must be 'centroid' or 'origin', got {candidate_side!r}", field="candidate_side")
     side = -1.0 if candidate_side == "centroid" else 1.0  # candidates have side * (a · w̄) > 0
     be = get_backend(backend)
-    rng = np.random.default_rng(seed)
+    rng = np.random.Generator(np.random.PCG64(seed))  # = np.random.default_rng(seed), without its checks
     cache = getattr(obj, "_cache", None)
     if not isinstance(cache, dict):
         cache = None
     tables = _cached_tables(cache, ("search_tables", counts, basis, float(mu)),
                             lambda: _SearchTables(obj, basis, mu, counts))
-    reach, prims, means, pool, n_pool = tables.reach, tables.prims, tables.means, tables.pool, tables.n_pool
+    reach, prims, pool, n_pool = tables.reach, tables.prims, tables.pool, tables.n_pool
     for i, c in enumerate(counts):
         if c and not n_pool[i]:
             raise InputError(f"link {i} has no reachable boundary sample (it lies inside link"
@@ -267,19 +267,19 @@ def find_fc_grasp(obj: ArticulatedObject, contacts_per_link: Sequence[int] | Non
         if cache is not None:
             cache[layout_key] = True
     links = np.repeat(np.arange(obj.n_links), counts)  # link of each contact, shape (k,)
-    link_list = links.tolist()
     k = links.size
     contacts = _cached_tables(cache, ("search_contacts", counts, basis, float(mu)),
                               lambda: _ContactSets(obj, counts, basis, mu, prims))
-    offsets, sums_cat = tables.offsets, tables.sums_cat
-
-    spans = [contacts.blocks[contacts.block_of[c]][1:] for c in range(k)]  # (start, stop) of each contact's link
+    sums_cat, scan = tables.sums_cat, tables.scan
+    high = n_pool[links]  # (k,): reachable samples of each contact's link
+    start = tables.pool_start[links]  # (k,): where each contact's link's pool starts in pool_cat
 
     def random_grasp() -> np.ndarray:
         while True:  # redrawn while two contacts of a link share a point (rare; a draw without one is unchanged)
-            draw = rng.integers(0, n_pool[links])
-            if all(len(set(draw[a:b].tolist())) == b - a for _, a, b in contacts.blocks):
-                return np.array([pool[l][r] for l, r in zip(links, draw)], dtype=int)
+            draw = rng.integers(0, high)
+            listed = draw.tolist()
+            if all(len(set(listed[a:b])) == b - a for _, a, b in contacts.blocks):
+                return tables.pool_cat[start + draw]  # = [pool[l][r] for l, r in zip(links, draw)]
 
     def key_of(idx: np.ndarray) -> tuple:
         return contacts.key(idx)
@@ -328,27 +328,20 @@ def find_fc_grasp(obj: ArticulatedObject, contacts_per_link: Sequence[int] | Non
             crit_normals = side * F.normals[critical]  # candidates have crit_normals · w̄ > 0 (sign flip: exact)
             crit_inc = F.incidence[critical]  # (r, 2k)
             touching = crit_inc[:, 0::2] | crit_inc[:, 1::2]  # (r, k): critical facets at each contact
-            cand_c, cand_j = [], []
-            for c in touching.any(axis=0).nonzero()[0].tolist():
-                l = link_list[c]
-                # One product per contact with its own facets: a mean wrench on a hyperplane through the origin
-                # (a facet normal with only rounding noise on the coordinates this link's wrenches use) gives
-                # ±1e-17 or 0 depending on the product's shape, so the shapes, hence the candidates, stay those
-                # of the paper's scan, one contact at a time.
-                beyond = means[l] @ crit_normals[touching[:, c]].T > 0  # (m_l, r_c)
-                sel = (beyond.any(axis=1) if beyond.shape[1] > 1 else beyond[:, 0]) & reach[l]
-                sel[idx[slice(*spans[c])]] = False  # never two contacts on one point (nor the contact's own)
-                js = sel.nonzero()[0]
-                if js.size:
-                    cand_c.append(np.full(js.size, c))
-                    cand_j.append(js)
-            if cand_c:
-                cc, jj = np.concatenate(cand_c), np.concatenate(cand_j)
-                at = offsets[links[cc]]  # rows of the contacts' links in sums_cat
-                newP = P + (sums_cat[at + jj] - sums_cat[at + idx[cc]]) / (2 * k)
-                dd = np.sqrt(np.add.reduce(newP * newP, axis=1))  # = np.linalg.norm(newP, axis=1)
-                for pos in np.argsort(dd, kind="stable"):
-                    c, j = int(cc[pos]), int(jj[pos])
+            cur_rows = scan.row_of(idx)
+            cc, rows = scan(crit_normals, touching, cur_rows)
+            if cc.size:
+                # newP = P + (sums_cat[rows] - sums_cat[cur_rows[cc]]) / (2k), dd = ‖newP‖ per row (in place)
+                D = sums_cat.take(rows, axis=0)
+                D -= sums_cat.take(cur_rows, axis=0).take(cc, axis=0)
+                D /= 2 * k
+                D += P
+                D *= D
+                dd = np.add.reduce(D, axis=1)
+                np.sqrt(dd, out=dd)  # = np.linalg.norm(newP, axis=1)
+                for pos in _by_distance(dd):
+                    c = int(cc[pos])
+                    j = int(rows[pos]) - scan.offset_of[c]
                     trial_key = contacts.replaced_key(key, idx, c, j)
                     if trial_key not in visited:
                         best, step = idx.copy(), (c, j)
@@ -370,6 +363,21 @@ def find_fc_grasp(obj: ArticulatedObject, contacts_per_link: Sequence[int] | Non
     grasp = Grasp(list(zip(links.tolist(), idx.tolist())))
     return SearchResult(grasp, initial, q, q_fc, it, restarts, rounds, time.perf_counter() - t0, distances, seed, counts,
                         tuple(path))
+
+
+def _by_distance(dd: np.ndarray):
+    """The indices of ``dd`` in ``np.argsort(dd, kind="stable")`` order, the first one without sorting.
+
+    The first is ``dd.argmin()`` (the first smallest) unless ``dd`` holds a
+    NaN, which ``argmin`` returns and the sort puts last; the sort is made
+    only when the caller asks for a second index.
+    """
+    first = int(dd.argmin())
+    if dd[first] == dd[first]:  # not NaN, so no NaN in dd: the stable order starts with the first smallest
+        yield first
+        yield from np.argsort(dd, kind="stable")[1:].tolist()
+    else:
+        yield from np.argsort(dd, kind="stable").tolist()
 
 
 def _check_layout_rank(prims, reach, counts, mu: float) -> None:
@@ -424,26 +432,98 @@ class _SearchTables:
     and ``pool[i]`` (its indices), ``prims[i]`` ``(m_i, 2, d)``, ``sums[i]``
     and ``means[i]`` ``(m_i, d)`` (sum and mean of each point's two
     primitives); ``n_pool`` ``(n,)`` (0 for links without contacts);
-    ``sums_cat`` stacks the ``sums``, link ``i`` from row ``offsets[i]``.
+    ``sums_cat`` stacks the ``sums``, link ``i`` from row ``offsets[i]``;
+    ``pool_cat`` stacks the ``pool``, link ``i``'s from ``pool_start[i]``;
+    ``scan`` the layout's :class:`_CandidateScan`.
     """
 
     def __init__(self, obj, basis, mu, counts):
         used = [i for i, c in enumerate(counts) if c]
         n = obj.n_links
         self.reach, self.prims, self.sums, self.means, self.pool = ([None] * n for _ in range(5))
+        offsets, pool_start, n_pool = [0] * n, [0] * n, [0] * n
+        rows = 0
         for i in used:
-            self.reach[i] = obj.reachable(i)
+            self.reach[i] = r = obj.reachable(i)
             self.prims[i] = p = link_primitive_wrenches(obj, i, basis, mu)
             self.sums[i] = p[:, 0] + p[:, 1]  # = p.sum(axis=1) (a sum of two is exact in either order)
             self.means[i] = 0.5 * self.sums[i]
-            self.pool[i] = np.flatnonzero(self.reach[i])
-        self.n_pool = np.array([0 if p is None else p.size for p in self.pool])
-        sizes = [self.sums[i].shape[0] if i in used else 0 for i in range(n)]
-        self.offsets = np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(int)
+            self.pool[i] = q = np.flatnonzero(r)
+            offsets[i], pool_start[i], n_pool[i] = rows, sum(n_pool), q.size
+            rows += r.size
+        self.n_pool = np.array(n_pool)
+        self.offsets = np.array(offsets)
+        self.pool_start = np.array(pool_start)
         self.sums_cat = np.concatenate([self.sums[i] for i in used])
-        for a in (*self.reach, *self.sums, *self.means, *self.pool, self.n_pool, self.offsets, self.sums_cat):
+        self.pool_cat = np.concatenate([self.pool[i] for i in used])
+        for a in (*self.reach, *self.sums, *self.means, *self.pool, self.n_pool, self.offsets, self.pool_start,
+                  self.sums_cat, self.pool_cat):
             if a is not None:
                 a.setflags(write=False)
+        self.scan = _CandidateScan(self, counts)
+
+
+class _CandidateScan:
+    """The candidates of a search step (step 2 of the paper's rule), gathered for every contact at once.
+
+    ``scan(crit_normals, touching, cur_rows)`` with the critical facets'
+    normals ``(r, d)`` (sign already chosen: a candidate has ``a · w̄ > 0``),
+    which of them touch each contact, ``touching`` ``(r, k)``, and the
+    stacked rows of the grasp's contacts ``cur_rows`` ``(k,)``
+    (:meth:`row_of`) returns ``(cc, rows)``: contact ``cc[i]`` may move to
+    the sample in row ``rows[i]`` of the stacked link tables (``sums_cat``;
+    contact ``c``'s link starts at row ``offset_of[c]``).  A candidate of
+    contact ``c`` on link ``l`` is a reachable sample of ``l`` that no
+    contact of ``l`` holds, whose mean primitive wrench ``w̄`` has
+    ``a_f · w̄ > 0`` for a critical facet ``f`` touching ``c``.  Order:
+    contact by contact, then by boundary index (that of a scan one contact
+    at a time).  The products are made one contact at a time (their rounding
+    depends on the product's shape, see ``__call__``); the masks (reachable,
+    held) and the gathering, for all contacts at once.
+    """
+
+    def __init__(self, tables: _SearchTables, counts):
+        self.means = tables.means
+        self.links = [i for i, c in enumerate(counts) for _ in range(c)]
+        self.offset_of = [int(tables.offsets[i]) for i in self.links]  # first stacked row of each contact's link
+        self.offsets_k = np.array(self.offset_of)
+        self.sizes = [tables.means[i].shape[0] for i in self.links]
+        k, M = len(self.links), tables.sums_cat.shape[0]
+        self.allowed = np.zeros((k, M), dtype=bool)  # (k, M): the reachable samples of each contact's link
+        for c, l in enumerate(self.links):
+            o = self.offset_of[c]
+            self.allowed[c, o:o + self.sizes[c]] = tables.reach[l]
+        pairs = [(a, b) for a in range(k) for b in range(k) if self.links[a] == self.links[b]]  # contacts on one link
+        self.held_by = np.array([a for a, _ in pairs], dtype=np.intp)
+        self.held_for = np.array([b for _, b in pairs], dtype=np.intp)
+        for a in (self.offsets_k, self.allowed, self.held_by, self.held_for):
+            a.setflags(write=False)
+
+    def row_of(self, idx: np.ndarray) -> np.ndarray:
+        """Stacked rows ``(k,)`` of the grasp's contacts."""
+        return self.offsets_k + idx
+
+    def __call__(self, crit_normals: np.ndarray, touching: np.ndarray, cur_rows: np.ndarray) -> tuple:
+        sel = np.zeros(self.allowed.shape, dtype=bool)
+        done: dict = {}  # (link, its contact's critical facets) -> (contact, row) already scanned
+        cols = touching.T  # (k, r)
+        for c in cols.any(axis=1).nonzero()[0].tolist():
+            o, m = self.offset_of[c], self.sizes[c]
+            mine = cols[c]
+            key = (self.links[c], mine.tobytes())
+            if key in done:  # another contact of this link with the same facets: the same product, the same row
+                sel[c, o:o + m] = sel[done[key], o:o + m]
+                continue
+            done[key] = c
+            # One product per contact with its own facets, as in a scan one contact at a time: a mean wrench on a
+            # hyperplane through the origin (a facet normal with only rounding noise on the coordinates this
+            # link's wrenches use) gives ±1e-17 or 0 depending on the product's shape, so the shapes, hence the
+            # candidates, stay those of the paper's scan.
+            beyond = self.means[key[0]] @ crit_normals[mine].T > 0  # (m_l, r_c)
+            sel[c, o:o + m] = beyond.any(axis=1) if beyond.shape[1] > 1 else beyond[:, 0]
+        sel &= self.allowed
+        sel[self.held_for, cur_rows[self.held_by]] = False  # never two contacts on one point (nor the contact's own)
+        return sel.nonzero()
 
 
 class _ContactSets:

@@ -296,10 +296,19 @@ def margin_coordinates(points: np.ndarray, rtol: float = DEFAULT.rank_rtol) -> t
     points = np.asarray(points, dtype=float)
     if points.shape[0] == 0:
         return np.eye(points.shape[-1]), 0
-    D = np.abs(points).max(axis=0)  # column_scales, inlined (a hot path)
-    if not D.any():  # all zero
-        return np.eye(points.shape[-1]), 0
-    D[~(D > 0)] = 1.0
+    return margin_coordinates_from(points, np.abs(points).max(axis=0), rtol)
+
+
+def margin_coordinates_from(points: np.ndarray, D: np.ndarray, rtol: float = DEFAULT.rank_rtol) -> tuple[np.ndarray, int]:
+    """:func:`margin_coordinates` of ``points`` ``(N ≥ 1, d)`` given ``D = np.abs(points).max(axis=0)`` (modified).
+
+    For callers that read the column maxima first (the hull backend checks
+    that every coordinate is finite on them).
+    """
+    if not D.min() > 0:  # (column_scales, inlined: a hot path)
+        if not D.any():  # all zero
+            return np.eye(points.shape[-1]), 0
+        D[~(D > 0)] = 1.0
     # LAPACK's dgesdd directly, as numpy's svd calls it (numpy's wrapper costs as much as the SVD here)
     _, s, vt, info = lapack.dgesdd(points / D, compute_uv=1, full_matrices=0)
     if info != 0:  # pragma: no cover - LAPACK did not converge: numpy's driver decides

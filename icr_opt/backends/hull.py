@@ -9,6 +9,7 @@ object is :data:`BACKEND` (see :class:`icr_opt.backends.base.Backend`).
 
 from __future__ import annotations
 
+import math
 import time
 
 import numpy as np
@@ -23,6 +24,7 @@ from ..tolerance import (
     column_scales,
     force_closure_verdict,
     margin_coordinates,
+    margin_coordinates_from,
     numerical_rank,
     wrench_scale,
     zone_slack,
@@ -56,7 +58,7 @@ def ball_proves_solid(r: float, n_points: int, scale: float, tol: Tolerances) ->
     ``r`` above ``tol.rank_rtol · 2 √N · scale`` proves what :func:`_is_flat`
     would answer, without its SVD (which decides alone otherwise).
     """
-    return r > tol.rank_rtol * 2.0 * np.sqrt(n_points) * scale
+    return r > tol.rank_rtol * 2.0 * math.sqrt(n_points) * scale
 
 
 def _flat_normal(points: np.ndarray, tol: Tolerances) -> np.ndarray | None:
@@ -187,9 +189,10 @@ def compute_facets(points: np.ndarray, tol: Tolerances = DEFAULT, unmerged_first
     N, d = points.shape
     if N < d + 1:
         return Facets.empty(N, d)
-    if not np.isfinite(points).all():
+    D = np.abs(points).max(axis=0)  # the column maxima: finite iff every coordinate is
+    if not math.isfinite(D.max()):
         return Facets.empty(N, d)
-    T, rank = margin_coordinates(points, tol.rank_rtol)
+    T, rank = margin_coordinates_from(points, D, tol.rank_rtol)
     X = points @ T
     sx = float(np.sqrt(np.einsum("ij,ij->i", X, X).max()))  # = wrench_scale(X)
     sx = sx if sx > 0 else 1.0
@@ -224,10 +227,13 @@ def compute_facets(points: np.ndarray, tol: Tolerances = DEFAULT, unmerged_first
     # a'·(w T) = h'  <=>  (T a')·w = h'
     a = nx[keep] @ T.T
     norm = np.sqrt(np.einsum("ij,ij->i", a, a))
-    hk = hx[keep]
+    if keep.size == hx.size:  # every plane kept, in order (keep is sorted): the arrays themselves
+        hk, inc = hx, incidence
+    else:
+        hk, inc = hx[keep], incidence[keep]
     # Qhull's normals are unit in the margin coordinates, so hk / sx is each facet's margin
     vertices = np.bincount(hull.simplices.ravel(), minlength=N).nonzero()[0]  # = np.sort(hull.vertices)
-    return Facets(a / norm[:, None], hk / norm, incidence[keep], vertices, hk / sx, rank, T)
+    return Facets(a / norm[:, None], hk / norm, inc, vertices, hk / sx, rank, T)
 
 
 def subset_qualities(points: np.ndarray, subsets, tol: Tolerances = DEFAULT, F: Facets | None = None) -> np.ndarray:
