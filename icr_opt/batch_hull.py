@@ -46,7 +46,8 @@ way (rank-deficient, nearly flat or ill-conditioned point sets, see
 :data:`MAX_CONDITION`; the origin near the hull but not on it to rounding;
 Qhull errors; in the closed-form hulls, a point within :data:`SIGN_RTOL`
 of a candidate facet's hyperplane near the minimum, or an affinely dependent
-``d``-subset; near-minimal facets whose offsets differ by less than the
+``d``-subset whose affine hull comes close enough to the origin's side to
+carry such a facet; near-minimal facets whose offsets differ by less than the
 incidence tolerance but more than rounding, which the backend's facet
 merging could resolve either way) is left to the caller, who runs the
 backend's own computation.  The origin on the hull's boundary to rounding
@@ -102,8 +103,9 @@ LOCAL_EXTRA = 3
 #: Rounds of the closed-form local hulls: each adds the points the last bound allows.
 LOCAL_ROUNDS = 3
 
-#: Barycentric signs of the closed-form local hulls this small (relative) are too close to 0 to tell: the
-#: grasp goes to Qhull (a point on a candidate facet's plane, or an affinely dependent ``d``-subset).
+#: Barycentric signs of the closed-form local hulls this small (relative) are too close to 0 to tell (a point
+#: on a candidate facet's hyperplane, or an affinely dependent ``d``-subset): unless that hyperplane provably
+#: lies above the bound (:func:`_settle`), the grasp goes to Qhull.
 SIGN_RTOL = 1e-9
 
 #: Offsets of the facets nearest the minimum that must agree (times the scale) so that the backend's
@@ -562,22 +564,26 @@ def _local_facets(Y: np.ndarray, Minv: np.ndarray, V: np.ndarray, Q: np.ndarray)
     hull of the ``d + 1 + k`` points exactly when ``ℓ`` has one strict sign on
     all the points off it: ``a_j`` on the vertex ``j`` of ``J``, ``a · β_J(q)``
     on the extra points outside ``Qs``.  Every ``d``-subset is tried, so no
-    facet is missed, unless signs are too close to 0 to tell (a point on a
-    subset's hyperplane, or an affinely dependent subset: relative size
-    :data:`SIGN_RTOL`): then ``ambiguous``.
+    facet is missed, except where signs are too close to 0 to tell
+    (relative size :data:`SIGN_RTOL`): a point on a subset's hyperplane
+    (``unsure``: perhaps a facet, oriented by the clear signs), or an
+    affinely dependent subset, whose hyperplane is not determined; any
+    hyperplane through it contains its affine hull, so its distance from the
+    origin is at most ``|y|`` for a point ``y`` of that hull (``reach``:
+    ``|y|`` and its rounding, ``y`` by least squares), and its offset at
+    least ``-reach``.
 
-    Returns ``(normal (G, F, d), h (G, F), facet (G, F), face (G, F, d),
-    ambiguous (G,))``: for every subset its hyperplane ``normal · y = h``
-    (unit outward normal, the points on the side ``≤ h`` when it is a
-    facet), whether it is a facet, its ``d`` point indices; and whether some
-    subset could not be classified.
+    Returns ``(normal (G, F, d), h (G, F), facet (G, F), unsure (G, F), face
+    (G, F, d), reach (G, F))``: for every subset its hyperplane ``normal · y
+    = h`` (unit outward normal, the points on the side ``≤ h`` when it is a
+    facet), whether it is a facet or unsure, its ``d`` point indices, and
+    ``reach`` where it is affinely dependent (NaN elsewhere).
     """
     G, N, d = Y.shape
     k = Q.shape[1]
     yq = np.take_along_axis(Y, Q[:, :, None], axis=1)                            # (G, k, d)
     bq = yq @ Minv[:, :d, :] + Minv[:, d, None, :]                                # (G, k, d + 1)
-    normals, offsets, facets, faces, unsure = [], [], [], [], []
-    dependent_any = np.zeros(G, dtype=bool)
+    normals, offsets, facets, faces, unsure, reach = [], [], [], [], [], []
     bnorm = np.linalg.norm(bq, axis=2)                                           # (G, k), each ≥ 1/√(d + 1)
     tq = SIGN_RTOL * np.maximum(1.0, bnorm)[:, None, :]                           # (G, 1, k)
     for J, Qs, rest, inQ in _subsets(d, k):
@@ -602,10 +608,21 @@ def _local_facets(Y: np.ndarray, Minv: np.ndarray, V: np.ndarray, Q: np.ndarray)
         neg = lo.all(axis=2) & (qlo | ~off).all(axis=2)
         some_pos = hi.any(axis=2) | qhi.any(axis=2)
         some_neg = lo.any(axis=2) | qlo.any(axis=2)
-        # an affinely dependent subset has no reliable hyperplane: the grasp is left to Qhull; a subset with a
-        # point too close to its hyperplane may or may not span a facet, oriented by its clear signs
-        dependent_any |= dependent.any(axis=1)
+        # a subset with a point too close to its hyperplane may or may not span a facet, oriented by its clear
+        # signs; an affinely dependent subset has no reliable hyperplane, but every hyperplane through it
+        # contains its affine hull: a point y of that hull bounds its offset, h ≥ -|y|
         unsure.append(~dependent & ~(pos | neg | (some_pos & some_neg)))
+        face = np.concatenate([V[:, rest], Q[:, Qs]], axis=2)
+        far = np.full((G, S), np.nan)
+        gi, si = np.nonzero(dependent)
+        if gi.size:
+            Ys = Y[gi[:, None], face[gi, si]]                                   # (n, d, d)
+            D = Ys[:, 1:] - Ys[:, :1]
+            t = -np.einsum("nd,nde->ne", Ys[:, 0], np.linalg.pinv(D, rcond=1e-10))
+            y = Ys[:, 0] + np.einsum("ne,ned->nd", t, D)                      # an affine combination of them
+            size = np.abs(Ys).max(axis=(1, 2)) * (1.0 + np.abs(t).sum(axis=1))
+            far[gi, si] = np.linalg.norm(y, axis=1) + 1e-13 * size           # |y| and its rounding
+        reach.append(far)
         full *= np.where(neg | (some_neg & ~some_pos), -1.0, 1.0)[:, :, None]
         A = full @ np.swapaxes(Minv[:, :d, :], 1, 2)                            # ℓ(y) = A · y + c ≥ 0 inside
         c = np.einsum("gsj,gj->gs", full, Minv[:, d, :])
@@ -614,12 +631,12 @@ def _local_facets(Y: np.ndarray, Minv: np.ndarray, V: np.ndarray, Q: np.ndarray)
             normals.append(-A / nA[:, :, None])
             offsets.append(c / nA)
         facets.append((pos | neg) & ~dependent)
-        faces.append(np.concatenate([V[:, rest], Q[:, Qs]], axis=2))
+        faces.append(face)
     return (np.concatenate(normals, axis=1), np.concatenate(offsets, axis=1), np.concatenate(facets, axis=1),
-            np.concatenate(unsure, axis=1), np.concatenate(faces, axis=1), dependent_any)
+            np.concatenate(unsure, axis=1), np.concatenate(faces, axis=1), np.concatenate(reach, axis=1))
 
 
-def _settle(Y, dist, support, scale, g, r, inC, normal, h, facet, unsure, face, tol: Tolerances):
+def _settle(Y, dist, support, scale, g, r, inC, normal, h, facet, unsure, face, reach, tol: Tolerances):
     """Steps 3 and 4 for the hulls of candidate sets ``inC`` (G, N) with the planes of :func:`_local_facets`.
 
     ``g``, ``r`` (G, N) as in :func:`_candidates` (``-p / |p|`` the axis).
@@ -649,8 +666,10 @@ def _settle(Y, dist, support, scale, g, r, inC, normal, h, facet, unsure, face, 
     with np.errstate(invalid="ignore"):
         low = facet & (h <= (best + slack)[:, None])
         ok &= np.all(good | ~low, axis=1)
-        # a hyperplane that may or may not be a facet must lie clearly above the bound
+        # a hyperplane that may or may not be a facet must lie clearly above the bound, and so must every
+        # hyperplane through an affinely dependent subset (offsets at least -reach)
         ok &= ~np.any(unsure & ~(h > (best + slack)[:, None]), axis=1)
+        ok &= ~np.any(~np.isnan(reach) & ~(-reach > (best + slack)[:, None]), axis=1)
         near = hg <= (best + tol.incidence * scale)[:, None]
         spread = np.where(near, hg, -np.inf).max(axis=1) - best
         ok &= spread <= AGREE_RTOL * scale
@@ -702,13 +721,12 @@ def _local_hulls(Y: np.ndarray, p: np.ndarray, dist: np.ndarray, support: np.nda
         for kk in np.unique(k[todo]):
             grp = todo[k[todo] == kk]
             Qg = Q[grp, :kk]
-            normal, h, facet, unsure, face, ambiguous = _local_facets(Y[grp], Minv[grp], V[grp], Qg)
+            normal, h, facet, unsure, face, reach = _local_facets(Y[grp], Minv[grp], V[grp], Qg)
             inC = np.zeros((grp.size, N), dtype=bool)
             np.put_along_axis(inC, V[grp], True, axis=1)
             np.put_along_axis(inC, Qg, True, axis=1)
             ok, m, nrm, bnd, allowed = _settle(Y[grp], dist[grp], support[grp], scale[grp], g[grp], r[grp], inC,
-                                               normal, h, facet, unsure, face, tol)
-            ok &= ~ambiguous
+                                               normal, h, facet, unsure, face, reach, tol)
             margin[grp[ok]] = m[ok]
             unit[grp[ok]] = nrm[ok]
             bound[grp] = np.fmin(bound[grp], bnd)
@@ -718,7 +736,7 @@ def _local_hulls(Y: np.ndarray, p: np.ndarray, dist: np.ndarray, support: np.nda
             first = np.argsort(~add, axis=1, kind="stable")
             unseen = np.take_along_axis(~inC, order[grp], axis=1)
             nxt = np.take_along_axis(order[grp], np.argsort(~unseen, axis=1, kind="stable")[:, :2], axis=1)
-            for i in np.flatnonzero(~ok & ~ambiguous):
+            for i in np.flatnonzero(~ok):
                 b = grp[i]
                 if np.isfinite(bnd[i]):
                     new = first[i, : count[i]] if 0 < count[i] <= LOCAL_EXTRA - kk else None

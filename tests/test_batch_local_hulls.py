@@ -36,8 +36,8 @@ def test_local_facets_are_qhulls_facets(d, k):
     V = np.tile(np.arange(d + 1), (G, 1))
     Q = np.tile(np.arange(d + 1, d + 1 + k), (G, 1))
     Minv = np.stack([_frame(Y[g], V[g]) for g in range(G)])
-    normal, h, facet, unsure, face, dependent = bh._local_facets(Y, Minv, V, Q)
-    assert not dependent.any() and not unsure.any()   # random points: every sign clear
+    normal, h, facet, unsure, face, reach = bh._local_facets(Y, Minv, V, Q)
+    assert np.all(np.isnan(reach)) and not unsure.any()   # random points: every subset independent, signs clear
     for g in range(G):
         C = np.concatenate([V[g], Q[g]])
         hull = ConvexHull(Y[g, C])
@@ -50,19 +50,34 @@ def test_local_facets_are_qhulls_facets(d, k):
             assert np.linalg.norm(normal[g, f]) == pytest.approx(1.0)
 
 
-def test_local_facets_refuse_points_on_a_hyperplane_and_dependent_subsets():
+def test_local_facets_flag_points_on_a_hyperplane_and_bound_dependent_subsets():
+    """A point on a subset's hyperplane makes that subset unsure (not a facet, not ruled out); an affinely
+    dependent subset is no facet, and its ``reach`` (a point of its affine hull, rounding included) is at
+    least the distance from the origin to that hull, which bounds the offset of any hyperplane through it."""
     rng = np.random.default_rng(5)
     d = 4
     Y = rng.normal(size=(3, 8, d))
-    Y[0, 5] = 0.5 * (Y[0, 0] + Y[0, 1]) + 0.25 * (Y[0, 2] - Y[0, 1])   # on the plane of vertices 0..3
+    Y[0, 5] = np.array([0.4, 0.3, 0.2, 0.1]) @ Y[0, :4]                # on the plane of vertices 0..3
     Y[1, 5] = 0.3 * Y[1, 0] + 0.7 * Y[1, 1]                             # on the edge 0-1: dependent subsets
     Y[2, 6] = Y[2, 5]                                                    # a repeated extra point
     V = np.tile(np.arange(d + 1), (3, 1))
-    Q = np.array([[5, 6], [5, 6], [5, 6]])
     Minv = np.stack([_frame(Y[g], V[g]) for g in range(3)])
-    _, _, facet, unsure, face, dependent = bh._local_facets(Y, Minv, V, Q)
-    assert unsure[0].any() or dependent[0]
-    assert dependent[1] and dependent[2]
+    _, _, facet, unsure, face, reach = bh._local_facets(Y[:1], Minv[:1], V[:1], np.array([[5]]))
+    on_plane = [f for f in range(face.shape[1]) if set(face[0, f]) == {0, 1, 2, 3}]
+    assert len(on_plane) == 1 and unsure[0, on_plane].all() and not facet[0, on_plane].any()
+    assert np.all(np.isnan(reach))
+    _, _, facet, unsure, face, reach = bh._local_facets(Y, Minv, V, np.array([[5, 6]] * 3))
+    for g in (1, 2):
+        dep = np.flatnonzero(~np.isnan(reach[g]))
+        assert dep.size and not facet[g, dep].any()
+        for f in dep:
+            S = Y[g, face[g, f]]
+            # the distance from the origin to the affine hull of S, by least squares on a basis of it
+            E = S[1:] - S[0]
+            u, sv, vt = np.linalg.svd(E)
+            B = vt[: int(np.sum(sv > 1e-9 * sv[0]))]
+            y = S[0] - (S[0] @ B.T) @ B
+            assert reach[g, f] >= np.linalg.norm(y) - 1e-12
 
 
 def _grasp_like_sets(rng, kind: int, B: int, N: int, d: int) -> np.ndarray:
@@ -83,10 +98,13 @@ def test_margins_of_the_closed_form_hulls_are_the_backends(monkeypatch):
     including grasps settled only after one, two and three points were added to the simplex."""
     real = bh._local_facets
     extra_used = set()
+    dependent_seen = []
 
     def recording(Y, Minv, V, Q):
         extra_used.add(Q.shape[1])
-        return real(Y, Minv, V, Q)
+        out = real(Y, Minv, V, Q)
+        dependent_seen.append(bool(np.any(~np.isnan(out[5]))))
+        return out
 
     monkeypatch.setattr(bh, "_local_facets", recording)
     rng = np.random.default_rng(11)
@@ -102,3 +120,4 @@ def test_margins_of_the_closed_form_hulls_are_the_backends(monkeypatch):
         assert np.allclose(got[ok], ref[ok], rtol=1e-9, atol=1e-12), (trial, d, N)
     assert settled >= 300
     assert extra_used >= {0, 1, 2, 3}
+    assert any(dependent_seen)                       # affinely dependent subsets were met (and bounded)
