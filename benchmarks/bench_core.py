@@ -255,33 +255,47 @@ def run(quick: bool = False, rev: str | None = None, parts=PARTS) -> dict:
 
 
 def markdown(res: dict) -> str:
-    out = ["### Hull path against its floor (ICRs, FC search, cone rule)", "",
-           "ICRs (rule primitive, fraction 0.5) against the lean baseline (one `ConvexHull` + a numpy zone test over"
-           " every sample), same grasps (FC grasps of seeds 0..n-1); default options (redundant-contact flags on)"
-           " and `redundant=False`:", "",
-           "| example | grasps | ICR ms (median) | ICR ms, redundant=False | lean ms (median) |"
-           " ICR / lean (median / max) | redundant=False / lean (median / max) | identical regions |",
-           "|---|---|---|---|---|---|---|---|"]
-    for r in res["icr"]:
-        out.append(f"| {r['example']} | {r['grasps']} | {r['icr_ms']:.3f} | {r['icr_no_redundant_ms']:.3f} |"
-                   f" {r['lean_ms']:.3f} | {r['ratio_median']:.2f} / {r['ratio_max']:.2f} |"
-                   f" {r['ratio_no_redundant_median']:.2f} / {r['ratio_no_redundant_max']:.2f} |"
-                   f" {'yes' if r['identical_regions'] else 'NO'} |")
-    out += [""] + search_markdown(res["search"])
-    out += ["", "Cone rule against the primitive rule (hull, same grasps); the conic backend's cone rule on the same"
-            " grasps:", "",
-            "| example | grasps | cone / primitive, hull (median / max) | extra points (cone) |"
-            " conic cone / hull cone (median / max) | identical regions hull vs conic |", "|---|---|---|---|---|---|"]
-    for r in res["cone"]:
-        conic = (f"{r['conic_over_hull_cone_median']:.1f} / {r['conic_over_hull_cone_max']:.1f} | "
-                 f"{'yes' if r['identical_regions'] else 'NO'}") if "identical_regions" in r else "- | -"
-        out.append(f"| {r['example']} | {r['grasps']} | {r['cone_over_primitive_median']:.2f} / "
-                   f"{r['cone_over_primitive_max']:.2f} | {r['extra_points_cone']} | {conic} |")
+    """Markdown of the parts ``res`` holds (``--parts`` may leave some out)."""
+    out = ["### Hull path against its floor (ICRs, FC search, cone rule)", ""]
+    if "icr" in res:
+        out += _icr_markdown(res["icr"])
+    if "search" in res:
+        out += [""] + search_markdown(res["search"])
+    if "cone" in res:
+        out += [""] + _cone_markdown(res["cone"])
     t = res["targets"]
     out += ["", f"Targets: ICR / lean ≤ {t['icr_over_lean_max']}, search speed-up ≥ {t['search_speedup_min']}x,"
             f" cone / primitive ≤ {t['cone_over_primitive_max']}, conic cone / hull cone ≤"
             f" {t['conic_over_hull_cone_max']}."]
     return "\n".join(out) + "\n"
+
+
+def _icr_markdown(rows: list) -> list:
+    out = ["ICRs (rule primitive, fraction 0.5) against the lean baseline (one `ConvexHull` + a numpy zone test over"
+           " every sample), same grasps (FC grasps of seeds 0..n-1); default options (redundant-contact flags on)"
+           " and `redundant=False`:", "",
+           "| example | grasps | ICR ms (median) | ICR ms, redundant=False | lean ms (median) |"
+           " ICR / lean (median / max) | redundant=False / lean (median / max) | identical regions |",
+           "|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        out.append(f"| {r['example']} | {r['grasps']} | {r['icr_ms']:.3f} | {r['icr_no_redundant_ms']:.3f} |"
+                   f" {r['lean_ms']:.3f} | {r['ratio_median']:.2f} / {r['ratio_max']:.2f} |"
+                   f" {r['ratio_no_redundant_median']:.2f} / {r['ratio_no_redundant_max']:.2f} |"
+                   f" {'yes' if r['identical_regions'] else 'NO'} |")
+    return out
+
+
+def _cone_markdown(rows: list) -> list:
+    out = ["Cone rule against the primitive rule (hull, same grasps); the conic backend's cone rule on the same"
+           " grasps:", "",
+           "| example | grasps | cone / primitive, hull (median / max) | extra points (cone) |"
+           " conic cone / hull cone (median / max) | identical regions hull vs conic |", "|---|---|---|---|---|---|"]
+    for r in rows:
+        conic = (f"{r['conic_over_hull_cone_median']:.1f} / {r['conic_over_hull_cone_max']:.1f} | "
+                 f"{'yes' if r['identical_regions'] else 'NO'}") if "identical_regions" in r else "- | -"
+        out.append(f"| {r['example']} | {r['grasps']} | {r['cone_over_primitive_median']:.2f} / "
+                   f"{r['cone_over_primitive_max']:.2f} | {r['extra_points_cone']} | {conic} |")
+    return out
 
 
 def search_markdown(s: dict) -> list:
@@ -317,8 +331,13 @@ def main() -> None:
     ap.add_argument("--json", action="store_true", help="print the raw results as JSON")
     ap.add_argument("--baseline", default=None, help=f"revision for the FC search comparison (default {BASELINE_REV})")
     ap.add_argument("--search-only", action="store_true", help="only part 2, the FC search against the baseline")
+    ap.add_argument("--parts", default=",".join(PARTS),
+                    help=f"comma-separated parts to run, of {','.join(PARTS)} (default all)")
     a = ap.parse_args()
-    res = run(a.quick, a.baseline, ("search",) if a.search_only else PARTS)
+    parts = tuple(p for p in a.parts.split(",") if p)
+    if not parts or any(p not in PARTS for p in parts):
+        ap.error(f"--parts: choose from {','.join(PARTS)}")
+    res = run(a.quick, a.baseline, ("search",) if a.search_only else parts)
     if a.json:
         print(json.dumps(res, indent=2))
     else:

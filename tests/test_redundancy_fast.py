@@ -151,6 +151,93 @@ def test_fast_redundancy_equals_plain_on_the_conic_backend(examples):
     assert stats["refuted"] > 0
 
 
+# --------------------------------------------------------------------------- friction 1e-8 … 1e6, structures, the band
+
+FRICTIONS = (1e-8, 1e-3, 0.0, 0.3, 5.0, 1e3, 1e6)
+
+
+def _objects_across_friction(examples):
+    """Built-in chains, a tree, a closed chain, a prismatic joint and unseen random chains, at μ = 1e-8 … 1e6 and 0."""
+    rng = np.random.default_rng(77)
+    base = [examples[n] for n in ("paper_ex1", "paper_ex3", "paper_ex4", "rigid_box", "four_bar", "slider",
+                                  "palm_two_fingers", "locked_triangle", "frictionless_polygon")]
+    shapes = ("convex", "star", "ellipse")
+    for i in range(4):
+        n = int(rng.integers(1, 5))
+        kinds = tuple(shapes[j] for j in rng.integers(0, 3, n))
+        base.append(build_object(kinds, 0.5, int(rng.integers(2**31)), int(rng.integers(24, 48)), name=f"rnd{i}"))
+    for j, obj in enumerate(base):
+        yield obj.with_friction(FRICTIONS[j % len(FRICTIONS)])
+        yield obj.with_friction(FRICTIONS[(j + 3) % len(FRICTIONS)])
+
+
+_CASES: list = []
+
+
+def _friction_cases(examples) -> list:
+    """(object, resolved FC grasp) pairs over :func:`_objects_across_friction`, two seeds with one and two extra
+    contacts each (searched once per session; short searches, so low-friction layouts that rarely close are skipped)."""
+    if not _CASES:
+        rng = np.random.default_rng(5)
+        for obj in _objects_across_friction(examples):
+            for seed, extra in ((0, 1), (1, 2)):
+                counts = list(obj.default_contacts or default_counts(obj.n_links))
+                for _ in range(extra):
+                    counts[int(rng.integers(obj.n_links))] += 1
+                try:
+                    g = find_fc_grasp(obj, counts, seed=seed, max_iter=150).grasp
+                except IcrError:
+                    continue
+                _CASES.append((obj, g.resolve(obj)))
+    return _CASES
+
+
+def test_fast_redundancy_equals_plain_across_friction_and_structures(examples):
+    stats = _new_stats()
+    for obj, g in _friction_cases(examples):
+        _compare(obj, [g], stats, fractions=(0.3, 0.8, 1.0))
+    assert stats["refuted"] > 100 and stats["open_true"] > 20 and stats["open_false"] > 0, stats
+
+
+def test_fast_redundancy_equals_plain_at_the_band(examples):
+    """q set to Q(R_c) itself, and within 1e-12 … 1e-5 of it: the fast test still answers as the plain one."""
+    cases = 0
+    for name in ("paper_ex1", "paper_ex2", "paper_ex3", "four_bar"):
+        obj = examples[name]
+        for g in _grasps(obj, range(2), extra=2):
+            g = g.resolve(obj)
+            pairs = g.pairs()
+            cs = contact_set(obj, pairs)
+            F = HULL.facets(cs)
+            for c in range(len(pairs)):
+                Qc = HULL.quality(contact_set(obj, pairs[:c] + pairs[c + 1:])).quality
+                if not Qc > 0:
+                    continue
+                for delta in (-1e-5, -1e-9, 0.0, 1e-9, 1e-5):
+                    q = Qc * (1.0 + delta)
+                    assert redundant_contacts(obj, g, q, HULL, cs=cs, facets=F) == \
+                        redundant_contacts_plain(obj, g, q, HULL), (name, pairs, c, delta)
+                    cases += 1
+    assert cases > 100
+
+
+def test_refutation_is_a_proof_for_every_contact_it_names(examples):
+    """Every contact redundancy_refuted names has Q(R_c) below the bar by more than the proof claims."""
+    seen = 0
+    for obj, g in _friction_cases(examples):
+        pairs = g.pairs()
+        cs = contact_set(obj, pairs)
+        F = HULL.facets(cs)
+        q = 0.7 * float(F.offsets.min())
+        for c in np.flatnonzero(redundancy_refuted(cs.points, F, q)):
+            rest = contact_set(obj, pairs[:c] + pairs[c + 1:])
+            s = float(np.max(np.linalg.norm(rest.points, axis=1)))
+            Q = HULL.quality(rest).quality
+            assert not (Q > 0 and Q >= q - 2 * zone_slack(s, DEFAULT, solver=True)), (obj.name, pairs, c, Q, q)
+            seen += 1
+    assert seen > 50
+
+
 # --------------------------------------------------------------------------- the region hot path
 
 
