@@ -32,6 +32,7 @@ the most; it stops at the first round without gain.
 
 from __future__ import annotations
 
+import itertools
 import time
 from dataclasses import dataclass, field
 from typing import Callable, Sequence
@@ -51,7 +52,7 @@ from .wrench import (
     as_basis,
     distinct_primitives,
     friction_of,
-    link_primitive_wrenches,
+    link_tables,
     link_wrench_maps,
 )
 
@@ -442,19 +443,23 @@ class _SearchTables:
         n = obj.n_links
         self.reach, self.prims, self.sums, self.means, self.pool = ([None] * n for _ in range(5))
         offsets, pool_start, n_pool = [0] * n, [0] * n, [0] * n
+        _, prims, stacked = link_tables(obj, used, basis, mu)  # (all used links at once on a new object)
+        if stacked is not None:  # = p[:, 0] + p[:, 1] of each link's p (a sum of two is exact in either order)
+            self.sums_cat = stacked[:, 0] + stacked[:, 1]
+        else:
+            self.sums_cat = np.concatenate([p[:, 0] + p[:, 1] for p in prims])
         rows = 0
-        for i in used:
+        for i, p in zip(used, prims):
             self.reach[i] = r = obj.reachable(i)
-            self.prims[i] = p = link_primitive_wrenches(obj, i, basis, mu)
-            self.sums[i] = p[:, 0] + p[:, 1]  # = p.sum(axis=1) (a sum of two is exact in either order)
-            self.means[i] = 0.5 * self.sums[i]
+            self.prims[i] = p
+            self.sums[i] = s = self.sums_cat[rows:rows + r.size]  # = p.sum(axis=1)
+            self.means[i] = 0.5 * s  # (a new array per link: the candidate products read it)
             self.pool[i] = q = np.flatnonzero(r)
             offsets[i], pool_start[i], n_pool[i] = rows, sum(n_pool), q.size
             rows += r.size
         self.n_pool = np.array(n_pool)
         self.offsets = np.array(offsets)
         self.pool_start = np.array(pool_start)
-        self.sums_cat = np.concatenate([self.sums[i] for i in used])
         self.pool_cat = np.concatenate([self.pool[i] for i in used])
         for a in (*self.reach, *self.sums, *self.means, *self.pool, self.n_pool, self.offsets, self.pool_start,
                   self.sums_cat, self.pool_cat):
@@ -537,13 +542,13 @@ class _ContactSets:
     def __init__(self, obj, counts, basis, mu, prims):
         self.maps = [link_wrench_maps(obj, i, basis) if c else None for i, c in enumerate(counts)]
         self.prims = prims
-        ends = np.cumsum(counts)
-        self.blocks = [(i, int(e - c), int(e)) for i, (c, e) in enumerate(zip(counts, ends)) if c]
-        self.mu = np.full(int(ends[-1]) if len(ends) else 0, float(mu))
-        self.link_of = np.repeat(np.arange(len(counts)), counts)
-        self.block_of = np.zeros(len(self.mu), dtype=int)  # which block (position in the key) each contact is in
-        for pos, (_, a, b) in enumerate(self.blocks):
-            self.block_of[a:b] = pos
+        counts = [int(c) for c in counts]
+        ends = list(itertools.accumulate(counts))
+        self.blocks = [(i, e - c, e) for i, (c, e) in enumerate(zip(counts, ends)) if c]
+        self.mu = np.full(ends[-1] if ends else 0, float(mu))
+        self.link_of = [i for i, c in enumerate(counts) for _ in range(c)]
+        # which block (position in the key) each contact is in
+        self.block_of = [pos for pos, (_, a, b) in enumerate(self.blocks) for _ in range(b - a)]
 
     def __call__(self, idx: np.ndarray) -> ContactSet:
         G = np.concatenate([self.maps[i][idx[a:b]] for i, a, b in self.blocks], axis=0)  # (k, d, 2)

@@ -44,6 +44,7 @@ contact, kept in the same ``(…, 2, d)`` layout.
 
 from __future__ import annotations
 
+import itertools
 import weakref
 from dataclasses import dataclass
 from functools import cached_property
@@ -71,6 +72,7 @@ __all__ = [
     "generalized_wrenches",
     "primitive_wrenches",
     "link_primitive_wrenches",
+    "link_tables",
     "contact_set",
     "friction_of",
     "distinct_primitives",
@@ -163,26 +165,28 @@ def basis_matrix(obj: ArticulatedObject, basis=DEFAULT_BASIS) -> np.ndarray:
     n = obj.n_links
     B = np.eye(n + 2)
     if basis.kind == "absolute":
-        for c in range(1, n):
-            B[2 + obj.parents[c], 2 + c] -= 1.0
-    B[_rotational(obj)] /= basis.torque_length
+        for c, parent in enumerate(obj.parents.tolist()[1:], start=1):
+            B[2 + parent, 2 + c] -= 1.0
+    if basis.torque_length != 1.0:  # (x / 1.0 is x)
+        B[_rotational(obj)] /= basis.torque_length
     return B
 
 
 def _link_terms(obj: ArticulatedObject, link: int) -> tuple:
     """Per link (cached): the revolute and prismatic coordinates on its path, their anchors and axes."""
-    key = ("link_terms", link)
-    terms = obj._cache.get(key)
-    if terms is None:
+    every = obj._cache.get("link_terms")
+    if every is None:  # all links at once, the first time
         anc = obj._cache.get("ancestry")
         if anc is None:
             anc = obj._cache.setdefault("ancestry", ancestry(obj.parents))
-        on_path = anc[link]  # (n,): links whose coordinate a force on ``link`` drives
-        prismatic = np.array([t == "prismatic" for t in obj.joint_types])
-        rev = np.flatnonzero(on_path & ~prismatic)
-        pri = np.flatnonzero(on_path & prismatic)
-        terms = obj._cache.setdefault(key, (2 + rev, obj.anchors[rev], 2 + pri, obj.axes[pri].T.copy()))
-    return terms
+        prismatic = [t == "prismatic" for t in obj.joint_types]
+        every = []
+        for on_path in anc.tolist():  # links whose coordinate a force on the link drives
+            rev = np.array([j for j, on in enumerate(on_path) if on and not prismatic[j]], dtype=np.intp)
+            pri = np.array([j for j, on in enumerate(on_path) if on and prismatic[j]], dtype=np.intp)
+            every.append((2 + rev, obj.anchors[rev], 2 + pri, obj.axes[pri].T.copy()))
+        every = obj._cache.setdefault("link_terms", every)
+    return every[link]
 
 
 def _jacobian_wrenches(obj: ArticulatedObject, link: int, points: np.ndarray, forces: np.ndarray) -> np.ndarray:
@@ -349,7 +353,7 @@ def primitive_wrenches(G: np.ndarray, mu) -> np.ndarray:
         ``[:, 0]`` is ``f^l = n + μ t``, ``[:, 1]`` is ``f^r = n - μ t`` (equal when μ = 0).
     """
     n_part = G[:, :, 0]
-    if np.ndim(mu) == 0:  # one friction for all: the same products as with a (m,) array of it
+    if isinstance(mu, float) or np.ndim(mu) == 0:  # one friction for all: the same products as with a (m,) array of it
         t_part = G[:, :, 1] * float(mu)
     else:
         t_part = G[:, :, 1] * np.broadcast_to(np.asarray(mu, dtype=float), G.shape[:1])[:, None]
@@ -368,6 +372,71 @@ def link_primitive_wrenches(obj: ArticulatedObject, link: int, basis=DEFAULT_BAS
     mu = friction_of(obj, mu)
     return _cached(obj, ("primitives", int(link), basis, float(mu)),
                    lambda: primitive_wrenches(link_wrench_maps(obj, link, basis), mu))
+
+
+def link_tables(obj: ArticulatedObject, links, basis=DEFAULT_BASIS, mu: float | None = None) -> tuple:
+    """:func:`link_wrench_maps` and :func:`link_primitive_wrenches` of several links at once.
+
+    Returns ``(maps, prims, stacked)``: a list of ``(m_i, d, 2)`` and one of
+    ``(m_i, 2, d)`` arrays, one per link of ``links`` (in that order), the
+    numbers the per-link functions give, and ``stacked``, the ``prims``
+    stacked in one ``(Σ m_i, 2, d)`` array (the per-link arrays are its
+    slices), or None when they were not computed together.  The arrays are
+    stored in the object's cache like the per-link functions' (read-only).
+
+    When none of the links is cached yet (a new object; no prismatic
+    coordinate on their paths), the element-wise work (forces, lever arms,
+    torques, friction edges) is done once for all their samples; the basis
+    change stays one matrix product per link, the same product as
+    :func:`wrench_maps` makes (its rounding may depend on the product's
+    shape).  Otherwise each link is read from the cache or computed alone.
+    """
+    mu = friction_of(obj, mu)
+    links = [int(i) for i in links]
+    store = _link_store(obj)
+    terms = [_link_terms(obj, i) for i in links]
+    if (store is None or not links or any(("maps", i, basis) in store for i in links)
+            or any(t[2].size for t in terms)):
+        maps = [link_wrench_maps(obj, i, basis) for i in links]
+        return maps, [link_primitive_wrenches(obj, i, basis, mu) for i in links], None
+    sizes = [obj.links[i].points.shape[0] for i in links]
+    starts = [0, *itertools.accumulate(sizes)]
+    points = np.concatenate([np.asarray(obj.links[i].points, dtype=float).reshape(-1, 2) for i in links])
+    normals = np.concatenate([np.asarray(obj.links[i].normals, dtype=float).reshape(-1, 2) for i in links])
+    total = points.shape[0]
+    forces = np.empty((total, 2, 2))  # as wrench_maps: the normal, then the tangent rot90(n)
+    forces[:, 0] = normals
+    forces[:, 1, 0] = -normals[:, 1]
+    forces[:, 1, 1] = normals[:, 0]
+    f = forces.reshape(2 * total, 2)
+    W = np.zeros((2 * total, obj.n_links + 2))  # as _jacobian_wrenches, every link's rows
+    W[:, :2] = f
+    cols = sorted(set(itertools.chain.from_iterable(t[0].tolist() for t in terms)))  # revolute coordinates used
+    if cols:
+        at = obj.anchors[np.array(cols, dtype=np.intp) - 2]  # (r, 2)
+        p = np.repeat(points, 2, axis=0)
+        ax = p[:, 0, None] - at[None, :, 0]  # (2 total, r): arms p - at_j
+        ay = p[:, 1, None] - at[None, :, 1]
+        torque = ax * f[:, 1, None] - ay * f[:, 0, None]
+        on = np.zeros(torque.shape, dtype=bool)  # the coordinates on each row's link's path
+        position = {c: j for j, c in enumerate(cols)}
+        for k, t in enumerate(terms):
+            on[2 * starts[k]:2 * starts[k + 1], [position[c] for c in t[0].tolist()]] = True
+        W[:, cols] = np.where(on, torque, 0.0)
+    M = _coordinate_map(obj, resolve_basis(obj, basis))
+    if M is not None:  # one product per link, as wrench_maps
+        W = np.concatenate([W[2 * a:2 * b] @ M for a, b in zip(starts[:-1], starts[1:])])
+    d = W.shape[1]
+    stacked_maps = W.reshape(total, 2, d).transpose(0, 2, 1)  # (total, d, 2)
+    stacked = primitive_wrenches(stacked_maps, mu)
+    for arr in (W, stacked_maps, stacked):
+        arr.setflags(write=False)
+    maps, prims = [], []
+    for i, a, b in zip(links, starts[:-1], starts[1:]):
+        m_i, p_i = stacked_maps[a:b], stacked[a:b]  # (views of read-only arrays: read-only)
+        maps.append(store.setdefault(("maps", i, basis), m_i))
+        prims.append(store.setdefault(("primitives", i, basis, float(mu)), p_i))
+    return maps, prims, stacked
 
 
 @dataclass(frozen=True, eq=False)

@@ -12,6 +12,8 @@
   the plain numpy count does; ``margin_coordinates_from`` equals
   ``margin_coordinates``; ``compute_facets`` of points with a NaN or an
   infinite coordinate has no facets.
+* ``link_tables`` (every link a search uses at once) gives the arrays, the
+  strides and the cache entries of the per-link functions.
 """
 
 from __future__ import annotations
@@ -24,7 +26,14 @@ import icr_opt.tolerance as tolerance_module
 from icr_opt import load_object
 from icr_opt.search import _by_distance, _SearchTables, default_contacts_per_link
 from icr_opt.tolerance import margin_coordinates, margin_coordinates_from, rank_from_singular_values
-from icr_opt.wrench import as_basis
+from icr_opt.wrench import (
+    as_basis,
+    link_primitive_wrenches,
+    link_tables,
+    link_wrench_maps,
+    primitive_wrenches,
+    wrench_maps,
+)
 
 
 @pytest.mark.parametrize("seed", range(12))
@@ -123,3 +132,29 @@ def test_facets_of_non_finite_points_are_empty(bad):
     P[3, 1] = bad
     F = hull_module.compute_facets(P)
     assert F.n_facets == 0 and F.incidence.shape == (0, 9)
+
+
+@pytest.mark.parametrize("name", ["paper_ex1", "paper_ex3", "paper_ex4", "palm_two_fingers", "four_bar", "slider",
+                                  "frictionless_pair", "rigid_box"])
+@pytest.mark.parametrize("basis", ["auto", "relative"])
+def test_link_tables_equal_the_per_link_arrays(name, basis):
+    """All links at once on a new object (or per link where it falls back): the per-link functions' numbers."""
+    fresh, plain = load_object(name), load_object(name)
+    b_fresh, b_plain = as_basis(basis, fresh), as_basis(basis, plain)
+    links = list(range(fresh.n_links))[::-1] if fresh.n_links > 2 else list(range(fresh.n_links))
+    for mu in (None, 0.0, 1e6):
+        maps, prims, stacked = link_tables(fresh, links, b_fresh, mu)
+        for j, i in enumerate(links):
+            want_maps = wrench_maps(plain, i, plain.links[i].points, plain.links[i].normals, b_plain)
+            want_prims = primitive_wrenches(want_maps, plain.friction if mu is None else mu)
+            assert maps[j].tobytes() == want_maps.tobytes() and maps[j].strides == want_maps.strides
+            assert prims[j].tobytes() == want_prims.tobytes() and prims[j].strides == want_prims.strides
+            assert maps[j] is link_wrench_maps(fresh, i, b_fresh)  # stored where the per-link functions look
+            assert prims[j] is link_primitive_wrenches(fresh, i, b_fresh, mu)
+            assert not maps[j].flags.writeable and not prims[j].flags.writeable
+            if stacked is not None:
+                assert np.shares_memory(prims[j], stacked)
+        if name in ("paper_ex3", "palm_two_fingers") and mu is None:
+            assert stacked is not None  # a new object's links computed together
+        if mu is not None:
+            assert stacked is None  # the maps were cached by then: read per link

@@ -123,11 +123,18 @@ def _distinct_planes(incidence: np.ndarray, nx: np.ndarray, hx: np.ndarray, slac
     if keys.dtype.kind != "V":  # numbers (not the bytes of long rows): sorted directly
         order = keys.argsort(kind="stable")  # equal keys keep their order: the first comes first
         ordered = keys[order]
+        dup = ordered[1:] == ordered[:-1]  # sorted position i + 1 has the row of position i
+        if not dup.any():  # all distinct (no two triangles on one hyperplane)
+            return np.arange(F)
+        later, before = order[1:][dup], order[:-1][dup]  # each later triangle of a row, and the one before it
+        # Every triangle carries its row's first plane iff each carries the plane of the one before it.
+        if (nx[later] == nx[before]).all() and (hx[later] == hx[before]).all():
+            kept = np.ones(F, dtype=bool)
+            kept[later] = False
+            return kept.nonzero()[0]  # the first of each row (gaps 0, nothing to add)
         first = np.empty(F, dtype=bool)
         first[:1] = True
-        np.not_equal(ordered[1:], ordered[:-1], out=first[1:])
-        if first.all():  # all distinct (no two triangles on one hyperplane)
-            return np.arange(F)
+        np.logical_not(dup, out=first[1:])
         heads = order[first]
         rep = np.empty(F, dtype=np.intp)  # the first plane of each plane's row
         rep[order] = heads[np.cumsum(first) - 1]
@@ -138,10 +145,10 @@ def _distinct_planes(incidence: np.ndarray, nx: np.ndarray, hx: np.ndarray, slac
             return np.arange(F)
         rep = keep[inverse.ravel()]
         keep = np.sort(keep)
-    merged = (rep != np.arange(F)).nonzero()[0]
-    head = rep[merged]
-    if (nx[merged] == nx[head]).all() and (hx[merged] == hx[head]).all():
-        return keep  # the triangles of Qhull's merged facets carry their facet's plane: gaps 0, nothing to add
+        merged = (rep != np.arange(F)).nonzero()[0]
+        head = rep[merged]
+        if (nx[merged] == nx[head]).all() and (hx[merged] == hx[head]).all():
+            return keep  # the triangles of Qhull's merged facets carry their facet's plane: gaps 0, nothing to add
     added = other_planes(rep, nx, hx, slack, scale)
     if not added.size:
         return keep
@@ -194,7 +201,7 @@ def compute_facets(points: np.ndarray, tol: Tolerances = DEFAULT, unmerged_first
         return Facets.empty(N, d)
     T, rank = margin_coordinates_from(points, D, tol.rank_rtol)
     X = points @ T
-    sx = float(np.sqrt(np.einsum("ij,ij->i", X, X).max()))  # = wrench_scale(X)
+    sx = math.sqrt(float(np.einsum("ij,ij->i", X, X).max()))  # = wrench_scale(X)
     sx = sx if sx > 0 else 1.0
     hull, unmerged = None, False
     if unmerged_first:
