@@ -35,6 +35,12 @@ __all__ = ["NAME", "force_closure"]
 NAME = "conic"
 
 _EPS = float(np.finfo(float).eps)
+_dgesdd = lapack.dgesdd
+
+
+def _norm(v: np.ndarray) -> float:
+    """``float(np.linalg.norm(v))`` of a float vector ``v`` (d,), bit for bit (its ``sqrt(v · v)``), without its wrapper."""
+    return math.sqrt(float(v.dot(v)))
 
 
 def _contact_arrays(cs: ContactSet) -> tuple[np.ndarray, np.ndarray]:
@@ -74,12 +80,13 @@ def _affinely_full(M: np.ndarray, tol: Tolerances) -> float | None:
     N, d1 = M.shape
     if N < d1:
         return None
-    _, sv, _, info = lapack.dgesdd(M, compute_uv=0)
+    _, sv, _, info = _dgesdd(M, compute_uv=0)
     if info != 0:  # pragma: no cover - LAPACK did not converge: numpy's driver decides
         sv = np.linalg.svd(M, compute_uv=False)
     if rank_from_singular_values(sv, tol.rank_rtol) != d1:
         return None
-    return max(float(sv[d1 - 1]) - 8.0 * d1 * _EPS * float(sv[0]), 0.0)
+    first, last = sv[0], sv[d1 - 1]
+    return max(float(last) - 8.0 * d1 * _EPS * float(first), 0.0)
 
 
 def _affine_separator(Xr: np.ndarray, tol: Tolerances) -> np.ndarray | None:
@@ -100,19 +107,18 @@ def _affine_separator(Xr: np.ndarray, tol: Tolerances) -> np.ndarray | None:
 
 
 def _fc_solve(G: np.ndarray, mu: np.ndarray, Xs: np.ndarray, V: np.ndarray | None, cone: str,
-              tol: Tolerances, timings: dict, data: solver.ConicData | None = None):
+              tol: Tolerances, timings: dict):
     """Margin LP / SOCP on normalised data.
 
     ``Xs`` (N, r) are the primitives in the coordinates of their span (``V``
     (d, r), or None for the identity when full rank); ``G`` is normalised the
-    same way; ``data``, when given, is the polyhedral LP of ``Xs`` already
-    built.  Returns ``(t*, λ (N,), solution)``; :func:`_dual_direction`
+    same way.  Returns ``(t*, λ (N,), solution)``; :func:`_dual_direction`
     reads the dual of the wrench equality from the solution when needed.
+    (The common case, the polyhedral LP of a full-rank grasp, is built in
+    place and solved by :func:`force_closure` itself.)
     """
     t0 = time.perf_counter()
-    if data is not None:  # the LP of Xs, already built in place (see force_closure)
-        pass
-    elif cone == "polyhedral":
+    if cone == "polyhedral":
         data = problems.fc_polyhedral(Xs.T)
     else:
         nt = G.shape[2] - 1
@@ -213,7 +219,7 @@ def _quick_verdict(Xs: np.ndarray, t_star: float, lam: np.ndarray, sol: solver.S
     if not t_star <= tol.margin:  # NaN
         return None
     v = -np.array(sol.z[:d])  # u = −y, y the dual of the rows "eq" (0..d-1; sign: .problems)
-    nv = float(np.linalg.norm(v))
+    nv = _norm(v)
     if not (nv > 0 and math.isfinite(nv)):
         return None
     unit = v / nv
@@ -334,7 +340,7 @@ def force_closure(cs: ContactSet, tol: Tolerances = DEFAULT, F: Facets | None = 
     # Decide in column-normalized coordinates (the shared policy, see
     # icr_opt.tolerance.column_scales): t* and λ do not change under this
     # diagonal map; a direction u found for w / D is u / D for w.
-    D = np.abs(X).max(axis=0)   # column_scales(X), inlined on this hot path
+    D = np.maximum.reduce(np.abs(X), axis=0)   # column_scales(X), inlined on this hot path (not ndarray.max's wrapper)
     Dl = D.tolist()              # d numbers: tested in Python, cheaper than numpy calls here
     if not math.isfinite(sum(Dl)):   # a NaN or an infinity in X reaches its column's maximum (D ≥ 0)
         raise InputError("contact set contains non-finite force maps or friction coefficients")
@@ -349,7 +355,7 @@ def force_closure(cs: ContactSet, tol: Tolerances = DEFAULT, F: Facets | None = 
 
     def back(u):
         u = u / D
-        return u / max(float(np.linalg.norm(u)), 1e-300)
+        return u / max(_norm(u), 1e-300)
 
     sigma_min = _affinely_full(body[:, :d + 1], tol)
     if sigma_min is not None:
@@ -377,7 +383,12 @@ def force_closure(cs: ContactSet, tol: Tolerances = DEFAULT, F: Facets | None = 
             return result(False, float("-inf"), rank, direction=back(u))
     Gs = G / D[None, :, None] if cone == "circular" else G
     try:
-        t_star, lam, sol = _fc_solve(Gs, mu, Xr, Vr, cone, tol, timings, data)
+        if data is not None:  # full rank: the LP of Xs, built in place above; the kept solver of its shape
+            sol = solver.solve(data, tol, reuse=True)
+            timings["solve"] = sol.solve_time
+            t_star, lam = sol.x[N], np.array(sol.x[:N])   # x = [λ (N), t] (.problems)
+        else:
+            t_star, lam, sol = _fc_solve(Gs, mu, Xr, Vr, cone, tol, timings)
     except solver.Infeasible as exc:  # borderline case the numpy test let through
         timings["solve"] += exc.solve_time
         u = np.linalg.lstsq(Xs, -np.ones(N), rcond=None)[0]

@@ -115,14 +115,16 @@ class Solution:
     """
 
     def __init__(self, result, variables: dict, rows: dict, status: str):
-        self._result = result
+        self._result, self._z = result, None
         self.x = result.x
         self._variables, self._rows = variables, rows
         self.status, self.solve_time = status, float(result.solve_time)
 
-    @cached_property
+    @property
     def z(self) -> list:
-        return self._result.z
+        if self._z is None:  # a plain property: cheaper than a cached_property on the hot path
+            self._z = self._result.z
+        return self._z
 
     @property
     def objective(self) -> float:
