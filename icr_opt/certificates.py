@@ -18,6 +18,7 @@ Clarabel's answers prove nothing).
 from __future__ import annotations
 
 import math
+import operator
 
 import numpy as np
 
@@ -104,7 +105,7 @@ def _lower_bound(r: list, values: list, smin: float, xmax: float = 1.0) -> float
     """
     N, d = len(values), len(r)
     total, lmin = math.fsum(values), min(values)
-    rr = math.fsum(x * x for x in r) + (total - 1.0) ** 2
+    rr = math.fsum(map(operator.mul, r, r)) + (total - 1.0) ** 2
     abs_sum = total if lmin >= 0 else math.fsum(map(abs, values))
     # |computed − exact| of each entry of Aᵀλ: at most (N + 1) ε Σ_i |a_ij λ_i|
     rnorm = math.sqrt(rr) + math.sqrt(d + 1) * (N + 1) * _EPS * xmax * abs_sum

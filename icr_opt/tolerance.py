@@ -240,8 +240,11 @@ def rank_from_singular_values(s: np.ndarray, rtol: float, reference=None):
         if not (vals and vals[0] > 0):
             return 0
         top = vals[0] if reference is None else max(vals[0], float(reference))
-        threshold = rtol * top
-        return sum(v > threshold for v in vals)
+        threshold, count = rtol * top, 0
+        for v in vals:  # a plain loop: no generator object on this hot path
+            if v > threshold:
+                count += 1
+        return count
     if s.shape[-1] == 0:
         return np.zeros(s.shape[:-1], dtype=int)
     top = s[..., :1] if reference is None else np.maximum(s[..., :1], np.asarray(reference, dtype=float)[..., None])

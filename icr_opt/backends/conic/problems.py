@@ -127,7 +127,8 @@ def fc_polyhedral_buffer(r: int, N: int) -> tuple[ConicData, np.ndarray]:
     row) and ``body[j, r + 1] = -1`` (``λ_j − t ≥ 0``), never changed.  So
     ``body[:, :r + 1]`` is ``[Wᵀ, 1]``.  See :func:`fc_polyhedral`.
     """
-    return _fc_polyhedral_template(int(r), int(N))
+    tpl = patterns().get(("fc_polyhedral", r, N))  # the common case first: this shape's template exists
+    return tpl if tpl is not None else _fc_polyhedral_template(int(r), int(N))
 
 
 def fc_polyhedral(W: np.ndarray) -> ConicData:

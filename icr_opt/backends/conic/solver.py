@@ -195,7 +195,9 @@ def _solver_for(data: ConicData, tol: Tolerances, reuse: bool):
     """A fresh ``DefaultSolver`` for ``data``, or (``reuse``) the kept one of its pattern, updated."""
     if not (reuse and data.pattern is not None):
         return clarabel.DefaultSolver(data.P, data.q, data.A, data.b, data.cones, settings(tol))
-    kept = _kept()
+    kept = getattr(_LOCAL, "solvers", None)
+    if kept is None:
+        kept = _kept()
     key = (data.pattern, tol.solver)
     entry = kept.get(key)
     if entry is None:
