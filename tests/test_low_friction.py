@@ -202,21 +202,22 @@ def test_conic_force_closure_of_an_ill_conditioned_lp_is_decided():
 
 
 def _failing_first(monkeypatch, failures):
-    import importlib
-
+    from icr_opt.backends.conic import solver
     from icr_opt.errors import SolverError
 
-    fc_module = importlib.import_module("icr_opt.backends.conic.fc")
-    real = fc_module._fc_solve
+    real = solver.solve
     calls = []
 
-    def solve(*args, **kwargs):
-        calls.append(args[3])  # the basis: None on the first call, the whitening on the retry
+    def solve(data, tol, reuse=False, **kwargs):
+        if data.kind != "fc_polyhedral":
+            return real(data, tol, reuse=reuse, **kwargs)
+        # the grasp's own LP on its shape's kept solver first (None), the whitened LP (a fresh solver) on the retry
+        calls.append(None if reuse else "whitened")
         if len(calls) <= failures:
             raise SolverError("Clarabel did not solve the fc_polyhedral problem", "InsufficientProgress")
-        return real(*args, **kwargs)
+        return real(data, tol, reuse=reuse, **kwargs)
 
-    monkeypatch.setattr(fc_module, "_fc_solve", solve)
+    monkeypatch.setattr(solver, "solve", solve)
     return calls
 
 

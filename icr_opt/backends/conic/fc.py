@@ -218,11 +218,11 @@ def _quick_verdict(Xs: np.ndarray, t_star: float, lam: np.ndarray, sol: solver.S
         return (True, t_star, lam, None) if lower > tol.margin else None
     if not t_star <= tol.margin:  # NaN
         return None
-    v = -np.array(sol.z[:d])  # u = −y, y the dual of the rows "eq" (0..d-1; sign: .problems)
-    nv = _norm(v)
+    y = np.array(sol.z[:d])  # the dual of the rows "eq" (0..d-1); u = −y (sign: .problems)
+    nv = _norm(y)
     if not (nv > 0 and math.isfinite(nv)):
         return None
-    unit = v / nv
+    unit = y / -nv  # = (−y) / ‖y‖ exactly
     usum = math.fsum(map(abs, unit.tolist()))
     if not (usum > 0 and math.isfinite(usum)):
         return None
