@@ -55,7 +55,7 @@ from .analysis import _certificate
 from .backends import get_backend
 from .backends.base import ForceClosureResult
 from .backends.hull import ball_proves_solid
-from .batch_hull import outside_margins
+from .batch_hull import AGREE_RTOL, outside_margins
 from .certificates import POLISH_TOL, _basis_vertex, _simplex_bases, _solve_each
 from .errors import InputError, SolverError
 from .grasp import Grasp
@@ -447,8 +447,9 @@ def _hull_batch(P: np.ndarray, tol: Tolerances, certificates: bool, spectra: tup
         # offsets are not all one number, let it decide
         low = hx.min(axis=1)
         near = hx <= (low + tol.incidence * scale_y)[:, None]
-        spread = np.where(near, hx, -np.inf).max(axis=1) - low
-        good = solid & (spread <= 1e-12 * scale_y)
+        with np.errstate(invalid="ignore"):  # a grasp Qhull failed on: all offsets inf, spread NaN (not good)
+            spread = np.where(near, hx, -np.inf).max(axis=1) - low
+        good = solid & (spread <= AGREE_RTOL * scale_y)  # the tie rule of batch_hull
         a = nx @ np.swapaxes(T, 1, 2)  # a'·(w T) = h'  <=>  (T a')·w = h'
         with np.errstate(divide="ignore", invalid="ignore"):
             norm = np.linalg.norm(a, axis=2)
