@@ -332,14 +332,7 @@ def find_fc_grasp(obj: ArticulatedObject, contacts_per_link: Sequence[int] | Non
             cur_rows = scan.row_of(idx)
             cc, rows = scan(crit_normals, touching, cur_rows)
             if cc.size:
-                # newP = P + (sums_cat[rows] - sums_cat[cur_rows[cc]]) / (2k), dd = ‖newP‖ per row (in place)
-                D = sums_cat.take(rows, axis=0)
-                D -= sums_cat.take(cur_rows, axis=0).take(cc, axis=0)
-                D /= 2 * k
-                D += P
-                D *= D
-                dd = np.add.reduce(D, axis=1)
-                np.sqrt(dd, out=dd)  # = np.linalg.norm(newP, axis=1)
+                dd = _candidate_distances(P, sums_cat, tables.sums_t, rows, cur_rows, cc, k)
                 for pos in _by_distance(dd):
                     c = int(cc[pos])
                     j = int(rows[pos]) - scan.offset_of[c]
@@ -379,6 +372,40 @@ def _by_distance(dd: np.ndarray):
         yield from np.argsort(dd, kind="stable")[1:].tolist()
     else:
         yield from np.argsort(dd, kind="stable").tolist()
+
+
+#: Largest dimension whose row sums numpy adds one after the other, as it adds rows (:func:`_candidate_distances`).
+SEQUENTIAL_SUM_MAX = 7
+
+
+def _candidate_distances(P, sums_cat, sums_t, rows, cur_rows, cc, k: int) -> np.ndarray:
+    """``‖newP‖`` ``(n,)`` of each candidate: ``newP = P + (sums_cat[rows] - sums_cat[cur_rows[cc]]) / (2k)``.
+
+    The numbers of ``np.linalg.norm(newP, axis=1)`` (the sum of squares by
+    ``np.add.reduce(newP * newP, axis=1)``, then its square root).  Up to
+    :data:`SEQUENTIAL_SUM_MAX` coordinates numpy adds a row's ``d`` squares
+    left to right, the order in which it adds the rows of the transposed
+    ``(d, n)`` array, which is laid out with the candidates along rows
+    (``sums_t`` is ``sums_cat.T``, contiguous): there every operation runs
+    over ``n`` numbers at a time instead of ``d``.  Wider rows are summed
+    pairwise: the ``(n, d)`` layout is kept.
+    """
+    d = P.shape[0]
+    if d <= SEQUENTIAL_SUM_MAX:
+        D = sums_t.take(rows, axis=1)  # (d, n)
+        D -= sums_t.take(cur_rows, axis=1).take(cc, axis=1)
+        D /= 2 * k
+        D += P[:, None]
+        D *= D
+        dd = np.add.reduce(D, axis=0)
+    else:
+        D = sums_cat.take(rows, axis=0)  # (n, d)
+        D -= sums_cat.take(cur_rows, axis=0).take(cc, axis=0)
+        D /= 2 * k
+        D += P
+        D *= D
+        dd = np.add.reduce(D, axis=1)
+    return np.sqrt(dd, out=dd)
 
 
 def _check_layout_rank(prims, reach, counts, mu: float) -> None:
@@ -434,7 +461,8 @@ class _SearchTables:
     and ``means[i]`` ``(m_i, d)`` (sum and mean of each point's two
     primitives); ``n_pool`` ``(n,)`` (0 for links without contacts);
     ``sums_cat`` stacks the ``sums``, link ``i`` from row ``offsets[i]``;
-    ``pool_cat`` stacks the ``pool``, link ``i``'s from ``pool_start[i]``;
+    ``sums_t`` is ``sums_cat.T`` ``(d, M)`` (contiguous); ``pool_cat``
+    stacks the ``pool``, link ``i``'s from ``pool_start[i]``;
     ``scan`` the layout's :class:`_CandidateScan`.
     """
 
@@ -461,8 +489,9 @@ class _SearchTables:
         self.offsets = np.array(offsets)
         self.pool_start = np.array(pool_start)
         self.pool_cat = np.concatenate([self.pool[i] for i in used])
+        self.sums_t = np.ascontiguousarray(self.sums_cat.T)  # (d, M)
         for a in (*self.reach, *self.sums, *self.means, *self.pool, self.n_pool, self.offsets, self.pool_start,
-                  self.sums_cat, self.pool_cat):
+                  self.sums_cat, self.pool_cat, self.sums_t):
             if a is not None:
                 a.setflags(write=False)
         self.scan = _CandidateScan(self, counts)

@@ -14,6 +14,8 @@
   infinite coordinate has no facets.
 * ``link_tables`` (every link a search uses at once) gives the arrays, the
   strides and the cache entries of the per-link functions.
+* ``_candidate_distances`` gives the bits of the row norms of the candidates'
+  centroids in either layout.
 """
 
 from __future__ import annotations
@@ -24,7 +26,13 @@ import pytest
 import icr_opt.backends.hull as hull_module
 import icr_opt.tolerance as tolerance_module
 from icr_opt import load_object
-from icr_opt.search import _by_distance, _SearchTables, default_contacts_per_link
+from icr_opt.search import (
+    SEQUENTIAL_SUM_MAX,
+    _by_distance,
+    _candidate_distances,
+    _SearchTables,
+    default_contacts_per_link,
+)
 from icr_opt.tolerance import margin_coordinates, margin_coordinates_from, rank_from_singular_values
 from icr_opt.wrench import (
     as_basis,
@@ -158,3 +166,27 @@ def test_link_tables_equal_the_per_link_arrays(name, basis):
             assert stacked is not None  # a new object's links computed together
         if mu is not None:
             assert stacked is None  # the maps were cached by then: read per link
+
+
+@pytest.mark.parametrize("d", range(1, 11))
+def test_candidate_distances_equal_the_row_norms(d):
+    """Bit for bit: the (d, n) layout up to SEQUENTIAL_SUM_MAX coordinates relies on numpy adding a row's squares
+    left to right, as it adds the rows of the transposed array (a numpy that sums short rows otherwise fails here)."""
+    rng = np.random.default_rng(d)
+    M, k, n = 300, 5, 400
+    sums = rng.normal(size=(M, d)) * 10.0 ** rng.uniform(-6, 6, size=(M, d))
+    P = rng.normal(size=d)
+    rows = rng.integers(0, M, size=n)
+    cur_rows = rng.integers(0, M, size=k)
+    cc = np.sort(rng.integers(0, k, size=n))
+    newP = P + (sums[rows] - sums[cur_rows[cc]]) / (2 * k)
+    want = np.sqrt(np.add.reduce(newP * newP, axis=1))
+    got = _candidate_distances(P, sums, np.ascontiguousarray(sums.T), rows, cur_rows, cc, k)
+    assert got.tobytes() == want.tobytes()
+    assert np.allclose(got, np.linalg.norm(newP, axis=1), rtol=1e-14)
+    if d <= SEQUENTIAL_SUM_MAX:
+        X = newP * newP
+        seq = X[:, 0].copy()
+        for j in range(1, d):
+            seq = seq + X[:, j]
+        assert seq.tobytes() == np.add.reduce(X, axis=1).tobytes()
