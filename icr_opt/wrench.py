@@ -404,25 +404,27 @@ def link_tables(obj: ArticulatedObject, links, basis=DEFAULT_BASIS, mu: float | 
     points = np.concatenate([np.asarray(obj.links[i].points, dtype=float).reshape(-1, 2) for i in links])
     normals = np.concatenate([np.asarray(obj.links[i].normals, dtype=float).reshape(-1, 2) for i in links])
     total = points.shape[0]
-    forces = np.empty((total, 2, 2))  # as wrench_maps: the normal, then the tangent rot90(n)
-    forces[:, 0] = normals
-    forces[:, 1, 0] = -normals[:, 1]
-    forces[:, 1, 1] = normals[:, 0]
-    f = forces.reshape(2 * total, 2)
+    # The columns of wrench_maps' forces (rows: each sample's normal n, then its tangent rot90(n)) and of its
+    # repeated points, as 1-D arrays: the same numbers, each operation over all rows at once.
+    fx, fy = np.empty(2 * total), np.empty(2 * total)
+    fx[0::2] = normals[:, 0]
+    np.negative(normals[:, 1], out=fx[1::2])
+    fy[0::2] = normals[:, 1]
+    fy[1::2] = normals[:, 0]
     W = np.zeros((2 * total, obj.n_links + 2))  # as _jacobian_wrenches, every link's rows
-    W[:, :2] = f
+    W[:, 0] = fx
+    W[:, 1] = fy
     cols = sorted(set(itertools.chain.from_iterable(t[0].tolist() for t in terms)))  # revolute coordinates used
     if cols:
-        at = obj.anchors[np.array(cols, dtype=np.intp) - 2]  # (r, 2)
-        p = np.repeat(points, 2, axis=0)
-        ax = p[:, 0, None] - at[None, :, 0]  # (2 total, r): arms p - at_j
-        ay = p[:, 1, None] - at[None, :, 1]
-        torque = ax * f[:, 1, None] - ay * f[:, 0, None]
-        on = np.zeros(torque.shape, dtype=bool)  # the coordinates on each row's link's path
-        position = {c: j for j, c in enumerate(cols)}
-        for k, t in enumerate(terms):
-            on[2 * starts[k]:2 * starts[k + 1], [position[c] for c in t[0].tolist()]] = True
-        W[:, cols] = np.where(on, torque, 0.0)
+        px, py = np.repeat(points[:, 0], 2), np.repeat(points[:, 1], 2)
+        anchors = obj.anchors[np.array(cols, dtype=np.intp) - 2]  # (r, 2)
+        torque = {}
+        for c, (ax, ay) in zip(cols, anchors):  # (p_x - a_x) f_y - (p_y - a_y) f_x, as _jacobian_wrenches
+            torque[c] = (px - ax) * fy - (py - ay) * fx
+        for k, t in enumerate(terms):  # each link's rows get the coordinates on its path
+            a, b = 2 * starts[k], 2 * starts[k + 1]
+            for c in t[0].tolist():
+                W[a:b, c] = torque[c][a:b]
     M = _coordinate_map(obj, resolve_basis(obj, basis))
     if M is not None:  # one product per link, as wrench_maps
         W = np.concatenate([W[2 * a:2 * b] @ M for a, b in zip(starts[:-1], starts[1:])])
