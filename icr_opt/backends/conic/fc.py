@@ -318,8 +318,59 @@ def force_closure(cs: ContactSet, tol: Tolerances = DEFAULT, F: Facets | None = 
         primitives (tried when the first solve fails: same ``t*`` and ``λ``).
     """
     t_start = time.perf_counter()
-    if cone != "polyhedral":
-        cone = _check_cone(cone)
+    if cone == "polyhedral":
+        got = _common_case(cs, tol, t_start)
+        if got is not None:
+            return got
+    return _general(cs, tol, _check_cone(cone), t_start)
+
+
+def _common_case(cs: ContactSet, tol: Tolerances, t_start: float) -> ForceClosureResult | None:
+    """:func:`force_closure` (polyhedral) of a grasp whose ``[Xs, 1]`` has full column rank, kept short.
+
+    The common case: the LP of the column-normalized primitives ``Xs`` is
+    written into its shape's template and solved by the kept solver of that
+    shape, and :func:`_quick_verdict` proves the verdict from Clarabel's
+    lists.  None, before any solve, when the grasp is not this case (a zero
+    or non-finite column, ``[Xs, 1]`` rank-deficient): :func:`_general`
+    then decides from the start.  A solver failure or an answer the quick
+    verdict does not prove goes to :func:`_general` with that solve, which
+    is not repeated.
+    """
+    X = _points(cs)
+    N, d = X.shape
+    D = np.maximum.reduce(np.abs(X), axis=0) if N else None   # column_scales(X), inlined
+    Dl = () if D is None else D.tolist()
+    if not Dl or 0.0 in Dl or not math.isfinite(sum(Dl)):
+        return None
+    data, body = problems.fc_polyhedral_buffer(d, N)
+    Xs = np.divide(X, D, out=body[:, :d])
+    sigma_min = _affinely_full(body[:, :d + 1], tol)
+    if sigma_min is None:
+        return None
+    timings = {"build": 0.0, "solve": 0.0}
+    try:
+        sol = solver.solve(data, tol, reuse=True)
+    except SolverError as exc:
+        return _general(cs, tol, "polyhedral", t_start, timings, exc)
+    timings["solve"] = sol.solve_time
+    t_star, lam = sol.x[N], np.array(sol.x[:N])   # x = [λ (N), t] (.problems)
+    verdict = _quick_verdict(Xs, t_star, lam, sol, tol, sigma_min)
+    if verdict is None:
+        return _general(cs, tol, "polyhedral", t_start, timings, (t_star, lam, sol))
+    fc, t_star, lam, u = verdict
+    if fc:
+        timings["total"] = time.perf_counter() - t_start
+        return ForceClosureResult(True, t_star, d, d, NAME, lam, None, tol, timings)
+    u = u / D
+    u /= max(_norm(u), 1e-300)
+    timings["total"] = time.perf_counter() - t_start
+    return ForceClosureResult(False, t_star, d, d, NAME, None, u, tol, timings)
+
+
+def _general(cs: ContactSet, tol: Tolerances, cone: str, t_start: float, timings: dict | None = None,
+             solved=None) -> ForceClosureResult:
+    """:func:`force_closure` of any grasp; ``solved``: :func:`_common_case`'s failure or ``(t*, λ, solution)``."""
     if cone == "circular":
         G, mu = _contact_arrays(cs)
         X = primitive_wrenches(G, mu).reshape(-1, G.shape[1])
@@ -328,7 +379,8 @@ def force_closure(cs: ContactSet, tol: Tolerances = DEFAULT, F: Facets | None = 
         X = _points(cs)
     k, d = G.shape[0], G.shape[1]
     N = X.shape[0]
-    timings = {"build": 0.0, "solve": 0.0}
+    if timings is None:
+        timings = {"build": 0.0, "solve": 0.0}
 
     def result(fc, margin, rank, multipliers=None, direction=None):
         timings["total"] = time.perf_counter() - t_start
@@ -383,7 +435,11 @@ def force_closure(cs: ContactSet, tol: Tolerances = DEFAULT, F: Facets | None = 
             return result(False, float("-inf"), rank, direction=back(u))
     Gs = G / D[None, :, None] if cone == "circular" else G
     try:
-        if data is not None:  # full rank: the LP of Xs, built in place above; the kept solver of its shape
+        if solved is not None:  # the common case's solve (see _common_case): its failure or its answer
+            if isinstance(solved, SolverError):
+                raise solved
+            t_star, lam, sol = solved
+        elif data is not None:  # full rank: the LP of Xs, built in place above; the kept solver of its shape
             sol = solver.solve(data, tol, reuse=True)
             timings["solve"] = sol.solve_time
             t_star, lam = sol.x[N], np.array(sol.x[:N])   # x = [λ (N), t] (.problems)
