@@ -462,12 +462,12 @@ def _hull_batch(P: np.ndarray, tol: Tolerances, certificates: bool, spectra: tup
         fc[g] = [force_closure_verdict(int(r), d, float(v), tol) for r, v in zip(rank[g], m[good])]
         Q[g] = np.where(fc[g], offsets[good].min(axis=1), 0.0)
         done[g] = True
-        if certificates:
-            u = a[np.arange(easy.size), j] / norm[np.arange(easy.size), j][:, None]
-            for i in np.flatnonzero(good):
-                b = easy[i]
-                certs[b] = ({"kind": "separating_direction", "direction": u[i].tolist()} if m[i] <= tol.margin
-                            else {"kind": "none"})
+        if certificates:  # the nearest facet's unit normal, original coordinates (only where settled here)
+            gi = np.flatnonzero(good)
+            u = a[gi, j[gi]] / norm[gi, j[gi]][:, None]
+            for i, ui in zip(gi, u):
+                certs[easy[i]] = ({"kind": "separating_direction", "direction": ui.tolist()} if m[i] <= tol.margin
+                                  else {"kind": "none"})
     for b in np.flatnonzero(~done):
         fc[b], Q[b], margin[b], rank[b], c = _hull_one(P[b], tol, certificates)
         if certificates:

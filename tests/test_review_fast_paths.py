@@ -19,13 +19,15 @@ from icr_opt import analyze_grasp, certify_many, load_object
     ("palm_two_fingers", 1e-12, [(0, 4), (0, 148), (1, 39), (1, 14), (2, 42), (2, 58), (3, 65), (3, 76), (4, 60),
                                  (4, 51)]),
 ])
-def test_certify_many_is_silent_when_qhull_fails_on_a_grasp(name, mu, grasp):
+@pytest.mark.parametrize("certificates", [False, True])
+def test_certify_many_is_silent_when_qhull_fails_on_a_grasp(name, mu, grasp, certificates):
     """Nearly coincident primitives (μ ≈ 1e-14) make Qhull fail on the whole point set: the batch's padded
-    facet array then holds a row of infinite offsets, which must not emit a RuntimeWarning (inf − inf)."""
+    facet array then holds a row of infinite offsets (and zero normals), which must not emit a RuntimeWarning
+    (inf − inf; with certificates, 0 / 0 when normalizing the nearest facet's normal)."""
     obj = load_object(name)
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        res = certify_many(obj, [grasp, grasp[:-1]], mu=mu)
+        res = certify_many(obj, [grasp, grasp[:-1]], mu=mu, certificates=certificates)
         margins = res.margin
     for b, g in enumerate([grasp, grasp[:-1]]):
         a = analyze_grasp(obj, g, mu=mu)
