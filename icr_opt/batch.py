@@ -87,6 +87,13 @@ DEFAULT_CHUNK = 32
 SCREEN_STEPS = 20
 SCREEN_GAP = 1e-6
 
+#: The numpy non-FC test's proposals (any direction is checked afterwards, so these change no answer): the
+#: ridge of its least-squares start (times the Gram matrix's trace), the depth ``x̂ · u ≤ -SCREEN_DEPTH`` each
+#: relaxation step aims at, and the step length.
+SCREEN_RIDGE = 1e-12
+SCREEN_DEPTH = 1e-3
+SCREEN_RELAX = 0.3
+
 #: A batched LP margin ``t*`` with ``|t* - tol.margin| ≤ RECHECK_BAND · max(1, |u|)`` (``u`` the LP's dual
 #: point, which measures how much the data's rounding can move ``t*``) is re-decided by the backend alone,
 #: so that the verdict equals ``analyze_grasp``'s even where solver accuracy could tip it.
@@ -793,7 +800,7 @@ def _separated(P: np.ndarray, boundary: float | None = None,
     Xn = X / np.where(norms > 0, norms, 1.0)
     # least squares X̂ u ≈ -1 by the normal equations, a tiny ridge for rank-deficient X̂ (any u is only a proposal)
     gram = np.einsum("bnd,bne->bde", Xn, Xn)
-    ridge = 1e-12 * np.trace(gram, axis1=1, axis2=2) + 1e-300
+    ridge = SCREEN_RIDGE * np.trace(gram, axis1=1, axis2=2) + 1e-300
     with np.errstate(all="ignore"):
         u = _solve_each(gram + ridge[:, None, None] * np.eye(d), -Xn.sum(axis=1)[:, :, None])
     u[~np.all(np.isfinite(u), axis=1)] = 0.0
@@ -803,11 +810,11 @@ def _separated(P: np.ndarray, boundary: float | None = None,
         ua = ua / np.maximum(np.linalg.norm(ua, axis=1, keepdims=True), 1e-300)
         u[active] = ua
         Xa = Xn[active] if active.size < B else Xn
-        viol = np.maximum(np.einsum("bnd,bd->bn", Xa, ua) + 1e-3, 0.0)
-        moving = np.flatnonzero(viol.max(axis=1) > 0)  # the others have every x̂ · u ≤ -1e-3: u stays
+        viol = np.maximum(np.einsum("bnd,bd->bn", Xa, ua) + SCREEN_DEPTH, 0.0)
+        moving = np.flatnonzero(viol.max(axis=1) > 0)  # the others have every x̂ · u ≤ -SCREEN_DEPTH: u stays
         if not moving.size:
             break
-        u[active[moving]] = ua[moving] - 0.3 * np.einsum("bn,bnd->bd", viol[moving], Xa[moving])
+        u[active[moving]] = ua[moving] - SCREEN_RELAX * np.einsum("bn,bnd->bd", viol[moving], Xa[moving])
         active = active[moving]
     u = u / np.maximum(np.linalg.norm(u, axis=1, keepdims=True), 1e-300)
     finite = np.all(np.isfinite(P), axis=(1, 2))

@@ -108,6 +108,14 @@ LOCAL_ROUNDS = 3
 #: lies above the bound (:func:`_settle`), the grasp goes to Qhull.
 SIGN_RTOL = 1e-9
 
+#: Relative cutoff of the least-squares solve that finds a point ``y`` of an affinely dependent ``d``-subset's
+#: affine hull (:func:`_local_facets`; any point of that hull gives a valid bound, the cutoff keeps it short).
+AFFINE_RCOND = 1e-10
+
+#: Rounding of ``|y|`` for that point, relative to the size of the subset's coordinates times ``1 + Σ|t|``
+#: (``t`` the combination's coefficients): above ``(d + 1) √d ε`` for every dimension used here.
+AFFINE_ROUNDING = 1e-13
+
 #: Offsets of the facets nearest the minimum that must agree (times the scale) so that the backend's
 #: facet merging (docs/concepts.md) cannot change the minimum.
 AGREE_RTOL = 1e-12
@@ -618,10 +626,10 @@ def _local_facets(Y: np.ndarray, Minv: np.ndarray, V: np.ndarray, Q: np.ndarray)
         if gi.size:
             Ys = Y[gi[:, None], face[gi, si]]                                   # (n, d, d)
             D = Ys[:, 1:] - Ys[:, :1]
-            t = -np.einsum("nd,nde->ne", Ys[:, 0], np.linalg.pinv(D, rcond=1e-10))
+            t = -np.einsum("nd,nde->ne", Ys[:, 0], np.linalg.pinv(D, rcond=AFFINE_RCOND))
             y = Ys[:, 0] + np.einsum("ne,ned->nd", t, D)                      # an affine combination of them
             size = np.abs(Ys).max(axis=(1, 2)) * (1.0 + np.abs(t).sum(axis=1))
-            far[gi, si] = np.linalg.norm(y, axis=1) + 1e-13 * size           # |y| and its rounding
+            far[gi, si] = np.linalg.norm(y, axis=1) + AFFINE_ROUNDING * size           # |y| and its rounding
         reach.append(far)
         full *= np.where(neg | (some_neg & ~some_pos), -1.0, 1.0)[:, :, None]
         A = full @ np.swapaxes(Minv[:, :d, :], 1, 2)                            # ℓ(y) = A · y + c ≥ 0 inside
