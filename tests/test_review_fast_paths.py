@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from icr_opt import analyze_grasp, certify_many, load_object
+from icr_opt.tolerance import DEFAULT, SOLVER_SLACK
 
 
 @pytest.mark.parametrize("name, mu, grasp", [
@@ -34,3 +35,46 @@ def test_certify_many_is_silent_when_qhull_fails_on_a_grasp(name, mu, grasp, cer
         assert bool(res.force_closure[b]) == a.force_closure
         assert res.quality[b] == pytest.approx(a.quality, rel=1e-9, abs=1e-12)
         assert np.isfinite(margins[b])
+
+
+def _almost_solved_sets():
+    import json
+    from pathlib import Path
+
+    from icr_opt.wrench import ContactSet
+
+    data = json.loads((Path(__file__).parent / "data" / "review_conic_almost_solved.json").read_text())
+    return [ContactSet.from_arrays(np.array(v["G"]), v["mu"]) for k, v in sorted(data.items()) if k != "description"]
+
+
+def _exact_margin(points):
+    """The margin LP's optimum of column-normalized ``points`` (N, d), solved and proven exactly in numpy."""
+    from icr_opt.certificates import _basis_vertex, _simplex_bases
+
+    X = points / np.abs(points).max(axis=0)
+    basis, found = _simplex_bases(X[None])
+    ok, t, _, _ = _basis_vertex(X[None], basis)
+    assert found[0] and ok[0]
+    return float(t[0])
+
+
+def test_batched_conic_margin_is_the_exact_optimum_where_clarabel_ends_almost_solved():
+    from icr_opt.backends.conic import fc as conic_fc
+    from icr_opt.batch import _conic_batch
+
+    for cs in _almost_solved_sets():
+        exact = _exact_margin(cs.points)
+        one = conic_fc.force_closure(cs)
+        fc, _, margin, _, _ = _conic_batch(np.asarray(cs.G)[None], float(cs.mu[0]), DEFAULT, False, 32, False,
+                                        np.arange(1))
+        assert bool(fc[0]) == one.force_closure and margin[0] == pytest.approx(exact, rel=1e-12)
+
+
+@pytest.mark.xfail(strict=True, reason="open: the conic backend reports Clarabel's t* of an AlmostSolved solve "
+                   "(the verdict is proven, the value is off by up to 1.5e-3 relative; docs/batch.md)")
+def test_conic_margin_is_accurate_where_clarabel_ends_almost_solved():
+    from icr_opt.backends.conic import fc as conic_fc
+
+    for cs in _almost_solved_sets():
+        exact = _exact_margin(cs.points)
+        assert conic_fc.force_closure(cs).margin == pytest.approx(exact, rel=SOLVER_SLACK * DEFAULT.solver)
