@@ -70,8 +70,6 @@ def test_batched_conic_margin_is_the_exact_optimum_where_clarabel_ends_almost_so
         assert bool(fc[0]) == one.force_closure and margin[0] == pytest.approx(exact, rel=1e-12)
 
 
-@pytest.mark.xfail(strict=True, reason="open: the conic backend reports Clarabel's t* of an AlmostSolved solve "
-                   "(the verdict is proven, the value is off by up to 1.5e-3 relative; docs/batch.md)")
 def test_conic_margin_is_accurate_where_clarabel_ends_almost_solved():
     from icr_opt.backends.conic import fc as conic_fc
 

@@ -267,6 +267,26 @@ def _numpy_verdict(Xs: np.ndarray, W: np.ndarray, tol: Tolerances):
     return None
 
 
+def _polished(Xs: np.ndarray, verdict: tuple, tol: Tolerances) -> tuple:
+    """``verdict`` (proven from a solve that ended ``AlmostSolved``) with the LP's exact optimum when found.
+
+    Such a solve's ``t*`` can be off by far more than the solver tolerance
+    (1e-3 relative on random closed chains; docs/batch.md), though its
+    verdict is proven.  The numpy simplex's optimal vertex of the
+    full-rank ``Xs``, solved and checked exactly
+    (:func:`icr_opt.certificates._basis_vertex`), replaces it when its own
+    proof gives the same verdict; otherwise ``verdict`` is kept.
+    """
+    basis, found = _simplex_bases(Xs[None])
+    if not found[0]:
+        return verdict
+    ok, t, lam, u = _basis_vertex(Xs[None], basis)
+    if not (ok[0] and np.isfinite(t[0])):
+        return verdict
+    got = _proven_verdict(Xs, float(t[0]), lam[0], u[0], tol)
+    return got if got is not None and got[0] == verdict[0] else verdict
+
+
 def _dual_direction(sol: solver.Solution, V: np.ndarray | None) -> np.ndarray:
     """The dual ``y`` (d,) of the wrench equality (sign: :mod:`.problems`), mapped back to ``R^d``."""
     y = np.asarray(sol.duals["eq"], dtype=float)
@@ -355,7 +375,7 @@ def _common_case(cs: ContactSet, tol: Tolerances, t_start: float) -> ForceClosur
         return _general(cs, tol, "polyhedral", t_start, timings, exc)
     timings["solve"] = sol.solve_time
     t_star, lam = sol.x[N], np.array(sol.x[:N])   # x = [λ (N), t] (.problems)
-    verdict = _quick_verdict(Xs, t_star, lam, sol, tol, sigma_min)
+    verdict = _quick_verdict(Xs, t_star, lam, sol, tol, sigma_min) if sol.status == "Solved" else None
     if verdict is None:
         return _general(cs, tol, "polyhedral", t_start, timings, (t_star, lam, sol))
     fc, t_star, lam, u = verdict
@@ -465,6 +485,8 @@ def _general(cs: ContactSet, tol: Tolerances, cone: str, t_start: float, timings
                 verdict = _quick_verdict(Xs, t_star, lam, sol, tol, sigma_min)
             if verdict is None:
                 verdict = _solution_verdict(Xs, t_star, lam, sol, Vr, tol, sigma_min)
+            if verdict is not None and sol.status != "Solved":
+                verdict = _polished(Xs, verdict, tol)
         if verdict is None:
             Xs = Xr = Xs.copy()  # not a view of the LP buffer that the next solve may rewrite
             W = margin_coordinates(Xr, tol.rank_rtol)[0]  # Xs W = U of the SVD (the columns of Xs have unit maxima)
@@ -472,6 +494,8 @@ def _general(cs: ContactSet, tol: Tolerances, cone: str, t_start: float, timings
             try:
                 t_star, lam, sol = _fc_solve(Gs, mu, Xr @ W, W, cone, tol, timings)
                 verdict = _solution_verdict(Xs, t_star, lam, sol, W, tol)
+                if verdict is not None and sol.status != "Solved":
+                    verdict = _polished(Xs, verdict, tol)
             except SolverError as exc:  # a stall, or an (unproven) infeasibility claim
                 status = exc.status
             if verdict is None:
