@@ -249,14 +249,10 @@ def _numpy_verdict(Xs: np.ndarray, W: np.ndarray, tol: Tolerances):
     singular vector of ``Xs``).  Each answer is proven by
     :func:`_proven_verdict`, else discarded.
     """
-    for M, Wm in ((Xs, None), (Xs @ W, W)):
-        basis, found = _simplex_bases(M[None])
-        if found[0]:
-            _, t, lam, u = _basis_vertex(M[None], basis)
-            if np.isfinite(t[0]):
-                got = _proven_verdict(Xs, float(t[0]), lam[0], u[0] if Wm is None else Wm @ u[0], tol)
-                if got is not None:
-                    return got
+    for Wm in (None, W):
+        got = _vertex_verdict(Xs, tol, Wm)
+        if got is not None:
+            return got
     N, d = Xs.shape
     v = np.linalg.svd(np.concatenate([Xs, np.ones((N, 1))], axis=1))[2][-1]
     last = np.linalg.svd(Xs)[2][-1]
@@ -265,6 +261,25 @@ def _numpy_verdict(Xs: np.ndarray, W: np.ndarray, tol: Tolerances):
         if got is not None and not got[0]:
             return got
     return None
+
+
+def _vertex_verdict(Xs: np.ndarray, tol: Tolerances, W: np.ndarray | None = None, exact: bool = False):
+    """The verdict proven from the numpy simplex's optimal vertex of the margin LP of ``Xs``; None if none.
+
+    The vertex is found on ``Xs`` or, with ``W``, on the whitened ``Xs W``
+    (:func:`icr_opt.certificates._simplex_bases`), solved exactly
+    (:func:`icr_opt.certificates._basis_vertex`) and proven by
+    :func:`_proven_verdict` on ``Xs``.  ``exact``: only a vertex checked
+    optimal is used, so that the margin returned is the LP's optimum.
+    """
+    M = Xs if W is None else Xs @ W
+    basis, found = _simplex_bases(M[None])
+    if not found[0]:
+        return None
+    ok, t, lam, u = _basis_vertex(M[None], basis)
+    if not np.isfinite(t[0]) or (exact and not ok[0]):
+        return None
+    return _proven_verdict(Xs, float(t[0]), lam[0], u[0] if W is None else W @ u[0], tol)
 
 
 def _polished(Xs: np.ndarray, verdict: tuple, tol: Tolerances) -> tuple:
@@ -277,13 +292,7 @@ def _polished(Xs: np.ndarray, verdict: tuple, tol: Tolerances) -> tuple:
     (:func:`icr_opt.certificates._basis_vertex`), replaces it when its own
     proof gives the same verdict; otherwise ``verdict`` is kept.
     """
-    basis, found = _simplex_bases(Xs[None])
-    if not found[0]:
-        return verdict
-    ok, t, lam, u = _basis_vertex(Xs[None], basis)
-    if not (ok[0] and np.isfinite(t[0])):
-        return verdict
-    got = _proven_verdict(Xs, float(t[0]), lam[0], u[0], tol)
+    got = _vertex_verdict(Xs, tol, exact=True)
     return got if got is not None and got[0] == verdict[0] else verdict
 
 
