@@ -104,3 +104,58 @@ def test_quick_verdict_refuses_what_it_cannot_prove(answer):
         assert fc_module._quick_verdict(Xs, -0.1, np.full(N, 1.0 / N), Fake, DEFAULT, 1.0) is None
         Fake.z[:d] = [0.0] * d                                     # no direction at all
         assert fc_module._quick_verdict(Xs, -0.1, np.full(N, 1.0 / N), Fake, DEFAULT, 1.0) is None
+
+
+def _almost_solved_sets():
+    import json
+    from pathlib import Path
+
+    from icr_opt.wrench import ContactSet
+
+    data = json.loads((Path(__file__).parent / "data" / "review_conic_almost_solved.json").read_text())
+    return [ContactSet.from_arrays(np.array(v["G"]), v["mu"]) for k, v in sorted(data.items()) if k != "description"]
+
+
+def test_a_grasp_handed_to_the_general_path_is_set_up_and_solved_once(monkeypatch):
+    """The common case hands its setup (normalized primitives, the LP, the rank test of [Xs, 1]) and its solve on.
+
+    Grasps it cannot decide itself: a rank-deficient ``[Xs, 1]`` (every contact at one point), solves that end
+    ``AlmostSolved`` (tests/data/review_conic_almost_solved.json), answers the quick proof does not prove (switched
+    off).  Each is set up with one SVD of ``[Xs, 1]`` and solved at most once on its own LP (the kept solver; a
+    whitened re-solve uses a fresh one), with the same answer as when the quick proof is on.
+    """
+    from icr_opt.backends.conic import solver
+
+    obj = load_object("paper_ex1")
+    rng = np.random.default_rng(5)
+    one_point = [contact_set(load_object("rigid_ellipse"), [(0, 7)] * 3)]
+    random_sets = [contact_set(obj, g) for g in _random_reachable(obj, 40, rng)]
+    expected = [fc_module.force_closure(cs) for cs in one_point + _almost_solved_sets() + random_sets]
+    calls = {"svd": 0, "own": 0, "statuses": []}
+    real_full, real_solve = fc_module._affinely_full, solver.solve
+
+    def affinely_full(M, tol):
+        calls["svd"] += 1
+        return real_full(M, tol)
+
+    def solve(data, tol, reuse=False, **kwargs):
+        sol = real_solve(data, tol, reuse=reuse, **kwargs)
+        if reuse and data.kind == "fc_polyhedral":
+            calls["own"] += 1
+            calls["statuses"].append(sol.status)
+        return sol
+
+    monkeypatch.setattr(fc_module, "_affinely_full", affinely_full)
+    monkeypatch.setattr(solver, "solve", solve)
+    for quick_off, sets, first in ((False, one_point + _almost_solved_sets(), 0), (True, random_sets, 3)):
+        if quick_off:
+            monkeypatch.setattr(fc_module, "_quick_verdict", lambda *args: None)
+        for i, cs in enumerate(sets):
+            calls.update(svd=0, own=0)
+            got = fc_module.force_closure(cs)
+            assert calls["svd"] == 1 and calls["own"] == int(got.rank == got.dim), (i, calls)
+            want = expected[first + i]
+            assert (got.force_closure, got.margin, got.rank) == (want.force_closure, want.margin, want.rank)
+            assert _same(got.multipliers, want.multipliers) and _same(got.direction, want.direction)
+    assert one_point[0].points.shape[0] >= 4 and expected[0].rank == 2  # [Xs, 1] (6, 4) is tested by its SVD
+    assert calls["statuses"].count("AlmostSolved") == 2 and calls["statuses"].count("Solved") >= 30, calls

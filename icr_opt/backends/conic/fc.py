@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import time
+from typing import NamedTuple
 
 import numpy as np
 from scipy.linalg import lapack
@@ -106,6 +107,51 @@ def _affine_separator(Xr: np.ndarray, tol: Tolerances) -> np.ndarray | None:
     return u / c
 
 
+def _lp_answer(sol: solver.Solution, N: int) -> tuple[float, np.ndarray]:
+    """``(t*, λ (N,))`` of a solution of the polyhedral FC LP, read off Clarabel's list ``x = [λ (N), t]`` (:mod:`.problems`)."""
+    x = sol.x
+    return x[N], np.array(x[:N])
+
+
+class _Setup(NamedTuple):
+    """The margin LP's data of the primitives ``X`` (N, d), built once by :func:`_lp_setup`."""
+
+    D: np.ndarray               #: (d,) column scales (:func:`~icr_opt.tolerance.column_scales`; 1 for a zero column)
+    Xs: np.ndarray              #: (N, d) ``X / D``; polyhedral: a view of ``data``'s values (the LP of ``Xs``)
+    data: solver.ConicData | None  #: polyhedral: the cached FC LP of shape (d, N) holding ``Xs``; circular: None
+    sigma_min: float | None     #: :func:`_affinely_full` of ``[Xs, 1]``: None when rank-deficient
+
+
+def _lp_setup(X: np.ndarray, tol: Tolerances, polyhedral: bool = True) -> _Setup:
+    """Column-normalize the primitives ``X`` (N, d), N ≥ 1, and test ``[Xs, 1]`` for full column rank.
+
+    Decisions are taken in column-normalized coordinates (the shared policy,
+    :func:`icr_opt.tolerance.column_scales`): ``t*`` and ``λ`` do not change
+    under this diagonal map; a direction ``u`` found for ``w / D`` is ``u / D``
+    for ``w``.  Polyhedral: ``Xs`` is written straight into the values of the
+    FC LP of its shape (:func:`.problems.fc_polyhedral_buffer`), whose sum row
+    is a column of ones beside it, so that buffer holds ``[Xs, 1]`` (the rank
+    test's matrix) and the LP is built; circular: a fresh array holds it.
+
+    Raises
+    ------
+    InputError
+        ``X`` is not finite.
+    """
+    N, d = X.shape
+    D = np.maximum.reduce(np.abs(X), axis=0)   # column_scales(X), inlined on this hot path (not ndarray.max's wrapper)
+    Dl = D.tolist()              # d numbers: tested in Python, cheaper than numpy calls here
+    if not math.isfinite(sum(Dl)):   # a NaN or an infinity in X reaches its column's maximum (D ≥ 0)
+        raise InputError("contact set contains non-finite force maps or friction coefficients")
+    if 0.0 in Dl:
+        D[D == 0] = 1.0
+    data, body = problems.fc_polyhedral_buffer(d, N) if polyhedral else (None, np.empty((N, d + 1)))
+    Xs = np.divide(X, D, out=body[:, :d])
+    if data is None:
+        body[:, d] = 1.0
+    return _Setup(D, Xs, data, _affinely_full(body[:, :d + 1], tol))
+
+
 def _fc_solve(G: np.ndarray, mu: np.ndarray, Xs: np.ndarray, V: np.ndarray | None, cone: str,
               tol: Tolerances, timings: dict):
     """Margin LP / SOCP on normalised data.
@@ -115,7 +161,7 @@ def _fc_solve(G: np.ndarray, mu: np.ndarray, Xs: np.ndarray, V: np.ndarray | Non
     same way.  Returns ``(t*, λ (N,), solution)``; :func:`_dual_direction`
     reads the dual of the wrench equality from the solution when needed.
     (The common case, the polyhedral LP of a full-rank grasp, is built in
-    place and solved by :func:`force_closure` itself.)
+    place by :func:`_lp_setup` and solved by :func:`_common_case`.)
     """
     t0 = time.perf_counter()
     if cone == "polyhedral":
@@ -128,9 +174,8 @@ def _fc_solve(G: np.ndarray, mu: np.ndarray, Xs: np.ndarray, V: np.ndarray | Non
     # full rank: Xs has unit largest magnitude per coordinate, the kept solver of its shape is updated
     sol = solver.solve(data, tol, reuse=cone == "polyhedral" and V is None)
     solver.add_timing(timings, sol, build)
-    if cone == "polyhedral":  # x = [λ (N), t] (.problems): read off Clarabel's list
-        N = Xs.shape[0]
-        return sol.x[N], np.array(sol.x[:N]), sol
+    if cone == "polyhedral":
+        return (*_lp_answer(sol, Xs.shape[0]), sol)
     fn = sol.values["fn"]
     tau = sol.values["tau"][0]
     # edge multipliers: f_n = λ_l + λ_r, τ = λ_l − λ_r
@@ -282,18 +327,26 @@ def _vertex_verdict(Xs: np.ndarray, tol: Tolerances, W: np.ndarray | None = None
     return _proven_verdict(Xs, float(t[0]), lam[0], u[0] if W is None else W @ u[0], tol)
 
 
-def _polished(Xs: np.ndarray, verdict: tuple, tol: Tolerances) -> tuple:
-    """``verdict`` (proven from a solve that ended ``AlmostSolved``) with the LP's exact optimum when found.
+def _clarabel_verdict(Xs: np.ndarray, t_star: float, lam: np.ndarray, sol: solver.Solution, V: np.ndarray | None,
+                      tol: Tolerances, sigma_min: float | None = None, verdict: tuple | None = None):
+    """The verdict proven from Clarabel's answer ``(t*, λ, sol)`` on the full-rank ``Xs`` (N, d); None if none.
 
-    Such a solve's ``t*`` can be off by far more than the solver tolerance
-    (1e-3 relative on random closed chains; docs/batch.md), though its
-    verdict is proven.  The numpy simplex's optimal vertex of the
-    full-rank ``Xs``, solved and checked exactly
-    (:func:`icr_opt.certificates._basis_vertex`), replaces it when its own
-    proof gives the same verdict; otherwise ``verdict`` is kept.
+    ``verdict``: one already proven from that answer (:func:`_quick_verdict`'s),
+    else :func:`_solution_verdict` proves it (``V``: the coordinates the LP
+    was solved in, as there).  A solve that ended ``AlmostSolved`` may have a
+    ``t*`` off by far more than the solver tolerance (1e-3 relative on random
+    closed chains; docs/batch.md), though its verdict is proven: the numpy
+    simplex's optimal vertex of ``Xs``, solved and checked exactly
+    (:func:`_vertex_verdict`, ``exact=True``), then replaces it when its own
+    proof gives the same verdict; otherwise the verdict is kept.
     """
-    got = _vertex_verdict(Xs, tol, exact=True)
-    return got if got is not None and got[0] == verdict[0] else verdict
+    if verdict is None:
+        verdict = _solution_verdict(Xs, t_star, lam, sol, V, tol, sigma_min)
+    if verdict is not None and sol.status != "Solved":
+        got = _vertex_verdict(Xs, tol, exact=True)
+        if got is not None and got[0] == verdict[0]:
+            verdict = got
+    return verdict
 
 
 def _dual_direction(sol: solver.Solution, V: np.ndarray | None) -> np.ndarray:
@@ -348,58 +401,58 @@ def force_closure(cs: ContactSet, tol: Tolerances = DEFAULT, F: Facets | None = 
     """
     t_start = time.perf_counter()
     if cone == "polyhedral":
-        got = _common_case(cs, tol, t_start)
-        if got is not None:
-            return got
+        return _common_case(cs, tol, t_start)
     return _general(cs, tol, _check_cone(cone), t_start)
 
 
-def _common_case(cs: ContactSet, tol: Tolerances, t_start: float) -> ForceClosureResult | None:
-    """:func:`force_closure` (polyhedral) of a grasp whose ``[Xs, 1]`` has full column rank, kept short.
+def _common_case(cs: ContactSet, tol: Tolerances, t_start: float) -> ForceClosureResult:
+    """:func:`force_closure` (polyhedral), kept short for a grasp whose ``[Xs, 1]`` has full column rank.
 
-    The common case: the LP of the column-normalized primitives ``Xs`` is
-    written into its shape's template and solved by the kept solver of that
-    shape, and :func:`_quick_verdict` proves the verdict from Clarabel's
-    lists.  None, before any solve, when the grasp is not this case (a zero
-    or non-finite column, ``[Xs, 1]`` rank-deficient): :func:`_general`
-    then decides from the start.  A solver failure or an answer the quick
-    verdict does not prove goes to :func:`_general` with that solve, which
-    is not repeated.
+    The common case: the LP of the column-normalized primitives ``Xs``,
+    written into its shape's template by :func:`_lp_setup`, is solved by the
+    kept solver of that shape, and :func:`_quick_verdict` proves the verdict
+    from Clarabel's lists.  Every other grasp goes to :func:`_general` with
+    the setup (and the solve) done here, which it does not repeat: before any
+    solve when there is no primitive or ``[Xs, 1]`` is rank-deficient; after
+    it when Clarabel failed, ended ``AlmostSolved`` (the margin is polished
+    there) or its answer is not proven by the quick verdict.
     """
     X = _points(cs)
     N, d = X.shape
-    D = np.maximum.reduce(np.abs(X), axis=0) if N else None   # column_scales(X), inlined
-    Dl = () if D is None else D.tolist()
-    if not Dl or 0.0 in Dl or not math.isfinite(sum(Dl)):
-        return None
-    data, body = problems.fc_polyhedral_buffer(d, N)
-    Xs = np.divide(X, D, out=body[:, :d])
-    sigma_min = _affinely_full(body[:, :d + 1], tol)
-    if sigma_min is None:
-        return None
+    if not N:
+        return _general(cs, tol, "polyhedral", t_start)
+    setup = _lp_setup(X, tol)
+    if setup.sigma_min is None:
+        return _general(cs, tol, "polyhedral", t_start, setup=setup)
     timings = {"build": 0.0, "solve": 0.0}
     try:
-        sol = solver.solve(data, tol, reuse=True)
+        sol = solver.solve(setup.data, tol, reuse=True)
     except SolverError as exc:
-        return _general(cs, tol, "polyhedral", t_start, timings, exc)
+        return _general(cs, tol, "polyhedral", t_start, timings, exc, setup)
     timings["solve"] = sol.solve_time
-    t_star, lam = sol.x[N], np.array(sol.x[:N])   # x = [λ (N), t] (.problems)
-    verdict = _quick_verdict(Xs, t_star, lam, sol, tol, sigma_min) if sol.status == "Solved" else None
-    if verdict is None:
-        return _general(cs, tol, "polyhedral", t_start, timings, (t_star, lam, sol))
+    t_star, lam = _lp_answer(sol, N)
+    verdict = _quick_verdict(setup.Xs, t_star, lam, sol, tol, setup.sigma_min)
+    if verdict is None or sol.status != "Solved":
+        return _general(cs, tol, "polyhedral", t_start, timings, (t_star, lam, sol, verdict), setup)
     fc, t_star, lam, u = verdict
     if fc:
         timings["total"] = time.perf_counter() - t_start
         return ForceClosureResult(True, t_star, d, d, NAME, lam, None, tol, timings)
-    u = u / D
+    u = u / setup.D
     u /= max(_norm(u), 1e-300)
     timings["total"] = time.perf_counter() - t_start
     return ForceClosureResult(False, t_star, d, d, NAME, None, u, tol, timings)
 
 
 def _general(cs: ContactSet, tol: Tolerances, cone: str, t_start: float, timings: dict | None = None,
-             solved=None) -> ForceClosureResult:
-    """:func:`force_closure` of any grasp; ``solved``: :func:`_common_case`'s failure or ``(t*, λ, solution)``."""
+             solved=None, setup: _Setup | None = None) -> ForceClosureResult:
+    """:func:`force_closure` of any grasp.
+
+    From :func:`_common_case`: ``setup`` its :func:`_lp_setup` of the
+    primitives, ``solved`` its solve's failure (a ``SolverError``) or ``(t*,
+    λ, solution, quick)`` with ``quick`` :func:`_quick_verdict`'s answer
+    (None when it proved nothing).
+    """
     if cone == "circular":
         G, mu = _contact_arrays(cs)
         X = primitive_wrenches(G, mu).reshape(-1, G.shape[1])
@@ -418,35 +471,19 @@ def _general(cs: ContactSet, tol: Tolerances, cone: str, t_start: float, timings
 
     if k == 0:
         return result(False, float("-inf"), 0, direction=np.eye(1, d)[0])
-    # Decide in column-normalized coordinates (the shared policy, see
-    # icr_opt.tolerance.column_scales): t* and λ do not change under this
-    # diagonal map; a direction u found for w / D is u / D for w.
-    D = np.maximum.reduce(np.abs(X), axis=0)   # column_scales(X), inlined on this hot path (not ndarray.max's wrapper)
-    Dl = D.tolist()              # d numbers: tested in Python, cheaper than numpy calls here
-    if not math.isfinite(sum(Dl)):   # a NaN or an infinity in X reaches its column's maximum (D ≥ 0)
-        raise InputError("contact set contains non-finite force maps or friction coefficients")
-    if 0.0 in Dl:
-        D[D == 0] = 1.0
-    # Xs is written straight into the values of the FC LP of shape (d, N); next to it the
-    # LP's sum row is a column of ones, so body[:, :d + 1] = [Xs, 1] (the rank test's matrix)
-    data, body = problems.fc_polyhedral_buffer(d, N) if cone == "polyhedral" else (None, np.empty((N, d + 1)))
-    Xs = np.divide(X, D, out=body[:, :d])
-    if data is None:
-        body[:, d] = 1.0
+    # column-normalized coordinates (see _lp_setup)
+    D, Xs, _, sigma_min = _lp_setup(X, tol, cone == "polyhedral") if setup is None else setup
 
     def back(u):
         u = u / D
         return u / max(_norm(u), 1e-300)
 
-    sigma_min = _affinely_full(body[:, :d + 1], tol)
     if sigma_min is not None:
         # [Xs, 1] has full column rank: so has Xs (rank d), and the origin is in the
-        # affine hull of the primitives (the common case: one SVD); the LP is built
+        # affine hull of the primitives (the common case: one SVD)
         rank, V, Vr, Xr, sep = d, None, None, Xs, None
     else:
-        data = None
         Xs = Xs.copy()  # not a view of an LP's buffer, which the general path may reuse
-        sigma_min = None
         rank, V = numerical_span(Xs, tol.rank_rtol)
         if rank == 0:  # every primitive is 0: λ uniform, t* = 1/N; any u certifies
             return result(False, 1.0 / N, 0, direction=np.eye(1, d)[0])
@@ -463,15 +500,12 @@ def _general(cs: ContactSet, tol: Tolerances, cone: str, t_start: float, timings
         if rank < d or margin_upper_bound(Xs, u, scale=1.0) <= tol.margin:
             return result(False, float("-inf"), rank, direction=back(u))
     Gs = G / D[None, :, None] if cone == "circular" else G
+    quick = None
     try:
         if solved is not None:  # the common case's solve (see _common_case): its failure or its answer
             if isinstance(solved, SolverError):
                 raise solved
-            t_star, lam, sol = solved
-        elif data is not None:  # full rank: the LP of Xs, built in place above; the kept solver of its shape
-            sol = solver.solve(data, tol, reuse=True)
-            timings["solve"] = sol.solve_time
-            t_star, lam = sol.x[N], np.array(sol.x[:N])   # x = [λ (N), t] (.problems)
+            t_star, lam, sol, quick = solved
         else:
             t_star, lam, sol = _fc_solve(Gs, mu, Xr, Vr, cone, tol, timings)
     except solver.Infeasible as exc:  # borderline case the numpy test let through
@@ -488,23 +522,14 @@ def _general(cs: ContactSet, tol: Tolerances, cone: str, t_start: float, timings
         # checked again; an answer still unproven is a SolverError, never an unproven verdict.
         # Both failing (μ = 1e-8: all points within 1e-8 of an affine hyperplane missing the origin, so the LP's
         # optimum is -1e7 and Clarabel stalls on both), the numpy simplex or an SVD direction proves the verdict.
-        verdict = None
-        if sol is not None:
-            if sigma_min is not None and data is not None:  # the LP of Xs itself: its common cases first
-                verdict = _quick_verdict(Xs, t_star, lam, sol, tol, sigma_min)
-            if verdict is None:
-                verdict = _solution_verdict(Xs, t_star, lam, sol, Vr, tol, sigma_min)
-            if verdict is not None and sol.status != "Solved":
-                verdict = _polished(Xs, verdict, tol)
+        verdict = None if sol is None else _clarabel_verdict(Xs, t_star, lam, sol, Vr, tol, sigma_min, quick)
         if verdict is None:
             Xs = Xr = Xs.copy()  # not a view of the LP buffer that the next solve may rewrite
             W = margin_coordinates(Xr, tol.rank_rtol)[0]  # Xs W = U of the SVD (the columns of Xs have unit maxima)
             status = "Unproven" if sol is not None else "InsufficientProgress"
             try:
                 t_star, lam, sol = _fc_solve(Gs, mu, Xr @ W, W, cone, tol, timings)
-                verdict = _solution_verdict(Xs, t_star, lam, sol, W, tol)
-                if verdict is not None and sol.status != "Solved":
-                    verdict = _polished(Xs, verdict, tol)
+                verdict = _clarabel_verdict(Xs, t_star, lam, sol, W, tol)
             except SolverError as exc:  # a stall, or an (unproven) infeasibility claim
                 status = exc.status
             if verdict is None:
