@@ -89,34 +89,35 @@ def fc_grasps(obj, seeds: int) -> list:
 
 
 def icr_table(seeds: int, repeat: int) -> list:
-    """Default ``compute_icrs`` (redundant-contact flags on) and ``redundant=False`` against the lean baseline.
+    """Default ``compute_icrs`` and ``redundant=True`` (the redundant-contact flags) against the lean baseline.
 
     The three are timed alternately, grasp by grasp (best of ``repeat``), so they see the same machine load.
     """
     rows = []
     for name in EXAMPLES:
         obj = icr_opt.load_object(name)
-        ratios, bare_ratios, ours_t, bare_t, lean_t, same = [], [], [], [], [], True
+        ratios, flag_ratios, ours_t, flag_t, lean_t, same = [], [], [], [], [], True
         for pairs in fc_grasps(obj, seeds):
             res = compute_icrs(obj, pairs)
-            bare = compute_icrs(obj, pairs, redundant=False)
+            flagged = compute_icrs(obj, pairs, redundant=True)
             lean = lean_icrs(obj, pairs, 0.5)
             same &= all(np.array_equal(r.indices, x) for r, x in zip(res.regions, lean))
-            same &= all(np.array_equal(r.indices, x) for r, x in zip(bare.regions, lean))
-            best = {"ours": float("inf"), "bare": float("inf"), "lean": float("inf")}
+            same &= all(np.array_equal(r.indices, x) for r, x in zip(flagged.regions, lean))
+            best = {"ours": float("inf"), "flags": float("inf"), "lean": float("inf")}
             for _ in range(repeat):
                 best["ours"] = min(best["ours"], best_of(lambda pairs=pairs: compute_icrs(obj, pairs), 1))
-                best["bare"] = min(best["bare"], best_of(lambda pairs=pairs: compute_icrs(obj, pairs, redundant=False), 1))
+                best["flags"] = min(best["flags"],
+                                    best_of(lambda pairs=pairs: compute_icrs(obj, pairs, redundant=True), 1))
                 best["lean"] = min(best["lean"], best_of(lambda pairs=pairs: lean_icrs(obj, pairs, 0.5), 1))
             ours_t.append(best["ours"])
-            bare_t.append(best["bare"])
+            flag_t.append(best["flags"])
             lean_t.append(best["lean"])
             ratios.append(best["ours"] / best["lean"])
-            bare_ratios.append(best["bare"] / best["lean"])
+            flag_ratios.append(best["flags"] / best["lean"])
         rows.append({"example": name, "grasps": seeds, "icr_ms": 1e3 * median(ours_t),
-                     "icr_no_redundant_ms": 1e3 * median(bare_t), "lean_ms": 1e3 * median(lean_t),
+                     "icr_redundant_ms": 1e3 * median(flag_t), "lean_ms": 1e3 * median(lean_t),
                      "ratio_median": median(ratios), "ratio_max": float(max(ratios)),
-                     "ratio_no_redundant_median": median(bare_ratios), "ratio_no_redundant_max": float(max(bare_ratios)),
+                     "ratio_redundant_median": median(flag_ratios), "ratio_redundant_max": float(max(flag_ratios)),
                      "identical_regions": bool(same)})
     return rows
 
@@ -272,15 +273,15 @@ def markdown(res: dict) -> str:
 
 def _icr_markdown(rows: list) -> list:
     out = ["ICRs (rule primitive, fraction 0.5) against the lean baseline (one `ConvexHull` + a numpy zone test over"
-           " every sample), same grasps (FC grasps of seeds 0..n-1); default options (redundant-contact flags on)"
-           " and `redundant=False`:", "",
-           "| example | grasps | ICR ms (median) | ICR ms, redundant=False | lean ms (median) |"
-           " ICR / lean (median / max) | redundant=False / lean (median / max) | identical regions |",
+           " every sample), same grasps (FC grasps of seeds 0..n-1); default options, and `redundant=True` (the"
+           " redundant-contact flags, which `icr-opt solve` computes; the baseline has no such work):", "",
+           "| example | grasps | ICR ms (median) | ICR ms, redundant=True | lean ms (median) |"
+           " ICR / lean (median / max) | redundant=True / lean (median / max) | identical regions |",
            "|---|---|---|---|---|---|---|---|"]
     for r in rows:
-        out.append(f"| {r['example']} | {r['grasps']} | {r['icr_ms']:.3f} | {r['icr_no_redundant_ms']:.3f} |"
+        out.append(f"| {r['example']} | {r['grasps']} | {r['icr_ms']:.3f} | {r['icr_redundant_ms']:.3f} |"
                    f" {r['lean_ms']:.3f} | {r['ratio_median']:.2f} / {r['ratio_max']:.2f} |"
-                   f" {r['ratio_no_redundant_median']:.2f} / {r['ratio_no_redundant_max']:.2f} |"
+                   f" {r['ratio_redundant_median']:.2f} / {r['ratio_redundant_max']:.2f} |"
                    f" {'yes' if r['identical_regions'] else 'NO'} |")
     return out
 

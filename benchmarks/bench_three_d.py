@@ -6,8 +6,8 @@ cost against the number of cone edges and the dimension (practical sizes).
 
 Each operation is timed over ``repeat`` calls per grasp (median of the
 calls, then the median over grasps; the best call is reported too), through
-the public API (``analyze_grasp``; ``compute_icrs`` with and without its
-default redundant-contact flags, which cost one more hull per contact).  The load average before and after is recorded:
+the public API (``analyze_grasp``; ``compute_icrs`` with its default
+options and with ``redundant=True``, the redundant-contact flags, which cost one more hull per contact).  The load average before and after is recorded:
 the machine may be shared.
 
 Run: ``python benchmarks/bench_three_d.py [--quick] [--json]``.
@@ -64,8 +64,8 @@ def run(quick: bool = False) -> dict:
     rep = 5 if quick else 9
     ops = {"certify_hull_ms": lambda g: analyze_grasp(obj, g, backend="hull"),
            "certify_conic_ms": lambda g: analyze_grasp(obj, g, backend="conic"),
-           "icr_primitive_ms": lambda g: compute_icrs(obj, g, rule="primitive", redundant=False),
-           "icr_primitive_flags_ms": lambda g: compute_icrs(obj, g, rule="primitive"),
+           "icr_primitive_ms": lambda g: compute_icrs(obj, g, rule="primitive"),
+           "icr_primitive_flags_ms": lambda g: compute_icrs(obj, g, rule="primitive", redundant=True),
            "icr_cone_ms": lambda g: compute_icrs(obj, g, rule="cone")}
     rows = []
     for seed in range(n_grasps):
@@ -89,9 +89,9 @@ def run(quick: bool = False) -> dict:
     gh = find_fc_grasp_3d(hinged, seed=1).grasp
     cone_art = {}
     for rule in ("primitive", "cone"):
-        compute_icrs(hinged, gh, rule=rule, redundant=False)
+        compute_icrs(hinged, gh, rule=rule)
         cone_art[rule + "_ms"] = 1e3 * statistics.median(_times(
-            lambda r=rule: compute_icrs(hinged, gh, rule=r, redundant=False), 3 if quick else 5))
+            lambda r=rule: compute_icrs(hinged, gh, rule=r), 3 if quick else 5))
     # practical sizes: one Qhull call (hull certify) against cone edges and dimension, next to the FC LP
     sizes = []
     fing = _finger()
@@ -127,7 +127,7 @@ def markdown(res: dict) -> str:
              f" | {TARGETS['certify_conic_ms']:g} |",
              f"| ICRs, rule primitive, hull | {s['icr_primitive_ms']:.2f}"
              f" ({s['icr_primitive_best_ms']:.2f}) | {TARGETS['icr_primitive_ms']:g} |",
-             f"| the same with the redundant-contact flags (the `compute_icrs` default) |"
+             f"| the same with the redundant-contact flags (`redundant=True`, what `icr-opt solve` does) |"
              f" {s['icr_primitive_flags_ms']:.2f} ({s['icr_primitive_flags_best_ms']:.2f}) | – |",
              f"| ICRs, rule cone, hull (closed form) | {s['icr_cone_ms']:.2f} ({s['icr_cone_best_ms']:.2f}) | – |",
              "",

@@ -392,7 +392,7 @@ def _solve(args) -> int:
         sol = solve(obj, args.contacts, grasp=grasp, seed=args.seed, fraction=fraction, min_quality=args.min_quality,
                     rule=args.rule, backend=args.backend, basis=basis, mu=args.mu, max_iter=args.max_iter,
                     improve=args.improve, optimize=args.optimize, budget=args.budget,
-                    allow_unreachable=args.allow_unreachable, progress=progress.say)
+                    allow_unreachable=args.allow_unreachable, progress=progress.say, redundant=True)
     except NotForceClosure as exc:
         if grasp is None:
             raise

@@ -6,7 +6,8 @@ of its friction cone with unit normal force are ``λ w_l + (1 − λ) w_r``,
 when some such wrench satisfies every row; the capped margin
 ``s = min(0, max_λ min_k (a_k · w(λ)) − q)`` measures it.  The ``hull``
 backend decides the rule with :func:`cone_zone_hits` (an interval
-intersection per point and zone, linear in the zone's rows);
+intersection per point and zone, linear in the zone's rows; for all
+contacts of one link at once :func:`cone_link_masks`);
 :func:`cone_zone_margins_closed_form` gives the margins' values (cubic in
 the rows: a reference); the ``conic`` backend solves the same margins as
 batched LPs and shares the input handling (:func:`margin_lines`) defined
@@ -23,7 +24,8 @@ from .errors import InputError
 from .tolerance import DEFAULT, Tolerances, wrench_scale, zone_slack
 from .wrench import primitive_wrenches
 
-__all__ = ["CONES", "ZoneLines", "check_cone", "cone_zone_hits", "cone_zone_margins_closed_form", "hit_slack",
+__all__ = ["CONES", "ZoneLines", "check_cone", "cone_link_masks", "cone_zone_hits", "cone_zone_margins_closed_form",
+           "hit_slack",
            "margin_inputs", "margin_lines", "prune_lines", "zone_rows"]
 
 #: Friction-cone models: the conic hull of the two edges, or ``‖f_t‖ ≤ μ f_n``.
@@ -269,4 +271,65 @@ def cone_zone_hits(prims: np.ndarray, zones: Sequence[np.ndarray], threshold: fl
                 hi = np.min(np.where(neg_c, cross, 1.0), axis=1)
                 hit[alive] = lo <= hi
             out[s:s + step, z] = hit
+    return out
+
+
+def cone_link_masks(flat_t: np.ndarray, zone_sets: Sequence[Sequence[np.ndarray]], t: float) -> np.ndarray:
+    """:func:`cone_zone_hits` for several contacts of one link at once: which points qualify for each.
+
+    The same interval intersection per (point, zone), from one product of
+    every zone row of every contact with all of the link's primitives, and
+    reductions over each zone's block of rows.  That product is the one the
+    rule ``primitive`` tests (``icr_opt.icr.primitive_zone_masks``), so a point
+    qualifying under ``primitive`` qualifies here too, bit for bit.
+
+    Parameters
+    ----------
+    flat_t : ndarray, shape (d, 2m)
+        The link's primitive wrenches, column ``2j`` is ``w_l`` and ``2j + 1``
+        is ``w_r`` of sample ``j``.
+    zone_sets : list of list of ndarray (r, d)
+        The search zones of each contact.
+    t : float
+        A row holds on ``w`` when ``a_k · w − t ≥ 0`` (``t`` = ``q`` minus the slack).
+
+    Returns
+    -------
+    ndarray of bool, shape (len(zone_sets), m)
+        Row ``c``: the points whose cone hits every zone of contact ``c`` (all
+        True for a contact without zones).
+    """
+    m = flat_t.shape[1] // 2
+    out = np.ones((len(zone_sets), m), dtype=bool)
+    rows, sizes, first, owner = [], [], [], []         # first: index of each contact's first zone
+    for c, zones in enumerate(zone_sets):
+        kept = [A for A in zones if A.shape[0]]        # an empty zone is always hit
+        if kept:
+            first.append(len(rows))
+            owner.append(c)
+            rows += kept
+            sizes += [A.shape[0] for A in kept]
+    if not rows:
+        return out
+    V = np.concatenate(rows) @ flat_t                  # (R, 2m): every zone row against every primitive
+    V -= t
+    neg = V < 0                                        # the row fails at the primitive (column 2j: w_l, λ = 1)
+    starts = np.cumsum([0] + sizes[:-1])
+    some = np.logical_or.reduceat
+    miss = some(neg, starts, axis=0)                   # (Z, 2m): the primitive is not in the zone
+    hit = ~(miss[:, 0::2] & miss[:, 1::2])             # (Z, m): a primitive in the zone, λ = 0 or 1 works
+    neg_l, neg_r = neg[:, 0::2], neg[:, 1::2]
+    dead = some(neg_l & neg_r, starts, axis=0)         # a row fails on the whole segment
+    open_ = np.flatnonzero(~np.logical_and.reduce(hit | dead, axis=0))  # points some zone leaves undecided
+    if open_.size:
+        at_l, at_r = V[:, 2 * open_], V[:, 2 * open_ + 1]
+        nl, nr = neg_l[:, open_], neg_r[:, open_]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            cross = at_r / (at_r - at_l)               # where a row changes sign (used where the signs differ)
+        # λ ≥ cross for rows failing at λ = 0 only; λ ≤ cross for rows failing at λ = 1 only; a row failing at both
+        # ends empties the interval (lower end +inf)
+        low = np.where(nr, np.where(nl, np.inf, cross), 0.0)
+        high = np.where(nl, cross, 1.0)
+        hit[:, open_] = np.maximum.reduceat(low, starts, axis=0) <= np.minimum.reduceat(high, starts, axis=0)
+    out[owner] = np.logical_and.reduceat(hit, first, axis=0)
     return out

@@ -113,9 +113,11 @@ class Region:
         perimeter when the region is the whole contour, 0 for one sample).
     end_points : ndarray, shape (e, 2)
         Coordinates of the samples ``ends`` (``e`` = 0, 1 or 2).
-    redundant : bool
+    redundant : bool or None
         True when the grasp without this contact is still force closure with
-        quality ≥ the threshold ``q`` (that finger may be lifted).
+        quality ≥ the threshold ``q`` (that finger may be lifted), False when
+        it is not; None when it was not checked (``compute_icrs`` without
+        ``redundant=True``).
     """
 
     link: int
@@ -126,7 +128,7 @@ class Region:
     link_size: int
     arc_length: float = 0.0
     end_points: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
-    redundant: bool = False
+    redundant: bool | None = None
 
     def __repr__(self) -> str:
         span = f"{self.start}..{self.stop}" if self.size else "empty"
@@ -158,7 +160,7 @@ class Region:
 
 
 def make_region(obj: ArticulatedObject, link: int, contact_index: int, indices: np.ndarray, start: int,
-                stop: int, redundant: bool = False) -> Region:
+                stop: int, redundant: bool | None = None) -> Region:
     """A :class:`Region` with its arc length and end-point coordinates measured on ``obj``.
 
     Returns
@@ -180,7 +182,7 @@ def make_region(obj: ArticulatedObject, link: int, contact_index: int, indices: 
             arc = float(seg[(start + np.arange(size - 1)) % m].sum())
         ends = pts.take([start] if start == stop else [start, stop], axis=0)
     return Region(int(link), int(contact_index), np.asarray(indices, dtype=int), int(start), int(stop), m, arc, ends,
-                  bool(redundant))
+                  None if redundant is None else bool(redundant))
 
 
 def _segment_lengths(obj: ArticulatedObject, link: int) -> np.ndarray:
@@ -507,7 +509,7 @@ def _setup(obj, grasp, fraction, rule, backend, basis, mu, tol, min_quality=None
 def compute_icrs(obj: ArticulatedObject, grasp, fraction: float = 0.5, rule: str = "primitive", backend: str = "hull",
                  basis: WrenchBasis = PAPER_BASIS, mu: float | None = None, tol: Tolerances = DEFAULT,
                  allow_unreachable: bool = False, cone_edges: int = 8, min_quality: float | None = None,
-                 redundant: bool = True) -> IcrResult:
+                 redundant: bool = False) -> IcrResult:
     """Independent contact regions of an FC ``grasp``.
 
     Parameters
@@ -529,10 +531,14 @@ def compute_icrs(obj: ArticulatedObject, grasp, fraction: float = 0.5, rule: str
         An absolute threshold ``q`` (``0 < q ≤ Q_0``) instead of
         ``fraction · Q_0``.
     redundant : bool
-        Mark each region's contact ``redundant`` when the grasp without it is
-        still FC with quality ≥ q (:func:`redundant_contacts`: most contacts
-        decided from the grasp's own hull, the others by one hull each;
-        False skips it and leaves every flag False).
+        True: mark each region's contact ``redundant`` (True or False) when
+        the grasp without it is still FC with quality ≥ q
+        (:func:`redundant_contacts`: most contacts decided from the grasp's
+        own hull, the others by one hull each).  The default False leaves
+        every flag None ("not checked"): the flags are not part of the
+        paper's algorithm, never change a region, and cost about as much
+        again as the regions on the paper's examples (README, benchmarks).
+        ``icr-opt solve`` always computes them.
 
     cone_edges : int
         3D objects only: edges of the friction pyramid (``docs/three_d.md``).
@@ -557,20 +563,25 @@ def compute_icrs(obj: ArticulatedObject, grasp, fraction: float = 0.5, rule: str
     if not allow_unreachable and not all(reach[link][index] for link, index in pairs):
         check_reachable(obj, g)  # raises, naming the first buried contact
     t1 = time.perf_counter()
-    flags = redundant_contacts(obj, g, q, be, basis, mu_used, tol, cs=cs, facets=F) if redundant else [False] * cs.k
-    masks = {}  # rule primitive on links tested whole: every contact of a link from one product
-    if rule == "primitive":
-        threshold = q - zone_test_slack(scale, rule, be, tol)
-        for link in sorted(reach):
-            if obj.links[link].size < WHOLE_LINK_BELOW:
-                on_link = [c for c, (lk, _) in enumerate(pairs) if lk == link]
-                ok = _zone_masks(_link_primitives_t(obj, link, basis, mu_used), [zones[c] for c in on_link],
-                                 threshold)  # (contacts, m)
-                mask = ok & reach[link]
-                for j, c in enumerate(on_link):
-                    index = pairs[c][1]
-                    mask[j, index] = ok[j, index]  # a buried contact (allow_unreachable): its own sample counts
-                    masks[c] = mask[j]
+    flags = redundant_contacts(obj, g, q, be, basis, mu_used, tol, cs=cs, facets=F) if redundant else [None] * cs.k
+    masks = {}  # links tested whole: every contact of a link at once (rules primitive and, when the backend
+    cone_masks = getattr(be, "cone_link_masks", None) if rule == "cone" else None  # offers it, cone)
+    if rule == "primitive" or cone_masks is not None:
+        whole = [link for link in sorted(reach) if obj.links[link].size < WHOLE_LINK_BELOW]
+        on = {link: [c for c, (lk, _) in enumerate(pairs) if lk == link] for link in whole}
+        flat = {link: _link_primitives_t(obj, link, basis, mu_used) for link in whole}
+        if cone_masks is None:
+            threshold = q - zone_test_slack(scale, rule, be, tol)
+            oks = [_zone_masks(flat[link], [zones[c] for c in on[link]], threshold) for link in whole]
+        else:
+            oks = cone_masks([(flat[link], [zones[c] for c in on[link]]) for link in whole], q, scale, tol)
+        for link, ok in zip(whole, oks):  # ok: (contacts on the link, m)
+            on_link = on[link]
+            mask = ok & reach[link]
+            for j, c in enumerate(on_link):
+                index = pairs[c][1]
+                mask[j, index] = ok[j, index]  # a buried contact (allow_unreachable): its own sample counts
+                masks[c] = mask[j]
     regions = []
     for c, (link, index) in enumerate(pairs):
         if c in masks:

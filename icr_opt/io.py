@@ -631,12 +631,13 @@ def region_to_dict(region) -> dict:
     """JSON form of a :class:`~icr_opt.icr.Region` (:meth:`Region.to_dict`).
 
     The sorted ``indices``, the run's ``start``/``stop``, ``size``,
-    ``arc_length``, ``end_points`` (``[[x, y], …]``) and ``redundant``.
+    ``arc_length``, ``end_points`` (``[[x, y], …]``) and ``redundant``
+    (``null`` when not checked).
     """
     return {"link": int(region.link), "contact_index": int(region.contact_index), "indices": region.indices.tolist(),
             "start": int(region.start), "stop": int(region.stop), "size": region.size,
             "arc_length": float(region.arc_length), "end_points": np.asarray(region.end_points).tolist(),
-            "redundant": bool(region.redundant)}
+            "redundant": None if region.redundant is None else bool(region.redundant)}
 
 
 def region_from_dict(rd: Any, obj: Any, link: int, index: int, source: str | None = None, where: str = "region"):
@@ -647,7 +648,8 @@ def region_from_dict(rd: Any, obj: Any, link: int, index: int, source: str | Non
     ``paper`` when the contact itself does not qualify).  On a 2D object
     they must also be one run along the contour, and ``start``, ``stop``,
     ``arc_length`` and ``end_points`` are recomputed from it; on a 3D object
-    (mesh vertices) ``start = stop = -1``.  ``redundant`` is read as written.
+    (mesh vertices) ``start = stop = -1``.  ``redundant`` is read as written
+    (true, false, or null / absent: not checked).
 
     Returns
     -------
@@ -668,9 +670,10 @@ def region_from_dict(rd: Any, obj: Any, link: int, index: int, source: str | Non
         raise InputError(f"index {dup} is listed twice", source, f"{where}.indices")
     if ind and index not in set(ind):
         raise InputError(f"the region does not contain its contact (index {index})", source, f"{where}.indices")
-    redundant = rd.get("redundant", False)
-    if not isinstance(redundant, bool):
-        raise InputError(f"must be true or false, got {json.dumps(redundant)[:40]}", source, f"{where}.redundant")
+    redundant = rd.get("redundant")
+    if redundant is not None and not isinstance(redundant, bool):
+        raise InputError(f"must be true, false or null, got {json.dumps(redundant)[:40]}", source,
+                         f"{where}.redundant")
     if getattr(obj, "space_dim", 2) == 3:
         return Region(int(link), int(index), np.array(sorted(ind), dtype=int), -1, -1, m, redundant=redundant)
     mask = np.zeros(m, dtype=bool)

@@ -172,7 +172,7 @@ def solve(obj: ArticulatedObject, contacts_per_link: Sequence[int] | None = None
           basis: WrenchBasis = PAPER_BASIS, mu: float | None = None, tol: Tolerances = DEFAULT, max_iter: int = 2000,
           improve: int = 0, optimize: str | None = None, budget: float = 2.0, max_evaluations: int | None = None,
           allow_unreachable: bool = False, progress: Callable[[str], None] | None = None,
-          cone_edges: int = 8) -> Solution:
+          cone_edges: int = 8, redundant: bool = False) -> Solution:
     """An FC grasp and its independent contact regions; optionally the grasp with the largest regions.
 
     Parameters
@@ -202,6 +202,9 @@ def solve(obj: ArticulatedObject, contacts_per_link: Sequence[int] | None = None
         Called with a short text now and then (the CLI prints it on stderr).
     cone_edges : int
         3D objects only: edges of the friction pyramid (``docs/three_d.md``).
+    redundant : bool
+        Mark the returned regions' redundant contacts, as in
+        :func:`~icr_opt.icr.compute_icrs` (never while exploring).
 
     3D objects (``docs/three_d.md``) take the same path: region sizes are
     surface areas instead of arc lengths, "re-centre" moves a contact to
@@ -222,7 +225,7 @@ def solve(obj: ArticulatedObject, contacts_per_link: Sequence[int] | None = None
         raise InputError(f"max_evaluations must be a positive integer, got {max_evaluations!r}", field="max_evaluations")
     basis = as_basis(basis)
     icr_kw = dict(fraction=fraction, min_quality=min_quality, rule=rule, backend=backend, basis=basis, mu=mu, tol=tol,
-                  cone_edges=cone_edges)
+                  cone_edges=cone_edges, redundant=bool(redundant))
     search = None
     if grasp is None:
         last = [time.perf_counter()]
@@ -248,7 +251,7 @@ def solve(obj: ArticulatedObject, contacts_per_link: Sequence[int] | None = None
         progress(f"optimizing regions for {budget:g} s (seed {seed}) ...")
     best, evals, restarts, moves = _explore(obj, first, seed, max_iter, basis, mu, tol, budget, max_evaluations,
                                             icr_kw, progress)
-    if best is not first:  # the returned grasp also gets its redundancy flags (skipped while exploring)
+    if best is not first and redundant:  # the returned grasp also gets its redundancy flags (skipped while exploring)
         best = _icr.compute_icrs(obj, best.grasp, **dict(icr_kw, min_quality=first.quality_threshold))
     return Solution(best, first, search, optimize, evals, restarts, time.perf_counter() - t0, budget, moves)
 

@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from icr_opt.cone_rule import cone_zone_hits, cone_zone_margins_closed_form
+from icr_opt.cone_rule import cone_link_masks, cone_zone_hits, cone_zone_margins_closed_form
+from icr_opt.icr import _zone_masks
 
 try:
     from strategies import chain12
@@ -59,6 +60,29 @@ def test_cone_rule_contains_the_primitive_rule_exactly():
     for z, A in enumerate(zones):
         prim = np.any(np.all(P @ A.T >= q, axis=2), axis=1)
         assert np.all(cone_zone_hits(P, [A], q, 0.0)[prim, 0])
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_one_link_at_once_equals_each_contact_alone(seed):
+    # several contacts' zone sets on one link (one with no zone, one zone without rows) against cone_zone_hits
+    rng = np.random.default_rng(100 + seed)
+    G, mu, zones, q = _random_case(20 + seed, m=400, d=4 + seed % 3, sizes=(2, 5, 0, 9, 1, 7, 3))
+    P = primitive_wrenches(G, mu)
+    flat_t = P.reshape(-1, P.shape[-1]).T.copy()            # (d, 2m): column 2j is w_l, 2j + 1 is w_r
+    sets = [[zones[i] for i in rng.choice(len(zones), size=n, replace=False)] for n in (3, 0, 1, 4, 2)]
+    slack = 1e-9
+    got = cone_link_masks(flat_t, sets, q - slack)
+    margins = cone_zone_margins_closed_form(G, mu, zones, q)   # (m, Z): the exact value behind each hit
+    for c, zs in enumerate(sets):
+        want = np.all(cone_zone_hits(P, zs, q, slack), axis=1) if zs else np.ones(G.shape[0], dtype=bool)
+        idx = [next(i for i, A in enumerate(zones) if A is Z) for Z in zs]
+        clear = np.all(np.abs(margins[:, idx] + slack) > 1e-12, axis=1)  # no 1-ulp borderline point
+        assert np.array_equal(got[c][clear], want[clear]), c
+        assert clear.mean() > 0.99
+    assert got[1].all() and any(0 < got[c].mean() < 1 for c in (0, 2, 3, 4))  # not trivial
+    # never stricter than the rule primitive on the same product, bit for bit
+    prim = _zone_masks(flat_t, sets, q - slack)
+    assert not np.any(prim & ~got)
 
 
 def test_batches_do_not_change_the_answer():

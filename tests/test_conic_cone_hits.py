@@ -61,6 +61,29 @@ def test_lp_hits_do_not_depend_on_the_chunk():
         assert np.array_equal(margins.cone_zone_hits_lp(P, zones, 0.1, 1e-12, chunk=chunk), ref)
 
 
+def test_links_batched_together_equal_each_contact_alone():
+    # two "links" with several contacts each (one without zones): both backends' cone_link_masks against
+    # the per-contact cone_zone_hits of the interval test
+    cases = [_case(30, m=200), _case(31, m=120, rows=(2, 4, 6))]
+    links, want = [], []
+    q, slack_scale = -0.2, 1.0
+    for G, mu, zones, P in cases:
+        flat_t = P.reshape(-1, P.shape[-1]).T.copy()
+        sets = [zones[:1], [], zones[:2], zones[1:3]]
+        links.append((flat_t, sets))
+        t = q - zone_slack(slack_scale)
+        want.append(np.stack([np.all(cone_zone_hits(P, zs, t, 0.0), axis=1) if zs
+                              else np.ones(P.shape[0], dtype=bool) for zs in sets]))
+    solver.clear_cache()
+    got_conic = conic.cone_link_masks(links, q, slack_scale)
+    solves = solver.cache_info().get("margins_polyhedral", {"solves": 0})["solves"]
+    got_hull = hull.cone_link_masks(links, q, slack_scale)
+    for w, a, b in zip(want, got_conic, got_hull):
+        assert np.array_equal(a, w) and np.array_equal(b, w)
+        assert 0.01 < w[[0, 2, 3]].mean() < 0.99 and w[1].all()
+    assert 1 <= solves <= 3  # both links' interior pairs in a few shared LPs
+
+
 def test_backend_cone_rule_matches_hull_on_hull_zones():
     rng = np.random.default_rng(8)
     from scipy.spatial import ConvexHull

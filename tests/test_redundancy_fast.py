@@ -135,11 +135,12 @@ def test_refuted_contacts_are_below_the_bar_by_the_plain_quality(examples):
 def test_compute_icrs_flags_equal_plain_and_regions_do_not_depend_on_them(examples):
     obj = examples["paper_ex2"]
     for g in _grasps(obj, range(3), extra=2):
-        res = compute_icrs(obj, g, fraction=0.4)
-        bare = compute_icrs(obj, g, fraction=0.4, redundant=False)
+        res = compute_icrs(obj, g, fraction=0.4, redundant=True)
+        bare = compute_icrs(obj, g, fraction=0.4)  # the default: flags not checked
         plain = redundant_contacts_plain(obj, res.grasp, res.quality_threshold, HULL)
         assert [r.redundant for r in res.regions] == plain
-        assert not any(r.redundant for r in bare.regions)
+        assert all(r.redundant is None for r in bare.regions)
+        assert all(r.to_dict()["redundant"] is None for r in bare.regions)
         assert [r.indices.tolist() for r in res.regions] == [r.indices.tolist() for r in bare.regions]
 
 

@@ -205,6 +205,7 @@ def test_command_line_json_keeps_every_earlier_key(tmp_path, capsys):
     data = json.loads(out.read_text())
     assert _SOLVE_KEYS <= data.keys() and _SEARCH_KEYS <= data["search"].keys()
     assert all(_REGION_KEYS <= r.keys() for r in data["regions"]) and _OPT_KEYS <= data["optimization"].keys()
+    assert all(isinstance(r["redundant"], bool) for r in data["regions"])  # solve checks them, also when optimizing
     capsys.readouterr()
     assert main(["certify", "paper_ex2", str(out), "--json", "--require-fc"]) == 0
     cert = json.loads(capsys.readouterr().out)
@@ -291,3 +292,20 @@ def test_write_outputs_writes_all_or_nothing(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["b.txt"]  # no temporary left behind
     write_outputs([(a, lambda tmp: write_text(tmp, "A")), (b, lambda tmp: write_text(tmp, "B"))])
     assert a.read_text() == "A" and b.read_text() == "B"
+
+
+def test_redundant_flag_reads_back_as_written_and_a_wrong_type_is_refused():
+    obj = icr_opt.load_object("paper_ex2")
+    g = find_fc_grasp(obj, seed=0).grasp
+    checked = compute_icrs(obj, g, redundant=True)
+    for res in (checked, compute_icrs(obj, g)):  # flags checked; not checked (None, written as null)
+        data = _json(icr_result_to_dict(res, obj))
+        assert [r["redundant"] for r in data["regions"]] == [r.redundant for r in res.regions]
+        back = icr_result_from_dict(data, obj)
+        assert [r.redundant for r in back.regions] == [r.redundant for r in res.regions]
+    data = _json(icr_result_to_dict(checked, obj))
+    del data["regions"][1]["redundant"]  # a file without the key: not checked
+    assert icr_result_from_dict(data, obj).regions[1].redundant is None
+    data["regions"][0]["redundant"] = "yes"
+    with pytest.raises(InputError, match=r"r\.json: regions\[0\]\.redundant: must be true, false or null"):
+        icr_result_from_dict(data, obj, source="r.json")

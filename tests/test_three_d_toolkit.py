@@ -232,7 +232,7 @@ def test_optimize_regions_on_an_unseen_mesh_keeps_q_and_passes_verify():
 def test_min_quality_and_redundant_flags_in_3d():
     obj = icr_opt.load_object("box_3d")
     g = find_fc_grasp_3d(obj, seed=1).grasp
-    res = icr_opt.icr.compute_icrs(obj, g, min_quality=0.2 * icr_opt.analyze_grasp(obj, g).quality)
+    res = icr_opt.icr.compute_icrs(obj, g, min_quality=0.2 * icr_opt.analyze_grasp(obj, g).quality, redundant=True)
     assert res.quality_threshold == pytest.approx(0.2 * res.quality) and res.fraction == pytest.approx(0.2)
     with pytest.raises(icr_opt.IcrError, match="above"):
         icr_opt.icr.compute_icrs(obj, g, min_quality=2 * res.quality)
@@ -240,7 +240,7 @@ def test_min_quality_and_redundant_flags_in_3d():
     for c, r in enumerate(res.regions):  # the flag against an independent certify of the grasp without contact c
         rest = icr_opt.analyze_grasp(obj, pairs[:c] + pairs[c + 1:])
         assert r.redundant == (rest.force_closure and rest.quality >= res.quality_threshold * (1 - 1e-9))
-    assert not any(r.redundant for r in icr_opt.icr.compute_icrs(obj, g, redundant=False).regions)
+    assert all(r.redundant is None for r in icr_opt.icr.compute_icrs(obj, g).regions)  # default: not checked
 
 
 def test_cli_optimize_csv_and_min_quality_on_3d(tmp_path, capsys):

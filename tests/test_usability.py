@@ -82,6 +82,11 @@ def test_csv_has_one_row_per_region_sample(tmp_path, examples):
             assert link == reg["link"]
             assert [float(row["x"]), float(row["y"])] == obj.links[link].points[j].tolist()
             assert [float(row["nx"]), float(row["ny"])] == obj.links[link].normals[j].tolist()
+    # solve always marks redundant contacts (the library's compute_icrs only with redundant=True)
+    pairs = [(c["link"], c["index"]) for c in data["grasp"]["contacts"]]
+    for c, reg in enumerate(data["regions"]):
+        rest = icr_opt.analyze_grasp(obj, pairs[:c] + pairs[c + 1:])
+        assert reg["redundant"] is (rest.force_closure and rest.quality >= data["quality_threshold"])
 
 
 def test_an_unusable_csv_path_is_refused_before_any_work(tmp_path):
@@ -114,7 +119,7 @@ def test_redundant_flags_match_removing_each_contact(examples):
     seen = set()
     for seed in range(6):
         g = find_fc_grasp(obj, [5], seed=seed).grasp
-        res = compute_icrs(obj, g, fraction=0.3)
+        res = compute_icrs(obj, g, fraction=0.3, redundant=True)
         pairs = g.pairs()
         for c, r in enumerate(res.regions):
             rest = icr_opt.analyze_grasp(obj, pairs[:c] + pairs[c + 1:])

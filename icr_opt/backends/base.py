@@ -270,6 +270,17 @@ class Backend(Protocol):
         ``A_z`` ``(r_z, d)``)?  ``scale`` is the grasp's wrench scale, which
         the slack is relative to; ``primitives`` ``(m, 2, d)`` may pass the
         points' primitive wrenches when the caller has them.
+
+    A backend may also offer (callers test with ``getattr``):
+
+    cone_link_masks(links, threshold, scale, tol) -> list of ndarray of bool, each (contacts, m)
+        :meth:`cone_zone_hits` of all contacts of several links at once;
+        ``links`` holds ``(flat_t, zone_sets)`` per link, the link's
+        primitives as columns ``flat_t`` ``(d, 2m)`` and its contacts' zones
+        (``hull``: one product per link; ``conic``: the LPs of all links batched).
+    subset_qualities(W, subsets, tol, F)
+        An estimate of ``Q`` of each row subset of ``W`` (``hull``; see
+        ``icr_opt.icr.redundant_contacts``).
     """
 
     name: str

@@ -15,6 +15,7 @@ import time
 import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
+from ..cone_rule import cone_link_masks as _cone_link_masks
 from ..cone_rule import cone_zone_hits as _cone_zone_hits
 from ..polytope import other_planes
 from ..tolerance import (
@@ -33,7 +34,7 @@ from ..wrench import ContactSet, primitive_wrenches
 from .base import Facets, ForceClosureResult, ModuleForwarding, QualityResult, facet_margins
 
 __all__ = ["NAME", "BACKEND", "HullBackend", "compute_facets", "facet_margins", "fc_margin", "is_force_closure",
-           "facets", "force_closure", "quality", "linear_rank", "cone_zone_hits", "subset_qualities"]
+           "facets", "force_closure", "quality", "linear_rank", "cone_zone_hits", "cone_link_masks", "subset_qualities"]
 
 NAME = "hull"
 
@@ -369,6 +370,18 @@ def cone_zone_hits(G: np.ndarray, mu, zones, threshold: float, scale: float, tol
     return _cone_zone_hits(P, zones, threshold, zone_slack(scale, tol))
 
 
+def cone_link_masks(links: list, threshold: float, scale: float, tol: Tolerances = DEFAULT) -> list:
+    """The cone rule for all contacts of several links, one ``(contacts, m)`` mask per link (:meth:`cone_zone_hits`).
+
+    ``links``: ``(flat_t, zone_sets)`` per link, ``flat_t`` ``(d, 2m)`` the
+    link's primitive wrenches as columns (``2j``: ``w_l``, ``2j + 1``:
+    ``w_r``), ``zone_sets`` the zones of each of its contacts.  See
+    :func:`icr_opt.cone_rule.cone_link_masks`; slack ``zone_slack(scale, tol)``.
+    """
+    t = float(threshold) - zone_slack(scale, tol)
+    return [_cone_link_masks(flat_t, sets, t) for flat_t, sets in links]
+
+
 def _fc_verdict(cs: ContactSet, tol: Tolerances = DEFAULT, F: Facets | None = None) -> bool:
     points = cs.points
     return is_force_closure(points, compute_facets(points, tol) if F is None else F, tol)
@@ -391,6 +404,7 @@ class HullBackend(ModuleForwarding):
     is_force_closure = staticmethod(_fc_verdict)
     quality = staticmethod(quality)
     cone_zone_hits = staticmethod(cone_zone_hits)
+    cone_link_masks = staticmethod(cone_link_masks)
     compute_facets = staticmethod(compute_facets)
     subset_qualities = staticmethod(subset_qualities)
 

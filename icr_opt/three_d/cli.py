@@ -48,7 +48,8 @@ def solve_3d(args, obj) -> int:
                     min_quality=getattr(args, "min_quality", None), rule=args.rule, backend=args.backend,
                     basis=_basis(args), mu=args.mu, max_iter=args.max_iter, improve=args.improve or 0,
                     optimize=getattr(args, "optimize", None), budget=getattr(args, "budget", 2.0) or 2.0,
-                    allow_unreachable=args.allow_unreachable, progress=say, cone_edges=args.cone_edges)
+                    allow_unreachable=args.allow_unreachable, progress=say, cone_edges=args.cone_edges,
+                    redundant=True)
     except NotForceClosure as exc:
         if grasp is None:
             raise

@@ -330,8 +330,9 @@ def compute_icrs_3d(obj: Object3D, grasp, fraction: float = 0.5, rule: str = "pr
     Parameters are those of :func:`icr_opt.icr.compute_icrs`: ``min_quality``
     is an absolute threshold ``q`` (``0 < q ≤ Q_0``) instead of
     ``fraction · Q_0`` (then ``fraction`` is recorded as ``q / Q_0``);
-    ``redundant`` marks each region's contact whose removal leaves the grasp
-    FC with pyramid quality ≥ q (one more hull per contact).
+    ``redundant=True`` marks each region's contact whose removal leaves the
+    grasp FC with pyramid quality ≥ q (one more hull per contact); without
+    it every flag is None (not checked).
 
     Returns
     -------

@@ -86,7 +86,7 @@ from ...tolerance import DEFAULT, SOLVER_SLACK, Tolerances, zone_slack
 from ...wrench import ContactSet, primitive_wrenches
 from ..base import Facets, ModuleForwarding
 from .fc import NAME, force_closure
-from .margins import cone_zone_hits_lp, cone_zone_margins
+from .margins import cone_zone_hits_lp, cone_zone_hits_lp_groups, cone_zone_margins
 from .quality import facets, quality
 from .solver import cache_info, clear_cache
 
@@ -100,7 +100,9 @@ __all__ = [
     "check_fc_certificate",
     "check_separating_direction",
     "clear_cache",
+    "cone_link_masks",
     "cone_zone_hits_lp",
+    "cone_zone_hits_lp_groups",
     "cone_zone_margins",
     "cone_zone_margins_closed_form",
     "enumerate_facets",
@@ -132,6 +134,30 @@ def cone_zone_hits(G: np.ndarray, mu, zones: Sequence[np.ndarray], threshold: fl
     return cone_zone_hits_lp(P, zones, threshold, zone_slack(scale, tol), tol)
 
 
+def cone_link_masks(links: list, threshold: float, scale: float, tol: Tolerances = DEFAULT) -> list:
+    """The cone rule for all contacts of several links at once, as :func:`cone_zone_hits` of each contact.
+
+    ``links``: ``(flat_t, zone_sets)`` per link, ``flat_t`` ``(d, 2m)`` the
+    link's primitive wrenches as columns (``2j``: ``w_l``, ``2j + 1``:
+    ``w_r``), ``zone_sets`` the zones of each of its contacts.  Returns one
+    ``(contacts, m)`` mask per link.  The undecided (point, zone) pairs of all
+    links share the batched LPs (:func:`.margins.cone_zone_hits_lp_groups`),
+    so a grasp costs a few Clarabel calls instead of a few per contact.
+    """
+    groups = [(ft.T.reshape(ft.shape[1] // 2, 2, ft.shape[0]), [A for zs in sets for A in zs]) for ft, sets in links]
+    hits = cone_zone_hits_lp_groups(groups, threshold, zone_slack(scale, tol), tol)
+    outs = []
+    for (ft, sets), h in zip(links, hits):
+        out = np.ones((len(sets), ft.shape[1] // 2), dtype=bool)
+        z = 0
+        for c, zs in enumerate(sets):
+            if zs:
+                np.logical_and.reduce(h[:, z:z + len(zs)], axis=1, out=out[c])
+            z += len(zs)
+        outs.append(out)
+    return outs
+
+
 def _fc_verdict(cs: ContactSet, tol: Tolerances = DEFAULT, F: Facets | None = None) -> bool:
     return bool(force_closure(cs, tol, F).force_closure)
 
@@ -158,6 +184,7 @@ class ConicBackend(ModuleForwarding):
     is_force_closure = staticmethod(_fc_verdict)
     quality = staticmethod(quality)
     cone_zone_hits = staticmethod(cone_zone_hits)
+    cone_link_masks = staticmethod(cone_link_masks)
 
     def __repr__(self) -> str:
         return "<backend 'conic' (Clarabel)>"

@@ -17,7 +17,7 @@ from ...errors import SolverError
 from ...tolerance import DEFAULT, Tolerances
 from . import problems, solver
 
-__all__ = ["HIT_CHUNK", "cone_zone_hits_lp", "cone_zone_margins"]
+__all__ = ["HIT_CHUNK", "cone_zone_hits_lp", "cone_zone_hits_lp_groups", "cone_zone_margins"]
 
 #: Most (point, zone) pairs in one block-diagonal LP of :func:`cone_zone_hits_lp`.  Clarabel's
 #: tolerances apply to the whole problem, so smaller blocks keep each pair's answer accurate.
@@ -199,29 +199,45 @@ def cone_zone_hits_lp(prims: np.ndarray, zones: Sequence[np.ndarray], threshold:
     -------
     ndarray of bool, shape (m, Z)
     """
-    prims = np.asarray(prims, dtype=float)
-    m = prims.shape[0]
+    return cone_zone_hits_lp_groups([(prims, zones)], threshold, slack, tol, chunk)[0]
+
+
+def cone_zone_hits_lp_groups(groups: Sequence[tuple], threshold: float, slack: float, tol: Tolerances = DEFAULT,
+                             chunk: int = HIT_CHUNK) -> list:
+    """:func:`cone_zone_hits_lp` of several ``(prims, zones)`` groups (e.g. links) whose LPs are batched together.
+
+    The undecided pairs of every group share the chunks of one sequence of
+    Clarabel calls; each pair's answer is judged as in :func:`cone_zone_hits_lp`.
+
+    Returns
+    -------
+    list of ndarray of bool, one ``(m_g, Z_g)`` per group
+    """
     t = float(threshold) - float(slack)
-    out = np.ones((m, len(zones)), dtype=bool)
-    open_b, open_c, where = [], [], []
-    for z, A in enumerate(zones):
-        A = np.asarray(A, dtype=float)
-        r = A.shape[0]
-        if r == 0 or m == 0:
-            continue
-        V = (prims.reshape(-1, prims.shape[-1]) @ A.T).reshape(m, 2, r)
-        V -= t
-        c, b = V[:, 0], V[:, 1]
-        hit = np.all(b >= 0, axis=1) | np.all(c >= 0, axis=1)
-        undecided = ~hit & ~np.any((b < 0) & (c < 0), axis=1)
-        out[:, z] = hit
-        j = np.flatnonzero(undecided)
-        if j.size:
-            open_b.append(b[j])
-            open_c.append(c[j])
-            where.append((z, j))
+    outs, open_b, open_c, where = [], [], [], []
+    for g, (prims, zones) in enumerate(groups):
+        prims = np.asarray(prims, dtype=float)
+        m = prims.shape[0]
+        out = np.ones((m, len(zones)), dtype=bool)
+        outs.append(out)
+        for z, A in enumerate(zones):
+            A = np.asarray(A, dtype=float)
+            r = A.shape[0]
+            if r == 0 or m == 0:
+                continue
+            V = (prims.reshape(-1, prims.shape[-1]) @ A.T).reshape(m, 2, r)
+            V -= t
+            c, b = V[:, 0], V[:, 1]
+            hit = np.all(b >= 0, axis=1) | np.all(c >= 0, axis=1)
+            undecided = ~hit & ~np.any((b < 0) & (c < 0), axis=1)
+            out[:, z] = hit
+            j = np.flatnonzero(undecided)
+            if j.size:
+                open_b.append(b[j])
+                open_c.append(c[j])
+                where.append((g, z, j))
     if not where:
-        return out
+        return outs
     R = max(v.shape[1] for v in open_b)
     P = sum(v.shape[0] for v in open_b)
     # rows beyond a zone's own are the zero line (≥ 0 at both ends: dropped by the presolve)
@@ -257,7 +273,7 @@ def cone_zone_hits_lp(prims: np.ndarray, zones: Sequence[np.ndarray], threshold:
         lam = np.clip(sol.values["lam"], 0.0, 1.0)
         hit[pairs] = _witness_margins(beta[pairs, :Rp], delta[pairs, :Rp], mask, lam) >= 0.0
     start = 0
-    for z, j in where:
-        out[j, z] = hit[start:start + j.size]
+    for g, z, j in where:
+        outs[g][j, z] = hit[start:start + j.size]
         start += j.size
-    return out
+    return outs
