@@ -369,7 +369,8 @@ def _solve(job: Job, obj, opts: _Options) -> dict:
                                improve=improve, cone_edges=opts.cone_edges)
         grasp = search.grasp
     result = compute_icrs(obj, grasp, fraction=float(fraction), rule=rule, backend=backend, basis=opts.basis,
-                          mu=opts.mu, allow_unreachable=opts.allow_unreachable, cone_edges=opts.cone_edges)
+                          mu=opts.mu, allow_unreachable=opts.allow_unreachable, cone_edges=opts.cone_edges,
+                          redundant=True)  # as icr-opt solve: every region's flag checked
     out = result.to_dict(obj)
     out["object_name"] = obj.name
     if search is not None:
@@ -391,7 +392,7 @@ def _solve_optimized(job: Job, s: dict, obj, opts: _Options) -> dict:
     grasp = _grasp(s["grasp"], job, obj, opts) if "grasp" in s else None
     backend = "hull" if opts.backend == "both" else opts.backend
     sol = solve(obj, s.get("contacts"), grasp=grasp, backend=backend, basis=opts.basis, mu=opts.mu,
-                allow_unreachable=opts.allow_unreachable, **kw)
+                allow_unreachable=opts.allow_unreachable, redundant=True, **kw)
     out = sol.to_dict(obj)
     out["object_name"] = obj.name
     if opts.backend == "both":

@@ -104,6 +104,7 @@ def test_reference_run_has_every_job_and_error_lines(job_file, reference):
     assert reference['"fc"']["quality"] == pytest.approx(ref.quality, rel=1e-12)
     solve = reference["1002"]
     assert solve["kind"] == "solve" and len(solve["regions"]) > 0 and "error" not in solve
+    assert all(isinstance(r["redundant"], bool) for r in solve["regions"])  # checked, as by icr-opt solve
 
 
 @pytest.fixture(scope="module")
