@@ -55,15 +55,30 @@ from .analysis import _certificate
 from .backends import get_backend
 from .backends.base import ForceClosureResult
 from .backends.hull import ball_proves_solid
-from .batch_hull import AGREE_RTOL, outside_margins
-from .certificates import POLISH_TOL, _basis_vertex, _simplex_bases, _solve_each
+from .batch_hull import outside_margins
+from .certificates import _basis_vertex, _simplex_bases, _solve_each
 from .errors import InputError, SolverError
 from .grasp import Grasp
 from .model import ArticulatedObject
 from .polytope import HullError
 from .tolerance import (
+    AGREE_RTOL,
     BACKEND_Q_RTOL,
+    BASIS_GAP,
+    BASIS_NOISE,
+    BATCH_RANK_FACTOR,
     DEFAULT,
+    DUAL_NORM_MAX,
+    LEAN_QHULL_POINTS_PER_DIM,
+    POLISH_TOL,
+    RECHECK_BAND,
+    SCREEN_BOUNDARY,
+    SCREEN_DEPTH,
+    SCREEN_GAP,
+    SCREEN_RELAX,
+    SCREEN_RIDGE,
+    TINY,
+    ZERO_RTOL,
     Tolerances,
     force_closure_verdict,
     rank_from_singular_values,
@@ -83,37 +98,12 @@ __all__ = [
 #: Grasps per Clarabel call in the batched margin LPs of the ``conic`` backend.
 DEFAULT_CHUNK = 32
 
-#: Relaxation steps and the clear gap of the numpy non-FC test of ``certify_many(margins=False)``.
+#: Relaxation steps of the numpy non-FC test of ``certify_many(margins=False)`` (its thresholds,
+#: ``SCREEN_GAP`` ..., are in :mod:`icr_opt.tolerance`).
 SCREEN_STEPS = 20
-SCREEN_GAP = 1e-6
-
-#: The numpy non-FC test's proposals (any direction is checked afterwards, so these change no answer): the
-#: ridge of its least-squares start (times the Gram matrix's trace), the depth ``x̂ · u ≤ -SCREEN_DEPTH`` each
-#: relaxation step aims at, and the step length.
-SCREEN_RIDGE = 1e-12
-SCREEN_DEPTH = 1e-3
-SCREEN_RELAX = 0.3
-
-#: A batched LP margin ``t*`` with ``|t* - tol.margin| ≤ RECHECK_BAND · max(1, |u|)`` (``u`` the LP's dual
-#: point, which measures how much the data's rounding can move ``t*``) is re-decided by the backend alone,
-#: so that the verdict equals ``analyze_grasp``'s even where solver accuracy could tip it.
-RECHECK_BAND = 1e-8
-
-#: A proven LP vertex whose dual point ``u`` (:func:`_basis_vertex`) is longer than this is left to the backend:
-#: the problem is then so ill-conditioned (e.g. ``μ = 10⁶``, each contact's two primitives nearly opposite)
-#: that the backend's own solver answer, which ``certify_many`` must reproduce, may differ from the exact one.
-DUAL_NORM_MAX = 1e4
 
 #: Grasps per call of the batched numpy simplex (bounds its memory: about ``d (N + d)`` floats per grasp).
 SIMPLEX_BLOCK = 4096
-
-#: The optimal support of a batched LP solution is read off when the next ``λ_i - t`` (or 1e-9 of the
-#: largest, the solver's noise, if more) is at most this times the smallest of the support (:func:`_polish`).
-BASIS_GAP = 1e-2
-
-#: A support smaller than ``d`` (a degenerate vertex) also needs the other ``λ_i - t`` at most this times
-#: the largest (:func:`_polish`).
-ZERO_RTOL = 1e-6
 
 
 @dataclass(frozen=True, eq=False)
@@ -357,13 +347,6 @@ def _hull_one(points: np.ndarray, tol: Tolerances, certificates: bool):
     return fc, q, margin, rank, cert
 
 
-#: Screened grasps with at most this many primitives per wrench dimension that the closed-form steps of
-#: :func:`icr_opt.batch_hull.outside_margins` leave get one lean Qhull run on all their points
-#: (:func:`_hull_batch`) instead of Qhull on growing candidate sets: with few points (paper_ex1: 8 in 4
-#: dimensions, paper_ex3: 12 in 6) one run costs about 0.1 ms, the candidate rounds several.
-LEAN_QHULL_POINTS_PER_DIM = 2
-
-
 def _outside_hull_margins(P: np.ndarray, directions: np.ndarray, tol: Tolerances, certificates: bool = False,
                           spectra: tuple | None = None):
     """Hull margins of grasps proven not FC, ``P`` (B, N, d) with their separating ``directions`` (B, d).
@@ -602,7 +585,7 @@ def _polish(X: np.ndarray, t: np.ndarray, lam: np.ndarray, u: np.ndarray):
     ranked = np.take_along_axis(mu, order, axis=1)
     top = np.maximum(ranked[:, 0], 0.0)
     nxt = np.concatenate([ranked[:, 1:], np.zeros((M, 1))], axis=1)  # the value after each position
-    floor = 1e-9 * top                                                # solver noise: below this is zero
+    floor = BASIS_NOISE * top                                         # solver noise: below this is zero
     scale = np.maximum(1.0, np.maximum(top, np.abs(t)))               # of λ, t and v: the checks are relative
     apart = np.maximum(nxt, floor[:, None]) <= BASIS_GAP * ranked     # position j+1 stands clearly below j
     size = np.zeros(M, dtype=int)
@@ -690,7 +673,7 @@ def _conic_batch(G: np.ndarray, mu: float, tol: Tolerances, certificates: bool, 
     X = P / D[:, None, :]
     # batch only grasps whose affine system Σλx = 0, Σλ = 1 is clearly solvable: [X, 1] clearly of full column
     # rank, which makes X clearly of rank d too (interlacing: σ_d(X) ≥ σ_{d+1}([X, 1]), σ_1(X) ≤ σ_1([X, 1]))
-    safe = 100.0 * tol.rank_rtol
+    safe = BATCH_RANK_FACTOR * tol.rank_rtol
     ok = np.all(np.isfinite(P), axis=(1, 2)) & (N >= d + 2) & (k > 0)
     if ok.any():
         aug = np.concatenate([X, np.ones((B, N, 1))], axis=2)
@@ -800,14 +783,14 @@ def _separated(P: np.ndarray, boundary: float | None = None,
     Xn = X / np.where(norms > 0, norms, 1.0)
     # least squares X̂ u ≈ -1 by the normal equations, a tiny ridge for rank-deficient X̂ (any u is only a proposal)
     gram = np.einsum("bnd,bne->bde", Xn, Xn)
-    ridge = SCREEN_RIDGE * np.trace(gram, axis1=1, axis2=2) + 1e-300
+    ridge = SCREEN_RIDGE * np.trace(gram, axis1=1, axis2=2) + TINY
     with np.errstate(all="ignore"):
         u = _solve_each(gram + ridge[:, None, None] * np.eye(d), -Xn.sum(axis=1)[:, :, None])
     u[~np.all(np.isfinite(u), axis=1)] = 0.0
     active = np.arange(B)
     for _ in range(SCREEN_STEPS):
         ua = u[active]
-        ua = ua / np.maximum(np.linalg.norm(ua, axis=1, keepdims=True), 1e-300)
+        ua = ua / np.maximum(np.linalg.norm(ua, axis=1, keepdims=True), TINY)
         u[active] = ua
         Xa = Xn[active] if active.size < B else Xn
         viol = np.maximum(np.einsum("bnd,bd->bn", Xa, ua) + SCREEN_DEPTH, 0.0)
@@ -816,7 +799,7 @@ def _separated(P: np.ndarray, boundary: float | None = None,
             break
         u[active[moving]] = ua[moving] - SCREEN_RELAX * np.einsum("bn,bnd->bd", viol[moving], Xa[moving])
         active = active[moving]
-    u = u / np.maximum(np.linalg.norm(u, axis=1, keepdims=True), 1e-300)
+    u = u / np.maximum(np.linalg.norm(u, axis=1, keepdims=True), TINY)
     finite = np.all(np.isfinite(P), axis=(1, 2))
     sep = finite & (np.einsum("bnd,bd->bn", Xn, u).max(axis=1) < -SCREEN_GAP)
     # the rest: the dual point of the margin LP (numpy simplex, exact vertex), when it separates by the same gap
@@ -827,7 +810,7 @@ def _separated(P: np.ndarray, boundary: float | None = None,
         if sel.size:
             Xr = X[rest[sel]]
             ok, t, _, ul = _basis_vertex(Xr, basis[sel])
-            un = ul / np.maximum(np.linalg.norm(ul, axis=1, keepdims=True), 1e-300)
+            un = ul / np.maximum(np.linalg.norm(ul, axis=1, keepdims=True), TINY)
             clear = ok & (t < 0) & (np.einsum("bnd,bd->bn", Xn[rest[sel]], un).max(axis=1) < -SCREEN_GAP)
             if boundary is not None:
                 # every x_i within eps of the halfspace x·û ≤ 0: the hull margin (whitened coordinates, Y = U of
@@ -841,7 +824,7 @@ def _separated(P: np.ndarray, boundary: float | None = None,
             sep[hit] = True
             u[hit] = un[clear]
     w = u / D
-    return sep, w / np.maximum(np.linalg.norm(w, axis=1, keepdims=True), 1e-300)
+    return sep, w / np.maximum(np.linalg.norm(w, axis=1, keepdims=True), TINY)
 
 
 def certify_many(obj: ArticulatedObject, grasps, backend: str = "hull", basis: WrenchBasis = DEFAULT_BASIS,
@@ -949,8 +932,8 @@ def certify_many(obj: ArticulatedObject, grasps, backend: str = "hull", basis: W
         else:
             if name == "hull":  # one SVD of the column-normalized primitives: rank, screen and both hull paths
                 s, vt = _spectra(P / _column_scales(P)[:, None, :])
-            sep, U = _separated(P, 0.1 * tol.margin if name == "hull" and (margins or not certificates) else None,
-                                None if s is None else (s, vt))
+            boundary = SCREEN_BOUNDARY * tol.margin if name == "hull" and (margins or not certificates) else None
+            sep, U = _separated(P, boundary, None if s is None else (s, vt))
             j = idx[sep]
             out_fc[j], out_q[j], out_m[j] = False, 0.0 if compute_quality else np.nan, np.nan
             if sep.any():

@@ -61,40 +61,31 @@ from itertools import combinations
 
 import numpy as np
 
-from .tolerance import DEFAULT, Tolerances, rank_from_singular_values
+from .tolerance import (
+    AFFINE_RCOND,
+    AFFINE_ROUNDING,
+    AGREE_RTOL,
+    DEFAULT,
+    FLAT_CLEAR,
+    MAX_CONDITION,
+    MIN_DISTANCE,
+    NEAR_FLAT_FACTOR,
+    ROUNDING_WIDTH,
+    SIGN_RTOL,
+    SUPPORT_RTOL,
+    WOLFE_TOL,
+    WOLFE_ZERO,
+    Tolerances,
+    rank_from_singular_values,
+)
 
 __all__ = ["nearest_points", "outside_margins"]
 
 #: Iterations of the batched Wolfe algorithm, per primitive wrench.
 WOLFE_ITER = 6
 
-#: Optimality slack of Wolfe's algorithm (squared lengths, coordinates scaled to unit largest norm).
-WOLFE_TOL = 1e-12
-
-#: Smallest weight Wolfe's affine step keeps (scaled coordinates): smaller ones leave the support.
-WOLFE_ZERO = 1e-14
-
-#: A grasp is left to the caller when its nearest hull point is closer to the origin than this (times the
-#: scale): the origin is on the hull or nearly, where the margin is rounding.
-MIN_DISTANCE = 1e-6
-
-#: Grasps whose column-normalized primitives have a condition number above this are left to the caller: the
-#: margin coordinates then carry rounding errors large enough that two ways of computing one facet differ
-#: by more than 1e-9 relative (e.g. ``μ = 10⁶`` or ``μ = 10⁻⁸``).  The same bound applies to the ``d``
-#: points through which a facet found here is computed.
-MAX_CONDITION = 1e4
-
-#: ``1 - N |ȳ|²`` above this proves points in margin coordinates far from flat (see :func:`margin_frames`).
-FLAT_CLEAR = 1e-8
-
 #: Qhull runs on candidate sets per grasp at most (each on more points).
 MAX_ROUNDS = 4
-
-#: Rounding allowed when checking that every point lies on the inner side of a facet (times the scale).
-SUPPORT_RTOL = 1e-12
-
-#: A margin proven within this of 0 (both bounds, times nothing: margins are dimensionless) is reported as 0.
-ROUNDING_WIDTH = 1e-13
 
 #: Points beyond the first simplex that the closed-form local hulls take at most (:func:`_local_hulls`; every
 #: ``d``-subset is tried: C(d + 1 + LOCAL_EXTRA, d), 330 at d = 7); grasps that need more go to Qhull.
@@ -102,23 +93,6 @@ LOCAL_EXTRA = 3
 
 #: Rounds of the closed-form local hulls: each adds the points the last bound allows.
 LOCAL_ROUNDS = 3
-
-#: Barycentric signs of the closed-form local hulls this small (relative) are too close to 0 to tell (a point
-#: on a candidate facet's hyperplane, or an affinely dependent ``d``-subset): unless that hyperplane provably
-#: lies above the bound (:func:`_settle`), the grasp goes to Qhull.
-SIGN_RTOL = 1e-9
-
-#: Relative cutoff of the least-squares solve that finds a point ``y`` of an affinely dependent ``d``-subset's
-#: affine hull (:func:`_local_facets`; any point of that hull gives a valid bound, the cutoff keeps it short).
-AFFINE_RCOND = 1e-10
-
-#: Rounding of ``|y|`` for that point, relative to the size of the subset's coordinates times ``1 + Σ|t|``
-#: (``t`` the combination's coefficients): above ``(d + 1) √d ε`` for every dimension used here.
-AFFINE_ROUNDING = 1e-13
-
-#: Offsets of the facets nearest the minimum that must agree (times the scale) so that the backend's
-#: facet merging (docs/concepts.md) cannot change the minimum.
-AGREE_RTOL = 1e-12
 
 
 def margin_frames(P: np.ndarray, tol: Tolerances = DEFAULT, spectra: tuple | None = None):
@@ -157,8 +131,9 @@ def margin_frames(P: np.ndarray, tol: Tolerances = DEFAULT, spectra: tuple | Non
     check = np.flatnonzero(whole & ~clear)
     if check.size:
         c = np.linalg.svd(Y[check] - mean[check][:, None, :], compute_uv=False)
-        # the backend's flatness rule (affine rank below d) with 10 times its tolerance: nearly flat counts too
-        flat[check] = rank_from_singular_values(c, 10.0 * tol.rank_rtol, reference=scale[check]) < d
+        # the backend's flatness rule (affine rank below d) with NEAR_FLAT_FACTOR (10) times its tolerance:
+        # nearly flat counts too
+        flat[check] = rank_from_singular_values(c, NEAR_FLAT_FACTOR * tol.rank_rtol, reference=scale[check]) < d
     Tinv = (vt * s[:, :, None]) * D[:, None, :]          # diag(s) Vᵀ diag(D)
     # condition number above MAX_CONDITION (rank below d at rtol 1 / MAX_CONDITION): left to the backend
     flat |= rank_from_singular_values(s, 1.0 / MAX_CONDITION) < d

@@ -23,19 +23,12 @@ import operator
 import numpy as np
 
 from .errors import InputError
-from .tolerance import wrench_scale
+from .tolerance import POLISH_TOL, SIMPLEX_TOL, SVD_ROUNDING, wrench_scale
 
 __all__ = ["check_fc_certificate", "check_separating_direction", "margin_lower_bound",
            "margin_upper_bound"]
 
 _EPS = float(np.finfo(float).eps)
-
-#: Reduced-cost and pivot tolerance of the batched numpy simplex (:func:`_simplex_bases`; column-normalized data).
-SIMPLEX_TOL = 1e-11
-
-#: Feasibility and optimality slack (relative to the size of ``λ`` and ``t``, at least 1; column-normalized
-#: data) of an exact margin-LP vertex (:func:`_basis_vertex`, and the batch path's polishing of solver answers).
-POLISH_TOL = 1e-9
 
 
 def check_fc_certificate(points: np.ndarray, multipliers: np.ndarray) -> dict:
@@ -154,7 +147,7 @@ def margin_lower_bound(points: np.ndarray, multipliers: np.ndarray, sigma_min: f
     U, s, Vt = np.linalg.svd(A, full_matrices=False)
     if s.size < d + 1 or not s[-1] > 0:
         return float("-inf"), None
-    smin = float(s[-1]) - 8.0 * (d + 1) * _EPS * float(s[0])                # a lower bound of σ_min(A)
+    smin = float(s[-1]) - SVD_ROUNDING * (d + 1) * _EPS * float(s[0])       # a lower bound of σ_min(A)
     e = np.zeros(d + 1)
     e[d] = 1.0
     lam_c = lam - U @ ((Vt @ (A.T @ lam - e)) / s)                          # the least-norm correction

@@ -39,6 +39,7 @@ from .io import (
     write_text,
 )
 from .polytope import HullError
+from .tolerance import SNAP_WARN_FRACTION
 from .wrench import WrenchBasis
 
 __all__ = ["main"]
@@ -92,10 +93,6 @@ class _Given(argparse.Action):
 def _given(args, dest: str) -> bool:
     return dest in (getattr(args, "given", None) or ())
 
-
-#: A ``point`` contact snapped farther than this fraction of the object's size (bounding-box diagonal),
-#: and farther than its link's largest sample spacing, draws a warning on stderr.
-SNAP_WARN_FRACTION = 0.05
 
 
 class _Parser(argparse.ArgumentParser):

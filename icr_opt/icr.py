@@ -44,7 +44,8 @@ from .backends.base import Facets
 from .errors import IcrError, InputError, NotForceClosure
 from .grasp import Grasp, check_reachable
 from .model import ArticulatedObject, positive_number
-from .tolerance import DEFAULT, Tolerances, check_zone_slack, wrench_scale, zone_slack
+from .tolerance import DEFAULT, WHOLE_LINK_BELOW, Tolerances, check_zone_slack, wrench_scale, zone_slack
+from .tolerance import RESULT_RTOL as RESULT_RTOL  # re-exported: result files are checked against it (io, three_d)
 from .wrench import (
     PAPER_BASIS,
     ContactSet,
@@ -82,13 +83,6 @@ RULES = ("primitive", "cone", "paper")
 
 #: Largest number of random grasps :func:`verify_icrs` draws (and of end-point grasps it tests).
 MAX_VERIFY_SAMPLES = 1_000_000
-
-#: Relative agreement asked of a result file's ``quality`` and ``quality_threshold`` with their recomputed values.
-RESULT_RTOL = 1e-6
-
-#: Links with fewer boundary samples than this are tested all at once; larger
-#: ones on windows that grow around the contact (:func:`grow_run`).
-WHOLE_LINK_BELOW = 1000
 
 
 @dataclass(frozen=True, eq=False)

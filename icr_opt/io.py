@@ -745,7 +745,7 @@ def icr_result_from_dict(data: Any, obj: Any, source: str | None = None, backend
     recomputed by ``backend`` from the object, the grasp, the basis and the
     friction, and ``quality`` must agree with it, ``fraction`` must lie in
     ``(0, 1]`` and ``quality_threshold`` must equal ``fraction · Q_0`` (both to
-    :data:`~icr_opt.icr.RESULT_RTOL`); regions are read by
+    :data:`~icr_opt.tolerance.RESULT_RTOL`); regions are read by
     :func:`region_from_dict`.  ``n_zones``, ``timings`` and ``redundant`` are
     read as written.  A 3D object's result is read by
     :func:`icr_opt.three_d.icr.icr_result_3d_from_dict` after the same region
@@ -982,7 +982,7 @@ def analysis_from_dict(data: Any, obj: Any, source: str | None = None, tol: Any 
     The grasp is certified again on ``obj`` with the backend, basis,
     friction and cone edges the file names; ``force_closure`` must agree and
     ``quality`` (relative) and ``margin`` (relative, or absolute below 1) must
-    agree to :data:`~icr_opt.icr.RESULT_RTOL` (InputError naming the field
+    agree to :data:`~icr_opt.tolerance.RESULT_RTOL` (InputError naming the field
     otherwise).  ``gates`` is not read back:
     it is the verdict of command-line flags, given again to certify.
 

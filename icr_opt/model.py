@@ -34,7 +34,7 @@ from typing import Sequence
 import numpy as np
 
 from .errors import InputError
-from .tolerance import DEGENERATE_LENGTH, ELLIPSE_MIN_RATIO, NORMAL_UNIT_TOL, SPACING_RTOL
+from .tolerance import DEGENERATE_LENGTH, ELLIPSE_MIN_RATIO, MAX_MAGNITUDE, NORMAL_UNIT_TOL, SPACING_RTOL
 
 __all__ = [
     "Link",
@@ -50,9 +50,6 @@ __all__ = [
     "LoopJoint",
     "JOINT_TYPES",
 ]
-
-#: Largest coordinate magnitude accepted (beyond it, squared lengths overflow).
-MAX_MAGNITUDE = 1e12
 
 
 def _as_array(value, shape_tail: tuple[int, ...], what: str, field_name: str | None) -> np.ndarray:

@@ -53,21 +53,15 @@ from .grasp import Grasp
 from .icr import IcrResult
 from .model import ArticulatedObject, positive_number
 from .search import SearchResult, _improve_once
-from .tolerance import DEFAULT, Tolerances
+from .tolerance import DEFAULT, QUANTUM_ROUNDING, TINY, Tolerances
+from .tolerance import OPTIMIZE_QUANTUM_SAMPLES as _QUANTUM_SAMPLES
+from .tolerance import OPTIMIZE_SCREEN_SHARE as _SCREEN
+from .tolerance import OPTIMIZE_STALE_PER_CONTACT as _STALE_PER_CONTACT
 from .wrench import PAPER_BASIS, WrenchBasis, as_basis, friction_of, link_primitive_wrenches
 
 __all__ = ["OPTIMIZE_MODES", "Solution", "solve", "region_score", "sample_spacing"]
 
 OPTIMIZE_MODES = ("regions",)
-
-#: Local moves without gain before the optimizer restarts from a new Algorithm 1 grasp (times the contacts).
-_STALE_PER_CONTACT = 10
-
-#: Share of the budget spent on fresh Algorithm 1 starts before hill climbing.
-_SCREEN = 0.1
-
-#: The smallest region is compared in steps of this many sample spacings (closer ones tie; the total decides).
-_QUANTUM_SAMPLES = 6
 
 
 def region_score(result: IcrResult, quantum: float = 0.0) -> tuple:
@@ -393,7 +387,7 @@ def _score(result: IcrResult, quantum: float, measures: list) -> tuple:
         return (0.0, 0.0)
     smallest = min(measures)
     if quantum > 0:
-        smallest = float(np.floor(smallest / quantum + 1e-9))
+        smallest = float(np.floor(smallest / quantum + QUANTUM_ROUNDING))
     return (smallest, float(sum(measures)))
 
 
@@ -451,7 +445,7 @@ class _Meshes:
             return int(r.contact_index)
         L = self.obj.links[r.link]
         P, w = L.vertices[r.indices], L.vertex_areas[r.indices]
-        centre = (w[:, None] * P).sum(axis=0) / max(float(w.sum()), 1e-300)
+        centre = (w[:, None] * P).sum(axis=0) / max(float(w.sum()), TINY)
         return int(r.indices[np.argmin(np.linalg.norm(P - centre, axis=1))])
 
     def slide(self, link, index, step, rng) -> int:

@@ -18,6 +18,7 @@ from .errors import InputError
 from .grasp import Grasp
 from .io import atomic_path
 from .model import ArticulatedObject
+from .tolerance import PLOT_MIN_WIDTH
 
 __all__ = ["draw_object", "draw_joints", "draw_grasp", "draw_regions", "figure_solution", "save_figure", "region_path",
            "supported_formats", "figure_format", "write_figure"]
@@ -172,7 +173,7 @@ def figure_solution(obj: ArticulatedObject, initial_grasp: Grasp | None, result,
     panels = 2 if initial_grasp is not None else 1
     pts = np.concatenate([l.points for l in obj.links])
     w, h = np.ptp(pts, axis=0)
-    panel_h = float(np.clip(5.5 * h / max(w, 1e-12), 2.0, 6.0)) + 1.0
+    panel_h = float(np.clip(5.5 * h / max(w, PLOT_MIN_WIDTH), 2.0, 6.0)) + 1.0
     fig, axes = plt.subplots(1, panels, figsize=(5.5 * panels + 1.8, panel_h), squeeze=False,
                              layout="constrained")
     axes = axes[0]

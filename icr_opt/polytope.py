@@ -18,7 +18,18 @@ from scipy.linalg import lapack
 
 from .backends.base import Facets
 from .errors import IcrError, InputError
-from .tolerance import DEFAULT, VERTEX_RANK_RTOL, Tolerances, affine_rank, rank_from_singular_values, wrench_scale
+from .tolerance import (
+    DEFAULT,
+    NEW_FACET_RTOL,
+    PLANE_RTOL,
+    START_SIMPLEX_RTOL,
+    TINY,
+    VERTEX_RANK_RTOL,
+    Tolerances,
+    affine_rank,
+    rank_from_singular_values,
+    wrench_scale,
+)
 
 __all__ = ["MAX_SUBSETS", "HullError", "IncrementalHull", "affine_rank", "dedupe_planes", "enumerate_facets",
            "facet_planes", "grow_hull", "initial_simplex", "merge_coplanar", "other_planes", "subset_chunks", "supporting_planes"]
@@ -61,7 +72,7 @@ def supporting_planes(X: np.ndarray, subsets: np.ndarray, eps: float):
         # Complete QR of Dᵀ: the last column of Q is orthogonal to every difference.
         Qm, Rm = np.linalg.qr(np.swapaxes(D, 1, 2), mode="complete")
         diag = np.abs(np.diagonal(Rm, axis1=1, axis2=2))
-        ok = diag.min(axis=1) > 1e-9 * np.maximum(diag.max(axis=1), 1e-300)
+        ok = diag.min(axis=1) > PLANE_RTOL * np.maximum(diag.max(axis=1), TINY)
         a = Qm[:, :, -1]
     h = np.einsum("md,md->m", a, Y[:, 0, :])
     S = X @ a.T - h                           # (N, M) signed distances
@@ -254,7 +265,7 @@ def _simplex_planes(Y: np.ndarray, inside: np.ndarray) -> tuple[np.ndarray, np.n
     D = Y[:, 1:, :] - Y[:, :1, :]
     Qm, Rm = np.linalg.qr(np.swapaxes(D, 1, 2), mode="complete")
     diag = np.abs(np.diagonal(Rm, axis1=1, axis2=2))
-    quality = diag.min(axis=1) / np.maximum(diag.max(axis=1), 1e-300)
+    quality = diag.min(axis=1) / np.maximum(diag.max(axis=1), TINY)
     a = Qm[:, :, -1]
     h = np.einsum("md,md->m", a, Y[:, 0, :])
     sign = np.where(a @ inside > h, -1.0, 1.0)     # orient away from ``inside``
@@ -307,7 +318,7 @@ class IncrementalHull:
         self.inside = np.add.reduce(X[start], axis=0) / (d + 1)   # = X[start].mean(axis=0)
         S = start[_tables(d)[0]]                                 # facet j omits start[j]
         a, h, qual = _simplex_planes(X[S], self.inside)
-        if not np.all(qual > 1e-13):
+        if not np.all(qual > START_SIMPLEX_RTOL):
             raise HullError("the starting simplex is degenerate")
         self.simplices, self.normals, self.offsets = S, a, h
         self.in_hull = np.zeros(N, dtype=bool)
@@ -350,7 +361,7 @@ class IncrementalHull:
         if d == 2 and new_S.shape[0] != 2:
             raise HullError("the horizon of a polygon must have two vertices")
         a, h, qual = _simplex_planes(self.X[new_S], self.inside)
-        if not np.all(qual > 1e-14):
+        if not np.all(qual > NEW_FACET_RTOL):
             raise HullError("a new facet is degenerate")
         keep = ~vis
         self.simplices = np.concatenate([S[keep], new_S])

@@ -83,9 +83,20 @@ Numerical rank
     hand).
 
 Fixed thresholds
-    The module-level constants below (``IMPROVE_RTOL``, ``NORMAL_UNIT_TOL``,
-    ...) are the remaining thresholds of the library, named here so that no
-    other module hides a bare number in a comparison.
+    The module-level constants below are every other threshold of the
+    library (tolerances, relative cutoffs, rounding allowances, floors and
+    caps whose value can change an answer), grouped in sections by the
+    modules that use them, each with a ``#:`` comment saying what it decides.
+    The modules import them from here (``from .tolerance import SCREEN_GAP``),
+    so ``icr_opt.batch.SCREEN_GAP`` and the like still name them.  A last
+    section holds the size switches that only choose a faster path (no
+    effect on answers) and the figures' floors.  No other module writes a
+    small float literal (``tests/test_tolerance_constants.py`` fails on one
+    below 1e-2); ``TINY`` is the one divide-by-zero guard.  What stays
+    elsewhere: iteration counts, chunk and block sizes, input size limits
+    (``MAX_VERTICES``, ...), defaults of user options, and the definitions
+    of the model (the 3D tangent frame's switch ``|n_x| ≥ 0.9``).
+    ``Tolerances`` holds the ones a user may tune.
 """
 
 from __future__ import annotations
@@ -95,10 +106,29 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg import lapack
 
-__all__ = ["Tolerances", "DEFAULT", "SOLVER_SLACK", "BACKEND_Q_RTOL", "REACH_RTOL", "IMPROVE_RTOL", "NORMAL_UNIT_TOL",
-           "SPACING_RTOL", "DEGENERATE_LENGTH", "VERTEX_RANK_RTOL", "ELLIPSE_MIN_RATIO", "column_scales", "wrench_scale", "zone_slack",
-           "check_zone_slack", "force_closure_verdict", "numerical_rank", "numerical_span",
-           "rank_from_singular_values", "affine_rank"]
+__all__ = [
+    "Tolerances", "DEFAULT", "column_scales", "wrench_scale", "zone_slack", "check_zone_slack",
+    "force_closure_verdict", "numerical_rank", "numerical_span", "rank_from_singular_values", "affine_rank",
+    "SOLVER_SLACK", "BACKEND_Q_RTOL", "TINY", "REACH_RTOL", "MAX_MAGNITUDE", "NORMAL_UNIT_TOL", "SPACING_RTOL",
+    "DEGENERATE_LENGTH", "ELLIPSE_MIN_RATIO", "ROTATION_ATOL", "MESH_DEGENERATE_RTOL", "MESH_VOLUME_RTOL",
+    "AXIS_PARALLEL_TOL", "VERTEX_RANK_RTOL", "PLANE_RTOL", "START_SIMPLEX_RTOL", "NEW_FACET_RTOL",
+    "FACET_VOLUME_RTOL", "SOLVER_TOL_FLOOR", "SOLVER_INFEAS_FLOOR", "SVD_ROUNDING", "HULL_EPS", "MERGE_STEPS",
+    "SIMPLEX_TOL", "POLISH_TOL", "SCREEN_GAP", "SCREEN_BOUNDARY", "RECHECK_BAND", "DUAL_NORM_MAX", "BASIS_GAP",
+    "BASIS_NOISE", "ZERO_RTOL", "BATCH_RANK_FACTOR", "WOLFE_TOL", "WOLFE_ZERO", "MIN_DISTANCE", "MAX_CONDITION",
+    "FLAT_CLEAR", "NEAR_FLAT_FACTOR", "SUPPORT_RTOL", "ROUNDING_WIDTH", "SIGN_RTOL", "AFFINE_RCOND",
+    "AFFINE_ROUNDING", "AGREE_RTOL", "RESULT_RTOL", "IMPROVE_RTOL", "OPTIMIZE_STALE_PER_CONTACT",
+    "OPTIMIZE_SCREEN_SHARE", "OPTIMIZE_QUANTUM_SAMPLES", "QUANTUM_ROUNDING", "SNAP_WARN_FRACTION", "QUALITY_REL_GAP",
+    "CAP_ACTIVE_TOL", "CAP_SLSQP_FTOL", "DISC_ROUNDING", "WHOLE_LINK_BELOW", "LEAN_QHULL_POINTS_PER_DIM",
+    "SCREEN_RIDGE", "SCREEN_DEPTH", "SCREEN_RELAX", "PLOT_MIN_WIDTH", "PLOT_MIN_BOX",
+]
+
+# ===========================================================================
+# Fixed thresholds, grouped by the modules that use them.  Each module
+# imports its own (``from .tolerance import SCREEN_GAP``), so the old
+# locations (``icr_opt.batch.SCREEN_GAP``, ...) still name the same object.
+# ===========================================================================
+
+# --- shared: solver trust, backend agreement, divide-by-zero guard ----------
 
 #: Answers computed by Clarabel are trusted to ``SOLVER_SLACK * tol.solver`` (relative to the scale).
 SOLVER_SLACK = 100.0
@@ -106,13 +136,18 @@ SOLVER_SLACK = 100.0
 #: Two backends' ``Q`` agree when they differ by at most this times the grasp's wrench scale.
 BACKEND_Q_RTOL = 1e-6
 
+#: Divide-by-zero guard: a norm or a sum that divides is floored at this (a zero vector then stays zero), and a
+#: divisor not above it counts as zero.  Far below any number the library computes, far above the smallest double.
+TINY = 1e-300
+
+# --- objects and input checks (model.py, three_d/model.py, three_d/mesh.py) --
+
 #: A sample inside another link counts as unreachable only when it is farther than
 #: ``REACH_RTOL`` times the object's bounding-box diagonal from that link's contour.
 REACH_RTOL = 1e-6
 
-#: The grasp search's improvement rounds accept a replacement only when it
-#: raises Q by more than this fraction of the current Q.
-IMPROVE_RTOL = 1e-9
+#: Largest coordinate magnitude accepted (beyond it, squared lengths overflow).
+MAX_MAGNITUDE = 1e12
 
 #: Given contour normals must have unit length within this tolerance.
 NORMAL_UNIT_TOL = 1e-6
@@ -124,14 +159,238 @@ SPACING_RTOL = 1e-9
 #: Below this length a polygon's edge or normal is treated as degenerate (zero).
 DEGENERATE_LENGTH = 1e-12
 
+#: An ellipse's smaller axis must be at least this fraction of the larger one.
+ELLIPSE_MIN_RATIO = 1e-9
+
+#: A 3D ``rotation`` must satisfy ``R Rᵀ = I`` to this absolute tolerance per entry (``np.allclose``'s ``atol``).
+ROTATION_ATOL = 1e-9
+
+#: A mesh face is degenerate when its doubled area is below this times the squared mesh size.
+MESH_DEGENERATE_RTOL = 1e-14
+
+#: A closed mesh encloses no volume when its signed volume is at most this times the cube of the mesh size.
+MESH_VOLUME_RTOL = 1e-12
+
+#: :func:`icr_opt.three_d.mesh.rotation_z_to`: an axis whose cosine with ``e_z`` is within this of ±1 is
+#: ``e_z`` (identity) or ``-e_z`` (a half turn); the cross product is then too short to give a rotation axis.
+AXIS_PARALLEL_TOL = 1e-15
+
+# --- polytopes: brute-force and incremental hulls (polytope.py) --------------
+
 #: A point is a vertex of the brute-force hull (:func:`icr_opt.polytope.enumerate_facets`) when its incident
 #: facet normals span ``R^d``: their singular values, read as square roots of the eigenvalues of their Gram
 #: matrix, all above this times the largest.  Not ``rank_rtol``: those eigenvalues are accurate only to
 #: about 1e-16 of the largest, i.e. the singular values to about 1e-8.
 VERTEX_RANK_RTOL = 1e-6
 
-#: An ellipse's smaller axis must be at least this fraction of the larger one.
-ELLIPSE_MIN_RATIO = 1e-9
+#: A ``d``-subset spans a hyperplane (:func:`icr_opt.polytope.supporting_planes`) when the smallest diagonal of
+#: the QR factor of its edge vectors exceeds this times the largest (affinely independent to rounding).
+PLANE_RTOL = 1e-9
+
+#: The incremental hull's starting simplex is refused as degenerate when one of its facets' smallest relative
+#: QR diagonal (:func:`icr_opt.polytope._simplex_planes`) is not above this.
+START_SIMPLEX_RTOL = 1e-13
+
+#: A facet the incremental hull adds is refused as degenerate (a :class:`~icr_opt.polytope.HullError`) when its
+#: smallest relative QR diagonal is not above this.
+NEW_FACET_RTOL = 1e-14
+
+# --- hull backend (backends/hull.py) -----------------------------------------
+
+#: A Qhull plane is a facet by its own simplex when ``|det [edges; unit normal]|`` exceeds this times the product
+#: of the edge lengths (the simplex is not flat); otherwise the rank of all its incident points decides.
+FACET_VOLUME_RTOL = 1e-9
+
+# --- conic backend (backends/conic/) -----------------------------------------
+
+#: Clarabel's gap and feasibility tolerances are never set below this, whatever ``tol.solver``: double
+#: arithmetic cannot reach less.
+SOLVER_TOL_FLOOR = 1e-14
+
+#: Clarabel's infeasibility tolerances are never set below this (below it infeasibility is not detected reliably).
+SOLVER_INFEAS_FLOOR = 1e-12
+
+#: A singular value computed by LAPACK is taken to be within ``SVD_ROUNDING * n * ε * σ_max`` of the exact one
+#: (``n`` columns, ``ε`` the machine epsilon): the factor of the proven lower bounds of ``σ_min``
+#: (conic FC's affine shortcut, :func:`icr_opt.certificates.margin_lower_bound`).
+SVD_ROUNDING = 8.0
+
+#: Visibility tolerance of the incremental hull, relative to the scale of the
+#: column-normalized primitives: a point counts as beyond a facet when it is
+#: more than this above its plane.
+HULL_EPS = 1e-12
+
+#: Radii (times the hull tolerance) within which primitives are merged, tried in turn when the inner polytope
+#: fails (conic ``Q``).
+MERGE_STEPS = (0.0, 1e2, 1e4)
+
+# --- certificates (certificates.py) ------------------------------------------
+
+#: Reduced-cost and pivot tolerance of the batched numpy simplex (:func:`_simplex_bases`; column-normalized data).
+SIMPLEX_TOL = 1e-11
+
+#: Feasibility and optimality slack (relative to the size of ``λ`` and ``t``, at least 1; column-normalized
+#: data) of an exact margin-LP vertex (:func:`_basis_vertex`, and the batch path's polishing of solver answers).
+POLISH_TOL = 1e-9
+
+# --- batch certification (batch.py) ------------------------------------------
+
+#: The clear gap of the numpy non-FC test of ``certify_many(margins=False)``: a grasp is separated when
+#: ``max_i u · x̂_i < -SCREEN_GAP``.
+SCREEN_GAP = 1e-6
+
+#: With the ``hull`` backend and no certificates, the numpy non-FC test also accepts a direction that proves the
+#: hull margin at most this times ``tol.margin`` (the origin on the hull's boundary to rounding, clearly below
+#: the FC threshold).
+SCREEN_BOUNDARY = 0.1
+
+#: A batched LP margin ``t*`` with ``|t* - tol.margin| ≤ RECHECK_BAND · max(1, |u|)`` (``u`` the LP's dual
+#: point, which measures how much the data's rounding can move ``t*``) is re-decided by the backend alone,
+#: so that the verdict equals ``analyze_grasp``'s even where solver accuracy could tip it.
+RECHECK_BAND = 1e-8
+
+#: A proven LP vertex whose dual point ``u`` (:func:`_basis_vertex`) is longer than this is left to the backend:
+#: the problem is then so ill-conditioned (e.g. ``μ = 10⁶``, each contact's two primitives nearly opposite)
+#: that the backend's own solver answer, which ``certify_many`` must reproduce, may differ from the exact one.
+DUAL_NORM_MAX = 1e4
+
+#: The optimal support of a batched LP solution is read off when the next ``λ_i - t`` (or BASIS_NOISE = 1e-9 of the
+#: largest, the solver's noise, if more) is at most this times the smallest of the support (:func:`_polish`).
+BASIS_GAP = 1e-2
+
+#: The solver's noise in a batched LP solution: values ``λ_i - t`` below this times the largest count as zero
+#: when the optimal support is read off (:func:`_polish`).
+BASIS_NOISE = 1e-9
+
+#: A support smaller than ``d`` (a degenerate vertex) also needs the other ``λ_i - t`` at most this times
+#: the largest (:func:`_polish`).
+ZERO_RTOL = 1e-6
+
+#: The conic batch LPs take only grasps whose ``[X, 1]`` has full column rank at this times ``rank_rtol``
+#: (clearly solvable affine systems; the others go to the backend one by one).
+BATCH_RANK_FACTOR = 100.0
+
+# --- the near-boundary margins of non-FC grasps (batch_hull.py) --------------
+
+#: Optimality slack of Wolfe's algorithm (squared lengths, coordinates scaled to unit largest norm).
+WOLFE_TOL = 1e-12
+
+#: Smallest weight Wolfe's affine step keeps (scaled coordinates): smaller ones leave the support.
+WOLFE_ZERO = 1e-14
+
+#: A grasp is left to the caller when its nearest hull point is closer to the origin than this (times the
+#: scale): the origin is on the hull or nearly, where the margin is rounding.
+MIN_DISTANCE = 1e-6
+
+#: Grasps whose column-normalized primitives have a condition number above this are left to the caller: the
+#: margin coordinates then carry rounding errors large enough that two ways of computing one facet differ
+#: by more than 1e-9 relative (e.g. ``μ = 10⁶`` or ``μ = 10⁻⁸``).  The same bound applies to the ``d``
+#: points through which a facet found here is computed.
+MAX_CONDITION = 1e4
+
+#: ``1 - N |ȳ|²`` above this proves points in margin coordinates far from flat (see :func:`margin_frames`).
+FLAT_CLEAR = 1e-8
+
+#: The batch's flatness check uses the backend's flatness rule (affine rank below ``d``) with this times
+#: ``rank_rtol``: nearly flat point sets count as flat too and go to the backend.
+NEAR_FLAT_FACTOR = 10.0
+
+#: Rounding allowed when checking that every point lies on the inner side of a facet (times the scale).
+SUPPORT_RTOL = 1e-12
+
+#: A margin proven within this of 0 (both bounds, times nothing: margins are dimensionless) is reported as 0.
+ROUNDING_WIDTH = 1e-13
+
+#: Barycentric signs of the closed-form local hulls this small (relative) are too close to 0 to tell (a point
+#: on a candidate facet's hyperplane, or an affinely dependent ``d``-subset): unless that hyperplane provably
+#: lies above the bound (:func:`_settle`), the grasp goes to Qhull.
+SIGN_RTOL = 1e-9
+
+#: Relative cutoff of the least-squares solve that finds a point ``y`` of an affinely dependent ``d``-subset's
+#: affine hull (:func:`_local_facets`; any point of that hull gives a valid bound, the cutoff keeps it short).
+AFFINE_RCOND = 1e-10
+
+#: Rounding of ``|y|`` for that point, relative to the size of the subset's coordinates times ``1 + Σ|t|``
+#: (``t`` the combination's coefficients): above ``(d + 1) √d ε`` for every dimension used here.
+AFFINE_ROUNDING = 1e-13
+
+#: Offsets of the facets nearest the minimum that must agree (times the scale) so that the backend's
+#: facet merging (docs/concepts.md) cannot change the minimum.
+AGREE_RTOL = 1e-12
+
+# --- ICRs, search and the region optimizer (icr.py, search.py, optimize.py, cli.py) --
+
+#: Relative agreement asked of a result file's ``quality`` and ``quality_threshold`` with their recomputed values.
+RESULT_RTOL = 1e-6
+
+#: The grasp search's improvement rounds accept a replacement only when it
+#: raises Q by more than this fraction of the current Q.
+IMPROVE_RTOL = 1e-9
+
+#: Local moves without gain before the optimizer restarts from a new Algorithm 1 grasp (times the contacts).
+OPTIMIZE_STALE_PER_CONTACT = 10
+
+#: Share of the optimizer's budget spent on fresh Algorithm 1 starts before hill climbing.
+OPTIMIZE_SCREEN_SHARE = 0.1
+
+#: The optimizer compares the smallest region in steps of this many sample spacings (closer ones tie; the
+#: total decides).
+OPTIMIZE_QUANTUM_SAMPLES = 6
+
+#: A smallest region within this (in steps) below a whole number of steps counts as that number, so that the
+#: rounding of arc lengths does not split a tie.
+QUANTUM_ROUNDING = 1e-9
+
+#: A ``point`` contact snapped farther than this fraction of the object's size (bounding-box diagonal),
+#: and farther than its link's largest sample spacing, draws a warning on stderr.
+SNAP_WARN_FRACTION = 0.05
+
+# --- 3D (three_d/) -----------------------------------------------------------
+
+#: Default relative gap ``(upper − lower) / upper`` at which the 3D conic ``quality`` stops.
+QUALITY_REL_GAP = 1e-3
+
+#: 3D conic ``Q``: the cap points whose support in the best direction is within this of the upper bound are
+#: added to the inner polytope (the active caps).
+CAP_ACTIVE_TOL = 1e-9
+
+#: ``ftol`` of the SLSQP refinement of a direction's upper bound on 3D conic ``Q`` (scipy's stopping rule).
+CAP_SLSQP_FTOL = 1e-12
+
+#: Rounding allowed in the 3D cone-rule disc-meets-polygon test (:func:`icr_opt.three_d.icr.disc_hits_polygon`):
+#: relative to the largest offset for the centre and interval tests, to a line's normal for parallel lines,
+#: and to the unit radius for the distance.
+DISC_ROUNDING = 1e-12
+
+# --- performance switches (no effect on answers) -----------------------------
+
+#: Links with fewer boundary samples than this are tested all at once; larger
+#: ones on windows that grow around the contact (:func:`grow_run`).
+WHOLE_LINK_BELOW = 1000
+
+#: Screened grasps with at most this many primitives per wrench dimension that the closed-form steps of
+#: :func:`icr_opt.batch_hull.outside_margins` leave get one lean Qhull run on all their points
+#: (:func:`_hull_batch`) instead of Qhull on growing candidate sets: with few points (paper_ex1: 8 in 4
+#: dimensions, paper_ex3: 12 in 6) one run costs about 0.1 ms, the candidate rounds several.
+LEAN_QHULL_POINTS_PER_DIM = 2
+
+#: Ridge of the numpy non-FC test's least-squares start (times the Gram matrix's trace).  Like the next two,
+#: a proposal: any direction is checked afterwards (``SCREEN_GAP``), so these change no answer.
+SCREEN_RIDGE = 1e-12
+
+#: The depth ``x̂ · u ≤ -SCREEN_DEPTH`` each relaxation step of the numpy non-FC test aims at.
+SCREEN_DEPTH = 1e-3
+
+#: The step length of those relaxation steps.
+SCREEN_RELAX = 0.3
+
+# --- figures (plotting.py, three_d/plotting.py; no effect on answers) --------
+
+#: Smallest object width used for a 2D figure's aspect ratio (a zero-width object still gets a figure).
+PLOT_MIN_WIDTH = 1e-12
+
+#: Smallest axis extent of a 3D figure, relative to the object's size (a flat object still gets a box).
+PLOT_MIN_BOX = 1e-9
 
 
 @dataclass(frozen=True)

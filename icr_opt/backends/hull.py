@@ -20,6 +20,7 @@ from ..cone_rule import cone_zone_hits as _cone_zone_hits
 from ..polytope import other_planes
 from ..tolerance import (
     DEFAULT,
+    FACET_VOLUME_RTOL,
     Tolerances,
     affine_rank,
     column_scales,
@@ -93,7 +94,7 @@ def _spans_facet(X: np.ndarray, simplices: np.ndarray, normals: np.ndarray, inci
     d = X.shape[1]
     E = X[simplices[:, 1:]] - X[simplices[:, :1]]                  # (F, d - 1, d)
     vol = np.abs(np.linalg.det(np.concatenate([E, normals[:, None, :]], axis=1)))
-    ok = vol > 1e-9 * np.sqrt(np.prod(np.einsum("fij,fij->fi", E, E), axis=1))
+    ok = vol > FACET_VOLUME_RTOL * np.sqrt(np.prod(np.einsum("fij,fij->fi", E, E), axis=1))
     for f in np.flatnonzero(~ok):
         Y = X[incidence[f]]
         ok[f] = Y.shape[0] >= d and numerical_rank(Y[1:] - Y[0], tol.rank_rtol) >= d - 1

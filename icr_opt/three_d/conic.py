@@ -37,7 +37,17 @@ from scipy.spatial import ConvexHull, QhullError
 
 from ..backends.base import ForceClosureResult, QualityResult
 from ..errors import InputError, SolverError
-from ..tolerance import DEFAULT, Tolerances, column_scales, rank_from_singular_values, wrench_scale
+from ..tolerance import (
+    CAP_ACTIVE_TOL,
+    CAP_SLSQP_FTOL,
+    DEFAULT,
+    QUALITY_REL_GAP,
+    TINY,
+    Tolerances,
+    column_scales,
+    rank_from_singular_values,
+    wrench_scale,
+)
 from .wrench import ContactSet3D, pyramid_primitives
 
 __all__ = [
@@ -53,9 +63,6 @@ __all__ = [
 ]
 
 NAME = "conic"
-
-#: Default relative gap ``(upper − lower) / upper`` at which :func:`quality` stops.
-QUALITY_REL_GAP = 1e-3
 
 _OK = ("Solved", "AlmostSolved")
 
@@ -107,7 +114,7 @@ def support_points(G: np.ndarray, mu, U: np.ndarray) -> np.ndarray:
     Gc = G[c]                                     # (r, d, 3)
     pt = np.einsum("rd,rdj->rj", U, Gc[:, :, 1:])  # (r, 2)
     nrm = np.linalg.norm(pt, axis=1)
-    tau = np.where(nrm[:, None] > 0, pt / np.maximum(nrm, 1e-300)[:, None], 0.0)
+    tau = np.where(nrm[:, None] > 0, pt / np.maximum(nrm, TINY)[:, None], 0.0)
     return Gc[:, :, 0] + mu[c][:, None] * np.einsum("rdj,rj->rd", Gc[:, :, 1:], tau)
 
 
@@ -188,7 +195,7 @@ def force_closure(cs: ContactSet3D, tol: Tolerances = DEFAULT) -> ForceClosureRe
 
     def back(u):
         u = u / D
-        return u / max(float(np.linalg.norm(u)), 1e-300)
+        return u / max(float(np.linalg.norm(u)), TINY)
 
     _, s, vt = np.linalg.svd(cols, full_matrices=True)
     rank = rank_from_singular_values(s, tol.rank_rtol)
@@ -204,7 +211,7 @@ def force_closure(cs: ContactSet3D, tol: Tolerances = DEFAULT) -> ForceClosureRe
         _, _, vtm = np.linalg.svd(M.T, full_matrices=True)
         y = vtm[-1]
         u, c = y[:d], y[d]
-        u = u / c if abs(c) > 1e-300 else u
+        u = u / c if abs(c) > TINY else u
         return result(False, float("-inf"), rank, u=back(u))
     # variables x = [fn (k), tau1 (k), tau2 (k), t]
     n = 3 * k + 1
@@ -255,7 +262,7 @@ def _local_min(G: np.ndarray, mu: np.ndarray, u0: np.ndarray) -> np.ndarray:
         u = x[:d]
         bt = np.einsum("kdj,d->kj", B, u)
         nb = np.linalg.norm(bt, axis=1)
-        grad = A + mu[:, None] * np.einsum("kdj,kj->kd", B, bt / np.maximum(nb, 1e-300)[:, None])
+        grad = A + mu[:, None] * np.einsum("kdj,kj->kd", B, bt / np.maximum(nb, TINY)[:, None])
         return np.concatenate([-grad, np.ones((G.shape[0], 1))], axis=1)
 
     x0 = np.concatenate([u0, [float(np.max(cap_support(G, mu, u0[None, :])))]])
@@ -263,7 +270,7 @@ def _local_min(G: np.ndarray, mu: np.ndarray, u0: np.ndarray) -> np.ndarray:
                    constraints=[{"type": "ineq", "fun": cons, "jac": cons_jac},
                                 {"type": "eq", "fun": lambda x: x[:d] @ x[:d] - 1.0,
                                  "jac": lambda x: np.concatenate([2 * x[:d], [0.0]])}],
-                   options={"maxiter": 40, "ftol": 1e-12})
+                   options={"maxiter": 40, "ftol": CAP_SLSQP_FTOL})
     u = res.x[:d]
     n = np.linalg.norm(u)
     return u / n if n > 0 and np.all(np.isfinite(u)) else u0
@@ -358,7 +365,7 @@ def quality(cs: ContactSet3D, tol: Tolerances = DEFAULT, rel_gap: float = QUALIT
         near = np.flatnonzero(h < upper)
         near = near[np.argsort(h[near])[:2 * d]]
         sup = cap_support(Gs, mu, best_u[None, :])[0]
-        active = np.flatnonzero(sup >= upper - 1e-9)
+        active = np.flatnonzero(sup >= upper - CAP_ACTIVE_TOL)
         new = np.concatenate([support_points(Gs, mu, a[near]), _cap_points(Gs, mu, best_u, active)], axis=0)
         X = np.concatenate([X, new], axis=0)
         it += 1
@@ -372,7 +379,7 @@ def _cap_points(G: np.ndarray, mu: np.ndarray, u: np.ndarray, caps: np.ndarray) 
     Gc = G[caps]
     pt = np.einsum("d,kdj->kj", u, Gc[:, :, 1:])
     nrm = np.linalg.norm(pt, axis=1)
-    tau = np.where(nrm[:, None] > 0, pt / np.maximum(nrm, 1e-300)[:, None], 0.0)
+    tau = np.where(nrm[:, None] > 0, pt / np.maximum(nrm, TINY)[:, None], 0.0)
     return Gc[:, :, 0] + mu[caps][:, None] * np.einsum("kdj,kj->kd", Gc[:, :, 1:], tau)
 
 

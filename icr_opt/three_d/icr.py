@@ -42,7 +42,7 @@ from ..grasp import check_reachable
 from ..icr import RESULT_RTOL, RULES, IcrResult, Region, VerifyResult
 from ..io import is_finite_number
 from ..model import nonnegative_friction
-from ..tolerance import DEFAULT, Tolerances, wrench_scale, zone_slack
+from ..tolerance import DEFAULT, DISC_ROUNDING, TINY, Tolerances, wrench_scale, zone_slack
 from ..wrench import WrenchBasis
 from . import conic
 from .analysis import hull_certify, resolve_grasp_3d
@@ -136,7 +136,7 @@ def disc_hits_polygon(c: np.ndarray, g: np.ndarray, slack: float = 0.0, chunk: i
         return np.ones(P, dtype=bool)
     cs = c + slack
     fin = np.isfinite(cs)
-    eps = 1e-12 * max(1.0, float(np.max(np.abs(cs[fin]), initial=1.0)))
+    eps = DISC_ROUNDING * max(1.0, float(np.max(np.abs(cs[fin]), initial=1.0)))
     out = np.all(cs >= -eps, axis=1)                                    # the centre is in the polygon
     where = np.zeros((P, 2))
     rows = np.flatnonzero(~out)
@@ -153,7 +153,7 @@ def disc_hits_polygon(c: np.ndarray, g: np.ndarray, slack: float = 0.0, chunk: i
         Cq = np.where(np.isfinite(C), C, np.finfo(float).max)          # padded rows always hold
         a = Cq[:, None, :] + np.einsum("prj,pqj->prq", foot, Gm)       # line r's foot against row q
         b = np.einsum("prj,pqj->prq", d, Gm)                           # and the slope along line r
-        tiny = 1e-12 * gn[:, None, :]
+        tiny = DISC_ROUNDING * gn[:, None, :]
         pos, neg = b > tiny, b < -tiny
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):  # padded rows: ±inf, never binding
             t = -a / np.where(pos | neg, b, 1.0)
@@ -163,7 +163,7 @@ def disc_hits_polygon(c: np.ndarray, g: np.ndarray, slack: float = 0.0, chunk: i
         ok = live & parallel_ok & (lo <= hi + eps)
         s_near = np.where(ok, np.clip(0.0, lo, hi), 0.0)
         dist2 = np.einsum("prj,prj->pr", foot, foot) + s_near ** 2
-        good = ok & (dist2 <= 1.0 + 1e-12)
+        good = ok & (dist2 <= 1.0 + DISC_ROUNDING)
         out[rr] = np.any(good, axis=1)
         if witness:
             best = np.argmin(np.where(good, dist2, np.inf), axis=1)
@@ -190,8 +190,8 @@ def disc_hits_polygon_lazy(c: np.ndarray, g: np.ndarray, slack: float = 0.0, sta
         return disc_hits_polygon(c, g, slack)
     cs = c + slack
     fin = np.isfinite(cs)
-    eps = 1e-12 * max(1.0, float(np.max(np.abs(cs[fin]), initial=1.0)))
-    gn = np.maximum(np.linalg.norm(g, axis=2), 1e-300)
+    eps = DISC_ROUNDING * max(1.0, float(np.max(np.abs(cs[fin]), initial=1.0)))
+    gn = np.maximum(np.linalg.norm(g, axis=2), TINY)
     # padded with one always-true line (index R) so that subsets can be rectangular
     cpad = np.concatenate([c, np.full((P, 1), np.inf)], axis=1)
     gpad = np.concatenate([g, np.zeros((P, 1, 2))], axis=1)

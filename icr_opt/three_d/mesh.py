@@ -28,7 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import InputError
-from ..model import MAX_MAGNITUDE
+from ..tolerance import AXIS_PARALLEL_TOL, MAX_MAGNITUDE, MESH_DEGENERATE_RTOL, MESH_VOLUME_RTOL, TINY
 
 __all__ = [
     "MAX_SUBDIVISIONS",
@@ -49,9 +49,6 @@ MAX_SUBDIVISIONS = 7
 
 #: Largest number of vertices of one link.
 MAX_VERTICES = 2_000_000
-
-# A face is degenerate when its doubled area is below this times the squared mesh size.
-_DEGENERATE_RTOL = 1e-14
 
 
 @dataclass(frozen=True, eq=False)
@@ -249,7 +246,7 @@ def mesh_link(vertices, faces, field_name: str | None = None, source: str | None
     cross = np.cross(T[:, 1] - T[:, 0], T[:, 2] - T[:, 0])  # (F, 3): 2·area·unit normal (right-hand winding)
     size = float(np.max(np.ptp(V, axis=0)))
     dbl_area = np.linalg.norm(cross, axis=1)
-    flat = np.flatnonzero(dbl_area <= _DEGENERATE_RTOL * size * size)
+    flat = np.flatnonzero(dbl_area <= MESH_DEGENERATE_RTOL * size * size)
     if flat.size:
         raise InputError(f"face {int(flat[0])} is degenerate (zero area)", source, ff)
     used = np.zeros(nV, dtype=bool)
@@ -278,7 +275,7 @@ def mesh_link(vertices, faces, field_name: str | None = None, source: str | None
     Tc = T - c0
     tet = np.einsum("fi,fi->f", Tc[:, 0], np.cross(Tc[:, 1], Tc[:, 2])) / 6.0
     signed = float(tet.sum())
-    if not abs(signed) > 1e-12 * size ** 3:
+    if not abs(signed) > MESH_VOLUME_RTOL * size ** 3:
         raise InputError("the mesh encloses no volume (degenerate)", source, vf)
     centroid = c0 + (tet[:, None] * Tc.sum(axis=1) / 4.0).sum(axis=0) / signed
     sign = -1.0 if signed > 0 else 1.0  # outward-wound faces: inward = −(right-hand normal)
@@ -286,7 +283,7 @@ def mesh_link(vertices, faces, field_name: str | None = None, source: str | None
     for j in range(3):
         np.add.at(acc, F[:, j], cross)
     length = np.linalg.norm(acc, axis=1)
-    zero = np.flatnonzero(~(length > 1e-300))
+    zero = np.flatnonzero(~(length > TINY))
     if zero.size:
         raise InputError(f"vertex {int(zero[0])} has no normal (its face normals cancel)", source, vf)
     normals = sign * acc / length[:, None]
@@ -375,9 +372,9 @@ def rotation_z_to(axis: np.ndarray) -> np.ndarray:
     a = axis / np.linalg.norm(axis)
     z = np.array([0.0, 0.0, 1.0])
     c = float(z @ a)
-    if c > 1 - 1e-15:
+    if c > 1 - AXIS_PARALLEL_TOL:
         return np.eye(3)
-    if c < -1 + 1e-15:
+    if c < -1 + AXIS_PARALLEL_TOL:
         return np.diag([1.0, -1.0, -1.0])
     v = np.cross(z, a)
     s = np.linalg.norm(v)

@@ -22,6 +22,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..model import Reachability, nonnegative_friction, positive_number
+from ..tolerance import ROTATION_ATOL
 from .mesh import MeshLink
 
 __all__ = ["JOINT_TYPES", "Joint3D", "Object3D"]
@@ -169,7 +170,7 @@ class Object3D(Reachability):
                     scale: float = 1.0) -> Object3D:
         """The object after ``x -> scale · R x + t`` (joints and origin move with it)."""
         R = np.eye(3) if rotation is None else np.asarray(rotation, dtype=float)
-        if R.shape != (3, 3) or not np.allclose(R @ R.T, np.eye(3), atol=1e-9) or np.linalg.det(R) < 0:
+        if R.shape != (3, 3) or not np.allclose(R @ R.T, np.eye(3), atol=ROTATION_ATOL) or np.linalg.det(R) < 0:
             raise InputError("rotation must be a proper 3×3 rotation matrix", field="rotation")
         scale = positive_number(scale, "scale")
         t = np.asarray(translation, dtype=float)

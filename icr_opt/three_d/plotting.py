@@ -9,6 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import InputError
+from ..tolerance import PLOT_MIN_BOX, TINY
 from .model import Object3D
 from .wrench import tangent_frames
 
@@ -94,7 +95,7 @@ def figure_3d(obj: Object3D, grasp=None, result=None, title: str = "", cone_edge
     for i, (L, fr) in enumerate(zip(obj.links, face_regions(obj, result))):
         T = L.vertices[L.faces]
         n = np.cross(T[:, 1] - T[:, 0], T[:, 2] - T[:, 0])
-        n /= np.maximum(np.linalg.norm(n, axis=1), 1e-300)[:, None]
+        n /= np.maximum(np.linalg.norm(n, axis=1), TINY)[:, None]
         shade = 0.55 + 0.45 * np.abs(n @ _LIGHT)                              # (F,)
         rgba = np.empty((L.faces.shape[0], 4))
         rgba[:, :3] = _GREY[None, :] * shade[:, None]
@@ -132,7 +133,7 @@ def figure_3d(obj: Object3D, grasp=None, result=None, title: str = "", cone_edge
     pad = 0.08 * size
     for setter, a, b in zip((ax.set_xlim, ax.set_ylim, ax.set_zlim), lo - pad, hi + pad):
         setter(a, b)
-    ax.set_box_aspect(tuple(np.maximum(hi - lo + 2 * pad, 1e-9 * max(size, 1e-300))))  # equal scale on the axes
+    ax.set_box_aspect(tuple(np.maximum(hi - lo + 2 * pad, PLOT_MIN_BOX * max(size, TINY))))  # equal scale on the axes
     ax.view_init(elev=view[0], azim=view[1])
     ax.set_xlabel("x")
     ax.set_ylabel("y")

@@ -36,7 +36,7 @@ from ..errors import InputError, SearchFailed
 from ..grasp import Grasp
 from ..model import nonnegative_friction
 from ..search import SearchResult
-from ..tolerance import DEFAULT, Tolerances, column_scales, rank_from_singular_values
+from ..tolerance import DEFAULT, TINY, Tolerances, column_scales, rank_from_singular_values
 from . import conic
 from .analysis import hull_certify
 from .model import Object3D
@@ -93,7 +93,7 @@ def pyramid_fc_lp(X: np.ndarray, tol: Tolerances = DEFAULT) -> tuple[bool, float
         x, z, _ = conic._solve(q, A, b, [clarabel.ZeroConeT(d + 1), clarabel.NonnegativeConeT(N)], tol)
     except Exception:  # noqa: BLE001 - infeasible: the origin is outside the affine hull
         u = np.linalg.lstsq(Xs, -np.ones(N), rcond=None)[0] / D
-        return False, float("-inf"), u / max(np.linalg.norm(u), 1e-300)
+        return False, float("-inf"), u / max(np.linalg.norm(u), TINY)
     t = float(x[-1])
     y = z[:d]
     best = None

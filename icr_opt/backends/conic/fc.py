@@ -21,6 +21,8 @@ from ...cone_rule import check_cone as _check_cone
 from ...errors import InputError, SolverError
 from ...tolerance import (
     DEFAULT,
+    SVD_ROUNDING,
+    TINY,
     Tolerances,
     force_closure_verdict,
     margin_coordinates,
@@ -87,7 +89,7 @@ def _affinely_full(M: np.ndarray, tol: Tolerances) -> float | None:
     if rank_from_singular_values(sv, tol.rank_rtol) != d1:
         return None
     first, last = sv[0], sv[d1 - 1]
-    return max(float(last) - 8.0 * d1 * _EPS * float(first), 0.0)
+    return max(float(last) - SVD_ROUNDING * d1 * _EPS * float(first), 0.0)
 
 
 def _affine_separator(Xr: np.ndarray, tol: Tolerances) -> np.ndarray | None:
@@ -102,7 +104,7 @@ def _affine_separator(Xr: np.ndarray, tol: Tolerances) -> np.ndarray | None:
     if rank == r + 1:
         return None
     u, c = V[:r, -1], V[r, -1]
-    if abs(c) < 1e-300:  # pragma: no cover - impossible when Xr has full column rank
+    if abs(c) < TINY:  # pragma: no cover - impossible when Xr has full column rank
         return None
     return u / c
 
@@ -439,7 +441,7 @@ def _common_case(cs: ContactSet, tol: Tolerances, t_start: float) -> ForceClosur
         timings["total"] = time.perf_counter() - t_start
         return ForceClosureResult(True, t_star, d, d, NAME, lam, None, tol, timings)
     u = u / setup.D
-    u /= max(_norm(u), 1e-300)
+    u /= max(_norm(u), TINY)
     timings["total"] = time.perf_counter() - t_start
     return ForceClosureResult(False, t_star, d, d, NAME, None, u, tol, timings)
 
@@ -476,7 +478,7 @@ def _general(cs: ContactSet, tol: Tolerances, cone: str, t_start: float, timings
 
     def back(u):
         u = u / D
-        return u / max(_norm(u), 1e-300)
+        return u / max(_norm(u), TINY)
 
     if sigma_min is not None:
         # [Xs, 1] has full column rank: so has Xs (rank d), and the origin is in the

@@ -16,18 +16,22 @@ import numpy as np
 from ...cone_rule import check_cone as _check_cone
 from ...errors import InputError, SolverError
 from ...polytope import HullError, IncrementalHull, grow_hull, initial_simplex, merge_coplanar
-from ...tolerance import DEFAULT, SOLVER_SLACK, Tolerances, column_scales, margin_coordinates, wrench_scale
+from ...tolerance import (
+    DEFAULT,
+    HULL_EPS,
+    MERGE_STEPS,
+    SOLVER_SLACK,
+    Tolerances,
+    column_scales,
+    margin_coordinates,
+    wrench_scale,
+)
 from ...wrench import ContactSet, primitive_wrenches
 from ..base import Facets, ForceClosureResult, QualityResult
 from . import problems, solver
 from .fc import NAME, _contact_arrays, _points, force_closure
 
 __all__ = ["HULL_EPS", "facets", "quality"]
-
-#: Visibility tolerance of the incremental hull, relative to the scale of the
-#: column-normalized primitives: a point counts as beyond a facet when it is
-#: more than this above its plane.
-HULL_EPS = 1e-12
 
 
 def _normalized(points: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
@@ -37,8 +41,6 @@ def _normalized(points: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
     return Xc, D, HULL_EPS * wrench_scale(Xc)
 
 
-MERGE_STEPS = (0.0, 1e2, 1e4)
-"""Radii (times the hull tolerance) within which primitives are merged, tried in turn when the inner polytope fails."""
 
 
 def _spread_rows(X: np.ndarray, radius: float) -> np.ndarray:

@@ -44,7 +44,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from ...errors import SolverError
-from ...tolerance import Tolerances
+from ...tolerance import SOLVER_INFEAS_FLOOR, SOLVER_TOL_FLOOR, Tolerances
 
 __all__ = ["ConicData", "Infeasible", "Solution", "cache_info", "clear_cache", "settings", "solve"]
 
@@ -168,14 +168,14 @@ def settings(tol: Tolerances, updatable: bool = False) -> clarabel.DefaultSettin
     key = (float(tol.solver), bool(updatable))
     st = _SETTINGS.get(key)
     if st is None:
-        eps = float(max(tol.solver, 1e-14))
+        eps = float(max(tol.solver, SOLVER_TOL_FLOOR))
         st = clarabel.DefaultSettings()
         st.verbose = False
         st.tol_gap_abs = eps
         st.tol_gap_rel = eps
         st.tol_feas = eps
-        st.tol_infeas_abs = max(eps, 1e-12)
-        st.tol_infeas_rel = max(eps, 1e-12)
+        st.tol_infeas_abs = max(eps, SOLVER_INFEAS_FLOOR)
+        st.tol_infeas_rel = max(eps, SOLVER_INFEAS_FLOOR)
         st.max_iter = MAX_ITER
         if updatable:
             st.presolve_enable = False
