@@ -132,11 +132,11 @@ def test_a_grasp_handed_to_the_general_path_is_set_up_and_solved_once(monkeypatc
     random_sets = [contact_set(obj, g) for g in _random_reachable(obj, 40, rng)]
     expected = [fc_module.force_closure(cs) for cs in one_point + _almost_solved_sets() + random_sets]
     calls = {"svd": 0, "own": 0, "statuses": []}
-    real_full, real_solve = fc_module._affinely_full, solver.solve
+    real_svd, real_solve = fc_module._dgesdd, solver.solve
 
-    def affinely_full(M, tol):
+    def svd(M, **kwargs):
         calls["svd"] += 1
-        return real_full(M, tol)
+        return real_svd(M, **kwargs)
 
     def solve(data, tol, reuse=False, **kwargs):
         sol = real_solve(data, tol, reuse=reuse, **kwargs)
@@ -145,7 +145,7 @@ def test_a_grasp_handed_to_the_general_path_is_set_up_and_solved_once(monkeypatc
             calls["statuses"].append(sol.status)
         return sol
 
-    monkeypatch.setattr(fc_module, "_affinely_full", affinely_full)
+    monkeypatch.setattr(fc_module, "_dgesdd", svd)
     monkeypatch.setattr(solver, "solve", solve)
     for quick_off, sets, first in ((False, one_point + _almost_solved_sets(), 0), (True, random_sets, 3)):
         if quick_off:

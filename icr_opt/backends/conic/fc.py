@@ -131,9 +131,12 @@ def _lp_setup(X: np.ndarray, tol: Tolerances, polyhedral: bool = True) -> _Setup
     :func:`icr_opt.tolerance.column_scales`): ``t*`` and ``λ`` do not change
     under this diagonal map; a direction ``u`` found for ``w / D`` is ``u / D``
     for ``w``.  Polyhedral: ``Xs`` is written straight into the values of the
-    FC LP of its shape (:func:`.problems.fc_polyhedral_buffer`), whose sum row
-    is a column of ones beside it, so that buffer holds ``[Xs, 1]`` (the rank
-    test's matrix) and the LP is built; circular: a fresh array holds it.
+    FC LP of its shape (:func:`.problems.fc_polyhedral_buffer`), where the
+    coefficients of the sum row form a column of ones beside it, so that the
+    LP is built and its buffer holds ``[Xs, 1]``; circular: a fresh array
+    holds ``[Xs, 1]``.
+
+    ``sigma_min``: :func:`_affinely_full` of ``[Xs, 1]`` (None when rank-deficient).
 
     Raises
     ------
@@ -151,7 +154,8 @@ def _lp_setup(X: np.ndarray, tol: Tolerances, polyhedral: bool = True) -> _Setup
     Xs = np.divide(X, D, out=body[:, :d])
     if data is None:
         body[:, d] = 1.0
-    return _Setup(D, Xs, data, _affinely_full(body[:, :d + 1], tol))
+    # tuple.__new__: the named tuple without the Python-level __new__ of its class, on this hot path
+    return tuple.__new__(_Setup, (D, Xs, data, _affinely_full(body[:, :d + 1], tol)))
 
 
 def _fc_solve(G: np.ndarray, mu: np.ndarray, Xs: np.ndarray, V: np.ndarray | None, cone: str,
@@ -424,23 +428,24 @@ def _common_case(cs: ContactSet, tol: Tolerances, t_start: float) -> ForceClosur
     if not N:
         return _general(cs, tol, "polyhedral", t_start)
     setup = _lp_setup(X, tol)
-    if setup.sigma_min is None:
+    D, Xs, data, sigma_min = setup
+    if sigma_min is None:
         return _general(cs, tol, "polyhedral", t_start, setup=setup)
     timings = {"build": 0.0, "solve": 0.0}
     try:
-        sol = solver.solve(setup.data, tol, reuse=True)
+        sol = solver.solve(data, tol, reuse=True)
     except SolverError as exc:
         return _general(cs, tol, "polyhedral", t_start, timings, exc, setup)
     timings["solve"] = sol.solve_time
     t_star, lam = _lp_answer(sol, N)
-    verdict = _quick_verdict(setup.Xs, t_star, lam, sol, tol, setup.sigma_min)
+    verdict = _quick_verdict(Xs, t_star, lam, sol, tol, sigma_min)
     if verdict is None or sol.status != "Solved":
         return _general(cs, tol, "polyhedral", t_start, timings, (t_star, lam, sol, verdict), setup)
     fc, t_star, lam, u = verdict
     if fc:
         timings["total"] = time.perf_counter() - t_start
         return ForceClosureResult(True, t_star, d, d, NAME, lam, None, tol, timings)
-    u = u / setup.D
+    u = u / D
     u /= max(_norm(u), TINY)
     timings["total"] = time.perf_counter() - t_start
     return ForceClosureResult(False, t_star, d, d, NAME, None, u, tol, timings)
