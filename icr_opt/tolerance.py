@@ -91,8 +91,8 @@ Fixed thresholds
     so ``icr_opt.batch.SCREEN_GAP`` and the like still name them.  A last
     section holds the size switches that only choose a faster path (no
     effect on answers) and the figures' floors.  No other module writes a
-    small float literal (``tests/test_tolerance_constants.py`` fails on one
-    below 1e-2); ``TINY`` is the one divide-by-zero guard.  What stays
+    small float literal or a float constant (``tests/test_tolerance_constants.py``
+    fails on either); ``TINY`` is the one divide-by-zero guard.  What stays
     elsewhere: iteration counts, chunk and block sizes, input size limits
     (``MAX_VERTICES``, ...), defaults of user options, and the definitions
     of the model (the 3D tangent frame's switch ``|n_x| ≥ 0.9``).

@@ -1,11 +1,14 @@
 """Every numeric threshold of the library is a named constant in ``icr_opt/tolerance.py``.
 
-Three checks: a source scan of every module of ``icr_opt`` for float
+Four checks: a source scan of every module of ``icr_opt`` for float
 literals small enough to be a tolerance (below ``SMALL`` in magnitude), which
-may appear in ``tolerance.py`` only; every module-level numeric constant of
-``tolerance.py`` carries a ``#:`` comment saying what it decides; and the
-constants that used to live in other modules are still importable from
-there, as the very objects of ``tolerance.py``.
+may appear in ``tolerance.py`` only; no other module defines a module-level
+float constant, whatever its size (``MAX_CONDITION = 1e4`` is a threshold
+too; counts, sizes and limits are ints and may stay with their code); every
+module-level numeric constant of ``tolerance.py`` carries a ``#:`` comment
+saying what it decides; and the constants that used to live in other
+modules are still importable from there, as the very objects of
+``tolerance.py``.
 """
 
 from __future__ import annotations
@@ -72,6 +75,40 @@ def test_no_module_but_tolerance_has_an_inline_tolerance():
         if hits:
             found[str(path.relative_to(PACKAGE))] = hits
     assert not found, f"float thresholds written inline (name them in icr_opt/tolerance.py): {found}"
+
+
+def float_constants(source: str) -> list[str]:
+    """Module-level names bound to a float literal (or a tuple of them) in ``source``: thresholds of any size."""
+    found = []
+    for node in ast.parse(source).body:
+        if isinstance(node, (ast.Assign, ast.AnnAssign)) and node.value is not None:
+            try:
+                value = ast.literal_eval(node.value)
+            except ValueError:
+                continue
+            values = value if isinstance(value, tuple) else (value,)
+            if values and any(type(v) is float for v in values):
+                targets = node.targets if isinstance(node, ast.Assign) else [node.target]
+                found += [t.id for t in targets if isinstance(t, ast.Name)]
+    return found
+
+
+def test_the_constant_scan_catches_float_constants():
+    assert float_constants("SCREEN_RELAX = 0.3\nMAX_CONDITION = 1e4\nSTEPS = (0.0, 1e2)\n") == [
+        "SCREEN_RELAX", "MAX_CONDITION", "STEPS"]
+    assert float_constants("MAX_ITER = 200\nNAME = 'conic'\nRULES = ('a', 'b')\n_BITS = 2.0 ** np.arange(53)\n") == []
+
+
+def test_no_module_but_tolerance_defines_a_float_constant():
+    # counts, sizes and limits (ints) may live with their code; a float constant is a threshold, large or small
+    found = {}
+    for path in sorted(PACKAGE.rglob("*.py")):
+        if path == PACKAGE / "tolerance.py":
+            continue
+        names = float_constants(path.read_text(encoding="utf-8"))
+        if names:
+            found[str(path.relative_to(PACKAGE))] = names
+    assert not found, f"float constants outside icr_opt/tolerance.py: {found}"
 
 
 def _numeric_constants(tree: ast.Module):
