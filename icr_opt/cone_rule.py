@@ -26,7 +26,7 @@ from .wrench import primitive_wrenches
 
 __all__ = ["CONES", "ZoneLines", "check_cone", "cone_link_masks", "cone_zone_hits", "cone_zone_margins_closed_form",
            "hit_slack",
-           "margin_inputs", "margin_lines", "prune_lines", "zone_rows"]
+           "margin_inputs", "margin_lines", "prune_lines", "segment_hits", "zone_rows"]
 
 #: Friction-cone models: the conic hull of the two edges, or ``‖f_t‖ ≤ μ f_n``.
 CONES = ("polyhedral", "circular")
@@ -263,15 +263,30 @@ def cone_zone_hits(prims: np.ndarray, zones: Sequence[np.ndarray], threshold: fl
             alive = np.flatnonzero(~np.any(neg[:, 0] & neg[:, 1], axis=1))
             hit = np.zeros(V.shape[0], dtype=bool)
             if alive.size:
-                c, b = V[alive, 0], V[alive, 1]
-                neg_c, neg_b = neg[alive, 0], neg[alive, 1]
-                with np.errstate(divide="ignore", invalid="ignore"):
-                    cross = b / (b - c)                       # where a row changes sign (used where the signs differ)
-                lo = np.max(np.where(neg_b, cross, 0.0), axis=1)
-                hi = np.min(np.where(neg_c, cross, 1.0), axis=1)
-                hit[alive] = lo <= hi
+                hit[alive] = segment_hits(V[alive, 1], V[alive, 0])
             out[s:s + step, z] = hit
     return out
+
+
+def segment_hits(b: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """Whether some ``λ ∈ [0, 1]`` has ``b_k + λ (c_k − b_k) ≥ 0`` for every ``k``: the interval test of one row each.
+
+    ``b`` and ``c`` ``(n, r)`` are each line's values at ``λ = 0`` and ``1``
+    (in :func:`cone_zone_hits`, a zone row at ``w_r`` and at ``w_l`` less
+    ``t``), and no row may be negative at both ends (such a pair is a miss,
+    decided before).  A row negative at ``λ = 0`` only needs ``λ ≥ b / (b −
+    c)``, one negative at ``λ = 1`` only ``λ ≤ b / (b − c)``.
+
+    Returns
+    -------
+    ndarray of bool, shape (n,)
+    """
+    neg_b, neg_c = b < 0, c < 0
+    with np.errstate(divide="ignore", invalid="ignore"):
+        cross = b / (b - c)                       # where a row changes sign (used where the signs differ)
+    lo = np.max(np.where(neg_b, cross, 0.0), axis=1)
+    hi = np.min(np.where(neg_c, cross, 1.0), axis=1)
+    return lo <= hi
 
 
 def cone_link_masks(flat_t: np.ndarray, zone_sets: Sequence[Sequence[np.ndarray]], t: float) -> np.ndarray:

@@ -112,7 +112,7 @@ def test_backend_cone_rule_matches_hull_on_hull_zones():
             assert np.array_equal(a, b)
 
 
-def test_a_chunk_not_solved_is_split_and_a_pair_not_solved_raises(monkeypatch):
+def test_a_chunk_not_solved_is_split_and_a_pair_not_solved_is_decided_exactly(monkeypatch):
     G, mu, zones, P = _case(7, m=120)
     ref = cone_zone_hits(P, zones, 0.1, 1e-12)
     real = solver.solve
@@ -133,9 +133,10 @@ def test_a_chunk_not_solved_is_split_and_a_pair_not_solved_raises(monkeypatch):
     def never(data, tol, reuse=False, accept=solver.OK_STATUS):
         raise SolverError("test", "AlmostSolved")
 
-    monkeypatch.setattr(solver, "solve", never)
-    with pytest.raises(SolverError) as err:
-        margins.cone_zone_hits_lp(P, zones, 0.1, 1e-12)
+    monkeypatch.setattr(solver, "solve", never)   # not even one pair alone: the exact interval test decides each
+    assert np.array_equal(margins.cone_zone_hits_lp(P, zones, 0.1, 1e-12), ref)
+    with pytest.raises(SolverError) as err:       # the margins' values have no such fallback
+        margins.cone_zone_margins(G, mu, zones, 0.1)
     assert err.value.status == "AlmostSolved"
 
 

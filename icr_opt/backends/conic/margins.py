@@ -12,7 +12,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from ...cone_rule import margin_lines, prune_lines
+from ...cone_rule import margin_lines, prune_lines, segment_hits
 from ...errors import SolverError
 from ...tolerance import DEFAULT, Tolerances
 from . import problems, solver
@@ -24,13 +24,14 @@ __all__ = ["HIT_CHUNK", "cone_zone_hits_lp", "cone_zone_hits_lp_groups", "cone_z
 HIT_CHUNK = 64
 
 
-def _solve_blocks(kind: str, build, n: int, chunk: int, tol: Tolerances) -> list:
+def _solve_blocks(kind: str, build, n: int, chunk: int, tol: Tolerances, unsolved_ok: bool = False) -> list:
     """Solve pairs ``0..n-1`` ``chunk`` at a time; ``build(idx)`` gives the data of pairs ``idx``.
 
     Only ``Solved`` is accepted: a chunk ending otherwise (``AlmostSolved``
     included) is split in two and solved again; a single pair that still does
-    not end ``Solved`` raises its :class:`~icr_opt.errors.SolverError`.
-    Returns ``[(idx, solution), ...]``.
+    not end ``Solved`` raises its :class:`~icr_opt.errors.SolverError`, or,
+    with ``unsolved_ok``, comes back with the solution None (the caller
+    decides it without Clarabel).  Returns ``[(idx, solution), ...]``.
     """
     todo = [np.arange(s, min(s + int(chunk), n)) for s in range(0, n, int(chunk))][::-1]
     out = []
@@ -40,6 +41,9 @@ def _solve_blocks(kind: str, build, n: int, chunk: int, tol: Tolerances) -> list
             out.append((idx, solver.solve(build(idx), tol, accept=("Solved",))))
         except SolverError as exc:
             if idx.size == 1:
+                if unsolved_ok:
+                    out.append((idx, None))
+                    continue
                 raise SolverError(f"Clarabel did not solve the {kind} problem of one (point, zone) pair",
                                   exc.status) from exc
             h = idx.size // 2
@@ -181,7 +185,10 @@ def cone_zone_hits_lp(prims: np.ndarray, zones: Sequence[np.ndarray], threshold:
 
     So every hit rests on an exact margin of a wrench of the cone (as for
     :func:`cone_zone_margins`), and only ``Solved`` LPs are used
-    (:func:`_solve_blocks`).
+    (:func:`_solve_blocks`); a pair whose LP does not end ``Solved`` even
+    alone (e.g. one pair of ``paper_ex1`` at ``μ = 1e8`` ends ``AlmostSolved``)
+    is decided by the exact interval test of the ``hull`` backend
+    (:func:`icr_opt.cone_rule.segment_hits`) instead of raising.
 
     Parameters
     ----------
@@ -268,8 +275,11 @@ def cone_zone_hits_lp_groups(groups: Sequence[tuple], threshold: float, slack: f
         return problems.margins_polyhedral(beta[pairs, :Rp] / norm[pairs, None],
                                            delta[pairs, :Rp] / norm[pairs, None], mask)
 
-    for i, sol in _solve_blocks("margins_polyhedral", build, order.shape[0], chunk, tol):
+    for i, sol in _solve_blocks("margins_polyhedral", build, order.shape[0], chunk, tol, unsolved_ok=True):
         pairs, Rp, mask = rows(i)
+        if sol is None:  # a pair whose LP Clarabel does not solve even alone: the exact interval test decides it
+            hit[pairs] = segment_hits(b[pairs], c[pairs])
+            continue
         lam = np.clip(sol.values["lam"], 0.0, 1.0)
         hit[pairs] = _witness_margins(beta[pairs, :Rp], delta[pairs, :Rp], mask, lam) >= 0.0
     start = 0
