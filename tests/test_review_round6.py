@@ -178,5 +178,18 @@ def test_an_optimized_solution_carries_checked_flags_only_when_asked(name):
         assert [r.redundant for r in back.first.regions] == [r.redundant for r in sol.first.regions]
 
 
+@pytest.mark.xfail(strict=True, reason="conic facets at huge friction: a zone row from a facet its vertex is not on "
+                   "(0.12 below it here, Q0 = 0.069), so the contact misses its own zone; pre-existing (2971a28 too)")
+def test_conic_regions_at_huge_friction_contain_their_contacts():
+    # paper_ex2, μ = 1e6, q = 0.05 Q0: every contact's primitive in each of its zones by at least 0.95 Q0 on the
+    # true hull, so every region holds its contact; hull's regions (11, 52, 1, 55, 62 samples) do.
+    obj = icr_opt.load_object("paper_ex2")
+    g = find_fc_grasp(obj, seed=1, mu=1e6, max_iter=400).grasp
+    hull = compute_icrs(obj, g, fraction=0.05, mu=1e6)
+    assert all(r.size > 0 for r in hull.regions)
+    conic = compute_icrs(obj, g, fraction=0.05, mu=1e6, backend="conic")
+    assert [r.contact_index in r.indices for r in conic.regions] == [True] * len(conic.regions)
+
+
 if __name__ == "__main__":  # pragma: no cover
     pytest.main([__file__, "-q"])
