@@ -39,6 +39,7 @@ from .io import (
     write_text,
 )
 from .polytope import HullError
+from .three_d.wrench import MAX_CONE_EDGES
 from .tolerance import SNAP_WARN_FRACTION
 from .wrench import WrenchBasis
 
@@ -129,7 +130,8 @@ def _add_common(p: argparse.ArgumentParser, both: bool = False) -> None:
     p.add_argument("--torque-length", type=_positive, default=1.0, metavar="L", help="divide torques by L (default 1)")
     p.add_argument("--mu", type=_nonnegative, default=None,
                    help="friction coefficient, 0 for frictionless contacts (default: the object file's)")
-    p.add_argument("--cone-edges", type=_checked(int, lambda v: 3 <= v <= 4096, "an integer in 3..4096"), default=8,
+    p.add_argument("--cone-edges", type=_checked(int, lambda v: 3 <= v <= MAX_CONE_EDGES,
+                                                          f"an integer in 3..{MAX_CONE_EDGES}"), default=8,
                    metavar="M", action=_Given,
                    help="3D objects only: edges of the friction pyramid of the hull backend (default 8);"
                         " certify and solve refuse it for a 2D object, batch applies it to the 3D jobs")

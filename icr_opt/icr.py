@@ -543,12 +543,14 @@ def compute_icrs(obj: ArticulatedObject, grasp, fraction: float = 0.5, rule: str
         One region per contact: the run of reachable qualifying samples
         containing the contact.
     """
+    if not isinstance(redundant, (bool, np.bool_)):
+        raise InputError(f"redundant must be True or False, got {redundant!r}", field="redundant")
     if getattr(obj, "space_dim", 2) == 3:  # 3D objects: regions on the mesh graph (docs/three_d.md)
         from .three_d.analysis import basis_3d
         from .three_d.icr import compute_icrs_3d
 
         return compute_icrs_3d(obj, grasp, fraction, rule, backend, basis_3d(basis), mu, tol, cone_edges,
-                               allow_unreachable, min_quality, redundant)
+                               allow_unreachable, min_quality, bool(redundant))
     t0 = time.perf_counter()
     g, be, basis, mu_used, q0, q, zones, scale, cs, F = _setup(obj, grasp, fraction, rule, backend, basis, mu, tol,
                                                                min_quality)

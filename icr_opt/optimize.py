@@ -219,7 +219,7 @@ def solve(obj: ArticulatedObject, contacts_per_link: Sequence[int] | None = None
         raise InputError(f"max_evaluations must be a positive integer, got {max_evaluations!r}", field="max_evaluations")
     basis = as_basis(basis)
     icr_kw = dict(fraction=fraction, min_quality=min_quality, rule=rule, backend=backend, basis=basis, mu=mu, tol=tol,
-                  cone_edges=cone_edges, redundant=bool(redundant))
+                  cone_edges=cone_edges, redundant=redundant)
     search = None
     if grasp is None:
         last = [time.perf_counter()]
@@ -246,7 +246,8 @@ def solve(obj: ArticulatedObject, contacts_per_link: Sequence[int] | None = None
     best, evals, restarts, moves = _explore(obj, first, seed, max_iter, basis, mu, tol, budget, max_evaluations,
                                             icr_kw, progress)
     if best is not first and redundant:  # the returned grasp also gets its redundancy flags (skipped while exploring)
-        best = _icr.compute_icrs(obj, best.grasp, **dict(icr_kw, min_quality=first.quality_threshold))
+        best = _icr.compute_icrs(obj, best.grasp, allow_unreachable=allow_unreachable,
+                                 **dict(icr_kw, min_quality=first.quality_threshold))
     return Solution(best, first, search, optimize, evals, restarts, time.perf_counter() - t0, budget, moves)
 
 

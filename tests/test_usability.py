@@ -114,6 +114,13 @@ def test_min_quality_sets_q_and_lower_thresholds_give_larger_regions(examples):
         compute_icrs(obj, g, min_quality=1.01 * q0)
 
 
+def test_redundant_must_be_a_bool(examples):
+    g = find_fc_grasp(examples["paper_ex2"], seed=0).grasp
+    for bad in ("yes", 1, None):
+        with pytest.raises(icr_opt.InputError, match="redundant must be True or False"):
+            compute_icrs(examples["paper_ex2"], g, redundant=bad)
+
+
 def test_redundant_flags_match_removing_each_contact(examples):
     obj = examples["rigid_box"]
     seen = set()
