@@ -320,6 +320,7 @@ class IncrementalHull:
         a, h, qual = _simplex_planes(X[S], self.inside)
         if not np.all(qual > START_SIMPLEX_RTOL):
             raise HullError("the starting simplex is degenerate")
+        self.start = start
         self.simplices, self.normals, self.offsets = S, a, h
         self.in_hull = np.zeros(N, dtype=bool)
         self.in_hull[start] = True
@@ -372,6 +373,21 @@ class IncrementalHull:
     def vertices(self) -> np.ndarray:
         """Sorted indices of the rows of ``X`` that are vertices of some facet."""
         return np.unique(self.simplices)
+
+    def planes_in(self, Y: np.ndarray, idx: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """The facets' planes in other coordinates: unit outward normals (F', d) and offsets (F',).
+
+        ``Y`` (N, d) holds the rows of ``X`` under an invertible linear map
+        (``Y = X @ M``); ``idx``: the facets wanted (all by default).  Each
+        simplex's plane is computed afresh from its vertices' rows of ``Y``
+        (not mapped from ``normals``, which would carry their rounding over
+        the map's conditioning) and oriented away from the centroid of the
+        starting simplex there.
+        """
+        Y = np.asarray(Y, dtype=float)
+        S = self.simplices if idx is None else self.simplices[idx]
+        a, h, _ = _simplex_planes(Y[S], np.add.reduce(Y[self.start], axis=0) / (Y.shape[1] + 1))
+        return a, h
 
     def check(self, slack: float) -> None:
         """Raise :class:`HullError` unless the facets bound every added point (within ``slack``) and close up.

@@ -27,7 +27,9 @@ Force closure margin
       ``μ = 10⁶`` each contact's two primitives are nearly opposite and the
       hull is thin in column-normalized coordinates, not in these), like
       the conic margin, which no linear map changes.  Qhull runs and the
-      incidence test is made in the same coordinates;
+      incidence test is made in the same coordinates (the conic backend's
+      facets decide incidence and merging there too, whatever coordinates
+      grew their hull);
     * ``conic``: the optimal ``t`` of the LP ``max t  s.t.  Σ λ_i w_i = 0,
       Σ λ_i = 1, λ_i ≥ t`` (docs/concepts.md §4).
 

@@ -178,8 +178,6 @@ def test_an_optimized_solution_carries_checked_flags_only_when_asked(name):
         assert [r.redundant for r in back.first.regions] == [r.redundant for r in sol.first.regions]
 
 
-@pytest.mark.xfail(strict=True, reason="conic facets at huge friction: a zone row from a facet its vertex is not on "
-                   "(0.12 below it here, Q0 = 0.069), so the contact misses its own zone; pre-existing (2971a28 too)")
 def test_conic_regions_at_huge_friction_contain_their_contacts():
     # paper_ex2, μ = 1e6, q = 0.05 Q0: every contact's primitive in each of its zones by at least 0.95 Q0 on the
     # true hull, so every region holds its contact; hull's regions (11, 52, 1, 55, 62 samples) do.

@@ -1,10 +1,11 @@
 """Facets and the quality Q without Qhull: an incremental hull, certified by LPs.
 
-Both work in column-normalized coordinates (:func:`icr_opt.tolerance.column_scales`,
-as the ``hull`` backend does) and map the planes back.  :func:`facets` grows
-the hull of every primitive (:class:`icr_opt.polytope.IncrementalHull`);
-:func:`quality` grows only the part of it that the support-function method
-needs.
+Both grow their hulls in column-normalized coordinates
+(:func:`icr_opt.tolerance.column_scales`) and map the planes back.
+:func:`facets` grows the hull of every primitive
+(:class:`icr_opt.polytope.IncrementalHull`) and decides incidence and merging
+in the ``hull`` backend's margin coordinates; :func:`quality` grows only the
+part of it that the support-function method needs.
 """
 
 from __future__ import annotations
@@ -111,11 +112,19 @@ def facets(cs: ContactSet, tol: Tolerances = DEFAULT) -> Facets:
     paired); thin hulls (the two
     primitives of each contact nearly equal, ``μ`` ≲ 1e-5) can make its
     visibility tests inconsistent, so the ways of :data:`HULL_ATTEMPTS` are
-    tried in turn (other coordinates, tolerance and insertion order).  The simplicial facets are merged
-    into one facet per set of incident points (incidence within
-    ``tol.incidence`` times the scale of the normalized points, the ``hull``
-    backend's rule), the first simplex's plane is kept.  No facets for
-    degenerate input (fewer than ``d + 1`` points, or flat).
+    tried in turn (other coordinates, tolerance and insertion order).  Incidence
+    and merging are decided as the ``hull`` backend decides them, in the
+    whitened margin coordinates (:func:`~icr_opt.tolerance.margin_coordinates`),
+    whatever coordinates grew the hull: each simplex's plane is taken there
+    (:func:`_margin_planes`: mapped over, or recomputed from its vertices),
+    checked to bound every point within ``tol.incidence`` times the scale of the
+    points there, and the simplices are merged into one facet per set of
+    incident points (:func:`~icr_opt.polytope.merge_coplanar`), the first
+    simplex's plane kept.  Column-normalized coordinates would not do: at
+    ``μ = 10⁶`` each contact's two primitives are nearly opposite, the hull is
+    thinner there than the incidence tolerance, and a primitive 1.7·Q away
+    from a facet plane counted as incident to it (docs/concepts.md §4).  No
+    facets for degenerate input (fewer than ``d + 1`` points, or flat).
 
     Raises
     ------
@@ -128,18 +137,23 @@ def facets(cs: ContactSet, tol: Tolerances = DEFAULT) -> Facets:
     if N < d + 1 or d < 2 or not np.all(np.isfinite(points)):
         return Facets.empty(N, d)
     Xc, D, eps = _normalized(points)
+    Tm = margin_coordinates(points, tol.rank_rtol)[0]
+    Zm = points @ Tm
+    inc_tol = tol.incidence * wrench_scale(Zm)
     failure = None
-    for Z, T, e, order in _hull_attempts(points, Xc, eps, tol):
+    for Z, T, e, order in _hull_attempts(Xc, Zm, Tm, eps):
         try:
             H = grow_hull(Z, e, tol.rank_rtol, order=order)
             if H is not None:
                 H.check(tol.incidence * wrench_scale(Z))  # the facets bound every point to the incidence tolerance
+                # the simplices' planes in the margin coordinates, bounding every point there too
+                nm, hm = (H.normals, H.offsets) if T is not None else _margin_planes(H, D, Zm, Tm, inc_tol)
         except HullError as exc:
             failure = failure or exc
             continue
         if H is None:
             return Facets.empty(N, d)
-        keep, inc = merge_coplanar(Z, H.normals, H.offsets, tol.incidence * wrench_scale(Z))
+        keep, inc = merge_coplanar(Zm, nm, hm, inc_tol)
         if T is None:
             a, h = _original(H.normals[keep], H.offsets[keep], D)
         else:
@@ -150,6 +164,41 @@ def facets(cs: ContactSet, tol: Tolerances = DEFAULT) -> Facets:
     raise HullError(f"{failure} (in every one of the {len(HULL_ATTEMPTS)} ways tried; see docs/concepts.md §4)")
 
 
+def _margin_planes(H: IncrementalHull, D: np.ndarray, Zm: np.ndarray, Tm: np.ndarray,
+                   slack: float) -> tuple[np.ndarray, np.ndarray]:
+    """The planes of the simplices of ``H`` (grown in the coordinates ``points / D``) in ``Zm = points @ Tm``.
+
+    Unit normals (F, d) and offsets (F,).  Each is ``H``'s own plane mapped
+    over, unless a point lies more than ``slack`` beyond it or off one of
+    its simplex's vertices there: then the plane is also computed afresh
+    from the vertices in ``Zm``
+    (:meth:`~icr_opt.polytope.IncrementalHull.planes_in`; the mapped plane
+    carries its rounding over ``Tm``, which amplifies a thin direction, as at
+    ``μ = 10⁶``, while the vertices of a sliver simplex, two primitives of one
+    contact at ``μ = 10⁻⁹``, fix a fresh plane poorly), and the one with the
+    smaller error is kept (the larger of the greatest height of a point over
+    it and the greatest distance of its vertices from it).  Raises HullError
+    when that error still exceeds ``slack``.
+    """
+    def error(n: np.ndarray, h: np.ndarray, S: np.ndarray) -> np.ndarray:
+        gap = Zm @ n.T - h                           # (N, F)
+        return np.maximum(gap.max(axis=0), np.abs(gap[S, np.arange(S.shape[0])[:, None]]).max(axis=1))
+
+    n = np.linalg.solve(Tm, (H.normals / D).T).T    # a · (w / D) = h, w = z Tm⁻¹  <=>  (Tm⁻¹ (a / D)) · z = h
+    norm = np.linalg.norm(n, axis=1)
+    n, h = n / norm[:, None], H.offsets / norm
+    err = error(n, h, H.simplices)
+    bad = np.flatnonzero(err > slack)
+    if bad.size:
+        n2, h2 = H.planes_in(Zm, bad)
+        err2 = error(n2, h2, H.simplices[bad])
+        if np.any(np.minimum(err2, err[bad]) > slack):
+            raise HullError("a point lies beyond a facet in the margin coordinates")
+        better = bad[err2 < err[bad]]
+        n[better], h[better] = n2[err2 < err[bad]], h2[err2 < err[bad]]
+    return n, h
+
+
 #: The ways :func:`facets` grows the hull, in turn until one is consistent: (coordinates, visibility
 #: tolerance times HULL_EPS, insertion order).  ``"normalized"``: column-normalized; ``"margin"``: the hull
 #: backend's margin coordinates (whitened); order None: farthest point first, else a seeded shuffle.
@@ -158,18 +207,13 @@ HULL_ATTEMPTS = (("normalized", 1.0, None), ("margin", 1.0, None), ("normalized"
                  ("margin", 1.0, 0), ("margin", 1.0, 1))
 
 
-def _hull_attempts(points: np.ndarray, Xc: np.ndarray, eps: float, tol: Tolerances):
-    """``(Z, T, eps, order)`` per entry of :data:`HULL_ATTEMPTS`: points ``Z = points @ T`` (T None: ``Xc``)."""
-    margin = None
+def _hull_attempts(Xc: np.ndarray, Zm: np.ndarray, Tm: np.ndarray, eps: float):
+    """``(Z, T, eps, order)`` per entry of :data:`HULL_ATTEMPTS`: ``Xc`` (T None), or ``Zm = points @ Tm`` (T ``Tm``)."""
     for coords, factor, seed in HULL_ATTEMPTS:
         if coords == "normalized":
             Z, T, e = Xc, None, factor * eps
         else:
-            if margin is None:
-                T = margin_coordinates(points, tol.rank_rtol)[0]
-                margin = (points @ T, T)
-            Z, T = margin
-            e = factor * HULL_EPS * wrench_scale(Z)
+            Z, T, e = Zm, Tm, factor * HULL_EPS * wrench_scale(Zm)
         order = None if seed is None else np.random.default_rng(seed).permutation(Z.shape[0])
         yield Z, T, e, order
 
