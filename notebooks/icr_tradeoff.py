@@ -88,17 +88,16 @@ nested = all(np.all(sizes[(n, "paper")] <= sizes[(n, "primitive")])
 print(f"every region shrinks (or stays) as α grows: {monotone}; paper ≤ primitive ≤ cone at every α: {nested}")
 
 # %% [markdown]
-# The regions shrink as α grows (checked: never larger at a larger α). On
-# `paper_ex4` the decline is steady; on `paper_ex2` most of the loss comes in
-# the last quarter, where a few contacts shrink to their contact point. The
-# literal `paper` rule keeps a few points on `paper_ex2` for small α only and
-# is empty on `paper_ex4` at every α: a facet through one edge of a contact's
-# cone can pass far above the other edge, so no edge lies in all of the
-# contact's zones however low q is. The `cone` rule is never smaller than
-# `primitive`, and here it is at most a sample or two larger. Per contact the
-# sizes differ a lot: some fingers can move over a large part of their link,
-# others hardly at all, and which ones depends on how their wrenches sit on
-# the facets of the hull near the origin.
+# The regions shrink as α grows (checked: never larger at a larger α); on
+# these two grasps the decline is steady over the whole range. The literal
+# `paper` rule is empty on both grasps at every α: a facet through one edge
+# of a contact's cone can pass far above the other edge, so no edge lies in
+# all of the contact's zones however low q is. The `cone` rule is never
+# smaller than `primitive` (here the two coincide: every cone that reaches a
+# contact's zones does so at one of its edges). Per contact the sizes differ
+# a lot: some fingers can move over a large part of their link, others hardly
+# at all, and which ones depends on how their wrenches sit on the facets of
+# the hull near the origin.
 #
 # ## Against the friction coefficient μ
 #
