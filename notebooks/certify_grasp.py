@@ -272,6 +272,8 @@ print(f"Q ≥ q inside every finger's ICR: {ok_all}")
 # What to conclude: the certificate says more than "yes": a strictly positive
 # λ with zero residual is a proof anyone can re-check, and so is a separating
 # direction. Q is a single number, but the sliding plots show where it comes
-# from: it is largest near the chosen contact points and drops, sometimes
-# sharply, as a finger approaches places where its cone no longer balances the
-# others. The ICRs are a safe, conservative subset of the good positions.
+# from: it is high around the chosen contact points (though not always at its
+# highest there: sliding c4 alone a little past its region raises Q) and
+# drops, sometimes sharply, as a finger approaches places where its cone no
+# longer balances the others. The ICRs are a safe, conservative subset of the
+# good positions.

@@ -167,9 +167,10 @@ plt.show()
 
 # %% [markdown]
 # The two backends give the same verdict on every grasp here, and where the
-# grasp is FC the two qualities agree to within rounding: the conic backend
-# refits its final facet through the primitive wrenches, so it is not limited
-# to the solver's tolerance (about 1e-10 here).
+# grasp is FC the two qualities agree to rounding error: the conic backend
+# refits its final facet through the primitive wrenches, so the agreement is
+# much tighter than the solver's own tolerance (compare the gap between
+# conic's proven bounds, printed above).
 #
 # The "undecided" grasps are not numerical accidents: in each of them the
 # origin lies exactly on the boundary of the hull (both margins are zero up to
@@ -308,10 +309,12 @@ print(f"\npaper ≤ primitive ≤ cone in every case: {contained}")
 
 # %% [markdown]
 # The two backends return the same regions point for point. For the FC test
-# and Q the two cost about the same (a millisecond or so); for the `cone` rule
-# the closed form of `hull` is one to two orders of magnitude faster than
-# solving the LPs, which is why it is the `hull` default. The rules order as
-# docs/concepts.md says they must, `paper ⊆ primitive ⊆ cone`: `paper` (one primitive
+# and Q both take well under a millisecond per grasp at the median, within a
+# small factor of each other (the ratios printed above); for the `cone` rule
+# the closed form of `hull` is several times faster than the conic backend's
+# batched LPs (medians in the table), which is why it is the `hull` default.
+# The region totals order as docs/concepts.md says the rules must,
+# `paper ⊆ primitive ⊆ cone`: `paper` (one primitive
 # wrench in the intersection of all of a contact's zones) is usually empty,
 # `cone` (any force of the friction cone may be used to reach each zone) adds a
 # few points at the ends of some `primitive` regions.

@@ -131,13 +131,18 @@ for name, run in runs.items():
 # %% [markdown]
 # What to see: the search moves fingers from a grasp that leaves the origin
 # outside the hull of the primitive wrenches to one that encloses it. With
-# q = Q_0 the regions are small (often only a few samples: at α = 1 a contact
-# may only move where it does not lower the nearest facet at all); halving the
-# required quality widens every region.
+# q = Q_0 the regions are small (several are a single sample: at α = 1 a
+# contact may only move where it does not lower the nearest facet at all);
+# halving the required quality never shrinks a region and widens most of them
+# (compare the two lines of each example above).
 #
 # The search progress is the distance of the centroid of the primitive
-# wrenches from the origin (the quantity Algorithm 1 decreases); jumps up are
-# restarts from a new random grasp.
+# wrenches from the origin, the quantity Algorithm 1 drives down. It need not
+# fall at every step: each step takes the best candidate not visited before,
+# which may lie slightly farther out, so a curve can level off (paper_ex3's
+# long plateau) or rise a little without a restart. A restart from a new
+# random grasp would show as a large jump up; none of the four seeds drawn
+# here needed one (0 restarts above).
 
 # %%
 fig, ax = plt.subplots(figsize=(7, 3.2), layout="constrained")
@@ -180,8 +185,8 @@ for name, run in runs.items():
 # own zone, and a facet through one cone edge can pass far above the other
 # edge, so neither edge lies in both zones — not even at the contact itself.
 # The `primitive` rule always keeps at least the contact point (at α = 1 its
-# own primitives lie exactly on the zone boundaries) and grows every region as
-# α drops. The figures above use `primitive`.
+# own primitives lie exactly on the zone boundaries); as α drops its regions
+# never shrink and most of them grow. The figures above use `primitive`.
 
 # %% [markdown]
 # ## Optimized regions (`solve --optimize regions`)
@@ -313,5 +318,6 @@ plt.show()
 # sampling density, so the search may need a different number of steps. The
 # spread over seeds matters as much as the median: an unlucky initial grasp
 # can take tens of steps or a restart. What carries over from the paper is the
-# shape of the method — the search converges in a handful of replacements for
-# most seeds, and computing the regions costs no more than finding the grasp.
+# shape of the method — the median seed needs only a few replacements (ten
+# or fewer on these objects), and the median time to compute the
+# regions is below the median time to find the grasp.

@@ -79,7 +79,9 @@ plt.show()
 # The inscribed pyramid of `m` edges lies inside the cone of `μ` and contains
 # the cone of `μ cos(π/m)`. So the pyramid's quality is squeezed between the
 # exact qualities at those two friction coefficients, and tends to the exact
-# one as `m` grows (each exact value is drawn as its proven interval). The
+# one as `m` grows (each exact value is a proven interval, printed above; here
+# the intervals are thinner than a line, so in the plot the lower bound
+# Q_exact(μ cos(π/m)) hardly shows and Q_exact(μ) is the line at the top). The
 # approach is not monotone: an `m`-gon is not inside an `(m + 2)`-gon with the
 # same first edge, so `Q_hull` may dip from one `m` to the next.
 
