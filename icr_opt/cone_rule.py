@@ -25,8 +25,7 @@ from .tolerance import DEFAULT, Tolerances, wrench_scale, zone_slack
 from .wrench import primitive_wrenches
 
 __all__ = ["CONES", "ZoneLines", "check_cone", "cone_link_masks", "cone_zone_hits", "cone_zone_margins_closed_form",
-           "hit_slack",
-           "margin_inputs", "margin_lines", "prune_lines", "segment_hits", "zone_rows"]
+           "hit_slack", "margin_inputs", "margin_lines", "prune_lines", "segment_hits", "zone_rows"]
 
 #: Friction-cone models: the conic hull of the two edges, or ``‖f_t‖ ≤ μ f_n``.
 CONES = ("polyhedral", "circular")

@@ -530,8 +530,8 @@ def compute_icrs(obj: ArticulatedObject, grasp, fraction: float = 0.5, rule: str
         (:func:`redundant_contacts`: most contacts decided from the grasp's
         own hull, the others by one hull each).  The default False leaves
         every flag None ("not checked"): the flags are not part of the
-        paper's algorithm, never change a region, and cost about as much
-        again as the regions on the paper's examples (README, benchmarks).
+        paper's algorithm, never change a region, and make the call about
+        1.5× as long on the paper's examples (README, Benchmarks).
         ``icr-opt solve`` always computes them.
 
     cone_edges : int
