@@ -25,7 +25,8 @@ from .tolerance import DEFAULT, Tolerances, wrench_scale, zone_slack
 from .wrench import primitive_wrenches
 
 __all__ = ["CONES", "ZoneLines", "check_cone", "cone_link_masks", "cone_zone_hits", "cone_zone_margins_closed_form",
-           "hit_slack", "margin_inputs", "margin_lines", "prune_lines", "segment_hits", "zone_rows"]
+           "contact_masks", "hit_slack", "margin_inputs", "margin_lines", "prune_lines", "segment_hits",
+           "zone_rows"]
 
 #: Friction-cone models: the conic hull of the two edges, or ``‖f_t‖ ≤ μ f_n``.
 CONES = ("polyhedral", "circular")
@@ -267,25 +268,39 @@ def cone_zone_hits(prims: np.ndarray, zones: Sequence[np.ndarray], threshold: fl
     return out
 
 
-def segment_hits(b: np.ndarray, c: np.ndarray) -> np.ndarray:
+def segment_hits(b: np.ndarray, c: np.ndarray, starts: np.ndarray | None = None) -> np.ndarray:
     """Whether some ``λ ∈ [0, 1]`` has ``b_k + λ (c_k − b_k) ≥ 0`` for every ``k``: the interval test of one row each.
 
     ``b`` and ``c`` ``(n, r)`` are each line's values at ``λ = 0`` and ``1``
     (in :func:`cone_zone_hits`, a zone row at ``w_r`` and at ``w_l`` less
     ``t``), and no row may be negative at both ends (such a pair is a miss,
     decided before).  A row negative at ``λ = 0`` only needs ``λ ≥ b / (b −
-    c)``, one negative at ``λ = 1`` only ``λ ≤ b / (b − c)``.
+    c)``, one negative at ``λ = 1`` only ``λ ≤ b / (b − c)``.  ``starts``: the
+    columns where each of several blocks of rows begins (:func:`cone_link_masks`:
+    one block per zone); the test is then made per block.
 
     Returns
     -------
-    ndarray of bool, shape (n,)
+    ndarray of bool, shape (n,), or (n, blocks) with ``starts``
     """
     neg_b, neg_c = b < 0, c < 0
     with np.errstate(divide="ignore", invalid="ignore"):
         cross = b / (b - c)                       # where a row changes sign (used where the signs differ)
-    lo = np.max(np.where(neg_b, cross, 0.0), axis=1)
-    hi = np.min(np.where(neg_c, cross, 1.0), axis=1)
-    return lo <= hi
+    lo, hi = np.where(neg_b, cross, 0.0), np.where(neg_c, cross, 1.0)
+    if starts is None:
+        return np.max(lo, axis=1) <= np.min(hi, axis=1)
+    return np.maximum.reduceat(lo, starts, axis=1) <= np.minimum.reduceat(hi, starts, axis=1)
+
+
+def contact_masks(hit: np.ndarray, counts: Sequence[int]) -> np.ndarray:
+    """Per contact, the points that hit all of its zones: ``hit`` ``(Z, m)`` holds one row per zone, contact by
+    contact, ``counts[c]`` of them for contact ``c``; shape (len(counts), m), all True for a contact with none."""
+    counts = np.asarray(counts, dtype=int)
+    out = np.ones((counts.shape[0], hit.shape[1]), dtype=bool)
+    has = counts > 0
+    if has.any():
+        out[has] = np.logical_and.reduceat(hit, (np.cumsum(counts) - counts)[has], axis=0)
+    return out
 
 
 def cone_link_masks(flat_t: np.ndarray, zone_sets: Sequence[Sequence[np.ndarray]], t: float) -> np.ndarray:
@@ -314,36 +329,19 @@ def cone_link_masks(flat_t: np.ndarray, zone_sets: Sequence[Sequence[np.ndarray]
         True for a contact without zones).
     """
     m = flat_t.shape[1] // 2
-    out = np.ones((len(zone_sets), m), dtype=bool)
-    rows, sizes, first, owner = [], [], [], []         # first: index of each contact's first zone
-    for c, zones in enumerate(zone_sets):
-        kept = [A for A in zones if A.shape[0]]        # an empty zone is always hit
-        if kept:
-            first.append(len(rows))
-            owner.append(c)
-            rows += kept
-            sizes += [A.shape[0] for A in kept]
+    kept = [[A for A in zones if A.shape[0]] for zones in zone_sets]  # an empty zone is always hit
+    rows = [A for zones in kept for A in zones]
     if not rows:
-        return out
+        return np.ones((len(zone_sets), m), dtype=bool)
     V = np.concatenate(rows) @ flat_t                  # (R, 2m): every zone row against every primitive
     V -= t
     neg = V < 0                                        # the row fails at the primitive (column 2j: w_l, λ = 1)
-    starts = np.cumsum([0] + sizes[:-1])
+    starts = np.cumsum([0] + [A.shape[0] for A in rows[:-1]])
     some = np.logical_or.reduceat
     miss = some(neg, starts, axis=0)                   # (Z, 2m): the primitive is not in the zone
     hit = ~(miss[:, 0::2] & miss[:, 1::2])             # (Z, m): a primitive in the zone, λ = 0 or 1 works
-    neg_l, neg_r = neg[:, 0::2], neg[:, 1::2]
-    dead = some(neg_l & neg_r, starts, axis=0)         # a row fails on the whole segment
+    dead = some(neg[:, 0::2] & neg[:, 1::2], starts, axis=0)  # a row fails on the whole segment
     open_ = np.flatnonzero(~np.logical_and.reduce(hit | dead, axis=0))  # points some zone leaves undecided
-    if open_.size:
-        at_l, at_r = V[:, 2 * open_], V[:, 2 * open_ + 1]
-        nl, nr = neg_l[:, open_], neg_r[:, open_]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            cross = at_r / (at_r - at_l)               # where a row changes sign (used where the signs differ)
-        # λ ≥ cross for rows failing at λ = 0 only; λ ≤ cross for rows failing at λ = 1 only; a row failing at both
-        # ends empties the interval (lower end +inf)
-        low = np.where(nr, np.where(nl, np.inf, cross), 0.0)
-        high = np.where(nl, cross, 1.0)
-        hit[:, open_] = np.maximum.reduceat(low, starts, axis=0) <= np.minimum.reduceat(high, starts, axis=0)
-    out[owner] = np.logical_and.reduceat(hit, first, axis=0)
-    return out
+    if open_.size:  # the interval test on those points, zone by zone (a dead zone stays a miss)
+        hit[:, open_] = segment_hits(V[:, 2 * open_ + 1].T, V[:, 2 * open_].T, starts).T & ~dead[:, open_]
+    return contact_masks(hit, [len(zones) for zones in kept])

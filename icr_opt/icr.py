@@ -41,6 +41,7 @@ import numpy as np
 from .analysis import as_grasp
 from .backends import get_backend
 from .backends.base import Facets
+from .cone_rule import contact_masks
 from .errors import IcrError, InputError, NotForceClosure
 from .grasp import Grasp, check_reachable
 from .model import ArticulatedObject, positive_number
@@ -386,10 +387,9 @@ def _zone_masks(flat_t: np.ndarray, zone_sets: list, threshold: float) -> np.nda
     Returned contact by contact, each contact's mask contiguous.
     """
     m = flat_t.shape[1] // 2
-    out = np.ones((len(zone_sets), m), dtype=bool)
     rows = [A for zones in zone_sets for A in zones]
     if not rows:
-        return out
+        return np.ones((len(zone_sets), m), dtype=bool)
     # (R, 2m): every zone row against every primitive (zone rows first: the reductions below run along
     # contiguous rows of one block per zone)
     inside = np.concatenate(rows) @ flat_t >= threshold
@@ -400,12 +400,7 @@ def _zone_masks(flat_t: np.ndarray, zone_sets: list, threshold: float) -> np.nda
         every(inside[start:start + A.shape[0]], axis=0, out=in_zone[z])
         start += A.shape[0]
     hit = in_zone[:, 0::2] | in_zone[:, 1::2]  # (Z, m): one of the point's two primitives is in the zone
-    z = 0
-    for j, zones in enumerate(zone_sets):
-        if zones:
-            every(hit[z:z + len(zones)], axis=0, out=out[j])
-        z += len(zones)
-    return out
+    return contact_masks(hit, [len(zones) for zones in zone_sets])
 
 
 def zone_test_slack(scale: float, rule: str, backend: str, tol: Tolerances = DEFAULT) -> float:

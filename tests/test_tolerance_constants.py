@@ -66,14 +66,19 @@ def test_the_scan_catches_inline_tolerances():
     assert inline_small_floats("a = 1e-9\nb = 0.0\nc = -2e-14\n") == [(1, 1e-9), (3, 2e-14)]
 
 
-def test_no_module_but_tolerance_has_an_inline_tolerance():
+def _outside_tolerance(scan) -> dict:
+    """``scan(source)`` of every module of the package but tolerance.py: ``{module: its non-empty findings}``."""
     found = {}
     for path in sorted(PACKAGE.rglob("*.py")):
-        if path == PACKAGE / "tolerance.py":
-            continue
-        hits = inline_small_floats(path.read_text(encoding="utf-8"))
-        if hits:
-            found[str(path.relative_to(PACKAGE))] = hits
+        if path != PACKAGE / "tolerance.py":
+            hits = scan(path.read_text(encoding="utf-8"))
+            if hits:
+                found[str(path.relative_to(PACKAGE))] = hits
+    return found
+
+
+def test_no_module_but_tolerance_has_an_inline_tolerance():
+    found = _outside_tolerance(inline_small_floats)
     assert not found, f"float thresholds written inline (name them in icr_opt/tolerance.py): {found}"
 
 
@@ -101,13 +106,7 @@ def test_the_constant_scan_catches_float_constants():
 
 def test_no_module_but_tolerance_defines_a_float_constant():
     # counts, sizes and limits (ints) may live with their code; a float constant is a threshold, large or small
-    found = {}
-    for path in sorted(PACKAGE.rglob("*.py")):
-        if path == PACKAGE / "tolerance.py":
-            continue
-        names = float_constants(path.read_text(encoding="utf-8"))
-        if names:
-            found[str(path.relative_to(PACKAGE))] = names
+    found = _outside_tolerance(float_constants)
     assert not found, f"float constants outside icr_opt/tolerance.py: {found}"
 
 

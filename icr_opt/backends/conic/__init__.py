@@ -80,7 +80,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from ...certificates import check_fc_certificate, check_separating_direction
-from ...cone_rule import CONES, cone_zone_margins_closed_form, hit_slack
+from ...cone_rule import CONES, cone_zone_margins_closed_form, contact_masks, hit_slack
 from ...polytope import MAX_SUBSETS, enumerate_facets
 from ...tolerance import DEFAULT, SOLVER_SLACK, Tolerances, zone_slack
 from ...wrench import ContactSet, primitive_wrenches
@@ -146,16 +146,7 @@ def cone_link_masks(links: list, threshold: float, scale: float, tol: Tolerances
     """
     groups = [(ft.T.reshape(ft.shape[1] // 2, 2, ft.shape[0]), [A for zs in sets for A in zs]) for ft, sets in links]
     hits = cone_zone_hits_lp_groups(groups, threshold, zone_slack(scale, tol), tol)
-    outs = []
-    for (ft, sets), h in zip(links, hits):
-        out = np.ones((len(sets), ft.shape[1] // 2), dtype=bool)
-        z = 0
-        for c, zs in enumerate(sets):
-            if zs:
-                np.logical_and.reduce(h[:, z:z + len(zs)], axis=1, out=out[c])
-            z += len(zs)
-        outs.append(out)
-    return outs
+    return [contact_masks(h.T, [len(zs) for zs in sets]) for (_, sets), h in zip(links, hits)]
 
 
 def _fc_verdict(cs: ContactSet, tol: Tolerances = DEFAULT, F: Facets | None = None) -> bool:
