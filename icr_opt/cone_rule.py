@@ -295,11 +295,12 @@ def segment_hits(b: np.ndarray, c: np.ndarray, starts: np.ndarray | None = None)
 def contact_masks(hit: np.ndarray, counts: Sequence[int]) -> np.ndarray:
     """Per contact, the points that hit all of its zones: ``hit`` ``(Z, m)`` holds one row per zone, contact by
     contact, ``counts[c]`` of them for contact ``c``; shape (len(counts), m), all True for a contact with none."""
-    counts = np.asarray(counts, dtype=int)
-    out = np.ones((counts.shape[0], hit.shape[1]), dtype=bool)
-    has = counts > 0
-    if has.any():
-        out[has] = np.logical_and.reduceat(hit, (np.cumsum(counts) - counts)[has], axis=0)
+    out = np.ones((len(counts), hit.shape[1]), dtype=bool)
+    z = 0
+    for c, n in enumerate(counts):  # a loop: a link holds one or two contacts, and this is the ICRs' hot path
+        if n:
+            np.logical_and.reduce(hit[z:z + n], axis=0, out=out[c])
+        z += n
     return out
 
 
