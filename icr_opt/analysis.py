@@ -13,6 +13,7 @@ import numpy as np
 
 from .backends import get_backend
 from .backends.base import Facets, ForceClosureResult, QualityResult
+from .errors import solver_context
 from .grasp import Grasp
 from .model import ArticulatedObject
 from .tolerance import DEFAULT, Tolerances, wrench_scale
@@ -115,9 +116,10 @@ def analyze_grasp(obj: ArticulatedObject, grasp, backend: str = "hull", basis: W
     be = get_backend(backend)
     basis = as_basis(basis, obj)
     cs = contact_set(obj, g.pairs(), basis, mu)
-    F = be.facets(cs, tol) if be.cheap_facets else None  # an expensive enumeration is not worth it here
-    fc = be.force_closure(cs, tol, F)
-    q = be.quality(cs, tol, F, fc=fc)  # FC decided once
+    with solver_context(f"grasp {g.pairs()} ({be.name} backend)"):  # a solver failure names the grasp
+        F = be.facets(cs, tol) if be.cheap_facets else None  # an expensive enumeration is not worth it here
+        fc = be.force_closure(cs, tol, F)
+        q = be.quality(cs, tol, F, fc=fc)  # FC decided once
     on_facet: list = []
     if q.normal is not None and cs.k:
         pts = cs.primitives  # (k, 2, d)

@@ -92,6 +92,7 @@ __all__ = [
     "BatchCertification",
     "certify_many",
     "compare_certifications",
+    "comparison_rule",
     "gather_contacts",
 ]
 
@@ -386,7 +387,7 @@ def _outside_hull_margins(P: np.ndarray, directions: np.ndarray, tol: Tolerances
 def _hull_batch(P: np.ndarray, tol: Tolerances, certificates: bool, spectra: tuple | None = None):
     """Hull answers for ``P`` (B, N, d); see the module docstring.  ``spectra``: :func:`_spectra` of the
     column-normalized ``P``, when known."""
-    from scipy.spatial import ConvexHull, QhullError
+    from .qhull import try_hull_planes
 
     B, N, d = P.shape
     fc = np.zeros(B, dtype=bool)
@@ -413,12 +414,10 @@ def _hull_batch(P: np.ndarray, tol: Tolerances, certificates: bool, spectra: tup
             T = np.where(whole, np.swapaxes(vt[easy], 1, 2) / s[easy][:, None, :], np.eye(d)) / De[:, :, None]
         Y = P[easy] @ T
         scale_y = np.sqrt(np.einsum("bnd,bnd->bn", Y, Y).max(axis=1))
-        hulls = []
+        hulls = []  # Qhull's planes (F, d + 1) of each grasp, None where it failed (the backend decides those)
         for i in range(easy.size):
-            try:
-                hulls.append(ConvexHull(Y[i]).equations)
-            except (QhullError, ValueError):
-                hulls.append(None)
+            H = try_hull_planes(Y[i])
+            hulls.append(None if H is None else np.column_stack([H.normals, -H.offsets]))
         # every facet of every grasp in one padded array (F facets at most): unit normals (margin
         # coordinates) and offsets, the padding with zero normals and infinite offsets
         F = max((len(h) for h in hulls if h is not None), default=1)
@@ -986,18 +985,23 @@ class BackendComparison:
     Attributes
     ----------
     fc_agree : ndarray of bool, shape (B,)
-        Same FC verdict, or a verdict inside the tolerance band of either
-        backend (margin within ``±tol.margin_band``: too close to call).
+        Same FC verdict (``inscribed``: ``first`` FC implies ``second`` FC), or
+        both margins inside the tolerance band (within ``±tol.margin_band`` at
+        full rank: too close to call for either backend).
     quality_difference : ndarray, shape (B,)
         ``Q_first − Q_second``.
     quality_agree : ndarray of bool, shape (B,)
-        ``|Q_first − Q_second| ≤ BACKEND_Q_RTOL · scale`` (always true inside
-        the FC band).
+        ``|Q_first − Q_second| ≤ BACKEND_Q_RTOL · scale`` (``inscribed``:
+        ``Q_first − Q_second ≤ BACKEND_Q_RTOL · scale``); also true when
+        both margins are inside the band.
+    rule : str
+        The rule applied, in words (what ``icr-opt certify --backend both`` prints).
     """
 
     fc_agree: np.ndarray
     quality_difference: np.ndarray
     quality_agree: np.ndarray
+    rule: str = ""
 
     @property
     def agree(self) -> np.ndarray:
@@ -1005,19 +1009,31 @@ class BackendComparison:
         return self.fc_agree & self.quality_agree
 
 
+def comparison_rule(inscribed: bool, tol: Tolerances = DEFAULT) -> str:
+    """The agreement rule of :func:`compare_certifications`, in words (2D: two-sided; 3D: ``inscribed``)."""
+    band = f"unless both margins are within ±{tol.margin_band:g} (too close to call)"
+    if inscribed:
+        return (f"hull's pyramids lie inside conic's cones: hull FC must imply conic FC and "
+                f"Q_hull - Q_conic <= {BACKEND_Q_RTOL:g} x wrench scale, {band}")
+    return f"FC verdicts equal and |Q_hull - Q_conic| <= {BACKEND_Q_RTOL:g} x wrench scale, {band}"
+
+
 def compare_certifications(first: BatchCertification, second: BatchCertification,
                            tol: Tolerances = DEFAULT, inscribed: bool = False) -> BackendComparison:
     """Compare two certifications of the same grasps (e.g. ``hull`` and ``conic``).
 
     The documented tolerances (``docs/batch.md``): FC verdicts must be equal
-    unless either margin is within ``±tol.margin_band`` with full rank; ``Q``
-    must agree to :data:`~icr_opt.tolerance.BACKEND_Q_RTOL` times the grasp's
-    wrench scale.
+    unless both margins are within ``±tol.margin_band`` with full rank (a
+    verdict that one backend reaches with a clear margin is never excused by
+    the other's doubt); ``Q`` must agree to
+    :data:`~icr_opt.tolerance.BACKEND_Q_RTOL` times the grasp's wrench
+    scale.
 
     ``inscribed=True`` (3D objects, where ``first`` is the hull of inscribed
     friction pyramids and ``second`` the exact cones): ``first`` may only be
     weaker — FC of ``first`` implies FC of ``second``, and ``Q_first ≤
-    Q_second`` within the same tolerance.
+    Q_second`` within the same tolerance.  :attr:`BackendComparison.rule`
+    states the rule applied.
     """
     if len(first) != len(second):
         raise InputError(f"cannot compare {len(first)} results with {len(second)}")
@@ -1026,7 +1042,7 @@ def compare_certifications(first: BatchCertification, second: BatchCertification
         with np.errstate(invalid="ignore"):
             return (c.rank == c.dim) & (np.abs(c.margin) <= tol.margin_band)
 
-    undecided = band(first) | band(second)
+    undecided = band(first) & band(second)
     diff = first.quality - second.quality
     slack = BACKEND_Q_RTOL * np.maximum(first.scale, second.scale)
     with np.errstate(invalid="ignore"):
@@ -1036,4 +1052,4 @@ def compare_certifications(first: BatchCertification, second: BatchCertification
         else:
             fc_agree = (first.force_closure == second.force_closure) | undecided
             q_agree = (np.abs(diff) <= slack) | undecided
-    return BackendComparison(fc_agree, diff, q_agree)
+    return BackendComparison(fc_agree, diff, q_agree, comparison_rule(inscribed, tol))

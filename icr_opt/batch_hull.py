@@ -61,6 +61,7 @@ from itertools import combinations
 
 import numpy as np
 
+from .qhull import try_hull_planes
 from .tolerance import (
     AFFINE_RCOND,
     AFFINE_ROUNDING,
@@ -272,14 +273,8 @@ def _min_offset(offsets: np.ndarray, scale: float, tol: Tolerances) -> float | N
 
 def _hull_planes(Y: np.ndarray):
     """Unit normals, offsets and vertex indices (F, d) of Qhull's facets of the rows of ``Y``; None if Qhull fails."""
-    from scipy.spatial import ConvexHull, QhullError
-
-    try:
-        hull = ConvexHull(Y)
-    except (QhullError, ValueError):
-        return None
-    eq = hull.equations
-    return eq[:, :-1], -eq[:, -1], hull.simplices
+    H = try_hull_planes(Y)
+    return None if H is None else (H.normals, H.offsets, H.simplices)
 
 
 def _inverses(A: np.ndarray) -> np.ndarray:

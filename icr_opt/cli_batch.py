@@ -184,7 +184,7 @@ def certify_both(args) -> int:
     one = {name: BatchCertification.from_analyses([r]) for name, r in res.items()}
     cmp = compare_certifications(one["hull"], one["conic"], inscribed=getattr(obj, "space_dim", 2) == 3)
     comparison = {"fc_agree": bool(cmp.fc_agree[0]), "quality_difference": float(cmp.quality_difference[0]),
-                  "quality_agree": bool(cmp.quality_agree[0]), "agree": bool(cmp.agree[0]),
+                  "quality_agree": bool(cmp.quality_agree[0]), "agree": bool(cmp.agree[0]), "rule": cmp.rule,
                   "tolerances": {"margin_band": DEFAULT.margin_band, "quality_rtol": BACKEND_Q_RTOL,
                                  "scale": float(one["hull"].scale[0])}}
     if args.json:
@@ -195,8 +195,10 @@ def certify_both(args) -> int:
         for name, r in res.items():
             print(f"{name:5s}: force closure {'yes' if r.force_closure else 'no'} (margin {r.fc.margin:.6g}, "
                   f"rank {r.fc.rank}/{r.fc.dim}), Q = {r.quality:.9g}")
-        verdict = "agree" if comparison["agree"] else "DISAGREE"
-        print(f"difference: Q_hull - Q_conic = {comparison['quality_difference']:.3g}; FC "
-              f"{'same' if comparison['fc_agree'] else 'DIFFERENT'}; the backends {verdict} (tolerance: FC band "
-              f"±{DEFAULT.margin_band:g}, Q {BACKEND_Q_RTOL:g} × wrench scale {comparison['tolerances']['scale']:.6g})")
+        same = res["hull"].force_closure == res["conic"].force_closure
+        fc_word = ("same" if same else "different but consistent") if comparison["fc_agree"] else "CONTRADICTORY"
+        q_word = "within the rule" if comparison["quality_agree"] else "OUTSIDE the rule"
+        print(f"difference: Q_hull - Q_conic = {comparison['quality_difference']:.3g} ({q_word}); FC {fc_word}")
+        print(f"rule: {cmp.rule} (wrench scale {comparison['tolerances']['scale']:.6g})")
+        print(f"the backends {'agree' if comparison['agree'] else 'DISAGREE'}")
     return 0 if comparison["agree"] else 1

@@ -7,6 +7,8 @@ file and field when the error comes from input.
 
 from __future__ import annotations
 
+from contextlib import contextmanager
+
 __all__ = [
     "IcrError",
     "InputError",
@@ -14,6 +16,7 @@ __all__ = [
     "SearchFailed",
     "NotForceClosure",
     "BackendNotFound",
+    "solver_context",
 ]
 
 
@@ -67,3 +70,17 @@ class BackendNotFound(IcrError, KeyError):
 
     def __str__(self) -> str:  # KeyError would quote the message
         return str(self.args[0]) if self.args else ""
+
+
+@contextmanager
+def solver_context(what: str):
+    """Name ``what`` (the grasp, say) in the message of a :class:`SolverError` raised inside.
+
+    The error keeps its class and status; its message becomes ``"<what>: <message>"``.
+    """
+    try:
+        yield
+    except SolverError as exc:
+        if exc.args and isinstance(exc.args[0], str) and not exc.args[0].startswith(what):
+            exc.args = (f"{what}: {exc.args[0]}",) + exc.args[1:]
+        raise

@@ -322,7 +322,8 @@ def _certify_rows(obj, grasps: list, opts: _Options) -> list:
             "force_closure": h["force_closure"], "quality": h["quality"], "margin": h["margin"],
             "backend": "both", "hull": h, "conic": c,
             "comparison": {"fc_agree": bool(cmp.fc_agree[i]), "quality_difference": _finite(cmp.quality_difference[i]),
-                           "quality_agree": bool(cmp.quality_agree[i]), "agree": bool(cmp.agree[i])},
+                           "quality_agree": bool(cmp.quality_agree[i]), "agree": bool(cmp.agree[i]),
+                           "rule": cmp.rule},
         })
     return rows
 

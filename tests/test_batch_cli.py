@@ -402,3 +402,72 @@ def test_retry_failed_reruns_error_jobs_of_a_parquet_result_once(tmp_path, monke
     assert {k: v for k, v in again["late"].items() if k not in ("id", "object")} == \
         {k: v for k, v in strip_timings(first["k0"]).items() if k not in ("id", "object")}
     assert {k: again[k] for k in again if k != "late"} == {k: strip_timings(first[k]) for k in first if k != "late"}
+
+
+def test_certify_backend_both_refuses_a_contradiction_excused_by_one_backends_doubt(fc_grasp_file, monkeypatch,
+                                                                                    capsys):
+    """Hull "not FC" with margin 0 (inside the band) against a clear conic "FC": a contradiction, exit 1."""
+    hull = get_backend("hull")
+    real = hull.force_closure
+    monkeypatch.setattr(hull, "force_closure",
+                        lambda *a, **k: dataclasses.replace(real(*a, **k), force_closure=False, margin=0.0))
+    assert main(["certify", "paper_ex2", str(fc_grasp_file), "--backend", "both"]) == 1
+    out = capsys.readouterr().out
+    assert "CONTRADICTORY" in out and "DISAGREE" in out
+    assert "rule: FC verdicts equal and |Q_hull - Q_conic| <= 1e-06 x wrench scale" in out
+
+
+def _grasp_3d_file(tmp_path):
+    obj = icr_opt.load_object("box_3d")
+    path = tmp_path / "grasp3d.json"
+    path.write_text(json.dumps(_grasp_json(find_fc_grasp(obj, seed=2).grasp.pairs())))
+    return path
+
+
+def _patch_hull_3d(monkeypatch, fc: bool | None = None, q_factor: float = 1.0):
+    import icr_opt.three_d.analysis as a3
+
+    real = a3.hull_certify
+
+    def fake(cs, tol=a3.DEFAULT):
+        F, f, q = real(cs, tol)
+        if fc is not None:
+            f = dataclasses.replace(f, force_closure=fc, margin=0.5 if fc else -0.5)
+        return F, f, dataclasses.replace(q, quality=q.quality * q_factor, upper=q.upper * q_factor)
+
+    monkeypatch.setattr(a3, "hull_certify", fake)
+
+
+def test_certify_backend_both_in_3d_states_the_one_sided_rule_and_agrees(tmp_path, capsys):
+    pytest.importorskip("trimesh")
+    g = _grasp_3d_file(tmp_path)
+    assert main(["certify", "box_3d", str(g), "--backend", "both"]) == 0
+    out = capsys.readouterr().out
+    assert "rule: hull's pyramids lie inside conic's cones: hull FC must imply conic FC and Q_hull - Q_conic <=" in out
+    assert "the backends agree" in out
+
+
+@pytest.mark.parametrize("fc, q_factor, word", [(None, 1.5, "OUTSIDE the rule"), (True, 1.0, "CONTRADICTORY")])
+def test_certify_backend_both_in_3d_fails_on_a_forced_disagreement(tmp_path, monkeypatch, capsys, fc, q_factor, word):
+    pytest.importorskip("trimesh")
+    g = _grasp_3d_file(tmp_path)
+    _patch_hull_3d(monkeypatch, fc=fc, q_factor=q_factor)
+    if fc:  # hull FC where conic is not: make conic's verdict "not FC" with a clear margin
+        import icr_opt.three_d.analysis as a3
+
+        real = a3.conic.force_closure
+        monkeypatch.setattr(a3.conic, "force_closure",
+                            lambda *a, **k: dataclasses.replace(real(*a, **k), force_closure=False, margin=-0.5))
+    assert main(["certify", "box_3d", str(g), "--backend", "both"]) == 1
+    out = capsys.readouterr().out
+    assert word in out and "DISAGREE" in out
+
+
+def test_certify_backend_both_in_3d_accepts_pyramids_weaker_than_cones(tmp_path, monkeypatch, capsys):
+    """Hull not FC (pyramids) where conic is FC (exact cones) is consistent in 3D, and said so."""
+    pytest.importorskip("trimesh")
+    g = _grasp_3d_file(tmp_path)
+    _patch_hull_3d(monkeypatch, fc=False, q_factor=0.0)
+    assert main(["certify", "box_3d", str(g), "--backend", "both"]) == 0
+    out = capsys.readouterr().out
+    assert "FC different but consistent" in out and "the backends agree" in out

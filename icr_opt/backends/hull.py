@@ -2,8 +2,11 @@
 
 Decides force closure, computes Q and lists the facets of ``CH(W_c)`` with
 their incidences.  Degenerate input (too few points, rank-deficient or flat
-point sets, Qhull precision errors) is "not force closure, Q = 0", never an
-exception.  Sign convention: see :mod:`icr_opt.backends.base`.  The backend
+point sets) is "not force closure, Q = 0", proven by the rank or a flat
+normal.  A Qhull failure on points that are not flat is no answer: it is
+retried (:func:`icr_opt.qhull.hull_planes`) and raises
+:class:`~icr_opt.qhull.QhullFailed` (a ``SolverError``) when every retry
+fails, so it never reads as "not FC" or ``Q = 0``.  Sign convention: see :mod:`icr_opt.backends.base`.  The backend
 object is :data:`BACKEND` (see :class:`icr_opt.backends.base.Backend`).
 """
 
@@ -13,11 +16,12 @@ import math
 import time
 
 import numpy as np
-from scipy.spatial import ConvexHull, QhullError
 
 from ..cone_rule import cone_link_masks as _cone_link_masks
 from ..cone_rule import cone_zone_hits as _cone_zone_hits
+from ..errors import SolverError
 from ..polytope import other_planes
+from ..qhull import hull_planes, try_hull_planes
 from ..tolerance import (
     DEFAULT,
     FACET_VOLUME_RTOL,
@@ -177,9 +181,19 @@ def compute_facets(points: np.ndarray, tol: Tolerances = DEFAULT, unmerged_first
     the facets' dimensionless margins (:func:`facet_margins`), read off the
     hull in margin coordinates, and ``Facets.rank`` the points' numerical rank
     (from the same SVD).  Returns no facets (shapes ``(0, d)`` …) for degenerate
-    input: non-finite, fewer than ``d + 1`` points, a Qhull error, or points
-    in an affine hyperplane (:func:`_is_flat`; its SVD is skipped when
-    Qhull's facets already prove the points are not flat, see below).
+    input: fewer than ``d + 1`` points, or points in an affine hyperplane
+    (:func:`_is_flat`; its SVD is skipped when Qhull's facets already prove
+    the points are not flat, see below).  When Qhull fails on points that
+    are not flat, it is retried in the column-normalized and in the original
+    coordinates, then with options ``Qs`` and ``QJ``
+    (:func:`icr_opt.qhull.hull_planes`; an attempt is kept only when every
+    point lies beneath its planes within the incidence tolerance).
+
+    Raises
+    ------
+    SolverError
+        Non-finite coordinates, or Qhull failed on non-flat points in every
+        attempt (:class:`~icr_opt.qhull.QhullFailed`).
 
     ``unmerged_first`` (used for the very degenerate point sets of 3D
     friction pyramids, ``docs/three_d.md``): first run Qhull without
@@ -196,43 +210,30 @@ def compute_facets(points: np.ndarray, tol: Tolerances = DEFAULT, unmerged_first
     """
     points = np.asarray(points, dtype=float)
     N, d = points.shape
-    if N < d + 1:
+    if N < d + 1:  # never full-dimensional
         return Facets.empty(N, d)
     D = np.abs(points).max(axis=0)  # the column maxima: finite iff every coordinate is
     if not math.isfinite(D.max()):
-        return Facets.empty(N, d)
+        raise SolverError(f"the hull of {N} wrenches with non-finite coordinates is undefined")
     T, rank = margin_coordinates_from(points, D, tol.rank_rtol)
     X = points @ T
     sx = math.sqrt(float(np.einsum("ij,ij->i", X, X).max()))  # = wrench_scale(X)
     sx = sx if sx > 0 else 1.0
-    hull, unmerged = None, False
-    if unmerged_first:
-        try:
-            hull = ConvexHull(X, qhull_options="Q0")
-        except (QhullError, ValueError):
-            hull = None
-        if hull is not None:
-            eq = hull.equations
-            dots = eq[:, :d] @ X.T
-            if not np.all(dots - (-eq[:, d])[:, None] <= tol.incidence * sx):
-                hull = None
-            unmerged = hull is not None
-    if hull is None:
-        try:
-            hull = ConvexHull(X)
-        except (QhullError, ValueError):
-            return Facets.empty(N, d)
-        dots = hull.equations[:, :d] @ X.T  # (F_tri, N)
-    eq = hull.equations
-    nx = eq[:, :d]
-    hx = -eq[:, d]
+    # a Qhull failure is no answer: unless the points are flat, retry in the column-normalized and the
+    # original coordinates (X T⁻¹ D⁻¹ = points / D, X T⁻¹ = points), then Qs and QJ (icr_opt.qhull)
+    H = hull_planes(X, tol.incidence * sx, unmerged_first=unmerged_first,
+                    alternatives=lambda: (np.linalg.inv(T) / D, np.linalg.inv(T)),
+                    expected_failure=lambda: _is_flat(X, tol))
+    if H is None:
+        return Facets.empty(N, d)
+    nx, hx, dots, unmerged = H.normals, H.offsets, H.dots, H.unmerged
     r = float((hx - dots.sum(axis=1) / N).min())  # the centroid's distance to the nearest facet
     if not ball_proves_solid(r, N, sx, tol) and _is_flat(X, tol):
         return Facets.empty(N, d)
     incidence = np.abs(dots - hx[:, None]) <= tol.incidence * sx
     keep = _distinct_planes(incidence, nx, hx, tol.incidence * sx, sx)
     if unmerged and keep.size:
-        keep = keep[_spans_facet(X, hull.simplices[keep], nx[keep], incidence[keep], tol)]
+        keep = keep[_spans_facet(X, H.simplices[keep], nx[keep], incidence[keep], tol)]
     # a'·(w T) = h'  <=>  (T a')·w = h'
     a = nx[keep] @ T.T
     norm = np.sqrt(np.einsum("ij,ij->i", a, a))
@@ -241,7 +242,7 @@ def compute_facets(points: np.ndarray, tol: Tolerances = DEFAULT, unmerged_first
     else:
         hk, inc = hx[keep], incidence[keep]
     # Qhull's normals are unit in the margin coordinates, so hk / sx is each facet's margin
-    vertices = np.bincount(hull.simplices.ravel(), minlength=N).nonzero()[0]  # = np.sort(hull.vertices)
+    vertices = np.bincount(H.simplices.ravel(), minlength=N).nonzero()[0]  # = np.sort(hull.vertices)
     return Facets(a / norm[:, None], hk / norm, inc, vertices, hk / sx, rank, T)
 
 
@@ -262,12 +263,11 @@ def subset_qualities(points: np.ndarray, subsets, tol: Tolerances = DEFAULT, F: 
     X = points @ T
     out = np.full(len(subsets), np.nan)
     for i, idx in enumerate(subsets):
-        try:
-            eq = ConvexHull(X[idx]).equations
-        except (QhullError, ValueError):
+        H = try_hull_planes(X[idx])
+        if H is None:  # no estimate (the caller decides exactly)
             continue
-        a = eq[:, :-1] @ T.T  # a'·(w T) = h'  <=>  (T a')·w = h'
-        out[i] = float(np.min(-eq[:, -1] / np.sqrt(np.einsum("ij,ij->i", a, a))))
+        a = H.normals @ T.T  # a'·(w T) = h'  <=>  (T a')·w = h'
+        out[i] = float(np.min(H.offsets / np.sqrt(np.einsum("ij,ij->i", a, a))))
     return out
 
 
@@ -308,8 +308,8 @@ def fc_margin(points: np.ndarray, F: Facets, tol: Tolerances = DEFAULT) -> tuple
         u = vt[-1] / D
         return 0.0, rank, u / np.linalg.norm(u)
     ux = _flat_normal(X, tol)
-    if ux is None:  # Qhull failed on a full-dimensional set: nothing to certify
-        return 0.0, rank, None
+    if ux is None:  # no facets of a full-dimensional set: no answer to give (compute_facets raises there)
+        raise SolverError(f"no facets of {points.shape[0]} full-dimensional wrenches in R^{d}: FC undecided")
     u = ux / D
     return float(X.mean(axis=0) @ ux) / wrench_scale(X), rank, u / np.linalg.norm(u)
 

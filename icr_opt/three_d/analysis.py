@@ -19,7 +19,7 @@ import numpy as np
 from ..analysis import GraspAnalysis
 from ..backends.base import ForceClosureResult, QualityResult
 from ..backends.hull import compute_facets, fc_margin
-from ..errors import InputError
+from ..errors import InputError, solver_context
 from ..grasp import Grasp
 from ..tolerance import DEFAULT, Tolerances, wrench_scale
 from ..wrench import WrenchBasis, as_basis
@@ -111,14 +111,15 @@ def analyze_grasp_3d(obj: Object3D, grasp, backend: str = "hull", torque_length:
     cone_edges = check_cone_edges(cone_edges)
     g = resolve_grasp_3d(grasp, obj)
     cs = contact_set_3d(obj, g.pairs(), mu, torque_length, cone_edges)
-    if backend == "hull":
-        F, fc, q = hull_certify(cs, tol)
-        pts = cs.primitives  # (k, M, d)
-    else:
-        F = None
-        fc = conic.force_closure(cs, tol)
-        q = conic.quality(cs, tol, rel_gap=rel_gap, fc=fc)
-        pts = None
+    with solver_context(f"grasp {g.pairs()} ({backend} backend)"):  # a solver failure names the grasp
+        if backend == "hull":
+            F, fc, q = hull_certify(cs, tol)
+            pts = cs.primitives  # (k, M, d)
+        else:
+            F = None
+            fc = conic.force_closure(cs, tol)
+            q = conic.quality(cs, tol, rel_gap=rel_gap, fc=fc)
+            pts = None
     on_facet: list = []
     if q.normal is not None and cs.k:
         if pts is not None:
