@@ -31,7 +31,8 @@ joints) by ``L``; prismatic coordinates are forces already.
 Loops: a loop joint at ``c`` between links ``a`` and ``b`` constrains the
 velocities to ``(J_a(c) - J_b(c)) q̇ = 0``.  With ``N`` ``(n+2, d)`` an
 orthonormal basis of the null space of every loop constraint (computed once
-per object and ``torque_length``), the reduced wrench is ``Nᵀ W`` ``∈ R^d``.
+per object and ``torque_length``; its columns do not mix forces and moments,
+:func:`loop_null_space`), the reduced wrench is ``Nᵀ W`` ``∈ R^d``.
 Force closure is the same in every basis and for every ``N``; Q is the same
 for every orthonormal ``N``, not across bases.
 
@@ -53,7 +54,7 @@ import numpy as np
 
 from .errors import InputError
 from .model import ArticulatedObject, nonnegative_friction, positive_number
-from .tolerance import DEFAULT, rank_from_singular_values
+from .tolerance import DEFAULT, numerical_span
 
 __all__ = [
     "BASIS_KINDS",
@@ -228,12 +229,101 @@ def loop_constraints(obj: ArticulatedObject, basis=DEFAULT_BASIS) -> np.ndarray:
     return np.concatenate(rows, axis=0) if rows else np.zeros((0, obj.n_links + 2))
 
 
+def _unit_classes(obj: ArticulatedObject) -> np.ndarray:
+    """Int (n + 2,): the unit of each coordinate: 0 the translations ``x, y``, 1 rotations (θ, revolute), 2 prismatic.
+
+    The wrench coordinates of one class share a unit (forces; moments divided
+    by ``torque_length``, which scale with the object's size; forces), and so
+    do the columns of :func:`loop_constraints` (none; lengths / ``torque_length``;
+    pure numbers).
+    """
+    units = np.full(obj.n_links + 2, 2)
+    units[:2] = 0
+    units[_rotational(obj)] = 1
+    return units
+
+
+def _null_space_by_units(A: np.ndarray, units: np.ndarray, rtol: float) -> np.ndarray:
+    """Orthonormal ``N`` (c, d) of the null space of ``A`` (r, c), built so that it does not mix units.
+
+    An SVD of ``A`` gives some orthonormal basis of the null space, one that
+    mixes coordinates of every unit (a reduced coordinate ``x + 0.3 φ_1 - …``)
+    so that each reduced wrench coordinate is a sum of a force and of moments
+    (``∝`` the object's size ``s``): at ``s = 1e9`` the force part is 1e-9 of
+    the coordinate, and no later column scaling can bring it back (the rank
+    drops).  ``Q`` is the same for every orthonormal basis, so this one is
+    chosen instead:
+
+    * the coordinates whose column of ``A`` is zero (the rigid motions ``x, y,
+      θ``, joints on no loop) are free: unit vectors, exactly;
+    * the other columns are divided by the largest column norm of their unit
+      class, which makes the matrix, its rank (``rtol`` relative to the
+      largest singular value) and its null space independent of the object's
+      size and of ``torque_length``;
+    * motions of one unit class only (the whole null space for revolute
+      loops) are the null space of that class's columns;
+    * the rest, motions that need joints of both classes (a slider-crank's),
+      is orthogonal to those; it is orthonormalized in the unscaled
+      coordinates by its singular values and right singular vectors
+      (``K V / σ``), a product that keeps each coordinate's relative
+      accuracy (at large sizes its rotational entries are about ``1/s`` of its
+      prismatic ones; its reduced wrench coordinates weigh both alike).
+    """
+    c = A.shape[1]
+    norms = np.sqrt(np.einsum("ij,ij->j", A, A))
+    live = norms > 0
+    free = np.eye(c)[:, ~live]
+    if not live.any():
+        return free
+    cols = np.flatnonzero(live)
+    u = units[cols]
+    classes = np.unique(u).tolist()
+    scale = np.empty(cols.size)
+    for k in classes:
+        scale[u == k] = norms[cols[u == k]].max()
+    Az = A[:, cols] / scale
+    pure, ranges, parts = [], [], []
+    for k in classes:
+        on = np.flatnonzero(u == k)
+        rank, V = numerical_span(Az[:, on], rtol)
+        P = np.zeros((cols.size, on.size - rank))
+        P[on] = V[:, rank:]
+        pure.append(P)
+        R = np.zeros((cols.size, rank))  # the class's motions that move the loop joints
+        R[on] = V[:, :rank]
+        ranges.append(R)
+        parts.append(Az[:, on] @ V[:, :rank])
+    blocks = [free] + [_embed(P, cols, c) for P in pure]
+    if len(classes) > 1:  # motions through both classes: x = R y with Az R y = 0
+        rank, V = numerical_span(np.concatenate(parts, axis=1), rtol)
+        K = np.concatenate(ranges, axis=1) @ V[:, rank:]
+        if K.shape[1]:
+            # back to the basis' coordinates, then orthonormal there: K V / σ is a product, which keeps each
+            # row's relative accuracy (an explicit QR factor would not, in rows 1/s of the others)
+            K = K / scale[:, None]
+            _, sv, vt = np.linalg.svd(K, full_matrices=False)
+            K = K @ (vt.T / sv)
+            blocks.append(_embed(K, cols, c))
+    return np.concatenate(blocks, axis=1)
+
+
+def _embed(M: np.ndarray, rows: np.ndarray, c: int) -> np.ndarray:
+    """``M`` (len(rows), k) as the rows ``rows`` of a (c, k) array of zeros."""
+    out = np.zeros((c, M.shape[1]))
+    out[rows] = M
+    return out
+
+
 def loop_null_space(obj: ArticulatedObject, basis=DEFAULT_BASIS) -> np.ndarray:
     """Orthonormal basis ``N`` (n + 2, d) of the null space of :func:`loop_constraints`.
 
     The identity when the object has no loops.  Computed once per object
-    and ``torque_length`` (cached on the object).  The rank uses
-    ``DEFAULT.rank_rtol`` relative to the largest singular value.
+    and ``torque_length`` (cached on the object).  Its columns do not mix
+    coordinates of different units (:func:`_null_space_by_units`): the rank
+    (``DEFAULT.rank_rtol`` relative to the largest singular value of the
+    constraints, each unit class of columns scaled to unit largest norm) and
+    the force-closure verdicts on it are the same at every size of the object
+    and every ``torque_length``.
     """
     basis = resolve_basis(obj, basis)
     key = ("null_space", basis.kind, basis.torque_length)
@@ -243,9 +333,7 @@ def loop_null_space(obj: ArticulatedObject, basis=DEFAULT_BASIS) -> np.ndarray:
         if A.shape[0] == 0:
             N = np.eye(obj.n_links + 2)
         else:
-            _, sv, vt = np.linalg.svd(A)
-            rank = rank_from_singular_values(sv, DEFAULT.rank_rtol)
-            N = vt[rank:].T.copy()
+            N = _null_space_by_units(A, _unit_classes(obj), DEFAULT.rank_rtol)
         N.setflags(write=False)
         obj._cache[key] = N
     return N
