@@ -9,6 +9,7 @@ process pool give the results of one process; bad jobs become error lines;
 from __future__ import annotations
 
 import dataclasses
+import importlib.util
 import json
 import os
 import signal
@@ -402,3 +403,57 @@ def test_retry_failed_reruns_error_jobs_of_a_parquet_result_once(tmp_path, monke
     assert {k: v for k, v in again["late"].items() if k not in ("id", "object")} == \
         {k: v for k, v in strip_timings(first["k0"]).items() if k not in ("id", "object")}
     assert {k: again[k] for k in again if k != "late"} == {k: strip_timings(first[k]) for k in first if k != "late"}
+
+
+def test_job_file_given_as_out_through_a_symlink_is_refused_and_left_alone(tmp_path, capsys):
+    """The "input is also --out" check compares real paths: a symlink to the job file (as --out, or as the job
+    file with the real file as --out) is refused (exit 2 naming --out), not read as results (exit 0, nothing run)."""
+    fc = find_fc_grasp(icr_opt.load_object("paper_ex1"), seed=0).grasp.pairs()
+    jobs = _write_jobs(tmp_path / "jobs.jsonl", [{"id": "a", "object": "paper_ex1", "grasp": _grasp_json(fc)}])
+    text = jobs.read_text()
+    (tmp_path / "sub").mkdir()
+    link = tmp_path / "sub" / "link.jsonl"
+    link.symlink_to(jobs)
+    relative = tmp_path / "sub" / "rel.jsonl"
+    relative.symlink_to(Path("..") / "jobs.jsonl")
+    for source, out in ((jobs, link), (link, jobs), (jobs, relative), (relative, link)):
+        assert main(["batch", str(source), "--out", str(out), "--quiet"]) == 2, (source, out)
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and "--out" in err[0] and "both the input and --out" in err[0], err
+        assert jobs.read_text() == text
+    grasps = _write_jobs(tmp_path / "grasps.jsonl", [_grasp_json(fc)])
+    glink = tmp_path / "sub" / "glink.jsonl"
+    glink.symlink_to(grasps)
+    assert main(["certify", "paper_ex1", "--batch", str(grasps), "--out", str(glink), "--quiet"]) == 2
+    assert "both the input and --out" in capsys.readouterr().err
+    assert grasps.read_text() == json.dumps(_grasp_json(fc)) + "\n"
+
+
+def test_ids_1_and_string_1_are_two_jobs_and_resume_keeps_them_apart(tmp_path):
+    """Ids are keyed by their JSON form: 1 and "1" are different ids (a valid file), both run, and a resumed
+    run skips exactly the one already done."""
+    obj = icr_opt.load_object("paper_ex1")
+    fc = find_fc_grasp(obj, seed=0).grasp.pairs()
+    other = find_fc_grasp(obj, seed=1).grasp.pairs()
+    jobs = _write_jobs(tmp_path / "jobs.jsonl", [{"id": 1, "object": "paper_ex1", "grasp": _grasp_json(fc)},
+                                                  {"id": "1", "object": "paper_ex1", "grasp": _grasp_json(other)}])
+    out = tmp_path / "out.jsonl"
+    assert main(["batch", str(jobs), "--out", str(out), "--quiet"]) == 0
+    done = _by_id(out)
+    assert set(done) == {"1", '"1"'}
+    for key, pairs in (("1", fc), ('"1"', other)):
+        assert [(c["link"], c["index"]) for c in done[key]["grasp"]["contacts"]] == [tuple(p) for p in pairs]
+        assert done[key]["quality"] == pytest.approx(icr_opt.analyze_grasp(obj, pairs).quality, rel=1e-12)
+    assert main(["batch", str(jobs), "--out", str(out), "--quiet"]) == 0  # all done: nothing runs again
+    assert _by_id(out) == done and len(out.read_text().splitlines()) == 2
+    for keep in (0, 1):  # only one of the two recorded: the other one (and only it) runs on resume
+        lines = out.read_text().splitlines()
+        partial = tmp_path / f"partial{keep}.jsonl"
+        partial.write_text(lines[keep] + "\n")
+        assert main(["batch", str(jobs), "--out", str(partial), "--quiet"]) == 0
+        assert len(partial.read_text().splitlines()) == 2 and _by_id(partial) == done
+    if importlib.util.find_spec("pyarrow") is not None:  # Parquet: the whole result (with its id's type) is kept
+        table = tmp_path / "out.parquet"
+        assert main(["batch", str(jobs), "--out", str(table), "--quiet"]) == 0
+        assert main(["batch", str(jobs), "--out", str(table), "--quiet"]) == 0
+        assert _by_id(table) == done

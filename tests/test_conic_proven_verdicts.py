@@ -42,6 +42,11 @@ REPORTED = [
 
 def _lp_optimum(X: np.ndarray) -> float:
     """The margin LP's t* by HiGHS (scipy), an independent reference."""
+    return _lp_solution(X)[0]
+
+
+def _lp_solution(X: np.ndarray):
+    """``(t*, λ*)`` of the margin LP by HiGHS; ``(-inf, None)`` when it is infeasible."""
     N, d = X.shape
     c = np.zeros(N + 1)
     c[-1] = -1.0
@@ -52,9 +57,9 @@ def _lp_optimum(X: np.ndarray) -> float:
     res = linprog(c, A_ub=A_ub, b_ub=np.zeros(N), A_eq=A_eq, b_eq=np.eye(1, d + 1, d)[0],
                   bounds=[(None, None)] * (N + 1), method="highs")
     if res.status == 2:  # infeasible: the origin is not in the affine hull of the rows
-        return float("-inf")
+        return float("-inf"), None
     assert res.status == 0
-    return -res.fun
+    return -res.fun, res.x[:N]
 
 
 @pytest.mark.parametrize("name,grasp,mu", REPORTED)
@@ -208,3 +213,40 @@ def test_an_exact_affine_separator_is_a_proof():
     X = conic.contact_set.points
     assert margin_upper_bound(X, np.linalg.lstsq(X, -np.ones(len(X)), rcond=None)[0]) <= 0.0
     assert margin_upper_bound(np.ones((4, 2)), np.array([1.0, 0.0])) == float("inf")  # m > 0: no proof
+
+
+def _fc_point_sets():
+    """FC primitive sets: the random ones of ``_random_sets`` with t* > 0, and paper_ex1/2 FC grasps (normalized)."""
+    sets = [X for X in _random_sets(np.random.default_rng(11), 80) if _lp_optimum(X) > 0]
+    for name in ("paper_ex1", "paper_ex2"):
+        obj = load_object(name)
+        for seed in range(4):
+            X = analyze_grasp(obj, icr_opt.search.find_fc_grasp(obj, seed=seed).grasp).contact_set.points
+            sets.append(X / np.abs(X).max(axis=0))
+    return sets
+
+
+def test_margin_lower_bound_never_exceeds_the_lp_optimum_for_rescaled_or_perturbed_multipliers():
+    """A certificate check must never prove more than the optimum.  The bound needs ‖Aᵀλ − e‖ with the
+    (Σλ − 1)² term: without it, λ* · 10 'proves' 10 t* (issue 21: +0.757 against t* = 0.0757).  Each set's
+    optimal λ* is rescaled and perturbed; every bound, with and without a known σ_min, stays ≤ t*."""
+    rng = np.random.default_rng(4)
+    sets = _fc_point_sets()
+    assert len(sets) >= 30
+    for X in sets:
+        t, lam = _lp_solution(X)
+        N, d = X.shape
+        slack = 1e-9 * max(1.0, abs(t))  # HiGHS's own accuracy
+        A = np.concatenate([X, np.ones((N, 1))], axis=1)
+        s = np.linalg.svd(A, compute_uv=False)
+        smin = float(s[-1]) * (1 - 1e-12) - 8 * (d + 1) * np.finfo(float).eps * float(s[0])
+        assert margin_lower_bound(X, lam)[0] == pytest.approx(t, abs=1e-7)  # λ* itself: a tight bound
+        candidates = [lam * c for c in (1e-3, 0.5, 0.99, 1.01, 2.0, 10.0, 1e3)]
+        candidates += [lam + e * rng.normal(size=N) for e in (1e-9, 1e-6, 1e-3, 1e-1) for _ in range(3)]
+        candidates += [lam + e for e in (1e-6, 1e-3, 0.1)]  # every multiplier raised: Σλ > 1
+        for cand in candidates:
+            for sigma in (None, smin):
+                lower, used = margin_lower_bound(X, cand, sigma_min=sigma)
+                assert lower <= t + slack, (X.shape, t, lower, sigma)
+                if np.isfinite(lower):  # the bound holds for the multipliers it names
+                    assert used is not None and used.shape == (N,)

@@ -162,3 +162,30 @@ def test_quality_bounds_when_capped():
     assert capped.lower <= full.quality <= capped.upper
     assert capped.quality == capped.lower
     assert wrench_scale(cs.points) > 0
+
+
+def test_conic_quality_of_a_not_fc_grasp_reports_the_largest_support_of_its_direction():
+    """A not-FC grasp: Q = 0 and the reported hyperplane is the FC test's separating direction u with
+    ``offset = max_i u · w_i`` (every primitive below it, QualityResult's contract), ``upper = max(offset, 0)``."""
+    import icr_opt
+
+    rng = np.random.default_rng(7)
+    seen, spread = 0, 0
+    for name in ("paper_ex1", "paper_ex2", "rigid_box"):
+        obj = icr_opt.load_object(name)
+        counts = np.repeat(np.arange(obj.n_links), icr_opt.search.default_contacts_per_link(obj))
+        for _ in range(15):
+            pairs = [(int(a), int(rng.integers(len(obj.links[a].points)))) for a in counts]
+            cs = contact_set(obj, pairs)
+            fc = conic.force_closure(cs)
+            if fc.force_closure:
+                continue
+            qr = conic.quality(cs, fc=fc)
+            assert not qr.force_closure and qr.quality == 0.0 == qr.lower
+            np.testing.assert_array_equal(qr.normal, fc.direction)
+            dots = cs.points @ qr.normal
+            assert qr.offset == pytest.approx(float(np.max(dots)), rel=1e-12, abs=1e-15)
+            assert qr.upper == max(qr.offset, 0.0)
+            seen += 1
+            spread += float(np.max(dots) - np.min(dots)) > 1e-3 * wrench_scale(cs.points)
+    assert seen >= 20 and spread >= 0.9 * seen  # and max, min of u · w differ on nearly every one

@@ -320,3 +320,53 @@ def test_grasp_nan_literal_is_input_error_naming_file_and_field(tmp_path):
 
 def test_input_error_is_value_error_and_icr_error():
     assert issubclass(InputError, ValueError) and issubclass(InputError, icr_opt.IcrError)
+
+
+def _triangle_sampled_densely_on_its_base():
+    """The triangle (0, 0), (4, 0), (0, 1): 40 samples on its base, one more on each other side.
+
+    Area centroid (4/3, 1/3) (the vertex mean, for a triangle); the sample mean is about (1.91, 0.05).
+    """
+    base = [[x, 0.0] for x in np.linspace(0.0, 4.0, 41)[:-1]]
+    return base + [[4.0, 0.0], [2.0, 0.5], [0.0, 1.0], [0.0, 0.5]]
+
+
+def _q_about(points, normals, grasp, mu, ref):
+    """Q of a rigid planar grasp from scratch: scipy's hull of [f, (p - ref) × f] over the two cone edges."""
+    from scipy.spatial import ConvexHull
+
+    W = []
+    for _, j in grasp:
+        p, n = points[j], normals[j]
+        t = np.array([-n[1], n[0]])
+        for f in (n + mu * t, n - mu * t):
+            W.append([f[0], f[1], (p[0] - ref[0]) * f[1] - (p[1] - ref[1]) * f[0]])
+    return float(np.min(-ConvexHull(np.array(W)).equations[:, -1]))
+
+
+def test_rigid_object_torque_reference_is_the_area_centroid_of_an_unevenly_sampled_triangle():
+    """docs/concepts.md §2: without joints, torques are taken about the area centroid, not the mean of the samples
+    (which, on this triangle, would move the point to (1.91, 0.05) and Q of the first grasp from 0.229 to 0.267).
+    Every way of building a rigid object agrees: the object file, serial_object, tree_object, ArticulatedObject."""
+    from icr_opt.model import ArticulatedObject, serial_object, tree_object
+
+    verts = _triangle_sampled_densely_on_its_base()
+    data = {"friction": 0.5, "links": [{"polygon": verts, "spacing": 10.0}]}  # every vertex a sample, no others
+    from_file = icr_opt.io.object_from_dict(data)
+    L = from_file.links[0]
+    assert len(L.points) == len(verts)
+    centroid = np.array([4.0, 1.0]) / 3
+    mean = L.points.mean(axis=0)
+    assert np.linalg.norm(mean - centroid) > 0.5
+    objects = {"file": from_file, "serial_object": serial_object([L], None, 0.5),
+               "tree_object": tree_object([L], 0.5, [-1]), "ArticulatedObject": ArticulatedObject((L,), None, 0.5)}
+    grasps = [[(0, 20), (0, 41), (0, 43)], [(0, 10), (0, 30), (0, 41), (0, 43)]]  # (2, 0), (2, 0.5), (0, 0.5), ...
+    for how, obj in objects.items():
+        np.testing.assert_allclose(obj.origin, centroid, atol=1e-12, err_msg=how)
+        if obj.joints is not None:
+            np.testing.assert_allclose(obj.joints[0], centroid, atol=1e-12, err_msg=how)
+        for g in grasps:
+            want = _q_about(L.points, L.normals, g, 0.5, centroid)
+            assert abs(want - _q_about(L.points, L.normals, g, 0.5, mean)) > 0.02 * want  # the point matters
+            a = icr_opt.analyze_grasp(obj, g)
+            assert a.force_closure and a.quality == pytest.approx(want, rel=1e-9), how

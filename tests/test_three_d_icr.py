@@ -178,3 +178,19 @@ def test_cli_solve_writes_all_outputs_or_none(tmp_path, capsys):
     err = capsys.readouterr().err
     assert rc == 2 and "missing" in err and len(err.strip().splitlines()) == 1
     assert not out.exists() and list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("factor", [0.8, 1.2])
+def test_3d_result_with_quality_lowered_or_raised_is_refused_naming_the_field(tmp_path, capsys, factor):
+    """The 3D result reader checks Q0 both ways too: quality × 0.8 (threshold untouched) is bad input."""
+    out = tmp_path / "r.json"
+    assert main(["solve", "box_3d", "--seed", "0", "--out", str(out), "--quiet"]) == 0
+    capsys.readouterr()
+    data = json.loads(out.read_text())
+    data["quality"] *= factor
+    assert data["quality_threshold"] <= data["quality"]
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps(data))
+    assert main(["verify", "box_3d", str(bad), "--samples", "5"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and str(bad) in err[0] and "quality:" in err[0], err

@@ -270,3 +270,63 @@ def test_winding_number_and_surface_distance_on_a_box():
     assert np.allclose(L.surface_distance(P), [1.0, 0.01, 0.01, 0.1, np.sqrt(12)])
     inv = mesh_link(L.vertices, L.faces[:, ::-1])
     assert inv.contains(P).tolist() == [True, True, False, True, False]
+
+
+def _frame_by_hand(n):
+    """docs/three_d.md: a = e_x unless |n_x| ≥ 0.9, then e_y; t₁ = n × a / ‖n × a‖; t₂ = n × t₁."""
+    a = np.array([0.0, 1.0, 0.0]) if abs(n[0]) >= 0.9 else np.array([1.0, 0.0, 0.0])
+    t1 = np.cross(n, a)
+    t1 /= np.linalg.norm(t1)
+    return t1, np.cross(n, t1)
+
+
+def _edges_by_hand(n, mu, m):
+    """The pyramid's m edge forces n + μ (cos θ_j t₁ + sin θ_j t₂), θ_j = 2πj/m; shape (m, 3)."""
+    t1, t2 = _frame_by_hand(n)
+    theta = 2 * np.pi * np.arange(m) / m
+    return n[None, :] + mu * (np.cos(theta)[:, None] * t1[None, :] + np.sin(theta)[:, None] * t2[None, :])
+
+
+def test_pyramid_primitives_are_the_documented_edges_and_span_the_friction_cone():
+    """The 3D primitive wrenches, against the design computed here from scratch: each edge force is
+    n + μ (cos θ_j t₁ + sin θ_j t₂) (rigid object about the origin: wrench [f, p × f]), with unit normal
+    component, tangential part of length μ, and the tangential parts spread over the tangent plane (rank 2,
+    summing to 0, pairwise μ² cos(θ_j − θ_k)): a pyramid built from t₁ twice would lie in a plane."""
+    obj = _rigid()
+    rng = np.random.default_rng(0)
+    normals = [[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.95, 0.0, np.sqrt(1 - 0.95 ** 2)], [0.9, np.sqrt(0.19), 0.0],
+               [0.6, -0.8, 0.0], [0.0, -1.0, 0.0]] + rng.normal(size=(4, 3)).tolist()
+    N = np.array(normals) / np.linalg.norm(normals, axis=1)[:, None]
+    P = rng.uniform(-0.5, 0.5, size=N.shape)
+    G = force_maps(obj, 0, P, N)
+    for mu in (0.3, 1.0):
+        for m in (3, 4, 8):
+            W = pyramid_primitives(G, mu, m)
+            assert W.shape == (len(N), m, 6)
+            for c, (p, n) in enumerate(zip(P, N)):
+                f = _edges_by_hand(n, mu, m)
+                np.testing.assert_allclose(W[c, :, :3], f, atol=1e-12)
+                np.testing.assert_allclose(W[c, :, 3:], np.cross(p[None, :], f), atol=1e-12)
+                tang = W[c, :, :3] - n[None, :]
+                np.testing.assert_allclose(W[c, :, :3] @ n, 1.0, atol=1e-12)
+                np.testing.assert_allclose(np.linalg.norm(tang, axis=1), mu, rtol=1e-12)
+                np.testing.assert_allclose(tang @ n, 0.0, atol=1e-12)
+                assert np.linalg.matrix_rank(tang, tol=1e-6 * mu) == 2
+                np.testing.assert_allclose(tang.sum(axis=0), 0.0, atol=1e-12)
+                theta = 2 * np.pi * np.arange(m) / m
+                np.testing.assert_allclose(tang @ tang.T, mu ** 2 * np.cos(theta[:, None] - theta[None, :]),
+                                           atol=1e-12)
+
+
+def test_contact_set_primitives_of_mesh_vertices_are_the_documented_pyramids():
+    """The same edges through the public contact-set path (cached link pyramids) on box_3d's own vertices."""
+    obj = icr_opt.load_object("box_3d")
+    L = obj.links[0]
+    pairs = [(0, j) for j in range(0, L.size, max(1, L.size // 12))]
+    for mu, m in ((0.5, 8), (0.8, 5)):
+        cs = icr_opt.three_d.contact_set_3d(obj, pairs, mu, 1.0, m)
+        pts = cs.points.reshape(len(pairs), m, -1)
+        for c, (_, j) in enumerate(pairs):
+            f = _edges_by_hand(L.normals[j], mu, m)
+            np.testing.assert_allclose(pts[c, :, :3], f, atol=1e-12)
+            np.testing.assert_allclose(pts[c, :, 3:6], np.cross(L.vertices[j] - obj.origin, f), atol=1e-12)

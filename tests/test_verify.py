@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import json
 import re
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -21,8 +22,10 @@ import pytest
 from icr_opt import load_grasp, load_object
 from icr_opt.analysis import analyze_grasp
 from icr_opt.cli import main
+from icr_opt.errors import InputError
 from icr_opt.icr import compute_icrs, icr_result_from_dict, verify_icrs
 from icr_opt.io import dumps, read_json
+from icr_opt.search import find_fc_grasp
 from icr_opt.tolerance import DEFAULT
 
 DATA = Path(__file__).resolve().parent / "data"
@@ -113,6 +116,7 @@ TAMPERED = {
     "fraction_missing": (lambda d: d.pop("fraction"), "fraction"),
     "friction_changed": (lambda d: d.update(friction=2 * d["friction"]), "quality"),
     "quality_changed": (lambda d: d.update(quality=d["quality"] * (1 + 1e-3)), "quality"),
+    "quality_lowered": (lambda d: d.update(quality=d["quality"] * 0.8), "quality"),
     "basis_changed": (lambda d: d.update(basis={"kind": "relative", "torque_length": 1.0}), "quality"),
     "duplicate_index": (lambda d: d["regions"][0]["indices"].append(d["regions"][0]["indices"][0]),
                         "regions[0].indices"),
@@ -217,3 +221,56 @@ def test_min_quality_result_verifies_and_its_threshold_cannot_be_edited(good, ca
     p = edited(tmp, d, "minq_lowered", lambda e: e.update(quality_threshold=0.5 * q, fraction=0.5 * q / e["quality"]))
     rc, text, err = run(capsys, ["verify", "paper_ex1", p, "--samples", "5"])
     assert rc == 2 and "quality_threshold" in err and len(err.strip().splitlines()) == 1
+
+
+def _raised_just_above_the_worst(obj, result, samples):
+    """``result`` with q raised to 0.05 % above the worst Q its regions reach (on verify's own grasps)."""
+    worst = verify_icrs(obj, result, samples=samples, seed=0).worst_quality
+    q = worst * (1 + DEFAULT.zone_rtol / 2)
+    assert result.quality_threshold < worst < q < result.quality
+    assert 0 < q - worst < DEFAULT.zone_rtol * q  # raised by less than zone_rtol · q
+    return replace(result, quality_threshold=q, fraction=q / result.quality), worst
+
+
+def test_verify_fails_when_q_raised_above_what_the_regions_reach_by_less_than_zone_rtol():
+    """The allowance is min(slack of the result's zone tests, zone_rtol · q), not the max: on paper_ex1 (seed 0,
+    fraction 0.5) it is about 8e-12, so a q 0.05 % above the worst Q of the regions is a violated guarantee
+    (with the max, the allowance grew to zone_rtol · q = 1.4e-4 and the raised q passed)."""
+    obj = load_object("paper_ex1")
+    res = compute_icrs(obj, find_fc_grasp(obj, seed=0).grasp, fraction=0.5)
+    raised, worst = _raised_just_above_the_worst(obj, res, 200)
+    v = verify_icrs(obj, raised, samples=200, seed=0)
+    assert v.worst_quality == worst and v.threshold == raised.quality_threshold
+    assert not v.ok and v.failures >= 1 and v.verdict == "GUARANTEE VIOLATED"
+    assert v.allowance < 1e-3 * (v.threshold - worst)  # far below the raise
+
+
+def test_verify_of_a_file_with_q_consistently_raised_above_the_worst_grasp_exits_1(tmp_path, capsys):
+    """Through the file: threshold and fraction raised together (so the reader accepts them), 0.05 % above the
+    worst Q verify sees; verify must report the violation (exit 1), not absorb it in its allowance."""
+    out_path = tmp_path / "seed0.json"
+    assert main(["solve", "paper_ex1", "--quiet", "--seed", "0", "--out", str(out_path)]) == 0
+    capsys.readouterr()
+    data = json.loads(out_path.read_text())
+    rc, text, _ = run(capsys, ["verify", "paper_ex1", out_path, "--samples", "50", "--json"])
+    worst = json.loads(text)["worst_quality"]
+    assert rc == 0 and data["quality_threshold"] < worst < data["quality"] / (1 + DEFAULT.zone_rtol)
+    q = worst * (1 + DEFAULT.zone_rtol / 2)
+    p = edited(tmp_path, data, "raised_to_worst", lambda d: d.update(quality_threshold=q, fraction=q / d["quality"]))
+    rc, text, err = run(capsys, ["verify", "paper_ex1", p, "--samples", "50", "--json"])
+    j = json.loads(text)
+    assert rc == 1 and err == "" and j["ok"] is False and j["failures"] >= 1
+    assert j["worst_quality"] == pytest.approx(worst, rel=1e-12) and j["threshold"] == pytest.approx(q, rel=1e-12)
+    assert j["allowance"] < 1e-3 * (q - worst)
+
+
+@pytest.mark.parametrize("factor", [0.8, 1 - 10 * DEFAULT.zone_rtol, 1.2])
+def test_result_reader_refuses_a_quality_lowered_or_raised_away_from_the_recomputed_q0(good, factor):
+    """Q0 is checked both ways: a file whose quality was lowered by 20 % (threshold and fraction untouched,
+    so nothing else disagrees) is refused like a raised one, naming the field."""
+    _, _, data = good
+    d = dict(data, quality=data["quality"] * factor)
+    assert d["quality_threshold"] <= d["quality"]  # only the check of quality against Q0 can refuse it
+    with pytest.raises(InputError) as exc:
+        icr_result_from_dict(d, load_object("paper_ex1"), "edited.json")
+    assert exc.value.field == "quality" and "edited.json" in str(exc.value)
