@@ -11,7 +11,7 @@ import numpy as np
 from ..errors import InputError
 from ..tolerance import PLOT_MIN_BOX, TINY
 from .model import Object3D
-from .wrench import tangent_frames
+from .wrench import pyramid_primitives, tangent_frames
 
 __all__ = ["REGION_COLORS", "export_region_mesh", "face_regions", "figure_3d", "region_mesh_ply", "region_vertex_colors"]
 
@@ -115,10 +115,9 @@ def figure_3d(obj: Object3D, grasp=None, result=None, title: str = "", cone_edge
             L = obj.links[link]
             p, n = L.vertices[j], L.normals[j]
             colour = REGION_COLORS[c % len(REGION_COLORS)]
-            if obj.friction > 0:
+            if obj.friction > 0:  # the pyramid's edge forces, by the backends' own formula (force map: the frame)
                 t1, t2 = (t[0] for t in tangent_frames(n[None, :]))
-                for a in 2 * np.pi * np.arange(cone_edges) / cone_edges:
-                    e = n + obj.friction * (np.cos(a) * t1 + np.sin(a) * t2)
+                for e in pyramid_primitives(np.stack([n, t1, t2], axis=1)[None], obj.friction, cone_edges)[0]:
                     segs.append([p - s * e / np.linalg.norm(e), p])
             arrows.append((p - 0.25 * size * n, n))
             ax.scatter(*p, color=colour, edgecolors="k", s=90, depthshade=False, zorder=5)
