@@ -340,13 +340,17 @@ class _Progress:
         if not self.quiet:
             self.pending.append(msg)
 
-    def say(self, msg: str) -> None:
-        """Print held messages and then ``msg``."""
+    def say(self, msg: str | None = None) -> None:
+        """Print held messages and then ``msg`` (None: only the held ones)."""
         if self.quiet:
             return
-        for m in self.pending + [msg]:
+        for m in self.pending + ([] if msg is None else [msg]):
             print(m, file=sys.stderr, flush=True)
         self.pending = []
+
+    def flush(self) -> None:
+        """Print the held messages (their stage has finished)."""
+        self.say(None)
 
 
 def _solve_outputs(args) -> list:

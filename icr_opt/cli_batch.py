@@ -105,16 +105,18 @@ def _run(args, source: str, jobs, workers: int = 1, scheduler: str | None = None
     if os.path.realpath(source) == os.path.realpath(args.out):
         raise InputError("is both the input and --out; give another results file", args.out, "--out")
     log = ResultLog(args.out)
+    notes = []  # printed once the run starts: a run refused as bad input (--scheduler) prints only its error
     if getattr(args, "retry_failed", False):
         retried = log.retry_failed()
-        if retried:
-            _say(args, f"retrying {retried} failed job{'s' if retried != 1 else ''} recorded in {args.out}")
+        if retried and not getattr(args, "quiet", False):
+            notes.append(f"retrying {retried} failed job{'s' if retried != 1 else ''} recorded in {args.out}")
     if log.dropped_bytes:  # a warning: printed with --quiet too (--quiet silences the bar and the summary)
-        print(f"note: dropped a torn last line ({log.dropped_bytes} bytes) of {args.out}; that job runs again",
-              file=sys.stderr, flush=True)
+        notes.append(f"note: dropped a torn last line ({log.dropped_bytes} bytes) of {args.out}; that job runs again")
     bar = [None]
 
     def started(summary):
+        for msg in notes:
+            print(msg, file=sys.stderr, flush=True)
         if summary.skipped:
             _say(args, f"resuming: {summary.skipped} of {summary.total} jobs already in {args.out}")
         bar[0] = _progress_bar(args, summary.total - summary.skipped)

@@ -15,11 +15,12 @@ and ``min_quality`` go to :func:`icr_opt.optimize.solve`) says what to do.  Opti
 ``backend`` (``hull``, ``conic``, ``both``), ``basis``, ``torque_length``
 and ``mu`` override the run's defaults for that job.
 
-A line that is not a JSON object, an ``id`` of the wrong type and a repeated
-``id`` make the whole file bad input (:class:`~icr_opt.errors.InputError`,
-nothing runs).  Everything else that is wrong with a job — a missing object,
-a contact that does not exist, a search that fails — is that job's result:
-a line with ``"error"``; the batch goes on.
+A line that is not a JSON object (also one with a duplicate key), an ``id``
+of the wrong type, a repeated ``id`` and a file without a job line make the
+whole file bad input (:class:`~icr_opt.errors.InputError`, nothing runs).
+Everything else that is wrong with a job — a missing object, a contact that
+does not exist, a search that fails — is that job's result: a line with
+``"error"``; the batch goes on.
 
 Results (:class:`ResultLog`) are appended as complete, fsync'd JSON lines;
 on reopening, a torn last line (a crash in the middle of a write) is
@@ -125,21 +126,35 @@ def _valid_id(value: Any) -> bool:
     return (isinstance(value, str) and value != "") or (isinstance(value, int) and not isinstance(value, bool))
 
 
-def _json_lines(path: str | os.PathLike):
-    """``(line number, parsed value)`` for every non-blank line; errors name the file and line."""
-    from .io import read_user_file
+def _json_lines(path: str | os.PathLike, what: str) -> list:
+    """``(line number, parsed value)`` for every non-blank line; errors name the file and line.
+
+    A line is parsed as the object, grasp and result files are
+    (:func:`icr_opt.io.parse_json`): an object with a duplicate key, where
+    ``json`` would keep the last value (the last ``id`` would win), is bad
+    input.  A file without a non-blank line is bad input too (``what``, e.g.
+    ``"job"``, names what a line holds): nothing would run, and an empty
+    file is more likely a mistake than a batch of nothing.
+    """
+    from .io import _DuplicateKey, parse_json, read_user_file
 
     src = str(path)
     raw = read_user_file(path, "JSON-lines file", max_bytes=None)
     lines = raw.replace("\r\n", "\n").replace("\r", "\n").split("\n")  # the lines text-mode reading gives
+    out = []
     for n, text in enumerate(lines, start=1):
         if not text.strip():
             continue
         try:
-            value = json.loads(text)
+            value = parse_json(text)
+        except _DuplicateKey as exc:
+            raise InputError(f"duplicate key {exc.args[0]!r} in one JSON object", src, f"line {n}") from None
         except (ValueError, RecursionError) as exc:
             raise InputError(f"not a JSON line ({exc})", src, f"line {n}") from None
-        yield n, value
+        out.append((n, value))
+    if not out:
+        raise InputError(f"no {what}: the file is empty or has only blank lines (one {what} per line, as JSON)", src)
+    return out
 
 
 def _resolve_object(spec: Any) -> Any:
@@ -166,7 +181,7 @@ def read_jobs(path: str | os.PathLike) -> list[Job]:
     """The jobs of a job file (see the module docstring)."""
     src = str(path)
     jobs = []
-    for n, value in _json_lines(path):
+    for n, value in _json_lines(path, "job"):
         if not isinstance(value, dict):
             raise InputError(f"a job must be a JSON object, got {type(value).__name__}", src, f"line {n}")
         jid = value.get("id", n)
@@ -185,7 +200,7 @@ def jobs_from_grasps(path: str | os.PathLike, obj_spec: str) -> list[Job]:
     src = str(path)
     jobs = []
     resolved = _resolve_object(obj_spec)
-    for n, value in _json_lines(path):
+    for n, value in _json_lines(path, "grasp"):
         if not isinstance(value, dict):
             raise InputError(f"a grasp must be a JSON object, got {type(value).__name__}", src, f"line {n}")
         grasp = dict(value)
@@ -763,7 +778,8 @@ def run_batch(jobs: list, log: ResultLog, defaults: JobDefaults = JobDefaults(),
     progress : callable, optional
         Called with the number of jobs just finished.
     started : callable, optional
-        Called with the summary once the work is known (before it starts).
+        Called with the summary once the work is known (before it starts; with ``scheduler``, once the
+        cluster is reached, so that an unreachable scheduler fails before anything is reported).
 
     Returns
     -------
@@ -787,9 +803,9 @@ def run_batch(jobs: list, log: ResultLog, defaults: JobDefaults = JobDefaults(),
 
     if scheduler is not None:
         summary.where = "a Dask LocalCluster" if scheduler == "local" else f"the Dask scheduler at {scheduler}"
-        if started:
-            started(summary)
-        _run_dask(chunks, defaults, scheduler, workers, record, failed_chunk)
+        # ``started`` once the cluster answers: an unreachable scheduler is bad input, reported before any progress
+        _run_dask(chunks, defaults, scheduler, workers, record, failed_chunk,
+                  lambda: started(summary) if started else None)
     elif workers > 1 and len(chunks) > 1:
         summary.where = f"a pool of {workers} processes"
         if started:
@@ -884,7 +900,8 @@ def _isolate(jobs: list, defaults: JobDefaults, record) -> None:
         ex.shutdown(wait=True, cancel_futures=True)
 
 
-def _run_dask(chunks, defaults, scheduler, workers, record, failed_chunk) -> None:
+def _run_dask(chunks, defaults, scheduler, workers, record, failed_chunk, connected: Callable[[], None]) -> None:
+    """Run the chunks on Dask; ``connected()`` is called once the client is connected, before any chunk."""
     try:
         from dask.distributed import Client, LocalCluster, wait
     except ImportError:
@@ -910,6 +927,7 @@ def _run_dask(chunks, defaults, scheduler, workers, record, failed_chunk) -> Non
                 failed_chunk(chunk_jobs, exc)
 
         try:
+            connected()
             _run_bounded(lambda c: client.submit(run_chunk, c, defaults, pure=False),
                          lambda fs: wait(fs, return_when="FIRST_COMPLETED").done, chunks, 2 * n, on_done)
         finally:

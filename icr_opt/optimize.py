@@ -234,11 +234,13 @@ def solve(obj: ArticulatedObject, contacts_per_link: Sequence[int] | None = None
                                        tol=tol, improve=improve, progress=report, backend=backend,
                                        cone_edges=cone_edges)
         grasp = search.grasp
-        if progress is not None:
-            progress(f"  first FC grasp after {search.iterations} iteration{'' if search.iterations == 1 else 's'}"
-                     f" ({search.restarts} restart{'' if search.restarts == 1 else 's'})"
-                     f" in {1e3 * search.seconds:.1f} ms")
     first = _icr.compute_icrs(obj, grasp, allow_unreachable=allow_unreachable, **icr_kw)
+    if progress is not None and search is not None:
+        # reported once the first regions exist: a threshold the grasp cannot meet (min_quality above its Q0)
+        # is then the caller's only news, not a line after a report of success
+        progress(f"  first FC grasp after {search.iterations} iteration{'' if search.iterations == 1 else 's'}"
+                 f" ({search.restarts} restart{'' if search.restarts == 1 else 's'})"
+                 f" in {1e3 * search.seconds:.1f} ms")
     if optimize is None:
         return Solution(first, first, search, None, 1, 0, time.perf_counter() - t0, None)
     if progress is not None:

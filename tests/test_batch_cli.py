@@ -108,50 +108,94 @@ def test_reference_run_has_every_job_and_error_lines(job_file, reference):
     assert all(isinstance(r["redundant"], bool) for r in solve["regions"])  # checked, as by icr-opt solve
 
 
-@pytest.fixture(scope="module")
-def slow_tail(job_file, reference, tmp_path_factory):
-    """The job file with 80 solve jobs appended, and its reference.
+#: Seconds after which a run that should have reached a point is taken as hung. Only a stuck run gets there:
+#: nothing here asserts how long anything takes.
+HANG_GUARD = 300.0
 
-    Certify jobs take well under a millisecond each, so without a slow tail a
-    loaded machine could let the whole batch finish between the 40th line and
-    the signal.
-    """
-    extra = [{"id": 3000 + s, "object": "paper_ex3", "solve": {"seed": s, "fraction": 0.5}} for s in range(80)]
-    base = tmp_path_factory.mktemp("slow_tail")
-    tail_ref = base / "tail_ref.jsonl"
-    assert main(["batch", str(_write_jobs(base / "tail.jsonl", extra)), "--out", str(tail_ref), "--quiet"]) == 0
-    jobs = base / "jobs.jsonl"
-    jobs.write_text(job_file.read_text(encoding="utf-8") + "".join(json.dumps(j) + "\n" for j in extra),
-                    encoding="utf-8")
-    return jobs, {**reference, **_by_id(tail_ref)}
+_STALL_HOOK = """
+import os, signal, time
+import icr_opt.jobs as _jobs
+
+_real = _jobs.run_chunk
+
+
+def _interrupted(signum, frame):
+    # Ctrl-C reached the batch process: the held chunk may go on (a pool waits for its running chunks), and the
+    # process stops as on any Ctrl-C
+    open(os.environ["STALL_RELEASE"], "w").close()
+    raise KeyboardInterrupt
+
+
+signal.signal(signal.SIGINT, _interrupted)
+
+
+def run_chunk(jobs, *args, **kw):
+    # the chunk of the job named by STALL_ID is held until the run is interrupted (or the hang guard passes)
+    if any(j.id == os.environ["STALL_ID"] for j in jobs):
+        open(os.environ["STALL_MARKER"], "w").close()
+        give_up = time.monotonic() + float(os.environ["STALL_GUARD"])
+        while not os.path.exists(os.environ["STALL_RELEASE"]) and time.monotonic() < give_up:
+            time.sleep(0.01)
+    return _real(jobs, *args, **kw)
+
+
+_jobs.run_chunk = run_chunk
+"""
+
+
+def _wait_until(proc: subprocess.Popen, ready, what: str) -> None:
+    """Poll ``ready()``; fail when ``proc`` ends first, or (a hang) when HANG_GUARD passes."""
+    give_up = time.monotonic() + HANG_GUARD
+    while not ready():
+        if proc.poll() is not None:
+            _, err = proc.communicate()
+            pytest.fail(f"the batch ended (status {proc.returncode}) before {what}:\n{err}")
+        if time.monotonic() > give_up:
+            proc.kill()
+            proc.communicate()
+            pytest.fail(f"hung: no {what} after {HANG_GUARD:g} s")
+        time.sleep(0.01)
 
 
 @pytest.mark.parametrize("sig, workers", [(signal.SIGINT, 1), (signal.SIGKILL, 1), (signal.SIGINT, 2),
                                           (signal.SIGKILL, 2)],
                          ids=["SIGINT", "SIGKILL", "SIGINT-pool", "SIGKILL-pool"])
-def test_interrupted_batch_resumes_to_the_uninterrupted_results(slow_tail, tmp_path, sig, workers):
-    """Killed part-way (with a pool: Ctrl-C reaches the whole process group, as from a terminal), then rerun."""
-    job_file, reference = slow_tail
+def test_interrupted_batch_resumes_to_the_uninterrupted_results(job_file, reference, tmp_path, sig, workers):
+    """Killed part-way (with a pool: Ctrl-C reaches the whole process group, as from a terminal), then rerun.
+
+    A hook holds the chunk of job ``a250`` until the signal is sent, so the run is interrupted part-way
+    however fast or loaded the machine is: at least 40 results written, and not all.
+    """
     out = tmp_path / "out.jsonl"
+    hook = tmp_path / "hook"
+    hook.mkdir()
+    (hook / "sitecustomize.py").write_text(_STALL_HOOK, encoding="utf-8")
+    held, release = tmp_path / "held", tmp_path / "release"
+    env = dict(os.environ, PYTHONPATH=str(hook) + os.pathsep + str(ROOT), STALL_ID="a250", STALL_MARKER=str(held),
+               STALL_RELEASE=str(release), STALL_GUARD=str(HANG_GUARD))
     pool = ["--workers", str(workers)] if workers > 1 else []
-    proc = _cli("batch", str(job_file), "--out", str(out), "--chunk", "4", "--quiet", *pool, start_new_session=True)
-    deadline = time.monotonic() + 60
-    while time.monotonic() < deadline and proc.poll() is None:
-        if out.exists() and out.read_bytes().count(b"\n") >= 40:
-            break
-        time.sleep(0.005)
-    assert proc.poll() is None, "the batch finished before it could be interrupted"
+    proc = _cli("batch", str(job_file), "--out", str(out), "--chunk", "4", "--quiet", *pool, env=env,
+                start_new_session=True)
+    _wait_until(proc, lambda: held.exists() and out.exists() and out.read_bytes().count(b"\n") >= 40,
+                "40 result lines and the held chunk")
     if sig == signal.SIGINT and workers > 1:
         os.killpg(proc.pid, sig)
     else:
         proc.send_signal(sig)
-    proc.communicate(timeout=60)
+    try:
+        proc.communicate(timeout=HANG_GUARD)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.communicate()
+        pytest.fail("the batch did not stop after the signal")
     partial = out.read_bytes().count(b"\n")
     assert 40 <= partial < len(reference)
     if sig == signal.SIGINT:
         assert proc.returncode == 130
+    else:
+        assert proc.returncode == -signal.SIGKILL
     rerun = _cli("batch", str(job_file), "--out", str(out), "--chunk", "4", *pool)
-    _, err = rerun.communicate(timeout=120)
+    _, err = rerun.communicate(timeout=HANG_GUARD)
     assert rerun.returncode == 1, err  # the four bad jobs, recorded again as failed
     assert "already in" in err
     assert _by_id(out) == reference
@@ -368,7 +412,7 @@ def test_a_job_that_kills_its_worker_gets_an_error_line_and_is_retried_on_reques
     env = {"PYTHONPATH": str(hook) + os.pathsep + str(ROOT), "CRASH_ID": "j23"}
     run = _cli("batch", str(job_path), "--out", str(out), "--workers", "2", "--chunk", "8", "--quiet",
                env=dict(os.environ, **env))
-    _, err = run.communicate(timeout=120)
+    _, err = run.communicate(timeout=HANG_GUARD)
     assert run.returncode == 1, err
     got, want = _by_id(out), _by_id(ref)
     assert got.keys() == want.keys()

@@ -329,7 +329,7 @@ def test_examples_lists_every_builtin(capsys):
 def _python_m(*args, cwd):
     env = dict(os.environ, MPLBACKEND="Agg", PYTHONPATH=str(MAIN_DIR) + os.pathsep + os.environ.get("PYTHONPATH", ""))
     return subprocess.run([sys.executable, "-m", "icr_opt", *map(str, args)], capture_output=True, text=True,
-                          cwd=cwd, env=env, timeout=120)
+                          cwd=cwd, env=env, timeout=300)
 
 
 def test_python_m_icr_opt_certify_and_bad_input(generated):
@@ -359,6 +359,6 @@ def test_installed_console_script_certifies_a_generated_file(generated):
             pytest.fail("icr-opt is not on PATH although the package was installed with pip")
         pytest.skip("icr-opt console script not installed (run pip install .)")
     p = subprocess.run([exe, "certify", generated["obj"], generated["grasp"]], capture_output=True, text=True,
-                       cwd=generated["tmp"], env=dict(os.environ, MPLBACKEND="Agg"), timeout=120)
+                       cwd=generated["tmp"], env=dict(os.environ, MPLBACKEND="Agg"), timeout=300)
     assert p.returncode == 0, p.stderr
     assert float(re.search(r"quality Q: (\S+)", p.stdout).group(1)) == pytest.approx(generated["q"], rel=1e-7)

@@ -17,7 +17,7 @@ import os
 import signal
 import subprocess
 import sys
-import time
+import threading
 from pathlib import Path
 
 import pytest
@@ -241,49 +241,87 @@ def test_interrupt_while_saving_the_figure_keeps_previous_figure(workdir, capsys
 # --------------------------------------------------------------------------- real SIGINT (subprocess)
 
 
-def _spawn(args, cwd: Path, code: str | None = None) -> subprocess.Popen:
+#: Seconds after which a process that should have reached a point is taken as hung. Only a stuck run gets
+#: there: nothing here asserts how long anything takes.
+HANG_GUARD = 300.0
+
+
+class _Stderr:
+    """The lines of ``proc.stderr``, read by a thread, so that waiting for one never blocks past the hang guard."""
+
+    def __init__(self, proc: subprocess.Popen):
+        self.lines: list = []
+        self.changed = threading.Condition()
+        self.reader = threading.Thread(target=self._read, args=(proc,), daemon=True)
+        self.reader.start()
+
+    def _read(self, proc) -> None:
+        for line in proc.stderr:
+            with self.changed:
+                self.lines.append(line)
+                self.changed.notify_all()
+        with self.changed:
+            self.lines.append(None)  # end of the stream
+            self.changed.notify_all()
+
+    def text(self) -> str:
+        return "".join(line for line in self.lines if line is not None)
+
+    def wait_for(self, marker: str) -> bool:
+        """True once a line holds ``marker``; False when the stream ends without one or the hang guard passes."""
+        with self.changed:
+            self.changed.wait_for(lambda: any(line is None or marker in line for line in self.lines),
+                                  timeout=HANG_GUARD)
+            return any(line is not None and marker in line for line in self.lines)
+
+
+def _spawn(args, cwd: Path, code: str | None = None) -> tuple:
     env = dict(os.environ, PYTHONPATH=str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", ""), MPLBACKEND="Agg")
     cmd = [sys.executable, "-c", code, *args] if code else [sys.executable, "-m", "icr_opt", *args]
-    return subprocess.Popen(cmd, cwd=cwd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(cmd, cwd=cwd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    return proc, _Stderr(proc)
 
 
-def _wait_for(proc: subprocess.Popen, marker: str, timeout: float = 30.0) -> str:
-    """Read stderr until ``marker`` appears; returns what was read."""
-    seen = ""
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        line = proc.stderr.readline()
-        if not line:
-            break
-        seen += line
-        if marker in line:
-            return seen
-    proc.kill()
-    proc.communicate()
-    pytest.fail(f"never saw {marker!r}; stderr so far:\n{seen}")
+def _wait_for(proc: subprocess.Popen, err: _Stderr, marker: str) -> None:
+    """Wait until a line of stderr holds ``marker``; fail if the process ends first or hangs."""
+    if not err.wait_for(marker):
+        proc.kill()
+        proc.wait()
+        err.reader.join()
+        pytest.fail(f"never saw {marker!r}; stderr:\n{err.text()}")
 
 
-def _interrupt_and_collect(proc: subprocess.Popen, timeout: float = 30.0) -> tuple:
+def _interrupt_and_collect(proc: subprocess.Popen, err: _Stderr) -> tuple:
     proc.send_signal(signal.SIGINT)
     try:
-        out, err = proc.communicate(timeout=timeout)
+        proc.wait(timeout=HANG_GUARD)
     except subprocess.TimeoutExpired:
         proc.kill()
-        proc.communicate()
+        proc.wait()
         pytest.fail("the process did not stop after SIGINT")
-    return proc.returncode, out, err
+    out = proc.stdout.read()
+    err.reader.join()
+    return proc.returncode, out, err.text()
+
+
+SEARCH_NEVER_SUCCEEDS = """
+import sys
+from icr_opt.backends.hull import HullBackend
+HullBackend.is_force_closure = staticmethod(lambda *args, **kwargs: False)  # every grasp tried is refused
+from icr_opt.cli import main
+sys.exit(main(sys.argv[1:]))
+"""
 
 
 def test_sigint_during_search_leaves_previous_result(workdir):
-    # three contacts (six primitives in R^5, the fewest possible) on links 0 and 2: the search runs for
-    # well over 15 s here (measured), so it is still running when interrupted
-    proc = _spawn(["solve", "paper_ex2", "--contacts", "1,0,2", "--max-iter", "100000000", "--out", "result.json"],
-                  workdir)
-    _wait_for(proc, "searching")
-    time.sleep(0.3)
-    code, _, err = _interrupt_and_collect(proc)
-    assert code == 130, err
-    assert "interrupted" in err and "Traceback" not in err
+    # the search cannot end (no grasp is accepted, and --max-iter is huge), so it is still running when
+    # interrupted on any machine; its periodic progress line shows that it is inside the search loop
+    proc, err = _spawn(["solve", "paper_ex2", "--max-iter", "100000000", "--out", "result.json"], workdir,
+                       code=SEARCH_NEVER_SUCCEEDS)
+    _wait_for(proc, err, "searching: iteration")
+    code, _, text = _interrupt_and_collect(proc, err)
+    assert code == 130, text
+    assert "interrupted" in text and "Traceback" not in text
     assert_untouched(workdir)
 
 
@@ -292,7 +330,7 @@ import os, sys, time
 import icr_opt.io
 def stalled_fsync(fd):
     print("FSYNC-REACHED", file=sys.stderr, flush=True)
-    time.sleep(60)
+    time.sleep(600)  # until the SIGINT (a hang guard, never an expected wait)
 icr_opt.io.os.fsync = stalled_fsync
 from icr_opt.cli import main
 sys.exit(main(sys.argv[1:]))
@@ -300,10 +338,10 @@ sys.exit(main(sys.argv[1:]))
 
 
 def test_sigint_inside_the_atomic_write_leaves_previous_result(workdir):
-    proc = _spawn(["solve", "rigid_box", "--quiet", "--out", "result.json"], workdir, code=WRITER_STALLS)
-    _wait_for(proc, "FSYNC-REACHED")
+    proc, err = _spawn(["solve", "rigid_box", "--quiet", "--out", "result.json"], workdir, code=WRITER_STALLS)
+    _wait_for(proc, err, "FSYNC-REACHED")
     # the temporary file exists right now, holding the new text
     assert any(name.endswith(".tmp.json") for name in listing(workdir))
-    code, _, err = _interrupt_and_collect(proc)
-    assert code == 130, err
+    code, _, text = _interrupt_and_collect(proc, err)
+    assert code == 130, text
     assert_untouched(workdir)

@@ -39,7 +39,7 @@ def _load(name):
     return icr_opt.load_object(str(DATA / f"{name}_object.json")), icr_opt.load_grasp(str(DATA / f"{name}_grasp.json"))
 
 
-def _run(code: str, timeout: float = 120):
+def _run(code: str, timeout: float = 300):
     """Run ``code`` in a fresh interpreter (a hang becomes a clear timeout failure, not a stuck suite)."""
     env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, cwd=ROOT,

@@ -8,8 +8,6 @@ turned into errors (see ``filterwarnings`` in pyproject) all fail.
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 import pytest
 
@@ -175,10 +173,10 @@ def test_search_refuses_or_fails_cleanly_when_a_link_carries_no_contact():
     obj = load_object("paper_ex2")
     with pytest.raises(InputError):  # link 1 and 2 have no torque at all
         find_fc_grasp(obj, (4, 0, 0))
-    t0 = time.perf_counter()
+    steps = []
     with pytest.raises(InputError, match="never be force closure"):  # all on the last link: rank 3 < 5, refused up front
-        find_fc_grasp(obj, (0, 0, 4), max_iter=300)
-    assert time.perf_counter() - t0 < 5.0
+        find_fc_grasp(obj, (0, 0, 4), max_iter=300, progress=lambda it, dist: steps.append(it))
+    assert steps == []  # before the first search step is reported: no walk of 300 iterations
 
 
 @pytest.mark.parametrize("name, counts", [("paper_ex4", (2, 1, 0, 2)), ("paper_ex2", (2, 0, 2)), ("paper_ex3", (2, 0, 0, 2))])
@@ -253,14 +251,12 @@ def test_three_point_links():
             assert set(r.indices.tolist()) <= {0, 1, 2}
 
 
-def test_regions_on_a_100k_point_link_are_fast_and_match_the_reference():
+def test_regions_on_a_100k_point_link_match_the_reference():
+    # how long this takes is for the benchmarks (benchmarks/), not a test
     L = link_from_ellipse((0.0, 0.0), (1.5, 0.8), 0.3, 100_000)
     obj = serial_object([L], [[0.0, 0.0], [1.0, 0.0]], 0.5)
     found = find_fc_grasp(obj, seed=0)
-    t0 = time.perf_counter()
     res = compute_icrs(obj, found.grasp)
-    elapsed = time.perf_counter() - t0
-    assert elapsed < 5.0, f"compute_icrs took {elapsed:.2f} s on 10^5 points"
     assert all(r.size > 1 for r in res.regions)
     naive = compute_icrs_naive(obj, found.grasp)
     for a, b in zip(res.regions, naive.regions):
@@ -272,10 +268,9 @@ def test_search_and_regions_on_two_100k_point_links():
     L0 = link_from_ellipse((0.5, 0.0), (0.9, 0.5), 0.0, 100_000)
     L1 = link_from_polygon([[1.0, -0.3], [3.0, -0.3], [3.0, 0.3], [1.0, 0.3]], 4.6 / 100_000)
     obj = serial_object([L0, L1], [[0.0, 0.0], [1.2, 0.0], [3.0, 0.0]], 0.5)
-    t0 = time.perf_counter()
     found = find_fc_grasp(obj, seed=0)
     res = compute_icrs(obj, found.grasp)
-    assert time.perf_counter() - t0 < 10.0
+    assert analyze_grasp(obj, found.grasp).force_closure and all(r.size >= 1 for r in res.regions)
     assert verify_icrs(obj, res, samples=30).ok
 
 

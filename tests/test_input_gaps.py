@@ -10,14 +10,13 @@ from __future__ import annotations
 import json
 import os
 import threading
-import time
 from pathlib import Path
 
 import pytest
 
 import icr_opt.io
 from icr_opt.cli import main
-from icr_opt.errors import InputError
+from icr_opt.errors import IcrError, InputError
 from icr_opt.io import MAX_JSON_BYTES, load_grasp, load_object, parse_json, read_json
 
 DATA = Path(__file__).resolve().parent / "data"
@@ -57,10 +56,10 @@ def test_oversized_object_file_fails_fast_on_its_size(tmp_path):
     p = tmp_path / "big.json"
     with open(p, "wb") as fh:  # a sparse 100 MB file: refused from its size, before reading
         fh.truncate(100 * 10 ** 6)
-    t0 = time.perf_counter()
-    with pytest.raises(InputError, match="above the limit") as exc:
+    # the size check's message (a file read first would be refused as "more than ... bytes")
+    with pytest.raises(InputError, match=f"file of {100 * 10 ** 6} bytes is above the limit of {MAX_JSON_BYTES}") as exc:
         load_object(p)
-    assert time.perf_counter() - t0 < 1.0 and str(p) in str(exc.value)
+    assert str(p) in str(exc.value)
     assert 100 * 10 ** 6 > MAX_JSON_BYTES
 
 
@@ -101,3 +100,45 @@ def test_progress_lines_appear_after_success(capsys):
     rc, out, err = run(capsys, ["solve", "rigid_box"])
     assert rc == 0 and "searching an FC grasp on rigid_box" in err and "computed ICRs" in err
     assert "Q0 =" in out
+
+
+@pytest.fixture(scope="module")
+def box_3d_grasp(tmp_path_factory):
+    from icr_opt.search import find_fc_grasp
+
+    path = tmp_path_factory.mktemp("box_3d") / "grasp.json"
+    pairs = find_fc_grasp(load_object("box_3d"), seed=0).grasp.pairs()
+    path.write_text(json.dumps({"contacts": [{"link": int(a), "index": int(b)} for a, b in pairs]}))
+    return path
+
+
+@pytest.mark.parametrize("argv, progress", [
+    (["solve", "paper_ex1"], ["searching an FC grasp on paper_ex1", "first FC grasp after"]),
+    (["solve", "paper_ex1", "--optimize", "regions", "--budget", "0.2"], ["first FC grasp after", "optimizing regions"]),
+    (["solve", "paper_ex1", "--improve", "1", "--backend", "conic"], ["searching an FC grasp", "first FC grasp after"]),
+    (["solve", "box_3d"], ["searching an FC grasp on box_3d", "first FC grasp after"]),
+    (["solve", "box_3d", "--grasp", "GRASP", "--contacts", "4"], ["note: --contacts and --improve apply"]),
+], ids=["2d", "2d-optimize", "2d-conic-improve", "3d", "3d-grasp-note"])
+def test_min_quality_above_q0_is_the_only_line(capsys, box_3d_grasp, argv, progress):
+    """The threshold can be checked only against the grasp found; no line reports that search before the error.
+
+    The same command with a threshold the grasp meets prints its progress lines."""
+    argv = [box_3d_grasp if a == "GRASP" else a for a in argv]
+    rc, out, err = run(capsys, argv + ["--min-quality", "1e9"])
+    assert rc == 2 and out == ""
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and "--min-quality" in lines[0] and "above the grasp's quality Q0" in lines[0], err
+    rc, out, err = run(capsys, argv + ["--min-quality", "0.01"])  # below Q0 on each of these
+    assert rc == 0 and "Q0 =" in out
+    assert all(p in err for p in progress), err
+
+
+def test_solve_reports_the_first_grasp_only_once_its_regions_exist():
+    from icr_opt.optimize import solve
+
+    said = []
+    with pytest.raises(IcrError, match="above the grasp's quality"):
+        solve(load_object("paper_ex1"), seed=0, min_quality=1e9, progress=said.append)
+    assert said == []  # a short search: no periodic line, and no "first FC grasp after ..." before the error
+    solve(load_object("paper_ex1"), seed=0, progress=said.append)
+    assert len(said) == 1 and said[0].startswith("  first FC grasp after")

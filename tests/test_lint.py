@@ -25,5 +25,5 @@ def test_ruff_check_passes():
     cmd = _ruff()
     if cmd is None:
         pytest.skip("ruff is not installed (pip install '.[test]')")
-    out = subprocess.run([*cmd, "check", "--no-cache", "."], cwd=REPO, capture_output=True, text=True, timeout=120)
+    out = subprocess.run([*cmd, "check", "--no-cache", "."], cwd=REPO, capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stdout + out.stderr

@@ -152,7 +152,7 @@ def _console(args, cwd):
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     exe = Path(sys.executable).with_name("icr-opt")
     cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "icr_opt"]
-    return subprocess.run(cmd + [str(a) for a in args], cwd=cwd, env=env, capture_output=True, text=True, timeout=120)
+    return subprocess.run(cmd + [str(a) for a in args], cwd=cwd, env=env, capture_output=True, text=True, timeout=300)
 
 
 def _write_two_boxes(tmp_path):

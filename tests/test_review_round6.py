@@ -152,7 +152,9 @@ def test_an_optimized_solution_carries_checked_flags_only_when_asked(name):
 
     obj = icr_opt.load_object(name)
     for redundant in (False, True):
-        sol = solve(obj, seed=1, optimize="regions", max_evaluations=12, budget=30.0, redundant=redundant)
+        # budget: a hang guard only; the 12 evaluations end the run, so where it moves does not depend on the machine
+        sol = solve(obj, seed=1, optimize="regions", max_evaluations=12, budget=600.0, redundant=redundant)
+        assert sol.evaluations == 12
         assert sol.icrs is not sol.first  # the exploration moved, so the best grasp was recomputed
         for res in (sol.icrs, sol.first):
             flags = [r.redundant for r in res.regions]

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import time
-
 import pytest
 
 import icr_opt
@@ -67,12 +65,12 @@ def test_zero_contacts_on_a_middle_link_allowed(examples):
     ("paper_ex1", (2, 1, 1), "wrong length"),
     ("paper_ex1", (2, -1), "negative"),
 ])
-def test_impossible_contact_counts_raise_input_error_quickly(examples, name, counts, why):
+def test_impossible_contact_counts_raise_input_error_before_any_search_step(examples, name, counts, why):
     obj = examples[name]
-    t0 = time.perf_counter()
+    steps = []  # progress is called once per search step: refused up front means it is never called
     with pytest.raises(InputError) as info:
-        find_fc_grasp(obj, counts, seed=0)
-    assert time.perf_counter() - t0 < 0.5
+        find_fc_grasp(obj, counts, seed=0, progress=lambda it, dist: steps.append(it))
+    assert steps == []
     assert info.value.field == "contacts_per_link"
 
 

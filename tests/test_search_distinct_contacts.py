@@ -88,7 +88,9 @@ def test_region_optimizer_never_evaluates_two_contacts_on_one_point(monkeypatch)
 
     monkeypatch.setattr(icr_module, "compute_icrs", recording)
     for seed in range(3):
-        sol = solve(obj, (6,), seed=seed, optimize="regions", budget=30.0, max_evaluations=60)
+        # the budget is a hang guard only: max_evaluations ends each run, so what is explored is machine-independent
+        sol = solve(obj, (6,), seed=seed, optimize="regions", budget=600.0, max_evaluations=60)
+        assert sol.evaluations == 60
         pairs = sol.grasp.pairs()
         assert len(set(pairs)) == len(pairs), pairs
     assert len(seen) > 30

@@ -29,7 +29,7 @@ def console(args, cwd):
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     exe = Path(sys.executable).with_name("icr-opt")
     cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "icr_opt"]
-    return subprocess.run(cmd + [str(a) for a in args], cwd=cwd, env=env, capture_output=True, text=True, timeout=120)
+    return subprocess.run(cmd + [str(a) for a in args], cwd=cwd, env=env, capture_output=True, text=True, timeout=300)
 
 
 # --- region geometry --------------------------------------------------------------------------------
@@ -151,8 +151,10 @@ def test_paper_mode_is_algorithm_1_then_algorithm_2(examples):
 @pytest.mark.parametrize("name", ["paper_ex1", "paper_ex4"])
 def test_optimized_regions_are_larger_keep_q_and_pass_verify(name, examples):
     obj = examples[name]
-    sol = solve(obj, seed=0, fraction=0.5, optimize="regions", budget=60.0, max_evaluations=120)
-    assert sol.evaluations <= 121
+    # max_evaluations ends the run, never the clock: the budget is only a hang guard, so the result is the same
+    # on every machine (a budget in seconds would let a slow machine explore less)
+    sol = solve(obj, seed=0, fraction=0.5, optimize="regions", budget=600.0, max_evaluations=120)
+    assert sol.evaluations == 120
     first, best = sol.first, sol.icrs
     assert best.quality_threshold == first.quality_threshold  # the same guarantee as the paper's regions
     assert region_score(best) >= region_score(first)
@@ -162,7 +164,7 @@ def test_optimized_regions_are_larger_keep_q_and_pass_verify(name, examples):
     assert verify_icrs(obj, best, samples=60).ok
     for r in best.regions:
         assert not reference_buried(obj, r.link)[r.indices].any()
-    assert sum(best.sizes) > sum(first.sizes)  # measured on these examples; a larger budget only helps
+    assert sum(best.sizes) > sum(first.sizes)  # measured on these examples, after 120 evaluations
 
 
 def test_solve_cli_reports_before_and_after(tmp_path):

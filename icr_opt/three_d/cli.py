@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import sys
-
 from ..errors import InputError, NotForceClosure
 from ..io import check_output_paths, dumps, load_grasp, regions_csv, write_outputs, write_text
 from .analysis import basis_3d
@@ -17,12 +15,12 @@ def solve_3d(args, obj) -> int:
     The same pipeline as 2D (:func:`icr_opt.optimize.solve`): ``--improve``,
     ``--optimize regions``, ``--budget`` and ``--min-quality`` work alike.
     """
+    from ..cli import _Progress
     from ..grasp import check_reachable
     from ..optimize import solve
 
-    def say(msg: str) -> None:
-        if not args.quiet:
-            print(msg, file=sys.stderr, flush=True)
+    progress = _Progress(args.quiet)  # as in 2D: the opening lines are held, so an early error is the only line
+    say = progress.say
 
     basis_3d(_basis(args))  # refuses the absolute basis before any work
     export = getattr(args, "export_mesh", None)
@@ -40,9 +38,9 @@ def solve_3d(args, obj) -> int:
         if not args.allow_unreachable:
             check_reachable(obj, grasp)
         if args.contacts is not None or args.improve:
-            say("note: --contacts and --improve apply to the grasp search, which --grasp skips")
+            progress.hold("note: --contacts and --improve apply to the grasp search, which --grasp skips")
     else:
-        say(f"searching an FC grasp on {obj.name} (seed {args.seed}, backend {args.backend}) ...")
+        progress.hold(f"searching an FC grasp on {obj.name} (seed {args.seed}, backend {args.backend}) ...")
     try:
         sol = solve(obj, args.contacts, grasp=grasp, seed=args.seed, fraction=args.fraction,
                     min_quality=getattr(args, "min_quality", None), rule=args.rule, backend=args.backend,
@@ -54,6 +52,7 @@ def solve_3d(args, obj) -> int:
         if grasp is None:
             raise
         raise InputError(str(exc), args.grasp, "contacts") from None  # the given grasp file is the bad input
+    progress.flush()
     result = sol.icrs
     if sol.search is not None and args.improve:
         say(f"  {sol.search.improve_rounds} improvement rounds: Q {sol.search.quality_at_fc:.6g} ->"

@@ -44,8 +44,10 @@ exactly and sends the others to block-diagonal LPs
 ways and compare values and duals.  A status other than
 ``Solved``/``AlmostSolved`` is a :class:`~icr_opt.errors.SolverError` carrying
 Clarabel's status.  Timings: ``build`` is the numpy time to assemble the
-problem data, ``solve`` Clarabel's own ``solve_time``, ``total`` the wall time
-of the call.
+problem data, ``solve`` the wall time of the Clarabel calls (not Clarabel's own
+``solve_time``, which for a kept solver also counts the setup of its first
+problem), ``total`` the wall time of the call; all on one clock, so
+``build + solve <= total``.
 
 Infeasible margin LPs are avoided rather than detected: whether the origin
 is in the affine hull of the primitives is decided in numpy first (Clarabel's

@@ -257,7 +257,8 @@ def quality(cs: ContactSet, tol: Tolerances = DEFAULT, F: Facets | None = None,
         unit normal of the attaining facet (every primitive has ``a·w ≤
         upper``), ``offset = upper``, ``iterations`` = support queries,
         ``timings`` with ``build``, ``solve`` (Clarabel, summed over the
-        force-closure test and the certifying support problem) and ``total``.
+        force-closure test and the certifying support problem) and ``total``
+        (with ``fc`` given, its ``total`` plus this call's).
 
     Raises
     ------
@@ -272,11 +273,14 @@ def quality(cs: ContactSet, tol: Tolerances = DEFAULT, F: Facets | None = None,
     cone = _check_cone(cone)
     if isinstance(max_iter, bool) or not isinstance(max_iter, (int, np.integer)) or max_iter < 1:
         raise InputError(f"max_iter must be an integer ≥ 1, got {max_iter!r}", field="max_iter")
+    given = 0.0  # a force-closure test done before this call: its time counts in total, as its solve does in solve
     if fc is None:
         fc = force_closure(cs, tol, cone=cone)
+    else:
+        given = fc.timings.get("total", fc.timings.get("build", 0.0) + fc.timings.get("solve", 0.0))
     timings = {"build": fc.timings.get("build", 0.0), "solve": fc.timings.get("solve", 0.0)}
     if not fc.force_closure:
-        timings["total"] = time.perf_counter() - t_start
+        timings["total"] = given + time.perf_counter() - t_start
         u = fc.direction
         off = float(np.max(cs.points @ u)) if u is not None and cs.k else 0.0
         return QualityResult(0.0, 0.0, max(off, 0.0), u, off, False, NAME, 0, timings)
@@ -320,5 +324,5 @@ def quality(cs: ContactSet, tol: Tolerances = DEFAULT, F: Facets | None = None,
         raise SolverError(f"the support LP gives {h_lp!r} where the closed form gives {upper!r}", sol.status)
     q = min(q, upper)
     lower = min(lower, q)
-    timings["total"] = time.perf_counter() - t_start
+    timings["total"] = given + time.perf_counter() - t_start
     return QualityResult(float(q), float(lower), float(upper), normal, float(upper), True, NAME, iterations, timings)

@@ -36,6 +36,7 @@ from __future__ import annotations
 
 import math
 import threading
+import time
 from dataclasses import dataclass, field
 from functools import cached_property
 
@@ -112,13 +113,19 @@ class Solution:
     first access.  ``x`` (Clarabel's list of floats) is read at once, ``z``
     and ``objective`` from Clarabel's result when first asked for (callers
     on a hot path read a few entries of the lists directly).
+
+    ``solve_time`` is the wall time of the Clarabel calls of this solve
+    (building or updating the solver, and solving), measured by
+    :func:`solve` with ``time.perf_counter``, the clock of the callers'
+    ``total``: Clarabel's own ``solve_time`` of a kept solver also counts
+    the setup of its first problem, so it could exceed the call that used it.
     """
 
-    def __init__(self, result, variables: dict, rows: dict, status: str):
+    def __init__(self, result, variables: dict, rows: dict, status: str, solve_time: float):
         self._result, self._z = result, None
         self.x = result.x
         self._variables, self._rows = variables, rows
-        self.status, self.solve_time = status, float(result.solve_time)
+        self.status, self.solve_time = status, float(solve_time)
 
     @property
     def z(self) -> list:
@@ -237,17 +244,19 @@ def solve(data: ConicData, tol: Tolerances, reuse: bool = False, accept: tuple =
         Any other status than those in ``accept``; ``status`` is Clarabel's.
     """
     _SOLVES[data.kind] = _SOLVES.get(data.kind, 0) + 1
+    t0 = time.perf_counter()
     solver = _solver_for(data, tol, reuse)
     res = solver.solve()
+    seconds = time.perf_counter() - t0  # not res.solve_time: see Solution
     status = str(res.status)
     if status not in accept:
         if reuse:  # start the next problem of this pattern from a fresh solver
             _kept().pop((data.pattern, tol.solver), None)
         cls = Infeasible if status in INFEASIBLE_STATUS else SolverError
         err = cls(f"Clarabel did not solve the {data.kind} problem", status)
-        err.solve_time = float(res.solve_time or 0.0)
+        err.solve_time = seconds
         raise err
-    return Solution(res, data.variables, data.rows, status)
+    return Solution(res, data.variables, data.rows, status, seconds)
 
 
 def clear_cache() -> None:
