@@ -26,6 +26,7 @@ import pytest
 import icr_opt.backends.hull as hull_module
 import icr_opt.tolerance as tolerance_module
 from icr_opt import load_object
+from icr_opt.errors import SolverError
 from icr_opt.search import (
     SEQUENTIAL_SUM_MAX,
     _by_distance,
@@ -134,12 +135,13 @@ def test_margin_coordinates_from_the_column_maxima():
 
 
 @pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
-def test_facets_of_non_finite_points_are_empty(bad):
+def test_facets_of_non_finite_points_raise_instead_of_reading_as_no_facets(bad):
+    """No facets would read as "not FC": a hull of non-finite points is no answer, a SolverError."""
     P = np.random.default_rng(2).normal(size=(9, 4))
     assert hull_module.compute_facets(P).n_facets > 0
     P[3, 1] = bad
-    F = hull_module.compute_facets(P)
-    assert F.n_facets == 0 and F.incidence.shape == (0, 9)
+    with pytest.raises(SolverError, match="non-finite"):
+        hull_module.compute_facets(P)
 
 
 @pytest.mark.parametrize("name", ["paper_ex1", "paper_ex3", "paper_ex4", "palm_two_fingers", "four_bar", "slider",
