@@ -158,3 +158,24 @@ def test_cli_certify_reports_a_solver_failure_as_could_not_decide(monkeypatch, t
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("icr-opt: error: could not decide:")
     assert f"grasp {pairs}" in err[0]
+
+
+def test_the_3d_search_lp_reads_only_a_proven_infeasibility_as_not_fc(monkeypatch):
+    """pyramid_fc_lp: a Clarabel failure is "not FC" only with a direction proving it, else it is re-raised."""
+    from icr_opt.three_d import conic as conic3d
+    from icr_opt.three_d.search import pyramid_fc_lp
+
+    rng = np.random.default_rng(0)
+    off_origin = np.column_stack([rng.normal(size=(10, 2)), np.ones(10)])  # affine hull misses the origin
+    fc, t, u = pyramid_fc_lp(off_origin)
+    assert not fc and t == -np.inf and np.all(off_origin @ u < 0)
+    around_origin = rng.normal(size=(12, 3))
+    assert pyramid_fc_lp(around_origin)[0]
+
+    def stalled(*a, **k):
+        raise SolverError("Clarabel did not return an optimal solution", "MaxIterations")
+
+    monkeypatch.setattr(conic3d, "_solve", stalled)
+    with pytest.raises(SolverError, match="MaxIterations"):
+        pyramid_fc_lp(around_origin)
+    assert not pyramid_fc_lp(off_origin)[0]  # still proven by the direction

@@ -32,7 +32,7 @@ import scipy.sparse as sp
 
 from ..backends.base import QualityResult
 from ..backends.hull import compute_facets, is_force_closure
-from ..errors import InputError, SearchFailed
+from ..errors import InputError, SearchFailed, SolverError
 from ..grasp import Grasp
 from ..model import nonnegative_friction
 from ..search import SearchResult
@@ -91,8 +91,11 @@ def pyramid_fc_lp(X: np.ndarray, tol: Tolerances = DEFAULT) -> tuple[bool, float
     q[-1] = -1.0
     try:
         x, z, _ = conic._solve(q, A, b, [clarabel.ZeroConeT(d + 1), clarabel.NonnegativeConeT(N)], tol)
-    except Exception:  # noqa: BLE001 - infeasible: the origin is outside the affine hull
-        u = np.linalg.lstsq(Xs, -np.ones(N), rcond=None)[0] / D
+    except SolverError:  # infeasible when the origin is outside the points' affine hull: proven by u, else no answer
+        ux = np.linalg.lstsq(Xs, -np.ones(N), rcond=None)[0]  # u · x_i = -1 for every i, when it exists
+        if not np.all(Xs @ ux < 0):
+            raise
+        u = ux / D
         return False, float("-inf"), u / max(np.linalg.norm(u), TINY)
     t = float(x[-1])
     y = z[:d]
