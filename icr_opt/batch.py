@@ -69,14 +69,10 @@ from .tolerance import (
     BATCH_RANK_FACTOR,
     DEFAULT,
     DUAL_NORM_MAX,
-    LEAN_QHULL_POINTS_PER_DIM,
     POLISH_TOL,
     RECHECK_BAND,
     SCREEN_BOUNDARY,
-    SCREEN_DEPTH,
     SCREEN_GAP,
-    SCREEN_RELAX,
-    SCREEN_RIDGE,
     TINY,
     ZERO_RTOL,
     Tolerances,
@@ -99,12 +95,31 @@ __all__ = [
 #: Grasps per Clarabel call in the batched margin LPs of the ``conic`` backend.
 DEFAULT_CHUNK = 32
 
-#: Relaxation steps of the numpy non-FC test of ``certify_many(margins=False)`` (its thresholds,
-#: ``SCREEN_GAP`` ..., are in :mod:`icr_opt.tolerance`).
+#: Relaxation steps of the numpy non-FC test of ``certify_many(margins=False)`` (its threshold,
+#: ``SCREEN_GAP``, is in :mod:`icr_opt.tolerance`; its step parameters are below).
 SCREEN_STEPS = 20
 
 #: Grasps per call of the batched numpy simplex (bounds its memory: about ``d (N + d)`` floats per grasp).
 SIMPLEX_BLOCK = 4096
+
+# Performance switches and proposals: they choose a faster path or a starting guess, never an answer, so they
+# live here and not in :mod:`icr_opt.tolerance` (``tests/test_tolerance_constants.py`` lists them by name).
+
+#: Screened grasps with at most this many primitives per wrench dimension that the closed-form steps of
+#: :func:`icr_opt.batch_hull.outside_margins` leave get one lean Qhull run on all their points
+#: (:func:`_hull_batch`) instead of Qhull on growing candidate sets: with few points (paper_ex1: 8 in 4
+#: dimensions, paper_ex3: 12 in 6) one run costs about 0.1 ms, the candidate rounds several.
+LEAN_QHULL_POINTS_PER_DIM = 2
+
+#: Ridge of the numpy non-FC test's least-squares start (times the Gram matrix's trace).  Like the next two,
+#: a proposal: any direction is checked afterwards (``SCREEN_GAP``), so these change no answer.
+SCREEN_RIDGE = 1e-12
+
+#: The depth ``x̂ · u ≤ -SCREEN_DEPTH`` each relaxation step of the numpy non-FC test aims at.
+SCREEN_DEPTH = 1e-3
+
+#: The step length of those relaxation steps.
+SCREEN_RELAX = 0.3
 
 
 @dataclass(frozen=True, eq=False)

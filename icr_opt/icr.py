@@ -45,7 +45,7 @@ from .cone_rule import contact_masks
 from .errors import IcrError, InputError, NotForceClosure
 from .grasp import Grasp, check_reachable
 from .model import ArticulatedObject, positive_number
-from .tolerance import DEFAULT, WHOLE_LINK_BELOW, Tolerances, check_zone_slack, wrench_scale, zone_slack
+from .tolerance import DEFAULT, Tolerances, check_zone_slack, wrench_scale, zone_slack
 from .tolerance import RESULT_RTOL as RESULT_RTOL  # re-exported: result files are checked against it (io, three_d)
 from .wrench import (
     PAPER_BASIS,
@@ -81,6 +81,10 @@ __all__ = [
 ]
 
 RULES = ("primitive", "cone", "paper")
+
+#: Links with fewer boundary samples than this are tested all at once; larger
+#: ones on windows that grow around the contact (:func:`grow_run`).  A performance switch: no effect on answers.
+WHOLE_LINK_BELOW = 1000
 
 #: Largest number of random grasps :func:`verify_icrs` draws (and of end-point grasps it tests).
 MAX_VERIFY_SAMPLES = 1_000_000
@@ -526,7 +530,7 @@ def compute_icrs(obj: ArticulatedObject, grasp, fraction: float = 0.5, rule: str
         own hull, the others by one hull each).  The default False leaves
         every flag None ("not checked"): the flags are not part of the
         paper's algorithm, never change a region, and make the call about
-        1.5× as long on the paper's examples (README, Benchmarks).
+        1.5× as long on the paper's examples (`benchmarks/report.md`).
         ``icr-opt solve`` always computes them.
 
     cone_edges : int

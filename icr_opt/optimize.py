@@ -54,14 +54,24 @@ from .icr import IcrResult
 from .model import ArticulatedObject, positive_number
 from .search import SearchResult, _improve_once
 from .tolerance import DEFAULT, QUANTUM_ROUNDING, TINY, Tolerances
-from .tolerance import OPTIMIZE_QUANTUM_SAMPLES as _QUANTUM_SAMPLES
-from .tolerance import OPTIMIZE_SCREEN_SHARE as _SCREEN
-from .tolerance import OPTIMIZE_STALE_PER_CONTACT as _STALE_PER_CONTACT
 from .wrench import PAPER_BASIS, WrenchBasis, as_basis, friction_of, link_primitive_wrenches
 
 __all__ = ["OPTIMIZE_MODES", "Solution", "solve", "region_score", "sample_spacing"]
 
 OPTIMIZE_MODES = ("regions",)
+
+# The optimizer's search parameters: they steer where it looks and how it ranks regions, not how a number is
+# compared with zero, so they live here and not in :mod:`icr_opt.tolerance`.
+
+#: Local moves without gain before the optimizer restarts from a new Algorithm 1 grasp (times the contacts).
+OPTIMIZE_STALE_PER_CONTACT = 10
+
+#: Share of the optimizer's budget spent on fresh Algorithm 1 starts before hill climbing.
+OPTIMIZE_SCREEN_SHARE = 0.1
+
+#: The optimizer compares the smallest region in steps of this many sample spacings (closer ones tie; the
+#: total decides).
+OPTIMIZE_QUANTUM_SAMPLES = 6
 
 
 def region_score(result: IcrResult, quantum: float = 0.0) -> tuple:
@@ -269,7 +279,7 @@ def _explore(obj, first, seed, max_iter, basis, mu, tol, budget, max_evaluations
     evals, restarts = 1, 0
     moves = {"recentre": 0, "recentre_all": 0, "slide": 0, "jump": 0, "raise_q": 0, "restart": 0}
     best = current = first
-    quantum = _QUANTUM_SAMPLES * surface.spacing
+    quantum = OPTIMIZE_QUANTUM_SAMPLES * surface.spacing
 
     def region_score(res):  # smallest region in whole sample spacings (areas in 3D), then the total
         return _score(res, quantum, surface.measures(res))
@@ -294,8 +304,8 @@ def _explore(obj, first, seed, max_iter, basis, mu, tol, budget, max_evaluations
             return None
 
     # Phase 1, a quarter of the budget: many Algorithm 1 starts, keep the best as the climb's start.
-    screen_until = time.perf_counter() + _SCREEN * budget
-    screen_evals = None if max_evaluations is None else max(1, int(_SCREEN * max_evaluations))
+    screen_until = time.perf_counter() + OPTIMIZE_SCREEN_SHARE * budget
+    screen_evals = None if max_evaluations is None else max(1, int(OPTIMIZE_SCREEN_SHARE * max_evaluations))
     while time.perf_counter() < screen_until and (screen_evals is None or evals < screen_evals):
         try:
             found = _search.find_fc_grasp(obj, counts, seed=next_seed, **search_kw)
@@ -310,7 +320,7 @@ def _explore(obj, first, seed, max_iter, basis, mu, tol, budget, max_evaluations
     current, cur_score = best, best_score
     # Phase 2: hill climbing from the best start, with kicks and fresh starts when stuck.
     while time.perf_counter() < deadline and (max_evaluations is None or evals < max_evaluations):
-        if stale >= _STALE_PER_CONTACT * k:
+        if stale >= OPTIMIZE_STALE_PER_CONTACT * k:
             restarts += 1
             stale = 0
             if restarts % 2:  # kick: move two contacts of the best grasp to random reachable samples

@@ -18,10 +18,13 @@ from .errors import InputError
 from .grasp import Grasp
 from .io import atomic_path
 from .model import ArticulatedObject
-from .tolerance import PLOT_MIN_WIDTH
 
 __all__ = ["draw_object", "draw_joints", "draw_grasp", "draw_regions", "figure_solution", "save_figure", "region_path",
            "supported_formats", "figure_format", "write_figure"]
+
+#: Smallest object width used for a 2D figure's aspect ratio (a zero-width object still gets a figure).  A figure's
+#: floor, no effect on answers.
+PLOT_MIN_WIDTH = 1e-12
 
 _COLORS = ["tab:red", "tab:blue", "tab:green", "tab:orange", "tab:purple", "tab:brown", "tab:pink", "tab:olive",
            "tab:cyan", "tab:gray"]

@@ -85,17 +85,25 @@ Numerical rank
     hand).
 
 Fixed thresholds
-    The module-level constants below are every other threshold of the
-    library (tolerances, relative cutoffs, rounding allowances, floors and
-    caps whose value can change an answer), grouped in sections by the
-    modules that use them, each with a ``#:`` comment saying what it decides.
-    The modules import them from here (``from .tolerance import SCREEN_GAP``),
-    so ``icr_opt.batch.SCREEN_GAP`` and the like still name them.  A last
-    section holds the size switches that only choose a faster path (no
-    effect on answers) and the figures' floors.  No other module writes a
-    small float literal or a float constant (``tests/test_tolerance_constants.py``
-    fails on either); ``TINY`` is the one divide-by-zero guard.  What stays
-    elsewhere: iteration counts, chunk and block sizes, input size limits
+    The module-level constants below are every other tolerance of the
+    library (thresholds that compare a computed number with another:
+    relative cutoffs, rounding allowances, solver floors and caps whose
+    value can change an answer), grouped in sections by the modules that
+    use them, each with a ``#:`` comment saying what it decides.  The
+    modules import them from here (``from .tolerance import SCREEN_GAP``),
+    so ``icr_opt.batch.SCREEN_GAP`` and the like still name them.  No other
+    module writes a small float literal or a float constant that is not on
+    the list of named non-tolerances in ``tests/test_tolerance_constants.py``
+    (the test fails on either); ``TINY`` is the one divide-by-zero guard.
+
+    What is *not* a tolerance lives with the code that uses it: performance
+    switches and proposals that only choose a faster path or a starting
+    guess (``icr_opt.icr.WHOLE_LINK_BELOW``,
+    ``icr_opt.batch.LEAN_QHULL_POINTS_PER_DIM``, ``icr_opt.batch.SCREEN_RIDGE``,
+    ...), the region optimizer's search parameters
+    (``icr_opt.optimize.OPTIMIZE_SCREEN_SHARE``, ...), the figures' floors
+    (``icr_opt.plotting.PLOT_MIN_WIDTH``, ``icr_opt.three_d.plotting.PLOT_MIN_BOX``),
+    iteration counts, chunk and block sizes, input size limits
     (``MAX_VERTICES``, ...), defaults of user options, and the definitions
     of the model (the 3D tangent frame's switch ``|n_x| ≥ 0.9``).
     ``Tolerances`` holds the ones a user may tune.
@@ -118,10 +126,8 @@ __all__ = [
     "SIMPLEX_TOL", "POLISH_TOL", "SCREEN_GAP", "SCREEN_BOUNDARY", "RECHECK_BAND", "DUAL_NORM_MAX", "BASIS_GAP",
     "BASIS_NOISE", "ZERO_RTOL", "BATCH_RANK_FACTOR", "WOLFE_TOL", "WOLFE_ZERO", "MIN_DISTANCE", "MAX_CONDITION",
     "FLAT_CLEAR", "NEAR_FLAT_FACTOR", "SUPPORT_RTOL", "ROUNDING_WIDTH", "SIGN_RTOL", "AFFINE_RCOND",
-    "AFFINE_ROUNDING", "AGREE_RTOL", "RESULT_RTOL", "IMPROVE_RTOL", "OPTIMIZE_STALE_PER_CONTACT",
-    "OPTIMIZE_SCREEN_SHARE", "OPTIMIZE_QUANTUM_SAMPLES", "QUANTUM_ROUNDING", "SNAP_WARN_FRACTION", "QUALITY_REL_GAP",
-    "CAP_ACTIVE_TOL", "CAP_SLSQP_FTOL", "DISC_ROUNDING", "WHOLE_LINK_BELOW", "LEAN_QHULL_POINTS_PER_DIM",
-    "SCREEN_RIDGE", "SCREEN_DEPTH", "SCREEN_RELAX", "PLOT_MIN_WIDTH", "PLOT_MIN_BOX",
+    "AFFINE_ROUNDING", "AGREE_RTOL", "RESULT_RTOL", "IMPROVE_RTOL", "QUANTUM_ROUNDING", "SNAP_WARN_FRACTION",
+    "QUALITY_REL_GAP", "CAP_ACTIVE_TOL", "CAP_SLSQP_FTOL", "DISC_ROUNDING",
 ]
 
 # ===========================================================================
@@ -329,16 +335,6 @@ RESULT_RTOL = 1e-6
 #: raises Q by more than this fraction of the current Q.
 IMPROVE_RTOL = 1e-9
 
-#: Local moves without gain before the optimizer restarts from a new Algorithm 1 grasp (times the contacts).
-OPTIMIZE_STALE_PER_CONTACT = 10
-
-#: Share of the optimizer's budget spent on fresh Algorithm 1 starts before hill climbing.
-OPTIMIZE_SCREEN_SHARE = 0.1
-
-#: The optimizer compares the smallest region in steps of this many sample spacings (closer ones tie; the
-#: total decides).
-OPTIMIZE_QUANTUM_SAMPLES = 6
-
 #: A smallest region within this (in steps) below a whole number of steps counts as that number, so that the
 #: rounding of arc lengths does not split a tie.
 QUANTUM_ROUNDING = 1e-9
@@ -363,36 +359,6 @@ CAP_SLSQP_FTOL = 1e-12
 #: relative to the largest offset for the centre and interval tests, to a line's normal for parallel lines,
 #: and to the unit radius for the distance.
 DISC_ROUNDING = 1e-12
-
-# --- performance switches (no effect on answers) -----------------------------
-
-#: Links with fewer boundary samples than this are tested all at once; larger
-#: ones on windows that grow around the contact (:func:`grow_run`).
-WHOLE_LINK_BELOW = 1000
-
-#: Screened grasps with at most this many primitives per wrench dimension that the closed-form steps of
-#: :func:`icr_opt.batch_hull.outside_margins` leave get one lean Qhull run on all their points
-#: (:func:`_hull_batch`) instead of Qhull on growing candidate sets: with few points (paper_ex1: 8 in 4
-#: dimensions, paper_ex3: 12 in 6) one run costs about 0.1 ms, the candidate rounds several.
-LEAN_QHULL_POINTS_PER_DIM = 2
-
-#: Ridge of the numpy non-FC test's least-squares start (times the Gram matrix's trace).  Like the next two,
-#: a proposal: any direction is checked afterwards (``SCREEN_GAP``), so these change no answer.
-SCREEN_RIDGE = 1e-12
-
-#: The depth ``x̂ · u ≤ -SCREEN_DEPTH`` each relaxation step of the numpy non-FC test aims at.
-SCREEN_DEPTH = 1e-3
-
-#: The step length of those relaxation steps.
-SCREEN_RELAX = 0.3
-
-# --- figures (plotting.py, three_d/plotting.py; no effect on answers) --------
-
-#: Smallest object width used for a 2D figure's aspect ratio (a zero-width object still gets a figure).
-PLOT_MIN_WIDTH = 1e-12
-
-#: Smallest axis extent of a 3D figure, relative to the object's size (a flat object still gets a box).
-PLOT_MIN_BOX = 1e-9
 
 
 @dataclass(frozen=True)

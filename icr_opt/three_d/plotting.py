@@ -9,11 +9,15 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import InputError
-from ..tolerance import PLOT_MIN_BOX, TINY
+from ..tolerance import TINY
 from .model import Object3D
 from .wrench import pyramid_primitives, tangent_frames
 
 __all__ = ["REGION_COLORS", "export_region_mesh", "face_regions", "figure_3d", "region_mesh_ply", "region_vertex_colors"]
+
+#: Smallest axis extent of a 3D figure, relative to the object's size (a flat object still gets a box).  A
+#: figure's floor, no effect on answers.
+PLOT_MIN_BOX = 1e-9
 
 #: RGB colours of the regions of contacts 0, 1, … (cycled); other vertices are light grey.
 REGION_COLORS = np.array([[0.89, 0.10, 0.11], [0.22, 0.49, 0.72], [0.30, 0.69, 0.29], [0.60, 0.31, 0.64],
