@@ -35,3 +35,39 @@ def test_the_concepts_page_exists_and_the_readme_and_code_cite_it():
 def test_concepts_page_states_the_torque_reference_point():
     text = (ROOT / "docs" / "concepts.md").read_text(encoding="utf-8")
     assert "joints[0]" in text and "area centroid" in text
+
+
+def _markdown_pages():
+    yield ROOT / "README.md"
+    yield ROOT / "benchmarks" / "README.md"
+    yield from sorted((ROOT / "docs").glob("*.md"))
+
+
+def test_relative_links_of_the_markdown_pages_resolve():
+    import re
+
+    broken = []
+    for page in _markdown_pages():
+        for target in re.findall(r"\]\(([^)\s]+)\)", page.read_text(encoding="utf-8")):
+            path = target.split("#", 1)[0]
+            if not path or re.match(r"[a-z]+:", path):
+                continue  # an anchor in the page, or a web address
+            if not (page.parent / path).exists():
+                broken.append(f"{page.relative_to(ROOT)}: {target}")
+    assert not broken, broken
+
+
+def test_the_readme_is_an_entry_point_of_at_most_20_kb():
+    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    assert len(readme.encode("utf-8")) <= 20_000
+    for page in ("docs/architecture.md", "docs/file_formats.md", "benchmarks/report.md", "benchmarks/README.md"):
+        assert f"]({page})" in readme, page  # what moved out is linked
+
+
+def test_a_benchmark_rerun_keeps_the_hand_written_reading():
+    # run_all.py writes report.md and report.json only; the reading of the report (benchmarks/README.md) is by hand
+    import re
+
+    source = (ROOT / "benchmarks" / "run_all.py").read_text(encoding="utf-8")
+    assert set(re.findall(r'write_atomic\(out / "([^"]+)"', source)) == {"report.md", "report.json"}
+    assert "report.md" in (ROOT / "benchmarks" / "README.md").read_text(encoding="utf-8")
