@@ -120,7 +120,8 @@ __all__ = [
     "FLAT_CLEAR", "NEAR_FLAT_FACTOR", "SUPPORT_RTOL", "ROUNDING_WIDTH", "SIGN_RTOL", "AFFINE_RCOND",
     "AFFINE_ROUNDING", "AGREE_RTOL", "RESULT_RTOL", "IMPROVE_RTOL", "OPTIMIZE_STALE_PER_CONTACT",
     "OPTIMIZE_SCREEN_SHARE", "OPTIMIZE_QUANTUM_SAMPLES", "QUANTUM_ROUNDING", "SNAP_WARN_FRACTION", "QUALITY_REL_GAP",
-    "CAP_ACTIVE_TOL", "CAP_SLSQP_FTOL", "DISC_ROUNDING", "WHOLE_LINK_BELOW", "LEAN_QHULL_POINTS_PER_DIM",
+    "QUALITY_MAX_ROUNDS", "QUALITY_SHRINK_STEPS", "QUALITY_DUPLICATE_RTOL", "CAP_ACTIVE_TOL", "CAP_STEP_RTOL",
+    "CAP_ARC_OFFSETS", "DISC_ROUNDING", "WHOLE_LINK_BELOW", "LEAN_QHULL_POINTS_PER_DIM",
     "SCREEN_RIDGE", "SCREEN_DEPTH", "SCREEN_RELAX", "PLOT_MIN_WIDTH", "PLOT_MIN_BOX",
 ]
 
@@ -352,12 +353,32 @@ SNAP_WARN_FRACTION = 0.05
 #: Default relative gap ``(upper − lower) / upper`` at which the 3D conic ``quality`` stops.
 QUALITY_REL_GAP = 1e-3
 
-#: 3D conic ``Q``: the cap points whose support in the best direction is within this of the upper bound are
-#: added to the inner polytope (the active caps).
-CAP_ACTIVE_TOL = 1e-9
+#: 3D conic ``Q``: the caps whose support in the best direction is within this fraction of the upper bound below
+#: it are the active caps, whose support points join the inner polytope.
+CAP_ACTIVE_TOL = 1e-6
 
-#: ``ftol`` of the SLSQP refinement of a direction's upper bound on 3D conic ``Q`` (scipy's stopping rule).
-CAP_SLSQP_FTOL = 1e-12
+#: 3D conic ``Q``: refinement rounds (one Qhull call each) allowed to reach the relative gap when the caller sets
+#: no ``max_iter``; not reaching it within them raises SolverError.
+QUALITY_MAX_ROUNDS = 60
+
+#: 3D conic ``Q``: Qhull runs on the inner polytope's points pulled towards the origin by deterministic factors
+#: ``1 − s·r``, ``r`` in [0, 1), for each ``s`` in turn until an answer passes its check (each cap's points lie in
+#: one 2-D plane, a degeneracy Qhull's merging can turn into a topology error).  The pulled points still lie in
+#: the wrench set (it holds the origin), so the lower bound stays proven, lowered by at most a fraction ``s``.
+QUALITY_SHRINK_STEPS = (1e-9, 1e-7, 1e-5)
+
+#: 3D conic ``Q``: a refinement point within this distance (relative to the normalized points' scale) of a
+#: point already in the inner polytope is not added: it would only make the point set degenerate.
+QUALITY_DUPLICATE_RTOL = 1e-9
+
+#: 3D conic ``Q``: the local minimization of ``h(u)`` on the sphere (tangent-plane SOCP steps) stops when a step
+#: lowers ``h`` by less than this fraction.
+CAP_STEP_RTOL = 1e-9
+
+#: 3D conic ``Q``: when a new best direction is found, the inner polytope gets, on the circle of each active cap,
+#: the points at these angles (radians) from the cap's support point: the minimizer's curved neighbourhood, which
+#: the support points of the nearest facets alone approach slowly (about one halving of the gap in two rounds).
+CAP_ARC_OFFSETS = (0.1, -0.1)
 
 #: Rounding allowed in the 3D cone-rule disc-meets-polygon test (:func:`icr_opt.three_d.icr.disc_hits_polygon`):
 #: relative to the largest offset for the centre and interval tests, to a line's normal for parallel lines,

@@ -19,7 +19,7 @@ import numpy as np
 from ..analysis import GraspAnalysis
 from ..backends.base import ForceClosureResult, QualityResult
 from ..backends.hull import compute_facets, fc_margin
-from ..errors import InputError
+from ..errors import InputError, SolverError
 from ..grasp import Grasp
 from ..tolerance import DEFAULT, Tolerances, wrench_scale
 from ..wrench import WrenchBasis, as_basis
@@ -103,7 +103,7 @@ def analyze_grasp_3d(obj: Object3D, grasp, backend: str = "hull", torque_length:
     torque_length : divides the rotational wrench components
     mu : friction overriding the object's
     cone_edges : edges of the pyramid (``hull``)
-    rel_gap : relative gap of the ``conic`` quality bounds
+    rel_gap : relative gap of the ``conic`` quality bounds (not reached: SolverError naming the grasp)
     """
     if backend not in BACKENDS_3D:
         raise InputError(f"unknown backend {backend!r} for a 3D object (choose one of {', '.join(BACKENDS_3D)})",
@@ -117,7 +117,12 @@ def analyze_grasp_3d(obj: Object3D, grasp, backend: str = "hull", torque_length:
     else:
         F = None
         fc = conic.force_closure(cs, tol)
-        q = conic.quality(cs, tol, rel_gap=rel_gap, fc=fc)
+        try:
+            q = conic.quality(cs, tol, rel_gap=rel_gap, fc=fc)
+        except SolverError as e:  # named by its grasp: the bounds are not within rel_gap (docs/three_d.md)
+            err = SolverError(f"grasp {g.pairs()}: {e}")  # the message already names the status
+            err.status = e.status
+            raise err from e
         pts = None
     on_facet: list = []
     if q.normal is not None and cs.k:

@@ -21,10 +21,13 @@ decided in numpy before any solve.
 
 Quality: ``Q = min_{‖u‖=1} h(u)`` with the closed-form support
 ``h(u) = max_c (u · G_c n + μ ‖(u · G_c t₁, u · G_c t₂)‖)``.  Every ``h(u)`` is
-an upper bound; an inner polytope of cap points (an inscribed pyramid, then
-the exact support points of its nearest facets) gives the lower bound
-(its facets are listed by Qhull).  Iterates until the relative gap is below
-``rel_gap``; returns both bounds.
+an upper bound (the smallest found by tangent-plane SOCP steps from the
+polytope's best facet normal); an inner polytope of cap points (an inscribed
+pyramid, then the exact support points of its nearest facets and arcs of
+the caps active at the best direction) gives the lower bound (its facets
+are listed by Qhull, in column-normalized coordinates).  Iterates until the
+relative gap is below ``rel_gap`` and raises SolverError when it cannot get
+there; returns both bounds.
 """
 
 from __future__ import annotations
@@ -39,9 +42,13 @@ from ..backends.base import ForceClosureResult, QualityResult
 from ..errors import InputError, SolverError
 from ..tolerance import (
     CAP_ACTIVE_TOL,
-    CAP_SLSQP_FTOL,
+    CAP_ARC_OFFSETS,
+    CAP_STEP_RTOL,
     DEFAULT,
+    QUALITY_DUPLICATE_RTOL,
+    QUALITY_MAX_ROUNDS,
     QUALITY_REL_GAP,
+    QUALITY_SHRINK_STEPS,
     TINY,
     Tolerances,
     column_scales,
@@ -63,6 +70,12 @@ __all__ = [
 ]
 
 NAME = "conic"
+
+#: Tangent-plane steps (one SOCP each) of the local minimization of ``h`` in :func:`quality`.
+LOCAL_STEPS = 30
+
+#: Facets nearest the origin whose support points join the inner polytope per refinement round, per dimension.
+REFINE_FACETS_PER_DIM = 2
 
 _OK = ("Solved", "AlmostSolved")
 
@@ -245,76 +258,167 @@ def force_closure(cs: ContactSet3D, tol: Tolerances = DEFAULT) -> ForceClosureRe
     return result(False, t_star, rank, u=back(cands[int(np.argmin(sup))]))
 
 
-def _local_min(G: np.ndarray, mu: np.ndarray, u0: np.ndarray) -> np.ndarray:
-    """A local minimizer of ``h(u)`` on the unit sphere from ``u0`` (SLSQP on ``min s, s ≥ h_c(u), ‖u‖ = 1``)."""
-    from scipy.optimize import minimize
+def _local_min(Gn: np.ndarray, mu: np.ndarray, D: np.ndarray, u0: np.ndarray,
+               tol: Tolerances) -> tuple[np.ndarray, float, float]:
+    """A local minimizer of ``h(u)`` on the unit sphere from ``u0``: ``(u (d,), h(u), Clarabel seconds)``.
 
-    d = G.shape[1]
-    A = G[:, :, 0]                 # (k, d)
-    B = G[:, :, 1:]                # (k, d, 2)
+    Tangent-plane steps: from the unit ``u_k``, ``u`` minimizing ``h`` over
+    the plane ``u_k · u = 1`` (an SOCP, Clarabel) gives ``u_{k+1} = u / ‖u‖``
+    with ``h(u_{k+1}) = h(u) / ‖u‖ ≤ h(u_k)``; a fixed point is a stationary
+    point of ``h`` on the sphere.  Exact at the kinks of ``h`` (a cap whose
+    whole disc lies in the supporting plane: ``‖(u·G t₁, u·G t₂)‖ = 0``),
+    where a smooth method crawls (SLSQP ran out of iterations there).  Each
+    step is solved in the column-normalized coordinates of :func:`quality`
+    (``Gn = G / D``, ``u = D⁻¹ w``) with the objective divided by ``h(u_k)``,
+    so that its data and value are near 1 whatever the units.  Stops when a
+    step gains less than :data:`~icr_opt.tolerance.CAP_STEP_RTOL`
+    (relative), after :data:`LOCAL_STEPS` steps, or when Clarabel does not
+    solve a step (the directions found so far still give proven upper bounds).
+    """
+    import clarabel
 
-    def cons(x):
-        u = x[:d]
-        bt = np.einsum("kdj,d->kj", B, u)
-        return x[d] - (A @ u + mu * np.linalg.norm(bt, axis=1))
-
-    def cons_jac(x):
-        u = x[:d]
-        bt = np.einsum("kdj,d->kj", B, u)
-        nb = np.linalg.norm(bt, axis=1)
-        grad = A + mu[:, None] * np.einsum("kdj,kj->kd", B, bt / np.maximum(nb, TINY)[:, None])
-        return np.concatenate([-grad, np.ones((G.shape[0], 1))], axis=1)
-
-    x0 = np.concatenate([u0, [float(np.max(cap_support(G, mu, u0[None, :])))]])
-    res = minimize(lambda x: x[d], x0, jac=lambda x: np.eye(d + 1)[d], method="SLSQP",
-                   constraints=[{"type": "ineq", "fun": cons, "jac": cons_jac},
-                                {"type": "eq", "fun": lambda x: x[:d] @ x[:d] - 1.0,
-                                 "jac": lambda x: np.concatenate([2 * x[:d], [0.0]])}],
-                   options={"maxiter": 40, "ftol": CAP_SLSQP_FTOL})
-    u = res.x[:d]
-    n = np.linalg.norm(u)
-    return u / n if n > 0 and np.all(np.isfinite(u)) else u0
+    k, d, _ = Gn.shape
+    G = Gn * D[None, :, None]
+    u = u0 / np.linalg.norm(u0)
+    hu = float(np.max(cap_support(G, mu, u[None, :])))
+    ii = np.arange(k)
+    n = d + 1 + k
+    # rows: [c · w = 1] [a_c · w − s + μ_c t_c ≤ 0] [(t_c, t₁_c · w, t₂_c · w) ∈ SOC]
+    cones = [clarabel.ZeroConeT(1), clarabel.NonnegativeConeT(k)] + [clarabel.SecondOrderConeT(3)] * k
+    b = np.zeros(1 + 4 * k)
+    b[0] = 1.0
+    q = np.zeros(n)
+    q[d] = 1.0
+    seconds = 0.0
+    for _ in range(LOCAL_STEPS):
+        if not (hu > 0 and np.isfinite(hu)):
+            break
+        c = u / D
+        c = c / np.linalg.norm(c)
+        A = np.zeros((1 + 4 * k, n))
+        A[0, :d] = c
+        A[1 + ii, :d] = Gn[:, :, 0] / hu
+        A[1 + ii, d] = -1.0
+        A[1 + ii, d + 1 + ii] = mu
+        A[1 + k + 3 * ii, d + 1 + ii] = -1.0
+        A[2 + k + 3 * ii, :d] = -Gn[:, :, 1] / hu
+        A[3 + k + 3 * ii, :d] = -Gn[:, :, 2] / hu
+        try:
+            x, _, st = _solve(q, sp.csc_matrix(A), b, cones, tol)
+        except SolverError:
+            break
+        seconds += st
+        un = x[:d] / D
+        nrm = float(np.linalg.norm(un))
+        if not (nrm > 0 and np.all(np.isfinite(un))):
+            break
+        un = un / nrm
+        hn = float(np.max(cap_support(G, mu, un[None, :])))
+        if not hn < hu:
+            break
+        gain = hu - hn
+        u, hu = un, hn
+        if gain <= CAP_STEP_RTOL * hu:
+            break
+    return u, hu, seconds
 
 
 def _hull_planes(X: np.ndarray, tol: Tolerances, unmerged_first: bool = False):
-    """Unit outward normals ``(F, d)`` and offsets ``(F,)`` of ``conv(X)`` by Qhull.
+    """Unit outward normals ``(F, d)`` and offsets ``(F,)`` of the hull of ``X``, or of points in ``conv(X ∪ 0)``.
 
-    With ``unmerged_first`` (the starting pyramid, whose points are very
-    degenerate), Qhull without pre-merging (``Q0``) first, kept when it
-    finishes and every point lies beneath every plane within the incidence
-    tolerance; else (and always otherwise) Qhull with its default merging,
-    as :func:`icr_opt.backends.hull.compute_facets` does.
+    Every answer is checked: each point Qhull was given lies beneath each of
+    its planes within the incidence tolerance.  In turn, until one passes:
+    with ``unmerged_first`` (the starting pyramid, whose points are very
+    degenerate) Qhull without pre-merging (``Q0``) on ``X``; then, for each
+    ``s`` of :data:`~icr_opt.tolerance.QUALITY_SHRINK_STEPS`, the points
+    pulled towards the origin by the factors ``1 − s·r_i`` (``r_i`` the
+    fractional parts of ``i`` times the golden ratio: deterministic and
+    distinct), without and then with Qhull's default merging; at last ``X``
+    with the default merging, as :func:`icr_opt.backends.hull.compute_facets`
+    does.  The points of one cap all lie in one 2-D plane, and on such input
+    Qhull's merging can end in a topology error ("wide merge due to
+    dupridge": rare on random grasps, but each of the issue-21
+    reproduction grasps met it in its first refinement round, which then
+    ended the refinement).  The pulled points are in general position and
+    still inside the wrench set (it holds the origin), so their planes still
+    give a lower bound of Q, lowered by at most a fraction ``s``; without
+    merging Qhull is two to three times as fast on them as with merging on ``X``.
+
+    Raises
+    ------
+    SolverError
+        Qhull failed, or gave planes that do not bound its points, in every way tried.
     """
-    if unmerged_first:
+    r = np.arange(X.shape[0]) * ((np.sqrt(5.0) - 1) / 2) % 1.0
+    ways = [(0.0, "Q0")] if unmerged_first else []
+    ways += [(s, opt) for s in QUALITY_SHRINK_STEPS for opt in ("Q0", None)] + [(0.0, None)]
+    failure = "no way tried"
+    for s, options in ways:
+        P = X if s == 0 else X * (1 - s * r)[:, None]
         try:
-            h = ConvexHull(X, qhull_options="Q0")
-            eq = h.equations
-            if np.all(X @ eq[:, :-1].T + eq[:, -1] <= tol.incidence * wrench_scale(X)):
-                return eq[:, :-1].copy(), -eq[:, -1]
-        except (QhullError, ValueError):
-            pass
-    h = ConvexHull(X)
-    return h.equations[:, :-1].copy(), -h.equations[:, -1]
+            h = ConvexHull(P, qhull_options=options)
+        except (QhullError, ValueError) as e:
+            failure = str(e).splitlines()[0] if str(e) else type(e).__name__
+            continue
+        eq = h.equations
+        if np.all(np.isfinite(eq)) and np.all(P @ eq[:, :-1].T + eq[:, -1] <= tol.incidence * wrench_scale(P)):
+            return eq[:, :-1].copy(), -eq[:, -1]
+        failure = "Qhull's planes do not bound its points"
+    raise SolverError(f"Qhull failed on the {X.shape[0]} points of the inner polytope of the exact cones in every"
+                      f" one of the {len(ways)} ways tried (last: {failure})")
 
 
-def quality(cs: ContactSet3D, tol: Tolerances = DEFAULT, rel_gap: float = QUALITY_REL_GAP, max_iter: int = 4,
-            initial_edges: int = 4, fc: ForceClosureResult | None = None) -> QualityResult:
+def _original(normals: np.ndarray, offsets: np.ndarray, D: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Planes ``a · (w / D) = h`` as unit normals and offsets in the original coordinates."""
+    n = normals / D
+    norm = np.linalg.norm(n, axis=-1)
+    return n / norm[..., None], offsets / norm
+
+
+def _new_points(X: np.ndarray, new: np.ndarray, radius: float) -> np.ndarray:
+    """The rows of ``new`` farther than ``radius`` from every row of ``X`` and from the rows of ``new`` kept before."""
+    kept: list = []
+    for p in new:
+        if np.min(np.linalg.norm(X - p, axis=1)) > radius and all(np.linalg.norm(q - p) > radius for q in kept):
+            kept.append(p)
+    return np.asarray(kept).reshape(-1, X.shape[1])
+
+
+def quality(cs: ContactSet3D, tol: Tolerances = DEFAULT, rel_gap: float = QUALITY_REL_GAP,
+            max_iter: int | None = None, initial_edges: int = 4,
+            fc: ForceClosureResult | None = None) -> QualityResult:
     """Q on the exact circular cones with proven bounds (module docstring).
 
     ``lower`` is the Q of an inner polytope of cap points (the inscribed
-    pyramid of ``initial_edges`` edges, refined up to ``max_iter`` times by the
-    exact support points of its facets nearest the origin); ``upper`` the
-    smallest exact support ``h(u)`` over the polytope's facet normals and a
-    local minimization of ``h`` on the unit sphere (SLSQP) from the best of
-    them.  Both are proven: ``lower ≤ Q ≤ upper``.
+    pyramid of ``initial_edges`` edges, refined round by round by the exact
+    support points of the facets nearest the origin that keep the gap open,
+    by the support points of the caps active in the best direction and, when
+    that direction is new, by points of those caps' circles around them:
+    :func:`_arc_points`); ``upper`` the smallest exact support ``h(u)`` over
+    the polytope's facet normals and local minimizations of ``h`` on the unit
+    sphere (:func:`_local_min`) from the best of them.  Both are proven:
+    ``lower ≤ Q ≤ upper``.  The hull is computed in column-normalized
+    coordinates (the caps' extreme coordinates, as for force closure), where
+    it is well conditioned whatever the units, and its planes are mapped
+    back: Q, ``lower`` and ``upper`` are in the original coordinates.  (Scaled
+    by the largest wrench only, a long object's hull was thinner than Qhull's
+    precision in the force directions: at scale 1e9 the starting pyramid's
+    nearest facet came out at −1.6e-11 and Q at 0.)  Every inscribed
+    pyramid has ``Q_hull(m) ≤ Q ≤ upper ≤ lower / (1 − rel_gap)``: its Q
+    exceeds ``quality`` by at most the gap.
 
     Parameters
     ----------
     cs : ContactSet3D
     rel_gap : float
         Stop refining when ``upper − lower ≤ rel_gap · upper``.
-    max_iter : int
-        Refinement rounds of the inner polytope (each one Qhull call).
+    max_iter : int, optional
+        Refinement rounds of the inner polytope (each one Qhull call).  None
+        (the default): as many as the gap needs, at most
+        :data:`~icr_opt.tolerance.QUALITY_MAX_ROUNDS`, and SolverError if the
+        gap is still not reached (never seen on the built-in examples).  A
+        number: at most that many, and the bounds reached are returned
+        (``upper − lower`` then shows the gap left).
     initial_edges : int
         Edges of the inscribed pyramid the inner polytope starts from.
     fc : ForceClosureResult, optional
@@ -325,10 +429,20 @@ def quality(cs: ContactSet3D, tol: Tolerances = DEFAULT, rel_gap: float = QUALIT
     QualityResult
         ``quality`` = ``lower`` (0 when not FC), ``upper``, ``normal`` the
         direction attaining ``upper``, ``iterations`` refinement rounds.
+
+    Raises
+    ------
+    SolverError
+        Qhull failed on the inner polytope in every way tried
+        (:func:`_hull_planes`), or (``max_iter`` None) the relative gap was
+        not reached.
     """
     t0 = time.perf_counter()
     if isinstance(rel_gap, bool) or not isinstance(rel_gap, (int, float)) or not 0 <= rel_gap < 1:
         raise InputError(f"rel_gap must be in [0, 1), got {rel_gap!r}", field="rel_gap")
+    if max_iter is not None and (isinstance(max_iter, bool) or not isinstance(max_iter, (int, np.integer))
+                                 or max_iter < 0):
+        raise InputError(f"max_iter must be None or an integer ≥ 0, got {max_iter!r}", field="max_iter")
     fc = force_closure(cs, tol) if fc is None else fc
     timings = {"solve": fc.timings.get("solve", 0.0)}
     G = np.asarray(cs.G, dtype=float)
@@ -339,39 +453,66 @@ def quality(cs: ContactSet3D, tol: Tolerances = DEFAULT, rel_gap: float = QUALIT
         timings["total"] = time.perf_counter() - t0
         return QualityResult(0.0, 0.0, max(up, 0.0), u, up, False, NAME, 0, timings)
     d = G.shape[1]
-    X = pyramid_primitives(G, mu, initial_edges).reshape(-1, d)
-    scale = wrench_scale(X)
-    Gs = G / scale
-    X = X / scale
+    D = _cap_scales(G, mu)
+    Gn = G / D[None, :, None]
+    X = pyramid_primitives(Gn, mu, initial_edges).reshape(-1, d)
+    radius = QUALITY_DUPLICATE_RTOL * wrench_scale(X)
+    rounds = QUALITY_MAX_ROUNDS if max_iter is None else int(max_iter)
     upper, best_u, lower, it = np.inf, None, 0.0, 0
     while True:
-        try:
-            a, h = _hull_planes(X, tol, unmerged_first=it == 0)
-        except QhullError:  # pragma: no cover - FC rules out flat point sets
-            break
+        a, h = _original(*_hull_planes(X, tol, unmerged_first=it == 0), D)
         lower = max(lower, float(h.min()), 0.0)
-        hs = np.max(cap_support(Gs, mu, a), axis=1)
-        order = np.argsort(hs)
-        if hs[order[0]] < upper:
-            upper, best_u = float(hs[order[0]]), a[order[0]].copy()
-        if it == 0:
-            for j in order[:1]:
-                u = _local_min(Gs, mu, a[j])
-                hu = float(np.max(cap_support(Gs, mu, u[None, :])))
-                if hu < upper:
-                    upper, best_u = hu, u
-        if upper - lower <= rel_gap * upper or it >= max_iter:
+        hs = np.max(cap_support(G, mu, a), axis=1)
+        j = int(np.argmin(hs))
+        moved = False
+        if hs[j] < upper:
+            upper, best_u = float(hs[j]), a[j].copy()
+            u, hu, st = _local_min(Gn, mu, D, best_u, tol)
+            timings["solve"] += st
+            if hu < upper:
+                upper, best_u = hu, u
+            moved = True
+        if upper - lower <= rel_gap * upper:
             break
-        near = np.flatnonzero(h < upper)
-        near = near[np.argsort(h[near])[:2 * d]]
-        sup = cap_support(Gs, mu, best_u[None, :])[0]
-        active = np.flatnonzero(sup >= upper - CAP_ACTIVE_TOL)
-        new = np.concatenate([support_points(Gs, mu, a[near]), _cap_points(Gs, mu, best_u, active)], axis=0)
+        near = np.flatnonzero(h < (1 - rel_gap) * upper)   # the facets keeping the gap open
+        near = near[np.argsort(h[near])[:REFINE_FACETS_PER_DIM * d]]
+        sup = cap_support(G, mu, best_u[None, :])[0]
+        active = np.flatnonzero(sup >= upper * (1 - CAP_ACTIVE_TOL))
+        pts = [support_points(Gn, mu, a[near] * D), _cap_points(Gn, mu, best_u * D, active)]
+        if moved:  # a new best direction: arcs of its active caps' circles around their support points
+            pts.append(_arc_points(Gn, mu, best_u * D, active, upper))
+        new = _new_points(X, np.concatenate(pts, axis=0), radius)
+        if it >= rounds or not new.shape[0]:
+            if max_iter is None:
+                raise SolverError(f"the bounds of the exact-cone Q, [{lower!r}, {upper!r}], are still"
+                                  f" {(upper - lower) / upper:.3g} apart (relative) after {it} refinement"
+                                  f" rounds, not within rel_gap = {rel_gap!r}")
+            break
         X = np.concatenate([X, new], axis=0)
         it += 1
+    lower = min(lower, upper)
     timings["total"] = time.perf_counter() - t0
-    return QualityResult(float(lower * scale), float(lower * scale), float(upper * scale), best_u,
-                         float(upper * scale), True, NAME, it, timings)
+    return QualityResult(float(lower), float(lower), float(upper), best_u, float(upper), True, NAME, it, timings)
+
+
+def _arc_points(Gn: np.ndarray, mu: np.ndarray, v: np.ndarray, caps: np.ndarray, upper: float) -> np.ndarray:
+    """Points of the circles of ``caps`` near their support points in direction ``v``; ``(r, d)``.
+
+    At the angles :data:`~icr_opt.tolerance.CAP_ARC_OFFSETS` from each support point.
+
+    ``Gn``, ``v`` in the same (normalized) coordinates.  Caps whose support
+    in ``v`` hardly depends on the angle (``μ ‖(v·G t₁, v·G t₂)‖ ≤
+    CAP_ACTIVE_TOL · upper``: the whole disc lies in the supporting plane)
+    get none.
+    """
+    Gc = Gn[caps]
+    pt = np.einsum("d,kdj->kj", v, Gc[:, :, 1:])                  # (r, 2)
+    curved = mu[caps] * np.linalg.norm(pt, axis=1) > CAP_ACTIVE_TOL * upper
+    Gc, pt, m = Gc[curved], pt[curved], mu[caps][curved]
+    ang = np.arctan2(pt[:, 1], pt[:, 0])[:, None] + np.asarray(CAP_ARC_OFFSETS)[None, :]  # (r, o)
+    tau = np.stack([np.cos(ang), np.sin(ang)], axis=2)              # (r, o, 2)
+    pts = Gc[:, None, :, 0] + m[:, None, None] * np.einsum("kdj,koj->kod", Gc[:, :, 1:], tau)  # (r, o, d)
+    return pts.reshape(-1, Gn.shape[1])
 
 
 def _cap_points(G: np.ndarray, mu: np.ndarray, u: np.ndarray, caps: np.ndarray) -> np.ndarray:

@@ -54,7 +54,7 @@ def _spread_rows(X: np.ndarray, radius: float) -> np.ndarray:
 
 
 def _inner_polytope(X0: np.ndarray, Xc: np.ndarray, D: np.ndarray, eps: float, tol: Tolerances,
-                    max_iter: int) -> tuple[np.ndarray, float, float, float, int]:
+                    max_iter: int | None) -> tuple[np.ndarray, float, float, float, int]:
     """``(normal, q, lower, upper, iterations)`` of the support-function loop of :func:`quality`.
 
     ``Xc``: the normalized points the inner polytope is built from (all of
@@ -70,7 +70,8 @@ def _inner_polytope(X0: np.ndarray, Xc: np.ndarray, D: np.ndarray, eps: float, t
     upper, best = np.inf, None
     converged = False
     iterations = 0
-    for _ in range(min(int(max_iter), Xc.shape[0] + 1)):   # each unconverged step adds a new point
+    steps = Xc.shape[0] + 1 if max_iter is None else min(int(max_iter), Xc.shape[0] + 1)
+    for _ in range(steps):   # each unconverged step adds a new point: N + 1 steps always converge
         # the facets' planes in the original coordinates (:func:`_original`), only the nearest one's normal
         n = P.normals / D
         norm = np.sqrt(np.add.reduce(n * n, axis=1))
@@ -219,7 +220,8 @@ def _hull_attempts(Xc: np.ndarray, Zm: np.ndarray, Tm: np.ndarray, eps: float):
 
 
 def quality(cs: ContactSet, tol: Tolerances = DEFAULT, F: Facets | None = None,
-            fc: ForceClosureResult | None = None, cone: str = "polyhedral", max_iter: int = 200) -> QualityResult:
+            fc: ForceClosureResult | None = None, cone: str = "polyhedral",
+            max_iter: int | None = None) -> QualityResult:
     """Quality ``Q`` (distance from the origin to the nearest hull facet) without Qhull.
 
     Support-function method: keep an inner polytope ``P`` of primitive
@@ -246,9 +248,14 @@ def quality(cs: ContactSet, tol: Tolerances = DEFAULT, F: Facets | None = None,
         This backend's force-closure answer for ``cs`` (same ``tol`` and
         ``cone``), so that FC is decided once per grasp; solved when absent.
     cone : {"polyhedral", "circular"}
-    max_iter : int
-        Maximum number of support queries.  When reached, ``quality`` is the
-        proven lower bound and ``lower < upper`` shows the remaining gap.
+    max_iter : int, optional
+        Maximum number of support queries.  None (the default): as many as
+        the points need, which always converges (each unconverged query adds
+        a new point, so at most ``N − d`` are taken for ``N`` primitives; a
+        fixed default of 200 left grasps of a few hundred contacts in 6–8
+        dimensions with a gap of 7–19 % and no sign of it but the bounds).
+        A number: when reached, ``quality`` is the proven lower bound and
+        ``lower < upper`` shows the remaining gap.
 
     Returns
     -------
@@ -270,8 +277,9 @@ def quality(cs: ContactSet, tol: Tolerances = DEFAULT, F: Facets | None = None,
     """
     t_start = time.perf_counter()
     cone = _check_cone(cone)
-    if isinstance(max_iter, bool) or not isinstance(max_iter, (int, np.integer)) or max_iter < 1:
-        raise InputError(f"max_iter must be an integer ≥ 1, got {max_iter!r}", field="max_iter")
+    if max_iter is not None and (isinstance(max_iter, bool) or not isinstance(max_iter, (int, np.integer))
+                                 or max_iter < 1):
+        raise InputError(f"max_iter must be None or an integer ≥ 1, got {max_iter!r}", field="max_iter")
     if fc is None:
         fc = force_closure(cs, tol, cone=cone)
     timings = {"build": fc.timings.get("build", 0.0), "solve": fc.timings.get("solve", 0.0)}
