@@ -103,7 +103,7 @@ def analyze_grasp_3d(obj: Object3D, grasp, backend: str = "hull", torque_length:
     torque_length : divides the rotational wrench components
     mu : friction overriding the object's
     cone_edges : edges of the pyramid (``hull``)
-    rel_gap : relative gap of the ``conic`` quality bounds
+    rel_gap : relative gap of the ``conic`` quality bounds (not reached: SolverError naming the grasp)
     """
     if backend not in BACKENDS_3D:
         raise InputError(f"unknown backend {backend!r} for a 3D object (choose one of {', '.join(BACKENDS_3D)})",
