@@ -959,12 +959,12 @@ def verify_icrs(obj: ArticulatedObject, result: IcrResult, samples: int = 200, s
 
 def icr_result_from_dict(data, obj: ArticulatedObject, source: str | None = None, backend: str = "hull",
                          tol: Tolerances = DEFAULT) -> IcrResult:
-    """Rebuild an :class:`IcrResult` from the JSON of ``icr-opt solve --out``: :func:`icr_opt.io.icr_result_from_dict`.
+    """Rebuild an :class:`IcrResult` from the JSON of ``icr-opt solve --out``: :func:`icr_opt.results_check.icr_result_from_dict`.
 
     Returns
     -------
     IcrResult
     """
-    from .io import icr_result_from_dict as read
+    from .results_check import icr_result_from_dict as read
 
     return read(data, obj, source, backend, tol)

@@ -136,7 +136,7 @@ def _json_lines(path: str | os.PathLike, what: str) -> list:
     ``"job"``, names what a line holds): nothing would run, and an empty
     file is more likely a mistake than a batch of nothing.
     """
-    from .io import _DuplicateKey, parse_json, read_user_file
+    from .io.files import _DuplicateKey, parse_json, read_user_file
 
     src = str(path)
     raw = read_user_file(path, "JSON-lines file", max_bytes=None)
@@ -356,8 +356,12 @@ def _int_option(s: dict, name: str, default: int, low: int) -> int:
 
 
 def _solve(job: Job, obj, opts: _Options) -> dict:
-    from .icr import compute_icrs
-    from .search import find_fc_grasp
+    """A solve job: :func:`icr_opt.optimize.solve`, the function ``icr-opt solve`` and the Python API call.
+
+    The job's backend (hull for ``both``, which then certifies the grasp on both) decides the grasp
+    search and the regions alike, as in ``icr-opt solve --backend``.
+    """
+    from .optimize import solve
 
     s = job.data["solve"]
     if not isinstance(s, dict):
@@ -366,51 +370,27 @@ def _solve(job: Job, obj, opts: _Options) -> dict:
     if extra:
         raise InputError(f"unknown option {extra[0]!r} (allowed: {', '.join(sorted(_SOLVE_KEYS))})",
                          field=f"solve.{extra[0]}")
-    if any(key in s for key in _OPTIMIZE_KEYS):
-        return _solve_optimized(job, s, obj, opts)
-    seed = _int_option(s, "seed", 0, 0)
-    max_iter = _int_option(s, "max_iter", 2000, 1)
-    improve = _int_option(s, "improve", 0, 0)
-    fraction = s.get("fraction", 0.5)
-    if isinstance(fraction, bool) or not isinstance(fraction, (int, float)) or not 0 < fraction <= 1:
-        raise InputError(f"fraction must be a number in (0, 1], got {json.dumps(fraction)[:40]}", field="solve.fraction")
-    rule = s.get("rule", "primitive")
-    contacts = s.get("contacts")
-    backend = "hull" if opts.backend == "both" else opts.backend
-    search = None
-    if "grasp" in s:
-        grasp = _grasp(s["grasp"], job, obj, opts)
+    optimized = any(key in s for key in _OPTIMIZE_KEYS)
+    if optimized:  # the options go to solve as given (it checks them)
+        kw = {k: s[k] for k in ("seed", "fraction", "rule", "max_iter", "improve") + _OPTIMIZE_KEYS if k in s}
     else:
-        search = find_fc_grasp(obj, contacts, seed=seed, max_iter=max_iter, basis=opts.basis, mu=opts.mu,
-                               improve=improve, cone_edges=opts.cone_edges)
-        grasp = search.grasp
-    result = compute_icrs(obj, grasp, fraction=float(fraction), rule=rule, backend=backend, basis=opts.basis,
-                          mu=opts.mu, allow_unreachable=opts.allow_unreachable, cone_edges=opts.cone_edges,
-                          redundant=True)  # as icr-opt solve: every region's flag checked
-    out = result.to_dict(obj)
-    out["object_name"] = obj.name
-    if search is not None:
-        out["search"] = search.to_dict()
-    if opts.backend == "both":
-        both = _certify_rows(obj, [grasp], opts)[0]
-        out["certification"] = {k: both[k] for k in ("hull", "conic", "comparison")}
-    return out
-
-
-def _solve_optimized(job: Job, s: dict, obj, opts: _Options) -> dict:
-    """A solve job with ``optimize`` (or ``budget``, ``max_evaluations``, ``min_quality``): :func:`icr_opt.optimize.solve`."""
-    try:
-        from .optimize import solve
-    except ImportError:
-        raise InputError("optimize, budget, max_evaluations and min_quality need icr_opt.optimize, which this "
-                         "version of icr_opt does not have", field="solve.optimize") from None
-    kw = {k: s[k] for k in ("seed", "fraction", "rule", "max_iter", "improve") + _OPTIMIZE_KEYS if k in s}
+        kw = dict(seed=_int_option(s, "seed", 0, 0), max_iter=_int_option(s, "max_iter", 2000, 1),
+                  improve=_int_option(s, "improve", 0, 0))
+        fraction = s.get("fraction", 0.5)
+        if isinstance(fraction, bool) or not isinstance(fraction, (int, float)) or not 0 < fraction <= 1:
+            raise InputError(f"fraction must be a number in (0, 1], got {json.dumps(fraction)[:40]}",
+                             field="solve.fraction")
+        kw.update(fraction=float(fraction), rule=s.get("rule", "primitive"))
     grasp = _grasp(s["grasp"], job, obj, opts) if "grasp" in s else None
     backend = "hull" if opts.backend == "both" else opts.backend
     sol = solve(obj, s.get("contacts"), grasp=grasp, backend=backend, basis=opts.basis, mu=opts.mu,
-                allow_unreachable=opts.allow_unreachable, redundant=True, **kw)
+                allow_unreachable=opts.allow_unreachable, cone_edges=opts.cone_edges,
+                redundant=True, **kw)  # as icr-opt solve: every region's flag checked
     out = sol.to_dict(obj)
+    search = None if optimized else out.pop("search", None)
     out["object_name"] = obj.name
+    if search is not None:  # the field order of a solve line: the result, object_name, search
+        out["search"] = search
     if opts.backend == "both":
         both = _certify_rows(obj, [sol.icrs.grasp], opts)[0]
         out["certification"] = {k: both[k] for k in ("hull", "conic", "comparison")}

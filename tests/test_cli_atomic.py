@@ -22,7 +22,7 @@ from pathlib import Path
 
 import pytest
 
-import icr_opt.io
+import icr_opt.io.files
 from icr_opt.cli import main
 
 REPO = Path(__file__).resolve().parent.parent
@@ -170,14 +170,14 @@ def _interrupt(*_args, **_kwargs):
 
 
 def test_interrupt_during_fsync_keeps_previous_result(workdir, capsys, monkeypatch):
-    monkeypatch.setattr(icr_opt.io.os, "fsync", _interrupt)
+    monkeypatch.setattr(icr_opt.io.files.os, "fsync", _interrupt)
     code, _, err = run_main(["solve", "rigid_box", "--quiet", "--out", "result.json"], capsys)
     assert code == 130 and "interrupted" in err
     assert_untouched(workdir)
 
 
 def test_interrupt_at_rename_keeps_previous_result(workdir, capsys, monkeypatch):
-    monkeypatch.setattr(icr_opt.io.os, "replace", _interrupt)
+    monkeypatch.setattr(icr_opt.io.files.os, "replace", _interrupt)
     code, _, _ = run_main(["solve", "rigid_box", "--quiet", "--out", "result.json"], capsys)
     assert code == 130
     assert_untouched(workdir)
@@ -209,7 +209,7 @@ def test_interrupt_half_way_through_writing_keeps_previous_result(workdir, capsy
         fh = real_open(file, mode, *args, **kwargs)
         return HalfWriter(fh) if "w" in mode else fh
 
-    monkeypatch.setattr(icr_opt.io, "open", fake_open, raising=False)
+    monkeypatch.setattr(icr_opt.io.files, "open", fake_open, raising=False)
     code, _, _ = run_main(["solve", "rigid_box", "--quiet", "--out", "result.json"], capsys)
     assert code == 130
     assert_untouched(workdir)
@@ -327,11 +327,11 @@ def test_sigint_during_search_leaves_previous_result(workdir):
 
 WRITER_STALLS = """
 import os, sys, time
-import icr_opt.io
+import icr_opt.io.files
 def stalled_fsync(fd):
     print("FSYNC-REACHED", file=sys.stderr, flush=True)
     time.sleep(600)  # until the SIGINT (a hang guard, never an expected wait)
-icr_opt.io.os.fsync = stalled_fsync
+icr_opt.io.files.os.fsync = stalled_fsync
 from icr_opt.cli import main
 sys.exit(main(sys.argv[1:]))
 """

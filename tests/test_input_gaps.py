@@ -64,7 +64,7 @@ def test_oversized_object_file_fails_fast_on_its_size(tmp_path):
 
 
 def test_limit_applies_to_streams_without_a_size(tmp_path, monkeypatch):
-    monkeypatch.setattr(icr_opt.io, "MAX_JSON_BYTES", 64)
+    monkeypatch.setattr(icr_opt.io.files, "MAX_JSON_BYTES", 64)
     fifo = tmp_path / "pipe.json"
     os.mkfifo(fifo)
     text = '{"contacts": [' + ", ".join(['{"link": 0, "index": 1}'] * 20) + "]}"

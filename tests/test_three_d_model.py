@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib.resources
 import json
 
 import numpy as np
@@ -243,7 +244,7 @@ def test_builtin_3d_examples_load_and_are_listed(capsys):
 
 
 def test_dim_2_is_accepted_and_other_dims_refused():
-    data = json.loads((icr_opt.io.resources.files("icr_opt.examples") / "rigid_box.json").read_text())
+    data = json.loads((importlib.resources.files("icr_opt.examples") / "rigid_box.json").read_text())
     assert icr_opt.io.object_from_dict(dict(data, dim=2)).dim == icr_opt.io.object_from_dict(data).dim
     with pytest.raises(InputError, match="dim must be 2 or 3"):
         icr_opt.io.object_from_dict(dict(data, dim=4), "x.json")

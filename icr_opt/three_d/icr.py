@@ -39,7 +39,7 @@ import numpy as np
 from ..backends.hull import compute_facets, is_force_closure
 from ..errors import IcrError, InputError, NotForceClosure
 from ..grasp import check_reachable
-from ..icr import RESULT_RTOL, RULES, IcrResult, Region, VerifyResult
+from ..icr import RULES, IcrResult, Region, VerifyResult
 from ..io import is_finite_number
 from ..model import nonnegative_friction
 from ..tolerance import DEFAULT, DISC_ROUNDING, TINY, Tolerances, wrench_scale, zone_slack
@@ -61,7 +61,6 @@ __all__ = [
     "compute_icrs_3d",
     "disc_hits_polygon",
     "disc_hits_polygon_lazy",
-    "icr_result_3d_from_dict",
     "redundant_contacts_3d",
     "region_boundary",
     "verify_icrs_3d",
@@ -486,68 +485,3 @@ def verify_icrs_3d(obj: Object3D, result: IcrResult, samples: int = 200, seed: i
 
     return VerifyResult(len(grasps), n_end, float(worst), Grasp(list(zip(links, worst_g))), failures,
                         result.quality_threshold)
-
-
-def icr_result_3d_from_dict(data, obj: Object3D, source: str | None = None) -> IcrResult3D:
-    """Rebuild an :class:`IcrResult3D` from the JSON of ``icr-opt solve --out`` on a 3D object."""
-    from ..io import grasp_from_dict, regions_from_dict, result_grasp_rows
-
-    def need(d, key, where):
-        if not isinstance(d, dict) or key not in d:
-            raise InputError(f"missing field {key!r}", source, where or None)
-        return d[key]
-
-    name = data.get("object") if isinstance(data, dict) else None
-    if name is not None and obj.name and name != obj.name:
-        raise InputError(f"the result is for object {name!r}, not {obj.name!r}", source, "object")
-    g = resolve_grasp_3d(grasp_from_dict(result_grasp_rows(need(data, "grasp", "")), source), obj)
-    regions = regions_from_dict(data, obj, g, source)  # the region checks shared with 2D, in io
-
-    def number(key, low):
-        v = need(data, key, "")
-        if not isinstance(v, (int, float)) or not is_finite_number(v) or v < low:
-            raise InputError(f"must be a finite number ≥ {low:g}", source, key)
-        return float(v)
-
-    rule = data.get("rule", "primitive")
-    if rule not in RULES:
-        raise InputError(f"unknown rule {rule!r}", source, "rule")
-    M = data.get("cone_edges", DEFAULT_CONE_EDGES)
-    try:
-        M = check_cone_edges(M)
-    except InputError:
-        raise InputError(f"cone_edges must be an integer in 3..4096, got {M!r}", source, "cone_edges") from None
-    basis = data.get("basis", {}) or {}
-    tl = basis.get("torque_length", 1.0) if isinstance(basis, dict) else 1.0
-    if not isinstance(tl, (int, float)) or not is_finite_number(tl) or tl <= 0:
-        raise InputError("basis.torque_length must be a finite number > 0", source, "basis")
-    mu = data.get("friction", obj.friction)
-    if not isinstance(mu, (int, float)) or not is_finite_number(mu) or mu < 0:
-        raise InputError("friction must be a finite number ≥ 0", source, "friction")
-    quality, threshold = number("quality", 0.0), number("quality_threshold", 0.0)
-    fraction = data.get("fraction", 0.0)
-    if isinstance(fraction, bool) or not isinstance(fraction, (int, float)) or not 0 < fraction <= 1:
-        raise InputError(f"fraction must be a number in (0, 1], got {fraction!r}"[:80], source, "fraction")
-    made_by = data.get("backend", "hull")
-    if made_by not in ("hull", "conic"):
-        raise InputError(f"unknown backend {made_by!r}", source, "backend")
-    mq = data.get("min_quality")
-    if mq is not None and (not isinstance(mq, (int, float)) or not is_finite_number(mq) or mq <= 0):
-        raise InputError("must be a finite number > 0", source, "min_quality")
-    # nothing that can be recomputed is trusted: Q0 of the pyramids, then q
-    cs = contact_set_3d(obj, g.pairs(), float(mu), float(tl), M)
-    fc, q0 = hull_certify(cs)[1:]
-    q0 = float(q0.quality)
-    if not fc.force_closure or q0 <= 0:
-        raise InputError(f"the grasp is not force closure with friction {mu:g} and {M} cone edges (recomputed)",
-                         source, "grasp")
-    if not abs(quality - q0) <= RESULT_RTOL * q0:
-        raise InputError(f"quality {quality:.9g} differs from Q0 = {q0:.9g} recomputed from the object, grasp,"
-                         f" torque length, friction {mu:g} and {M} cone edges", source, "quality")
-    want = float(mq) if mq is not None else float(fraction) * q0
-    if not abs(threshold - want) <= RESULT_RTOL * q0:
-        what = f"the min_quality {float(mq):.9g}" if mq is not None else f"fraction * Q0 = {fraction:g} * {q0:.9g}"
-        raise InputError(f"quality_threshold {threshold:.9g} is not {what}", source, "quality_threshold")
-    return IcrResult3D(g, tuple(regions), quality, threshold, float(fraction), rule, made_by,
-                       WrenchBasis("relative", float(tl)), float(mu), min_quality=None if mq is None else float(mq),
-                       cone_edges=M)

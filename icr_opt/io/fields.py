@@ -1,0 +1,107 @@
+"""Field checks shared by the readers: each failure is an InputError naming the file and the field."""
+
+from __future__ import annotations
+
+import json
+import math
+from typing import Any
+
+import numpy as np
+
+from ..errors import InputError
+from ..model import MAX_MAGNITUDE
+
+__all__ = ["is_finite_number"]
+
+def _check_keys(d: Any, allowed: set, required: set, src: str | None, where: str) -> None:
+    if not isinstance(d, dict):
+        raise InputError(f"must be a JSON object, got {type(d).__name__}", src, where or None)
+    missing = sorted(required - d.keys())
+    if missing:
+        raise InputError(f"missing field {missing[0]!r}", src, where or None)
+    extra = sorted(set(d.keys()) - allowed)
+    if extra:
+        raise InputError(f"unknown field {extra[0]!r} (allowed: {', '.join(sorted(allowed))})", src, where or None)
+
+
+def _scalar(v: Any, src: str | None, where: str, what: str) -> float:
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise InputError(f"{what} must be a number, got {json.dumps(v)[:40]}", src, where)
+    try:
+        x = float(v)
+    except OverflowError:
+        raise InputError(f"{what} is too large", src, where) from None
+    if not math.isfinite(x):
+        raise InputError(f"{what} must be finite", src, where)
+    if abs(x) > MAX_MAGNITUDE:
+        raise InputError(f"{what} must be at most {MAX_MAGNITUDE:g} in magnitude, got {x:g}", src, where)
+    return x
+
+
+def _pair(v: Any, src: str | None, where: str, what: str) -> list:
+    if not isinstance(v, list) or len(v) != 2:
+        raise InputError(f"{what} must be a pair [x, y], got {json.dumps(v)[:40]}", src, where)
+    return [_scalar(x, src, f"{where}[{i}]", what) for i, x in enumerate(v)]
+
+
+def _pairs(v: Any, src: str | None, where: str, what: str) -> np.ndarray:
+    """A list of [x, y] pairs as an (N, 2) array; every element checked."""
+    if not isinstance(v, list) or not v:
+        raise InputError(f"{what} must be a non-empty list of [x, y] pairs", src, where)
+    return np.array([_pair(p, src, f"{where}[{i}]", what) for i, p in enumerate(v)], dtype=float).reshape(-1, 2)
+
+
+def _relabel(exc: InputError, src: str | None) -> InputError:
+    return InputError(exc.reason, src, exc.field)
+
+
+def _coordinates(p: Any, src: str | None, where: str, what: str) -> tuple:
+    """A point of a 2D ([x, y]) or 3D ([x, y, z]) object."""
+    if isinstance(p, list) and len(p) == 3:
+        return tuple(_scalar(x, src, f"{where}[{i}]", what) for i, x in enumerate(p))
+    return tuple(_pair(p, src, where, what))
+
+
+def _need(d: Any, key: str, src: str | None, where: str) -> Any:
+    if not isinstance(d, dict) or key not in d:
+        raise InputError(f"missing field {key!r}", src, where or None)
+    return d[key]
+
+
+_REQUIRED = object()
+
+
+def is_finite_number(v: Any) -> bool:
+    """Whether ``v`` is an int or float (not a bool) with a finite value; huge JSON integers give False."""
+    if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
+        return False
+    try:
+        return math.isfinite(float(v))
+    except OverflowError:
+        return False
+
+
+def _number(d: dict, key: str, src: str | None, where: str, low: float = 0.0, strict: bool = False,
+            default: Any = _REQUIRED) -> Any:
+    """``d[key]`` as a finite float ≥ ``low`` (> ``low`` when ``strict``).
+
+    Without ``default`` the field is required; with it, an absent or null field gives ``default``.
+    """
+    if default is _REQUIRED:
+        v = _need(d, key, src, where)
+    else:
+        v = d.get(key) if isinstance(d, dict) else None
+        if v is None:
+            return default
+    field_name = f"{where}.{key}" if where else key
+    ok = isinstance(v, (int, float)) and is_finite_number(v) and (float(v) > low if strict else float(v) >= low)
+    if not ok:
+        raise InputError(f"must be a finite number {'>' if strict else '≥'} {low:g}, got {json.dumps(v)[:40]}", src,
+                         field_name)
+    return float(v)
+
+
+def _integer(v: Any, src: str | None, where: str, low: int = 0) -> int:
+    if isinstance(v, bool) or not isinstance(v, int) or v < low:
+        raise InputError(f"must be an integer ≥ {low}, got {json.dumps(v)[:40]}", src, where)
+    return v
