@@ -123,3 +123,8 @@ def test_solve_job_lines_keep_their_field_order(tmp_path, monkeypatch):
     keys = list(line)
     assert keys[:3] == ["id", "kind", "object"] and keys[-2:] == ["object_name", "search"]
     assert dumps(line)  # a plain JSON value
+def test_cli_is_one_package_without_a_3d_twin():
+    assert (PACKAGE / "cli" / "__init__.py").is_file()
+    assert not (PACKAGE / "three_d" / "cli.py").exists() and not (PACKAGE / "cli_batch.py").exists()
+
+

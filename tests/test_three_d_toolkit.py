@@ -11,8 +11,9 @@ from scipy.spatial import ConvexHull
 import icr_opt
 from icr_opt.backends.hull import compute_facets
 from icr_opt.cli import main
+from icr_opt.results_check import icr_result_3d_from_dict
 from icr_opt.three_d import contact_set_3d
-from icr_opt.three_d.icr import compute_icrs_3d, icr_result_3d_from_dict
+from icr_opt.three_d.icr import compute_icrs_3d
 from icr_opt.three_d.search import find_fc_grasp_3d
 
 pytest.importorskip("trimesh")

@@ -1,7 +1,6 @@
-"""Command line for many grasps and jobs: ``icr-opt batch``, ``certify --batch`` and ``--backend both``.
+"""``icr-opt batch`` and ``icr-opt certify --batch``: many grasps and jobs, resumably (:mod:`icr_opt.jobs`).
 
-Kept apart from :mod:`icr_opt.cli`, which registers these parsers and
-handlers.  Exit status: 0 when every job ran (and, with ``--backend both``,
+:mod:`icr_opt.cli` registers these parsers and handlers.  Exit status: 0 when every job ran (and, with ``--backend both``,
 the backends agree), 1 when some job failed or the backends disagree, 2 for
 bad input (nothing runs), 130 when interrupted (the results written so far
 stay valid; run the same command again to resume).
@@ -12,9 +11,9 @@ from __future__ import annotations
 import argparse
 import sys
 
-from .errors import InputError
+from ..errors import InputError
 
-__all__ = ["BATCH_EXIT_CODES", "add_batch_parser", "add_certify_batch_arguments", "certify_batch", "certify_both", "run_batch_command"]
+__all__ = ["BATCH_EXIT_CODES", "add_batch_parser", "add_certify_batch_arguments", "certify_batch", "run_batch_command"]
 
 
 def add_certify_batch_arguments(p: argparse.ArgumentParser) -> None:
@@ -81,7 +80,7 @@ def _say(args, msg: str) -> None:
 
 
 def _defaults(args):
-    from .jobs import JobDefaults
+    from ..jobs import JobDefaults
 
     return JobDefaults(args.backend, args.basis, args.torque_length, args.mu, bool(getattr(args, "certificates", False)),
                        bool(getattr(args, "allow_unreachable", False)), int(getattr(args, "cone_edges", 8)))
@@ -100,7 +99,7 @@ def _progress_bar(args, total: int):
 def _run(args, source: str, jobs, workers: int = 1, scheduler: str | None = None) -> int:
     import os
 
-    from .jobs import DEFAULT_JOB_CHUNK, ResultLog, run_batch
+    from ..jobs import DEFAULT_JOB_CHUNK, ResultLog, run_batch
 
     if os.path.realpath(source) == os.path.realpath(args.out):
         raise InputError("is both the input and --out; give another results file", args.out, "--out")
@@ -147,7 +146,7 @@ def _run(args, source: str, jobs, workers: int = 1, scheduler: str | None = None
 
 def run_batch_command(args) -> int:
     """``icr-opt batch``."""
-    from .jobs import read_jobs
+    from ..jobs import read_jobs
 
     if args.scheduler is not None and args.scheduler != "local" and "://" not in args.scheduler:
         raise InputError("expected 'local' or an address like tcp://HOST:PORT", args.scheduler, "--scheduler")
@@ -157,50 +156,11 @@ def run_batch_command(args) -> int:
 
 def certify_batch(args) -> int:
     """``icr-opt certify OBJECT --batch GRASPS.jsonl --out RESULTS.jsonl``."""
-    from .io import load_object
-    from .jobs import jobs_from_grasps
+    from ..io import load_object
+    from ..jobs import jobs_from_grasps
 
     if not args.out:
         raise InputError("--batch needs --out RESULTS.jsonl", field="--out")
     load_object(args.object)  # a bad object is bad input for the whole run, not a failure of each grasp
     jobs = jobs_from_grasps(args.batch, args.object)
     return _run(args, args.batch, jobs)
-
-
-def certify_both(args) -> int:
-    """``icr-opt certify OBJECT GRASP --backend both``: hull and conic side by side; 1 when they disagree."""
-    from .analysis import analyze_grasp
-    from .batch import BatchCertification, compare_certifications
-    from .grasp import check_reachable
-    from .io import dumps, load_grasp, load_object
-    from .tolerance import BACKEND_Q_RTOL, DEFAULT
-    from .wrench import WrenchBasis
-
-    obj = load_object(args.object)
-    grasp = load_grasp(args.grasp).resolve(obj)
-    if not args.allow_unreachable:
-        check_reachable(obj, grasp)
-    basis = WrenchBasis(args.basis, args.torque_length)
-    res = {name: analyze_grasp(obj, grasp, backend=name, basis=basis, mu=args.mu, cone_edges=args.cone_edges)
-           for name in ("hull", "conic")}
-    one = {name: BatchCertification.from_analyses([r]) for name, r in res.items()}
-    cmp = compare_certifications(one["hull"], one["conic"], inscribed=getattr(obj, "space_dim", 2) == 3)
-    comparison = {"fc_agree": bool(cmp.fc_agree[0]), "quality_difference": float(cmp.quality_difference[0]),
-                  "quality_agree": bool(cmp.quality_agree[0]), "agree": bool(cmp.agree[0]), "rule": cmp.rule,
-                  "tolerances": {"margin_band": DEFAULT.margin_band, "quality_rtol": BACKEND_Q_RTOL,
-                                 "scale": float(one["hull"].scale[0])}}
-    if args.json:
-        sys.stdout.write(dumps({"hull": res["hull"].to_dict(obj), "conic": res["conic"].to_dict(obj),
-                                "comparison": comparison}))
-    else:
-        print(f"object: {obj.name} ({obj.n_links} link{'' if obj.n_links == 1 else 's'}), backends: hull and conic")
-        for name, r in res.items():
-            print(f"{name:5s}: force closure {'yes' if r.force_closure else 'no'} (margin {r.fc.margin:.6g}, "
-                  f"rank {r.fc.rank}/{r.fc.dim}), Q = {r.quality:.9g}")
-        same = res["hull"].force_closure == res["conic"].force_closure
-        fc_word = ("same" if same else "different but consistent") if comparison["fc_agree"] else "CONTRADICTORY"
-        q_word = "within the rule" if comparison["quality_agree"] else "OUTSIDE the rule"
-        print(f"difference: Q_hull - Q_conic = {comparison['quality_difference']:.3g} ({q_word}); FC {fc_word}")
-        print(f"rule: {cmp.rule} (wrench scale {comparison['tolerances']['scale']:.6g})")
-        print(f"the backends {'agree' if comparison['agree'] else 'DISAGREE'}")
-    return 0 if comparison["agree"] else 1

@@ -1,0 +1,157 @@
+"""``icr-opt solve``: an FC grasp (searched, or ``--grasp``) and its regions, on a 2D or a 3D object.
+
+One pipeline, :func:`icr_opt.optimize.solve` (as ``icr-opt batch`` and the Python API); the object
+decides the report (arc lengths or areas) and the outputs (``--export-mesh`` on 3D objects only).
+"""
+
+from __future__ import annotations
+
+from ..backends import get_backend
+from ..errors import InputError, NotForceClosure
+from ..grasp import check_reachable
+from ..io import check_output_paths, dumps, load_grasp, load_object, regions_csv, write_outputs, write_text
+from .common import Progress, basis, is_3d, plural, refuse_cone_edges_2d, use_file_backend, warn_far_snaps
+
+__all__ = ["solve_command"]
+
+
+def _check_outputs(args, obj) -> list:
+    """The output files as ``(path, kind)``, checked before any work (InputError if one cannot be written)."""
+    if is_3d(obj):
+        from ..three_d.analysis import basis_3d
+
+        basis_3d(basis(args))  # refuses the absolute basis before any work
+        if args.export_mesh and not str(args.export_mesh).lower().endswith(".ply"):
+            raise InputError("the exported mesh must be a .ply file", str(args.export_mesh))
+    elif args.export_mesh:
+        raise InputError("--export-mesh needs a 3D object")
+    outputs = [(p, kind) for p, kind in ((args.out, "result"), (args.csv, "csv"), (args.plot, "figure"),
+                                         (args.export_mesh, "mesh")) if p]
+    check_output_paths([p for p, _ in outputs])
+    return outputs
+
+
+def solve_command(args) -> int:
+    """Search an FC grasp (or take ``--grasp``), compute its regions, write ``--out``/``--csv``/``--plot``/``--export-mesh``."""
+    from ..optimize import solve
+
+    progress = Progress(args.quiet)  # the opening lines are held, so an early error is the only line
+    check_output_paths([p for p in (args.out, args.csv, args.plot) if p])  # before loading the object
+    if args.plot:  # refuse an unknown figure format before any work
+        from ..plotting import figure_format
+
+        figure_format(args.plot)
+    obj = load_object(args.object)
+    refuse_cone_edges_2d(args, obj)
+    three_d = is_3d(obj)
+    outputs = _check_outputs(args, obj)
+    if not three_d:
+        get_backend("hull"), get_backend(args.backend)  # import (or refuse) the backends before any work
+    grasp = None
+    if args.grasp:
+        grasp = load_grasp(args.grasp, obj)
+        if not args.allow_unreachable:
+            check_reachable(obj, grasp)
+        if not three_d:
+            warn_far_snaps(obj, grasp)
+        if args.contacts is not None or args.improve:
+            progress.hold("note: --contacts and --improve apply to the grasp search, which --grasp skips")
+    else:
+        backend = f", backend {args.backend}" if three_d else ""
+        progress.hold(f"searching an FC grasp on {obj.name} (seed {args.seed}{backend}) ...")
+    fraction = 0.5 if args.fraction is None else args.fraction
+    try:
+        sol = solve(obj, args.contacts, grasp=grasp, seed=args.seed, fraction=fraction, min_quality=args.min_quality,
+                    rule=args.rule, backend=args.backend, basis=basis(args), mu=args.mu, max_iter=args.max_iter,
+                    improve=args.improve, optimize=args.optimize, budget=args.budget,
+                    allow_unreachable=args.allow_unreachable, progress=progress.say, cone_edges=args.cone_edges,
+                    redundant=True)
+    except NotForceClosure as exc:
+        if grasp is None:
+            raise
+        raise InputError(str(exc), args.grasp, "contacts") from None  # the given grasp file is the bad input
+    (_report_3d if three_d else _report_2d)(args, obj, sol, progress)
+    # every output is rendered to a temporary file first; none replaces its target unless all succeeded
+    write_outputs([(path, _writer(kind, path, args, obj, sol)) for path, kind in outputs])
+    for path, _ in outputs:
+        print(f"wrote {path}")
+    return 0
+
+
+def _report_2d(args, obj, sol, progress: Progress) -> None:
+    result = sol.icrs
+    progress.say(f"computed ICRs (rule {args.rule}, backend {args.backend})")
+    print(f"object: {obj.name} ({plural(obj.n_links, 'link')}, mu = {result.mu:g})")
+    if sol.optimize:
+        sm = sol.summary()
+        print(f"optimized ({sol.optimize}, budget {sol.budget:g} s): {plural(sol.evaluations, 'FC grasp')} evaluated,"
+              f" {plural(sol.restarts, 'restart')}, {sol.seconds:.2f} s")
+        print(f"  Q0: {sm['quality_before']:.6g} (first FC grasp) -> {sm['quality_after']:.6g} (optimized)")
+        print(f"  region sizes: {sm['sizes_before']} -> {sm['sizes_after']};"
+              f" smallest arc {sm['smallest_arc_before']:.4g} -> {sm['smallest_arc_after']:.4g},"
+              f" total arc {sm['total_arc_before']:.4g} -> {sm['total_arc_after']:.4g}")
+        asked = f"{sol.first.fraction:g} * " if sol.first.min_quality is None else "--min-quality, "
+        rule = f"q = {asked}the first FC grasp's Q0 {sol.first.quality:.6g}, kept while optimizing"
+    else:
+        rule = f"q = {result.fraction:g} * Q0" if result.min_quality is None else "--min-quality"
+    print(f"FC grasp: Q0 = {result.quality:.6g}, threshold q = {result.quality_threshold:.6g} ({rule})")
+    for c, r in enumerate(result.regions):
+        print(f"  contact {c}: link {r.link}, index {r.contact_index}: region of {plural(r.size, 'point')}"
+              + (f" ({r.start}..{r.stop}), arc length {r.arc_length:.4g}" if r.size else "")
+              + (", redundant" if r.redundant else ""))
+    print(f"ICR time: {1e3 * result.timings['total']:.2f} ms")
+
+
+def _report_3d(args, obj, sol, progress: Progress) -> None:
+    result = sol.icrs
+    progress.flush()
+    if sol.search is not None and args.improve:
+        progress.say(f"  {sol.search.improve_rounds} improvement rounds: Q {sol.search.quality_at_fc:.6g} ->"
+                     f" {sol.search.quality:.6g}")
+    cone = ("frictionless: one normal force per contact" if result.mu == 0
+            else plural(args.cone_edges, "cone edge"))
+    print(f"object: {obj.name} (3D, {plural(obj.n_links, 'link')}, mu = {result.mu:g}, {cone})")
+    if sol.optimize:
+        first, best = sol.first.areas(obj), result.areas(obj)
+        print(f"optimized ({sol.optimize}, budget {sol.budget:g} s): {sol.evaluations} FC grasps evaluated,"
+              f" {sol.restarts} restarts, {sol.seconds:.2f} s")
+        print(f"  Q0: {sol.first.quality:.6g} (first FC grasp) -> {result.quality:.6g} (optimized)")
+        print(f"  region sizes: {sol.first.sizes} -> {result.sizes} vertices; smallest area {min(first):.4g} ->"
+              f" {min(best):.4g}, total area {sum(first):.4g} -> {sum(best):.4g}")
+        how = "the first FC grasp's q, kept while optimizing"
+    else:
+        how = f"q = {result.fraction:g} * Q0" if result.min_quality is None else "--min-quality"
+    print(f"FC grasp: Q0 = {result.quality:.6g}, threshold q = {result.quality_threshold:.6g} ({how})")
+    for c, (r, area) in enumerate(zip(result.regions, result.areas(obj))):
+        print(f"  contact {c}: link {r.link}, vertex {r.contact_index}: region of {r.size} vertices, area {area:.4g}"
+              + (", redundant" if r.redundant else ""))
+    print(f"ICR time: {1e3 * result.timings['total']:.2f} ms")
+
+
+def _writer(kind: str, path, args, obj, sol):
+    """``write(tmp)`` rendering the output ``kind`` (rendered now, written by :func:`write_outputs`)."""
+    if kind in ("result", "csv"):
+        text = dumps(sol.to_dict(obj)) if kind == "result" else regions_csv(sol.icrs, obj)
+        return lambda tmp: write_text(tmp, text)
+    if kind == "mesh":
+        from ..three_d.plotting import region_mesh_ply
+
+        ply = region_mesh_ply(obj, sol.icrs)
+        return lambda tmp: _write_bytes(tmp, ply)
+    from ..plotting import figure_format, figure_solution, write_figure
+
+    use_file_backend()
+    if is_3d(obj):
+        from ..three_d.plotting import figure_3d
+
+        fig = figure_3d(obj, result=sol.icrs, title=obj.name, cone_edges=args.cone_edges)
+    else:
+        fig = figure_solution(obj, sol.initial_grasp, sol.icrs, title=obj.name)
+    fmt = figure_format(path)
+    return lambda tmp: write_figure(fig, tmp, fmt)
+
+
+def _write_bytes(path, data: bytes) -> None:
+    with open(path, "wb") as fh:
+        fh.write(data)
+        fh.flush()
