@@ -10,7 +10,7 @@ Layout (model → wrench → backends → icr, with I/O, CLI and plots at the ed
 * :mod:`icr_opt.batch` – certify many grasps at once (columnar results)
 * :mod:`icr_opt.search` – find an FC grasp (paper Algorithm 1)
 * :mod:`icr_opt.icr` – independent contact regions (paper Algorithm 2)
-* :mod:`icr_opt.io`, :mod:`icr_opt.plotting`, :mod:`icr_opt.cli`
+* :mod:`icr_opt.io` (schemas), :mod:`icr_opt.results_check`, :mod:`icr_opt.plotting`, :mod:`icr_opt.cli`
 """
 
 from .analysis import GraspAnalysis, analyze_grasp

@@ -13,6 +13,7 @@ import pytest
 
 import icr_opt
 import icr_opt.jobs as jobs_mod
+import icr_opt.jobs.run as jobs_run
 from icr_opt.cli import main
 from icr_opt.grasp import check_reachable
 from icr_opt.io import grasp_from_dict
@@ -37,7 +38,7 @@ def interrupted_third_solve(monkeypatch):
             raise KeyboardInterrupt
         return {"regions": [], "object_name": obj.name}
 
-    monkeypatch.setattr(jobs_mod, "_solve", fake_solve)
+    monkeypatch.setattr(jobs_run, "_solve", fake_solve)
     return calls
 
 

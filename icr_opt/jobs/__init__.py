@@ -1,0 +1,324 @@
+"""Batches of jobs: certify grasps or solve objects, many at a time, resumably.
+
+A job file has one JSON object per non-blank line (``docs/batch.md``)::
+
+    {"id": "a1", "object": "paper_ex1", "grasp": {"contacts": [{"link": 0, "index": 17}, ...]}}
+    {"id": "b7", "object": "objects/hand.json", "solve": {"seed": 0, "fraction": 0.5}}
+
+``id`` (a string or an integer; default: the line number, 1-based) names the
+job's result; ``object`` is an object file or a built-in example name
+(relative paths are relative to the current directory); exactly one of
+``grasp`` (certify that grasp) and ``solve`` (grasp search + ICRs, options
+``seed``, ``fraction``, ``rule``, ``contacts``, ``max_iter``, ``improve``,
+``grasp`` to skip the search; ``optimize``, ``budget``, ``max_evaluations``
+and ``min_quality`` for the optimizer) says what to do; a solve job runs
+:func:`icr_opt.optimize.solve`, as ``icr-opt solve`` does (the job's backend
+also searches).  Optional
+``backend`` (``hull``, ``conic``, ``both``), ``basis``, ``torque_length``
+and ``mu`` override the run's defaults for that job.
+
+A line that is not a JSON object (also one with a duplicate key), an ``id``
+of the wrong type, a repeated ``id`` and a file without a job line make the
+whole file bad input (:class:`~icr_opt.errors.InputError`, nothing runs).
+Everything else that is wrong with a job — a missing object, a contact that
+does not exist, a search that fails — is that job's result: a line with
+``"error"``; the batch goes on.
+
+Results (:class:`ResultLog`) are appended as complete, fsync'd JSON lines;
+on reopening, a torn last line (a crash in the middle of a write) is
+dropped and the ids already present are skipped, so an interrupted run
+resumes without loss or duplicates; :meth:`ResultLog.retry_failed` removes
+the error lines first, so that those jobs run again.  A pool worker that
+dies costs only the job that killed it an error line (:func:`_run_pool`).  ``.parquet`` output keeps the same
+journal beside the file (``OUT.parquet.journal.jsonl``) and writes the
+Parquet file atomically when a run completes.
+
+:func:`run_batch` runs the jobs in this process, in a local process pool,
+or on a Dask cluster; in every case the work is :func:`run_chunk`, so the
+results are the same.  Library code: nothing here prints; progress goes to
+a hook.  Modules: :mod:`~icr_opt.jobs.files` (job files, ids, options),
+:mod:`~icr_opt.jobs.run` (:func:`run_chunk`), :mod:`~icr_opt.jobs.log`
+(:class:`ResultLog`); the runners are here.
+"""
+
+from __future__ import annotations
+
+import os
+import threading
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass, field
+from typing import Any
+
+from ..errors import IcrError, InputError
+from .files import BACKEND_CHOICES, DEFAULT_JOB_CHUNK, Job, JobDefaults, id_key, jobs_from_grasps, read_jobs
+from .log import ResultLog
+from .run import ObjectCache, _error, result_failed, run_chunk
+
+__all__ = [
+    "BACKEND_CHOICES",
+    "DEFAULT_JOB_CHUNK",
+    "BatchSummary",
+    "Job",
+    "JobDefaults",
+    "ResultLog",
+    "jobs_from_grasps",
+    "read_jobs",
+    "run_batch",
+    "run_chunk",
+    "id_key",
+    "result_failed",
+]
+
+# --------------------------------------------------------------------------
+# executors
+# --------------------------------------------------------------------------
+
+@dataclass
+class BatchSummary:
+    """What a run did.  ``failed`` counts jobs of the job file whose result (new or old) failed."""
+
+    total: int
+    skipped: int
+    ran: int = 0
+    failed: int = 0
+    workers: int = 1
+    where: str = "this process"
+    seconds: float = 0.0
+    failed_ids: list = field(default_factory=list)
+
+
+def _chunks(jobs: list, size: int) -> list:
+    """Jobs grouped by object (so a worker sees each object in few chunks), ``size`` per chunk."""
+    order = sorted(range(len(jobs)), key=lambda i: (str(jobs[i].object_path), i))
+    return [[jobs[i] for i in order[s:s + size]] for s in range(0, len(order), size)]
+
+
+def _watch_parent(parent: int) -> None:
+    import time
+
+    while True:
+        time.sleep(0.5)
+        if os.getppid() != parent:
+            os._exit(1)
+
+
+def _pool_worker_init(parent: int) -> None:
+    """Runs in each pool worker process: Ctrl-C is the parent's business; exit when the parent dies."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    threading.Thread(target=_watch_parent, args=(parent,), daemon=True).start()
+
+
+def _run_bounded(submit: Callable, wait_some: Callable, chunks: list, in_flight: int, on_done: Callable) -> None:
+    """Keep ``in_flight`` chunks submitted; hand each finished one to ``on_done(chunk, future)``."""
+    it = iter(chunks)
+    pending: dict = {}
+
+    def fill():
+        while len(pending) < in_flight:
+            chunk = next(it, None)
+            if chunk is None:
+                return
+            pending[submit(chunk)] = chunk
+
+    fill()
+    while pending:
+        for fut in wait_some(list(pending)):
+            on_done(pending.pop(fut), fut)
+        fill()
+
+
+def run_batch(jobs: list, log: ResultLog, defaults: JobDefaults = JobDefaults(), workers: int = 1,
+              scheduler: str | None = None, chunk: int = DEFAULT_JOB_CHUNK,
+              progress: Callable[[int], None] | None = None, started: Callable[[BatchSummary], None] | None = None
+              ) -> BatchSummary:
+    """Run the jobs not yet in ``log`` and append their results to it.
+
+    Parameters
+    ----------
+    jobs : list of Job
+    log : ResultLog
+    defaults : JobDefaults
+    workers : int
+        1: this process; more: a local process pool of that size (or the
+        number of LocalCluster workers with ``scheduler="local"``).
+    scheduler : str, optional
+        ``"local"`` (a Dask ``LocalCluster`` on 127.0.0.1) or the address of a
+        running Dask scheduler, e.g. ``tcp://10.0.0.5:8786``.
+    chunk : int
+        Jobs per task.
+    progress : callable, optional
+        Called with the number of jobs just finished.
+    started : callable, optional
+        Called with the summary once the work is known (before it starts; with ``scheduler``, once the
+        cluster is reached, so that an unreachable scheduler fails before anything is reported).
+
+    Returns
+    -------
+    BatchSummary
+    """
+    import time
+
+    t0 = time.perf_counter()
+    todo = [j for j in jobs if j.key not in log.done]
+    summary = BatchSummary(len(jobs), len(jobs) - len(todo), workers=workers)
+    chunks = _chunks(todo, max(1, int(chunk)))
+
+    def record(results: list) -> None:
+        log.append(results)
+        summary.ran += len(results)
+        if progress is not None:
+            progress(len(results))
+
+    def failed_chunk(chunk_jobs: list, exc: BaseException) -> None:
+        record([_error(j, exc) for j in chunk_jobs])
+
+    if scheduler is not None:
+        summary.where = "a Dask LocalCluster" if scheduler == "local" else f"the Dask scheduler at {scheduler}"
+        # ``started`` once the cluster answers: an unreachable scheduler is bad input, reported before any progress
+        _run_dask(chunks, defaults, scheduler, workers, record, failed_chunk,
+                  lambda: started(summary) if started else None)
+    elif workers > 1 and len(chunks) > 1:
+        summary.where = f"a pool of {workers} processes"
+        if started:
+            started(summary)
+        _run_pool(chunks, defaults, workers, record, failed_chunk)
+    else:
+        summary.workers = 1
+        if started:
+            started(summary)
+        cache = ObjectCache()
+        for c in chunks:  # each result is written (and counted) as soon as its job is done
+            run_chunk(c, defaults, cache, emit=lambda r: record([r]))
+    summary.seconds = time.perf_counter() - t0
+    for j in jobs:
+        if log.done.get(j.key):
+            summary.failed += 1
+            summary.failed_ids.append(j.id)
+    return summary
+
+
+def _new_pool(workers: int):
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor
+
+    return ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn"), initializer=_pool_worker_init,
+                               initargs=(os.getpid(),))
+
+
+def _run_pool(chunks, defaults, workers, record, failed_chunk) -> None:
+    """Run the chunks on a local process pool, ``2 · workers`` in flight.
+
+    A worker process that dies (killed, out of memory, a crash in native
+    code) breaks the whole pool and takes every chunk in flight with it.
+    Those chunks' jobs are then run again one at a time in a fresh
+    one-process pool (:func:`_isolate`), so that only the job that kills its
+    worker gets an error line; the other chunks go on in a new pool.
+    """
+    from collections import deque
+    from concurrent.futures import FIRST_COMPLETED, wait
+    from concurrent.futures.process import BrokenProcessPool
+
+    queue = deque(chunks)
+    while queue:
+        ex = _new_pool(workers)
+        pending: dict = {}
+        suspects: list = []
+        broken = False
+        try:
+            while queue or pending:
+                while not broken and queue and len(pending) < 2 * workers:
+                    c = queue.popleft()
+                    try:
+                        pending[ex.submit(run_chunk, c, defaults)] = c
+                    except BrokenProcessPool:
+                        queue.appendleft(c)
+                        broken = True
+                if not pending:
+                    break
+                for fut in wait(list(pending), return_when=FIRST_COMPLETED)[0]:
+                    c = pending.pop(fut)
+                    try:
+                        record(fut.result())
+                    except BrokenProcessPool:
+                        broken = True
+                        suspects.extend(c)
+                    except Exception as exc:  # noqa: BLE001
+                        failed_chunk(c, exc)
+        finally:
+            ex.shutdown(wait=True, cancel_futures=True)
+        if suspects:
+            _isolate(suspects, defaults, record)
+
+
+def _isolate(jobs: list, defaults: JobDefaults, record) -> None:
+    """Run ``jobs`` one by one in a one-process pool; a job whose worker dies gets an error line."""
+    from concurrent.futures.process import BrokenProcessPool
+
+    ex = _new_pool(1)
+    try:
+        for job in jobs:
+            try:
+                record(ex.submit(run_chunk, [job], defaults).result())
+            except BrokenProcessPool:
+                record([_error(job, IcrError("the worker process running this job died (killed, out of memory,"
+                                             " or a crash in native code); rerun with --retry-failed to try"
+                                             " it again"))])
+                ex.shutdown(wait=True)
+                ex = _new_pool(1)
+            except Exception as exc:  # noqa: BLE001 - as in _run_pool: the job's error line
+                record([_error(job, exc)])
+    finally:
+        ex.shutdown(wait=True, cancel_futures=True)
+
+
+def _run_dask(chunks, defaults, scheduler, workers, record, failed_chunk, connected: Callable[[], None]) -> None:
+    """Run the chunks on Dask; ``connected()`` is called once the client is connected, before any chunk."""
+    try:
+        from dask.distributed import Client, LocalCluster, wait
+    except ImportError:
+        raise InputError("--scheduler needs dask.distributed; install with: pip install 'icr_opt[distributed]'",
+                         field="--scheduler") from None
+    cluster = None
+    try:
+        if scheduler == "local":
+            cluster = LocalCluster(n_workers=max(1, workers), threads_per_worker=1, processes=True,
+                                   host="127.0.0.1", dashboard_address=None)
+            client = Client(cluster)
+        else:
+            try:
+                client = Client(scheduler, timeout="10s")
+            except (OSError, TimeoutError, ValueError) as exc:
+                raise InputError(f"cannot reach the Dask scheduler: {exc}", scheduler, "--scheduler") from None
+        n = max(1, len(client.scheduler_info().get("workers", {})) or workers)
+
+        def on_done(chunk_jobs, fut):
+            try:
+                record(fut.result())
+            except Exception as exc:  # noqa: BLE001
+                failed_chunk(chunk_jobs, exc)
+
+        try:
+            connected()
+            _run_bounded(lambda c: client.submit(run_chunk, c, defaults, pure=False),
+                         lambda fs: wait(fs, return_when="FIRST_COMPLETED").done, chunks, 2 * n, on_done)
+        finally:
+            client.close()
+    finally:
+        if cluster is not None:
+            cluster.close()
+
+
+def strip_timings(value: Any) -> Any:
+    """A result with every ``timings`` and ``seconds`` entry removed (for comparing runs)."""
+    if isinstance(value, dict):
+        return {k: strip_timings(v) for k, v in value.items() if k not in ("timings", "seconds")}
+    if isinstance(value, list):
+        return [strip_timings(v) for v in value]
+    return value
+
+
+def iter_results(path: str | os.PathLike) -> Iterable[dict]:
+    """The results recorded in ``path`` (JSON lines or Parquet), first occurrence of each id."""
+    return ResultLog(path).read_all()

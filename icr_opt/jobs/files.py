@@ -1,0 +1,161 @@
+"""Job files: one job per line (see :mod:`icr_opt.jobs`), the options of a run, the ids."""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from ..errors import InputError
+
+__all__ = ["BACKEND_CHOICES", "DEFAULT_JOB_CHUNK", "Job", "JobDefaults", "id_key", "read_jobs", "jobs_from_grasps"]
+
+#: ``backend`` values a job (or a run) may ask for; ``both`` runs hull and conic and compares them.
+BACKEND_CHOICES = ("hull", "conic", "both")
+
+#: Jobs sent to a worker at a time.
+DEFAULT_JOB_CHUNK = 32
+
+_JOB_KEYS = {"id", "object", "grasp", "solve", "backend", "basis", "torque_length", "mu", "allow_unreachable"}
+_SOLVE_KEYS = {"seed", "fraction", "rule", "contacts", "max_iter", "improve", "grasp", "optimize", "budget",
+               "max_evaluations", "min_quality"}
+_OPTIMIZE_KEYS = ("optimize", "budget", "max_evaluations", "min_quality")
+
+
+@dataclass(frozen=True)
+class JobDefaults:
+    """Options of a run, applied to every job that does not set its own."""
+
+    backend: str = "hull"
+    basis: str = "auto"
+    torque_length: float = 1.0
+    mu: float | None = None
+    certificates: bool = False
+    allow_unreachable: bool = False
+    cone_edges: int = 8
+
+
+@dataclass(frozen=True)
+class Job:
+    """One line of a job file.
+
+    Attributes
+    ----------
+    id : str or int
+    line : int
+        1-based line number in ``source``.
+    data : dict
+        The parsed line (checked only for ``id``; the rest is checked when
+        the job runs, so that its problems become its result).
+    source : str
+    object_path : str or None
+        ``data["object"]`` made absolute when it names an existing file
+        (workers may run elsewhere), else as given.
+    """
+
+    id: Any
+    line: int
+    data: dict
+    source: str = ""
+    object_path: Any = None
+
+    @property
+    def key(self) -> str:
+        """The id as JSON text (``1`` and ``"1"`` are different ids)."""
+        return id_key(self.id)
+
+
+def id_key(value: Any) -> str:
+    return json.dumps(value)
+
+
+def _valid_id(value: Any) -> bool:
+    return (isinstance(value, str) and value != "") or (isinstance(value, int) and not isinstance(value, bool))
+
+
+def _json_lines(path: str | os.PathLike, what: str) -> list:
+    """``(line number, parsed value)`` for every non-blank line; errors name the file and line.
+
+    A line is parsed as the object, grasp and result files are
+    (:func:`icr_opt.io.parse_json`): an object with a duplicate key, where
+    ``json`` would keep the last value (the last ``id`` would win), is bad
+    input.  A file without a non-blank line is bad input too (``what``, e.g.
+    ``"job"``, names what a line holds): nothing would run, and an empty
+    file is more likely a mistake than a batch of nothing.
+    """
+    from ..io.files import _DuplicateKey, parse_json, read_user_file
+
+    src = str(path)
+    raw = read_user_file(path, "JSON-lines file", max_bytes=None)
+    lines = raw.replace("\r\n", "\n").replace("\r", "\n").split("\n")  # the lines text-mode reading gives
+    out = []
+    for n, text in enumerate(lines, start=1):
+        if not text.strip():
+            continue
+        try:
+            value = parse_json(text)
+        except _DuplicateKey as exc:
+            raise InputError(f"duplicate key {exc.args[0]!r} in one JSON object", src, f"line {n}") from None
+        except (ValueError, RecursionError) as exc:
+            raise InputError(f"not a JSON line ({exc})", src, f"line {n}") from None
+        out.append((n, value))
+    if not out:
+        raise InputError(f"no {what}: the file is empty or has only blank lines (one {what} per line, as JSON)", src)
+    return out
+
+
+def _resolve_object(spec: Any) -> Any:
+    if isinstance(spec, str) and spec:
+        try:
+            p = Path(spec)
+            if p.is_file():
+                return str(p.resolve())
+        except (OSError, ValueError):
+            pass
+    return spec
+
+
+def _unique(jobs: list, src: str) -> list:
+    seen: dict = {}
+    for job in jobs:
+        if job.key in seen:
+            raise InputError(f"id {job.id!r} repeats the id of line {seen[job.key]}", src, f"line {job.line}.id")
+        seen[job.key] = job.line
+    return jobs
+
+
+def read_jobs(path: str | os.PathLike) -> list[Job]:
+    """The jobs of a job file (see the module docstring)."""
+    src = str(path)
+    jobs = []
+    for n, value in _json_lines(path, "job"):
+        if not isinstance(value, dict):
+            raise InputError(f"a job must be a JSON object, got {type(value).__name__}", src, f"line {n}")
+        jid = value.get("id", n)
+        if not _valid_id(jid):
+            raise InputError(f"id must be a non-empty string or an integer, got {json.dumps(jid)[:40]}", src,
+                             f"line {n}.id")
+        jobs.append(Job(jid, n, value, src, _resolve_object(value.get("object"))))
+    return _unique(jobs, src)
+
+
+def jobs_from_grasps(path: str | os.PathLike, obj_spec: str) -> list[Job]:
+    """Certify jobs for the grasps of a grasp file, one grasp JSON per line, on one object.
+
+    A line's optional ``id`` names its result (default: the line number).
+    """
+    src = str(path)
+    jobs = []
+    resolved = _resolve_object(obj_spec)
+    for n, value in _json_lines(path, "grasp"):
+        if not isinstance(value, dict):
+            raise InputError(f"a grasp must be a JSON object, got {type(value).__name__}", src, f"line {n}")
+        grasp = dict(value)
+        jid = grasp.pop("id", n)
+        if not _valid_id(jid):
+            raise InputError(f"id must be a non-empty string or an integer, got {json.dumps(jid)[:40]}", src,
+                             f"line {n}.id")
+        jobs.append(Job(jid, n, {"id": jid, "object": obj_spec, "grasp": grasp}, src, resolved))
+    return _unique(jobs, src)

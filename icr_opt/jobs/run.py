@@ -1,0 +1,255 @@
+"""Running jobs: :func:`run_chunk`, the work of every executor (so the results are the same everywhere)."""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+from ..errors import IcrError, InputError
+from .files import _JOB_KEYS, _OPTIMIZE_KEYS, _SOLVE_KEYS, BACKEND_CHOICES, Job, JobDefaults
+
+__all__ = ["ObjectCache", "run_chunk", "result_failed"]
+
+class ObjectCache:
+    """Objects loaded by this process, by spec (a load error is remembered too)."""
+
+    def __init__(self, size: int = 64):
+        self.size = size
+        self._items: dict = {}
+
+    def get(self, spec: Any):
+        from ..io import load_object
+
+        if not isinstance(spec, str) or not spec:
+            raise InputError(f"object must be a file name or a built-in example name, got {json.dumps(spec)[:40]}",
+                             field="object")
+        if spec not in self._items:
+            if len(self._items) >= self.size:
+                self._items.pop(next(iter(self._items)))
+            try:
+                self._items[spec] = load_object(spec)
+            except IcrError as exc:
+                self._items[spec] = exc
+        item = self._items[spec]
+        if isinstance(item, IcrError):
+            raise item
+        return item
+
+
+_WORKER_CACHE: ObjectCache | None = None
+
+
+def _worker_cache() -> ObjectCache:
+    global _WORKER_CACHE
+    if _WORKER_CACHE is None:
+        _WORKER_CACHE = ObjectCache()
+    return _WORKER_CACHE
+
+
+def _error(job: Job, exc: BaseException) -> dict:
+    return {"id": job.id, "kind": _kind(job.data), "object": job.data.get("object"),
+            "error": {"type": type(exc).__name__, "message": str(exc) or repr(exc)}}
+
+
+def _kind(data: dict) -> str | None:
+    return "certify" if "grasp" in data else "solve" if "solve" in data else None
+
+
+@dataclass(frozen=True)
+class _Options:
+    backend: str
+    basis: Any
+    mu: float | None
+    certificates: bool
+    allow_unreachable: bool
+    cone_edges: int
+
+
+def _options(job: Job, defaults: JobDefaults) -> _Options:
+    from ..wrench import WrenchBasis
+
+    d = job.data
+    extra = sorted(set(d) - _JOB_KEYS)
+    if extra:
+        raise InputError(f"unknown field {extra[0]!r} (allowed: {', '.join(sorted(_JOB_KEYS))})", field=extra[0])
+    if ("grasp" in d) == ("solve" in d):
+        raise InputError("give exactly one of 'grasp' (certify) and 'solve' (search + ICRs)")
+    backend = d.get("backend", defaults.backend)
+    if backend not in BACKEND_CHOICES:
+        raise InputError(f"backend must be one of {', '.join(BACKEND_CHOICES)}, got {json.dumps(backend)[:40]}",
+                         field="backend")
+    kind = d.get("basis", defaults.basis)
+    length = d.get("torque_length", defaults.torque_length)
+    basis = WrenchBasis(kind, length) if isinstance(kind, str) else None
+    if basis is None:
+        raise InputError("basis must be 'auto', 'absolute' or 'relative'", field="basis")
+    mu = d.get("mu", defaults.mu)
+    if mu is not None:
+        mu = _nonnegative(mu, "mu")
+    allow = d.get("allow_unreachable", defaults.allow_unreachable)
+    if not isinstance(allow, bool):
+        raise InputError("allow_unreachable must be true or false", field="allow_unreachable")
+    return _Options(backend, basis, mu, defaults.certificates, allow, defaults.cone_edges)
+
+
+def _nonnegative(value: Any, name: str) -> float:
+    """A finite number ≥ 0 (0: frictionless contacts, as ``--mu 0``)."""
+    if (isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value)
+            or value < 0):
+        raise InputError(f"{name} must be a finite number ≥ 0 (0: frictionless), got {json.dumps(value)[:40]}",
+                         field=name)
+    return float(value)
+
+
+def _grasp(data: Any, job: Job, obj, opts: _Options):
+    """The job's grasp, resolved on ``obj`` and (unless allowed) reachable."""
+    from ..grasp import Grasp, check_reachable
+    from ..io import grasp_from_dict, result_grasp_rows
+
+    if isinstance(data, dict) and "grasp" in data and "contacts" not in data:
+        data = result_grasp_rows(data["grasp"])
+    g: Grasp = grasp_from_dict(data, f"job {job.id!r} grasp").resolve(obj)
+    if not opts.allow_unreachable:
+        check_reachable(obj, g)
+    return g
+
+
+def _certify_rows(obj, grasps: list, opts: _Options) -> list:
+    """Result fields for resolved grasps on one object (one certify_many call per backend)."""
+    from ..batch import certify_many, compare_certifications
+
+    names = ("hull", "conic") if opts.backend == "both" else (opts.backend,)
+    runs = {n: certify_many(obj, grasps, backend=n, basis=opts.basis, mu=opts.mu, certificates=opts.certificates,
+                            cone_edges=opts.cone_edges) for n in names}
+    if opts.backend != "both":
+        return runs[opts.backend].rows()
+    cmp = compare_certifications(runs["hull"], runs["conic"], inscribed=getattr(obj, "space_dim", 2) == 3)
+    rows = []
+    for i in range(len(grasps)):
+        h, c = runs["hull"].row(i), runs["conic"].row(i)
+        rows.append({
+            "force_closure": h["force_closure"], "quality": h["quality"], "margin": h["margin"],
+            "backend": "both", "hull": h, "conic": c,
+            "comparison": {"fc_agree": bool(cmp.fc_agree[i]), "quality_difference": _finite(cmp.quality_difference[i]),
+                           "quality_agree": bool(cmp.quality_agree[i]), "agree": bool(cmp.agree[i]),
+                           "rule": cmp.rule},
+        })
+    return rows
+
+
+def _finite(x) -> float | None:
+    x = float(x)
+    return x if math.isfinite(x) else None
+
+
+def _int_option(s: dict, name: str, default: int, low: int) -> int:
+    v = s.get(name, default)
+    if isinstance(v, bool) or not isinstance(v, int) or v < low:
+        raise InputError(f"{name} must be an integer ≥ {low}, got {json.dumps(v)[:40]}", field=f"solve.{name}")
+    return v
+
+
+def _solve(job: Job, obj, opts: _Options) -> dict:
+    """A solve job: :func:`icr_opt.optimize.solve`, the function ``icr-opt solve`` and the Python API call.
+
+    The job's backend (hull for ``both``, which then certifies the grasp on both) decides the grasp
+    search and the regions alike, as in ``icr-opt solve --backend``.
+    """
+    from ..optimize import solve
+
+    s = job.data["solve"]
+    if not isinstance(s, dict):
+        raise InputError("solve must be a JSON object of options", field="solve")
+    extra = sorted(set(s) - _SOLVE_KEYS)
+    if extra:
+        raise InputError(f"unknown option {extra[0]!r} (allowed: {', '.join(sorted(_SOLVE_KEYS))})",
+                         field=f"solve.{extra[0]}")
+    optimized = any(key in s for key in _OPTIMIZE_KEYS)
+    if optimized:  # the options go to solve as given (it checks them)
+        kw = {k: s[k] for k in ("seed", "fraction", "rule", "max_iter", "improve") + _OPTIMIZE_KEYS if k in s}
+    else:
+        kw = dict(seed=_int_option(s, "seed", 0, 0), max_iter=_int_option(s, "max_iter", 2000, 1),
+                  improve=_int_option(s, "improve", 0, 0))
+        fraction = s.get("fraction", 0.5)
+        if isinstance(fraction, bool) or not isinstance(fraction, (int, float)) or not 0 < fraction <= 1:
+            raise InputError(f"fraction must be a number in (0, 1], got {json.dumps(fraction)[:40]}",
+                             field="solve.fraction")
+        kw.update(fraction=float(fraction), rule=s.get("rule", "primitive"))
+    grasp = _grasp(s["grasp"], job, obj, opts) if "grasp" in s else None
+    backend = "hull" if opts.backend == "both" else opts.backend
+    sol = solve(obj, s.get("contacts"), grasp=grasp, backend=backend, basis=opts.basis, mu=opts.mu,
+                allow_unreachable=opts.allow_unreachable, cone_edges=opts.cone_edges,
+                redundant=True, **kw)  # as icr-opt solve: every region's flag checked
+    out = sol.to_dict(obj)
+    search = None if optimized else out.pop("search", None)
+    out["object_name"] = obj.name
+    if search is not None:  # the field order of a solve line: the result, object_name, search
+        out["search"] = search
+    if opts.backend == "both":
+        both = _certify_rows(obj, [sol.icrs.grasp], opts)[0]
+        out["certification"] = {k: both[k] for k in ("hull", "conic", "comparison")}
+    return out
+
+
+def run_chunk(jobs: list, defaults: JobDefaults = JobDefaults(), cache: ObjectCache | None = None,
+              emit: Callable[[dict], None] | None = None) -> list:
+    """Run ``jobs`` and return one result dict per job (``"error"`` for a failed job), in job order.
+
+    Certify jobs on the same object with the same options go through one
+    :func:`~icr_opt.batch.certify_many` call.  Objects come from ``cache``
+    (by default this process's own, so a worker loads each object once).
+    ``emit``, when given, is called with each result as soon as it is final
+    (in completion order), so that a caller can record it before the rest
+    of the chunk has run.
+    """
+    cache = _worker_cache() if cache is None else cache
+    results: list = [None] * len(jobs)
+    groups: dict = {}
+
+    def done(i: int, result: dict) -> None:
+        results[i] = result
+        if emit is not None:
+            emit(result)
+
+    for i, job in enumerate(jobs):
+        try:
+            opts = _options(job, defaults)
+            obj = cache.get(job.object_path)
+            if "solve" in job.data:
+                body = _solve(job, obj, opts)
+                done(i, {"id": job.id, "kind": "solve", "object": job.data.get("object"), **body})
+                continue
+            g = _grasp(job.data["grasp"], job, obj, opts)
+            groups.setdefault((job.object_path, opts), []).append((i, g, obj))
+        except Exception as exc:  # noqa: BLE001 - every failure of a job is that job's result
+            done(i, _error(job, exc))
+    for (_, opts), members in groups.items():
+        obj = members[0][2]
+        try:
+            rows = _certify_rows(obj, [g for _, g, _ in members], opts)
+        except Exception:  # noqa: BLE001 - isolate the job that fails
+            rows = []
+            for _, g, _ in members:
+                try:
+                    rows.append(_certify_rows(obj, [g], opts)[0])
+                except Exception as exc:  # noqa: BLE001
+                    rows.append(exc)
+        for (i, g, _), row in zip(members, rows):
+            job = jobs[i]
+            if isinstance(row, BaseException):
+                done(i, _error(job, row))
+            else:
+                done(i, {"id": job.id, "kind": "certify", "object": job.data.get("object"), **row,
+                         "grasp": {"contacts": [{"link": a, "index": b} for a, b in g.pairs()]}})
+    return results
+
+
+def result_failed(result: dict) -> bool:
+    """True when a result line records an error or a backend disagreement."""
+    if "error" in result:
+        return True
+    cmp = result.get("comparison") or (result.get("certification") or {}).get("comparison")
+    return isinstance(cmp, dict) and cmp.get("agree") is False
