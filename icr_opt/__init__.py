@@ -1,4 +1,15 @@
-"""icr_opt: independent contact regions on 2D articulated objects.
+"""icr_opt: force-closure grasps and independent contact regions on 2D and 3D articulated objects.
+
+One API for both: :func:`analyze_grasp` (certify a grasp), :func:`certify_many`
+(many grasps at once), :func:`find_fc_grasp` (search an FC grasp),
+:func:`compute_icrs` / :func:`verify_icrs` (independent contact regions) and
+:func:`solve` (all of it) take ``(obj, grasp)`` — or ``(obj, contacts_per_link)``
+for the searches, ``(obj, result)`` for verification — positionally and every
+option by keyword, with the same names for an :class:`ArticulatedObject` (2D
+contours) and an :class:`Object3D` (meshes, :mod:`icr_opt.three_d`).  Two
+backends answer: ``"hull"`` (Qhull) and ``"conic"`` (LP/SOCP, Clarabel), by
+name or as a :class:`~icr_opt.backends.base.Backend` object.  Every error
+raised on purpose is an :class:`IcrError`.
 
 Layout (model → wrench → backends → icr, with I/O, CLI and plots at the edge):
 
@@ -10,28 +21,43 @@ Layout (model → wrench → backends → icr, with I/O, CLI and plots at the ed
 * :mod:`icr_opt.batch` – certify many grasps at once (columnar results)
 * :mod:`icr_opt.search` – find an FC grasp (paper Algorithm 1)
 * :mod:`icr_opt.icr` – independent contact regions (paper Algorithm 2)
+* :mod:`icr_opt.three_d` – mesh links, 3D objects, exact circular friction cones
 * :mod:`icr_opt.io`, :mod:`icr_opt.plotting`, :mod:`icr_opt.cli`
 """
 
 from .analysis import GraspAnalysis, analyze_grasp
+from .backends import Backend, available_backends, get_backend
 from .batch import BatchCertification, certify_many
-from .errors import BackendNotFound, IcrError, InputError, NotForceClosure, SearchFailed, SolverError
+from .errors import (
+    BackendNotFound,
+    HullError,
+    IcrError,
+    InputError,
+    NotForceClosure,
+    QhullFailed,
+    SearchFailed,
+    SolverError,
+)
 from .grasp import Contact, Grasp
 from .icr import IcrResult, Region, VerifyResult, compute_icrs, verify_icrs
 from .io import builtin_examples, load_grasp, load_object
 from .model import (
-                    ArticulatedObject,
-                    Link,
-                    LoopJoint,
-                    link_from_ellipse,
-                    link_from_points,
-                    link_from_polygon,
-                    serial_object,
-                    tree_object,
+    ArticulatedObject,
+    Link,
+    LoopJoint,
+    link_from_ellipse,
+    link_from_points,
+    link_from_polygon,
+    serial_object,
+    tree_object,
 )
 from .optimize import Solution, solve
 from .plotting import draw_grasp, draw_object, draw_regions, figure_solution, save_figure
 from .search import SearchResult, find_fc_grasp
+from .three_d.analysis import GraspAnalysis3D
+from .three_d.icr import IcrResult3D
+from .three_d.mesh import MeshLink, mesh_from_file, mesh_from_primitive, mesh_link
+from .three_d.model import Joint3D, Object3D
 from .tolerance import DEFAULT as DEFAULT_TOLERANCES
 from .tolerance import Tolerances
 from .wrench import WrenchBasis
@@ -39,41 +65,60 @@ from .wrench import WrenchBasis
 __version__ = "0.1.0"
 
 __all__ = [
-    "DEFAULT_TOLERANCES",
+    # objects
     "ArticulatedObject",
-    "BackendNotFound",
-    "BatchCertification",
-    "Contact",
-    "Grasp",
-    "GraspAnalysis",
-    "IcrError",
-    "InputError",
     "Link",
-    "SearchFailed",
-    "NotForceClosure",
-    "SolverError",
-    "Tolerances",
-    "WrenchBasis",
-    "analyze_grasp",
-    "builtin_examples",
-    "certify_many",
+    "LoopJoint",
     "link_from_ellipse",
     "link_from_points",
     "link_from_polygon",
-    "load_grasp",
-    "load_object",
     "serial_object",
     "tree_object",
-    "LoopJoint",
-    "SearchResult",
+    "Object3D",
+    "Joint3D",
+    "MeshLink",
+    "mesh_link",
+    "mesh_from_file",
+    "mesh_from_primitive",
+    # grasps and wrench coordinates
+    "Contact",
+    "Grasp",
+    "WrenchBasis",
+    # entry points and their results
+    "analyze_grasp",
+    "GraspAnalysis",
+    "GraspAnalysis3D",
+    "certify_many",
+    "BatchCertification",
     "find_fc_grasp",
-    "IcrResult",
-    "Region",
-    "VerifyResult",
+    "SearchResult",
     "compute_icrs",
+    "IcrResult",
+    "IcrResult3D",
+    "Region",
     "verify_icrs",
-    "Solution",
+    "VerifyResult",
     "solve",
+    "Solution",
+    # backends and tolerances
+    "Backend",
+    "available_backends",
+    "get_backend",
+    "DEFAULT_TOLERANCES",
+    "Tolerances",
+    # errors
+    "IcrError",
+    "InputError",
+    "BackendNotFound",
+    "SolverError",
+    "QhullFailed",
+    "HullError",
+    "SearchFailed",
+    "NotForceClosure",
+    # input, output and figures
+    "builtin_examples",
+    "load_grasp",
+    "load_object",
     "draw_grasp",
     "draw_object",
     "draw_regions",

@@ -16,8 +16,8 @@ from .backends.base import Facets, ForceClosureResult, QualityResult
 from .errors import solver_context
 from .grasp import Grasp
 from .model import ArticulatedObject
-from .tolerance import DEFAULT, Tolerances, wrench_scale
-from .wrench import PAPER_BASIS, ContactSet, WrenchBasis, as_basis, contact_set
+from .tolerance import DEFAULT, QUALITY_REL_GAP, Tolerances, wrench_scale
+from .wrench import PAPER_BASIS, ContactSet, WrenchBasis, as_basis, contact_set, with_torque_length
 
 __all__ = ["GraspAnalysis", "analyze_grasp", "as_grasp"]
 
@@ -50,6 +50,8 @@ class GraspAnalysis:
         All facets (backends with ``cheap_facets`` only, e.g. ``hull``).
     basis : WrenchBasis
     backend : str
+
+    ``margin`` is ``fc.margin``, the dimensionless force-closure margin.
     """
 
     grasp: Grasp
@@ -62,6 +64,11 @@ class GraspAnalysis:
     facets: Facets | None
     basis: WrenchBasis = field(default=PAPER_BASIS)
     backend: str = "hull"
+
+    @property
+    def margin(self) -> float:
+        """The dimensionless force-closure margin, ``fc.margin`` (:class:`~icr_opt.backends.base.ForceClosureResult`)."""
+        return self.fc.margin
 
     def __repr__(self) -> str:
         return (f"GraspAnalysis({self.grasp!r}, force_closure={self.force_closure}, Q={self.quality:.6g},"
@@ -86,13 +93,14 @@ def _certificate(fc: ForceClosureResult) -> dict:
     return certificate_to_dict(fc)
 
 
-def analyze_grasp(obj: ArticulatedObject, grasp, backend: str = "hull", basis: WrenchBasis = PAPER_BASIS,
-                  mu: float | None = None, tol: Tolerances = DEFAULT, cone_edges: int = 8) -> GraspAnalysis:
+def analyze_grasp(obj: ArticulatedObject, grasp, *, backend="hull", basis: WrenchBasis = PAPER_BASIS,
+                  mu: float | None = None, tol: Tolerances = DEFAULT, cone_edges: int = 8,
+                  rel_gap: float = QUALITY_REL_GAP, torque_length: float | None = None) -> GraspAnalysis:
     """Force closure and quality of ``grasp`` on ``obj``.
 
     Parameters
     ----------
-    obj : ArticulatedObject
+    obj : ArticulatedObject or Object3D
     grasp : Grasp or list of (link, index)
     backend : backend name (``"hull"``: Qhull, ``"conic"``: LP/SOCP with Clarabel) or a
         :class:`~icr_opt.backends.base.Backend` object
@@ -101,6 +109,10 @@ def analyze_grasp(obj: ArticulatedObject, grasp, backend: str = "hull", basis: W
     tol : tolerance policy
     cone_edges : edges of the friction pyramid of a 3D object's ``hull`` backend
         (3D objects only, see :func:`icr_opt.three_d.analysis.analyze_grasp_3d`)
+    rel_gap : relative gap of the exact-cone quality bounds (3D objects, ``conic`` backend only)
+    torque_length : divides the rotational wrench coordinates; None: the basis's own
+
+    Every option is keyword-only, with the names of :func:`~icr_opt.three_d.analysis.analyze_grasp_3d`.
 
     Returns
     -------
@@ -108,10 +120,12 @@ def analyze_grasp(obj: ArticulatedObject, grasp, backend: str = "hull", basis: W
         FC verdict with its certificate, Q with the attaining hyperplane, and
         the contacts on the nearest facet.
     """
+    basis = with_torque_length(basis, torque_length)
     if getattr(obj, "space_dim", 2) == 3:
-        from .three_d.analysis import analyze_grasp_3d, basis_3d
+        from .three_d.analysis import analyze_grasp_3d
 
-        return analyze_grasp_3d(obj, grasp, backend, basis_3d(basis), mu, tol, cone_edges)
+        return analyze_grasp_3d(obj, grasp, backend=backend, basis=basis, mu=mu, tol=tol, cone_edges=cone_edges,
+                                rel_gap=rel_gap)
     g = as_grasp(grasp).resolve(obj)
     be = get_backend(backend)
     basis = as_basis(basis, obj)

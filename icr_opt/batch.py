@@ -51,7 +51,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from .analysis import _certificate
+from .analysis import _certificate, analyze_grasp
 from .backends import get_backend
 from .backends.base import ForceClosureResult
 from .backends.hull import ball_proves_solid
@@ -83,7 +83,16 @@ from .tolerance import (
     force_closure_verdict,
     rank_from_singular_values,
 )
-from .wrench import DEFAULT_BASIS, ContactSet, WrenchBasis, as_basis, friction_of, link_wrench_maps, primitive_wrenches
+from .wrench import (
+    DEFAULT_BASIS,
+    ContactSet,
+    WrenchBasis,
+    as_basis,
+    friction_of,
+    link_wrench_maps,
+    primitive_wrenches,
+    with_torque_length,
+)
 
 __all__ = [
     "DEFAULT_CHUNK",
@@ -826,10 +835,10 @@ def _separated(P: np.ndarray, boundary: float | None = None,
     return sep, w / np.maximum(np.linalg.norm(w, axis=1, keepdims=True), TINY)
 
 
-def certify_many(obj: ArticulatedObject, grasps, backend: str = "hull", basis: WrenchBasis = DEFAULT_BASIS,
+def certify_many(obj: ArticulatedObject, grasps, *, backend="hull", basis: WrenchBasis = DEFAULT_BASIS,
                  mu: float | None = None, tol: Tolerances = DEFAULT, certificates: bool = False,
                  compute_quality: bool = True, margins: bool = True, chunk: int = DEFAULT_CHUNK,
-                 cone_edges: int = 8) -> BatchCertification:
+                 cone_edges: int = 8, torque_length: float | None = None) -> BatchCertification:
     """Force closure, quality and margin of many grasps on ``obj``.
 
     Equal, grasp by grasp, to :func:`~icr_opt.analysis.analyze_grasp` with
@@ -840,9 +849,10 @@ def certify_many(obj: ArticulatedObject, grasps, backend: str = "hull", basis: W
     obj : ArticulatedObject
     grasps : sequence of Grasp or of lists of ``(link, index)`` pairs, or ndarray of int, shape (B, k, 2)
         Grasps may have different numbers of contacts.
-    backend : ``"hull"`` or ``"conic"``
-    basis, mu, tol
-        As for ``analyze_grasp``.
+    backend : ``"hull"`` or ``"conic"``, or a Backend object with the flag ``qhull_margin`` or ``lp_margin``
+        (:class:`~icr_opt.backends.base.Backend`)
+    basis, mu, tol, torque_length
+        As for ``analyze_grasp`` (every option is keyword-only).
     certificates : bool
         Also return each grasp's certificate (:attr:`BatchCertification.certificates`).
     compute_quality : bool
@@ -878,7 +888,7 @@ def certify_many(obj: ArticulatedObject, grasps, backend: str = "hull", basis: W
         A contact that does not exist on ``obj`` (the field names the grasp
         and contact), an unknown basis or friction.
     BackendNotFound
-        Unknown backend name.
+        Unknown backend name (an InputError on field ``backend``).
     SolverError, icr_opt.polytope.HullError
         ``conic``: a grasp that neither the batched LPs nor the backend's
         own force-closure test or Q could decide; the message starts with
@@ -886,22 +896,26 @@ def certify_many(obj: ArticulatedObject, grasps, backend: str = "hull", basis: W
         the answer or given a verdict that was not proven: the whole call
         raises (catch it and certify the other grasps apart if needed).
     """
+    basis = with_torque_length(basis, torque_length)
     if getattr(obj, "space_dim", 2) == 3:  # 3D objects: the per-grasp path of analyze_grasp, same columns
-        from .analysis import analyze_grasp
+        from .three_d.analysis import backend_3d
 
+        name = backend_3d(backend)
         grasps = list(grasps)
         if not grasps:
             return BatchCertification(np.zeros(0, dtype=bool), np.zeros(0), np.zeros(0), np.zeros(0, dtype=int),
-                                      np.ones(0), obj.dim, get_backend(backend).name, [] if certificates else None)
-        out = BatchCertification.from_analyses([analyze_grasp(obj, g, backend, basis, mu, tol, cone_edges)
-                                                for g in grasps])
+                                      np.ones(0), obj.dim, name, [] if certificates else None)
+        out = BatchCertification.from_analyses([analyze_grasp(obj, g, backend=backend, basis=basis, mu=mu, tol=tol,
+                                                              cone_edges=cone_edges) for g in grasps])
         if not compute_quality:
             out = replace(out, quality=np.full(len(out), np.nan))
         return out if certificates else replace(out, certificates=None)
     be = get_backend(backend)
     name = be.name
-    if name not in ("hull", "conic"):
-        raise InputError(f"certify_many supports the hull and conic backends, got {name!r}", field="backend")
+    by_hull = bool(getattr(be, "qhull_margin", False))  # the margin of a Qhull facet: numpy screens, then Qhull
+    if not by_hull and not getattr(be, "lp_margin", False):  # else the margin LP: simplex bases, batched Clarabel
+        raise InputError(f"certify_many supports the backends whose margin is a Qhull facet's or the margin LP's"
+                         f" (hull, conic), got {name!r}", field="backend")
     if isinstance(chunk, bool) or not isinstance(chunk, (int, np.integer)) or chunk < 1:
         raise InputError(f"chunk must be a positive integer, got {chunk!r}", field="chunk")
     basis = as_basis(basis, obj)
@@ -926,12 +940,12 @@ def certify_many(obj: ArticulatedObject, grasps, backend: str = "hull", basis: W
         P = primitive_wrenches(G.reshape(-1, d, 2), mu_value).reshape(idx.size, 2 * k, d)
         out_s[idx] = _row_scale(P)
         s = vt = None
-        if margins and name != "hull":
+        if margins and not by_hull:
             sep, U = np.zeros(idx.size, dtype=bool), None
         else:
-            if name == "hull":  # one SVD of the column-normalized primitives: rank, screen and both hull paths
+            if by_hull:  # one SVD of the column-normalized primitives: rank, screen and both hull paths
                 s, vt = _spectra(P / _column_scales(P)[:, None, :])
-            boundary = SCREEN_BOUNDARY * tol.margin if name == "hull" and (margins or not certificates) else None
+            boundary = SCREEN_BOUNDARY * tol.margin if by_hull and (margins or not certificates) else None
             sep, U = _separated(P, boundary, None if s is None else (s, vt))
             j = idx[sep]
             out_fc[j], out_q[j], out_m[j] = False, 0.0 if compute_quality else np.nan, np.nan
@@ -951,7 +965,7 @@ def certify_many(obj: ArticulatedObject, grasps, backend: str = "hull", basis: W
         rest = ~sep
         if not rest.any():
             continue
-        if name == "hull":
+        if by_hull:
             fc, Q, m, r, c = _hull_batch(P[rest], tol, certificates,
                                          None if vt is None else (s[rest], vt[rest]))
             if not compute_quality:

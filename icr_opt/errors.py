@@ -16,6 +16,8 @@ __all__ = [
     "SearchFailed",
     "NotForceClosure",
     "BackendNotFound",
+    "HullError",
+    "QhullFailed",
     "solver_context",
 ]
 
@@ -65,8 +67,25 @@ class NotForceClosure(IcrError, ValueError):
     """A grasp that must be force closure (to have regions) is not."""
 
 
-class BackendNotFound(IcrError, KeyError):
-    """An unknown backend name, or a backend whose optional dependency is missing."""
+class HullError(IcrError):
+    """The incremental hull (:mod:`icr_opt.polytope`) met a numerically inconsistent configuration."""
+
+
+class QhullFailed(SolverError):
+    """Qhull gave no hull of a point set in any of the coordinates and options tried."""
+
+
+class BackendNotFound(InputError, KeyError):
+    """An unknown backend name, or a backend whose optional dependency is missing.
+
+    An :class:`InputError` on field ``backend`` (``field``); its message is the reason alone.
+    """
+
+    def __init__(self, message: str, source: str | None = None, field: str | None = "backend"):
+        self.reason = message
+        self.source = source
+        self.field = field
+        Exception.__init__(self, message)
 
     def __str__(self) -> str:  # KeyError would quote the message
         return str(self.args[0]) if self.args else ""

@@ -56,6 +56,7 @@ from .wrench import (
     friction_of,
     link_primitive_wrenches,
     link_wrench_maps,
+    with_torque_length,
 )
 
 __all__ = [
@@ -495,10 +496,10 @@ def _setup(obj, grasp, fraction, rule, backend, basis, mu, tol, min_quality=None
     return g, be, basis, mu_used, q0, q, zones, scale, cs, F
 
 
-def compute_icrs(obj: ArticulatedObject, grasp, fraction: float = 0.5, rule: str = "primitive", backend: str = "hull",
+def compute_icrs(obj: ArticulatedObject, grasp, *, fraction: float = 0.5, rule: str = "primitive", backend="hull",
                  basis: WrenchBasis = PAPER_BASIS, mu: float | None = None, tol: Tolerances = DEFAULT,
                  allow_unreachable: bool = False, cone_edges: int = 8, min_quality: float | None = None,
-                 redundant: bool = False) -> IcrResult:
+                 redundant: bool = False, torque_length: float | None = None) -> IcrResult:
     """Independent contact regions of an FC ``grasp``.
 
     Parameters
@@ -509,7 +510,7 @@ def compute_icrs(obj: ArticulatedObject, grasp, fraction: float = 0.5, rule: str
     fraction : float in (0, 1]
         ``q = fraction · Q_0`` (the paper uses 1).
     rule : ``"primitive"`` (default), ``"cone"`` or ``"paper"``
-    backend : ``"hull"`` or ``"conic"``
+    backend : ``"hull"`` or ``"conic"``, or a :class:`~icr_opt.backends.base.Backend` object
     basis, mu, tol : wrench basis, friction override, tolerances
     allow_unreachable : bool
         A contact on a sample buried inside another link
@@ -531,6 +532,10 @@ def compute_icrs(obj: ArticulatedObject, grasp, fraction: float = 0.5, rule: str
 
     cone_edges : int
         3D objects only: edges of the friction pyramid (``docs/three_d.md``).
+    torque_length : float, optional
+        Divides the rotational wrench coordinates; None: the basis's own.
+
+    Every option is keyword-only, with the names of :func:`~icr_opt.three_d.icr.compute_icrs_3d`.
 
     Returns
     -------
@@ -540,12 +545,13 @@ def compute_icrs(obj: ArticulatedObject, grasp, fraction: float = 0.5, rule: str
     """
     if not isinstance(redundant, (bool, np.bool_)):
         raise InputError(f"redundant must be True or False, got {redundant!r}", field="redundant")
+    basis = with_torque_length(basis, torque_length)
     if getattr(obj, "space_dim", 2) == 3:  # 3D objects: regions on the mesh graph (docs/three_d.md)
-        from .three_d.analysis import basis_3d
         from .three_d.icr import compute_icrs_3d
 
-        return compute_icrs_3d(obj, grasp, fraction, rule, backend, basis_3d(basis), mu, tol, cone_edges,
-                               allow_unreachable, min_quality, bool(redundant))
+        return compute_icrs_3d(obj, grasp, fraction=fraction, rule=rule, backend=backend, basis=basis, mu=mu, tol=tol,
+                               allow_unreachable=allow_unreachable, cone_edges=cone_edges, min_quality=min_quality,
+                               redundant=bool(redundant))
     t0 = time.perf_counter()
     g, be, basis, mu_used, q0, q, zones, scale, cs, F = _setup(obj, grasp, fraction, rule, backend, basis, mu, tol,
                                                                min_quality)
@@ -554,7 +560,8 @@ def compute_icrs(obj: ArticulatedObject, grasp, fraction: float = 0.5, rule: str
     if not allow_unreachable and not all(reach[link][index] for link, index in pairs):
         check_reachable(obj, g)  # raises, naming the first buried contact
     t1 = time.perf_counter()
-    flags = redundant_contacts(obj, g, q, be, basis, mu_used, tol, cs=cs, facets=F) if redundant else [None] * cs.k
+    flags = (redundant_contacts(obj, g, q, backend=be, basis=basis, mu=mu_used, tol=tol, cs=cs, facets=F) if redundant
+             else [None] * cs.k)
     masks = {}  # links tested whole: every contact of a link at once (rules primitive and, when the backend
     cone_masks = getattr(be, "cone_link_masks", None) if rule == "cone" else None  # offers it, cone)
     if rule == "primitive" or cone_masks is not None:
@@ -601,7 +608,7 @@ def compute_icrs(obj: ArticulatedObject, grasp, fraction: float = 0.5, rule: str
                      [len(z) for z in zones], {"zones": t1 - t0, "regions": t2 - t1, "total": t2 - t0}, min_quality)
 
 
-def redundant_contacts(obj: ArticulatedObject, grasp: Grasp, q: float, backend="hull",
+def redundant_contacts(obj: ArticulatedObject, grasp: Grasp, q: float, *, backend="hull",
                        basis: WrenchBasis = PAPER_BASIS, mu: float | None = None, tol: Tolerances = DEFAULT,
                        shortcuts: bool = True, cs: ContactSet | None = None, facets: Facets | None = None) -> list:
     """Which contacts may be removed: the grasp without contact ``c`` is FC with quality ≥ ``q``.
@@ -642,7 +649,7 @@ def redundant_contacts(obj: ArticulatedObject, grasp: Grasp, q: float, backend="
     if 2 * (k - 1) < obj.dim + 1:  # too few primitives left to span the wrench space
         return [False] * k
     if not shortcuts:
-        return redundant_contacts_plain(obj, grasp, q, be, basis, mu, tol)
+        return redundant_contacts_plain(obj, grasp, q, backend=be, basis=basis, mu=mu, tol=tol)
     cs = contact_set(obj, pairs, basis, mu) if cs is None else cs
     F = be.facets(cs, tol) if facets is None else facets
     W = cs.points
@@ -681,7 +688,7 @@ def _rest_scales(W: np.ndarray, rest: np.ndarray) -> np.ndarray:
     return s
 
 
-def redundant_contacts_plain(obj: ArticulatedObject, grasp: Grasp, q: float, backend="hull",
+def redundant_contacts_plain(obj: ArticulatedObject, grasp: Grasp, q: float, *, backend="hull",
                              basis: WrenchBasis = PAPER_BASIS, mu: float | None = None,
                              tol: Tolerances = DEFAULT) -> list:
     """:func:`redundant_contacts` by one quality computation per contact (the reference; slower).
@@ -799,7 +806,7 @@ def _point_qualifies_naive(w_pair: np.ndarray, zones: list, threshold: float, ru
     return any(all(in_zone(w, A) for A in zones) for w in w_pair)
 
 
-def compute_icrs_naive(obj: ArticulatedObject, grasp, fraction: float = 0.5, rule: str = "primitive",
+def compute_icrs_naive(obj: ArticulatedObject, grasp, *, fraction: float = 0.5, rule: str = "primitive",
                        basis: WrenchBasis = PAPER_BASIS, mu: float | None = None, tol: Tolerances = DEFAULT) -> IcrResult:
     """Reference flood fill, one point at a time (rules ``primitive``/``paper``, hull zones).
 
@@ -893,8 +900,8 @@ class VerifyResult:
         return verify_to_dict(self)
 
 
-def verify_icrs(obj: ArticulatedObject, result: IcrResult, samples: int = 200, seed: int = 0,
-                endpoint_cap: int = 1024, backend: str = "hull", tol: Tolerances = DEFAULT) -> VerifyResult:
+def verify_icrs(obj: ArticulatedObject, result: IcrResult, *, samples: int = 200, seed: int = 0,
+                endpoint_cap: int = 1024, backend="hull", tol: Tolerances = DEFAULT) -> VerifyResult:
     """Re-test the ICR guarantee on grasps drawn from the regions.
 
     Tests ``samples`` grasps with one uniformly random point per region, and
@@ -905,6 +912,9 @@ def verify_icrs(obj: ArticulatedObject, result: IcrResult, samples: int = 200, s
     accuracy of ``backend``'s Q (refused, :class:`~icr_opt.errors.IcrError`,
     when that is not small against ``q``).
 
+    ``backend`` is a name or a :class:`~icr_opt.backends.base.Backend` object;
+    every option is keyword-only, with the names of :func:`~icr_opt.three_d.icr.verify_icrs_3d`.
+
     Returns
     -------
     VerifyResult
@@ -914,7 +924,8 @@ def verify_icrs(obj: ArticulatedObject, result: IcrResult, samples: int = 200, s
     if getattr(obj, "space_dim", 2) == 3:  # 3D: boundary-vertex combinations, see docs/three_d.md
         from .three_d.icr import verify_icrs_3d
 
-        return verify_icrs_3d(obj, result, samples, seed, endpoint_cap, tol)
+        return verify_icrs_3d(obj, result, samples=samples, seed=seed, endpoint_cap=endpoint_cap, backend=backend,
+                              tol=tol)
     for name, v in (("samples", samples), ("seed", seed), ("endpoint_cap", endpoint_cap)):
         if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 0:
             raise InputError(f"{name} must be a non-negative integer, got {v!r}", field=name)

@@ -57,7 +57,7 @@ from .tolerance import DEFAULT, QUANTUM_ROUNDING, TINY, Tolerances
 from .tolerance import OPTIMIZE_QUANTUM_SAMPLES as _QUANTUM_SAMPLES
 from .tolerance import OPTIMIZE_SCREEN_SHARE as _SCREEN
 from .tolerance import OPTIMIZE_STALE_PER_CONTACT as _STALE_PER_CONTACT
-from .wrench import PAPER_BASIS, WrenchBasis, as_basis, friction_of, link_primitive_wrenches
+from .wrench import PAPER_BASIS, WrenchBasis, friction_of, link_primitive_wrenches, with_torque_length
 
 __all__ = ["OPTIMIZE_MODES", "Solution", "solve", "region_score", "sample_spacing"]
 
@@ -162,11 +162,11 @@ class Solution:
 
 
 def solve(obj: ArticulatedObject, contacts_per_link: Sequence[int] | None = None, *, grasp=None, seed: int = 0,
-          fraction: float = 0.5, min_quality: float | None = None, rule: str = "primitive", backend: str = "hull",
+          fraction: float = 0.5, min_quality: float | None = None, rule: str = "primitive", backend="hull",
           basis: WrenchBasis = PAPER_BASIS, mu: float | None = None, tol: Tolerances = DEFAULT, max_iter: int = 2000,
           improve: int = 0, optimize: str | None = None, budget: float = 2.0, max_evaluations: int | None = None,
           allow_unreachable: bool = False, progress: Callable[[str], None] | None = None,
-          cone_edges: int = 8, redundant: bool = False) -> Solution:
+          cone_edges: int = 8, redundant: bool = False, torque_length: float | None = None) -> Solution:
     """An FC grasp and its independent contact regions; optionally the grasp with the largest regions.
 
     Parameters
@@ -199,6 +199,8 @@ def solve(obj: ArticulatedObject, contacts_per_link: Sequence[int] | None = None
     redundant : bool
         Mark the returned regions' redundant contacts, as in
         :func:`~icr_opt.icr.compute_icrs` (never while exploring).
+    torque_length : float, optional
+        Divides the rotational wrench coordinates; None: the basis's own.
 
     3D objects (``docs/three_d.md``) take the same path: region sizes are
     surface areas instead of arc lengths, "re-centre" moves a contact to
@@ -217,7 +219,7 @@ def solve(obj: ArticulatedObject, contacts_per_link: Sequence[int] | None = None
     if max_evaluations is not None and (isinstance(max_evaluations, bool) or not isinstance(max_evaluations, int)
                                         or max_evaluations < 1):
         raise InputError(f"max_evaluations must be a positive integer, got {max_evaluations!r}", field="max_evaluations")
-    basis = as_basis(basis)
+    basis = with_torque_length(basis, torque_length)
     icr_kw = dict(fraction=fraction, min_quality=min_quality, rule=rule, backend=backend, basis=basis, mu=mu, tol=tol,
                   cone_edges=cone_edges, redundant=redundant)
     search = None

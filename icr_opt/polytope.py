@@ -17,7 +17,7 @@ import numpy as np
 from scipy.linalg import lapack
 
 from .backends.base import Facets
-from .errors import IcrError, InputError
+from .errors import HullError, InputError
 from .tolerance import (
     DEFAULT,
     NEW_FACET_RTOL,
@@ -198,10 +198,6 @@ def enumerate_facets(points: np.ndarray, tol: Tolerances = DEFAULT) -> Facets:
 # --------------------------------------------------------------------------
 # incremental convex hull (beneath-beyond)
 # --------------------------------------------------------------------------
-
-class HullError(IcrError):
-    """The incremental hull met a numerically inconsistent configuration."""
-
 
 def initial_simplex(X: np.ndarray, rtol: float) -> np.ndarray | None:
     """Indices of ``d + 1`` affinely independent rows of ``X`` (N, d), or None when ``X`` is flat.

@@ -23,13 +23,9 @@ from typing import Callable, NamedTuple, Sequence
 import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
-from .errors import SolverError
+from .errors import QhullFailed
 
 __all__ = ["HullPlanes", "QhullFailed", "hull_planes", "try_hull_planes"]
-
-
-class QhullFailed(SolverError):
-    """Qhull gave no hull of a point set in any of the coordinates and options tried."""
 
 
 class HullPlanes(NamedTuple):

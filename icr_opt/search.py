@@ -54,6 +54,7 @@ from .wrench import (
     friction_of,
     link_tables,
     link_wrench_maps,
+    with_torque_length,
 )
 
 __all__ = ["SearchResult", "default_contacts_per_link", "find_fc_grasp", "MAX_CONTACTS"]
@@ -176,12 +177,12 @@ def _check_counts(obj: ArticulatedObject, counts, mu: float) -> tuple:
     return counts
 
 
-def find_fc_grasp(obj: ArticulatedObject, contacts_per_link: Sequence[int] | None = None, seed: int = 0,
+def find_fc_grasp(obj: ArticulatedObject, contacts_per_link: Sequence[int] | None = None, *, seed: int = 0,
                   max_iter: int = 2000, basis: WrenchBasis = PAPER_BASIS, mu: float | None = None,
                   tol: Tolerances = DEFAULT, patience: int = 25, improve: int = 0, improve_candidates: int = 16,
                   candidate_side: str | None = None,
                   progress: Callable[[int, float], None] | None = None, backend="hull",
-                  cone_edges: int = 8) -> SearchResult:
+                  cone_edges: int = 8, torque_length: float | None = None) -> SearchResult:
     """Search a force-closure grasp with the paper's Algorithm 1.
 
     Parameters
@@ -218,17 +219,23 @@ def find_fc_grasp(obj: ArticulatedObject, contacts_per_link: Sequence[int] | Non
 
     cone_edges : int
         3D objects only: edges of the friction pyramid (``docs/three_d.md``).
+    torque_length : float, optional
+        Divides the rotational wrench coordinates; None: the basis's own.
+
+    Every option is keyword-only, with the names of :func:`~icr_opt.three_d.search.find_fc_grasp_3d`.
 
     Returns
     -------
     SearchResult
     """
+    basis = with_torque_length(basis, torque_length)
     if getattr(obj, "space_dim", 2) == 3:  # 3D objects: docs/three_d.md
-        from .three_d.analysis import basis_3d
         from .three_d.search import find_fc_grasp_3d
 
-        return find_fc_grasp_3d(obj, contacts_per_link, seed, max_iter, basis_3d(basis), mu, tol, patience, backend,
-                                cone_edges, progress, improve, improve_candidates)
+        return find_fc_grasp_3d(obj, contacts_per_link, seed=seed, max_iter=max_iter, basis=basis, mu=mu, tol=tol,
+                                patience=patience, improve=improve, improve_candidates=improve_candidates,
+                                candidate_side=candidate_side, progress=progress, backend=backend,
+                                cone_edges=cone_edges)
     t0 = time.perf_counter()
     basis = as_basis(basis, obj)
     mu = friction_of(obj, mu)

@@ -78,6 +78,7 @@ __all__ = [
     "friction_of",
     "distinct_primitives",
     "as_basis",
+    "with_torque_length",
 ]
 
 #: Wrench bases: ``auto`` resolves per object (:func:`resolve_basis`).
@@ -604,6 +605,12 @@ def as_basis(basis, obj: ArticulatedObject | None = None) -> WrenchBasis:
     if not isinstance(basis, WrenchBasis):
         raise InputError(f"basis must be a WrenchBasis or one of {', '.join(BASIS_KINDS)}, got {basis!r}", field="basis")
     return basis if obj is None else resolve_basis(obj, basis)
+
+
+def with_torque_length(basis, torque_length: float | None = None) -> WrenchBasis:
+    """:func:`as_basis` of ``basis``, its ``torque_length`` replaced by ``torque_length`` when that is given."""
+    basis = as_basis(basis)
+    return basis if torque_length is None else WrenchBasis(basis.kind, torque_length)
 
 
 def contact_set(obj: ArticulatedObject, contacts, basis=DEFAULT_BASIS,

@@ -54,7 +54,7 @@ print("vertices:", [c.index for c in grasp.contacts], " snap distances:",
       [round(c.snap_distance, 4) for c in grasp.contacts])
 for backend in ("hull", "conic"):
     t0 = time.perf_counter()
-    res = analyze_grasp_3d(can, grasp, backend)
+    res = analyze_grasp_3d(can, grasp, backend=backend)
     ms = 1e3 * (time.perf_counter() - t0)
     print(f"{backend:5s}: FC = {res.force_closure}, Q = {res.quality:.6f}, bounds [{res.q.lower:.6f}, "
           f"{res.q.upper:.6f}], {ms:.1f} ms")
@@ -64,7 +64,7 @@ for backend in ("hull", "conic"):
 # contact forces (each strictly inside its circular cone) that balance.
 
 # %%
-c = analyze_grasp_3d(can, grasp, "conic")
+c = analyze_grasp_3d(can, grasp, backend="conic")
 forces = c.fc.multipliers.reshape(-1, 3)
 print(np.round(forces, 4))
 print(conic.check_contact_forces(c.contact_set.G, c.contact_set.mu, forces))

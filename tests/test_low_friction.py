@@ -42,12 +42,12 @@ def test_thin_hull_keeps_the_facets_with_the_origin_outside():
 def test_low_friction_box_pair_is_not_force_closure_in_every_path():
     obj = load_object("rigid_box")
     for backend in ("hull", "conic"):
-        r = analyze_grasp(obj, BOX_PAIR, backend, mu=1e-8)
+        r = analyze_grasp(obj, BOX_PAIR, backend=backend, mu=1e-8)
         assert not r.force_closure and r.quality == 0.0 and r.fc.margin < -0.1, backend
-    batch = certify_many(obj, [BOX_PAIR], "hull", mu=1e-8)
+    batch = certify_many(obj, [BOX_PAIR], backend="hull", mu=1e-8)
     assert not batch.force_closure[0] and batch.quality[0] == 0.0
     assert batch.margin[0] < -0.1  # the lazily computed margin agrees with the verdict
-    full = certify_many(obj, [BOX_PAIR], "hull", mu=1e-8, margins=True, certificates=True)
+    full = certify_many(obj, [BOX_PAIR], backend="hull", mu=1e-8, margins=True, certificates=True)
     assert not full.force_closure[0] and full.margin[0] < -0.1
 
 
@@ -95,7 +95,7 @@ def _compare_redundancy(obj, grasp) -> int:
     assert CONIC.force_closure(cs).force_closure  # the search's grasp is FC for the other backend too
     for fraction in (0.3, 0.7, 1.0):
         q = fraction * float(F.offsets.min())
-        assert redundant_contacts(obj, g, q, HULL, cs=cs, facets=F) == redundant_contacts_plain(obj, g, q, HULL)
+        assert redundant_contacts(obj, g, q, backend=HULL, cs=cs, facets=F) == redundant_contacts_plain(obj, g, q, backend=HULL)
     return 3
 
 
@@ -139,12 +139,12 @@ ELLIPSE_GRASP = [(0, 177), (0, 14), (0, 186), (0, 106), (0, 71), (0, 134)]
 
 def test_conic_quality_of_near_coincident_primitives_equals_the_hull_quality():
     obj = load_object("rigid_ellipse")
-    h = analyze_grasp(obj, ELLIPSE_GRASP, "hull", mu=1e-12)
-    c = analyze_grasp(obj, ELLIPSE_GRASP, "conic", mu=1e-12)  # raised HullError before
+    h = analyze_grasp(obj, ELLIPSE_GRASP, backend="hull", mu=1e-12)
+    c = analyze_grasp(obj, ELLIPSE_GRASP, backend="conic", mu=1e-12)  # raised HullError before
     assert h.force_closure and c.force_closure
     assert c.quality == pytest.approx(h.quality, rel=1e-9)
     assert c.q.lower <= c.quality <= c.q.upper and c.q.upper - c.q.lower <= 1e-9 * h.quality
-    batch = certify_many(obj, [ELLIPSE_GRASP, ELLIPSE_GRASP[:2]], "conic", mu=1e-12)
+    batch = certify_many(obj, [ELLIPSE_GRASP, ELLIPSE_GRASP[:2]], backend="conic", mu=1e-12)
     assert batch.force_closure.tolist() == [True, False]
     assert batch.quality[0] == pytest.approx(h.quality, rel=1e-9)
 
@@ -181,8 +181,8 @@ def test_certify_many_names_the_grasp_whose_quality_failed(monkeypatch):
     monkeypatch.setattr(conic_quality, "_inner_polytope", broken)
     obj = load_object("rigid_ellipse")
     with pytest.raises(HullError, match=r"^grasps\[1\]: a point lies beyond a facet"):
-        certify_many(obj, [ELLIPSE_GRASP[:2], ELLIPSE_GRASP], "conic", mu=0.5)
-    assert certify_many(obj, [ELLIPSE_GRASP[:2]], "conic", mu=0.5).force_closure.tolist() == [False]
+        certify_many(obj, [ELLIPSE_GRASP[:2], ELLIPSE_GRASP], backend="conic", mu=0.5)
+    assert certify_many(obj, [ELLIPSE_GRASP[:2]], backend="conic", mu=0.5).force_closure.tolist() == [False]
 
 
 # --- conic FC at μ ≈ 1e-8: an ill-conditioned margin LP ---------------------------------------------------------
@@ -190,14 +190,14 @@ def test_certify_many_names_the_grasp_whose_quality_failed(monkeypatch):
 def test_conic_force_closure_of_an_ill_conditioned_lp_is_decided():
     obj = load_object("paper_ex1")
     grasp = [(1, 158), (1, 29), (0, 184)]
-    c = analyze_grasp(obj, grasp, "conic", mu=1e-8)  # Clarabel stalled (InsufficientProgress) before
-    h = analyze_grasp(obj, grasp, "hull", mu=1e-8)
+    c = analyze_grasp(obj, grasp, backend="conic", mu=1e-8)  # Clarabel stalled (InsufficientProgress) before
+    h = analyze_grasp(obj, grasp, backend="hull", mu=1e-8)
     assert not c.force_closure and not h.force_closure
     assert c.fc.rank == h.fc.rank == 4 and c.fc.margin < -1.0 and h.fc.margin < -0.1
     cs = contact_set(obj, grasp, mu=1e-8)
     u = c.fc.direction / np.linalg.norm(c.fc.direction)
     assert np.max(cs.points @ u) <= 1e-9 * np.abs(cs.points).max()  # the separating direction checks out
-    batch = certify_many(obj, [grasp], "conic", mu=1e-8)
+    batch = certify_many(obj, [grasp], backend="conic", mu=1e-8)
     assert not batch.force_closure[0] and batch.margin[0] == pytest.approx(c.fc.margin, rel=1e-6)
 
 

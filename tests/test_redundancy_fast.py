@@ -62,11 +62,11 @@ def _compare(obj, grasps, stats, backend=HULL, fractions=FRACTIONS):
         q0 = float(F.offsets.min())
         for fraction in fractions:
             q = fraction * q0
-            fast = redundant_contacts(obj, g, q, backend, cs=cs, facets=F)
-            plain = redundant_contacts_plain(obj, g, q, backend)
+            fast = redundant_contacts(obj, g, q, backend=backend, cs=cs, facets=F)
+            plain = redundant_contacts_plain(obj, g, q, backend=backend)
             assert fast == plain, (obj.name, g.pairs(), fraction)
             # fast without the caller's hull: recomputed, same answer
-            assert redundant_contacts(obj, g, q, backend) == plain
+            assert redundant_contacts(obj, g, q, backend=backend) == plain
             refuted = redundancy_refuted(cs.points, F, q)
             assert not any(r and p for r, p in zip(refuted, plain)), "a refuted contact is redundant"
             stats["refuted"] += int(np.sum(refuted))
@@ -137,7 +137,7 @@ def test_compute_icrs_flags_equal_plain_and_regions_do_not_depend_on_them(exampl
     for g in _grasps(obj, range(3), extra=2):
         res = compute_icrs(obj, g, fraction=0.4, redundant=True)
         bare = compute_icrs(obj, g, fraction=0.4)  # the default: flags not checked
-        plain = redundant_contacts_plain(obj, res.grasp, res.quality_threshold, HULL)
+        plain = redundant_contacts_plain(obj, res.grasp, res.quality_threshold, backend=HULL)
         assert [r.redundant for r in res.regions] == plain
         assert all(r.redundant is None for r in bare.regions)
         assert all(r.to_dict()["redundant"] is None for r in bare.regions)
@@ -216,8 +216,8 @@ def test_fast_redundancy_equals_plain_at_the_band(examples):
                     continue
                 for delta in (-1e-5, -1e-9, 0.0, 1e-9, 1e-5):
                     q = Qc * (1.0 + delta)
-                    assert redundant_contacts(obj, g, q, HULL, cs=cs, facets=F) == \
-                        redundant_contacts_plain(obj, g, q, HULL), (name, pairs, c, delta)
+                    assert redundant_contacts(obj, g, q, backend=HULL, cs=cs, facets=F) == \
+                        redundant_contacts_plain(obj, g, q, backend=HULL), (name, pairs, c, delta)
                     cases += 1
     assert cases > 100
 

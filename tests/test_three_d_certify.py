@@ -43,8 +43,8 @@ def _face_centre_grasp(obj):
 def test_opposing_face_grasp_is_fc_on_both_backends_with_checked_certificates(objects):
     obj = objects["box_3d"]
     g = _face_centre_grasp(obj)
-    h = analyze_grasp_3d(obj, g, "hull")
-    c = analyze_grasp_3d(obj, g, "conic")
+    h = analyze_grasp_3d(obj, g, backend="hull")
+    c = analyze_grasp_3d(obj, g, backend="conic")
     assert h.force_closure and c.force_closure
     assert 0 < h.quality <= c.q.lower <= c.q.upper
     forces = c.fc.multipliers.reshape(-1, 3)
@@ -61,8 +61,8 @@ def test_opposing_face_grasp_is_fc_on_both_backends_with_checked_certificates(ob
 def test_two_contacts_are_never_fc_and_the_direction_proves_it(objects):
     obj = objects["can_3d"]
     for g in _random_grasps(obj, [2], 20, 1):
-        h = analyze_grasp_3d(obj, g, "hull")
-        c = analyze_grasp_3d(obj, g, "conic")
+        h = analyze_grasp_3d(obj, g, backend="hull")
+        c = analyze_grasp_3d(obj, g, backend="conic")
         assert not h.force_closure and not c.force_closure and c.quality == 0.0
         chk = conic.check_separating_direction(c.contact_set.G, c.contact_set.mu, c.fc.direction)
         assert chk["max_dot"] <= 1e-7
@@ -171,7 +171,7 @@ def test_quality_is_invariant_under_a_rigid_motion(objects):
     # the circular cone has no frame: the exact Q is invariant under rotations too
     R = trimesh.transformations.rotation_matrix(1.1, [0.3, -1, 2])[:3, :3]
     moved = obj.transformed(R, [1.0, 2.0, -3.0])
-    a, b = analyze_grasp_3d(moved, g, "conic"), analyze_grasp_3d(obj, g, "conic")
+    a, b = analyze_grasp_3d(moved, g, backend="conic"), analyze_grasp_3d(obj, g, backend="conic")
     assert a.fc.force_closure and b.fc.force_closure
     assert a.q.lower <= b.q.upper * (1 + 1e-9) and b.q.lower <= a.q.upper * (1 + 1e-9)
     assert a.q.upper - a.q.lower <= 1e-3 * a.q.upper

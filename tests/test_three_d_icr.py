@@ -120,7 +120,7 @@ def test_search_is_seeded_and_finds_fc_on_both_backends():
     assert a.grasp == b.grasp and a.initial_grasp == b.initial_grasp
     assert analyze_grasp_3d(obj, a.grasp).force_closure
     c = find_fc_grasp_3d(obj, seed=5, backend="conic")
-    assert analyze_grasp_3d(obj, c.grasp, "conic").force_closure
+    assert analyze_grasp_3d(obj, c.grasp, backend="conic").force_closure
     with pytest.raises(icr_opt.InputError, match="at least 3 contacts"):
         find_fc_grasp_3d(icr_opt.load_object("box_3d"), [2])
     with pytest.raises(icr_opt.InputError, match="no contact on link 1"):

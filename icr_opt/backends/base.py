@@ -281,6 +281,17 @@ class Backend(Protocol):
     subset_qualities(W, subsets, tol, F)
         An estimate of ``Q`` of each row subset of ``W`` (``hull``; see
         ``icr_opt.icr.redundant_contacts``).
+
+    and these flags, which say how its force-closure margin is defined, so
+    that :func:`icr_opt.batch.certify_many` can compute the same numbers for
+    many grasps at once (a backend with neither is refused there):
+
+    qhull_margin : bool
+        ``fc.margin`` is the signed distance of the nearest Qhull facet over
+        the wrench scale (``hull``): batched as numpy screens plus one Qhull per grasp.
+    lp_margin : bool
+        ``fc.margin`` is ``t*`` of the margin LP (``conic``): batched as
+        numpy simplex bases plus block-diagonal Clarabel LPs.
     """
 
     name: str

@@ -399,6 +399,7 @@ class HullBackend(ModuleForwarding):
     exact_circular = False
     cheap_facets = True
     numerical_solver = False
+    qhull_margin = True  # fc.margin: the nearest Qhull facet (certify_many batches it)
 
     facets = staticmethod(facets)
     force_closure = staticmethod(force_closure)

@@ -17,17 +17,18 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..analysis import GraspAnalysis
+from ..backends import get_backend
 from ..backends.base import ForceClosureResult, QualityResult
 from ..backends.hull import compute_facets, fc_margin
-from ..errors import InputError, solver_context
+from ..errors import BackendNotFound, InputError, solver_context
 from ..grasp import Grasp
-from ..tolerance import DEFAULT, Tolerances, wrench_scale
-from ..wrench import WrenchBasis, as_basis
+from ..tolerance import DEFAULT, QUALITY_REL_GAP, Tolerances, wrench_scale
+from ..wrench import WrenchBasis, as_basis, with_torque_length
 from . import conic
 from .model import Object3D
 from .wrench import DEFAULT_CONE_EDGES, ContactSet3D, check_cone_edges, contact_set_3d
 
-__all__ = ["BACKENDS_3D", "GraspAnalysis3D", "analyze_grasp_3d", "hull_certify", "resolve_grasp_3d"]
+__all__ = ["BACKENDS_3D", "GraspAnalysis3D", "analyze_grasp_3d", "backend_3d", "hull_certify", "resolve_grasp_3d"]
 
 BACKENDS_3D = ("hull", "conic")
 
@@ -90,24 +91,45 @@ def hull_certify(cs: ContactSet3D, tol: Tolerances = DEFAULT):
     return F, fc, qr
 
 
-def analyze_grasp_3d(obj: Object3D, grasp, backend: str = "hull", torque_length: float = 1.0,
-                     mu: float | None = None, tol: Tolerances = DEFAULT, cone_edges: int = DEFAULT_CONE_EDGES,
-                     rel_gap: float = conic.QUALITY_REL_GAP) -> GraspAnalysis3D:
+def backend_3d(backend) -> str:
+    """The name of ``backend`` (a name or a :class:`~icr_opt.backends.base.Backend` object) for a 3D object.
+
+    3D objects have the ``hull`` (pyramids, Qhull) and ``conic`` (exact cones)
+    backends; anything else is an :class:`~icr_opt.errors.InputError` on field ``backend``.
+    """
+    name = backend
+    if not isinstance(backend, str):  # a Backend object (its module need not be loaded for a name)
+        try:
+            name = get_backend(backend).name
+        except BackendNotFound as exc:
+            raise InputError(str(exc), field="backend") from None
+    if name not in BACKENDS_3D:
+        raise InputError(f"unknown backend {name!r} for a 3D object (choose one of {', '.join(BACKENDS_3D)})",
+                         field="backend")
+    return name
+
+
+def analyze_grasp_3d(obj: Object3D, grasp, *, backend="hull", basis="auto", mu: float | None = None,
+                     tol: Tolerances = DEFAULT, cone_edges: int = DEFAULT_CONE_EDGES,
+                     rel_gap: float = QUALITY_REL_GAP, torque_length: float | None = None) -> GraspAnalysis3D:
     """Force closure and quality of ``grasp`` on a 3D object.
 
     Parameters
     ----------
     obj : Object3D
     grasp : Grasp or list of (link, vertex)
-    backend : ``"hull"`` (pyramids, Qhull) or ``"conic"`` (exact circular cones)
-    torque_length : divides the rotational wrench components
+    backend : ``"hull"`` (pyramids, Qhull) or ``"conic"`` (exact circular cones), or that Backend object
+    basis : ``"auto"`` or ``"relative"`` (a 3D object's one basis) or a WrenchBasis of those kinds
     mu : friction overriding the object's
+    tol : tolerances
     cone_edges : edges of the pyramid (``hull``)
     rel_gap : relative gap of the ``conic`` quality bounds
+    torque_length : divides the rotational wrench components; None: the basis's (default 1)
+
+    The options are keyword-only and those of :func:`icr_opt.analysis.analyze_grasp`, in its order.
     """
-    if backend not in BACKENDS_3D:
-        raise InputError(f"unknown backend {backend!r} for a 3D object (choose one of {', '.join(BACKENDS_3D)})",
-                         field="backend")
+    backend = backend_3d(backend)
+    torque_length = basis_3d(with_torque_length(basis, torque_length))
     cone_edges = check_cone_edges(cone_edges)
     g = resolve_grasp_3d(grasp, obj)
     cs = contact_set_3d(obj, g.pairs(), mu, torque_length, cone_edges)

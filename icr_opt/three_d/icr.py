@@ -43,9 +43,9 @@ from ..icr import RESULT_RTOL, RULES, IcrResult, Region, VerifyResult
 from ..io import is_finite_number
 from ..model import nonnegative_friction
 from ..tolerance import DEFAULT, DISC_ROUNDING, TINY, Tolerances, wrench_scale, zone_slack
-from ..wrench import WrenchBasis
+from ..wrench import WrenchBasis, with_torque_length
 from . import conic
-from .analysis import hull_certify, resolve_grasp_3d
+from .analysis import backend_3d, basis_3d, hull_certify, resolve_grasp_3d
 from .model import Object3D
 from .wrench import (
     DEFAULT_CONE_EDGES,
@@ -321,13 +321,14 @@ def _grow(L, reach: np.ndarray, start: int, qualify) -> np.ndarray:
     return np.flatnonzero(member)
 
 
-def compute_icrs_3d(obj: Object3D, grasp, fraction: float = 0.5, rule: str = "primitive", backend: str = "hull",
-                    torque_length: float = 1.0, mu: float | None = None, tol: Tolerances = DEFAULT,
-                    cone_edges: int = DEFAULT_CONE_EDGES, allow_unreachable: bool = False,
-                    min_quality: float | None = None, redundant: bool = False) -> IcrResult3D:
+def compute_icrs_3d(obj: Object3D, grasp, *, fraction: float = 0.5, rule: str = "primitive", backend="hull",
+                    basis="auto", mu: float | None = None, tol: Tolerances = DEFAULT, allow_unreachable: bool = False,
+                    cone_edges: int = DEFAULT_CONE_EDGES, min_quality: float | None = None, redundant: bool = False,
+                    torque_length: float | None = None) -> IcrResult3D:
     """Independent contact regions of an FC grasp on a 3D object (module docstring).
 
-    Parameters are those of :func:`icr_opt.icr.compute_icrs`: ``min_quality``
+    Parameters are those of :func:`icr_opt.icr.compute_icrs` (keyword-only, in its order; ``basis``
+    ``"auto"`` or ``"relative"``, the one basis of a 3D object): ``min_quality``
     is an absolute threshold ``q`` (``0 < q ≤ Q_0``) instead of
     ``fraction · Q_0`` (then ``fraction`` is recorded as ``q / Q_0``);
     ``redundant=True`` marks each region's contact whose removal leaves the
@@ -343,8 +344,10 @@ def compute_icrs_3d(obj: Object3D, grasp, fraction: float = 0.5, rule: str = "pr
     t0 = time.perf_counter()
     if rule not in RULES:
         raise InputError(f"unknown rule {rule!r} (choose one of {', '.join(RULES)})", field="rule")
-    if backend not in ("hull", "conic"):
-        raise InputError(f"unknown backend {backend!r} (choose hull or conic)", field="backend")
+    backend = backend_3d(backend)
+    torque_length = basis_3d(with_torque_length(basis, torque_length))
+    if not isinstance(redundant, (bool, np.bool_)):
+        raise InputError(f"redundant must be True or False, got {redundant!r}", field="redundant")
     if isinstance(fraction, bool) or not isinstance(fraction, (int, float, np.floating)) or not 0 < fraction <= 1:
         raise InputError(f"fraction must be in (0, 1], got {fraction!r}", field="fraction")
     M = check_cone_edges(cone_edges)
@@ -390,7 +393,7 @@ def compute_icrs_3d(obj: Object3D, grasp, fraction: float = 0.5, rule: str = "pr
         idx = _grow(L, reach, index, qualify)
         regions.append(Region(link, index, idx, -1, -1, L.size))
     if redundant:
-        flags = redundant_contacts_3d(cs, q, tol, F)
+        flags = redundant_contacts_3d(cs, q, tol=tol, F=F)
         regions = [replace(r, redundant=bool(x)) for r, x in zip(regions, flags)]
     t2 = time.perf_counter()
     return IcrResult3D(g, tuple(regions), q0, q, float(fraction), rule, backend,
@@ -399,7 +402,7 @@ def compute_icrs_3d(obj: Object3D, grasp, fraction: float = 0.5, rule: str = "pr
                        min_quality=None if min_quality is None else q, cone_edges=M)
 
 
-def redundant_contacts_3d(cs, q: float, tol: Tolerances = DEFAULT, F=None) -> list:
+def redundant_contacts_3d(cs, q: float, *, tol: Tolerances = DEFAULT, F=None) -> list:
     """Which contacts of the contact set may be lifted: without contact ``c`` the pyramids are FC with Q ≥ ``q``.
 
     One entry per contact (within the zone tolerance of
@@ -443,8 +446,8 @@ def region_boundary(L, region: Region) -> np.ndarray:
     return np.array(out if out else region.indices.tolist(), dtype=int)
 
 
-def verify_icrs_3d(obj: Object3D, result: IcrResult, samples: int = 200, seed: int = 0, endpoint_cap: int = 1024,
-                   tol: Tolerances = DEFAULT) -> VerifyResult:
+def verify_icrs_3d(obj: Object3D, result: IcrResult, *, samples: int = 200, seed: int = 0, endpoint_cap: int = 1024,
+                   backend="hull", tol: Tolerances = DEFAULT) -> VerifyResult:
     """Re-test the guarantee on grasps drawn from 3D regions.
 
     ``samples`` grasps with one uniformly random vertex per region, and the
@@ -453,7 +456,12 @@ def verify_icrs_3d(obj: Object3D, result: IcrResult, samples: int = 200, seed: i
     ``paper`` are checked on the pyramid (Qhull), rule ``cone`` on the exact
     cones; a grasp fails when its Q (the exact cones' proven upper bound for
     ``cone``) is below the threshold by more than the zone tolerance.
+
+    The options are keyword-only and those of :func:`icr_opt.icr.verify_icrs`;
+    ``backend`` (``"hull"`` or ``"conic"``, or that Backend object) is checked
+    but does not choose the re-test, which the rule decides as above.
     """
+    backend_3d(backend)
     for name, v in (("samples", samples), ("seed", seed), ("endpoint_cap", endpoint_cap)):
         if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 0:
             raise InputError(f"{name} must be a non-negative integer, got {v!r}", field=name)

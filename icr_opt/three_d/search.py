@@ -37,8 +37,9 @@ from ..grasp import Grasp
 from ..model import nonnegative_friction
 from ..search import SearchResult
 from ..tolerance import DEFAULT, TINY, Tolerances, column_scales, rank_from_singular_values
+from ..wrench import with_torque_length
 from . import conic
-from .analysis import hull_certify
+from .analysis import backend_3d, basis_3d, hull_certify
 from .model import Object3D
 from .wrench import DEFAULT_CONE_EDGES, ContactSet3D, check_cone_edges, link_force_maps, pyramid_primitives
 
@@ -106,11 +107,11 @@ def pyramid_fc_lp(X: np.ndarray, tol: Tolerances = DEFAULT) -> tuple[bool, float
     return t > tol.margin, t, u / np.linalg.norm(u)
 
 
-def find_fc_grasp_3d(obj: Object3D, contacts_per_link: Sequence[int] | None = None, seed: int = 0,
-                     max_iter: int = 2000, torque_length: float = 1.0, mu: float | None = None,
-                     tol: Tolerances = DEFAULT, patience: int = 25, backend: str = "hull",
-                     cone_edges: int = DEFAULT_CONE_EDGES, progress=None, improve: int = 0,
-                     improve_candidates: int = 16) -> SearchResult:
+def find_fc_grasp_3d(obj: Object3D, contacts_per_link: Sequence[int] | None = None, *, seed: int = 0,
+                     max_iter: int = 2000, basis="auto", mu: float | None = None, tol: Tolerances = DEFAULT,
+                     patience: int = 25, improve: int = 0, improve_candidates: int = 16,
+                     candidate_side: str | None = None, progress=None, backend="hull",
+                     cone_edges: int = DEFAULT_CONE_EDGES, torque_length: float | None = None) -> SearchResult:
     """Search a force-closure grasp on a 3D object (module docstring).
 
     Parameters
@@ -119,8 +120,10 @@ def find_fc_grasp_3d(obj: Object3D, contacts_per_link: Sequence[int] | None = No
     contacts_per_link : contacts per link (default :func:`default_contacts_3d`)
     seed : seeds the random initial grasp and the restarts
     max_iter : cap on replacement steps (:class:`~icr_opt.errors.SearchFailed` past it)
-    torque_length, mu, tol : wrench scaling, friction override, tolerances
-    backend : ``"hull"`` (pyramids of ``cone_edges`` edges) or ``"conic"`` (exact cones)
+    basis, mu, tol : wrench basis (``"auto"`` or ``"relative"``), friction override, tolerances
+    candidate_side : None or ``"origin"``: the candidates lie on the origin's far side of the
+        critical hyperplane (the 3D search's one rule; ``"centroid"`` is 2D only, an InputError here)
+    backend : ``"hull"`` (pyramids of ``cone_edges`` edges) or ``"conic"`` (exact cones), or that Backend object
     progress : called as ``progress(iteration, centroid_distance)``
     improve, improve_candidates : as in :func:`icr_opt.search.find_fc_grasp`:
         rounds after force closure that replace a contact on the pyramid
@@ -128,6 +131,9 @@ def find_fc_grasp_3d(obj: Object3D, contacts_per_link: Sequence[int] | None = No
         reaching farthest beyond that facet) raising the pyramid Q most
         (:func:`icr_opt.search._improve_once`, shared with 2D).  Each
         candidate costs one pyramid hull.
+    torque_length : divides the rotational wrench components; None: the basis's (default 1)
+
+    The options are keyword-only and those of :func:`icr_opt.search.find_fc_grasp`, in its order.
 
     Returns
     -------
@@ -136,8 +142,12 @@ def find_fc_grasp_3d(obj: Object3D, contacts_per_link: Sequence[int] | None = No
         proven lower bound on the exact cones for ``conic``).
     """
     t0 = time.perf_counter()
-    if backend not in ("hull", "conic"):
-        raise InputError(f"unknown backend {backend!r} (choose hull or conic)", field="backend")
+    backend = backend_3d(backend)
+    torque_length = basis_3d(with_torque_length(basis, torque_length))
+    if candidate_side not in (None, "origin"):
+        why = " (the 3D search takes candidates on the origin's side only)" if candidate_side == "centroid" else ""
+        raise InputError(f"candidate_side must be 'origin' or None for a 3D object, got {candidate_side!r}{why}",
+                         field="candidate_side")
     cone_edges = check_cone_edges(cone_edges)
     mu = obj.friction if mu is None else nonnegative_friction(mu, "friction")
     counts = default_contacts_3d(obj, mu) if contacts_per_link is None else contacts_per_link

@@ -171,6 +171,7 @@ class ConicBackend(ModuleForwarding):
     exact_circular = True
     cheap_facets = False
     numerical_solver = False
+    lp_margin = True  # fc.margin: t* of the margin LP (certify_many batches it)
 
     facets = staticmethod(facets)
     force_closure = staticmethod(force_closure)
