@@ -33,7 +33,9 @@ from typing import Sequence
 
 import numpy as np
 
+from .checks import nonnegative_friction, positive_number
 from .errors import InputError
+from .kinematics import loop_null_space
 from .tolerance import DEGENERATE_LENGTH, ELLIPSE_MIN_RATIO, MAX_MAGNITUDE, NORMAL_UNIT_TOL, SPACING_RTOL
 
 __all__ = [
@@ -65,14 +67,6 @@ def _as_array(value, shape_tail: tuple[int, ...], what: str, field_name: str | N
     if arr.size and np.max(np.abs(arr)) > MAX_MAGNITUDE:
         raise InputError(f"{what} must be at most {MAX_MAGNITUDE:g} in magnitude", field=field_name)
     return arr
-
-
-def positive_number(value, name: str) -> float:
-    """``value`` as a float if it is a finite real number > 0, else an InputError on field ``name``."""
-    if (isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer))
-            or not np.isfinite(value) or value <= 0):
-        raise InputError(f"{name} must be a finite number > 0, got {value!r}", field=name)
-    return float(value)
 
 
 def _unit_rows(v: np.ndarray, what: str, field_name: str | None) -> np.ndarray:
@@ -295,14 +289,6 @@ class LoopJoint:
     at: tuple
 
 
-def nonnegative_friction(value, name: str = "friction") -> float:
-    """``value`` as a float if it is a finite real number ≥ 0 (0: frictionless), else an InputError."""
-    if (isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer))
-            or not np.isfinite(value) or value < 0):
-        raise InputError(f"{name} must be a finite number ≥ 0, got {value!r}", field=name)
-    return float(value)
-
-
 class Reachability:
     """Which samples of an object's links a finger can touch (shared by 2D and 3D objects).
 
@@ -497,8 +483,6 @@ class ArticulatedObject(Reachability):
         """Dimension of the generalized wrench space: ``n + 2`` minus the rank of the loop constraints."""
         if not self.loops:
             return len(self.links) + 2
-        from .wrench import loop_null_space  # local import: the wrench module builds on this one
-
         return int(loop_null_space(self).shape[1])
 
     @property
