@@ -896,6 +896,8 @@ def certify_many(obj: ArticulatedObject, grasps, *, backend="hull", basis: Wrenc
         the answer or given a verdict that was not proven: the whole call
         raises (catch it and certify the other grasps apart if needed).
     """
+    if isinstance(chunk, bool) or not isinstance(chunk, (int, np.integer)) or chunk < 1:
+        raise InputError(f"chunk must be a positive integer, got {chunk!r}", field="chunk")
     basis = with_torque_length(basis, torque_length)
     if getattr(obj, "space_dim", 2) == 3:  # 3D objects: the per-grasp path of analyze_grasp, same columns
         from .three_d.analysis import backend_3d
@@ -916,8 +918,6 @@ def certify_many(obj: ArticulatedObject, grasps, *, backend="hull", basis: Wrenc
     if not by_hull and not getattr(be, "lp_margin", False):  # else the margin LP: simplex bases, batched Clarabel
         raise InputError(f"certify_many supports the backends whose margin is a Qhull facet's or the margin LP's"
                          f" (hull, conic), got {name!r}", field="backend")
-    if isinstance(chunk, bool) or not isinstance(chunk, (int, np.integer)) or chunk < 1:
-        raise InputError(f"chunk must be a positive integer, got {chunk!r}", field="chunk")
     basis = as_basis(basis, obj)
     mu_value = friction_of(obj, mu)
     arrays = _pairs_array(obj, grasps)

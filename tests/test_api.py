@@ -175,3 +175,21 @@ def test_every_public_exception_and_the_3d_types_are_exported():
     assert sorted(set(icr_opt.__all__)) == sorted(icr_opt.__all__)
     assert all(hasattr(icr_opt, name) for name in icr_opt.__all__)
     assert "3D" in icr_opt.__doc__.splitlines()[0]
+
+
+def test_certify_many_dispatches_on_the_backends_margin_flags_not_their_names(two_d):
+    from icr_opt.backends.hull import HullBackend
+
+    class Renamed(HullBackend):  # hull's answers under another name: batched as hull
+        name = "renamed"
+
+    class NoBatch(HullBackend):  # a margin certify_many cannot batch
+        name = "nobatch"
+        qhull_margin = False
+
+    obj, grasp = two_d
+    out = icr_opt.certify_many(obj, [grasp, grasp.pairs()[:2]], backend=Renamed())
+    ref = icr_opt.certify_many(obj, [grasp, grasp.pairs()[:2]], backend="hull")
+    assert out.force_closure.tolist() == ref.force_closure.tolist() and np.array_equal(out.quality, ref.quality)
+    assert _field(lambda: icr_opt.certify_many(obj, [grasp], backend=NoBatch())) == "backend"
+    assert _field(lambda: icr_opt.certify_many(obj, [grasp], chunk=0)) == "chunk"
