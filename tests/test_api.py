@@ -101,7 +101,8 @@ def test_an_unknown_backend_is_an_input_error_on_field_backend_in_every_entry_po
              lambda: icr_opt.compute_icrs(obj, grasp, backend="bogus"),
              lambda: icr_opt.verify_icrs(obj, res, samples=2, endpoint_cap=2, backend="bogus"),
              lambda: icr_opt.find_fc_grasp(obj, backend="bogus"),
-             lambda: icr_opt.solve(obj, grasp=grasp, backend="bogus")]
+             lambda: icr_opt.solve(obj, grasp=grasp, backend="bogus"),
+             lambda: icr_opt.analyze_grasp(obj, grasp, backend=42)]
     for call in calls:
         assert _field(call) == "backend"
 

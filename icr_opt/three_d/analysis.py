@@ -20,7 +20,7 @@ from ..analysis import GraspAnalysis
 from ..backends import get_backend
 from ..backends.base import ForceClosureResult, QualityResult
 from ..backends.hull import compute_facets, fc_margin
-from ..errors import BackendNotFound, InputError, solver_context
+from ..errors import InputError, solver_context
 from ..grasp import Grasp
 from ..tolerance import DEFAULT, QUALITY_REL_GAP, Tolerances, wrench_scale
 from ..wrench import WrenchBasis, as_basis, with_torque_length
@@ -97,12 +97,9 @@ def backend_3d(backend) -> str:
     3D objects have the ``hull`` (pyramids, Qhull) and ``conic`` (exact cones)
     backends; anything else is an :class:`~icr_opt.errors.InputError` on field ``backend``.
     """
-    name = backend
-    if not isinstance(backend, str):  # a Backend object (its module need not be loaded for a name)
-        try:
-            name = get_backend(backend).name
-        except BackendNotFound as exc:
-            raise InputError(str(exc), field="backend") from None
+    # a Backend object gives its name (else BackendNotFound, an InputError on field backend); a name is
+    # checked without loading its module (conic's cvxpy is not needed in 3D)
+    name = backend if isinstance(backend, str) else get_backend(backend).name
     if name not in BACKENDS_3D:
         raise InputError(f"unknown backend {name!r} for a 3D object (choose one of {', '.join(BACKENDS_3D)})",
                          field="backend")
