@@ -109,24 +109,26 @@ def test_certify_many_other_basis_and_friction(examples, grasp_sets, backend):
 
 def _without_simplex(monkeypatch):
     """Make the numpy simplex find nothing, so that every batched grasp goes through Clarabel."""
-    import icr_opt.batch as batch_mod
+    import icr_opt.batch_conic as batch_conic
+    import icr_opt.batch_screen as batch_screen
 
-    real = batch_mod._simplex_bases
+    real = batch_conic._simplex_bases
 
     def nothing(X, max_iter=None):
         basis, found = real(X, max_iter)
         return basis, np.zeros_like(found)
 
-    monkeypatch.setattr(batch_mod, "_simplex_bases", nothing)
+    monkeypatch.setattr(batch_conic, "_simplex_bases", nothing)  # the batched conic LPs
+    monkeypatch.setattr(batch_screen, "_simplex_bases", nothing)  # the numpy non-FC screen
 
 
 def test_conic_batch_splits_and_falls_back_on_unsolved_chunks(examples, grasp_sets, monkeypatch):
     """A chunk Clarabel does not solve cleanly is split, down to the backend's own per-grasp test."""
-    import icr_opt.batch as batch_mod
+    import icr_opt.batch_conic as batch_conic
 
     obj = examples["paper_ex3"]
     grasps = grasp_sets["paper_ex3"][:40]
-    real = batch_mod._margin_lps
+    real = batch_conic._margin_lps
     calls = []
 
     def flaky(X, settings):
@@ -135,7 +137,7 @@ def test_conic_batch_splits_and_falls_back_on_unsolved_chunks(examples, grasp_se
             return "AlmostSolved", None, None, None
         return real(X, settings)
 
-    monkeypatch.setattr(batch_mod, "_margin_lps", flaky)
+    monkeypatch.setattr(batch_conic, "_margin_lps", flaky)
     _without_simplex(monkeypatch)
     got = certify_many(obj, grasps, backend="conic", chunk=16)
     assert max(calls) == 16 and min(calls) <= 5

@@ -48,7 +48,7 @@ ALLOWED = {0.0}
 #: The named float constants that are not tolerances, per module (path relative to the package), with what they
 #: are.  Nothing else outside tolerance.py may be a float constant or a small float literal.
 NON_TOLERANCES = {
-    "batch.py": {
+    "batch_screen.py": {
         "SCREEN_RIDGE": "proposal: ridge of the non-FC test's least-squares start (checked by SCREEN_GAP afterwards)",
         "SCREEN_DEPTH": "proposal: the depth each relaxation step of the non-FC test aims at",
         "SCREEN_RELAX": "proposal: the step length of those relaxation steps",
@@ -68,7 +68,7 @@ NON_TOLERANCES = {
 #: checked to resolve from their homes and to be gone from tolerance.py).
 MOVED_INTS = {
     "icr.py": ["WHOLE_LINK_BELOW"],
-    "batch.py": ["LEAN_QHULL_POINTS_PER_DIM"],
+    "batch_screen.py": ["LEAN_QHULL_POINTS_PER_DIM"],
     "optimize.py": ["OPTIMIZE_STALE_PER_CONTACT", "OPTIMIZE_QUANTUM_SAMPLES"],
 }
 

@@ -1,0 +1,304 @@
+"""The numpy side of :func:`icr_opt.batch.certify_many`: spectra, the non-FC screen and the batched hull path.
+
+* :func:`_spectra` and the row and column scales of the stacked ``(B, N, d)``
+  primitives, shared by both backends' batched paths;
+* :func:`_separated`: the numpy non-FC screen of ``certify_many(margins=False)``
+  (a direction ``u`` with ``u · w_i < 0`` for every primitive, proposed by
+  relaxation steps and the numpy simplex, then checked against ``SCREEN_GAP``);
+* ``hull``: :func:`_hull_batch` runs the numpy side of the hull test (column
+  normalization, rank, the flatness check) on all grasps at once and Qhull
+  grasp by grasp; :func:`_outside_hull_margins` reads the margins of screened
+  grasps from the part of their hull near the origin (:mod:`icr_opt.batch_hull`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .backends import get_backend
+from .backends.hull import ball_proves_solid
+from .batch_hull import outside_margins
+from .certificates import _basis_vertex, _simplex_bases, _solve_each
+from .tolerance import (
+    AGREE_RTOL,
+    SCREEN_GAP,
+    TINY,
+    Tolerances,
+    force_closure_verdict,
+    rank_from_singular_values,
+)
+
+__all__ = ["LEAN_QHULL_POINTS_PER_DIM", "SCREEN_DEPTH", "SCREEN_RELAX", "SCREEN_RIDGE", "SCREEN_STEPS"]
+
+
+#: Relaxation steps of the numpy non-FC test of ``certify_many(margins=False)`` (its threshold,
+#: ``SCREEN_GAP``, is in :mod:`icr_opt.tolerance`; its step parameters are below).
+SCREEN_STEPS = 20
+
+# Performance switches and proposals: they choose a faster path or a starting guess, never an answer, so they
+# live here and not in :mod:`icr_opt.tolerance` (``tests/test_tolerance_constants.py`` lists them by name).
+
+#: Screened grasps with at most this many primitives per wrench dimension that the closed-form steps of
+#: :func:`icr_opt.batch_hull.outside_margins` leave get one lean Qhull run on all their points
+#: (:func:`_hull_batch`) instead of Qhull on growing candidate sets: with few points (paper_ex1: 8 in 4
+#: dimensions, paper_ex3: 12 in 6) one run costs about 0.1 ms, the candidate rounds several.
+LEAN_QHULL_POINTS_PER_DIM = 2
+
+#: Ridge of the numpy non-FC test's least-squares start (times the Gram matrix's trace).  Like the next two,
+#: a proposal: any direction is checked afterwards (``SCREEN_GAP``), so these change no answer.
+SCREEN_RIDGE = 1e-12
+
+#: The depth ``x̂ · u ≤ -SCREEN_DEPTH`` each relaxation step of the numpy non-FC test aims at.
+SCREEN_DEPTH = 1e-3
+
+#: The step length of those relaxation steps.
+SCREEN_RELAX = 0.3
+
+
+def _row_scale(X: np.ndarray) -> np.ndarray:
+    """:func:`~icr_opt.tolerance.wrench_scale` of each ``X[b]`` (B, N, d) -> (B,)."""
+    if X.shape[1] == 0:
+        return np.ones(X.shape[0])
+    s = np.max(np.linalg.norm(X, axis=2), axis=1)
+    return np.where((s > 0) & np.isfinite(s), s, 1.0)
+
+
+def _column_scales(P: np.ndarray) -> np.ndarray:
+    """:func:`~icr_opt.tolerance.column_scales` of each ``P[b]`` (B, N, d) -> (B, d)."""
+    if P.shape[1] == 0:
+        return np.ones((P.shape[0], P.shape[2]))
+    s = np.max(np.abs(P), axis=1)
+    return np.where(s > 0, s, 1.0)
+
+
+def _singular_values(X: np.ndarray) -> np.ndarray:
+    """Singular values of each ``X[b]``, padded with zeros to ``d``; shape (B, d)."""
+    B, N, d = X.shape
+    out = np.zeros((B, d))
+    if N:
+        s = np.linalg.svd(X, compute_uv=False)
+        out[:, : s.shape[1]] = s
+    return out
+
+
+def _spectra(X: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+    """The SVD ``X[b] = U S Vᵀ`` of each ``X[b]`` (B, N, d), computed once and shared by the steps that need it.
+
+    Returns ``(s (B, d), vt (B, d, d))``: the singular values (padded with
+    zeros to ``d`` when ``N < d``) and ``Vᵀ`` (None when ``N < d``).  The rank
+    (:func:`~icr_opt.tolerance.rank_from_singular_values`), the screen's
+    boundary bound (:func:`_separated`), the margin coordinates of the hull
+    path (:func:`_hull_batch`, ``T = V S⁻¹ D⁻¹`` as
+    :func:`~icr_opt.tolerance.margin_coordinates`) and of the margins of
+    screened grasps (:func:`icr_opt.batch_hull.margin_frames`) all read it.
+    """
+    B, N, d = X.shape
+    if N < d or B == 0:
+        return _singular_values(X), None
+    _, s, vt = np.linalg.svd(X, full_matrices=False)
+    return s, vt
+
+
+def _hull_one(points: np.ndarray, tol: Tolerances, certificates: bool):
+    """The hull backend's own answer for one grasp: (fc, Q, margin, rank, certificate)."""
+    hull = get_backend("hull")
+    F = hull.compute_facets(points, tol)
+    margin, rank, u = hull.fc_margin(points, F, tol)
+    fc = force_closure_verdict(rank, points.shape[1], margin, tol)
+    q = float(F.offsets[F.nearest()]) if fc and F.n_facets else 0.0
+    cert = None
+    if certificates:
+        cert = {"kind": "none"} if fc or u is None else {"kind": "separating_direction", "direction": u.tolist()}
+    return fc, q, margin, rank, cert
+
+
+def _outside_hull_margins(P: np.ndarray, directions: np.ndarray, tol: Tolerances, certificates: bool = False,
+                          spectra: tuple | None = None):
+    """Hull margins of grasps proven not FC, ``P`` (B, N, d) with their separating ``directions`` (B, d).
+
+    :func:`icr_opt.batch_hull.outside_margins` settles most of them from the
+    part of the hull near the origin; the rest go through the backend's
+    computation (:func:`_hull_batch`: Qhull on all their points in the margin
+    coordinates, as ``analyze_grasp``, and the backend itself where that
+    does not settle them).  With ``certificates``, returns ``(margins,
+    certificates)``: the normal of the facet with the smallest offset, as
+    ``analyze_grasp`` (the given direction where the origin is on the hull's
+    boundary).  ``spectra``: :func:`_spectra` of the column-normalized ``P``,
+    when known.
+    """
+    B, N, d = P.shape
+    lean = N <= LEAN_QHULL_POINTS_PER_DIM * d
+    if certificates:
+        out, A = outside_margins(P, tol, directions, normals=True, spectra=spectra, candidates=not lean)
+    else:
+        out = outside_margins(P, tol, directions, spectra=spectra, candidates=not lean)
+    rest = np.flatnonzero(np.isnan(out))
+    found = None
+    if rest.size:
+        _, _, out[rest], _, found = _hull_batch(P[rest], tol, certificates,
+                                                None if spectra is None else (spectra[0][rest], spectra[1][rest]))
+    if not certificates:
+        return out
+    certs: list = [None] * B
+    for b in range(B):
+        u = A[b] if np.all(np.isfinite(A[b])) else directions[b]
+        certs[b] = {"kind": "separating_direction", "direction": u.tolist()}
+    for i, b in enumerate(rest):
+        certs[b] = found[i]
+    return out, certs
+
+
+def _hull_batch(P: np.ndarray, tol: Tolerances, certificates: bool, spectra: tuple | None = None):
+    """Hull answers for ``P`` (B, N, d); see the module docstring.  ``spectra``: :func:`_spectra` of the
+    column-normalized ``P``, when known."""
+    from .qhull import try_hull_planes
+
+    B, N, d = P.shape
+    fc = np.zeros(B, dtype=bool)
+    Q = np.zeros(B)
+    margin = np.zeros(B)
+    certs = [None] * B if certificates else None
+    D = _column_scales(P)                       # (B, d)
+    X = P / D[:, None, :]                       # column-normalized, as the backend decides
+    s, vt = _spectra(X) if spectra is None else spectra
+    rank = rank_from_singular_values(s, tol.rank_rtol)
+    scale_x = _row_scale(X)
+    centred = _singular_values(X - X.mean(axis=1, keepdims=True)) if N else np.zeros((B, d))
+    flat = rank_from_singular_values(centred, tol.rank_rtol, reference=scale_x) < d
+    finite = np.all(np.isfinite(P), axis=(1, 2))
+    easy = np.flatnonzero(finite & ~flat & (N >= d + 1))
+    done = np.zeros(B, dtype=bool)
+    if easy.size:
+        # Qhull in the hull backend's margin coordinates (compute_facets, margin_coordinates): the same hull,
+        # the same offsets; T = V S⁻¹ D⁻¹ from the SVD of the column-normalized points (diag(D⁻¹) below full
+        # rank), for all grasps at once; only Qhull runs grasp by grasp
+        De = D[easy]
+        whole = (rank[easy] == d)[:, None, None]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            T = np.where(whole, np.swapaxes(vt[easy], 1, 2) / s[easy][:, None, :], np.eye(d)) / De[:, :, None]
+        Y = P[easy] @ T
+        scale_y = np.sqrt(np.einsum("bnd,bnd->bn", Y, Y).max(axis=1))
+        hulls = []  # Qhull's planes (F, d + 1) of each grasp, None where it failed (the backend decides those)
+        for i in range(easy.size):
+            H = try_hull_planes(Y[i])
+            hulls.append(None if H is None else np.column_stack([H.normals, -H.offsets]))
+        # every facet of every grasp in one padded array (F facets at most): unit normals (margin
+        # coordinates) and offsets, the padding with zero normals and infinite offsets
+        F = max((len(h) for h in hulls if h is not None), default=1)
+        nx = np.zeros((easy.size, F, d))
+        hx = np.full((easy.size, F), np.inf)
+        qhull = np.zeros(easy.size, dtype=bool)
+        for i, h in enumerate(hulls):
+            if h is not None and len(h):
+                nx[i, : len(h)] = h[:, :d]
+                hx[i, : len(h)] = -h[:, d]
+                qhull[i] = True
+        # the backend's proof that the points are not flat (else it decides, by its own SVD)
+        radius = (hx - np.einsum("bfd,bd->bf", nx, Y.mean(axis=1))).min(axis=1)
+        solid = qhull & ball_proves_solid(radius, N, scale_y, tol)
+        # the backend merges triangles with equal incidence sets and keeps the first; when the near-minimal
+        # offsets are not all one number, let it decide
+        low = hx.min(axis=1)
+        near = hx <= (low + tol.incidence * scale_y)[:, None]
+        with np.errstate(invalid="ignore"):  # a grasp Qhull failed on: all offsets inf, spread NaN (not good)
+            spread = np.where(near, hx, -np.inf).max(axis=1) - low
+        good = solid & (spread <= AGREE_RTOL * scale_y)  # the tie rule of batch_hull
+        a = nx @ np.swapaxes(T, 1, 2)  # a'·(w T) = h'  <=>  (T a')·w = h'
+        with np.errstate(divide="ignore", invalid="ignore"):
+            norm = np.linalg.norm(a, axis=2)
+            offsets = np.where(norm > 0, hx / norm, np.inf)
+            margins = hx / scale_y[:, None]  # Qhull's normals are unit in margin coordinates (plane_margins)
+        j = np.argmin(margins, axis=1)
+        m = margins[np.arange(easy.size), j]
+        g = easy[good]
+        margin[g] = m[good]
+        fc[g] = [force_closure_verdict(int(r), d, float(v), tol) for r, v in zip(rank[g], m[good])]
+        Q[g] = np.where(fc[g], offsets[good].min(axis=1), 0.0)
+        done[g] = True
+        if certificates:  # the nearest facet's unit normal, original coordinates (only where settled here)
+            gi = np.flatnonzero(good)
+            u = a[gi, j[gi]] / norm[gi, j[gi]][:, None]
+            for i, ui in zip(gi, u):
+                certs[easy[i]] = ({"kind": "separating_direction", "direction": ui.tolist()} if m[i] <= tol.margin
+                                  else {"kind": "none"})
+    for b in np.flatnonzero(~done):
+        fc[b], Q[b], margin[b], rank[b], c = _hull_one(P[b], tol, certificates)
+        if certificates:
+            certs[b] = c
+    return fc, Q, margin, rank, certs
+
+
+
+def _separated(P: np.ndarray, boundary: float | None = None,
+               spectra: tuple | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Grasps proven not FC in numpy: a direction ``u`` with ``u · w_i < 0`` for every primitive.
+
+    ``P`` (B, N, d) primitives.  A least-squares start (``X̂ u ≈ -1`` on the
+    column-normalized, unit-length primitives ``X̂``, by its normal equations)
+    and a few relaxation steps (on the grasps some primitive still violates:
+    the others no longer move); for the grasps that leaves, the dual point of
+    the margin LP (the numpy simplex of :func:`_simplex_bases`, solved exactly
+    by :func:`_basis_vertex`).  A grasp counts as separated when
+    ``max_i u · x̂_i < -SCREEN_GAP``, so the origin lies outside the hull by a
+    clear gap and every backend says "not FC" (the start and the steps only
+    propose ``u``; this test decides).  With ``boundary`` (the ``hull``
+    backend, no certificates) a grasp also counts when the LP's direction
+    proves the hull margin of the hull backend at most ``boundary`` (the
+    origin on the hull's boundary to within rounding, e.g. a contact
+    structure that can never close; its direction then only satisfies
+    ``u · w_i ≤`` a rounding error).  ``spectra``: :func:`_spectra` of the
+    column-normalized ``P``, when known.  Returns the mask (B,) and unit
+    directions (B, d) in the original coordinates (a separating-direction
+    certificate).
+    """
+    B, N, d = P.shape
+    if N == 0 or B == 0:
+        return np.zeros(B, dtype=bool), np.zeros((B, d))
+    D = _column_scales(P)
+    X = P / D[:, None, :]
+    norms = np.linalg.norm(X, axis=2, keepdims=True)
+    Xn = X / np.where(norms > 0, norms, 1.0)
+    # least squares X̂ u ≈ -1 by the normal equations, a tiny ridge for rank-deficient X̂ (any u is only a proposal)
+    gram = np.einsum("bnd,bne->bde", Xn, Xn)
+    ridge = SCREEN_RIDGE * np.trace(gram, axis1=1, axis2=2) + TINY
+    with np.errstate(all="ignore"):
+        u = _solve_each(gram + ridge[:, None, None] * np.eye(d), -Xn.sum(axis=1)[:, :, None])
+    u[~np.all(np.isfinite(u), axis=1)] = 0.0
+    active = np.arange(B)
+    for _ in range(SCREEN_STEPS):
+        ua = u[active]
+        ua = ua / np.maximum(np.linalg.norm(ua, axis=1, keepdims=True), TINY)
+        u[active] = ua
+        Xa = Xn[active] if active.size < B else Xn
+        viol = np.maximum(np.einsum("bnd,bd->bn", Xa, ua) + SCREEN_DEPTH, 0.0)
+        moving = np.flatnonzero(viol.max(axis=1) > 0)  # the others have every x̂ · u ≤ -SCREEN_DEPTH: u stays
+        if not moving.size:
+            break
+        u[active[moving]] = ua[moving] - SCREEN_RELAX * np.einsum("bn,bnd->bd", viol[moving], Xa[moving])
+        active = active[moving]
+    u = u / np.maximum(np.linalg.norm(u, axis=1, keepdims=True), TINY)
+    finite = np.all(np.isfinite(P), axis=(1, 2))
+    sep = finite & (np.einsum("bnd,bd->bn", Xn, u).max(axis=1) < -SCREEN_GAP)
+    # the rest: the dual point of the margin LP (numpy simplex, exact vertex), when it separates by the same gap
+    rest = np.flatnonzero(finite & ~sep & (N >= d + 1))
+    if rest.size:
+        basis, found = _simplex_bases(X[rest])
+        sel = np.flatnonzero(found)
+        if sel.size:
+            Xr = X[rest[sel]]
+            ok, t, _, ul = _basis_vertex(Xr, basis[sel])
+            un = ul / np.maximum(np.linalg.norm(ul, axis=1, keepdims=True), TINY)
+            clear = ok & (t < 0) & (np.einsum("bnd,bd->bn", Xn[rest[sel]], un).max(axis=1) < -SCREEN_GAP)
+            if boundary is not None:
+                # every x_i within eps of the halfspace x·û ≤ 0: the hull margin (whitened coordinates, Y = U of
+                # the SVD X = U S Vᵀ, rows of length ≥ √(d/N) at the longest) is at most eps √(N/d) / σ_min(X)
+                eps = np.maximum(np.einsum("bnd,bd->bn", Xr, un).max(axis=1), 0.0)
+                smin = (_singular_values(Xr) if spectra is None else spectra[0][rest[sel]])[:, -1]
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    bound = eps * np.sqrt(N / d) / smin
+                clear |= ok & (smin > 0) & (bound <= boundary)
+            hit = rest[sel[clear]]
+            sep[hit] = True
+            u[hit] = un[clear]
+    w = u / D
+    return sep, w / np.maximum(np.linalg.norm(w, axis=1, keepdims=True), TINY)
