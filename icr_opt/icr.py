@@ -40,16 +40,28 @@ import numpy as np
 
 from .analysis import as_grasp
 from .backends import get_backend
-from .backends.base import Facets
-from .cone_rule import contact_masks
+from .backends.base import Facets as Facets
+from .cone_rule import contact_masks as contact_masks
 from .errors import IcrError, InputError, NotForceClosure
 from .grasp import Grasp, check_reachable
+from .icr_regions import Region as Region
+from .icr_regions import _segment_lengths as _segment_lengths
+from .icr_regions import make_region
+from .icr_zones import RULES, _zone_masks, cyclic_run, grow_run, qualifying_points, search_zones, zone_test_slack
+from .icr_zones import primitive_zone_masks as primitive_zone_masks
 from .model import ArticulatedObject, positive_number
+from .redundancy import _AXES as _AXES
+from .redundancy import _keeps_quality as _keeps_quality
+from .redundancy import _planes_through as _planes_through
+from .redundancy import _refuted as _refuted
+from .redundancy import _rest_scales as _rest_scales
+from .redundancy import redundancy_refuted as redundancy_refuted
+from .redundancy import redundant_contacts
+from .redundancy import redundant_contacts_plain as redundant_contacts_plain
 from .tolerance import DEFAULT, Tolerances, check_zone_slack, wrench_scale, zone_slack
 from .tolerance import RESULT_RTOL as RESULT_RTOL  # re-exported: result files are checked against it (io, three_d)
 from .wrench import (
     PAPER_BASIS,
-    ContactSet,
     WrenchBasis,
     as_basis,
     contact_set,
@@ -58,6 +70,7 @@ from .wrench import (
     link_wrench_maps,
     with_torque_length,
 )
+from .wrench import ContactSet as ContactSet
 
 __all__ = [
     "RULES",
@@ -81,122 +94,12 @@ __all__ = [
     "MAX_VERIFY_SAMPLES",
 ]
 
-RULES = ("primitive", "cone", "paper")
-
 #: Links with fewer boundary samples than this are tested all at once; larger
 #: ones on windows that grow around the contact (:func:`grow_run`).  A performance switch: no effect on answers.
 WHOLE_LINK_BELOW = 1000
 
 #: Largest number of random grasps :func:`verify_icrs` draws (and of end-point grasps it tests).
 MAX_VERIFY_SAMPLES = 1_000_000
-
-
-@dataclass(frozen=True, eq=False)
-class Region:
-    """The independent contact region of one contact.
-
-    Attributes
-    ----------
-    link : int
-    contact_index : int
-        Boundary index of the grasp's contact.
-    indices : ndarray of int
-        Sorted boundary indices in the region (empty only for rule ``paper``
-        when the contact itself fails).
-    start, stop : int
-        First and last index of the run in contour order (the run may wrap
-        past index 0); ``-1`` when empty.
-    link_size : int
-        Number of boundary samples on the link.
-    arc_length : float
-        Length of the contour from ``start`` to ``stop`` along the run (the
-        perimeter when the region is the whole contour, 0 for one sample).
-    end_points : ndarray, shape (e, 2)
-        Coordinates of the samples ``ends`` (``e`` = 0, 1 or 2).
-    redundant : bool or None
-        True when the grasp without this contact is still force closure with
-        quality ≥ the threshold ``q`` (that finger may be lifted), False when
-        it is not; None when it was not checked (``compute_icrs`` without
-        ``redundant=True``).
-    """
-
-    link: int
-    contact_index: int
-    indices: np.ndarray
-    start: int
-    stop: int
-    link_size: int
-    arc_length: float = 0.0
-    end_points: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
-    redundant: bool | None = None
-
-    def __repr__(self) -> str:
-        span = f"{self.start}..{self.stop}" if self.size else "empty"
-        return (f"Region(link={self.link}, contact_index={self.contact_index}, {self.size} samples {span},"
-                f" arc_length={self.arc_length:.4g}{', redundant' if self.redundant else ''})")
-
-    @property
-    def size(self) -> int:
-        """Number of samples in the region."""
-        return int(self.indices.size)
-
-    @property
-    def ends(self) -> tuple:
-        """The run's two end points (one if the run has one point, none if empty)."""
-        if self.size == 0:
-            return ()
-        return (self.start,) if self.start == self.stop else (self.start, self.stop)
-
-    def contains(self, index: int) -> bool:
-        i = np.searchsorted(self.indices, index)
-        return bool(i < self.indices.size and self.indices[i] == index)
-
-    def to_dict(self) -> dict:
-        """JSON form: the sorted ``indices``, the run's ``start``/``stop``, ``size``, ``arc_length``,
-        ``end_points`` (``[[x, y], …]``) and ``redundant`` (:func:`icr_opt.io.region_to_dict`)."""
-        from .io import region_to_dict
-
-        return region_to_dict(self)
-
-
-def make_region(obj: ArticulatedObject, link: int, contact_index: int, indices: np.ndarray, start: int,
-                stop: int, redundant: bool | None = None) -> Region:
-    """A :class:`Region` with its arc length and end-point coordinates measured on ``obj``.
-
-    Returns
-    -------
-    Region
-    """
-    pts = obj.links[link].points
-    m = pts.shape[0]
-    size = int(np.asarray(indices).size)
-    if size == 0:
-        arc, ends = 0.0, np.zeros((0, 2))
-    else:
-        seg = _segment_lengths(obj, link)
-        if size == m:
-            arc = float(seg.sum())
-        elif start + size <= m:  # no wrap: the same segments, summed in the same order
-            arc = float(np.add.reduce(seg[start:start + size - 1]))
-        else:
-            arc = float(seg[(start + np.arange(size - 1)) % m].sum())
-        ends = pts.take([start] if start == stop else [start, stop], axis=0)
-    return Region(int(link), int(contact_index), np.asarray(indices, dtype=int), int(start), int(stop), m, arc, ends,
-                  None if redundant is None else bool(redundant))
-
-
-def _segment_lengths(obj: ArticulatedObject, link: int) -> np.ndarray:
-    """Length of each contour segment ``j → j+1`` (cyclic) of ``link``, shape (m,); cached on the object."""
-    cache = getattr(obj, "_cache", None)
-    key = ("segment_lengths", int(link))
-    seg = cache.get(key) if cache is not None else None
-    if seg is None:
-        pts = obj.links[link].points
-        seg = np.linalg.norm(np.roll(pts, -1, axis=0) - pts, axis=1)
-        seg.setflags(write=False)
-        if cache is not None:
-            cache[key] = seg
-    return seg
 
 
 def _link_primitives_t(obj: ArticulatedObject, link: int, basis: WrenchBasis, mu: float) -> np.ndarray:
@@ -299,178 +202,6 @@ class IcrResult:
             for j in order.tolist():
                 rows.append((c, r.link, j, *L.points[j].tolist(), *L.normals[j].tolist()))
         return rows
-
-
-def search_zones(F: Facets, k: int) -> list:
-    """Zones per contact: ``zones[c]`` is a list of ``(r, d)`` arrays of facet normals.
-
-    One zone per primitive wrench of contact ``c`` (rows ``2c``, ``2c+1`` of
-    the points) that is a hull vertex; its rows are the unit normals of the
-    facets incident to that vertex (in facet order).  The arrays are read-only
-    slices of one array holding every zone's rows, zone after zone.
-    """
-    N = F.incidence.shape[1]
-    is_vertex = np.zeros(N, dtype=bool)
-    is_vertex[F.vertices] = True
-    ps = np.flatnonzero(is_vertex[:2 * k])
-    at = F.incidence.T[ps]                      # (V, F): the facets at each vertex
-    _, f = np.nonzero(at)                       # facet indices, vertex after vertex
-    rows = F.normals[f]
-    rows.setflags(write=False)
-    zones = [[] for _ in range(k)]
-    end = 0
-    for p, n in zip(ps.tolist(), np.add.reduce(at, axis=1).tolist()):
-        if n:
-            zones[p // 2].append(rows[end:end + n])
-            end += n
-    return zones
-
-
-def qualifying_points(prims: np.ndarray, zones: list, q: float, scale: float, rule: str, backend: str = "hull",
-                      G: np.ndarray | None = None, mu: float | None = None, tol: Tolerances = DEFAULT) -> np.ndarray:
-    """Which boundary points qualify for one contact.
-
-    Parameters
-    ----------
-    prims : ndarray, shape (m, 2, d)
-        Primitive wrenches of the link's boundary points.
-    zones : list of ndarray (r, d)
-        The contact's search zones (facet normals).
-    q : float
-        Quality threshold: ``w`` is in a zone when ``A w ≥ q - slack``
-        (slack from :func:`icr_opt.tolerance.zone_slack` at ``scale``).
-    scale : float
-        Wrench scale of the grasp.
-    rule : ``"primitive"``, ``"cone"`` or ``"paper"``
-    backend : backend name or :class:`~icr_opt.backends.base.Backend`
-        Decides the ``cone`` rule (:meth:`~icr_opt.backends.base.Backend.cone_zone_hits`).
-    G, mu : force maps ``(m, d, 2)`` and friction, needed by the ``cone`` rule.
-
-    Returns
-    -------
-    ndarray of bool, shape (m,)
-    """
-    m = prims.shape[0]
-    if not zones:
-        return np.ones(m, dtype=bool)
-    threshold = q - zone_test_slack(scale, rule, "hull", tol)
-    flat = prims.reshape(-1, prims.shape[-1])  # (2m, d): one 2-D product instead of m small ones
-    if rule == "primitive":
-        return primitive_zone_masks(prims, [zones], threshold)[:, 0]
-    if rule == "paper":
-        inside = np.logical_and.reduce(np.concatenate(zones, axis=0) @ flat.T >= threshold, axis=0)  # (2m,)
-        return np.logical_or.reduce(inside.reshape(m, -1), axis=1)
-    if rule == "cone":
-        return np.all(get_backend(backend).cone_zone_hits(G, mu, zones, q, scale, tol, primitives=prims), axis=1)
-    raise InputError(f"unknown rule {rule!r} (choose one of {', '.join(RULES)})", field="rule")
-
-
-def primitive_zone_masks(prims: np.ndarray, zone_sets: list, threshold: float) -> np.ndarray:
-    """Rule ``primitive`` for several contacts of one link at once: which points qualify for each.
-
-    Parameters
-    ----------
-    prims : ndarray, shape (m, 2, d)
-        Primitive wrenches of the link's boundary points.
-    zone_sets : list of list of ndarray (r, d)
-        The search zones of each contact (as :func:`search_zones`).
-    threshold : float
-        ``w`` is in a zone ``A`` when ``A w ≥ threshold`` (``q`` minus the slack).
-
-    Returns
-    -------
-    ndarray of bool, shape (m, len(zone_sets))
-        Column ``j`` equals :func:`qualifying_points` of contact ``j`` (one
-        product of all points with every zone's normals instead of one per zone).
-    """
-    return _zone_masks(prims.reshape(-1, prims.shape[-1]).T, zone_sets, threshold).T
-
-
-def _zone_masks(flat_t: np.ndarray, zone_sets: list, threshold: float) -> np.ndarray:
-    """:func:`primitive_zone_masks` of the primitives ``flat_t`` ``(d, 2m)`` (column ``2j + e``); shape (len(zone_sets), m).
-
-    Returned contact by contact, each contact's mask contiguous.
-    """
-    m = flat_t.shape[1] // 2
-    rows = [A for zones in zone_sets for A in zones]
-    if not rows:
-        return np.ones((len(zone_sets), m), dtype=bool)
-    # (R, 2m): every zone row against every primitive (zone rows first: the reductions below run along
-    # contiguous rows of one block per zone)
-    inside = np.concatenate(rows) @ flat_t >= threshold
-    every = np.logical_and.reduce
-    in_zone = np.empty((len(rows), 2 * m), dtype=bool)  # (Z, 2m): the primitive is in the zone
-    start = 0
-    for z, A in enumerate(rows):
-        every(inside[start:start + A.shape[0]], axis=0, out=in_zone[z])
-        start += A.shape[0]
-    hit = in_zone[:, 0::2] | in_zone[:, 1::2]  # (Z, m): one of the point's two primitives is in the zone
-    return contact_masks(hit, [len(zones) for zones in zone_sets])
-
-
-def zone_test_slack(scale: float, rule: str, backend: str, tol: Tolerances = DEFAULT) -> float:
-    """Absolute slack of the zone tests of ``rule`` decided by ``backend``, for a grasp of wrench ``scale``.
-
-    :func:`~icr_opt.tolerance.zone_slack` for every rule and backend: the
-    tests are exact numpy tests (rules ``primitive`` and ``paper``, ``cone``
-    by the closed form of ``hull``), or, for the cone rule decided by Clarabel
-    LPs (``conic``), exact margins of the wrenches the LPs found, which never
-    exceed the true margins (:func:`icr_opt.backends.conic.cone_zone_margins`).
-    """
-    return zone_slack(scale, tol, solver=(rule == "cone" and get_backend(backend).numerical_solver))
-
-
-def cyclic_run(mask: np.ndarray, start: int) -> tuple:
-    """The run of True values of a closed contour's ``mask`` containing ``start``.
-
-    Returns ``(sorted indices, first, last)`` with ``first``/``last`` in
-    contour order (``-1, -1`` when ``mask[start]`` is False).
-    """
-    m = mask.size
-    if not mask[start]:
-        return np.zeros(0, dtype=int), -1, -1
-    # nxt: the first failing index after start, prv: the last one before it (both unwrapped); argmin of a bool
-    # array is its first False, or 0 when there is none (index 0 of each view below is True: mask[start])
-    ahead = int(mask[start:].argmin())
-    if ahead:
-        nxt = start + ahead
-    else:
-        wrapped = int(mask[:start].argmin()) if start else 0
-        if not start or mask[wrapped]:
-            return np.arange(m), (start + 1) % m, start  # whole contour; ends are arbitrary neighbours
-        nxt = wrapped + m
-    behind = int(mask[start::-1].argmin())
-    prv = start - behind if behind else -1 - int(mask[:start:-1].argmin())  # a failing index exists: nxt
-    if prv < -1:  # the run wraps past index 0 from below
-        idx = np.concatenate([np.arange(nxt), np.arange(prv + 1 + m, m)])
-    elif nxt > m:  # ... or from above
-        idx = np.concatenate([np.arange(nxt - m), np.arange(prv + 1, m)])
-    else:
-        idx = np.arange(prv + 1, nxt)
-    return idx, (prv + 1) % m, (nxt - 1) % m
-
-
-def grow_run(qualify, start: int, m: int, window: int = 32) -> tuple:
-    """:func:`cyclic_run` of a closed contour of ``m`` points without testing all of them.
-
-    ``qualify(js)`` maps an int array of indices to a bool array.  It is
-    called on windows ``start ± w`` with ``w`` growing ×4 until both ends of
-    the run are inside the window (or the window covers the contour), so the
-    work is proportional to the region's size, each call vectorized.
-    """
-    w = int(window)
-    while True:
-        if 2 * w + 1 >= m:
-            return cyclic_run(np.asarray(qualify(np.arange(m)), dtype=bool), start)
-        ok = np.asarray(qualify((start + np.arange(-w, w + 1)) % m), dtype=bool)
-        if not ok[w]:
-            return np.zeros(0, dtype=int), -1, -1
-        fwd, bwd = ok[w:], ok[w::-1]
-        if not fwd.all() and not bwd.all():
-            a, b = int(np.argmin(fwd)), int(np.argmin(bwd))  # first failing offsets ahead / behind
-            run = (start + np.arange(-(b - 1), a)) % m
-            return np.sort(run), int(run[0]), int(run[-1])
-        w *= 4
 
 
 def _setup(obj, grasp, fraction, rule, backend, basis, mu, tol, min_quality=None):
@@ -610,195 +341,6 @@ def compute_icrs(obj: ArticulatedObject, grasp, *, fraction: float = 0.5, rule: 
     return IcrResult(g, tuple(regions), q0, q, float(fraction) if min_quality is None else q / q0, rule, be.name,
                      basis, mu_used,
                      [len(z) for z in zones], {"zones": t1 - t0, "regions": t2 - t1, "total": t2 - t0}, min_quality)
-
-
-def redundant_contacts(obj: ArticulatedObject, grasp: Grasp, q: float, *, backend="hull",
-                       basis: WrenchBasis = PAPER_BASIS, mu: float | None = None, tol: Tolerances = DEFAULT,
-                       shortcuts: bool = True, cs: ContactSet | None = None, facets: Facets | None = None) -> list:
-    """Which contacts may be removed: the grasp without contact ``c`` is FC with quality ≥ ``q``.
-
-    The answer is that of :func:`redundant_contacts_plain` (the backend's Q of
-    every grasp with one contact removed, within the zone tolerance of
-    :func:`icr_opt.tolerance.zone_slack`).  With ``shortcuts`` (the default)
-    it gets there with less work:
-
-    1. most contacts are proven not redundant from the whole grasp's hull
-       alone (:func:`redundancy_refuted`: a direction in which the remaining
-       wrenches reach clearly less than ``q``);
-    2. for the others, a backend that offers ``subset_qualities`` (``hull``:
-       one Qhull run per contact in the whole grasp's margin coordinates,
-       none of the plain test's rank and margin work) estimates ``Q`` of the
-       remaining wrenches; an estimate farther than ``tol.incidence · s``
-       from the bar decides (``s`` the remaining wrenches' scale);
-    3. only what is still open gets the plain test.
-
-    Parameters
-    ----------
-    grasp : Grasp
-        Resolved.
-    q : float
-        Quality the remaining contacts must still reach.
-    shortcuts : bool
-        False: the plain test for every contact.
-    cs, facets : ContactSet and Facets of the whole grasp, when the caller has them.
-
-    Returns
-    -------
-    list of bool
-        One entry per contact, in grasp order.
-    """
-    be = get_backend(backend) if isinstance(backend, str) else backend
-    pairs = grasp.pairs()
-    k = len(pairs)
-    if 2 * (k - 1) < obj.dim + 1:  # too few primitives left to span the wrench space
-        return [False] * k
-    if not shortcuts:
-        return redundant_contacts_plain(obj, grasp, q, backend=be, basis=basis, mu=mu, tol=tol)
-    cs = contact_set(obj, pairs, basis, mu) if cs is None else cs
-    F = be.facets(cs, tol) if facets is None else facets
-    W = cs.points
-    N, d = W.shape
-    owner = np.arange(N) // 2
-    rest = owner != np.arange(k)[:, None]                                 # (k, N): the rows left without contact c
-    s = _rest_scales(W, rest)
-    bar = q - zone_slack(1.0, tol, solver=True) * s                         # the plain test's bar, per contact
-    band = tol.incidence * s
-    refuted = _refuted(W, F, q, tol, rest, s) if F.n_facets else np.zeros(k, dtype=bool)
-    open_ = np.flatnonzero(~refuted)
-    decided = np.where(refuted, 0, -1)
-    estimate = getattr(be, "subset_qualities", None)  # a cheap estimate of Q (hull: Qhull, no verdict)
-    if open_.size and estimate is not None:
-        big = q >= 4.0 * (N - 2) * d * max(tol.margin, tol.rank_rtol) * s  # a ball of radius q / 2 proves FC
-        for c, Q in zip(open_, estimate(W, [np.flatnonzero(rest[c]) for c in open_], tol, F)):
-            if Q < bar[c] - band[c]:  # the exact Q is below the bar too
-                decided[c] = 0
-            elif Q >= bar[c] + band[c] and big[c]:  # see redundancy_refuted for why FC follows
-                decided[c] = 1
-    out = []
-    for c in range(k):
-        if decided[c] >= 0:
-            out.append(bool(decided[c]))
-            continue
-        keep = np.arange(k) != c
-        rest_cs = ContactSet.with_primitives(cs.G[keep], cs.mu[keep], cs.primitives[keep])
-        out.append(_keeps_quality(be, rest_cs, q, tol))
-    return out
-
-
-def _rest_scales(W: np.ndarray, rest: np.ndarray) -> np.ndarray:
-    """:func:`~icr_opt.tolerance.wrench_scale` of the rows ``rest[c]`` of ``W``, for each ``c``; shape (k,)."""
-    s = np.sqrt(np.where(rest, np.add.reduce(W * W, axis=1), 0.0).max(axis=1))
-    s[~((s > 0) & np.isfinite(s))] = 1.0
-    return s
-
-
-def redundant_contacts_plain(obj: ArticulatedObject, grasp: Grasp, q: float, *, backend="hull",
-                             basis: WrenchBasis = PAPER_BASIS, mu: float | None = None,
-                             tol: Tolerances = DEFAULT) -> list:
-    """:func:`redundant_contacts` by one quality computation per contact (the reference; slower).
-
-    Contact ``c`` is redundant when the grasp without it is FC with quality
-    ``Q ≥ q - zone_slack(scale, solver=True)`` (``scale`` of the remaining
-    primitive wrenches).
-
-    Returns
-    -------
-    list of bool
-    """
-    be = get_backend(backend) if isinstance(backend, str) else backend
-    pairs = grasp.pairs()
-    out = []
-    for c in range(len(pairs)):
-        rest = pairs[:c] + pairs[c + 1:]
-        if 2 * len(rest) < obj.dim + 1:
-            out.append(False)
-            continue
-        out.append(_keeps_quality(be, contact_set(obj, rest, basis, mu), q, tol))
-    return out
-
-
-def _keeps_quality(be, cs: ContactSet, q: float, tol: Tolerances) -> bool:
-    Q = be.quality(cs, tol).quality
-    return bool(Q > 0 and Q >= q - zone_slack(wrench_scale(cs.points), tol, solver=True))
-
-
-def _planes_through(Y: np.ndarray, scale: float, tol: Tolerances = DEFAULT) -> np.ndarray:
-    """Normals ``n`` ``(M, d)`` of the hyperplanes ``n · w = 1`` through the ``d`` rows of each ``Y[i]`` ``(M, d, d)``.
-
-    Solved with ``Y + tol.rank_rtol · scale · I``, so a (nearly) singular
-    ``Y[i]``, whose rows lie in a hyperplane through the origin, gives a long
-    ``n`` along that hyperplane's normal instead of an error.  Empty when
-    even that fails.
-    """
-    d = Y.shape[-1]
-    try:
-        return np.linalg.solve(Y + tol.rank_rtol * scale * np.eye(d), np.ones(Y.shape[:2] + (1,)))[..., 0]
-    except np.linalg.LinAlgError:
-        return np.zeros((0, d))
-
-
-def redundancy_refuted(W: np.ndarray, F: Facets, q: float, tol: Tolerances = DEFAULT) -> np.ndarray:
-    """Contacts the hull of a whole grasp proves *not* redundant, without a hull per contact; shape (k,).
-
-    ``W`` ``(2k, d)`` are the grasp's primitive wrenches (rows ``2c``, ``2c+1``
-    of contact ``c``) and ``F`` their facets; ``R_c`` are the rows without
-    contact ``c``, ``s_c`` their :func:`~icr_opt.tolerance.wrench_scale` and
-    ``h_c(u) = max_{w ∈ R_c} u · w`` their support function.  Contact ``c`` is
-    refuted when some unit direction ``u`` has
-
-        h_c(u) < q - 2 zone_slack(s_c, solver=True) - tol.incidence · s_c:
-
-    ``Q(R_c) ≤ h_c(u)`` (or ``R_c`` is not FC), which lies below the bar
-    ``q - zone_slack(s_c, solver=True)`` of :func:`redundant_contacts_plain`
-    by more than any backend's error on Q, so the plain test says "not
-    redundant" too.  Any direction gives a valid bound, so the candidates
-    need no accuracy: the coordinate axes (both signs; in the paper's basis
-    a link's torque is reached only by contacts on it and the links after
-    it), at each primitive the sum ``a`` of its incident facet normals (the
-    middle of its normal cone, where removing it lowers the support most),
-    and the hyperplane through the ``d`` wrenches of ``R_c`` highest along
-    that ``a`` (where a facet of ``CH(R_c)`` replacing the removed ones
-    usually lies), both of its normals.
-
-    The converse is not tried here: :func:`redundant_contacts` decides the
-    contacts left by the hull of ``R_c``.  (Were the hull's answer ``Q ≥ q``,
-    then ``q ≥ 4 N d max(tol.margin, tol.rank_rtol) s_c``, with ``N`` rows
-    in ``R_c``, also proves the plain test's force-closure verdict for both
-    backends: a ball of radius ``r ≥ q / 2`` inside ``CH(R_c)`` gives
-    column-normalized singular values ``≥ r / s_c``, a hull margin in
-    whitened coordinates ``≥ r / (s_c √(N d))`` and the conic LP's ``t* ≥
-    r / (2 N s_c)``.)
-    """
-    W = np.asarray(W, dtype=float)
-    N = W.shape[0]
-    rest = np.arange(N) // 2 != np.arange(N // 2)[:, None]                # (k, N): the rows of R_c
-    return _refuted(W, F, q, tol, rest, _rest_scales(W, rest))
-
-
-#: ``[I; -I]`` per dimension ``d``: the coordinate axes, both signs (directions of :func:`redundancy_refuted`).
-_AXES: dict = {}
-
-
-def _refuted(W: np.ndarray, F: Facets, q: float, tol: Tolerances, rest: np.ndarray, s: np.ndarray) -> np.ndarray:
-    """:func:`redundancy_refuted` given ``rest`` ``(k, N)`` (the rows of each ``R_c``) and their scales ``s``."""
-    N, d = W.shape
-    bar = q - (2.0 * zone_slack(1.0, tol, solver=True) + tol.incidence) * s
-    mid = F.incidence.T.astype(float) @ F.normals                         # (N, d): sum of incident facet normals
-    axes = _AXES.get(d)
-    if axes is None:
-        axes = _AXES.setdefault(d, np.concatenate([np.eye(d), -np.eye(d)]))
-    if d <= N - 2:
-        # the d rows of R_c (c = owner of row p) highest along mid[p]
-        owner = np.arange(N) // 2
-        along = mid @ W.T
-        np.putmask(along, owner[:, None] == owner, -np.inf)
-        n = _planes_through(W[np.argpartition(along, N - d, axis=1)[:, N - d:]], float(s.max()), tol)
-        U = np.concatenate([axes, mid, n, -n])
-    else:
-        U = np.concatenate([axes, mid])
-    # h_c(u) for every direction (k, M), compared with bar_c |u| (zero directions never refute: 0 < 0 is false)
-    h = np.where(rest[:, None, :], U @ W.T, -np.inf).max(axis=2)
-    return np.logical_or.reduce(h < bar[:, None] * np.sqrt(np.add.reduce(U * U, axis=1)), axis=1)
 
 
 def _point_qualifies_naive(w_pair: np.ndarray, zones: list, threshold: float, rule: str) -> bool:
