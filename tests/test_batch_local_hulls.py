@@ -18,6 +18,7 @@ import pytest
 from scipy.spatial import ConvexHull
 
 import icr_opt.batch_hull as bh
+import icr_opt.batch_local_hulls as blh
 from icr_opt.backends.hull import compute_facets, fc_margin
 
 
@@ -106,7 +107,7 @@ def test_margins_of_the_closed_form_hulls_are_the_backends(monkeypatch):
         dependent_seen.append(bool(np.any(~np.isnan(out[5]))))
         return out
 
-    monkeypatch.setattr(bh, "_local_facets", recording)
+    monkeypatch.setattr(blh, "_local_facets", recording)
     rng = np.random.default_rng(11)
     settled = 0
     for trial in range(24):
