@@ -26,7 +26,7 @@ the work is organised differently:
   Clarabel LPs, several grasps per call (one block-diagonal problem, written
   in scipy CSC and solved through Clarabel's public API); a call whose
   status is not ``Solved`` is split in halves, down to single grasps, and
-  each solution is polished to the exact vertex it names (:func:`_polish`).
+  each solution is polished to the exact vertex it names (:func:`icr_opt.batch_conic._polish`).
   So a grasp's margin does not depend on the grasps batched with it.  A
   grasp with no proven vertex, a single grasp that still does not solve
   cleanly, a rank-deficient grasp, or a margin within :data:`RECHECK_BAND`
@@ -40,9 +40,12 @@ primitives ``x_i`` (rows of ``X_b``, see
     maximise  t   s.t.   Σ_i λ_i x_i = 0,  Σ_i λ_i = 1,  λ_i ≥ t
 
 is solved as ``min Σ μ_i  s.t.  Σ_i μ_i (x_i − x̄) = −x̄, μ ≥ 0`` with
-``λ = t·1 + μ``, ``t = (1 − Σ μ_i)/N`` (:func:`_margin_lps`).  Its dual
+``λ = t·1 + μ``, ``t = (1 − Σ μ_i)/N`` (:func:`icr_opt.batch_conic._margin_lps`).  Its dual
 ``min v  s.t.  x_i · u ≤ v,  N v − (Σ_i x_i) · u = 1`` has the same optimum;
 ``u`` separates the origin from the primitives whenever ``t* ≤ 0``.
+
+The numpy screen, the spectra and the batched hull path are in
+:mod:`icr_opt.batch_screen`, the batched margin LPs in :mod:`icr_opt.batch_conic`.
 """
 
 from __future__ import annotations
@@ -55,6 +58,7 @@ from .analysis import _certificate, analyze_grasp
 from .backends import get_backend
 from .backends.base import ForceClosureResult as ForceClosureResult
 from .backends.hull import ball_proves_solid as ball_proves_solid
+from .batch_conic import _LP_STRUCTURE as _LP_STRUCTURE
 from .batch_conic import SIMPLEX_BLOCK as SIMPLEX_BLOCK
 from .batch_conic import _clarabel_settings as _clarabel_settings
 from .batch_conic import _conic_batch

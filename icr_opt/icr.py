@@ -28,6 +28,10 @@ Clarabel LPs with ``conic``.  Points are tested in vectorized batches on
 windows that grow geometrically around the contact (:func:`grow_run`), so
 the work follows the region's size; :func:`compute_icrs_naive` is a
 deliberately per-point reference.
+
+The zones, the qualifying tests and the run growth are in :mod:`icr_opt.icr_zones`, the
+:class:`~icr_opt.icr_regions.Region` type in :mod:`icr_opt.icr_regions`, redundant contacts in
+:mod:`icr_opt.redundancy`; all are importable from here too.
 """
 
 from __future__ import annotations
