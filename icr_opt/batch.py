@@ -329,8 +329,10 @@ def certify_many(obj: ArticulatedObject, grasps, *, backend="hull", basis: Wrenc
     obj : ArticulatedObject
     grasps : sequence of Grasp or of lists of ``(link, index)`` pairs, or ndarray of int, shape (B, k, 2)
         Grasps may have different numbers of contacts.
-    backend : ``"hull"`` or ``"conic"``, or a Backend object with the flag ``qhull_margin`` or ``lp_margin``
-        (:class:`~icr_opt.backends.base.Backend`)
+    backend : a registered backend's name (``"hull"``, ``"conic"``, ...) or a Backend object
+        (:class:`~icr_opt.backends.base.Backend`).  One with the flag ``qhull_margin`` or ``lp_margin``
+        (``hull``, ``conic``) is batched as the module docstring says; any other goes grasp by grasp
+        through :func:`~icr_opt.analysis.analyze_grasp` (the same columns), as 3D objects do.
     basis, mu, tol, torque_length
         As for ``analyze_grasp`` (every option is keyword-only).
     certificates : bool
@@ -379,11 +381,19 @@ def certify_many(obj: ArticulatedObject, grasps, *, backend="hull", basis: Wrenc
     if isinstance(chunk, bool) or not isinstance(chunk, (int, np.integer)) or chunk < 1:
         raise InputError(f"chunk must be a positive integer, got {chunk!r}", field="chunk")
     basis = with_torque_length(basis, torque_length)
-    if getattr(obj, "space_dim", 2) == 3:  # 3D objects: the per-grasp path of analyze_grasp, same columns
+    three_d = getattr(obj, "space_dim", 2) == 3
+    if three_d:
         from .three_d.analysis import backend_3d
 
-        name = backend_3d(backend)
-        grasps = list(grasps)
+        name, by_hull, batched = backend_3d(backend), False, False
+    else:
+        be = get_backend(backend)
+        name = be.name
+        by_hull = bool(getattr(be, "qhull_margin", False))  # the margin of a Qhull facet: numpy screens, then Qhull
+        batched = by_hull or bool(getattr(be, "lp_margin", False))  # or the margin LP: simplex bases, batched Clarabel
+    if not batched:  # 3D objects, and backends with the protocol's single-grasp methods only: analyze_grasp per grasp
+        # (a 2D grasp's contacts are checked here first, with the batched path's field names)
+        grasps = list(grasps) if three_d else [[tuple(p) for p in a.tolist()] for a in _pairs_array(obj, grasps)]
         if not grasps:
             return BatchCertification(np.zeros(0, dtype=bool), np.zeros(0), np.zeros(0), np.zeros(0, dtype=int),
                                       np.ones(0), obj.dim, name, [] if certificates else None)
@@ -392,12 +402,6 @@ def certify_many(obj: ArticulatedObject, grasps, *, backend="hull", basis: Wrenc
         if not compute_quality:
             out = replace(out, quality=np.full(len(out), np.nan))
         return out if certificates else replace(out, certificates=None)
-    be = get_backend(backend)
-    name = be.name
-    by_hull = bool(getattr(be, "qhull_margin", False))  # the margin of a Qhull facet: numpy screens, then Qhull
-    if not by_hull and not getattr(be, "lp_margin", False):  # else the margin LP: simplex bases, batched Clarabel
-        raise InputError(f"certify_many supports the backends whose margin is a Qhull facet's or the margin LP's"
-                         f" (hull, conic), got {name!r}", field="backend")
     basis = as_basis(basis, obj)
     mu_value = friction_of(obj, mu)
     arrays = _pairs_array(obj, grasps)

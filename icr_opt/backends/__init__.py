@@ -9,6 +9,13 @@ branch on a backend's name.  Modules are imported on first use, so a missing
 optional dependency (cvxpy for ``conic``) is a
 :class:`~icr_opt.errors.BackendNotFound` with an install hint, not an
 ``ImportError`` deep inside a call.
+
+A new backend is one module defining a :class:`~icr_opt.backends.base.Backend`
+object plus one registry line: an entry of :data:`BACKENDS` (name -> its
+module, loaded on first use), or :func:`register_backend` of the object
+itself (e.g. a plugin or a test backend; :func:`unregister_backend` undoes it).
+Every caller (analysis, ``certify_many``, the ICRs, the jobs and the CLI's
+``--backend``) then accepts its name.
 """
 
 from __future__ import annotations
@@ -19,7 +26,8 @@ from types import ModuleType
 from ..errors import BackendNotFound
 from .base import Backend
 
-__all__ = ["available_backends", "backend_names", "get_backend", "BACKENDS", "Backend"]
+__all__ = ["available_backends", "backend_names", "get_backend", "register_backend", "unregister_backend", "BACKENDS",
+           "Backend"]
 
 #: name -> (module defining ``BACKEND``, pip requirement that provides its dependencies)
 BACKENDS: dict[str, tuple[str, str]] = {
@@ -27,6 +35,7 @@ BACKENDS: dict[str, tuple[str, str]] = {
     "conic": ("icr_opt.backends.conic", "cvxpy clarabel"),
 }
 
+_BUILTIN = frozenset(BACKENDS)
 _loaded: dict[str, Backend] = {}
 
 
@@ -60,6 +69,35 @@ def get_backend(name) -> Backend:
     be = mod.BACKEND
     _loaded[name] = be
     return be
+
+
+def register_backend(backend: Backend) -> Backend:
+    """Register the backend object ``backend`` under its ``name``; returns it.
+
+    Afterwards :func:`get_backend` returns it for that name and
+    :func:`backend_names` lists it (so the CLI's ``--backend`` and the jobs
+    accept it).  A name already registered is refused
+    (:class:`~icr_opt.errors.BackendNotFound`, an InputError on field
+    ``backend``) unless it is this very object.
+    """
+    if not isinstance(backend, Backend):
+        raise BackendNotFound(f"register_backend needs a Backend object (icr_opt.backends.base.Backend), got {backend!r}")
+    name = backend.name
+    if not isinstance(name, str) or not name or name == "both":
+        raise BackendNotFound(f"a backend's name is a non-empty string other than 'both', got {name!r}")
+    if name in BACKENDS and _loaded.get(name) is not backend:
+        raise BackendNotFound(f"a backend called {name!r} is already registered")
+    BACKENDS[name] = (type(backend).__module__, getattr(backend, "requirement", ""))
+    _loaded[name] = backend
+    return backend
+
+
+def unregister_backend(name: str) -> None:
+    """Remove the backend ``name`` registered by :func:`register_backend` (a built-in one is kept)."""
+    if name in _BUILTIN:
+        raise BackendNotFound(f"the built-in backend {name!r} cannot be unregistered")
+    BACKENDS.pop(name, None)
+    _loaded.pop(name, None)
 
 
 def available_backends() -> list[str]:

@@ -24,6 +24,7 @@ from ..backends import backend_names
 from ..errors import IcrError, SolverError
 from ..icr import MAX_VERIFY_SAMPLES, RULES
 from ..io import all_examples, builtin_example_text
+from ..jobs.files import BOTH
 from ..polytope import HullError
 from ..three_d.wrench import MAX_CONE_EDGES
 from ..tolerance import SNAP_WARN_FRACTION
@@ -100,7 +101,7 @@ def _add_reach(p: argparse.ArgumentParser) -> None:
 
 
 def _add_common(p: argparse.ArgumentParser, both: bool = False) -> None:
-    p.add_argument("--backend", choices=list(backend_names()) + (["both"] if both else []), default="hull",
+    p.add_argument("--backend", choices=list(backend_names()) + ([BOTH] if both else []), default="hull",
                    help="hull (Qhull, default) or conic (LP/SOCP, Clarabel): decides facets, force closure and Q"
                         " (in solve also the grasp search and the regions)"
                         + ("; both: run hull and conic and exit 1 when they disagree" if both else ""))

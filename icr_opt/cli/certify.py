@@ -9,6 +9,7 @@ from ..analysis import analyze_grasp
 from ..errors import InputError
 from ..grasp import check_reachable
 from ..io import analysis_to_dict, dumps, load_grasp, load_object
+from ..jobs.files import BOTH, BOTH_BACKENDS
 from .batch import certify_batch
 from .common import basis, fmt_vec, given, is_3d, plural, refuse_cone_edges_2d, warn_far_snaps
 
@@ -28,7 +29,7 @@ def certify_command(args) -> int:
         if was_given:  # meaningful only with --batch; never ignored silently
             raise InputError("only has a meaning with --batch GRASPS.jsonl (for one grasp, print the result with "
                              "--json and redirect stdout)", field=flag)
-    if args.backend == "both":
+    if args.backend == BOTH:
         if given(args, "cone_edges"):
             refuse_cone_edges_2d(args, load_object(args.object))
         return certify_both(args)
@@ -83,7 +84,7 @@ def certify_both(args) -> int:
     if not args.allow_unreachable:
         check_reachable(obj, grasp)
     res = {name: analyze_grasp(obj, grasp, backend=name, basis=basis(args), mu=args.mu, cone_edges=args.cone_edges)
-           for name in ("hull", "conic")}
+           for name in BOTH_BACKENDS}
     one = {name: BatchCertification.from_analyses([r]) for name, r in res.items()}
     cmp = compare_certifications(one["hull"], one["conic"], inscribed=is_3d(obj))
     comparison = {"fc_agree": bool(cmp.fc_agree[0]), "quality_difference": float(cmp.quality_difference[0]),

@@ -50,12 +50,15 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from ..errors import IcrError, InputError
-from .files import BACKEND_CHOICES, DEFAULT_JOB_CHUNK, Job, JobDefaults, id_key, jobs_from_grasps, read_jobs
+from .files import (BOTH, BOTH_BACKENDS, DEFAULT_JOB_CHUNK, Job, JobDefaults, backend_choices, id_key, jobs_from_grasps,
+                    read_jobs)
 from .log import ResultLog
 from .run import ObjectCache, _error, result_failed, run_chunk
 
 __all__ = [
-    "BACKEND_CHOICES",
+    "BOTH",
+    "BOTH_BACKENDS",
+    "backend_choices",
     "DEFAULT_JOB_CHUNK",
     "BatchSummary",
     "Job",

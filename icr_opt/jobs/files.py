@@ -8,12 +8,22 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from ..backends import backend_names
 from ..errors import InputError
 
-__all__ = ["BACKEND_CHOICES", "DEFAULT_JOB_CHUNK", "Job", "JobDefaults", "id_key", "read_jobs", "jobs_from_grasps"]
+__all__ = ["BOTH", "BOTH_BACKENDS", "backend_choices", "DEFAULT_JOB_CHUNK", "Job", "JobDefaults", "id_key", "read_jobs", "jobs_from_grasps"]
 
-#: ``backend`` values a job (or a run) may ask for; ``both`` runs hull and conic and compares them.
-BACKEND_CHOICES = ("hull", "conic", "both")
+#: The ``backend`` option value that is no backend: run the two of :data:`BOTH_BACKENDS` side by side and compare.
+BOTH = "both"
+
+#: The backends :data:`BOTH` runs: the first certifies (and, for a solve job, searches), the second checks it.
+BOTH_BACKENDS = ("hull", "conic")
+
+
+def backend_choices() -> tuple:
+    """``backend`` values a job (or a run) may ask for: every registered backend's name, and :data:`BOTH`."""
+    return backend_names() + (BOTH,)
+
 
 #: Jobs sent to a worker at a time.
 DEFAULT_JOB_CHUNK = 32

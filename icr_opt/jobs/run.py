@@ -9,7 +9,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from ..errors import IcrError, InputError
-from .files import _JOB_KEYS, _OPTIMIZE_KEYS, _SOLVE_KEYS, BACKEND_CHOICES, Job, JobDefaults
+from .files import _JOB_KEYS, _OPTIMIZE_KEYS, _SOLVE_KEYS, BOTH, BOTH_BACKENDS, Job, JobDefaults, backend_choices
 
 __all__ = ["ObjectCache", "run_chunk", "result_failed"]
 
@@ -78,8 +78,9 @@ def _options(job: Job, defaults: JobDefaults) -> _Options:
     if ("grasp" in d) == ("solve" in d):
         raise InputError("give exactly one of 'grasp' (certify) and 'solve' (search + ICRs)")
     backend = d.get("backend", defaults.backend)
-    if backend not in BACKEND_CHOICES:
-        raise InputError(f"backend must be one of {', '.join(BACKEND_CHOICES)}, got {json.dumps(backend)[:40]}",
+    choices = backend_choices()  # the registry's names (read now: a backend registered later counts) and BOTH
+    if backend not in choices:
+        raise InputError(f"backend must be one of {', '.join(choices)}, got {json.dumps(backend)[:40]}",
                          field="backend")
     kind = d.get("basis", defaults.basis)
     length = d.get("torque_length", defaults.torque_length)
@@ -121,18 +122,19 @@ def _certify_rows(obj, grasps: list, opts: _Options) -> list:
     """Result fields for resolved grasps on one object (one certify_many call per backend)."""
     from ..batch import certify_many, compare_certifications
 
-    names = ("hull", "conic") if opts.backend == "both" else (opts.backend,)
+    names = BOTH_BACKENDS if opts.backend == BOTH else (opts.backend,)
     runs = {n: certify_many(obj, grasps, backend=n, basis=opts.basis, mu=opts.mu, certificates=opts.certificates,
                             cone_edges=opts.cone_edges) for n in names}
-    if opts.backend != "both":
+    if opts.backend != BOTH:
         return runs[opts.backend].rows()
-    cmp = compare_certifications(runs["hull"], runs["conic"], inscribed=getattr(obj, "space_dim", 2) == 3)
+    first, second = BOTH_BACKENDS
+    cmp = compare_certifications(runs[first], runs[second], inscribed=getattr(obj, "space_dim", 2) == 3)
     rows = []
     for i in range(len(grasps)):
-        h, c = runs["hull"].row(i), runs["conic"].row(i)
+        h, c = runs[first].row(i), runs[second].row(i)
         rows.append({
             "force_closure": h["force_closure"], "quality": h["quality"], "margin": h["margin"],
-            "backend": "both", "hull": h, "conic": c,
+            "backend": BOTH, first: h, second: c,
             "comparison": {"fc_agree": bool(cmp.fc_agree[i]), "quality_difference": _finite(cmp.quality_difference[i]),
                            "quality_agree": bool(cmp.quality_agree[i]), "agree": bool(cmp.agree[i]),
                            "rule": cmp.rule},
@@ -179,7 +181,7 @@ def _solve(job: Job, obj, opts: _Options) -> dict:
                              field="solve.fraction")
         kw.update(fraction=float(fraction), rule=s.get("rule", "primitive"))
     grasp = _grasp(s["grasp"], job, obj, opts) if "grasp" in s else None
-    backend = "hull" if opts.backend == "both" else opts.backend
+    backend = BOTH_BACKENDS[0] if opts.backend == BOTH else opts.backend
     sol = solve(obj, s.get("contacts"), grasp=grasp, backend=backend, basis=opts.basis, mu=opts.mu,
                 allow_unreachable=opts.allow_unreachable, cone_edges=opts.cone_edges,
                 redundant=True, **kw)  # as icr-opt solve: every region's flag checked
@@ -188,9 +190,9 @@ def _solve(job: Job, obj, opts: _Options) -> dict:
     out["object_name"] = obj.name
     if search is not None:  # the field order of a solve line: the result, object_name, search
         out["search"] = search
-    if opts.backend == "both":
+    if opts.backend == BOTH:
         both = _certify_rows(obj, [sol.icrs.grasp], opts)[0]
-        out["certification"] = {k: both[k] for k in ("hull", "conic", "comparison")}
+        out["certification"] = {k: both[k] for k in (*BOTH_BACKENDS, "comparison")}
     return out
 
 
