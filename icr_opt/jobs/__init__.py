@@ -50,8 +50,17 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from ..errors import IcrError, InputError
-from .files import (BOTH, BOTH_BACKENDS, DEFAULT_JOB_CHUNK, Job, JobDefaults, backend_choices, id_key, jobs_from_grasps,
-                    read_jobs)
+from .files import (
+    BOTH,
+    BOTH_BACKENDS,
+    DEFAULT_JOB_CHUNK,
+    Job,
+    JobDefaults,
+    backend_choices,
+    id_key,
+    jobs_from_grasps,
+    read_jobs,
+)
 from .log import ResultLog
 from .run import ObjectCache, _error, result_failed, run_chunk
 
