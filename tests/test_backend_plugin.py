@@ -184,3 +184,45 @@ def test_cli_certify_with_the_plugin_backend(brute, tmp_path, capsys):
     capsys.readouterr()
     assert main(["certify", "paper_ex2", str(gpath), "--backend", "brute"]) == 0
     assert "backend: brute" in capsys.readouterr().out
+
+
+
+def _regions(result):
+    return [r["indices"] if isinstance(r, dict) and "indices" in r else r for r in result["regions"]]
+
+
+@pytest.mark.parametrize("name", ["rigid_box", "paper_ex1"])
+def test_solve_with_the_plugin_backend(brute, name, tmp_path):
+    """``icr-opt solve --backend brute`` and a solve job: the regions of hull from the same grasp; its own search.
+
+    The grasp search may take another path than hull's (which facets are critical at margin 0 is decided by
+    rounding), so from a search only the verdict is compared: hull certifies the grasp brute found.
+    """
+    obj, grasps = _grasps(name, n=0)
+    gpath = tmp_path / "grasp.json"
+    gpath.write_text(json.dumps(_grasp_json(grasps[0])), encoding="utf-8")
+    out = {}
+    for backend in ("hull", "brute"):
+        path = tmp_path / f"{backend}.json"
+        assert main(["solve", name, "--grasp", str(gpath), "--backend", backend, "--out", str(path), "--quiet"]) == 0
+        out[backend] = json.loads(path.read_text())
+    assert out["brute"]["backend"] == "brute" and out["hull"]["backend"] == "hull"
+    assert _regions(out["brute"]) == _regions(out["hull"])
+    # without subset_qualities the redundancy flags come from the generic path (the backend's quality)
+    assert [r["redundant"] for r in out["brute"]["regions"]] == [r["redundant"] for r in out["hull"]["regions"]]
+    assert _close(out["brute"]["quality"], out["hull"]["quality"]) and out["hull"]["quality"] > 0
+
+    path = tmp_path / "searched.json"
+    assert main(["solve", name, "--backend", "brute", "--seed", "1", "--out", str(path), "--quiet"]) == 0
+    searched = json.loads(path.read_text())
+    pairs = [(c["link"], c["index"]) for c in searched["grasp"]["contacts"]]
+    assert analyze_grasp(obj, pairs, backend="hull").force_closure
+
+    jobs = tmp_path / "jobs.jsonl"
+    jobs.write_text(json.dumps({"id": 1, "object": name, "backend": "brute",
+                                "solve": {"grasp": _grasp_json(grasps[0])}}) + "\n", encoding="utf-8")
+    lines = tmp_path / "out.jsonl"
+    assert main(["batch", str(jobs), "--out", str(lines), "--quiet"]) == 0
+    job = _lines(lines)[1]
+    assert job["backend"] == "brute"
+    assert _regions(job) == _regions(out["hull"])
