@@ -231,7 +231,7 @@ class Backend(Protocol):
     Attributes
     ----------
     name : str
-        Registry name (``"hull"``, ``"conic"``).
+        Registry name (``"hull"``, ``"conic"``; ``"both"`` is taken: the CLI's option of the two side by side).
     requirement : str
         pip requirement(s) that provide its dependencies (install hint).
     certificates : bool
@@ -271,27 +271,40 @@ class Backend(Protocol):
         the slack is relative to; ``primitives`` ``(m, 2, d)`` may pass the
         points' primitive wrenches when the caller has them.
 
-    A backend may also offer (callers test with ``getattr``):
+    Those members are **required**: they are all a new backend must
+    implement (one module, plus one registry line:
+    :func:`icr_opt.backends.register_backend` or an entry of
+    :data:`icr_opt.backends.BACKENDS`).  Analysis, ``certify_many``, the grasp
+    search, the ICRs, the jobs and the CLI's ``--backend`` then accept it.
+
+    **Optional** members (callers test with ``getattr``; each has a generic
+    fallback through the required methods, with the same answers, only slower):
 
     cone_link_masks(links, threshold, scale, tol) -> list of ndarray of bool, each (contacts, m)
         :meth:`cone_zone_hits` of all contacts of several links at once;
         ``links`` holds ``(flat_t, zone_sets)`` per link, the link's
         primitives as columns ``flat_t`` ``(d, 2m)`` and its contacts' zones
         (``hull``: one product per link; ``conic``: the LPs of all links batched).
+        Absent: the ICR growth calls :meth:`cone_zone_hits` once per contact.
     subset_qualities(W, subsets, tol, F)
         An estimate of ``Q`` of each row subset of ``W`` (``hull``; see
-        ``icr_opt.icr.redundant_contacts``).
-
-    and these flags, which say how its force-closure margin is defined, so
-    that :func:`icr_opt.batch.certify_many` can compute the same numbers for
-    many grasps at once (a backend with neither is refused there):
-
+        ``icr_opt.icr.redundant_contacts``).  Absent: the contacts the hull
+        alone leaves open get the plain test, :meth:`quality` of the grasp
+        without them.
     qhull_margin : bool
         ``fc.margin`` is the signed distance of the nearest Qhull facet over
-        the wrench scale (``hull``): batched as numpy screens plus one Qhull per grasp.
+        the wrench scale (``hull``): :func:`icr_opt.batch.certify_many`
+        batches it as numpy screens plus one Qhull per grasp.
     lp_margin : bool
-        ``fc.margin`` is ``t*`` of the margin LP (``conic``): batched as
-        numpy simplex bases plus block-diagonal Clarabel LPs.
+        ``fc.margin`` is ``t*`` of the margin LP (``conic``): ``certify_many``
+        batches it as numpy simplex bases plus block-diagonal Clarabel LPs.
+
+    A 2D backend with neither ``qhull_margin`` nor ``lp_margin`` goes through
+    ``certify_many`` grasp by grasp (:func:`icr_opt.analysis.analyze_grasp`
+    on each, the same columns).  3D objects have their own pair of cone
+    models, ``hull`` (pyramids) and ``conic`` (exact cones)
+    (:mod:`icr_opt.three_d.analysis`).  ``tests/brute_backend.py`` is a
+    backend with the required members only.
     """
 
     name: str
