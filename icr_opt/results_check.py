@@ -27,7 +27,7 @@ from .io.grasps import grasp_from_dict, result_grasp_rows
 from .io.results import _basis_from_dict, _recorded, check_object_reference
 from .optimize import OPTIMIZE_MODES, Solution
 from .search import SearchResult
-from .three_d.analysis import hull_certify, resolve_grasp_3d
+from .three_d.analysis import BACKENDS_3D, hull_certify, resolve_grasp_3d
 from .three_d.icr import IcrResult3D
 from .three_d.model import Object3D
 from .three_d.wrench import DEFAULT_CONE_EDGES, check_cone_edges, contact_set_3d
@@ -124,7 +124,7 @@ def icr_result_from_dict(data: Any, obj: Any, source: str | None = None, backend
     rule, made_by = data.get("rule", "primitive"), data.get("backend", "hull")
     if rule not in RULES:
         raise InputError(f"unknown rule {rule!r} (one of {', '.join(RULES)})", source, "rule")
-    if made_by not in ("hull", "conic"):
+    if made_by not in backend_names():
         raise InputError(f"unknown backend {made_by!r}", source, "backend")
     if fraction > 1:
         raise InputError(f"fraction must be in (0, 1], got {fraction:g}", source, "fraction")
@@ -315,7 +315,7 @@ def icr_result_3d_from_dict(data, obj: Object3D, source: str | None = None) -> I
     if isinstance(fraction, bool) or not isinstance(fraction, (int, float)) or not 0 < fraction <= 1:
         raise InputError(f"fraction must be a number in (0, 1], got {fraction!r}"[:80], source, "fraction")
     made_by = data.get("backend", "hull")
-    if made_by not in ("hull", "conic"):
+    if made_by not in BACKENDS_3D:
         raise InputError(f"unknown backend {made_by!r}", source, "backend")
     mq = data.get("min_quality")
     if mq is not None and (not isinstance(mq, (int, float)) or not is_finite_number(mq) or mq <= 0):

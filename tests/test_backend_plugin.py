@@ -226,3 +226,22 @@ def test_solve_with_the_plugin_backend(brute, name, tmp_path):
     job = _lines(lines)[1]
     assert job["backend"] == "brute"
     assert _regions(job) == _regions(out["hull"])
+
+
+def test_3d_cone_models_follow_the_exact_circular_flag():
+    """The 3D layer's table of cone models (read without loading a backend) agrees with the backends' flags."""
+    from icr_opt.three_d.analysis import BACKENDS_3D, EXACT_CONES_3D
+
+    assert set(BACKENDS_3D) <= set(backend_names())
+    for name in BACKENDS_3D:
+        assert EXACT_CONES_3D[name] is bool(get_backend(name).exact_circular)
+
+
+def test_job_backends_come_from_the_registry(brute):
+    from icr_opt.jobs import BOTH, backend_choices
+
+    assert backend_choices() == backend_names() + (BOTH,)
+    assert "brute" in backend_choices()
+    unregister_backend("brute")
+    assert "brute" not in backend_choices()
+    register_backend(brute)

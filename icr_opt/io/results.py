@@ -195,9 +195,9 @@ def analysis_to_dict(analysis, obj: Any = None, gates: dict | None = None) -> di
         out["friction"] = float(mu[0])
     if hasattr(a, "cone_edges"):  # a 3D analysis (GraspAnalysis3D): the cone model
         out["space_dim"] = 3
-        out["cone"] = "pyramid" if a.backend == "hull" else "circular"
-        out["cone_edges"] = int(a.cone_edges) if a.backend == "hull" else None
-        if a.backend == "conic" and a.fc.force_closure and a.fc.multipliers is not None:
+        out["cone"] = "circular" if a.exact_cones else "pyramid"
+        out["cone_edges"] = None if a.exact_cones else int(a.cone_edges)
+        if a.exact_cones and a.fc.force_closure and a.fc.multipliers is not None:
             out["certificate"] = {"kind": "contact_forces", "forces": a.fc.multipliers.reshape(-1, 3).tolist()}
     if obj is not None:
         out["object"] = object_reference(obj)

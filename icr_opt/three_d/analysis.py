@@ -28,9 +28,13 @@ from . import conic
 from .model import Object3D
 from .wrench import DEFAULT_CONE_EDGES, ContactSet3D, check_cone_edges, contact_set_3d
 
-__all__ = ["BACKENDS_3D", "GraspAnalysis3D", "analyze_grasp_3d", "backend_3d", "hull_certify", "resolve_grasp_3d"]
+__all__ = ["BACKENDS_3D", "EXACT_CONES_3D", "exact_cones_3d", "GraspAnalysis3D", "analyze_grasp_3d", "backend_3d", "hull_certify", "resolve_grasp_3d"]
 
-BACKENDS_3D = ("hull", "conic")
+#: The 3D backends and their cone model: exact circular cones (the ``exact_circular`` flag of the backend of
+#: that name: ``conic``) or friction pyramids (``hull``).  A table, so that choosing a model loads no backend.
+EXACT_CONES_3D = {"hull": False, "conic": True}
+
+BACKENDS_3D = tuple(EXACT_CONES_3D)
 
 
 def basis_3d(basis) -> float:
@@ -60,13 +64,18 @@ class GraspAnalysis3D(GraspAnalysis):
 
     cone_edges: int = DEFAULT_CONE_EDGES
 
+    @property
+    def exact_cones(self) -> bool:
+        """Decided on exact circular cones (``conic``), not on friction pyramids of ``cone_edges`` edges (``hull``)."""
+        return EXACT_CONES_3D[self.backend]
+
     def to_dict(self, obj=None) -> dict:
         out = super().to_dict(obj)
         out["space_dim"] = 3
         frictionless = self.contact_set.k > 0 and bool(np.all(self.contact_set.mu == 0))
-        out["cone"] = "ray" if frictionless else "pyramid" if self.backend == "hull" else "circular"
-        out["cone_edges"] = int(self.cone_edges) if self.backend == "hull" else None
-        if self.backend == "conic" and self.fc.force_closure and self.fc.multipliers is not None:
+        out["cone"] = "ray" if frictionless else "circular" if self.exact_cones else "pyramid"
+        out["cone_edges"] = None if self.exact_cones else int(self.cone_edges)
+        if self.exact_cones and self.fc.force_closure and self.fc.multipliers is not None:
             out["certificate"] = {"kind": "contact_forces",
                                   "forces": self.fc.multipliers.reshape(-1, 3).tolist()}
         return out
@@ -106,6 +115,11 @@ def backend_3d(backend) -> str:
     return name
 
 
+def exact_cones_3d(backend) -> bool:
+    """The 3D backend ``backend`` (checked by :func:`backend_3d`) decides exact cones, not pyramids."""
+    return EXACT_CONES_3D[backend_3d(backend)]
+
+
 def analyze_grasp_3d(obj: Object3D, grasp, *, backend="hull", basis="auto", mu: float | None = None,
                      tol: Tolerances = DEFAULT, cone_edges: int = DEFAULT_CONE_EDGES,
                      rel_gap: float = QUALITY_REL_GAP, torque_length: float | None = None) -> GraspAnalysis3D:
@@ -131,7 +145,7 @@ def analyze_grasp_3d(obj: Object3D, grasp, *, backend="hull", basis="auto", mu: 
     g = resolve_grasp_3d(grasp, obj)
     cs = contact_set_3d(obj, g.pairs(), mu, torque_length, cone_edges)
     with solver_context(f"grasp {g.pairs()} ({backend} backend)"):  # a solver failure names the grasp
-        if backend == "hull":
+        if not EXACT_CONES_3D[backend]:  # friction pyramids: Qhull
             F, fc, q = hull_certify(cs, tol)
             pts = cs.primitives  # (k, M, d)
         else:

@@ -45,7 +45,7 @@ from ..model import nonnegative_friction
 from ..tolerance import DEFAULT, DISC_ROUNDING, TINY, Tolerances, wrench_scale, zone_slack
 from ..wrench import WrenchBasis, with_torque_length
 from . import conic
-from .analysis import backend_3d, basis_3d, hull_certify, resolve_grasp_3d
+from .analysis import EXACT_CONES_3D, backend_3d, basis_3d, hull_certify, resolve_grasp_3d
 from .model import Object3D
 from .wrench import (
     DEFAULT_CONE_EDGES,
@@ -252,7 +252,7 @@ def _qualify(G: np.ndarray, mu: float, zones: list, q: float, scale: float, rule
     ok = np.all(np.any(in_zone, axis=1), axis=1)
     if rule == "primitive":
         return ok
-    if backend == "conic":
+    if EXACT_CONES_3D[backend]:
         ok = np.ones(p, dtype=bool)
         s = conic.cone_zone_margins(G[ok], mu, zones, q, tol)
         ok[ok] = np.all(s >= -zone_slack(scale, tol, solver=True), axis=1)

@@ -39,7 +39,7 @@ from ..search import SearchResult
 from ..tolerance import DEFAULT, TINY, Tolerances, column_scales, rank_from_singular_values
 from ..wrench import with_torque_length
 from . import conic
-from .analysis import backend_3d, basis_3d, hull_certify
+from .analysis import EXACT_CONES_3D, backend_3d, basis_3d, hull_certify
 from .model import Object3D
 from .wrench import DEFAULT_CONE_EDGES, ContactSet3D, check_cone_edges, link_force_maps, pyramid_primitives
 
@@ -146,6 +146,7 @@ def find_fc_grasp_3d(obj: Object3D, contacts_per_link: Sequence[int] | None = No
     """
     t0 = time.perf_counter()
     backend = backend_3d(backend)
+    exact = EXACT_CONES_3D[backend]  # exact cones (conic) or friction pyramids (hull)
     torque_length = basis_3d(with_torque_length(basis, torque_length))
     if candidate_side not in (None, "origin"):
         why = " (the 3D search takes candidates on the origin's side only)" if candidate_side == "centroid" else ""
@@ -203,7 +204,7 @@ def find_fc_grasp_3d(obj: Object3D, contacts_per_link: Sequence[int] | None = No
     def fc_test(idx):
         G = np.stack([Gs[l][j] for l, j in zip(links, idx)])
         cs = ContactSet3D(G, np.full(k, mu), cone_edges)
-        if backend == "hull":
+        if not exact:
             ok, _, u = pyramid_fc_lp(cs.points, tol)
             if ok:
                 ok = hull_certify(cs, tol)[1].force_closure
@@ -267,7 +268,7 @@ def find_fc_grasp_3d(obj: Object3D, contacts_per_link: Sequence[int] | None = No
         idx = best
     G = np.stack([Gs[l][j] for l, j in zip(links, idx)])
     cs = ContactSet3D(G, np.full(k, mu), cone_edges)
-    q_fc = hull_certify(cs, tol)[2].quality if backend == "hull" else conic.quality(cs, tol).quality
+    q_fc = conic.quality(cs, tol).quality if exact else hull_certify(cs, tol)[2].quality
     rounds = 0
     if improve:
         from ..search import _improve
@@ -279,7 +280,7 @@ def find_fc_grasp_3d(obj: Object3D, contacts_per_link: Sequence[int] | None = No
     q = q_fc
     if rounds:
         cs = ContactSet3D(np.stack([Gs[l][j] for l, j in zip(links, idx)]), np.full(k, mu), cone_edges)
-        q = hull_certify(cs, tol)[2].quality if backend == "hull" else conic.quality(cs, tol).quality
+        q = conic.quality(cs, tol).quality if exact else hull_certify(cs, tol)[2].quality
     grasp = Grasp(list(zip(links.tolist(), idx.tolist())))
     return SearchResult(grasp, initial, q, q_fc, it, restarts, rounds, time.perf_counter() - t0, distances, seed,
                         counts)
