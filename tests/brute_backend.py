@@ -75,13 +75,12 @@ class BruteBackend:
         t0 = time.perf_counter()
         F = self.facets(cs, tol) if F is None else F
         is_fc = self.force_closure(cs, tol, F).force_closure if fc is None else bool(fc.force_closure)
-        if F.n_facets:
-            k = F.nearest()
-            normal, offset = F.normals[k].copy(), float(F.offsets[k])
-        else:
-            normal, offset = None, 0.0
+        # the nearest facet's plane (none for a degenerate hull); Q is its offset when FC, else 0 (exact bounds)
+        k = F.nearest() if F.n_facets else None
+        offset = 0.0 if k is None else float(F.offsets[k])
         q = offset if is_fc else 0.0
-        return QualityResult(q, q, q if is_fc else max(offset, 0.0), normal, offset, is_fc, NAME, 0,
+        upper = q if is_fc else max(offset, 0.0)
+        return QualityResult(q, q, upper, None if k is None else F.normals[k].copy(), offset, is_fc, NAME, 0,
                              {"total": time.perf_counter() - t0})
 
     def cone_zone_hits(self, G, mu, zones, threshold, scale, tol=DEFAULT, primitives=None):

@@ -184,7 +184,7 @@ def test_certify_many_dispatches_on_the_backends_margin_flags_not_their_names(tw
     class Renamed(HullBackend):  # hull's answers under another name: batched as hull
         name = "renamed"
 
-    class NoBatch(HullBackend):  # a margin certify_many cannot batch
+    class NoBatch(HullBackend):  # a margin certify_many cannot batch: grasp by grasp through analyze_grasp
         name = "nobatch"
         qhull_margin = False
 
@@ -192,5 +192,8 @@ def test_certify_many_dispatches_on_the_backends_margin_flags_not_their_names(tw
     out = icr_opt.certify_many(obj, [grasp, grasp.pairs()[:2]], backend=Renamed())
     ref = icr_opt.certify_many(obj, [grasp, grasp.pairs()[:2]], backend="hull")
     assert out.force_closure.tolist() == ref.force_closure.tolist() and np.array_equal(out.quality, ref.quality)
-    assert _field(lambda: icr_opt.certify_many(obj, [grasp], backend=NoBatch())) == "backend"
+    per_grasp = icr_opt.certify_many(obj, [grasp, grasp.pairs()[:2]], backend=NoBatch())
+    assert per_grasp.backend == "nobatch" and per_grasp.force_closure.tolist() == ref.force_closure.tolist() == [True,
+                                                                                                               False]
+    assert np.allclose(per_grasp.quality, ref.quality, rtol=1e-12, atol=0) and ref.quality[0] > 0
     assert _field(lambda: icr_opt.certify_many(obj, [grasp], chunk=0)) == "chunk"
