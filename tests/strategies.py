@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import functools
 import itertools
+from fractions import Fraction
 
 import numpy as np
 from hypothesis import HealthCheck, reject, settings
@@ -231,3 +232,33 @@ def chain12():
     grasp = [(0, 23), (0, 62), (1, 81), (2, 23), (3, 73), (4, 104), (5, 48), (6, 12), (7, 84), (8, 12), (9, 12),
              (10, 73), (11, 76), (11, 4)]
     return obj, grasp
+
+
+def exact_cone_hit(b, c) -> bool:
+    """Some λ in [0, 1] with b_k + λ (c_k − b_k) ≥ 0 for every k, decided in rationals (b: at w_r, c: at w_l)."""
+    lo, hi = Fraction(0), Fraction(1)
+    for bk, ck in zip(map(Fraction, b), map(Fraction, c)):
+        if bk < 0 and ck < 0:
+            return False
+        if bk < 0:
+            lo = max(lo, bk / (bk - ck))
+        elif ck < 0:
+            hi = min(hi, bk / (bk - ck))
+    return lo <= hi
+
+
+def integer_link(rng, d: int, m: int):
+    """Primitives ``(d, 2m)`` and zone sets of small integers: exact products, rows exactly 0 at an end, b == c."""
+    flat_t = rng.integers(-2, 3, size=(d, 2 * m)).astype(float)
+    same = rng.integers(0, m, size=m // 2 + 1)
+    flat_t[:, 2 * same] = flat_t[:, 2 * same + 1]                # w_l == w_r (μ = 0, or a degenerate cone)
+    sets = []
+    for _ in range(int(rng.integers(0, 5))):                      # contacts (maybe none), zones (maybe none, or empty)
+        zones = []
+        for _ in range(int(rng.integers(0, 4))):
+            A = rng.integers(-2, 3, size=(int(rng.integers(0, 5)), d)).astype(float)
+            if A.shape[0] > 1:
+                A[-1] = A[0]                                      # a duplicate row
+            zones.append(A)
+        sets.append(zones)
+    return flat_t, sets

@@ -14,7 +14,11 @@ from pathlib import Path
 
 import pytest
 
+import icr_opt
 from icr_opt.cli import main
+from icr_opt.errors import InputError
+from icr_opt.io import read_user_file
+from icr_opt.jobs import Job, read_jobs, run_chunk
 
 DATA = Path(__file__).resolve().parent / "data"
 
@@ -121,3 +125,42 @@ def test_notes_of_a_rerun_are_not_printed_when_the_scheduler_is_unreachable(tmp_
     assert rc == 2 and "cannot reach" in line
     rc, _, err = run(capsys, ["batch", jobs, "--out", again, "--retry-failed"])  # a run that starts says it
     assert rc == 1 and f"retrying 1 failed job recorded in {again}" in err
+
+
+@pytest.mark.parametrize("mu, ok", [(0, True), (0.0, True), (0.4, True), (-0.1, False), (float("nan"), False),
+                                    (True, False)])
+def test_job_mu_zero_is_frictionless_and_negative_is_refused(mu, ok):
+    grasp = {"contacts": [{"link": 0, "index": 17}, {"link": 0, "index": 120}, {"link": 1, "index": 40},
+                          {"link": 1, "index": 120}]}
+    job = Job("m", 1, {"id": "m", "object": "paper_ex1", "grasp": grasp, "mu": mu}, "t", "paper_ex1")
+    (res,) = run_chunk([job])
+    if not ok:
+        assert "mu" in res["error"]["message"]
+        return
+    assert "error" not in res, res
+    ref = icr_opt.analyze_grasp(icr_opt.load_object("paper_ex1"), [(c["link"], c["index"])
+                                                                  for c in grasp["contacts"]], mu=float(mu))
+    assert res["force_closure"] == ref.force_closure
+    assert res["quality"] == pytest.approx(ref.quality, rel=1e-12)
+
+
+def test_jobs_file_errors_come_from_the_one_file_reader(tmp_path):
+    for path in (tmp_path / "missing.jsonl", tmp_path):
+        with pytest.raises(InputError) as theirs:
+            read_jobs(path)
+        with pytest.raises(InputError) as ours:
+            read_user_file(path, "JSON-lines file")
+        assert str(theirs.value) == str(ours.value) and str(path) in str(ours.value)
+    bad = tmp_path / "latin1.jsonl"
+    bad.write_bytes(b'{"id": "\xe9"}\n')
+    with pytest.raises(InputError, match="cannot read"):
+        read_jobs(bad)
+
+
+def test_jobs_file_lines_keep_their_numbers(tmp_path):
+    p = tmp_path / "jobs.jsonl"
+    p.write_bytes(b'{"id": "a", "object": "rigid_box", "grasp": {"contacts": []}}\r\n\r\n'
+                  b'{"id": "b\xe2\x80\xa8c", "object": "rigid_box", "grasp": {"contacts": []}}\n')
+    jobs = read_jobs(p)
+    assert [j.line for j in jobs] == [1, 3] and jobs[1].id == "b\u2028c"
+

@@ -15,7 +15,17 @@ import pytest
 from scipy.spatial import ConvexHull
 
 import icr_opt
-from icr_opt.cli import main
+import icr_opt.io
+from icr_opt.cli import SNAP_WARN_FRACTION, main
+from icr_opt.errors import IcrError
+from icr_opt.io import all_examples, load_object
+
+ROOT = Path(__file__).resolve().parents[1]
+
+def run(capsys, argv):
+    rc = main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    return rc, out, err
 
 MAIN_DIR = Path(__file__).resolve().parents[1]
 
@@ -362,3 +372,211 @@ def test_installed_console_script_certifies_a_generated_file(generated):
                        cwd=generated["tmp"], env=dict(os.environ, MPLBACKEND="Agg"), timeout=300)
     assert p.returncode == 0, p.stderr
     assert float(re.search(r"quality Q: (\S+)", p.stdout).group(1)) == pytest.approx(generated["q"], rel=1e-7)
+
+
+def test_not_fc_grasp_error_is_one_line_without_quiet(tmp_path, capsys):
+    g = tmp_path / "nonfc.json"
+    g.write_text(json.dumps({"contacts": [{"link": 0, "index": 0}, {"link": 0, "index": 1}, {"link": 0, "index": 2}]}))
+    rc, out, err = run(capsys, ["solve", "rigid_box", "--grasp", g, "--contacts", "3", "--improve", "2"])
+    assert rc == 2 and out == ""
+    assert len(err.strip().splitlines()) == 1 and "not force closure" in err
+
+
+def test_failed_search_error_is_one_line_without_quiet(capsys):
+    rc, out, err = run(capsys, ["solve", "paper_ex2", "--contacts", "0,0,4", "--max-iter", "20"])
+    assert rc == 2 and out == "" and len(err.strip().splitlines()) == 1
+
+
+def test_progress_lines_appear_after_success(capsys):
+    rc, out, err = run(capsys, ["solve", "rigid_box"])
+    assert rc == 0 and "searching an FC grasp on rigid_box" in err and "computed ICRs" in err
+    assert "Q0 =" in out
+
+
+@pytest.fixture(scope="module")
+def box_3d_grasp(tmp_path_factory):
+    from icr_opt.search import find_fc_grasp
+
+    path = tmp_path_factory.mktemp("box_3d") / "grasp.json"
+    pairs = find_fc_grasp(load_object("box_3d"), seed=0).grasp.pairs()
+    path.write_text(json.dumps({"contacts": [{"link": int(a), "index": int(b)} for a, b in pairs]}))
+    return path
+
+
+@pytest.mark.parametrize("argv, progress", [
+    (["solve", "paper_ex1"], ["searching an FC grasp on paper_ex1", "first FC grasp after"]),
+    (["solve", "paper_ex1", "--optimize", "regions", "--budget", "0.2"], ["first FC grasp after", "optimizing regions"]),
+    (["solve", "paper_ex1", "--improve", "1", "--backend", "conic"], ["searching an FC grasp", "first FC grasp after"]),
+    (["solve", "box_3d"], ["searching an FC grasp on box_3d", "first FC grasp after"]),
+    (["solve", "box_3d", "--grasp", "GRASP", "--contacts", "4"], ["note: --contacts and --improve apply"]),
+], ids=["2d", "2d-optimize", "2d-conic-improve", "3d", "3d-grasp-note"])
+def test_min_quality_above_q0_is_the_only_line(capsys, box_3d_grasp, argv, progress):
+    """The threshold can be checked only against the grasp found; no line reports that search before the error.
+
+    The same command with a threshold the grasp meets prints its progress lines."""
+    argv = [box_3d_grasp if a == "GRASP" else a for a in argv]
+    rc, out, err = run(capsys, argv + ["--min-quality", "1e9"])
+    assert rc == 2 and out == ""
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and "--min-quality" in lines[0] and "above the grasp's quality Q0" in lines[0], err
+    rc, out, err = run(capsys, argv + ["--min-quality", "0.01"])  # below Q0 on each of these
+    assert rc == 0 and "Q0 =" in out
+    assert all(p in err for p in progress), err
+
+
+def test_solve_reports_the_first_grasp_only_once_its_regions_exist():
+    from icr_opt.optimize import solve
+
+    said = []
+    with pytest.raises(IcrError, match="above the grasp's quality"):
+        solve(load_object("paper_ex1"), seed=0, min_quality=1e9, progress=said.append)
+    assert said == []  # a short search: no periodic line, and no "first FC grasp after ..." before the error
+    solve(load_object("paper_ex1"), seed=0, progress=said.append)
+    assert len(said) == 1 and said[0].startswith("  first FC grasp after")
+
+
+def test_unknown_example_lists_the_2d_and_3d_built_ins(capsys):
+    rc, out, err = run(capsys, ["examples", "nope"])
+    assert rc == 2 and out == "" and len(err.strip().splitlines()) == 1
+    for name in all_examples():
+        assert name in err
+    assert "box_3d" in err and "paper_ex1" in err
+
+
+def test_examples_listing_is_aligned(capsys):
+    rc, out, _ = run(capsys, ["examples"])
+    lines = out.strip().splitlines()
+    assert rc == 0 and [line.split()[0] for line in lines] == list(all_examples())
+    starts = {re.match(r"\S+\s+", line).end() for line in lines}
+    assert len(starts) == 1  # every description starts in the same column
+    assert starts.pop() >= max(map(len, all_examples())) + 2
+
+
+def test_examples_prints_a_3d_example(capsys):
+    rc, out, _ = run(capsys, ["examples", "box_3d"])
+    assert rc == 0 and json.loads(out)["dim"] == 3
+
+
+def _far_point_grasp(tmp_path, distance):
+    """An FC grasp of rigid_box whose contact 0 is asked for ``distance`` outside the box, along its normal."""
+    from icr_opt.search import find_fc_grasp
+
+    obj = icr_opt.load_object("rigid_box")
+    pairs = find_fc_grasp(obj, seed=0).grasp.pairs()
+    L = obj.links[0]
+    j = pairs[0][1]
+    far = (L.points[j] - distance * L.normals[j]).tolist()  # normals point into the link
+    g = tmp_path / "g.json"
+    g.write_text(json.dumps({"contacts": [{"link": 0, "point": far}] + [{"link": 0, "index": i} for _, i in pairs[1:]]}))
+    return g, float(np.linalg.norm(np.ptp(L.points, axis=0)))
+
+
+def test_far_point_snap_warns_on_stderr(tmp_path, capsys):
+    g, size = _far_point_grasp(tmp_path, 20.0)
+    rc, out, err = run(capsys, ["certify", "rigid_box", g])
+    assert rc == 0 and "snapped" in out
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and "warning" in lines[0] and str(g) in lines[0] and "contacts[0].point" in lines[0]
+    assert "--max-snap" in lines[0]
+    rc, out, err = run(capsys, ["certify", "rigid_box", g, "--json"])
+    assert rc == 0 and "warning" in err
+    snap = json.loads(out)["grasp"]["contacts"][0]["snap_distance"]
+    assert snap == pytest.approx(20.0, rel=1e-6) and snap > SNAP_WARN_FRACTION * size
+
+
+def test_near_point_snap_does_not_warn(tmp_path, capsys):
+    g, size = _far_point_grasp(tmp_path, 0.01)
+    assert 0.01 < SNAP_WARN_FRACTION * size
+    rc, out, err = run(capsys, ["certify", "rigid_box", g])
+    assert rc == 0 and err == ""
+
+
+def test_far_point_snap_warns_in_solve_grasp_too(tmp_path, capsys):
+    g, _ = _far_point_grasp(tmp_path, 5.0)
+    rc, out, err = run(capsys, ["solve", "rigid_box", "--grasp", g, "--quiet"])
+    assert rc == 0 and "warning" in err and "contacts[0].point" in err
+
+
+def test_solve_names_the_grasp_file_when_the_given_grasp_is_not_fc(tmp_path, capsys):
+    g = tmp_path / "nonfc.json"
+    g.write_text(json.dumps({"contacts": [{"link": 0, "index": 0}, {"link": 0, "index": 1}, {"link": 0, "index": 2}]}))
+    rc, out, err = run(capsys, ["solve", "rigid_box", "--grasp", g])
+    assert rc == 2 and out == "" and len(err.strip().splitlines()) == 1
+    assert str(g) in err and "not force closure" in err
+
+
+@pytest.mark.parametrize("command", [["certify", "paper_ex1", "GRASP"], ["solve", "paper_ex1"],
+                                     ["certify", "paper_ex1", "GRASP", "--backend", "both"],
+                                     ["certify", "paper_ex1", "--batch", "GRASP", "--out", "OUT"]])
+def test_cone_edges_on_a_2d_object_is_refused(tmp_path, capsys, command):
+    g = tmp_path / "g.json"
+    g.write_text(json.dumps({"contacts": [{"link": 0, "index": 3}, {"link": 1, "index": 5}]}))
+    names = {"GRASP": str(g), "OUT": str(tmp_path / "out.jsonl")}
+    argv = [names.get(a, a) for a in command] + ["--cone-edges", "6"]
+    rc, out, err = run(capsys, argv)
+    assert rc == 2 and out == "" and len(err.strip().splitlines()) == 1
+    assert "--cone-edges" in err and "3D" in err
+    assert not (tmp_path / "out.jsonl").exists()
+
+
+def test_cone_edges_default_is_not_refused_on_2d(tmp_path, capsys):
+    rc, out, _ = run(capsys, ["solve", "rigid_box", "--quiet"])
+    assert rc == 0 and "FC grasp" in out
+
+
+def test_singular_wording(capsys):
+    rc, out, _ = run(capsys, ["solve", "rigid_box", "--quiet"])
+    assert rc == 0 and "(1 link," in out and "1 links" not in out
+    assert not re.search(r"\b1 points\b", out)
+
+
+def test_progress_lines_come_in_stage_order_with_optimize(capsys):
+    rc, _, err = run(capsys, ["solve", "paper_ex2", "--optimize", "regions", "--budget", "0.3"])
+    lines = err.strip().splitlines()
+    assert rc == 0
+    first = next(i for i, line in enumerate(lines) if "first FC grasp after" in line)
+    header = next(i for i, line in enumerate(lines) if line.startswith("optimizing regions"))
+    search = next(i for i, line in enumerate(lines) if line.startswith("searching an FC grasp"))
+    steps = [i for i, line in enumerate(lines) if "optimizing:" in line]
+    done = next(i for i, line in enumerate(lines) if line.startswith("computed ICRs"))
+    assert search < first < header < done
+    assert all(header < i < done for i in steps)
+
+
+def test_optimized_threshold_line_names_the_fraction_asked_for(capsys):
+    rc, out, _ = run(capsys, ["solve", "paper_ex2", "--optimize", "regions", "--budget", "0.2", "--fraction", "0.4",
+                              "--quiet"])
+    line = next(line for line in out.splitlines() if line.startswith("FC grasp:"))
+    assert rc == 0 and "q = 0.4 * the first FC grasp's Q0" in line
+
+
+@pytest.mark.parametrize("command", ["certify", "solve", "verify", "batch", "examples"])
+def test_every_subcommand_help_lists_the_exit_codes(capsys, command):
+    with pytest.raises(SystemExit) as exc:
+        main([command, "--help"])
+    out = capsys.readouterr().out
+    assert exc.value.code == 0 and "exit status" in out
+    for code in ("0", "1", "2"):
+        assert re.search(rf"^\s+{code}\s+\S", out, re.M), code
+
+
+def test_verify_help_describes_every_option(capsys):
+    with pytest.raises(SystemExit):
+        main(["verify", "--help"])
+    out = capsys.readouterr().out
+    for flag in ("--samples", "--seed", "--backend", "--json"):
+        line = next(line for line in out.splitlines() if line.strip().startswith(flag))
+        block = out[out.index(line):].split("\n  -")[0]
+        assert len(block.split()) > 3, flag  # the flag, its metavar and a description
+    assert "empty" in out
+
+
+def test_top_level_help_and_package_description_mention_3d(capsys):
+    with pytest.raises(SystemExit):
+        main(["--help"])
+    out = capsys.readouterr().out
+    assert "3D" in out and "2D articulated objects." not in out
+    toml = (ROOT / "pyproject.toml").read_text()
+    desc = re.search(r'^description = "(.*)"', toml, re.M).group(1)
+    assert "3D" in desc
+

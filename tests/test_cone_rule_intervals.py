@@ -9,9 +9,11 @@ from icr_opt.cone_rule import cone_link_masks, cone_zone_hits, cone_zone_margins
 from icr_opt.icr import _zone_masks
 
 try:
-    from strategies import chain12
+    from strategies import chain12, exact_cone_hit, integer_link
 except ImportError:  # pragma: no cover - when run from the repository root as a package
-    from tests.strategies import chain12
+    from tests.strategies import chain12, exact_cone_hit, integer_link
+
+from icr_opt.icr import compute_icrs
 from icr_opt.wrench import primitive_wrenches
 
 
@@ -106,7 +108,7 @@ def test_work_is_linear_in_the_rows_of_a_zone():
 
 def test_cone_rule_regions_at_twelve_links():
     """12 links (d = 14): zones of ~10^4 facet rows each; the old closed form needed ~R^3 memory here."""
-    from icr_opt.icr import compute_icrs, verify_icrs
+    from icr_opt.icr import verify_icrs
 
     obj, grasp = chain12()
     cone = compute_icrs(obj, grasp, rule="cone")
@@ -119,3 +121,24 @@ def test_cone_rule_regions_at_twelve_links():
     assert grown > 0  # the cone rule admits points the primitive rule does not
     v = verify_icrs(obj, cone, samples=1, endpoint_cap=1)
     assert v.ok and v.worst_quality >= cone.quality_threshold * (1 - 1e-6)
+
+
+def test_link_cone_masks_are_the_exact_rational_answer_on_integer_zones():
+    # hull: cone_link_masks (one product per link) and the per-contact cone_zone_hits against rationals
+    rng = np.random.default_rng(6)
+    decided = 0
+    for _ in range(200):
+        d, m = int(rng.integers(1, 6)), int(rng.integers(1, 9))
+        flat_t, sets = integer_link(rng, d, m)
+        t = float(rng.integers(-2, 3))
+        got = cone_link_masks(flat_t, sets, t)
+        P = flat_t.T.reshape(m, 2, d)
+        assert got.shape == (len(sets), m)
+        for c, zones in enumerate(sets):
+            want = np.array([all(exact_cone_hit(P[j, 1] @ A.T - t, P[j, 0] @ A.T - t) for A in zones)
+                             for j in range(m)])
+            per = np.all(cone_zone_hits(P, zones, t, 0.0), axis=1) if zones else np.ones(m, dtype=bool)
+            assert np.array_equal(got[c], want) and np.array_equal(per, want)
+            decided += int((~want).sum())
+    assert decided > 100  # misses as well as hits
+

@@ -13,9 +13,13 @@ from icr_opt.tolerance import wrench_scale, zone_slack
 from icr_opt.wrench import primitive_wrenches
 
 try:
-    from strategies import chain12
+    from strategies import chain12, exact_cone_hit, integer_link
 except ImportError:  # pragma: no cover - when run from the repository root as a package
-    from tests.strategies import chain12
+    from tests.strategies import chain12, exact_cone_hit, integer_link
+import json
+from pathlib import Path
+
+DATA = Path(__file__).parent / "data"
 
 
 def _case(seed, m=400, d=4, rows=(1, 2, 3, 5, 8, 0)):
@@ -157,3 +161,59 @@ def test_lp_hits_at_twelve_links_equal_hull():
         a = conic.cone_zone_hits(G, obj.friction, zones[c], q, scale)
         b = hull.cone_zone_hits(G, obj.friction, zones[c], q, scale)
         assert np.array_equal(a, b) and a.all(axis=1).any()
+
+
+def test_conic_link_masks_batched_over_links_are_the_exact_answer():
+    # conic: every link's undecided pairs in shared LPs, judged by exact witness margins; integer data, slack 0
+    from icr_opt.backends import conic
+
+    rng = np.random.default_rng(16)
+    links = [integer_link(rng, 4, int(rng.integers(3, 20))) for _ in range(6)]
+    t = -1.0
+    got = conic.cone_link_masks(links, t, 0.0)
+    for (flat_t, sets), mask in zip(links, got):
+        m = flat_t.shape[1] // 2
+        P = flat_t.T.reshape(m, 2, 4)
+        for c, zones in enumerate(sets):
+            want = [all(exact_cone_hit(P[j, 1] @ A.T - t, P[j, 0] @ A.T - t) for A in zones) for j in range(m)]
+            assert mask[c].tolist() == want
+
+
+def _stalled_pair():
+    """One pair's point and zone: ``w_r = β``, ``w_l = β + Δ`` against the unit rows of R^8 (so b = β, c = β + Δ)."""
+    data = json.loads((DATA / "review_cone_pair_almost_solved.json").read_text())
+    b = np.array(data["beta"])
+    c = b + np.array(data["delta"])
+    return np.stack([c, b])[None], np.eye(b.size)
+
+
+def test_conic_cone_rule_decides_a_pair_clarabel_leaves_almost_solved():
+    # The pair's LP ends AlmostSolved at the project's tolerances, alone and so after every split of its chunk.
+    # The cone rule must still answer (exactly: a miss here, margin −0.003 at λ = 0.5), not raise SolverError.
+    P, A = _stalled_pair()
+    assert not cone_zone_hits(P, [A], 0.0, 0.0)[0, 0]
+    assert not margins.cone_zone_hits_lp(P, [A], 0.0, 0.0)[0, 0]
+    for shift in (-0.004, -0.0031, -0.003):  # the same lines moved: exact answers hit, hit, miss
+        assert margins.cone_zone_hits_lp(P, [A], shift, 0.0)[0, 0] == cone_zone_hits(P, [A], shift, 0.0)[0, 0]
+
+
+def test_conic_cone_hits_equal_the_exact_test_when_no_lp_is_solved(monkeypatch):
+    # Every margins LP fails (as the stalled pair's does): each pair is then decided without Clarabel, and the
+    # answers are the exact interval test's, hits and misses alike.
+    real = solver.solve
+
+    def failing(data, tol, *args, **kwargs):
+        if data.kind == "margins_polyhedral":
+            raise SolverError("test: not solved", status="AlmostSolved")
+        return real(data, tol, *args, **kwargs)
+
+    monkeypatch.setattr(solver, "solve", failing)
+    rng = np.random.default_rng(61)
+    P = rng.normal(size=(300, 2, 5))
+    zones = [rng.normal(size=(r, 5)) for r in (1, 3, 6)]
+    zones = [A / np.linalg.norm(A, axis=1, keepdims=True) for A in zones]
+    want = cone_zone_hits(P, zones, 0.2, 0.0)
+    got = margins.cone_zone_hits_lp(P, zones, 0.2, 0.0)
+    assert np.array_equal(got, want)
+    assert 0.05 < want.mean() < 0.95
+

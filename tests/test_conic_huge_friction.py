@@ -18,9 +18,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+import icr_opt
+import icr_opt.icr as icr_module
 from icr_opt import compute_icrs, load_object
 from icr_opt.backends import get_backend
 from icr_opt.polytope import grow_hull
+from icr_opt.search import find_fc_grasp
 from icr_opt.tolerance import DEFAULT, HULL_EPS, wrench_scale
 from icr_opt.wrench import contact_set
 
@@ -83,3 +86,28 @@ def test_planes_in_other_coordinates_are_the_mapped_planes():
     some = np.array([3, 0, 5])
     n3, h3 = H.planes_in(X @ M, some)
     assert np.array_equal(n3, n[some]) and np.array_equal(h3, h[some])
+
+
+def test_conic_cone_regions_at_huge_friction_do_not_depend_on_the_batching(monkeypatch):
+    # paper_ex1, μ = 1e8: batching the LPs of both links put the stalled pair alone in a chunk (SolverError),
+    # where the per-contact growth path had solved it among others.  Both paths must give the same regions.
+    obj = icr_opt.load_object("paper_ex1")
+    g = find_fc_grasp(obj, seed=2, mu=1e8, max_iter=400).grasp
+    kw = dict(fraction=0.05, rule="cone", backend="conic", mu=1e8)
+    whole = compute_icrs(obj, g, **kw)
+    monkeypatch.setattr(icr_module, "WHOLE_LINK_BELOW", 0)  # every link by growth, contact by contact
+    grown = compute_icrs(obj, g, **kw)
+    assert [r.indices.tolist() for r in whole.regions] == [r.indices.tolist() for r in grown.regions]
+    assert all(r.size > 0 for r in whole.regions)
+
+
+def test_conic_regions_at_huge_friction_contain_their_contacts():
+    # paper_ex2, μ = 1e6, q = 0.05 Q0: every contact's primitive in each of its zones by at least 0.95 Q0 on the
+    # true hull, so every region holds its contact; hull's regions (11, 52, 1, 55, 62 samples) do.
+    obj = icr_opt.load_object("paper_ex2")
+    g = find_fc_grasp(obj, seed=1, mu=1e6, max_iter=400).grasp
+    hull = compute_icrs(obj, g, fraction=0.05, mu=1e6)
+    assert all(r.size > 0 for r in hull.regions)
+    conic = compute_icrs(obj, g, fraction=0.05, mu=1e6, backend="conic")
+    assert [r.contact_index in r.indices for r in conic.regions] == [True] * len(conic.regions)
+

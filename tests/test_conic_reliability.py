@@ -30,6 +30,7 @@ try:
     from strategies import build_object, default_counts
 except ImportError:  # pragma: no cover
     from tests.strategies import build_object, default_counts
+from icr_opt.tolerance import SOLVER_SLACK
 
 ROOT = Path(__file__).resolve().parents[1]
 DATA = ROOT / "tests" / "data"
@@ -234,3 +235,45 @@ def test_conic_certify_is_bounded_and_agrees_with_hull_across_scales():
 @pytest.mark.slow
 def test_conic_certify_across_scales_sweep():
     assert _check_scales(40, np.logspace(-9, 3, 13)) == 40 * 13
+
+
+def _almost_solved_sets():
+    import json
+    from pathlib import Path
+
+    from icr_opt.wrench import ContactSet
+
+    data = json.loads((Path(__file__).parent / "data" / "review_conic_almost_solved.json").read_text())
+    return [ContactSet.from_arrays(np.array(v["G"]), v["mu"]) for k, v in sorted(data.items()) if k != "description"]
+
+
+def _exact_margin(points):
+    """The margin LP's optimum of column-normalized ``points`` (N, d), solved and proven exactly in numpy."""
+    from icr_opt.certificates import _basis_vertex, _simplex_bases
+
+    X = points / np.abs(points).max(axis=0)
+    basis, found = _simplex_bases(X[None])
+    ok, t, _, _ = _basis_vertex(X[None], basis)
+    assert found[0] and ok[0]
+    return float(t[0])
+
+
+def test_batched_conic_margin_is_the_exact_optimum_where_clarabel_ends_almost_solved():
+    from icr_opt.backends.conic import fc as conic_fc
+    from icr_opt.batch import _conic_batch
+
+    for cs in _almost_solved_sets():
+        exact = _exact_margin(cs.points)
+        one = conic_fc.force_closure(cs)
+        fc, _, margin, _, _ = _conic_batch(np.asarray(cs.G)[None], float(cs.mu[0]), DEFAULT, False, 32, False,
+                                        np.arange(1))
+        assert bool(fc[0]) == one.force_closure and margin[0] == pytest.approx(exact, rel=1e-12)
+
+
+def test_conic_margin_is_accurate_where_clarabel_ends_almost_solved():
+    from icr_opt.backends.conic import fc as conic_fc
+
+    for cs in _almost_solved_sets():
+        exact = _exact_margin(cs.points)
+        assert conic_fc.force_closure(cs).margin == pytest.approx(exact, rel=SOLVER_SLACK * DEFAULT.solver)
+

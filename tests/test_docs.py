@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -44,8 +45,6 @@ def _markdown_pages():
 
 
 def test_relative_links_of_the_markdown_pages_resolve():
-    import re
-
     broken = []
     for page in _markdown_pages():
         for target in re.findall(r"\]\(([^)\s]+)\)", page.read_text(encoding="utf-8")):
@@ -66,8 +65,16 @@ def test_the_readme_is_an_entry_point_of_at_most_20_kb():
 
 def test_a_benchmark_rerun_keeps_the_hand_written_reading():
     # run_all.py writes report.md and report.json only; the reading of the report (benchmarks/README.md) is by hand
-    import re
-
     source = (ROOT / "benchmarks" / "run_all.py").read_text(encoding="utf-8")
     assert set(re.findall(r'write_atomic\(out / "([^"]+)"', source)) == {"report.md", "report.json"}
     assert "report.md" in (ROOT / "benchmarks" / "README.md").read_text(encoding="utf-8")
+
+
+def test_mesh_install_hint_is_the_same_everywhere():
+    readme = (ROOT / "README.md").read_text()
+    three_d = (ROOT / "docs" / "three_d.md").read_text()
+    mesh = (ROOT / "icr_opt" / "three_d" / "mesh.py").read_text()
+    for text in (readme, three_d, mesh):
+        assert 'icr_opt[mesh]' in text and '.[mesh]' in text
+    assert "pip install 'icr_opt[mesh]'" not in mesh  # one quoting style, as in the README
+

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import itertools
+import re
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -15,6 +17,8 @@ from icr_opt.backends import hull
 from icr_opt.icr import compute_icrs, compute_icrs_naive, cyclic_run, verify_icrs
 from icr_opt.search import find_fc_grasp
 from icr_opt.wrench import contact_set, link_primitive_wrenches
+
+ROOT = Path(__file__).resolve().parents[1]
 
 SEEDS = range(50)
 
@@ -278,3 +282,34 @@ def test_result_round_trips_through_json(examples):
         np.testing.assert_array_equal(a.indices, b.indices)
         assert (a.start, a.stop) == (b.start, b.stop)
     assert back.quality_threshold == res.quality_threshold
+
+
+@pytest.mark.parametrize("name, seed", [("rigid_box", 9), ("rigid_ellipse", 3)])
+def test_overlapping_regions_of_two_fingers_on_one_link_keep_the_guarantee(name, seed):
+    """What docs/concepts.md says: regions of two contacts on one link may overlap; a grasp putting both
+    fingers in the shared stretch, even on one sample, is still FC with Q >= q (each from its own region)."""
+    from icr_opt.analysis import analyze_grasp
+    from icr_opt.icr import compute_icrs
+    from icr_opt.search import find_fc_grasp
+
+    obj = icr_opt.load_object(name)
+    res = compute_icrs(obj, find_fc_grasp(obj, seed=seed).grasp, fraction=0.1)
+    pairs = [(a, b) for a in range(len(res.regions)) for b in range(a + 1, len(res.regions))
+             if res.regions[a].link == res.regions[b].link
+             and np.intersect1d(res.regions[a].indices, res.regions[b].indices).size]
+    assert pairs, "this grasp is expected to have two overlapping regions"
+    a, b = pairs[0]
+    shared = np.intersect1d(res.regions[a].indices, res.regions[b].indices)
+    base = [(r.link, r.contact_index) for r in res.regions]
+    for j in shared.tolist():
+        grasp = list(base)
+        grasp[a] = grasp[b] = (res.regions[a].link, j)  # both fingers on one shared sample
+        q = analyze_grasp(obj, grasp).quality
+        assert q >= res.quality_threshold * (1 - 1e-9)
+
+
+def test_overlapping_regions_on_one_link_are_documented():
+    concepts = (ROOT / "docs" / "concepts.md").read_text()
+    assert re.search(r"two (fingers|contacts) on (one|the same) link", concepts, re.I)
+    assert "overlap" in concepts
+

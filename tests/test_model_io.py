@@ -5,12 +5,23 @@ from __future__ import annotations
 import copy
 import json
 import math
+import os
+import threading
 
 import numpy as np
 import pytest
 
 import icr_opt
+import icr_opt.io
 from icr_opt import InputError, link_from_ellipse, link_from_points, link_from_polygon, load_grasp, load_object
+from icr_opt.cli import main
+from icr_opt.io import MAX_JSON_BYTES, parse_json, read_json
+
+
+def run(capsys, argv):
+    rc = main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    return rc, out, err
 
 SQUARE_POINTS = [[0, 0], [1, 0], [2, 0], [2, 1], [2, 2], [1, 2], [0, 2], [0, 1]]
 _r = 1 / math.sqrt(2)
@@ -370,3 +381,59 @@ def test_rigid_object_torque_reference_is_the_area_centroid_of_an_unevenly_sampl
             assert abs(want - _q_about(L.points, L.normals, g, 0.5, mean)) > 0.02 * want  # the point matters
             a = icr_opt.analyze_grasp(obj, g)
             assert a.force_closure and a.quality == pytest.approx(want, rel=1e-9), how
+
+
+@pytest.mark.parametrize("text, key", [
+    ('{"friction": 0.5, "friction": 5.0, "joints": [[0, 0], [1, 0]], "links": []}', "friction"),
+    ('{"contacts": [{"link": 0, "index": 1, "index": 7}]}', "index"),
+    ('{"a": {"b": 1, "b": 1}}', "b"),
+])
+def test_duplicate_keys_are_bad_input(tmp_path, text, key):
+    p = tmp_path / "dup.json"
+    p.write_text(text)
+    with pytest.raises(InputError, match=f"duplicate key '{key}'") as exc:
+        read_json(p)
+    assert str(p) in str(exc.value)
+    with pytest.raises(ValueError):
+        parse_json(text)
+    assert parse_json('{"a": 1, "b": {"a": 2}}') == {"a": 1, "b": {"a": 2}}  # the same key in two objects is fine
+
+
+def test_duplicate_key_in_a_grasp_file_exits_2(tmp_path, capsys):
+    p = tmp_path / "grasp.json"
+    p.write_text('{"contacts": [{"link": 0, "index": 3}, {"link": 0, "index": 40}, {"link": 0, "index": 90, '
+                 '"link": 0}]}')
+    rc, out, err = run(capsys, ["certify", "rigid_box", p])
+    assert rc == 2 and out == "" and "duplicate key 'link'" in err and len(err.strip().splitlines()) == 1
+
+
+def test_oversized_object_file_fails_fast_on_its_size(tmp_path):
+    p = tmp_path / "big.json"
+    with open(p, "wb") as fh:  # a sparse 100 MB file: refused from its size, before reading
+        fh.truncate(100 * 10 ** 6)
+    # the size check's message (a file read first would be refused as "more than ... bytes")
+    with pytest.raises(InputError, match=f"file of {100 * 10 ** 6} bytes is above the limit of {MAX_JSON_BYTES}") as exc:
+        load_object(p)
+    assert str(p) in str(exc.value)
+    assert 100 * 10 ** 6 > MAX_JSON_BYTES
+
+
+def test_limit_applies_to_streams_without_a_size(tmp_path, monkeypatch):
+    monkeypatch.setattr(icr_opt.io.files, "MAX_JSON_BYTES", 64)
+    fifo = tmp_path / "pipe.json"
+    os.mkfifo(fifo)
+    text = '{"contacts": [' + ", ".join(['{"link": 0, "index": 1}'] * 20) + "]}"
+
+    def feed():
+        with open(fifo, "w") as fh:
+            try:
+                fh.write(text)
+            except BrokenPipeError:
+                pass
+
+    writer = threading.Thread(target=feed, daemon=True)
+    writer.start()
+    with pytest.raises(InputError, match="limit"):
+        load_grasp(fifo)
+    writer.join(timeout=10)
+

@@ -297,3 +297,43 @@ def test_quick_benchmark_run_never_overwrites_the_committed_report(tmp_path, mon
     (tmp_path / "file").write_text("x")
     with pytest.raises(SystemExit):
         mod.main(["--quick", "--out-dir", str(tmp_path / "file")])
+
+
+@pytest.mark.parametrize("name", ["paper_ex2", "box_3d"])
+def test_an_optimized_solution_carries_checked_flags_only_when_asked(name):
+    # solve(optimize="regions"): with redundant=True the best grasp (recomputed after exploring without flags) and
+    # the first grasp carry the flags of removing each contact and recomputing Q; without it every flag is None,
+    # written as null and read back as None.  Flags never change a region.
+    from icr_opt.icr import redundant_contacts_plain
+    from icr_opt.io import solution_from_dict
+    from icr_opt.optimize import solve
+
+    obj = icr_opt.load_object(name)
+    for redundant in (False, True):
+        # budget: a hang guard only; the 12 evaluations end the run, so where it moves does not depend on the machine
+        sol = solve(obj, seed=1, optimize="regions", max_evaluations=12, budget=600.0, redundant=redundant)
+        assert sol.evaluations == 12
+        assert sol.icrs is not sol.first  # the exploration moved, so the best grasp was recomputed
+        for res in (sol.icrs, sol.first):
+            flags = [r.redundant for r in res.regions]
+            if redundant:
+                q = res.quality_threshold
+                if getattr(obj, "space_dim", 2) == 3:
+                    pairs = res.grasp.pairs()
+                    want = []
+                    for c in range(len(pairs)):
+                        rest = icr_opt.analyze_grasp(obj, pairs[:c] + pairs[c + 1:])
+                        want.append(bool(rest.force_closure and rest.quality >= q * (1 - 1e-9)))
+                else:
+                    want = [bool(x) for x in redundant_contacts_plain(obj, res.grasp, q)]
+                assert flags == want
+            else:
+                assert flags == [None] * len(flags)
+        plain = compute_icrs(obj, sol.icrs.grasp, min_quality=sol.first.quality_threshold)
+        assert [r.indices.tolist() for r in plain.regions] == [r.indices.tolist() for r in sol.icrs.regions]
+        data = json.loads(json.dumps(sol.to_dict(obj)))
+        assert [r["redundant"] for r in data["regions"]] == [r.redundant for r in sol.icrs.regions]
+        back = solution_from_dict(data, obj)
+        assert [r.redundant for r in back.icrs.regions] == [r.redundant for r in sol.icrs.regions]
+        assert [r.redundant for r in back.first.regions] == [r.redundant for r in sol.first.regions]
+

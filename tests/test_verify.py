@@ -274,3 +274,34 @@ def test_result_reader_refuses_a_quality_lowered_or_raised_away_from_the_recompu
     with pytest.raises(InputError) as exc:
         icr_result_from_dict(d, load_object("paper_ex1"), "edited.json")
     assert exc.value.field == "quality" and "edited.json" in str(exc.value)
+
+
+def _empty_region_result(tmp_path, capsys):
+    out = tmp_path / "paper.json"
+    rc, _, _ = run(capsys, ["solve", "paper_ex1", "--rule", "paper", "--fraction", "1", "--out", out, "--quiet"])
+    assert rc == 0
+    data = json.loads(out.read_text())
+    empty = [c for c, r in enumerate(data["regions"]) if not r["indices"]]
+    assert empty, "this grasp is expected to have empty paper-rule regions"
+    return out, data, empty
+
+
+def test_verify_reports_empty_regions_by_file_and_field(tmp_path, capsys):
+    out, data, empty = _empty_region_result(tmp_path, capsys)
+    rc, text, err = run(capsys, ["verify", "paper_ex1", out])
+    assert rc == 0 and err == ""
+    assert str(out) in text and all(f"regions[{c}]" for c in empty)
+    assert f"{len(empty)} region" in text and "nothing to re-test" in text
+    rc, text, _ = run(capsys, ["verify", "paper_ex1", out, "--json"])
+    v = json.loads(text)
+    assert rc == 0 and v["n_grasps"] == 0 and v["empty_regions"] == empty and v["ok"] is True
+
+
+def test_verify_still_refuses_an_edited_empty_region_result(tmp_path, capsys):
+    out, data, empty = _empty_region_result(tmp_path, capsys)
+    data["quality_threshold"] *= 0.5
+    out.write_text(json.dumps(data))
+    rc, text, err = run(capsys, ["verify", "paper_ex1", out])
+    assert rc == 2 and text == "" and len(err.strip().splitlines()) == 1
+    assert str(out) in err and "quality_threshold" in err
+
