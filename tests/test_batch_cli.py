@@ -3,7 +3,10 @@
 Interrupted runs (SIGINT and SIGKILL part-way, a torn last line) resume to
 exactly the results of an uninterrupted run; a Dask LocalCluster and a
 process pool give the results of one process; bad jobs become error lines;
-``--backend both`` fails the run when one backend is made to disagree.
+``--backend both`` fails the run when one backend is made to disagree.  Results are written per
+finished job (also inside a chunk, also on Ctrl-C) and the progress bar moves per job; ``--quiet``
+keeps the torn-line note; batch-only options without ``--batch`` are bad input; ``batch --help``
+lists the exit codes; every example of docs/batch.md runs.
 """
 
 from __future__ import annotations

@@ -1,4 +1,9 @@
-"""The command line, in-process through ``icr_opt.cli.main`` and once or twice as ``python -m icr_opt``."""
+"""The command line, in-process through ``icr_opt.cli.main`` and once or twice as ``python -m icr_opt``.
+
+Its messages: an error is the only line on stderr, also without ``--quiet`` (progress lines never come
+first, and come in stage order on success); a far snapped point warns; ``--cone-edges`` is refused on 2D;
+the ``examples`` listing; every ``--help`` lists the exit codes.
+"""
 
 from __future__ import annotations
 

@@ -2,7 +2,8 @@
 
 The reproduction objects and grasps are in ``tests/data`` (``tiny_scaled``:
 paper example 1 scaled by 1e-10; ``small_5link``: a 5-link chain whose
-Q ≈ 4.6e-8 is tiny against its wrench scale).
+Q ≈ 4.6e-8 is tiny against its wrench scale).  Where Clarabel ends AlmostSolved
+(``review_conic_almost_solved.json``), the margin, batched or not, is the exact LP optimum.
 """
 
 from __future__ import annotations

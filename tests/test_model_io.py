@@ -1,4 +1,8 @@
-"""Objects and grasps: link builders, JSON loading and input validation (docs/concepts.md)."""
+"""Objects and grasps: link builders, JSON loading and input validation (docs/concepts.md).
+
+A JSON object with a duplicate key is bad input (``json`` would keep the last value silently); an
+oversized file is refused from its size, before it is read, and a stream without a size at the limit.
+"""
 
 from __future__ import annotations
 
