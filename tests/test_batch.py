@@ -215,6 +215,7 @@ def test_compare_certifications_agrees_on_backends_and_flags_a_difference(exampl
 
 
 def test_certify_many_on_a_3d_object_equals_analyze_grasp():
+    pytest.importorskip("trimesh")  # box_3d is a mesh primitive
     obj = icr_opt.load_object("box_3d")
     rng = np.random.default_rng(3)
     grasps = [find_fc_grasp(obj, seed=s).grasp.pairs() for s in range(2)]

@@ -400,6 +400,7 @@ def test_progress_lines_appear_after_success(capsys):
 
 @pytest.fixture(scope="module")
 def box_3d_grasp(tmp_path_factory):
+    pytest.importorskip("trimesh")  # box_3d is a mesh primitive
     from icr_opt.search import find_fc_grasp
 
     path = tmp_path_factory.mktemp("box_3d") / "grasp.json"
@@ -415,11 +416,14 @@ def box_3d_grasp(tmp_path_factory):
     (["solve", "box_3d"], ["searching an FC grasp on box_3d", "first FC grasp after"]),
     (["solve", "box_3d", "--grasp", "GRASP", "--contacts", "4"], ["note: --contacts and --improve apply"]),
 ], ids=["2d", "2d-optimize", "2d-conic-improve", "3d", "3d-grasp-note"])
-def test_min_quality_above_q0_is_the_only_line(capsys, box_3d_grasp, argv, progress):
+def test_min_quality_above_q0_is_the_only_line(capsys, request, argv, progress):
     """The threshold can be checked only against the grasp found; no line reports that search before the error.
 
     The same command with a threshold the grasp meets prints its progress lines."""
-    argv = [box_3d_grasp if a == "GRASP" else a for a in argv]
+    if "box_3d" in argv:
+        pytest.importorskip("trimesh")  # a mesh primitive
+    if "GRASP" in argv:  # the fixture only where it is used: the 2D cases run without trimesh
+        argv = [request.getfixturevalue("box_3d_grasp") if a == "GRASP" else a for a in argv]
     rc, out, err = run(capsys, argv + ["--min-quality", "1e9"])
     assert rc == 2 and out == ""
     lines = err.strip().splitlines()

@@ -55,6 +55,8 @@ def test_notebooks_exist():
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=IDS)
 def test_notebook_runs(path: Path, tmp_path: Path):
+    if "_3d" in path.read_text(encoding="utf-8"):
+        pytest.importorskip("trimesh")  # the 3D built-in examples are mesh primitives
     env = dict(os.environ, MPLBACKEND="Agg",
                PYTHONPATH=str(MAIN_DIR) + os.pathsep + os.environ.get("PYTHONPATH", ""))
     proc = subprocess.run([sys.executable, str(path)], cwd=tmp_path, env=env, capture_output=True, text=True,

@@ -301,6 +301,8 @@ def test_quick_benchmark_run_never_overwrites_the_committed_report(tmp_path, mon
 
 @pytest.mark.parametrize("name", ["paper_ex2", "box_3d"])
 def test_an_optimized_solution_carries_checked_flags_only_when_asked(name):
+    if name == "box_3d":
+        pytest.importorskip("trimesh")  # a mesh primitive
     # solve(optimize="regions"): with redundant=True the best grasp (recomputed after exploring without flags) and
     # the first grasp carry the flags of removing each contact and recomputing Q; without it every flag is None,
     # written as null and read back as None.  Flags never change a region.
