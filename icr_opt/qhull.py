@@ -39,12 +39,13 @@ class HullPlanes(NamedTuple):
         ``normals @ x ≤ offsets`` on the hull.
     simplices : ndarray of int, shape (F, d)
         The points spanning each triangle.
-    dots : ndarray, shape (F, N)
-        ``normals @ points.T``.
+    dots : ndarray, shape (F, N), or None
+        ``normals @ points.T`` (None from :func:`try_hull_planes`, whose callers read only the planes).
     unmerged : bool
         Qhull ran without pre-merging (``Q0``).
     attempt : str
-        Which attempt was kept (``"default"``, ``"Q0"``, ``"Qs"``, ``"coordinates 1"``, ..., ``"QJ"``).
+        Which attempt was kept (``"default"``, ``"Q0"``, ``"Qs"``, ``"coordinates 1"``, ..., ``"QJ"``;
+        ``"screen"`` from :func:`try_hull_planes`).
     """
 
     normals: np.ndarray
@@ -63,7 +64,7 @@ def _qhull(Z: np.ndarray, options: str | None):
 
 
 def _planes_of(hull, X: np.ndarray, M: np.ndarray | None, slack: float, check: bool, unmerged: bool,
-               attempt: str) -> HullPlanes | None:
+               attempt: str, with_dots: bool = True) -> HullPlanes | None:
     """Qhull's planes mapped to the coordinates of ``X`` (``Z = X @ M`` was hulled); None if a point is above one."""
     eq = hull.equations
     d = X.shape[1]
@@ -72,6 +73,8 @@ def _planes_of(hull, X: np.ndarray, M: np.ndarray | None, slack: float, check: b
         normals = normals @ M.T
         norm = np.sqrt(np.einsum("ij,ij->i", normals, normals))
         normals, offsets = normals / norm[:, None], offsets / norm
+    if not (check or with_dots):  # the caller reads only the planes
+        return HullPlanes(normals, offsets, hull.simplices, None, unmerged, attempt)
     dots = normals @ X.T
     if check and not np.all(dots <= offsets[:, None] + slack):
         return None
@@ -85,7 +88,7 @@ def try_hull_planes(X: np.ndarray) -> HullPlanes | None:
     fails (never a verdict): a failure is None, not an answer.
     """
     hull = _qhull(X, None)
-    return None if hull is None else _planes_of(hull, X, None, 0.0, False, False, "default")
+    return None if hull is None else _planes_of(hull, X, None, 0.0, False, False, "screen", with_dots=False)
 
 
 def hull_planes(X: np.ndarray, slack: float, *, unmerged_first: bool = False,

@@ -6,8 +6,9 @@ point sets) is "not force closure, Q = 0", proven by the rank or a flat
 normal.  A Qhull failure on points that are not flat is no answer: it is
 retried (:func:`icr_opt.qhull.hull_planes`) and raises
 :class:`~icr_opt.qhull.QhullFailed` (a ``SolverError``) when every retry
-fails, so it never reads as "not FC" or ``Q = 0``.  Sign convention: see :mod:`icr_opt.backends.base`.  The backend
-object is :data:`BACKEND` (see :class:`icr_opt.backends.base.Backend`).
+fails, so it never reads as "not FC" or ``Q = 0``.  Sign convention: see
+:mod:`icr_opt.backends.base`.  The backend object is :data:`BACKEND`
+(see :class:`icr_opt.backends.base.Backend`).
 """
 
 from __future__ import annotations
