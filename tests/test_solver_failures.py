@@ -179,3 +179,16 @@ def test_the_3d_search_lp_reads_only_a_proven_infeasibility_as_not_fc(monkeypatc
     with pytest.raises(SolverError, match="MaxIterations"):
         pyramid_fc_lp(around_origin)
     assert not pyramid_fc_lp(off_origin)[0]  # still proven by the direction
+
+
+def test_a_hull_flat_only_in_margin_coordinates_is_proven_not_fc():
+    """rigid_box [(0,26),(0,261),(0,35)] at μ = 1e-9 (the slow hull-vs-conic sweep): flat at the rank tolerance in
+    the whitened coordinates compute_facets decides in, not in the column-normalized ones; the flat normal there
+    proves not FC (every primitive strictly on one side), where it raised SolverError (and before, read 0)."""
+    obj = icr_opt.load_object("rigid_box")
+    grasp = [(0, 26), (0, 261), (0, 35)]
+    hull = icr_opt.analyze_grasp(obj, grasp, mu=1e-9)
+    conic = icr_opt.analyze_grasp(obj, grasp, mu=1e-9, backend="conic")
+    assert not hull.force_closure and not conic.force_closure and hull.facets.n_facets == 0
+    P = hull.contact_set.points
+    assert float(np.max(P @ hull.fc.direction)) < 0 and hull.fc.margin < 0

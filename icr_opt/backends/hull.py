@@ -309,10 +309,18 @@ def fc_margin(points: np.ndarray, F: Facets, tol: Tolerances = DEFAULT) -> tuple
         u = vt[-1] / D
         return 0.0, rank, u / np.linalg.norm(u)
     ux = _flat_normal(X, tol)
-    if ux is None:  # no facets of a full-dimensional set: no answer to give (compute_facets raises there)
+    if ux is not None:
+        u = ux / D
+        return float(X.mean(axis=0) @ ux) / wrench_scale(X), rank, u / np.linalg.norm(u)
+    # Flat in the margin coordinates, where compute_facets decides (at the rank tolerance the whitened
+    # points may be flat where the column-normalized ones are not): the normal there, mapped back
+    T = margin_coordinates(points, tol.rank_rtol)[0]
+    Y = points @ T
+    uy = _flat_normal(Y, tol)
+    if uy is None:  # no facets of a set flat in neither: no answer to give (compute_facets raises there)
         raise SolverError(f"no facets of {points.shape[0]} full-dimensional wrenches in R^{d}: FC undecided")
-    u = ux / D
-    return float(X.mean(axis=0) @ ux) / wrench_scale(X), rank, u / np.linalg.norm(u)
+    u = T @ uy  # uy · (w T) = (T uy) · w
+    return float(Y.mean(axis=0) @ uy) / wrench_scale(Y), rank, u / np.linalg.norm(u)
 
 
 def is_force_closure(points: np.ndarray, F: Facets, tol: Tolerances = DEFAULT) -> bool:
