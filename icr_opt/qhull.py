@@ -25,7 +25,7 @@ from scipy.spatial import ConvexHull, QhullError
 
 from .errors import QhullFailed
 
-__all__ = ["HullPlanes", "QhullFailed", "hull_planes", "try_hull_planes"]
+__all__ = ["HullPlanes", "QhullFailed", "checked_planes", "hull_planes", "try_hull_planes"]
 
 
 class HullPlanes(NamedTuple):
@@ -89,6 +89,19 @@ def try_hull_planes(X: np.ndarray) -> HullPlanes | None:
     """
     hull = _qhull(X, None)
     return None if hull is None else _planes_of(hull, X, None, 0.0, False, False, "screen", with_dots=False)
+
+
+def checked_planes(X: np.ndarray, slack: float, options: str | None = None) -> HullPlanes | None:
+    """One Qhull run on the rows of ``X`` ``(N, d)`` with ``options``, kept only when it bounds every point.
+
+    None when Qhull fails, or when a plane is not finite or a point lies more
+    than ``slack`` above one (for callers with retries of their own: the 3D
+    conic backend's inner polytope).
+    """
+    hull = _qhull(X, options)
+    if hull is None or not np.all(np.isfinite(hull.equations)):
+        return None
+    return _planes_of(hull, X, None, slack, True, options == "Q0", "default" if options is None else options)
 
 
 def hull_planes(X: np.ndarray, slack: float, *, unmerged_first: bool = False,

@@ -128,16 +128,18 @@ def test_a_gap_not_reached_is_an_error_naming_the_grasp(monkeypatch):
 def test_qhull_failing_in_every_way_is_an_error_not_the_last_bound(monkeypatch):
     obj, g = _load("artic3d_bracket")
     cs = contact_set_3d(obj, g.pairs())
-    real = conic.ConvexHull
+    import icr_opt.qhull as qhull_module
+
+    real = qhull_module.ConvexHull
     calls = []
 
     def failing_after_the_first(points, qhull_options=None):
         calls.append(points.shape[0])
         if len(calls) > 1:
-            raise conic.QhullError("QH6271 qhull topology error (test)")
+            raise qhull_module.QhullError("QH6271 qhull topology error (test)")
         return real(points, qhull_options=qhull_options)
 
-    monkeypatch.setattr(conic, "ConvexHull", failing_after_the_first)
+    monkeypatch.setattr(qhull_module, "ConvexHull", failing_after_the_first)
     with pytest.raises(SolverError, match="Qhull failed on the .* inner polytope .* every one of the 7 ways"):
         conic.quality(cs)
     assert len(calls) == 1 + 7

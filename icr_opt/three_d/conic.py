@@ -36,10 +36,10 @@ import time
 
 import numpy as np
 import scipy.sparse as sp
-from scipy.spatial import ConvexHull, QhullError
 
 from ..backends.base import ForceClosureResult, QualityResult
 from ..errors import InputError, SolverError
+from ..qhull import checked_planes
 from ..tolerance import (
     CAP_ACTIVE_TOL,
     CAP_ARC_OFFSETS,
@@ -352,20 +352,13 @@ def _hull_planes(X: np.ndarray, tol: Tolerances, unmerged_first: bool = False):
     r = np.arange(X.shape[0]) * ((np.sqrt(5.0) - 1) / 2) % 1.0
     ways = [(0.0, "Q0")] if unmerged_first else []
     ways += [(s, opt) for s in QUALITY_SHRINK_STEPS for opt in ("Q0", None)] + [(0.0, None)]
-    failure = "no way tried"
     for s, options in ways:
         P = X if s == 0 else X * (1 - s * r)[:, None]
-        try:
-            h = ConvexHull(P, qhull_options=options)
-        except (QhullError, ValueError) as e:
-            failure = str(e).splitlines()[0] if str(e) else type(e).__name__
-            continue
-        eq = h.equations
-        if np.all(np.isfinite(eq)) and np.all(P @ eq[:, :-1].T + eq[:, -1] <= tol.incidence * wrench_scale(P)):
-            return eq[:, :-1].copy(), -eq[:, -1]
-        failure = "Qhull's planes do not bound its points"
+        H = checked_planes(P, tol.incidence * wrench_scale(P), options)  # icr_opt.qhull: the one door to Qhull
+        if H is not None:
+            return H.normals.copy(), H.offsets
     raise SolverError(f"Qhull failed on the {X.shape[0]} points of the inner polytope of the exact cones in every"
-                      f" one of the {len(ways)} ways tried (last: {failure})")
+                      f" one of the {len(ways)} ways tried (or gave planes that do not bound its points)")
 
 
 def _original(normals: np.ndarray, offsets: np.ndarray, D: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
