@@ -222,8 +222,11 @@ def compute_facets(points: np.ndarray, tol: Tolerances = DEFAULT, unmerged_first
     sx = sx if sx > 0 else 1.0
     # a Qhull failure is no answer: unless the points are flat, retry in the column-normalized and the
     # original coordinates (X T⁻¹ D⁻¹ = points / D, X T⁻¹ = points), then Qs and QJ (icr_opt.qhull)
-    H = hull_planes(X, tol.incidence * sx, unmerged_first=unmerged_first,
-                    alternatives=lambda: (np.linalg.inv(T) / D, np.linalg.inv(T)),
+    def other_coordinates():  # maps of X to points / D and to points, inverted only when Qhull failed
+        Ti = np.linalg.inv(T)
+        return Ti / D, Ti
+
+    H = hull_planes(X, tol.incidence * sx, unmerged_first=unmerged_first, alternatives=other_coordinates,
                     expected_failure=lambda: _is_flat(X, tol))
     if H is None:
         return Facets.empty(N, d)
