@@ -13,8 +13,10 @@ import numpy as np
 
 from .backends import get_backend
 from .backends.base import Facets, ForceClosureResult, QualityResult
-from .errors import solver_context
+from .errors import InputError, solver_context
 from .grasp import Grasp
+from .measures import check_measure, polyhedral_measure
+from .measures import require as require_measure
 from .model import ArticulatedObject
 from .tolerance import DEFAULT, QUALITY_REL_GAP, Tolerances, wrench_scale
 from .wrench import PAPER_BASIS, ContactSet, WrenchBasis, as_basis, contact_set, with_torque_length
@@ -50,6 +52,10 @@ class GraspAnalysis:
         All facets (backends with ``cheap_facets`` only, e.g. ``hull``).
     basis : WrenchBasis
     backend : str
+    measure : str
+        The quality measure ``quality`` holds (:data:`icr_opt.measures.MEASURES`; ``l1``: Q, ``q``'s).
+    measure_result : MeasureResult or None
+        Its bounds and method (:class:`icr_opt.measures.MeasureResult`); None for ``l1``.
 
     ``margin`` is ``fc.margin``, the dimensionless force-closure margin.
     """
@@ -64,6 +70,8 @@ class GraspAnalysis:
     facets: Facets | None
     basis: WrenchBasis = field(default=PAPER_BASIS)
     backend: str = "hull"
+    measure: str = "l1"
+    measure_result: object = None
 
     @property
     def margin(self) -> float:
@@ -95,7 +103,8 @@ def _certificate(fc: ForceClosureResult) -> dict:
 
 def analyze_grasp(obj: ArticulatedObject, grasp, *, backend="hull", basis: WrenchBasis = PAPER_BASIS,
                   mu: float | None = None, tol: Tolerances = DEFAULT, cone_edges: int = 8,
-                  rel_gap: float = QUALITY_REL_GAP, torque_length: float | None = None) -> GraspAnalysis:
+                  rel_gap: float = QUALITY_REL_GAP, torque_length: float | None = None, measure: str = "l1",
+                  task=None, torsion=None) -> GraspAnalysis:
     """Force closure and quality of ``grasp`` on ``obj``.
 
     Parameters
@@ -111,6 +120,10 @@ def analyze_grasp(obj: ArticulatedObject, grasp, *, backend="hull", basis: Wrenc
         (3D objects only, see :func:`icr_opt.three_d.analysis.analyze_grasp_3d`)
     rel_gap : relative gap of the exact-cone quality bounds (3D objects, ``conic`` backend only)
     torque_length : divides the rotational wrench coordinates; None: the basis's own
+    measure : ``"l1"`` (Q, the default), ``"linf"``, ``"volume"`` or ``"task"``
+        (:mod:`icr_opt.measures`): what ``quality`` holds; FC and ``q`` (the l1 Q) are computed either way
+    task : vertices ``(n, d)`` of the task wrench set (``measure="task"``)
+    torsion : soft-finger torsion γ (a length; 3D objects only), a number or one per contact; None: the object's
 
     Every option is keyword-only, with the names of :func:`~icr_opt.three_d.analysis.analyze_grasp_3d`.
 
@@ -125,18 +138,27 @@ def analyze_grasp(obj: ArticulatedObject, grasp, *, backend="hull", basis: Wrenc
         from .three_d.analysis import analyze_grasp_3d
 
         return analyze_grasp_3d(obj, grasp, backend=backend, basis=basis, mu=mu, tol=tol, cone_edges=cone_edges,
-                                rel_gap=rel_gap)
+                                rel_gap=rel_gap, measure=measure, task=task, torsion=torsion)
+    measure = check_measure(measure)
+    if torsion is not None:
+        raise InputError("torsion (soft fingers) is defined for 3D objects only", field="torsion")
     g = as_grasp(grasp).resolve(obj)
     be = get_backend(backend)
+    if measure != "l1":
+        require_measure(be, measure)
     basis = as_basis(basis, obj)
     cs = contact_set(obj, g.pairs(), basis, mu)
     with solver_context(f"grasp {g.pairs()} ({be.name} backend)"):  # a solver failure names the grasp
         F = be.facets(cs, tol) if be.cheap_facets else None  # an expensive enumeration is not worth it here
         fc = be.force_closure(cs, tol, F)
         q = be.quality(cs, tol, F, fc=fc)  # FC decided once
+        m = None if measure == "l1" else polyhedral_measure(
+            cs.primitives, measure, method="facets" if be.cheap_facets else "lp", force_closure=bool(fc.force_closure),
+            tol=tol, task=task, F=F)
     on_facet: list = []
     if q.normal is not None and cs.k:
         pts = cs.primitives  # (k, 2, d)
         gap = np.abs(pts @ q.normal - q.offset)  # (k, 2)
         on_facet = np.flatnonzero(np.any(gap <= tol.incidence * wrench_scale(cs.points), axis=1)).tolist()
-    return GraspAnalysis(g, bool(fc.force_closure), float(q.quality), fc, q, on_facet, cs, F, basis, be.name)
+    quality = float(q.quality) if m is None else float(m.quality)
+    return GraspAnalysis(g, bool(fc.force_closure), quality, fc, q, on_facet, cs, F, basis, be.name, measure, m)

@@ -25,7 +25,7 @@ from scipy.spatial import ConvexHull, QhullError
 
 from .errors import QhullFailed
 
-__all__ = ["HullPlanes", "QhullFailed", "checked_planes", "hull_planes", "try_hull_planes"]
+__all__ = ["HullPlanes", "QhullFailed", "checked_planes", "hull_planes", "hull_vertices_planes", "hull_volume", "try_hull_planes"]
 
 
 class HullPlanes(NamedTuple):
@@ -161,3 +161,40 @@ def hull_planes(X: np.ndarray, slack: float, *, unmerged_first: bool = False,
                 return got
     raise QhullFailed(f"Qhull failed on {X.shape[0]} points in R^{X.shape[1]} in every coordinate system and "
                       f"option tried (default, Qs, {len(alternatives)} other coordinates, QJ)")
+
+
+def hull_volume(X: np.ndarray) -> float:
+    """Volume of the convex hull of the rows of ``X`` ``(N, d)`` (Qhull's), full-dimensional points only.
+
+    Tried with the default options, then ``Qs``, then joggled (``QJ``); the
+    caller decides flatness first (a flat hull has volume 0 and Qhull fails
+    on it).  Raises :class:`QhullFailed` when no attempt runs.
+    """
+    X = np.asarray(X, dtype=float)
+    for options in (None, "Qs", "QJ"):
+        hull = _qhull(X, options)
+        if hull is not None and np.isfinite(hull.volume):
+            return float(hull.volume)
+    raise QhullFailed(f"Qhull failed to compute the volume of {X.shape[0]} points in R^{X.shape[1]}")
+
+
+def hull_vertices_planes(X: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(vertices, normals, offsets)`` of the hull of the rows of ``X`` ``(N, d)``, full-dimensional points only.
+
+    Lean: no products of the planes with the points (hulls of many facets,
+    such as Minkowski sums).  Qhull runs on the column-normalized points
+    (default options, then ``Qs``, then ``QJ``); the planes are mapped back
+    (unit outward ``normals`` ``(F, d)``, ``normals @ x ≤ offsets``).  Raises
+    :class:`QhullFailed` when no attempt runs.
+    """
+    X = np.asarray(X, dtype=float)
+    D = np.max(np.abs(X), axis=0)
+    D = np.where(D > 0, D, 1.0)
+    for options in (None, "Qs", "QJ"):
+        hull = _qhull(X / D, options)
+        if hull is not None and np.all(np.isfinite(hull.equations)):
+            d = X.shape[1]
+            n = hull.equations[:, :d] / D
+            norm = np.sqrt(np.einsum("ij,ij->i", n, n))
+            return np.sort(hull.vertices), n / norm[:, None], -hull.equations[:, d] / norm
+    raise QhullFailed(f"Qhull failed on the {X.shape[0]} points in R^{X.shape[1]} of a hull's vertices")

@@ -412,6 +412,7 @@ class HullBackend(ModuleForwarding):
     cheap_facets = True
     numerical_solver = False
     qhull_margin = True  # fc.margin: the nearest Qhull facet (certify_many batches it)
+    measures = ("l1", "linf", "volume", "task")  # quality measures offered (icr_opt.measures)
 
     facets = staticmethod(facets)
     force_closure = staticmethod(force_closure)

@@ -122,7 +122,8 @@ def exact_cones_3d(backend) -> bool:
 
 def analyze_grasp_3d(obj: Object3D, grasp, *, backend="hull", basis="auto", mu: float | None = None,
                      tol: Tolerances = DEFAULT, cone_edges: int = DEFAULT_CONE_EDGES,
-                     rel_gap: float = QUALITY_REL_GAP, torque_length: float | None = None) -> GraspAnalysis3D:
+                     rel_gap: float = QUALITY_REL_GAP, torque_length: float | None = None, measure: str = "l1",
+                     task=None, torsion=None) -> GraspAnalysis3D:
     """Force closure and quality of ``grasp`` on a 3D object.
 
     Parameters
@@ -136,6 +137,9 @@ def analyze_grasp_3d(obj: Object3D, grasp, *, backend="hull", basis="auto", mu: 
     cone_edges : edges of the pyramid (``hull``)
     rel_gap : relative gap of the ``conic`` quality bounds (not reached: SolverError naming the grasp)
     torque_length : divides the rotational wrench components; None: the basis's (default 1)
+    measure, task : the quality measure ``quality`` holds, and the task wrench set (:mod:`icr_opt.measures`)
+    torsion : soft fingers' γ (a number or one per contact; :mod:`icr_opt.soft_finger`); None: the object's
+        (``torsion`` of its file), 0 when it has none: point contacts
 
     The options are keyword-only and those of :func:`icr_opt.analysis.analyze_grasp`, in its order.
     """
@@ -144,23 +148,34 @@ def analyze_grasp_3d(obj: Object3D, grasp, *, backend="hull", basis="auto", mu: 
     cone_edges = check_cone_edges(cone_edges)
     g = resolve_grasp_3d(grasp, obj)
     cs = contact_set_3d(obj, g.pairs(), mu, torque_length, cone_edges)
+    from ..measures_3d import soft_or_point, three_d_measure  # measures and soft fingers: icr_opt.measures_3d
+
+    cs, measure = soft_or_point(obj, g, cs, torsion, measure, torque_length)
     with solver_context(f"grasp {g.pairs()} ({backend} backend)"):  # a solver failure names the grasp
         if not EXACT_CONES_3D[backend]:  # friction pyramids: Qhull
             F, fc, q = hull_certify(cs, tol)
             pts = cs.primitives  # (k, M, d)
+        elif hasattr(cs, "torsion"):  # exact soft-finger sets
+            F, pts = None, None
+            fc, q = three_d_measure(cs, "soft", tol, rel_gap=rel_gap)
         else:
             F = None
             fc = conic.force_closure(cs, tol)
             q = conic.quality(cs, tol, rel_gap=rel_gap, fc=fc)
             pts = None
+        m = None if measure == "l1" else three_d_measure(cs, measure, tol, rel_gap=rel_gap, fc=fc, task=task, F=F,
+                                                         exact=EXACT_CONES_3D[backend])
     on_facet: list = []
     if q.normal is not None and cs.k:
         if pts is not None:
             gap = np.abs(pts @ q.normal - q.offset)  # (k, M)
             on_facet = np.flatnonzero(np.any(gap <= tol.incidence * wrench_scale(cs.points), axis=1)).tolist()
         else:
-            sup = conic.cap_support(cs.G, cs.mu, q.normal[None, :])[0]  # (k,)
+            sup = (conic.cap_support(cs.G, cs.mu, q.normal[None, :])[0]  # (k,)
+                   + (np.abs(cs.Gm @ q.normal) * cs.torsion if hasattr(cs, "torsion") else 0.0))
             scale = wrench_scale(cs.points)
             on_facet = np.flatnonzero(sup >= q.offset - max(rel_gap * abs(q.offset), tol.incidence * scale)).tolist()
-    return GraspAnalysis3D(g, bool(fc.force_closure), float(q.quality), fc, q, on_facet, cs, F,
-                           WrenchBasis("relative", torque_length), backend, cone_edges)
+    quality = float(q.quality) if m is None else float(m.quality)
+    return GraspAnalysis3D(g, bool(fc.force_closure), quality, fc, q, on_facet, cs, F,
+                           WrenchBasis("relative", torque_length), backend, measure=measure, measure_result=m,
+                           cone_edges=cone_edges)

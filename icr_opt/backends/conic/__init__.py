@@ -172,6 +172,7 @@ class ConicBackend(ModuleForwarding):
     cheap_facets = False
     numerical_solver = False
     lp_margin = True  # fc.margin: t* of the margin LP (certify_many batches it)
+    measures = ("l1", "linf", "task")  # quality measures offered (icr_opt.measures): volume needs the facets
 
     facets = staticmethod(facets)
     force_closure = staticmethod(force_closure)
