@@ -88,6 +88,7 @@ from .certificates import _solve_each as _solve_each
 from .errors import InputError
 from .errors import SolverError as SolverError
 from .grasp import Grasp
+from .measures import check_measure
 from .model import ArticulatedObject
 from .polytope import HullError as HullError
 from .tolerance import AGREE_RTOL as AGREE_RTOL
@@ -173,6 +174,7 @@ class BatchCertification:
     backend: str
     certificates: list | None = field(default=None)
     _pending: tuple | None = field(default=None, repr=False)
+    measure: str = "l1"  # the measure ``quality`` holds (icr_opt.measures)
 
     @property
     def margin(self) -> np.ndarray:
@@ -207,7 +209,8 @@ class BatchCertification:
                    np.array([a.fc.margin for a in analyses], dtype=float),
                    np.array([a.fc.rank for a in analyses], dtype=int),
                    np.array([wrench_scale(a.contact_set.points) for a in analyses], dtype=float),
-                   int(analyses[0].fc.dim), analyses[0].backend, [_certificate(a.fc) for a in analyses])
+                   int(analyses[0].fc.dim), analyses[0].backend, [_certificate(a.fc) for a in analyses],
+                   measure=getattr(analyses[0], "measure", "l1"))
 
     def row(self, i: int) -> dict:
         """JSON form of grasp ``i``: ``force_closure``, ``quality``, ``margin``, ``rank``, ``dim``, ``backend``."""
@@ -221,6 +224,8 @@ class BatchCertification:
             "dim": int(self.dim),
             "backend": self.backend,
         }
+        if self.measure != "l1":
+            out["measure"] = self.measure
         if self.certificates is not None:
             out["certificate"] = self.certificates[i]
         return out
@@ -318,7 +323,8 @@ def gather_contacts(obj: ArticulatedObject, pairs: np.ndarray, basis: WrenchBasi
 def certify_many(obj: ArticulatedObject, grasps, *, backend="hull", basis: WrenchBasis = DEFAULT_BASIS,
                  mu: float | None = None, tol: Tolerances = DEFAULT, certificates: bool = False,
                  compute_quality: bool = True, margins: bool = True, chunk: int = DEFAULT_CHUNK,
-                 cone_edges: int = 8, torque_length: float | None = None) -> BatchCertification:
+                 cone_edges: int = 8, torque_length: float | None = None, measure: str = "l1", task=None,
+                 torsion=None) -> BatchCertification:
     """Force closure, quality and margin of many grasps on ``obj``.
 
     Equal, grasp by grasp, to :func:`~icr_opt.analysis.analyze_grasp` with
@@ -363,6 +369,10 @@ def certify_many(obj: ArticulatedObject, grasps, *, backend="hull", basis: Wrenc
     cone_edges : int
         Edges of the friction pyramid of a 3D object's ``hull`` backend (as
         for ``analyze_grasp``; 3D objects go grasp by grasp through it).
+    measure, task, torsion
+        As for ``analyze_grasp``: ``quality`` holds the measure (``l1``, the
+        default, is batched; another measure, or soft fingers, goes grasp by
+        grasp through ``analyze_grasp``).
 
     Raises
     ------
@@ -381,6 +391,7 @@ def certify_many(obj: ArticulatedObject, grasps, *, backend="hull", basis: Wrenc
     if isinstance(chunk, bool) or not isinstance(chunk, (int, np.integer)) or chunk < 1:
         raise InputError(f"chunk must be a positive integer, got {chunk!r}", field="chunk")
     basis = with_torque_length(basis, torque_length)
+    measure = check_measure(measure)
     three_d = getattr(obj, "space_dim", 2) == 3
     if three_d:
         from .three_d.analysis import backend_3d
@@ -391,14 +402,16 @@ def certify_many(obj: ArticulatedObject, grasps, *, backend="hull", basis: Wrenc
         name = be.name
         by_hull = bool(getattr(be, "qhull_margin", False))  # the margin of a Qhull facet: numpy screens, then Qhull
         batched = by_hull or bool(getattr(be, "lp_margin", False))  # or the margin LP: simplex bases, batched Clarabel
+        batched = batched and measure == "l1" and torsion is None  # the other measures: grasp by grasp
     if not batched:  # 3D objects, and backends with the protocol's single-grasp methods only: analyze_grasp per grasp
         # (a 2D grasp's contacts are checked here first, with the batched path's field names)
         grasps = list(grasps) if three_d else [[tuple(p) for p in a.tolist()] for a in _pairs_array(obj, grasps)]
         if not grasps:
             return BatchCertification(np.zeros(0, dtype=bool), np.zeros(0), np.zeros(0), np.zeros(0, dtype=int),
-                                      np.ones(0), obj.dim, name, [] if certificates else None)
+                                      np.ones(0), obj.dim, name, [] if certificates else None, measure=measure)
         out = BatchCertification.from_analyses([analyze_grasp(obj, g, backend=backend, basis=basis, mu=mu, tol=tol,
-                                                              cone_edges=cone_edges) for g in grasps])
+                                                              cone_edges=cone_edges, measure=measure, task=task,
+                                                              torsion=torsion) for g in grasps])
         if not compute_quality:
             out = replace(out, quality=np.full(len(out), np.nan))
         return out if certificates else replace(out, certificates=None)

@@ -25,6 +25,7 @@ from ..errors import IcrError, SolverError
 from ..icr import MAX_VERIFY_SAMPLES, RULES
 from ..io import all_examples, builtin_example_text
 from ..jobs.files import BOTH
+from ..measures import MEASURES
 from ..polytope import HullError
 from ..three_d.wrench import MAX_CONE_EDGES
 from ..tolerance import SNAP_WARN_FRACTION
@@ -140,6 +141,15 @@ def _parser() -> argparse.ArgumentParser:
     _add_reach(p)
     add_certify_batch_arguments(p)
     _add_common(p, both=True)
+    p.add_argument("--measure", choices=list(MEASURES), default="l1",
+                   help="quality measure (docs/concepts.md §10): l1 (Q, default), linf (Ferrari-Canny, each normal"
+                        " force <= 1), volume (hull backend), task (needs --task)")
+    p.add_argument("--task", metavar="TASK.json", default=None,
+                   help="--measure task: the task wrench set's vertices, a JSON list of d-vectors (or"
+                        " {\"vertices\": [...]})")
+    p.add_argument("--torsion", type=_nonnegative, default=None, metavar="G",
+                   help="3D objects: soft fingers, |moment about the normal| <= G * normal force for every contact"
+                        " (default: the files' 'torsion', else 0: point contacts)")
     p.set_defaults(usage_error=p.error)
 
     p = sub.add_parser("solve", help="find an FC grasp (Algorithm 1) and its ICRs (Algorithm 2)",
@@ -219,6 +229,9 @@ _FLAGS = {
     "contacts_per_link": "--contacts",
     "max_iter": "--max-iter",
     "torque_length": "--torque-length",
+    "measure": "--measure",
+    "task": "--task",
+    "torsion": "--torsion",
     "fraction": "--fraction",
     "min_quality": "--min-quality",
     "improve": "--improve",

@@ -13,7 +13,28 @@ from ..jobs.files import BOTH, BOTH_BACKENDS
 from .batch import certify_batch
 from .common import basis, fmt_vec, given, is_3d, plural, refuse_cone_edges_2d, warn_far_snaps
 
-__all__ = ["certify_command", "certify_both"]
+__all__ = ["certify_command", "certify_both", "measure_options"]
+
+
+def measure_options(args) -> dict:
+    """``measure``, ``task`` (read from ``--task FILE``) and ``torsion`` for ``analyze_grasp`` from the arguments."""
+    measure = getattr(args, "measure", "l1")
+    path = getattr(args, "task", None)
+    task = None
+    if path is not None:
+        import json
+
+        try:
+            with open(path, encoding="utf-8") as fh:
+                data = json.load(fh)
+        except (OSError, ValueError) as exc:
+            raise InputError(f"cannot read the task wrench set: {exc}", path) from None
+        task = data.get("vertices") if isinstance(data, dict) else data
+        if not isinstance(task, list) or not task:
+            raise InputError("the task wrench set must be a non-empty list of d-vectors", path, "vertices")
+    elif measure == "task":
+        raise InputError("--measure task needs --task TASK.json (the task wrench set's vertices)", field="--task")
+    return {"measure": measure, "task": task, "torsion": getattr(args, "torsion", None)}
 
 
 def certify_command(args) -> int:
@@ -45,7 +66,8 @@ def certify_command(args) -> int:
     if not args.allow_unreachable:
         check_reachable(obj, grasp)
     warn_far_snaps(obj, grasp)
-    res = analyze_grasp(obj, grasp, backend=args.backend, basis=basis(args), mu=args.mu, cone_edges=args.cone_edges)
+    res = analyze_grasp(obj, grasp, backend=args.backend, basis=basis(args), mu=args.mu, cone_edges=args.cone_edges,
+                        **measure_options(args))
     failed = []
     if args.require_fc and not res.force_closure:
         failed.append("--require-fc: the grasp is not force closure")
@@ -63,7 +85,12 @@ def certify_command(args) -> int:
         print(f"  contact {c}: link {contact.link}, index {contact.index}{extra}")
     print(f"force closure: {'yes' if res.force_closure else 'no'} (margin {res.fc.margin:.6g}, rank {res.fc.rank}/{res.fc.dim})")
     bounds = "" if res.q.upper <= res.q.lower else f" (proven bounds {res.q.lower:.9g} ≤ Q ≤ {res.q.upper:.9g})"
-    print(f"quality Q: {res.quality:.9g}{bounds}")
+    if res.measure_result is not None:
+        m = res.measure_result
+        mb = "" if m.upper <= m.lower else f" (proven bounds {m.lower:.9g} ≤ {res.measure} ≤ {m.upper:.9g})"
+        print(f"quality ({res.measure}): {res.quality:.9g}{mb}; Q (l1): {res.q.quality:.9g}{bounds}")
+    else:
+        print(f"quality Q: {res.quality:.9g}{bounds}")
     if res.q.normal is not None:
         print(f"nearest facet: normal {fmt_vec(res.q.normal)}, offset {res.q.offset:.9g}, "
               f"contacts on it: {', '.join(map(str, res.nearest_facet_contacts)) or 'none'}")
@@ -83,13 +110,14 @@ def certify_both(args) -> int:
     grasp = load_grasp(args.grasp, obj)
     if not args.allow_unreachable:
         check_reachable(obj, grasp)
-    res = {name: analyze_grasp(obj, grasp, backend=name, basis=basis(args), mu=args.mu, cone_edges=args.cone_edges)
+    res = {name: analyze_grasp(obj, grasp, backend=name, basis=basis(args), mu=args.mu, cone_edges=args.cone_edges,
+                               **measure_options(args))
            for name in BOTH_BACKENDS}
     one = {name: BatchCertification.from_analyses([r]) for name, r in res.items()}
     cmp = compare_certifications(one["hull"], one["conic"], inscribed=is_3d(obj))
     comparison = {"fc_agree": bool(cmp.fc_agree[0]), "quality_difference": float(cmp.quality_difference[0]),
                   "quality_agree": bool(cmp.quality_agree[0]), "agree": bool(cmp.agree[0]), "rule": cmp.rule,
-                  "tolerances": {"margin_band": DEFAULT.margin_band, "quality_rtol": BACKEND_Q_RTOL,
+                  "measure": res["hull"].measure, "tolerances": {"margin_band": DEFAULT.margin_band, "quality_rtol": BACKEND_Q_RTOL,
                                  "scale": float(one["hull"].scale[0])}}
     if args.json:
         sys.stdout.write(dumps({"hull": res["hull"].to_dict(obj), "conic": res["conic"].to_dict(obj),

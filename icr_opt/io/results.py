@@ -188,6 +188,14 @@ def analysis_to_dict(analysis, obj: Any = None, gates: dict | None = None) -> di
         "quality_bounds": [float(a.q.lower), float(a.q.upper)],
         "certificate": certificate_to_dict(a.fc),
     }
+    measure = getattr(a, "measure", "l1")
+    out["measure"] = measure
+    if measure != "l1" and a.measure_result is not None:  # "quality" is the measure; Q (l1) stays beside it
+        out["quality_bounds"] = [float(a.measure_result.lower), float(a.measure_result.upper)]
+        out["l1_quality"] = float(a.q.quality)
+        out["measure_method"] = a.measure_result.method
+    if getattr(a.contact_set, "torsion", None) is not None:
+        out["torsion"] = np.asarray(a.contact_set.torsion, dtype=float).tolist()
     if a.facets is not None:
         out["n_facets"] = a.facets.n_facets
     mu = np.asarray(getattr(a.contact_set, "mu", []), dtype=float).ravel()
