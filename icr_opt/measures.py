@@ -344,7 +344,7 @@ def task_by_facets(points: np.ndarray, T: np.ndarray, tol: Tolerances = DEFAULT)
         F = compute_facets(Xr, tol)
         reach = Tr @ F.normals.T                     # (n, F)
         worst = reach.max(axis=0)
-        pos = worst > 0
+        pos = worst > tol.incidence * wrench_scale(Tr)  # a task vertex on a facet plane through the origin: no bound
         s = float(np.min(np.maximum(F.offsets[pos], 0.0) / worst[pos])) if np.any(pos) else math.inf
     if not math.isfinite(s):  # pragma: no cover - a bounded set and a nonzero task vertex
         raise SolverError("the task scale is unbounded")
