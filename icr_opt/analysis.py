@@ -123,7 +123,7 @@ def analyze_grasp(obj: ArticulatedObject, grasp, *, backend="hull", basis: Wrenc
     measure : ``"l1"`` (Q, the default), ``"linf"``, ``"volume"`` or ``"task"``
         (:mod:`icr_opt.measures`): what ``quality`` holds; FC and ``q`` (the l1 Q) are computed either way
     task : vertices ``(n, d)`` of the task wrench set (``measure="task"``)
-    torsion : soft-finger torsion γ (a length; 3D objects only), a number or one per contact; None: the object's
+    torsion : soft-finger torsion γ (a length; 3D objects only), a number or one per contact; None: point contacts
 
     Every option is keyword-only, with the names of :func:`~icr_opt.three_d.analysis.analyze_grasp_3d`.
 

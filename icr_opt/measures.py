@@ -85,6 +85,9 @@ LINF_HULL_MAX_POINTS = 20_000
 #: Support queries allowed to the ``linf`` support loop before it is a SolverError (a count).
 MAX_SUPPORT_QUERIES = 20_000
 
+#: Nearest facets whose support points a round of the curved support loop adds (a count).
+CURVED_FACETS_PER_ROUND = 8
+
 
 @dataclass(frozen=True, eq=False)
 class MeasureResult:
@@ -258,6 +261,8 @@ def linf_by_support(start: np.ndarray, support: Callable, tol: Tolerances = DEFA
     X0 = np.asarray(start, dtype=float)
     D = column_scales(X0)
     Xc = X0 / D
+    if rel_gap > 0:
+        return _curved_loop(X0, support, tol, measure, rel_gap, max_queries, t0)
     eps = HULL_EPS * wrench_scale(Xc)
     first = initial_simplex(Xc, tol.rank_rtol)
     if first is None:
@@ -282,7 +287,7 @@ def linf_by_support(start: np.ndarray, support: Callable, tol: Tolerances = DEFA
             upper, best = hs, a
         gap_c = (hs - float(h[j])) * norm[j]        # the support point's height over facet j, in the loop's coordinates
         if gap_c <= eps or (rel_gap > 0 and upper - lower <= rel_gap * upper):
-            H.check(4 * eps)
+            lower = min(_checked_lower(H, used, D, eps, tol), lower)
             q = min(lower, upper)
             return MeasureResult(measure, q, q, upper, best, "support", it, {"total": time.perf_counter() - t0})
         used = _append_row(H, x / D, used)
@@ -291,6 +296,68 @@ def linf_by_support(start: np.ndarray, support: Callable, tol: Tolerances = DEFA
         used += 1
     raise SolverError(f"the support loop of measure {measure!r} did not converge in {max_queries} queries "
                       f"(bounds {lower!r} ≤ Q ≤ {upper!r})")
+
+
+def _curved_loop(X0: np.ndarray, support: Callable, tol: Tolerances, measure: str, rel_gap: float,
+                 max_queries: int, t0: float) -> MeasureResult:
+    """:func:`linf_by_support` over a curved set: the inner polytope hulled afresh by Qhull each round.
+
+    Support points crowd on a curved cap, where the incremental hull's
+    visibility tests become inconsistent; Qhull (through
+    :func:`icr_opt.qhull.hull_vertices_planes`, with its retries) hulls the
+    points kept so far, as the 3D conic quality does.  Each round queries the
+    support in the directions of the :data:`CURVED_FACETS_PER_ROUND` nearest
+    facets and adds the support points beyond them; it stops when the
+    relative gap is at most ``rel_gap``.
+    """
+    from .qhull import hull_vertices_planes
+
+    X = X0.copy()
+    upper, best, lower, queries = math.inf, None, 0.0, 0
+    while queries < max_queries:
+        _, normals, offsets = hull_vertices_planes(X)
+        order = np.argsort(offsets)[:CURVED_FACETS_PER_ROUND]
+        lower = max(float(offsets[order[0]]), 0.0)
+        new = []
+        for f in order:
+            hs, x = support(normals[f])
+            queries += 1
+            if hs < upper:
+                upper, best = hs, normals[f].copy()
+            if hs > offsets[f]:
+                new.append(x)
+        if upper - lower <= rel_gap * upper:
+            return MeasureResult(measure, lower, lower, upper, best, "support", queries,
+                                 {"total": time.perf_counter() - t0})
+        if not new:  # pragma: no cover - a facet below the gap has a support point beyond it
+            raise SolverError(f"the support loop of measure {measure!r} found no point beyond its nearest facets")
+        X = np.vstack([X, np.array(new)])
+    raise SolverError(f"the support loop of measure {measure!r} did not converge in {max_queries} queries "
+                      f"(bounds {lower!r} ≤ Q ≤ {upper!r})")
+
+
+def _checked_lower(H: IncrementalHull, used: int, D: np.ndarray, eps: float, tol: Tolerances) -> float:
+    """The origin's distance to the nearest facet of the inner polytope, its facets checked.
+
+    The incremental hull's facets are checked (every point beneath every
+    facet, :meth:`~icr_opt.polytope.IncrementalHull.check`); when they fail
+    (support points crowding on a curved cap), the hull of the same points is
+    grown afresh (:func:`icr_opt.polytope.grow_hull`, farthest point first)
+    and checked.  Raises HullError when neither is consistent.
+    """
+    from .polytope import grow_hull
+
+    try:
+        H.check(4 * eps)
+        G = H
+    except HullError:
+        G = grow_hull(H.X[:used], eps, tol.rank_rtol)
+        if G is None:
+            raise HullError("the inner polytope is numerically flat") from None
+        G.check(4 * eps)
+    n = G.normals / D
+    norm = np.sqrt(np.einsum("ij,ij->i", n, n))
+    return max(float(np.min(G.offsets / norm)), 0.0)
 
 
 def _certify_upper(result: MeasureResult, V: np.ndarray, tol: Tolerances, scale: float) -> MeasureResult:

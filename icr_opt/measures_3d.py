@@ -17,28 +17,13 @@ from .measures import MeasureResult, check_measure, cone_measure, polyhedral_mea
 from .soft_finger import check_torsion, moment_maps, soft_contact_set, soft_force_closure
 from .tolerance import DEFAULT, QUALITY_REL_GAP, Tolerances
 
-__all__ = ["grasp_torsion", "soft_or_point", "three_d_measure"]
-
-
-def grasp_torsion(obj, grasp) -> np.ndarray:
-    """Each contact's γ from the files: the contact's ``torsion``, else its link's, else the object's, else 0."""
-    top = getattr(obj, "torsion", None)
-    if top is None:
-        top = obj.__dict__.get("torsion") if hasattr(obj, "__dict__") else None
-    links = (obj.__dict__.get("link_torsion") if hasattr(obj, "__dict__") else None) or {}
-    out = []
-    for c in grasp.contacts:
-        g = getattr(c, "torsion", None)
-        if g is None:
-            g = links.get(int(c.link))
-        out.append(0.0 if g is None and top is None else float(top if g is None else g))
-    return np.asarray(out, dtype=float)
+__all__ = ["soft_or_point", "three_d_measure"]
 
 
 def soft_or_point(obj, grasp, cs, torsion, measure: str, torque_length: float):
-    """``(contact set, measure)``: ``cs`` turned into soft fingers when some γ is positive (``torsion``, else the files')."""
+    """``(contact set, measure)``: ``cs`` turned into soft fingers when some γ of ``torsion`` is positive (None: 0)."""
     measure = check_measure(measure)
-    gam = check_torsion(grasp_torsion(obj, grasp) if torsion is None else torsion, cs.k)
+    gam = check_torsion(0.0 if torsion is None else torsion, cs.k)
     if not np.any(gam > 0):
         return cs, measure
     return soft_contact_set(cs, moment_maps(obj, grasp.pairs(), torque_length), gam), measure

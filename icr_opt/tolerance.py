@@ -229,6 +229,7 @@ SVD_ROUNDING = 8.0
 #: more than this above its plane.
 HULL_EPS = 1e-12
 
+
 #: Radii (times the hull tolerance) within which primitives are merged, tried in turn when the inner polytope
 #: fails (conic ``Q``).
 MERGE_STEPS = (0.0, 1e2, 1e4)

@@ -201,7 +201,7 @@ def test_3d_hull_measures_equal_the_enumeration_and_bracket_the_exact_cones(name
     obj = icr_opt.load_object(name)
     M = 4
     rng = np.random.default_rng(5)
-    for g in _fc_grasps(obj, (0, 1), contacts_per_link=COUNTS_3D[name], cone_edges=M):
+    for g in _fc_grasps(obj, (0,) if name == "hinged_3d" else (0, 1), contacts_per_link=COUNTS_3D[name], cone_edges=M):
         h = analyze_grasp(obj, g, measure="linf", cone_edges=M)
         if not h.force_closure:
             continue

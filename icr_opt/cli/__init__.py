@@ -149,7 +149,7 @@ def _parser() -> argparse.ArgumentParser:
                         " {\"vertices\": [...]})")
     p.add_argument("--torsion", type=_nonnegative, default=None, metavar="G",
                    help="3D objects: soft fingers, |moment about the normal| <= G * normal force for every contact"
-                        " (default: the files' 'torsion', else 0: point contacts)")
+                        " (default 0: point contacts)")
     p.set_defaults(usage_error=p.error)
 
     p = sub.add_parser("solve", help="find an FC grasp (Algorithm 1) and its ICRs (Algorithm 2)",

@@ -138,8 +138,7 @@ def analyze_grasp_3d(obj: Object3D, grasp, *, backend="hull", basis="auto", mu: 
     rel_gap : relative gap of the ``conic`` quality bounds (not reached: SolverError naming the grasp)
     torque_length : divides the rotational wrench components; None: the basis's (default 1)
     measure, task : the quality measure ``quality`` holds, and the task wrench set (:mod:`icr_opt.measures`)
-    torsion : soft fingers' γ (a number or one per contact; :mod:`icr_opt.soft_finger`); None: the object's
-        (``torsion`` of its file), 0 when it has none: point contacts
+    torsion : soft fingers' γ (a number or one per contact; :mod:`icr_opt.soft_finger`); None or 0: point contacts
 
     The options are keyword-only and those of :func:`icr_opt.analysis.analyze_grasp`, in its order.
     """

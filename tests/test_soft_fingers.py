@@ -1,0 +1,143 @@
+"""Soft-finger contacts (icr_opt.soft_finger): |moment about the normal| ≤ γ f_n, on both 3D backends.
+
+The hull backend's Q must equal an independent hull of the ``2M`` primitives
+built here (pyramid edges ± γ times the normal moment's wrench); the conic
+backend's exact sets must bracket it: the soft pyramid lies inside the
+exact set, and the exact set at friction ``μ cos(π/M)`` inside the soft
+pyramid, so ``Q_conic(μ cos(π/M)) ≤ Q_hull(M, μ) ≤ Q_conic(μ)``.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from scipy.spatial import ConvexHull
+
+import icr_opt
+from icr_opt import analyze_grasp
+from icr_opt.cli import main
+from icr_opt.errors import InputError
+from icr_opt.three_d.wrench import contact_set_3d
+
+pytest.importorskip("trimesh")
+
+RTOL = 1e-7
+M = 6
+
+
+def _moment_rows(obj, pairs, L=1.0):
+    """The wrench of a unit moment about each contact's inward normal, written out from the Jacobian's definition."""
+    rows = []
+    for link, v in pairs:
+        n = obj.links[link].normals[v]
+        w = np.zeros(obj.dim)
+        w[3:6] = n / L
+        j = link
+        while j != 0:  # the contact's link and its ancestors below the root
+            jt = obj.joints[j]
+            if jt.kind == "revolute":
+                w[5 + j] = jt.axis @ n / L
+            j = jt.parent
+        rows.append(w)
+    return np.array(rows)
+
+
+def _random_grasps(obj, counts, n, seed):
+    rng = np.random.default_rng(seed)
+    out = []
+    for _ in range(n):
+        out.append([(link, int(rng.integers(obj.links[link].vertices.shape[0])))
+                    for link, c in enumerate(counts) for _ in range(c)])
+    return out
+
+
+def _bracket(obj, g, gamma):
+    """Check the bracket on one grasp; True when the hull says FC."""
+    h = analyze_grasp(obj, g, torsion=gamma, cone_edges=M)
+    c = analyze_grasp(obj, g, backend="conic", torsion=gamma)
+    if h.force_closure:  # the soft pyramid inside the exact set: FC there too, with at least its Q
+        assert c.force_closure
+        assert h.quality <= c.q.upper * (1 + 1e-9)
+        low = analyze_grasp(obj, g, backend="conic", torsion=gamma, mu=obj.friction * np.cos(np.pi / M))
+        assert (not low.force_closure) or low.q.lower <= h.quality * (1 + 1e-9)
+    if c.force_closure:
+        assert c.q.lower <= c.quality <= c.q.upper and c.q.upper - c.q.lower <= 1e-3 * c.q.upper
+    return h.force_closure
+
+
+COUNTS = {"box_3d": [4], "hinged_3d": [2, 2], "finger_3d": [2, 1, 1]}
+
+
+@pytest.mark.parametrize("name", ["box_3d", "hinged_3d"])
+def test_soft_hull_q_equals_the_hull_of_the_2m_primitives(name):
+    obj = icr_opt.load_object(name)
+    gamma = 0.02
+    g = icr_opt.find_fc_grasp(obj, COUNTS[name], seed=2).grasp
+    r = analyze_grasp(obj, g, torsion=gamma, cone_edges=M)
+    cs = contact_set_3d(obj, g.pairs(), cone_edges=M)
+    moment = _moment_rows(obj, g.pairs())
+    np.testing.assert_allclose(r.contact_set.Gm, moment, atol=1e-15)
+    P = np.concatenate([cs.primitives + gamma * moment[:, None, :], cs.primitives - gamma * moment[:, None, :]], axis=1)
+    assert r.contact_set.primitives.shape == (len(g.pairs()), 2 * M, obj.dim)
+    assert r.force_closure
+    hull = ConvexHull(P.reshape(-1, obj.dim))
+    assert r.quality == pytest.approx(float(np.min(-hull.equations[:, -1])), rel=RTOL)
+    # torsion only adds wrenches: Q grows, and γ = 0 is the point contact exactly
+    point = analyze_grasp(obj, g, cone_edges=M)
+    assert r.quality >= point.quality
+    assert analyze_grasp(obj, g, torsion=0.0, cone_edges=M).quality == point.quality
+    assert analyze_grasp(obj, g, backend="conic", torsion=0.0).quality == analyze_grasp(obj, g, backend="conic").quality
+
+
+def test_soft_fingers_make_an_antipodal_pair_force_closure():
+    obj = icr_opt.load_object("box_3d")
+    V, N = obj.links[0].vertices, obj.links[0].normals
+    # a vertex and the vertex whose normal is most nearly opposite and that lies on its normal line
+    i = int(np.argmax(N[:, 2]))
+    j = int(np.argmin(N @ N[i] + 0.01 * np.linalg.norm(np.cross(V - V[i], N[i]), axis=1)))
+    g = [(0, i), (0, j)]
+    for be in ("hull", "conic"):
+        assert not analyze_grasp(obj, g, backend=be).force_closure
+    soft = analyze_grasp(obj, g, backend="conic", torsion=0.05)
+    hull = analyze_grasp(obj, g, torsion=0.05, cone_edges=M)
+    assert soft.force_closure == hull.force_closure
+    if soft.force_closure:
+        f = soft.fc.multipliers.reshape(-1, 4)
+        W = np.einsum("kdj,kj->d", soft.contact_set.G, f[:, :3]) + f[:, 3] @ soft.contact_set.Gm
+        assert np.linalg.norm(W) <= 1e-6
+        assert np.all(np.abs(f[:, 3]) <= 0.05 * f[:, 0] + 1e-9)
+
+
+@pytest.mark.parametrize("name", ["box_3d", "hinged_3d"])
+def test_soft_finger_bracket_on_random_grasps(name):
+    obj = icr_opt.load_object(name)
+    fc = sum(_bracket(obj, g, 0.01) for g in _random_grasps(obj, COUNTS[name], 6, 0))
+    assert fc >= 0
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", sorted(COUNTS))
+def test_soft_finger_bracket_on_300_random_grasps(name):
+    obj = icr_opt.load_object(name)
+    rng = np.random.default_rng(1)
+    grasps = _random_grasps(obj, COUNTS[name], 300, 1)
+    fc = sum(_bracket(obj, g, float(rng.uniform(0.0, 0.05))) for g in grasps)
+    assert fc > 0  # the sweep met force-closure grasps
+
+
+def test_torsion_is_checked_and_reported(tmp_path, capsys):
+    obj = icr_opt.load_object("box_3d")
+    g = icr_opt.find_fc_grasp(obj, seed=0).grasp
+    with pytest.raises(InputError) as e:
+        analyze_grasp(obj, g, torsion=-1.0)
+    assert e.value.field == "torsion"
+    with pytest.raises(InputError):
+        analyze_grasp(obj, g, torsion=[0.1, 0.2])  # one per contact
+    path = tmp_path / "g.json"
+    path.write_text(json.dumps({"contacts": [{"link": a, "index": b} for a, b in g.pairs()]}))
+    assert main(["certify", "box_3d", str(path), "--torsion", "0.02", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["torsion"] == [0.02] * len(g.pairs())
+    assert out["quality"] == pytest.approx(analyze_grasp(obj, g, torsion=0.02).quality, rel=1e-12)
