@@ -221,3 +221,27 @@ def test_3d_hull_measures_equal_the_enumeration_and_bracket_the_exact_cones(name
         tc = analyze_grasp(obj, g, backend="conic", measure="task", task=T)
         to = analyze_grasp(obj, g, measure="task", task=T, cone_edges=M, mu=obj.friction / np.cos(np.pi / M))
         assert t.quality <= tc.quality * (1 + 1e-7) and tc.quality <= to.quality * (1 + 1e-7)
+
+
+def test_batch_jobs_carry_one_field_and_parquet_column_per_measure(tmp_path):
+    obj = icr_opt.load_object("paper_ex2")
+    g = _fc_grasps(obj, (0,))[0]
+    grasp = {"contacts": [{"link": a, "index": b} for a, b in g.pairs()]}
+    jobs = tmp_path / "jobs.jsonl"
+    jobs.write_text("\n".join(json.dumps(j) for j in [
+        {"id": "a", "object": "paper_ex2", "grasp": grasp, "measure": ["l1", "linf", "volume"]},
+        {"id": "b", "object": "paper_ex2", "grasp": grasp},
+        {"id": "c", "object": "paper_ex2", "grasp": grasp, "measure": "l2"}]) + "\n")
+    out = tmp_path / "out.jsonl"
+    assert main(["batch", str(jobs), "--out", str(out), "--quiet"]) == 1  # job c: unknown measure
+    rows = {r["id"]: r for r in map(json.loads, out.read_text().splitlines())}
+    assert rows["a"]["quality_linf"] == pytest.approx(analyze_grasp(obj, g, measure="linf").quality, rel=1e-12)
+    assert rows["a"]["quality_volume"] == pytest.approx(analyze_grasp(obj, g, measure="volume").quality, rel=1e-12)
+    assert rows["a"]["quality"] == rows["b"]["quality"] and "quality_linf" not in rows["b"]
+    assert "measure" in json.dumps(rows["c"]["error"])
+    pq = pytest.importorskip("pyarrow.parquet")
+    pout = tmp_path / "out.parquet"
+    main(["batch", str(jobs), "--out", str(pout), "--quiet"])
+    table = {r["id"]: r for r in pq.read_table(str(pout)).to_pylist()}
+    assert table["a"]["quality_linf"] == rows["a"]["quality_linf"] and table["b"]["quality_linf"] is None
+    assert table["a"]["quality_task"] is None

@@ -28,7 +28,8 @@ def backend_choices() -> tuple:
 #: Jobs sent to a worker at a time.
 DEFAULT_JOB_CHUNK = 32
 
-_JOB_KEYS = {"id", "object", "grasp", "solve", "backend", "basis", "torque_length", "mu", "allow_unreachable"}
+_JOB_KEYS = {"id", "object", "grasp", "solve", "backend", "basis", "torque_length", "mu", "allow_unreachable",
+             "measure", "task"}
 _SOLVE_KEYS = {"seed", "fraction", "rule", "contacts", "max_iter", "improve", "grasp", "optimize", "budget",
                "max_evaluations", "min_quality"}
 _OPTIMIZE_KEYS = ("optimize", "budget", "max_evaluations", "min_quality")

@@ -93,6 +93,9 @@ class _JsonLines:
 
 _PARQUET_COLUMNS = ("id", "kind", "object", "error", "force_closure", "quality", "margin", "result")
 
+#: One Parquet column per quality measure besides l1 (null where a job did not ask for it).
+_MEASURE_COLUMNS = ("quality_linf", "quality_volume", "quality_task")
+
 
 def _parquet_module():
     try:
@@ -196,7 +199,7 @@ class ResultLog:
             if k not in seen:
                 seen.add(k)
                 rows.append(rec)
-        columns = {name: [] for name in _PARQUET_COLUMNS}
+        columns = {name: [] for name in _PARQUET_COLUMNS + _MEASURE_COLUMNS}
         for rec in rows:
             err = rec.get("error")
             columns["id"].append(str(rec["id"]))
@@ -207,9 +210,12 @@ class ResultLog:
             columns["quality"].append(rec.get("quality"))
             columns["margin"].append(rec.get("margin"))
             columns["result"].append(_dump_line(rec).decode("utf-8").rstrip("\n"))
+            for name in _MEASURE_COLUMNS:
+                columns[name].append(rec.get(name))
         schema = pa.schema([("id", pa.string()), ("kind", pa.string()), ("object", pa.string()),
                             ("error", pa.string()), ("force_closure", pa.bool_()), ("quality", pa.float64()),
-                            ("margin", pa.float64()), ("result", pa.string())])
+                            ("margin", pa.float64()), ("result", pa.string())]
+                           + [(name, pa.float64()) for name in _MEASURE_COLUMNS])
         table = pa.table(columns, schema=schema)
         with atomic_path(self.path) as tmp:
             pq.write_table(table, tmp)

@@ -66,6 +66,19 @@ class _Options:
     certificates: bool
     allow_unreachable: bool
     cone_edges: int
+    measures: tuple = ()  # the measures besides l1 (each a result field "quality_<name>")
+    task: tuple | None = None  # the task wrench set's vertices (measure "task")
+
+
+def _measures(d: dict) -> tuple:
+    """The job's ``measure`` (a name or a list of names, :data:`icr_opt.measures.MEASURES`) without ``l1``."""
+    from ..measures import check_measure
+
+    m = d.get("measure", "l1")
+    names = [m] if isinstance(m, str) else m
+    if not isinstance(names, list) or not names:
+        raise InputError("measure must be a measure name or a non-empty list of them", field="measure")
+    return tuple(dict.fromkeys(check_measure(x) for x in names if x != "l1"))
 
 
 def _options(job: Job, defaults: JobDefaults) -> _Options:
@@ -93,7 +106,13 @@ def _options(job: Job, defaults: JobDefaults) -> _Options:
     allow = d.get("allow_unreachable", defaults.allow_unreachable)
     if not isinstance(allow, bool):
         raise InputError("allow_unreachable must be true or false", field="allow_unreachable")
-    return _Options(backend, basis, mu, defaults.certificates, allow, defaults.cone_edges)
+    measures = _measures(d)
+    task = d.get("task")
+    if task is not None:
+        if not isinstance(task, list) or not all(isinstance(t, list) for t in task):
+            raise InputError("task must be a list of wrench vectors (the task set's vertices)", field="task")
+        task = tuple(tuple(float(x) for x in t) for t in task)
+    return _Options(backend, basis, mu, defaults.certificates, allow, defaults.cone_edges, measures, task)
 
 
 def _nonnegative(value: Any, name: str) -> float:
@@ -125,6 +144,13 @@ def _certify_rows(obj, grasps: list, opts: _Options) -> list:
     names = BOTH_BACKENDS if opts.backend == BOTH else (opts.backend,)
     runs = {n: certify_many(obj, grasps, backend=n, basis=opts.basis, mu=opts.mu, certificates=opts.certificates,
                             cone_edges=opts.cone_edges) for n in names}
+    for m in opts.measures:  # one field per requested measure
+        import numpy as np
+
+        for n in names:
+            extra = certify_many(obj, grasps, backend=n, basis=opts.basis, mu=opts.mu, cone_edges=opts.cone_edges,
+                                 measure=m, task=None if opts.task is None else np.array(opts.task))
+            runs[n] = _with_measure(runs[n], m, extra.quality)
     if opts.backend != BOTH:
         return runs[opts.backend].rows()
     first, second = BOTH_BACKENDS
@@ -134,12 +160,40 @@ def _certify_rows(obj, grasps: list, opts: _Options) -> list:
         h, c = runs[first].row(i), runs[second].row(i)
         rows.append({
             "force_closure": h["force_closure"], "quality": h["quality"], "margin": h["margin"],
-            "backend": BOTH, first: h, second: c,
+            "backend": BOTH, first: h, second: c, **{k: v for k, v in h.items() if k.startswith("quality_")},
             "comparison": {"fc_agree": bool(cmp.fc_agree[i]), "quality_difference": _finite(cmp.quality_difference[i]),
                            "quality_agree": bool(cmp.quality_agree[i]), "agree": bool(cmp.agree[i]),
                            "rule": cmp.rule},
         })
     return rows
+
+
+class _MeasureRows:
+    """A BatchCertification's rows with one ``quality_<measure>`` field per extra measure."""
+
+    def __init__(self, base, fields: dict):
+        self.base, self.fields = base, fields
+
+    def __getattr__(self, name):
+        return getattr(self.base, name)
+
+    def __len__(self) -> int:
+        return len(self.base)
+
+    def row(self, i: int) -> dict:
+        out = self.base.row(i)
+        for name, values in self.fields.items():
+            out[name] = _finite(values[i])
+        return out
+
+    def rows(self) -> list:
+        return [self.row(i) for i in range(len(self.base))]
+
+
+def _with_measure(run, measure: str, values) -> _MeasureRows:
+    fields = dict(run.fields) if isinstance(run, _MeasureRows) else {}
+    fields[f"quality_{measure}"] = values
+    return _MeasureRows(run.base if isinstance(run, _MeasureRows) else run, fields)
 
 
 def _finite(x) -> float | None:
