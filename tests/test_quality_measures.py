@@ -23,6 +23,7 @@ from icr_opt.cli import main
 from icr_opt.errors import InputError
 
 RTOL = 1e-7
+SOLVER_ABS = 1e-9  # Clarabel's accuracy on an LP whose optimum is 0 (tol.solver)
 
 
 def _fc_grasps(obj, seeds, **kw):
@@ -245,3 +246,40 @@ def test_batch_jobs_carry_one_field_and_parquet_column_per_measure(tmp_path):
     table = {r["id"]: r for r in pq.read_table(str(pout)).to_pylist()}
     assert table["a"]["quality_linf"] == rows["a"]["quality_linf"] and table["b"]["quality_linf"] is None
     assert table["a"]["quality_task"] is None
+
+
+def _random_2d_grasps(obj, n, seed):
+    from icr_opt.search import default_contacts_per_link
+
+    rng = np.random.default_rng(seed)
+    counts = default_contacts_per_link(obj)
+    links = np.repeat(np.arange(obj.n_links), counts)
+    return [[(int(a), int(rng.integers(obj.links[a].points.shape[0]))) for a in links] for _ in range(n)]
+
+
+@pytest.mark.parametrize("name", ["rigid_box", "paper_ex2", "slider", "palm_two_fingers"])
+def test_task_and_linf_agree_across_backends_on_random_grasps_fc_or_not(name):
+    obj = icr_opt.load_object(name)
+    rng = np.random.default_rng(11)
+    for g in _random_2d_grasps(obj, 4, 2):
+        T = _task(obj.dim, rng)
+        h = analyze_grasp(obj, g, measure="task", task=T)
+        c = analyze_grasp(obj, g, backend="conic", measure="task", task=T)
+        ref = _task_reference(h.contact_set.points, T)
+        # the LP's value is Clarabel's: at s = 0 (a task vertex out of the grasp's cone) it is 0 to its accuracy
+        assert h.quality == pytest.approx(ref, rel=RTOL, abs=1e-12)
+        assert c.quality == pytest.approx(ref, rel=RTOL, abs=SOLVER_ABS)
+        if name != "palm_two_fingers" or not h.force_closure:  # the 8-contact enumeration is the slow tier's
+            lh = analyze_grasp(obj, g, measure="linf")
+            lc = analyze_grasp(obj, g, backend="conic", measure="linf")
+            assert lh.force_closure == lc.force_closure
+            assert lc.quality == pytest.approx(lh.quality, rel=RTOL)
+
+
+@pytest.mark.slow
+def test_linf_on_a_tree_with_eight_contacts_is_the_same_on_both_backends():
+    obj = icr_opt.load_object("palm_two_fingers")
+    for g in _fc_grasps(obj, (1,)):
+        h = analyze_grasp(obj, g, measure="linf")
+        c = analyze_grasp(obj, g, backend="conic", measure="linf")
+        assert c.quality == pytest.approx(h.quality, rel=RTOL)
