@@ -23,11 +23,12 @@ import numpy as np
 from _common import best_of, cli, median
 
 from icr_opt import analyze_grasp
+from icr_opt.analysis3d import hull_certify
+from icr_opt.examples.objects3d import load_example_3d
 from icr_opt.icr import compute_icrs
-from icr_opt.three_d import contact_set_3d, object3d_from_dict
-from icr_opt.three_d.analysis import hull_certify
-from icr_opt.three_d.examples import load_example_3d
-from icr_opt.three_d.search import find_fc_grasp_3d, pyramid_fc_lp
+from icr_opt.io.objects3d import object3d_from_dict
+from icr_opt.search_mesh import find_fc_grasp_3d, pyramid_fc_lp
+from icr_opt.wrench3d import contact_set_3d
 
 TARGETS = {"certify_hull_ms": 5.0, "certify_conic_ms": 20.0, "icr_primitive_ms": 20.0}
 

@@ -26,6 +26,7 @@ Layout (model → wrench → backends → icr, with I/O, CLI and plots at the ed
 """
 
 from .analysis import GraspAnalysis, analyze_grasp
+from .analysis3d import GraspAnalysis3D
 from .backends import Backend, available_backends, get_backend
 from .batch import BatchCertification, certify_many
 from .errors import (
@@ -40,7 +41,9 @@ from .errors import (
 )
 from .grasp import Contact, Grasp
 from .icr import IcrResult, Region, VerifyResult, compute_icrs, verify_icrs
+from .icr_mesh import IcrResult3D
 from .io import builtin_examples, load_grasp, load_object
+from .mesh import MeshLink, mesh_from_file, mesh_from_primitive, mesh_link
 from .model import (
     ArticulatedObject,
     Link,
@@ -51,13 +54,10 @@ from .model import (
     serial_object,
     tree_object,
 )
+from .object3d import Joint3D, Object3D
 from .optimize import Solution, solve
 from .plotting import draw_grasp, draw_object, draw_regions, figure_solution, save_figure
 from .search import SearchResult, find_fc_grasp
-from .three_d.analysis import GraspAnalysis3D
-from .three_d.icr import IcrResult3D
-from .three_d.mesh import MeshLink, mesh_from_file, mesh_from_primitive, mesh_link
-from .three_d.model import Joint3D, Object3D
 from .tolerance import DEFAULT as DEFAULT_TOLERANCES
 from .tolerance import Tolerances
 from .wrench import WrenchBasis

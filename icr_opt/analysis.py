@@ -108,11 +108,11 @@ def analyze_grasp(obj: ArticulatedObject, grasp, *, backend="hull", basis: Wrenc
     mu : friction coefficient overriding the object's
     tol : tolerance policy
     cone_edges : edges of the friction pyramid of a 3D object's ``hull`` backend
-        (3D objects only, see :func:`icr_opt.three_d.analysis.analyze_grasp_3d`)
+        (3D objects only, see :func:`icr_opt.analysis3d.analyze_grasp_3d`)
     rel_gap : relative gap of the exact-cone quality bounds (3D objects, ``conic`` backend only)
     torque_length : divides the rotational wrench coordinates; None: the basis's own
 
-    Every option is keyword-only, with the names of :func:`~icr_opt.three_d.analysis.analyze_grasp_3d`.
+    Every option is keyword-only, with the names of :func:`~icr_opt.analysis3d.analyze_grasp_3d`.
 
     Returns
     -------
@@ -122,7 +122,7 @@ def analyze_grasp(obj: ArticulatedObject, grasp, *, backend="hull", basis: Wrenc
     """
     basis = with_torque_length(basis, torque_length)
     if getattr(obj, "space_dim", 2) == 3:
-        from .three_d.analysis import analyze_grasp_3d
+        from .analysis3d import analyze_grasp_3d
 
         return analyze_grasp_3d(obj, grasp, backend=backend, basis=basis, mu=mu, tol=tol, cone_edges=cone_edges,
                                 rel_gap=rel_gap)

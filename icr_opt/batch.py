@@ -383,7 +383,7 @@ def certify_many(obj: ArticulatedObject, grasps, *, backend="hull", basis: Wrenc
     basis = with_torque_length(basis, torque_length)
     three_d = getattr(obj, "space_dim", 2) == 3
     if three_d:
-        from .three_d.analysis import backend_3d
+        from .analysis3d import backend_3d
 
         name, by_hull, batched = backend_3d(backend), False, False
     else:

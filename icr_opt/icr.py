@@ -274,7 +274,7 @@ def compute_icrs(obj: ArticulatedObject, grasp, *, fraction: float = 0.5, rule: 
     torque_length : float, optional
         Divides the rotational wrench coordinates; None: the basis's own.
 
-    Every option is keyword-only, with the names of :func:`~icr_opt.three_d.icr.compute_icrs_3d`.
+    Every option is keyword-only, with the names of :func:`~icr_opt.icr_mesh.compute_icrs_3d`.
 
     Returns
     -------
@@ -286,7 +286,7 @@ def compute_icrs(obj: ArticulatedObject, grasp, *, fraction: float = 0.5, rule: 
         raise InputError(f"redundant must be True or False, got {redundant!r}", field="redundant")
     basis = with_torque_length(basis, torque_length)
     if getattr(obj, "space_dim", 2) == 3:  # 3D objects: regions on the mesh graph (docs/three_d.md)
-        from .three_d.icr import compute_icrs_3d
+        from .icr_mesh import compute_icrs_3d
 
         return compute_icrs_3d(obj, grasp, fraction=fraction, rule=rule, backend=backend, basis=basis, mu=mu, tol=tol,
                                allow_unreachable=allow_unreachable, cone_edges=cone_edges, min_quality=min_quality,
@@ -463,7 +463,7 @@ def verify_icrs(obj: ArticulatedObject, result: IcrResult, *, samples: int = 200
     when that is not small against ``q``).
 
     ``backend`` is a name or a :class:`~icr_opt.backends.base.Backend` object;
-    every option is keyword-only, with the names of :func:`~icr_opt.three_d.icr.verify_icrs_3d`.
+    every option is keyword-only, with the names of :func:`~icr_opt.icr_mesh.verify_icrs_3d`.
 
     Returns
     -------
@@ -472,7 +472,7 @@ def verify_icrs(obj: ArticulatedObject, result: IcrResult, *, samples: int = 200
         held on every tested grasp).
     """
     if getattr(obj, "space_dim", 2) == 3:  # 3D: boundary-vertex combinations, see docs/three_d.md
-        from .three_d.icr import verify_icrs_3d
+        from .icr_mesh import verify_icrs_3d
 
         return verify_icrs_3d(obj, result, samples=samples, seed=seed, endpoint_cap=endpoint_cap, backend=backend,
                               tol=tol)

@@ -18,21 +18,21 @@ from typing import Any
 import numpy as np
 
 from .analysis import analyze_grasp
+from .analysis3d import BACKENDS_3D, hull_certify, resolve_grasp_3d
 from .backends import backend_names, get_backend
 from .errors import InputError
 from .grasp import Grasp
 from .icr import RESULT_RTOL, RULES, IcrResult, Region, VerifyResult, cyclic_run, make_region
+from .icr_mesh import IcrResult3D
 from .io.fields import _integer, _need, _number, is_finite_number
 from .io.grasps import grasp_from_dict, result_grasp_rows
 from .io.results import _basis_from_dict, _recorded, check_object_reference
+from .object3d import Object3D
 from .optimize import OPTIMIZE_MODES, Solution
 from .search import SearchResult
-from .three_d.analysis import BACKENDS_3D, hull_certify, resolve_grasp_3d
-from .three_d.icr import IcrResult3D
-from .three_d.model import Object3D
-from .three_d.wrench import DEFAULT_CONE_EDGES, check_cone_edges, contact_set_3d
 from .tolerance import DEFAULT
 from .wrench import WrenchBasis, contact_set
+from .wrench3d import DEFAULT_CONE_EDGES, check_cone_edges, contact_set_3d
 
 __all__ = ["region_from_dict", "regions_from_dict", "icr_result_from_dict", "search_from_dict", "solution_from_dict",
            "analysis_from_dict", "verify_from_dict", "icr_result_3d_from_dict", "load_result"]

@@ -222,7 +222,7 @@ def find_fc_grasp(obj: ArticulatedObject, contacts_per_link: Sequence[int] | Non
     torque_length : float, optional
         Divides the rotational wrench coordinates; None: the basis's own.
 
-    Every option is keyword-only, with the names of :func:`~icr_opt.three_d.search.find_fc_grasp_3d`.
+    Every option is keyword-only, with the names of :func:`~icr_opt.search_mesh.find_fc_grasp_3d`.
 
     Returns
     -------
@@ -230,7 +230,7 @@ def find_fc_grasp(obj: ArticulatedObject, contacts_per_link: Sequence[int] | Non
     """
     basis = with_torque_length(basis, torque_length)
     if getattr(obj, "space_dim", 2) == 3:  # 3D objects: docs/three_d.md
-        from .three_d.search import find_fc_grasp_3d
+        from .search_mesh import find_fc_grasp_3d
 
         return find_fc_grasp_3d(obj, contacts_per_link, seed=seed, max_iter=max_iter, basis=basis, mu=mu, tol=tol,
                                 patience=patience, improve=improve, improve_candidates=improve_candidates,

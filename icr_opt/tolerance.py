@@ -102,7 +102,7 @@ Fixed thresholds
     ``icr_opt.batch.LEAN_QHULL_POINTS_PER_DIM``, ``icr_opt.batch.SCREEN_RIDGE``,
     ...), the region optimizer's search parameters
     (``icr_opt.optimize.OPTIMIZE_SCREEN_SHARE``, ...), the figures' floors
-    (``icr_opt.plotting.PLOT_MIN_WIDTH``, ``icr_opt.three_d.plotting.PLOT_MIN_BOX``),
+    (``icr_opt.plotting.PLOT_MIN_WIDTH``, ``icr_opt.plotting_mesh.PLOT_MIN_BOX``),
     iteration counts, chunk and block sizes, input size limits
     (``MAX_VERTICES``, ...), defaults of user options, and the definitions
     of the model (the 3D tangent frame's switch ``|n_x| ≥ 0.9``).
@@ -180,7 +180,7 @@ MESH_DEGENERATE_RTOL = 1e-14
 #: A closed mesh encloses no volume when its signed volume is at most this times the cube of the mesh size.
 MESH_VOLUME_RTOL = 1e-12
 
-#: :func:`icr_opt.three_d.mesh.rotation_z_to`: an axis whose cosine with ``e_z`` is within this of ±1 is
+#: :func:`icr_opt.mesh.rotation_z_to`: an axis whose cosine with ``e_z`` is within this of ±1 is
 #: ``e_z`` (identity) or ``-e_z`` (a half turn); the cross product is then too short to give a rotation axis.
 AXIS_PARALLEL_TOL = 1e-15
 
@@ -376,7 +376,7 @@ CAP_STEP_RTOL = 1e-9
 #: the support points of the nearest facets alone approach slowly (about one halving of the gap in two rounds).
 CAP_ARC_OFFSETS = (0.1, -0.1)
 
-#: Rounding allowed in the 3D cone-rule disc-meets-polygon test (:func:`icr_opt.three_d.icr.disc_hits_polygon`):
+#: Rounding allowed in the 3D cone-rule disc-meets-polygon test (:func:`icr_opt.icr_mesh.disc_hits_polygon`):
 #: relative to the largest offset for the centre and interval tests, to a line's normal for parallel lines,
 #: and to the unit radius for the distance.
 DISC_ROUNDING = 1e-12

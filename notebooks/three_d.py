@@ -32,11 +32,13 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 import icr_opt
-from icr_opt.three_d import analyze_grasp_3d, conic, contact_set_3d
-from icr_opt.three_d.analysis import hull_certify
-from icr_opt.three_d.icr import compute_icrs_3d, verify_icrs_3d
-from icr_opt.three_d.plotting import figure_3d
-from icr_opt.three_d.search import find_fc_grasp_3d
+from icr_opt.backends.conic import circular as conic
+from icr_opt.analysis3d import analyze_grasp_3d
+from icr_opt.wrench3d import contact_set_3d
+from icr_opt.analysis3d import hull_certify
+from icr_opt.icr_mesh import compute_icrs_3d, verify_icrs_3d
+from icr_opt.plotting_mesh import figure_3d
+from icr_opt.search_mesh import find_fc_grasp_3d
 
 can = icr_opt.load_object("can_3d")
 print(can.name, "—", can.links[0].size, "vertices, μ =", can.friction, ", wrench space R^%d" % can.dim)

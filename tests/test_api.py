@@ -18,11 +18,11 @@ import pytest
 
 import icr_opt
 from icr_opt import errors
+from icr_opt.analysis3d import analyze_grasp_3d
 from icr_opt.backends import get_backend
 from icr_opt.icr import redundant_contacts, redundant_contacts_plain
-from icr_opt.three_d.analysis import analyze_grasp_3d
-from icr_opt.three_d.icr import compute_icrs_3d, verify_icrs_3d
-from icr_opt.three_d.search import find_fc_grasp_3d
+from icr_opt.icr_mesh import compute_icrs_3d, verify_icrs_3d
+from icr_opt.search_mesh import find_fc_grasp_3d
 
 pytest.importorskip("trimesh")
 
@@ -169,7 +169,9 @@ def test_every_public_exception_and_the_3d_types_are_exported():
     assert icr_opt.HullError is HullError and issubclass(HullError, icr_opt.IcrError)
     assert icr_opt.QhullFailed is QhullFailed and issubclass(QhullFailed, icr_opt.SolverError)
     assert issubclass(icr_opt.BackendNotFound, icr_opt.InputError)
-    from icr_opt.three_d import GraspAnalysis3D, Joint3D, MeshLink, Object3D
+    from icr_opt.analysis3d import GraspAnalysis3D
+    from icr_opt.mesh import MeshLink
+    from icr_opt.object3d import Joint3D, Object3D
 
     for cls in (Object3D, Joint3D, MeshLink, GraspAnalysis3D):
         assert getattr(icr_opt, cls.__name__) is cls

@@ -230,7 +230,7 @@ def test_solve_with_the_plugin_backend(brute, name, tmp_path):
 
 def test_3d_cone_models_follow_the_exact_circular_flag():
     """The 3D layer's table of cone models (read without loading a backend) agrees with the backends' flags."""
-    from icr_opt.three_d.analysis import BACKENDS_3D, EXACT_CONES_3D
+    from icr_opt.analysis3d import BACKENDS_3D, EXACT_CONES_3D
 
     assert set(BACKENDS_3D) <= set(backend_names())
     for name in BACKENDS_3D:

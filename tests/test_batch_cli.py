@@ -479,7 +479,7 @@ def _grasp_3d_file(tmp_path):
 
 
 def _patch_hull_3d(monkeypatch, fc: bool | None = None, q_factor: float = 1.0):
-    import icr_opt.three_d.analysis as a3
+    import icr_opt.analysis3d as a3
 
     real = a3.hull_certify
 
@@ -507,7 +507,7 @@ def test_certify_backend_both_in_3d_fails_on_a_forced_disagreement(tmp_path, mon
     g = _grasp_3d_file(tmp_path)
     _patch_hull_3d(monkeypatch, fc=fc, q_factor=q_factor)
     if fc:  # hull FC where conic is not: make conic's verdict "not FC" with a clear margin
-        import icr_opt.three_d.analysis as a3
+        import icr_opt.analysis3d as a3
 
         real = a3.conic.force_closure
         monkeypatch.setattr(a3.conic, "force_closure",

@@ -334,7 +334,7 @@ def test_examples_lists_every_builtin(capsys):
     rc, out, _ = _run(capsys, ["examples"])
     assert rc == 0
     listed = [line.split()[0] for line in out.strip().splitlines()]
-    from icr_opt.three_d.examples import EXAMPLES_3D
+    from icr_opt.examples.objects3d import EXAMPLES_3D
 
     assert listed == list(icr_opt.builtin_examples()) + list(EXAMPLES_3D)
 

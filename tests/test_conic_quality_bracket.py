@@ -23,12 +23,14 @@ import numpy as np
 import pytest
 
 import icr_opt
+from icr_opt.analysis3d import analyze_grasp_3d
+from icr_opt.backends.conic import circular as conic
 from icr_opt.cli import main
 from icr_opt.errors import SolverError
-from icr_opt.three_d import analyze_grasp_3d, conic, contact_set_3d
-from icr_opt.three_d.examples import EXAMPLES_3D
+from icr_opt.examples.objects3d import EXAMPLES_3D
 from icr_opt.tolerance import QUALITY_REL_GAP
 from icr_opt.wrench import ContactSet
+from icr_opt.wrench3d import contact_set_3d
 
 pytest.importorskip("trimesh")
 

@@ -73,7 +73,7 @@ def test_a_benchmark_rerun_keeps_the_hand_written_reading():
 def test_mesh_install_hint_is_the_same_everywhere():
     readme = (ROOT / "README.md").read_text()
     three_d = (ROOT / "docs" / "three_d.md").read_text()
-    mesh = (ROOT / "icr_opt" / "three_d" / "mesh.py").read_text()
+    mesh = (ROOT / "icr_opt" / "mesh.py").read_text()
     for text in (readme, three_d, mesh):
         assert 'icr_opt[mesh]' in text and '.[mesh]' in text
     assert "pip install 'icr_opt[mesh]'" not in mesh  # one quoting style, as in the README

@@ -22,7 +22,7 @@ PACKAGE = Path(icr_opt.__file__).parent
 #: code imports none of them, not even inside a function.
 ALGORITHM_MODULES = ("analysis", "icr", "search", "optimize", "batch", "batch_hull", "backends", "certificates",
                      "cone_rule", "polytope", "qhull", "results_check", "jobs", "cli", "plotting",
-                     "three_d.analysis", "three_d.icr", "three_d.search", "three_d.conic", "three_d.plotting")
+                     "analysis3d", "icr_mesh", "search_mesh", "plotting_mesh")
 
 
 def _imported(path: Path, package: str) -> set:
@@ -42,7 +42,7 @@ def _imported(path: Path, package: str) -> set:
 def _schema_files():
     for path in sorted((PACKAGE / "io").glob("*.py")):
         yield path, "icr_opt.io"
-    yield PACKAGE / "three_d" / "io.py", "icr_opt.three_d"
+
 
 
 @pytest.mark.parametrize("path,package", list(_schema_files()), ids=lambda v: getattr(v, "name", ""))
@@ -125,6 +125,6 @@ def test_solve_job_lines_keep_their_field_order(tmp_path, monkeypatch):
     assert dumps(line)  # a plain JSON value
 def test_cli_is_one_package_without_a_3d_twin():
     assert (PACKAGE / "cli" / "__init__.py").is_file()
-    assert not (PACKAGE / "three_d" / "cli.py").exists() and not (PACKAGE / "cli_batch.py").exists()
+    assert not (PACKAGE / "three_d").exists() and not (PACKAGE / "cli_batch.py").exists()
 
 

@@ -64,7 +64,7 @@ def test_more_contacts_than_reachable_samples_is_input_error():
 
 def test_three_d_search_keeps_contacts_distinct():
     pytest.importorskip("trimesh")  # box_3d is a mesh primitive
-    from icr_opt.three_d.examples import load_example_3d
+    from icr_opt.examples.objects3d import load_example_3d
 
     for name in ("box_3d",):
         obj = load_example_3d(name)

@@ -216,8 +216,8 @@ def test_command_line_json_keeps_every_earlier_key(tmp_path, capsys):
 def test_three_d_result_reader_refuses_duplicate_region_indices():
     pytest.importorskip("trimesh")
     obj = icr_opt.load_object("box_3d")
-    from icr_opt.three_d.icr import compute_icrs_3d
-    from icr_opt.three_d.search import find_fc_grasp_3d
+    from icr_opt.icr_mesh import compute_icrs_3d
+    from icr_opt.search_mesh import find_fc_grasp_3d
 
     res = compute_icrs_3d(obj, find_fc_grasp_3d(obj, seed=0).grasp)
     written = _json(res.to_dict(obj))

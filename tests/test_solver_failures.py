@@ -162,8 +162,8 @@ def test_cli_certify_reports_a_solver_failure_as_could_not_decide(monkeypatch, t
 
 def test_the_3d_search_lp_reads_only_a_proven_infeasibility_as_not_fc(monkeypatch):
     """pyramid_fc_lp: a Clarabel failure is "not FC" only with a direction proving it, else it is re-raised."""
-    from icr_opt.three_d import conic as conic3d
-    from icr_opt.three_d.search import pyramid_fc_lp
+    from icr_opt.backends.conic import circular as conic3d
+    from icr_opt.search_mesh import pyramid_fc_lp
 
     rng = np.random.default_rng(0)
     off_origin = np.column_stack([rng.normal(size=(10, 2)), np.ones(10)])  # affine hull misses the origin

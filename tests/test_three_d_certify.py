@@ -13,10 +13,11 @@ import numpy as np
 import pytest
 
 import icr_opt
+from icr_opt.analysis3d import analyze_grasp_3d, hull_certify
+from icr_opt.backends.conic import circular as conic
 from icr_opt.cli import main
-from icr_opt.three_d import analyze_grasp_3d, conic, contact_set_3d
-from icr_opt.three_d.analysis import hull_certify
-from icr_opt.three_d.examples import EXAMPLES_3D
+from icr_opt.examples.objects3d import EXAMPLES_3D
+from icr_opt.wrench3d import contact_set_3d
 
 pytest.importorskip("trimesh")
 
@@ -243,7 +244,7 @@ def test_contact_force_check_of_frictionless_opposed_normals_measures_the_normal
     two opposed normals pushing equally), a tangential part is outside the ray by its length, and μ > 0
     contacts keep ``μ f_n − ‖f_t‖``.  (A frictionless slack ``μ f_n − ‖f_t‖ = 0`` would call the strictly
     feasible pair borderline.)"""
-    from icr_opt.three_d import force_maps
+    from icr_opt.wrench3d import force_maps
 
     obj = objects["box_3d"]
     p = np.array([[0.5, 0.0, 0.0], [-0.5, 0.0, 0.0]])

@@ -10,10 +10,11 @@ from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import connected_components
 
 import icr_opt
+from icr_opt.analysis3d import analyze_grasp_3d
 from icr_opt.cli import main
-from icr_opt.three_d import analyze_grasp_3d, object3d_from_dict
-from icr_opt.three_d.icr import compute_icrs_3d, disc_hits_polygon, region_boundary, verify_icrs_3d
-from icr_opt.three_d.search import find_fc_grasp_3d
+from icr_opt.icr_mesh import compute_icrs_3d, disc_hits_polygon, region_boundary, verify_icrs_3d
+from icr_opt.io.objects3d import object3d_from_dict
+from icr_opt.search_mesh import find_fc_grasp_3d
 
 trimesh = pytest.importorskip("trimesh")
 

@@ -11,9 +11,11 @@ import pytest
 import icr_opt
 from icr_opt.cli import main
 from icr_opt.errors import InputError
-from icr_opt.three_d import Joint3D, Object3D, mesh_link, object3d_from_dict, tangent_frames
-from icr_opt.three_d.examples import EXAMPLES_3D
-from icr_opt.three_d.wrench import force_maps, generalized_wrenches, pyramid_primitives
+from icr_opt.examples.objects3d import EXAMPLES_3D
+from icr_opt.io.objects3d import object3d_from_dict
+from icr_opt.mesh import mesh_link
+from icr_opt.object3d import Joint3D, Object3D
+from icr_opt.wrench3d import force_maps, generalized_wrenches, pyramid_primitives, tangent_frames
 
 trimesh = pytest.importorskip("trimesh")
 
@@ -146,7 +148,7 @@ def test_primitives_are_closed_and_inline_mesh_matches():
 def test_subdivision_keeps_original_vertices_and_surface():
     V, F = _box()
     L = mesh_link(V, F)
-    S = icr_opt.three_d.subdivide(L, 2)
+    S = icr_opt.mesh.subdivide(L, 2)
     assert np.allclose(S.vertices[:8], V)
     assert S.volume == pytest.approx(L.volume)
     assert S.size == 98  # 8 corners + 18 midpoints, then + 72 midpoints of the 72 edges of the first level
@@ -325,7 +327,7 @@ def test_contact_set_primitives_of_mesh_vertices_are_the_documented_pyramids():
     L = obj.links[0]
     pairs = [(0, j) for j in range(0, L.size, max(1, L.size // 12))]
     for mu, m in ((0.5, 8), (0.8, 5)):
-        cs = icr_opt.three_d.contact_set_3d(obj, pairs, mu, 1.0, m)
+        cs = icr_opt.wrench3d.contact_set_3d(obj, pairs, mu, 1.0, m)
         pts = cs.points.reshape(len(pairs), m, -1)
         for c, (_, j) in enumerate(pairs):
             f = _edges_by_hand(L.normals[j], mu, m)

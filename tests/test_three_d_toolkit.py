@@ -11,10 +11,10 @@ from scipy.spatial import ConvexHull
 import icr_opt
 from icr_opt.backends.hull import compute_facets
 from icr_opt.cli import main
+from icr_opt.icr_mesh import compute_icrs_3d
 from icr_opt.results_check import icr_result_3d_from_dict
-from icr_opt.three_d import contact_set_3d
-from icr_opt.three_d.icr import compute_icrs_3d
-from icr_opt.three_d.search import find_fc_grasp_3d
+from icr_opt.search_mesh import find_fc_grasp_3d
+from icr_opt.wrench3d import contact_set_3d
 
 pytest.importorskip("trimesh")
 
@@ -89,7 +89,7 @@ def test_search_and_regions_reuse_the_cached_force_maps():
     obj = icr_opt.load_object("can_3d")
     g = find_fc_grasp_3d(obj, seed=2).grasp
     cs = contact_set_3d(obj, g.pairs())
-    from icr_opt.three_d.wrench import force_maps, link_force_maps
+    from icr_opt.wrench3d import force_maps, link_force_maps
 
     L = obj.links[0]
     j = [i for _, i in g.pairs()]
@@ -169,7 +169,7 @@ def test_frictionless_drawer_is_never_force_closure():
 
 def test_frictionless_object_json_and_cli(tmp_path, capsys):
     obj_file = tmp_path / "box0.json"
-    data = dict(icr_opt.three_d.examples.example_data_3d("box_3d"), friction=0, name="box0")
+    data = dict(icr_opt.examples.objects3d.example_data_3d("box_3d"), friction=0, name="box0")
     data.pop("default_contacts")
     obj_file.write_text(json.dumps(data))
     out = tmp_path / "r.json"
@@ -191,7 +191,7 @@ def _unseen_block(seed):
     """A randomly sized, posed, subdivided box (not a built-in)."""
     rng = np.random.default_rng(seed)
     ext = rng.uniform(0.4, 1.2, 3).tolist()
-    return icr_opt.three_d.object3d_from_dict({"dim": 3, "friction": float(rng.uniform(0.4, 0.8)), "name": "blk",
+    return icr_opt.io.objects3d.object3d_from_dict({"dim": 3, "friction": float(rng.uniform(0.4, 0.8)), "name": "blk",
                                                "links": [{"box": {"extents": ext,
                                                                   "center": rng.uniform(-1, 1, 3).tolist()},
                                                           "subdivisions": 3}]})
@@ -270,7 +270,7 @@ def test_cli_optimize_csv_and_min_quality_on_3d(tmp_path, capsys):
 
 
 def test_lazy_disc_test_equals_the_exact_one_and_a_grid_on_many_lines():
-    from icr_opt.three_d.icr import disc_hits_polygon, disc_hits_polygon_lazy
+    from icr_opt.icr_mesh import disc_hits_polygon, disc_hits_polygon_lazy
 
     rng = np.random.default_rng(11)
     P, R = 60, 80
@@ -307,7 +307,7 @@ def test_figure_colours_region_faces_and_marks_every_contact():
     matplotlib.use("Agg")
     from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
-    from icr_opt.three_d.plotting import REGION_COLORS, face_regions, figure_3d
+    from icr_opt.plotting_mesh import REGION_COLORS, face_regions, figure_3d
 
     obj = icr_opt.load_object("hinged_3d")
     res = compute_icrs_3d(obj, find_fc_grasp_3d(obj, seed=1).grasp)

@@ -59,7 +59,7 @@ NON_TOLERANCES = {
     "plotting.py": {
         "PLOT_MIN_WIDTH": "figure floor: smallest width used for the aspect ratio",
     },
-    "three_d/plotting.py": {
+    "plotting_mesh.py": {
         "PLOT_MIN_BOX": "figure floor: smallest axis extent, relative to the object's size",
     },
 }
@@ -247,7 +247,7 @@ OLD_HOMES = {
     "icr_opt.certificates": ["SIMPLEX_TOL", "POLISH_TOL"],
     "icr_opt.icr": ["RESULT_RTOL"],
     "icr_opt.backends.conic.quality": ["HULL_EPS", "MERGE_STEPS"],
-    "icr_opt.three_d.conic": ["QUALITY_REL_GAP"],
+    "icr_opt.backends.conic.circular": ["QUALITY_REL_GAP"],
     "icr_opt.model": ["MAX_MAGNITUDE"],
     "icr_opt.cli": ["SNAP_WARN_FRACTION"],
 }

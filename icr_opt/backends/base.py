@@ -303,7 +303,7 @@ class Backend(Protocol):
     ``certify_many`` grasp by grasp (:func:`icr_opt.analysis.analyze_grasp`
     on each, the same columns).  3D objects have their own pair of cone
     models, ``hull`` (pyramids) and ``conic`` (exact cones)
-    (:mod:`icr_opt.three_d.analysis`).  ``tests/brute_backend.py`` is a
+    (:mod:`icr_opt.analysis3d`).  ``tests/brute_backend.py`` is a
     backend with the required members only.
     """
 

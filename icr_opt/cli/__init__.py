@@ -26,8 +26,8 @@ from ..icr import MAX_VERIFY_SAMPLES, RULES
 from ..io import all_examples, builtin_example_text
 from ..jobs.files import BOTH
 from ..polytope import HullError
-from ..three_d.wrench import MAX_CONE_EDGES
 from ..tolerance import SNAP_WARN_FRACTION
+from ..wrench3d import MAX_CONE_EDGES
 from .batch import add_batch_parser, add_certify_batch_arguments, run_batch_command
 from .certify import certify_command
 from .solve import solve_command

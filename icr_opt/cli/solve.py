@@ -18,7 +18,7 @@ __all__ = ["solve_command"]
 def _check_outputs(args, obj) -> list:
     """The output files as ``(path, kind)``, checked before any work (InputError if one cannot be written)."""
     if is_3d(obj):
-        from ..three_d.analysis import basis_3d
+        from ..analysis3d import basis_3d
 
         basis_3d(basis(args))  # refuses the absolute basis before any work
         if args.export_mesh and not str(args.export_mesh).lower().endswith(".ply"):
@@ -134,7 +134,7 @@ def _writer(kind: str, path, args, obj, sol):
         text = dumps(sol.to_dict(obj)) if kind == "result" else regions_csv(sol.icrs, obj)
         return lambda tmp: write_text(tmp, text)
     if kind == "mesh":
-        from ..three_d.plotting import region_mesh_ply
+        from ..plotting_mesh import region_mesh_ply
 
         ply = region_mesh_ply(obj, sol.icrs)
         return lambda tmp: _write_bytes(tmp, ply)
@@ -142,7 +142,7 @@ def _writer(kind: str, path, args, obj, sol):
 
     use_file_backend()
     if is_3d(obj):
-        from ..three_d.plotting import figure_3d
+        from ..plotting_mesh import figure_3d
 
         fig = figure_3d(obj, result=sol.icrs, title=obj.name, cone_edges=args.cone_edges)
     else:

@@ -1,4 +1,4 @@
-"""Object files (2D; ``"dim": 3`` ones are read by :mod:`icr_opt.three_d.io`) and the built-in examples."""
+"""Object files (2D; ``"dim": 3`` ones are read by :mod:`icr_opt.io.objects3d`) and the built-in examples."""
 
 from __future__ import annotations
 
@@ -40,11 +40,11 @@ _ELLIPSE_KEYS = {"center", "axes", "angle"}
 def object_from_dict(data: Any, source: str | None = None, default_name: str = "", base_dir: str | None = None):
     """Build an :class:`ArticulatedObject` from the parsed object JSON.
 
-    ``"dim": 3`` data gives a 3D object (:func:`icr_opt.three_d.io.object3d_from_dict`;
+    ``"dim": 3`` data gives a 3D object (:func:`icr_opt.io.objects3d.object3d_from_dict`;
     mesh paths are relative to ``base_dir``).
     """
     if isinstance(data, dict) and "dim" in data:
-        from ..three_d.io import is_3d_data, object3d_from_dict
+        from ..io.objects3d import is_3d_data, object3d_from_dict
 
         if is_3d_data(data):
             return object3d_from_dict(data, source, default_name, base_dir)
@@ -198,7 +198,7 @@ def builtin_examples() -> dict[str, str]:
 
 def all_examples() -> dict[str, str]:
     """Every built-in example, the 2D ones then the 3D ones: name -> one-line description."""
-    from ..three_d.examples import EXAMPLES_3D
+    from ..examples.objects3d import EXAMPLES_3D
 
     return {**builtin_examples(), **{name: d.get("description", "") for name, d in EXAMPLES_3D.items()}}
 
@@ -216,7 +216,7 @@ def builtin_example_text(name: str) -> str:
     str
         The file's text, ready to save and edit.
     """
-    from ..three_d.examples import EXAMPLES_3D
+    from ..examples.objects3d import EXAMPLES_3D
 
     if name in EXAMPLES_3D:
         return dumps(EXAMPLES_3D[name])
@@ -239,7 +239,7 @@ def load_object(path_or_name: str | os.PathLike) -> ArticulatedObject:
     name = str(path_or_name)
     text = _builtin_text(name) if name in builtin_examples() else None
     if text is None:
-        from ..three_d.examples import EXAMPLES_3D, load_example_3d
+        from ..examples.objects3d import EXAMPLES_3D, load_example_3d
 
         if name in EXAMPLES_3D:
             return load_example_3d(name)

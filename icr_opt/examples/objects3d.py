@@ -54,6 +54,6 @@ def example_data_3d(name: str) -> dict:
 
 def load_example_3d(name: str):
     """Build the built-in 3D example ``name`` (needs trimesh)."""
-    from .io import object3d_from_dict
+    from ..io.objects3d import object3d_from_dict
 
     return object3d_from_dict(example_data_3d(name), f"<built-in {name}>", name)

@@ -8,10 +8,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import InputError
-from ..tolerance import TINY
-from .model import Object3D
-from .wrench import pyramid_primitives, tangent_frames
+from .errors import InputError
+from .object3d import Object3D
+from .tolerance import TINY
+from .wrench3d import pyramid_primitives, tangent_frames
 
 __all__ = ["REGION_COLORS", "export_region_mesh", "face_regions", "figure_3d", "region_mesh_ply", "region_vertex_colors"]
 
@@ -177,7 +177,7 @@ def export_region_mesh(obj: Object3D, result, path: str) -> None:
     """Write :func:`region_mesh_ply` to ``path`` (a ``.ply`` file) atomically; opens in any mesh viewer."""
     import os
 
-    from ..io import atomic_path
+    from .io import atomic_path
 
     if os.path.splitext(str(path))[1].lower() != ".ply":
         raise InputError("the exported mesh must be a .ply file", str(path))

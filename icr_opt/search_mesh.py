@@ -3,7 +3,7 @@
 Hull enumeration costs explode with the dimension (6 + joints), so the
 search decides force closure with a margin LP (``hull`` backend: the
 pyramid's primitive wrenches; ``conic`` backend: the exact-cone SOCP of
-:func:`icr_opt.three_d.conic.force_closure`) and uses the optimal dual
+:func:`icr_opt.backends.conic.circular.force_closure`) and uses the optimal dual
 direction ``u`` as the critical hyperplane: every primitive has
 ``u · w ≤ t* ≤ 0``, so the origin lies on the far side of the hyperplane
 ``u · w = 0`` that the current wrenches cannot cross.  Each step:
@@ -18,7 +18,7 @@ direction ``u`` as the critical hyperplane: every primitive has
    centroid distance has not reached a new low for ``patience`` steps.
 
 With the ``hull`` backend the grasp found is confirmed by Qhull (the FC
-verdict of :func:`icr_opt.three_d.analysis.analyze_grasp_3d`) before it is
+verdict of :func:`icr_opt.analysis3d.analyze_grasp_3d`) before it is
 returned.
 """
 
@@ -30,18 +30,18 @@ from collections.abc import Sequence
 import numpy as np
 import scipy.sparse as sp
 
-from ..backends.base import QualityResult
-from ..backends.hull import compute_facets, is_force_closure
-from ..errors import InputError, SearchFailed, SolverError
-from ..grasp import Grasp
-from ..model import nonnegative_friction
-from ..search import SearchResult
-from ..tolerance import DEFAULT, TINY, Tolerances, column_scales, rank_from_singular_values
-from ..wrench import with_torque_length
-from . import conic
-from .analysis import EXACT_CONES_3D, backend_3d, basis_3d, hull_certify
-from .model import Object3D
-from .wrench import DEFAULT_CONE_EDGES, ContactSet3D, check_cone_edges, link_force_maps, pyramid_primitives
+from .analysis3d import EXACT_CONES_3D, backend_3d, basis_3d, hull_certify
+from .backends.base import QualityResult
+from .backends.conic import circular as conic
+from .backends.hull import compute_facets, is_force_closure
+from .errors import InputError, SearchFailed, SolverError
+from .grasp import Grasp
+from .model import nonnegative_friction
+from .object3d import Object3D
+from .search import SearchResult
+from .tolerance import DEFAULT, TINY, Tolerances, column_scales, rank_from_singular_values
+from .wrench import with_torque_length
+from .wrench3d import DEFAULT_CONE_EDGES, ContactSet3D, check_cone_edges, link_force_maps, pyramid_primitives
 
 __all__ = ["default_contacts_3d", "find_fc_grasp_3d", "pyramid_fc_lp"]
 
@@ -271,7 +271,7 @@ def find_fc_grasp_3d(obj: Object3D, contacts_per_link: Sequence[int] | None = No
     q_fc = conic.quality(cs, tol).quality if exact else hull_certify(cs, tol)[2].quality
     rounds = 0
     if improve:
-        from ..search import _improve
+        from .search import _improve
 
         contacts = PyramidContacts(Gs, links, mu, cone_edges)
         idx, _, rounds = _improve(PYRAMID_HULL, contacts, idx, links, contacts.link_primitives(),

@@ -31,10 +31,10 @@ from functools import cached_property
 
 import numpy as np
 
-from ..errors import InputError
-from ..model import nonnegative_friction, positive_number
-from ..wrench import ContactSet
-from .model import Object3D
+from .errors import InputError
+from .model import nonnegative_friction, positive_number
+from .object3d import Object3D
+from .wrench import ContactSet
 
 __all__ = [
     "DEFAULT_CONE_EDGES",

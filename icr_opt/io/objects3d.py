@@ -13,7 +13,7 @@ Object file::
 ``mesh`` is a path relative to the JSON file (OBJ, STL or PLY, read by
 trimesh) or inline ``vertices``/``faces``; ``box``, ``cylinder``, ``sphere``
 and ``capsule`` are made by ``trimesh.creation``
-(:func:`icr_opt.three_d.mesh.mesh_from_primitive`).  ``subdivisions``
+(:func:`icr_opt.mesh.mesh_from_primitive`).  ``subdivisions``
 (default 0) splits every triangle into four that many times.  ``origin``
 defaults to link 0's volume centroid.  ``description`` and
 ``default_contacts`` are optional.  ``loops`` (closed chains) are refused.
@@ -26,8 +26,8 @@ import os
 from typing import Any
 
 from ..errors import InputError
-from .mesh import MAX_SUBDIVISIONS, PRIMITIVES, mesh_from_file, mesh_from_primitive, mesh_link, subdivide
-from .model import JOINT_TYPES, Joint3D, Object3D
+from ..mesh import MAX_SUBDIVISIONS, PRIMITIVES, mesh_from_file, mesh_from_primitive, mesh_link, subdivide
+from ..object3d import JOINT_TYPES, Joint3D, Object3D
 
 __all__ = ["is_3d_data", "object3d_from_dict"]
 
@@ -137,7 +137,7 @@ def _link(ld, i: int, src, base_dir: str | None):
 
 def object3d_from_dict(data: Any, source: str | None = None, default_name: str = "",
                        base_dir: str | None = None) -> Object3D:
-    """Build an :class:`~icr_opt.three_d.model.Object3D` from parsed ``"dim": 3`` JSON.
+    """Build an :class:`~icr_opt.object3d.Object3D` from parsed ``"dim": 3`` JSON.
 
     ``base_dir`` is the directory mesh paths are relative to (the JSON
     file's); None refuses relative paths.

@@ -15,7 +15,7 @@ From an FC grasp with pyramid quality ``Q_0`` (``cone_edges`` edges, the
     (``c_r = a_r · G n − q``, ``g_r = μ (a_r · G t₁, a_r · G t₂)``); decided in
     closed form (``hull``: the polygon's point nearest the centre, among the
     centre, the feet on its edge lines and its corners) or by batched SOCPs
-    (``conic``, :func:`icr_opt.three_d.conic.cone_zone_margins`);
+    (``conic``, :func:`icr_opt.backends.conic.circular.cone_zone_margins`);
   - ``paper``: one pyramid edge lies in every zone of the contact;
 
 * the region of a contact is the connected set of qualifying, reachable
@@ -36,18 +36,18 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from ..backends.hull import compute_facets, is_force_closure
-from ..errors import IcrError, InputError, NotForceClosure
-from ..grasp import check_reachable
-from ..icr import RULES, IcrResult, Region, VerifyResult
-from ..io import is_finite_number
-from ..model import nonnegative_friction
-from ..tolerance import DEFAULT, DISC_ROUNDING, TINY, Tolerances, wrench_scale, zone_slack
-from ..wrench import WrenchBasis, with_torque_length
-from . import conic
-from .analysis import EXACT_CONES_3D, backend_3d, basis_3d, hull_certify, resolve_grasp_3d
-from .model import Object3D
-from .wrench import (
+from .analysis3d import EXACT_CONES_3D, backend_3d, basis_3d, hull_certify, resolve_grasp_3d
+from .backends.conic import circular as conic
+from .backends.hull import compute_facets, is_force_closure
+from .errors import IcrError, InputError, NotForceClosure
+from .grasp import check_reachable
+from .icr import RULES, IcrResult, Region, VerifyResult
+from .io import is_finite_number
+from .model import nonnegative_friction
+from .object3d import Object3D
+from .tolerance import DEFAULT, DISC_ROUNDING, TINY, Tolerances, wrench_scale, zone_slack
+from .wrench import WrenchBasis, with_torque_length
+from .wrench3d import (
     DEFAULT_CONE_EDGES,
     check_cone_edges,
     contact_set_3d,
@@ -489,7 +489,7 @@ def verify_icrs_3d(obj: Object3D, result: IcrResult, *, samples: int = 200, seed
             failures += 1
         if Q < worst:
             worst, worst_g = Q, idx
-    from ..grasp import Grasp
+    from .grasp import Grasp
 
     return VerifyResult(len(grasps), n_end, float(worst), Grasp(list(zip(links, worst_g))), failures,
                         result.quality_threshold)

@@ -3,9 +3,9 @@
 Two backends answer the same questions:
 
 * ``hull``: Qhull on the inscribed pyramids (``cone_edges`` edges per
-  contact, :func:`icr_opt.three_d.wrench.pyramid_primitives`); exact for the
+  contact, :func:`icr_opt.wrench3d.pyramid_primitives`); exact for the
   pyramid, so ``Q_exact(μ cos(π/m)) ≤ Q_hull(m, μ) ≤ Q_exact(μ)``;
-* ``conic``: the exact circular cones (:mod:`icr_opt.three_d.conic`): FC by an
+* ``conic``: the exact circular cones (:mod:`icr_opt.backends.conic.circular`): FC by an
   SOCP with a certificate, Q with proven lower and upper bounds.
 """
 
@@ -16,17 +16,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..analysis import GraspAnalysis
-from ..backends import get_backend
-from ..backends.base import ForceClosureResult, QualityResult
-from ..backends.hull import compute_facets, fc_margin
-from ..errors import InputError, solver_context
-from ..grasp import Grasp
-from ..tolerance import DEFAULT, QUALITY_REL_GAP, Tolerances, wrench_scale
-from ..wrench import WrenchBasis, as_basis, with_torque_length
-from . import conic
-from .model import Object3D
-from .wrench import DEFAULT_CONE_EDGES, ContactSet3D, check_cone_edges, contact_set_3d
+from .analysis import GraspAnalysis
+from .backends import get_backend
+from .backends.base import ForceClosureResult, QualityResult
+from .backends.conic import circular as conic
+from .backends.hull import compute_facets, fc_margin
+from .errors import InputError, solver_context
+from .grasp import Grasp
+from .object3d import Object3D
+from .tolerance import DEFAULT, QUALITY_REL_GAP, Tolerances, wrench_scale
+from .wrench import WrenchBasis, as_basis, with_torque_length
+from .wrench3d import DEFAULT_CONE_EDGES, ContactSet3D, check_cone_edges, contact_set_3d
 
 __all__ = ["BACKENDS_3D", "EXACT_CONES_3D", "exact_cones_3d", "GraspAnalysis3D", "analyze_grasp_3d", "backend_3d", "hull_certify", "resolve_grasp_3d"]
 
@@ -58,7 +58,7 @@ def resolve_grasp_3d(grasp, obj: Object3D) -> Grasp:
 class GraspAnalysis3D(GraspAnalysis):
     """:class:`~icr_opt.analysis.GraspAnalysis` of a 3D grasp; adds ``cone_edges`` and the cone model.
 
-    ``contact_set`` is a :class:`~icr_opt.three_d.wrench.ContactSet3D`; for
+    ``contact_set`` is a :class:`~icr_opt.wrench3d.ContactSet3D`; for
     ``conic`` the FC certificate is the contact forces ``[f_n, f₁, f₂]``.
     """
 

@@ -1,7 +1,7 @@
 """Exact circular friction cones in 3D: FC by an SOCP, Q by support queries (see ``docs/three_d.md``).
 
 The friction cone of a contact is ``{f_n n + f₁ t₁ + f₂ t₂ : ‖(f₁, f₂)‖ ≤ μ f_n}``;
-with the force maps ``G_c`` ``(d, 3)`` of :mod:`icr_opt.three_d.wrench` its
+with the force maps ``G_c`` ``(d, 3)`` of :mod:`icr_opt.wrench3d` its
 wrenches with unit normal force form the disc ("cap")
 ``{G_c [1; μ τ] : ‖τ‖ ≤ 1}``.  The grasp's wrench set is the convex hull of
 the caps.
@@ -37,10 +37,9 @@ import time
 import numpy as np
 import scipy.sparse as sp
 
-from ..backends.base import ForceClosureResult, QualityResult
-from ..errors import InputError, SolverError
-from ..qhull import checked_planes
-from ..tolerance import (
+from ...errors import InputError, SolverError
+from ...qhull import checked_planes
+from ...tolerance import (
     CAP_ACTIVE_TOL,
     CAP_ARC_OFFSETS,
     CAP_STEP_RTOL,
@@ -55,7 +54,8 @@ from ..tolerance import (
     rank_from_singular_values,
     wrench_scale,
 )
-from .wrench import ContactSet3D, pyramid_primitives
+from ...wrench3d import ContactSet3D, pyramid_primitives
+from ..base import ForceClosureResult, QualityResult
 
 __all__ = [
     "NAME",
@@ -84,7 +84,7 @@ def _solve(q, A, b, cones, tol: Tolerances):
     """One Clarabel call: ``min qᵀx  s.t.  A x + s = b, s ∈ cones``; returns (x, z, solve_time)."""
     import clarabel
 
-    from ..backends.conic.solver import settings as _clarabel_settings
+    from .solver import settings as _clarabel_settings
 
     n = A.shape[1]
     solver = clarabel.DefaultSolver(sp.csc_matrix((n, n)), np.asarray(q, dtype=float), sp.csc_matrix(A),

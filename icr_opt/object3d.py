@@ -11,7 +11,7 @@ Conventions
   (default: link 0's volume centroid).
 * The generalized wrench space has dimension ``d = 6 + (n − 1)``: the root's
   force and moment, then one coordinate per non-root link
-  (:mod:`icr_opt.three_d.wrench`).
+  (:mod:`icr_opt.wrench3d`).
 """
 
 from __future__ import annotations
@@ -20,10 +20,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import InputError
-from ..model import Reachability, nonnegative_friction, positive_number
-from ..tolerance import ROTATION_ATOL
+from .errors import InputError
 from .mesh import MeshLink
+from .model import Reachability, nonnegative_friction, positive_number
+from .tolerance import ROTATION_ATOL
 
 __all__ = ["JOINT_TYPES", "Joint3D", "Object3D"]
 
@@ -149,7 +149,7 @@ class Object3D(Reachability):
 
     def ancestry(self) -> np.ndarray:
         """``A[i, j]`` True when link ``j`` is ``i`` or an ancestor of ``i``; shape (n, n)."""
-        from ..wrench import ancestry
+        from .wrench import ancestry
 
         return ancestry(self.parents)
 
@@ -181,7 +181,7 @@ class Object3D(Reachability):
 
 def _burial(links) -> tuple:
     """Per link, an int array ``(V_i,)``: a link whose closed mesh buries the vertex, or -1."""
-    from ..tolerance import REACH_RTOL
+    from .tolerance import REACH_RTOL
 
     allv = np.concatenate([L.vertices for L in links], axis=0)
     tol = REACH_RTOL * float(np.linalg.norm(allv.max(axis=0) - allv.min(axis=0)))

@@ -27,8 +27,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import InputError
-from ..tolerance import AXIS_PARALLEL_TOL, MAX_MAGNITUDE, MESH_DEGENERATE_RTOL, MESH_VOLUME_RTOL, TINY
+from .errors import InputError
+from .tolerance import AXIS_PARALLEL_TOL, MAX_MAGNITUDE, MESH_DEGENERATE_RTOL, MESH_VOLUME_RTOL, TINY
 
 __all__ = [
     "MAX_SUBDIVISIONS",
