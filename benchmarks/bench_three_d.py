@@ -23,7 +23,7 @@ import numpy as np
 from _common import best_of, cli, median
 
 from icr_opt import analyze_grasp
-from icr_opt.analysis3d import hull_certify
+from icr_opt.analysis import pyramid_certificate
 from icr_opt.examples.objects3d import load_example_3d
 from icr_opt.icr import compute_icrs
 from icr_opt.io.objects3d import object3d_from_dict
@@ -103,8 +103,8 @@ def run(quick: bool = False) -> dict:
     for o, counts, m in cases:
         g = [(l, int(rng.integers(o.links[l].size))) for l, c in enumerate(counts) for _ in range(c)]
         cs = contact_set_3d(o, g, cone_edges=m)
-        F = hull_certify(cs)[0]
-        t_h = best_of(lambda cs=cs: hull_certify(cs), 3)
+        F = pyramid_certificate(cs)[0]
+        t_h = best_of(lambda cs=cs: pyramid_certificate(cs), 3)
         t_lp = best_of(lambda cs=cs: pyramid_fc_lp(cs.points), 3)
         sizes.append({"dim": cs.dim, "contacts": cs.k, "cone_edges": m, "points": cs.k * m,
                       "hull_ms": 1e3 * t_h, "facets": F.n_facets, "fc_lp_ms": 1e3 * t_lp})

@@ -26,7 +26,6 @@ Layout (model → wrench → backends → icr, with I/O, CLI and plots at the ed
 """
 
 from .analysis import GraspAnalysis, analyze_grasp
-from .analysis3d import GraspAnalysis3D
 from .backends import Backend, available_backends, get_backend
 from .batch import BatchCertification, certify_many
 from .errors import (
@@ -87,7 +86,6 @@ __all__ = [
     # entry points and their results
     "analyze_grasp",
     "GraspAnalysis",
-    "GraspAnalysis3D",
     "certify_many",
     "BatchCertification",
     "find_fc_grasp",

@@ -13,11 +13,13 @@ import numpy as np
 
 from .backends import get_backend
 from .backends.base import Facets, ForceClosureResult, QualityResult
+from .contacts import grasp_contacts
 from .errors import solver_context
 from .grasp import Grasp
 from .model import ArticulatedObject
 from .tolerance import DEFAULT, QUALITY_REL_GAP, Tolerances, wrench_scale
-from .wrench import PAPER_BASIS, ContactSet, WrenchBasis, as_basis, contact_set, with_torque_length
+from .wrench import PAPER_BASIS, ContactSet, WrenchBasis, with_torque_length
+from .wrench3d import DEFAULT_CONE_EDGES
 
 __all__ = ["GraspAnalysis", "analyze_grasp", "as_grasp"]
 
@@ -50,6 +52,12 @@ class GraspAnalysis:
         All facets (backends with ``cheap_facets`` only, e.g. ``hull``).
     basis : WrenchBasis
     backend : str
+    cone_edges : int or None
+        3D objects: the pyramid's edges (the contact set's); None on a contour.
+    exact_cones : bool
+        Decided on exact circular cones (3D, a backend with ``exact_circular``: ``conic``), not on the
+        pyramid of ``cone_edges`` edges; for ``conic`` the FC certificate is then the contact forces
+        ``[f_n, f₁, f₂]``.
 
     ``margin`` is ``fc.margin``, the dimensionless force-closure margin.
     """
@@ -64,6 +72,8 @@ class GraspAnalysis:
     facets: Facets | None
     basis: WrenchBasis = field(default=PAPER_BASIS)
     backend: str = "hull"
+    cone_edges: int | None = None
+    exact_cones: bool = False
 
     @property
     def margin(self) -> float:
@@ -94,9 +104,9 @@ def _certificate(fc: ForceClosureResult) -> dict:
 
 
 def analyze_grasp(obj: ArticulatedObject, grasp, *, backend="hull", basis: WrenchBasis = PAPER_BASIS,
-                  mu: float | None = None, tol: Tolerances = DEFAULT, cone_edges: int = 8,
+                  mu: float | None = None, tol: Tolerances = DEFAULT, cone_edges: int = DEFAULT_CONE_EDGES,
                   rel_gap: float = QUALITY_REL_GAP, torque_length: float | None = None) -> GraspAnalysis:
-    """Force closure and quality of ``grasp`` on ``obj``.
+    """Force closure and quality of ``grasp`` on ``obj`` (2D or 3D).
 
     Parameters
     ----------
@@ -104,15 +114,17 @@ def analyze_grasp(obj: ArticulatedObject, grasp, *, backend="hull", basis: Wrenc
     grasp : Grasp or list of (link, index)
     backend : backend name (``"hull"``: Qhull, ``"conic"``: LP/SOCP with Clarabel) or a
         :class:`~icr_opt.backends.base.Backend` object
-    basis : wrench coordinates (default ``auto``: the paper's absolute-angle basis where defined)
+    basis : wrench coordinates (default ``auto``: the paper's absolute-angle basis where defined; a 3D
+        object has the relative one only)
     mu : friction coefficient overriding the object's
     tol : tolerance policy
-    cone_edges : edges of the friction pyramid of a 3D object's ``hull`` backend
-        (3D objects only, see :func:`icr_opt.analysis3d.analyze_grasp_3d`)
-    rel_gap : relative gap of the exact-cone quality bounds (3D objects, ``conic`` backend only)
+    cone_edges : edges of the friction pyramid of a 3D object's contacts (a backend without
+        ``exact_circular``, e.g. ``hull``, decides the pyramid; ``conic`` the exact circular cones)
+    rel_gap : relative gap of the exact circular cones' quality bounds (3D, ``conic``; not reached:
+        SolverError naming the grasp)
     torque_length : divides the rotational wrench coordinates; None: the basis's own
 
-    Every option is keyword-only, with the names of :func:`~icr_opt.analysis3d.analyze_grasp_3d`.
+    Every option is keyword-only.
 
     Returns
     -------
@@ -121,22 +133,39 @@ def analyze_grasp(obj: ArticulatedObject, grasp, *, backend="hull", basis: Wrenc
         the contacts on the nearest facet.
     """
     basis = with_torque_length(basis, torque_length)
-    if getattr(obj, "space_dim", 2) == 3:
-        from .analysis3d import analyze_grasp_3d
-
-        return analyze_grasp_3d(obj, grasp, backend=backend, basis=basis, mu=mu, tol=tol, cone_edges=cone_edges,
-                                rel_gap=rel_gap)
     g = as_grasp(grasp).resolve(obj)
     be = get_backend(backend)
-    basis = as_basis(basis, obj)
-    cs = contact_set(obj, g.pairs(), basis, mu)
+    cs, basis = grasp_contacts(obj, g.pairs(), basis=basis, mu=mu, cone_edges=cone_edges)
+    exact = bool(be.exact_circular and cs.tangent_dim == 2)  # a surface's circular cones, not the pyramid
     with solver_context(f"grasp {g.pairs()} ({be.name} backend)"):  # a solver failure names the grasp
         F = be.facets(cs, tol) if be.cheap_facets else None  # an expensive enumeration is not worth it here
         fc = be.force_closure(cs, tol, F)
-        q = be.quality(cs, tol, F, fc=fc)  # FC decided once
+        q = be.quality(cs, tol, F, fc=fc, rel_gap=rel_gap) if exact else be.quality(cs, tol, F, fc=fc)  # FC once
     on_facet: list = []
     if q.normal is not None and cs.k:
-        pts = cs.primitives  # (k, 2, d)
-        gap = np.abs(pts @ q.normal - q.offset)  # (k, 2)
-        on_facet = np.flatnonzero(np.any(gap <= tol.incidence * wrench_scale(cs.points), axis=1)).tolist()
-    return GraspAnalysis(g, bool(fc.force_closure), float(q.quality), fc, q, on_facet, cs, F, basis, be.name)
+        scale = wrench_scale(cs.points)
+        if exact:  # the caps' exact supports reach the plane within the bounds' gap
+            sup = cs.cap_support(q.normal[None, :])[0]  # (k,)
+            near = sup >= q.offset - max(rel_gap * abs(q.offset), tol.incidence * scale)
+        else:
+            gap = np.abs(cs.primitives @ q.normal - q.offset)  # (k, E)
+            near = np.any(gap <= tol.incidence * scale, axis=1)
+        on_facet = np.flatnonzero(near).tolist()
+    edges = getattr(cs, "cone_edges", None)
+    return GraspAnalysis(g, bool(fc.force_closure), float(q.quality), fc, q, on_facet, cs, F, basis, be.name,
+                         None if edges is None else int(edges), exact)
+
+
+def pyramid_certificate(cs: ContactSet, tol: Tolerances = DEFAULT) -> tuple:
+    """(facets, ForceClosureResult, QualityResult) of the contact set's primitive wrenches by Qhull.
+
+    The friction pyramid's answer, whatever backend the caller chose: the 3D
+    search zones and the pyramid guarantee of the regions (rules
+    ``primitive`` and ``paper``) are stated on it.  Through the ``hull``
+    backend of the registry, so a Qhull failure is retried there or raises
+    :class:`~icr_opt.errors.SolverError`.
+    """
+    be = get_backend("hull")
+    F = be.facets(cs, tol)
+    fc = be.force_closure(cs, tol, F)
+    return F, fc, be.quality(cs, tol, F, fc=fc)

@@ -381,16 +381,11 @@ def certify_many(obj: ArticulatedObject, grasps, *, backend="hull", basis: Wrenc
     if isinstance(chunk, bool) or not isinstance(chunk, (int, np.integer)) or chunk < 1:
         raise InputError(f"chunk must be a positive integer, got {chunk!r}", field="chunk")
     basis = with_torque_length(basis, torque_length)
-    three_d = getattr(obj, "space_dim", 2) == 3
-    if three_d:
-        from .analysis3d import backend_3d
-
-        name, by_hull, batched = backend_3d(backend), False, False
-    else:
-        be = get_backend(backend)
-        name = be.name
-        by_hull = bool(getattr(be, "qhull_margin", False))  # the margin of a Qhull facet: numpy screens, then Qhull
-        batched = by_hull or bool(getattr(be, "lp_margin", False))  # or the margin LP: simplex bases, batched Clarabel
+    three_d = getattr(obj, "space_dim", 2) == 3  # the batched screens are written for contour objects
+    be = get_backend(backend)
+    name = be.name
+    by_hull = not three_d and bool(getattr(be, "qhull_margin", False))  # a Qhull facet's margin: numpy screens, Qhull
+    batched = by_hull or (not three_d and bool(getattr(be, "lp_margin", False)))  # the margin LP: batched Clarabel
     if not batched:  # 3D objects, and backends with the protocol's single-grasp methods only: analyze_grasp per grasp
         # (a 2D grasp's contacts are checked here first, with the batched path's field names)
         grasps = list(grasps) if three_d else [[tuple(p) for p in a.tolist()] for a in _pairs_array(obj, grasps)]

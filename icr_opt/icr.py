@@ -38,19 +38,21 @@ from __future__ import annotations
 
 import itertools
 import time
-from dataclasses import dataclass, field
 
 import numpy as np
 
-from .analysis import as_grasp
+from .analysis import as_grasp, pyramid_certificate
 from .backends import get_backend
 from .backends.base import Facets as Facets
 from .cone_rule import contact_masks as contact_masks
+from .contacts import grasp_contacts
 from .errors import IcrError, InputError, NotForceClosure
 from .grasp import Grasp, check_reachable
 from .icr_regions import Region as Region
 from .icr_regions import _segment_lengths as _segment_lengths
-from .icr_regions import make_region
+from .icr_regions import make_region, region_boundary
+from .icr_results import IcrResult as IcrResult
+from .icr_results import VerifyResult as VerifyResult
 from .icr_zones import RULES, _zone_masks, cyclic_run, grow_run, qualifying_points, search_zones, zone_test_slack
 from .icr_zones import primitive_zone_masks as primitive_zone_masks
 from .model import ArticulatedObject, positive_number
@@ -93,7 +95,6 @@ __all__ = [
     "redundant_contacts_plain",
     "redundancy_refuted",
     "verify_icrs",
-    "icr_result_from_dict",
     "zone_test_slack",
     "MAX_VERIFY_SAMPLES",
 ]
@@ -119,93 +120,6 @@ def _link_primitives_t(obj: ArticulatedObject, link: int, basis: WrenchBasis, mu
         if cache is not None:
             cache[key] = arr
     return arr
-
-
-@dataclass(frozen=True, eq=False)
-class IcrResult:
-    """Independent contact regions of one FC grasp.
-
-    Attributes
-    ----------
-    grasp : Grasp
-    regions : tuple of Region
-        One per contact, in grasp order.
-    quality : float
-        ``Q_0`` of the grasp.
-    quality_threshold : float
-        ``q``: every grasp drawn from the regions has Q ≥ q.  Either
-        ``fraction · Q_0`` or the absolute ``min_quality``.
-    fraction : float
-        ``q / Q_0``.
-    rule, backend : str
-    basis : WrenchBasis
-    mu : float
-        Friction used.
-    n_zones : list of int
-        Search zones per contact.
-    timings : dict
-        Seconds: ``zones`` (hull + zones), ``regions`` (qualification and
-        runs), ``total``.
-    min_quality : float or None
-        The absolute threshold asked for, when ``q`` was set that way.
-    """
-
-    grasp: Grasp
-    regions: tuple
-    quality: float
-    quality_threshold: float
-    fraction: float
-    rule: str
-    backend: str
-    basis: WrenchBasis
-    mu: float
-    n_zones: list = field(default_factory=list)
-    timings: dict = field(default_factory=dict)
-    min_quality: float | None = None
-
-    def __repr__(self) -> str:
-        sizes = ", ".join(str(r.size) for r in self.regions)
-        return (f"IcrResult(Q0={self.quality:.4g}, q={self.quality_threshold:.4g}, rule={self.rule!r},"
-                f" backend={self.backend!r}, region sizes [{sizes}])")
-
-    @property
-    def sizes(self) -> list:
-        """Number of samples of each region, in grasp order."""
-        return [r.size for r in self.regions]
-
-    @property
-    def arc_lengths(self) -> list:
-        """Arc length of each region, in grasp order."""
-        return [float(r.arc_length) for r in self.regions]
-
-    def to_dict(self, obj: ArticulatedObject | None = None) -> dict:
-        """JSON form (``icr-opt solve --out``; :func:`icr_opt.io.icr_result_to_dict`, read back by
-        :func:`icr_opt.io.icr_result_from_dict`)."""
-        from .io import icr_result_to_dict
-
-        return icr_result_to_dict(self, obj)
-
-    def to_json(self, obj: ArticulatedObject | None = None) -> str:
-        """:meth:`to_dict` as JSON text (``icr-opt verify`` reads it back)."""
-        from .io import dumps
-
-        return dumps(self.to_dict(obj))
-
-    def csv_rows(self, obj: ArticulatedObject) -> list:
-        """One row per region sample: ``(contact, link, index, x, y, nx, ny)``, regions in grasp order.
-
-        Returns
-        -------
-        list of tuple
-            Samples of each region in contour order from ``start``.
-        """
-        rows = []
-        for c, r in enumerate(self.regions):
-            L = obj.links[r.link]
-            order = (r.start + np.arange(r.size)) % r.link_size if r.size else np.zeros(0, dtype=int)
-            for j in order.tolist():
-                rows.append((c, r.link, j, *L.points[j].tolist(), *L.normals[j].tolist()))
-        return rows
 
 
 def _setup(obj, grasp, fraction, rule, backend, basis, mu, tol, min_quality=None):
@@ -399,71 +313,29 @@ def compute_icrs_naive(obj: ArticulatedObject, grasp, *, fraction: float = 0.5, 
                      [len(z) for z in zones], {"total": time.perf_counter() - t0})
 
 
-@dataclass(frozen=True, eq=False)
-class VerifyResult:
-    """Outcome of :func:`verify_icrs`.
-
-    Attributes
-    ----------
-    n_grasps : int
-        Grasps re-tested (random ones plus end-point combinations).
-    n_endpoint_grasps : int
-    worst_quality : float
-        Smallest Q seen.
-    worst_grasp : Grasp
-    failures : int
-        Grasps with ``Q < threshold - allowance``.
-    threshold : float
-        ``q`` of the result.
-    allowance : float
-        Numerical allowance: the slack of the result's zone tests plus the
-        accuracy of the Q re-computation (each at most ``tol.zone_rtol · q``).
-    """
-
-    n_grasps: int
-    n_endpoint_grasps: int
-    worst_quality: float
-    worst_grasp: Grasp
-    failures: int
-    threshold: float
-    allowance: float = 0.0
-
-    @property
-    def ok(self) -> bool:
-        """No tested grasp below ``threshold - allowance``; equivalently ``worst_quality ≥ threshold - allowance``."""
-        return self.failures == 0
-
-    @property
-    def verdict(self) -> str:
-        """One phrase that agrees with ``ok`` and with how ``worst_quality`` compares to ``threshold``."""
-        if not self.ok:
-            return "GUARANTEE VIOLATED"
-        if self.worst_quality >= self.threshold:
-            return "guarantee holds on every tested grasp"
-        return (f"every tested grasp reaches q up to the numerical allowance (worst Q is"
-                f" {self.threshold - self.worst_quality:.3g} below q, allowance {self.allowance:.3g})")
-
-    def to_dict(self) -> dict:
-        """JSON form (``icr-opt verify --json``; :func:`icr_opt.io.verify_to_dict`)."""
-        from .io import verify_to_dict
-
-        return verify_to_dict(self)
-
-
 def verify_icrs(obj: ArticulatedObject, result: IcrResult, *, samples: int = 200, seed: int = 0,
                 endpoint_cap: int = 1024, backend="hull", tol: Tolerances = DEFAULT) -> VerifyResult:
-    """Re-test the ICR guarantee on grasps drawn from the regions.
+    """Re-test the ICR guarantee on grasps drawn from the regions (2D and 3D alike).
 
     Tests ``samples`` grasps with one uniformly random point per region, and
-    every combination of region end points (a random subset of ``endpoint_cap``
-    of them when there are more).  A grasp fails when ``Q < q - allowance``,
-    where the allowance is the slack the result's zone tests were allowed
-    (:func:`zone_test_slack`, but at most ``tol.zone_rtol · q``) plus the
-    accuracy of ``backend``'s Q (refused, :class:`~icr_opt.errors.IcrError`,
-    when that is not small against ``q``).
+    every combination of the regions' boundary samples (a contour run's two
+    end points; on a mesh the region's vertices with a neighbour outside it;
+    a random subset of ``endpoint_cap`` combinations when there are more).  A
+    grasp fails when ``Q < q - allowance``, where the allowance is the slack
+    the result's zone tests were allowed (:func:`zone_test_slack`, but at most
+    ``tol.zone_rtol · q``) plus the accuracy of the re-computed Q (refused,
+    :class:`~icr_opt.errors.IcrError`, when that is not small against ``q``).
+
+    Q is computed on the cone model the guarantee is stated on: on a contour
+    (and for frictionless contacts) the friction cones are exact for every
+    backend, and ``backend`` computes Q; on a surface the rule ``cone``
+    guarantees Q on the exact circular cones (``backend`` if it decides them,
+    else the registry's ``conic``; its proven upper bound is used, so a
+    failure is proven), the rules ``primitive`` and ``paper`` on the friction
+    pyramid of the result's ``cone_edges`` (Qhull).
 
     ``backend`` is a name or a :class:`~icr_opt.backends.base.Backend` object;
-    every option is keyword-only, with the names of :func:`~icr_opt.icr_mesh.verify_icrs_3d`.
+    every option is keyword-only.
 
     Returns
     -------
@@ -471,11 +343,6 @@ def verify_icrs(obj: ArticulatedObject, result: IcrResult, *, samples: int = 200
         Grasps tested, the worst Q seen and the failures (0 when the guarantee
         held on every tested grasp).
     """
-    if getattr(obj, "space_dim", 2) == 3:  # 3D: boundary-vertex combinations, see docs/three_d.md
-        from .icr_mesh import verify_icrs_3d
-
-        return verify_icrs_3d(obj, result, samples=samples, seed=seed, endpoint_cap=endpoint_cap, backend=backend,
-                              tol=tol)
     for name, v in (("samples", samples), ("seed", seed), ("endpoint_cap", endpoint_cap)):
         if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 0:
             raise InputError(f"{name} must be a non-negative integer, got {v!r}", field=name)
@@ -491,12 +358,20 @@ def verify_icrs(obj: ArticulatedObject, result: IcrResult, *, samples: int = 200
     rng = np.random.default_rng(seed)
     be = get_backend(backend)
     links = [r.link for r in result.regions]
-    scale0 = wrench_scale(contact_set(obj, result.grasp.pairs(), result.basis, result.mu).points)
+    edges = getattr(result, "cone_edges", None)
+    options = {} if edges is None else {"cone_edges": edges}
+
+    def contacts(pairs):
+        return grasp_contacts(obj, pairs, basis=result.basis, mu=result.mu, **options)[0]
+
+    cs0 = contacts(result.grasp.pairs())
+    quality_of, numerical = _retest(be, result.rule, cs0, tol)
+    scale0 = wrench_scale(cs0.points)
     # What the result's zone tests may have lost, but never more than a policy-conforming run could have.
     zone_part = min(zone_test_slack(scale0, result.rule, result.backend, tol), tol.zone_rtol * q)
     grasps = []
-    ends = [r.ends for r in result.regions]
-    n_combos = int(np.prod([len(e) for e in ends]))
+    ends = [region_boundary(obj, r) for r in result.regions]
+    n_combos = int(np.prod([float(len(e)) for e in ends]))
     if n_combos <= endpoint_cap:
         grasps.extend(itertools.product(*ends))
     else:
@@ -506,26 +381,28 @@ def verify_icrs(obj: ArticulatedObject, result: IcrResult, *, samples: int = 200
         grasps.append(tuple(int(r.indices[rng.integers(r.size)]) for r in result.regions))
     worst, worst_g, worst_allowance, failures = np.inf, None, zone_part, 0
     for idx in grasps:
-        cs = contact_set(obj, list(zip(links, idx)), result.basis, result.mu)
-        Q = be.quality(cs, tol).quality
-        q_part = zone_slack(wrench_scale(cs.points), tol, solver=be.numerical_solver)  # accuracy of this Q
+        cs = contacts(list(zip(links, idx)))
+        Q = quality_of(cs)
+        q_part = zone_slack(wrench_scale(cs.points), tol, solver=numerical)  # accuracy of this Q
         check_zone_slack(q_part, q, tol, f"quality values of backend {be.name} on the tested grasps")
         if Q < q - (zone_part + q_part):
             failures += 1
         if Q < worst:
             worst, worst_g, worst_allowance = Q, idx, zone_part + q_part
-    return VerifyResult(len(grasps), n_end, float(worst), Grasp(list(zip(links, worst_g))), failures, q,
-                        float(worst_allowance))
+    return VerifyResult(len(grasps), n_end, float(worst), Grasp(list(zip(links, [int(j) for j in worst_g]))),
+                        failures, q, float(worst_allowance))
 
 
-def icr_result_from_dict(data, obj: ArticulatedObject, source: str | None = None, backend: str = "hull",
-                         tol: Tolerances = DEFAULT) -> IcrResult:
-    """Rebuild an :class:`IcrResult` from the JSON of ``icr-opt solve --out``: :func:`icr_opt.results_check.icr_result_from_dict`.
+def _retest(be, rule: str, cs: ContactSet, tol: Tolerances) -> tuple:
+    """(Q of a contact set on the guarantee's cone model, whether that Q comes from a numerical solver)."""
+    if cs.exact_primitives:  # the primitives are the cones: any backend's Q
+        return (lambda c: float(be.quality(c, tol).quality)), be.numerical_solver
+    if rule == "cone":  # the exact circular cones: a proven upper bound, so a failure is proven
+        exact = be if be.exact_circular else get_backend("conic")
 
-    Returns
-    -------
-    IcrResult
-    """
-    from .results_check import icr_result_from_dict as read
+        def upper(c):
+            r = exact.quality(c, tol)
+            return float(r.upper) if r.force_closure else 0.0
 
-    return read(data, obj, source, backend, tol)
+        return upper, exact.numerical_solver
+    return (lambda c: float(pyramid_certificate(c, tol)[2].quality)), False

@@ -25,23 +25,25 @@ From an FC grasp with pyramid quality ``Q_0`` (``cone_edges`` edges, the
 Guarantee: any grasp with one vertex from each region is FC with quality
 ≥ q — on the pyramid for rules ``primitive`` and ``paper``, on the exact
 cones for rule ``cone`` (the exact cone contains the pyramid, so the exact Q
-is ≥ q for every rule).  :func:`verify_icrs_3d` re-tests it.
+is ≥ q for every rule).  :func:`icr_opt.icr.verify_icrs` re-tests it.
 """
 
 from __future__ import annotations
 
-import itertools
 import time
 from dataclasses import dataclass, replace
 
 import numpy as np
 
-from .analysis3d import EXACT_CONES_3D, backend_3d, basis_3d, hull_certify, resolve_grasp_3d
+from .analysis import as_grasp, pyramid_certificate
+from .backends import get_backend
 from .backends.conic import circular as conic
 from .backends.hull import compute_facets, is_force_closure
 from .errors import IcrError, InputError, NotForceClosure
 from .grasp import check_reachable
-from .icr import RULES, IcrResult, Region, VerifyResult
+from .icr_regions import Region
+from .icr_results import IcrResult
+from .icr_zones import RULES
 from .io import is_finite_number
 from .model import nonnegative_friction
 from .object3d import Object3D
@@ -49,6 +51,7 @@ from .tolerance import DEFAULT, DISC_ROUNDING, TINY, Tolerances, wrench_scale, z
 from .wrench import WrenchBasis, with_torque_length
 from .wrench3d import (
     DEFAULT_CONE_EDGES,
+    basis_3d,
     check_cone_edges,
     contact_set_3d,
     link_force_maps,
@@ -62,8 +65,6 @@ __all__ = [
     "disc_hits_polygon",
     "disc_hits_polygon_lazy",
     "redundant_contacts_3d",
-    "region_boundary",
-    "verify_icrs_3d",
 ]
 
 
@@ -231,7 +232,7 @@ def _zones(F, k: int, M: int) -> list:
     return out
 
 
-def _qualify(G: np.ndarray, mu: float, zones: list, q: float, scale: float, rule: str, backend: str, M: int,
+def _qualify(G: np.ndarray, mu: float, zones: list, q: float, scale: float, rule: str, exact: bool, M: int,
              tol: Tolerances, prims: np.ndarray | None = None, stacked: tuple | None = None) -> np.ndarray:
     """Which points (force maps ``G`` ``(p, d, 3)``) qualify for one contact; shape (p,) bool.
 
@@ -252,7 +253,7 @@ def _qualify(G: np.ndarray, mu: float, zones: list, q: float, scale: float, rule
     ok = np.all(np.any(in_zone, axis=1), axis=1)
     if rule == "primitive":
         return ok
-    if EXACT_CONES_3D[backend]:
+    if exact:  # the backend decides the exact circular cones
         ok = np.ones(p, dtype=bool)
         s = conic.cone_zone_margins(G[ok], mu, zones, q, tol)
         ok[ok] = np.all(s >= -zone_slack(scale, tol, solver=True), axis=1)
@@ -343,14 +344,14 @@ def compute_icrs_3d(obj: Object3D, grasp, *, fraction: float = 0.5, rule: str = 
     t0 = time.perf_counter()
     if rule not in RULES:
         raise InputError(f"unknown rule {rule!r} (choose one of {', '.join(RULES)})", field="rule")
-    backend = backend_3d(backend)
+    be = get_backend(backend)
     torque_length = basis_3d(with_torque_length(basis, torque_length))
     if not isinstance(redundant, (bool, np.bool_)):
         raise InputError(f"redundant must be True or False, got {redundant!r}", field="redundant")
     if isinstance(fraction, bool) or not isinstance(fraction, (int, float, np.floating)) or not 0 < fraction <= 1:
         raise InputError(f"fraction must be in (0, 1], got {fraction!r}", field="fraction")
     M = check_cone_edges(cone_edges)
-    g = resolve_grasp_3d(grasp, obj)
+    g = as_grasp(grasp).resolve(obj)
     if not allow_unreachable:
         check_reachable(obj, g)
     mu_used = obj.friction if mu is None else nonnegative_friction(mu, "friction")
@@ -359,7 +360,7 @@ def compute_icrs_3d(obj: Object3D, grasp, *, fraction: float = 0.5, rule: str = 
     else:
         rule_used = rule
     cs = contact_set_3d(obj, g.pairs(), mu_used, torque_length, M)
-    F, fc, _ = hull_certify(cs, tol)
+    F, fc, _ = pyramid_certificate(cs, tol)
     if not fc.force_closure:
         raise NotForceClosure("the grasp is not force closure (on the friction pyramids), so it has no independent"
                               " contact regions")
@@ -386,7 +387,8 @@ def compute_icrs_3d(obj: Object3D, grasp, *, fraction: float = 0.5, rule: str = 
         stacked = _stacked(zones[c]) if zones[c] else None
 
         def qualify(js, c=c, G_all=G_all, P_all=P_all, stacked=stacked):
-            return _qualify(G_all[js], mu_used, zones[c], q, scale, rule_used, backend, M, tol, P_all[js], stacked)
+            return _qualify(G_all[js], mu_used, zones[c], q, scale, rule_used, be.exact_circular, M, tol, P_all[js],
+                            stacked)
 
         reach = np.ones(L.size, dtype=bool) if allow_unreachable else obj.reachable(link)
         idx = _grow(L, reach, index, qualify)
@@ -395,7 +397,7 @@ def compute_icrs_3d(obj: Object3D, grasp, *, fraction: float = 0.5, rule: str = 
         flags = redundant_contacts_3d(cs, q, tol=tol, F=F)
         regions = [replace(r, redundant=bool(x)) for r, x in zip(regions, flags)]
     t2 = time.perf_counter()
-    return IcrResult3D(g, tuple(regions), q0, q, float(fraction), rule, backend,
+    return IcrResult3D(g, tuple(regions), q0, q, float(fraction), rule, be.name,
                        WrenchBasis("relative", torque_length), mu_used, [len(z) for z in zones],
                        {"zones": t1 - t0, "regions": t2 - t1, "total": t2 - t0},
                        min_quality=None if min_quality is None else q, cone_edges=M)
@@ -435,61 +437,3 @@ def redundant_contacts_3d(cs, q: float, *, tol: Tolerances = DEFAULT, F=None) ->
         ok = Fr.n_facets > 0 and is_force_closure(rest, Fr, tol)
         out.append(bool(ok and float(Fr.offsets.min()) >= q - zone_slack(wrench_scale(rest), tol, solver=True)))
     return out
-
-
-def region_boundary(L, region: Region) -> np.ndarray:
-    """Vertices of ``region`` with a mesh neighbour outside it (all of them for a one-vertex region); sorted."""
-    inside = np.zeros(L.size, dtype=bool)
-    inside[region.indices] = True
-    out = [j for j in region.indices if not np.all(inside[L.neighbours(j)])]
-    return np.array(out if out else region.indices.tolist(), dtype=int)
-
-
-def verify_icrs_3d(obj: Object3D, result: IcrResult, *, samples: int = 200, seed: int = 0, endpoint_cap: int = 1024,
-                   backend="hull", tol: Tolerances = DEFAULT) -> VerifyResult:
-    """Re-test the guarantee on grasps drawn from 3D regions.
-
-    ``samples`` grasps with one uniformly random vertex per region, and the
-    combinations of region boundary vertices (all when there are at most
-    ``endpoint_cap``, else that many drawn at random).  Rules ``primitive`` and
-    ``paper`` are checked on the pyramid (Qhull), rule ``cone`` on the exact
-    cones; a grasp fails when its Q (the exact cones' proven upper bound for
-    ``cone``) is below the threshold by more than the zone tolerance.
-
-    The options are keyword-only and those of :func:`icr_opt.icr.verify_icrs`;
-    ``backend`` (``"hull"`` or ``"conic"``, or that Backend object) is checked
-    but does not choose the re-test, which the rule decides as above.
-    """
-    backend_3d(backend)
-    for name, v in (("samples", samples), ("seed", seed), ("endpoint_cap", endpoint_cap)):
-        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 0:
-            raise InputError(f"{name} must be a non-negative integer, got {v!r}", field=name)
-    if any(r.size == 0 for r in result.regions):
-        raise IcrError("a region is empty (rule 'paper' can give that): there is no grasp to draw")
-    rng = np.random.default_rng(seed)
-    M = int(getattr(result, "cone_edges", DEFAULT_CONE_EDGES))
-    links = [r.link for r in result.regions]
-    ends = [region_boundary(obj.links[r.link], r) for r in result.regions]
-    n_combos = int(np.prod([float(len(e)) for e in ends]))
-    if n_combos <= endpoint_cap:
-        grasps = list(itertools.product(*[e.tolist() for e in ends]))
-    else:
-        grasps = [tuple(int(e[rng.integers(len(e))]) for e in ends) for _ in range(endpoint_cap)]
-    n_end = len(grasps)
-    grasps += [tuple(int(r.indices[rng.integers(r.size)]) for r in result.regions) for _ in range(int(samples))]
-    worst, worst_g, failures = np.inf, grasps[0], 0
-    L = result.basis.torque_length
-    for idx in grasps:
-        cs = contact_set_3d(obj, list(zip(links, idx)), result.mu, L, M)
-        if result.rule == "cone":
-            Q = conic.quality(cs, tol).upper
-        else:
-            Q = hull_certify(cs, tol)[2].quality
-        if Q < result.quality_threshold - zone_slack(wrench_scale(cs.points), tol, solver=True):
-            failures += 1
-        if Q < worst:
-            worst, worst_g = Q, idx
-    from .grasp import Grasp
-
-    return VerifyResult(len(grasps), n_end, float(worst), Grasp(list(zip(links, worst_g))), failures,
-                        result.quality_threshold)

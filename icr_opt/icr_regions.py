@@ -12,7 +12,7 @@ import numpy as np
 
 from .model import ArticulatedObject
 
-__all__ = ["Region", "make_region"]
+__all__ = ["Region", "make_region", "region_boundary"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -121,3 +121,16 @@ def _segment_lengths(obj: ArticulatedObject, link: int) -> np.ndarray:
         if cache is not None:
             cache[key] = seg
     return seg
+
+
+def region_boundary(obj, region: Region) -> list:
+    """The samples of ``region`` that ``verify_icrs`` combines: on a contour the run's end points; on a mesh
+    surface (a link with a neighbour graph) the vertices with a neighbour outside the region, or all of them
+    when none has (a one-vertex region, a whole closed surface); indices sorted on a mesh."""
+    L = obj.links[region.link]
+    if not hasattr(L, "neighbours"):
+        return list(region.ends)
+    inside = np.zeros(L.size, dtype=bool)
+    inside[region.indices] = True
+    out = [int(j) for j in region.indices if not np.all(inside[L.neighbours(j)])]
+    return out if out else region.indices.tolist()

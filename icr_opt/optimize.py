@@ -437,9 +437,8 @@ class _Meshes:
     word = "area"
 
     def __init__(self, obj, counts, basis, mu, cone_edges):
-        from .analysis3d import basis_3d
         from .search_mesh import PYRAMID_HULL, PyramidContacts
-        from .wrench3d import link_force_maps
+        from .wrench3d import basis_3d, link_force_maps
 
         self.obj = obj
         mu_used = friction_of(obj, mu)

@@ -17,8 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from .analysis import analyze_grasp
-from .analysis3d import BACKENDS_3D, hull_certify, resolve_grasp_3d
+from .analysis import analyze_grasp, as_grasp, pyramid_certificate
 from .backends import backend_names, get_backend
 from .errors import InputError
 from .grasp import Grasp
@@ -286,7 +285,7 @@ def icr_result_3d_from_dict(data, obj: Object3D, source: str | None = None) -> I
     name = data.get("object") if isinstance(data, dict) else None
     if name is not None and obj.name and name != obj.name:
         raise InputError(f"the result is for object {name!r}, not {obj.name!r}", source, "object")
-    g = resolve_grasp_3d(grasp_from_dict(result_grasp_rows(need(data, "grasp", "")), source), obj)
+    g = as_grasp(grasp_from_dict(result_grasp_rows(need(data, "grasp", "")), source)).resolve(obj)
     regions = regions_from_dict(data, obj, g, source)  # the region checks shared with 2D
 
     def number(key, low):
@@ -315,14 +314,14 @@ def icr_result_3d_from_dict(data, obj: Object3D, source: str | None = None) -> I
     if isinstance(fraction, bool) or not isinstance(fraction, (int, float)) or not 0 < fraction <= 1:
         raise InputError(f"fraction must be a number in (0, 1], got {fraction!r}"[:80], source, "fraction")
     made_by = data.get("backend", "hull")
-    if made_by not in BACKENDS_3D:
+    if made_by not in backend_names():
         raise InputError(f"unknown backend {made_by!r}", source, "backend")
     mq = data.get("min_quality")
     if mq is not None and (not isinstance(mq, (int, float)) or not is_finite_number(mq) or mq <= 0):
         raise InputError("must be a finite number > 0", source, "min_quality")
     # nothing that can be recomputed is trusted: Q0 of the pyramids, then q
     cs = contact_set_3d(obj, g.pairs(), float(mu), float(tl), M)
-    fc, q0 = hull_certify(cs)[1:]
+    fc, q0 = pyramid_certificate(cs)[1:]
     q0 = float(q0.quality)
     if not fc.force_closure or q0 <= 0:
         raise InputError(f"the grasp is not force closure with friction {mu:g} and {M} cone edges (recomputed)",

@@ -34,7 +34,6 @@ from __future__ import annotations
 
 import itertools
 import time
-from dataclasses import dataclass, field
 from typing import Callable, Sequence
 
 import numpy as np
@@ -44,7 +43,10 @@ from .backends.base import facet_margins
 from .errors import InputError, SearchFailed
 from .grasp import Grasp
 from .model import ArticulatedObject
-from .tolerance import DEFAULT, IMPROVE_RTOL, Tolerances, column_scales, numerical_rank, numerical_span
+from .search_common import SearchResult as SearchResult
+from .search_common import _improve as _improve
+from .search_common import _improve_once as _improve_once
+from .tolerance import DEFAULT, Tolerances, column_scales, numerical_rank, numerical_span
 from .wrench import (
     PAPER_BASIS,
     ContactSet,
@@ -61,63 +63,6 @@ __all__ = ["SearchResult", "default_contacts_per_link", "find_fc_grasp", "MAX_CO
 
 #: Largest total number of contacts a search accepts.
 MAX_CONTACTS = 1000
-
-
-@dataclass(frozen=True, eq=False)
-class SearchResult:
-    """Outcome of :func:`find_fc_grasp`.
-
-    Attributes
-    ----------
-    grasp : Grasp
-        The force-closure grasp found.
-    initial_grasp : Grasp
-        The random grasp the search started from (usually not FC).
-    quality : float
-        Q of ``grasp`` (after improvement, if asked).
-    quality_at_fc : float
-        Q of the first FC grasp reached.
-    iterations : int
-        Replacement steps until force closure (restarts included).
-    restarts : int
-    improve_rounds : int
-        Rounds of the optional improvement that raised Q.
-    seconds : float
-        Wall time of the whole search.
-    centroid_distances : list of float
-        ‖P‖ at each iteration.
-    path : tuple of (str, tuple)
-        Every grasp the search evaluated, in order, as ``(how, indices)``:
-        ``how`` is ``"start"``, ``"step"`` (one contact replaced by a
-        candidate of the grasp before) or ``"restart"``; ``indices`` are the
-        boundary indices in contact order (links as in ``grasp``).
-    seed : int
-    contacts_per_link : tuple of int
-    """
-
-    grasp: Grasp
-    initial_grasp: Grasp
-    quality: float
-    quality_at_fc: float
-    iterations: int
-    restarts: int
-    improve_rounds: int
-    seconds: float
-    centroid_distances: list = field(default_factory=list)
-    seed: int = 0
-    contacts_per_link: tuple = ()
-    path: tuple = ()
-
-    def __repr__(self) -> str:
-        return (f"SearchResult({self.grasp!r}, Q={self.quality:.4g}, {self.iterations} iterations,"
-                f" {self.restarts} restarts, {1e3 * self.seconds:.1f} ms)")
-
-    def to_dict(self) -> dict:
-        """JSON form (the initial grasp, iterations, timings; the FC grasp is the result's ``grasp``;
-        :func:`icr_opt.io.search_to_dict`)."""
-        from .io import search_to_dict
-
-        return search_to_dict(self)
 
 
 def default_contacts_per_link(obj: ArticulatedObject, mu: float | None = None) -> tuple:
@@ -610,48 +555,3 @@ class _ContactSets:
         block = idx[a:b].tolist()
         block[c - a] = j
         return key[:pos] + (tuple(sorted(block)),) + key[pos + 1:]
-
-
-def _improve(be, contacts, idx, links, prims, q, rounds, n_cand, tol, reach):
-    """Up to ``rounds`` rounds of :func:`_improve_once`; returns ``(idx, Q, rounds that raised Q)``."""
-    done = 0
-    for _ in range(int(rounds)):
-        gained = _improve_once(be, contacts, idx, links, prims, q, n_cand, tol, reach)
-        if gained is None:
-            break
-        idx, q = gained
-        done += 1
-    return idx, q, done
-
-
-def _improve_once(be, contacts, idx, links, prims, q, n_cand, tol, reach):
-    """One improvement round: (new idx, new Q) if some replacement raises Q, else None.
-
-    Dimension-generic (3D uses it too): ``contacts(idx)`` builds the contact
-    set, ``prims[l]`` ``(m, P, d)`` holds the ``P`` primitives of every
-    point of link ``l`` (contact-major rows of the facets' incidence), and
-    ``be`` answers ``facets``, ``is_force_closure`` and ``quality``.
-    """
-    cs = contacts(idx)
-    F = be.facets(cs, tol)
-    f = F.nearest()
-    a = F.normals[f]
-    best = None
-    for c in np.flatnonzero(F.incidence[f].reshape(idx.size, -1).any(axis=1)):  # contacts on facet f
-        push = np.where(reach[links[c]], (prims[links[c]] @ a).max(axis=1), -np.inf)  # (m,) reach beyond the facet
-        taken = set(idx[(links == links[c]) & (np.arange(idx.size) != c)].tolist())  # the link's other contacts
-        for j in np.argsort(-push)[:n_cand]:
-            if not np.isfinite(push[j]):
-                break
-            if j in taken:  # never two contacts on one point (the other candidates are the same as without it)
-                continue
-            trial = idx.copy()
-            trial[c] = j
-            cst = contacts(trial)
-            Ft = be.facets(cst, tol)
-            if not be.is_force_closure(cst, tol, Ft):
-                continue
-            qt = float(be.quality(cst, tol, Ft).quality)
-            if qt > q * (1 + IMPROVE_RTOL) and (best is None or qt > best[1]):
-                best = (trial, qt)
-    return best

@@ -30,7 +30,8 @@ from collections.abc import Sequence
 import numpy as np
 import scipy.sparse as sp
 
-from .analysis3d import EXACT_CONES_3D, backend_3d, basis_3d, hull_certify
+from .analysis import pyramid_certificate
+from .backends import get_backend
 from .backends.base import QualityResult
 from .backends.conic import circular as conic
 from .backends.hull import compute_facets, is_force_closure
@@ -38,10 +39,10 @@ from .errors import InputError, SearchFailed, SolverError
 from .grasp import Grasp
 from .model import nonnegative_friction
 from .object3d import Object3D
-from .search import SearchResult
+from .search_common import SearchResult
 from .tolerance import DEFAULT, TINY, Tolerances, column_scales, rank_from_singular_values
 from .wrench import with_torque_length
-from .wrench3d import DEFAULT_CONE_EDGES, ContactSet3D, check_cone_edges, link_force_maps, pyramid_primitives
+from .wrench3d import DEFAULT_CONE_EDGES, ContactSet3D, basis_3d, check_cone_edges, link_force_maps, pyramid_primitives
 
 __all__ = ["default_contacts_3d", "find_fc_grasp_3d", "pyramid_fc_lp"]
 
@@ -145,8 +146,8 @@ def find_fc_grasp_3d(obj: Object3D, contacts_per_link: Sequence[int] | None = No
         proven lower bound on the exact cones for ``conic``).
     """
     t0 = time.perf_counter()
-    backend = backend_3d(backend)
-    exact = EXACT_CONES_3D[backend]  # exact cones (conic) or friction pyramids (hull)
+    be = get_backend(backend)
+    exact = bool(be.exact_circular)  # exact cones (conic) or friction pyramids (hull)
     torque_length = basis_3d(with_torque_length(basis, torque_length))
     if candidate_side not in (None, "origin"):
         why = " (the 3D search takes candidates on the origin's side only)" if candidate_side == "centroid" else ""
@@ -207,9 +208,9 @@ def find_fc_grasp_3d(obj: Object3D, contacts_per_link: Sequence[int] | None = No
         if not exact:
             ok, _, u = pyramid_fc_lp(cs.points, tol)
             if ok:
-                ok = hull_certify(cs, tol)[1].force_closure
+                ok = pyramid_certificate(cs, tol)[1].force_closure
         else:
-            fc = conic.force_closure(cs, tol)
+            fc = be.force_closure(cs, tol)
             ok, u = fc.force_closure, fc.direction
         return ok, u
 
@@ -268,19 +269,19 @@ def find_fc_grasp_3d(obj: Object3D, contacts_per_link: Sequence[int] | None = No
         idx = best
     G = np.stack([Gs[l][j] for l, j in zip(links, idx)])
     cs = ContactSet3D(G, np.full(k, mu), cone_edges)
-    q_fc = conic.quality(cs, tol).quality if exact else hull_certify(cs, tol)[2].quality
+    q_fc = be.quality(cs, tol).quality if exact else pyramid_certificate(cs, tol)[2].quality
     rounds = 0
     if improve:
-        from .search import _improve
+        from .search_common import _improve
 
         contacts = PyramidContacts(Gs, links, mu, cone_edges)
         idx, _, rounds = _improve(PYRAMID_HULL, contacts, idx, links, contacts.link_primitives(),
-                                  hull_certify(cs, tol)[2].quality, improve, improve_candidates, tol,
+                                  pyramid_certificate(cs, tol)[2].quality, improve, improve_candidates, tol,
                                   [obj.reachable(i) for i in range(n)])
     q = q_fc
     if rounds:
         cs = ContactSet3D(np.stack([Gs[l][j] for l, j in zip(links, idx)]), np.full(k, mu), cone_edges)
-        q = conic.quality(cs, tol).quality if exact else hull_certify(cs, tol)[2].quality
+        q = be.quality(cs, tol).quality if exact else pyramid_certificate(cs, tol)[2].quality
     grasp = Grasp(list(zip(links.tolist(), idx.tolist())))
     return SearchResult(grasp, initial, q, q_fc, it, restarts, rounds, time.perf_counter() - t0, distances, seed,
                         counts)

@@ -302,6 +302,22 @@ class ContactSet:
     G: np.ndarray
     mu: np.ndarray
 
+    #: Whether the ``hull`` backend should ask Qhull for unmerged facets first (3D pyramids: True).
+    degenerate_hull = False
+
+    @property
+    def exact_primitives(self) -> bool:
+        """The primitives span the friction cones exactly (2D: a cone is the conic hull of its two edges).
+
+        False for 3D pyramids, which a backend with ``exact_circular`` replaces by the circular cones.
+        """
+        return True
+
+    @property
+    def tangent_dim(self) -> int:
+        """Tangent directions per contact: 1 on a contour, 2 on a surface (``G`` has ``1 + tangent_dim`` columns)."""
+        return int(self.G.shape[2]) - 1
+
     @property
     def k(self) -> int:
         """Number of contacts."""

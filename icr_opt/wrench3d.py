@@ -32,6 +32,7 @@ from functools import cached_property
 import numpy as np
 
 from .errors import InputError
+from .kinematics import WrenchBasis, as_basis
 from .model import nonnegative_friction, positive_number
 from .object3d import Object3D
 from .wrench import ContactSet
@@ -39,6 +40,8 @@ from .wrench import ContactSet
 __all__ = [
     "DEFAULT_CONE_EDGES",
     "MAX_CONE_EDGES",
+    "basis_3d",
+    "cap_support",
     "ContactSet3D",
     "check_cone_edges",
     "cone_edge_count",
@@ -57,6 +60,47 @@ DEFAULT_CONE_EDGES = 8
 
 #: Largest accepted ``cone_edges``.
 MAX_CONE_EDGES = 4096
+
+
+def basis_3d(basis) -> float:
+    """The ``torque_length`` of ``basis`` for a 3D object, whose one basis is the Jacobian (relative) one.
+
+    ``auto`` and ``relative`` are accepted; ``absolute`` (link angles) is an InputError.
+    """
+    b = as_basis(basis)
+    if b.kind == "absolute":
+        raise InputError("the absolute basis (link angles) is not defined for 3D objects; use 'relative' or 'auto'",
+                         field="basis")
+    return b.torque_length
+
+
+def mesh_contacts(obj: Object3D, pairs, basis, mu, cone_edges) -> tuple:
+    """(ContactSet3D, the basis used) of ``pairs`` on a 3D object; ``basis`` ``auto`` or ``relative``."""
+    torque_length = basis_3d(basis)
+    cs = contact_set_3d(obj, pairs, mu, torque_length, check_cone_edges(cone_edges))
+    return cs, WrenchBasis("relative", torque_length)
+
+
+def cap_support(G: np.ndarray, mu, U: np.ndarray) -> np.ndarray:
+    """Exact support of each cap in each direction.
+
+    Parameters
+    ----------
+    G : ndarray, shape (k, d, 3)
+    mu : float or ndarray, shape (k,)
+    U : ndarray, shape (r, d)
+        Directions (any length).
+
+    Returns
+    -------
+    ndarray, shape (r, k)
+        ``max {u · w : w in cap c} = u · G_c n + μ_c ‖(u · G_c t₁, u · G_c t₂)‖``.
+    """
+    G = np.asarray(G, dtype=float)
+    mu = np.broadcast_to(np.asarray(mu, dtype=float), G.shape[:1])
+    U = np.atleast_2d(np.asarray(U, dtype=float))
+    P = np.einsum("rd,kdj->rkj", U, G)  # (r, k, 3)
+    return P[:, :, 0] + mu[None, :] * np.linalg.norm(P[:, :, 1:], axis=2)
 
 
 def check_cone_edges(m) -> int:
@@ -199,6 +243,19 @@ class ContactSet3D(ContactSet):
     """
 
     cone_edges: int = DEFAULT_CONE_EDGES
+
+    #: The m edges of a pyramid share their normal component: a very degenerate hull, so the ``hull`` backend
+    #: asks Qhull for unmerged facets first (docs/three_d.md).
+    degenerate_hull = True
+
+    @property
+    def exact_primitives(self) -> bool:
+        """The pyramid is the friction cone only when every contact is frictionless (the cone is its ray)."""
+        return bool(self.k == 0 or np.all(self.mu == 0))
+
+    def cap_support(self, U: np.ndarray) -> np.ndarray:
+        """Exact support ``(r, k)`` of each contact's cap (unit normal force, circular cone) along ``U`` ``(r, d)``."""
+        return cap_support(self.G, self.mu, U)
 
     @property
     def edges(self) -> int:

@@ -32,13 +32,13 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 import icr_opt
+from icr_opt.analysis import analyze_grasp, pyramid_certificate
 from icr_opt.backends.conic import circular as conic
-from icr_opt.analysis3d import analyze_grasp_3d
-from icr_opt.wrench3d import contact_set_3d
-from icr_opt.analysis3d import hull_certify
-from icr_opt.icr_mesh import compute_icrs_3d, verify_icrs_3d
+from icr_opt.icr import verify_icrs
+from icr_opt.icr_mesh import compute_icrs_3d
 from icr_opt.plotting_mesh import figure_3d
 from icr_opt.search_mesh import find_fc_grasp_3d
+from icr_opt.wrench3d import contact_set_3d
 
 can = icr_opt.load_object("can_3d")
 print(can.name, "—", can.links[0].size, "vertices, μ =", can.friction, ", wrench space R^%d" % can.dim)
@@ -56,7 +56,7 @@ print("vertices:", [c.index for c in grasp.contacts], " snap distances:",
       [round(c.snap_distance, 4) for c in grasp.contacts])
 for backend in ("hull", "conic"):
     t0 = time.perf_counter()
-    res = analyze_grasp_3d(can, grasp, backend=backend)
+    res = analyze_grasp(can, grasp, backend=backend)
     ms = 1e3 * (time.perf_counter() - t0)
     print(f"{backend:5s}: FC = {res.force_closure}, Q = {res.quality:.6f}, bounds [{res.q.lower:.6f}, "
           f"{res.q.upper:.6f}], {ms:.1f} ms")
@@ -66,7 +66,7 @@ for backend in ("hull", "conic"):
 # contact forces (each strictly inside its circular cone) that balance.
 
 # %%
-c = analyze_grasp_3d(can, grasp, backend="conic")
+c = analyze_grasp(can, grasp, backend="conic")
 forces = c.fc.multipliers.reshape(-1, 3)
 print(np.round(forces, 4))
 print(conic.check_contact_forces(c.contact_set.G, c.contact_set.mu, forces))
@@ -89,7 +89,7 @@ plt.show()
 
 # %%
 ms = [3, 4, 5, 6, 8, 10, 12]
-q_hull = [hull_certify(contact_set_3d(can, grasp.pairs(), cone_edges=m))[2].quality for m in ms]
+q_hull = [pyramid_certificate(contact_set_3d(can, grasp.pairs(), cone_edges=m))[2].quality for m in ms]
 exact = conic.quality(contact_set_3d(can, grasp.pairs()), rel_gap=1e-6, max_iter=10)
 inner = [conic.quality(contact_set_3d(can, grasp.pairs(), mu=can.friction * np.cos(np.pi / m)), rel_gap=1e-6,
                        max_iter=10) for m in ms]
@@ -114,7 +114,7 @@ plt.show()
 # margin LP and its dual direction as the critical hyperplane) finds an FC
 # grasp; the regions are the connected sets of vertices around each contact
 # where every search zone is still hit. Any grasp with one vertex from each
-# region keeps Q ≥ q, which `verify_icrs_3d` re-tests on region boundary
+# region keeps Q ≥ q, which `verify_icrs` re-tests on region boundary
 # vertices and random draws.
 
 # %%
@@ -124,7 +124,7 @@ print("FC grasp:", search.grasp.pairs(), f"after {search.iterations} iterations,
 rows = []
 for rule in ("primitive", "cone"):
     res = compute_icrs_3d(hinged, search.grasp, fraction=0.5, rule=rule)
-    v = verify_icrs_3d(hinged, res, samples=20, endpoint_cap=40)
+    v = verify_icrs(hinged, res, samples=20, endpoint_cap=40)
     rows.append(res)
     print(f"rule {rule:9s}: region sizes {[r.size for r in res.regions]}, {1e3 * res.timings['total']:.0f} ms;"
           f" verify: {v.n_grasps} grasps, worst Q {v.worst_quality:.5f} ≥ q = {res.quality_threshold:.5f}:"

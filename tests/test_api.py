@@ -18,23 +18,21 @@ import pytest
 
 import icr_opt
 from icr_opt import errors
-from icr_opt.analysis3d import analyze_grasp_3d
 from icr_opt.backends import get_backend
 from icr_opt.icr import redundant_contacts, redundant_contacts_plain
-from icr_opt.icr_mesh import compute_icrs_3d, verify_icrs_3d
+from icr_opt.icr_mesh import compute_icrs_3d
 from icr_opt.search_mesh import find_fc_grasp_3d
 
 pytest.importorskip("trimesh")
 
 #: entry point -> how many leading parameters are positional
 ENTRY_POINTS = {
-    icr_opt.analyze_grasp: 2, analyze_grasp_3d: 2, icr_opt.certify_many: 2, icr_opt.compute_icrs: 2,
-    compute_icrs_3d: 2, icr_opt.verify_icrs: 2, verify_icrs_3d: 2, icr_opt.find_fc_grasp: 2, find_fc_grasp_3d: 2,
+    icr_opt.analyze_grasp: 2, icr_opt.certify_many: 2, icr_opt.compute_icrs: 2,
+    compute_icrs_3d: 2, icr_opt.verify_icrs: 2, icr_opt.find_fc_grasp: 2, find_fc_grasp_3d: 2,
     icr_opt.solve: 2, redundant_contacts: 3, redundant_contacts_plain: 3,
 }
 
-TWINS = [(icr_opt.analyze_grasp, analyze_grasp_3d), (icr_opt.compute_icrs, compute_icrs_3d),
-         (icr_opt.verify_icrs, verify_icrs_3d), (icr_opt.find_fc_grasp, find_fc_grasp_3d)]
+TWINS = [(icr_opt.compute_icrs, compute_icrs_3d), (icr_opt.find_fc_grasp, find_fc_grasp_3d)]
 
 
 @pytest.fixture(scope="module")
@@ -80,7 +78,7 @@ def test_a_positional_option_is_a_type_error(two_d, three_d):
         with pytest.raises(TypeError):
             icr_opt.verify_icrs(obj, res, 10)
     with pytest.raises(TypeError):
-        analyze_grasp_3d(*three_d, "hull")
+        icr_opt.analyze_grasp(*three_d, "hull")
     with pytest.raises(TypeError):
         compute_icrs_3d(*three_d, 0.5)
 
@@ -169,11 +167,10 @@ def test_every_public_exception_and_the_3d_types_are_exported():
     assert icr_opt.HullError is HullError and issubclass(HullError, icr_opt.IcrError)
     assert icr_opt.QhullFailed is QhullFailed and issubclass(QhullFailed, icr_opt.SolverError)
     assert issubclass(icr_opt.BackendNotFound, icr_opt.InputError)
-    from icr_opt.analysis3d import GraspAnalysis3D
     from icr_opt.mesh import MeshLink
     from icr_opt.object3d import Joint3D, Object3D
 
-    for cls in (Object3D, Joint3D, MeshLink, GraspAnalysis3D):
+    for cls in (Object3D, Joint3D, MeshLink):
         assert getattr(icr_opt, cls.__name__) is cls
     assert sorted(set(icr_opt.__all__)) == sorted(icr_opt.__all__)
     assert all(hasattr(icr_opt, name) for name in icr_opt.__all__)

@@ -229,12 +229,14 @@ def test_solve_with_the_plugin_backend(brute, name, tmp_path):
 
 
 def test_3d_cone_models_follow_the_exact_circular_flag():
-    """The 3D layer's table of cone models (read without loading a backend) agrees with the backends' flags."""
-    from icr_opt.analysis3d import BACKENDS_3D, EXACT_CONES_3D
-
-    assert set(BACKENDS_3D) <= set(backend_names())
-    for name in BACKENDS_3D:
-        assert EXACT_CONES_3D[name] is bool(get_backend(name).exact_circular)
+    """On a 3D object the backend's exact_circular flag chooses the cone model the analysis reports."""
+    pytest.importorskip("trimesh")
+    obj = icr_opt.load_object("box_3d")
+    g = icr_opt.find_fc_grasp(obj, seed=0).grasp
+    for name in ("hull", "conic"):
+        a = icr_opt.analyze_grasp(obj, g, backend=name)
+        assert a.exact_cones is bool(get_backend(name).exact_circular)
+        assert a.to_dict()["cone"] == ("circular" if a.exact_cones else "pyramid")
 
 
 def test_job_backends_come_from_the_registry(brute):

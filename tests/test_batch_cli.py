@@ -479,17 +479,21 @@ def _grasp_3d_file(tmp_path):
 
 
 def _patch_hull_3d(monkeypatch, fc: bool | None = None, q_factor: float = 1.0):
-    import icr_opt.analysis3d as a3
+    from icr_opt.backends import get_backend
 
-    real = a3.hull_certify
+    hull = get_backend("hull")
+    real_fc, real_q = hull.force_closure, hull.quality
 
-    def fake(cs, tol=a3.DEFAULT):
-        F, f, q = real(cs, tol)
-        if fc is not None:
-            f = dataclasses.replace(f, force_closure=fc, margin=0.5 if fc else -0.5)
-        return F, f, dataclasses.replace(q, quality=q.quality * q_factor, upper=q.upper * q_factor)
+    def fake_fc(cs, tol=icr_opt.tolerance.DEFAULT, F=None):
+        f = real_fc(cs, tol, F)
+        return f if fc is None else dataclasses.replace(f, force_closure=fc, margin=0.5 if fc else -0.5)
 
-    monkeypatch.setattr(a3, "hull_certify", fake)
+    def fake_q(cs, tol=icr_opt.tolerance.DEFAULT, F=None, fc=None):
+        q = real_q(cs, tol, F)  # Q of the real verdict, as Qhull found it
+        return dataclasses.replace(q, quality=q.quality * q_factor, upper=q.upper * q_factor)
+
+    monkeypatch.setattr(hull, "force_closure", fake_fc)
+    monkeypatch.setattr(hull, "quality", fake_q)
 
 
 def test_certify_backend_both_in_3d_states_the_one_sided_rule_and_agrees(tmp_path, capsys):
@@ -507,10 +511,10 @@ def test_certify_backend_both_in_3d_fails_on_a_forced_disagreement(tmp_path, mon
     g = _grasp_3d_file(tmp_path)
     _patch_hull_3d(monkeypatch, fc=fc, q_factor=q_factor)
     if fc:  # hull FC where conic is not: make conic's verdict "not FC" with a clear margin
-        import icr_opt.analysis3d as a3
+        from icr_opt.backends.conic import circular
 
-        real = a3.conic.force_closure
-        monkeypatch.setattr(a3.conic, "force_closure",
+        real = circular.force_closure
+        monkeypatch.setattr(circular, "force_closure",
                             lambda *a, **k: dataclasses.replace(real(*a, **k), force_closure=False, margin=-0.5))
     assert main(["certify", "box_3d", str(g), "--backend", "both"]) == 1
     out = capsys.readouterr().out

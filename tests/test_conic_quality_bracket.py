@@ -23,7 +23,7 @@ import numpy as np
 import pytest
 
 import icr_opt
-from icr_opt.analysis3d import analyze_grasp_3d
+from icr_opt.analysis import analyze_grasp
 from icr_opt.backends.conic import circular as conic
 from icr_opt.cli import main
 from icr_opt.errors import SolverError
@@ -55,7 +55,7 @@ def _check_bracket(obj, g, c, edges=(6, 8), torque_length=1.0):
     assert np.max(conic.cap_support(cs.G, cs.mu, q.normal[None, :])) == pytest.approx(q.upper, rel=RTOL)
     qh = {}
     for m in edges:
-        h = analyze_grasp_3d(obj, g, backend="hull", torque_length=torque_length, cone_edges=m)
+        h = analyze_grasp(obj, g, backend="hull", torque_length=torque_length, cone_edges=m)
         if h.force_closure:  # an FC pyramid grasp is FC on the exact cones, with at most its Q
             qh[m] = h.quality
             assert h.quality <= q.quality * (1 + RTOL), (g, m, h.quality, q.lower, q.upper)
@@ -81,7 +81,7 @@ def test_conic_q_of_the_bracket_repros_is_within_the_gap_and_above_the_pyramids(
 
 def test_conic_q_at_scale_1e9_is_the_scaled_objects_q():
     obj, g = _load("hinged_boxes_1e9")
-    c = analyze_grasp_3d(obj, g, backend="conic")
+    c = analyze_grasp(obj, g, backend="conic")
     # the 4-, 6- and 8-edge pyramids of this grasp are not FC (at any scale), the 16-edge one is
     qh = _check_bracket(obj, g, c, edges=(8, 16))
     assert set(qh) == {16} and c.quality > qh[16]
@@ -90,16 +90,16 @@ def test_conic_q_at_scale_1e9_is_the_scaled_objects_q():
     # smaller has another Q, but dividing the torques by the same factor (torque_length) gives back this
     # wrench set exactly, and the object at 1e9 with torque_length 1e9 has the small object's Q
     small = obj.transformed(None, [0.0, 0.0, 0.0], 1e-9)
-    same = analyze_grasp_3d(small, g, backend="conic", torque_length=1e-9)
+    same = analyze_grasp(small, g, backend="conic", torque_length=1e-9)
     assert same.q.lower <= c.q.upper * (1 + RTOL) and c.q.lower <= same.q.upper * (1 + RTOL)
-    unscaled = analyze_grasp_3d(small, g, backend="conic")
-    scaled_back = analyze_grasp_3d(obj, g, backend="conic", torque_length=1e9)
+    unscaled = analyze_grasp(small, g, backend="conic")
+    scaled_back = analyze_grasp(obj, g, backend="conic", torque_length=1e9)
     _check_bracket(small, g, unscaled, edges=(16,))
     assert unscaled.quality == pytest.approx(0.004806, rel=1e-3)
     assert scaled_back.q.lower <= unscaled.q.upper * (1 + RTOL)
     assert unscaled.q.lower <= scaled_back.q.upper * (1 + RTOL)
     # between the two sizes Q grows towards its limit (the zero-torque section of the wrench set)
-    mid = analyze_grasp_3d(obj.transformed(None, [0.0, 0.0, 0.0], 1e-6), g, backend="conic")
+    mid = analyze_grasp(obj.transformed(None, [0.0, 0.0, 0.0], 1e-6), g, backend="conic")
     assert unscaled.quality < mid.quality <= c.q.upper * (1 + RTOL)
     assert mid.q.upper >= c.q.lower * (1 - RTOL)
 
@@ -124,7 +124,7 @@ def test_a_gap_not_reached_is_an_error_naming_the_grasp(monkeypatch):
     # the default refines until the gap; when its budget runs out it raises instead of reporting a loose bound
     monkeypatch.setattr(conic, "QUALITY_MAX_ROUNDS", 0)
     with pytest.raises(SolverError, match=r"grasp \[\(0, 28\).*not within rel_gap"):
-        analyze_grasp_3d(obj, g, backend="conic")
+        analyze_grasp(obj, g, backend="conic")
 
 
 def test_qhull_failing_in_every_way_is_an_error_not_the_last_bound(monkeypatch):
@@ -166,7 +166,7 @@ def _sweep(name, n_fc, seed, edges):
     assert len(grasps) == n_fc
     n_pyramid = 0
     for g in grasps:
-        n_pyramid += len(_check_bracket(obj, g, analyze_grasp_3d(obj, g, backend="conic"), edges))
+        n_pyramid += len(_check_bracket(obj, g, analyze_grasp(obj, g, backend="conic"), edges))
     return n_pyramid
 
 

@@ -457,7 +457,8 @@ def test_verify_reports_a_truncated_result_file_as_an_error(tmp_path, capsys):
 
 
 def test_fuzzed_result_files_give_icr_errors_or_results(tmp_path):
-    from icr_opt.icr import IcrResult, icr_result_from_dict
+    from icr_opt.icr import IcrResult
+    from icr_opt.results_check import icr_result_from_dict
 
     doc = _result_doc(tmp_path)
     obj = load_object("rigid_box")

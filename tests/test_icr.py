@@ -274,7 +274,7 @@ def test_bad_icr_options_are_input_errors(examples, kwargs):
 
 
 def test_result_round_trips_through_json(examples):
-    from icr_opt.icr import icr_result_from_dict
+    from icr_opt.results_check import icr_result_from_dict
     obj = examples["paper_ex1"]
     res = compute_icrs(obj, find_fc_grasp(obj, seed=2).grasp)
     back = icr_result_from_dict(res.to_dict(obj), obj)

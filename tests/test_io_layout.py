@@ -22,7 +22,7 @@ PACKAGE = Path(icr_opt.__file__).parent
 #: code imports none of them, not even inside a function.
 ALGORITHM_MODULES = ("analysis", "icr", "search", "optimize", "batch", "batch_hull", "backends", "certificates",
                      "cone_rule", "polytope", "qhull", "results_check", "jobs", "cli", "plotting",
-                     "analysis3d", "icr_mesh", "search_mesh", "plotting_mesh")
+                     "icr_mesh", "search_mesh", "plotting_mesh")
 
 
 def _imported(path: Path, package: str) -> set:

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 import icr_opt
-from icr_opt.analysis3d import analyze_grasp_3d, hull_certify
+from icr_opt.analysis import analyze_grasp, pyramid_certificate
 from icr_opt.backends.conic import circular as conic
 from icr_opt.cli import main
 from icr_opt.examples.objects3d import EXAMPLES_3D
@@ -44,8 +44,8 @@ def _face_centre_grasp(obj):
 def test_opposing_face_grasp_is_fc_on_both_backends_with_checked_certificates(objects):
     obj = objects["box_3d"]
     g = _face_centre_grasp(obj)
-    h = analyze_grasp_3d(obj, g, backend="hull")
-    c = analyze_grasp_3d(obj, g, backend="conic")
+    h = analyze_grasp(obj, g, backend="hull")
+    c = analyze_grasp(obj, g, backend="conic")
     assert h.force_closure and c.force_closure
     assert 0 < h.quality <= c.q.lower <= c.q.upper
     forces = c.fc.multipliers.reshape(-1, 3)
@@ -62,8 +62,8 @@ def test_opposing_face_grasp_is_fc_on_both_backends_with_checked_certificates(ob
 def test_two_contacts_are_never_fc_and_the_direction_proves_it(objects):
     obj = objects["can_3d"]
     for g in _random_grasps(obj, [2], 20, 1):
-        h = analyze_grasp_3d(obj, g, backend="hull")
-        c = analyze_grasp_3d(obj, g, backend="conic")
+        h = analyze_grasp(obj, g, backend="hull")
+        c = analyze_grasp(obj, g, backend="conic")
         assert not h.force_closure and not c.force_closure and c.quality == 0.0
         chk = conic.check_separating_direction(c.contact_set.G, c.contact_set.mu, c.fc.direction)
         assert chk["max_dot"] <= 1e-7
@@ -82,15 +82,15 @@ def test_exact_quality_bounds_are_proven_and_tighten(objects):
     U /= np.linalg.norm(U, axis=1)[:, None]
     assert np.min(np.max(conic.cap_support(cs.G, cs.mu, U), axis=1)) >= tight.lower * (1 - EPS)
     # a finer inscribed pyramid is a better (still valid) lower bound
-    q32 = hull_certify(contact_set_3d(obj, g, cone_edges=16))[2].quality
-    assert hull_certify(cs)[2].quality <= q32 <= tight.upper * (1 + EPS)
+    q32 = pyramid_certificate(contact_set_3d(obj, g, cone_edges=16))[2].quality
+    assert pyramid_certificate(cs)[2].quality <= q32 <= tight.upper * (1 + EPS)
 
 
 def test_q_hull_grows_towards_q_exact_with_the_cone_edges(objects):
     obj = objects["box_3d"]
     g = _face_centre_grasp(obj)
     exact = conic.quality(contact_set_3d(obj, g), rel_gap=1e-6, max_iter=10)
-    qs = [hull_certify(contact_set_3d(obj, g, cone_edges=m))[2].quality for m in (4, 8, 16)]
+    qs = [pyramid_certificate(contact_set_3d(obj, g, cone_edges=m))[2].quality for m in (4, 8, 16)]
     assert qs[0] < qs[1] < qs[2] <= exact.upper * (1 + EPS)
     assert exact.upper - qs[2] < exact.upper - qs[0]
 
@@ -103,7 +103,7 @@ def _bracket_checks(obj, grasps, m, n_quality):
     for g in grasps:
         cs = contact_set_3d(obj, g, cone_edges=m)
         cs_in = contact_set_3d(obj, g, mu=mu * cos, cone_edges=m)
-        _, fch, qh = hull_certify(cs)
+        _, fch, qh = pyramid_certificate(cs)
         fc_mu = conic.force_closure(cs)
         fc_in = conic.force_closure(cs_in)
         # pyramid(m, μ) ⊂ cone(μ) and cone(μ cos(π/m)) ⊂ pyramid(m, μ)
@@ -146,7 +146,7 @@ def _agreement(obj, m, n):
         hi = conic.force_closure(contact_set_3d(obj, g))
         if lo.force_closure != hi.force_closure or lo.undecided or hi.undecided:
             continue  # inside the band where pyramid and cone may differ
-        _, fch, _ = hull_certify(contact_set_3d(obj, g, cone_edges=m))
+        _, fch, _ = pyramid_certificate(contact_set_3d(obj, g, cone_edges=m))
         assert fch.force_closure == hi.force_closure, g
         agree += 1
     return agree
@@ -168,11 +168,11 @@ def test_quality_is_invariant_under_a_rigid_motion(objects):
     g = _face_centre_grasp(obj)
     # the pyramid's tangent frame is fixed to the world axes: Q_hull is invariant under translations
     shifted = obj.transformed(None, [1.0, 2.0, -3.0])
-    assert analyze_grasp_3d(shifted, g).quality == pytest.approx(analyze_grasp_3d(obj, g).quality, rel=1e-9)
+    assert analyze_grasp(shifted, g).quality == pytest.approx(analyze_grasp(obj, g).quality, rel=1e-9)
     # the circular cone has no frame: the exact Q is invariant under rotations too
     R = trimesh.transformations.rotation_matrix(1.1, [0.3, -1, 2])[:3, :3]
     moved = obj.transformed(R, [1.0, 2.0, -3.0])
-    a, b = analyze_grasp_3d(moved, g, backend="conic"), analyze_grasp_3d(obj, g, backend="conic")
+    a, b = analyze_grasp(moved, g, backend="conic"), analyze_grasp(obj, g, backend="conic")
     assert a.fc.force_closure and b.fc.force_closure
     assert a.q.lower <= b.q.upper * (1 + 1e-9) and b.q.lower <= a.q.upper * (1 + 1e-9)
     assert a.q.upper - a.q.lower <= 1e-3 * a.q.upper
@@ -182,7 +182,7 @@ def test_analyze_grasp_dispatches_on_3d_objects(objects):
     obj = objects["hinged_3d"]
     g = _random_grasps(obj, [3, 2], 1, 0)[0]
     a = icr_opt.analyze_grasp(obj, g, cone_edges=6)
-    b = analyze_grasp_3d(obj, g, cone_edges=6)
+    b = analyze_grasp(obj, g, cone_edges=6)
     assert a.quality == b.quality and a.contact_set.points.shape == (5 * 6, 7)
 
 
@@ -197,7 +197,7 @@ def test_cli_certify_on_a_3d_object_file(tmp_path, capsys):
     out = json.loads(capsys.readouterr().out)
     assert rc == 0 and out["force_closure"] and out["cone_edges"] == 6
     g = [(0, obj.links[0].nearest_index(p)[0]) for p in pts]
-    assert out["quality"] == pytest.approx(analyze_grasp_3d(obj, g, cone_edges=6).quality, rel=1e-12)
+    assert out["quality"] == pytest.approx(analyze_grasp(obj, g, cone_edges=6).quality, rel=1e-12)
     assert all("snap_distance" in c for c in out["grasp"]["contacts"])
     rc = main(["certify", str(tmp_path / "block.json"), str(tmp_path / "grasp.json"), "--backend", "conic"])
     text = capsys.readouterr().out

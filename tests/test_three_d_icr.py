@@ -10,9 +10,11 @@ from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import connected_components
 
 import icr_opt
-from icr_opt.analysis3d import analyze_grasp_3d
+from icr_opt.analysis import analyze_grasp
 from icr_opt.cli import main
-from icr_opt.icr_mesh import compute_icrs_3d, disc_hits_polygon, region_boundary, verify_icrs_3d
+from icr_opt.icr import verify_icrs
+from icr_opt.icr_mesh import compute_icrs_3d, disc_hits_polygon
+from icr_opt.icr_regions import region_boundary
 from icr_opt.io.objects3d import object3d_from_dict
 from icr_opt.search_mesh import find_fc_grasp_3d
 
@@ -71,18 +73,18 @@ def test_regions_on_unseen_5000_vertex_meshes_pass_verify(seed):
     obj = _unseen_can(seed)
     assert 4500 <= obj.links[0].size <= 6000
     s = find_fc_grasp_3d(obj, seed=seed)
-    assert analyze_grasp_3d(obj, s.grasp).force_closure
+    assert analyze_grasp(obj, s.grasp).force_closure
     res = compute_icrs_3d(obj, s.grasp, fraction=0.5)
     L = obj.links[0]
     for r in res.regions:
         assert r.contains(r.contact_index) and _connected(L, r.indices)
     assert sum(r.size for r in res.regions) > len(res.regions)  # the regions grew
-    v = verify_icrs_3d(obj, res, samples=60, endpoint_cap=200, seed=seed)
+    v = verify_icrs(obj, res, samples=60, endpoint_cap=200, seed=seed)
     assert v.ok and v.worst_quality >= res.quality_threshold * (1 - 1e-9)
     # the boundary vertices are tested: they have neighbours outside the region
     for r in res.regions:
-        b = region_boundary(L, r)
-        assert set(b.tolist()) <= set(r.indices.tolist())
+        b = region_boundary(obj, r)
+        assert set(b) <= set(r.indices.tolist())
 
 
 def test_rules_nest_and_the_cone_rule_is_the_same_in_closed_form_and_by_socp():
@@ -96,7 +98,7 @@ def test_rules_nest_and_the_cone_rule_is_the_same_in_closed_form_and_by_socp():
         assert set(pp.indices) <= set(p.indices) <= set(c.indices)
         assert np.array_equal(c.indices, k.indices)
     assert sum(c.size for c in cone.regions) > sum(p.size for p in prim.regions)
-    v = verify_icrs_3d(obj, cone, samples=15, endpoint_cap=30)
+    v = verify_icrs(obj, cone, samples=15, endpoint_cap=30)
     assert v.ok
 
 
@@ -106,7 +108,7 @@ def test_articulated_unseen_object_regions_are_reachable_and_verified():
     res = compute_icrs_3d(obj, s.grasp)
     for r in res.regions:
         assert np.all(obj.reachable(r.link)[r.indices])
-    assert verify_icrs_3d(obj, res, samples=12, endpoint_cap=24).ok
+    assert verify_icrs(obj, res, samples=12, endpoint_cap=24).ok
     drawer = icr_opt.load_object("drawer_3d")
     s = find_fc_grasp_3d(drawer, seed=0)
     res = compute_icrs_3d(drawer, s.grasp)
@@ -119,9 +121,9 @@ def test_search_is_seeded_and_finds_fc_on_both_backends():
     a = find_fc_grasp_3d(obj, seed=5)
     b = find_fc_grasp_3d(obj, seed=5)
     assert a.grasp == b.grasp and a.initial_grasp == b.initial_grasp
-    assert analyze_grasp_3d(obj, a.grasp).force_closure
+    assert analyze_grasp(obj, a.grasp).force_closure
     c = find_fc_grasp_3d(obj, seed=5, backend="conic")
-    assert analyze_grasp_3d(obj, c.grasp, backend="conic").force_closure
+    assert analyze_grasp(obj, c.grasp, backend="conic").force_closure
     with pytest.raises(icr_opt.InputError, match="at least 3 contacts"):
         find_fc_grasp_3d(icr_opt.load_object("box_3d"), [2])
     with pytest.raises(icr_opt.InputError, match="no contact on link 1"):

@@ -23,8 +23,9 @@ from icr_opt import load_grasp, load_object
 from icr_opt.analysis import analyze_grasp
 from icr_opt.cli import main
 from icr_opt.errors import InputError
-from icr_opt.icr import compute_icrs, icr_result_from_dict, verify_icrs
+from icr_opt.icr import compute_icrs, verify_icrs
 from icr_opt.io import dumps, read_json
+from icr_opt.results_check import icr_result_from_dict
 from icr_opt.search import find_fc_grasp
 from icr_opt.tolerance import DEFAULT
 

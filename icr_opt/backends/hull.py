@@ -276,8 +276,9 @@ def subset_qualities(points: np.ndarray, subsets, tol: Tolerances = DEFAULT, F: 
 
 
 def facets(cs: ContactSet, tol: Tolerances = DEFAULT) -> Facets:
-    """:func:`compute_facets` of the grasp's primitive wrenches ``cs.points``."""
-    return compute_facets(cs.points, tol)
+    """:func:`compute_facets` of the grasp's primitive wrenches ``cs.points`` (unmerged facets first for a
+    contact set whose ``degenerate_hull`` says so: 3D pyramids)."""
+    return compute_facets(cs.points, tol, unmerged_first=cs.degenerate_hull)
 
 
 def _margins_of(points: np.ndarray, F: Facets) -> np.ndarray:
@@ -396,8 +397,7 @@ def cone_link_masks(links: list, threshold: float, scale: float, tol: Tolerances
 
 
 def _fc_verdict(cs: ContactSet, tol: Tolerances = DEFAULT, F: Facets | None = None) -> bool:
-    points = cs.points
-    return is_force_closure(points, compute_facets(points, tol) if F is None else F, tol)
+    return is_force_closure(cs.points, facets(cs, tol) if F is None else F, tol)
 
 
 class HullBackend(ModuleForwarding):

@@ -18,7 +18,7 @@ __all__ = ["solve_command"]
 def _check_outputs(args, obj) -> list:
     """The output files as ``(path, kind)``, checked before any work (InputError if one cannot be written)."""
     if is_3d(obj):
-        from ..analysis3d import basis_3d
+        from ..wrench3d import basis_3d
 
         basis_3d(basis(args))  # refuses the absolute basis before any work
         if args.export_mesh and not str(args.export_mesh).lower().endswith(".ply"):

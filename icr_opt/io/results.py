@@ -193,9 +193,10 @@ def analysis_to_dict(analysis, obj: Any = None, gates: dict | None = None) -> di
     mu = np.asarray(getattr(a.contact_set, "mu", []), dtype=float).ravel()
     if mu.size and np.all(mu == mu[0]):
         out["friction"] = float(mu[0])
-    if hasattr(a, "cone_edges"):  # a 3D analysis (GraspAnalysis3D): the cone model
+    if getattr(a, "cone_edges", None) is not None:  # a 3D analysis: the cone model
         out["space_dim"] = 3
-        out["cone"] = "circular" if a.exact_cones else "pyramid"
+        frictionless = a.contact_set.k > 0 and bool(np.all(a.contact_set.mu == 0))
+        out["cone"] = "ray" if frictionless else "circular" if a.exact_cones else "pyramid"
         out["cone_edges"] = None if a.exact_cones else int(a.cone_edges)
         if a.exact_cones and a.fc.force_closure and a.fc.multipliers is not None:
             out["certificate"] = {"kind": "contact_forces", "forces": a.fc.multipliers.reshape(-1, 3).tolist()}

@@ -84,9 +84,10 @@ import numpy as np
 from ...certificates import check_fc_certificate, check_separating_direction
 from ...cone_rule import CONES, cone_zone_margins_closed_form, contact_masks, hit_slack
 from ...polytope import MAX_SUBSETS, enumerate_facets
-from ...tolerance import DEFAULT, SOLVER_SLACK, Tolerances, zone_slack
+from ...tolerance import DEFAULT, QUALITY_REL_GAP, SOLVER_SLACK, Tolerances, zone_slack
 from ...wrench import ContactSet, primitive_wrenches
-from ..base import Facets, ModuleForwarding
+from ..base import Facets, ForceClosureResult, ModuleForwarding, QualityResult
+from . import circular
 from .fc import NAME, force_closure
 from .margins import cone_zone_hits_lp, cone_zone_hits_lp_groups, cone_zone_margins
 from .quality import facets, quality
@@ -151,8 +152,27 @@ def cone_link_masks(links: list, threshold: float, scale: float, tol: Tolerances
     return [contact_masks(h.T, [len(zs) for zs in sets]) for (_, sets), h in zip(links, hits)]
 
 
+def cone_force_closure(cs: ContactSet, tol: Tolerances = DEFAULT, F: Facets | None = None,
+                       cone: str = "polyhedral") -> ForceClosureResult:
+    """The backend's force closure: on a surface's contacts (two tangent directions) the exact circular cones
+    (:func:`.circular.force_closure`, an SOCP), on a contour's the LP of :func:`.fc.force_closure`."""
+    if cs.tangent_dim == 2:
+        return circular.force_closure(cs, tol)
+    return force_closure(cs, tol, F, cone)
+
+
+def cone_quality(cs: ContactSet, tol: Tolerances = DEFAULT, F: Facets | None = None,
+                 fc: ForceClosureResult | None = None, cone: str = "polyhedral", max_iter: int | None = None,
+                 rel_gap: float = QUALITY_REL_GAP) -> QualityResult:
+    """The backend's Q: on a surface's contacts the exact circular cones' Q with proven bounds within
+    ``rel_gap`` (:func:`.circular.quality`), on a contour's :func:`.quality.quality` (exact)."""
+    if cs.tangent_dim == 2:
+        return circular.quality(cs, tol, rel_gap=rel_gap, max_iter=max_iter, fc=fc)
+    return quality(cs, tol, F, fc, cone, max_iter)
+
+
 def _fc_verdict(cs: ContactSet, tol: Tolerances = DEFAULT, F: Facets | None = None) -> bool:
-    return bool(force_closure(cs, tol, F).force_closure)
+    return bool(cone_force_closure(cs, tol, F).force_closure)
 
 
 class ConicBackend(ModuleForwarding):
@@ -174,9 +194,9 @@ class ConicBackend(ModuleForwarding):
     lp_margin = True  # fc.margin: t* of the margin LP (certify_many batches it)
 
     facets = staticmethod(facets)
-    force_closure = staticmethod(force_closure)
+    force_closure = staticmethod(cone_force_closure)
     is_force_closure = staticmethod(_fc_verdict)
-    quality = staticmethod(quality)
+    quality = staticmethod(cone_quality)
     cone_zone_hits = staticmethod(cone_zone_hits)
     cone_link_masks = staticmethod(cone_link_masks)
 

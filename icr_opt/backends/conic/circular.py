@@ -54,7 +54,7 @@ from ...tolerance import (
     rank_from_singular_values,
     wrench_scale,
 )
-from ...wrench3d import ContactSet3D, pyramid_primitives
+from ...wrench3d import ContactSet3D, cap_support, pyramid_primitives
 from ..base import ForceClosureResult, QualityResult
 
 __all__ = [
@@ -94,28 +94,6 @@ def _solve(q, A, b, cones, tol: Tolerances):
     if status not in _OK:
         raise SolverError("Clarabel did not return an optimal solution", status)
     return np.asarray(res.x, dtype=float), np.asarray(res.z, dtype=float), float(res.solve_time)
-
-
-def cap_support(G: np.ndarray, mu, U: np.ndarray) -> np.ndarray:
-    """Exact support of each cap in each direction.
-
-    Parameters
-    ----------
-    G : ndarray, shape (k, d, 3)
-    mu : float or ndarray, shape (k,)
-    U : ndarray, shape (r, d)
-        Directions (any length).
-
-    Returns
-    -------
-    ndarray, shape (r, k)
-        ``max {u · w : w in cap c} = u · G_c n + μ_c ‖(u · G_c t₁, u · G_c t₂)‖``.
-    """
-    G = np.asarray(G, dtype=float)
-    mu = np.broadcast_to(np.asarray(mu, dtype=float), G.shape[:1])
-    U = np.atleast_2d(np.asarray(U, dtype=float))
-    P = np.einsum("rd,kdj->rkj", U, G)  # (r, k, 3)
-    return P[:, :, 0] + mu[None, :] * np.linalg.norm(P[:, :, 1:], axis=2)
 
 
 def support_points(G: np.ndarray, mu, U: np.ndarray) -> np.ndarray:

@@ -1,0 +1,37 @@
+"""The contact set of a grasp on any object: the object's kind chooses its wrench map.
+
+One call for the algorithms that work in both dimensions (certify, search,
+regions, verify): a contour object (``space_dim`` 2) gives a
+:class:`~icr_opt.wrench.ContactSet` with two primitive wrenches per contact in
+its resolved basis; a mesh object (``space_dim`` 3) a
+:class:`~icr_opt.wrench3d.ContactSet3D` with its pyramid of ``cone_edges``
+edges in the relative (Jacobian) basis.
+"""
+
+from __future__ import annotations
+
+from .kinematics import WrenchBasis, as_basis
+from .wrench import ContactSet, contact_set
+from .wrench3d import DEFAULT_CONE_EDGES, mesh_contacts
+
+__all__ = ["grasp_contacts"]
+
+
+def _contour_contacts(obj, pairs, basis, mu, cone_edges) -> tuple:
+    """(ContactSet, resolved basis) on a 2D object; ``cone_edges`` has no meaning there (two edges per cone)."""
+    basis = as_basis(basis, obj)
+    return contact_set(obj, pairs, basis, mu), basis
+
+
+#: The wrench map of each kind of object, by its ``space_dim``.
+_BY_KIND = {2: _contour_contacts, 3: mesh_contacts}
+
+
+def grasp_contacts(obj, pairs, *, basis: WrenchBasis | str = "auto", mu: float | None = None,
+                   cone_edges: int = DEFAULT_CONE_EDGES) -> tuple[ContactSet, WrenchBasis]:
+    """(contact set, basis used) of ``pairs`` ``(link, index)`` on ``obj``, in grasp order.
+
+    ``mu`` overrides the object's friction; ``cone_edges`` is the pyramid of a
+    3D object's contacts (checked there, ignored on a contour).
+    """
+    return _BY_KIND[getattr(obj, "space_dim", 2)](obj, pairs, basis, mu, cone_edges)
