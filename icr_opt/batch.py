@@ -60,7 +60,6 @@ from .backends.base import ForceClosureResult as ForceClosureResult
 from .backends.hull import ball_proves_solid as ball_proves_solid
 from .batch_conic import _LP_STRUCTURE as _LP_STRUCTURE
 from .batch_conic import SIMPLEX_BLOCK as SIMPLEX_BLOCK
-from .batch_conic import _clarabel_settings as _clarabel_settings
 from .batch_conic import _conic_batch
 from .batch_conic import _lp_structure as _lp_structure
 from .batch_conic import _margin_lps as _margin_lps

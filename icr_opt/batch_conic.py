@@ -44,13 +44,6 @@ SIMPLEX_BLOCK = 4096
 
 
 
-def _clarabel_settings(tol: Tolerances):
-    """Clarabel settings matching the conic backend's accuracy (from ``tol.solver``): the backend's own."""
-    from .backends.conic.solver import settings
-
-    return settings(tol)
-
-
 _LP_STRUCTURE: dict = {}  # (M, N, d) -> the CSC pattern of the batched LP (indptr, indices) and its empty P
 
 
@@ -77,7 +70,7 @@ def _lp_structure(M: int, N: int, d: int):
     return got
 
 
-def _margin_lps(X: np.ndarray, settings):
+def _margin_lps(X: np.ndarray, tol: Tolerances):
     """Solve the margin LP of every ``X[b]`` (M, N, d) in one Clarabel call.
 
     With ``λ = t·1 + μ`` and ``t = (1 − Σμ)/N`` the LP of the module
@@ -96,6 +89,8 @@ def _margin_lps(X: np.ndarray, settings):
     import clarabel
     import scipy.sparse as sp
 
+    from .backends.conic import solver
+
     M, N, d = X.shape
     indptr, indices, P = _lp_structure(M, N, d)
     xbar = X.mean(axis=1)                                                   # (M, d)
@@ -106,10 +101,11 @@ def _margin_lps(X: np.ndarray, settings):
     b = np.zeros(M * (d + N))
     b[: M * d] = -xbar.ravel()
     cones = [clarabel.ZeroConeT(M * d), clarabel.NonnegativeConeT(M * N)]
-    sol = clarabel.DefaultSolver(P, np.ones(M * N), A, b, cones, settings).solve()
-    status = str(sol.status)
-    if status != "Solved":
-        return status, None, None, None
+    try:
+        sol = solver.solve(solver.ConicData(P, np.ones(M * N), A, b, cones, {}, kind="fc_batched"), tol, accept=("Solved",))
+    except SolverError as exc:  # the caller decides these grasps one by one
+        return exc.status, None, None, None
+    status = sol.status
     mu = np.asarray(sol.x).reshape(M, N)
     t = (1.0 - mu.sum(axis=1)) / N
     y = np.asarray(sol.z)[: M * d].reshape(M, d)
@@ -294,10 +290,9 @@ def _conic_batch(G: np.ndarray, mu: float, tol: Tolerances, certificates: bool, 
     # 2. the rest: batched Clarabel LPs, each solution polished to the vertex it names
     rest = np.concatenate(todo_lp) if todo_lp else np.zeros(0, dtype=int)
     todo = [rest[i:i + chunk] for i in range(0, rest.size, max(1, chunk))]
-    settings = _clarabel_settings(tol) if todo else None
     while todo:
         idx = todo.pop()
-        _, t, lam, u = _margin_lps(X[idx], settings)
+        _, t, lam, u = _margin_lps(X[idx], tol)
         if t is None:
             if idx.size == 1:
                 single.append(int(idx[0]))

@@ -296,7 +296,7 @@ def test_polished_margin_is_the_exact_lp_optimum(examples, grasp_sets):
     obj = examples["paper_ex1"]
     P = np.stack([contact_set(obj, g).points for g in grasp_sets["paper_ex1"][:40]])
     X = P / np.max(np.abs(P), axis=1, keepdims=True)
-    status, t, lam, u = batch_mod._margin_lps(X, batch_mod._clarabel_settings(batch_mod.DEFAULT))
+    status, t, lam, u = batch_mod._margin_lps(X, batch_mod.DEFAULT)
     assert status == "Solved"
     ok, exact_primal, exact_dual, tp, lp, up = batch_mod._polish(X, t, lam, u)
     assert ok.sum() >= 30

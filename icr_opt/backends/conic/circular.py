@@ -82,18 +82,13 @@ _OK = ("Solved", "AlmostSolved")
 
 def _solve(q, A, b, cones, tol: Tolerances):
     """One Clarabel call: ``min qᵀx  s.t.  A x + s = b, s ∈ cones``; returns (x, z, solve_time)."""
-    import clarabel
-
-    from .solver import settings as _clarabel_settings
+    from . import solver
 
     n = A.shape[1]
-    solver = clarabel.DefaultSolver(sp.csc_matrix((n, n)), np.asarray(q, dtype=float), sp.csc_matrix(A),
-                                    np.asarray(b, dtype=float), cones, _clarabel_settings(tol))
-    res = solver.solve()
-    status = str(res.status)
-    if status not in _OK:
-        raise SolverError("Clarabel did not return an optimal solution", status)
-    return np.asarray(res.x, dtype=float), np.asarray(res.z, dtype=float), float(res.solve_time)
+    data = solver.ConicData(sp.csc_matrix((n, n)), np.asarray(q, dtype=float), sp.csc_matrix(A),
+                            np.asarray(b, dtype=float), cones, {}, kind="circular")
+    sol = solver.solve(data, tol, accept=_OK)  # any other status: SolverError (Infeasible when proven so)
+    return np.asarray(sol.x, dtype=float), np.asarray(sol.z, dtype=float), float(sol.solve_time)
 
 
 def support_points(G: np.ndarray, mu, U: np.ndarray) -> np.ndarray:
