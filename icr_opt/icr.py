@@ -41,21 +41,30 @@ import time
 
 import numpy as np
 
-from .analysis import as_grasp, pyramid_certificate
+from .analysis import pyramid_certificate
 from .backends import get_backend
 from .backends.base import Facets as Facets
 from .cone_rule import contact_masks as contact_masks
 from .contacts import grasp_contacts
-from .errors import IcrError, InputError, NotForceClosure
+from .errors import IcrError, InputError
 from .grasp import Grasp, check_reachable
 from .icr_regions import Region as Region
 from .icr_regions import _segment_lengths as _segment_lengths
 from .icr_regions import make_region, region_boundary
 from .icr_results import IcrResult as IcrResult
 from .icr_results import VerifyResult as VerifyResult
-from .icr_zones import RULES, _zone_masks, cyclic_run, grow_run, qualifying_points, search_zones, zone_test_slack
+from .icr_zones import (
+    RULES,
+    _zone_masks,
+    cyclic_run,
+    grow_run,
+    qualifying_points,
+    region_setup,
+    search_zones,
+    zone_test_slack,
+)
 from .icr_zones import primitive_zone_masks as primitive_zone_masks
-from .model import ArticulatedObject, positive_number
+from .model import ArticulatedObject
 from .redundancy import _AXES as _AXES
 from .redundancy import _keeps_quality as _keeps_quality
 from .redundancy import _planes_through as _planes_through
@@ -69,9 +78,6 @@ from .tolerance import RESULT_RTOL as RESULT_RTOL  # re-exported: result files a
 from .wrench import (
     PAPER_BASIS,
     WrenchBasis,
-    as_basis,
-    contact_set,
-    friction_of,
     link_primitive_wrenches,
     link_wrench_maps,
     with_torque_length,
@@ -120,33 +126,6 @@ def _link_primitives_t(obj: ArticulatedObject, link: int, basis: WrenchBasis, mu
         if cache is not None:
             cache[key] = arr
     return arr
-
-
-def _setup(obj, grasp, fraction, rule, backend, basis, mu, tol, min_quality=None):
-    if rule not in RULES:
-        raise InputError(f"unknown rule {rule!r} (choose one of {', '.join(RULES)})", field="rule")
-    if isinstance(fraction, bool) or not isinstance(fraction, (int, float, np.floating)) or not (0 < fraction <= 1):
-        raise InputError(f"fraction must be in (0, 1], got {fraction!r}", field="fraction")
-    if min_quality is not None:
-        min_quality = positive_number(min_quality, "min_quality")
-    g = as_grasp(grasp).resolve(obj)
-    be = get_backend(backend)
-    basis = as_basis(basis, obj)
-    mu_used = friction_of(obj, mu)
-    cs = contact_set(obj, g.pairs(), basis, mu_used)
-    F = be.facets(cs, tol)
-    scale = wrench_scale(cs.points)
-    if F.n_facets == 0 or not be.is_force_closure(cs, tol, F):
-        raise NotForceClosure("the grasp is not force closure, so it has no independent contact regions")
-    q0 = float(F.offsets.min())
-    if min_quality is not None and min_quality > q0:
-        raise IcrError(f"min_quality {min_quality:.6g} is above the grasp's quality Q0 = {q0:.6g}: no region can"
-                       " guarantee it")
-    q = float(fraction) * q0 if min_quality is None else min_quality
-    check_zone_slack(zone_test_slack(scale, rule, be, tol), q, tol,
-                     f"zone tests of this grasp (rule {rule}, backend {be.name})")
-    zones = search_zones(F, cs.k)
-    return g, be, basis, mu_used, q0, q, zones, scale, cs, F
 
 
 def compute_icrs(obj: ArticulatedObject, grasp, *, fraction: float = 0.5, rule: str = "primitive", backend="hull",
@@ -206,8 +185,8 @@ def compute_icrs(obj: ArticulatedObject, grasp, *, fraction: float = 0.5, rule: 
                                allow_unreachable=allow_unreachable, cone_edges=cone_edges, min_quality=min_quality,
                                redundant=bool(redundant))
     t0 = time.perf_counter()
-    g, be, basis, mu_used, q0, q, zones, scale, cs, F = _setup(obj, grasp, fraction, rule, backend, basis, mu, tol,
-                                                               min_quality)
+    g, be, basis, mu_used, q0, q, zones, scale, cs, F = region_setup(obj, grasp, fraction, rule, backend, basis, mu,
+                                                                     tol, min_quality)
     pairs = g.pairs()
     reach = {link: obj.reachable(link) for link in {link for link, _ in pairs}}
     if not allow_unreachable and not all(reach[link][index] for link, index in pairs):
@@ -281,7 +260,7 @@ def compute_icrs_naive(obj: ArticulatedObject, grasp, *, fraction: float = 0.5, 
     if rule not in ("primitive", "paper"):
         raise InputError("the naive reference supports rules 'primitive' and 'paper'", field="rule")
     t0 = time.perf_counter()
-    g, be, basis, mu_used, q0, q, zones, scale, _, _ = _setup(obj, grasp, fraction, rule, "hull", basis, mu, tol)
+    g, be, basis, mu_used, q0, q, zones, scale, _, _ = region_setup(obj, grasp, fraction, rule, "hull", basis, mu, tol)
     threshold = q - zone_test_slack(scale, rule, "hull", tol)
     regions = []
     for c, (link, index) in enumerate(g.pairs()):

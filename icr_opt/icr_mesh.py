@@ -35,25 +35,18 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from .analysis import as_grasp, pyramid_certificate
-from .backends import get_backend
 from .backends.conic import circular as conic
 from .backends.hull import compute_facets, is_force_closure
-from .errors import IcrError, InputError, NotForceClosure
+from .errors import InputError
 from .grasp import check_reachable
 from .icr_regions import Region
 from .icr_results import IcrResult
-from .icr_zones import RULES
-from .io import is_finite_number
-from .model import nonnegative_friction
+from .icr_zones import region_setup
 from .object3d import Object3D
 from .tolerance import DEFAULT, DISC_ROUNDING, TINY, Tolerances, wrench_scale, zone_slack
-from .wrench import WrenchBasis, with_torque_length
+from .wrench import with_torque_length
 from .wrench3d import (
     DEFAULT_CONE_EDGES,
-    basis_3d,
-    check_cone_edges,
-    contact_set_3d,
     link_force_maps,
     link_pyramids,
     pyramid_primitives,
@@ -218,20 +211,6 @@ def disc_hits_polygon_lazy(c: np.ndarray, g: np.ndarray, slack: float = 0.0, sta
     return out
 
 
-def _zones(F, k: int, M: int) -> list:
-    """Zones per contact: a list of ``(r, d)`` facet-normal arrays, one per pyramid edge that is a hull vertex.
-
-    ``M`` primitives per contact (1 when frictionless).
-    """
-    is_vertex = np.zeros(k * M, dtype=bool)
-    is_vertex[F.vertices] = True
-    out = []
-    for c in range(k):
-        zc = [F.normals[F.incidence[:, p]] for p in range(c * M, (c + 1) * M) if is_vertex[p]]
-        out.append([z for z in zc if z.shape[0]])
-    return out
-
-
 def _qualify(G: np.ndarray, mu: float, zones: list, q: float, scale: float, rule: str, exact: bool, M: int,
              tol: Tolerances, prims: np.ndarray | None = None, stacked: tuple | None = None) -> np.ndarray:
     """Which points (force maps ``G`` ``(p, d, 3)``) qualify for one contact; shape (p,) bool.
@@ -342,42 +321,18 @@ def compute_icrs_3d(obj: Object3D, grasp, *, fraction: float = 0.5, rule: str = 
         mesh vertices (``start``/``stop`` are -1: a surface patch has no ends).
     """
     t0 = time.perf_counter()
-    if rule not in RULES:
-        raise InputError(f"unknown rule {rule!r} (choose one of {', '.join(RULES)})", field="rule")
-    be = get_backend(backend)
-    torque_length = basis_3d(with_torque_length(basis, torque_length))
     if not isinstance(redundant, (bool, np.bool_)):
         raise InputError(f"redundant must be True or False, got {redundant!r}", field="redundant")
-    if isinstance(fraction, bool) or not isinstance(fraction, (int, float, np.floating)) or not 0 < fraction <= 1:
-        raise InputError(f"fraction must be in (0, 1], got {fraction!r}", field="fraction")
-    M = check_cone_edges(cone_edges)
-    g = as_grasp(grasp).resolve(obj)
+    basis = with_torque_length(basis, torque_length)
+    g, be, basis, mu_used, q0, q, zones, scale, cs, F = region_setup(obj, grasp, fraction, rule, backend, basis, mu,
+                                                                     tol, min_quality, cone_edges)
     if not allow_unreachable:
         check_reachable(obj, g)
-    mu_used = obj.friction if mu is None else nonnegative_friction(mu, "friction")
-    if mu_used == 0 and rule == "cone":
-        rule_used = "primitive"  # a frictionless cone is its one ray: the cone rule is the primitive rule
-    else:
-        rule_used = rule
-    cs = contact_set_3d(obj, g.pairs(), mu_used, torque_length, M)
-    F, fc, _ = pyramid_certificate(cs, tol)
-    if not fc.force_closure:
-        raise NotForceClosure("the grasp is not force closure (on the friction pyramids), so it has no independent"
-                              " contact regions")
-    scale = wrench_scale(cs.points)
-    q0 = float(F.offsets.min())
+    torque_length, M = basis.torque_length, cs.cone_edges
     if min_quality is not None:
-        if not (is_finite_number(min_quality) and min_quality > 0):
-            raise InputError(f"min_quality must be a finite number > 0, got {min_quality!r}", field="min_quality")
-        if min_quality > q0:
-            raise IcrError(f"min_quality {min_quality:.6g} is above the grasp's quality Q0 = {q0:.6g}: no region can"
-                           " guarantee it")
-        q, fraction = float(min_quality), float(min_quality) / q0
-    else:
-        q = float(fraction) * q0
-    if q <= zone_slack(scale, tol, solver=True):
-        raise IcrError(f"the quality threshold q = {q:.3g} is below the numerical tolerance of this grasp's wrenches")
-    zones = _zones(F, cs.k, cs.edges)
+        fraction = q / q0
+    # a frictionless cone is its one ray: the cone rule is the primitive rule
+    rule_used = "primitive" if mu_used == 0 and rule == "cone" else rule
     t1 = time.perf_counter()
     regions = []
     for c, (link, index) in enumerate(g.pairs()):
@@ -398,7 +353,7 @@ def compute_icrs_3d(obj: Object3D, grasp, *, fraction: float = 0.5, rule: str = 
         regions = [replace(r, redundant=bool(x)) for r, x in zip(regions, flags)]
     t2 = time.perf_counter()
     return IcrResult3D(g, tuple(regions), q0, q, float(fraction), rule, be.name,
-                       WrenchBasis("relative", torque_length), mu_used, [len(z) for z in zones],
+                       basis, mu_used, [len(z) for z in zones],
                        {"zones": t1 - t0, "regions": t2 - t1, "total": t2 - t0},
                        min_quality=None if min_quality is None else q, cone_edges=M)
 

@@ -13,16 +13,23 @@
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 
+from .analysis import as_grasp, pyramid_certificate
 from .backends import get_backend
 from .backends.base import Facets
 from .cone_rule import contact_masks
-from .errors import InputError
-from .tolerance import DEFAULT, Tolerances, zone_slack
+from .contacts import grasp_contacts
+from .errors import IcrError, InputError, NotForceClosure
+from .tolerance import DEFAULT, Tolerances, check_zone_slack, wrench_scale, zone_slack
+from .wrench import ContactSet, WrenchBasis, friction_of
 
 __all__ = [
     "RULES",
+    "RegionSetup",
+    "region_setup",
     "search_zones",
     "qualifying_points",
     "primitive_zone_masks",
@@ -36,18 +43,79 @@ __all__ = [
 RULES = ("primitive", "cone", "paper")
 
 
-def search_zones(F: Facets, k: int) -> list:
+class RegionSetup(NamedTuple):
+    """What the region growth of either surface starts from (:func:`region_setup`)."""
+
+    grasp: object
+    backend: object
+    basis: WrenchBasis
+    mu: float
+    q0: float
+    q: float
+    zones: list
+    scale: float
+    contact_set: ContactSet
+    facets: Facets
+
+
+def region_setup(obj, grasp, fraction, rule, backend, basis, mu, tol, min_quality=None, cone_edges=None) -> RegionSetup:
+    """Check the options, certify the grasp, fix the threshold ``q`` and compute the search zones.
+
+    The zones come from the facets of the primitive wrenches: the backend's on
+    a contour; on a surface the friction pyramid's by Qhull whatever the
+    backend (:func:`~icr_opt.analysis.pyramid_certificate`), whose ``Q_0`` the
+    threshold is relative to.  ``q`` is ``fraction · Q_0`` or the absolute
+    ``min_quality`` (``0 < q ≤ Q_0``), and must be large against the zone
+    tests' slack (:func:`~icr_opt.tolerance.check_zone_slack`).
+    """
+    if rule not in RULES:
+        raise InputError(f"unknown rule {rule!r} (choose one of {', '.join(RULES)})", field="rule")
+    if isinstance(fraction, bool) or not isinstance(fraction, (int, float, np.floating)) or not (0 < fraction <= 1):
+        raise InputError(f"fraction must be in (0, 1], got {fraction!r}", field="fraction")
+    if min_quality is not None:
+        from .checks import positive_number
+
+        min_quality = positive_number(min_quality, "min_quality")
+    g = as_grasp(grasp).resolve(obj)
+    be = get_backend(backend)
+    options = {} if cone_edges is None else {"cone_edges": cone_edges}
+    cs, basis = grasp_contacts(obj, g.pairs(), basis=basis, mu=mu, **options)
+    mu_used = friction_of(obj, mu)
+    scale = wrench_scale(cs.points)
+    if cs.tangent_dim == 1:  # a contour: the backend's facets
+        F = be.facets(cs, tol)
+        fc = F.n_facets > 0 and be.is_force_closure(cs, tol, F)
+    else:  # a surface: the pyramid's, by Qhull
+        F, fcr, _ = pyramid_certificate(cs, tol)
+        fc = F.n_facets > 0 and fcr.force_closure
+    if not fc:
+        on = "" if cs.exact_primitives else " (on the friction pyramids)"
+        raise NotForceClosure(f"the grasp is not force closure{on}, so it has no independent contact regions")
+    q0 = float(F.offsets.min())
+    if min_quality is not None and min_quality > q0:
+        raise IcrError(f"min_quality {min_quality:.6g} is above the grasp's quality Q0 = {q0:.6g}: no region can"
+                       " guarantee it")
+    q = float(fraction) * q0 if min_quality is None else min_quality
+    check_zone_slack(zone_test_slack(scale, rule, be, tol), q, tol,
+                     f"zone tests of this grasp (rule {rule}, backend {be.name})")
+    zones = search_zones(F, cs.k, cs.points.shape[0] // max(cs.k, 1))
+    return RegionSetup(g, be, basis, mu_used, q0, q, zones, scale, cs, F)
+
+
+def search_zones(F: Facets, k: int, per_contact: int = 2) -> list:
     """Zones per contact: ``zones[c]`` is a list of ``(r, d)`` arrays of facet normals.
 
-    One zone per primitive wrench of contact ``c`` (rows ``2c``, ``2c+1`` of
-    the points) that is a hull vertex; its rows are the unit normals of the
-    facets incident to that vertex (in facet order).  The arrays are read-only
-    slices of one array holding every zone's rows, zone after zone.
+    One zone per primitive wrench of contact ``c`` (rows ``E c`` to
+    ``E c + E − 1`` of the points, ``E = per_contact``: 2 on a contour, a
+    pyramid's edges on a surface) that is a hull vertex; its rows are the unit
+    normals of the facets incident to that vertex (in facet order).  The
+    arrays are read-only slices of one array holding every zone's rows, zone
+    after zone.
     """
     N = F.incidence.shape[1]
     is_vertex = np.zeros(N, dtype=bool)
     is_vertex[F.vertices] = True
-    ps = np.flatnonzero(is_vertex[:2 * k])
+    ps = np.flatnonzero(is_vertex[:per_contact * k])
     at = F.incidence.T[ps]                      # (V, F): the facets at each vertex
     _, f = np.nonzero(at)                       # facet indices, vertex after vertex
     rows = F.normals[f]
@@ -56,7 +124,7 @@ def search_zones(F: Facets, k: int) -> list:
     end = 0
     for p, n in zip(ps.tolist(), np.add.reduce(at, axis=1).tolist()):
         if n:
-            zones[p // 2].append(rows[end:end + n])
+            zones[p // per_contact].append(rows[end:end + n])
             end += n
     return zones
 
