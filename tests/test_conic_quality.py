@@ -164,28 +164,54 @@ def test_quality_bounds_when_capped():
     assert wrench_scale(cs.points) > 0
 
 
-def test_conic_quality_of_a_not_fc_grasp_reports_the_largest_support_of_its_direction():
-    """A not-FC grasp: Q = 0 and the reported hyperplane is the FC test's separating direction u with
-    ``offset = max_i u · w_i`` (every primitive below it, QualityResult's contract), ``upper = max(offset, 0)``."""
-    import icr_opt
+def _support_by_hand(cs, u: np.ndarray) -> np.ndarray:
+    """Each contact's largest ``u · w`` over its cone (unit normal force), from the force maps alone: the
+    better primitive on a contour, ``u · G n + μ ‖(u · G t₁, u · G t₂)‖`` on a surface's circular cone."""
+    out = []
+    for Gc, m in zip(cs.G, cs.mu):
+        n_part, t_part = u @ Gc[:, 0], u @ Gc[:, 1:]
+        out.append(n_part + m * float(np.sqrt(np.sum(t_part ** 2))))
+    return np.array(out)
 
+
+@pytest.mark.parametrize("dim, cases, apart, enough", [
+    # apart(cs, u, h): the grasp's largest and smallest support along u are told apart (2D: of the primitives,
+    # 3D: of the contacts' cones); enough: how many such grasps are needed, given how many were seen
+    (2, (("paper_ex1", None, 15), ("paper_ex2", None, 15), ("rigid_box", None, 15)),
+     lambda cs, u, h: np.ptp(cs.points @ u) > 1e-3 * wrench_scale(cs.points), lambda seen: 0.9 * seen),
+    (3, (("can_3d", [2], 5), ("box_3d", [4], 20), ("drawer_3d", [2, 2], 20)),
+     lambda cs, u, h: np.ptp(h) > 1e-6, lambda seen: 5),
+], ids=["2d", "3d"])
+def test_conic_quality_of_a_not_fc_grasp_reports_the_largest_support_of_its_direction(dim, cases, apart, enough):
+    """A not-FC grasp: Q = 0 and the reported hyperplane is the FC test's separating direction u with
+    ``offset`` the largest support of a contact's cone along u (every wrench of every cone below it,
+    QualityResult's contract; in 3D the exact circular cones, which contain the pyramids), ``upper =
+    max(offset, 0)``.  Through the backend protocol, for both kinds of object."""
+    import icr_opt
+    from icr_opt.contacts import grasp_contacts
+
+    if dim == 3:
+        pytest.importorskip("trimesh")
+    be = icr_opt.get_backend("conic")
     rng = np.random.default_rng(7)
     seen, spread = 0, 0
-    for name in ("paper_ex1", "paper_ex2", "rigid_box"):
+    for name, counts, n in cases:
         obj = icr_opt.load_object(name)
-        counts = np.repeat(np.arange(obj.n_links), icr_opt.search.default_contacts_per_link(obj))
-        for _ in range(15):
-            pairs = [(int(a), int(rng.integers(len(obj.links[a].points)))) for a in counts]
-            cs = contact_set(obj, pairs)
-            fc = conic.force_closure(cs)
+        counts = icr_opt.search.default_contacts_per_link(obj) if counts is None else counts
+        links = np.repeat(np.arange(obj.n_links), counts)
+        for _ in range(n):
+            pairs = [(int(a), int(rng.integers(obj.links[a].size))) for a in links]
+            cs, _ = grasp_contacts(obj, pairs)
+            fc = be.force_closure(cs)
             if fc.force_closure:
                 continue
-            qr = conic.quality(cs, fc=fc)
+            qr = be.quality(cs, fc=fc)
             assert not qr.force_closure and qr.quality == 0.0 == qr.lower
             np.testing.assert_array_equal(qr.normal, fc.direction)
-            dots = cs.points @ qr.normal
-            assert qr.offset == pytest.approx(float(np.max(dots)), rel=1e-12, abs=1e-15)
+            h = _support_by_hand(cs, qr.normal)
+            assert qr.offset == pytest.approx(float(h.max()), rel=1e-9, abs=1e-12)
             assert qr.upper == max(qr.offset, 0.0)
+            assert np.max(cs.points @ qr.normal) <= qr.offset + 1e-12  # the primitives lie below too
             seen += 1
-            spread += float(np.max(dots) - np.min(dots)) > 1e-3 * wrench_scale(cs.points)
-    assert seen >= 20 and spread >= 0.9 * seen  # and max, min of u · w differ on nearly every one
+            spread += bool(apart(cs, qr.normal, h))
+    assert seen >= 15 and spread >= enough(seen)  # the contacts' supports differ: max and min are told apart

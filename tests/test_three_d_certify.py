@@ -208,37 +208,6 @@ def test_cli_certify_on_a_3d_object_file(tmp_path, capsys):
     assert rc == 2 and len(err.strip().splitlines()) == 1 and "bad.json" in err and "links[0].mesh" in err
 
 
-def _cap_support_by_hand(G, mu, u):
-    """``max {u · G_c [1, a, b] : a² + b² ≤ μ_c²}`` per contact, from the definition (docs/three_d.md)."""
-    out = []
-    for Gc, m in zip(G, np.broadcast_to(mu, G.shape[:1])):
-        n_part, t_part = u @ Gc[:, 0], np.array([u @ Gc[:, 1], u @ Gc[:, 2]])
-        out.append(n_part + m * float(np.hypot(*t_part)))
-    return np.array(out)
-
-
-def test_conic_quality_of_a_not_fc_3d_grasp_reports_the_largest_cap_support(objects):
-    """Not FC: Q = 0 and the hyperplane is the separating direction u with ``offset = max_c h_c(u)``, the
-    largest exact cap support (so every wrench of every circular cone lies below it), ``upper = max(offset, 0)``."""
-    seen = spread = 0
-    for name, counts, n in (("can_3d", [2], 5), ("box_3d", [4], 20), ("drawer_3d", [2, 2], 20)):
-        obj = objects[name]
-        for g in _random_grasps(obj, counts, n, 4):
-            cs = contact_set_3d(obj, g)
-            fc = conic.force_closure(cs)
-            if fc.force_closure:
-                continue
-            qr = conic.quality(cs, fc=fc)
-            assert not qr.force_closure and qr.quality == 0.0 == qr.lower
-            h = _cap_support_by_hand(cs.G, cs.mu, qr.normal)
-            spread += h.max() - h.min() > 1e-6  # the contacts' supports differ: max and min are told apart
-            assert qr.offset == pytest.approx(float(h.max()), rel=1e-9, abs=1e-12)
-            assert qr.upper == max(qr.offset, 0.0)
-            assert np.max(cs.points @ qr.normal) <= qr.offset + 1e-12  # the inscribed pyramids lie below too
-            seen += 1
-    assert seen >= 15 and spread >= 5
-
-
 def test_contact_force_check_of_frictionless_opposed_normals_measures_the_normal_ray(objects):
     """μ = 0: a contact's cone is its normal ray, so the slack of ``[f_n, 0, 0]`` is f_n (0.5 of Σ f_n = 1 for
     two opposed normals pushing equally), a tangential part is outside the ray by its length, and μ > 0
