@@ -6,22 +6,23 @@ One API for both: :func:`analyze_grasp` (certify a grasp), :func:`certify_many`
 :func:`solve` (all of it) take ``(obj, grasp)`` — or ``(obj, contacts_per_link)``
 for the searches, ``(obj, result)`` for verification — positionally and every
 option by keyword, with the same names for an :class:`ArticulatedObject` (2D
-contours) and an :class:`Object3D` (meshes, :mod:`icr_opt.three_d`).  Two
+contours) and an :class:`Object3D` (meshes, :mod:`icr_opt.object3d`).  Two
 backends answer: ``"hull"`` (Qhull) and ``"conic"`` (LP/SOCP, Clarabel), by
 name or as a :class:`~icr_opt.backends.base.Backend` object.  Every error
 raised on purpose is an :class:`IcrError`.
 
 Layout (model → wrench → backends → icr, with I/O, CLI and plots at the edge):
 
-* :mod:`icr_opt.model` – links, contours, joints, kinematics
-* :mod:`icr_opt.wrench` – generalized and primitive wrenches
+* :mod:`icr_opt.model` – links, contours, joints, kinematics; :mod:`icr_opt.mesh`, :mod:`icr_opt.object3d` – mesh
+  links and 3D objects
+* :mod:`icr_opt.wrench`, :mod:`icr_opt.wrench3d` – generalized and primitive wrenches (contours, surfaces);
+  :mod:`icr_opt.contacts` – the contact set of a grasp on either
 * :mod:`icr_opt.tolerance` – the one tolerance policy
-* :mod:`icr_opt.backends` – ``hull`` (Qhull) and ``conic`` (LP/SOCP, Clarabel)
+* :mod:`icr_opt.backends` – ``hull`` (Qhull) and ``conic`` (LP/SOCP, Clarabel; exact circular cones on surfaces)
 * :mod:`icr_opt.analysis` – certify a grasp (FC, Q, nearest facet)
 * :mod:`icr_opt.batch` – certify many grasps at once (columnar results)
 * :mod:`icr_opt.search` – find an FC grasp (paper Algorithm 1)
 * :mod:`icr_opt.icr` – independent contact regions (paper Algorithm 2)
-* :mod:`icr_opt.three_d` – mesh links, 3D objects, exact circular friction cones
 * :mod:`icr_opt.io` (schemas), :mod:`icr_opt.results_check`, :mod:`icr_opt.plotting`, :mod:`icr_opt.cli`
 """
 
