@@ -15,7 +15,7 @@ From an FC grasp with pyramid quality ``Q_0`` (``cone_edges`` edges, the
     (``c_r = a_r · G n − q``, ``g_r = μ (a_r · G t₁, a_r · G t₂)``); decided in
     closed form (``hull``: the polygon's point nearest the centre, among the
     centre, the feet on its edge lines and its corners) or by batched SOCPs
-    (``conic``, :func:`icr_opt.backends.conic.circular.cone_zone_margins`);
+    (``conic``: its ``cone_zone_hits``, :func:`icr_opt.backends.conic.circular.cone_zone_margins`);
   - ``paper``: one pyramid edge lies in every zone of the contact;
 
 * the region of a contact is the connected set of qualifying, reachable
@@ -35,7 +35,6 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from .backends.conic import circular as conic
 from .backends.hull import compute_facets, is_force_closure
 from .errors import InputError
 from .grasp import check_reachable
@@ -211,7 +210,7 @@ def disc_hits_polygon_lazy(c: np.ndarray, g: np.ndarray, slack: float = 0.0, sta
     return out
 
 
-def _qualify(G: np.ndarray, mu: float, zones: list, q: float, scale: float, rule: str, exact: bool, M: int,
+def _qualify(G: np.ndarray, mu: float, zones: list, q: float, scale: float, rule: str, be, M: int,
              tol: Tolerances, prims: np.ndarray | None = None, stacked: tuple | None = None) -> np.ndarray:
     """Which points (force maps ``G`` ``(p, d, 3)``) qualify for one contact; shape (p,) bool.
 
@@ -232,11 +231,8 @@ def _qualify(G: np.ndarray, mu: float, zones: list, q: float, scale: float, rule
     ok = np.all(np.any(in_zone, axis=1), axis=1)
     if rule == "primitive":
         return ok
-    if exact:  # the backend decides the exact circular cones
-        ok = np.ones(p, dtype=bool)
-        s = conic.cone_zone_margins(G[ok], mu, zones, q, tol)
-        ok[ok] = np.all(s >= -zone_slack(scale, tol, solver=True), axis=1)
-        return ok
+    if be.exact_circular:  # the backend decides the exact circular cones
+        return np.all(be.cone_zone_hits(G, mu, zones, q, scale, tol), axis=1)
     # rule cone in closed form: per (point, zone), a disc against the zone's lines (module docstring)
     slack = zone_slack(scale, tol)
     cn = G[:, :, 0] @ A_all.T - q                                      # (p, R_total)
@@ -342,7 +338,7 @@ def compute_icrs_3d(obj: Object3D, grasp, *, fraction: float = 0.5, rule: str = 
         stacked = _stacked(zones[c]) if zones[c] else None
 
         def qualify(js, c=c, G_all=G_all, P_all=P_all, stacked=stacked):
-            return _qualify(G_all[js], mu_used, zones[c], q, scale, rule_used, be.exact_circular, M, tol, P_all[js],
+            return _qualify(G_all[js], mu_used, zones[c], q, scale, rule_used, be, M, tol, P_all[js],
                             stacked)
 
         reach = np.ones(L.size, dtype=bool) if allow_unreachable else obj.reachable(link)

@@ -33,7 +33,6 @@ import scipy.sparse as sp
 from .analysis import pyramid_certificate
 from .backends import get_backend
 from .backends.base import QualityResult
-from .backends.conic import circular as conic
 from .backends.hull import compute_facets, is_force_closure
 from .errors import InputError, SearchFailed, SolverError
 from .grasp import Grasp
@@ -76,6 +75,8 @@ def pyramid_fc_lp(X: np.ndarray, tol: Tolerances = DEFAULT) -> tuple[bool, float
     """
     import clarabel
 
+    from .backends.conic import circular
+
     N, d = X.shape
     D = column_scales(X)
     Xs = X / D
@@ -92,7 +93,7 @@ def pyramid_fc_lp(X: np.ndarray, tol: Tolerances = DEFAULT) -> tuple[bool, float
     q = np.zeros(N + 1)
     q[-1] = -1.0
     try:
-        x, z, _ = conic._solve(q, A, b, [clarabel.ZeroConeT(d + 1), clarabel.NonnegativeConeT(N)], tol)
+        x, z, _ = circular._solve(q, A, b, [clarabel.ZeroConeT(d + 1), clarabel.NonnegativeConeT(N)], tol)
     except SolverError:  # infeasible when the origin is outside the points' affine hull: proven by u, else no answer
         ux = np.linalg.lstsq(Xs, -np.ones(N), rcond=None)[0]  # u · x_i = -1 for every i, when it exists
         if not np.all(Xs @ ux < 0):

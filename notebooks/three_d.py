@@ -32,13 +32,9 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 import icr_opt
-from icr_opt.analysis import analyze_grasp, pyramid_certificate
+from icr_opt import analyze_grasp, compute_icrs, find_fc_grasp, verify_icrs
 from icr_opt.backends.conic import circular as conic
-from icr_opt.icr import verify_icrs
-from icr_opt.icr_mesh import compute_icrs_3d
 from icr_opt.plotting_mesh import figure_3d
-from icr_opt.search_mesh import find_fc_grasp_3d
-from icr_opt.wrench3d import contact_set_3d
 
 can = icr_opt.load_object("can_3d")
 print(can.name, "—", can.links[0].size, "vertices, μ =", can.friction, ", wrench space R^%d" % can.dim)
@@ -89,10 +85,9 @@ plt.show()
 
 # %%
 ms = [3, 4, 5, 6, 8, 10, 12]
-q_hull = [pyramid_certificate(contact_set_3d(can, grasp.pairs(), cone_edges=m))[2].quality for m in ms]
-exact = conic.quality(contact_set_3d(can, grasp.pairs()), rel_gap=1e-6, max_iter=10)
-inner = [conic.quality(contact_set_3d(can, grasp.pairs(), mu=can.friction * np.cos(np.pi / m)), rel_gap=1e-6,
-                       max_iter=10) for m in ms]
+q_hull = [analyze_grasp(can, grasp, backend="hull", cone_edges=m).quality for m in ms]
+exact = analyze_grasp(can, grasp, backend="conic", rel_gap=1e-6).q
+inner = [analyze_grasp(can, grasp, backend="conic", mu=can.friction * np.cos(np.pi / m), rel_gap=1e-6).q for m in ms]
 for m, qh, qi in zip(ms, q_hull, inner):
     print(f"m = {m:2d}: Q_exact(μ cos(π/m)) ∈ [{qi.lower:.5f}, {qi.upper:.5f}]  ≤  Q_hull = {qh:.5f}  ≤  "
           f"Q_exact(μ) ∈ [{exact.lower:.5f}, {exact.upper:.5f}]")
@@ -119,11 +114,11 @@ plt.show()
 
 # %%
 hinged = icr_opt.load_object("hinged_3d")
-search = find_fc_grasp_3d(hinged, seed=1)
+search = find_fc_grasp(hinged, seed=1)
 print("FC grasp:", search.grasp.pairs(), f"after {search.iterations} iterations, Q = {search.quality:.5f}")
 rows = []
 for rule in ("primitive", "cone"):
-    res = compute_icrs_3d(hinged, search.grasp, fraction=0.5, rule=rule)
+    res = compute_icrs(hinged, search.grasp, fraction=0.5, rule=rule)
     v = verify_icrs(hinged, res, samples=20, endpoint_cap=40)
     rows.append(res)
     print(f"rule {rule:9s}: region sizes {[r.size for r in res.regions]}, {1e3 * res.timings['total']:.0f} ms;"

@@ -132,7 +132,14 @@ def cone_zone_hits(G: np.ndarray, mu, zones: Sequence[np.ndarray], threshold: fl
     they found, never above the true margin, so the slack is the exact tests'
     ``zone_slack(scale, tol)``.  ``primitives`` ``(m, 2, d)`` may pass
     ``primitive_wrenches(G, mu)`` when the caller has them.
+
+    Surface points (``G`` ``(m, d, 3)``): the exact circular cones, by the
+    batched SOCPs of :func:`.circular.cone_zone_margins`, whose margins are
+    the solver's (slack ``zone_slack(scale, tol, solver=True)``).
     """
+    if np.shape(G)[2] == 3:
+        s = circular.cone_zone_margins(np.asarray(G, dtype=float), mu, zones, threshold, tol)
+        return s >= -zone_slack(scale, tol, solver=True)
     P = primitive_wrenches(np.asarray(G, dtype=float), mu) if primitives is None else primitives
     return cone_zone_hits_lp(P, zones, threshold, zone_slack(scale, tol), tol)
 
