@@ -23,11 +23,12 @@ import numpy as np
 from _common import best_of, cli, median
 
 from icr_opt import analyze_grasp
+from icr_opt.analysis import pyramid_certificate
+from icr_opt.examples.objects3d import load_example_3d
 from icr_opt.icr import compute_icrs
-from icr_opt.three_d import contact_set_3d, object3d_from_dict
-from icr_opt.three_d.analysis import hull_certify
-from icr_opt.three_d.examples import load_example_3d
-from icr_opt.three_d.search import find_fc_grasp_3d, pyramid_fc_lp
+from icr_opt.io.objects3d import object3d_from_dict
+from icr_opt.search_mesh import find_fc_grasp_3d, pyramid_fc_lp
+from icr_opt.wrench3d import contact_set_3d
 
 TARGETS = {"certify_hull_ms": 5.0, "certify_conic_ms": 20.0, "icr_primitive_ms": 20.0}
 
@@ -102,8 +103,8 @@ def run(quick: bool = False) -> dict:
     for o, counts, m in cases:
         g = [(l, int(rng.integers(o.links[l].size))) for l, c in enumerate(counts) for _ in range(c)]
         cs = contact_set_3d(o, g, cone_edges=m)
-        F = hull_certify(cs)[0]
-        t_h = best_of(lambda cs=cs: hull_certify(cs), 3)
+        F = pyramid_certificate(cs)[0]
+        t_h = best_of(lambda cs=cs: pyramid_certificate(cs), 3)
         t_lp = best_of(lambda cs=cs: pyramid_fc_lp(cs.points), 3)
         sizes.append({"dim": cs.dim, "contacts": cs.k, "cone_edges": m, "points": cs.k * m,
                       "hull_ms": 1e3 * t_h, "facets": F.n_facets, "fc_lp_ms": 1e3 * t_lp})

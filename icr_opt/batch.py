@@ -60,7 +60,6 @@ from .backends.base import ForceClosureResult as ForceClosureResult
 from .backends.hull import ball_proves_solid as ball_proves_solid
 from .batch_conic import _LP_STRUCTURE as _LP_STRUCTURE
 from .batch_conic import SIMPLEX_BLOCK as SIMPLEX_BLOCK
-from .batch_conic import _clarabel_settings as _clarabel_settings
 from .batch_conic import _conic_batch
 from .batch_conic import _lp_structure as _lp_structure
 from .batch_conic import _margin_lps as _margin_lps
@@ -392,17 +391,12 @@ def certify_many(obj: ArticulatedObject, grasps, *, backend="hull", basis: Wrenc
         raise InputError(f"chunk must be a positive integer, got {chunk!r}", field="chunk")
     basis = with_torque_length(basis, torque_length)
     measure = check_measure(measure)
-    three_d = getattr(obj, "space_dim", 2) == 3
-    if three_d:
-        from .three_d.analysis import backend_3d
-
-        name, by_hull, batched = backend_3d(backend), False, False
-    else:
-        be = get_backend(backend)
-        name = be.name
-        by_hull = bool(getattr(be, "qhull_margin", False))  # the margin of a Qhull facet: numpy screens, then Qhull
-        batched = by_hull or bool(getattr(be, "lp_margin", False))  # or the margin LP: simplex bases, batched Clarabel
-        batched = batched and measure == "l1" and torsion is None  # the other measures: grasp by grasp
+    three_d = getattr(obj, "space_dim", 2) == 3  # the batched screens are written for contour objects
+    be = get_backend(backend)
+    name = be.name
+    by_hull = not three_d and bool(getattr(be, "qhull_margin", False))  # a Qhull facet's margin: numpy screens, Qhull
+    batched = by_hull or (not three_d and bool(getattr(be, "lp_margin", False)))  # the margin LP: batched Clarabel
+    batched = batched and measure == "l1" and torsion is None  # the other measures and soft fingers: grasp by grasp
     if not batched:  # 3D objects, and backends with the protocol's single-grasp methods only: analyze_grasp per grasp
         # (a 2D grasp's contacts are checked here first, with the batched path's field names)
         grasps = list(grasps) if three_d else [[tuple(p) for p in a.tolist()] for a in _pairs_array(obj, grasps)]

@@ -1,11 +1,13 @@
-"""The 3D side of the quality measures and soft fingers: what :func:`icr_opt.three_d.analysis.analyze_grasp_3d` calls.
+"""What :func:`icr_opt.analysis.analyze_grasp` calls for the measures other than ``l1`` and for soft fingers.
 
-The ``hull`` backend (pyramids, or soft-finger primitives) computes every
-measure from its primitives as in 2D (:func:`icr_opt.measures.polyhedral_measure`);
-the ``conic`` backend (exact cones) has ``linf`` by the support loop and
-``task`` by an SOCP (:func:`icr_opt.measures.cone_measure`), and for soft
-fingers its force closure (:func:`icr_opt.soft_finger.soft_force_closure`)
-and ``l1`` Q (the support loop over the exact soft sets, to ``rel_gap``).
+A backend without exact cones (``hull``: 2D edges, 3D pyramids or
+soft-finger primitives) computes every measure from the primitives
+(:func:`icr_opt.measures.polyhedral_measure`, ``method="facets"`` with
+``cheap_facets``, else ``"lp"``); the exact 3D cones (``conic``) have
+``linf`` by the support loop and ``task`` by an SOCP
+(:func:`icr_opt.measures.cone_measure`), and for soft fingers their force
+closure (:func:`icr_opt.soft_finger.soft_force_closure`) and ``l1`` Q (the
+support loop over the exact soft sets, to ``rel_gap``).
 """
 
 from __future__ import annotations
@@ -13,40 +15,46 @@ from __future__ import annotations
 import numpy as np
 
 from .backends.base import QualityResult
-from .measures import MeasureResult, check_measure, cone_measure, polyhedral_measure
+from .errors import InputError
+from .measures import MeasureResult, cone_measure, polyhedral_measure
 from .soft_finger import check_torsion, moment_maps, soft_contact_set, soft_force_closure
 from .tolerance import DEFAULT, QUALITY_REL_GAP, Tolerances
 
-__all__ = ["soft_or_point", "three_d_measure"]
+__all__ = ["measure_of", "soft_exact", "soft_or_point"]
 
 
-def soft_or_point(obj, grasp, cs, torsion, measure: str, torque_length: float):
-    """``(contact set, measure)``: ``cs`` turned into soft fingers when some γ of ``torsion`` is positive (None: 0)."""
-    measure = check_measure(measure)
-    gam = check_torsion(0.0 if torsion is None else torsion, cs.k)
+def soft_or_point(obj, grasp, cs, torsion, basis):
+    """``cs`` as soft fingers when some γ of ``torsion`` (a number or one per contact) is positive; else ``cs``.
+
+    InputError on field ``torsion`` for a positive γ on a 2D object.
+    """
+    if torsion is None:
+        return cs
+    gam = check_torsion(torsion, cs.k)
     if not np.any(gam > 0):
-        return cs, measure
-    return soft_contact_set(cs, moment_maps(obj, grasp.pairs(), torque_length), gam), measure
+        return cs
+    if getattr(obj, "space_dim", 2) != 3:
+        raise InputError("torsion (soft fingers) is defined for 3D objects only", field="torsion")
+    return soft_contact_set(cs, moment_maps(obj, grasp.pairs(), basis.torque_length), gam)
 
 
-def three_d_measure(cs, measure: str, tol: Tolerances = DEFAULT, *, rel_gap: float = QUALITY_REL_GAP, fc=None,
-                    task=None, F=None, exact: bool = True):
-    """``measure`` of a 3D contact set; ``measure="soft"``: ``(fc, q)`` of exact soft fingers (l1)."""
-    soft = hasattr(cs, "torsion")
-    Gm, gamma = (cs.Gm, cs.torsion) if soft else (None, None)
-    if measure == "soft":
-        fc = soft_force_closure(cs, tol)
-        if not fc.force_closure:
-            u = fc.direction
-            return fc, QualityResult(0.0, 0.0, 0.0, u, 0.0, False, "conic", 0, dict(fc.timings))
-        m = cone_measure(cs.G, cs.mu, cs.points, "l1", force_closure=True, tol=tol, Gm=Gm, gamma=gamma,
-                         rel_gap=rel_gap)
-        return fc, QualityResult(m.quality, m.lower, m.upper, m.normal, m.upper, True, "conic", m.iterations,
-                                 dict(m.timings))
-    fcb = bool(fc.force_closure)
+def soft_exact(cs, tol: Tolerances = DEFAULT, rel_gap: float = QUALITY_REL_GAP):
+    """``(ForceClosureResult, QualityResult)`` of exact soft fingers: the SOCP, then the support loop (``l1``)."""
+    fc = soft_force_closure(cs, tol)
+    if not fc.force_closure:
+        return fc, QualityResult(0.0, 0.0, 0.0, fc.direction, 0.0, False, "conic", 0, dict(fc.timings))
+    m = cone_measure(cs.G, cs.mu, cs.points, "l1", force_closure=True, tol=tol, Gm=cs.Gm, gamma=cs.torsion,
+                     rel_gap=rel_gap)
+    return fc, QualityResult(m.quality, m.lower, m.upper, m.normal, m.upper, True, "conic", m.iterations,
+                             dict(m.timings))
+
+
+def measure_of(cs, measure: str, tol: Tolerances = DEFAULT, *, exact: bool, facets: bool, fc, task=None, F=None,
+               rel_gap: float = QUALITY_REL_GAP) -> MeasureResult:
+    """``measure`` (not ``l1``) of a contact set: from its primitives, or over its exact cones (``exact``)."""
     if not exact:
-        return polyhedral_measure(cs.primitives, measure, method="facets", force_closure=fcb, tol=tol, task=task,
-                                  F=F)
-    res: MeasureResult = cone_measure(cs.G, cs.mu, cs.points, measure, force_closure=fcb, tol=tol, task=task,
-                                      Gm=Gm, gamma=gamma, rel_gap=rel_gap)
-    return res
+        return polyhedral_measure(cs.primitives, measure, method="facets" if facets else "lp",
+                                  force_closure=bool(fc.force_closure), tol=tol, task=task, F=F)
+    soft = hasattr(cs, "torsion")
+    return cone_measure(cs.G, cs.mu, cs.points, measure, force_closure=bool(fc.force_closure), tol=tol, task=task,
+                        Gm=cs.Gm if soft else None, gamma=cs.torsion if soft else None, rel_gap=rel_gap)

@@ -4,7 +4,7 @@
 contact radius; ``γ = 0`` is the point contact.  The moment ``τ_n`` about the
 inward unit normal ``n`` at a contact on link ``i`` has the generalized wrench
 ``τ_n Gm`` with (the rotational rows of the transposed Jacobian, see
-:mod:`icr_opt.three_d.wrench`; ``L`` is ``torque_length``)::
+:mod:`icr_opt.wrench3d`; ``L`` is ``torque_length``)::
 
     Gm[0:3] = 0
     Gm[3:6] = n / L
@@ -34,8 +34,8 @@ import numpy as np
 
 from .backends.base import ForceClosureResult
 from .errors import InputError
-from .three_d.wrench import ContactSet3D, pyramid_primitives
 from .tolerance import DEFAULT, Tolerances, column_scales, rank_from_singular_values
+from .wrench3d import ContactSet3D, pyramid_primitives
 
 __all__ = ["SoftContactSet3D", "check_torsion", "moment_maps", "soft_contact_set", "soft_force_closure",
            "soft_primitives"]

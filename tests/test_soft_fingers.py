@@ -19,7 +19,7 @@ import icr_opt
 from icr_opt import analyze_grasp
 from icr_opt.cli import main
 from icr_opt.errors import InputError
-from icr_opt.three_d.wrench import contact_set_3d
+from icr_opt.wrench3d import contact_set_3d
 
 pytest.importorskip("trimesh")
 

@@ -84,9 +84,10 @@ import numpy as np
 from ...certificates import check_fc_certificate, check_separating_direction
 from ...cone_rule import CONES, cone_zone_margins_closed_form, contact_masks, hit_slack
 from ...polytope import MAX_SUBSETS, enumerate_facets
-from ...tolerance import DEFAULT, SOLVER_SLACK, Tolerances, zone_slack
+from ...tolerance import DEFAULT, QUALITY_REL_GAP, SOLVER_SLACK, Tolerances, zone_slack
 from ...wrench import ContactSet, primitive_wrenches
-from ..base import Facets, ModuleForwarding
+from ..base import Facets, ForceClosureResult, ModuleForwarding, QualityResult
+from . import circular
 from .fc import NAME, force_closure
 from .margins import cone_zone_hits_lp, cone_zone_hits_lp_groups, cone_zone_margins
 from .quality import facets, quality
@@ -131,7 +132,14 @@ def cone_zone_hits(G: np.ndarray, mu, zones: Sequence[np.ndarray], threshold: fl
     they found, never above the true margin, so the slack is the exact tests'
     ``zone_slack(scale, tol)``.  ``primitives`` ``(m, 2, d)`` may pass
     ``primitive_wrenches(G, mu)`` when the caller has them.
+
+    Surface points (``G`` ``(m, d, 3)``): the exact circular cones, by the
+    batched SOCPs of :func:`.circular.cone_zone_margins`, whose margins are
+    the solver's (slack ``zone_slack(scale, tol, solver=True)``).
     """
+    if np.shape(G)[2] == 3:
+        s = circular.cone_zone_margins(np.asarray(G, dtype=float), mu, zones, threshold, tol)
+        return s >= -zone_slack(scale, tol, solver=True)
     P = primitive_wrenches(np.asarray(G, dtype=float), mu) if primitives is None else primitives
     return cone_zone_hits_lp(P, zones, threshold, zone_slack(scale, tol), tol)
 
@@ -151,8 +159,27 @@ def cone_link_masks(links: list, threshold: float, scale: float, tol: Tolerances
     return [contact_masks(h.T, [len(zs) for zs in sets]) for (_, sets), h in zip(links, hits)]
 
 
+def cone_force_closure(cs: ContactSet, tol: Tolerances = DEFAULT, F: Facets | None = None,
+                       cone: str = "polyhedral") -> ForceClosureResult:
+    """The backend's force closure: on a surface's contacts (two tangent directions) the exact circular cones
+    (:func:`.circular.force_closure`, an SOCP), on a contour's the LP of :func:`.fc.force_closure`."""
+    if cs.tangent_dim == 2:
+        return circular.force_closure(cs, tol)
+    return force_closure(cs, tol, F, cone)
+
+
+def cone_quality(cs: ContactSet, tol: Tolerances = DEFAULT, F: Facets | None = None,
+                 fc: ForceClosureResult | None = None, cone: str = "polyhedral", max_iter: int | None = None,
+                 rel_gap: float = QUALITY_REL_GAP) -> QualityResult:
+    """The backend's Q: on a surface's contacts the exact circular cones' Q with proven bounds within
+    ``rel_gap`` (:func:`.circular.quality`), on a contour's :func:`.quality.quality` (exact)."""
+    if cs.tangent_dim == 2:
+        return circular.quality(cs, tol, rel_gap=rel_gap, max_iter=max_iter, fc=fc)
+    return quality(cs, tol, F, fc, cone, max_iter)
+
+
 def _fc_verdict(cs: ContactSet, tol: Tolerances = DEFAULT, F: Facets | None = None) -> bool:
-    return bool(force_closure(cs, tol, F).force_closure)
+    return bool(cone_force_closure(cs, tol, F).force_closure)
 
 
 class ConicBackend(ModuleForwarding):
@@ -175,9 +202,9 @@ class ConicBackend(ModuleForwarding):
     measures = ("l1", "linf", "task")  # quality measures offered (icr_opt.measures): volume needs the facets
 
     facets = staticmethod(facets)
-    force_closure = staticmethod(force_closure)
+    force_closure = staticmethod(cone_force_closure)
     is_force_closure = staticmethod(_fc_verdict)
-    quality = staticmethod(quality)
+    quality = staticmethod(cone_quality)
     cone_zone_hits = staticmethod(cone_zone_hits)
     cone_link_masks = staticmethod(cone_link_masks)
 

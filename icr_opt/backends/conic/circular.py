@@ -1,7 +1,7 @@
 """Exact circular friction cones in 3D: FC by an SOCP, Q by support queries (see ``docs/three_d.md``).
 
 The friction cone of a contact is ``{f_n n + f₁ t₁ + f₂ t₂ : ‖(f₁, f₂)‖ ≤ μ f_n}``;
-with the force maps ``G_c`` ``(d, 3)`` of :mod:`icr_opt.three_d.wrench` its
+with the force maps ``G_c`` ``(d, 3)`` of :mod:`icr_opt.wrench3d` its
 wrenches with unit normal force form the disc ("cap")
 ``{G_c [1; μ τ] : ‖τ‖ ≤ 1}``.  The grasp's wrench set is the convex hull of
 the caps.
@@ -37,10 +37,9 @@ import time
 import numpy as np
 import scipy.sparse as sp
 
-from ..backends.base import ForceClosureResult, QualityResult
-from ..errors import InputError, SolverError
-from ..qhull import checked_planes
-from ..tolerance import (
+from ...errors import InputError, SolverError
+from ...qhull import checked_planes
+from ...tolerance import (
     CAP_ACTIVE_TOL,
     CAP_ARC_OFFSETS,
     CAP_STEP_RTOL,
@@ -55,7 +54,8 @@ from ..tolerance import (
     rank_from_singular_values,
     wrench_scale,
 )
-from .wrench import ContactSet3D, pyramid_primitives
+from ...wrench3d import ContactSet3D, cap_support, pyramid_primitives
+from ..base import ForceClosureResult, QualityResult
 
 __all__ = [
     "NAME",
@@ -82,40 +82,13 @@ _OK = ("Solved", "AlmostSolved")
 
 def _solve(q, A, b, cones, tol: Tolerances):
     """One Clarabel call: ``min qᵀx  s.t.  A x + s = b, s ∈ cones``; returns (x, z, solve_time)."""
-    import clarabel
-
-    from ..backends.conic.solver import settings as _clarabel_settings
+    from . import solver
 
     n = A.shape[1]
-    solver = clarabel.DefaultSolver(sp.csc_matrix((n, n)), np.asarray(q, dtype=float), sp.csc_matrix(A),
-                                    np.asarray(b, dtype=float), cones, _clarabel_settings(tol))
-    res = solver.solve()
-    status = str(res.status)
-    if status not in _OK:
-        raise SolverError("Clarabel did not return an optimal solution", status)
-    return np.asarray(res.x, dtype=float), np.asarray(res.z, dtype=float), float(res.solve_time)
-
-
-def cap_support(G: np.ndarray, mu, U: np.ndarray) -> np.ndarray:
-    """Exact support of each cap in each direction.
-
-    Parameters
-    ----------
-    G : ndarray, shape (k, d, 3)
-    mu : float or ndarray, shape (k,)
-    U : ndarray, shape (r, d)
-        Directions (any length).
-
-    Returns
-    -------
-    ndarray, shape (r, k)
-        ``max {u · w : w in cap c} = u · G_c n + μ_c ‖(u · G_c t₁, u · G_c t₂)‖``.
-    """
-    G = np.asarray(G, dtype=float)
-    mu = np.broadcast_to(np.asarray(mu, dtype=float), G.shape[:1])
-    U = np.atleast_2d(np.asarray(U, dtype=float))
-    P = np.einsum("rd,kdj->rkj", U, G)  # (r, k, 3)
-    return P[:, :, 0] + mu[None, :] * np.linalg.norm(P[:, :, 1:], axis=2)
+    data = solver.ConicData(sp.csc_matrix((n, n)), np.asarray(q, dtype=float), sp.csc_matrix(A),
+                            np.asarray(b, dtype=float), cones, {}, kind="circular")
+    sol = solver.solve(data, tol, accept=_OK)  # any other status: SolverError (Infeasible when proven so)
+    return np.asarray(sol.x, dtype=float), np.asarray(sol.z, dtype=float), float(sol.solve_time)
 
 
 def support_points(G: np.ndarray, mu, U: np.ndarray) -> np.ndarray:
