@@ -133,6 +133,14 @@ def soft_force_closure(cs, tol: Tolerances = DEFAULT) -> ForceClosureResult:
         _, _, vt = np.linalg.svd(C / D, full_matrices=True)
         u = vt[-1] / D
         return result(False, 0.0, u=u / np.linalg.norm(u))
+    # the origin outside the affine hull {Σ G_c [f_n; μτ] + γ σ Gm_c : Σ f_n = 1}: the SOCP is infeasible, and
+    # the null vector (u, c) of [columns; Σ f_n] is a hyperplane u · w = −c holding every contact's set
+    A = np.concatenate([(C / D).T, np.concatenate([np.ones(k), np.zeros(3 * k)])[None, :]])  # (d + 1, 4k)
+    _, sa, va = np.linalg.svd(A.T, full_matrices=True)
+    if rank_from_singular_values(sa, tol.rank_rtol) < d + 1:
+        y = va[-1]
+        u = y[:d] / D * (1.0 if y[d] >= 0 else -1.0)   # u · G_c n = −|c| < 0 for every contact
+        return result(False, float("-inf"), u=u / np.linalg.norm(u))
     t_star, forces, y = measure_problems.fc_soft(G / D[None, :, None], mu, cs.Gm / D, g, tol)
     if t_star > tol.margin:
         return result(True, t_star, forces=forces.reshape(-1))

@@ -141,3 +141,17 @@ def test_torsion_is_checked_and_reported(tmp_path, capsys):
     out = json.loads(capsys.readouterr().out)
     assert out["torsion"] == [0.02] * len(g.pairs())
     assert out["quality"] == pytest.approx(analyze_grasp(obj, g, torsion=0.02).quality, rel=1e-12)
+
+
+def test_soft_grasp_whose_sets_miss_the_origin_affinely_is_not_fc_with_a_separating_direction():
+    # four contacts on one face of the box: every wrench pushes into the face (the slow sweep's grasp, on which
+    # the SOCP was infeasible)
+    from icr_opt.measures import cone_support
+
+    obj = icr_opt.load_object("box_3d")
+    g = [(0, 1298), (0, 1066), (0, 469), (0, 828)]
+    c = analyze_grasp(obj, g, backend="conic", torsion=0.02)
+    h = analyze_grasp(obj, g, torsion=0.02)
+    assert not c.force_closure and not h.force_closure and c.quality == 0.0
+    cs = c.contact_set
+    assert cone_support(cs.G, cs.mu, cs.Gm, cs.torsion, linf=False)(c.fc.direction)[0] < 0
