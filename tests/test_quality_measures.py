@@ -188,6 +188,10 @@ def test_cli_certify_measure_json_and_both(tmp_path, capsys):
     assert main(["certify", "paper_ex2", gp, "--measure", "volume", "--backend", "conic"]) == 2
     assert main(["certify", "paper_ex2", gp, "--measure", "task"]) == 2
     assert main(["certify", "paper_ex2", gp, "--torsion", "0.1"]) == 2
+    batch = tmp_path / "grasps.jsonl"
+    batch.write_text(json.dumps({"contacts": [{"link": a, "index": b} for a, b in g.pairs()]}) + "\n")
+    assert main(["certify", "paper_ex2", "--batch", str(batch), "--out", str(tmp_path / "o.jsonl"),
+                 "--measure", "linf"]) == 2
     capsys.readouterr()
 
 

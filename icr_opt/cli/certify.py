@@ -42,6 +42,11 @@ def certify_command(args) -> int:
     if (args.grasp is None) == (args.batch is None):
         args.usage_error("give a GRASP file or --batch GRASPS.jsonl (exactly one)")
     if args.batch is not None:
+        for flag, value in (("--measure", args.measure != "l1"), ("--task", args.task is not None),
+                            ("--torsion", args.torsion is not None)):
+            if value:  # never ignored silently
+                raise InputError("is not taken with --batch (give each job a 'measure' field and run icr-opt batch)",
+                                 field=flag)
         if given(args, "cone_edges"):
             refuse_cone_edges_2d(args, load_object(args.object))
         return certify_batch(args)
