@@ -72,6 +72,10 @@ __all__ = [
     "minkowski_vertices",
     "polyhedral_measure",
     "cone_measure",
+    "cone_support",
+    "polyhedral_linf_support",
+    "require",
+    "supported",
     "task_by_facets",
     "volume_by_hull",
 ]
