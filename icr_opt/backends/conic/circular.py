@@ -6,10 +6,13 @@ wrenches with unit normal force form the disc ("cap")
 ``{G_c [1; μ τ] : ‖τ‖ ≤ 1}``.  The grasp's wrench set is the convex hull of
 the caps.
 
-Force closure (Clarabel, public API: ``clarabel.DefaultSolver`` with a scipy
-CSC matrix and ``ZeroConeT`` / ``SecondOrderConeT`` cones)::
+Force closure: the FC SOCP of :func:`.problems.fc_circular`, the one the
+contour's circular model solves too (one margin scaling for every tangent
+dimension; solved by Clarabel through :func:`.solver.solve`)::
 
-    max t  s.t.  Σ_c G_c [f_n,c; μ τ_c] = 0,  Σ_c f_n,c = 1,  ‖τ_c‖ ≤ f_n,c − t
+    max t  s.t.  Σ_c G_c [f_n,c; μ τ_c] = 0,  Σ_c f_n,c = 1,  ‖τ_c‖ ≤ f_n,c − 2t,  t ≤ 1
+
+(on a contour ``2t`` makes ``t*`` the polyhedral LP's margin: ``λ_l, λ_r ≥ t``)
 
 in column-normalized coordinates (:func:`icr_opt.tolerance.column_scales` of
 the caps' extreme coordinates).  FC iff the caps span ``R^d`` and
@@ -199,30 +202,16 @@ def force_closure(cs: ContactSet3D, tol: Tolerances = DEFAULT) -> ForceClosureRe
         u, c = y[:d], y[d]
         u = u / c if abs(c) > TINY else u
         return result(False, float("-inf"), rank, u=back(u))
-    # variables x = [fn (k), tau1 (k), tau2 (k), t]
-    n = 3 * k + 1
-    rows_eq = M  # (d+1, 3k) in the variable order above
-    A_eq = np.concatenate([rows_eq, np.zeros((d + 1, 1))], axis=1)
-    b_eq = np.zeros(d + 1)
-    b_eq[d] = 1.0
-    # SOC per contact: (fn_c − t, tau1_c, tau2_c) = b − A x  with  b = 0
-    ii = np.arange(k)
-    r0 = 3 * ii
-    data = np.concatenate([-np.ones(k), np.ones(k), -np.ones(k), -np.ones(k)])
-    rr = np.concatenate([r0, r0, r0 + 1, r0 + 2])
-    cc = np.concatenate([ii, np.full(k, 3 * k), k + ii, 2 * k + ii])
-    A_soc = sp.csc_matrix((data, (rr, cc)), shape=(3 * k, n))
-    A = sp.vstack([sp.csc_matrix(A_eq), A_soc], format="csc")
-    b = np.concatenate([b_eq, np.zeros(3 * k)])
-    q = np.zeros(n)
-    q[-1] = -1.0
-    import clarabel
+    # the FC SOCP every cone model shares (problems.fc_circular, one margin scaling: ‖τ_c‖ ≤ f_n,c − 2t)
+    from . import problems, solver
 
-    cones = [clarabel.ZeroConeT(d + 1)] + [clarabel.SecondOrderConeT(3)] * k
-    x, z, st = _solve(q, A, b, cones, tol)
-    timings["solve"] += st
-    t_star = float(x[-1])
-    forces = np.stack([x[:k], mu * x[k:2 * k], mu * x[2 * k:3 * k]], axis=1)  # (k, 3)
+    data = problems.fc_circular(Gs[:, :, 0].T, np.stack([(mu[:, None] * Gs[:, :, 1]).T, (mu[:, None] * Gs[:, :, 2]).T]))
+    sol = solver.solve(data, tol)
+    timings["solve"] += sol.solve_time
+    t_star = float(sol.values["t"])
+    tau = sol.values["tau"]  # (2, k)
+    forces = np.stack([sol.values["fn"], mu * tau[0], mu * tau[1]], axis=1)  # (k, 3)
+    z = np.asarray(sol.z, dtype=float)
     if t_star > tol.margin:
         return result(True, t_star, rank, forces=forces)
     y = z[:d]
