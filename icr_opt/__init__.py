@@ -30,6 +30,7 @@ from .backends import Backend, available_backends, get_backend
 from .batch import BatchCertification, certify_many
 from .errors import (
     BackendNotFound,
+    BelowThreshold,
     HullError,
     IcrError,
     InputError,
@@ -114,6 +115,7 @@ __all__ = [
     "QhullFailed",
     "HullError",
     "SearchFailed",
+    "BelowThreshold",
     "NotForceClosure",
     # input, output and figures
     "builtin_examples",

@@ -15,6 +15,7 @@ __all__ = [
     "SolverError",
     "SearchFailed",
     "NotForceClosure",
+    "BelowThreshold",
     "BackendNotFound",
     "HullError",
     "QhullFailed",
@@ -65,6 +66,18 @@ class SearchFailed(IcrError, RuntimeError):
 
 class NotForceClosure(IcrError, ValueError):
     """A grasp that must be force closure (to have regions) is not."""
+
+
+class BelowThreshold(IcrError, ValueError):
+    """A grasp proven force closure whose quality ``Q_0`` is below the asked absolute threshold ``min_quality``.
+
+    ``quality`` and ``threshold`` are the two numbers (None when no single grasp is meant).
+    """
+
+    def __init__(self, message: str, quality: float | None = None, threshold: float | None = None):
+        self.quality = quality
+        self.threshold = threshold
+        super().__init__(message)
 
 
 class HullError(IcrError):

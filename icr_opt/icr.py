@@ -46,7 +46,7 @@ from .analysis import as_grasp
 from .backends import get_backend
 from .backends.base import Facets as Facets
 from .cone_rule import contact_masks as contact_masks
-from .errors import IcrError, InputError, NotForceClosure
+from .errors import BelowThreshold, IcrError, InputError, NotForceClosure
 from .grasp import Grasp, check_reachable
 from .icr_regions import Region as Region
 from .icr_regions import _segment_lengths as _segment_lengths
@@ -226,8 +226,8 @@ def _setup(obj, grasp, fraction, rule, backend, basis, mu, tol, min_quality=None
         raise NotForceClosure("the grasp is not force closure, so it has no independent contact regions")
     q0 = float(F.offsets.min())
     if min_quality is not None and min_quality > q0:
-        raise IcrError(f"min_quality {min_quality:.6g} is above the grasp's quality Q0 = {q0:.6g}: no region can"
-                       " guarantee it")
+        raise BelowThreshold(f"min_quality {min_quality:.6g} is above the grasp's quality Q0 = {q0:.6g}: no region can"
+                       " guarantee it", quality=q0, threshold=min_quality)
     q = float(fraction) * q0 if min_quality is None else min_quality
     check_zone_slack(zone_test_slack(scale, rule, be, tol), q, tol,
                      f"zone tests of this grasp (rule {rule}, backend {be.name})")

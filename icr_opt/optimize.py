@@ -7,13 +7,12 @@ With ``optimize=None`` (default) that is all: the first FC grasp and its regions
 With ``optimize="regions"`` the first FC grasp is only a start.  For
 ``budget`` seconds the search explores other FC grasps with the same number
 of contacts per link and keeps the one whose regions are largest, compared
-by
+exactly (no rounding) by the ``objective``:
 
-1. the arc length of the smallest region (larger is better), counted in
-   whole steps of six sample spacings (the object's median distance between
-   consecutive samples), so that grasps whose smallest regions differ by
-   less than that tie, then
-2. the total arc length of all regions,
+* ``"smallest"`` (default): the arc length of the smallest region (larger is
+  better; arc lengths, so links sampled at different spacings compare
+  fairly), then the total arc length of all regions;
+* ``"total"``: the total, then the smallest,
 
 every grasp's regions computed with the same ``rule`` and the same
 threshold ``q``: the first grasp's (``fraction · Q_0`` of the first FC
@@ -32,7 +31,20 @@ two contacts on one sample is skipped, as in the search):
   from a fresh seed.
 
 A move is kept when it makes the comparison above larger (hill climbing from
-the current start); the best grasp over all starts is returned.  Every
+the current start); the best grasp seen over all starts is returned, and the
+moves do not depend on the budget, so more budget (or a larger
+``max_evaluations``) never returns less.
+
+On 2D objects every grasp judged on the way that is proven invalid (not FC,
+or ``Q < q``) is an obstacle of :class:`~icr_opt.region_bound.ObstacleLattice`,
+whose largest obstacle-free box bounds every valid region set: the solution
+reports that ``upper_bound`` and ``best / upper_bound``, every few moves a
+batch of grasps inside the box the bound comes from is certified
+(:mod:`icr_opt.optimize_bound`), and ``gap`` stops the search once the ratio
+reaches ``1 - gap``.  With an absolute ``min_quality`` above the first FC
+grasp's ``Q_0`` the optimizer first looks for a grasp with ``Q ≥ q`` itself
+(:func:`~icr_opt.optimize_bound.threshold_first`).  docs/optimal_regions.md
+states the objective, the bound and its proof.  Every
 region of the result is still a region of its own grasp, so the guarantee of
 docs/concepts.md §7 holds unchanged.
 """
@@ -47,18 +59,23 @@ import numpy as np
 
 from . import icr as _icr
 from . import search as _search
+from .analysis import as_grasp
 from .backends import get_backend
-from .errors import IcrError, InputError
+from .errors import BelowThreshold, IcrError, InputError
 from .grasp import Grasp
 from .icr import IcrResult
 from .model import ArticulatedObject, positive_number
+from .optimize_bound import BoundTracker, is_obstacle, threshold_first
 from .search import SearchResult, _improve_once
 from .tolerance import DEFAULT, QUANTUM_ROUNDING, TINY, Tolerances
 from .wrench import PAPER_BASIS, WrenchBasis, friction_of, link_primitive_wrenches, with_torque_length
 
-__all__ = ["OPTIMIZE_MODES", "Solution", "solve", "region_score", "sample_spacing"]
+__all__ = ["OPTIMIZE_MODES", "OBJECTIVES", "Solution", "solve", "region_score", "sample_spacing"]
 
 OPTIMIZE_MODES = ("regions",)
+
+#: What ``optimize="regions"`` maximizes first: the smallest region's arc length, or the total.
+OBJECTIVES = ("smallest", "total")
 
 # The optimizer's search parameters: they steer where it looks and how it ranks regions, not how a number is
 # compared with zero, so they live here and not in :mod:`icr_opt.tolerance`.
@@ -66,12 +83,17 @@ OPTIMIZE_MODES = ("regions",)
 #: Local moves without gain before the optimizer restarts from a new Algorithm 1 grasp (times the contacts).
 OPTIMIZE_STALE_PER_CONTACT = 10
 
-#: Share of the optimizer's budget spent on fresh Algorithm 1 starts before hill climbing.
-OPTIMIZE_SCREEN_SHARE = 0.1
+#: Fresh Algorithm 1 starts screened before hill climbing: a count, not a share of the budget, so that the
+#: moves do not depend on the budget.
+OPTIMIZE_SCREEN_STARTS = 4
 
-#: The optimizer compares the smallest region in steps of this many sample spacings (closer ones tie; the
-#: total decides).
-OPTIMIZE_QUANTUM_SAMPLES = 6
+#: Moves between two probe rounds of the bound's witness box (2D objects).
+OPTIMIZE_PROBE_EVERY = 4
+
+#: Work allowed to the bound per grasp evaluated: lattice cells read (times the contacts) by its decisions.  A
+#: probe round brings the bound up to date only while the work so far is within this allowance (a count, so a
+#: run is the same on every machine); so is the final bound (else the last one is reported: sound, looser).
+OPTIMIZE_VISITS_PER_EVAL = 50_000
 
 
 def region_score(result: IcrResult, quantum: float = 0.0) -> tuple:
@@ -122,6 +144,16 @@ class Solution:
         Wall time of the whole call.
     budget : float or None
         Seconds allowed for the optimization.
+    moves : dict
+        Accepted moves per kind.
+    objective : str
+        ``"smallest"`` or ``"total"`` (:data:`OBJECTIVES`).
+    upper_bound : float or None
+        Proven upper bound on the objective's first measure over every valid
+        region set of the layout (docs/optimal_regions.md); None on 3D
+        objects and without optimization.
+    probes : int
+        Grasps certified in the bound's witness boxes (not counted in ``evaluations``).
     """
 
     icrs: IcrResult
@@ -133,6 +165,25 @@ class Solution:
     seconds: float = 0.0
     budget: float | None = None
     moves: dict = field(default_factory=dict)
+
+    objective: str = "smallest"
+    upper_bound: float | None = None
+    probes: int = 0
+
+    @property
+    def best_value(self) -> float:
+        """The returned regions' value of the objective's first measure (smallest or total arc length)."""
+        arcs = self.icrs.arc_lengths
+        if not arcs:
+            return 0.0
+        return float(sum(arcs)) if self.objective == "total" else float(min(arcs))
+
+    @property
+    def bound_ratio(self) -> float | None:
+        """``best_value / upper_bound`` (≤ 1), or None without a bound."""
+        if self.upper_bound is None:
+            return None
+        return 1.0 if self.upper_bound <= 0 else min(1.0, self.best_value / self.upper_bound)
 
     @property
     def grasp(self) -> Grasp:
@@ -176,7 +227,8 @@ def solve(obj: ArticulatedObject, contacts_per_link: Sequence[int] | None = None
           basis: WrenchBasis = PAPER_BASIS, mu: float | None = None, tol: Tolerances = DEFAULT, max_iter: int = 2000,
           improve: int = 0, optimize: str | None = None, budget: float = 2.0, max_evaluations: int | None = None,
           allow_unreachable: bool = False, progress: Callable[[str], None] | None = None,
-          cone_edges: int = 8, redundant: bool = False, torque_length: float | None = None) -> Solution:
+          cone_edges: int = 8, redundant: bool = False, torque_length: float | None = None,
+          objective: str = "smallest", gap: float | None = None) -> Solution:
     """An FC grasp and its independent contact regions; optionally the grasp with the largest regions.
 
     Parameters
@@ -195,8 +247,15 @@ def solve(obj: ArticulatedObject, contacts_per_link: Sequence[int] | None = None
         explorer's extra starts are proposed on ``hull`` and judged by ``backend``.
     optimize : None or ``"regions"``
         None: the paper's algorithm (first FC grasp).  ``"regions"``: explore
-        FC grasps for ``budget`` seconds and return the one whose smallest
-        region is longest (ties: the largest total), see the module docstring.
+        FC grasps for ``budget`` seconds and return the one whose regions are
+        largest by ``objective``, see the module docstring.  With an absolute
+        ``min_quality`` above the first grasp's ``Q_0``, the search for a grasp
+        with ``Q ≥ q`` is part of the budget (refused only when none is found).
+    objective : ``"smallest"`` (default) or ``"total"``
+        What ``optimize`` maximizes first: the smallest region's arc length
+        (then the total), or the total (then the smallest).
+    gap : float in [0, 1), optional
+        Stop optimizing once ``best / upper_bound ≥ 1 - gap`` (2D objects).
     budget : float
         Seconds of exploration after the first FC grasp (``optimize`` only).
     max_evaluations : int, optional
@@ -229,6 +288,12 @@ def solve(obj: ArticulatedObject, contacts_per_link: Sequence[int] | None = None
     if max_evaluations is not None and (isinstance(max_evaluations, bool) or not isinstance(max_evaluations, int)
                                         or max_evaluations < 1):
         raise InputError(f"max_evaluations must be a positive integer, got {max_evaluations!r}", field="max_evaluations")
+    if objective not in OBJECTIVES:
+        raise InputError(f"unknown objective {objective!r} (choose one of {', '.join(OBJECTIVES)})",
+                         field="objective")
+    if gap is not None and (isinstance(gap, bool) or not isinstance(gap, (int, float, np.floating))
+                            or not 0 <= gap < 1):
+        raise InputError(f"gap must be a number in [0, 1), got {gap!r}", field="gap")
     basis = with_torque_length(basis, torque_length)
     icr_kw = dict(fraction=fraction, min_quality=min_quality, rule=rule, backend=backend, basis=basis, mu=mu, tol=tol,
                   cone_edges=cone_edges, redundant=redundant)
@@ -246,7 +311,28 @@ def solve(obj: ArticulatedObject, contacts_per_link: Sequence[int] | None = None
                                        tol=tol, improve=improve, progress=report, backend=backend,
                                        cone_edges=cone_edges)
         grasp = search.grasp
-    first = _icr.compute_icrs(obj, grasp, allow_unreachable=allow_unreachable, **icr_kw)
+    judged = []  # grasps proven invalid before the exploration, for the bound
+    try:
+        first = _icr.compute_icrs(obj, grasp, allow_unreachable=allow_unreachable, **icr_kw)
+    except BelowThreshold as exc:  # threshold first: with optimize, look for a grasp with Q >= q in the budget
+        if optimize is None or min_quality is None or exc.quality is None:
+            raise
+        if progress is not None:
+            progress(f"  the first FC grasp has Q0 = {exc.quality:.6g} < q = {min_quality:.6g}: searching for a"
+                     " grasp with Q >= q ...")
+        g0 = as_grasp(grasp).resolve(obj)
+        judged.append((g0.pairs(), is_obstacle(exc)))
+        counts = tuple(int(np.sum(g0.links() == i)) for i in range(obj.n_links))
+        deadline = time.perf_counter() + budget
+        first, tries, more = threshold_first(
+            obj, counts, float(min_quality), seed=seed, deadline=deadline,
+            max_tries=max_evaluations, compute=lambda g: _icr.compute_icrs(obj, g, **icr_kw),
+            search_kw=dict(max_iter=max_iter, basis=basis, mu=mu, tol=tol, backend=backend, cone_edges=cone_edges),
+            judge_kw=dict(backend=backend, basis=basis, mu=mu, tol=tol, cone_edges=cone_edges))
+        judged.extend(more)
+        budget_left = max(0.0, deadline - time.perf_counter())
+    else:
+        budget_left = budget
     if progress is not None and search is not None:
         # reported once the first regions exist: a threshold the grasp cannot meet (min_quality above its Q0)
         # is then the caller's only news, not a line after a report of success
@@ -257,35 +343,52 @@ def solve(obj: ArticulatedObject, contacts_per_link: Sequence[int] | None = None
         return Solution(first, first, search, None, 1, 0, time.perf_counter() - t0, None)
     if progress is not None:
         progress(f"optimizing regions for {budget:g} s (seed {seed}) ...")
-    best, evals, restarts, moves = _explore(obj, first, seed, max_iter, basis, mu, tol, budget, max_evaluations,
-                                            icr_kw, progress)
+    best, evals, restarts, moves, bound = _explore(obj, first, seed, max_iter, basis, mu, tol, budget_left,
+                                                   max_evaluations, icr_kw, progress, objective, gap, judged)
     if best is not first and redundant:  # the returned grasp also gets its redundancy flags (skipped while exploring)
         best = _icr.compute_icrs(obj, best.grasp, allow_unreachable=allow_unreachable,
                                  **dict(icr_kw, min_quality=first.quality_threshold))
-    return Solution(best, first, search, optimize, evals, restarts, time.perf_counter() - t0, budget, moves)
+    upper, probes = bound
+    return Solution(best, first, search, optimize, evals, restarts, time.perf_counter() - t0, budget, moves,
+                    objective, upper, probes)
 
 
-def _explore(obj, first, seed, max_iter, basis, mu, tol, budget, max_evaluations, icr_kw, progress):
-    """Hill climbing with restarts; returns (best IcrResult, evaluations, restarts, accepted moves per kind)."""
+def _explore(obj, first, seed, max_iter, basis, mu, tol, budget, max_evaluations, icr_kw, progress, objective="smallest",
+             gap=None, judged=()):
+    """Hill climbing with restarts and bound probes.
+
+    Returns
+    -------
+    (best IcrResult, evaluations, restarts, accepted moves per kind, (upper bound or None, probes))
+    """
     deadline = time.perf_counter() + budget
     rng = np.random.default_rng([int(seed), 7919])
+    probe_rng = np.random.default_rng([int(seed), 6271])  # its own stream: probes never shift the moves' draws
     links = first.grasp.links()
     k = links.size
     counts = tuple(int(np.sum(links == i)) for i in range(obj.n_links))
     reach = [obj.reachable(i) for i in range(obj.n_links)]
     surface = _surface(obj, counts, basis, mu, icr_kw["cone_edges"])
     order = np.argsort(links, kind="stable")  # the raise-Q move works on contacts grouped by link
-    fast_kw = dict(icr_kw, redundant=False, min_quality=first.quality_threshold)  # one q for every candidate
+    q = first.quality_threshold
+    fast_kw = dict(icr_kw, redundant=False, min_quality=q)  # one q for every candidate
     search_kw = dict(max_iter=max_iter, basis=basis, mu=mu, tol=tol, cone_edges=icr_kw["cone_edges"])
+    tracker = None
+    if getattr(obj, "space_dim", 2) == 2:
+        tracker = BoundTracker(obj, links, q, dict(backend=icr_kw["backend"], basis=basis, mu=mu, tol=tol,
+                                                    cone_edges=icr_kw["cone_edges"]))
+        for pairs, invalid in judged:
+            tracker.record(pairs, invalid)
+        tracker.record(first.grasp.pairs(), False)
     seen = {_key(first.grasp)}
     evals, restarts = 1, 0
-    moves = {"recentre": 0, "recentre_all": 0, "slide": 0, "jump": 0, "raise_q": 0, "restart": 0}
+    moves = {"recentre": 0, "recentre_all": 0, "slide": 0, "jump": 0, "raise_q": 0, "restart": 0, "probe": 0}
+
+    def region_score(res):  # exact: smallest region (areas in 3D) then the total, or the reverse
+        smallest, total = _score(res, 0.0, surface.measures(res))
+        return (total, smallest) if objective == "total" else (smallest, total)
+
     best = current = first
-    quantum = OPTIMIZE_QUANTUM_SAMPLES * surface.spacing
-
-    def region_score(res):  # smallest region in whole sample spacings (areas in 3D), then the total
-        return _score(res, quantum, surface.measures(res))
-
     best_score = cur_score = region_score(first)
     stale = 0
     next_seed = int(seed) + 1
@@ -301,27 +404,64 @@ def _explore(obj, first, seed, max_iter, basis, mu, tol, budget, max_evaluations
         seen.add(key)
         evals += 1
         try:
-            return _icr.compute_icrs(obj, g, **fast_kw)
-        except IcrError:  # not FC, or Q below q: not a candidate
+            res = _icr.compute_icrs(obj, g, **fast_kw)
+        except IcrError as exc:  # not FC, or Q below q: not a candidate (an obstacle only when proven)
+            if tracker is not None:
+                tracker.record(pairs, is_obstacle(exc))
             return None
+        if tracker is not None:
+            tracker.record(pairs, False)
+        return res
 
-    # Phase 1, a quarter of the budget: many Algorithm 1 starts, keep the best as the climb's start.
-    screen_until = time.perf_counter() + OPTIMIZE_SCREEN_SHARE * budget
-    screen_evals = None if max_evaluations is None else max(1, int(OPTIMIZE_SCREEN_SHARE * max_evaluations))
-    while time.perf_counter() < screen_until and (screen_evals is None or evals < screen_evals):
+    def gap_reached() -> bool:
+        if tracker is None or gap is None:
+            return False
+        upper = _upper(tracker, objective, best_score[0], final=False)  # the last bound: no new work
+        return best_score[0] >= (1.0 - gap) * upper
+
+    def offer(cand, kind):  # a new best?  (the caller decides what becomes current)
+        nonlocal best, best_score
+        if cand is not None and region_score(cand) > best_score:
+            best, best_score = cand, region_score(cand)
+            moves[kind] += 1
+            if progress is not None:
+                word = surface.word
+                progress(f"  optimizing: smallest region {word} {min(surface.measures(best), default=0.0):.4g},"
+                         f" total {word} {sum(surface.measures(best)):.4g}, after {evals} grasps")
+            return True
+        return False
+
+    def fresh_start():
+        nonlocal next_seed
         try:
             found = _search.find_fc_grasp(obj, counts, seed=next_seed, **search_kw)
         except IcrError:
             found = None
         next_seed += 1
+        return None if found is None else evaluate(found.grasp.pairs())
+
+    def more() -> bool:
+        return time.perf_counter() < deadline and (max_evaluations is None or evals < max_evaluations)
+
+    # Phase 1: a fixed number of Algorithm 1 starts, keep the best as the climb's start.
+    for _ in range(OPTIMIZE_SCREEN_STARTS):
+        if not more():
+            break
         restarts += 1
-        cand = None if found is None else evaluate(found.grasp.pairs())
-        if cand is not None and region_score(cand) > best_score:
-            best, best_score = cand, region_score(cand)
-            moves["restart"] += 1
+        offer(fresh_start(), "restart")
     current, cur_score = best, best_score
-    # Phase 2: hill climbing from the best start, with kicks and fresh starts when stuck.
-    while time.perf_counter() < deadline and (max_evaluations is None or evals < max_evaluations):
+    # Phase 2: hill climbing from the best start, with kicks and fresh starts when stuck, and bound probes.
+    step = 0
+    while more():
+        step += 1
+        if tracker is not None and step % OPTIMIZE_PROBE_EVERY == 0:
+            valid = tracker.probe(probe_rng, refresh=tracker.lattice.visits <= OPTIMIZE_VISITS_PER_EVAL * evals)
+            cand = evaluate(valid[0]) if valid else None  # the best-Q valid grasp of the bound's box
+            if offer(cand, "probe"):
+                current, cur_score, stale = best, best_score, 0
+            if gap_reached():
+                break
+            continue
         if stale >= OPTIMIZE_STALE_PER_CONTACT * k:
             restarts += 1
             stale = 0
@@ -333,17 +473,10 @@ def _explore(obj, first, seed, max_iter, basis, mu, tol, budget, max_evaluations
                     trial[c] = (l, int(pool[rng.integers(pool.size)]))
                 cand = evaluate(trial)
             else:  # a fresh Algorithm 1 grasp
-                try:
-                    found = _search.find_fc_grasp(obj, counts, seed=next_seed, **search_kw)
-                except IcrError:
-                    found = None
-                next_seed += 1
-                cand = None if found is None else evaluate(found.grasp.pairs())
+                cand = fresh_start()
             if cand is not None:
                 current, cur_score = cand, region_score(cand)
-                if cur_score > best_score:
-                    best, best_score = cand, cur_score
-                    moves["restart"] += 1
+                offer(cand, "restart")
             continue
         pairs = current.grasp.pairs()
         arcs = surface.measures(current)
@@ -384,16 +517,26 @@ def _explore(obj, first, seed, max_iter, basis, mu, tol, budget, max_evaluations
             gain = region_score(cand) > cur_score
             current, cur_score = cand, region_score(cand)
             stale = 0 if gain else stale + 1
-            if cur_score > best_score:
-                best, best_score = cand, cur_score
-                moves[str(kind)] += 1
-                if progress is not None:
-                    word = surface.word
-                    progress(f"  optimizing: smallest region {word} {min(surface.measures(best), default=0.0):.4g},"
-                             f" total {word} {best_score[1]:.4g}, after {evals} grasps")
+            offer(cand, kind)
         else:
             stale += 1
-    return best, evals, restarts, moves
+    upper = None if tracker is None else _upper(tracker, objective, best_score[0],
+                                                final=tracker.lattice.visits <= OPTIMIZE_VISITS_PER_EVAL * evals)
+    if upper is not None and not np.isfinite(upper):
+        upper = None
+    return best, evals, restarts, moves, (upper, 0 if tracker is None else tracker.probes)
+
+
+def _upper(tracker, objective: str, best: float, final: bool) -> float:
+    """The tracker's bound on the objective's first measure, never below the certified ``best``.
+
+    ``final``: bring it up to date.  The total's bound costs a bisection per contact, so it is computed only
+    then (else: infinite)."""
+    if objective == "total":
+        value = tracker.total_bound() if final else float("inf")
+    else:
+        value = tracker.bound(refresh=final)[0]
+    return max(float(value), float(best))
 
 
 def _score(result: IcrResult, quantum: float, measures: list) -> tuple:

@@ -25,7 +25,7 @@ from .icr import RESULT_RTOL, RULES, IcrResult, Region, VerifyResult, cyclic_run
 from .io.fields import _integer, _need, _number, is_finite_number
 from .io.grasps import grasp_from_dict, result_grasp_rows
 from .io.results import _basis_from_dict, _recorded, check_object_reference
-from .optimize import OPTIMIZE_MODES, Solution
+from .optimize import OBJECTIVES, OPTIMIZE_MODES, Solution
 from .search import SearchResult
 from .three_d.analysis import BACKENDS_3D, hull_certify, resolve_grasp_3d
 from .three_d.icr import IcrResult3D
@@ -215,7 +215,18 @@ def solution_from_dict(data: Any, obj: Any, source: str | None = None, backend: 
                                                          f"{where}.evaluations", 1),
                     _integer(_need(opt, "restarts", source, where), source, f"{where}.restarts"),
                     _number(opt, "seconds", source, where), _number(opt, "budget", source, where, strict=True),
-                    moves)
+                    moves, *_bound_fields(opt, source, where))
+
+
+def _bound_fields(opt: dict, source, where: str) -> tuple:
+    """``(objective, upper_bound, probes)`` of an ``optimization`` object (absent in older files: the defaults)."""
+    objective = opt.get("objective", "smallest")
+    if objective not in OBJECTIVES:
+        raise InputError(f"unknown objective {objective!r}", source, f"{where}.objective")
+    upper = opt.get("upper_bound")
+    if upper is not None:
+        upper = _number(opt, "upper_bound", source, where)
+    return objective, upper, _integer(opt.get("probes", 0), source, f"{where}.probes")
 
 
 def analysis_from_dict(data: Any, obj: Any, source: str | None = None, tol: Any = None):

@@ -101,7 +101,7 @@ Fixed thresholds
     guess (``icr_opt.icr.WHOLE_LINK_BELOW``,
     ``icr_opt.batch.LEAN_QHULL_POINTS_PER_DIM``, ``icr_opt.batch.SCREEN_RIDGE``,
     ...), the region optimizer's search parameters
-    (``icr_opt.optimize.OPTIMIZE_SCREEN_SHARE``, ...), the figures' floors
+    (``icr_opt.optimize.OPTIMIZE_SCREEN_STARTS``, ...), the figures' floors
     (``icr_opt.plotting.PLOT_MIN_WIDTH``, ``icr_opt.three_d.plotting.PLOT_MIN_BOX``),
     iteration counts, chunk and block sizes, input size limits
     (``MAX_VERTICES``, ...), defaults of user options, and the definitions
@@ -126,7 +126,8 @@ __all__ = [
     "SIMPLEX_TOL", "POLISH_TOL", "SCREEN_GAP", "SCREEN_BOUNDARY", "RECHECK_BAND", "DUAL_NORM_MAX", "BASIS_GAP",
     "BASIS_NOISE", "ZERO_RTOL", "BATCH_RANK_FACTOR", "WOLFE_TOL", "WOLFE_ZERO", "MIN_DISTANCE", "MAX_CONDITION",
     "FLAT_CLEAR", "NEAR_FLAT_FACTOR", "SUPPORT_RTOL", "ROUNDING_WIDTH", "SIGN_RTOL", "AFFINE_RCOND",
-    "AFFINE_ROUNDING", "AGREE_RTOL", "RESULT_RTOL", "IMPROVE_RTOL", "QUANTUM_ROUNDING", "SNAP_WARN_FRACTION",
+    "AFFINE_ROUNDING", "AGREE_RTOL", "RESULT_RTOL", "IMPROVE_RTOL", "QUANTUM_ROUNDING", "BOUND_ARC_RTOL", "BOUND_QUALITY_RTOL",
+    "SNAP_WARN_FRACTION",
     "QUALITY_REL_GAP", "QUALITY_MAX_ROUNDS", "QUALITY_SHRINK_STEPS", "QUALITY_DUPLICATE_RTOL", "CAP_ACTIVE_TOL",
     "CAP_STEP_RTOL", "CAP_ARC_OFFSETS", "DISC_ROUNDING",
 ]
@@ -339,6 +340,14 @@ IMPROVE_RTOL = 1e-9
 #: A smallest region within this (in steps) below a whole number of steps counts as that number, so that the
 #: rounding of arc lengths does not split a tie.
 QUANTUM_ROUNDING = 1e-9
+
+#: The region bound (region_bound.py) asks an arc to reach ``s`` less this fraction of its contour's length, so
+#: that the summation order of arc lengths never makes it reject a box a certified region set spans.
+BOUND_ARC_RTOL = 1e-9
+
+#: A grasp counts as an obstacle of the region bound (Q < q) only when ``Q < q · (1 − this)``: a grasp whose
+#: quality rounds to the threshold is left undecided, never an obstacle.
+BOUND_QUALITY_RTOL = 1e-6
 
 #: A ``point`` contact snapped farther than this fraction of the object's size (bounding-box diagonal),
 #: and farther than its link's largest sample spacing, draws a warning on stderr.

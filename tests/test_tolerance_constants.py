@@ -53,9 +53,6 @@ NON_TOLERANCES = {
         "SCREEN_DEPTH": "proposal: the depth each relaxation step of the non-FC test aims at",
         "SCREEN_RELAX": "proposal: the step length of those relaxation steps",
     },
-    "optimize.py": {
-        "OPTIMIZE_SCREEN_SHARE": "search parameter: share of the budget spent on fresh starts",
-    },
     "plotting.py": {
         "PLOT_MIN_WIDTH": "figure floor: smallest width used for the aspect ratio",
     },
@@ -69,7 +66,7 @@ NON_TOLERANCES = {
 MOVED_INTS = {
     "icr.py": ["WHOLE_LINK_BELOW"],
     "batch_screen.py": ["LEAN_QHULL_POINTS_PER_DIM"],
-    "optimize.py": ["OPTIMIZE_STALE_PER_CONTACT", "OPTIMIZE_QUANTUM_SAMPLES"],
+    "optimize.py": ["OPTIMIZE_STALE_PER_CONTACT", "OPTIMIZE_SCREEN_STARTS", "OPTIMIZE_PROBE_EVERY"],
 }
 
 

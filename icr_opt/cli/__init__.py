@@ -61,6 +61,7 @@ def _checked(convert, ok, expected: str):
 
 
 _fraction = _checked(float, lambda v: 0 < v <= 1, "a number in (0, 1]")
+_gap = _checked(float, lambda v: 0 <= v < 1, "a number in [0, 1)")
 _count = _checked(int, lambda v: v >= 0, "a non-negative integer")
 _positive_int = _checked(int, lambda v: v >= 1, "a positive integer")
 _samples = _checked(int, lambda v: 0 <= v <= MAX_VERIFY_SAMPLES, f"an integer in 0..{MAX_VERIFY_SAMPLES}")
@@ -160,10 +161,15 @@ def _parser() -> argparse.ArgumentParser:
                            help="absolute threshold q (0 < q <= Q0) instead of --fraction")
     p.add_argument("--rule", choices=RULES, default="primitive", help="qualification rule")
     p.add_argument("--optimize", choices=["regions"], default=None,
-                   help="regions: explore FC grasps and return the one whose smallest region is longest (ties:"
-                        " largest total); default: the paper's first FC grasp")
+                   help="regions: explore FC grasps and return the one whose regions are largest (--objective),"
+                        " with a proven upper bound on the best possible; default: the paper's first FC grasp")
     p.add_argument("--budget", type=_positive, default=2.0, metavar="SECONDS",
                    help="time for --optimize after the first FC grasp (default 2)")
+    p.add_argument("--objective", choices=["smallest", "total"], default="smallest",
+                   help="--optimize maximizes the smallest region's arc length, then the total (default), or the"
+                        " total, then the smallest")
+    p.add_argument("--gap", type=_gap, default=None, metavar="G",
+                   help="--optimize stops once best / upper bound >= 1 - G (e.g. 0.05)")
     p.add_argument("--out", metavar="RESULT.json", help="write the result as JSON")
     p.add_argument("--csv", metavar="REGIONS.csv", help="write one row per region sample: contact, link, index, x, y,"
                                                         " nx, ny")
@@ -223,6 +229,8 @@ _FLAGS = {
     "min_quality": "--min-quality",
     "improve": "--improve",
     "budget": "--budget",
+    "objective": "--objective",
+    "gap": "--gap",
     "seed": "--seed",
     "samples": "--samples",
 }

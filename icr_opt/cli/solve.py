@@ -12,7 +12,16 @@ from ..grasp import check_reachable
 from ..io import check_output_paths, dumps, load_grasp, load_object, regions_csv, write_outputs, write_text
 from .common import Progress, basis, is_3d, plural, refuse_cone_edges_2d, use_file_backend, warn_far_snaps
 
-__all__ = ["solve_command"]
+__all__ = ["solve_command", "bound_line"]
+
+
+def bound_line(sol) -> str:
+    """One line on the optimized regions against the proven upper bound (figure caption and summary)."""
+    what = "total arc" if sol.objective == "total" else "smallest region arc"
+    if sol.upper_bound is None:
+        return f"{what} {sol.best_value:.4g}; no upper bound (3D object, or the bound was not brought up to date)"
+    return (f"{what} {sol.best_value:.4g}, proven upper bound {sol.upper_bound:.4g}:"
+            f" best / bound = {sol.bound_ratio:.3f}")
 
 
 def _check_outputs(args, obj) -> list:
@@ -65,7 +74,7 @@ def solve_command(args) -> int:
                     rule=args.rule, backend=args.backend, basis=basis(args), mu=args.mu, max_iter=args.max_iter,
                     improve=args.improve, optimize=args.optimize, budget=args.budget,
                     allow_unreachable=args.allow_unreachable, progress=progress.say, cone_edges=args.cone_edges,
-                    redundant=True)
+                    redundant=True, objective=args.objective, gap=args.gap)
     except NotForceClosure as exc:
         if grasp is None:
             raise
@@ -90,6 +99,7 @@ def _report_2d(args, obj, sol, progress: Progress) -> None:
         print(f"  region sizes: {sm['sizes_before']} -> {sm['sizes_after']};"
               f" smallest arc {sm['smallest_arc_before']:.4g} -> {sm['smallest_arc_after']:.4g},"
               f" total arc {sm['total_arc_before']:.4g} -> {sm['total_arc_after']:.4g}")
+        print(f"  {bound_line(sol)}")
         asked = f"{sol.first.fraction:g} * " if sol.first.min_quality is None else "--min-quality, "
         rule = f"q = {asked}the first FC grasp's Q0 {sol.first.quality:.6g}, kept while optimizing"
     else:
@@ -146,7 +156,8 @@ def _writer(kind: str, path, args, obj, sol):
 
         fig = figure_3d(obj, result=sol.icrs, title=obj.name, cone_edges=args.cone_edges)
     else:
-        fig = figure_solution(obj, sol.initial_grasp, sol.icrs, title=obj.name)
+        title = obj.name if sol.upper_bound is None else f"{obj.name}\n{bound_line(sol)}"
+        fig = figure_solution(obj, sol.initial_grasp, sol.icrs, title=title)
     fmt = figure_format(path)
     return lambda tmp: write_figure(fig, tmp, fmt)
 

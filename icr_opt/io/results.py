@@ -135,7 +135,9 @@ def solution_to_dict(sol, obj: Any = None) -> dict:
     :func:`icr_result_to_dict` of the returned regions, the ``search`` (when
     there was one) and, when optimized, ``optimization``: the mode, budget,
     counts, the first FC grasp (``first_grasp``) and its whole result
-    (``first``), and :meth:`Solution.summary`.
+    (``first``), :meth:`Solution.summary`, the ``objective``, its value
+    ``best``, the proven ``upper_bound`` (null without one) and
+    ``bound_ratio = best / upper_bound``.
     """
     out = sol.icrs.to_dict(obj)  # a 3D result adds its own fields
     if sol.search is not None:
@@ -145,7 +147,9 @@ def solution_to_dict(sol, obj: Any = None) -> dict:
         first.pop("object", None)
         out["optimization"] = {"mode": sol.optimize, "budget": sol.budget, "evaluations": sol.evaluations,
                                "restarts": sol.restarts, "seconds": sol.seconds, "moves": dict(sol.moves),
-                               "first_grasp": grasp_to_dict(sol.first.grasp), **sol.summary(), "first": first}
+                               "first_grasp": grasp_to_dict(sol.first.grasp), **sol.summary(), "first": first,
+                               "objective": sol.objective, "best": sol.best_value, "upper_bound": sol.upper_bound,
+                               "bound_ratio": sol.bound_ratio, "probes": sol.probes}
     return out
 
 

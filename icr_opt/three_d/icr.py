@@ -37,7 +37,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from ..backends.hull import compute_facets, is_force_closure
-from ..errors import IcrError, InputError, NotForceClosure
+from ..errors import BelowThreshold, IcrError, InputError, NotForceClosure
 from ..grasp import check_reachable
 from ..icr import RULES, IcrResult, Region, VerifyResult
 from ..io import is_finite_number
@@ -369,8 +369,8 @@ def compute_icrs_3d(obj: Object3D, grasp, *, fraction: float = 0.5, rule: str = 
         if not (is_finite_number(min_quality) and min_quality > 0):
             raise InputError(f"min_quality must be a finite number > 0, got {min_quality!r}", field="min_quality")
         if min_quality > q0:
-            raise IcrError(f"min_quality {min_quality:.6g} is above the grasp's quality Q0 = {q0:.6g}: no region can"
-                           " guarantee it")
+            raise BelowThreshold(f"min_quality {min_quality:.6g} is above the grasp's quality Q0 = {q0:.6g}: no region can"
+                           " guarantee it", quality=q0, threshold=min_quality)
         q, fraction = float(min_quality), float(min_quality) / q0
     else:
         q = float(fraction) * q0
