@@ -90,10 +90,10 @@ OPTIMIZE_SCREEN_STARTS = 4
 #: Moves between two probe rounds of the bound's witness box (2D objects).
 OPTIMIZE_PROBE_EVERY = 4
 
-#: Work allowed to the bound per grasp evaluated: lattice cells read (times the contacts) by its decisions.  A
+#: Work allowed to the bound per move of the climb: lattice cells read (times the contacts) by its decisions.  A
 #: probe round brings the bound up to date only while the work so far is within this allowance (a count, so a
 #: run is the same on every machine); so is the final bound (else the last one is reported: sound, looser).
-OPTIMIZE_VISITS_PER_EVAL = 50_000
+OPTIMIZE_VISITS_PER_STEP = 250_000
 
 
 def region_score(result: IcrResult, quantum: float = 0.0) -> tuple:
@@ -317,9 +317,6 @@ def solve(obj: ArticulatedObject, contacts_per_link: Sequence[int] | None = None
     except BelowThreshold as exc:  # threshold first: with optimize, look for a grasp with Q >= q in the budget
         if optimize is None or min_quality is None or exc.quality is None:
             raise
-        if progress is not None:
-            progress(f"  the first FC grasp has Q0 = {exc.quality:.6g} < q = {min_quality:.6g}: searching for a"
-                     " grasp with Q >= q ...")
         g0 = as_grasp(grasp).resolve(obj)
         judged.append((g0.pairs(), is_obstacle(exc)))
         counts = tuple(int(np.sum(g0.links() == i)) for i in range(obj.n_links))
@@ -455,7 +452,7 @@ def _explore(obj, first, seed, max_iter, basis, mu, tol, budget, max_evaluations
     while more():
         step += 1
         if tracker is not None and step % OPTIMIZE_PROBE_EVERY == 0:
-            valid = tracker.probe(probe_rng, refresh=tracker.lattice.visits <= OPTIMIZE_VISITS_PER_EVAL * evals)
+            valid = tracker.probe(probe_rng, refresh=tracker.lattice.visits <= OPTIMIZE_VISITS_PER_STEP * step)
             cand = evaluate(valid[0]) if valid else None  # the best-Q valid grasp of the bound's box
             if offer(cand, "probe"):
                 current, cur_score, stale = best, best_score, 0
@@ -521,7 +518,7 @@ def _explore(obj, first, seed, max_iter, basis, mu, tol, budget, max_evaluations
         else:
             stale += 1
     upper = None if tracker is None else _upper(tracker, objective, best_score[0],
-                                                final=tracker.lattice.visits <= OPTIMIZE_VISITS_PER_EVAL * evals)
+                                                final=tracker.lattice.visits <= OPTIMIZE_VISITS_PER_STEP * step)
     if upper is not None and not np.isfinite(upper):
         upper = None
     return best, evals, restarts, moves, (upper, 0 if tracker is None else tracker.probes)

@@ -98,7 +98,9 @@ class BoundTracker:
         _, box = self.lattice.bound(refresh)
         if not box:
             return []
-        G = self.lattice.probes(box, rng, count)
+        boxes = self.lattice.witnesses or [box]
+        each = max(1, count // len(boxes))
+        G = np.concatenate([self.lattice.probes(b, rng, each) for b in boxes], axis=0)
         if G.shape[0] == 0:
             return []
         pairs = np.stack([np.broadcast_to(self.links, G.shape), G], axis=-1)

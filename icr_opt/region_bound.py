@@ -40,6 +40,9 @@ MAX_LATTICE_CELLS = 250_000
 
 _NONE = np.iinfo(np.int64).max  # "no arc starts here" in window counts
 
+#: Obstacle-free boxes kept from a successful decision (spread over the lattice), where probes look next.
+WITNESSES = 8
+
 
 def box_arcs(obj, links, box) -> list:
     """Arc length of each side of ``box`` (one ``(start, size)`` per contact, sizes in samples), as a region's."""
@@ -48,6 +51,26 @@ def box_arcs(obj, links, box) -> list:
         seg = _segment_lengths(obj, link)
         n = seg.size
         out.append(float(seg.sum()) if size >= n else float(seg[(start + np.arange(size - 1)) % n].sum()))
+    return out
+
+
+def _window_any(A: np.ndarray, counts: np.ndarray) -> np.ndarray:
+    """``R[b] = A[b] | A[b+1] | … | A[b+counts[b]-1]`` along axis 0, cyclically; True where ``counts[b]`` is
+    ``_NONE`` (no window: blocked).  Doubling tables: ``T_j[i]`` is the OR of ``2^j`` rows from ``i``, and a
+    window of ``p`` rows is ``T_j[b] | T_j[b + p - 2^j]`` with ``2^j ≤ p < 2^(j+1)``."""
+    P = A.shape[0]
+    ok = counts != _NONE
+    p = np.where(ok, np.minimum(counts, P), 1)
+    level = np.floor(np.log2(p)).astype(np.int64)
+    T = np.concatenate([A, A], axis=0)
+    out = np.ones_like(A)
+    for j in range(int(level.max()) + 1):
+        if j:
+            h = 1 << (j - 1)
+            T = T[:-h] | T[h:]
+        sel = np.flatnonzero(ok & (level == j))
+        if sel.size:
+            out[sel] = T[sel] | T[sel + p[sel] - (1 << j)]
     return out
 
 
@@ -95,6 +118,8 @@ class ObstacleLattice:
         self._hi = self._all_values.size - 1  # index of the last value found feasible (the bound never rises)
         self._dirty = True
         self._empty = True  # no obstacle yet
+        self.last_witnesses = []  # free boxes of the last successful decision, spread over the lattice
+        self.witnesses = []  # those of the current bound
         self.visits = 0  # cells read by decisions so far, times the contacts (a measure of the work, not time)
         self._bound = None
         self._witness = None
@@ -218,25 +243,18 @@ class ObstacleLattice:
             return None
         if self._empty:  # no obstacle: the first feasible corner of each contact
             corner = [int(np.flatnonzero(counts != _NONE)[0]) for counts, _ in wins]
-            return self._box(corner, wins)
+            self.last_witnesses = [self._box(corner, wins)]
+            return self.last_witnesses[0]
         A = self.obstacles
         self.visits += A.size * self.k
         for c, (counts, _) in enumerate(wins):
-            P = self.shape[c]
-            D = np.concatenate([A, A], axis=c)
-            C = np.cumsum(D, axis=c, dtype=np.int16 if 2 * P < np.iinfo(np.int16).max else np.int32)
-            C = np.concatenate([np.zeros_like(np.take(C, [0], axis=c)), C], axis=c)
-            ok = counts != _NONE
-            b = np.arange(P)
-            end = b + np.where(ok, counts, 1)
-            hit = (np.take(C, end, axis=c) - np.take(C, b, axis=c)) > 0
-            shape = [1] * self.k
-            shape[c] = P
-            A = hit | ~ok.reshape(shape)
+            A = np.moveaxis(_window_any(np.moveaxis(A, c, 0), counts), 0, c)
         free = np.flatnonzero(~A.ravel())
         if free.size == 0:
             return None
-        return self._box(np.unravel_index(free[0], self.shape), wins)
+        spread = free[np.unique(np.linspace(0, free.size - 1, WITNESSES).astype(np.int64))]
+        self.last_witnesses = [self._box(np.unravel_index(f, self.shape), wins) for f in spread]
+        return self.last_witnesses[0]
 
     def _box(self, corner, wins) -> tuple:
         box = []
@@ -290,6 +308,7 @@ class ObstacleLattice:
         self._hi = max(hi, 0)
         self._bound = float(V[hi]) if hi >= 0 else float("-inf")
         self._witness = box if hi >= 0 else None
+        self.witnesses = list(self.last_witnesses) if box else []
         self._dirty = False
         return self._bound, self._witness
 

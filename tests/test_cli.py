@@ -427,7 +427,10 @@ def test_min_quality_above_q0_is_the_only_line(capsys, request, argv, progress):
     rc, out, err = run(capsys, argv + ["--min-quality", "1e9"])
     assert rc == 2 and out == ""
     lines = err.strip().splitlines()
-    assert len(lines) == 1 and "--min-quality" in lines[0] and "above the grasp's quality Q0" in lines[0], err
+    # with --optimize the threshold comes first: grasps with Q >= q are searched within the budget, and the refusal
+    # (still one line) says none was found
+    said = "no FC grasp with Q >= q found" if "--optimize" in argv else "above the grasp's quality Q0"
+    assert len(lines) == 1 and "--min-quality" in lines[0] and said in lines[0], err
     rc, out, err = run(capsys, argv + ["--min-quality", "0.01"])  # below Q0 on each of these
     assert rc == 0 and "Q0 =" in out
     assert all(p in err for p in progress), err

@@ -1,0 +1,199 @@
+"""Benchmark of ``--optimize regions`` against the exact optimum, and of its proven upper bound (issue 23).
+
+Four small objects built here (a rigid pentagon with 3 contacts, a rigid
+ellipse with 4, two 2-link chains with 4 and 3 contacts; 30–60 samples per
+link).  For each, every grasp of the layout is certified
+(:func:`icr_opt.batch.certify_many`, distinct samples, contacts of one link
+unordered), and for thresholds ``q`` = 0.2, 0.4, 0.6 of the best Q found the
+exact optimum is computed: the largest box (one arc per contact) holding no
+invalid grasp (not FC, or ``Q < q``), by smallest region arc length, found by
+:class:`icr_opt.region_bound.ObstacleLattice` with every invalid grasp as an
+obstacle on the full grid (the test suite checks that construction against a
+box-by-box brute force).  Then ``solve(min_quality=q)`` in paper mode and
+with ``optimize="regions"`` at each budget, seed 0: the smallest region as a
+fraction of the optimum, the total against the optimum box's total, the
+reported ``upper_bound`` against the optimum (it must never be below), and
+``verify_icrs`` of every returned region set.
+
+Run: ``python benchmarks/bench_optimal.py [--quick] [--json]``; ``--plot FILE.png`` also draws the mean
+fraction of the optimum against the budget.
+"""
+
+from __future__ import annotations
+
+import itertools
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from icr_opt.batch import certify_many  # noqa: E402
+from icr_opt.errors import IcrError  # noqa: E402
+from icr_opt.icr import verify_icrs  # noqa: E402
+from icr_opt.model import link_from_ellipse, link_from_polygon, serial_object  # noqa: E402
+from icr_opt.optimize import solve  # noqa: E402
+from icr_opt.region_bound import ObstacleLattice, box_arcs  # noqa: E402
+from icr_opt.wrench import PAPER_BASIS  # noqa: E402
+
+BUDGETS = (1.0, 2.0, 10.0)
+QUICK_BUDGETS = (0.5, 1.0)
+FRACTIONS = (0.2, 0.4, 0.6)
+
+
+def instances() -> list:
+    """``(name, object, contacts per link)`` of the benchmark's own objects."""
+    pent = link_from_polygon([[0, 0], [2.2, 0.1], [2.6, 1.3], [1.2, 2.0], [-0.2, 1.1]], 0.16)
+    ell = link_from_ellipse([0, 0], [1.5, 0.8], 0.3, samples=30)
+    a0 = link_from_ellipse([0, 0], [1.0, 0.45], 0.0, samples=30)
+    a1 = link_from_ellipse([1.7, 0.2], [0.9, 0.4], 0.2, samples=30)
+    b0 = link_from_polygon([[-1, -0.4], [1, -0.4], [1, 0.4], [-1, 0.4]], 0.16)
+    b1 = link_from_ellipse([1.6, 0.5], [0.8, 0.5], 0.6, samples=40)
+    return [
+        ("rigid pentagon, 3 contacts", serial_object([pent], None, 0.5, name="pentagon"), (3,)),
+        ("rigid ellipse, 4 contacts", serial_object([ell], None, 0.3, name="ellipse4"), (4,)),
+        ("2-link ellipses, 2+2 contacts", serial_object([a0, a1], [[-0.6, 0], [0.85, 0.1], [2.5, 0.5]], 0.5,
+                                                        name="two_ellipses"), (2, 2)),
+        ("2-link box+ellipse, 1+2 contacts", serial_object([b0, b1], [[-0.5, 0], [0.95, 0.3], [2.2, 0.9]], 0.6,
+                                                           name="box_ellipse"), (1, 2)),
+    ]
+
+
+def enumerate_grasps(obj, counts):
+    """Every grasp with distinct reachable samples, contacts of one link in increasing order: ``(G, Q, fc)``."""
+    per_link = []
+    for link, c in enumerate(counts):
+        pool = np.flatnonzero(obj.reachable(link))
+        per_link.append([(link, combo) for combo in itertools.combinations(pool.tolist(), c)])
+    rows = [sum((list(idx) for _, idx in choice), []) for choice in itertools.product(*per_link)]
+    G = np.array(rows, dtype=np.int64)
+    links = np.repeat(np.arange(len(counts)), counts)
+    pairs = np.stack([np.broadcast_to(links, G.shape), G], axis=-1)
+    cert = certify_many(obj, pairs, basis=PAPER_BASIS, margins=False)
+    return G, links, np.asarray(cert.quality), np.asarray(cert.force_closure)
+
+
+def exact_optimum(obj, links, G, invalid) -> tuple:
+    """``(smallest arc, total arc of that box)`` of the largest box free of the ``invalid`` grasps."""
+    lattice = ObstacleLattice(obj, links, max_cells=int(np.prod([obj.links[i].size for i in links])))
+    assert lattice.exact
+    lattice.add(G[invalid], np.ones(int(invalid.sum()), dtype=bool))
+    value, box = lattice.bound()
+    return float(value), float(sum(box_arcs(obj, links, box))) if box else float("nan")
+
+
+def _one(obj, counts, q, budget, seed=0):
+    kw = dict(seed=seed, min_quality=q)
+    try:
+        sol = solve(obj, counts, optimize="regions", budget=budget, **kw) if budget else solve(obj, counts, **kw)
+    except IcrError as exc:
+        return {"refused": str(exc).splitlines()[0]}
+    arcs = sol.icrs.arc_lengths
+    return {"smallest": float(min(arcs)), "total": float(sum(arcs)), "upper_bound": sol.upper_bound,
+            "evaluations": sol.evaluations, "probes": sol.probes,
+            "verify_ok": bool(verify_icrs(obj, sol.icrs, samples=300, seed=seed).ok)}
+
+
+def run(quick: bool = False) -> dict:
+    budgets = QUICK_BUDGETS if quick else BUDGETS
+    rows = []
+    for name, obj, counts in (instances()[:2] if quick else instances()):
+        t0 = time.perf_counter()
+        G, links, Q, fc = enumerate_grasps(obj, counts)
+        t_enum = time.perf_counter() - t0
+        qmax = float(Q[fc].max())
+        for frac in FRACTIONS[:2] if quick else FRACTIONS:
+            q = frac * qmax
+            invalid = ~fc | (Q < q)
+            opt_small, opt_total = exact_optimum(obj, links, G, invalid)
+            row = {"instance": name, "samples": [obj.links[i].size for i in range(obj.n_links)],
+                   "grasps": int(G.shape[0]), "enumerate_s": t_enum, "fraction": frac, "q": q,
+                   "valid": int((~invalid).sum()), "optimum_smallest": opt_small, "optimum_total": opt_total,
+                   "paper": _one(obj, counts, q, None), "budgets": {}}
+            for b in budgets:
+                row["budgets"][str(b)] = _one(obj, counts, q, b)
+            rows.append(row)
+    return {"budgets": list(budgets), "rows": rows}
+
+
+def _frac(r: dict, key: str, opt: float) -> str:
+    if "refused" in r:
+        return "refused"
+    return f"{r[key] / opt:.2f}" if opt > 0 else "-"
+
+
+def markdown(res: dict) -> str:
+    budgets = [str(b) for b in res["budgets"]]
+    head = " | ".join(f"{b} s" for b in budgets)
+    lines = ["## Optimal regions (`bench_optimal.py`, issue 23)", "",
+             "Smallest region (and total) of the returned regions as a fraction of the exact optimum (largest box"
+             " of valid grasps by smallest arc; total against that box's total), seed 0, `--min-quality q` with q"
+             " a fraction of the best Q of the layout; `bound/opt`: the reported upper bound over the optimum at"
+             " the largest budget (never below 1 = sound); `verify`: every returned set passed `verify_icrs`.", "",
+             f"| instance | grasps | q/Qmax | optimum | paper | {head} | total at {budgets[-1]} s | bound/opt |"
+             " verify |", "|" + "---|" * (8 + len(budgets))]
+    sound, verified, n_sets = True, True, 0
+    for row in res["rows"]:
+        opt = row["optimum_smallest"]
+        cells = [_frac(row["budgets"][b], "smallest", opt) for b in budgets]
+        last = row["budgets"][budgets[-1]]
+        ub = last.get("upper_bound")
+        ratio = "-" if ub is None or opt <= 0 else f"{ub / opt:.2f}"
+        sound &= ub is None or ub >= opt - 1e-12
+        for r in [row["paper"], *row["budgets"].values()]:
+            if "verify_ok" in r:
+                n_sets += 1
+                verified &= r["verify_ok"]
+        lines.append(f"| {row['instance']} | {row['grasps']} | {row['fraction']:g} | {opt:.3g} |"
+                     f" {_frac(row['paper'], 'smallest', opt)} | {' | '.join(cells)} |"
+                     f" {_frac(last, 'total', row['optimum_total'])} | {ratio} |"
+                     f" {'ok' if all(r.get('verify_ok', True) for r in row['budgets'].values()) else 'FAIL'} |")
+    means = []
+    for b in budgets:
+        vals = [row["budgets"][b]["smallest"] / row["optimum_smallest"] for row in res["rows"]
+                if "smallest" in row["budgets"][b] and row["optimum_smallest"] > 0]
+        means.append(f"{b} s: {np.mean(vals):.2f} ({len(vals)} served)")
+    lines += ["", f"Mean fraction of the optimum: {'; '.join(means)}. Bound never below the optimum: {sound}."
+              f" Region sets verified: {n_sets}, all ok: {verified}.", ""]
+    return "\n".join(lines)
+
+
+def plot(res: dict, path: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    budgets = res["budgets"]
+    fig, ax = plt.subplots(figsize=(6.5, 4), layout="constrained")
+    for row in res["rows"]:
+        opt = row["optimum_smallest"]
+        if opt <= 0:
+            continue
+        ys = [row["budgets"][str(b)].get("smallest", np.nan) / opt for b in budgets]
+        paper = row["paper"].get("smallest", np.nan) / opt
+        ax.plot([0.3] + list(budgets), [paper] + ys, marker="o", alpha=0.6,
+                label=f"{row['instance']}, q = {row['fraction']:g} Qmax")
+    ax.set_xscale("log")
+    ax.set_xlabel("budget (s); 0.3 = paper mode")
+    ax.set_ylabel("smallest region / exact optimum")
+    ax.set_ylim(0, 1.05)
+    ax.legend(fontsize=6)
+    fig.savefig(path, dpi=120)
+
+
+if __name__ == "__main__":
+    import argparse
+    import json
+
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--json", action="store_true")
+    ap.add_argument("--plot", default=None)
+    a = ap.parse_args()
+    result = run(a.quick)
+    if a.plot:
+        plot(result, a.plot)
+    print(json.dumps(result, indent=2) if a.json else markdown(result))
