@@ -84,6 +84,23 @@ def exact_optimum(obj, links, G, invalid) -> tuple:
     return float(value), float(sum(box_arcs(obj, links, box))) if box else float("nan")
 
 
+def zone_rule_best(obj, links, valid, q, sample: int = 400, seed: int = 0) -> float:
+    """Largest smallest region the zone rule certifies from ``sample`` random valid grasps (a lower estimate of
+    the best any grasp's regions reach at threshold ``q``)."""
+    from icr_opt.icr import compute_icrs
+
+    rng = np.random.default_rng(seed)
+    rows = valid if valid.shape[0] <= sample else valid[rng.choice(valid.shape[0], sample, replace=False)]
+    best = 0.0
+    for row in rows:
+        try:
+            res = compute_icrs(obj, list(zip(links.tolist(), row.tolist())), min_quality=q)
+        except IcrError:
+            continue
+        best = max(best, float(min(res.arc_lengths)))
+    return best
+
+
 def _one(obj, counts, q, budget, seed=0):
     kw = dict(seed=seed, min_quality=q)
     try:
@@ -114,6 +131,7 @@ def run(quick: bool = False) -> dict:
                    "paper": _one(obj, counts, q, None), "budgets": {}}
             for b in budgets:
                 row["budgets"][str(b)] = _one(obj, counts, q, b)
+            row["zone_best"] = zone_rule_best(obj, links, G[~invalid], q)
             rows.append(row)
     return {"budgets": list(budgets), "rows": rows}
 
@@ -132,8 +150,10 @@ def markdown(res: dict) -> str:
              " of valid grasps by smallest arc; total against that box's total), seed 0, `--min-quality q` with q"
              " a fraction of the best Q of the layout; `bound/opt`: the reported upper bound over the optimum at"
              " the largest budget (never below 1 = sound); `verify`: every returned set passed `verify_icrs`.", "",
-             f"| instance | grasps | q/Qmax | optimum | paper | {head} | total at {budgets[-1]} s | bound/opt |"
-             " verify |", "|" + "---|" * (8 + len(budgets))]
+             "`zone`: the best smallest region the zone rule certifies around 400 random valid grasps (a lower"
+             " estimate of what certified regions can reach), as a fraction of the optimum.", "",
+             f"| instance | grasps | q/Qmax | optimum | zone | paper | {head} | total at {budgets[-1]} s |"
+             " bound/opt | verify |", "|" + "---|" * (9 + len(budgets))]
     sound, verified, n_sets = True, True, 0
     for row in res["rows"]:
         opt = row["optimum_smallest"]
@@ -146,7 +166,8 @@ def markdown(res: dict) -> str:
             if "verify_ok" in r:
                 n_sets += 1
                 verified &= r["verify_ok"]
-        lines.append(f"| {row['instance']} | {row['grasps']} | {row['fraction']:g} | {opt:.3g} |"
+        zone = f"{row['zone_best'] / opt:.2f}" if opt > 0 else "-"
+        lines.append(f"| {row['instance']} | {row['grasps']} | {row['fraction']:g} | {opt:.3g} | {zone} |"
                      f" {_frac(row['paper'], 'smallest', opt)} | {' | '.join(cells)} |"
                      f" {_frac(last, 'total', row['optimum_total'])} | {ratio} |"
                      f" {'ok' if all(r.get('verify_ok', True) for r in row['budgets'].values()) else 'FAIL'} |")

@@ -453,9 +453,10 @@ def _explore(obj, first, seed, max_iter, basis, mu, tol, budget, max_evaluations
         step += 1
         if tracker is not None and step % OPTIMIZE_PROBE_EVERY == 0:
             valid = tracker.probe(probe_rng, refresh=tracker.lattice.visits <= OPTIMIZE_VISITS_PER_STEP * step)
-            cand = evaluate(valid[0]) if valid else None  # the best-Q valid grasp of the bound's box
-            if offer(cand, "probe"):
-                current, cur_score, stale = best, best_score, 0
+            centre = tracker.centre()  # the middle of the bound's box, then its best-Q valid grasp
+            for pairs in ([centre] if centre else []) + valid[:1]:
+                if offer(evaluate(pairs), "probe"):
+                    current, cur_score, stale = best, best_score, 0
             if gap_reached():
                 break
             continue

@@ -92,6 +92,14 @@ class BoundTracker:
         """Upper bound on the total arc length."""
         return self.lattice.total_bound()
 
+    def centre(self):
+        """The grasp at the middle of the current witness box, as ``(link, index)`` pairs (None without one)."""
+        box = self.lattice.witnesses[0] if self.lattice.witnesses else None
+        if not box:
+            return None
+        return [(int(link), int((start + (size - 1) // 2) % n))
+                for link, (start, size), n in zip(self.links, box, self.lattice.n)]
+
     def probe(self, rng, count: int = OPTIMIZE_PROBES, refresh: bool = True) -> list:
         """Certify up to ``count`` untested grasps in the witness box (brought up to date first when
         ``refresh``); returns the valid ones as pair lists, highest Q first."""
