@@ -371,7 +371,7 @@ def _explore(obj, first, seed, max_iter, basis, mu, tol, budget, max_evaluations
     fast_kw = dict(icr_kw, redundant=False, min_quality=q)  # one q for every candidate
     search_kw = dict(max_iter=max_iter, basis=basis, mu=mu, tol=tol, cone_edges=icr_kw["cone_edges"])
     tracker = None
-    if getattr(obj, "space_dim", 2) == 2:
+    if surface.bounded:
         tracker = BoundTracker(obj, links, q, dict(backend=icr_kw["backend"], basis=basis, mu=mu, tol=tol,
                                                     cone_edges=icr_kw["cone_edges"]))
         for pairs, invalid in judged:
@@ -551,6 +551,7 @@ class _Contours:
     """What the optimizer's moves need on 2D objects: arc lengths, the middle of a run, steps along a contour."""
 
     word = "arc"
+    bounded = True  # regions are arcs: the obstacle lattice of region_bound.py bounds them
 
     def __init__(self, obj, counts, basis, mu, cone_edges):
         self.obj = obj
@@ -576,6 +577,7 @@ class _Meshes:
     """The same on 3D objects: region areas, the vertex nearest a region's centroid, walks along mesh edges."""
 
     word = "area"
+    bounded = False  # regions are vertex sets of a mesh graph: no box, no bound
 
     def __init__(self, obj, counts, basis, mu, cone_edges):
         from .three_d.analysis import basis_3d
