@@ -36,7 +36,7 @@ __all__ = ["MAX_LATTICE_CELLS", "ObstacleLattice", "box_arcs"]
 #: Largest number of lattice cells (grasps) the obstacle array may have by default; a larger grid is thinned to
 #: every g-th sample of each link.  A memory and speed switch (one decision reads every cell once per contact):
 #: the bound stays sound, only coarser.
-MAX_LATTICE_CELLS = 250_000
+MAX_LATTICE_CELLS = 1_000_000
 
 _NONE = np.iinfo(np.int64).max  # "no arc starts here" in window counts
 

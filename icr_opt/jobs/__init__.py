@@ -10,8 +10,8 @@ job's result; ``object`` is an object file or a built-in example name
 (relative paths are relative to the current directory); exactly one of
 ``grasp`` (certify that grasp) and ``solve`` (grasp search + ICRs, options
 ``seed``, ``fraction``, ``rule``, ``contacts``, ``max_iter``, ``improve``,
-``grasp`` to skip the search; ``optimize``, ``budget``, ``max_evaluations``
-and ``min_quality`` for the optimizer) says what to do; a solve job runs
+``grasp`` to skip the search; ``optimize``, ``budget``, ``max_evaluations``,
+``min_quality``, ``objective`` and ``gap`` for the optimizer) says what to do; a solve job runs
 :func:`icr_opt.optimize.solve`, as ``icr-opt solve`` does (the job's backend
 also searches).  Optional
 ``backend`` (``hull``, ``conic``, ``both``), ``basis``, ``torque_length``

@@ -30,8 +30,8 @@ DEFAULT_JOB_CHUNK = 32
 
 _JOB_KEYS = {"id", "object", "grasp", "solve", "backend", "basis", "torque_length", "mu", "allow_unreachable"}
 _SOLVE_KEYS = {"seed", "fraction", "rule", "contacts", "max_iter", "improve", "grasp", "optimize", "budget",
-               "max_evaluations", "min_quality"}
-_OPTIMIZE_KEYS = ("optimize", "budget", "max_evaluations", "min_quality")
+               "max_evaluations", "min_quality", "objective", "gap"}
+_OPTIMIZE_KEYS = ("optimize", "budget", "max_evaluations", "min_quality", "objective", "gap")
 
 
 @dataclass(frozen=True)
