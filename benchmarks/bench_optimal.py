@@ -182,27 +182,36 @@ def markdown(res: dict) -> str:
 
 
 def plot(res: dict, path: str) -> None:
+    """Two panels against the budget: the smallest region over the optimum, the upper bound over the optimum."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     budgets = res["budgets"]
-    fig, ax = plt.subplots(figsize=(6.5, 4), layout="constrained")
+    fig, (ax, bx) = plt.subplots(1, 2, figsize=(11, 4.2), layout="constrained")
     for row in res["rows"]:
         opt = row["optimum_smallest"]
         if opt <= 0:
             continue
+        label = f"{row['instance']}, q = {row['fraction']:g} Qmax"
         ys = [row["budgets"][str(b)].get("smallest", np.nan) / opt for b in budgets]
         paper = row["paper"].get("smallest", np.nan) / opt
-        ax.plot([0.3] + list(budgets), [paper] + ys, marker="o", alpha=0.6,
-                label=f"{row['instance']}, q = {row['fraction']:g} Qmax")
-    ax.set_xscale("log")
+        line, = ax.plot([0.3] + list(budgets), [paper] + ys, marker="o", alpha=0.6, label=label)
+        ub = [row["budgets"][str(b)].get("upper_bound") for b in budgets]
+        bx.plot(budgets, [np.nan if u is None else u / opt for u in ub], marker="o", alpha=0.6,
+                color=line.get_color())
+    for a in (ax, bx):
+        a.set_xscale("log")
+        a.set_xlabel("budget (s)")
     ax.set_xlabel("budget (s); 0.3 = paper mode")
     ax.set_ylabel("smallest region / exact optimum")
     ax.set_ylim(0, 1.05)
+    bx.set_ylabel("reported upper bound / exact optimum")
+    bx.set_yscale("log")
+    bx.axhline(1.0, color="k", lw=0.8)
     ax.legend(fontsize=6)
-    fig.savefig(path, dpi=120)
+    fig.savefig(path, dpi=110)
 
 
 if __name__ == "__main__":

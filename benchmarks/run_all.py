@@ -30,6 +30,7 @@ import bench_conic  # noqa: E402
 import bench_core  # noqa: E402
 import bench_icr  # noqa: E402
 import bench_kinematics  # noqa: E402
+import bench_optimal  # noqa: E402
 import bench_regions  # noqa: E402
 import bench_three_d  # noqa: E402
 from _common import machine  # noqa: E402
@@ -37,7 +38,7 @@ from _common import machine  # noqa: E402
 from icr_opt.io import dumps, write_atomic  # noqa: E402
 
 BENCHMARKS = {"icr": bench_icr, "core": bench_core, "conic": bench_conic, "kinematics": bench_kinematics,
-              "regions": bench_regions,
+              "regions": bench_regions, "optimal": bench_optimal,
               "three_d": bench_three_d, "batch": bench_batch}
 
 
