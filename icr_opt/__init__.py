@@ -31,6 +31,7 @@ from .backends import Backend, available_backends, get_backend
 from .batch import BatchCertification, certify_many
 from .errors import (
     BackendNotFound,
+    BelowThreshold,
     HullError,
     IcrError,
     InputError,
@@ -113,6 +114,7 @@ __all__ = [
     "QhullFailed",
     "HullError",
     "SearchFailed",
+    "BelowThreshold",
     "NotForceClosure",
     # input, output and figures
     "builtin_examples",

@@ -22,7 +22,7 @@ from .backends import get_backend
 from .backends.base import Facets
 from .cone_rule import contact_masks
 from .contacts import grasp_contacts
-from .errors import IcrError, InputError, NotForceClosure
+from .errors import BelowThreshold, InputError, NotForceClosure
 from .tolerance import DEFAULT, Tolerances, check_zone_slack, wrench_scale, zone_slack
 from .wrench import ContactSet, WrenchBasis, friction_of
 
@@ -93,8 +93,8 @@ def region_setup(obj, grasp, fraction, rule, backend, basis, mu, tol, min_qualit
         raise NotForceClosure(f"the grasp is not force closure{on}, so it has no independent contact regions")
     q0 = float(F.offsets.min())
     if min_quality is not None and min_quality > q0:
-        raise IcrError(f"min_quality {min_quality:.6g} is above the grasp's quality Q0 = {q0:.6g}: no region can"
-                       " guarantee it")
+        raise BelowThreshold(f"min_quality {min_quality:.6g} is above the grasp's quality Q0 = {q0:.6g}: no region"
+                             " can guarantee it", quality=q0, threshold=min_quality)
     q = float(fraction) * q0 if min_quality is None else min_quality
     check_zone_slack(zone_test_slack(scale, rule, be, tol), q, tol,
                      f"zone tests of this grasp (rule {rule}, backend {be.name})")
