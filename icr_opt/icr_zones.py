@@ -19,6 +19,7 @@ from .backends import get_backend
 from .backends.base import Facets
 from .cone_rule import contact_masks
 from .errors import InputError
+from .threads import blas_threads
 from .tolerance import DEFAULT, Tolerances, zone_slack
 
 __all__ = [
@@ -132,7 +133,8 @@ def _zone_masks(flat_t: np.ndarray, zone_sets: list, threshold: float) -> np.nda
         return np.ones((len(zone_sets), m), dtype=bool)
     # (R, 2m): every zone row against every primitive (zone rows first: the reductions below run along
     # contiguous rows of one block per zone)
-    inside = np.concatenate(rows) @ flat_t >= threshold
+    with blas_threads():  # a small product: threads only cost here (icr_opt.threads)
+        inside = np.concatenate(rows) @ flat_t >= threshold
     every = np.logical_and.reduce
     in_zone = np.empty((len(rows), 2 * m), dtype=bool)  # (Z, 2m): the primitive is in the zone
     start = 0

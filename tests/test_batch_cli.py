@@ -620,7 +620,11 @@ def test_interrupted_run_keeps_every_finished_job_whatever_the_chunk(tmp_path, i
     assert sorted(r["id"] for r in _lines(out)) == ["s0", "s1", "s2", "s3"]
 
 
-def test_results_are_emitted_one_by_one_and_progress_advances_per_job(tmp_path):
+@pytest.mark.parametrize("flush_seconds, steps_written", [(0, ([1, 1, 1, 1], [1, 2, 3, 4])), (3600, ([4], [4]))],
+                         ids=["a-line-per-job", "a-write-per-chunk"])
+def test_results_are_written_per_chunk_or_per_job_and_progress_counts_written_lines(tmp_path, flush_seconds,
+                                                                                    steps_written):
+    """flush_seconds=0: a line (write + fsync) per job as it finishes; otherwise one write when the chunk ends."""
     out = tmp_path / "o.jsonl"
     obj = icr_opt.load_object("paper_ex1")
     reach = [np.flatnonzero(obj.reachable(i)) for i in range(obj.n_links)]
@@ -638,10 +642,9 @@ def test_results_are_emitted_one_by_one_and_progress_advances_per_job(tmp_path):
         steps.append(n)
         written.append(len(_lines(out)))  # the lines are on disk when the bar moves
 
-    jobs_mod.run_batch(jobs, log, chunk=32, progress=progress)
+    jobs_mod.run_batch(jobs, log, chunk=32, progress=progress, flush_seconds=flush_seconds)
     log.finish()
-    assert steps == [1, 1, 1, 1]
-    assert written == [1, 2, 3, 4]
+    assert (steps, written) == steps_written
     emitted = []
     ref = run_chunk(jobs, emit=emitted.append)
     assert sorted(r["id"] for r in emitted) == sorted(r["id"] for r in ref) == ["c0", "c1", "c2", "s"]

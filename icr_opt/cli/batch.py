@@ -49,6 +49,18 @@ def _positive_int(text: str) -> int:
     return v
 
 
+def _seconds(text: str) -> float:
+    import math
+
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number of seconds ≥ 0, got {text!r}") from None
+    if not math.isfinite(v) or v < 0:
+        raise argparse.ArgumentTypeError(f"expected a number of seconds ≥ 0, got {text}")
+    return v
+
+
 def add_batch_parser(sub, add_common, add_reach) -> None:
     """Register ``icr-opt batch``; ``add_common`` and ``add_reach`` add the options shared with ``certify``."""
     p = sub.add_parser("batch", help="run a file of certify and solve jobs (JSON lines), resumably",
@@ -63,7 +75,13 @@ def add_batch_parser(sub, add_common, add_reach) -> None:
     p.add_argument("--scheduler", metavar="ADDRESS|local",
                    help="run on Dask: the address of a running scheduler (tcp://HOST:PORT) or 'local' for a "
                         "LocalCluster (needs dask[distributed])")
-    p.add_argument("--chunk", type=_positive_int, default=None, metavar="K", help="jobs per task (default 32)")
+    p.add_argument("--chunk", type=_positive_int, default=None, metavar="K", help="jobs per task (default 32, and 512 for certify jobs)")
+    p.add_argument("--flush-seconds", type=_seconds, default=None, metavar="S",
+                   help="with --workers 1: also write the results finished so far when S seconds have passed since "
+                        "the last write (default 1; 0: a line per job as soon as it is done); results are always "
+                        "written at the end of each chunk")
+    p.add_argument("--blas-threads", type=_positive_int, default=1, metavar="N",
+                   help="BLAS threads of each worker while it runs jobs (default 1: the products are small)")
     p.add_argument("--certificates", action="store_true", help="add each certify job's certificate")
     p.add_argument("--retry-failed", action="store_true",
                    help="run again the jobs whose line in --out records an error (e.g. a worker that died); their "
@@ -99,7 +117,7 @@ def _progress_bar(args, total: int):
 def _run(args, source: str, jobs, workers: int = 1, scheduler: str | None = None) -> int:
     import os
 
-    from ..jobs import DEFAULT_JOB_CHUNK, ResultLog, run_batch
+    from ..jobs import DEFAULT_FLUSH_SECONDS, ResultLog, run_batch
 
     if os.path.realpath(source) == os.path.realpath(args.out):
         raise InputError("is both the input and --out; give another results file", args.out, "--out")
@@ -127,8 +145,9 @@ def _run(args, source: str, jobs, workers: int = 1, scheduler: str | None = None
     completed = False
     try:
         summary = run_batch(jobs, log, _defaults(args), workers=workers, scheduler=scheduler,
-                            chunk=getattr(args, "chunk", None) or DEFAULT_JOB_CHUNK, progress=progress,
-                            started=started)
+                            chunk=getattr(args, "chunk", None), progress=progress,
+                            started=started, blas_threads=getattr(args, "blas_threads", 1), flush_seconds=_or(getattr(args, "flush_seconds", None),
+                                                               DEFAULT_FLUSH_SECONDS))
         completed = True
     finally:
         if bar[0] is not None:
@@ -142,6 +161,10 @@ def _run(args, source: str, jobs, workers: int = 1, scheduler: str | None = None
                f"{summary.skipped} already done; {summary.failed} of {summary.total} failed"
                + (f" (first: {summary.failed_ids[0]!r})" if summary.failed_ids else "") + f"; results in {args.out}")
     return 1 if summary.failed else 0
+
+
+def _or(value, default):
+    return default if value is None else value
 
 
 def run_batch_command(args) -> int:

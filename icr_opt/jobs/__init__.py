@@ -24,7 +24,8 @@ Everything else that is wrong with a job — a missing object, a contact that
 does not exist, a search that fails — is that job's result: a line with
 ``"error"``; the batch goes on.
 
-Results (:class:`ResultLog`) are appended as complete, fsync'd JSON lines;
+Results (:class:`ResultLog`) are appended as complete, fsync'd JSON lines, one
+write per chunk (in this process also after ``flush_seconds``);
 on reopening, a torn last line (a crash in the middle of a write) is
 dropped and the ids already present are skipped, so an interrupted run
 resumes without loss or duplicates; :meth:`ResultLog.retry_failed` removes
@@ -53,6 +54,7 @@ from ..errors import IcrError, InputError
 from .files import (
     BOTH,
     BOTH_BACKENDS,
+    DEFAULT_CERTIFY_CHUNK,
     DEFAULT_JOB_CHUNK,
     Job,
     JobDefaults,
@@ -68,6 +70,8 @@ __all__ = [
     "BOTH",
     "BOTH_BACKENDS",
     "backend_choices",
+    "DEFAULT_CERTIFY_CHUNK",
+    "DEFAULT_FLUSH_SECONDS",
     "DEFAULT_JOB_CHUNK",
     "BatchSummary",
     "Job",
@@ -99,8 +103,29 @@ class BatchSummary:
     failed_ids: list = field(default_factory=list)
 
 
-def _chunks(jobs: list, size: int) -> list:
-    """Jobs grouped by object (so a worker sees each object in few chunks), ``size`` per chunk."""
+def _certify_job(job: Job) -> bool:
+    return "grasp" in job.data and "solve" not in job.data
+
+
+def _certify_chunk(jobs: list, workers: int) -> int:
+    """Certify jobs per chunk by default: :data:`DEFAULT_CERTIFY_CHUNK`, smaller when that would leave workers idle."""
+    if workers <= 1:
+        return DEFAULT_CERTIFY_CHUNK
+    n = sum(1 for j in jobs if _certify_job(j))
+    return max(DEFAULT_JOB_CHUNK, min(DEFAULT_CERTIFY_CHUNK, -(-n // (4 * workers))))
+
+
+def _chunks(jobs: list, size: int, certify_size: int | None = None) -> list:
+    """Jobs grouped by object (so a worker sees each object in few chunks), ``size`` per chunk.
+
+    With ``certify_size``, the certify jobs (``grasp``, no ``solve``) go in chunks of that size
+    after the chunks of the other jobs.
+    """
+    if certify_size is not None:
+        certify = [j for j in jobs if _certify_job(j)]
+        if certify:
+            other = [j for j in jobs if not _certify_job(j)]
+            return _chunks(other, size) + _chunks(certify, certify_size)
     order = sorted(range(len(jobs)), key=lambda i: (str(jobs[i].object_path), i))
     return [[jobs[i] for i in order[s:s + size]] for s in range(0, len(order), size)]
 
@@ -141,10 +166,43 @@ def _run_bounded(submit: Callable, wait_some: Callable, chunks: list, in_flight:
         fill()
 
 
+class _Pending:
+    """Results of this process not yet written: ``record`` gets them in one list per flush.
+
+    :meth:`add` writes at once when ``seconds`` have passed since the last
+    write (0: every result at once, as a line per job); the runner flushes at
+    the end of every chunk, so a crash loses at most the chunk in progress.
+    """
+
+    def __init__(self, record: Callable[[list], None], seconds: float):
+        import time
+
+        self._clock = time.monotonic
+        self._record = record
+        self._seconds = float(seconds)
+        self._results: list = []
+        self._last = self._clock()
+
+    def add(self, result: dict) -> None:
+        self._results.append(result)
+        if self._clock() - self._last >= self._seconds:
+            self.flush()
+
+    def flush(self) -> None:
+        results, self._results = self._results, []
+        if results:
+            self._record(results)
+        self._last = self._clock()
+
+
+#: Seconds after which the single-process runner writes the finished results of a chunk before its end.
+DEFAULT_FLUSH_SECONDS = 1.0
+
+
 def run_batch(jobs: list, log: ResultLog, defaults: JobDefaults = JobDefaults(), workers: int = 1,
-              scheduler: str | None = None, chunk: int = DEFAULT_JOB_CHUNK,
-              progress: Callable[[int], None] | None = None, started: Callable[[BatchSummary], None] | None = None
-              ) -> BatchSummary:
+              scheduler: str | None = None, chunk: int | None = None,
+              progress: Callable[[int], None] | None = None, started: Callable[[BatchSummary], None] | None = None,
+              flush_seconds: float = DEFAULT_FLUSH_SECONDS, blas_threads: int | None = 1) -> BatchSummary:
     """Run the jobs not yet in ``log`` and append their results to it.
 
     Parameters
@@ -158,13 +216,24 @@ def run_batch(jobs: list, log: ResultLog, defaults: JobDefaults = JobDefaults(),
     scheduler : str, optional
         ``"local"`` (a Dask ``LocalCluster`` on 127.0.0.1) or the address of a
         running Dask scheduler, e.g. ``tcp://10.0.0.5:8786``.
-    chunk : int
-        Jobs per task.
+    chunk : int, optional
+        Jobs per task (default :data:`DEFAULT_JOB_CHUNK`, and
+        :data:`DEFAULT_CERTIFY_CHUNK` for certify jobs).  Results are written (one write, one ``fsync``) per
+        chunk, so a crash loses at most the chunks in progress.
     progress : callable, optional
-        Called with the number of jobs just finished.
+        Called with the number of jobs whose results were just written.
     started : callable, optional
         Called with the summary once the work is known (before it starts; with ``scheduler``, once the
         cluster is reached, so that an unreachable scheduler fails before anything is reported).
+    flush_seconds : float
+        In this process (``workers=1``, no scheduler): also write the
+        results finished so far once this many seconds have passed since the
+        last write, so that slow jobs (searches) reach the file before their
+        chunk ends; 0 writes each result as soon as its job is done.
+    blas_threads : int or None
+        BLAS threads of each worker (and of this process) while it runs a
+        chunk (:func:`icr_opt.threads.blas_threads`; default 1: the products
+        are small, and workers share the cores); None leaves them as they are.
 
     Returns
     -------
@@ -175,7 +244,9 @@ def run_batch(jobs: list, log: ResultLog, defaults: JobDefaults = JobDefaults(),
     t0 = time.perf_counter()
     todo = [j for j in jobs if j.key not in log.done]
     summary = BatchSummary(len(jobs), len(jobs) - len(todo), workers=workers)
-    chunks = _chunks(todo, max(1, int(chunk)))
+    parallel = workers if scheduler is not None or workers > 1 else 1
+    chunks = (_chunks(todo, DEFAULT_JOB_CHUNK, _certify_chunk(todo, parallel)) if chunk is None
+              else _chunks(todo, max(1, int(chunk))))
 
     def record(results: list) -> None:
         log.append(results)
@@ -189,26 +260,45 @@ def run_batch(jobs: list, log: ResultLog, defaults: JobDefaults = JobDefaults(),
     if scheduler is not None:
         summary.where = "a Dask LocalCluster" if scheduler == "local" else f"the Dask scheduler at {scheduler}"
         # ``started`` once the cluster answers: an unreachable scheduler is bad input, reported before any progress
-        _run_dask(chunks, defaults, scheduler, workers, record, failed_chunk,
+        _run_dask(chunks, (defaults, blas_threads), scheduler, workers, record, failed_chunk,
                   lambda: started(summary) if started else None)
     elif workers > 1 and len(chunks) > 1:
         summary.where = f"a pool of {workers} processes"
         if started:
             started(summary)
-        _run_pool(chunks, defaults, workers, record, failed_chunk)
+        _run_pool(chunks, (defaults, blas_threads), workers, record, failed_chunk)
     else:
         summary.workers = 1
         if started:
             started(summary)
         cache = ObjectCache()
-        for c in chunks:  # each result is written (and counted) as soon as its job is done
-            run_chunk(c, defaults, cache, emit=lambda r: record([r]))
+        pending = _Pending(record, flush_seconds)
+        try:
+            for c in chunks:  # one write (and fsync) per chunk, or sooner when flush_seconds have passed
+                with _blas(blas_threads):
+                    run_chunk(c, defaults, cache, emit=pending.add)
+                pending.flush()
+        except BaseException:
+            pending.flush()  # Ctrl-C or an error of the runner: the finished jobs' results are kept
+            raise
     summary.seconds = time.perf_counter() - t0
     for j in jobs:
         if log.done.get(j.key):
             summary.failed += 1
             summary.failed_ids.append(j.id)
     return summary
+
+
+def _blas(threads: int | None):
+    from ..threads import blas_threads
+
+    return blas_threads(threads)
+
+
+def _worker_chunk(jobs: list, defaults: JobDefaults, blas_threads: int | None) -> list:
+    """:func:`run_chunk` in a worker (its own object cache), its BLAS limited to ``blas_threads`` threads."""
+    with _blas(blas_threads):
+        return run_chunk(jobs, defaults)
 
 
 def _new_pool(workers: int):
@@ -219,8 +309,9 @@ def _new_pool(workers: int):
                                initargs=(os.getpid(),))
 
 
-def _run_pool(chunks, defaults, workers, record, failed_chunk) -> None:
-    """Run the chunks on a local process pool, ``2 · workers`` in flight.
+def _run_pool(chunks, work: tuple, workers, record, failed_chunk) -> None:
+    """Run the chunks on a local process pool, ``2 · workers`` in flight (``work``: the arguments of
+    :func:`_worker_chunk` after the jobs).
 
     A worker process that dies (killed, out of memory, a crash in native
     code) breaks the whole pool and takes every chunk in flight with it.
@@ -243,7 +334,7 @@ def _run_pool(chunks, defaults, workers, record, failed_chunk) -> None:
                 while not broken and queue and len(pending) < 2 * workers:
                     c = queue.popleft()
                     try:
-                        pending[ex.submit(run_chunk, c, defaults)] = c
+                        pending[ex.submit(_worker_chunk, c, *work)] = c
                     except BrokenProcessPool:
                         queue.appendleft(c)
                         broken = True
@@ -261,10 +352,10 @@ def _run_pool(chunks, defaults, workers, record, failed_chunk) -> None:
         finally:
             ex.shutdown(wait=True, cancel_futures=True)
         if suspects:
-            _isolate(suspects, defaults, record)
+            _isolate(suspects, work, record)
 
 
-def _isolate(jobs: list, defaults: JobDefaults, record) -> None:
+def _isolate(jobs: list, work: tuple, record) -> None:
     """Run ``jobs`` one by one in a one-process pool; a job whose worker dies gets an error line."""
     from concurrent.futures.process import BrokenProcessPool
 
@@ -272,7 +363,7 @@ def _isolate(jobs: list, defaults: JobDefaults, record) -> None:
     try:
         for job in jobs:
             try:
-                record(ex.submit(run_chunk, [job], defaults).result())
+                record(ex.submit(_worker_chunk, [job], *work).result())
             except BrokenProcessPool:
                 record([_error(job, IcrError("the worker process running this job died (killed, out of memory,"
                                              " or a crash in native code); rerun with --retry-failed to try"
@@ -285,7 +376,7 @@ def _isolate(jobs: list, defaults: JobDefaults, record) -> None:
         ex.shutdown(wait=True, cancel_futures=True)
 
 
-def _run_dask(chunks, defaults, scheduler, workers, record, failed_chunk, connected: Callable[[], None]) -> None:
+def _run_dask(chunks, work: tuple, scheduler, workers, record, failed_chunk, connected: Callable[[], None]) -> None:
     """Run the chunks on Dask; ``connected()`` is called once the client is connected, before any chunk."""
     try:
         from dask.distributed import Client, LocalCluster, wait
@@ -313,7 +404,7 @@ def _run_dask(chunks, defaults, scheduler, workers, record, failed_chunk, connec
 
         try:
             connected()
-            _run_bounded(lambda c: client.submit(run_chunk, c, defaults, pure=False),
+            _run_bounded(lambda c: client.submit(_worker_chunk, c, *work, pure=False),
                          lambda fs: wait(fs, return_when="FIRST_COMPLETED").done, chunks, 2 * n, on_done)
         finally:
             client.close()

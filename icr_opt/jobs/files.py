@@ -11,7 +11,7 @@ from typing import Any
 from ..backends import backend_names
 from ..errors import InputError
 
-__all__ = ["BOTH", "BOTH_BACKENDS", "backend_choices", "DEFAULT_JOB_CHUNK", "Job", "JobDefaults", "id_key", "read_jobs", "jobs_from_grasps"]
+__all__ = ["BOTH", "BOTH_BACKENDS", "backend_choices", "DEFAULT_CERTIFY_CHUNK", "DEFAULT_JOB_CHUNK", "Job", "JobDefaults", "id_key", "read_jobs", "jobs_from_grasps"]
 
 #: The ``backend`` option value that is no backend: run the two of :data:`BOTH_BACKENDS` side by side and compare.
 BOTH = "both"
@@ -27,6 +27,10 @@ def backend_choices() -> tuple:
 
 #: Jobs sent to a worker at a time.
 DEFAULT_JOB_CHUNK = 32
+
+#: Certify jobs sent to a worker at a time when ``chunk`` is not given: one certify_many call labels
+#: them together (its rate grows with the batch), and their results are written together.
+DEFAULT_CERTIFY_CHUNK = 512
 
 _JOB_KEYS = {"id", "object", "grasp", "solve", "backend", "basis", "torque_length", "mu", "allow_unreachable"}
 _SOLVE_KEYS = {"seed", "fraction", "rule", "contacts", "max_iter", "improve", "grasp", "optimize", "budget",

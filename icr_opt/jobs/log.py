@@ -13,10 +13,10 @@ from .run import result_failed
 __all__ = ["ResultLog"]
 
 def _dump_line(result: dict) -> bytes:
-    from ..io import dumps
+    from ..io.files import _NumpyEncoder
 
-    # io.dumps handles numpy values and refuses NaN; one compact line
-    return (json.dumps(json.loads(dumps(result)), separators=(",", ":"), allow_nan=False) + "\n").encode("utf-8")
+    # numpy values as io.dumps writes them, NaN refused; one compact line (one pass of the C encoder)
+    return (json.dumps(result, cls=_NumpyEncoder, separators=(",", ":"), allow_nan=False) + "\n").encode("utf-8")
 
 
 class _JsonLines:

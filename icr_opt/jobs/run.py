@@ -96,6 +96,19 @@ def _options(job: Job, defaults: JobDefaults) -> _Options:
     return _Options(backend, basis, mu, defaults.certificates, allow, defaults.cone_edges)
 
 
+def _cached_options(job: Job, defaults: JobDefaults, memo: dict) -> _Options:
+    """:func:`_options`, shared by the jobs of a chunk that set the same option fields to the same values."""
+    d = job.data
+    try:
+        key = tuple((k, type(d[k]), d[k]) for k in d if k not in ("id", "object", "grasp"))
+        hash(key)
+    except TypeError:  # an unhashable value: read this job's options alone
+        return _options(job, defaults)
+    if key not in memo:
+        memo[key] = _options(job, defaults)
+    return memo[key]
+
+
 def _nonnegative(value: Any, name: str) -> float:
     """A finite number ≥ 0 (0: frictionless contacts, as ``--mu 0``)."""
     if (isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value)
@@ -116,6 +129,42 @@ def _grasp(data: Any, job: Job, obj, opts: _Options):
     if not opts.allow_unreachable:
         check_reachable(obj, g)
     return g
+
+
+def _contact_tables(obj, opts: _Options) -> tuple:
+    """Per link of ``obj``: its number of samples, and (unless unreachable contacts are allowed) its burial table."""
+    sizes = tuple(L.size for L in obj.links)
+    buried = None if opts.allow_unreachable else tuple(obj.buried_in(i) for i in range(obj.n_links))
+    return sizes, buried
+
+
+def _plain_pairs(data: Any, tables: tuple) -> list | None:
+    """The ``(link, index)`` pairs of a grasp written ``{"contacts": [{"link": L, "index": I}, ...]}``.
+
+    Only for contacts that plainly exist on the object (``tables``:
+    :func:`_contact_tables`) and, unless allowed, are reachable: the common
+    case of a large batch, read without building
+    :class:`~icr_opt.grasp.Grasp` objects.  Anything else is ``None``, and
+    :func:`_grasp` reads it (and words its error), so the results are the same.
+    """
+    if type(data) is not dict or len(data) != 1:
+        return None
+    rows = data.get("contacts")
+    if type(rows) is not list or not rows:
+        return None
+    sizes, buried = tables
+    n = len(sizes)
+    pairs = []
+    for row in rows:
+        if type(row) is not dict or len(row) != 2:
+            return None
+        link, index = row.get("link"), row.get("index")
+        if type(link) is not int or type(index) is not int or not 0 <= link < n or not 0 <= index < sizes[link]:
+            return None
+        if buried is not None and buried[link][index] >= 0:
+            return None
+        pairs.append((link, index))
+    return pairs
 
 
 def _certify_rows(obj, grasps: list, opts: _Options) -> list:
@@ -210,6 +259,8 @@ def run_chunk(jobs: list, defaults: JobDefaults = JobDefaults(), cache: ObjectCa
     cache = _worker_cache() if cache is None else cache
     results: list = [None] * len(jobs)
     groups: dict = {}
+    tables: dict = {}
+    options: dict = {}
 
     def done(i: int, result: dict) -> None:
         results[i] = result
@@ -218,14 +269,17 @@ def run_chunk(jobs: list, defaults: JobDefaults = JobDefaults(), cache: ObjectCa
 
     for i, job in enumerate(jobs):
         try:
-            opts = _options(job, defaults)
+            opts = _cached_options(job, defaults, options)
             obj = cache.get(job.object_path)
             if "solve" in job.data:
                 body = _solve(job, obj, opts)
                 done(i, {"id": job.id, "kind": "solve", "object": job.data.get("object"), **body})
                 continue
-            g = _grasp(job.data["grasp"], job, obj, opts)
-            groups.setdefault((job.object_path, opts), []).append((i, g, obj))
+            key = (job.object_path, opts)
+            if key not in tables:
+                tables[key] = _contact_tables(obj, opts)
+            g = _plain_pairs(job.data["grasp"], tables[key]) or _grasp(job.data["grasp"], job, obj, opts).pairs()
+            groups.setdefault(key, []).append((i, g, obj))
         except Exception as exc:  # noqa: BLE001 - every failure of a job is that job's result
             done(i, _error(job, exc))
     for (_, opts), members in groups.items():
@@ -245,7 +299,7 @@ def run_chunk(jobs: list, defaults: JobDefaults = JobDefaults(), cache: ObjectCa
                 done(i, _error(job, row))
             else:
                 done(i, {"id": job.id, "kind": "certify", "object": job.data.get("object"), **row,
-                         "grasp": {"contacts": [{"link": a, "index": b} for a, b in g.pairs()]}})
+                         "grasp": {"contacts": [{"link": a, "index": b} for a, b in g]}})
     return results
 
 

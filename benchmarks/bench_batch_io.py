@@ -1,0 +1,179 @@
+"""Benchmark: ``icr-opt batch`` on certify jobs against ``certify_many`` alone, same grasps, one run.
+
+* in this process: ``certify_many(obj, grasps).rows()`` on every grasp of
+  the job file (margins read, as the result lines carry them), against
+  :func:`icr_opt.jobs.run_batch` with its defaults (a write and an fsync per
+  chunk, certify jobs 512 per chunk) and with ``chunk=32, flush_seconds=0``
+  (a write and an fsync per job, 32 jobs per ``certify_many`` call: the
+  pattern before, kept as an option);
+* the whole command ``python -m icr_opt batch JOBS --out OUT --workers W``
+  for W = 1 and 2, its own jobs/s (from its summary line) and the wall time,
+  and with ``--base DIR`` the same commands run from an older checkout
+  (e.g. ``git worktree add /tmp/base COMMIT``), alternated.
+
+Every measurement is repeated (alternating the variants) and the median is
+reported with the 1-minute load average.  Run:
+``python benchmarks/bench_batch_io.py [--quick] [--base DIR]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import re
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _common import machine, median  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+import icr_opt  # noqa: E402
+from icr_opt.batch import certify_many  # noqa: E402
+from icr_opt.jobs import ResultLog, read_jobs, run_batch  # noqa: E402
+from icr_opt.search import default_contacts_per_link  # noqa: E402
+
+
+def write_jobs(path: Path, name: str, n: int, seed: int = 0) -> list:
+    """``n`` certify jobs of random reachable grasps on ``name``; returns the grasps as pair lists."""
+    obj = icr_opt.load_object(name)
+    rng = np.random.default_rng(seed)
+    links = np.repeat(np.arange(obj.n_links), default_contacts_per_link(obj))
+    reach = [np.flatnonzero(obj.reachable(i)) for i in range(obj.n_links)]
+    grasps = [[(int(a), int(rng.choice(reach[a]))) for a in links] for _ in range(n)]
+    path.write_text("".join(json.dumps({"id": k, "object": name, "grasp": {"contacts": [
+        {"link": a, "index": b} for a, b in g]}}) + "\n" for k, g in enumerate(grasps)), encoding="utf-8")
+    return grasps
+
+
+def in_process(jobs_path: Path, name: str, grasps: list, repeats: int, tmp: Path) -> dict:
+    obj = icr_opt.load_object(name)
+    jobs = read_jobs(jobs_path)
+    certify_many(obj, grasps[:50]).rows()  # warm up
+
+    def run_log(**kw) -> float:
+        out = tmp / "inproc.jsonl"
+        if out.exists():
+            out.unlink()
+        log = ResultLog(out)
+        t = time.perf_counter()
+        run_batch(jobs, log, **kw)
+        dt = time.perf_counter() - t
+        log.finish()
+        return dt
+
+    def many() -> float:
+        t = time.perf_counter()
+        certify_many(obj, grasps).rows()
+        return time.perf_counter() - t
+
+    variants = {"certify_many": many, "run_batch": run_log,
+                "run_batch_per_line": lambda: run_log(chunk=32, flush_seconds=0)}
+    times: dict = {k: [] for k in variants}
+    for _ in range(repeats):
+        for k, f in variants.items():
+            times[k].append(f())
+    n = len(grasps)
+    rates = {k: n / median(v) for k, v in times.items()}
+    return {"rates": rates, "ratio": rates["run_batch"] / rates["certify_many"],
+            "ratio_per_line": rates["run_batch_per_line"] / rates["certify_many"]}
+
+
+_RATE = re.compile(r"\(([0-9.]+) jobs/s\)")
+
+
+def commands(jobs_path: Path, n: int, repeats: int, tmp: Path, base: str | None) -> dict:
+    """Whole ``icr-opt batch`` commands, alternated; medians of the summary's jobs/s and of the wall time."""
+    roots = {"new": str(ROOT)} | ({"base": base} if base else {})
+    runs: dict = {}
+    loads = []
+    for _ in range(repeats):
+        for tag, root in roots.items():
+            for w in (1, 2):
+                out = tmp / f"{tag}{w}.jsonl"
+                if out.exists():
+                    out.unlink()
+                env = dict(os.environ, PYTHONPATH=root)
+                loads.append(os.getloadavg()[0])
+                t = time.perf_counter()
+                p = subprocess.run([sys.executable, "-m", "icr_opt", "batch", str(jobs_path), "--out", str(out),
+                                    "--workers", str(w)], env=env, capture_output=True, text=True, cwd=root)
+                wall = time.perf_counter() - t
+                m = _RATE.search(p.stderr)
+                lines = out.read_text(encoding="utf-8").count("\n") if out.exists() else 0
+                if p.returncode != 0 or m is None or lines != n:
+                    raise RuntimeError(f"{tag} --workers {w} failed ({p.returncode}): {p.stderr[-400:]}")
+                runs.setdefault(f"{tag}_{w}", {"rate": [], "wall": []})
+                runs[f"{tag}_{w}"]["rate"].append(float(m.group(1)))
+                runs[f"{tag}_{w}"]["wall"].append(wall)
+    res = {k: {"rate": median(v["rate"]), "wall": median(v["wall"])} for k, v in runs.items()}
+    res["speedup_2_vs_1"] = res["new_2"]["rate"] / res["new_1"]["rate"]
+    res["load_1min"] = [min(loads), median(loads), max(loads)]
+    return res
+
+
+def same_lines(tmp: Path, base: str | None) -> bool | None:
+    """Whether the results of the new and the base command are the same lines (in any order)."""
+    if not base:
+        return None
+    a = sorted((tmp / "new1.jsonl").read_text(encoding="utf-8").splitlines())
+    b = sorted((tmp / "base1.jsonl").read_text(encoding="utf-8").splitlines())
+    return a == b
+
+
+def run(quick: bool = False, base: str | None = None) -> dict:
+    name = "paper_ex1"
+    n, repeats = (2000, 1) if quick else (20000, 3)
+    with tempfile.TemporaryDirectory() as d:
+        tmp = Path(d)
+        jobs_path = tmp / "jobs.jsonl"
+        grasps = write_jobs(jobs_path, name, n)
+        start = time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())
+        inproc = in_process(jobs_path, name, grasps, repeats, tmp)
+        cmds = commands(jobs_path, n, repeats, tmp, base)
+        same = same_lines(tmp, base)
+    return {"machine": machine(), "example": name, "jobs": n, "repeats": repeats, "start": start,
+            "in_process": inproc, "commands": cmds, "same_lines_as_base": same, "base": base}
+
+
+def markdown(res: dict) -> str:
+    ip, c = res["in_process"], res["commands"]
+    r = ip["rates"]
+    out = [f"{res['jobs']} certify jobs on {res['example']} (random reachable grasps, default contacts per link),"
+           f" {res['repeats']} alternated repeats, medians; started {res['start']} on {res['machine']['cores']}"
+           f" cores, 1-minute load average {c['load_1min'][0]:.1f}–{c['load_1min'][2]:.1f}.", "",
+           "| in this process | grasps/s | vs certify_many |", "|---|---|---|",
+           f"| `certify_many(obj, grasps).rows()` | {r['certify_many']:.0f} | 1.00 |",
+           f"| `run_batch` (defaults: a write + fsync per chunk, 512 certify jobs per chunk) | {r['run_batch']:.0f} |"
+           f" {ip['ratio']:.2f} |",
+           f"| `run_batch(chunk=32, flush_seconds=0)` (a write + fsync per job) | {r['run_batch_per_line']:.0f} |"
+           f" {ip['ratio_per_line']:.2f} |", "",
+           "| `python -m icr_opt batch JOBS --out OUT --workers W` | jobs/s (its summary) | wall s |", "|---|---|---|"]
+    for k in sorted(k for k in c if k.startswith(("new_", "base_"))):
+        tag, w = k.rsplit("_", 1)
+        out.append(f"| {'this branch' if tag == 'new' else 'base ' + str(res['base'])}, `--workers {w}` |"
+                   f" {c[k]['rate']:.0f} | {c[k]['wall']:.2f} |")
+    out += ["", f"`--workers 2` / `--workers 1` (this branch, jobs/s): {c['speedup_2_vs_1']:.2f}×."]
+    if res["same_lines_as_base"] is not None:
+        out.append(f"Same result lines as the base run (sorted): {res['same_lines_as_base']}.")
+    return "\n".join(out) + "\n"
+
+
+if __name__ == "__main__":
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--base", help="an older checkout to run the same commands from")
+    ap.add_argument("--json", help="also write the results here")
+    a = ap.parse_args()
+    result = run(a.quick, a.base)
+    if a.json:
+        Path(a.json).write_text(json.dumps(result, indent=2), encoding="utf-8")
+    print(markdown(result))
