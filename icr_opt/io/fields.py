@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+from itertools import chain
 from typing import Any
 
 import numpy as np
@@ -45,10 +46,37 @@ def _pair(v: Any, src: str | None, where: str, what: str) -> list:
 
 
 def _pairs(v: Any, src: str | None, where: str, what: str) -> np.ndarray:
-    """A list of [x, y] pairs as an (N, 2) array; every element checked."""
+    """A list of [x, y] pairs as an (N, 2) array; every element checked.
+
+    Checked as a whole (the types of all rows and entries, then the array's
+    values); only a list that fails is walked element by element, so that
+    the error names its first bad entry as :func:`_pair` words it.
+    """
     if not isinstance(v, list) or not v:
         raise InputError(f"{what} must be a non-empty list of [x, y] pairs", src, where)
+    a = _number_rows(v, 2)
+    if a is not None:
+        return a
     return np.array([_pair(p, src, f"{where}[{i}]", what) for i, p in enumerate(v)], dtype=float).reshape(-1, 2)
+
+
+_NUMBER_TYPES = frozenset({int, float})
+
+
+def _number_rows(v: list, width: int) -> np.ndarray | None:
+    """``v`` as a float array (N, width) when every row is a list of ``width`` JSON numbers (no bools), each finite
+    and at most MAX_MAGNITUDE in magnitude; None when any entry is not (the caller then words the error)."""
+    if set(map(type, v)) != {list} or set(map(len, v)) != {width}:
+        return None
+    if not set(map(type, chain.from_iterable(v))) <= _NUMBER_TYPES:
+        return None
+    try:
+        a = np.array(v, dtype=float)
+    except (OverflowError, ValueError, TypeError):
+        return None
+    if not np.isfinite(a).all() or np.abs(a).max() > MAX_MAGNITUDE:
+        return None
+    return a
 
 
 def _relabel(exc: InputError, src: str | None) -> InputError:

@@ -258,16 +258,17 @@ def mesh_link(vertices, faces, field_name: str | None = None, source: str | None
     # its reverse once (so each undirected edge is shared by exactly two faces
     # that traverse it in opposite directions).
     directed = np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]], axis=0)
-    key = directed[:, 0] * nV + directed[:, 1]
+    key = directed[:, 0] * nV + directed[:, 1]  # integer keys: one sort of (3F,) ints, no row-wise unique
     rkey = directed[:, 1] * nV + directed[:, 0]
-    uniq, counts = np.unique(key, return_counts=True)
-    if np.any(counts > 1):
-        e = uniq[np.flatnonzero(counts > 1)[0]]
+    sorted_keys = np.sort(key)
+    twice = np.flatnonzero(sorted_keys[1:] == sorted_keys[:-1])
+    if twice.size:
+        e = sorted_keys[twice[0]]
         raise InputError(f"the mesh is not a closed, consistently oriented surface: edge ({e // nV}, {e % nV}) is "
                          "traversed twice in the same direction (flipped faces or a non-manifold edge)", source, ff)
-    missing = ~np.isin(rkey, uniq)
-    if np.any(missing):
-        e = int(np.flatnonzero(missing)[0])
+    if not np.array_equal(np.sort(rkey), sorted_keys):  # some edge has no reverse: name the first, in face order
+        at = np.minimum(np.searchsorted(sorted_keys, rkey), sorted_keys.size - 1)
+        e = int(np.flatnonzero(sorted_keys[at] != rkey)[0])
         a, b = directed[e]
         raise InputError(f"the mesh is not watertight: edge ({a}, {b}) borders only one face", source, ff)
     # Signed volume by the divergence theorem (sum of signed tetrahedra from the origin, shifted for accuracy).
@@ -279,23 +280,19 @@ def mesh_link(vertices, faces, field_name: str | None = None, source: str | None
         raise InputError("the mesh encloses no volume (degenerate)", source, vf)
     centroid = c0 + (tet[:, None] * Tc.sum(axis=1) / 4.0).sum(axis=0) / signed
     sign = -1.0 if signed > 0 else 1.0  # outward-wound faces: inward = −(right-hand normal)
-    acc = np.zeros((nV, 3))
-    for j in range(3):
-        np.add.at(acc, F[:, j], cross)
+    # the face normals summed at their vertices, corner 0 of every face, then 1, then 2 (bincount adds in input order)
+    corners = F.T.ravel()
+    acc = np.stack([np.bincount(corners, weights=np.tile(cross[:, k], 3), minlength=nV) for k in range(3)], axis=1)
     length = np.linalg.norm(acc, axis=1)
     zero = np.flatnonzero(~(length > TINY))
     if zero.size:
         raise InputError(f"vertex {int(zero[0])} has no normal (its face normals cancel)", source, vf)
     normals = sign * acc / length[:, None]
-    # Adjacency along undirected edges.
-    und = np.unique(np.sort(directed, axis=1), axis=0)
-    both = np.concatenate([und, und[:, ::-1]], axis=0)
-    order = np.lexsort((both[:, 1], both[:, 0]))
-    both = both[order]
+    # Adjacency along undirected edges: on a closed surface every edge is traversed once each way, so the
+    # sorted directed keys list each vertex's neighbours, by vertex, in increasing order.
     indptr = np.zeros(nV + 1, dtype=np.int64)
-    np.add.at(indptr, both[:, 0] + 1, 1)
-    indptr = np.cumsum(indptr)
-    return MeshLink(V, F, normals, indptr, both[:, 1].astype(np.int64), abs(signed), centroid, signed < 0)
+    indptr[1:] = np.cumsum(np.bincount(sorted_keys // nV, minlength=nV))
+    return MeshLink(V, F, normals, indptr, (sorted_keys % nV).astype(np.int64), abs(signed), centroid, signed < 0)
 
 
 def _trimesh():
