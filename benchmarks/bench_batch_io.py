@@ -3,7 +3,7 @@
 * in this process: ``certify_many(obj, grasps).rows()`` on every grasp of
   the job file (margins read, as the result lines carry them), against
   :func:`icr_opt.jobs.run_batch` with its defaults (a write and an fsync per
-  chunk, certify jobs 512 per chunk) and with ``chunk=32, flush_seconds=0``
+  chunk, certify jobs 2048 per chunk) and with ``chunk=32, flush_seconds=0``
   (a write and an fsync per job, 32 jobs per ``certify_many`` call: the
   pattern before, kept as an option);
 * the whole command ``python -m icr_opt batch JOBS --out OUT --workers W``
@@ -131,7 +131,7 @@ def same_lines(tmp: Path, base: str | None) -> bool | None:
 
 def run(quick: bool = False, base: str | None = None) -> dict:
     name = "paper_ex1"
-    n, repeats = (2000, 1) if quick else (20000, 3)
+    n, repeats = (2000, 1) if quick else (8000, 3)
     with tempfile.TemporaryDirectory() as d:
         tmp = Path(d)
         jobs_path = tmp / "jobs.jsonl"
@@ -152,7 +152,7 @@ def markdown(res: dict) -> str:
            f" cores, 1-minute load average {c['load_1min'][0]:.1f}–{c['load_1min'][2]:.1f}.", "",
            "| in this process | grasps/s | vs certify_many |", "|---|---|---|",
            f"| `certify_many(obj, grasps).rows()` | {r['certify_many']:.0f} | 1.00 |",
-           f"| `run_batch` (defaults: a write + fsync per chunk, 512 certify jobs per chunk) | {r['run_batch']:.0f} |"
+           f"| `run_batch` (defaults: a write + fsync per chunk, 2048 certify jobs per chunk) | {r['run_batch']:.0f} |"
            f" {ip['ratio']:.2f} |",
            f"| `run_batch(chunk=32, flush_seconds=0)` (a write + fsync per job) | {r['run_batch_per_line']:.0f} |"
            f" {ip['ratio_per_line']:.2f} |", "",

@@ -60,7 +60,7 @@ def test_jobs_of_a_chunk_share_options_only_when_their_fields_are_equal_in_type_
 
 
 def test_certify_results_are_written_once_per_default_chunk(tmp_path):
-    """Default chunks: 512 certify jobs each; each chunk's lines are on disk (one write) when progress moves."""
+    """Default chunks: DEFAULT_CERTIFY_CHUNK certify jobs each; each chunk's lines are on disk (one write) when progress moves."""
     out = tmp_path / "o.jsonl"
     n = jobs_mod.DEFAULT_CERTIFY_CHUNK + 40
     jobs = [_job(i, g) for i, g in enumerate(_grasps(n, seed=1))]

@@ -75,7 +75,7 @@ def add_batch_parser(sub, add_common, add_reach) -> None:
     p.add_argument("--scheduler", metavar="ADDRESS|local",
                    help="run on Dask: the address of a running scheduler (tcp://HOST:PORT) or 'local' for a "
                         "LocalCluster (needs dask[distributed])")
-    p.add_argument("--chunk", type=_positive_int, default=None, metavar="K", help="jobs per task (default 32, and 512 for certify jobs)")
+    p.add_argument("--chunk", type=_positive_int, default=None, metavar="K", help="jobs per task (default 32, and 2048 for certify jobs)")
     p.add_argument("--flush-seconds", type=_seconds, default=None, metavar="S",
                    help="with --workers 1: also write the results finished so far when S seconds have passed since "
                         "the last write (default 1; 0: a line per job as soon as it is done); results are always "

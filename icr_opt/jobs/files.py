@@ -30,7 +30,7 @@ DEFAULT_JOB_CHUNK = 32
 
 #: Certify jobs sent to a worker at a time when ``chunk`` is not given: one certify_many call labels
 #: them together (its rate grows with the batch), and their results are written together.
-DEFAULT_CERTIFY_CHUNK = 512
+DEFAULT_CERTIFY_CHUNK = 2048
 
 _JOB_KEYS = {"id", "object", "grasp", "solve", "backend", "basis", "torque_length", "mu", "allow_unreachable"}
 _SOLVE_KEYS = {"seed", "fraction", "rule", "contacts", "max_iter", "improve", "grasp", "optimize", "budget",
@@ -82,6 +82,8 @@ class Job:
 
 
 def id_key(value: Any) -> str:
+    if type(value) is int:  # the JSON text of an int (the common id), without the encoder
+        return str(value)
     return json.dumps(value)
 
 

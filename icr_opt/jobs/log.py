@@ -12,11 +12,16 @@ from .run import result_failed
 
 __all__ = ["ResultLog"]
 
-def _dump_line(result: dict) -> bytes:
-    from ..io.files import _NumpyEncoder
+_ENCODER: list = []
 
-    # numpy values as io.dumps writes them, NaN refused; one compact line (one pass of the C encoder)
-    return (json.dumps(result, cls=_NumpyEncoder, separators=(",", ":"), allow_nan=False) + "\n").encode("utf-8")
+
+def _dump_line(result: dict) -> bytes:
+    if not _ENCODER:
+        from ..io.files import _NumpyEncoder
+
+        # numpy values as io.dumps writes them, NaN refused; one compact line (one pass of the C encoder)
+        _ENCODER.append(_NumpyEncoder(separators=(",", ":"), allow_nan=False))
+    return (_ENCODER[0].encode(result) + "\n").encode("utf-8")
 
 
 class _JsonLines:

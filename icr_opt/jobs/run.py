@@ -21,14 +21,14 @@ class ObjectCache:
         self._items: dict = {}
 
     def get(self, spec: Any):
-        from ..io import load_object
-
         if not isinstance(spec, str) or not spec:
             raise InputError(f"object must be a file name or a built-in example name, got {json.dumps(spec)[:40]}",
                              field="object")
         if spec not in self._items:
             if len(self._items) >= self.size:
                 self._items.pop(next(iter(self._items)))
+            from ..io import load_object
+
             try:
                 self._items[spec] = load_object(spec)
             except IcrError as exc:
