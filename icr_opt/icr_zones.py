@@ -133,8 +133,9 @@ def _zone_masks(flat_t: np.ndarray, zone_sets: list, threshold: float) -> np.nda
         return np.ones((len(zone_sets), m), dtype=bool)
     # (R, 2m): every zone row against every primitive (zone rows first: the reductions below run along
     # contiguous rows of one block per zone)
-    with blas_threads():  # a small product: threads only cost here (icr_opt.threads)
-        inside = np.concatenate(rows) @ flat_t >= threshold
+    A = np.concatenate(rows)
+    with blas_threads(size=A.size * flat_t.shape[1]):  # a small product: threads only cost here (icr_opt.threads)
+        inside = A @ flat_t >= threshold
     every = np.logical_and.reduce
     in_zone = np.empty((len(rows), 2 * m), dtype=bool)  # (Z, 2m): the primitive is in the zone
     start = 0

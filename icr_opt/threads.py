@@ -20,7 +20,7 @@ from __future__ import annotations
 import threading
 from contextlib import AbstractContextManager, nullcontext
 
-__all__ = ["SMALL_PRODUCT_THREADS", "blas_threads"]
+__all__ = ["SMALL_PRODUCT_THREADS", "THREADED_PRODUCT_SIZE", "blas_threads"]
 
 #: BLAS threads for the small products of the zone tests and of batch certification.
 SMALL_PRODUCT_THREADS = 1
@@ -44,18 +44,25 @@ def _get_controller():
 _SMALL = object()
 
 
-def blas_threads(n: int | None = _SMALL) -> AbstractContextManager:
+#: Products of at most this many multiply-adds (``m · n · k``) run on one thread in OpenBLAS anyway
+#: (its ``GEMM_MULTITHREAD_THRESHOLD · SMP_THRESHOLD_MIN``): :func:`blas_threads` leaves them alone.
+THREADED_PRODUCT_SIZE = 262_144
+
+
+def blas_threads(n: int | None = _SMALL, *, size: int | None = None) -> AbstractContextManager:
     """A context manager: inside it, the BLAS libraries loaded so far use at most ``n`` threads.
 
     ``n`` defaults to :data:`SMALL_PRODUCT_THREADS` (read at the call);
     ``None`` (or a missing ``threadpoolctl``): a block that changes nothing.
-    Entering costs about 30 µs.  The limit holds for the whole process while
-    the block runs (BLAS pools are per process), so blocks in concurrent
-    threads should ask for the same ``n``.
+    ``size``, the multiply-adds of the block's product: at most
+    :data:`THREADED_PRODUCT_SIZE` also changes nothing (that product is not
+    threaded).  Entering costs about 30 µs.  The limit holds for the whole
+    process while the block runs (BLAS pools are per process), so blocks in
+    concurrent threads should ask for the same ``n``.
     """
     if n is _SMALL:
         n = SMALL_PRODUCT_THREADS
-    if n is None:
+    if n is None or (size is not None and size <= THREADED_PRODUCT_SIZE):
         return nullcontext()
     controller = _get_controller()
     if controller is None:

@@ -33,3 +33,9 @@ def test_zone_masks_are_the_same_with_one_thread_or_many():
         many = primitive_zone_masks(prims, zones, -1.5)
     assert one.shape == (400, 2) and one.any() and not one.all()
     assert np.array_equal(one, many)
+
+
+def test_a_product_blas_would_not_thread_is_left_alone():
+    before = _blas_threads()
+    with blas_threads(1, size=1000):
+        assert _blas_threads() == before
