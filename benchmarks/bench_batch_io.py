@@ -147,7 +147,7 @@ def run(quick: bool = False, base: str | None = None) -> dict:
 def markdown(res: dict) -> str:
     ip, c = res["in_process"], res["commands"]
     r = ip["rates"]
-    out = [f"{res['jobs']} certify jobs on {res['example']} (random reachable grasps, default contacts per link),"
+    out = ["### `icr-opt batch` certify jobs against `certify_many` (`bench_batch_io.py`)", "", f"{res['jobs']} certify jobs on {res['example']} (random reachable grasps, default contacts per link),"
            f" {res['repeats']} alternated repeats, medians; started {res['start']} on {res['machine']['cores']}"
            f" cores, 1-minute load average {c['load_1min'][0]:.1f}–{c['load_1min'][2]:.1f}.", "",
            "| in this process | grasps/s | vs certify_many |", "|---|---|---|",

@@ -92,7 +92,7 @@ def run(quick: bool = False, base: str | None = None) -> dict:
 
 
 def markdown(res: dict) -> str:
-    lines = [f"2D object: 4 links × {res['samples']:,} samples (points and normals); mesh: icosphere OBJ,"
+    lines = ["### Loading large objects and meshes (`bench_loading.py`)", "", f"2D object: 4 links × {res['samples']:,} samples (points and normals); mesh: icosphere OBJ,"
              f" {res['vertices']:,} vertices; {res['repeats']} alternated repeats per process, medians; started"
              f" {res['start']}, 1-minute load average {min(res['load_1min']):.1f}–{max(res['load_1min']):.1f}.", "",
              "| checkout | json.load s | load_object s | ratio (target ≤ 2) | trimesh.load s | mesh_from_file s |"

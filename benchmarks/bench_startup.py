@@ -67,14 +67,14 @@ def run(quick: bool = False) -> dict:
             rows.append((int(parts[1]), parts[2].rstrip()))
     top = [{"module": name.strip(), "cumulative_ms": us / 1e3} for us, name in sorted(rows, reverse=True)[:12]]
     med = {k: median(v) for k, v in times.items()}
-    return {"machine": machine(), "repeats": repeats, "seconds": med, "load_1min": load, "importtime_top": top,
+    return {"machine": machine(), "repeats": repeats, "wall": med, "load_1min": load, "importtime_top": top,
             "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())}
 
 
 def markdown(res: dict) -> str:
-    s = res["seconds"]
+    s = res["wall"]
     base2, base3 = s["import numpy"], s["import numpy, trimesh"]
-    out = [f"Whole processes, {res['repeats']} alternated runs each, medians, {res['date']},"
+    out = ["### Start-up of `icr-opt` (`bench_startup.py`)", "", f"Whole processes, {res['repeats']} alternated runs each, medians, {res['date']},"
            f" 1-minute load average {res['load_1min'][0]:.1f}–{res['load_1min'][1]:.1f}.", "",
            "| command | s | vs `import numpy` | vs `import numpy, trimesh` |", "|---|---|---|---|"]
     for k, v in s.items():

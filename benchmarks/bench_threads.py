@@ -58,7 +58,7 @@ def run(quick: bool = False) -> dict:
 
 
 def markdown(res: dict) -> str:
-    out = [f"`compute_icrs` (rule primitive, fraction 0.5), {res['repeats']} alternated calls per setting, {res['date']},"
+    out = ["### The zone product on one BLAS thread (`bench_threads.py`)", "", f"`compute_icrs` (rule primitive, fraction 0.5), {res['repeats']} alternated calls per setting, {res['date']},"
            f" {res['machine']['cores']} cores, 1-minute load average {res['load_1min'][0]:.1f} before,"
            f" {res['load_1min'][1]:.1f} after.", "",
            "| object | one BLAS thread: median ms (max) | BLAS's threads: median ms (max) | same regions |",

@@ -26,11 +26,15 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
 import bench_batch  # noqa: E402
+import bench_batch_io  # noqa: E402
 import bench_conic  # noqa: E402
 import bench_core  # noqa: E402
 import bench_icr  # noqa: E402
 import bench_kinematics  # noqa: E402
+import bench_loading  # noqa: E402
 import bench_regions  # noqa: E402
+import bench_startup  # noqa: E402
+import bench_threads  # noqa: E402
 import bench_three_d  # noqa: E402
 from _common import machine  # noqa: E402
 
@@ -38,7 +42,8 @@ from icr_opt.io import dumps, write_atomic  # noqa: E402
 
 BENCHMARKS = {"icr": bench_icr, "core": bench_core, "conic": bench_conic, "kinematics": bench_kinematics,
               "regions": bench_regions,
-              "three_d": bench_three_d, "batch": bench_batch}
+              "three_d": bench_three_d, "batch": bench_batch, "batch_io": bench_batch_io, "threads": bench_threads,
+              "loading": bench_loading, "startup": bench_startup}
 
 
 def main(argv=None) -> int:
