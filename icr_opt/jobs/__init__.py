@@ -63,7 +63,7 @@ from .files import (
     jobs_from_grasps,
     read_jobs,
 )
-from .log import ResultLog
+from .log import ResultLog, encode_results
 from .run import ObjectCache, _error, result_failed, run_chunk
 
 __all__ = [
@@ -196,7 +196,7 @@ class _Pending:
 
 
 #: Seconds after which the single-process runner writes the finished results of a chunk before its end.
-DEFAULT_FLUSH_SECONDS = 1.0
+DEFAULT_FLUSH_SECONDS = 1
 
 
 def run_batch(jobs: list, log: ResultLog, defaults: JobDefaults = JobDefaults(), workers: int = 1,
@@ -254,19 +254,25 @@ def run_batch(jobs: list, log: ResultLog, defaults: JobDefaults = JobDefaults(),
         if progress is not None:
             progress(len(results))
 
+    def record_encoded(encoded: tuple) -> None:  # a worker's chunk, encoded there (_worker_chunk)
+        n = log.append_encoded(encoded)
+        summary.ran += n
+        if progress is not None:
+            progress(n)
+
     def failed_chunk(chunk_jobs: list, exc: BaseException) -> None:
         record([_error(j, exc) for j in chunk_jobs])
 
     if scheduler is not None:
         summary.where = "a Dask LocalCluster" if scheduler == "local" else f"the Dask scheduler at {scheduler}"
         # ``started`` once the cluster answers: an unreachable scheduler is bad input, reported before any progress
-        _run_dask(chunks, (defaults, blas_threads), scheduler, workers, record, failed_chunk,
+        _run_dask(chunks, (defaults, blas_threads), scheduler, workers, record_encoded, failed_chunk,
                   lambda: started(summary) if started else None)
     elif workers > 1 and len(chunks) > 1:
         summary.where = f"a pool of {workers} processes"
         if started:
             started(summary)
-        _run_pool(chunks, (defaults, blas_threads), workers, record, failed_chunk)
+        _run_pool(chunks, (defaults, blas_threads), workers, (record_encoded, record), failed_chunk)
     else:
         summary.workers = 1
         if started:
@@ -295,10 +301,14 @@ def _blas(threads: int | None):
     return blas_threads(threads)
 
 
-def _worker_chunk(jobs: list, defaults: JobDefaults, blas_threads: int | None) -> list:
-    """:func:`run_chunk` in a worker (its own object cache), its BLAS limited to ``blas_threads`` threads."""
+def _worker_chunk(jobs: list, defaults: JobDefaults, blas_threads: int | None) -> tuple:
+    """:func:`run_chunk` in a worker (its own object cache), its BLAS limited to ``blas_threads`` threads.
+
+    Returns the results encoded as lines (:func:`~icr_opt.jobs.log.encode_results`): the encoding runs
+    in the workers, and the process that writes the file only writes bytes.
+    """
     with _blas(blas_threads):
-        return run_chunk(jobs, defaults)
+        return encode_results(run_chunk(jobs, defaults))
 
 
 def _new_pool(workers: int):
@@ -309,9 +319,9 @@ def _new_pool(workers: int):
                                initargs=(os.getpid(),))
 
 
-def _run_pool(chunks, work: tuple, workers, record, failed_chunk) -> None:
+def _run_pool(chunks, work: tuple, workers, records: tuple, failed_chunk) -> None:
     """Run the chunks on a local process pool, ``2 · workers`` in flight (``work``: the arguments of
-    :func:`_worker_chunk` after the jobs).
+    :func:`_worker_chunk` after the jobs; ``records``: where an encoded chunk and result dicts go).
 
     A worker process that dies (killed, out of memory, a crash in native
     code) breaks the whole pool and takes every chunk in flight with it.
@@ -343,7 +353,7 @@ def _run_pool(chunks, work: tuple, workers, record, failed_chunk) -> None:
                 for fut in wait(list(pending), return_when=FIRST_COMPLETED)[0]:
                     c = pending.pop(fut)
                     try:
-                        record(fut.result())
+                        records[0](fut.result())
                     except BrokenProcessPool:
                         broken = True
                         suspects.extend(c)
@@ -352,18 +362,22 @@ def _run_pool(chunks, work: tuple, workers, record, failed_chunk) -> None:
         finally:
             ex.shutdown(wait=True, cancel_futures=True)
         if suspects:
-            _isolate(suspects, work, record)
+            _isolate(suspects, work, records)
 
 
-def _isolate(jobs: list, work: tuple, record) -> None:
-    """Run ``jobs`` one by one in a one-process pool; a job whose worker dies gets an error line."""
+def _isolate(jobs: list, work: tuple, records: tuple) -> None:
+    """Run ``jobs`` one by one in a one-process pool; a job whose worker dies gets an error line.
+
+    ``records``: where an encoded chunk goes, and where result dicts go.
+    """
+    record_encoded, record = records
     from concurrent.futures.process import BrokenProcessPool
 
     ex = _new_pool(1)
     try:
         for job in jobs:
             try:
-                record(ex.submit(_worker_chunk, [job], *work).result())
+                record_encoded(ex.submit(_worker_chunk, [job], *work).result())
             except BrokenProcessPool:
                 record([_error(job, IcrError("the worker process running this job died (killed, out of memory,"
                                              " or a crash in native code); rerun with --retry-failed to try"

@@ -10,7 +10,7 @@ from ..errors import InputError
 from .files import _valid_id, id_key
 from .run import result_failed
 
-__all__ = ["ResultLog"]
+__all__ = ["ResultLog", "encode_results"]
 
 _ENCODER: list = []
 
@@ -22,6 +22,16 @@ def _dump_line(result: dict) -> bytes:
         # numpy values as io.dumps writes them, NaN refused; one compact line (one pass of the C encoder)
         _ENCODER.append(_NumpyEncoder(separators=(",", ":"), allow_nan=False))
     return (_ENCODER[0].encode(result) + "\n").encode("utf-8")
+
+
+def encode_results(results: list) -> tuple:
+    """Result lines as :meth:`ResultLog.append` writes them, and each one's ``(id key, failed)``.
+
+    A worker encodes its chunk, so the process that writes the file only
+    writes bytes: ``(bytes, [(key, failed), ...])``.
+    """
+    return (b"".join(_dump_line(r) for r in results),
+            [(id_key(r["id"]), result_failed(r)) for r in results])
 
 
 class _JsonLines:
@@ -64,14 +74,18 @@ class _JsonLines:
             self.records.append(rec)
 
     def append(self, results: list) -> None:
-        if not results:
+        if results:
+            self.append_bytes(b"".join(_dump_line(r) for r in results))
+
+    def append_bytes(self, buf: bytes) -> None:
+        """Append complete lines (``buf`` ends with a newline): one write, then fsync."""
+        if not buf:
             return
         if self._fd is None:
             try:
                 self._fd = os.open(self.path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o666)
             except OSError as exc:
                 raise InputError(f"cannot write: {exc.strerror}", str(self.path)) from None
-        buf = b"".join(_dump_line(r) for r in results)
         view = memoryview(buf)
         while view:
             n = os.write(self._fd, view)
@@ -151,6 +165,14 @@ class ResultLog:
         self._lines.append(results)
         for r in results:
             self.done.setdefault(id_key(r["id"]), result_failed(r))
+
+    def append_encoded(self, encoded: tuple) -> int:
+        """Append results encoded by :func:`encode_results` (in a worker); returns how many."""
+        data, index = encoded
+        self._lines.append_bytes(data)
+        for key, failed in index:
+            self.done.setdefault(key, failed)
+        return len(index)
 
     def close(self) -> None:
         self._lines.close()
