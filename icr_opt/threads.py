@@ -50,7 +50,10 @@ THREADED_PRODUCT_SIZE = 262_144
 
 
 def blas_threads(n: int | None = _SMALL, *, size: int | None = None) -> AbstractContextManager:
-    """A context manager: inside it, the BLAS libraries loaded so far use at most ``n`` threads.
+    """A context manager: inside it, the BLAS libraries use at most ``n`` threads.
+
+    The libraries are those loaded at the first call (numpy's, and scipy's
+    once ``scipy.linalg`` is imported, as ``import icr_opt`` does).
 
     ``n`` defaults to :data:`SMALL_PRODUCT_THREADS` (read at the call);
     ``None`` (or a missing ``threadpoolctl``): a block that changes nothing.
