@@ -74,7 +74,7 @@ from .redundancy import redundancy_refuted as redundancy_refuted
 from .redundancy import redundant_contacts
 from .redundancy import redundant_contacts_plain as redundant_contacts_plain
 from .tolerance import DEFAULT, Tolerances, check_zone_slack, wrench_scale, zone_slack
-from .tolerance import RESULT_RTOL as RESULT_RTOL  # re-exported: result files are checked against it (io, three_d)
+from .tolerance import RESULT_RTOL as RESULT_RTOL  # re-exported: result files are checked against it (io, results_check)
 from .wrench import (
     PAPER_BASIS,
     WrenchBasis,

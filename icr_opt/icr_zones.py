@@ -23,6 +23,7 @@ from .backends.base import Facets
 from .cone_rule import contact_masks
 from .contacts import grasp_contacts
 from .errors import BelowThreshold, InputError, NotForceClosure
+from .threads import blas_threads
 from .tolerance import DEFAULT, Tolerances, check_zone_slack, wrench_scale, zone_slack
 from .wrench import ContactSet, WrenchBasis, friction_of
 
@@ -200,7 +201,9 @@ def _zone_masks(flat_t: np.ndarray, zone_sets: list, threshold: float) -> np.nda
         return np.ones((len(zone_sets), m), dtype=bool)
     # (R, 2m): every zone row against every primitive (zone rows first: the reductions below run along
     # contiguous rows of one block per zone)
-    inside = np.concatenate(rows) @ flat_t >= threshold
+    A = np.concatenate(rows)
+    with blas_threads(size=A.size * flat_t.shape[1]):  # a small product: threads only cost here (icr_opt.threads)
+        inside = A @ flat_t >= threshold
     every = np.logical_and.reduce
     in_zone = np.empty((len(rows), 2 * m), dtype=bool)  # (Z, 2m): the primitive is in the zone
     start = 0

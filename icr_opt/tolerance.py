@@ -150,7 +150,7 @@ BACKEND_Q_RTOL = 1e-6
 #: divisor not above it counts as zero.  Far below any number the library computes, far above the smallest double.
 TINY = 1e-300
 
-# --- objects and input checks (model.py, three_d/model.py, three_d/mesh.py) --
+# --- objects and input checks (model.py, object3d.py, mesh.py) ---------------
 
 #: A sample inside another link counts as unreachable only when it is farther than
 #: ``REACH_RTOL`` times the object's bounding-box diagonal from that link's contour.
