@@ -84,8 +84,9 @@ class Grasp:
                 raise InputError(f"a contact must be a (link, index) pair, got {c!r}", source, "contacts") from None
             items.append(Contact(link, index))
         for i, c in enumerate(items):
-            if not _is_int(c.link):
-                raise InputError(f"link must be an integer, got {c.link!r}", source, f"contacts[{i}].link")
+            if not _is_int(c.link) and not isinstance(c.link, str):
+                raise InputError(f"link must be an integer or a link name, got {c.link!r}", source,
+                                 f"contacts[{i}].link")
             if c.index is not None and not _is_int(c.index):
                 raise InputError(f"index must be an integer, got {c.index!r}", source, f"contacts[{i}].index")
             if c.index is None and c.point is None:
@@ -127,6 +128,9 @@ class Grasp:
         """Check every contact against ``obj`` and snap points to the nearest sample."""
         out = []
         for i, c in enumerate(self.contacts):
+            if isinstance(c.link, str):  # a link named in the object (a URDF's link names)
+                c = Contact(_link_by_name(obj, c.link, self.source, f"contacts[{i}].link"), c.index, c.point,
+                            c.snap_distance)
             if not 0 <= c.link < obj.n_links:
                 raise InputError(f"link {c.link} does not exist (the object has links 0..{obj.n_links - 1})",
                                  self.source, f"contacts[{i}].link")
@@ -160,6 +164,17 @@ class Grasp:
         from .io import grasp_to_dict
 
         return grasp_to_dict(self, obj)
+
+
+def _link_by_name(obj, name: str, source, where: str) -> int:
+    """The index of the link called ``name`` in ``obj.link_names``."""
+    names = getattr(obj, "link_names", None) or {}
+    if name not in names:
+        known = ", ".join(sorted(names)) or "none: give the link's index"
+        raise InputError(f"no link named {name!r} (names: {known})"[:300], source, where)
+    if names[name] is None:
+        raise InputError(f"link {name!r} has no geometry (collision or visual) to touch", source, where)
+    return int(names[name])
 
 
 def unreachable_contacts(obj: ArticulatedObject, grasp: Grasp) -> list:

@@ -121,7 +121,7 @@ __all__ = [
     "force_closure_verdict", "numerical_rank", "numerical_span", "rank_from_singular_values", "affine_rank",
     "SOLVER_SLACK", "BACKEND_Q_RTOL", "TINY", "REACH_RTOL", "MAX_MAGNITUDE", "NORMAL_UNIT_TOL", "SPACING_RTOL",
     "DEGENERATE_LENGTH", "ELLIPSE_MIN_RATIO", "ROTATION_ATOL", "MESH_DEGENERATE_RTOL", "MESH_VOLUME_RTOL",
-    "AXIS_PARALLEL_TOL", "VERTEX_RANK_RTOL", "PLANE_RTOL", "START_SIMPLEX_RTOL", "NEW_FACET_RTOL",
+    "AXIS_PARALLEL_TOL", "SAMPLE_MERGE_RTOL", "VERTEX_RANK_RTOL", "PLANE_RTOL", "START_SIMPLEX_RTOL", "NEW_FACET_RTOL",
     "FACET_VOLUME_RTOL", "SOLVER_TOL_FLOOR", "SOLVER_INFEAS_FLOOR", "SVD_ROUNDING", "HULL_EPS", "MERGE_STEPS",
     "SIMPLEX_TOL", "POLISH_TOL", "SCREEN_GAP", "SCREEN_BOUNDARY", "RECHECK_BAND", "DUAL_NORM_MAX", "BASIS_GAP",
     "BASIS_NOISE", "ZERO_RTOL", "BATCH_RANK_FACTOR", "WOLFE_TOL", "WOLFE_ZERO", "MIN_DISTANCE", "MAX_CONDITION",
@@ -183,6 +183,11 @@ MESH_VOLUME_RTOL = 1e-12
 #: :func:`icr_opt.three_d.mesh.rotation_z_to`: an axis whose cosine with ``e_z`` is within this of ±1 is
 #: ``e_z`` (identity) or ``-e_z`` (a half turn); the cross product is then too short to give a rotation axis.
 AXIS_PARALLEL_TOL = 1e-15
+
+#: :mod:`icr_opt.surface_samples`: a lattice point lies in a triangle when its barycentric coordinates are
+#: at least ``-SAMPLE_MERGE_RTOL``, and two samples closer than this times the sample spacing are one (a
+#: point on an edge shared by two coplanar triangles is found by both).
+SAMPLE_MERGE_RTOL = 1e-9
 
 # --- polytopes: brute-force and incremental hulls (polytope.py) --------------
 

@@ -31,7 +31,7 @@ except ModuleNotFoundError:  # Python < 3.11
 ROOT = Path(__file__).resolve().parents[1]
 CONSTRAINTS = ROOT / "constraints-min.txt"
 # extras whose requirements constraints-min.txt pins; `dev` (notebook tools) only needs lower bounds
-PINNED_EXTRAS = ("mesh", "distributed", "parquet", "test")
+PINNED_EXTRAS = ("mesh", "distributed", "parquet", "urdf", "plot", "test")
 # a subset that touches every pinned package: numpy/scipy (hull), cvxpy + clarabel (conic, its cvxpy
 # specifications), matplotlib and the console script (CLI), shapely (polygon links), trimesh (3D),
 # dask, pyarrow and tqdm (batch runs), ruff and hypothesis (lint, property tests)

@@ -100,6 +100,16 @@ def _add_reach(p: argparse.ArgumentParser) -> None:
                    help="accept contacts on boundary samples buried inside another link (refused by default)")
 
 
+def _add_object_options(p: argparse.ArgumentParser) -> None:
+    """How the object is loaded: a URDF's configuration, surface samples instead of mesh vertices."""
+    p.add_argument("--joint-positions", metavar="NAME=VALUE,...", default=None,
+                   help="URDF objects: pose the joints first (radians or lengths; default all 0)")
+    p.add_argument("--surface-samples", type=_checked(int, lambda v: 4 <= v <= 1_000_000, "an integer in 4..1000000"),
+                   default=None, metavar="N",
+                   help="3D objects: contacts at about N evenly spaced points on each link's surface instead of its"
+                        " vertices")
+
+
 def _add_common(p: argparse.ArgumentParser, both: bool = False) -> None:
     p.add_argument("--backend", choices=list(backend_names()) + ([BOTH] if both else []), default="hull",
                    help="hull (Qhull, default) or conic (LP/SOCP, Clarabel): decides facets, force closure and Q"
@@ -129,7 +139,7 @@ def _parser() -> argparse.ArgumentParser:
                                    " options it is a CI check. A 'point' contact is snapped to its link's nearest"
                                    " sample; a snap that is large for the object draws a warning on stderr.",
                        **_HELP)
-    p.add_argument("object", help="object JSON file or built-in example name")
+    p.add_argument("object", help="object JSON or URDF file, or built-in example name")
     p.add_argument("grasp", nargs="?", help="grasp JSON file (or --batch GRASPS.jsonl)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--require-fc", action="store_true", help="gate: exit 1 when the grasp is not force closure")
@@ -140,13 +150,14 @@ def _parser() -> argparse.ArgumentParser:
     _add_reach(p)
     add_certify_batch_arguments(p)
     _add_common(p, both=True)
+    _add_object_options(p)
     p.set_defaults(usage_error=p.error)
 
     p = sub.add_parser("solve", help="find an FC grasp (Algorithm 1) and its ICRs (Algorithm 2)",
                        description="Find an FC grasp (Algorithm 1) and its independent contact regions (Algorithm 2);"
                                    " with --optimize regions, the FC grasp with the largest regions found within"
                                    " --budget seconds.", **_HELP)
-    p.add_argument("object", help="object JSON file or built-in example name")
+    p.add_argument("object", help="object JSON or URDF file, or built-in example name")
     p.add_argument("--grasp", help="start from this FC grasp instead of searching")
     p.add_argument("--contacts", type=_contacts, help="contacts per link, e.g. 2,1,2 (default: the object file's, else 2 on the root and on leaf links, 1 on the others, one more each when frictionless)")
     p.add_argument("--seed", type=_count, default=0, help="seed of the grasp search (default 0)")
@@ -167,11 +178,15 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--out", metavar="RESULT.json", help="write the result as JSON")
     p.add_argument("--csv", metavar="REGIONS.csv", help="write one row per region sample: contact, link, index, x, y,"
                                                         " nx, ny")
-    p.add_argument("--plot", metavar="FIG.png", help="write the two-panel figure")
+    p.add_argument("--plot", metavar="FIG.png", help="write the two-panel figure (3D objects: a .html page is a view"
+                                                      " you can turn, offline)")
     p.add_argument("--export-mesh", metavar="OUT.ply", help="3D objects: write the mesh with region colours (PLY)")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    p.add_argument("--view", metavar="ELEV,AZIM", default=None,
+                   help="3D objects: the camera of the static figure, in degrees (default 25,-60)")
     _add_reach(p)
     _add_common(p)
+    _add_object_options(p)
 
     p = sub.add_parser("verify", help="re-test the ICR guarantee of a result file on sampled grasps",
                        description="Re-test the guarantee of a result of solve --out: every grasp with one point"
@@ -181,7 +196,7 @@ def _parser() -> argparse.ArgumentParser:
                                    " A result with an empty region (rule paper: the contact itself does not"
                                    " qualify) has no grasp to test: verify reports which regions are empty and"
                                    " exits 0, the guarantee being vacuous.", **_HELP)
-    p.add_argument("object", help="object JSON file or built-in example name")
+    p.add_argument("object", help="object JSON or URDF file, or built-in example name")
     p.add_argument("result", help="RESULT.json written by solve --out")
     p.add_argument("--samples", type=_samples, default=200,
                    help=f"random grasps drawn from the regions (default 200, at most {MAX_VERIFY_SAMPLES})")
@@ -189,6 +204,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--backend", choices=backend_names(), default="hull",
                    help="backend that recomputes Q0 and the Q of every tested grasp (default hull)")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of the text report")
+    _add_object_options(p)
 
     add_batch_parser(sub, _add_common, _add_reach)
     p = sub.choices["batch"]

@@ -11,7 +11,7 @@ from ..grasp import check_reachable
 from ..io import analysis_to_dict, dumps, load_grasp, load_object
 from ..jobs.files import BOTH, BOTH_BACKENDS
 from .batch import certify_batch
-from .common import basis, fmt_vec, given, is_3d, plural, refuse_cone_edges_2d, warn_far_snaps
+from .common import basis, fmt_vec, given, is_3d, load_cli_object, plural, refuse_cone_edges_2d, warn_far_snaps
 
 __all__ = ["certify_command", "certify_both"]
 
@@ -21,6 +21,10 @@ def certify_command(args) -> int:
     if (args.grasp is None) == (args.batch is None):
         args.usage_error("give a GRASP file or --batch GRASPS.jsonl (exactly one)")
     if args.batch is not None:
+        for flag, value in (("--joint-positions", args.joint_positions), ("--surface-samples", args.surface_samples)):
+            if value is not None:  # the jobs load the object by its path: never ignored silently
+                raise InputError("is not available with --batch (each job loads the object file as it is)",
+                                 field=flag)
         if given(args, "cone_edges"):
             refuse_cone_edges_2d(args, load_object(args.object))
         return certify_batch(args)
@@ -31,9 +35,9 @@ def certify_command(args) -> int:
                              "--json and redirect stdout)", field=flag)
     if args.backend == BOTH:
         if given(args, "cone_edges"):
-            refuse_cone_edges_2d(args, load_object(args.object))
+            refuse_cone_edges_2d(args, load_cli_object(args))
         return certify_both(args)
-    obj = load_object(args.object)
+    obj = load_cli_object(args)
     refuse_cone_edges_2d(args, obj)
     grasp = load_grasp(args.grasp, obj)
     if args.max_snap is not None:
@@ -79,7 +83,7 @@ def certify_both(args) -> int:
     from ..batch import BatchCertification, compare_certifications
     from ..tolerance import BACKEND_Q_RTOL, DEFAULT
 
-    obj = load_object(args.object)
+    obj = load_cli_object(args)
     grasp = load_grasp(args.grasp, obj)
     if not args.allow_unreachable:
         check_reachable(obj, grasp)

@@ -9,7 +9,7 @@ from ..tolerance import SNAP_WARN_FRACTION
 from ..wrench import WrenchBasis
 
 __all__ = ["Progress", "plural", "given", "basis", "fmt_vec", "is_3d", "refuse_cone_edges_2d", "warn_far_snaps",
-           "use_file_backend"]
+           "use_file_backend", "load_cli_object"]
 
 
 def plural(n: int, word: str, plural: str | None = None) -> str:
@@ -20,6 +20,18 @@ def plural(n: int, word: str, plural: str | None = None) -> str:
 def given(args, dest: str) -> bool:
     """Whether the flag of ``dest`` was given on the command line (see ``_Given`` in :mod:`icr_opt.cli`)."""
     return dest in (getattr(args, "given", None) or ())
+
+
+def load_cli_object(args):
+    """``load_object(args.object)`` with ``--joint-positions`` and ``--surface-samples``."""
+    from ..io import load_object
+
+    q = getattr(args, "joint_positions", None)
+    if q is not None:
+        from ..urdf import parse_joint_positions
+
+        q = parse_joint_positions(q)
+    return load_object(args.object, joint_positions=q, surface_samples=getattr(args, "surface_samples", None))
 
 
 def basis(args) -> WrenchBasis:

@@ -9,8 +9,17 @@ from __future__ import annotations
 from ..backends import get_backend
 from ..errors import InputError, NotForceClosure
 from ..grasp import check_reachable
-from ..io import check_output_paths, dumps, load_grasp, load_object, regions_csv, write_outputs, write_text
-from .common import Progress, basis, is_3d, plural, refuse_cone_edges_2d, use_file_backend, warn_far_snaps
+from ..io import check_output_paths, dumps, load_grasp, regions_csv, write_outputs, write_text
+from .common import (
+    Progress,
+    basis,
+    is_3d,
+    load_cli_object,
+    plural,
+    refuse_cone_edges_2d,
+    use_file_backend,
+    warn_far_snaps,
+)
 
 __all__ = ["solve_command"]
 
@@ -41,7 +50,7 @@ def solve_command(args) -> int:
         from ..plotting import figure_format
 
         figure_format(args.plot)
-    obj = load_object(args.object)
+    obj = load_cli_object(args)
     refuse_cone_edges_2d(args, obj)
     three_d = is_3d(obj)
     outputs = _check_outputs(args, obj)

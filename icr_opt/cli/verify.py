@@ -5,16 +5,16 @@ from __future__ import annotations
 import sys
 
 from ..icr import verify_icrs
-from ..io import dumps, load_object, verify_to_dict
+from ..io import dumps, verify_to_dict
 from ..results_check import load_result
-from .common import is_3d, plural
+from .common import is_3d, load_cli_object, plural
 
 __all__ = ["verify_command"]
 
 
 def verify_command(args) -> int:
     """Exit 0 when every tested grasp is FC with Q ≥ q (or no grasp can be drawn), 1 when one is not."""
-    obj = load_object(args.object)
+    obj = load_cli_object(args)
     result = load_result(args.result, obj, backend=args.backend)  # Q0 and q recomputed: an edited file is refused
     empty = [c for c, r in enumerate(result.regions) if r.size == 0]
     if empty:  # rule paper: the contact itself did not qualify; no grasp can be drawn, the guarantee is vacuous

@@ -43,6 +43,10 @@ def object_from_dict(data: Any, source: str | None = None, default_name: str = "
     ``"dim": 3`` data gives a 3D object (:func:`icr_opt.three_d.io.object3d_from_dict`;
     mesh paths are relative to ``base_dir``).
     """
+    if isinstance(data, dict) and "urdf" in data:  # a URDF with its configuration, friction, samples
+        from ..urdf import urdf_from_dict
+
+        return urdf_from_dict(data, source, base_dir)
     if isinstance(data, dict) and "dim" in data:
         from ..three_d.io import is_3d_data, object3d_from_dict
 
@@ -226,8 +230,32 @@ def builtin_example_text(name: str) -> str:
     return text if text.endswith("\n") else text + "\n"
 
 
-def load_object(path_or_name: str | os.PathLike) -> ArticulatedObject:
-    """Load an object from a JSON file, or a built-in example by name (see ``icr-opt examples``)."""
+def load_object(path_or_name: str | os.PathLike, *, joint_positions=None, surface_samples: int | None = None):
+    """Load an object from a JSON or URDF file, or a built-in example by name (see ``icr-opt examples``).
+
+    ``joint_positions`` ``{joint name: value}`` poses a URDF object
+    (:func:`icr_opt.urdf.load_urdf`); ``surface_samples`` N puts every link's
+    candidate contacts of a 3D object at about N surface samples
+    (:mod:`icr_opt.surface_samples`).
+    """
+    if Path(path_or_name).suffix.lower() == ".urdf":
+        from ..urdf import load_urdf
+
+        return load_urdf(path_or_name, joint_positions=joint_positions, surface_samples=surface_samples)
+    if joint_positions:
+        raise InputError("joint positions pose URDF objects only (an object file is given at its configuration)",
+                         str(path_or_name), "joint_positions")
+    obj = _load_object(path_or_name)
+    if surface_samples is not None:
+        if getattr(obj, "space_dim", 2) != 3:
+            raise InputError("surface samples apply to 3D (mesh) objects only", str(path_or_name), "surface_samples")
+        from ..surface_samples import with_surface_samples
+
+        obj = with_surface_samples(obj, surface_samples, str(path_or_name))
+    return obj
+
+
+def _load_object(path_or_name: str | os.PathLike) -> ArticulatedObject:
     p = Path(path_or_name)
     try:
         is_file = p.exists()

@@ -13,7 +13,10 @@ Object file::
 ``mesh`` is a path relative to the JSON file (OBJ, STL or PLY, read by
 trimesh) or inline ``vertices``/``faces``; ``box``, ``cylinder``, ``sphere``
 and ``capsule`` are made by ``trimesh.creation``
-(:func:`icr_opt.three_d.mesh.mesh_from_primitive`).  ``subdivisions``
+(:func:`icr_opt.three_d.mesh.mesh_from_primitive`).  ``surface_samples``
+N puts the link's candidate contacts at about N evenly spaced surface
+points instead of its vertices (:mod:`icr_opt.surface_samples`).  A link's
+``name`` lets a contact say ``{"link": "lid", ...}``.  ``subdivisions``
 (default 0) splits every triangle into four that many times.  ``origin``
 defaults to link 0's volume centroid.  ``description`` and
 ``default_contacts`` are optional.  ``loops`` (closed chains) are refused.
@@ -33,7 +36,7 @@ __all__ = ["is_3d_data", "object3d_from_dict"]
 
 _KEYS = {"name", "description", "dim", "friction", "origin", "links", "default_contacts", "loops"}
 _LINK_KINDS = ("mesh",) + PRIMITIVES
-_LINK_KEYS = set(_LINK_KINDS) | {"subdivisions", "joint", "name"}
+_LINK_KEYS = set(_LINK_KINDS) | {"subdivisions", "joint", "name", "surface_samples"}
 _JOINT_KEYS = {"type", "parent", "axis", "at"}
 
 
@@ -132,6 +135,10 @@ def _link(ld, i: int, src, base_dir: str | None):
                          f"{where}.subdivisions")
     if sub:
         link = subdivide(link, sub, f"{where}.subdivisions", src)
+    if "surface_samples" in ld:  # contacts anywhere on the surface, not only at vertices
+        from ..surface_samples import sample_surface
+
+        link = sample_surface(link, ld["surface_samples"], f"{where}.surface_samples", src)
     return link
 
 
@@ -173,7 +180,14 @@ def object3d_from_dict(data: Any, source: str | None = None, default_name: str =
     dc = data.get("default_contacts")
     if dc is not None and not (isinstance(dc, list) and all(isinstance(c, int) and not isinstance(c, bool) for c in dc)):
         raise InputError("default_contacts must be a list of integers", source, "default_contacts")
+    names = {}
+    for i, ld in enumerate(links_data):
+        if "name" in ld:
+            if not isinstance(ld["name"], str) or ld["name"] in names:
+                raise InputError("a link name must be a string, and unique", source, f"links[{i}].name")
+            names[ld["name"]] = i
     try:
-        return Object3D(tuple(links), tuple(joints), mu, origin, name, None if dc is None else tuple(dc))
+        return Object3D(tuple(links), tuple(joints), mu, origin, name, None if dc is None else tuple(dc),
+                        names or None)
     except InputError as exc:
         raise InputError(exc.reason, source, exc.field) from None

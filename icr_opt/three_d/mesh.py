@@ -309,6 +309,12 @@ def _trimesh():
 
 def mesh_from_file(path: str, field_name: str | None = None, source: str | None = None) -> MeshLink:
     """Read an OBJ, STL or PLY file through trimesh (vertices in the file's order, see module docstring)."""
+    return mesh_link(*mesh_arrays_from_file(path, field_name, source), field_name, source)
+
+
+def mesh_arrays_from_file(path: str, field_name: str | None = None,
+                          source: str | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """The vertices ``(V, 3)`` and faces ``(F, 3)`` :func:`mesh_from_file` reads (not checked yet)."""
     trimesh = _trimesh()
     import os
 
@@ -330,7 +336,7 @@ def mesh_from_file(path: str, field_name: str | None = None, source: str | None 
         raise InputError(f"cannot read mesh file {path!r}: no triangles found", source, field_name)
     if ext == ".stl":
         V, F = _merge_by_position(V, F)
-    return mesh_link(V, F, field_name, source)
+    return V, F
 
 
 def _merge_by_position(V: np.ndarray, F: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -89,6 +89,10 @@ class Object3D(Reachability):
     name : str
     default_contacts : tuple of int, optional
         Contacts per link for the grasp search.
+    link_names : dict, optional
+        ``{name: link index}`` for contacts that name their link (a URDF's
+        link names; a fixed child maps to the link it merged into, a link
+        with no geometry to None).
     """
 
     links: tuple
@@ -97,6 +101,7 @@ class Object3D(Reachability):
     origin: np.ndarray | None = None
     name: str = ""
     default_contacts: tuple | None = None
+    link_names: dict | None = None
 
     #: Dimension of the space the object lives in (2D objects have no such attribute).
     space_dim = 3
@@ -132,6 +137,13 @@ class Object3D(Reachability):
                 raise InputError(f"default_contacts must list {n} integers in 0..1000, not all 0, got {dc!r}",
                                  field="default_contacts")
             object.__setattr__(self, "default_contacts", tuple(int(c) for c in dc))
+        names = self.link_names
+        if names is not None:
+            if not isinstance(names, dict) or not all(isinstance(k, str) and (v is None or (
+                    isinstance(v, (int, np.integer)) and not isinstance(v, bool) and 0 <= v < n))
+                    for k, v in names.items()):
+                raise InputError(f"link_names must map names to link indices 0..{n - 1} (or None)", field="link_names")
+            object.__setattr__(self, "link_names", dict(names))
 
     @property
     def n_links(self) -> int:
@@ -155,7 +167,7 @@ class Object3D(Reachability):
 
     def with_friction(self, mu: float) -> Object3D:
         """The same object with friction ``mu`` (the reachability table and the force maps are shared)."""
-        out = Object3D(self.links, self.joints, mu, self.origin, self.name, self.default_contacts)
+        out = Object3D(self.links, self.joints, mu, self.origin, self.name, self.default_contacts, self.link_names)
         for shared in ("_burial", "_force_maps"):  # neither depends on the friction
             if shared in self.__dict__:
                 object.__setattr__(out, shared, self.__dict__[shared])
@@ -176,7 +188,7 @@ class Object3D(Reachability):
         t = np.asarray(translation, dtype=float)
         joints = (None,) + tuple(Joint3D(j.kind, j.parent, R @ j.axis, scale * R @ j.at + t) for j in self.joints[1:])
         return Object3D(tuple(L.transformed(R, t, scale) for L in self.links), joints, self.friction,
-                        scale * R @ self.origin + t, self.name, self.default_contacts)
+                        scale * R @ self.origin + t, self.name, self.default_contacts, self.link_names)
 
 
 def _burial(links) -> tuple:
