@@ -183,7 +183,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--export-mesh", metavar="OUT.ply", help="3D objects: write the mesh with region colours (PLY)")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
     p.add_argument("--view", metavar="ELEV,AZIM", default=None,
-                   help="3D objects: the camera of the static figure, in degrees (default 25,-60)")
+                   help="3D objects: the camera of the static figure, in degrees (default 22,-58)")
     _add_reach(p)
     _add_common(p)
     _add_object_options(p)

@@ -6,6 +6,8 @@ decides the report (arc lengths or areas) and the outputs (``--export-mesh`` on 
 
 from __future__ import annotations
 
+import numpy as np
+
 from ..backends import get_backend
 from ..errors import InputError, NotForceClosure
 from ..grasp import check_reachable
@@ -46,14 +48,18 @@ def solve_command(args) -> int:
 
     progress = Progress(args.quiet)  # the opening lines are held, so an early error is the only line
     check_output_paths([p for p in (args.out, args.csv, args.plot) if p])  # before loading the object
-    if args.plot:  # refuse an unknown figure format before any work
+    if args.plot and not _is_html(args.plot):  # refuse an unknown figure format before any work
         from ..plotting import figure_format
 
         figure_format(args.plot)
+    view = _view(args.view) if args.view is not None else None
     obj = load_cli_object(args)
     refuse_cone_edges_2d(args, obj)
     three_d = is_3d(obj)
     outputs = _check_outputs(args, obj)
+    if not three_d and (view is not None or (args.plot and _is_html(args.plot))):
+        raise InputError("applies to 3D objects only (a 2D figure is drawn flat)",
+                         field="--view" if view is not None else "--plot")
     if not three_d:
         get_backend("hull"), get_backend(args.backend)  # import (or refuse) the backends before any work
     grasp = None
@@ -137,6 +143,21 @@ def _report_3d(args, obj, sol, progress: Progress) -> None:
     print(f"ICR time: {1e3 * result.timings['total']:.2f} ms")
 
 
+def _is_html(path) -> bool:
+    return str(path).lower().endswith((".html", ".htm"))
+
+
+def _view(text: str) -> tuple:
+    """``--view ELEV,AZIM`` in degrees."""
+    try:
+        elev, azim = (float(x) for x in text.split(","))
+    except ValueError:
+        elev = azim = float("nan")
+    if not (np.isfinite(elev) and np.isfinite(azim)):
+        raise InputError(f"expected two numbers ELEV,AZIM in degrees, got {text!r}", field="--view")
+    return elev, azim
+
+
 def _writer(kind: str, path, args, obj, sol):
     """``write(tmp)`` rendering the output ``kind`` (rendered now, written by :func:`write_outputs`)."""
     if kind in ("result", "csv"):
@@ -147,13 +168,19 @@ def _writer(kind: str, path, args, obj, sol):
 
         ply = region_mesh_ply(obj, sol.icrs)
         return lambda tmp: _write_bytes(tmp, ply)
+    if _is_html(path):  # a view you can turn, plotly's script embedded
+        from ..plotting_html import figure_3d_plotly, write_html
+
+        page = figure_3d_plotly(obj, result=sol.icrs, title=obj.name, cone_edges=args.cone_edges)
+        return lambda tmp: write_html(page, tmp)
     from ..plotting import figure_format, figure_solution, write_figure
 
     use_file_backend()
     if is_3d(obj):
         from ..three_d.plotting import figure_3d
 
-        fig = figure_3d(obj, result=sol.icrs, title=obj.name, cone_edges=args.cone_edges)
+        view = {} if args.view is None else {"view": _view(args.view)}
+        fig = figure_3d(obj, result=sol.icrs, title=obj.name, cone_edges=args.cone_edges, **view)
     else:
         fig = figure_solution(obj, sol.initial_grasp, sol.icrs, title=obj.name)
     fmt = figure_format(path)

@@ -13,7 +13,8 @@ from ..tolerance import TINY
 from .model import Object3D
 from .wrench import pyramid_primitives, tangent_frames
 
-__all__ = ["REGION_COLORS", "export_region_mesh", "face_regions", "figure_3d", "region_mesh_ply", "region_vertex_colors"]
+__all__ = ["REGION_COLORS", "contact_label", "drawn_mesh", "export_region_mesh", "face_regions", "figure_3d",
+           "region_mesh_ply", "region_vertex_colors", "title_with_quality"]
 
 #: Smallest axis extent of a 3D figure, relative to the object's size (a flat object still gets a box).  A
 #: figure's floor, no effect on answers.
@@ -44,25 +45,62 @@ def region_vertex_colors(obj: Object3D, result=None) -> list:
 _LIGHT = np.array([0.35, -0.45, 0.82]) / np.linalg.norm([0.35, -0.45, 0.82])
 
 
+def drawn_mesh(link):
+    """The triangle mesh a link is drawn with: its own, or the surface its samples lie on (surface samples)."""
+    return getattr(link, "surface", None) or link
+
+
 def face_regions(obj: Object3D, result) -> list:
-    """Per link, the region (contact number) each face belongs to, or -1; ``(F,)`` int arrays.
+    """Per link, the region (contact number) each face of :func:`drawn_mesh` belongs to, or -1; ``(F,)`` ints.
 
     A face belongs to contact ``c``'s region when at least two of its three
-    vertices are in it (on a shared link, the lower contact number wins).
+    vertices are in it, or (surface samples) when one of the region's
+    samples lies on it; on a shared link, the lower contact number wins.
     """
     out = []
     for i, L in enumerate(obj.links):
-        fr = np.full(L.faces.shape[0], -1, dtype=np.int64)
+        on_face = getattr(L, "sample_faces", None)
+        fr = np.full(drawn_mesh(L).faces.shape[0], -1, dtype=np.int64)
         if result is not None:
             for c in range(len(result.regions) - 1, -1, -1):
                 r = result.regions[c]
                 if r.link != i or r.size == 0:
+                    continue
+                if on_face is not None:
+                    fr[on_face[r.indices]] = c
                     continue
                 inside = np.zeros(L.size, dtype=bool)
                 inside[r.indices] = True
                 fr[inside[L.faces].sum(axis=1) >= 2] = c
         out.append(fr)
     return out
+
+
+def _link_name(obj, link: int) -> str:
+    names = [n for n, i in (getattr(obj, "link_names", None) or {}).items() if i == link]
+    return f"link {link} ({names[0]})" if names else f"link {link}"
+
+
+def contact_label(obj: Object3D, grasp, c: int, result=None) -> str:
+    """``"contact 0: link 1 (lid), sample 17 — 12 samples, area 0.0031"`` (``vertex``/``vertices`` on meshes)."""
+    link, j = grasp.pairs()[c]
+    word = ("sample", "samples") if hasattr(obj.links[link], "sample_faces") else ("vertex", "vertices")
+    label = f"contact {c}: {_link_name(obj, link)}, {word[0]} {j}"
+    if result is not None:
+        r = result.regions[c]
+        area = float(obj.links[r.link].vertex_areas[r.indices].sum())
+        label += f" — {r.size} {word[r.size != 1]}, area {area:.3g}"
+    return label
+
+
+def title_with_quality(title: str, result=None, grasp_quality: float | None = None) -> str:
+    """The figure title with ``Q`` (and the regions' threshold ``q``) appended."""
+    parts = [title] if title else []
+    if result is not None:
+        parts.append(f"Q = {result.quality:.4g}, regions for q = {result.quality_threshold:.4g}")
+    elif grasp_quality is not None:
+        parts.append(f"Q = {grasp_quality:.4g}")
+    return " — ".join(parts)
 
 
 def figure_3d(obj: Object3D, grasp=None, result=None, title: str = "", cone_edges: int = 8, cone_scale=None,
@@ -93,24 +131,32 @@ def figure_3d(obj: Object3D, grasp=None, result=None, title: str = "", cone_edge
         grasp = result.grasp
     fig = plt.figure(figsize=(7.0, 6.0))
     ax = fig.add_subplot(111, projection="3d")
-    allv = np.concatenate([L.vertices for L in obj.links])
+    allv = np.concatenate([drawn_mesh(L).vertices for L in obj.links])
     lo, hi = allv.min(axis=0), allv.max(axis=0)
     size = float(np.max(hi - lo))
     for i, (L, fr) in enumerate(zip(obj.links, face_regions(obj, result))):
-        T = L.vertices[L.faces]
+        M = drawn_mesh(L)
+        T = M.vertices[M.faces]
         n = np.cross(T[:, 1] - T[:, 0], T[:, 2] - T[:, 0])
         n /= np.maximum(np.linalg.norm(n, axis=1), TINY)[:, None]
         shade = 0.55 + 0.45 * np.abs(n @ _LIGHT)                              # (F,)
-        rgba = np.empty((L.faces.shape[0], 4))
+        rgba = np.empty((M.faces.shape[0], 4))
         rgba[:, :3] = _GREY[None, :] * shade[:, None]
         rgba[:, 3] = 0.35
-        buried = ~obj.reachable(i)[L.faces].any(axis=1)
+        buried = (~obj.reachable(i)[L.faces].any(axis=1) if M is L
+                  else np.zeros(M.faces.shape[0], dtype=bool))
         rgba[buried, :3] = _BURIED * shade[buried, None]
         rgba[buried, 3] = 0.5
         hit = fr >= 0
         rgba[hit, :3] = REGION_COLORS[fr[hit] % len(REGION_COLORS)] * (0.6 + 0.4 * shade[hit, None])
         rgba[hit, 3] = 1.0
         ax.add_collection3d(Poly3DCollection(T, facecolors=rgba, edgecolors=(0, 0, 0, 0.04), linewidths=0.15))
+    if result is not None:  # every region point as a dot: a region of one vertex or sample stays visible
+        for c, r in enumerate(result.regions):
+            if r.size:
+                P = obj.links[r.link].vertices[r.indices]
+                ax.scatter(P[:, 0], P[:, 1], P[:, 2], color=REGION_COLORS[c % len(REGION_COLORS)], s=14,
+                           edgecolors="k", linewidths=0.3, depthshade=False)
     handles = []
     if grasp is not None:
         s = 0.08 * size if cone_scale is None else float(cone_scale)
@@ -125,10 +171,7 @@ def figure_3d(obj: Object3D, grasp=None, result=None, title: str = "", cone_edge
                     segs.append([p - s * e / np.linalg.norm(e), p])
             arrows.append((p - 0.25 * size * n, n))
             ax.scatter(*p, color=colour, edgecolors="k", s=90, depthshade=False, zorder=5)
-            label = f"contact {c}: link {link}, vertex {j}"
-            if result is not None:
-                label += f" ({result.regions[c].size} vertices)"
-            handles.append(Patch(facecolor=colour, edgecolor="k", label=label))
+            handles.append(Patch(facecolor=colour, edgecolor="k", label=contact_label(obj, grasp, c, result)))
         if segs:
             ax.add_collection3d(Line3DCollection(segs, colors=(0.1, 0.1, 0.1, 0.7), linewidths=0.7))
         for tail, n in arrows:  # the normal force pushes into the link
@@ -146,8 +189,9 @@ def figure_3d(obj: Object3D, grasp=None, result=None, title: str = "", cone_edge
     ax.locator_params(nbins=4)
     if handles:
         ax.legend(handles=handles, loc="upper left", fontsize=7, framealpha=0.85)
+    title = title_with_quality(title, result)
     if title:
-        ax.set_title(title)
+        ax.set_title(title, fontsize=10)
     return fig
 
 
@@ -155,18 +199,23 @@ def region_mesh_ply(obj: Object3D, result) -> bytes:
     """All links as one PLY mesh (bytes) with per-vertex region colours.
 
     Vertices are the links' vertices in order (link 0 first); colours as in
-    :func:`region_vertex_colors`.
+    :func:`region_vertex_colors` (a link with surface samples: its surface,
+    each vertex coloured by a region face around it).
     """
     from .mesh import _trimesh
 
     trimesh = _trimesh()
     cols = region_vertex_colors(obj, result)
     V, F, C, off = [], [], [], 0
-    for L, col in zip(obj.links, cols):
-        V.append(L.vertices)
-        F.append(L.faces + off)
+    for L, col, fr in zip(obj.links, cols, face_regions(obj, result)):
+        M = drawn_mesh(L)
+        if M is not L:  # surface samples: the surface's vertices take the colour of their region faces
+            col = np.tile(_GREY, (M.size, 1))
+            col[M.faces[fr >= 0]] = REGION_COLORS[fr[fr >= 0] % len(REGION_COLORS)][:, None, :]
+        V.append(M.vertices)
+        F.append(M.faces + off)
         C.append(col)
-        off += L.size
+        off += M.size
     rgba = np.concatenate([np.round(255 * np.concatenate(C)).astype(np.uint8),
                            np.full((off, 1), 255, dtype=np.uint8)], axis=1)
     m = trimesh.Trimesh(np.concatenate(V), np.concatenate(F), vertex_colors=rgba, process=False)
