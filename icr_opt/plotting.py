@@ -20,7 +20,7 @@ from .io import atomic_path
 from .model import ArticulatedObject
 
 __all__ = ["draw_object", "draw_joints", "draw_grasp", "draw_regions", "figure_solution", "save_figure", "region_path",
-           "supported_formats", "figure_format", "write_figure"]
+           "supported_formats", "figure_format", "write_figure", "figure_interactive"]
 
 #: Smallest object width used for a 2D figure's aspect ratio (a zero-width object still gets a figure).  A figure's
 #: floor, no effect on answers.
@@ -225,3 +225,14 @@ def save_figure(fig, path, dpi: int = 120, fmt: str | None = None) -> None:
 def write_figure(fig, path, fmt: str, dpi: int = 120) -> None:
     """Write ``fig`` to ``path`` in format ``fmt`` (not atomic: for a temporary path of :func:`icr_opt.io.atomic_paths`)."""
     fig.savefig(path, dpi=dpi, format=fmt, bbox_inches="tight")
+
+
+def figure_interactive(obj, grasp=None, result=None, *, title: str = "", cone_edges: int = 8):
+    """A 3D object's grasp or ICR result as a plotly figure you can turn (a notebook shows it inline).
+
+    See :func:`icr_opt.plotting_html.figure_3d_plotly`; ``icr_opt.plotting_html.html_page(fig)`` is the
+    self-contained page ``icr-opt solve --plot result.html`` writes.
+    """
+    from .plotting_html import figure_3d_plotly
+
+    return figure_3d_plotly(obj, grasp, result, title=title, cone_edges=cone_edges)

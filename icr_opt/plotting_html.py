@@ -20,8 +20,14 @@ from __future__ import annotations
 import numpy as np
 
 from .errors import InputError
-from .three_d.plotting import (REGION_COLORS, contact_label, drawn_mesh, face_regions, region_vertex_colors,
-                               title_with_quality)
+from .three_d.plotting import (
+    REGION_COLORS,
+    contact_label,
+    drawn_mesh,
+    face_regions,
+    region_vertex_colors,
+    title_with_quality,
+)
 from .three_d.wrench import pyramid_primitives, tangent_frames
 
 __all__ = ["figure_3d_plotly", "html_page", "write_html"]
