@@ -78,7 +78,7 @@ def figure_3d_plotly(obj, grasp=None, result=None, *, title: str = "", cone_edge
             if result is not None and result.regions[c].size:
                 P = obj.links[result.regions[c].link].vertices[result.regions[c].indices]
                 traces.append(go.Scatter3d(x=P[:, 0], y=P[:, 1], z=P[:, 2], mode="markers", name=label,
-                                           legendgroup=group, marker=dict(size=3, color=colour), showlegend=True))
+                                           legendgroup=group, marker=dict(size=4, color=colour), showlegend=True))
             L = obj.links[link]
             p, n = L.vertices[j], L.normals[j]
             traces.append(go.Scatter3d(x=[p[0]], y=[p[1]], z=[p[2]], mode="markers", name=group, legendgroup=group,

@@ -46,7 +46,7 @@ from .errors import InputError
 from .three_d.mesh import MeshLink, mesh_from_primitive, mesh_link
 from .three_d.model import Joint3D, Object3D
 
-__all__ = ["load_urdf", "parse_joint_positions", "urdf_from_dict"]
+__all__ = ["example_urdf", "load_urdf", "parse_joint_positions", "urdf_from_dict"]
 
 _WRAPPER_KEYS = {"urdf", "joint_positions", "friction", "surface_samples", "name", "description"}
 
@@ -62,6 +62,17 @@ def _yourdfpy():
     except ImportError as exc:  # pragma: no cover - exercised only without the extra
         raise InputError(f"URDF objects need yourdfpy ({exc}); install with: pip install \"icr_opt[urdf]\"") from None
     return yourdfpy
+
+
+def example_urdf() -> str:
+    """The path of the shipped example: a laptop whose lid turns on a hinge (``laptop.urdf``, OBJ collision meshes).
+
+    Links ``base`` (with two ``feet`` fixed under it) and ``lid``; joint ``hinge`` (0: open about 109°,
+    1.9: closed).
+    """
+    from importlib import resources
+
+    return str(resources.files("icr_opt.examples").joinpath("laptop", "laptop.urdf"))
 
 
 def parse_joint_positions(text: str, source: str = "--joint-positions") -> dict:

@@ -248,3 +248,20 @@ def test_a_contact_on_a_link_without_geometry_and_bad_joint_positions_are_refuse
         icr_opt.load_object(path, joint_positions={"nope": 1.0})
     with pytest.raises(InputError, match="URDF objects only"):
         icr_opt.load_object("box_3d", joint_positions={"j": 1.0})
+
+
+def test_the_shipped_laptop_example_loads_posed_with_names_and_surface_samples(tmp_path):
+    from icr_opt.urdf import example_urdf
+
+    path = example_urdf()
+    assert path.endswith("laptop.urdf")
+    open_ = icr_opt.load_object(path)
+    closed = icr_opt.load_object(path, joint_positions={"hinge": 1.9})
+    assert open_.n_links == closed.n_links == 2 and open_.name == "laptop"
+    assert open_.link_names == {"base": 0, "lid": 1, "feet": 0}
+    assert open_.links[1].vertices[:, 2].max() > 0.15 > closed.links[1].vertices[:, 2].max()   # the lid closes
+    sampled = icr_opt.load_object(path, surface_samples=800)
+    assert all(300 < L.size < 1100 for L in sampled.links)
+    on_lid = np.array([0.0, 0.11, 0.02]) + 0.1 * np.array([0.0, -np.cos(-1.9), -np.sin(-1.9)])  # its back face
+    g = icr_opt.Grasp([{"link": "lid", "point": on_lid.tolist()}]).resolve(sampled)
+    assert g.pairs()[0][0] == 1 and g.contacts[0].snap_distance < sampled.links[1].spacing

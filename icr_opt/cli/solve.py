@@ -138,8 +138,10 @@ def _report_3d(args, obj, sol, progress: Progress) -> None:
         how = f"q = {result.fraction:g} * Q0" if result.min_quality is None else "--min-quality"
     print(f"FC grasp: Q0 = {result.quality:.6g}, threshold q = {result.quality_threshold:.6g} ({how})")
     for c, (r, area) in enumerate(zip(result.regions, result.areas(obj))):
-        print(f"  contact {c}: link {r.link}, vertex {r.contact_index}: region of {r.size} vertices, area {area:.4g}"
-              + (", redundant" if r.redundant else ""))
+        sampled = hasattr(obj.links[r.link], "sample_faces")  # surface samples, not mesh vertices
+        word, words = ("sample", "samples") if sampled else ("vertex", "vertices")
+        print(f"  contact {c}: link {r.link}, {word} {r.contact_index}: region of {plural(r.size, word, words)},"
+              f" area {area:.4g}" + (", redundant" if r.redundant else ""))
     print(f"ICR time: {1e3 * result.timings['total']:.2f} ms")
 
 

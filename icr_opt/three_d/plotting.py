@@ -54,20 +54,17 @@ def face_regions(obj: Object3D, result) -> list:
     """Per link, the region (contact number) each face of :func:`drawn_mesh` belongs to, or -1; ``(F,)`` ints.
 
     A face belongs to contact ``c``'s region when at least two of its three
-    vertices are in it, or (surface samples) when one of the region's
-    samples lies on it; on a shared link, the lower contact number wins.
+    vertices are in it; on a shared link, the lower contact number wins.  A
+    link with surface samples has no region faces (a large face may hold a
+    region's sample and much else): its regions are drawn as their samples.
     """
     out = []
     for i, L in enumerate(obj.links):
-        on_face = getattr(L, "sample_faces", None)
         fr = np.full(drawn_mesh(L).faces.shape[0], -1, dtype=np.int64)
-        if result is not None:
+        if result is not None and drawn_mesh(L) is L:
             for c in range(len(result.regions) - 1, -1, -1):
                 r = result.regions[c]
                 if r.link != i or r.size == 0:
-                    continue
-                if on_face is not None:
-                    fr[on_face[r.indices]] = c
                     continue
                 inside = np.zeros(L.size, dtype=bool)
                 inside[r.indices] = True
@@ -199,8 +196,8 @@ def region_mesh_ply(obj: Object3D, result) -> bytes:
     """All links as one PLY mesh (bytes) with per-vertex region colours.
 
     Vertices are the links' vertices in order (link 0 first); colours as in
-    :func:`region_vertex_colors` (a link with surface samples: its surface,
-    each vertex coloured by a region face around it).
+    :func:`region_vertex_colors` (a link with surface samples: its surface, in
+    grey; ``solve --csv`` lists the regions' samples).
     """
     from .mesh import _trimesh
 
@@ -209,9 +206,8 @@ def region_mesh_ply(obj: Object3D, result) -> bytes:
     V, F, C, off = [], [], [], 0
     for L, col, fr in zip(obj.links, cols, face_regions(obj, result)):
         M = drawn_mesh(L)
-        if M is not L:  # surface samples: the surface's vertices take the colour of their region faces
+        if M is not L:  # surface samples: the surface, its vertices grey (the regions are samples, not vertices)
             col = np.tile(_GREY, (M.size, 1))
-            col[M.faces[fr >= 0]] = REGION_COLORS[fr[fr >= 0] % len(REGION_COLORS)][:, None, :]
         V.append(M.vertices)
         F.append(M.faces + off)
         C.append(col)
