@@ -11,11 +11,12 @@ Conventions
   of area ``√3 h² / 2``, tile the area ``A`` N times).  Every triangle takes
   the points of the hexagonal lattice of *its plane* that lie inside it;
   the lattice of a plane with outward unit normal ``n`` and offset
-  ``d = n·x`` is anchored at ``d n`` (the world origin's projection) and
-  spanned by the fixed tangent frame ``t₁, t₂`` of ``n``
-  (:func:`icr_opt.three_d.wrench.tangent_frames`)::
+  ``d = n·x`` is spanned by the fixed tangent frame ``t₁, t₂`` of ``n``
+  (:func:`icr_opt.three_d.wrench.tangent_frames`) from the world origin's
+  projection ``d n``, shifted by a fixed function ``(a₁, a₂)`` of the
+  plane (:func:`_plane_offsets`)::
 
-      x(i, j) = d n + h (i + j/2) t₁ + h (√3/2) j t₂      (i, j integers)
+      x(i, j) = d n + h (i + a₁ + (j + a₂)/2) t₁ + h (√3/2) (j + a₂) t₂      (i, j integers)
 
   Coplanar triangles share one lattice, so the samples of a flat face do
   not depend on how it is triangulated (a box as 12 triangles or
@@ -92,6 +93,20 @@ class SampledLink(MeshLink):
                            self.surface.transformed(R, t, scale), self.sample_faces, scale * self.spacing)
 
 
+def _plane_offsets(n: np.ndarray, d: np.ndarray) -> np.ndarray:
+    """The lattice shift ``(a₁, a₂)`` in ``[0, 1)²`` (in spacings) of each plane ``(n (F, 3), d (F,))``; shape (F, 2).
+
+    A fixed function of the plane alone (so coplanar faces share it), and
+    one that changes quickly from plane to plane: on a finely curved mesh
+    the lattice points of neighbouring faces are uncorrelated, so each face
+    holds on average its area over the cell area (without the shift every
+    face of a sphere about the origin would hold its plane's lattice origin).
+    """
+    g = np.array([[0.7548776662, 0.5698402910, 0.3247179572], [0.4142135624, 0.7320508076, 0.2360679775]])
+    s = 1009.0 * (n @ g.T) + np.outer(d, [0.6180339887, 0.3819660113])
+    return s - np.floor(s)
+
+
 def _lattice_candidates(P: np.ndarray, h: float):
     """Lattice indices inside each triangle's bounding box in its plane's ``(u, v)`` coordinates.
 
@@ -133,7 +148,9 @@ def sample_surface(link: MeshLink, n: int, field_name: str | None = None, source
     h = float(np.sqrt(2.0 * (0.5 * dbl.sum()) / (np.sqrt(3.0) * int(n))))
     t1, t2 = tangent_frames(outward)
     d = np.einsum("fi,fi->f", outward, T[:, 0])
-    anchor = d[:, None] * outward                              # (F, 3)
+    a = _plane_offsets(outward, d / h)
+    # the shift in lattice coordinates: uniform over one cell when (a₁, a₂) is uniform over [0, 1)²
+    anchor = d[:, None] * outward + h * ((a[:, :1] + a[:, 1:] / 2) * t1 + (np.sqrt(3.0) / 2 * a[:, 1:]) * t2)
     rel = T - anchor[:, None, :]
     P = np.stack([np.einsum("fki,fi->fk", rel, t1), np.einsum("fki,fi->fk", rel, t2)], axis=2)  # (F, 3, 2)
     face, i, j = _lattice_candidates(P, h)

@@ -145,3 +145,14 @@ def test_bad_sample_counts_are_input_errors(tmp_path):
         _from_dict({"dim": 3, "friction": 0.5, "links": [{"box": {"extents": EXTENTS}, "surface_samples": "many"}]})
     with pytest.raises(InputError, match="3D"):
         icr_opt.load_object("paper_ex1", surface_samples=100)
+
+
+def test_on_a_finely_curved_mesh_the_count_is_about_n_and_spread_by_area():
+    """Faces much smaller than the spacing: each holds its area's share of samples on average."""
+    ball = _from_dict({"dim": 3, "friction": 0.5, "links": [
+        {"sphere": {"radius": 1.0, "subdivisions": 5}, "surface_samples": 3000}]}).links[0]
+    assert ball.surface.faces.shape[0] == 20 * 4 ** 5 and 2700 <= ball.size <= 3300
+    np.testing.assert_allclose(np.linalg.norm(ball.vertices, axis=1), 1.0, atol=2e-3)   # on the surface
+    octant = (ball.vertices > 0) @ np.array([1, 2, 4])
+    counts = np.bincount(octant, minlength=8)
+    assert counts.min() > 0.8 * ball.size / 8 and counts.max() < 1.2 * ball.size / 8

@@ -260,14 +260,14 @@ def mesh_link(vertices, faces, field_name: str | None = None, source: str | None
     directed = np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]], axis=0)
     key = directed[:, 0] * nV + directed[:, 1]
     rkey = directed[:, 1] * nV + directed[:, 0]
-    uniq, counts = np.unique(key, return_counts=True)
-    if np.any(counts > 1):
-        e = uniq[np.flatnonzero(counts > 1)[0]]
+    skey = np.sort(key)  # one sort serves both checks and the adjacency below
+    twice = np.flatnonzero(skey[1:] == skey[:-1])
+    if twice.size:
+        e = skey[twice[0]]
         raise InputError(f"the mesh is not a closed, consistently oriented surface: edge ({e // nV}, {e % nV}) is "
                          "traversed twice in the same direction (flipped faces or a non-manifold edge)", source, ff)
-    missing = ~np.isin(rkey, uniq)
-    if np.any(missing):
-        e = int(np.flatnonzero(missing)[0])
+    if not np.array_equal(skey, np.sort(rkey)):  # distinct keys: every reverse present iff the two sets agree
+        e = int(np.flatnonzero(~np.isin(rkey, skey))[0])
         a, b = directed[e]
         raise InputError(f"the mesh is not watertight: edge ({a}, {b}) borders only one face", source, ff)
     # Signed volume by the divergence theorem (sum of signed tetrahedra from the origin, shifted for accuracy).
@@ -279,23 +279,20 @@ def mesh_link(vertices, faces, field_name: str | None = None, source: str | None
         raise InputError("the mesh encloses no volume (degenerate)", source, vf)
     centroid = c0 + (tet[:, None] * Tc.sum(axis=1) / 4.0).sum(axis=0) / signed
     sign = -1.0 if signed > 0 else 1.0  # outward-wound faces: inward = −(right-hand normal)
-    acc = np.zeros((nV, 3))
-    for j in range(3):
-        np.add.at(acc, F[:, j], cross)
+    # sum of the faces' cross products at each vertex, faces taken in the order (corner 0 of every face,
+    # corner 1, corner 2); bincount adds in that order
+    corners = F.T.ravel()
+    acc = np.stack([np.bincount(corners, weights=np.tile(cross[:, k], 3), minlength=nV) for k in range(3)], axis=1)
     length = np.linalg.norm(acc, axis=1)
     zero = np.flatnonzero(~(length > TINY))
     if zero.size:
         raise InputError(f"vertex {int(zero[0])} has no normal (its face normals cancel)", source, vf)
     normals = sign * acc / length[:, None]
-    # Adjacency along undirected edges.
-    und = np.unique(np.sort(directed, axis=1), axis=0)
-    both = np.concatenate([und, und[:, ::-1]], axis=0)
-    order = np.lexsort((both[:, 1], both[:, 0]))
-    both = both[order]
+    # Adjacency along undirected edges: in a closed, oriented mesh each one is two directed edges, so the
+    # sorted directed keys are the CSR rows (a) with their sorted columns (b).
     indptr = np.zeros(nV + 1, dtype=np.int64)
-    np.add.at(indptr, both[:, 0] + 1, 1)
-    indptr = np.cumsum(indptr)
-    return MeshLink(V, F, normals, indptr, both[:, 1].astype(np.int64), abs(signed), centroid, signed < 0)
+    indptr[1:] = np.cumsum(np.bincount(skey // nV, minlength=nV))
+    return MeshLink(V, F, normals, indptr, (skey % nV).astype(np.int64), abs(signed), centroid, signed < 0)
 
 
 def _trimesh():
