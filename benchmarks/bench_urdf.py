@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import os
 import tempfile
+from datetime import datetime, timezone
 
 from _common import best_of, cli
 
@@ -47,13 +48,14 @@ def run(quick: bool = False) -> dict:
         out["samples"] = int(icr_opt.load_object(urdf, surface_samples=2000).links[0].size)
     out["ratio"] = out["urdf_ms"] / out["trimesh_ms"]
     out["load_average"] = os.getloadavg()
+    out["measured"] = datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
     return out
 
 
 def markdown(r: dict) -> str:
     la = ", ".join(f"{x:.2f}" for x in r["load_average"])
     return (f"## URDF loading (`bench_urdf.py`)\n\n"
-            f"A one-link URDF whose collision mesh is an OBJ of {r['faces']:,} faces ({r['vertices']:,} vertices);"
+            f"Measured {r['measured']} (`python benchmarks/bench_urdf.py`). A one-link URDF whose collision mesh is an OBJ of {r['faces']:,} faces ({r['vertices']:,} vertices);"
             f" best of {r['repeat']} calls each, one run; load average after: {la}.\n\n"
             "| load | ms |\n|---|---|\n"
             f"| `trimesh.load(path)` (its defaults) | {r['trimesh_ms']:.0f} |\n"

@@ -32,13 +32,14 @@ import bench_icr  # noqa: E402
 import bench_kinematics  # noqa: E402
 import bench_regions  # noqa: E402
 import bench_three_d  # noqa: E402
+import bench_urdf  # noqa: E402
 from _common import machine  # noqa: E402
 
 from icr_opt.io import dumps, write_atomic  # noqa: E402
 
 BENCHMARKS = {"icr": bench_icr, "core": bench_core, "conic": bench_conic, "kinematics": bench_kinematics,
               "regions": bench_regions,
-              "three_d": bench_three_d, "batch": bench_batch}
+              "three_d": bench_three_d, "urdf": bench_urdf, "batch": bench_batch}
 
 
 def main(argv=None) -> int:
