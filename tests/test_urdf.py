@@ -265,3 +265,37 @@ def test_the_shipped_laptop_example_loads_posed_with_names_and_surface_samples(t
     on_lid = np.array([0.0, 0.11, 0.02]) + 0.1 * np.array([0.0, -np.cos(-1.9), -np.sin(-1.9)])  # its back face
     g = icr_opt.Grasp([{"link": "lid", "point": on_lid.tolist()}]).resolve(sampled)
     assert g.pairs()[0][0] == 1 and g.contacts[0].snap_distance < sampled.links[1].spacing
+
+
+def test_links_of_our_3d_json_may_have_names_too(tmp_path):
+    from icr_opt.io import object_from_dict
+
+    obj = object_from_dict({"dim": 3, "friction": 0.5, "links": [
+        {"name": "body", "box": {"extents": [1, 1, 1]}},
+        {"name": "lid", "box": {"extents": [1, 1, 0.2], "center": [0, 0, 0.7]},
+         "joint": {"type": "revolute", "parent": 0, "at": [0.5, 0, 0.5], "axis": [0, 1, 0]}}]}, "<t>")
+    assert obj.link_names == {"body": 0, "lid": 1}
+    assert icr_opt.Grasp([{"link": "lid", "index": 2}]).resolve(obj).pairs() == [(1, 2)]
+    assert obj.with_friction(0.3).link_names == obj.link_names
+    with pytest.raises(InputError, match=r"links\[1\].name"):
+        object_from_dict({"dim": 3, "friction": 0.5, "links": [
+            {"name": "a", "box": {"extents": [1, 1, 1]}},
+            {"name": "a", "box": {"extents": [1, 1, 1]}, "joint": {"type": "prismatic", "parent": 0,
+                                                                   "axis": [1, 0, 0]}}]}, "<t>")
+
+
+@pytest.mark.parametrize("argv, field", [
+    (["certify", "box_3d", "--batch", "g.jsonl", "--out", "r.jsonl", "--surface-samples", "100"], "--surface-samples"),
+    (["certify", "box_3d", "g.json", "--joint-positions", "a=1"], "joint_positions"),
+    (["certify", "box_3d", "g.json", "--joint-positions", "a"], "--joint-positions"),
+    (["solve", "box_3d", "--view", "up"], "--view"),
+    (["solve", "paper_ex1", "--plot", "x.html"], "--plot"),
+    (["solve", "paper_ex1", "--view", "10,20"], "--view"),
+])
+def test_the_new_flags_refuse_what_they_cannot_do_with_exit_2(tmp_path, monkeypatch, capsys, argv, field):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "g.json").write_text(json.dumps({"contacts": [[0, 0], [0, 1]]}))
+    (tmp_path / "g.jsonl").write_text(json.dumps({"id": "a", "grasp": {"contacts": [[0, 0], [0, 1]]}}) + "\n")
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and field in err
