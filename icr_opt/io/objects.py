@@ -247,9 +247,11 @@ def load_object(path_or_name: str | os.PathLike, *, joint_positions=None, surfac
                          str(path_or_name), "joint_positions")
     obj = _load_object(path_or_name)
     if surface_samples is not None:
-        if getattr(obj, "space_dim", 2) != 3:
-            raise InputError("surface samples apply to 3D (mesh) objects only", str(path_or_name), "surface_samples")
         from ..surface_samples import with_surface_samples
+        from ..three_d.mesh import MeshLink
+
+        if not all(isinstance(L, MeshLink) for L in obj.links):  # samples lie on meshes
+            raise InputError("surface samples apply to 3D (mesh) objects only", str(path_or_name), "surface_samples")
 
         obj = with_surface_samples(obj, surface_samples, str(path_or_name))
     return obj
