@@ -74,10 +74,13 @@ class SampledLink(MeshLink):
 
     @property
     def vertex_areas(self) -> np.ndarray:
-        """Each sample's share of the surface area (equal shares), shape (N,)."""
-        T = self.surface.vertices[self.surface.faces]
-        total = 0.5 * float(np.linalg.norm(np.cross(T[:, 1] - T[:, 0], T[:, 2] - T[:, 0]), axis=1).sum())
-        return np.full(self.size, total / self.size)
+        """Each sample's share of the surface area (equal shares), shape (N,); computed once, read-only."""
+        A = self.__dict__.get("_sample_areas")
+        if A is None:
+            A = np.full(self.size, float(self.surface.vertex_areas.sum()) / self.size)
+            A.setflags(write=False)
+            object.__setattr__(self, "_sample_areas", A)
+        return A
 
     def contains(self, points: np.ndarray) -> np.ndarray:
         return self.surface.contains(points)

@@ -328,5 +328,6 @@ def test_figure_colours_region_faces_and_marks_every_contact():
             hues = [REGION_COLORS[c % len(REGION_COLORS)] for c in set(fr[i][fr[i] >= 0].tolist())]
             assert any(np.allclose(rgb / rgb.max(), h / h.max(), atol=1e-9) for h in hues)
     labels = [t.get_text() for t in ax.get_legend().get_texts()]
-    assert len(labels) == len(res.regions) and all(f"({r.size} vertices)" in t for t, r in zip(labels, res.regions))
+    assert len(labels) == len(res.regions) and all(f"— {r.size} {'vertex' if r.size == 1 else 'vertices'}, area" in t
+                                                   for t, r in zip(labels, res.regions))
     assert ax.get_box_aspect() is not None
