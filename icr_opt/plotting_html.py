@@ -21,6 +21,7 @@ import numpy as np
 
 from .errors import InputError
 from .three_d.plotting import (
+    PLOT_MIN_BOX,
     REGION_COLORS,
     contact_label,
     drawn_mesh,
@@ -96,7 +97,7 @@ def figure_3d_plotly(obj, grasp=None, result=None, *, title: str = "", cone_edge
                                        showlegend=False, line=dict(color="black", width=3), hoverinfo="skip"))
     fig = go.Figure(traces)
     pad = 0.08 * size
-    span = np.maximum(hi - lo + 2 * pad, 1e-9 * size)
+    span = np.maximum(hi - lo + 2 * pad, PLOT_MIN_BOX * size)
     fig.update_layout(title=title_with_quality(title, result), legend=dict(itemsizing="constant"),
                       scene=dict(aspectmode="manual", aspectratio=dict(zip("xyz", span / span.max())),
                                  xaxis=dict(range=[lo[0] - pad, hi[0] + pad]),

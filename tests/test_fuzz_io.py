@@ -245,7 +245,8 @@ def check_object(obj) -> None:
 def check_grasp(g) -> None:
     assert isinstance(g, Grasp)
     for c in g.contacts:
-        assert isinstance(c.link, int) and not isinstance(c.link, bool)
+        # a link index, or a link name (resolved against the object: a URDF's or a named 3D link's)
+        assert (isinstance(c.link, int) and not isinstance(c.link, bool)) or (isinstance(c.link, str) and c.link)
         if c.index is not None:
             assert isinstance(c.index, int) and not isinstance(c.index, bool)
         else:

@@ -62,6 +62,12 @@ NON_TOLERANCES = {
     "three_d/plotting.py": {
         "PLOT_MIN_BOX": "figure floor: smallest axis extent, relative to the object's size",
     },
+    "surface_samples.py": {
+        "LINK_RADIUS": "model parameter: the radius, in sample spacings, within which samples are neighbours",
+    },
+    "urdf.py": {
+        "DEFAULT_FRICTION": "model parameter: the friction coefficient of a URDF object when none is given",
+    },
 }
 
 #: The integer non-tolerances that were moved out of tolerance.py (ints may stay with their code anyway; these are

@@ -184,6 +184,10 @@ def test_contacts_may_name_urdf_links_and_fixed_children_name_their_parent(tmp_p
     assert g.pairs() == [(1, 5), (0, 3)]
     with pytest.raises(InputError, match="no link named 'door'"):
         icr_opt.Grasp([{"link": "door", "index": 0}]).resolve(obj)
+    # and from a grasp file, as certify reads it
+    path = tmp_path / "named.json"
+    path.write_text(json.dumps({"contacts": [{"link": "logo", "point": p.tolist()}, {"link": "base", "index": 3}]}))
+    assert icr_opt.load_grasp(path, obj).pairs() == [(1, 5), (0, 3)]
 
 
 def test_solve_then_verify_pass_on_a_posed_urdf(tmp_path, capsys):

@@ -82,8 +82,9 @@ def grasp_from_dict(data: Any, source: str | None = None) -> Grasp:
         if ("index" in row) == ("point" in row):
             raise InputError("give exactly one of 'index' and 'point'", source, where)
         link = row["link"]
-        if isinstance(link, bool) or not isinstance(link, int):
-            raise InputError(f"link must be an integer, got {json.dumps(link)[:40]}", source, f"{where}.link")
+        if isinstance(link, bool) or not isinstance(link, (int, str)) or link == "":
+            raise InputError(f"link must be an integer or a link name, got {json.dumps(link)[:40]}", source,
+                             f"{where}.link")
         if "index" in row:
             idx = row["index"]
             if isinstance(idx, bool) or not isinstance(idx, int):
