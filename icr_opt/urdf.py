@@ -48,7 +48,7 @@ from .three_d.model import Joint3D, Object3D
 
 __all__ = ["example_urdf", "load_urdf", "parse_joint_positions", "urdf_from_dict"]
 
-_WRAPPER_KEYS = {"urdf", "joint_positions", "friction", "surface_samples", "name", "description"}
+_WRAPPER_KEYS = {"urdf", "joint_positions", "friction", "surface_samples", "origin", "name", "description"}
 
 #: μ of a URDF object (URDF has no friction field): ``friction`` of an object file naming it, or ``--mu``.
 DEFAULT_FRICTION = 0.5
@@ -94,7 +94,8 @@ def parse_joint_positions(text: str, source: str = "--joint-positions") -> dict:
 
 def urdf_from_dict(data: dict, source: str | None = None, base_dir: str | None = None) -> Object3D:
     """An object file that names a URDF: ``{"urdf": "laptop.urdf", "joint_positions": {"hinge": 1.2},
-    "friction": 0.5, "surface_samples": 2000}`` (all but ``urdf`` optional; the path relative to the file)."""
+    "friction": 0.5, "surface_samples": 2000, "origin": [x, y, z]}`` (all but ``urdf`` optional; the path
+    relative to the file)."""
     extra = sorted(set(data) - _WRAPPER_KEYS)
     if extra:
         raise InputError(f"unknown field {extra[0]!r} (allowed: {', '.join(sorted(_WRAPPER_KEYS))})", source)
@@ -111,7 +112,12 @@ def urdf_from_dict(data: dict, source: str | None = None, base_dir: str | None =
     mu = data.get("friction", DEFAULT_FRICTION)
     if isinstance(mu, bool) or not isinstance(mu, (int, float)) or not np.isfinite(mu) or mu < 0:
         raise InputError(f"friction must be a finite number ≥ 0, got {mu!r}", source, "friction")
-    obj = load_urdf(path, joint_positions=q, friction=float(mu), surface_samples=data.get("surface_samples"))
+    origin = data.get("origin")
+    if origin is not None and (not isinstance(origin, list) or len(origin) != 3 or not all(
+            isinstance(x, (int, float)) and not isinstance(x, bool) and np.isfinite(x) for x in origin)):
+        raise InputError(f"origin must be three finite numbers [x, y, z], got {origin!r}"[:120], source, "origin")
+    obj = load_urdf(path, joint_positions=q, friction=float(mu), surface_samples=data.get("surface_samples"),
+                    origin=origin)
     name = data.get("name")
     if name is not None:
         if not isinstance(name, str):
@@ -221,7 +227,7 @@ def _tree(robot, source: str):
 
 
 def load_urdf(path: str | os.PathLike, *, joint_positions: Mapping | None = None, friction: float = DEFAULT_FRICTION,
-              surface_samples: int | None = None) -> Object3D:
+              surface_samples: int | None = None, origin=None) -> Object3D:
     """Read a URDF file as an :class:`~icr_opt.three_d.model.Object3D` (module docstring).
 
     Parameters
@@ -233,6 +239,8 @@ def load_urdf(path: str | os.PathLike, *, joint_positions: Mapping | None = None
         Sample each link's surface with about this many points
         (:func:`icr_opt.surface_samples.sample_surface`) instead of using
         its vertices.
+    origin : ``(3,)``, optional
+        The point the root's moments are taken about (default: the root link's volume centroid).
     """
     source = str(path)
     if not os.path.isfile(source):
@@ -329,6 +337,6 @@ def load_urdf(path: str | os.PathLike, *, joint_positions: Mapping | None = None
         links = [sample_surface(L, surface_samples, f"link {next(n for n, i in names.items() if i == k)!r}", source)
                  for k, L in enumerate(links)]
     try:
-        return Object3D(tuple(links), tuple(joints), friction, None, robot.name or "", None, names)
+        return Object3D(tuple(links), tuple(joints), friction, origin, robot.name or "", None, names)
     except InputError as exc:
         raise InputError(exc.reason, source, exc.field) from None

@@ -197,6 +197,10 @@ def test_solve_then_verify_pass_on_a_posed_urdf(tmp_path, capsys):
     # the same pose from an object file that names the URDF (what a batch job can point at)
     wrapper = tmp_path / "posed.json"
     wrapper.write_text(json.dumps({"urdf": urdf.name, "joint_positions": q, "friction": 0.5}))
+    moved = tmp_path / "moved.json"
+    moved.write_text(json.dumps({"urdf": urdf.name, "friction": 0.7, "origin": [0, 0, 0.01], "name": "m"}))
+    m = icr_opt.load_object(moved)
+    assert m.friction == 0.7 and m.origin.tolist() == [0, 0, 0.01] and m.name == "m"
     assert main(["verify", str(wrapper), str(out), "--samples", "20"]) == 0
     assert "guarantee holds on every tested grasp" in capsys.readouterr().out
 
