@@ -54,9 +54,9 @@ def write_mesh(path: Path, subdivisions: int) -> int:
 def one(obj_path: str, mesh_path: str, repeats: int) -> dict:
     """In this process (icr_opt from PYTHONPATH): the loads alternated, medians."""
     import trimesh
-    from icr_opt.mesh import mesh_from_file
 
     from icr_opt.io import load_object
+    from icr_opt.mesh import mesh_from_file
 
     t = {"json": [], "object": [], "trimesh": [], "mesh": []}
     for _ in range(repeats):

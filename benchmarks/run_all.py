@@ -37,13 +37,15 @@ import bench_regions  # noqa: E402
 import bench_startup  # noqa: E402
 import bench_threads  # noqa: E402
 import bench_three_d  # noqa: E402
+import bench_urdf  # noqa: E402
 from _common import machine  # noqa: E402
 
 from icr_opt.io import dumps, write_atomic  # noqa: E402
 
 BENCHMARKS = {"icr": bench_icr, "core": bench_core, "conic": bench_conic, "kinematics": bench_kinematics,
               "regions": bench_regions, "optimal": bench_optimal,
-              "three_d": bench_three_d, "batch": bench_batch, "batch_io": bench_batch_io, "threads": bench_threads,
+              "three_d": bench_three_d, "urdf": bench_urdf, "batch": bench_batch, "batch_io": bench_batch_io,
+              "threads": bench_threads,
               "loading": bench_loading, "startup": bench_startup}
 
 

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from icr_opt.mesh import mesh_link
 
 from icr_opt.errors import InputError
+from icr_opt.mesh import mesh_link
 
 
 def _octahedron():

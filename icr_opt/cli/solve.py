@@ -6,11 +6,22 @@ decides the report (arc lengths or areas) and the outputs (``--export-mesh`` on 
 
 from __future__ import annotations
 
+import numpy as np
+
 from ..backends import get_backend
 from ..errors import InputError, NotForceClosure
 from ..grasp import check_reachable
-from ..io import check_output_paths, dumps, load_grasp, load_object, regions_csv, write_outputs, write_text
-from .common import Progress, basis, is_3d, plural, refuse_cone_edges_2d, use_file_backend, warn_far_snaps
+from ..io import check_output_paths, dumps, load_grasp, regions_csv, write_outputs, write_text
+from .common import (
+    Progress,
+    basis,
+    is_3d,
+    load_cli_object,
+    plural,
+    refuse_cone_edges_2d,
+    use_file_backend,
+    warn_far_snaps,
+)
 
 __all__ = ["solve_command", "bound_line"]
 
@@ -46,14 +57,18 @@ def solve_command(args) -> int:
 
     progress = Progress(args.quiet)  # the opening lines are held, so an early error is the only line
     check_output_paths([p for p in (args.out, args.csv, args.plot) if p])  # before loading the object
-    if args.plot:  # refuse an unknown figure format before any work
+    if args.plot and not _is_html(args.plot):  # refuse an unknown figure format before any work
         from ..plotting import figure_format
 
         figure_format(args.plot)
-    obj = load_object(args.object)
+    view = _view(args.view) if args.view is not None else None
+    obj = load_cli_object(args)
     refuse_cone_edges_2d(args, obj)
     three_d = is_3d(obj)
     outputs = _check_outputs(args, obj)
+    if not three_d and (view is not None or (args.plot and _is_html(args.plot))):
+        raise InputError("applies to 3D objects only (a 2D figure is drawn flat)",
+                         field="--view" if view is not None else "--plot")
     if not three_d:
         get_backend("hull"), get_backend(args.backend)  # import (or refuse) the backends before any work
     grasp = None
@@ -133,9 +148,26 @@ def _report_3d(args, obj, sol, progress: Progress) -> None:
         how = f"q = {result.fraction:g} * Q0" if result.min_quality is None else "--min-quality"
     print(f"FC grasp: Q0 = {result.quality:.6g}, threshold q = {result.quality_threshold:.6g} ({how})")
     for c, (r, area) in enumerate(zip(result.regions, result.areas(obj))):
-        print(f"  contact {c}: link {r.link}, vertex {r.contact_index}: region of {r.size} vertices, area {area:.4g}"
-              + (", redundant" if r.redundant else ""))
+        sampled = hasattr(obj.links[r.link], "sample_faces")  # surface samples, not mesh vertices
+        word, words = ("sample", "samples") if sampled else ("vertex", "vertices")
+        print(f"  contact {c}: link {r.link}, {word} {r.contact_index}: region of {plural(r.size, word, words)},"
+              f" area {area:.4g}" + (", redundant" if r.redundant else ""))
     print(f"ICR time: {1e3 * result.timings['total']:.2f} ms")
+
+
+def _is_html(path) -> bool:
+    return str(path).lower().endswith((".html", ".htm"))
+
+
+def _view(text: str) -> tuple:
+    """``--view ELEV,AZIM`` in degrees."""
+    try:
+        elev, azim = (float(x) for x in text.split(","))
+    except ValueError:
+        elev = azim = float("nan")
+    if not (np.isfinite(elev) and np.isfinite(azim)):
+        raise InputError(f"expected two numbers ELEV,AZIM in degrees, got {text!r}", field="--view")
+    return elev, azim
 
 
 def _writer(kind: str, path, args, obj, sol):
@@ -148,13 +180,19 @@ def _writer(kind: str, path, args, obj, sol):
 
         ply = region_mesh_ply(obj, sol.icrs)
         return lambda tmp: _write_bytes(tmp, ply)
+    if _is_html(path):  # a view you can turn, plotly's script embedded
+        from ..plotting_html import figure_3d_plotly, write_html
+
+        page = figure_3d_plotly(obj, result=sol.icrs, title=obj.name, cone_edges=args.cone_edges)
+        return lambda tmp: write_html(page, tmp)
     from ..plotting import figure_format, figure_solution, write_figure
 
     use_file_backend()
     if is_3d(obj):
         from ..plotting_mesh import figure_3d
 
-        fig = figure_3d(obj, result=sol.icrs, title=obj.name, cone_edges=args.cone_edges)
+        view = {} if args.view is None else {"view": _view(args.view)}
+        fig = figure_3d(obj, result=sol.icrs, title=obj.name, cone_edges=args.cone_edges, **view)
     else:
         title = obj.name if sol.upper_bound is None else f"{obj.name}\n{bound_line(sol)}"
         fig = figure_solution(obj, sol.initial_grasp, sol.icrs, title=title)
