@@ -22,7 +22,8 @@ from .backends import get_backend
 from .backends.base import Facets
 from .cone_rule import contact_masks
 from .contacts import grasp_contacts
-from .errors import IcrError, InputError, NotForceClosure
+from .errors import BelowThreshold, InputError, NotForceClosure
+from .threads import blas_threads
 from .tolerance import DEFAULT, Tolerances, check_zone_slack, wrench_scale, zone_slack
 from .wrench import ContactSet, WrenchBasis, friction_of
 
@@ -93,8 +94,8 @@ def region_setup(obj, grasp, fraction, rule, backend, basis, mu, tol, min_qualit
         raise NotForceClosure(f"the grasp is not force closure{on}, so it has no independent contact regions")
     q0 = float(F.offsets.min())
     if min_quality is not None and min_quality > q0:
-        raise IcrError(f"min_quality {min_quality:.6g} is above the grasp's quality Q0 = {q0:.6g}: no region can"
-                       " guarantee it")
+        raise BelowThreshold(f"min_quality {min_quality:.6g} is above the grasp's quality Q0 = {q0:.6g}: no region"
+                             " can guarantee it", quality=q0, threshold=min_quality)
     q = float(fraction) * q0 if min_quality is None else min_quality
     check_zone_slack(zone_test_slack(scale, rule, be, tol), q, tol,
                      f"zone tests of this grasp (rule {rule}, backend {be.name})")
@@ -200,7 +201,9 @@ def _zone_masks(flat_t: np.ndarray, zone_sets: list, threshold: float) -> np.nda
         return np.ones((len(zone_sets), m), dtype=bool)
     # (R, 2m): every zone row against every primitive (zone rows first: the reductions below run along
     # contiguous rows of one block per zone)
-    inside = np.concatenate(rows) @ flat_t >= threshold
+    A = np.concatenate(rows)
+    with blas_threads(size=A.size * flat_t.shape[1]):  # a small product: threads only cost here (icr_opt.threads)
+        inside = A @ flat_t >= threshold
     every = np.logical_and.reduce
     in_zone = np.empty((len(rows), 2 * m), dtype=bool)  # (Z, 2m): the primitive is in the zone
     start = 0

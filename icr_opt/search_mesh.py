@@ -18,7 +18,7 @@ direction ``u`` as the critical hyperplane: every primitive has
    centroid distance has not reached a new low for ``patience`` steps.
 
 With the ``hull`` backend the grasp found is confirmed by Qhull (the FC
-verdict of :func:`icr_opt.analysis3d.analyze_grasp_3d`) before it is
+verdict of :func:`icr_opt.analysis.pyramid_certificate`) before it is
 returned.
 """
 

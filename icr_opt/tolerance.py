@@ -101,7 +101,7 @@ Fixed thresholds
     guess (``icr_opt.icr.WHOLE_LINK_BELOW``,
     ``icr_opt.batch.LEAN_QHULL_POINTS_PER_DIM``, ``icr_opt.batch.SCREEN_RIDGE``,
     ...), the region optimizer's search parameters
-    (``icr_opt.optimize.OPTIMIZE_SCREEN_SHARE``, ...), the figures' floors
+    (``icr_opt.optimize.OPTIMIZE_SCREEN_STARTS``, ...), the figures' floors
     (``icr_opt.plotting.PLOT_MIN_WIDTH``, ``icr_opt.plotting_mesh.PLOT_MIN_BOX``),
     iteration counts, chunk and block sizes, input size limits
     (``MAX_VERTICES``, ...), defaults of user options, and the definitions
@@ -121,12 +121,13 @@ __all__ = [
     "force_closure_verdict", "numerical_rank", "numerical_span", "rank_from_singular_values", "affine_rank",
     "SOLVER_SLACK", "BACKEND_Q_RTOL", "TINY", "REACH_RTOL", "MAX_MAGNITUDE", "NORMAL_UNIT_TOL", "SPACING_RTOL",
     "DEGENERATE_LENGTH", "ELLIPSE_MIN_RATIO", "ROTATION_ATOL", "MESH_DEGENERATE_RTOL", "MESH_VOLUME_RTOL",
-    "AXIS_PARALLEL_TOL", "VERTEX_RANK_RTOL", "PLANE_RTOL", "START_SIMPLEX_RTOL", "NEW_FACET_RTOL",
+    "AXIS_PARALLEL_TOL", "SAMPLE_MERGE_RTOL", "VERTEX_RANK_RTOL", "PLANE_RTOL", "START_SIMPLEX_RTOL", "NEW_FACET_RTOL",
     "FACET_VOLUME_RTOL", "SOLVER_TOL_FLOOR", "SOLVER_INFEAS_FLOOR", "SVD_ROUNDING", "HULL_EPS", "MERGE_STEPS",
     "SIMPLEX_TOL", "POLISH_TOL", "SCREEN_GAP", "SCREEN_BOUNDARY", "RECHECK_BAND", "DUAL_NORM_MAX", "BASIS_GAP",
     "BASIS_NOISE", "ZERO_RTOL", "BATCH_RANK_FACTOR", "WOLFE_TOL", "WOLFE_ZERO", "MIN_DISTANCE", "MAX_CONDITION",
     "FLAT_CLEAR", "NEAR_FLAT_FACTOR", "SUPPORT_RTOL", "ROUNDING_WIDTH", "SIGN_RTOL", "AFFINE_RCOND",
-    "AFFINE_ROUNDING", "AGREE_RTOL", "RESULT_RTOL", "IMPROVE_RTOL", "QUANTUM_ROUNDING", "SNAP_WARN_FRACTION",
+    "AFFINE_ROUNDING", "AGREE_RTOL", "RESULT_RTOL", "IMPROVE_RTOL", "QUANTUM_ROUNDING", "BOUND_ARC_RTOL", "BOUND_QUALITY_RTOL",
+    "SNAP_WARN_FRACTION",
     "QUALITY_REL_GAP", "QUALITY_MAX_ROUNDS", "QUALITY_SHRINK_STEPS", "QUALITY_DUPLICATE_RTOL", "CAP_ACTIVE_TOL",
     "CAP_STEP_RTOL", "CAP_ARC_OFFSETS", "DISC_ROUNDING",
 ]
@@ -149,7 +150,7 @@ BACKEND_Q_RTOL = 1e-6
 #: divisor not above it counts as zero.  Far below any number the library computes, far above the smallest double.
 TINY = 1e-300
 
-# --- objects and input checks (model.py, three_d/model.py, three_d/mesh.py) --
+# --- objects and input checks (model.py, object3d.py, mesh.py) ---------------
 
 #: A sample inside another link counts as unreachable only when it is farther than
 #: ``REACH_RTOL`` times the object's bounding-box diagonal from that link's contour.
@@ -183,6 +184,11 @@ MESH_VOLUME_RTOL = 1e-12
 #: :func:`icr_opt.mesh.rotation_z_to`: an axis whose cosine with ``e_z`` is within this of ±1 is
 #: ``e_z`` (identity) or ``-e_z`` (a half turn); the cross product is then too short to give a rotation axis.
 AXIS_PARALLEL_TOL = 1e-15
+
+#: :mod:`icr_opt.surface_samples`: a lattice point lies in a triangle when its barycentric coordinates are
+#: at least ``-SAMPLE_MERGE_RTOL``, and two samples closer than this times the sample spacing are one (a
+#: point on an edge shared by two coplanar triangles is found by both).
+SAMPLE_MERGE_RTOL = 1e-9
 
 # --- polytopes: brute-force and incremental hulls (polytope.py) --------------
 
@@ -341,11 +347,19 @@ IMPROVE_RTOL = 1e-9
 #: rounding of arc lengths does not split a tie.
 QUANTUM_ROUNDING = 1e-9
 
+#: The region bound (region_bound.py) asks an arc to reach ``s`` less this fraction of its contour's length, so
+#: that the summation order of arc lengths never makes it reject a box a certified region set spans.
+BOUND_ARC_RTOL = 1e-9
+
+#: A grasp counts as an obstacle of the region bound (Q < q) only when ``Q < q · (1 − this)``: a grasp whose
+#: quality rounds to the threshold is left undecided, never an obstacle.
+BOUND_QUALITY_RTOL = 1e-6
+
 #: A ``point`` contact snapped farther than this fraction of the object's size (bounding-box diagonal),
 #: and farther than its link's largest sample spacing, draws a warning on stderr.
 SNAP_WARN_FRACTION = 0.05
 
-# --- 3D (three_d/) -----------------------------------------------------------
+# --- 3D (mesh.py, object3d.py, wrench3d.py, icr_mesh.py, conic/circular.py) --
 
 #: Default relative gap ``(upper − lower) / upper`` at which the 3D conic ``quality`` stops.
 QUALITY_REL_GAP = 1e-3

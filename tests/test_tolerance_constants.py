@@ -53,14 +53,17 @@ NON_TOLERANCES = {
         "SCREEN_DEPTH": "proposal: the depth each relaxation step of the non-FC test aims at",
         "SCREEN_RELAX": "proposal: the step length of those relaxation steps",
     },
-    "optimize.py": {
-        "OPTIMIZE_SCREEN_SHARE": "search parameter: share of the budget spent on fresh starts",
-    },
     "plotting.py": {
         "PLOT_MIN_WIDTH": "figure floor: smallest width used for the aspect ratio",
     },
     "plotting_mesh.py": {
         "PLOT_MIN_BOX": "figure floor: smallest axis extent, relative to the object's size",
+    },
+    "surface_samples.py": {
+        "LINK_RADIUS": "model parameter: the radius, in sample spacings, within which samples are neighbours",
+    },
+    "urdf.py": {
+        "DEFAULT_FRICTION": "model parameter: the friction coefficient of a URDF object when none is given",
     },
 }
 
@@ -69,7 +72,7 @@ NON_TOLERANCES = {
 MOVED_INTS = {
     "icr.py": ["WHOLE_LINK_BELOW"],
     "batch_screen.py": ["LEAN_QHULL_POINTS_PER_DIM"],
-    "optimize.py": ["OPTIMIZE_STALE_PER_CONTACT", "OPTIMIZE_QUANTUM_SAMPLES"],
+    "optimize.py": ["OPTIMIZE_STALE_PER_CONTACT", "OPTIMIZE_SCREEN_STARTS", "OPTIMIZE_PROBE_EVERY"],
 }
 
 

@@ -11,7 +11,7 @@ from ..grasp import check_reachable
 from ..io import analysis_to_dict, dumps, load_grasp, load_object
 from ..jobs.files import BOTH, BOTH_BACKENDS
 from .batch import certify_batch
-from .common import basis, fmt_vec, given, is_3d, plural, refuse_cone_edges_2d, warn_far_snaps
+from .common import basis, fmt_vec, given, is_3d, load_cli_object, plural, refuse_cone_edges_2d, warn_far_snaps
 
 __all__ = ["certify_command", "certify_both", "measure_options"]
 
@@ -47,6 +47,10 @@ def certify_command(args) -> int:
             if value:  # never ignored silently
                 raise InputError("is not taken with --batch (give each job a 'measure' field and run icr-opt batch)",
                                  field=flag)
+        for flag, value in (("--joint-positions", args.joint_positions), ("--surface-samples", args.surface_samples)):
+            if value is not None:  # the jobs load the object by its path: never ignored silently
+                raise InputError("is not available with --batch (each job loads the object file as it is)",
+                                 field=flag)
         if given(args, "cone_edges"):
             refuse_cone_edges_2d(args, load_object(args.object))
         return certify_batch(args)
@@ -57,9 +61,9 @@ def certify_command(args) -> int:
                              "--json and redirect stdout)", field=flag)
     if args.backend == BOTH:
         if given(args, "cone_edges"):
-            refuse_cone_edges_2d(args, load_object(args.object))
+            refuse_cone_edges_2d(args, load_cli_object(args))
         return certify_both(args)
-    obj = load_object(args.object)
+    obj = load_cli_object(args)
     refuse_cone_edges_2d(args, obj)
     grasp = load_grasp(args.grasp, obj)
     if args.max_snap is not None:
@@ -111,7 +115,7 @@ def certify_both(args) -> int:
     from ..batch import BatchCertification, compare_certifications
     from ..tolerance import BACKEND_Q_RTOL, DEFAULT
 
-    obj = load_object(args.object)
+    obj = load_cli_object(args)
     grasp = load_grasp(args.grasp, obj)
     if not args.allow_unreachable:
         check_reachable(obj, grasp)

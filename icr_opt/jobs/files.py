@@ -11,7 +11,7 @@ from typing import Any
 from ..backends import backend_names
 from ..errors import InputError
 
-__all__ = ["BOTH", "BOTH_BACKENDS", "backend_choices", "DEFAULT_JOB_CHUNK", "Job", "JobDefaults", "id_key", "read_jobs", "jobs_from_grasps"]
+__all__ = ["BOTH", "BOTH_BACKENDS", "backend_choices", "DEFAULT_CERTIFY_CHUNK", "DEFAULT_JOB_CHUNK", "Job", "JobDefaults", "id_key", "read_jobs", "jobs_from_grasps"]
 
 #: The ``backend`` option value that is no backend: run the two of :data:`BOTH_BACKENDS` side by side and compare.
 BOTH = "both"
@@ -28,11 +28,15 @@ def backend_choices() -> tuple:
 #: Jobs sent to a worker at a time.
 DEFAULT_JOB_CHUNK = 32
 
+#: Certify jobs sent to a worker at a time when ``chunk`` is not given: one certify_many call labels
+#: them together (its rate grows with the batch), and their results are written together.
+DEFAULT_CERTIFY_CHUNK = 2048
+
 _JOB_KEYS = {"id", "object", "grasp", "solve", "backend", "basis", "torque_length", "mu", "allow_unreachable",
              "measure", "task"}
 _SOLVE_KEYS = {"seed", "fraction", "rule", "contacts", "max_iter", "improve", "grasp", "optimize", "budget",
-               "max_evaluations", "min_quality"}
-_OPTIMIZE_KEYS = ("optimize", "budget", "max_evaluations", "min_quality")
+               "max_evaluations", "min_quality", "objective", "gap"}
+_OPTIMIZE_KEYS = ("optimize", "budget", "max_evaluations", "min_quality", "objective", "gap")
 
 
 @dataclass(frozen=True)
@@ -79,6 +83,8 @@ class Job:
 
 
 def id_key(value: Any) -> str:
+    if type(value) is int:  # the JSON text of an int (the common id), without the encoder
+        return str(value)
     return json.dumps(value)
 
 
