@@ -16,6 +16,9 @@ from .backends.base import Facets, ForceClosureResult, QualityResult
 from .contacts import grasp_contacts
 from .errors import solver_context
 from .grasp import Grasp
+from .measures import check_measure
+from .measures import require as require_measure
+from .measures_3d import measure_of, soft_exact, soft_or_point
 from .model import ArticulatedObject
 from .tolerance import DEFAULT, QUALITY_REL_GAP, Tolerances, wrench_scale
 from .wrench import PAPER_BASIS, ContactSet, WrenchBasis, with_torque_length
@@ -57,7 +60,11 @@ class GraspAnalysis:
     exact_cones : bool
         Decided on exact circular cones (3D, a backend with ``exact_circular``: ``conic``), not on the
         pyramid of ``cone_edges`` edges; for ``conic`` the FC certificate is then the contact forces
-        ``[f_n, f₁, f₂]``.
+        ``[f_n, f₁, f₂]`` (soft fingers: ``[f_n, f₁, f₂, τ_n]``).
+    measure : str
+        The quality measure ``quality`` holds (:data:`icr_opt.measures.MEASURES`; ``l1``: Q, ``q``'s).
+    measure_result : MeasureResult or None
+        Its bounds and method (:class:`icr_opt.measures.MeasureResult`); None for ``l1``.
 
     ``margin`` is ``fc.margin``, the dimensionless force-closure margin.
     """
@@ -74,6 +81,8 @@ class GraspAnalysis:
     backend: str = "hull"
     cone_edges: int | None = None
     exact_cones: bool = False
+    measure: str = "l1"
+    measure_result: object = None
 
     @property
     def margin(self) -> float:
@@ -105,7 +114,8 @@ def _certificate(fc: ForceClosureResult) -> dict:
 
 def analyze_grasp(obj: ArticulatedObject, grasp, *, backend="hull", basis: WrenchBasis = PAPER_BASIS,
                   mu: float | None = None, tol: Tolerances = DEFAULT, cone_edges: int = DEFAULT_CONE_EDGES,
-                  rel_gap: float = QUALITY_REL_GAP, torque_length: float | None = None) -> GraspAnalysis:
+                  rel_gap: float = QUALITY_REL_GAP, torque_length: float | None = None, measure: str = "l1",
+                  task=None, torsion=None) -> GraspAnalysis:
     """Force closure and quality of ``grasp`` on ``obj`` (2D or 3D).
 
     Parameters
@@ -123,6 +133,11 @@ def analyze_grasp(obj: ArticulatedObject, grasp, *, backend="hull", basis: Wrenc
     rel_gap : relative gap of the exact circular cones' quality bounds (3D, ``conic``; not reached:
         SolverError naming the grasp)
     torque_length : divides the rotational wrench coordinates; None: the basis's own
+    measure : ``"l1"`` (Q, the default), ``"linf"``, ``"volume"`` or ``"task"``
+        (:mod:`icr_opt.measures`): what ``quality`` holds; FC and ``q`` (the l1 Q) are computed either way
+    task : vertices ``(n, d)`` of the task wrench set (``measure="task"``)
+    torsion : soft-finger torsion γ (a length; 3D objects only), a number or one per contact
+        (:mod:`icr_opt.soft_finger`); None or 0: point contacts
 
     Every option is keyword-only.
 
@@ -133,27 +148,40 @@ def analyze_grasp(obj: ArticulatedObject, grasp, *, backend="hull", basis: Wrenc
         the contacts on the nearest facet.
     """
     basis = with_torque_length(basis, torque_length)
+    measure = check_measure(measure)
     g = as_grasp(grasp).resolve(obj)
     be = get_backend(backend)
+    if measure != "l1":
+        require_measure(be, measure)
     cs, basis = grasp_contacts(obj, g.pairs(), basis=basis, mu=mu, cone_edges=cone_edges)
+    cs = soft_or_point(obj, g, cs, torsion, basis)  # soft fingers (3D) when some torsion is positive
     exact = bool(be.exact_circular and cs.tangent_dim == 2)  # a surface's circular cones, not the pyramid
+    soft = hasattr(cs, "torsion")
     with solver_context(f"grasp {g.pairs()} ({be.name} backend)"):  # a solver failure names the grasp
         F = be.facets(cs, tol) if be.cheap_facets else None  # an expensive enumeration is not worth it here
-        fc = be.force_closure(cs, tol, F)
-        q = be.quality(cs, tol, F, fc=fc, rel_gap=rel_gap) if exact else be.quality(cs, tol, F, fc=fc)  # FC once
+        if soft and exact:  # the exact soft-finger sets: icr_opt.soft_finger
+            fc, q = soft_exact(cs, tol, rel_gap)
+        else:
+            fc = be.force_closure(cs, tol, F)
+            q = be.quality(cs, tol, F, fc=fc, rel_gap=rel_gap) if exact else be.quality(cs, tol, F, fc=fc)  # FC once
+        m = None if measure == "l1" else measure_of(cs, measure, tol, exact=exact, facets=bool(be.cheap_facets),
+                                                     fc=fc, task=task, F=F, rel_gap=rel_gap)
     on_facet: list = []
     if q.normal is not None and cs.k:
         scale = wrench_scale(cs.points)
         if exact:  # the caps' exact supports reach the plane within the bounds' gap
             sup = cs.cap_support(q.normal[None, :])[0]  # (k,)
+            if soft:
+                sup = sup + cs.torsion * np.abs(cs.Gm @ q.normal)
             near = sup >= q.offset - max(rel_gap * abs(q.offset), tol.incidence * scale)
         else:
             gap = np.abs(cs.primitives @ q.normal - q.offset)  # (k, E)
             near = np.any(gap <= tol.incidence * scale, axis=1)
         on_facet = np.flatnonzero(near).tolist()
     edges = getattr(cs, "cone_edges", None)
-    return GraspAnalysis(g, bool(fc.force_closure), float(q.quality), fc, q, on_facet, cs, F, basis, be.name,
-                         None if edges is None else int(edges), exact)
+    quality = float(q.quality) if m is None else float(m.quality)
+    return GraspAnalysis(g, bool(fc.force_closure), quality, fc, q, on_facet, cs, F, basis, be.name,
+                         None if edges is None else int(edges), exact, measure, m)
 
 
 def pyramid_certificate(cs: ContactSet, tol: Tolerances = DEFAULT) -> tuple:

@@ -25,6 +25,7 @@ from ..errors import IcrError, SolverError
 from ..icr import MAX_VERIFY_SAMPLES, RULES
 from ..io import all_examples, builtin_example_text
 from ..jobs.files import BOTH
+from ..measures import MEASURES
 from ..polytope import HullError
 from ..tolerance import SNAP_WARN_FRACTION
 from ..wrench3d import MAX_CONE_EDGES
@@ -151,6 +152,15 @@ def _parser() -> argparse.ArgumentParser:
     _add_reach(p)
     add_certify_batch_arguments(p)
     _add_common(p, both=True)
+    p.add_argument("--measure", choices=list(MEASURES), default="l1",
+                   help="quality measure (docs/concepts.md §10): l1 (Q, default), linf (Ferrari-Canny, each normal"
+                        " force <= 1), volume (hull backend), task (needs --task)")
+    p.add_argument("--task", metavar="TASK.json", default=None,
+                   help="--measure task: the task wrench set's vertices, a JSON list of d-vectors (or"
+                        " {\"vertices\": [...]})")
+    p.add_argument("--torsion", type=_nonnegative, default=None, metavar="G",
+                   help="3D objects: soft fingers, |moment about the normal| <= G * normal force for every contact"
+                        " (default 0: point contacts)")
     _add_object_options(p)
     p.set_defaults(usage_error=p.error)
 
@@ -241,6 +251,9 @@ _FLAGS = {
     "contacts_per_link": "--contacts",
     "max_iter": "--max-iter",
     "torque_length": "--torque-length",
+    "measure": "--measure",
+    "task": "--task",
+    "torsion": "--torsion",
     "fraction": "--fraction",
     "min_quality": "--min-quality",
     "improve": "--improve",

@@ -192,6 +192,14 @@ def analysis_to_dict(analysis, obj: Any = None, gates: dict | None = None) -> di
         "quality_bounds": [float(a.q.lower), float(a.q.upper)],
         "certificate": certificate_to_dict(a.fc),
     }
+    measure = getattr(a, "measure", "l1")
+    out["measure"] = measure
+    if measure != "l1" and a.measure_result is not None:  # "quality" is the measure; Q (l1) stays beside it
+        out["quality_bounds"] = [float(a.measure_result.lower), float(a.measure_result.upper)]
+        out["l1_quality"] = float(a.q.quality)
+        out["measure_method"] = a.measure_result.method
+    if getattr(a.contact_set, "torsion", None) is not None:
+        out["torsion"] = np.asarray(a.contact_set.torsion, dtype=float).tolist()
     if a.facets is not None:
         out["n_facets"] = a.facets.n_facets
     mu = np.asarray(getattr(a.contact_set, "mu", []), dtype=float).ravel()
@@ -203,7 +211,8 @@ def analysis_to_dict(analysis, obj: Any = None, gates: dict | None = None) -> di
         out["cone"] = "ray" if frictionless else "circular" if a.exact_cones else "pyramid"
         out["cone_edges"] = None if a.exact_cones else int(a.cone_edges)
         if a.exact_cones and a.fc.force_closure and a.fc.multipliers is not None:
-            out["certificate"] = {"kind": "contact_forces", "forces": a.fc.multipliers.reshape(-1, 3).tolist()}
+            per = 4 if getattr(a.contact_set, "torsion", None) is not None else 3  # soft fingers: [f_n, f₁, f₂, τ_n]
+            out["certificate"] = {"kind": "contact_forces", "forces": a.fc.multipliers.reshape(-1, per).tolist()}
     if obj is not None:
         out["object"] = object_reference(obj)
     if gates is not None:

@@ -32,7 +32,8 @@ DEFAULT_JOB_CHUNK = 32
 #: them together (its rate grows with the batch), and their results are written together.
 DEFAULT_CERTIFY_CHUNK = 2048
 
-_JOB_KEYS = {"id", "object", "grasp", "solve", "backend", "basis", "torque_length", "mu", "allow_unreachable"}
+_JOB_KEYS = {"id", "object", "grasp", "solve", "backend", "basis", "torque_length", "mu", "allow_unreachable",
+             "measure", "task"}
 _SOLVE_KEYS = {"seed", "fraction", "rule", "contacts", "max_iter", "improve", "grasp", "optimize", "budget",
                "max_evaluations", "min_quality", "objective", "gap"}
 _OPTIMIZE_KEYS = ("optimize", "budget", "max_evaluations", "min_quality", "objective", "gap")
