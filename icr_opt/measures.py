@@ -366,7 +366,7 @@ def _checked_lower(H: IncrementalHull, used: int, D: np.ndarray, eps: float, tol
 
 def _certify_upper(result: MeasureResult, V: np.ndarray, tol: Tolerances, scale: float) -> MeasureResult:
     """Check ``result.upper`` against Clarabel's Minkowski support LP with values ``V`` ``(k, E)`` in its direction."""
-    from .backends.conic import measure_problems
+    import icr_opt.backends.conic.measure_problems as measure_problems
 
     h_lp = measure_problems.minkowski_support(V, tol)
     if not abs(h_lp - result.upper) <= SOLVER_SLACK * tol.solver * scale:
@@ -455,7 +455,7 @@ def polyhedral_measure(P: np.ndarray, measure: str, *, method: str, force_closur
         T = check_task(task, d)
         if method == "facets":
             return task_by_facets(points, T, tol)
-        from .backends.conic import measure_problems
+        import icr_opt.backends.conic.measure_problems as measure_problems
 
         t0 = time.perf_counter()
         s = measure_problems.task_scale(points, T, tol)
@@ -506,7 +506,7 @@ def cone_measure(G: np.ndarray, mu, start: np.ndarray, measure: str, *, force_cl
         return linf_by_support(start, cone_support(G, mu, Gm, gamma, linf=measure == "linf"), tol,
                                measure=measure, rel_gap=rel_gap)
     if measure == "task":
-        from .backends.conic import measure_problems
+        import icr_opt.backends.conic.measure_problems as measure_problems
 
         T = check_task(task, d)
         t0 = time.perf_counter()

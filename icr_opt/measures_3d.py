@@ -20,7 +20,7 @@ from .measures import MeasureResult, cone_measure, polyhedral_measure
 from .soft_finger import check_torsion, moment_maps, soft_contact_set, soft_force_closure
 from .tolerance import DEFAULT, QUALITY_REL_GAP, Tolerances
 
-__all__ = ["measure_of", "soft_exact", "soft_or_point"]
+__all__ = ["measure_of", "soft_quality", "soft_or_point"]
 
 
 def soft_or_point(obj, grasp, cs, torsion, basis):
@@ -38,15 +38,16 @@ def soft_or_point(obj, grasp, cs, torsion, basis):
     return soft_contact_set(cs, moment_maps(obj, grasp.pairs(), basis.torque_length), gam)
 
 
-def soft_exact(cs, tol: Tolerances = DEFAULT, rel_gap: float = QUALITY_REL_GAP):
-    """``(ForceClosureResult, QualityResult)`` of exact soft fingers: the SOCP, then the support loop (``l1``)."""
-    fc = soft_force_closure(cs, tol)
+def soft_quality(cs, tol: Tolerances = DEFAULT, rel_gap: float = QUALITY_REL_GAP, fc=None) -> QualityResult:
+    """The ``l1`` Q of exact soft fingers (the support loop over the exact sets, to ``rel_gap``); ``fc`` their
+    force closure when already decided (:func:`~icr_opt.soft_finger.soft_force_closure`)."""
+    fc = soft_force_closure(cs, tol) if fc is None else fc
     if not fc.force_closure:
-        return fc, QualityResult(0.0, 0.0, 0.0, fc.direction, 0.0, False, "conic", 0, dict(fc.timings))
+        return QualityResult(0.0, 0.0, 0.0, fc.direction, 0.0, False, "conic", 0, dict(fc.timings))
     m = cone_measure(cs.G, cs.mu, cs.points, "l1", force_closure=True, tol=tol, Gm=cs.Gm, gamma=cs.torsion,
                      rel_gap=rel_gap)
-    return fc, QualityResult(m.quality, m.lower, m.upper, m.normal, m.upper, True, "conic", m.iterations,
-                             dict(m.timings))
+    return QualityResult(m.quality, m.lower, m.upper, m.normal, m.upper, True, "conic", m.iterations,
+                         dict(m.timings))
 
 
 def measure_of(cs, measure: str, tol: Tolerances = DEFAULT, *, exact: bool, facets: bool, fc, task=None, F=None,

@@ -113,7 +113,8 @@ def soft_force_closure(cs, tol: Tolerances = DEFAULT) -> ForceClosureResult:
     ``(4k,)``) or the direction ``u`` the dual gives (checked: its exact
     support over every contact's set, :func:`icr_opt.measures.cone_support`, is reported as the margin bound).
     """
-    from .backends.conic import measure_problems
+    import icr_opt.backends.conic.measure_problems as measure_problems
+
     from .measures import cone_support
 
     t0 = time.perf_counter()

@@ -162,7 +162,12 @@ def cone_link_masks(links: list, threshold: float, scale: float, tol: Tolerances
 def cone_force_closure(cs: ContactSet, tol: Tolerances = DEFAULT, F: Facets | None = None,
                        cone: str = "polyhedral") -> ForceClosureResult:
     """The backend's force closure: on a surface's contacts (two tangent directions) the exact circular cones
-    (:func:`.circular.force_closure`, an SOCP), on a contour's the LP of :func:`.fc.force_closure`."""
+    (:func:`.circular.force_closure`, an SOCP; soft fingers: also ``|τ_n| ≤ γ f_n``,
+    :func:`icr_opt.soft_finger.soft_force_closure`), on a contour's the LP of :func:`.fc.force_closure`."""
+    if getattr(cs, "torsion", None) is not None:
+        from ...soft_finger import soft_force_closure
+
+        return soft_force_closure(cs, tol)
     if cs.tangent_dim == 2:
         return circular.force_closure(cs, tol)
     return force_closure(cs, tol, F, cone)
@@ -172,7 +177,12 @@ def cone_quality(cs: ContactSet, tol: Tolerances = DEFAULT, F: Facets | None = N
                  fc: ForceClosureResult | None = None, cone: str = "polyhedral", max_iter: int | None = None,
                  rel_gap: float = QUALITY_REL_GAP) -> QualityResult:
     """The backend's Q: on a surface's contacts the exact circular cones' Q with proven bounds within
-    ``rel_gap`` (:func:`.circular.quality`), on a contour's :func:`.quality.quality` (exact)."""
+    ``rel_gap`` (:func:`.circular.quality`; soft fingers :func:`icr_opt.measures_3d.soft_quality`), on a
+    contour's :func:`.quality.quality` (exact)."""
+    if getattr(cs, "torsion", None) is not None:
+        from ...measures_3d import soft_quality
+
+        return soft_quality(cs, tol, rel_gap, fc)
     if cs.tangent_dim == 2:
         return circular.quality(cs, tol, rel_gap=rel_gap, max_iter=max_iter, fc=fc)
     return quality(cs, tol, F, fc, cone, max_iter)
