@@ -128,3 +128,60 @@ for rule in ("primitive", "cone"):
 # %%
 fig = figure_3d(hinged, result=rows[1], title="hinged_3d: regions (rule cone, q = 0.5·Q0)")
 plt.show()
+
+# %% [markdown]
+# ## A URDF object, its vertices and its surface
+#
+# The package ships a small URDF of its own: a laptop whose lid turns about a
+# hinge (`icr_opt.urdf.example_urdf()`; collision meshes in OBJ, feet on a
+# fixed joint merged into the base). `load_object` reads it with yourdfpy into
+# the same `Object3D` as our JSON, posed here with the lid open by 1.2 rad.
+# Its meshes are coarse (156 and 24 vertices), so with contacts at vertices
+# every region is one vertex: the neighbours are far apart and outside the
+# zones. With `surface_samples` the candidate contacts are about N evenly
+# spaced points of each surface, each with its face's normal, and the same
+# search and regions find patches of many samples. (The areas below are the
+# samples' shares of the surface: a one-vertex region is credited its
+# vertex's third of the faces around it although a finger may touch only the
+# vertex itself, so the coarse mesh's "areas" are not larger regions; the
+# sampled patches are places a finger may land anywhere.)
+
+# %%
+import os  # noqa: E402
+import tempfile  # noqa: E402
+
+from icr_opt.plotting import figure_interactive  # noqa: E402
+from icr_opt.plotting_html import write_html  # noqa: E402
+from icr_opt.urdf import example_urdf  # noqa: E402
+
+solutions = {}
+for samples in (None, 1500):
+    options = {} if samples is None else {"surface_samples": samples}
+    laptop = icr_opt.load_object(example_urdf(), joint_positions={"hinge": 1.2}, **options)
+    t0 = time.perf_counter()
+    sol = icr_opt.solve(laptop, seed=0)
+    seconds = time.perf_counter() - t0
+    v = verify_icrs(laptop, sol.icrs, samples=30, endpoint_cap=60)
+    solutions[samples] = (laptop, sol)
+    print(f"{'vertices' if samples is None else f'{samples} surface samples':20s}: links of"
+          f" {[L.size for L in laptop.links]} candidates, Q0 = {sol.icrs.quality:.5f}, region sizes"
+          f" {sol.icrs.sizes}, areas {[round(a, 4) for a in sol.icrs.areas(laptop)]}; solve {seconds:.2f} s;"
+          f" verify {v.n_grasps} grasps: {v.ok}")
+
+# %%
+laptop, sol = solutions[1500]
+fig = figure_3d(laptop, result=sol.icrs, title="laptop.urdf (lid at 1.2 rad), 1500 surface samples per link")
+plt.show()
+
+# %% [markdown]
+# The same result as a page one can turn: `icr-opt solve laptop.urdf
+# --surface-samples 1500 --plot result.html` writes it, and
+# `figure_interactive` returns the plotly figure for a notebook (shown inline
+# when plotly's renderer is available; here it is written to a temporary
+# folder to keep this notebook small: the page embeds plotly's script so it
+# opens offline).
+
+# %%
+page = os.path.join(tempfile.mkdtemp(), "laptop.html")
+write_html(figure_interactive(laptop, result=sol.icrs, title="laptop.urdf"), page)
+print(f"{page}: {os.path.getsize(page) / 1e6:.1f} MB, self-contained")
