@@ -26,10 +26,14 @@ __all__ = ["measure_of", "soft_quality", "soft_or_point"]
 def soft_or_point(obj, grasp, cs, torsion, basis):
     """``cs`` as soft fingers when some γ of ``torsion`` (a number or one per contact) is positive; else ``cs``.
 
+    ``torsion`` None: the object's own (its links' ``torsion``, :class:`~icr_opt.object3d.Object3D`), if any.
     InputError on field ``torsion`` for a positive γ on a 2D object.
     """
     if torsion is None:
-        return cs
+        per_link = getattr(obj, "torsion", None)
+        if per_link is None:
+            return cs
+        torsion = [per_link[link] for link, _ in grasp.pairs()]
     gam = check_torsion(torsion, cs.k)
     if not np.any(gam > 0):
         return cs

@@ -93,6 +93,11 @@ class Object3D(Reachability):
         ``{name: link index}`` for contacts that name their link (a URDF's
         link names; a fixed child maps to the link it merged into, a link
         with no geometry to None).
+    torsion : tuple of float, optional
+        Soft fingers: each link's ``γ`` (a length, torsional friction ×
+        contact radius; ``|τ_n| ≤ γ f_n``) for the contacts on it, used by
+        :func:`~icr_opt.analysis.analyze_grasp` when it is given no
+        ``torsion``; None: point contacts.
     """
 
     links: tuple
@@ -102,6 +107,7 @@ class Object3D(Reachability):
     name: str = ""
     default_contacts: tuple | None = None
     link_names: dict | None = None
+    torsion: tuple | None = None
 
     #: Dimension of the space the object lives in (2D objects have no such attribute).
     space_dim = 3
@@ -144,6 +150,12 @@ class Object3D(Reachability):
                     for k, v in names.items()):
                 raise InputError(f"link_names must map names to link indices 0..{n - 1} (or None)", field="link_names")
             object.__setattr__(self, "link_names", dict(names))
+        if self.torsion is not None:
+            g = np.asarray(self.torsion, dtype=float).reshape(-1) if not isinstance(self.torsion, bool) else None
+            if g is None or g.shape != (n,) or not np.all(np.isfinite(g)) or np.any(g < 0):
+                raise InputError(f"torsion must list {n} finite numbers ≥ 0 (one per link), got {self.torsion!r}",
+                                 field="torsion")
+            object.__setattr__(self, "torsion", tuple(float(x) for x in g))
 
     @property
     def n_links(self) -> int:
@@ -167,7 +179,8 @@ class Object3D(Reachability):
 
     def with_friction(self, mu: float) -> Object3D:
         """The same object with friction ``mu`` (the reachability table and the force maps are shared)."""
-        out = Object3D(self.links, self.joints, mu, self.origin, self.name, self.default_contacts, self.link_names)
+        out = Object3D(self.links, self.joints, mu, self.origin, self.name, self.default_contacts, self.link_names,
+                       self.torsion)
         for shared in ("_burial", "_force_maps"):  # neither depends on the friction
             if shared in self.__dict__:
                 object.__setattr__(out, shared, self.__dict__[shared])
@@ -188,7 +201,8 @@ class Object3D(Reachability):
         t = np.asarray(translation, dtype=float)
         joints = (None,) + tuple(Joint3D(j.kind, j.parent, R @ j.axis, scale * R @ j.at + t) for j in self.joints[1:])
         return Object3D(tuple(L.transformed(R, t, scale) for L in self.links), joints, self.friction,
-                        scale * R @ self.origin + t, self.name, self.default_contacts, self.link_names)
+                        scale * R @ self.origin + t, self.name, self.default_contacts, self.link_names,
+                        None if self.torsion is None else tuple(scale * g for g in self.torsion))  # γ is a length
 
 
 def _burial(links) -> tuple:

@@ -204,4 +204,5 @@ def with_surface_samples(obj, n: int, source: str | None = None):
     from .object3d import Object3D
 
     links = tuple(sample_surface(L, n, f"links[{k}].surface_samples", source) for k, L in enumerate(obj.links))
-    return Object3D(links, obj.joints, obj.friction, obj.origin, obj.name, obj.default_contacts, obj.link_names)
+    return Object3D(links, obj.joints, obj.friction, obj.origin, obj.name, obj.default_contacts, obj.link_names,
+                    obj.torsion)

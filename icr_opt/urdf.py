@@ -122,7 +122,8 @@ def urdf_from_dict(data: dict, source: str | None = None, base_dir: str | None =
     if name is not None:
         if not isinstance(name, str):
             raise InputError("name must be a string", source, "name")
-        obj = Object3D(obj.links, obj.joints, obj.friction, obj.origin, name, obj.default_contacts, obj.link_names)
+        obj = Object3D(obj.links, obj.joints, obj.friction, obj.origin, name, obj.default_contacts, obj.link_names,
+                       obj.torsion)
     return obj
 
 

@@ -155,3 +155,35 @@ def test_soft_grasp_whose_sets_miss_the_origin_affinely_is_not_fc_with_a_separat
     assert not c.force_closure and not h.force_closure and c.quality == 0.0
     cs = c.contact_set
     assert cone_support(cs.G, cs.mu, cs.Gm, cs.torsion, linf=False)(c.fc.direction)[0] < 0
+
+
+def test_torsion_in_the_object_file_gives_the_soft_fingers_of_the_api(tmp_path):
+    """An object file's top-level ``torsion`` applies to every link, a link's own overrides it, and
+    analyze_grasp without ``torsion`` then equals the point-contact object asked with those γ per contact."""
+    pytest.importorskip("trimesh")
+    from icr_opt.examples.objects3d import example_data_3d
+    from icr_opt.io.objects3d import object3d_from_dict
+
+    data = example_data_3d("hinged_3d")
+    point = object3d_from_dict(data, "<hinged>")
+    soft_data = dict(data, torsion=0.02)
+    soft_data["links"] = [dict(data["links"][0]), dict(data["links"][1], torsion=0.05)]
+    soft = object3d_from_dict(soft_data, "<hinged soft>")
+    assert soft.torsion == (0.02, 0.05) and point.torsion is None
+    g = icr_opt.find_fc_grasp(point, seed=1).grasp
+    gammas = [soft.torsion[link] for link, _ in g.pairs()]
+    for backend in ("hull", "conic"):
+        a = icr_opt.analyze_grasp(soft, g, backend=backend)
+        b = icr_opt.analyze_grasp(point, g, backend=backend, torsion=gammas)
+        c = icr_opt.analyze_grasp(point, g, backend=backend)
+        assert a.force_closure == b.force_closure and a.quality == pytest.approx(b.quality, rel=1e-12)
+        assert a.quality >= c.quality * (1 - 1e-9)  # a soft finger resists more than a point contact
+        assert hasattr(a.contact_set, "torsion") and not hasattr(c.contact_set, "torsion")
+    with pytest.raises(icr_opt.InputError) as info:
+        object3d_from_dict(dict(data, torsion=-1.0), "bad.json")
+    assert info.value.field == "torsion" and "bad.json" in str(info.value)
+    bad = dict(data)
+    bad["links"] = [dict(data["links"][0], torsion="x"), data["links"][1]]
+    with pytest.raises(icr_opt.InputError) as info:
+        object3d_from_dict(bad, "bad.json")
+    assert info.value.field == "links[0].torsion"

@@ -34,9 +34,9 @@ from ..object3d import JOINT_TYPES, Joint3D, Object3D
 
 __all__ = ["is_3d_data", "object3d_from_dict"]
 
-_KEYS = {"name", "description", "dim", "friction", "origin", "links", "default_contacts", "loops"}
+_KEYS = {"name", "description", "dim", "friction", "origin", "links", "default_contacts", "loops", "torsion"}
 _LINK_KINDS = ("mesh",) + PRIMITIVES
-_LINK_KEYS = set(_LINK_KINDS) | {"subdivisions", "joint", "name", "surface_samples"}
+_LINK_KEYS = set(_LINK_KINDS) | {"subdivisions", "joint", "name", "surface_samples", "torsion"}
 _JOINT_KEYS = {"type", "parent", "axis", "at"}
 
 
@@ -142,6 +142,21 @@ def _link(ld, i: int, src, base_dir: str | None):
     return link
 
 
+def _torsion(data: dict, links_data: list, source) -> tuple | None:
+    """Each link's soft-finger ``γ``: its own ``torsion``, else the object's, else 0; None when none is given."""
+    def gamma(d, where):
+        v = _number(d["torsion"], source, where)
+        if v < 0:
+            raise InputError(f"torsion must be ≥ 0 (a length; 0: point contacts), got {v:g}", source, where)
+        return v
+
+    default = gamma(data, "torsion") if "torsion" in data else 0.0
+    own = [gamma(ld, f"links[{i}].torsion") if "torsion" in ld else None for i, ld in enumerate(links_data)]
+    if "torsion" not in data and all(g is None for g in own):
+        return None
+    return tuple(default if g is None else g for g in own)
+
+
 def object3d_from_dict(data: Any, source: str | None = None, default_name: str = "",
                        base_dir: str | None = None) -> Object3D:
     """Build an :class:`~icr_opt.object3d.Object3D` from parsed ``"dim": 3`` JSON.
@@ -186,8 +201,9 @@ def object3d_from_dict(data: Any, source: str | None = None, default_name: str =
             if not isinstance(ld["name"], str) or ld["name"] in names:
                 raise InputError("a link name must be a string, and unique", source, f"links[{i}].name")
             names[ld["name"]] = i
+    torsion = _torsion(data, links_data, source)
     try:
         return Object3D(tuple(links), tuple(joints), mu, origin, name, None if dc is None else tuple(dc),
-                        names or None)
+                        names or None, torsion)
     except InputError as exc:
         raise InputError(exc.reason, source, exc.field) from None
