@@ -18,7 +18,7 @@ from .errors import solver_context
 from .grasp import Grasp
 from .measures import check_measure
 from .measures import require as require_measure
-from .measures_3d import measure_of, soft_or_point
+from .measures_3d import measure_of
 from .model import ArticulatedObject
 from .tolerance import DEFAULT, QUALITY_REL_GAP, Tolerances, wrench_scale
 from .wrench import PAPER_BASIS, ContactSet, WrenchBasis, with_torque_length
@@ -153,8 +153,8 @@ def analyze_grasp(obj: ArticulatedObject, grasp, *, backend="hull", basis: Wrenc
     be = get_backend(backend)
     if measure != "l1":
         require_measure(be, measure)
-    cs, basis = grasp_contacts(obj, g.pairs(), basis=basis, mu=mu, cone_edges=cone_edges)
-    cs = soft_or_point(obj, g, cs, torsion, basis)  # soft fingers (3D) when some torsion is positive
+    # soft fingers (3D) when some torsion, given or the object's, is positive
+    cs, basis = grasp_contacts(obj, g.pairs(), basis=basis, mu=mu, cone_edges=cone_edges, torsion=torsion)
     exact = bool(be.exact_circular and cs.tangent_dim == 2)  # a surface's circular cones, not the pyramid
     soft = hasattr(cs, "torsion")
     with solver_context(f"grasp {g.pairs()} ({be.name} backend)"):  # a solver failure names the grasp

@@ -28,10 +28,18 @@ _BY_KIND = {2: _contour_contacts, 3: mesh_contacts}
 
 
 def grasp_contacts(obj, pairs, *, basis: WrenchBasis | str = "auto", mu: float | None = None,
-                   cone_edges: int = DEFAULT_CONE_EDGES) -> tuple[ContactSet, WrenchBasis]:
+                   cone_edges: int = DEFAULT_CONE_EDGES, torsion=None) -> tuple[ContactSet, WrenchBasis]:
     """(contact set, basis used) of ``pairs`` ``(link, index)`` on ``obj``, in grasp order.
 
     ``mu`` overrides the object's friction; ``cone_edges`` is the pyramid of a
-    3D object's contacts (checked there, ignored on a contour).
+    3D object's contacts (checked there, ignored on a contour); ``torsion``
+    (a number or one per contact) makes them soft fingers, and without it an
+    object's own ``torsion`` (its links' γ) does
+    (:func:`icr_opt.measures_3d.soft_or_point`; soft fingers are 3D only).
     """
-    return _BY_KIND[getattr(obj, "space_dim", 2)](obj, pairs, basis, mu, cone_edges)
+    cs, basis = _BY_KIND[getattr(obj, "space_dim", 2)](obj, pairs, basis, mu, cone_edges)
+    if torsion is not None or getattr(obj, "torsion", None) is not None:
+        from .measures_3d import soft_or_point
+
+        cs = soft_or_point(obj, [tuple(p) for p in pairs], cs, torsion, basis)
+    return cs, basis

@@ -296,6 +296,16 @@ def _grow(L, reach: np.ndarray, start: int, qualify) -> np.ndarray:
     return np.flatnonzero(member)
 
 
+def _soft_link_primitives(obj, link: int, pyramids: np.ndarray, gamma: float, torque_length: float) -> np.ndarray:
+    """Every vertex's soft-finger primitives ``(V, 2E, d)`` on ``link`` with torsion ``gamma``: its pyramid's
+    edges plus and minus ``γ Gm`` (:func:`icr_opt.soft_finger.soft_primitives`), the contact set's own rows."""
+    from .soft_finger import moment_maps, soft_primitives
+
+    V = pyramids.shape[0]
+    Gm = moment_maps(obj, [(link, j) for j in range(V)], torque_length)
+    return soft_primitives(pyramids, Gm, np.full(V, gamma))
+
+
 def compute_icrs_3d(obj: Object3D, grasp, *, fraction: float = 0.5, rule: str = "primitive", backend="hull",
                     basis="auto", mu: float | None = None, tol: Tolerances = DEFAULT, allow_unreachable: bool = False,
                     cone_edges: int = DEFAULT_CONE_EDGES, min_quality: float | None = None, redundant: bool = False,
@@ -329,12 +339,18 @@ def compute_icrs_3d(obj: Object3D, grasp, *, fraction: float = 0.5, rule: str = 
         fraction = q / q0
     # a frictionless cone is its one ray: the cone rule is the primitive rule
     rule_used = "primitive" if mu_used == 0 and rule == "cone" else rule
+    soft = getattr(cs, "torsion", None)  # soft fingers (the object's torsion): 2M primitives per contact
+    if soft is not None and rule_used == "cone":
+        raise InputError("rule 'cone' has no zone test for soft fingers yet (their exact sets); use 'primitive' or"
+                         " 'paper'", field="rule")
     t1 = time.perf_counter()
     regions = []
     for c, (link, index) in enumerate(g.pairs()):
         L = obj.links[link]
         G_all = link_force_maps(obj, link, torque_length)                      # (V, d, 3), cached on the object
         P_all = link_pyramids(obj, link, mu_used, M, torque_length)             # (V, E, d), cached too
+        if soft is not None:
+            P_all = _soft_link_primitives(obj, link, P_all, float(soft[c]), torque_length)  # (V, 2E, d)
         stacked = _stacked(zones[c]) if zones[c] else None
 
         def qualify(js, c=c, G_all=G_all, P_all=P_all, stacked=stacked):

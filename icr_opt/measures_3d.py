@@ -23,7 +23,7 @@ from .tolerance import DEFAULT, QUALITY_REL_GAP, Tolerances
 __all__ = ["measure_of", "soft_quality", "soft_or_point"]
 
 
-def soft_or_point(obj, grasp, cs, torsion, basis):
+def soft_or_point(obj, pairs, cs, torsion, basis):
     """``cs`` as soft fingers when some γ of ``torsion`` (a number or one per contact) is positive; else ``cs``.
 
     ``torsion`` None: the object's own (its links' ``torsion``, :class:`~icr_opt.object3d.Object3D`), if any.
@@ -33,13 +33,13 @@ def soft_or_point(obj, grasp, cs, torsion, basis):
         per_link = getattr(obj, "torsion", None)
         if per_link is None:
             return cs
-        torsion = [per_link[link] for link, _ in grasp.pairs()]
+        torsion = [per_link[link] for link, _ in pairs]
     gam = check_torsion(torsion, cs.k)
     if not np.any(gam > 0):
         return cs
     if getattr(obj, "space_dim", 2) != 3:
         raise InputError("torsion (soft fingers) is defined for 3D objects only", field="torsion")
-    return soft_contact_set(cs, moment_maps(obj, grasp.pairs(), basis.torque_length), gam)
+    return soft_contact_set(cs, moment_maps(obj, pairs, basis.torque_length), gam)
 
 
 def soft_quality(cs, tol: Tolerances = DEFAULT, rel_gap: float = QUALITY_REL_GAP, fc=None) -> QualityResult:

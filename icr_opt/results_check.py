@@ -19,6 +19,7 @@ import numpy as np
 
 from .analysis import analyze_grasp, as_grasp, pyramid_certificate
 from .backends import backend_names, get_backend
+from .contacts import grasp_contacts
 from .errors import InputError
 from .grasp import Grasp
 from .icr import RESULT_RTOL, RULES, IcrResult, Region, VerifyResult, cyclic_run, make_region
@@ -31,7 +32,7 @@ from .optimize import OBJECTIVES, OPTIMIZE_MODES, Solution
 from .search import SearchResult
 from .tolerance import DEFAULT
 from .wrench import WrenchBasis, contact_set
-from .wrench3d import DEFAULT_CONE_EDGES, check_cone_edges, contact_set_3d
+from .wrench3d import DEFAULT_CONE_EDGES, check_cone_edges
 
 __all__ = ["region_from_dict", "regions_from_dict", "icr_result_from_dict", "search_from_dict", "solution_from_dict",
            "analysis_from_dict", "verify_from_dict", "icr_result_3d_from_dict", "load_result"]
@@ -331,8 +332,8 @@ def icr_result_3d_from_dict(data, obj: Object3D, source: str | None = None) -> I
     if mq is not None and (not isinstance(mq, (int, float)) or not is_finite_number(mq) or mq <= 0):
         raise InputError("must be a finite number > 0", source, "min_quality")
     # nothing that can be recomputed is trusted: Q0 of the pyramids, then q
-    cs = contact_set_3d(obj, g.pairs(), float(mu), float(tl), M)
-    fc, q0 = pyramid_certificate(cs)[1:]
+    cs = grasp_contacts(obj, g.pairs(), basis=WrenchBasis("relative", float(tl)), mu=float(mu), cone_edges=M)[0]
+    fc, q0 = pyramid_certificate(cs)[1:]  # the pyramid's (soft fingers: their 2M primitives, the object's torsion)
     q0 = float(q0.quality)
     if not fc.force_closure or q0 <= 0:
         raise InputError(f"the grasp is not force closure with friction {mu:g} and {M} cone edges (recomputed)",

@@ -187,3 +187,32 @@ def test_torsion_in_the_object_file_gives_the_soft_fingers_of_the_api(tmp_path):
     with pytest.raises(icr_opt.InputError) as info:
         object3d_from_dict(bad, "bad.json")
     assert info.value.field == "links[0].torsion"
+
+
+@pytest.mark.parametrize("name, samples", [("box_3d", 40), ("hinged_3d", 6)])
+def test_regions_with_soft_fingers_hold_on_their_2m_primitives(name, samples):
+    """An object with torsion: the region setup takes the soft primitives (Q0 at least the point contacts'),
+    every region passes verify on the soft fingers, the result file reads back against the object, and the
+    cone rule (no zone test for the exact soft sets) is refused naming the field."""
+    pytest.importorskip("trimesh")
+    from icr_opt.examples.objects3d import example_data_3d
+    from icr_opt.io.objects3d import object3d_from_dict
+    from icr_opt.results_check import icr_result_from_dict
+
+    data = example_data_3d(name)
+    point = object3d_from_dict(data, "<point>")
+    soft = object3d_from_dict(dict(data, torsion=0.03), "<soft>")
+    g = icr_opt.find_fc_grasp(point, seed=0).grasp
+    rp = icr_opt.compute_icrs(point, g)
+    rs = icr_opt.compute_icrs(soft, g)
+    q_soft = icr_opt.analyze_grasp(soft, g).quality
+    assert rs.quality == pytest.approx(q_soft, rel=1e-12) and rs.quality >= rp.quality * (1 - 1e-12)
+    assert all(r.contains(r.contact_index) for r in rs.regions)
+    v = icr_opt.verify_icrs(soft, rs, samples=samples, endpoint_cap=2 * samples)
+    assert v.ok and v.worst_quality >= rs.quality_threshold * (1 - 1e-6)
+    back = icr_result_from_dict(rs.to_dict(soft), soft, "r.json")
+    assert back.quality == rs.quality and [r.indices.tolist() for r in back.regions] == \
+        [r.indices.tolist() for r in rs.regions]
+    with pytest.raises(InputError) as info:
+        icr_opt.compute_icrs(soft, g, rule="cone")
+    assert info.value.field == "rule"
