@@ -278,8 +278,15 @@ class _Stderr:
 def _spawn(args, cwd: Path, code: str | None = None) -> tuple:
     env = dict(os.environ, PYTHONPATH=str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", ""), MPLBACKEND="Agg")
     cmd = [sys.executable, "-c", code, *args] if code else [sys.executable, "-m", "icr_opt", *args]
-    proc = subprocess.Popen(cmd, cwd=cwd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    # SIGINT at its default in the child: a run started in the background by a non-interactive shell (as CI
+    # may be) inherits it ignored, and Python then installs no KeyboardInterrupt handler
+    proc = subprocess.Popen(cmd, cwd=cwd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=_default_sigint)
     return proc, _Stderr(proc)
+
+
+def _default_sigint() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
 def _wait_for(proc: subprocess.Popen, err: _Stderr, marker: str) -> None:
