@@ -31,12 +31,16 @@ class Contact:
         Requested position, when given instead of ``index``.
     snap_distance : float
         Distance from ``point`` to the sample it was snapped to (0 otherwise).
+    torsion : float, optional
+        Soft finger: this contact's ``γ`` (a grasp file's ``"torsion"``), used by
+        :func:`~icr_opt.analysis.analyze_grasp` when it is given no ``torsion``; None: the object's.
     """
 
     link: int
     index: int | None = None
     point: tuple | None = None
     snap_distance: float = 0.0
+    torsion: float | None = None
 
 
 def _is_int(v) -> bool:
@@ -130,7 +134,7 @@ class Grasp:
         for i, c in enumerate(self.contacts):
             if isinstance(c.link, str):  # a link named in the object (a URDF's link names)
                 c = Contact(_link_by_name(obj, c.link, self.source, f"contacts[{i}].link"), c.index, c.point,
-                            c.snap_distance)
+                            c.snap_distance, c.torsion)
             if not 0 <= c.link < obj.n_links:
                 raise InputError(f"link {c.link} does not exist (the object has links 0..{obj.n_links - 1})",
                                  self.source, f"contacts[{i}].link")
@@ -142,7 +146,7 @@ class Grasp:
                 if type(c.link) is int and type(c.index) is int:  # already plain ints: the contact is immutable
                     out.append(c)
                 else:
-                    out.append(Contact(int(c.link), int(c.index), c.point, c.snap_distance))
+                    out.append(Contact(int(c.link), int(c.index), c.point, c.snap_distance, c.torsion))
             else:
                 try:
                     p = np.asarray(c.point, dtype=float)
@@ -156,7 +160,7 @@ class Grasp:
                     raise InputError(f"point must be two finite numbers [x, y], got {c.point!r}", self.source,
                                      f"contacts[{i}].point")
                 j, dist = L.nearest_index(p)
-                out.append(Contact(int(c.link), j, tuple(float(x) for x in c.point), dist))
+                out.append(Contact(int(c.link), j, tuple(float(x) for x in c.point), dist, c.torsion))
         return Grasp(out, self.source)
 
     def to_dict(self, obj: ArticulatedObject | None = None) -> dict:

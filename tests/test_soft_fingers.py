@@ -216,3 +216,30 @@ def test_regions_with_soft_fingers_hold_on_their_2m_primitives(name, samples):
     with pytest.raises(InputError) as info:
         icr_opt.compute_icrs(soft, g, rule="cone")
     assert info.value.field == "rule"
+
+
+def test_torsion_on_a_contact_of_a_grasp_file(tmp_path, capsys):
+    """A grasp file's contact ``"torsion"`` makes that contact a soft finger (the others keep the object's γ,
+    here none): certify gives the API's answer with those γ, the field is written back, and a negative γ is
+    bad input naming the contact."""
+    pytest.importorskip("trimesh")
+    obj = icr_opt.load_object("box_3d")
+    g = icr_opt.find_fc_grasp(obj, seed=0).grasp
+    rows = [{"link": link, "index": index} for link, index in g.pairs()]
+    rows[0]["torsion"], rows[2]["torsion"] = 0.04, 0.01
+    path = tmp_path / "soft.grasp.json"
+    path.write_text(json.dumps({"contacts": rows}))
+    loaded = icr_opt.load_grasp(path, obj)
+    assert [c.torsion for c in loaded.contacts] == [0.04, None, 0.01, None]
+    want = analyze_grasp(obj, g, torsion=[0.04, 0.0, 0.01, 0.0])
+    got = analyze_grasp(obj, loaded)
+    assert got.quality == want.quality and hasattr(got.contact_set, "torsion")
+    assert got.quality > analyze_grasp(obj, g).quality  # the moments about the normals add to the point contacts
+    assert [c.get("torsion") for c in loaded.to_dict()["contacts"]] == [0.04, None, 0.01, None]
+    assert main(["certify", "box_3d", str(path), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["quality"] == pytest.approx(want.quality, rel=1e-12)
+    rows[1]["torsion"] = -0.1
+    path.write_text(json.dumps({"contacts": rows}))
+    assert main(["certify", "box_3d", str(path)]) == 2
+    assert "contacts[1].torsion" in capsys.readouterr().err

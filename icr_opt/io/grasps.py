@@ -41,6 +41,8 @@ def grasp_to_dict(grasp: Grasp, obj: ArticulatedObject | None = None) -> dict:
         if c.point is not None and c.index is not None:
             row["requested_point"] = list(c.point)
             row["snap_distance"] = float(c.snap_distance)
+        if c.torsion is not None:
+            row["torsion"] = float(c.torsion)
         rows.append(row)
     return {"contacts": rows}
 
@@ -63,8 +65,13 @@ def grasp_from_dict(data: Any, source: str | None = None) -> Grasp:
     contacts = []
     for i, row in enumerate(rows):
         where = f"contacts[{i}]"
-        _check_keys(row, {"link", "index", "point"} | _WRITTEN_CONTACT_FIELDS, {"link"}, source, where)
-        requested, snap = None, 0.0
+        _check_keys(row, {"link", "index", "point", "torsion"} | _WRITTEN_CONTACT_FIELDS, {"link"}, source, where)
+        requested, snap, torsion = None, 0.0, None
+        if "torsion" in row:  # a soft finger's γ (a length ≥ 0)
+            torsion = _scalar(row["torsion"], source, f"{where}.torsion", "torsion")
+            if torsion < 0:
+                raise InputError(f"torsion must be ≥ 0 (a length; 0: a point contact), got {torsion:g}", source,
+                                 f"{where}.torsion")
         if "index" in row and _WRITTEN_CONTACT_FIELDS & row.keys():
             # a contact as written by icr_opt: its index is the contact, point and normal are derived from it
             if ("requested_point" in row) != ("snap_distance" in row):
@@ -89,9 +96,10 @@ def grasp_from_dict(data: Any, source: str | None = None) -> Grasp:
             idx = row["index"]
             if isinstance(idx, bool) or not isinstance(idx, int):
                 raise InputError(f"index must be an integer, got {json.dumps(idx)[:40]}", source, f"{where}.index")
-            contacts.append(Contact(link, idx, requested, snap))
+            contacts.append(Contact(link, idx, requested, snap, torsion))
         else:
-            contacts.append(Contact(link, None, _coordinates(row["point"], source, f"{where}.point", "point")))
+            contacts.append(Contact(link, None, _coordinates(row["point"], source, f"{where}.point", "point"),
+                                    torsion=torsion))
     return Grasp(contacts, source)
 
 
