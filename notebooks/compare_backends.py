@@ -378,3 +378,68 @@ plt.show()
 # `cone` rule is the least conservative because it lets the new contact use
 # any force inside its friction cone to reach a search zone, not only the two
 # cone edges.
+
+# %% [markdown]
+# ## Quality measures: how they rank the same grasps
+#
+# Besides `l1` (Q, the paper's: the largest ball in the hull of the primitive
+# wrenches, the "sum of forces" budget) both backends offer `linf`
+# (Ferrari–Canny ε∞: each contact's normal force bounded on its own, the ball
+# in the Minkowski sum of the contacts' sets) and `task` (the largest scale
+# of a task wrench set that the grasp resists); `hull` also gives `volume`
+# (of the hull of the primitive wrenches). Definitions, units and the basis
+# each depends on: `docs/concepts.md` §10. Below, 40 force-closure grasps of
+# `rigid_box` (3 or 4 contacts), each measured by both backends where both
+# offer the measure, with the time per call, and how the measures order the
+# grasps (Spearman's rank correlation against `l1`). The task set is a unit
+# downward force with a sideways disturbance of ±0.3 and a torque of ±0.05.
+
+# %%
+box = icr_opt.load_object("rigid_box")
+rng = np.random.default_rng(3)
+task = np.array([[sx, -1.0, sz] for sx in (-0.3, 0.3) for sz in (-0.05, 0.05)])
+fc_grasps = []
+while len(fc_grasps) < 40:
+    k = int(rng.integers(3, 5))
+    g = [(0, int(j)) for j in rng.choice(box.links[0].size, size=k, replace=False)]
+    if icr_opt.analyze_grasp(box, g).force_closure:
+        fc_grasps.append(g)
+values, seconds = {}, {}
+for measure, backends in (("l1", ("hull", "conic")), ("linf", ("hull", "conic")), ("task", ("hull", "conic")),
+                          ("volume", ("hull",))):
+    for be in backends:
+        t0 = time.perf_counter()
+        values[measure, be] = np.array([icr_opt.analyze_grasp(box, g, backend=be, measure=measure, task=task).quality
+                                        for g in fc_grasps])
+        seconds[measure, be] = (time.perf_counter() - t0) / len(fc_grasps)
+
+
+def ranks(x):
+    return np.argsort(np.argsort(x))
+
+
+for (measure, be), v in values.items():
+    other = values.get((measure, "hull"))
+    agree = "" if be == "hull" else f", max |conic − hull| / hull = {np.max(np.abs(v - other) / other):.1e}"
+    rho = np.corrcoef(ranks(v), ranks(values["l1", "hull"]))[0, 1]
+    print(f"{measure:6s} {be:5s}: {1e3 * seconds[measure, be]:6.2f} ms per grasp, rank correlation with l1"
+          f" {rho:+.2f}{agree}")
+
+# %%
+fig, axes = plt.subplots(1, 3, figsize=(12, 3.6))
+for ax, measure in zip(axes, ("linf", "task", "volume")):
+    ax.scatter(values["l1", "hull"], values[measure, "hull"], s=14)
+    ax.set_xlabel("l1 (Q)")
+    ax.set_ylabel(measure)
+    ax.set_title(f"{measure} against l1, 40 FC grasps of rigid_box", fontsize=9)
+fig.tight_layout()
+plt.show()
+
+# %% [markdown]
+# The measures answer different questions, and the printed rank correlations
+# say how far they agree on which of these grasps is better: `l1` shares one
+# unit of normal force among all contacts where `linf` gives each contact its
+# own, `task` asks only about the wrenches of the task set, and `volume`
+# rewards spread in every direction rather than the weakest one. Where both
+# backends offer a measure they agree to the printed relative difference
+# (`linf` on `conic` without enumerating the Minkowski sum: concepts.md §10).
