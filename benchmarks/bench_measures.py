@@ -45,7 +45,7 @@ def _timed(fn):
     return r, time.perf_counter() - t0
 
 
-def run(seeds: int, budget: float) -> list:
+def measure_rows(seeds: int, budget: float) -> list:
     rows = []
     for name, kw in (("rigid_box", {}), ("box_3d", {"cone_edges": 4})):
         obj = icr_opt.load_object(name)
@@ -80,26 +80,38 @@ def run(seeds: int, budget: float) -> list:
     return rows
 
 
+def run(quick: bool = False) -> dict:
+    """:func:`measure_rows` for ``run_all.py``: 3 seeds and a 60 s hull budget (quick: 1 seed, 5 s)."""
+    load0 = os.getloadavg()[0]
+    rows = measure_rows(1 if quick else 3, 5.0 if quick else 60.0)
+    return {"rows": rows, "load": [load0, os.getloadavg()[0]]}
+
+
+def markdown(r: dict) -> str:
+    """The section of ``report.md``: linf by enumeration (hull) against the support loop (conic)."""
+    out = ["## Quality measure linf: enumeration (hull) vs support loop (conic), `bench_measures.py`", "",
+           f"Load average (1 min) {r['load'][0]:.2f} before, {r['load'][1]:.2f} after.", "",
+           "| object | d | contacts | grasps | hull (enumeration) ms | conic (support loop) ms | hull / conic |"
+           " sums hulled | max rel. difference |", "|---|---|---|---|---|---|---|---|---|"]
+    for row in r["rows"]:
+        ratio = f"{row['hull_ms'] / row['conic_ms']:.1f}x" if row["hull_ms"] and row["conic_ms"] else "–"
+        hull = f"{row['hull_ms']:.1f}" if row["hull_ms"] else row["hull_note"]
+        conic = f"{row['conic_ms']:.1f}" if row["conic_ms"] else "–"
+        diff = f"{row['rel_diff']:.1e}" if row["rel_diff"] is not None else "–"
+        out.append(f"| {row['object']} | {row['d']} | {row['k']} | {row['grasps']} | {hull} | {conic} | {ratio} |"
+                   f" {row['sums'] or '–'} | {diff} |")
+    return "\n".join(out) + "\n"
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--seeds", type=int, default=5)
     ap.add_argument("--hull-budget", type=float, default=120.0)
     args = ap.parse_args()
-    t0 = time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())
-    load0 = os.getloadavg()
-    rows = run(args.seeds, args.hull_budget)
-    load1 = os.getloadavg()
-    print(f"Measured {t0}; load average (1 min) {load0[0]:.2f} before, {load1[0]:.2f} after.\n")
-    print("| object | d | contacts | grasps | hull (enumeration) ms | conic (support loop) ms | hull / conic |"
-          " sums hulled | max rel. difference |")
-    print("|---|---|---|---|---|---|---|---|---|")
-    for r in rows:
-        ratio = f"{r['hull_ms'] / r['conic_ms']:.1f}x" if r["hull_ms"] and r["conic_ms"] else "–"
-        hull = f"{r['hull_ms']:.1f}" if r["hull_ms"] else r["hull_note"]
-        conic = f"{r['conic_ms']:.1f}" if r["conic_ms"] else "–"
-        diff = f"{r['rel_diff']:.1e}" if r["rel_diff"] is not None else "–"
-        print(f"| {r['object']} | {r['d']} | {r['k']} | {r['grasps']} | {hull} | {conic} | {ratio} |"
-              f" {r['sums'] or '–'} | {diff} |")
+    load0 = os.getloadavg()[0]
+    rows = measure_rows(args.seeds, args.hull_budget)
+    print(f"Measured {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}.\n")
+    print(markdown({"rows": rows, "load": [load0, os.getloadavg()[0]]}))
 
 
 if __name__ == "__main__":

@@ -32,6 +32,7 @@ import bench_core  # noqa: E402
 import bench_icr  # noqa: E402
 import bench_kinematics  # noqa: E402
 import bench_loading  # noqa: E402
+import bench_measures  # noqa: E402
 import bench_optimal  # noqa: E402
 import bench_regions  # noqa: E402
 import bench_startup  # noqa: E402
@@ -46,7 +47,7 @@ BENCHMARKS = {"icr": bench_icr, "core": bench_core, "conic": bench_conic, "kinem
               "regions": bench_regions, "optimal": bench_optimal,
               "three_d": bench_three_d, "urdf": bench_urdf, "batch": bench_batch, "batch_io": bench_batch_io,
               "threads": bench_threads,
-              "loading": bench_loading, "startup": bench_startup}
+              "loading": bench_loading, "startup": bench_startup, "measures": bench_measures}
 
 
 def main(argv=None) -> int:
