@@ -67,7 +67,7 @@ def _bracket(obj, g, gamma):
     return h.force_closure
 
 
-COUNTS = {"box_3d": [4], "hinged_3d": [2, 2], "finger_3d": [2, 1, 1]}
+COUNTS = {"box_3d": [4], "can_3d": [4], "drawer_3d": [2, 2], "hinged_3d": [2, 2], "finger_3d": [2, 1, 1]}
 
 
 @pytest.mark.parametrize("name", ["box_3d", "hinged_3d"])
