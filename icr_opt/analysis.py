@@ -150,10 +150,8 @@ def analyze_grasp(obj: ArticulatedObject, grasp, *, backend="hull", basis: Wrenc
     basis = with_torque_length(basis, torque_length)
     measure = check_measure(measure)
     g = as_grasp(grasp).resolve(obj)
-    if torsion is None and any(c.torsion is not None for c in g.contacts):  # a grasp file's soft fingers
-        per_link = getattr(obj, "torsion", None)
-        torsion = [c.torsion if c.torsion is not None else per_link[c.link] if per_link else 0.0
-                   for c in g.contacts]
+    if torsion is None and any(c.torsion is not None for c in g.contacts):  # a grasp file's soft fingers (the
+        torsion = [c.torsion for c in g.contacts]                          # others: the object's, soft_or_point)
     be = get_backend(backend)
     if measure != "l1":
         require_measure(be, measure)

@@ -26,14 +26,17 @@ __all__ = ["measure_of", "soft_quality", "soft_or_point"]
 def soft_or_point(obj, pairs, cs, torsion, basis):
     """``cs`` as soft fingers when some γ of ``torsion`` (a number or one per contact) is positive; else ``cs``.
 
-    ``torsion`` None: the object's own (its links' ``torsion``, :class:`~icr_opt.object3d.Object3D`), if any.
+    ``torsion`` None, or a None entry of a per-contact list (a grasp file's contact without its own): the
+    object's own (its links' ``torsion``, :class:`~icr_opt.object3d.Object3D`), else 0.
     InputError on field ``torsion`` for a positive γ on a 2D object.
     """
+    per_link = getattr(obj, "torsion", None)
     if torsion is None:
-        per_link = getattr(obj, "torsion", None)
         if per_link is None:
             return cs
-        torsion = [per_link[link] for link, _ in pairs]
+        torsion = [None] * len(pairs)
+    if isinstance(torsion, (list, tuple)) and any(t is None for t in torsion):
+        torsion = [(per_link[link] if per_link else 0.0) if t is None else t for t, (link, _) in zip(torsion, pairs)]
     gam = check_torsion(torsion, cs.k)
     if not np.any(gam > 0):
         return cs
