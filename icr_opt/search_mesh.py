@@ -28,18 +28,17 @@ import time
 from collections.abc import Sequence
 
 import numpy as np
-import scipy.sparse as sp
 
 from .analysis import pyramid_certificate
 from .backends import get_backend
 from .backends.base import QualityResult
 from .backends.hull import compute_facets, is_force_closure
-from .errors import InputError, SearchFailed, SolverError
+from .errors import InputError, SearchFailed
 from .grasp import Grasp
 from .model import nonnegative_friction
 from .object3d import Object3D
 from .search_common import SearchResult
-from .tolerance import DEFAULT, TINY, Tolerances, column_scales, rank_from_singular_values
+from .tolerance import DEFAULT, Tolerances
 from .wrench import with_torque_length
 from .wrench3d import DEFAULT_CONE_EDGES, ContactSet3D, basis_3d, check_cone_edges, link_force_maps, pyramid_primitives
 
@@ -66,50 +65,12 @@ def default_contacts_3d(obj: Object3D, mu: float | None = None) -> tuple:
 
 
 def pyramid_fc_lp(X: np.ndarray, tol: Tolerances = DEFAULT) -> tuple[bool, float, np.ndarray]:
-    """Force closure of the points ``X`` ``(N, d)`` by the margin LP (Clarabel), no facets.
+    """Force closure of the points ``X`` ``(N, d)`` by the FC LP alone, no facets: ``(fc, t*, u)``.
 
-    ``max t  s.t.  Σ λ_i x_i = 0, Σ λ_i = 1, λ_i ≥ t`` in column-normalized
-    coordinates.  Returns ``(fc, t*, u)`` with ``u`` ``(d,)`` unit and
-    ``u · x_i ≤ ~t*`` (a separating direction when ``t* ≤ 0``).  Rank
-    deficiency gives ``(False, 0, null vector)``.
+    The conic backend's :func:`icr_opt.backends.conic.fc.points_fc_lp` (the
+    one FC LP of :mod:`icr_opt.backends.conic.problems`); see there.
     """
-    import clarabel
-
-    from .backends.conic import circular
-
-    N, d = X.shape
-    D = column_scales(X)
-    Xs = X / D
-    _, s, vt = np.linalg.svd(Xs, full_matrices=True)
-    rank = rank_from_singular_values(s, tol.rank_rtol)
-    if rank < d:
-        u = vt[-1] / D
-        return False, 0.0, u / np.linalg.norm(u)
-    # x = [λ (N), t];  rows: Xsᵀλ = 0 (d), Σλ = 1, t − λ_i ≤ 0 (N)
-    A_eq = np.concatenate([np.concatenate([Xs.T, np.ones((1, N))], axis=0), np.zeros((d + 1, 1))], axis=1)
-    A_in = sp.hstack([-sp.eye(N), sp.csc_matrix(np.ones((N, 1)))])
-    A = sp.vstack([sp.csc_matrix(A_eq), A_in], format="csc")
-    b = np.concatenate([np.zeros(d), [1.0], np.zeros(N)])
-    q = np.zeros(N + 1)
-    q[-1] = -1.0
-    try:
-        x, z, _ = circular._solve(q, A, b, [clarabel.ZeroConeT(d + 1), clarabel.NonnegativeConeT(N)], tol)
-    except SolverError:  # infeasible when the origin is outside the points' affine hull: proven by u, else no answer
-        ux = np.linalg.lstsq(Xs, -np.ones(N), rcond=None)[0]  # u · x_i = -1 for every i, when it exists
-        if not np.all(Xs @ ux < 0):
-            raise
-        u = ux / D
-        return False, float("-inf"), u / max(np.linalg.norm(u), TINY)
-    t = float(x[-1])
-    y = z[:d]
-    best = None
-    for c in (y, -y):
-        if np.linalg.norm(c) > 0:
-            v = float(np.max(Xs @ c) / np.linalg.norm(c))
-            if best is None or v < best[0]:
-                best = (v, c)
-    u = (best[1] if best is not None else np.eye(d)[0]) / D
-    return t > tol.margin, t, u / np.linalg.norm(u)
+    return get_backend("conic").points_fc_lp(X, tol)
 
 
 def find_fc_grasp_3d(obj: Object3D, contacts_per_link: Sequence[int] | None = None, *, seed: int = 0,

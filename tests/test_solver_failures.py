@@ -162,7 +162,7 @@ def test_cli_certify_reports_a_solver_failure_as_could_not_decide(monkeypatch, t
 
 def test_the_3d_search_lp_reads_only_a_proven_infeasibility_as_not_fc(monkeypatch):
     """pyramid_fc_lp: a Clarabel failure is "not FC" only with a direction proving it, else it is re-raised."""
-    from icr_opt.backends.conic import circular as conic3d
+    from icr_opt.backends.conic import solver
     from icr_opt.search_mesh import pyramid_fc_lp
 
     rng = np.random.default_rng(0)
@@ -175,7 +175,7 @@ def test_the_3d_search_lp_reads_only_a_proven_infeasibility_as_not_fc(monkeypatc
     def stalled(*a, **k):
         raise SolverError("Clarabel did not return an optimal solution", "MaxIterations")
 
-    monkeypatch.setattr(conic3d, "_solve", stalled)
+    monkeypatch.setattr(solver, "solve", stalled)
     with pytest.raises(SolverError, match="MaxIterations"):
         pyramid_fc_lp(around_origin)
     assert not pyramid_fc_lp(off_origin)[0]  # still proven by the direction

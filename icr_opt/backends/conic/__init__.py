@@ -89,6 +89,7 @@ from ...wrench import ContactSet, primitive_wrenches
 from ..base import Facets, ForceClosureResult, ModuleForwarding, QualityResult
 from . import circular
 from .fc import NAME, force_closure
+from .fc import points_fc_lp as _points_fc_lp
 from .margins import cone_zone_hits_lp, cone_zone_hits_lp_groups, cone_zone_margins
 from .quality import facets, quality
 from .solver import cache_info, clear_cache
@@ -217,6 +218,7 @@ class ConicBackend(ModuleForwarding):
     quality = staticmethod(cone_quality)
     cone_zone_hits = staticmethod(cone_zone_hits)
     cone_link_masks = staticmethod(cone_link_masks)
+    points_fc_lp = staticmethod(_points_fc_lp)  # the FC LP of bare points (the 3D mesh search's quick test)
 
     def __repr__(self) -> str:
         return "<backend 'conic' (Clarabel)>"

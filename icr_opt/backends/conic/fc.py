@@ -563,3 +563,45 @@ def _general(cs: ContactSet, tol: Tolerances, cone: str, t_start: float, timings
     candidates = [V[:, -1], -V[:, -1]] + ([] if u_dual is None else [u_dual])
     dots = [float(np.max(Xs @ u)) for u in candidates]
     return result(False, t_star, rank, direction=back(candidates[int(np.argmin(dots))]))
+
+
+def points_fc_lp(X: np.ndarray, tol: Tolerances = DEFAULT) -> tuple[bool, float, np.ndarray]:
+    """Force closure of the points ``X`` ``(N, d)`` by the FC LP alone (no facets, no certificate check).
+
+    The FC LP of :func:`.problems.fc_polyhedral` on the column-normalized
+    points: ``max t  s.t.  Σ λ_i x_i = 0, Σ λ_i = 1, λ_i ≥ t``.  Returns
+    ``(fc, t*, u)`` with ``u`` ``(d,)`` unit and ``u · x_i ≤ ~t*`` (a
+    separating direction when ``t* ≤ 0``).  Rank deficiency gives ``(False,
+    0, null vector)``.  Clarabel failing is "not FC" only when a direction
+    ``u`` with ``u · x_i < 0`` for every ``i`` proves the origin outside the
+    points' affine hull; any other failure raises :class:`SolverError`.  The
+    3D mesh search's quick test of a pyramid grasp (its FC answer is then
+    confirmed by the registry's hull).
+    """
+    X = np.asarray(X, dtype=float)
+    N, d = X.shape
+    D = np.maximum.reduce(np.abs(X), axis=0)
+    D[D == 0] = 1.0
+    Xs = X / D
+    _, s, vt = np.linalg.svd(Xs, full_matrices=True)
+    if rank_from_singular_values(s, tol.rank_rtol) < d:
+        u = vt[-1] / D
+        return False, 0.0, u / np.linalg.norm(u)
+    try:
+        sol = solver.solve(problems.fc_polyhedral(Xs.T), tol)
+    except SolverError:  # infeasible when the origin is outside the points' affine hull: proven by u, else no answer
+        ux = np.linalg.lstsq(Xs, -np.ones(N), rcond=None)[0]  # u · x_i = -1 for every i, when it exists
+        if not np.all(Xs @ ux < 0):
+            raise
+        u = ux / D
+        return False, float("-inf"), u / max(np.linalg.norm(u), TINY)
+    t = float(sol.x[N])
+    y = np.asarray(sol.z[:d], dtype=float)
+    best = None
+    for c in (y, -y):
+        if np.linalg.norm(c) > 0:
+            v = float(np.max(Xs @ c) / np.linalg.norm(c))
+            if best is None or v < best[0]:
+                best = (v, c)
+    u = (best[1] if best is not None else np.eye(d)[0]) / D
+    return t > tol.margin, t, u / np.linalg.norm(u)
