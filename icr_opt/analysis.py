@@ -106,12 +106,6 @@ class GraspAnalysis:
         return dumps(self.to_dict(obj))
 
 
-def _certificate(fc: ForceClosureResult) -> dict:
-    from .io import certificate_to_dict
-
-    return certificate_to_dict(fc)
-
-
 def analyze_grasp(obj: ArticulatedObject, grasp, *, backend="hull", basis: WrenchBasis = PAPER_BASIS,
                   mu: float | None = None, tol: Tolerances = DEFAULT, cone_edges: int = DEFAULT_CONE_EDGES,
                   rel_gap: float = QUALITY_REL_GAP, torque_length: float | None = None, measure: str = "l1",

@@ -26,7 +26,7 @@ the work is organised differently:
   Clarabel LPs, several grasps per call (one block-diagonal problem, written
   in scipy CSC and solved through Clarabel's public API); a call whose
   status is not ``Solved`` is split in halves, down to single grasps, and
-  each solution is polished to the exact vertex it names (:func:`icr_opt.batch_conic._polish`).
+  each solution is polished to the exact vertex it names (:func:`icr_opt.backends.conic.many._polish`).
   So a grasp's margin does not depend on the grasps batched with it.  A
   grasp with no proven vertex, a single grasp that still does not solve
   cleanly, a rank-deficient grasp, or a margin within :data:`RECHECK_BAND`
@@ -40,12 +40,13 @@ primitives ``x_i`` (rows of ``X_b``, see
     maximise  t   s.t.   Σ_i λ_i x_i = 0,  Σ_i λ_i = 1,  λ_i ≥ t
 
 is solved as ``min Σ μ_i  s.t.  Σ_i μ_i (x_i − x̄) = −x̄, μ ≥ 0`` with
-``λ = t·1 + μ``, ``t = (1 − Σ μ_i)/N`` (:func:`icr_opt.batch_conic._margin_lps`).  Its dual
+``λ = t·1 + μ``, ``t = (1 − Σ μ_i)/N`` (:func:`icr_opt.backends.conic.many._margin_lps`).  Its dual
 ``min v  s.t.  x_i · u ≤ v,  N v − (Σ_i x_i) · u = 1`` has the same optimum;
 ``u`` separates the origin from the primitives whenever ``t* ≤ 0``.
 
 The numpy screen, the spectra and the batched hull path are in
-:mod:`icr_opt.batch_screen`, the batched margin LPs in :mod:`icr_opt.batch_conic`.
+:mod:`icr_opt.batch_screen` (shared), the batched forms in each backend: :mod:`icr_opt.backends.hull_many`
+(Qhull) and :mod:`icr_opt.backends.conic.many` (the margin LPs).
 """
 
 from __future__ import annotations
@@ -54,36 +55,14 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from .analysis import _certificate, analyze_grasp
+from .analysis import analyze_grasp
 from .backends import get_backend
 from .backends.base import ForceClosureResult as ForceClosureResult
-from .backends.hull import ball_proves_solid as ball_proves_solid
-from .batch_conic import _LP_STRUCTURE as _LP_STRUCTURE
-from .batch_conic import SIMPLEX_BLOCK as SIMPLEX_BLOCK
-from .batch_conic import _conic_batch
-from .batch_conic import _lp_structure as _lp_structure
-from .batch_conic import _margin_lps as _margin_lps
-from .batch_conic import _one_grasp as _one_grasp
-from .batch_conic import _polish as _polish
-from .batch_hull import outside_margins as outside_margins
-from .batch_screen import LEAN_QHULL_POINTS_PER_DIM as LEAN_QHULL_POINTS_PER_DIM
 from .batch_screen import SCREEN_DEPTH as SCREEN_DEPTH
 from .batch_screen import SCREEN_RELAX as SCREEN_RELAX
 from .batch_screen import SCREEN_RIDGE as SCREEN_RIDGE
 from .batch_screen import SCREEN_STEPS as SCREEN_STEPS
-from .batch_screen import (
-    _column_scales,
-    _hull_batch,
-    _outside_hull_margins,
-    _row_scale,
-    _separated,
-    _singular_values,
-    _spectra,
-)
-from .batch_screen import _hull_one as _hull_one
-from .certificates import _basis_vertex as _basis_vertex
-from .certificates import _simplex_bases as _simplex_bases
-from .certificates import _solve_each as _solve_each
+from .batch_screen import _row_scale
 from .errors import InputError
 from .errors import SolverError as SolverError
 from .grasp import Grasp
@@ -91,23 +70,11 @@ from .measures import check_measure
 from .model import ArticulatedObject
 from .polytope import HullError as HullError
 from .tolerance import AGREE_RTOL as AGREE_RTOL
-from .tolerance import (
-    BACKEND_Q_RTOL,
-    DEFAULT,
-    RECHECK_BAND,
-    SCREEN_BOUNDARY,
-    Tolerances,
-    rank_from_singular_values,
-)
+from .tolerance import BACKEND_Q_RTOL, DEFAULT, RECHECK_BAND, Tolerances
 from .tolerance import BASIS_GAP as BASIS_GAP
-from .tolerance import BASIS_NOISE as BASIS_NOISE
-from .tolerance import BATCH_RANK_FACTOR as BATCH_RANK_FACTOR
 from .tolerance import DUAL_NORM_MAX as DUAL_NORM_MAX
-from .tolerance import POLISH_TOL as POLISH_TOL
 from .tolerance import SCREEN_GAP as SCREEN_GAP
-from .tolerance import TINY as TINY
 from .tolerance import ZERO_RTOL as ZERO_RTOL
-from .tolerance import force_closure_verdict as force_closure_verdict
 from .wrench import (
     DEFAULT_BASIS,
     WrenchBasis,
@@ -208,7 +175,7 @@ class BatchCertification:
                    np.array([a.fc.margin for a in analyses], dtype=float),
                    np.array([a.fc.rank for a in analyses], dtype=int),
                    np.array([wrench_scale(a.contact_set.points) for a in analyses], dtype=float),
-                   int(analyses[0].fc.dim), analyses[0].backend, [_certificate(a.fc) for a in analyses],
+                   int(analyses[0].fc.dim), analyses[0].backend, [a.fc.certificate() for a in analyses],
                    measure=getattr(analyses[0], "measure", "l1"))
 
     def row(self, i: int) -> dict:
@@ -335,7 +302,7 @@ def certify_many(obj: ArticulatedObject, grasps, *, backend="hull", basis: Wrenc
     grasps : sequence of Grasp or of lists of ``(link, index)`` pairs, or ndarray of int, shape (B, k, 2)
         Grasps may have different numbers of contacts.
     backend : a registered backend's name (``"hull"``, ``"conic"``, ...) or a Backend object
-        (:class:`~icr_opt.backends.base.Backend`).  One with the flag ``qhull_margin`` or ``lp_margin``
+        (:class:`~icr_opt.backends.base.Backend`).  One with the batched method ``certify_many``
         (``hull``, ``conic``) is batched as the module docstring says; any other goes grasp by grasp
         through :func:`~icr_opt.analysis.analyze_grasp` (the same columns), as 3D objects do.
     basis, mu, tol, torque_length
@@ -391,13 +358,12 @@ def certify_many(obj: ArticulatedObject, grasps, *, backend="hull", basis: Wrenc
         raise InputError(f"chunk must be a positive integer, got {chunk!r}", field="chunk")
     basis = with_torque_length(basis, torque_length)
     measure = check_measure(measure)
-    three_d = getattr(obj, "space_dim", 2) == 3  # the batched screens are written for contour objects
+    three_d = getattr(obj, "space_dim", 2) == 3  # the batched forms are written for contour objects
     be = get_backend(backend)
     name = be.name
-    by_hull = not three_d and bool(getattr(be, "qhull_margin", False))  # a Qhull facet's margin: numpy screens, Qhull
-    batched = by_hull or (not three_d and bool(getattr(be, "lp_margin", False)))  # the margin LP: batched Clarabel
-    batched = batched and measure == "l1" and torsion is None  # the other measures and soft fingers: grasp by grasp
-    if not batched:  # 3D objects, and backends with the protocol's single-grasp methods only: analyze_grasp per grasp
+    many = getattr(be, "certify_many", None)  # the backend's batched form (optional: Backend protocol)
+    batched = many is not None and not three_d and measure == "l1" and torsion is None  # else grasp by grasp
+    if not batched:  # 3D objects, other measures, soft fingers, backends with the single-grasp methods only
         # (a 2D grasp's contacts are checked here first, with the batched path's field names)
         grasps = list(grasps) if three_d else [[tuple(p) for p in a.tolist()] for a in _pairs_array(obj, grasps)]
         if not grasps:
@@ -420,7 +386,7 @@ def certify_many(obj: ArticulatedObject, grasps, *, backend="hull", basis: Wrenc
     out_s = np.ones(B)
     certs = [None] * B if certificates else None
     tables = [link_wrench_maps(obj, i, basis) for i in range(obj.n_links)] if B else []
-    pending: list = []  # (grasp indices, primitives, separating directions): hull margins computed on first read
+    pending: list = []  # (grasp indices, compute): margins computed on first read
     by_k: dict = {}
     for b, a in enumerate(arrays):
         by_k.setdefault(a.shape[0], []).append(b)
@@ -430,52 +396,20 @@ def certify_many(obj: ArticulatedObject, grasps, *, backend="hull", basis: Wrenc
         G = gather_contacts(obj, pairs, basis, tables) if k else np.zeros((idx.size, 0, d, 2))
         P = primitive_wrenches(G.reshape(-1, d, 2), mu_value).reshape(idx.size, 2 * k, d)
         out_s[idx] = _row_scale(P)
-        s = vt = None
-        if margins and not by_hull:
-            sep, U = np.zeros(idx.size, dtype=bool), None
-        else:
-            if by_hull:  # one SVD of the column-normalized primitives: rank, screen and both hull paths
-                s, vt = _spectra(P / _column_scales(P)[:, None, :])
-            boundary = SCREEN_BOUNDARY * tol.margin if by_hull and (margins or not certificates) else None
-            sep, U = _separated(P, boundary, None if s is None else (s, vt))
-            j = idx[sep]
-            out_fc[j], out_q[j], out_m[j] = False, 0.0 if compute_quality else np.nan, np.nan
-            if sep.any():
-                ss = s[sep] if s is not None else _singular_values(P[sep] / _column_scales(P[sep])[:, None, :])
-                out_r[j] = rank_from_singular_values(ss, tol.rank_rtol)
-            mine = (s[sep], vt[sep]) if vt is not None else None
-            if margins and not certificates:  # hull: the margins of the grasps proven not FC wait until read
-                pending.append((j, P[sep], U[sep], mine))
-            elif margins:  # hull with certificates: margins now, the nearest facet's normal as certificate
-                out_m[j], found = _outside_hull_margins(P[sep], U[sep], tol, True, mine)
-                for b, c in zip(j, found):
-                    certs[b] = c
-            elif certificates:
-                for b, u in zip(j, U[sep]):
-                    certs[b] = {"kind": "separating_direction", "direction": u.tolist()}
-        rest = ~sep
-        if not rest.any():
-            continue
-        if by_hull:
-            fc, Q, m, r, c = _hull_batch(P[rest], tol, certificates,
-                                         None if vt is None else (s[rest], vt[rest]))
-            if not compute_quality:
-                Q = np.full(int(rest.sum()), np.nan)
-        else:
-            fc, Q, m, r, c = _conic_batch(G[rest], mu_value, tol, certificates, int(chunk), compute_quality,
-                                           idx[rest])
-        j = idx[rest]
-        out_fc[j], out_q[j], out_m[j], out_r[j] = fc, Q, m, r
+        ans = many(G, P, mu_value, tol, certificates=certificates, compute_quality=compute_quality,
+                   margins=margins, chunk=int(chunk), where=idx)
+        out_fc[idx], out_q[idx], out_m[idx], out_r[idx] = ans.fc, ans.quality, ans.margin, ans.rank
         if certificates:
-            for i, b in enumerate(j):
-                certs[b] = c[i]
+            for i, b in enumerate(idx):
+                certs[b] = ans.certificates[i]
+        if ans.later is not None and len(ans.later[0]):
+            pending.append((idx[ans.later[0]], ans.later[1]))
     later = None
-    pending = [group for group in pending if group[0].size]
     if pending:
-        def hull_margins(groups=tuple(pending)):
-            return np.concatenate([_outside_hull_margins(p, u, tol, False, sv) for _, p, u, sv in groups])
+        def pending_margins(groups=tuple(pending)):
+            return np.concatenate([compute() for _, compute in groups])
 
-        later = (np.concatenate([group[0] for group in pending]), hull_margins)
+        later = (np.concatenate([rows for rows, _ in pending]), pending_margins)
     return BatchCertification(out_fc, out_q, out_m, out_r, out_s, d, name, certs, later)
 
 

@@ -15,20 +15,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from .backends import get_backend
-from .backends.hull import ball_proves_solid
-from .batch_hull import outside_margins
 from .certificates import _basis_vertex, _simplex_bases, _solve_each
 from .tolerance import (
-    AGREE_RTOL,
     SCREEN_GAP,
     TINY,
-    Tolerances,
-    force_closure_verdict,
-    rank_from_singular_values,
 )
 
-__all__ = ["LEAN_QHULL_POINTS_PER_DIM", "SCREEN_DEPTH", "SCREEN_RELAX", "SCREEN_RIDGE", "SCREEN_STEPS"]
+__all__ = ["SCREEN_DEPTH", "SCREEN_RELAX", "SCREEN_RIDGE", "SCREEN_STEPS"]
 
 
 #: Relaxation steps of the numpy non-FC test of ``certify_many(margins=False)`` (its threshold,
@@ -37,12 +30,6 @@ SCREEN_STEPS = 20
 
 # Performance switches and proposals: they choose a faster path or a starting guess, never an answer, so they
 # live here and not in :mod:`icr_opt.tolerance` (``tests/test_tolerance_constants.py`` lists them by name).
-
-#: Screened grasps with at most this many primitives per wrench dimension that the closed-form steps of
-#: :func:`icr_opt.batch_hull.outside_margins` leave get one lean Qhull run on all their points
-#: (:func:`_hull_batch`) instead of Qhull on growing candidate sets: with few points (paper_ex1: 8 in 4
-#: dimensions, paper_ex3: 12 in 6) one run costs about 0.1 ms, the candidate rounds several.
-LEAN_QHULL_POINTS_PER_DIM = 2
 
 #: Ridge of the numpy non-FC test's least-squares start (times the Gram matrix's trace).  Like the next two,
 #: a proposal: any direction is checked afterwards (``SCREEN_GAP``), so these change no answer.
@@ -97,136 +84,6 @@ def _spectra(X: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
         return _singular_values(X), None
     _, s, vt = np.linalg.svd(X, full_matrices=False)
     return s, vt
-
-
-def _hull_one(points: np.ndarray, tol: Tolerances, certificates: bool):
-    """The hull backend's own answer for one grasp: (fc, Q, margin, rank, certificate)."""
-    hull = get_backend("hull")
-    F = hull.compute_facets(points, tol)
-    margin, rank, u = hull.fc_margin(points, F, tol)
-    fc = force_closure_verdict(rank, points.shape[1], margin, tol)
-    q = float(F.offsets[F.nearest()]) if fc and F.n_facets else 0.0
-    cert = None
-    if certificates:
-        cert = {"kind": "none"} if fc or u is None else {"kind": "separating_direction", "direction": u.tolist()}
-    return fc, q, margin, rank, cert
-
-
-def _outside_hull_margins(P: np.ndarray, directions: np.ndarray, tol: Tolerances, certificates: bool = False,
-                          spectra: tuple | None = None):
-    """Hull margins of grasps proven not FC, ``P`` (B, N, d) with their separating ``directions`` (B, d).
-
-    :func:`icr_opt.batch_hull.outside_margins` settles most of them from the
-    part of the hull near the origin; the rest go through the backend's
-    computation (:func:`_hull_batch`: Qhull on all their points in the margin
-    coordinates, as ``analyze_grasp``, and the backend itself where that
-    does not settle them).  With ``certificates``, returns ``(margins,
-    certificates)``: the normal of the facet with the smallest offset, as
-    ``analyze_grasp`` (the given direction where the origin is on the hull's
-    boundary).  ``spectra``: :func:`_spectra` of the column-normalized ``P``,
-    when known.
-    """
-    B, N, d = P.shape
-    lean = N <= LEAN_QHULL_POINTS_PER_DIM * d
-    if certificates:
-        out, A = outside_margins(P, tol, directions, normals=True, spectra=spectra, candidates=not lean)
-    else:
-        out = outside_margins(P, tol, directions, spectra=spectra, candidates=not lean)
-    rest = np.flatnonzero(np.isnan(out))
-    found = None
-    if rest.size:
-        _, _, out[rest], _, found = _hull_batch(P[rest], tol, certificates,
-                                                None if spectra is None else (spectra[0][rest], spectra[1][rest]))
-    if not certificates:
-        return out
-    certs: list = [None] * B
-    for b in range(B):
-        u = A[b] if np.all(np.isfinite(A[b])) else directions[b]
-        certs[b] = {"kind": "separating_direction", "direction": u.tolist()}
-    for i, b in enumerate(rest):
-        certs[b] = found[i]
-    return out, certs
-
-
-def _hull_batch(P: np.ndarray, tol: Tolerances, certificates: bool, spectra: tuple | None = None):
-    """Hull answers for ``P`` (B, N, d); see the module docstring.  ``spectra``: :func:`_spectra` of the
-    column-normalized ``P``, when known."""
-    from .qhull import try_hull_planes
-
-    B, N, d = P.shape
-    fc = np.zeros(B, dtype=bool)
-    Q = np.zeros(B)
-    margin = np.zeros(B)
-    certs = [None] * B if certificates else None
-    D = _column_scales(P)                       # (B, d)
-    X = P / D[:, None, :]                       # column-normalized, as the backend decides
-    s, vt = _spectra(X) if spectra is None else spectra
-    rank = rank_from_singular_values(s, tol.rank_rtol)
-    scale_x = _row_scale(X)
-    centred = _singular_values(X - X.mean(axis=1, keepdims=True)) if N else np.zeros((B, d))
-    flat = rank_from_singular_values(centred, tol.rank_rtol, reference=scale_x) < d
-    finite = np.all(np.isfinite(P), axis=(1, 2))
-    easy = np.flatnonzero(finite & ~flat & (N >= d + 1))
-    done = np.zeros(B, dtype=bool)
-    if easy.size:
-        # Qhull in the hull backend's margin coordinates (compute_facets, margin_coordinates): the same hull,
-        # the same offsets; T = V S⁻¹ D⁻¹ from the SVD of the column-normalized points (diag(D⁻¹) below full
-        # rank), for all grasps at once; only Qhull runs grasp by grasp
-        De = D[easy]
-        whole = (rank[easy] == d)[:, None, None]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            T = np.where(whole, np.swapaxes(vt[easy], 1, 2) / s[easy][:, None, :], np.eye(d)) / De[:, :, None]
-        Y = P[easy] @ T
-        scale_y = np.sqrt(np.einsum("bnd,bnd->bn", Y, Y).max(axis=1))
-        hulls = []  # Qhull's planes (F, d + 1) of each grasp, None where it failed (the backend decides those)
-        for i in range(easy.size):
-            H = try_hull_planes(Y[i])
-            hulls.append(None if H is None else np.column_stack([H.normals, -H.offsets]))
-        # every facet of every grasp in one padded array (F facets at most): unit normals (margin
-        # coordinates) and offsets, the padding with zero normals and infinite offsets
-        F = max((len(h) for h in hulls if h is not None), default=1)
-        nx = np.zeros((easy.size, F, d))
-        hx = np.full((easy.size, F), np.inf)
-        qhull = np.zeros(easy.size, dtype=bool)
-        for i, h in enumerate(hulls):
-            if h is not None and len(h):
-                nx[i, : len(h)] = h[:, :d]
-                hx[i, : len(h)] = -h[:, d]
-                qhull[i] = True
-        # the backend's proof that the points are not flat (else it decides, by its own SVD)
-        radius = (hx - np.einsum("bfd,bd->bf", nx, Y.mean(axis=1))).min(axis=1)
-        solid = qhull & ball_proves_solid(radius, N, scale_y, tol)
-        # the backend merges triangles with equal incidence sets and keeps the first; when the near-minimal
-        # offsets are not all one number, let it decide
-        low = hx.min(axis=1)
-        near = hx <= (low + tol.incidence * scale_y)[:, None]
-        with np.errstate(invalid="ignore"):  # a grasp Qhull failed on: all offsets inf, spread NaN (not good)
-            spread = np.where(near, hx, -np.inf).max(axis=1) - low
-        good = solid & (spread <= AGREE_RTOL * scale_y)  # the tie rule of batch_hull
-        a = nx @ np.swapaxes(T, 1, 2)  # a'·(w T) = h'  <=>  (T a')·w = h'
-        with np.errstate(divide="ignore", invalid="ignore"):
-            norm = np.linalg.norm(a, axis=2)
-            offsets = np.where(norm > 0, hx / norm, np.inf)
-            margins = hx / scale_y[:, None]  # Qhull's normals are unit in margin coordinates (plane_margins)
-        j = np.argmin(margins, axis=1)
-        m = margins[np.arange(easy.size), j]
-        g = easy[good]
-        margin[g] = m[good]
-        fc[g] = [force_closure_verdict(int(r), d, float(v), tol) for r, v in zip(rank[g], m[good])]
-        Q[g] = np.where(fc[g], offsets[good].min(axis=1), 0.0)
-        done[g] = True
-        if certificates:  # the nearest facet's unit normal, original coordinates (only where settled here)
-            gi = np.flatnonzero(good)
-            u = a[gi, j[gi]] / norm[gi, j[gi]][:, None]
-            for i, ui in zip(gi, u):
-                certs[easy[i]] = ({"kind": "separating_direction", "direction": ui.tolist()} if m[i] <= tol.margin
-                                  else {"kind": "none"})
-    for b in np.flatnonzero(~done):
-        fc[b], Q[b], margin[b], rank[b], c = _hull_one(P[b], tol, certificates)
-        if certificates:
-            certs[b] = c
-    return fc, Q, margin, rank, certs
-
 
 
 def _separated(P: np.ndarray, boundary: float | None = None,

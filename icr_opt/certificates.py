@@ -268,7 +268,7 @@ def _simplex_bases(X: np.ndarray, max_iter: int | None = None) -> tuple[np.ndarr
     """An optimal basis of each margin LP by a revised simplex method run on all grasps at once in numpy.
 
     ``X`` (M, N, d).  The LP ``min Σ μ_i  s.t.  Σ_i μ_i (x_i − x̄) = −x̄, μ ≥ 0``
-    (see :func:`icr_opt.batch_conic._margin_lps`), rows signed so that the right-hand side is
+    (see :func:`icr_opt.backends.conic.many._margin_lps`), rows signed so that the right-hand side is
     ``≥ 0``; phase 1 starts from ``d`` artificial columns and minimises their
     sum, phase 2 the objective (artificials may not re-enter).  Each grasp
     keeps its basis inverse ``B⁻¹`` (d, d), updated by one rank-one pivot per

@@ -4,7 +4,7 @@ It shows that a new backend is one module plus one registry line
 (:func:`icr_opt.backends.register_backend`): it implements only the
 protocol's required members (``name``, the capability flags, ``facets``,
 ``force_closure``, ``is_force_closure``, ``quality``, ``cone_zone_hits``) and
-none of the optional ones (no ``qhull_margin``/``lp_margin``, no
+none of the optional ones (no batched ``certify_many``, no
 ``cone_link_masks``, no ``subset_qualities``), so every caller goes through
 its generic path.  Meant for small grasps: the enumeration tries every
 ``d``-subset of the primitive wrenches (:func:`icr_opt.polytope.enumerate_facets`).

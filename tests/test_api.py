@@ -177,15 +177,15 @@ def test_every_public_exception_and_the_3d_types_are_exported():
     assert "3D" in icr_opt.__doc__.splitlines()[0]
 
 
-def test_certify_many_dispatches_on_the_backends_margin_flags_not_their_names(two_d):
+def test_certify_many_dispatches_on_the_backends_batched_method_not_their_names(two_d):
     from icr_opt.backends.hull import HullBackend
 
     class Renamed(HullBackend):  # hull's answers under another name: batched as hull
         name = "renamed"
 
-    class NoBatch(HullBackend):  # a margin certify_many cannot batch: grasp by grasp through analyze_grasp
+    class NoBatch(HullBackend):  # no batched form: grasp by grasp through analyze_grasp
         name = "nobatch"
-        qhull_margin = False
+        certify_many = None
 
     obj, grasp = two_d
     out = icr_opt.certify_many(obj, [grasp, grasp.pairs()[:2]], backend=Renamed())

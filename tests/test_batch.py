@@ -111,7 +111,7 @@ def test_certify_many_other_basis_and_friction(examples, grasp_sets, backend):
 
 def _without_simplex(monkeypatch):
     """Make the numpy simplex find nothing, so that every batched grasp goes through Clarabel."""
-    import icr_opt.batch_conic as batch_conic
+    import icr_opt.backends.conic.many as batch_conic
     import icr_opt.batch_screen as batch_screen
 
     real = batch_conic._simplex_bases
@@ -126,7 +126,7 @@ def _without_simplex(monkeypatch):
 
 def test_conic_batch_splits_and_falls_back_on_unsolved_chunks(examples, grasp_sets, monkeypatch):
     """A chunk Clarabel does not solve cleanly is split, down to the backend's own per-grasp test."""
-    import icr_opt.batch_conic as batch_conic
+    import icr_opt.backends.conic.many as batch_conic
 
     obj = examples["paper_ex3"]
     grasps = grasp_sets["paper_ex3"][:40]
@@ -291,12 +291,12 @@ def test_conic_batch_results_do_not_depend_on_the_chunking(examples, grasp_sets,
 
 def test_polished_margin_is_the_exact_lp_optimum(examples, grasp_sets):
     """The polished vertex satisfies the LP's constraints exactly and its dual proves it optimal."""
-    import icr_opt.batch as batch_mod
+    import icr_opt.backends.conic.many as batch_mod
 
     obj = examples["paper_ex1"]
     P = np.stack([contact_set(obj, g).points for g in grasp_sets["paper_ex1"][:40]])
     X = P / np.max(np.abs(P), axis=1, keepdims=True)
-    status, t, lam, u = batch_mod._margin_lps(X, batch_mod.DEFAULT)
+    status, t, lam, u = batch_mod._margin_lps(X, icr_opt.tolerance.DEFAULT)
     assert status == "Solved"
     ok, exact_primal, exact_dual, tp, lp, up = batch_mod._polish(X, t, lam, u)
     assert ok.sum() >= 30

@@ -260,14 +260,15 @@ def _exact_margin(points):
 
 
 def test_batched_conic_margin_is_the_exact_optimum_where_clarabel_ends_almost_solved():
+    from icr_opt import get_backend
     from icr_opt.backends.conic import fc as conic_fc
-    from icr_opt.batch import _conic_batch
 
     for cs in _almost_solved_sets():
         exact = _exact_margin(cs.points)
         one = conic_fc.force_closure(cs)
-        fc, _, margin, _, _ = _conic_batch(np.asarray(cs.G)[None], float(cs.mu[0]), DEFAULT, False, 32, False,
-                                        np.arange(1))
+        G = np.asarray(cs.G)[None]
+        fc, _, margin, _, _, _ = get_backend("conic").certify_many(G, cs.points[None], float(cs.mu[0]), DEFAULT,
+                                                                   chunk=32, compute_quality=False)
         assert bool(fc[0]) == one.force_closure and margin[0] == pytest.approx(exact, rel=1e-12)
 
 

@@ -71,7 +71,7 @@ NON_TOLERANCES = {
 #: checked to resolve from their homes and to be gone from tolerance.py).
 MOVED_INTS = {
     "icr.py": ["WHOLE_LINK_BELOW"],
-    "batch_screen.py": ["LEAN_QHULL_POINTS_PER_DIM"],
+    "backends/hull_many.py": ["LEAN_QHULL_POINTS_PER_DIM"],
     "optimize.py": ["OPTIMIZE_STALE_PER_CONTACT", "OPTIMIZE_SCREEN_STARTS", "OPTIMIZE_PROBE_EVERY"],
 }
 

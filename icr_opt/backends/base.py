@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import sys
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Protocol, Sequence, runtime_checkable
+from typing import TYPE_CHECKING, NamedTuple, Protocol, Sequence, runtime_checkable
 
 import numpy as np
 
@@ -131,6 +131,15 @@ class ForceClosureResult:
         """Margin within ``±tol.margin_band``: too close to call."""
         return self.rank == self.dim and abs(self.margin) <= self.tolerances.margin_band
 
+    def certificate(self) -> dict:
+        """The JSON form of the evidence: ``{"kind": "multipliers", "multipliers": [...]}`` proving FC,
+        ``{"kind": "separating_direction", "direction": [...]}`` proving the opposite, or ``{"kind": "none"}``."""
+        if self.force_closure and self.multipliers is not None:
+            return {"kind": "multipliers", "multipliers": self.multipliers.tolist()}
+        if self.direction is not None:
+            return {"kind": "separating_direction", "direction": self.direction.tolist()}
+        return {"kind": "none"}
+
     def to_dict(self) -> dict:
         return {
             "force_closure": bool(self.force_closure),
@@ -191,6 +200,24 @@ class QualityResult:
             "iterations": int(self.iterations),
             "timings": dict(self.timings),
         }
+
+
+class ManyAnswer(NamedTuple):
+    """What a backend's batched :meth:`Backend.certify_many` returns for ``B`` grasps of one size.
+
+    ``fc`` (B,) bool, ``quality`` (B,) (NaN where not asked), ``margin`` (B,)
+    (NaN where computed later or not asked), ``rank`` (B,) int,
+    ``certificates`` a list of B JSON certificates or None, and ``later``:
+    None, or ``(rows, compute)`` where ``compute()`` returns the margins of
+    the grasps ``rows`` (indices into the B), computed on first read.
+    """
+
+    fc: np.ndarray
+    quality: np.ndarray
+    margin: np.ndarray
+    rank: np.ndarray
+    certificates: list | None
+    later: tuple | None = None
 
 
 def facet_margins(points: np.ndarray, F: Facets) -> np.ndarray:
@@ -291,20 +318,20 @@ class Backend(Protocol):
         ``icr_opt.icr.redundant_contacts``).  Absent: the contacts the hull
         alone leaves open get the plain test, :meth:`quality` of the grasp
         without them.
-    qhull_margin : bool
-        ``fc.margin`` is the signed distance of the nearest Qhull facet over
-        the wrench scale (``hull``): :func:`icr_opt.batch.certify_many`
-        batches it as numpy screens plus one Qhull per grasp.
-    lp_margin : bool
-        ``fc.margin`` is ``t*`` of the margin LP (``conic``): ``certify_many``
-        batches it as numpy simplex bases plus block-diagonal Clarabel LPs.
+    certify_many(G, P, mu, tol, *, certificates, compute_quality, margins, chunk, where) -> ManyAnswer
+        The batched form of ``force_closure`` + ``quality`` for ``B`` grasps
+        with ``k`` contacts each: force maps ``G`` ``(B, k, d, 2)``, their
+        primitive wrenches ``P`` ``(B, 2k, d)``, friction ``mu``; ``where``
+        the grasps' indices in the caller's list (to name one in an error).
+        Returns :class:`ManyAnswer`, the same numbers as the single-grasp
+        methods grasp by grasp (``hull``: numpy screens plus one Qhull per
+        grasp, :mod:`icr_opt.backends.hull_many`; ``conic``: numpy simplex
+        bases plus block-diagonal Clarabel LPs, :mod:`icr_opt.backends.conic.many`).
+        Absent: :func:`icr_opt.batch.certify_many` goes grasp by grasp through
+        :func:`icr_opt.analysis.analyze_grasp` (the same columns), as it does for
+        3D objects, other quality measures and soft fingers.
 
-    A 2D backend with neither ``qhull_margin`` nor ``lp_margin`` goes through
-    ``certify_many`` grasp by grasp (:func:`icr_opt.analysis.analyze_grasp`
-    on each, the same columns).  3D objects have their own pair of cone
-    models, ``hull`` (pyramids) and ``conic`` (exact cones)
-    (:mod:`icr_opt.analysis3d`).  ``tests/brute_backend.py`` is a
-    backend with the required members only.
+    ``tests/brute_backend.py`` is a backend with the required members only.
     """
 
     name: str

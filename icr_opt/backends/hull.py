@@ -38,6 +38,8 @@ from ..tolerance import (
 )
 from ..wrench import ContactSet, primitive_wrenches
 from .base import Facets, ForceClosureResult, ModuleForwarding, QualityResult, facet_margins
+from .hull_many import ball_proves_solid as ball_proves_solid
+from .hull_many import certify_many as _certify_many
 
 __all__ = ["NAME", "BACKEND", "HullBackend", "compute_facets", "facet_margins", "fc_margin", "is_force_closure",
            "facets", "force_closure", "quality", "linear_rank", "cone_zone_hits", "cone_link_masks", "subset_qualities"]
@@ -55,17 +57,6 @@ def linear_rank(points: np.ndarray, tol: Tolerances = DEFAULT) -> int:
 def _is_flat(X: np.ndarray, tol: Tolerances) -> bool:
     """The points ``X`` ``(N, d)`` lie in an affine hyperplane (within ``tol.rank_rtol``)."""
     return affine_rank(X, tol.rank_rtol, reference=wrench_scale(X)) < X.shape[1]
-
-
-def ball_proves_solid(r: float, n_points: int, scale: float, tol: Tolerances) -> bool:
-    """``n_points`` points of scale ``scale`` are proven not flat by a ball of radius ``r`` inside their hull.
-
-    ``r`` is the centroid's distance to the nearest facet of a hull Qhull
-    returned.  Then ``σ_min(X - mean) ≥ r`` while ``σ_max ≤ 2 √N · scale``, so
-    ``r`` above ``tol.rank_rtol · 2 √N · scale`` proves what :func:`_is_flat`
-    would answer, without its SVD (which decides alone otherwise).
-    """
-    return r > tol.rank_rtol * 2.0 * math.sqrt(n_points) * scale
 
 
 def _flat_normal(points: np.ndarray, tol: Tolerances) -> np.ndarray | None:
@@ -396,6 +387,18 @@ def cone_link_masks(links: list, threshold: float, scale: float, tol: Tolerances
     return [_cone_link_masks(flat_t, sets, t) for flat_t, sets in links]
 
 
+def hull_answer(points: np.ndarray, tol: Tolerances, certificates: bool):
+    """The backend's own answer for one grasp's primitives: ``(fc, Q, margin, rank, certificate)``."""
+    F = compute_facets(points, tol)
+    margin, rank, u = fc_margin(points, F, tol)
+    fc = force_closure_verdict(rank, points.shape[1], margin, tol)
+    q = float(F.offsets[F.nearest()]) if fc and F.n_facets else 0.0
+    cert = None
+    if certificates:
+        cert = {"kind": "none"} if fc or u is None else {"kind": "separating_direction", "direction": u.tolist()}
+    return fc, q, margin, rank, cert
+
+
 def _fc_verdict(cs: ContactSet, tol: Tolerances = DEFAULT, F: Facets | None = None) -> bool:
     return is_force_closure(cs.points, facets(cs, tol) if F is None else F, tol)
 
@@ -411,7 +414,6 @@ class HullBackend(ModuleForwarding):
     exact_circular = False
     cheap_facets = True
     numerical_solver = False
-    qhull_margin = True  # fc.margin: the nearest Qhull facet (certify_many batches it)
     measures = ("l1", "linf", "volume", "task")  # quality measures offered (icr_opt.measures)
 
     facets = staticmethod(facets)
@@ -422,6 +424,10 @@ class HullBackend(ModuleForwarding):
     cone_link_masks = staticmethod(cone_link_masks)
     compute_facets = staticmethod(compute_facets)
     subset_qualities = staticmethod(subset_qualities)
+
+    def certify_many(self, G, P, mu, tol=DEFAULT, **options):
+        """The batched form for many grasps of one size (:func:`icr_opt.backends.hull_many.certify_many`)."""
+        return _certify_many(hull_answer, G, P, mu, tol, **options)
 
     def __repr__(self) -> str:
         return "<backend 'hull' (Qhull)>"

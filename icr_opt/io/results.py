@@ -160,11 +160,7 @@ def certificate_to_dict(fc) -> dict:
     ``{"kind": "separating_direction", "direction": [...]}`` proving the
     opposite, or ``{"kind": "none"}``.
     """
-    if fc.force_closure and fc.multipliers is not None:
-        return {"kind": "multipliers", "multipliers": fc.multipliers.tolist()}
-    if fc.direction is not None:
-        return {"kind": "separating_direction", "direction": fc.direction.tolist()}
-    return {"kind": "none"}
+    return fc.certificate()
 
 
 def analysis_to_dict(analysis, obj: Any = None, gates: dict | None = None) -> dict:

@@ -90,6 +90,7 @@ from ..base import Facets, ForceClosureResult, ModuleForwarding, QualityResult
 from . import circular
 from .fc import NAME, force_closure
 from .fc import points_fc_lp as _points_fc_lp
+from .many import certify_many as _certify_many
 from .margins import cone_zone_hits_lp, cone_zone_hits_lp_groups, cone_zone_margins
 from .quality import facets, quality
 from .solver import cache_info, clear_cache
@@ -209,7 +210,6 @@ class ConicBackend(ModuleForwarding):
     exact_circular = True
     cheap_facets = False
     numerical_solver = False
-    lp_margin = True  # fc.margin: t* of the margin LP (certify_many batches it)
     measures = ("l1", "linf", "task")  # quality measures offered (icr_opt.measures): volume needs the facets
 
     facets = staticmethod(facets)
@@ -219,6 +219,10 @@ class ConicBackend(ModuleForwarding):
     cone_zone_hits = staticmethod(cone_zone_hits)
     cone_link_masks = staticmethod(cone_link_masks)
     points_fc_lp = staticmethod(_points_fc_lp)  # the FC LP of bare points (the 3D mesh search's quick test)
+
+    def certify_many(self, G, P, mu, tol=DEFAULT, **options):
+        """The batched form for many grasps of one size (:func:`icr_opt.backends.conic.many.certify_many`)."""
+        return _certify_many(self, G, P, mu, tol, **options)
 
     def __repr__(self) -> str:
         return "<backend 'conic' (Clarabel)>"

@@ -1,6 +1,8 @@
-"""The batched margin LPs of the ``conic`` backend in :func:`icr_opt.batch.certify_many`.
+"""The ``conic`` backend's batched form, :meth:`certify_many` (what :func:`icr_opt.batch.certify_many` calls).
 
-:func:`_conic_batch` decides force closure of many grasps at once: the numpy
+With ``margins=False`` the numpy non-FC screen of
+:func:`icr_opt.batch_screen._separated` first settles the grasps it proves
+not FC (their margins stay NaN).  :func:`_conic_batch` decides force closure of many grasps at once: the numpy
 simplex (:func:`icr_opt.certificates._simplex_bases`) proposes a basis,
 whose vertex is solved exactly (:func:`icr_opt.certificates._basis_vertex`);
 the rest go to block-diagonal Clarabel LPs (:func:`_margin_lps`, sparsity
@@ -13,14 +15,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from .analysis import _certificate
-from .backends import get_backend
-from .backends.base import ForceClosureResult
-from .batch_screen import _column_scales, _singular_values
-from .certificates import _basis_vertex, _simplex_bases
-from .errors import SolverError
-from .polytope import HullError
-from .tolerance import (
+from ...batch_screen import _column_scales, _separated, _singular_values
+from ...certificates import _basis_vertex, _simplex_bases
+from ...errors import SolverError
+from ...polytope import HullError
+from ...tolerance import (
     BASIS_GAP,
     BASIS_NOISE,
     BATCH_RANK_FACTOR,
@@ -32,12 +31,13 @@ from .tolerance import (
     force_closure_verdict,
     rank_from_singular_values,
 )
-from .wrench import (
+from ...wrench import (
     ContactSet,
     primitive_wrenches,
 )
+from ..base import ForceClosureResult, ManyAnswer
 
-__all__ = ["SIMPLEX_BLOCK"]
+__all__ = ["SIMPLEX_BLOCK", "certify_many"]
 
 #: Grasps per call of the batched numpy simplex (bounds its memory: about ``d (N + d)`` floats per grasp).
 SIMPLEX_BLOCK = 4096
@@ -89,7 +89,7 @@ def _margin_lps(X: np.ndarray, tol: Tolerances):
     import clarabel
     import scipy.sparse as sp
 
-    from .backends.conic import solver
+    from . import solver
 
     M, N, d = X.shape
     indptr, indices, P = _lp_structure(M, N, d)
@@ -229,11 +229,48 @@ def _one_grasp(call, where: np.ndarray, b: int, *args, **kwargs):
         raise HullError(f"grasps[{int(where[b])}]: {e}") from e
 
 
-def _conic_batch(G: np.ndarray, mu: float, tol: Tolerances, certificates: bool, chunk: int, compute_quality: bool,
-                 where: np.ndarray):
+def certify_many(conic, G: np.ndarray, P: np.ndarray, mu: float, tol: Tolerances, *, certificates: bool = False,
+                 compute_quality: bool = True, margins: bool = True, chunk: int = 1,
+                 where: np.ndarray | None = None) -> ManyAnswer:
+    """FC, Q, margin and rank of ``B`` grasps of ``k`` contacts: force maps ``G`` (B, k, d, 2), primitives ``P`` (B, 2k, d).
+
+    ``conic``: the backend (its ``force_closure`` and ``quality`` decide the
+    grasps the batched LPs leave); ``where``: the grasps' indices in the
+    caller's list (named in errors); other options as for
+    :func:`icr_opt.batch.certify_many`.
+    """
+    B = P.shape[0]
+    where = np.arange(B) if where is None else np.asarray(where)
+    if margins:
+        fc, Q, m, r, c = _conic_batch(conic, G, mu, tol, certificates, int(chunk), compute_quality, where)
+        return ManyAnswer(fc, Q, m, r, c)
+    fc = np.zeros(B, dtype=bool)
+    Q = np.zeros(B) if compute_quality else np.full(B, np.nan)
+    m = np.full(B, np.nan)
+    rank = np.zeros(B, dtype=int)
+    certs = [None] * B if certificates else None
+    sep, U = _separated(P)
+    j = np.flatnonzero(sep)
+    if j.size:
+        rank[j] = rank_from_singular_values(_singular_values(P[sep] / _column_scales(P[sep])[:, None, :]),
+                                            tol.rank_rtol)
+        if certificates:
+            for b, u in zip(j, U[sep]):
+                certs[b] = {"kind": "separating_direction", "direction": u.tolist()}
+    rest = np.flatnonzero(~sep)
+    if rest.size:
+        f, q, mr, r, c = _conic_batch(conic, G[rest], mu, tol, certificates, int(chunk), compute_quality, where[rest])
+        fc[rest], Q[rest], m[rest], rank[rest] = f, q, mr, r
+        if certificates:
+            for n, b in enumerate(rest):
+                certs[b] = c[n]
+    return ManyAnswer(fc, Q, m, rank, certs)
+
+
+def _conic_batch(conic, G: np.ndarray, mu: float, tol: Tolerances, certificates: bool, chunk: int,
+                 compute_quality: bool, where: np.ndarray):
     """Conic answers for force maps ``G`` (B, k, d, 2) of the grasps ``where`` (their indices, for errors)."""
     B, k, d, _ = G.shape
-    conic = get_backend("conic")
     P = primitive_wrenches(G.reshape(-1, d, 2), mu).reshape(B, 2 * k, d)
     N = 2 * k
     fc = np.zeros(B, dtype=bool)
@@ -309,7 +346,7 @@ def _conic_batch(G: np.ndarray, mu: float, tol: Tolerances, certificates: bool, 
         r = own[b] = _one_grasp(conic.force_closure, where, b, ContactSet.from_arrays(G[b], mu), tol)
         fc[b], margin[b], rank[b] = r.force_closure, r.margin, r.rank
         if certificates:
-            certs[b] = _certificate(r)
+            certs[b] = r.certificate()
     if compute_quality:
         for b in np.flatnonzero(fc):
             # the verdict is known: the backend's quality then skips its own FC test (as in analyze_grasp)
