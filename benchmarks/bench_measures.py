@@ -23,6 +23,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import median
 
 import icr_opt
+from icr_opt.backends.conic.measure_problems import minkowski_support  # noqa: E402
+from icr_opt.backends.hull import compute_facets  # noqa: E402
 from icr_opt.errors import InputError
 from icr_opt.measures import polyhedral_measure
 from icr_opt.tolerance import DEFAULT
@@ -56,12 +58,13 @@ def measure_rows(seeds: int, budget: float) -> list:
             refused = None
             for g in grasps:
                 P = icr_opt.analyze_grasp(obj, g, **kw).contact_set.primitives
-                c, t = _timed(lambda: polyhedral_measure(P, "linf", method="lp", force_closure=True, tol=DEFAULT))
+                c, t = _timed(lambda: polyhedral_measure(P, "linf", force_closure=True, tol=DEFAULT,
+                                                              support_lp=minkowski_support))
                 tc.append(t)
                 if not hull_on:
                     continue
                 try:
-                    h, t = _timed(lambda: polyhedral_measure(P, "linf", method="facets", force_closure=True,
+                    h, t = _timed(lambda: polyhedral_measure(P, "linf", force_closure=True, facets_of=compute_facets,
                                                              tol=DEFAULT))
                 except InputError as exc:
                     refused = str(exc).split(" (")[0]

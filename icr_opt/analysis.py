@@ -18,7 +18,6 @@ from .errors import solver_context
 from .grasp import Grasp
 from .measures import check_measure
 from .measures import require as require_measure
-from .measures_3d import measure_of
 from .model import ArticulatedObject
 from .tolerance import DEFAULT, QUALITY_REL_GAP, Tolerances, wrench_scale
 from .wrench import PAPER_BASIS, ContactSet, WrenchBasis, with_torque_length
@@ -157,8 +156,7 @@ def analyze_grasp(obj: ArticulatedObject, grasp, *, backend="hull", basis: Wrenc
         F = be.facets(cs, tol) if be.cheap_facets else None  # an expensive enumeration is not worth it here
         fc = be.force_closure(cs, tol, F)  # exact soft-finger sets too, with exact_circular (icr_opt.soft_finger)
         q = be.quality(cs, tol, F, fc=fc, rel_gap=rel_gap) if exact else be.quality(cs, tol, F, fc=fc)  # FC once
-        m = None if measure == "l1" else measure_of(cs, measure, tol, exact=exact, facets=bool(be.cheap_facets),
-                                                     fc=fc, task=task, F=F, rel_gap=rel_gap)
+        m = None if measure == "l1" else be.measure(cs, measure, tol, fc=fc, task=task, F=F, rel_gap=rel_gap)
     on_facet: list = []
     if q.normal is not None and cs.k:
         scale = wrench_scale(cs.points)

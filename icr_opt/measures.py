@@ -15,7 +15,7 @@ primitives) or, for exact cones, from their closed-form support functions.
   - ``facets`` (the ``hull`` backend): the hull of the sums of one point of
     ``{0} ∪ P_c`` per contact, pruned to the hull's vertices after each
     contact (the vertices of a Minkowski sum are sums of vertices), Qhull
-    through :func:`icr_opt.backends.hull.compute_facets`; exponential in
+    through the ``hull`` backend's facets; exponential in
     ``k``, offered while each step has at most :data:`LINF_HULL_MAX_POINTS`
     sums;
   - ``support`` (the ``conic`` backend): no enumeration.  The support
@@ -33,8 +33,11 @@ primitives) or, for exact cones, from their closed-form support functions.
 * ``task``: the largest ``s`` with ``s · T ⊂ conv({0} ∪ P)`` for a task
   wrench set ``T`` given by its vertices ``(n, d)``; by the facets of the
   hull (``s = min_k h_k / max_j a_k · t_j``) or by one LP
-  (:func:`icr_opt.backends.conic.measure_problems.task_scale`); over the
-  exact cones an SOCP.  Reported for any grasp (a grasp that is not force
+  (the ``conic`` backend's); over the exact cones an SOCP.
+
+The solver steps are the backends': each backend's ``measure`` method calls
+:func:`polyhedral_measure` or :func:`cone_measure` with its facets or its
+LPs, so this module calls no solver itself.  Reported for any grasp (a grasp that is not force
   closure may still hold a task).
 """
 
@@ -364,11 +367,11 @@ def _checked_lower(H: IncrementalHull, used: int, D: np.ndarray, eps: float, tol
     return max(float(np.min(G.offsets / norm)), 0.0)
 
 
-def _certify_upper(result: MeasureResult, V: np.ndarray, tol: Tolerances, scale: float) -> MeasureResult:
-    """Check ``result.upper`` against Clarabel's Minkowski support LP with values ``V`` ``(k, E)`` in its direction."""
-    import icr_opt.backends.conic.measure_problems as measure_problems
-
-    h_lp = measure_problems.minkowski_support(V, tol)
+def _certify_upper(result: MeasureResult, V: np.ndarray, tol: Tolerances, scale: float,
+                   support_lp: Callable) -> MeasureResult:
+    """Check ``result.upper`` against the backend's Minkowski support LP ``support_lp(V, tol)`` with values
+    ``V`` ``(k, E)`` in its direction."""
+    h_lp = support_lp(V, tol)
     if not abs(h_lp - result.upper) <= SOLVER_SLACK * tol.solver * scale:
         raise SolverError(f"the Minkowski support LP gives {h_lp!r} where the closed form gives {result.upper!r}")
     return result
@@ -390,13 +393,12 @@ def volume_by_hull(points: np.ndarray, F, tol: Tolerances = DEFAULT) -> MeasureR
     return MeasureResult("volume", v, v, v, None, "facets", 0, {"total": time.perf_counter() - t0})
 
 
-def task_by_facets(points: np.ndarray, T: np.ndarray, tol: Tolerances = DEFAULT) -> MeasureResult:
+def task_by_facets(points: np.ndarray, T: np.ndarray, tol: Tolerances, facets_of: Callable) -> MeasureResult:
     """Largest ``s`` with ``s T ⊂ conv({0} ∪ points)`` from the hull's facets (module docstring).
 
-    A flat hull is handled in its span (a task vertex out of it gives ``s = 0``).
+    ``facets_of(points, tol)``: the backend's facets.  A flat hull is handled
+    in its span (a task vertex out of it gives ``s = 0``).
     """
-    from .backends.hull import compute_facets
-
     t0 = time.perf_counter()
     X = np.vstack([np.zeros((1, points.shape[1])), np.asarray(points, dtype=float)])
     scale = wrench_scale(X)
@@ -412,7 +414,7 @@ def task_by_facets(points: np.ndarray, T: np.ndarray, tol: Tolerances = DEFAULT)
         s = min([hi / tj for tj in t if tj > 0] + [lo / tj for tj in t if tj < 0] + [math.inf])
     else:
         Xr, Tr = X @ B, T @ B
-        F = compute_facets(Xr, tol)
+        F = facets_of(Xr, tol)
         reach = Tr @ F.normals.T                     # (n, F)
         worst = reach.max(axis=0)
         pos = worst > tol.incidence * wrench_scale(Tr)  # a task vertex on a facet plane through the origin: no bound
@@ -424,41 +426,38 @@ def task_by_facets(points: np.ndarray, T: np.ndarray, tol: Tolerances = DEFAULT)
 
 # --------------------------------------------------------------------------- entry points
 
-def polyhedral_measure(P: np.ndarray, measure: str, *, method: str, force_closure: bool,
-                       tol: Tolerances = DEFAULT, task=None, F=None) -> MeasureResult:
-    """``measure`` (not ``l1``) of the polyhedral primitives ``P`` ``(k, E, d)``.
+def polyhedral_measure(P: np.ndarray, measure: str, *, force_closure: bool, tol: Tolerances = DEFAULT, task=None,
+                       F=None, facets_of: Callable | None = None, support_lp: Callable | None = None,
+                       task_lp: Callable | None = None) -> MeasureResult:
+    """``measure`` (not ``l1``) of the polyhedral primitives ``P`` ``(k, E, d)``, by the backend's means.
 
-    ``method``: ``"facets"`` (Qhull: the ``hull`` backend) or ``"lp"`` (support
-    loop and LPs with Clarabel: the ``conic`` backend).  ``F``: the facets of
-    ``conv(P)`` when known (``volume``).
+    With ``facets_of(points, tol)`` (the ``hull`` backend's facets): by
+    enumeration and facets (``F``: the facets of ``conv(P)`` when known).
+    Else by the support loop, checked by ``support_lp(V, tol)`` (the
+    Minkowski support LP), and ``task_lp(points, T, tol)`` (the ``conic``
+    backend's LPs).  The backends call this (their ``measure`` method).
     """
     P = np.asarray(P, dtype=float)
     d = P.shape[-1]
     points = P.reshape(-1, d)
     if measure == "linf":
-        if method == "facets":
+        if facets_of is not None:
             return linf_by_facets(P, force_closure, tol)
         if not force_closure:
             return MeasureResult("linf", 0.0, 0.0, 0.0, None, "support")
         res = linf_by_support(points, polyhedral_linf_support(P), tol)
-        return _certify_upper(res, P @ res.normal, tol, wrench_scale(points))
+        return _certify_upper(res, P @ res.normal, tol, wrench_scale(points), support_lp)
     if measure == "volume":
-        if method != "facets":
+        if facets_of is None:
             raise InputError("measure 'volume' is computed from the hull's facets only (the hull backend)",
                              field="measure")
-        if F is None:
-            from .backends.hull import compute_facets
-
-            F = compute_facets(points, tol)
-        return volume_by_hull(points, F, tol)
+        return volume_by_hull(points, facets_of(points, tol) if F is None else F, tol)
     if measure == "task":
         T = check_task(task, d)
-        if method == "facets":
-            return task_by_facets(points, T, tol)
-        import icr_opt.backends.conic.measure_problems as measure_problems
-
+        if facets_of is not None:
+            return task_by_facets(points, T, tol, facets_of)
         t0 = time.perf_counter()
-        s = measure_problems.task_scale(points, T, tol)
+        s = task_lp(points, T, tol)
         return MeasureResult("task", s, s, s, None, "lp", 1, {"total": time.perf_counter() - t0})
     raise InputError(f"measure {measure!r} is the backend's own quality", field="measure")
 
@@ -496,9 +495,10 @@ def cone_support(G: np.ndarray, mu, Gm: np.ndarray | None = None, gamma=None, *,
 
 def cone_measure(G: np.ndarray, mu, start: np.ndarray, measure: str, *, force_closure: bool,
                  tol: Tolerances = DEFAULT, task=None, Gm: np.ndarray | None = None, gamma=None,
-                 rel_gap: float = QUALITY_REL_GAP) -> MeasureResult:
+                 rel_gap: float = QUALITY_REL_GAP, task_socp: Callable | None = None) -> MeasureResult:
     """``measure`` over exact 3D cones (the ``conic`` backend): ``linf`` by the support loop (to ``rel_gap``),
-    ``task`` by one SOCP; ``start`` ``(N, d)``: inscribed primitives to start the inner polytope from."""
+    ``task`` by the backend's SOCP ``task_socp(G, mu, Gm, gamma, T, tol)``; ``start`` ``(N, d)``: inscribed
+    primitives to start the inner polytope from."""
     d = G.shape[1]
     if measure == "linf" or (measure == "l1" and Gm is not None):
         if not force_closure:
@@ -506,10 +506,8 @@ def cone_measure(G: np.ndarray, mu, start: np.ndarray, measure: str, *, force_cl
         return linf_by_support(start, cone_support(G, mu, Gm, gamma, linf=measure == "linf"), tol,
                                measure=measure, rel_gap=rel_gap)
     if measure == "task":
-        import icr_opt.backends.conic.measure_problems as measure_problems
-
         T = check_task(task, d)
         t0 = time.perf_counter()
-        s = measure_problems.task_scale_cones(G, mu, Gm, gamma, T, tol)
+        s = task_socp(G, mu, Gm, gamma, T, tol)
         return MeasureResult("task", s, s, s, None, "socp", 1, {"total": time.perf_counter() - t0})
     raise InputError(f"measure {measure!r} is not offered on exact cones (use the hull backend)", field="measure")

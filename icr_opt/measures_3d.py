@@ -1,13 +1,9 @@
-"""What :func:`icr_opt.analysis.analyze_grasp` calls for the measures other than ``l1`` and for soft fingers.
+"""Soft fingers in :func:`icr_opt.analysis.analyze_grasp`: the contact set of a grasp, and the exact sets' Q.
 
-A backend without exact cones (``hull``: 2D edges, 3D pyramids or
-soft-finger primitives) computes every measure from the primitives
-(:func:`icr_opt.measures.polyhedral_measure`, ``method="facets"`` with
-``cheap_facets``, else ``"lp"``); the exact 3D cones (``conic``) have
-``linf`` by the support loop and ``task`` by an SOCP
-(:func:`icr_opt.measures.cone_measure`), and for soft fingers their force
-closure (:func:`icr_opt.soft_finger.soft_force_closure`) and ``l1`` Q (the
-support loop over the exact soft sets, to ``rel_gap``).
+:func:`soft_or_point` builds the soft-finger contact set where some torsion
+is positive; :func:`soft_quality` is the ``conic`` backend's ``l1`` Q over
+the exact soft sets (the support loop of :func:`icr_opt.measures.cone_measure`,
+to ``rel_gap``).  The other measures are the backends' ``measure`` methods.
 """
 
 from __future__ import annotations
@@ -16,11 +12,11 @@ import numpy as np
 
 from .backends.base import QualityResult
 from .errors import InputError
-from .measures import MeasureResult, cone_measure, polyhedral_measure
+from .measures import cone_measure
 from .soft_finger import check_torsion, moment_maps, soft_contact_set, soft_force_closure
 from .tolerance import DEFAULT, QUALITY_REL_GAP, Tolerances
 
-__all__ = ["measure_of", "soft_quality", "soft_or_point"]
+__all__ = ["soft_quality", "soft_or_point"]
 
 
 def soft_or_point(obj, pairs, cs, torsion, basis):
@@ -55,14 +51,3 @@ def soft_quality(cs, tol: Tolerances = DEFAULT, rel_gap: float = QUALITY_REL_GAP
                      rel_gap=rel_gap)
     return QualityResult(m.quality, m.lower, m.upper, m.normal, m.upper, True, "conic", m.iterations,
                          dict(m.timings))
-
-
-def measure_of(cs, measure: str, tol: Tolerances = DEFAULT, *, exact: bool, facets: bool, fc, task=None, F=None,
-               rel_gap: float = QUALITY_REL_GAP) -> MeasureResult:
-    """``measure`` (not ``l1``) of a contact set: from its primitives, or over its exact cones (``exact``)."""
-    if not exact:
-        return polyhedral_measure(cs.primitives, measure, method="facets" if facets else "lp",
-                                  force_closure=bool(fc.force_closure), tol=tol, task=task, F=F)
-    soft = hasattr(cs, "torsion")
-    return cone_measure(cs.G, cs.mu, cs.points, measure, force_closure=bool(fc.force_closure), tol=tol, task=task,
-                        Gm=cs.Gm if soft else None, gamma=cs.torsion if soft else None, rel_gap=rel_gap)

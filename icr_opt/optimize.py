@@ -580,7 +580,7 @@ class _Meshes:
     bounded = False  # regions are vertex sets of a mesh graph: no box, no bound
 
     def __init__(self, obj, counts, basis, mu, cone_edges):
-        from .search_mesh import PYRAMID_HULL, PyramidContacts
+        from .search_mesh import PyramidContacts
         from .wrench3d import basis_3d, link_force_maps
 
         self.obj = obj
@@ -590,7 +590,7 @@ class _Meshes:
         self.contacts = PyramidContacts([link_force_maps(obj, i, tl) for i in range(obj.n_links)], links, mu_used,
                                         cone_edges)
         self.prims = self.contacts.link_primitives()
-        self.hull = PYRAMID_HULL
+        self.hull = get_backend("hull")  # the pyramids (a 3D contact set's degenerate_hull: unmerged facets first)
         # the area quantum: the median vertex area (a sample spacing squared, roughly)
         self.spacing = float(np.median(np.concatenate([L.vertex_areas for L in obj.links])))
 

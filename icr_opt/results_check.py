@@ -12,30 +12,27 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import replace
 from typing import Any
 
 import numpy as np
 
-from .analysis import analyze_grasp, as_grasp, pyramid_certificate
+from .analysis import analyze_grasp, pyramid_certificate
 from .backends import backend_names, get_backend
 from .contacts import grasp_contacts
 from .errors import InputError
 from .grasp import Grasp
 from .icr import RESULT_RTOL, RULES, IcrResult, Region, VerifyResult, cyclic_run, make_region
 from .icr_mesh import IcrResult3D
-from .io.fields import _integer, _need, _number, is_finite_number
+from .io.fields import _integer, _need, _number
 from .io.grasps import grasp_from_dict, result_grasp_rows
 from .io.results import _basis_from_dict, _recorded, check_object_reference
-from .object3d import Object3D
 from .optimize import OBJECTIVES, OPTIMIZE_MODES, Solution
 from .search import SearchResult
 from .tolerance import DEFAULT
-from .wrench import WrenchBasis, contact_set
 from .wrench3d import DEFAULT_CONE_EDGES, check_cone_edges
 
 __all__ = ["region_from_dict", "regions_from_dict", "icr_result_from_dict", "search_from_dict", "solution_from_dict",
-           "analysis_from_dict", "verify_from_dict", "icr_result_3d_from_dict", "load_result"]
+           "analysis_from_dict", "verify_from_dict", "load_result"]
 
 def region_from_dict(rd: Any, obj: Any, link: int, index: int, source: str | None = None, where: str = "region"):
     """Rebuild the :class:`~icr_opt.icr.Region` of the contact ``(link, index)`` from its JSON.
@@ -98,9 +95,9 @@ def icr_result_from_dict(data: Any, obj: Any, source: str | None = None, backend
     ``(0, 1]`` and ``quality_threshold`` must equal ``fraction · Q_0`` (both to
     :data:`~icr_opt.tolerance.RESULT_RTOL`); regions are read by
     :func:`region_from_dict`.  ``n_zones``, ``timings`` and ``redundant`` are
-    read as written.  A 3D object's result is read by
-    :func:`icr_result_3d_from_dict` after the same region
-    checks.  Every disagreement is an :class:`~icr_opt.errors.InputError`
+    read as written.  On a 3D object ``Q_0`` is that of the friction
+    pyramids with the result's ``cone_edges`` (what the regions are stated
+    on), and the result an ``IcrResult3D``.  Every disagreement is an :class:`~icr_opt.errors.InputError`
     naming the field.
 
     Returns
@@ -111,11 +108,10 @@ def icr_result_from_dict(data: Any, obj: Any, source: str | None = None, backend
     """
     tol = DEFAULT if tol is None else tol
     check_object_reference(data, obj, source)
-    g = grasp_from_dict(_need(data, "grasp", source, ""), source).resolve(obj)
+    surface = getattr(obj, "space_dim", 2) == 3
+    rows = _need(data, "grasp", source, "")
+    g = grasp_from_dict(result_grasp_rows(rows) if surface else rows, source).resolve(obj)  # a surface's: points
     regions = regions_from_dict(data, obj, g, source)
-    if getattr(obj, "space_dim", 2) == 3:
-        res = icr_result_3d_from_dict(data, obj, source)
-        return _recorded(replace(res, grasp=g, regions=regions), data, source)
     basis = _basis_from_dict(data, obj, source)
     quality = _number(data, "quality", source, "")
     threshold = _number(data, "quality_threshold", source, "")
@@ -131,13 +127,21 @@ def icr_result_from_dict(data: Any, obj: Any, source: str | None = None, backend
     if threshold > quality:
         raise InputError(f"quality_threshold {threshold:.6g} is above the quality {quality:.6g}", source,
                          "quality_threshold")
-    q0 = float(get_backend(backend).quality(contact_set(obj, g.pairs(), basis, mu), tol).quality)
-    if q0 <= 0:
-        raise InputError(f"the grasp is not force closure with friction {mu:g} (recomputed by {backend})", source,
-                         "grasp")
+    options = {}
+    if surface:  # the pyramids' edges the regions were stated on
+        try:
+            options["cone_edges"] = check_cone_edges(data.get("cone_edges", DEFAULT_CONE_EDGES))
+        except InputError:
+            raise InputError(f"cone_edges must be an integer in 3..4096, got {data.get('cone_edges')!r}", source,
+                             "cone_edges") from None
+    cs = grasp_contacts(obj, g.pairs(), basis=basis, mu=mu, **options)[0]
+    fc, q0, by = _guarantee_quality(cs, backend, tol)
+    with_what = f"friction {mu:g}" + (f" and {options['cone_edges']} cone edges" if surface else "")
+    if not fc or q0 <= 0:
+        raise InputError(f"the grasp is not force closure with {with_what} (recomputed by {by})", source, "grasp")
     if not abs(quality - q0) <= RESULT_RTOL * q0:
-        raise InputError(f"quality {quality:.9g} differs from Q0 = {q0:.9g} recomputed by {backend} from the object,"
-                         f" grasp, basis and friction {mu:g}", source, "quality")
+        raise InputError(f"quality {quality:.9g} differs from Q0 = {q0:.9g} recomputed by {by} from the object,"
+                         f" grasp, basis and {with_what}", source, "quality")
     if not abs(threshold - fraction * q0) <= RESULT_RTOL * q0:
         raise InputError(f"quality_threshold {threshold:.9g} is not fraction * Q0 = {fraction:g} * {q0:.9g}", source,
                          "quality_threshold")
@@ -145,8 +149,19 @@ def icr_result_from_dict(data: Any, obj: Any, source: str | None = None, backend
     if mq is not None and not abs(threshold - mq) <= RESULT_RTOL * q0:
         raise InputError(f"quality_threshold {threshold:.9g} is not the min_quality {mq:.9g} the result was asked for",
                          source, "quality_threshold")
-    res = IcrResult(g, regions, quality, threshold, fraction, rule, made_by, basis, mu, min_quality=mq)
+    made = IcrResult3D if surface else IcrResult
+    res = made(g, regions, quality, threshold, fraction, rule, made_by, basis, mu, min_quality=mq, **options)
     return _recorded(res, data, source)
+
+
+def _guarantee_quality(cs, backend, tol) -> tuple:
+    """(FC, Q_0, by what) of a result's grasp on the cone model its regions are stated on: a contour's
+    primitives by ``backend``, a surface's friction pyramids by the registry's hull (as the ICRs compute them)."""
+    if cs.tangent_dim == 1:
+        q = get_backend(backend).quality(cs, tol)
+        return bool(q.force_closure), float(q.quality), backend if isinstance(backend, str) else backend.name
+    _, fc, q = pyramid_certificate(cs, tol)
+    return bool(fc.force_closure), float(q.quality), "the pyramids' hull"
 
 
 def search_from_dict(data: Any, grasp: Grasp, obj: Any = None, source: str | None = None, where: str = "search"):
@@ -285,69 +300,6 @@ def verify_from_dict(data: Any, source: str | None = None):
                         grasp_from_dict(_need(data, "worst_grasp", source, ""), source),
                         _integer(_need(data, "failures", source, ""), source, "failures"),
                         _number(data, "threshold", source, ""), _number(data, "allowance", source, ""))
-
-
-def icr_result_3d_from_dict(data, obj: Object3D, source: str | None = None) -> IcrResult3D:
-    """Rebuild an :class:`IcrResult3D` from the JSON of ``icr-opt solve --out`` on a 3D object."""
-    def need(d, key, where):
-        if not isinstance(d, dict) or key not in d:
-            raise InputError(f"missing field {key!r}", source, where or None)
-        return d[key]
-
-    name = data.get("object") if isinstance(data, dict) else None
-    if name is not None and obj.name and name != obj.name:
-        raise InputError(f"the result is for object {name!r}, not {obj.name!r}", source, "object")
-    g = as_grasp(grasp_from_dict(result_grasp_rows(need(data, "grasp", "")), source)).resolve(obj)
-    regions = regions_from_dict(data, obj, g, source)  # the region checks shared with 2D
-
-    def number(key, low):
-        v = need(data, key, "")
-        if not isinstance(v, (int, float)) or not is_finite_number(v) or v < low:
-            raise InputError(f"must be a finite number ≥ {low:g}", source, key)
-        return float(v)
-
-    rule = data.get("rule", "primitive")
-    if rule not in RULES:
-        raise InputError(f"unknown rule {rule!r}", source, "rule")
-    M = data.get("cone_edges", DEFAULT_CONE_EDGES)
-    try:
-        M = check_cone_edges(M)
-    except InputError:
-        raise InputError(f"cone_edges must be an integer in 3..4096, got {M!r}", source, "cone_edges") from None
-    basis = data.get("basis", {}) or {}
-    tl = basis.get("torque_length", 1.0) if isinstance(basis, dict) else 1.0
-    if not isinstance(tl, (int, float)) or not is_finite_number(tl) or tl <= 0:
-        raise InputError("basis.torque_length must be a finite number > 0", source, "basis")
-    mu = data.get("friction", obj.friction)
-    if not isinstance(mu, (int, float)) or not is_finite_number(mu) or mu < 0:
-        raise InputError("friction must be a finite number ≥ 0", source, "friction")
-    quality, threshold = number("quality", 0.0), number("quality_threshold", 0.0)
-    fraction = data.get("fraction", 0.0)
-    if isinstance(fraction, bool) or not isinstance(fraction, (int, float)) or not 0 < fraction <= 1:
-        raise InputError(f"fraction must be a number in (0, 1], got {fraction!r}"[:80], source, "fraction")
-    made_by = data.get("backend", "hull")
-    if made_by not in backend_names():
-        raise InputError(f"unknown backend {made_by!r}", source, "backend")
-    mq = data.get("min_quality")
-    if mq is not None and (not isinstance(mq, (int, float)) or not is_finite_number(mq) or mq <= 0):
-        raise InputError("must be a finite number > 0", source, "min_quality")
-    # nothing that can be recomputed is trusted: Q0 of the pyramids, then q
-    cs = grasp_contacts(obj, g.pairs(), basis=WrenchBasis("relative", float(tl)), mu=float(mu), cone_edges=M)[0]
-    fc, q0 = pyramid_certificate(cs)[1:]  # the pyramid's (soft fingers: their 2M primitives, the object's torsion)
-    q0 = float(q0.quality)
-    if not fc.force_closure or q0 <= 0:
-        raise InputError(f"the grasp is not force closure with friction {mu:g} and {M} cone edges (recomputed)",
-                         source, "grasp")
-    if not abs(quality - q0) <= RESULT_RTOL * q0:
-        raise InputError(f"quality {quality:.9g} differs from Q0 = {q0:.9g} recomputed from the object, grasp,"
-                         f" torque length, friction {mu:g} and {M} cone edges", source, "quality")
-    want = float(mq) if mq is not None else float(fraction) * q0
-    if not abs(threshold - want) <= RESULT_RTOL * q0:
-        what = f"the min_quality {float(mq):.9g}" if mq is not None else f"fraction * Q0 = {fraction:g} * {q0:.9g}"
-        raise InputError(f"quality_threshold {threshold:.9g} is not {what}", source, "quality_threshold")
-    return IcrResult3D(g, tuple(regions), quality, threshold, float(fraction), rule, made_by,
-                       WrenchBasis("relative", float(tl)), float(mu), min_quality=None if mq is None else float(mq),
-                       cone_edges=M)
 
 
 def load_result(path, obj: Any, backend: str = "hull", tol: Any = None):

@@ -31,8 +31,6 @@ import numpy as np
 
 from .analysis import pyramid_certificate
 from .backends import get_backend
-from .backends.base import QualityResult
-from .backends.hull import compute_facets, is_force_closure
 from .errors import InputError, SearchFailed
 from .grasp import Grasp
 from .model import nonnegative_friction
@@ -237,7 +235,7 @@ def find_fc_grasp_3d(obj: Object3D, contacts_per_link: Sequence[int] | None = No
         from .search_common import _improve
 
         contacts = PyramidContacts(Gs, links, mu, cone_edges)
-        idx, _, rounds = _improve(PYRAMID_HULL, contacts, idx, links, contacts.link_primitives(),
+        idx, _, rounds = _improve(get_backend("hull"), contacts, idx, links, contacts.link_primitives(),
                                   pyramid_certificate(cs, tol)[2].quality, improve, improve_candidates, tol,
                                   [obj.reachable(i) for i in range(n)])
     q = q_fc
@@ -265,30 +263,5 @@ class PyramidContacts:
     def link_primitives(self) -> list:
         """Per link, the pyramid primitives of every vertex ``(V_l, E, d)``."""
         return [pyramid_primitives(G, self.mu, self.cone_edges) for G in self.Gs]
-
-
-class _PyramidHull:
-    """The three questions :func:`icr_opt.search._improve_once` asks, on the friction pyramids (Qhull)."""
-
-    name = "hull"
-
-    @staticmethod
-    def facets(cs: ContactSet3D, tol: Tolerances = DEFAULT):
-        return compute_facets(cs.points, tol, unmerged_first=True)
-
-    @staticmethod
-    def is_force_closure(cs: ContactSet3D, tol: Tolerances = DEFAULT, F=None) -> bool:
-        F = _PyramidHull.facets(cs, tol) if F is None else F
-        return is_force_closure(cs.points, F, tol)
-
-    @staticmethod
-    def quality(cs: ContactSet3D, tol: Tolerances = DEFAULT, F=None):
-        F = _PyramidHull.facets(cs, tol) if F is None else F
-        q = float(F.offsets.min()) if F.n_facets and is_force_closure(cs.points, F, tol) else 0.0
-        return QualityResult(q, q, q, None, q, q > 0, "hull", 0, {})
-
-
-#: The pyramid hull as a backend-like object (facets, force closure, quality of 3D contact sets).
-PYRAMID_HULL = _PyramidHull()
 
 

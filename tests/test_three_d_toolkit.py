@@ -12,7 +12,7 @@ import icr_opt
 from icr_opt.backends.hull import compute_facets
 from icr_opt.cli import main
 from icr_opt.icr_mesh import compute_icrs_3d
-from icr_opt.results_check import icr_result_3d_from_dict
+from icr_opt.results_check import icr_result_from_dict
 from icr_opt.search_mesh import find_fc_grasp_3d
 from icr_opt.wrench3d import contact_set_3d
 
@@ -59,7 +59,7 @@ def test_result_reader_refuses_duplicates_and_edited_numbers(tmp_path, capsys):
     out, data = _solved(tmp_path)
     capsys.readouterr()
     obj = icr_opt.load_object("hinged_3d")
-    res = icr_result_3d_from_dict(data, obj, str(out))
+    res = icr_result_from_dict(data, obj, str(out))
     assert [r.indices.tolist() for r in res.regions] == [r["indices"] for r in data["regions"]]
 
     def refused(edit, field):
@@ -81,7 +81,7 @@ def test_result_reader_refuses_duplicates_and_edited_numbers(tmp_path, capsys):
     refused(lambda d: d.__setitem__("friction", huge), "friction")
     refused(lambda d: d.__setitem__("quality", huge), "quality")
     refused(lambda d: d.__setitem__("min_quality", huge), "min_quality")
-    refused(lambda d: d.__setitem__("basis", {"torque_length": huge}), "quality")  # read, then Q0 differs
+    refused(lambda d: d.__setitem__("basis", {"torque_length": huge}), "basis")  # out of range, as in 2D
 
 
 def test_search_and_regions_reuse_the_cached_force_maps():

@@ -318,6 +318,11 @@ class Backend(Protocol):
         ``icr_opt.icr.redundant_contacts``).  Absent: the contacts the hull
         alone leaves open get the plain test, :meth:`quality` of the grasp
         without them.
+    measures : tuple of str, and measure(cs, measure, tol, *, fc, task=None, F=None, rel_gap=...) -> MeasureResult
+        The quality measures the backend offers besides ``l1``
+        (:mod:`icr_opt.measures`: ``linf``, ``volume``, ``task``) and the
+        method computing one of them for ``cs`` (``fc``: its force-closure
+        answer; ``F``: its facets when known).  Absent: ``l1`` only.
     certify_many(G, P, mu, tol, *, certificates, compute_quality, margins, chunk, where) -> ManyAnswer
         The batched form of ``force_closure`` + ``quality`` for ``B`` grasps
         with ``k`` contacts each: force maps ``G`` ``(B, k, d, 2)``, their

@@ -399,6 +399,16 @@ def hull_answer(points: np.ndarray, tol: Tolerances, certificates: bool):
     return fc, q, margin, rank, cert
 
 
+def measure_of(cs: ContactSet, measure: str, tol: Tolerances = DEFAULT, *, fc: ForceClosureResult, task=None,
+               F: Facets | None = None, rel_gap: float | None = None):
+    """A measure other than ``l1`` (:mod:`icr_opt.measures`) from the primitives' hull (edges, pyramids or
+    soft-finger primitives): enumeration and facets; ``F`` the facets of ``cs`` when known."""
+    from ..measures import polyhedral_measure
+
+    return polyhedral_measure(cs.primitives, measure, force_closure=bool(fc.force_closure), tol=tol, task=task,
+                              F=F, facets_of=compute_facets)
+
+
 def _fc_verdict(cs: ContactSet, tol: Tolerances = DEFAULT, F: Facets | None = None) -> bool:
     return is_force_closure(cs.points, facets(cs, tol) if F is None else F, tol)
 
@@ -420,6 +430,7 @@ class HullBackend(ModuleForwarding):
     force_closure = staticmethod(force_closure)
     is_force_closure = staticmethod(_fc_verdict)
     quality = staticmethod(quality)
+    measure = staticmethod(measure_of)
     cone_zone_hits = staticmethod(cone_zone_hits)
     cone_link_masks = staticmethod(cone_link_masks)
     compute_facets = staticmethod(compute_facets)

@@ -190,6 +190,22 @@ def cone_quality(cs: ContactSet, tol: Tolerances = DEFAULT, F: Facets | None = N
     return quality(cs, tol, F, fc, cone, max_iter)
 
 
+def cone_measure_of(cs: ContactSet, measure: str, tol: Tolerances = DEFAULT, *, fc: ForceClosureResult,
+                    task=None, F: Facets | None = None, rel_gap: float = QUALITY_REL_GAP):
+    """A measure other than ``l1`` (:mod:`icr_opt.measures`): over a surface's exact cones ``linf`` by the
+    support loop and ``task`` by an SOCP; on a contour's edges by the support loop and LPs."""
+    from ...measures import cone_measure, polyhedral_measure
+    from . import measure_problems
+
+    if cs.tangent_dim == 2:
+        soft = hasattr(cs, "torsion")
+        return cone_measure(cs.G, cs.mu, cs.points, measure, force_closure=bool(fc.force_closure), tol=tol,
+                            task=task, Gm=cs.Gm if soft else None, gamma=cs.torsion if soft else None,
+                            rel_gap=rel_gap, task_socp=measure_problems.task_scale_cones)
+    return polyhedral_measure(cs.primitives, measure, force_closure=bool(fc.force_closure), tol=tol, task=task,
+                              F=F, support_lp=measure_problems.minkowski_support, task_lp=measure_problems.task_scale)
+
+
 def _fc_verdict(cs: ContactSet, tol: Tolerances = DEFAULT, F: Facets | None = None) -> bool:
     return bool(cone_force_closure(cs, tol, F).force_closure)
 
@@ -216,6 +232,7 @@ class ConicBackend(ModuleForwarding):
     force_closure = staticmethod(cone_force_closure)
     is_force_closure = staticmethod(_fc_verdict)
     quality = staticmethod(cone_quality)
+    measure = staticmethod(cone_measure_of)
     cone_zone_hits = staticmethod(cone_zone_hits)
     cone_link_masks = staticmethod(cone_link_masks)
     points_fc_lp = staticmethod(_points_fc_lp)  # the FC LP of bare points (the 3D mesh search's quick test)
