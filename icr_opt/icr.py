@@ -231,10 +231,7 @@ def compute_icrs(obj: ArticulatedObject, grasp, *, fraction: float = 0.5, rule: 
             G = None if maps is None else maps[js]
             return qualifying_points(prims[js], zones[c], q, scale, rule, be, G, mu_used, tol) & ok[js]
 
-        if m < WHOLE_LINK_BELOW:
-            idx, first, last = cyclic_run(qualify(slice(None)), index)
-        else:
-            idx, first, last = grow_run(qualify, index, m)
+        idx, first, last = obj.links[link].grow(index, qualify, whole=m < WHOLE_LINK_BELOW)
         regions.append(make_region(obj, link, index, idx, first, last, flags[c]))
     t2 = time.perf_counter()
     return IcrResult(g, tuple(regions), q0, q, float(fraction) if min_quality is None else q / q0, rule, be.name,

@@ -265,37 +265,6 @@ def _stacked(zones: list) -> tuple:
     return np.concatenate(zones, axis=0), np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(np.intp)
 
 
-def _ring_neighbours(L, verts: np.ndarray) -> np.ndarray:
-    """All mesh neighbours of ``verts`` (with repeats), by one gather over the CSR adjacency."""
-    lo, hi = L.indptr[verts], L.indptr[verts + 1]
-    cnt = hi - lo
-    pos = np.repeat(lo - np.cumsum(cnt) + cnt, cnt) + np.arange(int(cnt.sum()))
-    return L.indices[pos]
-
-
-def _grow(L, reach: np.ndarray, start: int, qualify) -> np.ndarray:
-    """Connected qualifying, reachable vertices containing ``start`` (breadth first on the mesh graph).
-
-    Each ring of new neighbours is qualified in one vectorized call, so only
-    the region and its one-vertex border are ever tested.  Sorted indices.
-    """
-    seen = np.zeros(L.size, dtype=bool)
-    member = np.zeros(L.size, dtype=bool)
-    seen[start] = True
-    frontier = np.array([start])
-    while frontier.size:
-        frontier = frontier[reach[frontier]]
-        good = frontier[np.asarray(qualify(frontier), dtype=bool)] if frontier.size else frontier
-        member[good] = True
-        if good.size == 0:
-            break
-        nb = np.unique(_ring_neighbours(L, good))
-        nb = nb[~seen[nb]]
-        seen[nb] = True
-        frontier = nb
-    return np.flatnonzero(member)
-
-
 def _soft_link_primitives(obj, link: int, pyramids: np.ndarray, gamma: float, torque_length: float) -> np.ndarray:
     """Every vertex's soft-finger primitives ``(V, 2E, d)`` on ``link`` with torsion ``gamma``: its pyramid's
     edges plus and minus ``γ Gm`` (:func:`icr_opt.soft_finger.soft_primitives`), the contact set's own rows."""
@@ -358,7 +327,7 @@ def compute_icrs_3d(obj: Object3D, grasp, *, fraction: float = 0.5, rule: str = 
                             stacked)
 
         reach = np.ones(L.size, dtype=bool) if allow_unreachable else obj.reachable(link)
-        idx = _grow(L, reach, index, qualify)
+        idx = L.grow(index, qualify, reach)[0]
         regions.append(Region(link, index, idx, -1, -1, L.size))
     if redundant:
         flags = redundant_contacts_3d(cs, q, tol=tol, F=F)

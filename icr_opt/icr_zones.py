@@ -23,6 +23,8 @@ from .backends.base import Facets
 from .cone_rule import contact_masks
 from .contacts import grasp_contacts
 from .errors import BelowThreshold, InputError, NotForceClosure
+from .surface import cyclic_run as cyclic_run
+from .surface import grow_run as grow_run
 from .threads import blas_threads
 from .tolerance import DEFAULT, Tolerances, check_zone_slack, wrench_scale, zone_slack
 from .wrench import ContactSet, WrenchBasis, friction_of
@@ -226,54 +228,3 @@ def zone_test_slack(scale: float, rule: str, backend: str, tol: Tolerances = DEF
     return zone_slack(scale, tol, solver=(rule == "cone" and get_backend(backend).numerical_solver))
 
 
-def cyclic_run(mask: np.ndarray, start: int) -> tuple:
-    """The run of True values of a closed contour's ``mask`` containing ``start``.
-
-    Returns ``(sorted indices, first, last)`` with ``first``/``last`` in
-    contour order (``-1, -1`` when ``mask[start]`` is False).
-    """
-    m = mask.size
-    if not mask[start]:
-        return np.zeros(0, dtype=int), -1, -1
-    # nxt: the first failing index after start, prv: the last one before it (both unwrapped); argmin of a bool
-    # array is its first False, or 0 when there is none (index 0 of each view below is True: mask[start])
-    ahead = int(mask[start:].argmin())
-    if ahead:
-        nxt = start + ahead
-    else:
-        wrapped = int(mask[:start].argmin()) if start else 0
-        if not start or mask[wrapped]:
-            return np.arange(m), (start + 1) % m, start  # whole contour; ends are arbitrary neighbours
-        nxt = wrapped + m
-    behind = int(mask[start::-1].argmin())
-    prv = start - behind if behind else -1 - int(mask[:start:-1].argmin())  # a failing index exists: nxt
-    if prv < -1:  # the run wraps past index 0 from below
-        idx = np.concatenate([np.arange(nxt), np.arange(prv + 1 + m, m)])
-    elif nxt > m:  # ... or from above
-        idx = np.concatenate([np.arange(nxt - m), np.arange(prv + 1, m)])
-    else:
-        idx = np.arange(prv + 1, nxt)
-    return idx, (prv + 1) % m, (nxt - 1) % m
-
-
-def grow_run(qualify, start: int, m: int, window: int = 32) -> tuple:
-    """:func:`cyclic_run` of a closed contour of ``m`` points without testing all of them.
-
-    ``qualify(js)`` maps an int array of indices to a bool array.  It is
-    called on windows ``start ± w`` with ``w`` growing ×4 until both ends of
-    the run are inside the window (or the window covers the contour), so the
-    work is proportional to the region's size, each call vectorized.
-    """
-    w = int(window)
-    while True:
-        if 2 * w + 1 >= m:
-            return cyclic_run(np.asarray(qualify(np.arange(m)), dtype=bool), start)
-        ok = np.asarray(qualify((start + np.arange(-w, w + 1)) % m), dtype=bool)
-        if not ok[w]:
-            return np.zeros(0, dtype=int), -1, -1
-        fwd, bwd = ok[w:], ok[w::-1]
-        if not fwd.all() and not bwd.all():
-            a, b = int(np.argmin(fwd)), int(np.argmin(bwd))  # first failing offsets ahead / behind
-            run = (start + np.arange(-(b - 1), a)) % m
-            return np.sort(run), int(run[0]), int(run[-1])
-        w *= 4

@@ -28,6 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import InputError
+from .surface import grow_component
 from .tolerance import AXIS_PARALLEL_TOL, MAX_MAGNITUDE, MESH_DEGENERATE_RTOL, MESH_VOLUME_RTOL, TINY
 
 __all__ = [
@@ -108,9 +109,26 @@ class MeshLink:
             object.__setattr__(self, "_vertex_areas", A)
         return A
 
+    @property
+    def sample_measures(self) -> np.ndarray:
+        """:attr:`vertex_areas` (the name shared with contours, :class:`icr_opt.surface.Surface`)."""
+        return self.vertex_areas
+
     def neighbours(self, j: int) -> np.ndarray:
         """Vertices sharing a mesh edge with vertex ``j``."""
         return self.indices[self.indptr[j]:self.indptr[j + 1]]
+
+    def grow(self, start: int, qualify, reach: np.ndarray | None = None, *, whole: bool = False) -> tuple:
+        """The connected qualifying (and reachable) vertices containing ``start``: ``(sorted indices, -1, -1)``.
+
+        Breadth first on the mesh graph (:func:`icr_opt.surface.grow_component`),
+        each ring qualified in one call; ``whole``: every vertex qualified at once first.
+        """
+        ok = np.ones(self.size, dtype=bool) if reach is None else reach
+        if whole:
+            ok = ok & np.asarray(qualify(np.arange(self.size)), dtype=bool)
+            return grow_component(self, ok, start, lambda js: np.ones(len(js), dtype=bool)), -1, -1
+        return grow_component(self, ok, start, qualify), -1, -1
 
     @property
     def edges(self) -> np.ndarray:

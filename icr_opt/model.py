@@ -36,6 +36,7 @@ import numpy as np
 from .checks import nonnegative_friction, positive_number
 from .errors import InputError
 from .kinematics import loop_null_space
+from .surface import cyclic_run, grow_run, masked
 from .tolerance import DEGENERATE_LENGTH, ELLIPSE_MIN_RATIO, MAX_MAGNITUDE, NORMAL_UNIT_TOL, SPACING_RTOL
 
 __all__ = [
@@ -138,6 +139,25 @@ class Link:
         d = np.linalg.norm(self.points - np.asarray(point, dtype=float), axis=1)
         j = int(np.argmin(d))
         return j, float(d[j])
+
+    @property
+    def sample_measures(self) -> np.ndarray:
+        """Each sample's share of the contour's length: half of its two adjacent segments; shape (m,)."""
+        seg = np.linalg.norm(np.roll(self.points, -1, axis=0) - self.points, axis=1)  # j -> j + 1
+        return 0.5 * (seg + np.roll(seg, 1))
+
+    def neighbours(self, j: int) -> np.ndarray:
+        """The two samples next to ``j`` along the closed contour (one when ``m = 2``, none when ``m = 1``)."""
+        m = self.size
+        return np.unique(np.array([(j - 1) % m, (j + 1) % m])) if m > 1 else np.zeros(0, dtype=int)
+
+    def grow(self, start: int, qualify, reach: np.ndarray | None = None, *, whole: bool = False) -> tuple:
+        """The run of qualifying (and reachable) samples containing ``start``: ``(sorted indices, first, last)``
+        (:class:`icr_opt.surface.Surface`; windows growing around ``start``, or every sample with ``whole``)."""
+        test = masked(qualify, reach)
+        if whole:
+            return cyclic_run(np.asarray(test(slice(None)), dtype=bool), start)
+        return grow_run(test, start, self.size)
 
     def transformed(self, rotation: np.ndarray, translation: np.ndarray, scale: float = 1.0) -> "Link":
         """The link after ``x -> scale * R x + t`` (normals rotate, stay unit)."""
