@@ -40,10 +40,11 @@ import numpy as np
 
 from .backends import get_backend
 from .backends.base import facet_margins
-from .errors import InputError, SearchFailed
+from .errors import InputError
 from .grasp import Grasp
 from .model import ArticulatedObject
 from .search_common import SearchResult as SearchResult
+from .search_common import Walk
 from .search_common import _improve as _improve
 from .search_common import _improve_once as _improve_once
 from .tolerance import DEFAULT, Tolerances, column_scales, numerical_rank, numerical_span
@@ -239,17 +240,13 @@ def find_fc_grasp(obj: ArticulatedObject, contacts_per_link: Sequence[int] | Non
 
     idx = random_grasp()
     initial = Grasp(list(zip(links.tolist(), idx.tolist())))
-    visited: set = set()
+    walk = Walk(max_iter, patience, progress)
     path: list = []
     how = "start"
-    distances: list = []
-    restarts = 0
-    it = 0
-    best_dist, since_best = np.inf, 0
     cs, step, trial_key = None, None, None  # step: (contact, index) replaced since the last grasp; None after a start
     while True:
         key = key_of(idx) if step is None else trial_key
-        visited.add(key)
+        walk.visited.add(key)
         path.append((how, tuple(idx.tolist())))
         cs = contacts(idx) if step is None else contacts.replaced(cs, *step)
         W = cs.points
@@ -261,21 +258,12 @@ def find_fc_grasp(obj: ArticulatedObject, contacts_per_link: Sequence[int] | Non
                 layout_spans()
             layout_ok = True
         P = W.sum(axis=0) / W.shape[0]  # = W.mean(axis=0), without its overhead
-        distances.append(float(np.sqrt(P.dot(P))))  # = np.linalg.norm(P)
-        if progress is not None:
-            progress(it, distances[-1])
-        if distances[-1] < best_dist:
-            best_dist, since_best = distances[-1], 0
-        else:
-            since_best += 1
+        walk.measured(float(np.sqrt(P.dot(P))))  # = np.linalg.norm(P)
         if be.is_force_closure(cs, tol, F):
             break
-        if it >= max_iter:
-            raise SearchFailed(f"no force-closure grasp after {max_iter} iterations ({restarts} restarts); try another"
-                               " seed, more contacts or a larger max_iter")
-        it += 1
+        walk.next_step()
         best, step = None, None
-        if F.n_facets and since_best < patience:
+        if F.n_facets and walk.hopeful:
             margins = F.margins if F.margins is not None else facet_margins(W, F)
             critical = margins <= tol.margin  # origin not strictly inside
             crit_normals = side * F.normals[critical]  # candidates have crit_normals · w̄ > 0 (sign flip: exact)
@@ -289,26 +277,21 @@ def find_fc_grasp(obj: ArticulatedObject, contacts_per_link: Sequence[int] | Non
                     c = int(cc[pos])
                     j = int(rows[pos]) - scan.offset_of[c]
                     trial_key = contacts.replaced_key(key, idx, c, j)
-                    if trial_key not in visited:
+                    if trial_key not in walk.visited:
                         best, step = idx.copy(), (c, j)
                         best[c] = j
                         break
         how = "step"
         if best is None:
             how = "restart"
-            restarts += 1
-            for _ in range(100):  # a fresh start, never a grasp already visited (when one can be found)
-                best = random_grasp()
-                if key_of(best) not in visited:
-                    break
-            best_dist, since_best = np.inf, 0
+            best = walk.restart(random_grasp, key_of)
         idx = best
 
     q_fc = float(be.quality(cs, tol, F).quality)
     idx, q, rounds = _improve(be, contacts, idx, links, prims, q_fc, improve, improve_candidates, tol, reach)
     grasp = Grasp(list(zip(links.tolist(), idx.tolist())))
-    return SearchResult(grasp, initial, q, q_fc, it, restarts, rounds, time.perf_counter() - t0, distances, seed, counts,
-                        tuple(path))
+    return SearchResult(grasp, initial, q, q_fc, walk.it, walk.restarts, rounds, time.perf_counter() - t0,
+                        walk.distances, seed, counts, tuple(path))
 
 
 def _by_distance(dd: np.ndarray):

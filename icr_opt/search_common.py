@@ -1,5 +1,7 @@
-"""What the grasp searches of both dimensions share: their result type and the improvement of Q.
+"""What the grasp searches of both dimensions share: their result type, their walk's bookkeeping, the improvement of Q.
 
+:class:`Walk` keeps the visited grasps, the centroid distances, the patience
+counter, the step budget and the restarts of the FC search's walk.
 :func:`_improve` raises Q of an FC grasp by replacing one contact of the
 nearest facet at a time; it needs only a contact-set builder and a backend,
 so the contour search (:mod:`icr_opt.search`) and the mesh search
@@ -12,10 +14,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .errors import SearchFailed
 from .grasp import Grasp
 from .tolerance import IMPROVE_RTOL
 
-__all__ = ["SearchResult"]
+__all__ = ["SearchResult", "Walk"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -73,6 +76,49 @@ class SearchResult:
         from .io import search_to_dict
 
         return search_to_dict(self)
+
+
+class Walk:
+    """The bookkeeping of an FC search's walk (the contour and the mesh search share it)."""
+
+    def __init__(self, max_iter: int, patience: int, progress=None):
+        self.max_iter, self.patience, self.progress = int(max_iter), int(patience), progress
+        self.visited: set = set()
+        self.distances: list = []
+        self.it = self.restarts = 0
+        self.best_dist, self.since_best = np.inf, 0
+
+    def measured(self, distance: float) -> None:
+        """The current grasp's centroid distance: recorded, reported, and the patience counter updated."""
+        self.distances.append(distance)
+        if self.progress is not None:
+            self.progress(self.it, distance)
+        if distance < self.best_dist:
+            self.best_dist, self.since_best = distance, 0
+        else:
+            self.since_best += 1
+
+    @property
+    def hopeful(self) -> bool:
+        """Fewer than ``patience`` steps since the distance last improved: keep stepping, not restarting."""
+        return self.since_best < self.patience
+
+    def next_step(self) -> None:
+        """Count a step after a grasp that is not FC; SearchFailed past ``max_iter``."""
+        if self.it >= self.max_iter:
+            raise SearchFailed(f"no force-closure grasp after {self.max_iter} iterations ({self.restarts} restarts);"
+                               " try another seed, more contacts or a larger max_iter")
+        self.it += 1
+
+    def restart(self, random_grasp, key_of):
+        """A fresh random grasp, never one already visited when one can be found in 100 draws."""
+        self.restarts += 1
+        for _ in range(100):
+            grasp = random_grasp()
+            if key_of(grasp) not in self.visited:
+                break
+        self.best_dist, self.since_best = np.inf, 0
+        return grasp
 
 
 def _improve(be, contacts, idx, links, prims, q, rounds, n_cand, tol, reach):

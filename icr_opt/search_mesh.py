@@ -31,11 +31,11 @@ import numpy as np
 
 from .analysis import pyramid_certificate
 from .backends import get_backend
-from .errors import InputError, SearchFailed
+from .errors import InputError
 from .grasp import Grasp
 from .model import nonnegative_friction
 from .object3d import Object3D
-from .search_common import SearchResult
+from .search_common import SearchResult, Walk
 from .tolerance import DEFAULT, Tolerances
 from .wrench import with_torque_length
 from .wrench3d import DEFAULT_CONE_EDGES, ContactSet3D, basis_3d, check_cone_edges, link_force_maps, pyramid_primitives
@@ -176,29 +176,17 @@ def find_fc_grasp_3d(obj: Object3D, contacts_per_link: Sequence[int] | None = No
 
     idx = random_grasp()
     initial = Grasp(list(zip(links.tolist(), idx.tolist())))
-    visited: set = set()
-    distances: list = []
-    restarts = it = 0
-    best_dist, since_best = np.inf, 0
+    walk = Walk(max_iter, patience, progress)
     while True:
-        visited.add(key_of(idx))
+        walk.visited.add(key_of(idx))
         P = np.mean([means[l][j] for l, j in zip(links, idx)], axis=0)
-        distances.append(float(np.linalg.norm(P)))
-        if progress is not None:
-            progress(it, distances[-1])
-        if distances[-1] < best_dist:
-            best_dist, since_best = distances[-1], 0
-        else:
-            since_best += 1
+        walk.measured(float(np.linalg.norm(P)))
         ok, u = fc_test(idx)
         if ok:
             break
-        if it >= max_iter:
-            raise SearchFailed(f"no force-closure grasp after {max_iter} iterations ({restarts} restarts); try another"
-                               " seed, more contacts or a larger max_iter")
-        it += 1
+        walk.next_step()
         best = None
-        if u is not None and since_best < patience:
+        if u is not None and walk.hopeful:
             cand_c, cand_j, cand_d = [], [], []
             for c in range(k):
                 l = links[c]
@@ -216,16 +204,11 @@ def find_fc_grasp_3d(obj: Object3D, contacts_per_link: Sequence[int] | None = No
                     trial[cc[pos]] = jj[pos]
                     if jj[pos] in idx[links == links[cc[pos]]]:  # never two contacts on one vertex
                         continue
-                    if key_of(trial) not in visited:
+                    if key_of(trial) not in walk.visited:
                         best = trial
                         break
         if best is None:
-            restarts += 1
-            for _ in range(100):
-                best = random_grasp()
-                if key_of(best) not in visited:
-                    break
-            best_dist, since_best = np.inf, 0
+            best = walk.restart(random_grasp, key_of)
         idx = best
     G = np.stack([Gs[l][j] for l, j in zip(links, idx)])
     cs = ContactSet3D(G, np.full(k, mu), cone_edges)
@@ -243,8 +226,8 @@ def find_fc_grasp_3d(obj: Object3D, contacts_per_link: Sequence[int] | None = No
         cs = ContactSet3D(np.stack([Gs[l][j] for l, j in zip(links, idx)]), np.full(k, mu), cone_edges)
         q = be.quality(cs, tol).quality if exact else pyramid_certificate(cs, tol)[2].quality
     grasp = Grasp(list(zip(links.tolist(), idx.tolist())))
-    return SearchResult(grasp, initial, q, q_fc, it, restarts, rounds, time.perf_counter() - t0, distances, seed,
-                        counts)
+    return SearchResult(grasp, initial, q, q_fc, walk.it, walk.restarts, rounds, time.perf_counter() - t0,
+                        walk.distances, seed, counts)
 
 
 class PyramidContacts:
