@@ -123,6 +123,7 @@ def test_notes_of_a_rerun_are_not_printed_when_the_scheduler_is_unreachable(tmp_
     rc, _, err = run(capsys, ["batch", jobs, "--out", out, "--retry-failed", "--scheduler", "tcp://10.255.255.1:8786"])
     line = only_line(err)  # not "retrying 1 failed job ..." first
     assert rc == 2 and "cannot reach" in line
+    assert out.read_bytes() == again.read_bytes()  # a run that never started leaves --out as it was (its error line)
     rc, _, err = run(capsys, ["batch", jobs, "--out", again, "--retry-failed"])  # a run that starts says it
     assert rc == 1 and f"retrying 1 failed job recorded in {again}" in err
 

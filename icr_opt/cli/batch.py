@@ -123,8 +123,9 @@ def _run(args, source: str, jobs, workers: int = 1, scheduler: str | None = None
         raise InputError("is both the input and --out; give another results file", args.out, "--out")
     log = ResultLog(args.out)
     notes = []  # printed once the run starts: a run refused as bad input (--scheduler) prints only its error
-    if getattr(args, "retry_failed", False):
-        retried = log.retry_failed()
+    retry = bool(getattr(args, "retry_failed", False))
+    if retry:  # the failed jobs are scheduled again; --out is rewritten without them only once the run starts
+        retried = log.forget_failed()
         if retried and not getattr(args, "quiet", False):
             notes.append(f"retrying {retried} failed job{'s' if retried != 1 else ''} recorded in {args.out}")
     if log.dropped_bytes:  # a warning: printed with --quiet too (--quiet silences the bar and the summary)
@@ -132,6 +133,8 @@ def _run(args, source: str, jobs, workers: int = 1, scheduler: str | None = None
     bar = [None]
 
     def started(summary):
+        if retry:  # the run starts (a scheduler was reached): drop the error lines before any new line is written
+            log.retry_failed()
         for msg in notes:
             print(msg, file=sys.stderr, flush=True)
         if summary.skipped:

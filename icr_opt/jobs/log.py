@@ -180,6 +180,17 @@ class ResultLog:
     def close(self) -> None:
         self._lines.close()
 
+    def forget_failed(self) -> int:
+        """Count the recorded results with an ``"error"`` as not done, in memory only; returns how many.
+
+        Their jobs are then scheduled again, and nothing on disk has changed
+        yet: call :meth:`retry_failed` (which rewrites the file) before the
+        first new result is appended, i.e. once the run is known to start.
+        """
+        errors = {id_key(r["id"]) for r in self._old + self._lines.records if "error" in r}
+        self.done = {k: v for k, v in self.done.items() if k not in errors}
+        return sum(1 for r in self._old + self._lines.records if "error" in r)
+
     def retry_failed(self) -> int:
         """Drop the recorded results with an ``"error"``, so that their jobs run again; returns how many.
 
