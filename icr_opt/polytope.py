@@ -259,8 +259,8 @@ def _simplex_planes(Y: np.ndarray, inside: np.ndarray) -> tuple[np.ndarray, np.n
     diagonal of the QR factor (M,) (≈ 0 for an affinely dependent row).
     """
     D = Y[:, 1:, :] - Y[:, :1, :]
-    Qm, Rm = np.linalg.qr(np.swapaxes(D, 1, 2), mode="complete")
-    diag = np.abs(np.diagonal(Rm, axis1=1, axis2=2))
+    Qm, Rm = np.linalg.qr(D.transpose(0, 2, 1), mode="complete")
+    diag = np.abs(Rm.diagonal(axis1=1, axis2=2))
     quality = diag.min(axis=1) / np.maximum(diag.max(axis=1), TINY)
     a = Qm[:, :, -1]
     h = np.einsum("md,md->m", a, Y[:, 0, :])
@@ -328,7 +328,7 @@ class IncrementalHull:
     def heights(self, idx: np.ndarray | None = None) -> np.ndarray:
         """``max_f (a_f · x − h_f)`` for the rows ``idx`` of ``X`` (all rows by default): > eps means outside."""
         Y = self.X if idx is None else self.X[idx]
-        return np.max(Y @ self.normals.T - self.offsets, axis=1)
+        return (Y @ self.normals.T - self.offsets).max(axis=1)
 
     def add(self, i: int) -> bool:
         """Add row ``i`` of ``X``; False (nothing changes) when it is not beyond any facet."""
@@ -350,21 +350,35 @@ class IncrementalHull:
         single = np.ones(c.shape[0], dtype=bool)
         single[1:] &= ~same
         single[:-1] &= ~same
-        hf, hk = np.divmod(np.sort(order[single]), d)              # row-major: (visible facet, position)
+        horizon = order[single]
+        horizon.sort()
+        hf, hk = np.divmod(horizon, d)                             # row-major: (visible facet, position)
         if not hf.size:
             raise HullError("the visible facets have no horizon (numerically inconsistent visibility)")
         new_S = S[fv[hf]]
         new_S[np.arange(hf.shape[0]), hk] = i
         if d == 2 and new_S.shape[0] != 2:
             raise HullError("the horizon of a polygon must have two vertices")
-        a, h, qual = _simplex_planes(self.X[new_S], self.inside)
-        if not np.all(qual > NEW_FACET_RTOL):
-            raise HullError("a new facet is degenerate")
+        a, h = self._new_planes(new_S, i, fv[hf], hk, vis)
         keep = ~vis
         self.simplices = np.concatenate([S[keep], new_S])
         self.normals = np.concatenate([self.normals[keep], a])
         self.offsets = np.concatenate([self.offsets[keep], h])
         return True
+
+    def _new_planes(self, new_S: np.ndarray, i: int, parents: np.ndarray, positions: np.ndarray,
+                    vis: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Unit outward normals (M, d) and offsets (M,) of the new simplices ``new_S`` (M, d) of :meth:`add`.
+
+        ``new_S[r]`` cones the ridge of facet ``parents[r]`` opposite position
+        ``positions[r]`` to the new point, row ``i`` of ``X``; ``vis`` (F,): the facets it sees.
+        Here: each plane afresh from its vertices (QR); HullError when one is
+        degenerate.  (A subclass may take them from the neighbouring planes.)
+        """
+        a, h, qual = _simplex_planes(self.X[new_S], self.inside)
+        if not (qual > NEW_FACET_RTOL).all():
+            raise HullError("a new facet is degenerate")
+        return a, h
 
     def vertices(self) -> np.ndarray:
         """Sorted indices of the rows of ``X`` that are vertices of some facet."""
@@ -394,7 +408,7 @@ class IncrementalHull:
         points.
         """
         idx = np.flatnonzero(self.in_hull)
-        if np.any(self.heights(idx) > slack):
+        if (self.heights(idx) > slack).any():
             raise HullError("a point lies beyond a facet")
         c = np.sort(_ridge_codes(self.simplices, self.X.shape[0]).ravel())
         if c.shape[0] % 2 or (c[0::2] != c[1::2]).any() or (c[2::2] == c[1:-1:2]).any():

@@ -31,8 +31,14 @@ from ...wrench import ContactSet, primitive_wrenches
 from ..base import Facets, ForceClosureResult, QualityResult
 from . import problems, solver
 from .fc import NAME, _contact_arrays, _points, force_closure
+from .inner_hull import AdjacentHull
 
 __all__ = ["HULL_EPS", "facets", "quality"]
+
+
+#: Private switch (benchmarks/bench_conic_quality.py times both ways): the inner polytope of :func:`quality`
+#: (``max_iter`` None) first grown as an :class:`~.inner_hull.AdjacentHull`; False: only as before.
+_ADJACENT = True
 
 
 def _normalized(points: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
@@ -54,19 +60,22 @@ def _spread_rows(X: np.ndarray, radius: float) -> np.ndarray:
 
 
 def _inner_polytope(X0: np.ndarray, Xc: np.ndarray, D: np.ndarray, eps: float, tol: Tolerances,
-                    max_iter: int | None) -> tuple[np.ndarray, float, float, float, int]:
+                    max_iter: int | None, hull: type = IncrementalHull) -> tuple[np.ndarray, float, float, float, int]:
     """``(normal, q, lower, upper, iterations)`` of the support-function loop of :func:`quality`.
 
     ``Xc``: the normalized points the inner polytope is built from (all of
     them, or a subset within a merge radius of every point: its hull lies
     inside the whole hull, so ``lower`` stays a lower bound of Q); ``X0``:
-    all the points, which give the upper bounds.  Raises HullError.
+    all the points, which give the upper bounds.  ``hull``: the class of the
+    inner polytope (:class:`.inner_hull.AdjacentHull`: when it combined
+    planes, the attaining one is recomputed from its vertices, as the base
+    class computes every plane).  Raises HullError.
     """
     start = initial_simplex(Xc, tol.rank_rtol)
     if start is None:
         raise HullError("the primitive wrenches are numerically flat, although the force-closure test found"
                         " full rank; Q cannot be computed reliably for this grasp")
-    P = IncrementalHull(Xc, start, eps)
+    P = hull(Xc, start, eps)
     upper, best = np.inf, None
     converged = False
     iterations = 0
@@ -76,12 +85,12 @@ def _inner_polytope(X0: np.ndarray, Xc: np.ndarray, D: np.ndarray, eps: float, t
         n = P.normals / D
         norm = np.sqrt(np.add.reduce(n * n, axis=1))
         h = P.offsets / norm
-        j = int(np.argmin(h))
+        j = int(h.argmin())
         a_j = n[j] / norm[j]
         above = Xc @ P.normals[j] - P.offsets[j]       # heights over facet j, normalized coordinates
-        p = int(np.argmax(above))
+        p = int(above.argmax())
         iterations += 1
-        h_exact = float(np.max(X0 @ a_j))
+        h_exact = float((X0 @ a_j).max())
         if h_exact < upper:
             upper, best = h_exact, a_j
         if above[p] <= eps:
@@ -90,6 +99,11 @@ def _inner_polytope(X0: np.ndarray, Xc: np.ndarray, D: np.ndarray, eps: float, t
         if not P.add(p):  # pragma: no cover - p is beyond facet j, so it sees it
             raise HullError("a point beyond the nearest facet was not added")
     P.check(4 * eps)
+    if converged and getattr(P, "combined", False):  # the attaining plane from its vertices
+        nj, hj = P.planes_in(Xc, np.array([j]))
+        a_j, h_j = _original(nj[0], hj[0], D)
+        h = np.array([h_j])
+        j, h_exact = 0, float(np.max(X0 @ a_j))
     if converged:  # P is unchanged since the last query: its nearest facet is a hull facet
         lower = max(float(h[j]), 0.0)
         return a_j, lower, lower, h_exact, iterations
@@ -300,15 +314,21 @@ def quality(cs: ContactSet, tol: Tolerances = DEFAULT, F: Facets | None = None,
         d = G.shape[1]
         X0 = primitive_wrenches(G, mu).reshape(-1, d)
     Xc, D, eps = _normalized(X0)
-    for merge in MERGE_STEPS:  # near-coincident primitives (μ ≲ 1e-11) make degenerate simplices: merge them
+    found = None
+    if max_iter is None and _ADJACENT:  # new planes from their neighbours' (no QR each); on trouble, as before
         try:
-            normal, q, lower, upper, iterations = _inner_polytope(
-                X0, Xc[_spread_rows(Xc, merge * eps)] if merge else Xc, D, eps, tol, max_iter)
+            found = _inner_polytope(X0, Xc, D, eps, tol, None, AdjacentHull)
+        except HullError:
+            found = None
+    for merge in MERGE_STEPS if found is None else ():  # near-coincident primitives (μ ≲ 1e-11) make
+        try:                                             # degenerate simplices: merge them
+            found = _inner_polytope(X0, Xc[_spread_rows(Xc, merge * eps)] if merge else Xc, D, eps, tol, max_iter)
             break
         except HullError as e:
             failure = e
-    else:
+    if found is None:
         raise failure
+    normal, q, lower, upper, iterations = found
     # Certify the upper bound: Clarabel's support value in direction ``normal``.
     scale = wrench_scale(X0)
     t0 = time.perf_counter()
