@@ -77,10 +77,10 @@ def measure(quick: bool, switch: bool | None) -> dict:
     if switch is not None:
         importlib.import_module("icr_opt.backends.conic.quality")._ADJACENT = switch
     be = get_backend("conic")
-    repeat = 3 if quick else 9
+    repeat = 3 if quick else 7
     out = {"ratio": {}, "fc_s": {}, "q_s": {}, "q": {}}
     for name in all_examples():
-        obj, searched, random = _grasps(name, 4 if quick else 20)
+        obj, searched, random = _grasps(name, 4 if quick else 10)
         ratios, fcs, qs, values = [], [], [], []
         for pairs in searched:
             cs = grasp_contacts(obj, pairs)[0]

@@ -80,19 +80,21 @@ def _inner_polytope(X0: np.ndarray, Xc: np.ndarray, D: np.ndarray, eps: float, t
     converged = False
     iterations = 0
     steps = Xc.shape[0] + 1 if max_iter is None else min(int(max_iter), Xc.shape[0] + 1)
+    bounded = steps < Xc.shape[0] + 1
     for _ in range(steps):   # each unconverged step adds a new point: N + 1 steps always converge
         # the facets' planes in the original coordinates (:func:`_original`), only the nearest one's normal
         n = P.normals / D
         norm = np.sqrt(np.add.reduce(n * n, axis=1))
         h = P.offsets / norm
         j = int(h.argmin())
-        a_j = n[j] / norm[j]
         above = Xc @ P.normals[j] - P.offsets[j]       # heights over facet j, normalized coordinates
         p = int(above.argmax())
         iterations += 1
-        h_exact = float((X0 @ a_j).max())
-        if h_exact < upper:
-            upper, best = h_exact, a_j
+        if bounded or above[p] <= eps or iterations == steps:  # the upper bound: needed at the end, or each
+            a_j = n[j] / norm[j]                                 # step when the steps may run out first
+            h_exact = float((X0 @ a_j).max())
+            if h_exact < upper:
+                upper, best = h_exact, a_j
         if above[p] <= eps:
             converged = True
             break
