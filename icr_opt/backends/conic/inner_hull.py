@@ -74,5 +74,5 @@ class AdjacentHull(IncrementalHull):
         if bad.size:  # a thin wedge (or a non-finite value): these planes from their vertices
             a_b, _ = super()._new_planes(new_S[bad], i, parents[bad], positions[bad], vis)
             a[bad] = a_b
-        self.combined = True
+        self.combined = self.combined or bad.size < a.shape[0]
         return a, a @ p
