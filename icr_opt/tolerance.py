@@ -122,6 +122,7 @@ __all__ = [
     "SOLVER_SLACK", "BACKEND_Q_RTOL", "TINY", "REACH_RTOL", "MAX_MAGNITUDE", "NORMAL_UNIT_TOL", "SPACING_RTOL",
     "DEGENERATE_LENGTH", "ELLIPSE_MIN_RATIO", "ROTATION_ATOL", "MESH_DEGENERATE_RTOL", "MESH_VOLUME_RTOL",
     "AXIS_PARALLEL_TOL", "SAMPLE_MERGE_RTOL", "VERTEX_RANK_RTOL", "PLANE_RTOL", "START_SIMPLEX_RTOL", "NEW_FACET_RTOL",
+    "ADJACENT_MIN_NORM",
     "FACET_VOLUME_RTOL", "SOLVER_TOL_FLOOR", "SOLVER_INFEAS_FLOOR", "SVD_ROUNDING", "HULL_EPS", "MERGE_STEPS",
     "SIMPLEX_TOL", "POLISH_TOL", "SCREEN_GAP", "SCREEN_BOUNDARY", "RECHECK_BAND", "DUAL_NORM_MAX", "BASIS_GAP",
     "BASIS_NOISE", "ZERO_RTOL", "BATCH_RANK_FACTOR", "WOLFE_TOL", "WOLFE_ZERO", "MIN_DISTANCE", "MAX_CONDITION",
@@ -209,6 +210,11 @@ START_SIMPLEX_RTOL = 1e-13
 #: A facet the incremental hull adds is refused as degenerate (a :class:`~icr_opt.polytope.HullError`) when its
 #: smallest relative QR diagonal is not above this.
 NEW_FACET_RTOL = 1e-14
+
+#: The conic Q's inner polytope (:mod:`icr_opt.backends.conic.inner_hull`) keeps a new plane combined from its two
+#: neighbours, ``n = h_v n_u − h_u n_v``, when ``‖n‖ ≥ ADJACENT_MIN_NORM · (h_v − h_u)`` (1 for an orthogonal pair;
+#: the combination's rounding grows by at most its inverse); below, the plane is computed from its vertices.
+ADJACENT_MIN_NORM = 0.25
 
 # --- hull backend (backends/hull.py) -----------------------------------------
 

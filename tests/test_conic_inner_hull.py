@@ -134,7 +134,7 @@ def test_combined_planes_are_the_planes_through_the_vertices(d, monkeypatch):
 def test_thin_wedges_are_planed_from_their_vertices(monkeypatch):
     """Below ADJACENT_MIN_NORM a plane comes from its vertices: with the bar at 2 (above any ratio) every one does."""
     monkeypatch.setattr(inner_hull, "ADJACENT_MIN_FACETS", 1)
-    monkeypatch.setattr(inner_hull, "ADJACENT_MIN_NORM", 2.0)
+    monkeypatch.setattr(inner_hull, "ADJACENT_MIN_NORM", 2.0)  # (read from icr_opt.tolerance at import)
     rng = np.random.default_rng(0)
     X = rng.normal(size=(40, 5))
     order = rng.permutation(40)
@@ -167,3 +167,38 @@ def test_a_cap_on_support_queries_keeps_the_loop_as_before(monkeypatch):
     assert (capped.quality, capped.lower, capped.upper, capped.iterations) == (ref.quality, ref.lower, ref.upper,
                                                                                ref.iterations)
     assert capped.lower <= conic.quality(cs).quality <= capped.upper
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", EXAMPLES_2D)
+def test_sweep_conic_quality_equals_before(name, monkeypatch):
+    """30 random FC grasps per built-in and friction, with the default contacts and two more per link."""
+    for mu in (None, 1e-6, 1e-9, 1e3):
+        for extra in (1, 2) if mu in (1e-6, 1e-9) else (0, 2):
+            for cs in _fc_sets(name, 30, mu=mu, extra=extra, seed=7):
+                new, old = _both(cs, monkeypatch)
+                _assert_same(new, old, cs)
+
+
+@pytest.mark.parametrize("cone", ["polyhedral", "circular"])
+def test_support_lp_cross_check_gives_the_same_answer_with_one_clarabel_solve(cone):
+    """Without ``support_lp`` (the default) Q given the FC answer calls no solver; with it, one support problem."""
+    from icr_opt.backends.conic import solver
+
+    kind = "support_polyhedral" if cone == "polyhedral" else "support_circular"
+    for cs in _fc_sets("paper_ex4", 3, seed=2):
+        fc = conic.force_closure(cs, cone=cone)
+        solver.clear_cache()
+        plain = conic.quality(cs, fc=fc, cone=cone)
+        assert solver.cache_info() == {}
+        checked = conic.quality(cs, fc=fc, cone=cone, support_lp=True)
+        assert solver.cache_info()[kind]["solves"] == 1
+        assert (plain.quality, plain.lower, plain.upper) == (checked.quality, checked.lower, checked.upper)
+        assert np.array_equal(plain.normal, checked.normal)
+
+
+@pytest.mark.parametrize("bad", [1, "yes", None])
+def test_support_lp_must_be_true_or_false(bad):
+    cs = _fc_sets("rigid_box", 1)[0]
+    with pytest.raises(icr_opt.errors.InputError, match="support_lp"):
+        conic.quality(cs, support_lp=bad)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import sys
 
 import numpy as np
@@ -119,7 +120,7 @@ def test_conic_quality_support_lp_reuse_does_not_change_q():
     rng = np.random.default_rng(5)
     sets = [cs for cs in _sets(rng, 160) if hull_fc(cs)]
     assert len(sets) >= 20
-    first, second, _ = _in_two_orders(conic.quality, sets, rng)
+    first, second, _ = _in_two_orders(functools.partial(conic.quality, support_lp=True), sets, rng)
     for i, a in enumerate(first):
         b = second[i]
         assert (a.quality, a.lower, a.upper) == (b.quality, b.lower, b.upper)

@@ -17,7 +17,7 @@ need one small QR factorization each.
 
 The combination loses accuracy when ``n_v`` and ``n_u`` nearly cancel (a
 thin wedge at ``R``): a new plane whose ``‖n‖`` is below
-:data:`ADJACENT_MIN_NORM` times ``h_v − h_u`` is computed from its vertices
+:data:`~icr_opt.tolerance.ADJACENT_MIN_NORM` times ``h_v − h_u`` is computed from its vertices
 instead (the rounding of the combined planes then grows by at most that
 factor's inverse per generation).  The callers recompute the one plane they
 report from its vertices (:meth:`~icr_opt.polytope.IncrementalHull.planes_in`)
@@ -30,15 +30,13 @@ import numpy as np
 
 from ...errors import HullError
 from ...polytope import IncrementalHull, _ridge_codes
+from ...tolerance import ADJACENT_MIN_NORM
 
 __all__ = ["ADJACENT_MIN_FACETS", "ADJACENT_MIN_NORM", "AdjacentHull"]
 
 #: Fewer new facets than this are planed from their vertices (a QR each costs less than the neighbour lookup then).
 ADJACENT_MIN_FACETS = 16
 
-#: A combined plane is kept when ``‖h_v n_u − h_u n_v‖ ≥ ADJACENT_MIN_NORM · (h_v − h_u)`` (1: an
-#: orthogonal pair; the combination's rounding grows by at most its inverse), else taken from its vertices.
-ADJACENT_MIN_NORM = 1 / 4
 
 
 class AdjacentHull(IncrementalHull):

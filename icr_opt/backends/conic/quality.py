@@ -235,9 +235,37 @@ def _hull_attempts(Xc: np.ndarray, Zm: np.ndarray, Tm: np.ndarray, eps: float):
         yield Z, T, e, order
 
 
+def _support_check(X0: np.ndarray, caps: tuple | None, normal: np.ndarray, upper: float, tol: Tolerances,
+                   timings: dict) -> None:
+    """Clarabel's support value over the primitives ``X0`` (N, d) (``caps`` None: the LP) or over the 2D circular
+    cones ``caps = (G, mu)`` (the SOCP) in direction ``normal``; SolverError unless it is ``upper`` (the closed form)
+    to the solver's accuracy.  Its times are added to ``timings``."""
+    scale = wrench_scale(X0)
+    t0 = time.perf_counter()
+    if caps is None:
+        # the LP of max normal · w over the primitives, scaled to unit largest |cost| (so that a kept solver,
+        # without equilibration, answers as a fresh one: tests/test_conic_reuse.py); one solver per N, updated
+        v = X0 @ normal
+        vmax = float(np.max(np.abs(v)))
+        vmax = vmax if vmax > 0 else 1.0
+        data = problems.support_polyhedral(v / vmax)
+    else:
+        G, mu = caps
+        vmax = scale
+        Gs = G / scale
+        data = problems.support_circular(Gs[:, :, 0] @ normal,
+                                         (np.einsum("kdj,d->jk", Gs[:, :, 1:], normal) * mu[None, :]))
+    build = time.perf_counter() - t0
+    sol = solver.solve(data, tol, reuse=caps is None, accept=("Solved",))
+    solver.add_timing(timings, sol, build)
+    h_lp = -sol.objective * vmax
+    if not abs(h_lp - upper) <= SOLVER_SLACK * tol.solver * scale:
+        raise SolverError(f"the support LP gives {h_lp!r} where the closed form gives {upper!r}", sol.status)
+
+
 def quality(cs: ContactSet, tol: Tolerances = DEFAULT, F: Facets | None = None,
             fc: ForceClosureResult | None = None, cone: str = "polyhedral",
-            max_iter: int | None = None) -> QualityResult:
+            max_iter: int | None = None, *, support_lp: bool = False) -> QualityResult:
     """Quality ``Q`` (distance from the origin to the nearest hull facet) without Qhull.
 
     Support-function method: keep an inner polytope ``P`` of primitive
@@ -250,9 +278,11 @@ def quality(cs: ContactSet, tol: Tolerances = DEFAULT, F: Facets | None = None,
     ``Q = δ``; otherwise the maximiser is added to ``P`` (only the facets it
     sees change).  Each step adds a new primitive, so at most ``2k − d``
     steps are taken.  At the end the facet structure of ``P`` is checked
-    (every point beneath every facet, each ridge shared by two facets) and
-    the upper bound is certified by one support LP / SOCP solved by Clarabel
-    in the final direction.
+    (every point beneath every facet, each ridge shared by two facets).  The
+    upper bound is the support LP's optimum in closed form (``λ`` on the
+    largest ``a · w_i``, dual value that largest ``a · w_i``: a certified
+    optimum without a solver); ``support_lp`` also solves that LP / SOCP with
+    Clarabel and checks that it agrees.
 
     Parameters
     ----------
@@ -272,6 +302,11 @@ def quality(cs: ContactSet, tol: Tolerances = DEFAULT, F: Facets | None = None,
         dimensions with a gap of 7–19 % and no sign of it but the bounds).
         A number: when reached, ``quality`` is the proven lower bound and
         ``lower < upper`` shows the remaining gap.
+    support_lp : bool
+        Also solve the support problem in the final direction with Clarabel
+        (before issue 26 always done: one solve, its time in ``solve``) and
+        raise SolverError unless its value matches the closed form.  The
+        answer is the same either way.
 
     Returns
     -------
@@ -280,14 +315,14 @@ def quality(cs: ContactSet, tol: Tolerances = DEFAULT, F: Facets | None = None,
         unit normal of the attaining facet (every primitive has ``a·w ≤
         upper``), ``offset = upper``, ``iterations`` = support queries,
         ``timings`` with ``build``, ``solve`` (Clarabel, summed over the
-        force-closure test and the certifying support problem) and ``total``
+        force-closure test and, with ``support_lp``, the support problem) and ``total``
         (with ``fc`` given, its ``total`` plus this call's).
 
     Raises
     ------
     SolverError
-        Clarabel failed, or its support value disagrees with the closed form
-        by more than its accuracy.
+        (``support_lp``) Clarabel failed, or its support value disagrees with
+        the closed form by more than its accuracy.
     icr_opt.polytope.HullError
         The inner polytope met numerically inconsistent visibility, or the
         primitives are numerically flat although the FC test found full rank.
@@ -297,6 +332,8 @@ def quality(cs: ContactSet, tol: Tolerances = DEFAULT, F: Facets | None = None,
     if max_iter is not None and (isinstance(max_iter, bool) or not isinstance(max_iter, (int, np.integer))
                                  or max_iter < 1):
         raise InputError(f"max_iter must be None or an integer ≥ 1, got {max_iter!r}", field="max_iter")
+    if not isinstance(support_lp, (bool, np.bool_)):
+        raise InputError(f"support_lp must be True or False, got {support_lp!r}", field="support_lp")
     given = 0.0  # a force-closure test done before this call: its time counts in total, as its solve does in solve
     if fc is None:
         fc = force_closure(cs, tol, cone=cone)
@@ -331,27 +368,9 @@ def quality(cs: ContactSet, tol: Tolerances = DEFAULT, F: Facets | None = None,
     if found is None:
         raise failure
     normal, q, lower, upper, iterations = found
-    # Certify the upper bound: Clarabel's support value in direction ``normal``.
-    scale = wrench_scale(X0)
-    t0 = time.perf_counter()
-    if cone == "polyhedral":
-        # the LP of max normal · w over the primitives, scaled to unit largest |cost| (so that a kept solver,
-        # without equilibration, answers as a fresh one: tests/test_conic_reuse.py); one solver per N, updated
-        v = X0 @ normal
-        vmax = float(np.max(np.abs(v)))
-        vmax = vmax if vmax > 0 else 1.0
-        data = problems.support_polyhedral(v / vmax)
-    else:
-        vmax = scale
-        Gs = G / scale
-        data = problems.support_circular(Gs[:, :, 0] @ normal,
-                                         (np.einsum("kdj,d->jk", Gs[:, :, 1:], normal) * mu[None, :]))
-    build = time.perf_counter() - t0
-    sol = solver.solve(data, tol, reuse=cone == "polyhedral", accept=("Solved",))
-    solver.add_timing(timings, sol, build)
-    h_lp = -sol.objective * vmax
-    if not abs(h_lp - upper) <= SOLVER_SLACK * tol.solver * scale:
-        raise SolverError(f"the support LP gives {h_lp!r} where the closed form gives {upper!r}", sol.status)
+    if support_lp:  # cross-check the upper bound: Clarabel's support value in direction ``normal``
+        _support_check(X0, None if cone == "polyhedral" else (G, mu), normal, upper, tol, timings)
+
     q = min(q, upper)
     lower = min(lower, q)
     timings["total"] = given + time.perf_counter() - t_start
