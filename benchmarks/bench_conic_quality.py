@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import inspect
 import json
 import os
 import statistics
@@ -70,9 +71,10 @@ def _grasps(name: str, n_random: int):
 def measure(quick: bool, switch: bool | None) -> dict:
     """This tree's ratios and Q values (``switch``: set ``_ADJACENT`` to it first; None: leave it)."""
     import icr_opt  # noqa: F401  (the tree on sys.path)
-    from icr_opt.backends import get_backend
+    from icr_opt.backends import conic, get_backend
     from icr_opt.contacts import grasp_contacts
     from icr_opt.io import all_examples
+    from icr_opt.model import ArticulatedObject
 
     if switch is not None:
         importlib.import_module("icr_opt.backends.conic.quality")._ADJACENT = switch
@@ -98,6 +100,17 @@ def measure(quick: bool, switch: bool | None) -> dict:
             qs.append(statistics.median(t_q))
             ratios.append(qs[-1] / fcs[-1])
             values.append(float(q.quality))
+        if "support_lp" in inspect.signature(conic.quality).parameters and isinstance(obj, ArticulatedObject):
+            t_lp = []  # this tree's Q with Clarabel's cross-check of the upper bound (as before issue 26)
+            for pairs in searched:
+                cs = grasp_contacts(obj, pairs)[0]
+                times = []
+                for _ in range(repeat):
+                    t0 = time.perf_counter()
+                    conic.quality(cs, fc=be.force_closure(cs), support_lp=True)
+                    times.append(time.perf_counter() - t0)
+                t_lp.append(statistics.median(times))
+            out.setdefault("lp_ratio", {})[name] = statistics.median(t / f for t, f in zip(t_lp, fcs))
         for pairs in random:
             for mu in (None, 1e-6, 1e3):
                 cs = grasp_contacts(obj, pairs, mu=mu)[0]
@@ -148,6 +161,8 @@ def run(quick: bool = False, before: str | None = None, rounds: int = 3) -> dict
         table[name] = {k: statistics.median(m["ratio"][name] for m in got[k]) for k in names}
         table[name].update({f"{k}_q_ms": 1e3 * statistics.median(m["q_s"][name] for m in got[k]) for k in names})
         table[name]["fc_ms"] = 1e3 * statistics.median(m["fc_s"][name] for m in got["after"])
+        lp = [m["lp_ratio"][name] for m in got["after"] if name in m.get("lp_ratio", {})]
+        table[name]["after_support_lp"] = statistics.median(lp) if lp else None
     worst = max(_worst(a, b)[0] for a in got["before"] for b in got["after"])
     return {"table": table, "median": {k: statistics.median(t[k] for t in table.values()) for k in names},
             "worst_rel_diff": worst, "grasps": _worst(got["before"][0], got["after"][0])[1],
@@ -157,11 +172,12 @@ def run(quick: bool = False, before: str | None = None, rounds: int = 3) -> dict
 
 def markdown(r: dict) -> str:
     lines = [f"Before: {r['before']}; after: this tree; {r['rounds']} rounds, alternately.", "",
-             "| example | FC (ms) | FC+Q before (ms) | FC+Q after (ms) | ratio before | ratio after |",
-             "|---|---:|---:|---:|---:|---:|"]
+             "| example | FC (ms) | FC+Q before (ms) | FC+Q after (ms) | ratio before | ratio after |"
+             " ratio after, `support_lp=True` |", "|---|---:|---:|---:|---:|---:|---:|"]
     for name, t in r["table"].items():
+        lp = "–" if t.get("after_support_lp") is None else f"{t['after_support_lp']:.2f}"
         lines.append(f"| {name} | {t['fc_ms']:.2f} | {t['before_q_ms']:.2f} | {t['after_q_ms']:.2f} "
-                     f"| {t['before']:.2f} | {t['after']:.2f} |")
+                     f"| {t['before']:.2f} | {t['after']:.2f} | {lp} |")
     lines += ["", f"Median ratio (FC+Q) / FC over the {len(r['table'])} built-ins: before {r['median']['before']:.2f},"
               f" after {r['median']['after']:.2f}.  Q on {r['grasps']} grasps: largest relative difference"
               f" {r['worst_rel_diff']:.2g}."]
