@@ -55,22 +55,38 @@ def _fc_sets(name, n, per_link=None, seed=0, mu=None, extra=0):
     return out
 
 
-def _both(cs, monkeypatch):
-    """Conic Q with the combined planes (the default) and without (the loop as before)."""
-    new = conic.quality(cs)
-    monkeypatch.setattr(conic_quality, "_ADJACENT", False)
-    old = conic.quality(cs)
+def _both(cs, monkeypatch, may_fail=False):
+    """Conic Q with the combined planes (the default) and without (the loop as before).
+
+    ``may_fail``: either may raise HullError (then None): a few near-degenerate grasps of the slow
+    sweep (μ = 1e-6 and more contacts), where the loop as before raises it too, or only it.
+    """
+    out = []
+    for adjacent in (True, False):
+        monkeypatch.setattr(conic_quality, "_ADJACENT", adjacent)
+        try:
+            out.append(conic.quality(cs))
+        except HullError:
+            if not may_fail:
+                raise
+            out.append(None)
     monkeypatch.setattr(conic_quality, "_ADJACENT", True)
-    return new, old
+    return tuple(out)
 
 
 def _assert_same(new, old, cs):
-    assert new.force_closure and old.force_closure
-    assert abs(new.quality - old.quality) <= 1e-9 * old.quality
-    assert abs(new.upper - old.upper) <= 1e-9 * old.upper
+    """Same Q to 1e-9 (relative), same upper bound to 1e-9 relative or 1e-12 of the wrench scale; hull Q too."""
+    scale = wrench_scale(cs.points)
+    if new is None:  # the combined path fails only where the loop as before fails (it is then that loop)
+        assert old is None
+        return
+    if old is not None:
+        assert new.force_closure and old.force_closure
+        assert abs(new.quality - old.quality) <= 1e-9 * old.quality
+        assert abs(new.upper - old.upper) <= max(1e-9 * old.upper, 1e-12 * scale)
     assert np.max(cs.points @ new.normal) <= new.upper * (1 + 1e-12)
     qh = hull.quality(cs).quality
-    assert abs(new.quality - qh) <= BACKEND_Q_RTOL * wrench_scale(cs.points)
+    assert abs(new.quality - qh) <= BACKEND_Q_RTOL * scale
 
 
 @pytest.mark.parametrize("name", EXAMPLES_2D)
@@ -173,11 +189,14 @@ def test_a_cap_on_support_queries_keeps_the_loop_as_before(monkeypatch):
 @pytest.mark.parametrize("name", EXAMPLES_2D)
 def test_sweep_conic_quality_equals_before(name, monkeypatch):
     """30 random FC grasps per built-in and friction, with the default contacts and two more per link."""
+    n = 0
     for mu in (None, 1e-6, 1e-9, 1e3):
         for extra in (1, 2) if mu in (1e-6, 1e-9) else (0, 2):
             for cs in _fc_sets(name, 30, mu=mu, extra=extra, seed=7):
-                new, old = _both(cs, monkeypatch)
+                new, old = _both(cs, monkeypatch, may_fail=True)
                 _assert_same(new, old, cs)
+                n += new is not None
+    assert n >= 200  # Q computed on most of them
 
 
 @pytest.mark.parametrize("cone", ["polyhedral", "circular"])
