@@ -196,7 +196,7 @@ def test_sweep_conic_quality_equals_before(name, monkeypatch):
                 new, old = _both(cs, monkeypatch, may_fail=True)
                 _assert_same(new, old, cs)
                 n += new is not None
-    assert n >= 150  # Q computed on most of them (slider: 189 of the 196 drawn)
+    assert n >= 150  # Q computed on most of them (slider: 189; 6 more raise HullError both ways)
 
 
 @pytest.mark.parametrize("cone", ["polyhedral", "circular"])
