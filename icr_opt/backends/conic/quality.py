@@ -31,8 +31,14 @@ from ...wrench import ContactSet, primitive_wrenches
 from ..base import Facets, ForceClosureResult, QualityResult
 from . import problems, solver
 from .fc import NAME, _contact_arrays, _points, force_closure
+from .inner_hull import AdjacentHull
 
 __all__ = ["HULL_EPS", "facets", "quality"]
+
+
+#: Private switch (benchmarks/bench_conic_quality.py times both ways): the inner polytope of :func:`quality`
+#: (``max_iter`` None) first grown as an :class:`~.inner_hull.AdjacentHull`; False: only as before.
+_ADJACENT = True
 
 
 def _normalized(points: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
@@ -54,42 +60,52 @@ def _spread_rows(X: np.ndarray, radius: float) -> np.ndarray:
 
 
 def _inner_polytope(X0: np.ndarray, Xc: np.ndarray, D: np.ndarray, eps: float, tol: Tolerances,
-                    max_iter: int | None) -> tuple[np.ndarray, float, float, float, int]:
+                    max_iter: int | None, hull: type = IncrementalHull) -> tuple[np.ndarray, float, float, float, int]:
     """``(normal, q, lower, upper, iterations)`` of the support-function loop of :func:`quality`.
 
     ``Xc``: the normalized points the inner polytope is built from (all of
     them, or a subset within a merge radius of every point: its hull lies
     inside the whole hull, so ``lower`` stays a lower bound of Q); ``X0``:
-    all the points, which give the upper bounds.  Raises HullError.
+    all the points, which give the upper bounds.  ``hull``: the class of the
+    inner polytope (:class:`.inner_hull.AdjacentHull`: when it combined
+    planes, the attaining one is recomputed from its vertices, as the base
+    class computes every plane).  Raises HullError.
     """
     start = initial_simplex(Xc, tol.rank_rtol)
     if start is None:
         raise HullError("the primitive wrenches are numerically flat, although the force-closure test found"
                         " full rank; Q cannot be computed reliably for this grasp")
-    P = IncrementalHull(Xc, start, eps)
+    P = hull(Xc, start, eps)
     upper, best = np.inf, None
     converged = False
     iterations = 0
     steps = Xc.shape[0] + 1 if max_iter is None else min(int(max_iter), Xc.shape[0] + 1)
+    bounded = steps < Xc.shape[0] + 1
     for _ in range(steps):   # each unconverged step adds a new point: N + 1 steps always converge
         # the facets' planes in the original coordinates (:func:`_original`), only the nearest one's normal
         n = P.normals / D
         norm = np.sqrt(np.add.reduce(n * n, axis=1))
         h = P.offsets / norm
-        j = int(np.argmin(h))
-        a_j = n[j] / norm[j]
+        j = int(h.argmin())
         above = Xc @ P.normals[j] - P.offsets[j]       # heights over facet j, normalized coordinates
-        p = int(np.argmax(above))
+        p = int(above.argmax())
         iterations += 1
-        h_exact = float(np.max(X0 @ a_j))
-        if h_exact < upper:
-            upper, best = h_exact, a_j
+        if bounded or above[p] <= eps or iterations == steps:  # the upper bound: needed at the end, or each
+            a_j = n[j] / norm[j]                                 # step when the steps may run out first
+            h_exact = float((X0 @ a_j).max())
+            if h_exact < upper:
+                upper, best = h_exact, a_j
         if above[p] <= eps:
             converged = True
             break
         if not P.add(p):  # pragma: no cover - p is beyond facet j, so it sees it
             raise HullError("a point beyond the nearest facet was not added")
     P.check(4 * eps)
+    if converged and getattr(P, "combined", False):  # the attaining plane from its vertices
+        nj, hj = P.planes_in(Xc, np.array([j]))
+        a_j, h_j = _original(nj[0], hj[0], D)
+        h = np.array([h_j])
+        j, h_exact = 0, float(np.max(X0 @ a_j))
     if converged:  # P is unchanged since the last query: its nearest facet is a hull facet
         lower = max(float(h[j]), 0.0)
         return a_j, lower, lower, h_exact, iterations
@@ -219,9 +235,37 @@ def _hull_attempts(Xc: np.ndarray, Zm: np.ndarray, Tm: np.ndarray, eps: float):
         yield Z, T, e, order
 
 
+def _support_check(X0: np.ndarray, caps: tuple | None, normal: np.ndarray, upper: float, tol: Tolerances,
+                   timings: dict) -> None:
+    """Clarabel's support value over the primitives ``X0`` (N, d) (``caps`` None: the LP) or over the 2D circular
+    cones ``caps = (G, mu)`` (the SOCP) in direction ``normal``; SolverError unless it is ``upper`` (the closed form)
+    to the solver's accuracy.  Its times are added to ``timings``."""
+    scale = wrench_scale(X0)
+    t0 = time.perf_counter()
+    if caps is None:
+        # the LP of max normal · w over the primitives, scaled to unit largest |cost| (so that a kept solver,
+        # without equilibration, answers as a fresh one: tests/test_conic_reuse.py); one solver per N, updated
+        v = X0 @ normal
+        vmax = float(np.max(np.abs(v)))
+        vmax = vmax if vmax > 0 else 1.0
+        data = problems.support_polyhedral(v / vmax)
+    else:
+        G, mu = caps
+        vmax = scale
+        Gs = G / scale
+        data = problems.support_circular(Gs[:, :, 0] @ normal,
+                                         (np.einsum("kdj,d->jk", Gs[:, :, 1:], normal) * mu[None, :]))
+    build = time.perf_counter() - t0
+    sol = solver.solve(data, tol, reuse=caps is None, accept=("Solved",))
+    solver.add_timing(timings, sol, build)
+    h_lp = -sol.objective * vmax
+    if not abs(h_lp - upper) <= SOLVER_SLACK * tol.solver * scale:
+        raise SolverError(f"the support LP gives {h_lp!r} where the closed form gives {upper!r}", sol.status)
+
+
 def quality(cs: ContactSet, tol: Tolerances = DEFAULT, F: Facets | None = None,
             fc: ForceClosureResult | None = None, cone: str = "polyhedral",
-            max_iter: int | None = None) -> QualityResult:
+            max_iter: int | None = None, *, support_lp: bool = False) -> QualityResult:
     """Quality ``Q`` (distance from the origin to the nearest hull facet) without Qhull.
 
     Support-function method: keep an inner polytope ``P`` of primitive
@@ -234,9 +278,11 @@ def quality(cs: ContactSet, tol: Tolerances = DEFAULT, F: Facets | None = None,
     ``Q = δ``; otherwise the maximiser is added to ``P`` (only the facets it
     sees change).  Each step adds a new primitive, so at most ``2k − d``
     steps are taken.  At the end the facet structure of ``P`` is checked
-    (every point beneath every facet, each ridge shared by two facets) and
-    the upper bound is certified by one support LP / SOCP solved by Clarabel
-    in the final direction.
+    (every point beneath every facet, each ridge shared by two facets).  The
+    upper bound is the support LP's optimum in closed form (``λ`` on the
+    largest ``a · w_i``, dual value that largest ``a · w_i``: a certified
+    optimum without a solver); ``support_lp`` also solves that LP / SOCP with
+    Clarabel and checks that it agrees.
 
     Parameters
     ----------
@@ -256,6 +302,11 @@ def quality(cs: ContactSet, tol: Tolerances = DEFAULT, F: Facets | None = None,
         dimensions with a gap of 7–19 % and no sign of it but the bounds).
         A number: when reached, ``quality`` is the proven lower bound and
         ``lower < upper`` shows the remaining gap.
+    support_lp : bool
+        Also solve the support problem in the final direction with Clarabel
+        (before issue 26 always done: one solve, its time in ``solve``) and
+        raise SolverError unless its value matches the closed form.  The
+        answer is the same either way.
 
     Returns
     -------
@@ -264,14 +315,14 @@ def quality(cs: ContactSet, tol: Tolerances = DEFAULT, F: Facets | None = None,
         unit normal of the attaining facet (every primitive has ``a·w ≤
         upper``), ``offset = upper``, ``iterations`` = support queries,
         ``timings`` with ``build``, ``solve`` (Clarabel, summed over the
-        force-closure test and the certifying support problem) and ``total``
+        force-closure test and, with ``support_lp``, the support problem) and ``total``
         (with ``fc`` given, its ``total`` plus this call's).
 
     Raises
     ------
     SolverError
-        Clarabel failed, or its support value disagrees with the closed form
-        by more than its accuracy.
+        (``support_lp``) Clarabel failed, or its support value disagrees with
+        the closed form by more than its accuracy.
     icr_opt.polytope.HullError
         The inner polytope met numerically inconsistent visibility, or the
         primitives are numerically flat although the FC test found full rank.
@@ -281,6 +332,8 @@ def quality(cs: ContactSet, tol: Tolerances = DEFAULT, F: Facets | None = None,
     if max_iter is not None and (isinstance(max_iter, bool) or not isinstance(max_iter, (int, np.integer))
                                  or max_iter < 1):
         raise InputError(f"max_iter must be None or an integer ≥ 1, got {max_iter!r}", field="max_iter")
+    if not isinstance(support_lp, (bool, np.bool_)):
+        raise InputError(f"support_lp must be True or False, got {support_lp!r}", field="support_lp")
     given = 0.0  # a force-closure test done before this call: its time counts in total, as its solve does in solve
     if fc is None:
         fc = force_closure(cs, tol, cone=cone)
@@ -300,36 +353,24 @@ def quality(cs: ContactSet, tol: Tolerances = DEFAULT, F: Facets | None = None,
         d = G.shape[1]
         X0 = primitive_wrenches(G, mu).reshape(-1, d)
     Xc, D, eps = _normalized(X0)
-    for merge in MERGE_STEPS:  # near-coincident primitives (μ ≲ 1e-11) make degenerate simplices: merge them
+    found = None
+    if max_iter is None and _ADJACENT:  # new planes from their neighbours' (no QR each); on trouble, as before
         try:
-            normal, q, lower, upper, iterations = _inner_polytope(
-                X0, Xc[_spread_rows(Xc, merge * eps)] if merge else Xc, D, eps, tol, max_iter)
+            found = _inner_polytope(X0, Xc, D, eps, tol, None, AdjacentHull)
+        except HullError:
+            found = None
+    for merge in MERGE_STEPS if found is None else ():  # near-coincident primitives (μ ≲ 1e-11) make
+        try:                                             # degenerate simplices: merge them
+            found = _inner_polytope(X0, Xc[_spread_rows(Xc, merge * eps)] if merge else Xc, D, eps, tol, max_iter)
             break
         except HullError as e:
             failure = e
-    else:
+    if found is None:
         raise failure
-    # Certify the upper bound: Clarabel's support value in direction ``normal``.
-    scale = wrench_scale(X0)
-    t0 = time.perf_counter()
-    if cone == "polyhedral":
-        # the LP of max normal · w over the primitives, scaled to unit largest |cost| (so that a kept solver,
-        # without equilibration, answers as a fresh one: tests/test_conic_reuse.py); one solver per N, updated
-        v = X0 @ normal
-        vmax = float(np.max(np.abs(v)))
-        vmax = vmax if vmax > 0 else 1.0
-        data = problems.support_polyhedral(v / vmax)
-    else:
-        vmax = scale
-        Gs = G / scale
-        data = problems.support_circular(Gs[:, :, 0] @ normal,
-                                         (np.einsum("kdj,d->jk", Gs[:, :, 1:], normal) * mu[None, :]))
-    build = time.perf_counter() - t0
-    sol = solver.solve(data, tol, reuse=cone == "polyhedral", accept=("Solved",))
-    solver.add_timing(timings, sol, build)
-    h_lp = -sol.objective * vmax
-    if not abs(h_lp - upper) <= SOLVER_SLACK * tol.solver * scale:
-        raise SolverError(f"the support LP gives {h_lp!r} where the closed form gives {upper!r}", sol.status)
+    normal, q, lower, upper, iterations = found
+    if support_lp:  # cross-check the upper bound: Clarabel's support value in direction ``normal``
+        _support_check(X0, None if cone == "polyhedral" else (G, mu), normal, upper, tol, timings)
+
     q = min(q, upper)
     lower = min(lower, q)
     timings["total"] = given + time.perf_counter() - t_start
