@@ -26,9 +26,8 @@ Layout (model → wrench → backends → icr, with I/O, CLI and plots at the ed
 * :mod:`icr_opt.io` (schemas), :mod:`icr_opt.results_check`, :mod:`icr_opt.plotting`, :mod:`icr_opt.cli`
 """
 
-from .analysis import GraspAnalysis, analyze_grasp
-from .backends import Backend, available_backends, get_backend
-from .batch import BatchCertification, certify_many
+from typing import TYPE_CHECKING
+
 from .errors import (
     BackendNotFound,
     BelowThreshold,
@@ -40,28 +39,77 @@ from .errors import (
     SearchFailed,
     SolverError,
 )
-from .grasp import Contact, Grasp
-from .icr import IcrResult, Region, VerifyResult, compute_icrs, verify_icrs
-from .icr_mesh import IcrResult3D
-from .io import builtin_examples, load_grasp, load_object
-from .mesh import MeshLink, mesh_from_file, mesh_from_primitive, mesh_link
-from .model import (
-    ArticulatedObject,
-    Link,
-    LoopJoint,
-    link_from_ellipse,
-    link_from_points,
-    link_from_polygon,
-    serial_object,
-    tree_object,
-)
-from .object3d import Joint3D, Object3D
-from .optimize import Solution, solve
-from .plotting import draw_grasp, draw_object, draw_regions, figure_solution, save_figure
-from .search import SearchResult, find_fc_grasp
-from .tolerance import DEFAULT as DEFAULT_TOLERANCES
-from .tolerance import Tolerances
-from .wrench import WrenchBasis
+
+#: Where each public name lives: imported on first use (module ``__getattr__``), so that ``import icr_opt``
+#: and ``icr-opt --help`` load no solver, no scipy and no matplotlib; ``from icr_opt import X`` and
+#: ``icr_opt.X`` work as if every name were imported here.
+_LAZY = {
+    "analysis": ("GraspAnalysis", "analyze_grasp"),
+    "backends": ("Backend", "available_backends", "get_backend"),
+    "batch": ("BatchCertification", "certify_many"),
+    "grasp": ("Contact", "Grasp"),
+    "icr": ("IcrResult", "Region", "VerifyResult", "compute_icrs", "verify_icrs"),
+    "icr_mesh": ("IcrResult3D",),
+    "io": ("builtin_examples", "load_grasp", "load_object"),
+    "mesh": ("MeshLink", "mesh_from_file", "mesh_from_primitive", "mesh_link"),
+    "model": ("ArticulatedObject", "Link", "LoopJoint", "link_from_ellipse", "link_from_points",
+              "link_from_polygon", "serial_object", "tree_object"),
+    "object3d": ("Joint3D", "Object3D"),
+    "optimize": ("Solution", "solve"),
+    "plotting": ("draw_grasp", "draw_object", "draw_regions", "figure_solution", "save_figure"),
+    "search": ("SearchResult", "find_fc_grasp"),
+    "tolerance": ("Tolerances",),
+    "wrench": ("WrenchBasis",),
+}
+_HOME = {name: module for module, names in _LAZY.items() for name in names}
+_RENAMED = {"DEFAULT_TOLERANCES": ("tolerance", "DEFAULT")}
+
+if TYPE_CHECKING:  # what type checkers and IDEs see: the eager imports the names stand for
+    from .analysis import GraspAnalysis, analyze_grasp
+    from .backends import Backend, available_backends, get_backend
+    from .batch import BatchCertification, certify_many
+    from .grasp import Contact, Grasp
+    from .icr import IcrResult, Region, VerifyResult, compute_icrs, verify_icrs
+    from .icr_mesh import IcrResult3D
+    from .io import builtin_examples, load_grasp, load_object
+    from .mesh import MeshLink, mesh_from_file, mesh_from_primitive, mesh_link
+    from .model import (
+        ArticulatedObject,
+        Link,
+        LoopJoint,
+        link_from_ellipse,
+        link_from_points,
+        link_from_polygon,
+        serial_object,
+        tree_object,
+    )
+    from .object3d import Joint3D, Object3D
+    from .optimize import Solution, solve
+    from .plotting import draw_grasp, draw_object, draw_regions, figure_solution, save_figure
+    from .search import SearchResult, find_fc_grasp
+    from .tolerance import DEFAULT as DEFAULT_TOLERANCES
+    from .tolerance import Tolerances
+    from .wrench import WrenchBasis
+
+
+def __getattr__(name: str):
+    """A public name of the package, imported from its module on first use (then cached here)."""
+    import importlib
+
+    if name in _HOME:
+        module, attr = _HOME[name], name
+    elif name in _RENAMED:
+        module, attr = _RENAMED[name]
+    else:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(f".{module}", __name__), attr)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list:
+    return sorted(set(globals()) | set(__all__))
+
 
 __version__ = "0.1.0"
 

@@ -13,16 +13,15 @@ import numpy as np
 
 from .backends import get_backend
 from .backends.base import Facets, ForceClosureResult, QualityResult
+from .choices import DEFAULT_CONE_EDGES
 from .contacts import grasp_contacts
 from .errors import solver_context
 from .grasp import Grasp
 from .measures import check_measure
 from .measures import require as require_measure
-from .measures_3d import measure_of
 from .model import ArticulatedObject
 from .tolerance import DEFAULT, QUALITY_REL_GAP, Tolerances, wrench_scale
 from .wrench import PAPER_BASIS, ContactSet, WrenchBasis, with_torque_length
-from .wrench3d import DEFAULT_CONE_EDGES
 
 __all__ = ["GraspAnalysis", "analyze_grasp", "as_grasp"]
 
@@ -112,6 +111,13 @@ def _certificate(fc: ForceClosureResult) -> dict:
     return certificate_to_dict(fc)
 
 
+def _measure_of(cs, measure, tol, **options):
+    """:func:`icr_opt.measures_3d.measure_of` (imported on first use: the default ``l1`` needs none of it)."""
+    from .measures_3d import measure_of
+
+    return measure_of(cs, measure, tol, **options)
+
+
 def analyze_grasp(obj: ArticulatedObject, grasp, *, backend="hull", basis: WrenchBasis = PAPER_BASIS,
                   mu: float | None = None, tol: Tolerances = DEFAULT, cone_edges: int = DEFAULT_CONE_EDGES,
                   rel_gap: float = QUALITY_REL_GAP, torque_length: float | None = None, measure: str = "l1",
@@ -163,8 +169,8 @@ def analyze_grasp(obj: ArticulatedObject, grasp, *, backend="hull", basis: Wrenc
         F = be.facets(cs, tol) if be.cheap_facets else None  # an expensive enumeration is not worth it here
         fc = be.force_closure(cs, tol, F)  # exact soft-finger sets too, with exact_circular (icr_opt.soft_finger)
         q = be.quality(cs, tol, F, fc=fc, rel_gap=rel_gap) if exact else be.quality(cs, tol, F, fc=fc)  # FC once
-        m = None if measure == "l1" else measure_of(cs, measure, tol, exact=exact, facets=bool(be.cheap_facets),
-                                                     fc=fc, task=task, F=F, rel_gap=rel_gap)
+        m = None if measure == "l1" else _measure_of(cs, measure, tol, exact=exact, facets=bool(be.cheap_facets),
+                                                      fc=fc, task=task, F=F, rel_gap=rel_gap)
     on_facet: list = []
     if q.normal is not None and cs.k:
         scale = wrench_scale(cs.points)

@@ -10,9 +10,9 @@ edges in the relative (Jacobian) basis.
 
 from __future__ import annotations
 
+from .choices import DEFAULT_CONE_EDGES
 from .kinematics import WrenchBasis, as_basis
 from .wrench import ContactSet, contact_set
-from .wrench3d import DEFAULT_CONE_EDGES, mesh_contacts
 
 __all__ = ["grasp_contacts"]
 
@@ -23,8 +23,15 @@ def _contour_contacts(obj, pairs, basis, mu, cone_edges) -> tuple:
     return contact_set(obj, pairs, basis, mu), basis
 
 
+def _surface_contacts(obj, pairs, basis, mu, cone_edges) -> tuple:
+    """:func:`icr_opt.wrench3d.mesh_contacts` (the 3D modules imported on first use: a 2D run loads none)."""
+    from .wrench3d import mesh_contacts
+
+    return mesh_contacts(obj, pairs, basis, mu, cone_edges)
+
+
 #: The wrench map of each kind of object, by its ``space_dim``.
-_BY_KIND = {2: _contour_contacts, 3: mesh_contacts}
+_BY_KIND = {2: _contour_contacts, 3: _surface_contacts}
 
 
 def grasp_contacts(obj, pairs, *, basis: WrenchBasis | str = "auto", mu: float | None = None,

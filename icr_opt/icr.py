@@ -44,6 +44,7 @@ import numpy as np
 from .analysis import pyramid_certificate
 from .backends import get_backend
 from .backends.base import Facets as Facets
+from .choices import MAX_VERIFY_SAMPLES  # defined there for the CLI's parser
 from .cone_rule import contact_masks as contact_masks
 from .contacts import grasp_contacts
 from .errors import IcrError, InputError
@@ -111,8 +112,6 @@ __all__ = [
 #: ones on windows that grow around the contact (:func:`grow_run`).  A performance switch: no effect on answers.
 WHOLE_LINK_BELOW = 1000
 
-#: Largest number of random grasps :func:`verify_icrs` draws (and of end-point grasps it tests).
-MAX_VERIFY_SAMPLES = 1_000_000
 
 
 def _link_primitives_t(obj: ArticulatedObject, link: int, basis: WrenchBasis, mu: float) -> np.ndarray:

@@ -20,6 +20,7 @@ import numpy as np
 from .analysis import as_grasp, pyramid_certificate
 from .backends import get_backend
 from .backends.base import Facets
+from .choices import RULES  # the rules a point may qualify by (defined there for the CLI's parser)
 from .cone_rule import contact_masks
 from .contacts import grasp_contacts
 from .errors import BelowThreshold, InputError, NotForceClosure
@@ -40,8 +41,6 @@ __all__ = [
 ]
 
 
-#: The rules a boundary point may qualify by (see the module docstring of :mod:`icr_opt.icr`).
-RULES = ("primitive", "cone", "paper")
 
 
 class RegionSetup(NamedTuple):

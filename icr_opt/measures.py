@@ -47,6 +47,7 @@ from typing import Callable
 
 import numpy as np
 
+from .choices import MEASURES  # the measure names (defined there for the CLI's parser)
 from .errors import InputError, SolverError
 from .polytope import HullError, IncrementalHull, initial_simplex
 from .tolerance import (
@@ -80,8 +81,6 @@ __all__ = [
     "volume_by_hull",
 ]
 
-#: The measure names; ``l1`` is the default and the paper's.
-MEASURES = ("l1", "linf", "volume", "task")
 
 #: Largest number of sums one step of the ``linf`` hull enumeration may hull (a size, not a tolerance).
 LINF_HULL_MAX_POINTS = 20_000

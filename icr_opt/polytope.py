@@ -14,7 +14,6 @@ import itertools
 import math
 
 import numpy as np
-from scipy.linalg import lapack
 
 from .backends.base import Facets
 from .errors import HullError, InputError
@@ -219,6 +218,8 @@ def initial_simplex(X: np.ndarray, rtol: float) -> np.ndarray | None:
     spread = float(dist[first])
     if spread == 0.0:
         return None
+    from scipy.linalg import lapack  # on first use: importing this module loads no scipy
+
     R, pivots, _, _, info = lapack.dgeqp3((X - X[first]).T)
     if info != 0:  # pragma: no cover - only for invalid arguments
         raise HullError(f"LAPACK dgeqp3 failed (info = {info})")

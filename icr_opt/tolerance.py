@@ -114,7 +114,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import lapack
 
 __all__ = [
     "Tolerances", "DEFAULT", "column_scales", "wrench_scale", "zone_slack", "check_zone_slack",
@@ -565,6 +564,19 @@ def margin_coordinates(points: np.ndarray, rtol: float = DEFAULT.rank_rtol) -> t
     return margin_coordinates_from(points, np.abs(points).max(axis=0), rtol)
 
 
+_LAPACK = None
+
+
+def lapack():
+    """``scipy.linalg.lapack``, imported on first use (``scipy.linalg`` costs tenths of a second; ``--help`` needs none)."""
+    global _LAPACK
+    if _LAPACK is None:
+        from scipy.linalg import lapack as module
+
+        _LAPACK = module
+    return _LAPACK
+
+
 def margin_coordinates_from(points: np.ndarray, D: np.ndarray, rtol: float = DEFAULT.rank_rtol) -> tuple[np.ndarray, int]:
     """:func:`margin_coordinates` of ``points`` ``(N ≥ 1, d)`` given ``D = np.abs(points).max(axis=0)`` (modified).
 
@@ -576,7 +588,7 @@ def margin_coordinates_from(points: np.ndarray, D: np.ndarray, rtol: float = DEF
             return np.eye(points.shape[-1]), 0
         D[~(D > 0)] = 1.0
     # LAPACK's dgesdd directly, as numpy's svd calls it (numpy's wrapper costs as much as the SVD here)
-    _, s, vt, info = lapack.dgesdd(points / D, compute_uv=1, full_matrices=0)
+    _, s, vt, info = lapack().dgesdd(points / D, compute_uv=1, full_matrices=0)
     if info != 0:  # pragma: no cover - LAPACK did not converge: numpy's driver decides
         _, s, vt = np.linalg.svd(points / D, full_matrices=False)
     rank = rank_from_singular_values(s, rtol)
@@ -605,7 +617,7 @@ def numerical_rank(points: np.ndarray, rtol: float) -> int:
     points = np.asarray(points, dtype=float)
     if points.shape[0] == 0 or points.shape[-1] == 0:
         return 0
-    _, s, _, info = lapack.dgesdd(points, compute_uv=0)
+    _, s, _, info = lapack().dgesdd(points, compute_uv=0)
     if info != 0:  # pragma: no cover - LAPACK did not converge: numpy's driver decides
         s = np.linalg.svd(points, compute_uv=False)
     return rank_from_singular_values(s, rtol)

@@ -31,6 +31,7 @@ from functools import cached_property
 
 import numpy as np
 
+from .choices import DEFAULT_CONE_EDGES, MAX_CONE_EDGES  # defined there for the CLI's parser
 from .errors import InputError
 from .kinematics import WrenchBasis, as_basis
 from .model import nonnegative_friction, positive_number
@@ -55,11 +56,7 @@ __all__ = [
     "tangent_frames",
 ]
 
-#: Default number of edges of the inscribed friction pyramid.
-DEFAULT_CONE_EDGES = 8
 
-#: Largest accepted ``cone_edges``.
-MAX_CONE_EDGES = 4096
 
 
 def basis_3d(basis) -> float:

@@ -21,18 +21,10 @@ import sys
 
 from .. import __version__
 from ..backends import backend_names
-from ..errors import IcrError, SolverError
-from ..icr import MAX_VERIFY_SAMPLES, RULES
-from ..io import all_examples, builtin_example_text
-from ..jobs.files import BOTH
-from ..measures import MEASURES
-from ..polytope import HullError
+from ..choices import BOTH, MAX_CONE_EDGES, MAX_VERIFY_SAMPLES, MEASURES, RULES
+from ..errors import HullError, IcrError, SolverError
 from ..tolerance import SNAP_WARN_FRACTION
-from ..wrench3d import MAX_CONE_EDGES
-from .batch import add_batch_parser, add_certify_batch_arguments, run_batch_command
-from .certify import certify_command
-from .solve import solve_command
-from .verify import verify_command
+from .batch import add_batch_parser, add_certify_batch_arguments
 
 #: SNAP_WARN_FRACTION (tolerance.py) is still found here, where it was first.
 __all__ = ["main", "SNAP_WARN_FRACTION"]
@@ -235,6 +227,8 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _examples(args) -> int:
+    from ..io import all_examples, builtin_example_text
+
     if args.name is not None:
         sys.stdout.write(builtin_example_text(args.name))
         return 0
@@ -280,13 +274,26 @@ def _cli_words(exc: IcrError) -> str:
     return message
 
 
+def _handler(command: str):
+    """The function that runs ``command``, its module imported only now (``--help`` and usage errors load none)."""
+    if command == "certify":
+        from .certify import certify_command as run
+    elif command == "solve":
+        from .solve import solve_command as run
+    elif command == "verify":
+        from .verify import verify_command as run
+    elif command == "batch":
+        from .batch import run_batch_command as run
+    else:
+        run = _examples
+    return run
+
+
 def main(argv=None) -> int:
     """Entry point of ``icr-opt``; returns the exit status."""
     args = _parser().parse_args(argv)
-    handlers = {"certify": certify_command, "solve": solve_command, "verify": verify_command,
-                "batch": run_batch_command, "examples": _examples}
     try:
-        return handlers[args.command](args)
+        return _handler(args.command)(args)
     except (SolverError, HullError) as exc:  # not bad input: the check could not be passed
         print(f"icr-opt: error: could not decide: {exc} (a numerical failure, not bad input; try --backend hull)",
               file=sys.stderr)

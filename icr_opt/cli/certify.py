@@ -6,10 +6,10 @@ from __future__ import annotations
 import sys
 
 from ..analysis import analyze_grasp
+from ..choices import BOTH
 from ..errors import InputError
 from ..grasp import check_reachable
 from ..io import analysis_to_dict, dumps, load_grasp, load_object
-from ..jobs.files import BOTH, BOTH_BACKENDS
 from .batch import certify_batch
 from .common import basis, fmt_vec, given, is_3d, load_cli_object, plural, refuse_cone_edges_2d, warn_far_snaps
 
@@ -113,6 +113,7 @@ def certify_command(args) -> int:
 def certify_both(args) -> int:
     """``icr-opt certify OBJECT GRASP --backend both``: hull and conic side by side; 1 when they disagree."""
     from ..batch import BatchCertification, compare_certifications
+    from ..jobs.files import BOTH_BACKENDS
     from ..tolerance import BACKEND_Q_RTOL, DEFAULT
 
     obj = load_cli_object(args)

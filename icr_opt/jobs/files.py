@@ -9,12 +9,11 @@ from pathlib import Path
 from typing import Any
 
 from ..backends import backend_names
+from ..choices import BOTH  # the backend value that is no backend (defined there for the CLI's parser)
 from ..errors import InputError
 
 __all__ = ["BOTH", "BOTH_BACKENDS", "backend_choices", "DEFAULT_CERTIFY_CHUNK", "DEFAULT_JOB_CHUNK", "Job", "JobDefaults", "id_key", "read_jobs", "jobs_from_grasps"]
 
-#: The ``backend`` option value that is no backend: run the two of :data:`BOTH_BACKENDS` side by side and compare.
-BOTH = "both"
 
 #: The backends :data:`BOTH` runs: the first certifies (and, for a solve job, searches), the second checks it.
 BOTH_BACKENDS = ("hull", "conic")
