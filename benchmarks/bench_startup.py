@@ -6,7 +6,9 @@ scipy.spatial"`` (Qhull, which a hull certification needs),
 ``python -c "import numpy, trimesh"``, ``python -m icr_opt --help``, a 2D
 ``certify`` (paper_ex1) and a 3D ``certify`` (box_3d); and, from
 ``python -X importtime -m icr_opt --help``, the modules whose import costs
-the most (cumulative).  Run: ``python benchmarks/bench_startup.py [--quick]``.
+the most (cumulative).  Run: ``python benchmarks/bench_startup.py [--quick]``; with the environment variable
+``ICR_STARTUP_BEFORE=DIR`` (a checkout of an older tree) its ``icr-opt`` commands are timed too, alternated with
+this tree's, as rows marked "(before)".
 """
 
 from __future__ import annotations
@@ -50,12 +52,18 @@ def run(quick: bool = False) -> dict:
             "icr-opt certify paper_ex1 (2D)": [py, "-m", "icr_opt", "certify", "paper_ex1", str(g2)],
             "icr-opt certify box_3d (3D)": [py, "-m", "icr_opt", "certify", "box_3d", str(g3)],
         }
+        before = os.environ.get("ICR_STARTUP_BEFORE")
+        envs = {k: env for k in commands}
+        if before:
+            for k in [k for k in commands if k.startswith("icr-opt")]:
+                commands[f"{k} (before)"] = commands[k]
+                envs[f"{k} (before)"] = dict(os.environ, PYTHONPATH=str(Path(before).resolve()))
         times: dict = {k: [] for k in commands}
         load = [os.getloadavg()[0]]
         for _ in range(repeats):
             for k, c in commands.items():
                 t0 = time.perf_counter()
-                subprocess.run(c, env=env, capture_output=True, check=False)
+                subprocess.run(c, env=envs[k], capture_output=True, check=False, cwd=d)  # cwd: no tree on sys.path
                 times[k].append(time.perf_counter() - t0)
         load.append(os.getloadavg()[0])
         p = subprocess.run([py, "-X", "importtime", "-m", "icr_opt", "--help"], env=env, capture_output=True,
