@@ -114,7 +114,7 @@ def _progress_bar(args, total: int):
     return tqdm(total=total, unit="job", file=sys.stderr, dynamic_ncols=True, smoothing=0.05, mininterval=0.5)
 
 
-def _run(args, source: str, jobs, workers: int = 1, scheduler: str | None = None) -> int:
+def _run(args, source: str, jobs, workers: int = 1, scheduler: str | None = None, pool=None) -> int:
     import os
 
     from ..jobs import DEFAULT_FLUSH_SECONDS, ResultLog, run_batch
@@ -147,7 +147,7 @@ def _run(args, source: str, jobs, workers: int = 1, scheduler: str | None = None
         summary = run_batch(jobs, log, _defaults(args), workers=workers, scheduler=scheduler,
                             chunk=getattr(args, "chunk", None), progress=progress,
                             started=started, blas_threads=getattr(args, "blas_threads", 1), flush_seconds=_or(getattr(args, "flush_seconds", None),
-                                                               DEFAULT_FLUSH_SECONDS))
+                                                               DEFAULT_FLUSH_SECONDS), pool=pool)
         completed = True
     finally:
         if bar[0] is not None:
@@ -169,12 +169,23 @@ def _or(value, default):
 
 def run_batch_command(args) -> int:
     """``icr-opt batch``."""
-    from ..jobs import read_jobs
+    from ..jobs import WORKER_MODULES, read_jobs, start_workers
 
     if args.scheduler is not None and args.scheduler != "local" and "://" not in args.scheduler:
         raise InputError("expected 'local' or an address like tcp://HOST:PORT", args.scheduler, "--scheduler")
-    jobs = read_jobs(args.jobs)
-    return _run(args, args.jobs, jobs, workers=args.workers, scheduler=args.scheduler)
+    # a local pool starts (and its workers import the certification) while this process reads the job file
+    pool = None
+    if args.workers > 1 and args.scheduler is None:
+        import multiprocessing
+
+        multiprocessing.set_forkserver_preload(list(WORKER_MODULES))  # the CLI's process: imported once for all
+        pool = start_workers(args.workers)
+    try:
+        jobs = read_jobs(args.jobs)
+        return _run(args, args.jobs, jobs, workers=args.workers, scheduler=args.scheduler, pool=pool)
+    finally:
+        if pool is not None:
+            pool.shutdown(wait=True, cancel_futures=True)
 
 
 def certify_batch(args) -> int:

@@ -81,6 +81,8 @@ __all__ = [
     "read_jobs",
     "run_batch",
     "run_chunk",
+    "start_workers",
+    "WORKER_MODULES",
     "id_key",
     "result_failed",
 ]
@@ -131,6 +133,11 @@ def _chunks(jobs: list, size: int, certify_size: int | None = None) -> list:
 
 
 def _watch_parent(parent: int) -> None:
+    """Exit once this worker's parent process changes (it died: the worker was re-parented).
+
+    ``parent`` is the parent at the worker's start: the runner's process (spawn start) or the fork
+    server's (forkserver start; the server exits when the runner dies).
+    """
     import time
 
     while True:
@@ -140,11 +147,75 @@ def _watch_parent(parent: int) -> None:
 
 
 def _pool_worker_init(parent: int) -> None:
-    """Runs in each pool worker process: Ctrl-C is the parent's business; exit when the parent dies."""
+    """Runs in each pool worker process: Ctrl-C is the parent's business; exit when the parent dies.
+
+    The worker also imports what a chunk needs (the batched certification, the hull backend, the object
+    loader) now, at its start: a pool started early (:func:`start_workers`) does it while the parent still
+    reads the job file, and a chunk's time is then its jobs'.
+    """
+    import importlib
     import signal
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    threading.Thread(target=_watch_parent, args=(parent,), daemon=True).start()
+    _release_fork_server()
+    threading.Thread(target=_watch_parent, args=(os.getppid(),), daemon=True).start()
+    for module in WORKER_MODULES:  # already imported when a fork server preloaded them
+        try:
+            importlib.import_module(module)
+        except ImportError:  # an optional one (threadpoolctl): the chunk does without, as in this process
+            pass
+
+
+def _release_fork_server() -> None:
+    """In a worker forked by a fork server: close the worker's copy of the server's "runner alive" pipe.
+
+    multiprocessing hands every forked child that pipe's write end; while a
+    worker holds it the server cannot see the runner die, so it would never
+    exit and the worker never lose its parent (:func:`_watch_parent`).
+    Closed, a killed runner takes the server with it, and then the workers.
+    """
+    import multiprocessing.forkserver as forkserver
+
+    server = getattr(forkserver, "_forkserver", None)
+    fd = getattr(server, "_forkserver_alive_fd", None)
+    if isinstance(fd, int):  # None in a spawned worker (a fresh interpreter)
+        try:
+            os.close(fd)
+        except OSError:
+            pass
+        server._forkserver_alive_fd = None
+
+
+#: What a worker imports at its start (:func:`_pool_worker_init`); a caller that may set process-wide state
+#: (the CLI) lets the fork server import them once for all workers (``multiprocessing.set_forkserver_preload``).
+WORKER_MODULES = ("icr_opt.batch", "icr_opt.backends.hull", "icr_opt.io", "icr_opt.jobs", "icr_opt.threads", "shapely",
+                  "threadpoolctl")
+
+
+def _ready() -> bool:
+    return True
+
+
+def start_workers(workers: int):
+    """A local process pool of ``workers`` processes, started now (for :func:`run_batch`'s ``pool``).
+
+    Each process starts and imports the certification modules in the
+    background (:func:`_new_pool`, :func:`_pool_worker_init`), so that a caller who
+    starts the pool before reading its job file overlaps the two.  The pool
+    is the caller's to shut down (``pool.shutdown()``; :func:`run_batch`
+    shuts it down too once its chunks are done).
+    """
+    ex = _new_pool(workers)
+
+    def start() -> None:  # a submit waits for the new process (for a fork server: until it has preloaded)
+        try:
+            for _ in range(workers):  # each submit starts one more process while none is idle
+                ex.submit(_ready)
+        except RuntimeError:  # the caller shut the pool down first: nothing to start
+            pass
+
+    threading.Thread(target=start, daemon=True).start()
+    return ex
 
 
 def _run_bounded(submit: Callable, wait_some: Callable, chunks: list, in_flight: int, on_done: Callable) -> None:
@@ -202,7 +273,8 @@ DEFAULT_FLUSH_SECONDS = 1
 def run_batch(jobs: list, log: ResultLog, defaults: JobDefaults = JobDefaults(), workers: int = 1,
               scheduler: str | None = None, chunk: int | None = None,
               progress: Callable[[int], None] | None = None, started: Callable[[BatchSummary], None] | None = None,
-              flush_seconds: float = DEFAULT_FLUSH_SECONDS, blas_threads: int | None = 1) -> BatchSummary:
+              flush_seconds: float = DEFAULT_FLUSH_SECONDS, blas_threads: int | None = 1,
+              pool=None) -> BatchSummary:
     """Run the jobs not yet in ``log`` and append their results to it.
 
     Parameters
@@ -234,6 +306,9 @@ def run_batch(jobs: list, log: ResultLog, defaults: JobDefaults = JobDefaults(),
         BLAS threads of each worker (and of this process) while it runs a
         chunk (:func:`icr_opt.threads.blas_threads`; default 1: the products
         are small, and workers share the cores); None leaves them as they are.
+    pool : optional
+        With ``workers > 1`` and no ``scheduler``: a pool from :func:`start_workers` (of ``workers``
+        processes, already warming up) to run the chunks on, even a single one; it is shut down at the end.
 
     Returns
     -------
@@ -268,11 +343,11 @@ def run_batch(jobs: list, log: ResultLog, defaults: JobDefaults = JobDefaults(),
         # ``started`` once the cluster answers: an unreachable scheduler is bad input, reported before any progress
         _run_dask(chunks, (defaults, blas_threads), scheduler, workers, record_encoded, failed_chunk,
                   lambda: started(summary) if started else None)
-    elif workers > 1 and len(chunks) > 1:
+    elif workers > 1 and (len(chunks) > 1 or (pool is not None and chunks)):
         summary.where = f"a pool of {workers} processes"
         if started:
             started(summary)
-        _run_pool(chunks, (defaults, blas_threads), workers, (record_encoded, record), failed_chunk)
+        _run_pool(chunks, (defaults, blas_threads), workers, (record_encoded, record), failed_chunk, pool)
     else:
         summary.workers = 1
         if started:
@@ -315,11 +390,14 @@ def _new_pool(workers: int):
     import multiprocessing as mp
     from concurrent.futures import ProcessPoolExecutor
 
-    return ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn"), initializer=_pool_worker_init,
+    # forkserver where there is one: a fresh server process (as safe as spawn, no state of this process is
+    # inherited) whose forks start in milliseconds and share the modules it preloaded; else spawn
+    method = "forkserver" if "forkserver" in mp.get_all_start_methods() else "spawn"
+    return ProcessPoolExecutor(workers, mp_context=mp.get_context(method), initializer=_pool_worker_init,
                                initargs=(os.getpid(),))
 
 
-def _run_pool(chunks, work: tuple, workers, records: tuple, failed_chunk) -> None:
+def _run_pool(chunks, work: tuple, workers, records: tuple, failed_chunk, pool=None) -> None:
     """Run the chunks on a local process pool, ``2 · workers`` in flight (``work``: the arguments of
     :func:`_worker_chunk` after the jobs; ``records``: where an encoded chunk and result dicts go).
 
@@ -327,7 +405,8 @@ def _run_pool(chunks, work: tuple, workers, records: tuple, failed_chunk) -> Non
     code) breaks the whole pool and takes every chunk in flight with it.
     Those chunks' jobs are then run again one at a time in a fresh
     one-process pool (:func:`_isolate`), so that only the job that kills its
-    worker gets an error line; the other chunks go on in a new pool.
+    worker gets an error line; the other chunks go on in a new pool.  ``pool``, when given, is the first
+    round's pool (started early by :func:`start_workers`).
     """
     from collections import deque
     from concurrent.futures import FIRST_COMPLETED, wait
@@ -335,7 +414,7 @@ def _run_pool(chunks, work: tuple, workers, records: tuple, failed_chunk) -> Non
 
     queue = deque(chunks)
     while queue:
-        ex = _new_pool(workers)
+        ex, pool = (pool if pool is not None else _new_pool(workers)), None
         pending: dict = {}
         suspects: list = []
         broken = False

@@ -146,6 +146,7 @@ def read_jobs(path: str | os.PathLike) -> list[Job]:
     """The jobs of a job file (see the module docstring)."""
     src = str(path)
     jobs = []
+    resolved: dict = {}  # object spec -> its resolved path: one stat per object, not per job
     for n, value in _json_lines(path, "job"):
         if not isinstance(value, dict):
             raise InputError(f"a job must be a JSON object, got {type(value).__name__}", src, f"line {n}")
@@ -153,7 +154,14 @@ def read_jobs(path: str | os.PathLike) -> list[Job]:
         if not _valid_id(jid):
             raise InputError(f"id must be a non-empty string or an integer, got {json.dumps(jid)[:40]}", src,
                              f"line {n}.id")
-        jobs.append(Job(jid, n, value, src, _resolve_object(value.get("object"))))
+        spec = value.get("object")
+        if isinstance(spec, str):
+            if spec not in resolved:
+                resolved[spec] = _resolve_object(spec)
+            where = resolved[spec]
+        else:
+            where = _resolve_object(spec)
+        jobs.append(Job(jid, n, value, src, where))
     return _unique(jobs, src)
 
 
