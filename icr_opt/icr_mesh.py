@@ -46,7 +46,8 @@ from .tolerance import DEFAULT, DISC_ROUNDING, TINY, Tolerances, wrench_scale, z
 from .wrench import with_torque_length
 from .wrench3d import (
     DEFAULT_CONE_EDGES,
-    link_force_maps,
+    lazy_force_maps,
+    lazy_pyramids,
     link_pyramids,
     pyramid_primitives,
 )
@@ -347,10 +348,11 @@ def compute_icrs_3d(obj: Object3D, grasp, *, fraction: float = 0.5, rule: str = 
     regions = []
     for c, (link, index) in enumerate(g.pairs()):
         L = obj.links[link]
-        G_all = link_force_maps(obj, link, torque_length)                      # (V, d, 3), cached on the object
-        P_all = link_pyramids(obj, link, mu_used, M, torque_length)             # (V, E, d), cached too
+        G_all = lazy_force_maps(obj, link, torque_length)      # (V, d, 3) rows on demand, cached on the object
+        P_all = lazy_pyramids(obj, link, mu_used, M, torque_length)  # (V, E, d), the rows the growth tests
         if soft is not None:
-            P_all = _soft_link_primitives(obj, link, P_all, float(soft[c]), torque_length)  # (V, 2E, d)
+            P_all = _soft_link_primitives(obj, link, link_pyramids(obj, link, mu_used, M, torque_length),
+                                          float(soft[c]), torque_length)  # (V, 2E, d)
         stacked = _stacked(zones[c]) if zones[c] else None
 
         def qualify(js, c=c, G_all=G_all, P_all=P_all, stacked=stacked):

@@ -34,6 +34,7 @@ import numpy as np
 from .choices import DEFAULT_CONE_EDGES, MAX_CONE_EDGES  # defined there for the CLI's parser
 from .errors import InputError
 from .kinematics import WrenchBasis, as_basis
+from .mesh_tables import LazyRows, cached_table
 from .model import nonnegative_friction, positive_number
 from .object3d import Object3D
 from .wrench import ContactSet
@@ -52,6 +53,8 @@ __all__ = [
     "jacobian_transpose",
     "link_force_maps",
     "link_pyramids",
+    "lazy_force_maps",
+    "lazy_pyramids",
     "pyramid_primitives",
     "tangent_frames",
 ]
@@ -197,6 +200,43 @@ def link_pyramids(obj: Object3D, link: int, mu, cone_edges: int = DEFAULT_CONE_E
     return P
 
 
+#: Links with more vertices than this get their per-vertex tables row by row (:func:`lazy_force_maps`); smaller
+#: ones all at once (a table of 10,000 rows costs about as much as the per-ring calls of a growth).  A
+#: performance switch: no effect on answers.
+LAZY_TABLES_ABOVE = 10_000
+
+
+def lazy_force_maps(obj: Object3D, link: int, torque_length: float = 1.0):
+    """:func:`link_force_maps` row by row on demand (:class:`~icr_opt.mesh_tables.LazyRows`; ``table[js]``).
+
+    The full table when it is cached already or the link has at most :data:`LAZY_TABLES_ABOVE` vertices;
+    else rows computed by :func:`force_maps` the first time they are asked for, the same numbers (both are
+    row-wise), and kept on the object.
+    """
+    L = positive_number(torque_length, "torque_length")
+    link = int(link)
+    full = obj.__dict__.get("_force_maps", {}).get((link, float(L)))
+    mesh = obj.links[link]
+    if full is not None or mesh.size <= LAZY_TABLES_ABOVE:
+        return link_force_maps(obj, link, L) if full is None else full
+    return cached_table(obj, "_lazy_force_maps", (link, float(L)), lambda: LazyRows(
+        mesh.size, (obj.dim, 3), lambda idx: force_maps(obj, link, mesh.vertices[idx], mesh.normals[idx], L)))
+
+
+def lazy_pyramids(obj: Object3D, link: int, mu, cone_edges: int = DEFAULT_CONE_EDGES, torque_length: float = 1.0):
+    """:func:`link_pyramids` row by row on demand, from :func:`lazy_force_maps` (as that is from the maps)."""
+    mu = nonnegative_friction(mu, "friction")
+    M = check_cone_edges(cone_edges)
+    link = int(link)
+    key = (link, float(mu), M, float(positive_number(torque_length, "torque_length")))
+    full = obj.__dict__.get("_pyramids", {}).get(key)
+    if full is not None or obj.links[link].size <= LAZY_TABLES_ABOVE:
+        return link_pyramids(obj, link, mu, M, torque_length) if full is None else full
+    G = lazy_force_maps(obj, link, torque_length)
+    return cached_table(obj, "_lazy_pyramids", key, lambda: LazyRows(
+        len(G), (cone_edge_count(mu, M), obj.dim), lambda idx: pyramid_primitives(G[idx], mu, M)))
+
+
 def cone_edge_count(mu, cone_edges: int = DEFAULT_CONE_EDGES) -> int:
     """Edges per contact of the pyramids: ``cone_edges``, or 1 when every ``μ`` is 0 (frictionless: the normal ray)."""
     M = check_cone_edges(cone_edges)
@@ -273,7 +313,7 @@ def contact_set_3d(obj: Object3D, pairs, mu: float | None = None, torque_length:
     pairs = np.asarray(list(pairs), dtype=int).reshape(-1, 2)
     mu = obj.friction if mu is None else nonnegative_friction(mu, "friction")
     G = np.zeros((pairs.shape[0], obj.dim, 3))
-    for link in np.unique(pairs[:, 0]):  # slices of the cached per-link maps: the numbers the regions test
+    for link in np.unique(pairs[:, 0]):  # rows of the cached per-link maps: the numbers the regions test
         rows = np.flatnonzero(pairs[:, 0] == link)
-        G[rows] = link_force_maps(obj, int(link), torque_length)[pairs[rows, 1]]
+        G[rows] = lazy_force_maps(obj, int(link), torque_length)[pairs[rows, 1]]
     return ContactSet3D(G, np.full(pairs.shape[0], float(mu)), check_cone_edges(cone_edges))
