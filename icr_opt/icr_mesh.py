@@ -41,6 +41,7 @@ from .grasp import check_reachable
 from .icr_regions import Region
 from .icr_results import IcrResult
 from .icr_zones import region_setup
+from .mesh_tables import csr_neighbours
 from .object3d import Object3D
 from .tolerance import DEFAULT, DISC_ROUNDING, TINY, Tolerances, wrench_scale, zone_slack
 from .wrench import with_torque_length
@@ -268,10 +269,7 @@ def _stacked(zones: list) -> tuple:
 
 def _ring_neighbours(L, verts: np.ndarray) -> np.ndarray:
     """All mesh neighbours of ``verts`` (with repeats), by one gather over the CSR adjacency."""
-    lo, hi = L.indptr[verts], L.indptr[verts + 1]
-    cnt = hi - lo
-    pos = np.repeat(lo - np.cumsum(cnt) + cnt, cnt) + np.arange(int(cnt.sum()))
-    return L.indices[pos]
+    return csr_neighbours(L.indptr, L.indices, verts)
 
 
 def _grow(L, reach: np.ndarray, start: int, qualify) -> np.ndarray:
@@ -356,8 +354,8 @@ def compute_icrs_3d(obj: Object3D, grasp, *, fraction: float = 0.5, rule: str = 
         stacked = _stacked(zones[c]) if zones[c] else None
 
         def qualify(js, c=c, G_all=G_all, P_all=P_all, stacked=stacked):
-            return _qualify(G_all[js], mu_used, zones[c], q, scale, rule_used, be, M, tol, P_all[js],
-                            stacked)
+            G = G_all[js] if rule_used == "cone" else np.empty((len(js), 0, 3))  # only the cone rule reads G
+            return _qualify(G, mu_used, zones[c], q, scale, rule_used, be, M, tol, P_all[js], stacked)
 
         reach = np.ones(L.size, dtype=bool) if allow_unreachable else obj.reachable(link)
         idx = _grow(L, reach, index, qualify)

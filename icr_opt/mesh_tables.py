@@ -23,21 +23,26 @@ from typing import Callable
 
 import numpy as np
 
-__all__ = ["LazyRows", "cached_table"]
+__all__ = ["LazyRows", "cached_table", "csr_neighbours", "ring_expansion"]
 
 
 class LazyRows:
     """Rows ``(n, *shape)`` of a table computed on first use: ``table[js]`` for an index array ``js``.
 
     ``compute(idx)`` returns the rows ``idx`` (sorted, unique, not yet
-    computed), shape ``(len(idx), *shape)``.  Indexing returns a new array
-    (as fancy indexing of an ndarray does).
+    computed), shape ``(len(idx), *shape)``.  ``expand(idx)``, when given,
+    widens a miss to the rows likely asked for next (:func:`ring_expansion`:
+    the next rings of a growth), so that a growth computes its rows in a few
+    calls rather than one per ring.  Indexing returns a new array (as fancy
+    indexing of an ndarray does).
     """
 
-    def __init__(self, n: int, shape: tuple, compute: Callable[[np.ndarray], np.ndarray]):
+    def __init__(self, n: int, shape: tuple, compute: Callable[[np.ndarray], np.ndarray],
+                 expand: Callable[[np.ndarray], np.ndarray] | None = None):
         self._rows = np.empty((int(n), *shape))
         self._have = np.zeros(int(n), dtype=bool)
         self._compute = compute
+        self._expand = expand
         self.shape = (int(n), *shape)
 
     @property
@@ -52,6 +57,9 @@ class LazyRows:
         js = np.asarray(js, dtype=np.intp)
         missing = js[~self._have[js]]
         if missing.size:
+            if self._expand is not None:
+                missing = self._expand(missing)
+                missing = missing[~self._have[missing]]
             missing = np.unique(missing)
             self._rows[missing] = self._compute(missing)
             self._have[missing] = True
@@ -65,3 +73,32 @@ def cached_table(obj, name: str, key, build: Callable[[], object]):
     if table is None:
         table = cache[key] = build()
     return table
+
+
+def csr_neighbours(indptr: np.ndarray, indices: np.ndarray, verts: np.ndarray) -> np.ndarray:
+    """All neighbours of ``verts`` in a CSR graph (``indices[indptr[j]:indptr[j + 1]]``), with repeats."""
+    lo, hi = indptr[verts], indptr[verts + 1]
+    cnt = hi - lo
+    pos = np.repeat(lo - np.cumsum(cnt) + cnt, cnt) + np.arange(int(cnt.sum()))
+    return indices[pos]
+
+
+#: Rings of neighbours a miss of a lazy table also computes (:func:`ring_expansion`; a performance switch).
+PREFETCH_RINGS = 2
+
+
+def ring_expansion(indptr: np.ndarray, indices: np.ndarray, rings: int = PREFETCH_RINGS):
+    """``expand`` for :class:`LazyRows` on a mesh: the requested vertices and ``rings`` rings around them."""
+    n = indptr.size - 1
+
+    def expand(idx: np.ndarray) -> np.ndarray:
+        mark = np.zeros(n, dtype=bool)
+        mark[idx] = True
+        frontier = idx
+        for _ in range(rings):
+            nb = csr_neighbours(indptr, indices, frontier)
+            frontier = nb[~mark[nb]]
+            mark[frontier] = True
+        return np.flatnonzero(mark)
+    return expand
+

@@ -34,7 +34,7 @@ import numpy as np
 from .choices import DEFAULT_CONE_EDGES, MAX_CONE_EDGES  # defined there for the CLI's parser
 from .errors import InputError
 from .kinematics import WrenchBasis, as_basis
-from .mesh_tables import LazyRows, cached_table
+from .mesh_tables import LazyRows, cached_table, ring_expansion
 from .model import nonnegative_friction, positive_number
 from .object3d import Object3D
 from .wrench import ContactSet
@@ -201,9 +201,9 @@ def link_pyramids(obj: Object3D, link: int, mu, cone_edges: int = DEFAULT_CONE_E
 
 
 #: Links with more vertices than this get their per-vertex tables row by row (:func:`lazy_force_maps`); smaller
-#: ones all at once (a table of 10,000 rows costs about as much as the per-ring calls of a growth).  A
-#: performance switch: no effect on answers.
-LAZY_TABLES_ABOVE = 10_000
+#: ones all at once (measured in benchmarks/bench_icr3d_steps.py: at 20,000 vertices the whole tables cost less
+#: than a growth's calls for its rows, at 80,000 more).  A performance switch: no effect on answers.
+LAZY_TABLES_ABOVE = 50_000
 
 
 def lazy_force_maps(obj: Object3D, link: int, torque_length: float = 1.0):
@@ -220,7 +220,8 @@ def lazy_force_maps(obj: Object3D, link: int, torque_length: float = 1.0):
     if full is not None or mesh.size <= LAZY_TABLES_ABOVE:
         return link_force_maps(obj, link, L) if full is None else full
     return cached_table(obj, "_lazy_force_maps", (link, float(L)), lambda: LazyRows(
-        mesh.size, (obj.dim, 3), lambda idx: force_maps(obj, link, mesh.vertices[idx], mesh.normals[idx], L)))
+        mesh.size, (obj.dim, 3), lambda idx: force_maps(obj, link, mesh.vertices[idx], mesh.normals[idx], L),
+        ring_expansion(mesh.indptr, mesh.indices)))
 
 
 def lazy_pyramids(obj: Object3D, link: int, mu, cone_edges: int = DEFAULT_CONE_EDGES, torque_length: float = 1.0):
@@ -232,9 +233,10 @@ def lazy_pyramids(obj: Object3D, link: int, mu, cone_edges: int = DEFAULT_CONE_E
     full = obj.__dict__.get("_pyramids", {}).get(key)
     if full is not None or obj.links[link].size <= LAZY_TABLES_ABOVE:
         return link_pyramids(obj, link, mu, M, torque_length) if full is None else full
-    G = lazy_force_maps(obj, link, torque_length)
+    G, mesh = lazy_force_maps(obj, link, torque_length), obj.links[link]
     return cached_table(obj, "_lazy_pyramids", key, lambda: LazyRows(
-        len(G), (cone_edge_count(mu, M), obj.dim), lambda idx: pyramid_primitives(G[idx], mu, M)))
+        len(G), (cone_edge_count(mu, M), obj.dim), lambda idx: pyramid_primitives(G[idx], mu, M),
+        ring_expansion(mesh.indptr, mesh.indices)))
 
 
 def cone_edge_count(mu, cone_edges: int = DEFAULT_CONE_EDGES) -> int:

@@ -15,9 +15,19 @@ import pytest
 from icr_opt import analyze_grasp
 from icr_opt.icr import compute_icrs
 from icr_opt.io.objects3d import object3d_from_dict
-from icr_opt.mesh_tables import LazyRows
+from icr_opt.mesh_tables import LazyRows, ring_expansion
 from icr_opt.search_mesh import find_fc_grasp_3d
-from icr_opt.wrench3d import LAZY_TABLES_ABOVE, lazy_force_maps, lazy_pyramids, link_force_maps, link_pyramids
+from icr_opt import wrench3d
+from icr_opt.wrench3d import lazy_force_maps, lazy_pyramids, link_force_maps, link_pyramids
+
+#: The lazy tables' threshold in these tests: a 20,482-vertex link is above it (the default is larger, and an
+#: 80,000-vertex link costs seconds to build).
+THRESHOLD = 10_000
+
+
+@pytest.fixture(autouse=True)
+def _lazy_above_threshold(monkeypatch):
+    monkeypatch.setattr(wrench3d, "LAZY_TABLES_ABOVE", THRESHOLD)
 
 
 def _can(subdivisions: int):
@@ -28,9 +38,9 @@ def _can(subdivisions: int):
 
 @pytest.fixture(scope="module")
 def big():
-    """A 20,482-vertex can (above LAZY_TABLES_ABOVE) and an FC grasp of 4 contacts on it."""
+    """A 20,482-vertex can (above THRESHOLD) and an FC grasp of 4 contacts on it."""
     obj = _can(4)
-    assert obj.links[0].size > LAZY_TABLES_ABOVE
+    assert obj.links[0].size > THRESHOLD
     return obj, find_fc_grasp_3d(obj, [4], seed=0).grasp
 
 
@@ -47,6 +57,20 @@ def test_lazy_rows_compute_each_row_once_in_request_order():
     assert calls == [[1, 3], [4]] and t.computed == 3 and len(t) == 10
 
 
+def test_lazy_rows_expand_a_miss_to_the_next_rings():
+    # a path graph 0 - 1 - ... - 9: a miss at 4 computes 2..6 (two rings), a later miss at 7 computes 7..9
+    edges = [(i, i + 1) for i in range(9)] + [(i + 1, i) for i in range(9)]
+    edges.sort()
+    indptr = np.searchsorted([a for a, _ in edges], np.arange(11))
+    indices = np.array([b for _, b in edges])
+    calls = []
+    t = LazyRows(10, (), lambda idx: calls.append(idx.tolist()) or idx.astype(float),
+                 ring_expansion(indptr, indices, rings=2))
+    assert t[[4]].tolist() == [4.0] and t[[3, 5]].tolist() == [3.0, 5.0]
+    assert t[[7]].tolist() == [7.0]
+    assert calls == [[2, 3, 4, 5, 6], [7, 8, 9]]
+
+
 def test_lazy_rows_are_the_full_tables_rows(big):
     obj, _ = big
     fresh = _can(4)
@@ -60,7 +84,7 @@ def test_lazy_rows_are_the_full_tables_rows(big):
 
 def test_small_links_keep_full_tables():
     obj = _can(2)
-    assert obj.links[0].size <= LAZY_TABLES_ABOVE
+    assert obj.links[0].size <= THRESHOLD
     assert lazy_force_maps(obj, 0) is link_force_maps(obj, 0)
     assert lazy_pyramids(obj, 0, 0.5, 8) is link_pyramids(obj, 0, 0.5, 8)
 
