@@ -16,9 +16,10 @@ repository), written to OBJ files; one FC grasp of 4 contacts per mesh
   after, the first ``compute_icrs`` minus a warm one on a fresh object (the
   rows the growth asks for, built lazily); reference ``pyramid_table`` of
   every vertex (icrcpp builds each finger's wrench cones at every point);
-* *zones* and *growth*: ``compute_icrs``' own ``zones`` (FC, Q₀, Qhull,
-  zones) and ``regions`` timings on a warm call against ``search_zones`` and
-  ``grow``.
+* *zones*: ``icr_zones.region_setup`` (options, contact set, FC, Q₀ by
+  Qhull, the zones), what a warm ``compute_icrs`` runs first, against
+  ``search_zones``; *growth*: a warm ``compute_icrs``' CPU time minus that
+  (the growth of every region and the result) against ``grow``.
 
 The regions are compared too (same vertex sets, or how many differ).  Run:
 ``python benchmarks/bench_icr3d_steps.py [--quick] [--json]``.
@@ -42,9 +43,11 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from icr_opt.icr import compute_icrs  # noqa: E402
+from icr_opt.icr_zones import region_setup  # noqa: E402
 from icr_opt.io.objects3d import object3d_from_dict  # noqa: E402
 from icr_opt.mesh import mesh_from_file  # noqa: E402
 from icr_opt.search_mesh import find_fc_grasp_3d  # noqa: E402
+from icr_opt.tolerance import DEFAULT  # noqa: E402
 from icr_opt.wrench3d import link_force_maps, link_pyramids, pyramid_primitives  # noqa: E402
 
 MU, EDGES, FRACTION = 0.5, 8, 0.5
@@ -102,9 +105,12 @@ def _case(sub: int, repeat: int, tmp: Path) -> dict:
     firsts = [lazy_first_call() for _ in range(repeat)]
     row["tables_after"] = min(f for f, _ in firsts)
     row["tables_ref"], table = _cpu(lambda: ref.pyramid_table(v, n, obj.origin, MU, EDGES), repeat)
-    warm = [compute_icrs(obj, grasp, fraction=FRACTION, cone_edges=EDGES) for _ in range(repeat + 1)][1:]
-    row["zones_ours"] = min(r.timings["zones"] for r in warm)   # wall of a warm call (no other work between)
-    row["growth_ours"] = min(r.timings["regions"] for r in warm)
+    compute_icrs(obj, grasp, fraction=FRACTION, cone_edges=EDGES)  # warm: tables built
+    row["zones_ours"], _ = _cpu(lambda: region_setup(obj, grasp, FRACTION, "primitive", "hull", "auto", None, DEFAULT,
+                                                     None, EDGES), repeat)
+    total, last = _cpu(lambda: compute_icrs(obj, grasp, fraction=FRACTION, cone_edges=EDGES), repeat)
+    row["growth_ours"] = total - row["zones_ours"]  # the call's CPU time but its setup: growth and result
+    warm = [last]
     prims = pyramid_primitives(link_force_maps(obj, 0)[[j for _, j in pairs]], MU, EDGES)
     row["zones_ref"], (zones, q) = _cpu(lambda: ref.search_zones(prims, FRACTION), repeat)
     row["growth_ref"], regions = _cpu(lambda: [ref.grow(csr, table, zones[c], q, j) for c, (_, j) in enumerate(pairs)],

@@ -12,12 +12,11 @@ import json
 import numpy as np
 import pytest
 
-from icr_opt import analyze_grasp
+from icr_opt import analyze_grasp, wrench3d
 from icr_opt.icr import compute_icrs
 from icr_opt.io.objects3d import object3d_from_dict
 from icr_opt.mesh_tables import LazyRows, ring_expansion
 from icr_opt.search_mesh import find_fc_grasp_3d
-from icr_opt import wrench3d
 from icr_opt.wrench3d import lazy_force_maps, lazy_pyramids, link_force_maps, link_pyramids
 
 #: The lazy tables' threshold in these tests: a 20,482-vertex link is above it (the default is larger, and an
