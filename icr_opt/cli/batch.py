@@ -169,7 +169,7 @@ def _or(value, default):
 
 def run_batch_command(args) -> int:
     """``icr-opt batch``."""
-    from ..jobs import WORKER_MODULES, read_jobs, start_workers
+    from ..jobs import WORKER_MODULES, import_worker_modules, read_jobs, start_workers
 
     if args.scheduler is not None and args.scheduler != "local" and "://" not in args.scheduler:
         raise InputError("expected 'local' or an address like tcp://HOST:PORT", args.scheduler, "--scheduler")
@@ -182,6 +182,8 @@ def run_batch_command(args) -> int:
         pool = start_workers(args.workers)
     try:
         jobs = read_jobs(args.jobs)
+        if pool is None and args.scheduler is None:  # this process runs the jobs: their imports before the
+            import_worker_modules()                     # clock starts, so the summary's jobs/s are the jobs'
         return _run(args, args.jobs, jobs, workers=args.workers, scheduler=args.scheduler, pool=pool)
     finally:
         if pool is not None:

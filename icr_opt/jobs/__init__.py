@@ -82,6 +82,7 @@ __all__ = [
     "run_batch",
     "run_chunk",
     "start_workers",
+    "import_worker_modules",
     "WORKER_MODULES",
     "id_key",
     "result_failed",
@@ -153,17 +154,12 @@ def _pool_worker_init(parent: int) -> None:
     loader) now, at its start: a pool started early (:func:`start_workers`) does it while the parent still
     reads the job file, and a chunk's time is then its jobs'.
     """
-    import importlib
     import signal
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     _release_fork_server()
     threading.Thread(target=_watch_parent, args=(os.getppid(),), daemon=True).start()
-    for module in WORKER_MODULES:  # already imported when a fork server preloaded them
-        try:
-            importlib.import_module(module)
-        except ImportError:  # an optional one (threadpoolctl): the chunk does without, as in this process
-            pass
+    import_worker_modules()  # already imported when a fork server preloaded them
 
 
 def _release_fork_server() -> None:
@@ -190,6 +186,18 @@ def _release_fork_server() -> None:
 #: (the CLI) lets the fork server import them once for all workers (``multiprocessing.set_forkserver_preload``).
 WORKER_MODULES = ("icr_opt.batch", "icr_opt.backends.hull", "icr_opt.io", "icr_opt.jobs", "icr_opt.threads", "shapely",
                   "threadpoolctl")
+
+
+def import_worker_modules() -> None:
+    """Import :data:`WORKER_MODULES` (an optional one that is missing, threadpoolctl, is skipped: a chunk does
+    without it)."""
+    import importlib
+
+    for module in WORKER_MODULES:
+        try:
+            importlib.import_module(module)
+        except ImportError:
+            pass
 
 
 def _ready() -> bool:
