@@ -30,6 +30,7 @@ import bench_batch_io  # noqa: E402
 import bench_conic  # noqa: E402
 import bench_core  # noqa: E402
 import bench_icr  # noqa: E402
+import bench_icr3d_steps  # noqa: E402
 import bench_kinematics  # noqa: E402
 import bench_loading  # noqa: E402
 import bench_measures  # noqa: E402
@@ -47,7 +48,8 @@ BENCHMARKS = {"icr": bench_icr, "core": bench_core, "conic": bench_conic, "kinem
               "regions": bench_regions, "optimal": bench_optimal,
               "three_d": bench_three_d, "urdf": bench_urdf, "batch": bench_batch, "batch_io": bench_batch_io,
               "threads": bench_threads,
-              "loading": bench_loading, "startup": bench_startup, "measures": bench_measures}
+              "loading": bench_loading, "startup": bench_startup, "measures": bench_measures,
+              "icr3d_steps": bench_icr3d_steps}
 
 
 def main(argv=None) -> int:
