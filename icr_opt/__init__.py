@@ -93,13 +93,20 @@ if TYPE_CHECKING:  # what type checkers and IDEs see: the eager imports the name
 
 
 def __getattr__(name: str):
-    """A public name of the package, imported from its module on first use (then cached here)."""
+    """A public name of the package, imported from its module on first use (then cached here).
+
+    A submodule (``icr_opt.io``, ``icr_opt.model``, ...) is imported on first access too, so that
+    ``import icr_opt; icr_opt.io.load_object(...)`` works as when the package imported them all.
+    """
     import importlib
+    import importlib.util
 
     if name in _HOME:
         module, attr = _HOME[name], name
     elif name in _RENAMED:
         module, attr = _RENAMED[name]
+    elif not name.startswith("__") and importlib.util.find_spec(f"{__name__}.{name}") is not None:
+        return importlib.import_module(f".{name}", __name__)
     else:
         raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
     value = getattr(importlib.import_module(f".{module}", __name__), attr)

@@ -111,6 +111,13 @@ def test_public_names_are_the_objects_of_their_modules():
         icr_opt.no_such_name  # noqa: B018
 
 
+def test_submodules_are_reachable_as_attributes_after_import_icr_opt():
+    out = _run("import icr_opt; print(icr_opt.io.load_object is icr_opt.load_object,"
+               " icr_opt.tolerance.DEFAULT is icr_opt.DEFAULT_TOLERANCES, icr_opt.model.__name__)")
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == ["True", "True", "icr_opt.model"]
+
+
 def test_moved_choices_are_found_where_they_were():
     from icr_opt import choices
     from icr_opt.icr import MAX_VERIFY_SAMPLES
