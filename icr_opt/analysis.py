@@ -13,6 +13,7 @@ import numpy as np
 
 from .backends import get_backend
 from .backends.base import Facets, ForceClosureResult, QualityResult
+from .choices import DEFAULT_CONE_EDGES
 from .contacts import grasp_contacts
 from .errors import solver_context
 from .grasp import Grasp
@@ -21,7 +22,6 @@ from .measures import require as require_measure
 from .model import ArticulatedObject
 from .tolerance import DEFAULT, QUALITY_REL_GAP, Tolerances, wrench_scale
 from .wrench import PAPER_BASIS, ContactSet, WrenchBasis, with_torque_length
-from .wrench3d import DEFAULT_CONE_EDGES
 
 __all__ = ["GraspAnalysis", "analyze_grasp", "as_grasp"]
 

@@ -31,7 +31,9 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-__all__ = ["Surface", "cyclic_run", "grow_component", "grow_run", "ring_neighbours"]
+from .mesh_tables import csr_neighbours
+
+__all__ = ["Surface", "cyclic_run", "grow_component", "grow_run"]
 
 
 @runtime_checkable
@@ -111,14 +113,6 @@ def grow_run(qualify, start: int, m: int, window: int = 32) -> tuple:
         w *= 4
 
 
-def ring_neighbours(L, verts: np.ndarray) -> np.ndarray:
-    """All mesh neighbours of ``verts`` (with repeats), by one gather over the CSR adjacency."""
-    lo, hi = L.indptr[verts], L.indptr[verts + 1]
-    cnt = hi - lo
-    pos = np.repeat(lo - np.cumsum(cnt) + cnt, cnt) + np.arange(int(cnt.sum()))
-    return L.indices[pos]
-
-
 def grow_component(L, reach: np.ndarray, start: int, qualify) -> np.ndarray:
     """Connected qualifying, reachable vertices containing ``start`` (breadth first on the mesh graph).
 
@@ -135,7 +129,7 @@ def grow_component(L, reach: np.ndarray, start: int, qualify) -> np.ndarray:
         member[good] = True
         if good.size == 0:
             break
-        nb = np.unique(ring_neighbours(L, good))
+        nb = np.unique(csr_neighbours(L.indptr, L.indices, good))
         nb = nb[~seen[nb]]
         seen[nb] = True
         frontier = nb
