@@ -44,32 +44,6 @@ SIMPLEX_BLOCK = 4096
 
 
 
-_LP_STRUCTURE: dict = {}  # (M, N, d) -> the CSC pattern of the batched LP (indptr, indices) and its empty P
-
-
-def _lp_structure(M: int, N: int, d: int):
-    """Sparsity pattern of the batched margin LP of :func:`_margin_lps`, built once per shape.
-
-    Column ``b·N + i`` (``μ_i`` of grasp ``b``) has ``d + 1`` entries: the
-    wrench rows ``b·d … b·d + d − 1`` of the zero cone, then the row
-    ``M·d + b·N + i`` of the non-negative cone.
-    """
-    key = (M, N, d)
-    got = _LP_STRUCTURE.get(key)
-    if got is None:
-        import scipy.sparse as sp
-
-        eq = (np.arange(M)[:, None, None] * d + np.arange(d)[None, None, :])             # (M, 1, d)
-        nonneg = M * d + np.arange(M * N).reshape(M, N, 1)                              # (M, N, 1)
-        indices = np.concatenate([np.broadcast_to(eq, (M, N, d)), nonneg], axis=2).ravel().astype(np.int64)
-        indptr = np.arange(0, (d + 1) * M * N + 1, d + 1, dtype=np.int64)
-        P = sp.csc_matrix((M * N, M * N))
-        if len(_LP_STRUCTURE) > 64:
-            _LP_STRUCTURE.clear()
-        got = _LP_STRUCTURE[key] = (indptr, indices, P)
-    return got
-
-
 def _margin_lps(X: np.ndarray, tol: Tolerances):
     """Solve the margin LP of every ``X[b]`` (M, N, d) in one Clarabel call.
 
@@ -78,7 +52,7 @@ def _margin_lps(X: np.ndarray, tol: Tolerances):
     (``x̄`` the mean of the ``x_i``): ``d`` equality rows and ``N``
     non-negative variables per grasp, block-diagonal over the grasps.  The
     matrix is written straight in CSC form (its pattern is cached per shape,
-    :func:`_lp_structure`).
+    :func:`.problems.fc_batched`).
 
     Returns ``(status, t (M,), lam (M, N), u (M, d))``, or
     ``(status, None, None, None)`` when not ``Solved``.  ``u`` is the dual
@@ -86,23 +60,11 @@ def _margin_lps(X: np.ndarray, tol: Tolerances):
     N v − (Σ_i x_i) · u = 1`` (with ``v = 1/N + x̄ · u``): from Clarabel's
     dual ``y`` of the wrench rows, ``u = −y / N``.
     """
-    import clarabel
-    import scipy.sparse as sp
-
-    from . import solver
+    from . import problems, solver
 
     M, N, d = X.shape
-    indptr, indices, P = _lp_structure(M, N, d)
-    xbar = X.mean(axis=1)                                                   # (M, d)
-    data = np.empty((M, N, d + 1))
-    data[:, :, :d] = X - xbar[:, None, :]
-    data[:, :, d] = -1.0
-    A = sp.csc_matrix((data.ravel(), indices, indptr), shape=(M * (d + N), M * N))
-    b = np.zeros(M * (d + N))
-    b[: M * d] = -xbar.ravel()
-    cones = [clarabel.ZeroConeT(M * d), clarabel.NonnegativeConeT(M * N)]
     try:
-        sol = solver.solve(solver.ConicData(P, np.ones(M * N), A, b, cones, {}, kind="fc_batched"), tol, accept=("Solved",))
+        sol = solver.solve(problems.fc_batched(X), tol, accept=("Solved",))
     except SolverError as exc:  # the caller decides these grasps one by one
         return exc.status, None, None, None
     status = sol.status

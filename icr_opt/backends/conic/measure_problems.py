@@ -30,7 +30,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from ...tolerance import TINY, Tolerances
-from . import solver
+from . import problems, solver
 
 __all__ = ["fc_soft", "minkowski_support", "task_scale", "task_scale_cones"]
 
@@ -120,38 +120,13 @@ def task_scale_cones(G: np.ndarray, mu, Gm: np.ndarray | None, gamma, T: np.ndar
 
 
 def fc_soft(G: np.ndarray, mu, Gm: np.ndarray, gamma, tol: Tolerances) -> tuple[float, np.ndarray, np.ndarray]:
-    """``(t*, forces (k, 4), y (d,))`` of the soft-finger FC problem (module docstring); raises SolverError."""
+    """``(t*, forces (k, 4), y (d,))`` of the soft-finger FC problem (module docstring; built by
+    :func:`.problems.fc_soft`); raises SolverError."""
     G = np.asarray(G, dtype=float)
-    k, d, _ = G.shape
+    k = G.shape[0]
     mu = np.broadcast_to(np.asarray(mu, dtype=float), (k,))
     g = np.broadcast_to(np.asarray(gamma, dtype=float), (k,))
-    C = np.stack([G[:, :, 0], mu[:, None] * G[:, :, 1], mu[:, None] * G[:, :, 2], g[:, None] * Gm], axis=2)
-    n = 4 * k + 1
-    eq = sp.hstack([sp.csc_matrix(C.transpose(1, 0, 2).reshape(d, 4 * k)), sp.csc_matrix((d, 1))], format="csc")
-    pick = np.zeros((1, 4))
-    pick[0, 0] = 1.0
-    total = sp.hstack([sp.csc_matrix(np.tile(pick, (1, k))), sp.csc_matrix((1, 1))], format="csc")
-    cap = sp.csc_matrix(([1.0], ([0], [n - 1])), shape=(1, n))
-    rows = [eq, total, cap]
-    unit = sp.eye(k, format="csc")
-    for sign in (1.0, -1.0):  # f_n − t ∓ σ ≥ 0:  A x ≤ 0 with A = −f_n + t ± σ
-        sel = np.zeros((1, 4))
-        sel[0, 0], sel[0, 3] = -1.0, sign
-        rows.append(sp.hstack([sp.kron(unit, sel), sp.csc_matrix(np.ones((k, 1)))], format="csc"))
-    soc = np.zeros((3, 4))
-    soc[0, 0], soc[1, 1], soc[2, 2] = -1.0, -1.0, -1.0
-    t_col = np.zeros((3 * k, 1))
-    t_col[0::3] = 1.0                                    # s₀ = f_n − t
-    rows.append(sp.hstack([sp.kron(unit, soc), sp.csc_matrix(t_col)], format="csc"))
-    A = sp.vstack(rows, format="csc")
-    b = np.zeros(A.shape[0])
-    b[d] = 1.0
-    b[d + 1] = 1.0
-    q = np.zeros(n)
-    q[-1] = -1.0
-    cones = [clarabel.ZeroConeT(d + 1), clarabel.NonnegativeConeT(1 + 2 * k)] + [clarabel.SecondOrderConeT(3)] * k
-    data = solver.ConicData(_zero(n), q, A, b, cones, {"x": (0, (k, 4)), "t": (4 * k, ())}, {"eq": (0, (d,))},
-                            kind="fc_soft")
+    data = problems.fc_soft(G, mu, Gm, g)
     sol = solver.solve(data, tol)
     x = sol.values["x"]
     forces = np.stack([x[:, 0], mu * x[:, 1], mu * x[:, 2], g * x[:, 3]], axis=1)

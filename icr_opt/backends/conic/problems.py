@@ -1,5 +1,8 @@
 """The conic backend's problems: each written once in cvxpy, and built directly for Clarabel.
 
+Every force-closure LP and SOCP of the package is built here (one margin
+scaling, ``λ_i ≥ t`` on edges and ``‖τ_c‖ ≤ f_n,c − 2t`` on circular cones).
+
 For every problem there are two functions with the same inputs:
 
 * ``<name>_cvxpy(...)`` — the readable specification: a ``cvxpy.Problem``
@@ -21,6 +24,12 @@ Layout and sign conventions of the Clarabel form (``x`` blocks in order):
     ``max t  s.t.  Gn f_n + Σ_j Gt_j τ_j = 0, Σ f_n = 1, ‖τ_c‖ ≤ f_n,c − 2t, t ≤ 1``.
     ``x = [f_n (k), τ (nt, k), t]``; rows ``eq`` (r, zero), ``sum``,
     ``cap``, then one second-order cone ``(f_n,c − 2t, τ_c)`` per contact.
+``fc_batched(X)`` — ``X`` (M, N, d): the FC LPs of ``M`` grasps in one block-diagonal LP,
+    with ``λ = t·1 + μ`` and ``t = (1 − Σ μ)/N``: ``min Σ_i μ_i  s.t.  Σ_i μ_i (x_i − x̄) = −x̄,
+    μ ≥ 0`` per grasp (``x̄`` the mean of its ``x_i``); ``x = [μ (M·N)]`` (the batched
+    certification, :mod:`.many`; no cvxpy twin: the tests compare it with :func:`fc_polyhedral`).
+``fc_soft(G, mu, Gm, gamma)`` — the FC SOCP of exact soft-finger sets
+    (:mod:`.measure_problems`' docstring, where it is solved).
 ``support_polyhedral(v)`` — ``max v · λ  s.t.  Σ λ = 1, λ ≥ 0``; ``x = [λ]``.
 ``support_circular(pn, pt)`` — ``max pn · f_n + Σ_j pt_j · τ_j  s.t.  Σ f_n = 1, ‖τ_c‖ ≤ f_n,c``;
     ``x = [f_n (k), τ (nt, k)]``.
@@ -215,6 +224,86 @@ def fc_circular_cvxpy(Gn: np.ndarray, Gt: np.ndarray):
 
 
 # --------------------------------------------------------------------------- support function
+
+_LP_STRUCTURE: dict = {}  # (M, N, d) -> the CSC pattern of the batched LP (indptr, indices) and its empty P
+
+
+def _lp_structure(M: int, N: int, d: int):
+    """Sparsity pattern of :func:`fc_batched`, built once per shape.
+
+    Column ``b·N + i`` (``μ_i`` of grasp ``b``) has ``d + 1`` entries: the
+    wrench rows ``b·d … b·d + d − 1`` of the zero cone, then the row
+    ``M·d + b·N + i`` of the non-negative cone.
+    """
+    key = (M, N, d)
+    got = _LP_STRUCTURE.get(key)
+    if got is None:
+        eq = (np.arange(M)[:, None, None] * d + np.arange(d)[None, None, :])             # (M, 1, d)
+        nonneg = M * d + np.arange(M * N).reshape(M, N, 1)                              # (M, N, 1)
+        indices = np.concatenate([np.broadcast_to(eq, (M, N, d)), nonneg], axis=2).ravel().astype(np.int64)
+        indptr = np.arange(0, (d + 1) * M * N + 1, d + 1, dtype=np.int64)
+        P = sp.csc_matrix((M * N, M * N))
+        if len(_LP_STRUCTURE) > 64:
+            _LP_STRUCTURE.clear()
+        got = _LP_STRUCTURE[key] = (indptr, indices, P)
+    return got
+
+
+
+def fc_batched(X: np.ndarray) -> ConicData:
+    """The FC LPs of ``M`` grasps ``X`` (M, N, d) as one block-diagonal LP (:func:`icr_opt.backends.conic.many._margin_lps`).
+
+    With ``λ = t·1 + μ`` and ``t = (1 − Σμ)/N``: ``min Σ_i μ_i  s.t.
+    Σ_i μ_i (x_i − x̄) = −x̄, μ ≥ 0`` per grasp; ``x = [μ (M·N)]``, the
+    first ``M·d`` rows the wrench equalities.
+    """
+    M, N, d = X.shape
+    indptr, indices, P = _lp_structure(M, N, d)
+    xbar = X.mean(axis=1)                                                   # (M, d)
+    data = np.empty((M, N, d + 1))
+    data[:, :, :d] = X - xbar[:, None, :]
+    data[:, :, d] = -1.0
+    A = sp.csc_matrix((data.ravel(), indices, indptr), shape=(M * (d + N), M * N))
+    b = np.zeros(M * (d + N))
+    b[: M * d] = -xbar.ravel()
+    cones = [clarabel.ZeroConeT(M * d), clarabel.NonnegativeConeT(M * N)]
+    return ConicData(P, np.ones(M * N), A, b, cones, {}, kind="fc_batched")
+
+
+def fc_soft(G: np.ndarray, mu, Gm: np.ndarray, gamma) -> ConicData:
+    """The FC SOCP of exact soft-finger sets (:mod:`.measure_problems`' docstring): ``x = [(f_n, τ₁, τ₂, σ) per c, t]``."""
+    G = np.asarray(G, dtype=float)
+    k, d, _ = G.shape
+    mu = np.broadcast_to(np.asarray(mu, dtype=float), (k,))
+    g = np.broadcast_to(np.asarray(gamma, dtype=float), (k,))
+    C = np.stack([G[:, :, 0], mu[:, None] * G[:, :, 1], mu[:, None] * G[:, :, 2], g[:, None] * Gm], axis=2)
+    n = 4 * k + 1
+    eq = sp.hstack([sp.csc_matrix(C.transpose(1, 0, 2).reshape(d, 4 * k)), sp.csc_matrix((d, 1))], format="csc")
+    pick = np.zeros((1, 4))
+    pick[0, 0] = 1.0
+    total = sp.hstack([sp.csc_matrix(np.tile(pick, (1, k))), sp.csc_matrix((1, 1))], format="csc")
+    cap = sp.csc_matrix(([1.0], ([0], [n - 1])), shape=(1, n))
+    rows = [eq, total, cap]
+    unit = sp.eye(k, format="csc")
+    for sign in (1.0, -1.0):  # f_n − t ∓ σ ≥ 0:  A x ≤ 0 with A = −f_n + t ± σ
+        sel = np.zeros((1, 4))
+        sel[0, 0], sel[0, 3] = -1.0, sign
+        rows.append(sp.hstack([sp.kron(unit, sel), sp.csc_matrix(np.ones((k, 1)))], format="csc"))
+    soc = np.zeros((3, 4))
+    soc[0, 0], soc[1, 1], soc[2, 2] = -1.0, -1.0, -1.0
+    t_col = np.zeros((3 * k, 1))
+    t_col[0::3] = 1.0                                    # s₀ = f_n − t
+    rows.append(sp.hstack([sp.kron(unit, soc), sp.csc_matrix(t_col)], format="csc"))
+    A = sp.vstack(rows, format="csc")
+    b = np.zeros(A.shape[0])
+    b[d] = 1.0
+    b[d + 1] = 1.0
+    q = np.zeros(n)
+    q[-1] = -1.0
+    cones = [clarabel.ZeroConeT(d + 1), clarabel.NonnegativeConeT(1 + 2 * k)] + [clarabel.SecondOrderConeT(3)] * k
+    return ConicData(_zero_P(n), q, A, b, cones, {"x": (0, (k, 4)), "t": (4 * k, ())}, {"eq": (0, (d,))},
+                     kind="fc_soft")
+
 
 def support_polyhedral(v: np.ndarray) -> ConicData:
     v = np.asarray(v, dtype=float)
