@@ -1,7 +1,9 @@
 """The conic backend's problems: each written once in cvxpy, and built directly for Clarabel.
 
-Every force-closure LP and SOCP of the package is built here (one margin
-scaling, ``λ_i ≥ t`` on edges and ``‖τ_c‖ ≤ f_n,c − 2t`` on circular cones).
+Every force-closure LP and SOCP of the package is built here: point
+contacts in any tangent dimension with one margin scaling (``λ_i ≥ t`` on
+edges, ``‖τ_c‖ ≤ f_n,c − 2t`` on circular cones, so that a 2D contact's two
+models agree), soft fingers with their own (``f_n,c − t`` on each cone).
 
 For every problem there are two functions with the same inputs:
 
