@@ -397,6 +397,14 @@ def certify_many(obj: ArticulatedObject, grasps, *, backend="hull", basis: Wrenc
     by_hull = not three_d and bool(getattr(be, "qhull_margin", False))  # a Qhull facet's margin: numpy screens, Qhull
     batched = by_hull or (not three_d and bool(getattr(be, "lp_margin", False)))  # the margin LP: batched Clarabel
     batched = batched and measure == "l1" and torsion is None  # the other measures and soft fingers: grasp by grasp
+    if three_d and measure == "l1" and torsion is None:  # point contacts on a mesh: gathered and screened in numpy
+        from .batch3d import certify_mesh_grasps
+
+        got = certify_mesh_grasps(obj, grasps, be, basis=basis, mu=mu, tol=tol, certificates=certificates,
+                                  cone_edges=cone_edges)
+        q3 = got["quality"] if compute_quality else np.full(len(got["quality"]), np.nan)
+        return BatchCertification(got["force_closure"], q3, got["margin"], got["rank"], got["scale"], obj.dim, name,
+                                  got["certificates"], got["pending"] if margins else None)
     if not batched:  # 3D objects, and backends with the protocol's single-grasp methods only: analyze_grasp per grasp
         # (a 2D grasp's contacts are checked here first, with the batched path's field names)
         grasps = list(grasps) if three_d else [[tuple(p) for p in a.tolist()] for a in _pairs_array(obj, grasps)]

@@ -44,6 +44,7 @@ import numpy as np
 from .analysis import pyramid_certificate
 from .backends import get_backend
 from .backends.base import Facets as Facets
+from .batch import certify_many
 from .cone_rule import contact_masks as contact_masks
 from .contacts import grasp_contacts
 from .errors import IcrError, InputError
@@ -110,6 +111,9 @@ __all__ = [
 #: Links with fewer boundary samples than this are tested all at once; larger
 #: ones on windows that grow around the contact (:func:`grow_run`).  A performance switch: no effect on answers.
 WHOLE_LINK_BELOW = 1000
+
+#: Grasps per :func:`~icr_opt.batch.certify_many` call in :func:`verify_icrs` (answers do not depend on it).
+VERIFY_CHUNK = 256
 
 #: Largest number of random grasps :func:`verify_icrs` draws (and of end-point grasps it tests).
 MAX_VERIFY_SAMPLES = 1_000_000
@@ -361,17 +365,51 @@ def verify_icrs(obj: ArticulatedObject, result: IcrResult, *, samples: int = 200
     for _ in range(int(samples)):
         grasps.append(tuple(int(r.indices[rng.integers(r.size)]) for r in result.regions))
     worst, worst_g, worst_allowance, failures = np.inf, None, zone_part, 0
-    for idx in grasps:
-        cs = contacts(list(zip(links, idx)))
-        Q = quality_of(cs)
-        q_part = zone_slack(wrench_scale(cs.points), tol, solver=numerical)  # accuracy of this Q
-        check_zone_slack(q_part, q, tol, f"quality values of backend {be.name} on the tested grasps")
-        if Q < q - (zone_part + q_part):
-            failures += 1
-        if Q < worst:
-            worst, worst_g, worst_allowance = Q, idx, zone_part + q_part
+    batched = _retest_batched(be, result.rule, cs0)  # the backend Q certify_many computes, or None
+    size = VERIFY_CHUNK if batched is not None else 1
+    for start in range(0, len(grasps), size):  # certify_many on each chunk (or quality_of grasp by grasp)
+        chunk = grasps[start:start + size]
+        if batched is None:
+            cs = contacts(list(zip(links, chunk[0])))
+            Qs, scales = [quality_of(cs)], [wrench_scale(cs.points)]
+        else:
+            got = certify_many(obj, [list(zip(links, idx)) for idx in chunk], backend=batched, basis=result.basis,
+                               mu=result.mu, tol=tol, margins=False, **options)
+            Qs, scales = got.quality.tolist(), got.scale.tolist()
+        for idx, Q, scale in zip(chunk, Qs, scales):
+            q_part = zone_slack(scale, tol, solver=numerical)  # accuracy of this Q
+            check_zone_slack(q_part, q, tol, f"quality values of backend {be.name} on the tested grasps")
+            if Q < q - (zone_part + q_part):
+                failures += 1
+            if Q < worst:
+                worst, worst_g, worst_allowance = Q, idx, zone_part + q_part
+    method = (f"one by one ({_retest_words(be, result.rule, cs0)})" if batched is None else
+              f"through certify_many in batches of {VERIFY_CHUNK} ({_retest_words(be, result.rule, cs0)})")
     return VerifyResult(len(grasps), n_end, float(worst), Grasp(list(zip(links, [int(j) for j in worst_g]))),
-                        failures, q, float(worst_allowance))
+                        failures, q, float(worst_allowance), method)
+
+
+def _retest_batched(be, rule: str, cs: ContactSet):
+    """The backend whose :func:`~icr_opt.batch.certify_many` Q column is :func:`_retest`'s Q, or None.
+
+    The backend's own Q where the primitives are the cones; the ``hull``
+    backend's Q of the friction pyramid for a surface's rules ``primitive``
+    and ``paper``; None for the rule ``cone`` on a surface (its proven upper
+    bound is no column of ``certify_many``: re-tested grasp by grasp).
+    """
+    if cs.exact_primitives:
+        return be
+    return None if rule == "cone" else get_backend("hull")
+
+
+def _retest_words(be, rule: str, cs: ContactSet) -> str:
+    """How :func:`_retest` computes Q, in words (``VerifyResult.method``)."""
+    if cs.exact_primitives:
+        return f"Q by the {be.name} backend"
+    if rule == "cone":
+        exact = be if be.exact_circular else get_backend("conic")
+        return f"upper bound of Q on the exact circular cones by the {exact.name} backend"
+    return f"Q of the friction pyramid of {getattr(cs, 'cone_edges', '?')} edges by the hull backend"
 
 
 def _retest(be, rule: str, cs: ContactSet, tol: Tolerances) -> tuple:

@@ -122,6 +122,10 @@ class VerifyResult:
     allowance : float
         Numerical allowance: the slack of the result's zone tests plus the
         accuracy of the Q re-computation (each at most ``tol.zone_rtol · q``).
+    method : str
+        How the grasps were re-tested, in words (e.g. ``"through certify_many in
+        batches of 256 (Q of the friction pyramid of 8 edges by the hull
+        backend)"``); empty when not recorded.
     """
 
     n_grasps: int
@@ -131,6 +135,7 @@ class VerifyResult:
     failures: int
     threshold: float
     allowance: float = 0.0
+    method: str = ""
 
     @property
     def ok(self) -> bool:

@@ -284,7 +284,8 @@ def verify_from_dict(data: Any, source: str | None = None):
                         _number(data, "worst_quality", source, "", low=-math.inf),
                         grasp_from_dict(_need(data, "worst_grasp", source, ""), source),
                         _integer(_need(data, "failures", source, ""), source, "failures"),
-                        _number(data, "threshold", source, ""), _number(data, "allowance", source, ""))
+                        _number(data, "threshold", source, ""), _number(data, "allowance", source, ""),
+                        str(data.get("method", "")) if isinstance(data, dict) else "")
 
 
 def icr_result_3d_from_dict(data, obj: Object3D, source: str | None = None) -> IcrResult3D:

@@ -33,7 +33,7 @@ def verify_command(args) -> int:
     else:
         ends = "region boundary vertices" if is_3d(obj) else "region end points"
         print(f"re-tested {plural(v.n_grasps, 'grasp')} ({v.n_endpoint_grasps} from {ends}, "
-              f"{v.n_grasps - v.n_endpoint_grasps} random)")
+              f"{v.n_grasps - v.n_endpoint_grasps} random), {v.method}")
         print(f"threshold q = {v.threshold:.9g} (numerical allowance {v.allowance:.3g});"
               f" worst Q seen = {v.worst_quality:.9g} (at {v.worst_grasp.pairs()})")
         print(f"failures: {v.failures}  -> {v.verdict}")

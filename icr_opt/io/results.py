@@ -234,7 +234,7 @@ def verify_to_dict(v, result: Any = None) -> dict:
     else:
         out = {"n_grasps": v.n_grasps, "n_endpoint_grasps": v.n_endpoint_grasps, "worst_quality": v.worst_quality,
                "worst_grasp": grasp_to_dict(v.worst_grasp), "failures": v.failures, "threshold": v.threshold,
-               "allowance": v.allowance, "ok": v.ok}
+               "allowance": v.allowance, "ok": v.ok, "method": v.method}
     if result is not None:
         out["empty_regions"] = [c for c, r in enumerate(result.regions) if r.size == 0]
     return out

@@ -1,0 +1,96 @@
+"""certify_many on 3D objects (icr_opt.batch3d) gives analyze_grasp's answers, grasp by grasp, on both backends."""
+
+import numpy as np
+import pytest
+
+import icr_opt
+from icr_opt.backends import get_backend
+from icr_opt.batch import certify_many
+from icr_opt.errors import SolverError
+
+pytest.importorskip("trimesh")
+
+
+def _random_grasps(obj, n: int, seed: int) -> list:
+    rng = np.random.default_rng(seed)
+    out = []
+    for _ in range(n):
+        g = []
+        for _ in range(int(rng.integers(2, 8))):
+            link = int(rng.integers(obj.n_links))
+            g.append((link, int(rng.integers(obj.links[link].size))))
+        out.append(g)
+    return out
+
+
+def _assert_same_as_one_by_one(obj, grasps, backend):
+    got = certify_many(obj, grasps, backend=backend)
+    ref = [icr_opt.analyze_grasp(obj, g, backend=backend) for g in grasps]
+    assert got.force_closure.tolist() == [a.force_closure for a in ref]
+    q = np.array([a.quality for a in ref])
+    assert np.allclose(got.quality, q, rtol=1e-12, atol=0.0)
+    m = np.array([a.fc.margin for a in ref])
+    both = np.isfinite(m)
+    assert np.array_equal(np.isfinite(got.margin), both)
+    assert np.allclose(got.margin[both], m[both], rtol=1e-12, atol=0.0)
+    assert got.rank.tolist() == [a.fc.rank for a in ref]
+    return got
+
+
+@pytest.mark.parametrize("backend", ["hull", "conic"])
+@pytest.mark.parametrize("name,n", [("box_3d", 16), ("hinged_3d", 12), ("finger_3d", 8)])
+def test_batched_3d_certification_equals_analyze_grasp(name, n, backend):
+    obj = icr_opt.load_object(name)
+    grasps = _random_grasps(obj, n, seed=3)
+    if name == "box_3d":
+        grasps.append(icr_opt.find_fc_grasp(obj, seed=0).grasp.pairs())
+    got = _assert_same_as_one_by_one(obj, grasps, backend)
+    assert not got.force_closure.all()  # some grasps not FC: the screen is exercised
+    if name == "box_3d":
+        assert got.force_closure[-1] and got.quality[-1] > 0
+
+
+@pytest.mark.parametrize("backend", ["hull", "conic"])
+def test_a_grasp_proven_not_fc_by_the_screen_keeps_the_backends_margin(backend):
+    obj = icr_opt.load_object("box_3d")
+    grasp = [(0, 0), (0, 1)]  # two neighbouring vertices: every cone on one side
+    got = certify_many(obj, [grasp], backend=backend)
+    assert got._pending is not None  # proven not FC in numpy, margin left for its first read
+    ref = icr_opt.analyze_grasp(obj, grasp, backend=backend)
+    assert not got.force_closure[0] and not ref.force_closure
+    assert got.quality[0] == 0.0 == ref.quality
+    assert got.margin[0] == pytest.approx(ref.fc.margin, rel=1e-12)
+    assert got.rank[0] == ref.fc.rank
+
+
+def test_batched_3d_certificates_are_the_backends():
+    obj = icr_opt.load_object("box_3d")
+    grasps = [[(0, 0), (0, 1)], icr_opt.find_fc_grasp(obj, seed=0).grasp.pairs()]
+    got = certify_many(obj, grasps, backend="hull", certificates=True)
+    ref = [icr_opt.analyze_grasp(obj, g, backend="hull").to_dict()["certificate"] for g in grasps]
+    assert got.certificates == ref
+
+
+def test_a_solver_failure_in_the_batched_3d_path_raises_naming_the_grasp():
+    obj = icr_opt.load_object("box_3d")
+    fc_grasp = icr_opt.find_fc_grasp(obj, seed=0).grasp.pairs()
+    hull = get_backend("hull")
+
+    class Failing(type(hull)):
+        name = "failing"
+
+        @staticmethod
+        def force_closure(cs, tol=None, F=None):
+            raise SolverError("no answer")
+
+    with pytest.raises(SolverError, match=r"grasps\[1\]"):
+        certify_many(obj, [[(0, 0), (0, 1)], fc_grasp], backend=Failing())
+
+
+def test_compute_quality_false_and_margins_false_on_a_3d_object():
+    obj = icr_opt.load_object("box_3d")
+    grasps = [[(0, 0), (0, 1)], icr_opt.find_fc_grasp(obj, seed=0).grasp.pairs()]
+    got = certify_many(obj, grasps, backend="hull", compute_quality=False, margins=False)
+    assert np.isnan(got.quality).all()
+    assert got.force_closure.tolist() == [False, True]
+    assert np.isnan(got.margin[0]) and got.margin[1] > 0
