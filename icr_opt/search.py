@@ -46,6 +46,7 @@ from .model import ArticulatedObject
 from .search_common import SearchResult as SearchResult
 from .search_common import _improve as _improve
 from .search_common import _improve_once as _improve_once
+from .search_lp import check_compute_quality, lp_guided_search, search_strategy
 from .tolerance import DEFAULT, Tolerances, column_scales, numerical_rank, numerical_span
 from .wrench import (
     PAPER_BASIS,
@@ -127,7 +128,8 @@ def find_fc_grasp(obj: ArticulatedObject, contacts_per_link: Sequence[int] | Non
                   tol: Tolerances = DEFAULT, patience: int = 25, improve: int = 0, improve_candidates: int = 16,
                   candidate_side: str | None = None,
                   progress: Callable[[int, float], None] | None = None, backend="hull",
-                  cone_edges: int = 8, torque_length: float | None = None) -> SearchResult:
+                  cone_edges: int = 8, torque_length: float | None = None, strategy: str = "auto",
+                  compute_quality: bool | None = None) -> SearchResult:
     """Search a force-closure grasp with the paper's Algorithm 1.
 
     Parameters
@@ -166,6 +168,18 @@ def find_fc_grasp(obj: ArticulatedObject, contacts_per_link: Sequence[int] | Non
         3D objects only: edges of the friction pyramid (``docs/three_d.md``).
     torque_length : float, optional
         Divides the rotational wrench coordinates; None: the basis's own.
+    strategy : ``"auto"`` (default), ``"facets"`` or ``"lp"``
+        ``"facets"``: the paper's search above (hull facets at every step);
+        ``"lp"``: the same steps guided by the margin LP's separating
+        direction, no hull (:mod:`icr_opt.search_lp`, ``docs/many_links.md``);
+        ``"auto"``: ``"facets"`` below the wrench dimension
+        :func:`~icr_opt.search_lp.lp_search_dim` (13 with ``hull``: up to 10
+        links; 12 with ``conic``), ``"lp"`` from it.  3D objects: the 3D
+        search is LP-guided already (``"facets"`` is an InputError there).
+    compute_quality : bool, optional
+        Compute ``quality`` / ``quality_at_fc`` of the grasp found (a hull, or
+        the conic backend's Q).  None (default): True for the paper's search,
+        False for the LP-guided one (NaN: its hull is what it avoids).
 
     Every option is keyword-only, with the names of :func:`~icr_opt.search_mesh.find_fc_grasp_3d`.
 
@@ -174,13 +188,14 @@ def find_fc_grasp(obj: ArticulatedObject, contacts_per_link: Sequence[int] | Non
     SearchResult
     """
     basis = with_torque_length(basis, torque_length)
+    check_compute_quality(compute_quality)
     if getattr(obj, "space_dim", 2) == 3:  # 3D objects: docs/three_d.md
         from .search_mesh import find_fc_grasp_3d
 
         return find_fc_grasp_3d(obj, contacts_per_link, seed=seed, max_iter=max_iter, basis=basis, mu=mu, tol=tol,
                                 patience=patience, improve=improve, improve_candidates=improve_candidates,
                                 candidate_side=candidate_side, progress=progress, backend=backend,
-                                cone_edges=cone_edges)
+                                cone_edges=cone_edges, strategy=strategy, compute_quality=compute_quality)
     t0 = time.perf_counter()
     basis = as_basis(basis, obj)
     mu = friction_of(obj, mu)
@@ -192,12 +207,18 @@ def find_fc_grasp(obj: ArticulatedObject, contacts_per_link: Sequence[int] | Non
                          ("improve_candidates", improve_candidates, 1)):
         if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < low:
             raise InputError(f"{name} must be an integer ≥ {low}, got {v!r}", field=name)
+    asked_side = candidate_side
     if candidate_side is None:
         candidate_side = "centroid" if mu > 0 else "origin"
     if candidate_side not in ("centroid", "origin"):
         raise InputError(f"candidate_side must be 'centroid' or 'origin', got {candidate_side!r}", field="candidate_side")
     side = -1.0 if candidate_side == "centroid" else 1.0  # candidates have side * (a · w̄) > 0
     be = get_backend(backend)
+    mode = search_strategy(strategy, obj.dim, be)  # "facets" (the paper's) or "lp" (icr_opt.search_lp)
+    if mode == "lp" and asked_side == "centroid":
+        raise InputError("the LP-guided search takes candidates on the origin's far side only", field="candidate_side")
+    if improve and compute_quality is False:
+        raise InputError("improve needs Q: compute_quality=False leaves it out", field="improve")
     rng = np.random.Generator(np.random.PCG64(seed))  # = np.random.default_rng(seed), without its checks
     cache = getattr(obj, "_cache", None)
     if not isinstance(cache, dict):
@@ -238,6 +259,12 @@ def find_fc_grasp(obj: ArticulatedObject, contacts_per_link: Sequence[int] | Non
         return contacts.key(idx)
 
     idx = random_grasp()
+    if mode == "lp":  # high dimensions: the margin LP decides and guides, no hull (icr_opt.search_lp)
+        return lp_guided_search(be, contacts, tables, links, idx, key_of=key_of, random_grasp=random_grasp,
+                                centroid_distances=_candidate_distances, by_distance=_by_distance,
+                                layout_check=layout_spans, max_iter=max_iter, patience=patience, progress=progress,
+                                tol=tol, compute_quality=compute_quality, improve=improve,
+                                improve_candidates=improve_candidates, seed=seed, counts=counts, t0=t0)
     initial = Grasp(list(zip(links.tolist(), idx.tolist())))
     visited: set = set()
     path: list = []
@@ -304,6 +331,9 @@ def find_fc_grasp(obj: ArticulatedObject, contacts_per_link: Sequence[int] | Non
             best_dist, since_best = np.inf, 0
         idx = best
 
+    if compute_quality is False:  # asked not to: NaN (improve is 0, checked above)
+        return SearchResult(Grasp(list(zip(links.tolist(), idx.tolist()))), initial, np.nan, np.nan, it, restarts, 0,
+                            time.perf_counter() - t0, distances, seed, counts, tuple(path))
     q_fc = float(be.quality(cs, tol, F).quality)
     idx, q, rounds = _improve(be, contacts, idx, links, prims, q_fc, improve, improve_candidates, tol, reach)
     grasp = Grasp(list(zip(links.tolist(), idx.tolist())))

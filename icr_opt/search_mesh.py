@@ -116,7 +116,8 @@ def find_fc_grasp_3d(obj: Object3D, contacts_per_link: Sequence[int] | None = No
                      max_iter: int = 2000, basis="auto", mu: float | None = None, tol: Tolerances = DEFAULT,
                      patience: int = 25, improve: int = 0, improve_candidates: int = 16,
                      candidate_side: str | None = None, progress=None, backend="hull",
-                     cone_edges: int = DEFAULT_CONE_EDGES, torque_length: float | None = None) -> SearchResult:
+                     cone_edges: int = DEFAULT_CONE_EDGES, torque_length: float | None = None, strategy: str = "auto",
+                     compute_quality: bool | None = None) -> SearchResult:
     """Search a force-closure grasp on a 3D object (module docstring).
 
     Parameters
@@ -137,6 +138,8 @@ def find_fc_grasp_3d(obj: Object3D, contacts_per_link: Sequence[int] | None = No
         (:func:`icr_opt.search._improve_once`, shared with 2D).  Each
         candidate costs one pyramid hull.
     torque_length : divides the rotational wrench components; None: the basis's (default 1)
+    strategy : ``"auto"`` or ``"lp"`` (this search is LP-guided; ``"facets"``, the 2D paper's, is an InputError)
+    compute_quality : None or True (default): Q of the grasp found; False: ``quality`` NaN (no final hull)
 
     The options are keyword-only and those of :func:`icr_opt.search.find_fc_grasp`, in its order.
 
@@ -148,6 +151,11 @@ def find_fc_grasp_3d(obj: Object3D, contacts_per_link: Sequence[int] | None = No
     """
     t0 = time.perf_counter()
     be = get_backend(backend)
+    if strategy not in ("auto", "lp"):  # icr_opt.search_lp.STRATEGIES: this search is the LP-guided one
+        raise InputError(f"strategy must be 'auto' or 'lp' for a 3D object (its search is LP-guided), got {strategy!r}",
+                         field="strategy")
+    if improve and compute_quality is False:
+        raise InputError("improve needs Q: compute_quality=False leaves it out", field="improve")
     exact = bool(be.exact_circular)  # exact cones (conic) or friction pyramids (hull)
     torque_length = basis_3d(with_torque_length(basis, torque_length))
     if candidate_side not in (None, "origin"):
@@ -270,6 +278,9 @@ def find_fc_grasp_3d(obj: Object3D, contacts_per_link: Sequence[int] | None = No
         idx = best
     G = np.stack([Gs[l][j] for l, j in zip(links, idx)])
     cs = ContactSet3D(G, np.full(k, mu), cone_edges)
+    if compute_quality is False:  # (the hull backend's verdict was confirmed by Qhull in fc_test)
+        return SearchResult(Grasp(list(zip(links.tolist(), idx.tolist()))), initial, np.nan, np.nan, it, restarts, 0,
+                            time.perf_counter() - t0, distances, seed, counts)
     q_fc = be.quality(cs, tol).quality if exact else pyramid_certificate(cs, tol)[2].quality
     rounds = 0
     if improve:

@@ -234,6 +234,23 @@ def chain12():
     return obj, grasp
 
 
+def serial_chain(n: int, samples: int = 60, mu: float = 0.5):
+    """A serial chain of ``n`` ellipses (wrench dimension ``n + 2``) whose joints zig-zag (no three in a line).
+
+    Link ``i`` is the ellipse around the segment from joint ``i`` to joint
+    ``i + 1`` (half-axes: half the segment plus 0.3, and 0.45), ``samples``
+    boundary samples each; the many-link searches' test object (10 to 16 links).
+    """
+    joints = np.array([[1.6 * i, 0.35 * (i % 2)] for i in range(n + 1)])
+    links = []
+    for i in range(n):
+        seg = joints[i + 1] - joints[i]
+        angle = float(np.arctan2(seg[1], seg[0]))
+        links.append(link_from_ellipse(0.5 * (joints[i] + joints[i + 1]), [0.5 * float(np.hypot(*seg)) + 0.3, 0.45],
+                                       angle, samples))
+    return serial_object(links, joints, mu, f"chain{n}")
+
+
 def exact_cone_hit(b, c) -> bool:
     """Some λ in [0, 1] with b_k + λ (c_k − b_k) ≥ 0 for every k, decided in rationals (b: at w_r, c: at w_l)."""
     lo, hi = Fraction(0), Fraction(1)
