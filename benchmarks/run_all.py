@@ -32,6 +32,7 @@ import bench_core  # noqa: E402
 import bench_icr  # noqa: E402
 import bench_kinematics  # noqa: E402
 import bench_loading  # noqa: E402
+import bench_many_links  # noqa: E402
 import bench_measures  # noqa: E402
 import bench_optimal  # noqa: E402
 import bench_regions  # noqa: E402
@@ -39,6 +40,7 @@ import bench_startup  # noqa: E402
 import bench_threads  # noqa: E402
 import bench_three_d  # noqa: E402
 import bench_urdf  # noqa: E402
+import bench_verify_3d  # noqa: E402
 from _common import machine  # noqa: E402
 
 from icr_opt.io import dumps, write_atomic  # noqa: E402
@@ -47,7 +49,8 @@ BENCHMARKS = {"icr": bench_icr, "core": bench_core, "conic": bench_conic, "kinem
               "regions": bench_regions, "optimal": bench_optimal,
               "three_d": bench_three_d, "urdf": bench_urdf, "batch": bench_batch, "batch_io": bench_batch_io,
               "threads": bench_threads,
-              "loading": bench_loading, "startup": bench_startup, "measures": bench_measures}
+              "loading": bench_loading, "startup": bench_startup, "measures": bench_measures,
+              "verify_3d": bench_verify_3d, "many_links": bench_many_links}
 
 
 def main(argv=None) -> int:

@@ -337,7 +337,9 @@ def certify_many(obj: ArticulatedObject, grasps, *, backend="hull", basis: Wrenc
     backend : a registered backend's name (``"hull"``, ``"conic"``, ...) or a Backend object
         (:class:`~icr_opt.backends.base.Backend`).  One with the flag ``qhull_margin`` or ``lp_margin``
         (``hull``, ``conic``) is batched as the module docstring says; any other goes grasp by grasp
-        through :func:`~icr_opt.analysis.analyze_grasp` (the same columns), as 3D objects do.
+        through :func:`~icr_opt.analysis.analyze_grasp` (the same columns).  3D objects: :mod:`icr_opt.batch3d`
+        (gathered and screened in numpy, the rest through the backend as ``analyze_grasp``; soft fingers
+        and measures other than ``l1`` grasp by grasp).
     basis, mu, tol, torque_length
         As for ``analyze_grasp`` (every option is keyword-only).
     certificates : bool
@@ -367,7 +369,7 @@ def certify_many(obj: ArticulatedObject, grasps, *, backend="hull", basis: Wrenc
         do not depend on it.
     cone_edges : int
         Edges of the friction pyramid of a 3D object's ``hull`` backend (as
-        for ``analyze_grasp``; 3D objects go grasp by grasp through it).
+        for ``analyze_grasp``).
     measure, task, torsion
         As for ``analyze_grasp``: ``quality`` holds the measure (``l1``, the
         default, is batched; another measure, or soft fingers, goes grasp by
@@ -397,11 +399,14 @@ def certify_many(obj: ArticulatedObject, grasps, *, backend="hull", basis: Wrenc
     by_hull = not three_d and bool(getattr(be, "qhull_margin", False))  # a Qhull facet's margin: numpy screens, Qhull
     batched = by_hull or (not three_d and bool(getattr(be, "lp_margin", False)))  # the margin LP: batched Clarabel
     batched = batched and measure == "l1" and torsion is None  # the other measures and soft fingers: grasp by grasp
-    if three_d and measure == "l1" and torsion is None:  # point contacts on a mesh: gathered and screened in numpy
-        from .batch3d import certify_mesh_grasps
+    got = None
+    if three_d and measure == "l1" and torsion is None and getattr(obj, "torsion", None) is None:  # point contacts
+        from .batch3d import certify_mesh_grasps  # on a mesh: gathered and screened in numpy (soft fingers: below)
 
+        grasps = list(grasps)
         got = certify_mesh_grasps(obj, grasps, be, basis=basis, mu=mu, tol=tol, certificates=certificates,
                                   cone_edges=cone_edges)
+    if three_d and got is not None:
         q3 = got["quality"] if compute_quality else np.full(len(got["quality"]), np.nan)
         return BatchCertification(got["force_closure"], q3, got["margin"], got["rank"], got["scale"], obj.dim, name,
                                   got["certificates"], got["pending"] if margins else None)

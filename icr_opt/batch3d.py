@@ -109,7 +109,8 @@ def certify_mesh_grasps(obj, grasps, be, *, basis="auto", mu: float | None = Non
 
     Returns
     -------
-    dict
+    dict or None
+        None when a grasp carries soft-finger torsion (``certify_many`` then goes grasp by grasp);
         ``force_closure`` (B,) bool, ``quality``, ``margin``, ``scale`` (B,), ``rank`` (B,) int,
         ``certificates`` (list or None), ``pending`` (None, or ``(indices, compute)``: the margins
         of the screened grasps, computed by ``compute()`` when first read).
@@ -117,7 +118,10 @@ def certify_mesh_grasps(obj, grasps, be, *, basis="auto", mu: float | None = Non
     torque_length = basis_3d(basis)
     edges = check_cone_edges(cone_edges)
     mu_value = obj.friction if mu is None else nonnegative_friction(mu, "friction")
-    pairs_of = [np.asarray(as_grasp(g).resolve(obj).pairs(), dtype=np.int64).reshape(-1, 2) for g in grasps]
+    resolved = [as_grasp(g).resolve(obj) for g in grasps]
+    if any(c.torsion is not None for g in resolved for c in g.contacts):  # a grasp file's soft fingers
+        return None
+    pairs_of = [np.asarray(g.pairs(), dtype=np.int64).reshape(-1, 2) for g in resolved]
     B, d = len(pairs_of), obj.dim
     out = {"force_closure": np.zeros(B, dtype=bool), "quality": np.zeros(B), "margin": np.full(B, np.nan),
            "rank": np.zeros(B, dtype=int), "scale": np.ones(B), "certificates": [None] * B if certificates else None,

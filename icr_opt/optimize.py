@@ -309,7 +309,7 @@ def solve(obj: ArticulatedObject, contacts_per_link: Sequence[int] | None = None
 
         search = _search.find_fc_grasp(obj, contacts_per_link, seed=seed, max_iter=max_iter, basis=basis, mu=mu,
                                        tol=tol, improve=improve, progress=report, backend=backend,
-                                       cone_edges=cone_edges)
+                                       cone_edges=cone_edges, compute_quality=True)  # Q is written with the result
         grasp = search.grasp
     judged = []  # grasps proven invalid before the exploration, for the bound
     try:

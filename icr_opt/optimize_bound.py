@@ -161,7 +161,7 @@ def threshold_first(obj, counts, q: float, *, seed: int, deadline: float, max_tr
         if tries % 2:
             try:
                 found = _search.find_fc_grasp(obj, counts, seed=int(seed) + 1000 + tries,
-                                              improve=OPTIMIZE_THRESHOLD_IMPROVE, **search_kw)
+                                              improve=OPTIMIZE_THRESHOLD_IMPROVE, compute_quality=True, **search_kw)
             except IcrError:
                 continue
             grasps += 1

@@ -94,3 +94,33 @@ def test_compute_quality_false_and_margins_false_on_a_3d_object():
     assert np.isnan(got.quality).all()
     assert got.force_closure.tolist() == [False, True]
     assert np.isnan(got.margin[0]) and got.margin[1] > 0
+
+
+def test_soft_fingers_on_a_3d_object_stay_on_the_per_grasp_path_with_the_same_answers():
+    obj = icr_opt.load_object("box_3d")
+    grasps = [icr_opt.find_fc_grasp(obj, seed=0).grasp.pairs(), [(0, 0), (0, 1), (0, 2)]]
+    got = certify_many(obj, grasps, torsion=0.01)
+    ref = [icr_opt.analyze_grasp(obj, g, torsion=0.01) for g in grasps]
+    assert got.force_closure.tolist() == [a.force_closure for a in ref]
+    assert np.allclose(got.quality, [a.quality for a in ref], rtol=1e-12, atol=0.0)
+
+
+@pytest.mark.parametrize("rule", ["primitive", "cone"])
+def test_verify_on_a_3d_result_in_batches_equals_grasp_by_grasp_and_says_how(rule, monkeypatch):
+    from icr_opt import icr as icr_module
+
+    obj = icr_opt.load_object("box_3d")
+    result = icr_opt.compute_icrs(obj, icr_opt.find_fc_grasp(obj, seed=0).grasp, rule=rule)
+    got = icr_opt.verify_icrs(obj, result, samples=6, endpoint_cap=6)
+    if rule == "primitive":
+        assert got.method.startswith("through certify_many in batches of 256")
+        assert "friction pyramid of 8 edges by the hull backend" in got.method
+    else:  # the proven upper bound on the exact cones: no certify_many column, grasp by grasp
+        assert got.method.startswith("one by one") and "upper bound" in got.method
+    monkeypatch.setattr(icr_module, "_retest_batched", lambda *a: None)
+    ref = icr_opt.verify_icrs(obj, result, samples=6, endpoint_cap=6)
+    assert ref.method.startswith("one by one")
+    assert (got.n_grasps, got.n_endpoint_grasps, got.failures, got.worst_grasp.pairs()) == \
+        (ref.n_grasps, ref.n_endpoint_grasps, ref.failures, ref.worst_grasp.pairs())
+    assert got.worst_quality == ref.worst_quality and got.allowance == ref.allowance
+    assert got.to_dict()["method"] == got.method and got.n_grasps == 12
