@@ -299,7 +299,8 @@ def verify_from_dict(data: Any, source: str | None = None):
                         _number(data, "worst_quality", source, "", low=-math.inf),
                         grasp_from_dict(_need(data, "worst_grasp", source, ""), source),
                         _integer(_need(data, "failures", source, ""), source, "failures"),
-                        _number(data, "threshold", source, ""), _number(data, "allowance", source, ""))
+                        _number(data, "threshold", source, ""), _number(data, "allowance", source, ""),
+                        str(data.get("method", "")) if isinstance(data, dict) else "")
 
 
 def load_result(path, obj: Any, backend: str = "hull", tol: Any = None):

@@ -81,8 +81,8 @@ class SearchResult:
 class Walk:
     """The bookkeeping of an FC search's walk (the contour and the mesh search share it)."""
 
-    def __init__(self, max_iter: int, patience: int, progress=None):
-        self.max_iter, self.patience, self.progress = int(max_iter), int(patience), progress
+    def __init__(self, max_iter: int, patience: int, progress=None, what: str = ""):
+        self.max_iter, self.patience, self.progress, self.what = int(max_iter), int(patience), progress, what
         self.visited: set = set()
         self.distances: list = []
         self.it = self.restarts = 0
@@ -106,8 +106,8 @@ class Walk:
     def next_step(self) -> None:
         """Count a step after a grasp that is not FC; SearchFailed past ``max_iter``."""
         if self.it >= self.max_iter:
-            raise SearchFailed(f"no force-closure grasp after {self.max_iter} iterations ({self.restarts} restarts);"
-                               " try another seed, more contacts or a larger max_iter")
+            raise SearchFailed(f"no force-closure grasp after {self.max_iter} iterations ({self.restarts} restarts"
+                               f"{self.what}); try another seed, more contacts or a larger max_iter")
         self.it += 1
 
     def restart(self, random_grasp, key_of):
