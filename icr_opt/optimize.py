@@ -66,6 +66,7 @@ from .grasp import Grasp
 from .icr import IcrResult
 from .model import ArticulatedObject, positive_number
 from .optimize_bound import BoundTracker, is_obstacle, threshold_first
+from .region_cover import BoxCover
 from .search import SearchResult, _improve_once
 from .tolerance import DEFAULT, QUANTUM_ROUNDING, TINY, Tolerances
 from .wrench import PAPER_BASIS, WrenchBasis, friction_of, link_primitive_wrenches, with_torque_length
@@ -154,6 +155,12 @@ class Solution:
         objects and without optimization.
     probes : int
         Grasps certified in the bound's witness boxes (not counted in ``evaluations``).
+    certified_by : str
+        How the returned regions are proven: ``"zones"`` (the zone rule of the returned grasp, as the paper) or
+        ``"zones+enumeration"`` (a cover, :mod:`icr_opt.region_cover`: zone-rule boxes of several grasps plus
+        grasps certified one by one).
+    enumerated : int
+        Grasps of the returned regions certified one by one (0 for ``"zones"``).
     """
 
     icrs: IcrResult
@@ -169,6 +176,8 @@ class Solution:
     objective: str = "smallest"
     upper_bound: float | None = None
     probes: int = 0
+    certified_by: str = "zones"
+    enumerated: int = 0
 
     @property
     def best_value(self) -> float:
@@ -228,7 +237,7 @@ def solve(obj: ArticulatedObject, contacts_per_link: Sequence[int] | None = None
           improve: int = 0, optimize: str | None = None, budget: float = 2.0, max_evaluations: int | None = None,
           allow_unreachable: bool = False, progress: Callable[[str], None] | None = None,
           cone_edges: int = 8, redundant: bool = False, torque_length: float | None = None,
-          objective: str = "smallest", gap: float | None = None) -> Solution:
+          objective: str = "smallest", gap: float | None = None, cover: bool = True) -> Solution:
     """An FC grasp and its independent contact regions; optionally the grasp with the largest regions.
 
     Parameters
@@ -256,6 +265,9 @@ def solve(obj: ArticulatedObject, contacts_per_link: Sequence[int] | None = None
         (then the total), or the total (then the smallest).
     gap : float in [0, 1), optional
         Stop optimizing once ``best / upper_bound ≥ 1 - gap`` (2D objects).
+    cover : bool
+        With ``optimize`` on 2D objects (default True): also return region sets proven by a cover
+        (:mod:`icr_opt.region_cover`), larger than any one grasp's zone-rule regions; False: zone-rule regions only.
     budget : float
         Seconds of exploration after the first FC grasp (``optimize`` only).
     max_evaluations : int, optional
@@ -341,22 +353,23 @@ def solve(obj: ArticulatedObject, contacts_per_link: Sequence[int] | None = None
     if progress is not None:
         progress(f"optimizing regions for {budget:g} s (seed {seed}) ...")
     best, evals, restarts, moves, bound = _explore(obj, first, seed, max_iter, basis, mu, tol, budget_left,
-                                                   max_evaluations, icr_kw, progress, objective, gap, judged)
-    if best is not first and redundant:  # the returned grasp also gets its redundancy flags (skipped while exploring)
+                                                   max_evaluations, icr_kw, progress, objective, gap, judged, cover)
+    upper, probes, how, enumerated = bound
+    if best is not first and redundant and how == "zones":  # the returned grasp also gets its redundancy flags (skipped while exploring)
         best = _icr.compute_icrs(obj, best.grasp, allow_unreachable=allow_unreachable,
                                  **dict(icr_kw, min_quality=first.quality_threshold))
-    upper, probes = bound
     return Solution(best, first, search, optimize, evals, restarts, time.perf_counter() - t0, budget, moves,
-                    objective, upper, probes)
+                    objective, upper, probes, how, enumerated)
 
 
 def _explore(obj, first, seed, max_iter, basis, mu, tol, budget, max_evaluations, icr_kw, progress, objective="smallest",
-             gap=None, judged=()):
-    """Hill climbing with restarts and bound probes.
+             gap=None, judged=(), cover=True):
+    """Hill climbing with restarts and bound probes (and cover rounds, ``cover``).
 
     Returns
     -------
-    (best IcrResult, evaluations, restarts, accepted moves per kind, (upper bound or None, probes))
+    (best IcrResult, evaluations, restarts, accepted moves per kind,
+     (upper bound or None, probes, certified_by, grasps enumerated))
     """
     deadline = time.perf_counter() + budget
     rng = np.random.default_rng([int(seed), 7919])
@@ -377,9 +390,19 @@ def _explore(obj, first, seed, max_iter, basis, mu, tol, budget, max_evaluations
         for pairs, invalid in judged:
             tracker.record(pairs, invalid)
         tracker.record(first.grasp.pairs(), False)
+    boxes = None
+    if tracker is not None and cover:
+        boxes = BoxCover(obj, links, q, tracker.judge_kw, lambda g: _icr.compute_icrs(obj, g, **fast_kw), tracker,
+                         tracker.lattice.perms)
+        boxes.add_result(first)
+    cover_rng = np.random.default_rng([int(seed), 3571])  # its own stream, as the probes'
+
+    def bound_visits() -> int:  # the probes' share of the bound's work (the cover has its own allowance)
+        return tracker.lattice.visits - (0 if boxes is None else boxes.visits)
     seen = {_key(first.grasp)}
     evals, restarts = 1, 0
-    moves = {"recentre": 0, "recentre_all": 0, "slide": 0, "jump": 0, "raise_q": 0, "restart": 0, "probe": 0}
+    moves = {"recentre": 0, "recentre_all": 0, "slide": 0, "jump": 0, "raise_q": 0, "restart": 0, "probe": 0,
+             "cover": 0}
 
     def region_score(res):  # exact: smallest region (areas in 3D) then the total, or the reverse
         smallest, total = _score(res, 0.0, surface.measures(res))
@@ -408,6 +431,8 @@ def _explore(obj, first, seed, max_iter, basis, mu, tol, budget, max_evaluations
             return None
         if tracker is not None:
             tracker.record(pairs, False)
+        if boxes is not None:
+            boxes.add_result(res)
         return res
 
     def gap_reached() -> bool:
@@ -452,10 +477,14 @@ def _explore(obj, first, seed, max_iter, basis, mu, tol, budget, max_evaluations
     while more():
         step += 1
         if tracker is not None and step % OPTIMIZE_PROBE_EVERY == 0:
-            valid = tracker.probe(probe_rng, refresh=tracker.lattice.visits <= OPTIMIZE_VISITS_PER_STEP * step)
+            valid = tracker.probe(probe_rng, refresh=bound_visits() <= OPTIMIZE_VISITS_PER_STEP * step)
             centre = tracker.centre()  # the middle of the bound's box, then its best-Q valid grasp
             for pairs in ([centre] if centre else []) + valid[:1]:
                 if offer(evaluate(pairs), "probe"):
+                    current, cur_score, stale = best, best_score, 0
+            grown = [] if boxes is None else boxes.step(best, best_score[0], objective, cover_rng, deadline, step)
+            for cand in grown:
+                if offer(cand, "cover"):
                     current, cur_score, stale = best, best_score, 0
             if gap_reached():
                 break
@@ -519,10 +548,11 @@ def _explore(obj, first, seed, max_iter, basis, mu, tol, budget, max_evaluations
         else:
             stale += 1
     upper = None if tracker is None else _upper(tracker, objective, best_score[0],
-                                                final=tracker.lattice.visits <= OPTIMIZE_VISITS_PER_STEP * step)
+                                                final=bound_visits() <= OPTIMIZE_VISITS_PER_STEP * step)
     if upper is not None and not np.isfinite(upper):
         upper = None
-    return best, evals, restarts, moves, (upper, 0 if tracker is None else tracker.probes)
+    how, enumerated = ("zones", 0) if boxes is None else boxes.certified_by(best)
+    return best, evals, restarts, moves, (upper, 0 if tracker is None else tracker.probes, how, enumerated)
 
 
 def _upper(tracker, objective: str, best: float, final: bool) -> float:

@@ -29,6 +29,7 @@ from .io.grasps import grasp_from_dict, result_grasp_rows
 from .io.results import _basis_from_dict, _recorded, check_object_reference
 from .object3d import Object3D
 from .optimize import OBJECTIVES, OPTIMIZE_MODES, Solution
+from .region_cover import CERTIFIED_BY
 from .search import SearchResult
 from .tolerance import DEFAULT
 from .wrench import WrenchBasis, contact_set
@@ -219,14 +220,20 @@ def solution_from_dict(data: Any, obj: Any, source: str | None = None, backend: 
 
 
 def _bound_fields(opt: dict, source, where: str) -> tuple:
-    """``(objective, upper_bound, probes)`` of an ``optimization`` object (absent in older files: the defaults)."""
+    """``(objective, upper_bound, probes, certified_by, enumerated)`` of an ``optimization`` object (absent in older
+    files: the defaults)."""
     objective = opt.get("objective", "smallest")
     if objective not in OBJECTIVES:
         raise InputError(f"unknown objective {objective!r}", source, f"{where}.objective")
     upper = opt.get("upper_bound")
     if upper is not None:
         upper = _number(opt, "upper_bound", source, where)
-    return objective, upper, _integer(opt.get("probes", 0), source, f"{where}.probes")
+    how = opt.get("certified_by", "zones")
+    if how not in CERTIFIED_BY:
+        raise InputError(f"unknown certified_by {how!r} (one of {', '.join(CERTIFIED_BY)})", source,
+                         f"{where}.certified_by")
+    return (objective, upper, _integer(opt.get("probes", 0), source, f"{where}.probes"), how,
+            _integer(opt.get("enumerated", 0), source, f"{where}.enumerated"))
 
 
 def analysis_from_dict(data: Any, obj: Any, source: str | None = None, tol: Any = None):

@@ -137,7 +137,7 @@ def solution_to_dict(sol, obj: Any = None) -> dict:
     counts, the first FC grasp (``first_grasp``) and its whole result
     (``first``), :meth:`Solution.summary`, the ``objective``, its value
     ``best``, the proven ``upper_bound`` (null without one) and
-    ``bound_ratio = best / upper_bound``.
+    ``bound_ratio = best / upper_bound``, and how the regions are proven (``certified_by``, ``enumerated``).
     """
     out = sol.icrs.to_dict(obj)  # a 3D result adds its own fields
     if sol.search is not None:
@@ -149,7 +149,8 @@ def solution_to_dict(sol, obj: Any = None) -> dict:
                                "restarts": sol.restarts, "seconds": sol.seconds, "moves": dict(sol.moves),
                                "first_grasp": grasp_to_dict(sol.first.grasp), **sol.summary(), "first": first,
                                "objective": sol.objective, "best": sol.best_value, "upper_bound": sol.upper_bound,
-                               "bound_ratio": sol.bound_ratio, "probes": sol.probes}
+                               "bound_ratio": sol.bound_ratio, "probes": sol.probes,
+                               "certified_by": sol.certified_by, "enumerated": sol.enumerated}
     return out
 
 
