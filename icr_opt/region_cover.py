@@ -38,7 +38,8 @@ from .icr_regions import make_region
 from .optimize_bound import _judge, is_obstacle
 from .region_bound import box_arcs
 
-__all__ = ["BoxCover", "COVER_CHUNK", "COVER_MAX_DIRECT", "COVER_MAX_GRID", "COVER_ZONE_TRIES", "CERTIFIED_BY"]
+__all__ = ["BoxCover", "COVER_CHUNK", "COVER_MAX_DIRECT", "COVER_MAX_GRID", "COVER_ZONE_TRIES", "COVER_GROW_PER_ROUND",
+           "CERTIFIED_BY"]
 
 #: Grasps per :func:`~icr_opt.batch.certify_many` call of a direct certification (one call proves a chunk or
 #: stops at its first invalid grasp).
@@ -61,6 +62,17 @@ COVER_WITNESS_TRIES = 8
 #: Work allowed to the cover's bound updates per move of the climb: lattice cells read (times the contacts), as
 #: ``OPTIMIZE_VISITS_PER_STEP`` for the probes (a count, so a run is the same on every machine).
 COVER_VISITS_PER_STEP = 2_000_000
+
+#: Grasps certified directly per round while growing a box (checked between slabs): the growth of a large box
+#: goes on over several rounds, so the climb keeps its share of the budget.
+COVER_GROW_PER_ROUND = 2048
+
+#: Work allowed to growing per move of the climb, in grasps certified directly (a zone try counts
+#: :data:`COVER_ZONE_TRY_WORK`): measured, one grasp's ``compute_icrs`` costs about as much as 25 grasps certified
+#: by ``certify_many`` (paper_ex4), so growth and climb share the budget about equally where each move evaluates a
+#: grasp.  A count, so a run is the same on every machine.
+COVER_GROW_PER_STEP = 25
+COVER_ZONE_TRY_WORK = 25
 
 #: The ``certified_by`` values of a result: the zone rule of its own grasp alone, or a cover.
 CERTIFIED_BY = ("zones", "zones+enumeration")
@@ -104,8 +116,10 @@ class BoxCover:
         self.zone_tries = 0
         self._certified = {}  # id(result) -> (result, grasps certified directly for its box)
         self._grown = {}  # id(result) -> result: boxes already grown as far as they go
+        self._growing = None  # (result, its box, frozen sides, grasps certified directly): the growth under way
         self._tried = set()  # witness boxes already tried
         self.visits = 0  # lattice cells read by the cover's own bound updates (times the contacts)
+        self.grow_work = 0  # grasps certified directly while growing, plus COVER_ZONE_TRY_WORK per zone try
 
     # -- zone-rule boxes ---------------------------------------------------------------------------------------
 
@@ -134,80 +148,119 @@ class BoxCover:
             masks.append(m)
         self.boxes.append(masks)
 
-    def covered(self, G: np.ndarray, boxes=None) -> np.ndarray:
-        """``(B,)`` bool: grasp ``G[b]`` (contacts in this cover's order) lies in some zone-rule box."""
-        out = np.zeros(G.shape[0], dtype=bool)
+    def covered(self, axes, boxes=None) -> np.ndarray:
+        """Which grasps of the grid ``axes`` lie in some zone-rule box.
+
+        Parameters
+        ----------
+        axes : list of ndarray of int
+            Sample indices of each contact (this cover's order): the grid is their product.
+        boxes : list, optional
+            Zone-rule boxes to use (default: all).
+
+        Returns
+        -------
+        ndarray of bool, shape ``tuple(a.size for a in axes)``
+        """
+        shape = tuple(a.size for a in axes)
+        out = np.zeros(shape, dtype=bool)
         for masks in self.boxes if boxes is None else boxes:
-            for order in self.perms:
-                rest = ~out
-                if not rest.any():
-                    return out
-                inside = np.ones(int(rest.sum()), dtype=bool)
+            for order in self.perms:  # grasp g lies in the box when g[order[c]] is in arc c for every c
+                inside = [None] * self.k
                 for c in range(self.k):
-                    inside &= masks[c][G[rest, order[c]]]
-                out[np.flatnonzero(rest)[inside]] = True
+                    inside[order[c]] = masks[c][axes[order[c]]]
+                if not all(m.any() for m in inside):
+                    continue
+                part = inside[0].reshape((-1,) + (1,) * (self.k - 1))
+                for d in range(1, self.k):
+                    part = part & inside[d].reshape((1,) * d + (-1,) + (1,) * (self.k - d - 1))
+                out |= part
         return out
 
     # -- certification -----------------------------------------------------------------------------------------
 
-    def certify(self, G: np.ndarray, rng, deadline: float) -> int | None:
-        """Prove every grasp of ``G`` (shape (B, k), this cover's order) FC with ``Q ≥ q``.
+    def uncovered(self, axes, rng, deadline: float):
+        """The grasps of the grid ``axes`` (one array of sample indices per contact, this cover's order) that no
+        zone-rule box covers, after up to :data:`COVER_ZONE_TRIES` grasps of the grid added their own zone-rule
+        boxes; in random order (an invalid grasp is then found early, wherever it is).
 
         Returns
         -------
-        int or None
-            Grasps certified directly when all are proven valid; None when some grasp is proven invalid (it is
-            recorded as an obstacle), undecided, too many are left, or the deadline passed.
+        ndarray of int, shape (B, k), or None
+            None when a zone try proved a grasp invalid (recorded as an obstacle), the grid has more than
+            :data:`COVER_MAX_GRID` grasps, or more than :data:`COVER_MAX_DIRECT` are left.
         """
-        if G.shape[0] == 0:
-            return 0
-        boxes = [m for m in self.boxes if all(m[c][np.unique(G[:, c])].any() for c in range(self.k))]
-        left = G[~self.covered(G, boxes)]
+        axes = [np.asarray(a, dtype=np.int64) for a in axes]
+        if np.prod([float(a.size) for a in axes]) > COVER_MAX_GRID:
+            return None
+        cov = self.covered(axes)
+
+        def left_over():
+            idx = np.flatnonzero(~cov.ravel())
+            return np.stack([a[i] for a, i in zip(axes, np.unravel_index(idx, cov.shape))], axis=-1)
+
+        left = left_over()
         tries = 0
         while left.shape[0] > COVER_CHUNK and tries < COVER_ZONE_TRIES and time.perf_counter() < deadline:
             tries += 1
             self.zone_tries += 1
-            row = left[rng.integers(left.shape[0])]
+            pairs = list(zip(self.links.tolist(), left[rng.integers(left.shape[0])].tolist()))
             try:
-                res = self.zones(list(zip(self.links.tolist(), row.tolist())))
+                res = self.zones(pairs)
             except IcrError as exc:
                 if self.tracker is not None:
-                    self.tracker.record(list(zip(self.links.tolist(), row.tolist())), is_obstacle(exc))
+                    self.tracker.record(pairs, is_obstacle(exc))
                 if is_obstacle(exc):
                     return None
                 break  # no zones from this grasp: certify what is left directly
             before = len(self.boxes)
             self.add_result(res)
             if len(self.boxes) > before:
-                left = left[~self.covered(left, self.boxes[before:])]
+                cov |= self.covered(axes, self.boxes[before:])
+                left = left_over()
         if left.shape[0] > COVER_MAX_DIRECT:
             return None
-        left = left[rng.permutation(left.shape[0])]  # an invalid grasp is found early, wherever it is
+        return left[rng.permutation(left.shape[0])]
+
+    def check(self, grasps: np.ndarray) -> bool:
+        """Certify ``grasps`` (shape (B, k), this cover's order) in one :func:`~icr_opt.batch.certify_many` call:
+        True when every one is proven FC with ``Q ≥ q``; the proven invalid ones become obstacles.  False also
+        when a solver failed (no verdict)."""
+        pairs = np.stack([np.broadcast_to(self.links, grasps.shape), grasps], axis=-1)
+        verdict = _judge(self.obj, pairs, self.q, self.judge_kw)
+        if verdict is None:
+            return False
+        valid, invalid, _ = verdict
+        self.direct += grasps.shape[0]
+        if self.tracker is not None:
+            self.tracker.lattice.add(grasps, invalid)
+        return bool(valid.all())
+
+    def certify(self, axes, rng, deadline: float) -> int | None:
+        """Prove every grasp of the grid ``axes`` FC with ``Q ≥ q`` (:meth:`uncovered`, then :meth:`check` in chunks
+        of :data:`COVER_CHUNK`).
+
+        Returns
+        -------
+        int or None
+            Grasps certified directly when all are proven valid; None when some grasp is proven invalid, undecided,
+            too many are left, or the deadline passed.
+        """
+        left = self.uncovered(axes, rng, deadline)
+        if left is None:
+            return None
         for i in range(0, left.shape[0], COVER_CHUNK):
-            if time.perf_counter() >= deadline:
-                return None
-            chunk = left[i:i + COVER_CHUNK]
-            pairs = np.stack([np.broadcast_to(self.links, chunk.shape), chunk], axis=-1)
-            verdict = _judge(self.obj, pairs, self.q, self.judge_kw)
-            if verdict is None:  # a solver failure: no verdict, the box is simply not certified
-                return None
-            valid, invalid, _ = verdict
-            self.direct += chunk.shape[0]
-            if self.tracker is not None:
-                self.tracker.lattice.add(chunk, invalid)
-            if not valid.all():
+            if time.perf_counter() >= deadline or not self.check(left[i:i + COVER_CHUNK]):
                 return None
         return int(left.shape[0])
 
-    def _grid(self, box, fixed=None):
-        """Every grasp of ``box`` (``(start, size)`` per contact), contact ``fixed[0]`` at sample ``fixed[1]``
-        when given; None when there are more than :data:`COVER_MAX_GRID`."""
+    def _axes(self, box, fixed=None) -> list:
+        """The sample indices of each arc of ``box`` (``(start, size)`` per contact), contact ``fixed[0]`` at the
+        single sample ``fixed[1]`` when given: the grid of the box's grasps, or of one slab."""
         axes = [(start + np.arange(size)) % n for (start, size), n in zip(box, self.n)]
         if fixed is not None:
             axes[fixed[0]] = np.array([fixed[1]])
-        if np.prod([float(a.size) for a in axes]) > COVER_MAX_GRID:
-            return None
-        return np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, self.k)
+        return axes
 
     def _fits(self, box, c: int, j: int) -> bool:
         """May arc ``c`` of ``box`` take sample ``j``: reachable, and the arc is not the whole contour yet."""
@@ -217,49 +270,68 @@ class BoxCover:
         """Every sample of ``box`` is reachable."""
         return all(self.reach[c][(start + np.arange(size)) % self.n[c]].all() for c, (start, size) in enumerate(box))
 
-    def grow(self, box, rng, deadline: float) -> tuple:
+    def grow(self, box, rng, deadline: float, state=None, allowance: int | None = None) -> tuple:
         """Extend a certified ``box`` one sample at a time, the shortest arc first, while the new slab is proven.
+
+        Parameters
+        ----------
+        state : dict, optional
+            ``{"frozen": set of (contact, direction), "pending": None or (contact, direction, sample, grasps left)}``,
+            updated in place, so that a growth stopped by ``allowance`` goes on where it stopped.  A side whose slab
+            failed never grows again (a larger box's slab contains the smaller one's).
+        allowance : int, optional
+            Stop once this many grasps were certified directly (checked between chunks of :data:`COVER_CHUNK`);
+            None: no limit.
 
         Returns
         -------
-        (box, direct)
-            The largest box reached and the grasps certified directly for it.
+        (box, direct, done)
+            The largest box reached, the grasps certified directly for it, and whether every side is frozen.
         """
         box = [tuple(side) for side in box]
-        frozen = set()
+        state = {"frozen": set(), "pending": None} if state is None else state
+        frozen = state["frozen"]
         direct = 0
-        while time.perf_counter() < deadline:
-            arcs = box_arcs(self.obj, self.links, box)
-            open_ = [c for c in np.argsort(arcs, kind="stable").tolist()
-                     if (c, 1) not in frozen or (c, -1) not in frozen]
-            if not open_:
-                break
-            c = open_[0]
-            for d in (1, -1):
-                if (c, d) in frozen:
-                    continue
+        while time.perf_counter() < deadline and (allowance is None or direct < allowance):
+            if state["pending"] is None:
+                arcs = box_arcs(self.obj, self.links, box)
+                open_ = [(c, d) for c in np.argsort(arcs, kind="stable").tolist() for d in (1, -1)
+                         if (c, d) not in frozen]
+                if not open_:
+                    return tuple(box), direct, True
+                c, d = open_[0]
                 start, size = box[c]
                 j = (start + size) % self.n[c] if d == 1 else (start - 1) % self.n[c]
-                slab = self._grid(box, (c, j)) if self._fits(box, c, j) else None
-                got = None if slab is None else self.certify(slab, rng, deadline)
-                if got is None:
+                left = self.uncovered(self._axes(box, (c, j)), rng, deadline) if self._fits(box, c, j) else None
+                if left is None:
                     frozen.add((c, d))
                     continue
-                direct += got
+                state["pending"] = (c, d, j, left)
+            c, d, j, left = state["pending"]
+            if left.shape[0]:
+                if not self.check(left[:COVER_CHUNK]):
+                    frozen.add((c, d))
+                    state["pending"] = None
+                    continue
+                direct += min(COVER_CHUNK, left.shape[0])
+                left = left[COVER_CHUNK:]
+                state["pending"] = (c, d, j, left)
+            if left.shape[0] == 0:  # the whole slab is proven: the side grows by one sample
+                start, size = box[c]
                 box[c] = (start, size + 1) if d == 1 else (j, size + 1)
-                break
-        return tuple(box), direct
+                state["pending"] = None
+        return tuple(box), direct, False
 
     def certify_box(self, box, rng, deadline: float) -> int | None:
         """Prove every grasp of ``box`` valid (:meth:`certify`); None when not proven."""
         if not self.reachable(box):
             return None
-        G = self._grid(box)
-        return None if G is None else self.certify(G, rng, deadline)
+        return self.certify(self._axes(box), rng, deadline)
 
     def step(self, best, floor: float, objective: str, rng, deadline: float, moves: int = 0) -> list:
-        """One round of the optimizer: grow the box of ``best`` (once per result), then try the bound's witness
-        boxes whose value beats ``floor`` (the objective's first measure of ``best``), up to
+        """One round of the optimizer: grow the box of ``best`` (by up to :data:`COVER_GROW_PER_ROUND` grasps
+        certified directly, within ``moves`` times :data:`COVER_GROW_PER_STEP`; the growth goes on in the next
+        round while the grown box stays the best), then try the bound's witness boxes whose value beats ``floor`` (the objective's first measure of ``best``), up to
         :data:`COVER_WITNESS_TRIES` of them, the bound brought up to date between two tries while the cover's
         work is within ``moves`` times :data:`COVER_VISITS_PER_STEP`.
 
@@ -269,23 +341,35 @@ class BoxCover:
             New certified region sets (:meth:`result`), possibly empty.
         """
         out = []
-        if id(best) not in self._grown:
-            self._grown[id(best)] = best
+        if self._growing is None or self._growing[0] is not best:  # a new best: grow it from here
             box = self.box_of(best)
-            if box is not None and self.reachable(box):
-                grown, direct = self.grow(box, rng, deadline)
-                if grown != box:
-                    res = self.result(best, grown, self.certified_by(best)[1] + direct)
-                    self._grown[id(res)] = res
-                    out.append(res)
+            ok = box is not None and self.reachable(box) and id(best) not in self._grown
+            self._growing = (best, box, {"frozen": set(), "pending": None}, self.certified_by(best)[1]) if ok else None
+        if self._growing is not None and self.grow_work <= COVER_GROW_PER_STEP * moves:
+            base, box, state, direct = self._growing
+            work = self.direct + COVER_ZONE_TRY_WORK * self.zone_tries
+            grown, more, done = self.grow(box, rng, deadline, state, COVER_GROW_PER_ROUND)
+            self.grow_work += self.direct + COVER_ZONE_TRY_WORK * self.zone_tries - work
+            if grown != box:
+                res = self.result(base, grown, direct + more)
+                out.append(res)
+                self._growing = (res, grown, state, direct + more)  # kept growing while it stays the best
+            elif more:
+                self._growing = (base, box, state, direct + more)
+            if done:
+                self._grown[id(self._growing[0])] = self._growing[0]
+                self._growing = None
         tries = 0
         while self.tracker is not None and tries < COVER_WITNESS_TRIES and time.perf_counter() < deadline:
             lattice = self.tracker.lattice
-            if self.visits <= COVER_VISITS_PER_STEP * moves:
-                before = lattice.visits
+            small = [wb for wb in lattice.witnesses if wb and np.prod([float(z) for _, z in wb]) <= COVER_MAX_GRID]
+            if (tries or small) and self.visits <= COVER_VISITS_PER_STEP * moves:  # witness boxes that can be tried:
+                before = lattice.visits  # those of the bound brought up to date
                 self.tracker.bound(refresh=True)
                 self.visits += lattice.visits - before
-            fresh = [wb for wb in lattice.witnesses if wb and tuple(wb) not in self._tried]
+                small = [wb for wb in lattice.witnesses
+                         if wb and np.prod([float(z) for _, z in wb]) <= COVER_MAX_GRID]
+            fresh = [wb for wb in small if tuple(wb) not in self._tried]
             if not fresh:
                 break
             wb = fresh[0]
@@ -303,10 +387,7 @@ class BoxCover:
                 base = self.zones(centre)
             except IcrError:  # proven valid above; a solver failure here just skips the box
                 continue
-            grown, direct = self.grow(wb, rng, deadline)
-            res = self.result(base, grown, got + direct)
-            self._grown[id(res)] = res
-            out.append(res)
+            out.append(self.result(base, wb, got))  # grown in the next rounds if it becomes the best
             break
         return out
 
