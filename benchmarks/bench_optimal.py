@@ -1,8 +1,10 @@
 """Benchmark of ``--optimize regions`` against the exact optimum, and of its proven upper bound (issue 23).
 
-Four small objects built here (a rigid pentagon with 3 contacts, a rigid
+Six small objects built here (a rigid pentagon with 3 contacts, a rigid
 ellipse with 4, two 2-link chains with 4 and 3 contacts; 30–60 samples per
-link).  For each, every grasp of the layout is certified
+link; and, added with the cover of :mod:`icr_opt.region_cover` and never
+used while its constants were chosen, a rigid triangle with 4 contacts and a
+3-link chain with 2+1+1).  For each, every grasp of the layout is certified
 (:func:`icr_opt.batch.certify_many`, distinct samples, contacts of one link
 unordered), and for thresholds ``q`` = 0.2, 0.4, 0.6 of the best Q found the
 exact optimum is computed: the largest box (one arc per contact) holding no
@@ -13,9 +15,13 @@ box-by-box brute force).  Then ``solve(min_quality=q)`` in paper mode and
 with ``optimize="regions"`` at each budget, seed 0: the smallest region as a
 fraction of the optimum, the total against the optimum box's total, the
 reported ``upper_bound`` against the optimum (it must never be below), and
-``verify_icrs`` of every returned region set.
+``verify_icrs`` of every returned region set, and how it is proven
+(``certified_by``: the zone rule alone, or a cover).  ``--zones`` also runs
+the largest budget with ``cover=False`` (zone-rule regions only), for
+comparison.  Last, paper_ex4 (too large to enumerate) at 2 and 10 s, with and
+without the cover: smallest region, total and the bound's ratio.
 
-Run: ``python benchmarks/bench_optimal.py [--quick] [--json]``; ``--plot FILE.png`` also draws the mean
+Run: ``python benchmarks/bench_optimal.py [--quick] [--json] [--zones]``; ``--plot FILE.png`` also draws the mean
 fraction of the optimum against the budget.
 """
 
@@ -51,6 +57,10 @@ def instances() -> list:
     a1 = link_from_ellipse([1.7, 0.2], [0.9, 0.4], 0.2, samples=30)
     b0 = link_from_polygon([[-1, -0.4], [1, -0.4], [1, 0.4], [-1, 0.4]], 0.16)
     b1 = link_from_ellipse([1.6, 0.5], [0.8, 0.5], 0.6, samples=40)
+    tri = link_from_polygon([[0, 0], [2.4, 0.2], [1.0, 1.9]], 0.16)
+    c0 = link_from_ellipse([0, 0], [0.9, 0.4], 0.1, samples=30)
+    c1 = link_from_ellipse([1.5, 0.3], [0.8, 0.35], -0.3, samples=30)
+    c2 = link_from_ellipse([2.8, -0.2], [0.7, 0.45], 0.4, samples=30)
     return [
         ("rigid pentagon, 3 contacts", serial_object([pent], None, 0.5, name="pentagon"), (3,)),
         ("rigid ellipse, 4 contacts", serial_object([ell], None, 0.3, name="ellipse4"), (4,)),
@@ -58,6 +68,11 @@ def instances() -> list:
                                                         name="two_ellipses"), (2, 2)),
         ("2-link box+ellipse, 1+2 contacts", serial_object([b0, b1], [[-0.5, 0], [0.95, 0.3], [2.2, 0.9]], 0.6,
                                                            name="box_ellipse"), (1, 2)),
+        # added with the cover (issue 23), never seen while its constants were chosen
+        ("rigid triangle, 4 contacts", serial_object([tri], None, 0.4, name="triangle4"), (4,)),
+        ("3-link ellipses, 2+1+1 contacts", serial_object([c0, c1, c2], [[-0.6, 0], [0.8, 0.2], [2.2, 0.1],
+                                                                          [3.4, -0.3]], 0.6, name="three_ellipses"),
+         (2, 1, 1)),
     ]
 
 
@@ -101,19 +116,64 @@ def zone_rule_best(obj, links, valid, q, sample: int = 400, seed: int = 0) -> fl
     return best
 
 
-def _one(obj, counts, q, budget, seed=0):
+def unsound_grasps(obj, regions, G, links, invalid) -> int:
+    """Invalid grasps of the enumeration (rows of ``G``, contacts of one link in increasing order) that the region
+    set ``regions`` (``(link, indices)`` per contact) contains, in any order of the contacts of one link."""
+    bad = G[invalid]
+    cols = {int(l): np.flatnonzero(links == l).tolist() for l in np.unique(links)}
+    slots = {}
+    for c, (link, _) in enumerate(regions):
+        slots.setdefault(int(link), []).append(c)
+    masks = []
+    for link, idx in regions:
+        m = np.zeros(obj.links[link].size, dtype=bool)
+        m[np.asarray(idx, dtype=int)] = True
+        masks.append(m)
+    hit = np.zeros(bad.shape[0], dtype=bool)
+    for choice in itertools.product(*[itertools.permutations(cols[l]) for l in slots]):
+        inside = np.ones(bad.shape[0], dtype=bool)
+        for l, perm in zip(slots, choice):
+            for c, col in zip(slots[l], perm):
+                inside &= masks[c][bad[:, col]]
+        hit |= inside
+    return int(hit.sum())
+
+
+def _one(obj, counts, q, budget, seed=0, cover=True, truth=None):
     kw = dict(seed=seed, min_quality=q)
     try:
-        sol = solve(obj, counts, optimize="regions", budget=budget, **kw) if budget else solve(obj, counts, **kw)
+        sol = (solve(obj, counts, optimize="regions", budget=budget, cover=cover, **kw) if budget
+               else solve(obj, counts, **kw))
     except IcrError as exc:
         return {"refused": str(exc).splitlines()[0]}
     arcs = sol.icrs.arc_lengths
     return {"smallest": float(min(arcs)), "total": float(sum(arcs)), "upper_bound": sol.upper_bound,
-            "evaluations": sol.evaluations, "probes": sol.probes,
-            "verify_ok": bool(verify_icrs(obj, sol.icrs, samples=300, seed=seed).ok)}
+            "evaluations": sol.evaluations, "probes": sol.probes, "certified_by": sol.certified_by,
+            "enumerated": sol.enumerated, "seconds": sol.seconds,
+            "verify_ok": bool(verify_icrs(obj, sol.icrs, samples=300, seed=seed).ok),
+            "unsound": None if truth is None else unsound_grasps(obj, [(r.link, r.indices) for r in sol.icrs.regions],
+                                                                 *truth)}
 
 
-def run(quick: bool = False) -> dict:
+def paper_ex4(budgets=(2.0, 10.0), seed=0) -> list:
+    """paper_ex4 (5 contacts, 668 samples: not enumerable) with and without the cover at each budget."""
+    from icr_opt.io import load_object
+
+    obj = load_object(str(Path(__file__).resolve().parent.parent / "icr_opt" / "examples" / "paper_ex4.json"))
+    rows = []
+    for cover in (True, False):
+        for b in budgets:
+            sol = solve(obj, seed=seed, optimize="regions", budget=b, cover=cover)
+            arcs = sol.icrs.arc_lengths
+            rows.append({"cover": cover, "budget": b, "smallest": float(min(arcs)), "total": float(sum(arcs)),
+                         "upper_bound": sol.upper_bound, "bound_ratio": sol.bound_ratio,
+                         "certified_by": sol.certified_by, "enumerated": sol.enumerated,
+                         "evaluations": sol.evaluations,
+                         "verify_ok": bool(verify_icrs(obj, sol.icrs, samples=300, seed=seed).ok)})
+    return rows
+
+
+def run(quick: bool = False, zones: bool = False) -> dict:
     budgets = QUICK_BUDGETS if quick else BUDGETS
     rows = []
     for name, obj, counts in (instances()[:2] if quick else instances()):
@@ -128,12 +188,14 @@ def run(quick: bool = False) -> dict:
             row = {"instance": name, "samples": [obj.links[i].size for i in range(obj.n_links)],
                    "grasps": int(G.shape[0]), "enumerate_s": t_enum, "fraction": frac, "q": q,
                    "valid": int((~invalid).sum()), "optimum_smallest": opt_small, "optimum_total": opt_total,
-                   "paper": _one(obj, counts, q, None), "budgets": {}}
+                   "paper": _one(obj, counts, q, None, truth=(G, links, invalid)), "budgets": {}}
             for b in budgets:
-                row["budgets"][str(b)] = _one(obj, counts, q, b)
+                row["budgets"][str(b)] = _one(obj, counts, q, b, truth=(G, links, invalid))
+            if zones:
+                row["zones_only"] = _one(obj, counts, q, budgets[-1], cover=False, truth=(G, links, invalid))
             row["zone_best"] = zone_rule_best(obj, links, G[~invalid], q)
             rows.append(row)
-    return {"budgets": list(budgets), "rows": rows}
+    return {"budgets": list(budgets), "rows": rows, "paper_ex4": [] if quick else paper_ex4()}
 
 
 def _frac(r: dict, key: str, opt: float) -> str:
@@ -145,16 +207,24 @@ def _frac(r: dict, key: str, opt: float) -> str:
 def markdown(res: dict) -> str:
     budgets = [str(b) for b in res["budgets"]]
     head = " | ".join(f"{b} s" for b in budgets)
+    zones = any("zones_only" in row for row in res["rows"])
     lines = ["## Optimal regions (`bench_optimal.py`, issue 23)", "",
              "Smallest region (and total) of the returned regions as a fraction of the exact optimum (largest box"
              " of valid grasps by smallest arc; total against that box's total), seed 0, `--min-quality q` with q"
              " a fraction of the best Q of the layout; `bound/opt`: the reported upper bound over the optimum at"
-             " the largest budget (never below 1 = sound); `verify`: every returned set passed `verify_icrs`.", "",
+             " the largest budget (never below 1 = sound); `cover`: the set returned at the largest budget is"
+             " proven by a cover (`zones+enumeration`, `c`) or by its grasp's zone rule (`z`); `unsound`: invalid"
+             " grasps of the enumeration inside any returned set (paper mode and every budget); `verify`: every"
+             " returned set passed `verify_icrs`.", "",
              "`zone`: the best smallest region the zone rule certifies around 400 random valid grasps (a lower"
-             " estimate of what certified regions can reach), as a fraction of the optimum.", "",
-             f"| instance | grasps | q/Qmax | optimum | zone | paper | {head} | total at {budgets[-1]} s |"
-             " bound/opt | verify |", "|" + "---|" * (9 + len(budgets))]
-    sound, verified, n_sets = True, True, 0
+             " estimate of what one grasp's zone-rule regions can reach), as a fraction of the optimum."
+             + (f" `zones {budgets[-1]} s`: the optimizer with `cover=False` (zone-rule regions only)." if zones else ""),
+             "",
+             f"| instance | grasps | q/Qmax | optimum | zone | paper | {head} |"
+             + (f" zones {budgets[-1]} s |" if zones else "")
+             + f" total at {budgets[-1]} s | bound/opt | cover | unsound | verify |",
+             "|" + "---|" * (11 + len(budgets) + zones)]
+    sound, verified, n_sets, unsound = True, True, 0, 0
     for row in res["rows"]:
         opt = row["optimum_smallest"]
         cells = [_frac(row["budgets"][b], "smallest", opt) for b in budgets]
@@ -162,22 +232,43 @@ def markdown(res: dict) -> str:
         ub = last.get("upper_bound")
         ratio = "-" if ub is None or opt <= 0 else f"{ub / opt:.2f}"
         sound &= ub is None or ub >= opt - 1e-12
-        for r in [row["paper"], *row["budgets"].values()]:
+        sets = [row["paper"], *row["budgets"].values()] + ([row["zones_only"]] if "zones_only" in row else [])
+        bad = 0
+        for r in sets:
             if "verify_ok" in r:
                 n_sets += 1
                 verified &= r["verify_ok"]
+                bad += r.get("unsound") or 0
+        unsound += bad
         zone = f"{row['zone_best'] / opt:.2f}" if opt > 0 else "-"
+        how = "-" if "certified_by" not in last else ("c" if last["certified_by"] != "zones" else "z")
         lines.append(f"| {row['instance']} | {row['grasps']} | {row['fraction']:g} | {opt:.3g} | {zone} |"
                      f" {_frac(row['paper'], 'smallest', opt)} | {' | '.join(cells)} |"
-                     f" {_frac(last, 'total', row['optimum_total'])} | {ratio} |"
-                     f" {'ok' if all(r.get('verify_ok', True) for r in row['budgets'].values()) else 'FAIL'} |")
-    means = []
-    for b in budgets:
-        vals = [row["budgets"][b]["smallest"] / row["optimum_smallest"] for row in res["rows"]
-                if "smallest" in row["budgets"][b] and row["optimum_smallest"] > 0]
-        means.append(f"{b} s: {np.mean(vals):.2f} ({len(vals)} served)")
-    lines += ["", f"Mean fraction of the optimum: {'; '.join(means)}. Bound never below the optimum: {sound}."
-              f" Region sets verified: {n_sets}, all ok: {verified}.", ""]
+                     + (f" {_frac(row['zones_only'], 'smallest', opt)} |" if zones else "")
+                     + f" {_frac(last, 'total', row['optimum_total'])} | {ratio} | {how} | {bad} |"
+                     f" {'ok' if all(r.get('verify_ok', True) for r in sets) else 'FAIL'} |")
+
+    def mean(key, b=None):
+        vals = [(row["budgets"][b] if b else row[key])["smallest"] / row["optimum_smallest"] for row in res["rows"]
+                if "smallest" in (row["budgets"][b] if b else row.get(key, {})) and row["optimum_smallest"] > 0]
+        return f"{np.mean(vals):.2f} ({len(vals)} served)"
+
+    means = [f"{b} s: {mean(None, b)}" for b in budgets] + ([f"zones only {budgets[-1]} s: {mean('zones_only')}"]
+                                                            if zones else [])
+    lines += ["", f"Mean fraction of the optimum (instances with an optimum > 0): {'; '.join(means)}."
+              f" Bound never below the optimum: {sound}. Region sets checked: {n_sets}, all verified: {verified},"
+              f" invalid grasps inside them (enumeration): {unsound}.", ""]
+    if res.get("paper_ex4"):
+        lines += ["paper_ex4 (5 contacts, not enumerable), seed 0:", "",
+                  "| cover | budget | smallest | total | upper bound | best / bound | certified_by | enumerated |"
+                  " evaluations | verify |", "|" + "---|" * 10]
+        for r in res["paper_ex4"]:
+            ub = "-" if r["upper_bound"] is None else f"{r['upper_bound']:.3f}"
+            br = "-" if r["bound_ratio"] is None else f"{r['bound_ratio']:.3f}"
+            lines.append(f"| {r['cover']} | {r['budget']:g} s | {r['smallest']:.4f} | {r['total']:.4f} | {ub} | {br} |"
+                         f" {r['certified_by']} | {r['enumerated']} | {r['evaluations']} |"
+                         f" {'ok' if r['verify_ok'] else 'FAIL'} |")
+        lines.append("")
     return "\n".join(lines)
 
 
@@ -222,8 +313,9 @@ if __name__ == "__main__":
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--json", action="store_true")
     ap.add_argument("--plot", default=None)
+    ap.add_argument("--zones", action="store_true", help="also the largest budget with cover=False")
     a = ap.parse_args()
-    result = run(a.quick)
+    result = run(a.quick, a.zones)
     if a.plot:
         plot(result, a.plot)
     print(json.dumps(result, indent=2) if a.json else markdown(result))
