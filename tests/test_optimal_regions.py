@@ -149,10 +149,12 @@ def test_result_json_reports_the_bound_and_reads_back(tiny_case):
     assert back.upper_bound == sol.upper_bound and back.objective == "smallest" and back.probes == sol.probes
 
 
-def test_gap_stops_the_search_once_the_ratio_is_reached(tiny_case):
-    obj, full, _, _ = tiny_case
+def test_gap_stops_the_search_once_the_ratio_is_reached():
+    obj = _tiny()
+    kw = dict(seed=0, optimize="regions", budget=600.0, max_evaluations=40, cover=False)  # zone-rule regions only
+    full = solve(obj, **kw)
     assert full.bound_ratio < 0.6  # measured: 0.53 after 40 evaluations
-    sol = solve(obj, seed=0, optimize="regions", budget=600.0, max_evaluations=40, gap=0.5)
+    sol = solve(obj, **kw, gap=0.5)
     assert sol.evaluations < full.evaluations and sol.bound_ratio >= 0.5
 
 

@@ -191,6 +191,9 @@ def _parser() -> argparse.ArgumentParser:
                         " total, then the smallest")
     p.add_argument("--gap", type=_gap, default=None, metavar="G",
                    help="--optimize stops once best / upper bound >= 1 - G (e.g. 0.05)")
+    p.add_argument("--no-cover", action="store_true",
+                   help="--optimize returns zone-rule regions of one grasp only (default: also regions proven by a"
+                        " cover, zone-rule boxes plus grasps certified one by one; docs/optimal_regions.md)")
     p.add_argument("--out", metavar="RESULT.json", help="write the result as JSON")
     p.add_argument("--csv", metavar="REGIONS.csv", help="write one row per region sample: contact, link, index, x, y,"
                                                         " nx, ny")

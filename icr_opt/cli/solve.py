@@ -89,7 +89,7 @@ def solve_command(args) -> int:
                     rule=args.rule, backend=args.backend, basis=basis(args), mu=args.mu, max_iter=args.max_iter,
                     improve=args.improve, optimize=args.optimize, budget=args.budget,
                     allow_unreachable=args.allow_unreachable, progress=progress.say, cone_edges=args.cone_edges,
-                    redundant=True, objective=args.objective, gap=args.gap)
+                    redundant=True, objective=args.objective, gap=args.gap, cover=not args.no_cover)
     except NotForceClosure as exc:
         if grasp is None:
             raise
@@ -115,6 +115,9 @@ def _report_2d(args, obj, sol, progress: Progress) -> None:
               f" smallest arc {sm['smallest_arc_before']:.4g} -> {sm['smallest_arc_after']:.4g},"
               f" total arc {sm['total_arc_before']:.4g} -> {sm['total_arc_after']:.4g}")
         print(f"  {bound_line(sol)}")
+        if sol.certified_by != "zones":
+            print(f"  regions proven by {sol.certified_by}: zone-rule boxes of several grasps, and"
+                  f" {plural(sol.enumerated, 'grasp')} certified one by one")
         asked = f"{sol.first.fraction:g} * " if sol.first.min_quality is None else "--min-quality, "
         rule = f"q = {asked}the first FC grasp's Q0 {sol.first.quality:.6g}, kept while optimizing"
     else:
