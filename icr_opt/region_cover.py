@@ -120,6 +120,7 @@ class BoxCover:
         self._tried = set()  # witness boxes already tried
         self.visits = 0  # lattice cells read by the cover's own bound updates (times the contacts)
         self.grow_work = 0  # grasps certified directly while growing, plus COVER_ZONE_TRY_WORK per zone try
+        self.best_valid = None  # the valid grasp of highest Q of the last direct certification (pairs)
 
     # -- zone-rule boxes ---------------------------------------------------------------------------------------
 
@@ -181,14 +182,19 @@ class BoxCover:
 
     def uncovered(self, axes, rng, deadline: float):
         """The grasps of the grid ``axes`` (one array of sample indices per contact, this cover's order) that no
-        zone-rule box covers, after up to :data:`COVER_ZONE_TRIES` grasps of the grid added their own zone-rule
-        boxes; in random order (an invalid grasp is then found early, wherever it is).
+        zone-rule box covers and are still to be certified, in random order (an invalid grasp is then found early,
+        wherever it is).
+
+        When more than :data:`COVER_CHUNK` are uncovered, a random chunk of them is certified first (a box that
+        is far from valid fails there, with all its invalid grasps as obstacles), then up to
+        :data:`COVER_ZONE_TRIES` grasps of the rest add their own zone-rule boxes.
 
         Returns
         -------
-        ndarray of int, shape (B, k), or None
-            None when a zone try proved a grasp invalid (recorded as an obstacle), the grid has more than
-            :data:`COVER_MAX_GRID` grasps, or more than :data:`COVER_MAX_DIRECT` are left.
+        (ndarray of int, shape (B, k), int) or None
+            The grasps left and the grasps certified directly here; None when a grasp was proven invalid (it is
+            recorded as an obstacle), the grid has more than :data:`COVER_MAX_GRID` grasps, or more than
+            :data:`COVER_MAX_DIRECT` are left.
         """
         axes = [np.asarray(a, dtype=np.int64) for a in axes]
         if np.prod([float(a.size) for a in axes]) > COVER_MAX_GRID:
@@ -200,6 +206,14 @@ class BoxCover:
             return np.stack([a[i] for a, i in zip(axes, np.unravel_index(idx, cov.shape))], axis=-1)
 
         left = left_over()
+        done = 0
+        if left.shape[0] > COVER_CHUNK:
+            first = rng.choice(left.shape[0], size=COVER_CHUNK, replace=False)
+            if not self.check(left[first]):
+                return None
+            done = COVER_CHUNK
+            cov[np.unravel_index(np.flatnonzero(~cov.ravel())[first], cov.shape)] = True  # proven: as covered
+            left = left_over()
         tries = 0
         while left.shape[0] > COVER_CHUNK and tries < COVER_ZONE_TRIES and time.perf_counter() < deadline:
             tries += 1
@@ -220,7 +234,7 @@ class BoxCover:
                 left = left_over()
         if left.shape[0] > COVER_MAX_DIRECT:
             return None
-        return left[rng.permutation(left.shape[0])]
+        return left[rng.permutation(left.shape[0])], done
 
     def check(self, grasps: np.ndarray) -> bool:
         """Certify ``grasps`` (shape (B, k), this cover's order) in one :func:`~icr_opt.batch.certify_many` call:
@@ -230,8 +244,12 @@ class BoxCover:
         verdict = _judge(self.obj, pairs, self.q, self.judge_kw)
         if verdict is None:
             return False
-        valid, invalid, _ = verdict
+        valid, invalid, Q = verdict
         self.direct += grasps.shape[0]
+        self.best_valid = None
+        if valid.any():
+            row = grasps[np.flatnonzero(valid)[np.argmax(Q[valid])]]
+            self.best_valid = list(zip(self.links.tolist(), row.tolist()))
         if self.tracker is not None:
             self.tracker.lattice.add(grasps, invalid)
         return bool(valid.all())
@@ -246,13 +264,14 @@ class BoxCover:
             Grasps certified directly when all are proven valid; None when some grasp is proven invalid, undecided,
             too many are left, or the deadline passed.
         """
-        left = self.uncovered(axes, rng, deadline)
-        if left is None:
+        got = self.uncovered(axes, rng, deadline)
+        if got is None:
             return None
+        left, done = got
         for i in range(0, left.shape[0], COVER_CHUNK):
             if time.perf_counter() >= deadline or not self.check(left[i:i + COVER_CHUNK]):
                 return None
-        return int(left.shape[0])
+        return int(left.shape[0]) + done
 
     def _axes(self, box, fixed=None) -> list:
         """The sample indices of each arc of ``box`` (``(start, size)`` per contact), contact ``fixed[0]`` at the
@@ -302,10 +321,12 @@ class BoxCover:
                 c, d = open_[0]
                 start, size = box[c]
                 j = (start + size) % self.n[c] if d == 1 else (start - 1) % self.n[c]
-                left = self.uncovered(self._axes(box, (c, j)), rng, deadline) if self._fits(box, c, j) else None
-                if left is None:
+                got = self.uncovered(self._axes(box, (c, j)), rng, deadline) if self._fits(box, c, j) else None
+                if got is None:
                     frozen.add((c, d))
                     continue
+                left, done = got
+                direct += done
                 state["pending"] = (c, d, j, left)
             c, d, j, left = state["pending"]
             if left.shape[0]:
@@ -359,7 +380,7 @@ class BoxCover:
             if done:
                 self._grown[id(self._growing[0])] = self._growing[0]
                 self._growing = None
-        tries = 0
+        tries, seeded = 0, False
         while self.tracker is not None and tries < COVER_WITNESS_TRIES and time.perf_counter() < deadline:
             lattice = self.tracker.lattice
             small = [wb for wb in lattice.witnesses if wb and np.prod([float(z) for _, z in wb]) <= COVER_MAX_GRID]
@@ -379,10 +400,13 @@ class BoxCover:
                 continue
             tries += 1
             got = self.certify_box(wb, rng, deadline)
-            if got is None:
-                continue
             centre = [(int(link), int((start + (size - 1) // 2) % n))
                       for link, (start, size), n in zip(self.links, wb, self.n)]
+            if got is None:
+                if not seeded and self.best_valid is not None:  # the box is not valid: grow the zone-rule regions
+                    seeded = True  # of the best valid grasp its certification met instead
+                    out.extend(self._seed(self.best_valid, floor, objective, rng, deadline))
+                continue
             try:
                 base = self.zones(centre)
             except IcrError:  # proven valid above; a solver failure here just skips the box
@@ -390,6 +414,25 @@ class BoxCover:
             out.append(self.result(base, wb, got))  # grown in the next rounds if it becomes the best
             break
         return out
+
+    def _seed(self, pairs, floor: float, objective: str, rng, deadline: float) -> list:
+        """The zone-rule regions of the grasp ``pairs``, grown within one round's allowance: ``[result]`` when its
+        value beats ``floor``, else ``[]`` (also when the grasp is not valid, then an obstacle)."""
+        try:
+            base = self.zones(pairs)
+        except IcrError as exc:
+            if self.tracker is not None:
+                self.tracker.record(pairs, is_obstacle(exc))
+            return []
+        self.add_result(base)
+        box = self.box_of(base)
+        if box is None or not self.reachable(box):
+            return []
+        grown, direct, _ = self.grow(box, rng, deadline, allowance=COVER_GROW_PER_ROUND)
+        arcs = box_arcs(self.obj, self.links, grown)
+        if (sum(arcs) if objective == "total" else min(arcs)) <= floor:
+            return []
+        return [self.result(base, grown, direct)]
 
     # -- results -----------------------------------------------------------------------------------------------
 
