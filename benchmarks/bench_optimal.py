@@ -4,7 +4,9 @@ Six small objects built here (a rigid pentagon with 3 contacts, a rigid
 ellipse with 4, two 2-link chains with 4 and 3 contacts; 30–60 samples per
 link; and, added with the cover of :mod:`icr_opt.region_cover` and never
 used while its constants were chosen, a rigid triangle with 4 contacts and a
-3-link chain with 2+1+1).  For each, every grasp of the layout is certified
+3-link chain with 2+1+1; and one more, a 2-link quadrilateral and ellipse
+with 2+1 contacts, added after the cover's constants were fixed and never
+run before the benchmark of the report).  For each, every grasp of the layout is certified
 (:func:`icr_opt.batch.certify_many`, distinct samples, contacts of one link
 unordered), and for thresholds ``q`` = 0.2, 0.4, 0.6 of the best Q found the
 exact optimum is computed: the largest box (one arc per contact) holding no
@@ -46,6 +48,10 @@ from icr_opt.wrench import PAPER_BASIS  # noqa: E402
 
 BUDGETS = (1.0, 2.0, 10.0)
 QUICK_BUDGETS = (0.5, 1.0)
+
+#: Instances added with the cover (issue 23): the first two were run while its constants were chosen, the last
+#: one only by the benchmark of the report.
+NEW_INSTANCES = ("rigid triangle, 4 contacts", "3-link ellipses, 2+1+1 contacts", "2-link quad+ellipse, 2+1 contacts")
 FRACTIONS = (0.2, 0.4, 0.6)
 
 
@@ -58,6 +64,8 @@ def instances() -> list:
     b0 = link_from_polygon([[-1, -0.4], [1, -0.4], [1, 0.4], [-1, 0.4]], 0.16)
     b1 = link_from_ellipse([1.6, 0.5], [0.8, 0.5], 0.6, samples=40)
     tri = link_from_polygon([[0, 0], [2.4, 0.2], [1.0, 1.9]], 0.16)
+    d0 = link_from_polygon([[-1, -0.5], [0.9, -0.4], [1.1, 0.5], [-0.8, 0.6]], 0.15)
+    d1 = link_from_ellipse([1.9, 0.4], [0.7, 0.5], 0.9, samples=40)
     c0 = link_from_ellipse([0, 0], [0.9, 0.4], 0.1, samples=30)
     c1 = link_from_ellipse([1.5, 0.3], [0.8, 0.35], -0.3, samples=30)
     c2 = link_from_ellipse([2.8, -0.2], [0.7, 0.45], 0.4, samples=30)
@@ -73,6 +81,9 @@ def instances() -> list:
         ("3-link ellipses, 2+1+1 contacts", serial_object([c0, c1, c2], [[-0.6, 0], [0.8, 0.2], [2.2, 0.1],
                                                                           [3.4, -0.3]], 0.6, name="three_ellipses"),
          (2, 1, 1)),
+        # added after the cover's constants were fixed: never run before the benchmark of the report
+        ("2-link quad+ellipse, 2+1 contacts", serial_object([d0, d1], [[-0.4, 0], [1.0, 0.2], [2.5, 0.7]], 0.55,
+                                                            name="quad_ellipse"), (2, 1)),
     ]
 
 
@@ -248,16 +259,27 @@ def markdown(res: dict) -> str:
                      + f" {_frac(last, 'total', row['optimum_total'])} | {ratio} | {how} | {bad} |"
                      f" {'ok' if all(r.get('verify_ok', True) for r in sets) else 'FAIL'} |")
 
-    def mean(key, b=None):
+    def mean(key, b=None, names=None):
         vals = [(row["budgets"][b] if b else row[key])["smallest"] / row["optimum_smallest"] for row in res["rows"]
-                if "smallest" in (row["budgets"][b] if b else row.get(key, {})) and row["optimum_smallest"] > 0]
-        return f"{np.mean(vals):.2f} ({len(vals)} served)"
+                if "smallest" in (row["budgets"][b] if b else row.get(key, {})) and row["optimum_smallest"] > 0
+                and (names is None or row["instance"] in names)]
+        return f"{np.mean(vals):.2f} ({len(vals)} served)" if vals else "-"
 
     means = [f"{b} s: {mean(None, b)}" for b in budgets] + ([f"zones only {budgets[-1]} s: {mean('zones_only')}"]
                                                             if zones else [])
+    new = [n for n in NEW_INSTANCES if any(row["instance"] == n for row in res["rows"])]
     lines += ["", f"Mean fraction of the optimum (instances with an optimum > 0): {'; '.join(means)}."
               f" Bound never below the optimum: {sound}. Region sets checked: {n_sets}, all verified: {verified},"
               f" invalid grasps inside them (enumeration): {unsound}.", ""]
+    for label, names in [("the first four instances", [row["instance"] for row in res["rows"]
+                                                       if row["instance"] not in NEW_INSTANCES]),
+                         ("the instances added with the cover", new), ("the last instance alone", new[-1:])]:
+        if names:
+            parts = [f"{b} s: {mean(None, b, names)}" for b in budgets]
+            if zones:
+                parts.append(f"zones only {budgets[-1]} s: {mean('zones_only', None, names)}")
+            lines += [f"- {label}: {'; '.join(parts)}"]
+    lines.append("")
     if res.get("paper_ex4"):
         lines += ["paper_ex4 (5 contacts, not enumerable), seed 0:", "",
                   "| cover | budget | smallest | total | upper bound | best / bound | certified_by | enumerated |"

@@ -344,10 +344,22 @@ class BoxCover:
         return tuple(box), direct, False
 
     def certify_box(self, box, rng, deadline: float) -> int | None:
-        """Prove every grasp of ``box`` valid (:meth:`certify`); None when not proven."""
+        """Prove every grasp of ``box`` valid (:meth:`certify`); None when not proven.
+
+        On a coarse lattice (stride > 1) the box's lattice grasps are certified first: only those can be obstacles
+        of the bound, so a box that fails there moves the bound."""
         if not self.reachable(box):
             return None
-        return self.certify(self._axes(box), rng, deadline)
+        axes = self._axes(box)
+        stride = 1 if self.tracker is None else self.tracker.lattice.stride
+        if stride > 1:
+            lattice = [a[a % stride == 0] for a in axes]
+            if all(a.size for a in lattice):
+                first = self.certify(lattice, rng, deadline)
+                if first is None:
+                    return None
+                return None if (rest := self.certify(axes, rng, deadline)) is None else rest + first
+        return self.certify(axes, rng, deadline)
 
     def step(self, best, floor: float, objective: str, rng, deadline: float, moves: int = 0) -> list:
         """One round of the optimizer: grow the box of ``best`` (by up to :data:`COVER_GROW_PER_ROUND` grasps
