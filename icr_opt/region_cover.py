@@ -180,14 +180,15 @@ class BoxCover:
 
     # -- certification -----------------------------------------------------------------------------------------
 
-    def uncovered(self, axes, rng, deadline: float):
+    def uncovered(self, axes, rng, deadline: float, probe_first: bool = False):
         """The grasps of the grid ``axes`` (one array of sample indices per contact, this cover's order) that no
         zone-rule box covers and are still to be certified, in random order (an invalid grasp is then found early,
         wherever it is).
 
-        When more than :data:`COVER_CHUNK` are uncovered, a random chunk of them is certified first (a box that
-        is far from valid fails there, with all its invalid grasps as obstacles), then up to
-        :data:`COVER_ZONE_TRIES` grasps of the rest add their own zone-rule boxes.
+        With ``probe_first`` (whole boxes, which are often far from valid), when more than :data:`COVER_CHUNK` are
+        uncovered a random chunk of them is certified first (a box far from valid fails there, with all its invalid
+        grasps as obstacles); then up to :data:`COVER_ZONE_TRIES` grasps of the rest add their own zone-rule boxes
+        (a growth's slab, next to a valid box, is mostly covered that way).
 
         Returns
         -------
@@ -207,7 +208,7 @@ class BoxCover:
 
         left = left_over()
         done = 0
-        if left.shape[0] > COVER_CHUNK:
+        if probe_first and left.shape[0] > COVER_CHUNK:
             first = rng.choice(left.shape[0], size=COVER_CHUNK, replace=False)
             if not self.check(left[first]):
                 return None
@@ -254,7 +255,7 @@ class BoxCover:
             self.tracker.lattice.add(grasps, invalid)
         return bool(valid.all())
 
-    def certify(self, axes, rng, deadline: float) -> int | None:
+    def certify(self, axes, rng, deadline: float, probe_first: bool = False) -> int | None:
         """Prove every grasp of the grid ``axes`` FC with ``Q ≥ q`` (:meth:`uncovered`, then :meth:`check` in chunks
         of :data:`COVER_CHUNK`).
 
@@ -264,7 +265,7 @@ class BoxCover:
             Grasps certified directly when all are proven valid; None when some grasp is proven invalid, undecided,
             too many are left, or the deadline passed.
         """
-        got = self.uncovered(axes, rng, deadline)
+        got = self.uncovered(axes, rng, deadline, probe_first)
         if got is None:
             return None
         left, done = got
@@ -355,11 +356,11 @@ class BoxCover:
         if stride > 1:
             lattice = [a[a % stride == 0] for a in axes]
             if all(a.size for a in lattice):
-                first = self.certify(lattice, rng, deadline)
+                first = self.certify(lattice, rng, deadline, True)
                 if first is None:
                     return None
-                return None if (rest := self.certify(axes, rng, deadline)) is None else rest + first
-        return self.certify(axes, rng, deadline)
+                return None if (rest := self.certify(axes, rng, deadline, True)) is None else rest + first
+        return self.certify(axes, rng, deadline, True)
 
     def step(self, best, floor: float, objective: str, rng, deadline: float, moves: int = 0) -> list:
         """One round of the optimizer: grow the box of ``best`` (by up to :data:`COVER_GROW_PER_ROUND` grasps
