@@ -52,7 +52,7 @@ docs/concepts.md §7 holds unchanged.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Callable, Sequence
 
 import numpy as np
@@ -355,9 +355,11 @@ def solve(obj: ArticulatedObject, contacts_per_link: Sequence[int] | None = None
     best, evals, restarts, moves, bound = _explore(obj, first, seed, max_iter, basis, mu, tol, budget_left,
                                                    max_evaluations, icr_kw, progress, objective, gap, judged, cover)
     upper, probes, how, enumerated = bound
-    if best is not first and redundant and how == "zones":  # the returned grasp also gets its redundancy flags (skipped while exploring)
-        best = _icr.compute_icrs(obj, best.grasp, allow_unreachable=allow_unreachable,
-                                 **dict(icr_kw, min_quality=first.quality_threshold))
+    if best is not first and redundant:  # the returned grasp also gets its redundancy flags (skipped while exploring)
+        flagged = _icr.compute_icrs(obj, best.grasp, allow_unreachable=allow_unreachable,
+                                    **dict(icr_kw, min_quality=first.quality_threshold))
+        best = flagged if how == "zones" else replace(  # a cover's regions keep their box, with the grasp's flags
+            best, regions=tuple(replace(r, redundant=f.redundant) for r, f in zip(best.regions, flagged.regions)))
     return Solution(best, first, search, optimize, evals, restarts, time.perf_counter() - t0, budget, moves,
                     objective, upper, probes, how, enumerated)
 

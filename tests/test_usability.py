@@ -331,8 +331,9 @@ def test_an_optimized_solution_carries_checked_flags_only_when_asked(name):
                 assert flags == want
             else:
                 assert flags == [None] * len(flags)
-        plain = compute_icrs(obj, sol.icrs.grasp, min_quality=sol.first.quality_threshold)
-        assert [r.indices.tolist() for r in plain.regions] == [r.indices.tolist() for r in sol.icrs.regions]
+        if sol.certified_by == "zones":  # a cover's regions are a larger box (docs/optimal_regions.md)
+            plain = compute_icrs(obj, sol.icrs.grasp, min_quality=sol.first.quality_threshold)
+            assert [r.indices.tolist() for r in plain.regions] == [r.indices.tolist() for r in sol.icrs.regions]
         data = json.loads(json.dumps(sol.to_dict(obj)))
         assert [r["redundant"] for r in data["regions"]] == [r.redundant for r in sol.icrs.regions]
         back = solution_from_dict(data, obj)
