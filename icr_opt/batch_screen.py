@@ -1,14 +1,12 @@
-"""The numpy side of :func:`icr_opt.batch.certify_many`: spectra, the non-FC screen and the batched hull path.
+"""The numpy side of :func:`icr_opt.batch.certify_many` that every batched path shares: spectra and the non-FC screen.
 
 * :func:`_spectra` and the row and column scales of the stacked ``(B, N, d)``
-  primitives, shared by both backends' batched paths;
-* :func:`_separated`: the numpy non-FC screen of ``certify_many(margins=False)``
-  (a direction ``u`` with ``u · w_i < 0`` for every primitive, proposed by
-  relaxation steps and the numpy simplex, then checked against ``SCREEN_GAP``);
-* ``hull``: :func:`_hull_batch` runs the numpy side of the hull test (column
-  normalization, rank, the flatness check) on all grasps at once and Qhull
-  grasp by grasp; :func:`_outside_hull_margins` reads the margins of screened
-  grasps from the part of their hull near the origin (:mod:`icr_opt.batch_hull`).
+  primitives, shared by the backends' batched forms
+  (:mod:`icr_opt.backends.hull_many`, :mod:`icr_opt.backends.conic.many`)
+  and :mod:`icr_opt.batch3d`;
+* :func:`_separated`: the numpy non-FC screen (a direction ``u`` with
+  ``u · w_i < 0`` for every primitive, proposed by relaxation steps and the
+  numpy simplex, then checked against ``SCREEN_GAP``).
 """
 
 from __future__ import annotations

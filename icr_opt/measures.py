@@ -436,6 +436,9 @@ def polyhedral_measure(P: np.ndarray, measure: str, *, force_closure: bool, tol:
     Minkowski support LP), and ``task_lp(points, T, tol)`` (the ``conic``
     backend's LPs).  The backends call this (their ``measure`` method).
     """
+    if facets_of is None and measure in ("linf", "task") and (support_lp if measure == "linf" else task_lp) is None:
+        raise InputError(f"measure {measure!r} of bare primitives needs a backend's means: facets_of (hull) or"
+                         " support_lp / task_lp (conic); analyze_grasp(..., measure=...) passes them", field="measure")
     P = np.asarray(P, dtype=float)
     d = P.shape[-1]
     points = P.reshape(-1, d)
@@ -505,6 +508,9 @@ def cone_measure(G: np.ndarray, mu, start: np.ndarray, measure: str, *, force_cl
         return linf_by_support(start, cone_support(G, mu, Gm, gamma, linf=measure == "linf"), tol,
                                measure=measure, rel_gap=rel_gap)
     if measure == "task":
+        if task_socp is None:
+            raise InputError("measure 'task' over exact cones needs the conic backend's task_socp; analyze_grasp("
+                             "..., measure='task') passes it", field="measure")
         T = check_task(task, d)
         t0 = time.perf_counter()
         s = task_socp(G, mu, Gm, gamma, T, tol)

@@ -135,7 +135,10 @@ def icr_result_from_dict(data: Any, obj: Any, source: str | None = None, backend
         except InputError:
             raise InputError(f"cone_edges must be an integer in 3..4096, got {data.get('cone_edges')!r}", source,
                              "cone_edges") from None
-    cs = grasp_contacts(obj, g.pairs(), basis=basis, mu=mu, **options)[0]
+    try:  # the basis the contact set is built in (a surface's: relative, whatever kind the file names)
+        cs, basis = grasp_contacts(obj, g.pairs(), basis=basis, mu=mu, **options)
+    except InputError as exc:
+        raise InputError(exc.reason, source, exc.field or "basis") from None
     fc, q0, by = _guarantee_quality(cs, backend, tol)
     with_what = f"friction {mu:g}" + (f" and {options['cone_edges']} cone edges" if surface else "")
     if not fc or q0 <= 0:

@@ -19,7 +19,8 @@ not the dimension:
   (and reachable) samples containing ``start``; ``first``/``last`` are the
   run's ends in contour order, ``-1`` on a mesh.  ``qualify(js)`` maps an
   index array to a bool array and is called only on the component and its
-  border (``whole``: on every sample at once, for small links).
+  border (``whole``: on every sample at once, for small links; a contour
+  then passes ``slice(None)``).
 
 The functions below are the two growths: :func:`cyclic_run` and
 :func:`grow_run` along a contour, :func:`grow_component` on a mesh graph.
@@ -42,6 +43,9 @@ class Surface(Protocol):
 
     @property
     def size(self) -> int: ...
+
+    points: np.ndarray
+    normals: np.ndarray
 
     @property
     def sample_measures(self) -> np.ndarray: ...

@@ -334,7 +334,8 @@ class Backend(Protocol):
         bases plus block-diagonal Clarabel LPs, :mod:`icr_opt.backends.conic.many`).
         Absent: :func:`icr_opt.batch.certify_many` goes grasp by grasp through
         :func:`icr_opt.analysis.analyze_grasp` (the same columns), as it does for
-        3D objects, other quality measures and soft fingers.
+        other quality measures and soft fingers (3D point contacts:
+        :mod:`icr_opt.batch3d`, through the single-grasp methods).
 
     ``tests/brute_backend.py`` is a backend with the required members only.
     """

@@ -92,7 +92,7 @@ def _coordinates(p: Any, src: str | None, where: str, what: str) -> tuple:
 
 def _need(d: Any, key: str, src: str | None, where: str) -> Any:
     if not isinstance(d, dict) or key not in d:
-        raise InputError(f"missing field {key!r}", src, where or None)
+        raise InputError(f"missing field {key!r}", src, where or key)
     return d[key]
 
 

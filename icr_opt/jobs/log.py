@@ -187,9 +187,11 @@ class ResultLog:
         yet: call :meth:`retry_failed` (which rewrites the file) before the
         first new result is appended, i.e. once the run is known to start.
         """
-        errors = {id_key(r["id"]) for r in self._old + self._lines.records if "error" in r}
-        self.done = {k: v for k, v in self.done.items() if k not in errors}
-        return sum(1 for r in self._old + self._lines.records if "error" in r)
+        kept = [r for r in self._old + self._lines.records if "error" not in r]
+        self.done = {}
+        for rec in kept:  # as retry_failed leaves them: the first line of each id without an error
+            self.done.setdefault(id_key(rec["id"]), result_failed(rec))
+        return len(self._old) + len(self._lines.records) - len(kept)
 
     def retry_failed(self) -> int:
         """Drop the recorded results with an ``"error"``, so that their jobs run again; returns how many.

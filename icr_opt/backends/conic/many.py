@@ -5,8 +5,8 @@ With ``margins=False`` the numpy non-FC screen of
 not FC (their margins stay NaN).  :func:`_conic_batch` decides force closure of many grasps at once: the numpy
 simplex (:func:`icr_opt.certificates._simplex_bases`) proposes a basis,
 whose vertex is solved exactly (:func:`icr_opt.certificates._basis_vertex`);
-the rest go to block-diagonal Clarabel LPs (:func:`_margin_lps`, sparsity
-pattern of :func:`_lp_structure`), split in halves when not ``Solved``, each
+the rest go to block-diagonal Clarabel LPs (:func:`_margin_lps`, the LP
+built by :func:`.problems.fc_batched`), split in halves when not ``Solved``, each
 solution polished to the exact vertex it names (:func:`_polish`).  See the
 docstring of :mod:`icr_opt.batch` for the LP itself.
 """

@@ -5,7 +5,9 @@ contacts in any tangent dimension with one margin scaling (``λ_i ≥ t`` on
 edges, ``‖τ_c‖ ≤ f_n,c − 2t`` on circular cones, so that a 2D contact's two
 models agree), soft fingers with their own (``f_n,c − t`` on each cone).
 
-For every problem there are two functions with the same inputs:
+For every problem but ``fc_batched`` and ``fc_soft`` (tested through their
+callers, the batched certification and the soft fingers) there are two
+functions with the same inputs:
 
 * ``<name>_cvxpy(...)`` — the readable specification: a ``cvxpy.Problem``
   over constant data, with its variables and the constraints whose duals
@@ -53,10 +55,12 @@ import scipy.sparse as sp
 from .solver import ConicData, patterns
 
 __all__ = [
+    "fc_batched",
     "fc_circular",
     "fc_circular_cvxpy",
     "fc_polyhedral",
     "fc_polyhedral_buffer",
+    "fc_soft",
     "fc_polyhedral_cvxpy",
     "margins_circular",
     "margins_circular_cvxpy",
@@ -225,8 +229,6 @@ def fc_circular_cvxpy(Gn: np.ndarray, Gt: np.ndarray):
     return cp.Problem(cp.Maximize(t), cons), {"fn": fn, "tau": tau, "t": t}, {"eq": eq, "sum": total}
 
 
-# --------------------------------------------------------------------------- support function
-
 _LP_STRUCTURE: dict = {}  # (M, N, d) -> the CSC pattern of the batched LP (indptr, indices) and its empty P
 
 
@@ -306,6 +308,8 @@ def fc_soft(G: np.ndarray, mu, Gm: np.ndarray, gamma) -> ConicData:
     return ConicData(_zero_P(n), q, A, b, cones, {"x": (0, (k, 4)), "t": (4 * k, ())}, {"eq": (0, (d,))},
                      kind="fc_soft")
 
+
+# --------------------------------------------------------------------------- support function
 
 def support_polyhedral(v: np.ndarray) -> ConicData:
     v = np.asarray(v, dtype=float)
