@@ -19,6 +19,8 @@ from icr_opt.mesh_tables import LazyRows, ring_expansion
 from icr_opt.search_mesh import find_fc_grasp_3d
 from icr_opt.wrench3d import lazy_force_maps, lazy_pyramids, link_force_maps, link_pyramids
 
+pytest.importorskip("trimesh")  # the cans are trimesh primitives
+
 #: The lazy tables' threshold in these tests: a 20,482-vertex link is above it (the default is larger, and an
 #: 80,000-vertex link costs seconds to build).
 THRESHOLD = 10_000
