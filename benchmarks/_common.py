@@ -60,3 +60,20 @@ def cli(run, markdown) -> None:
     a = ap.parse_args()
     res = run(a.quick)
     print(json.dumps(res, indent=2) if a.json else markdown(res))
+
+
+def cli_with_base(run, markdown) -> None:
+    """Command line of a benchmark that can also time an older checkout: ``[--quick] [--base DIR] [--json FILE]``."""
+    import argparse
+    import json
+    from pathlib import Path
+
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--base", help="an older checkout to run the same commands from")
+    ap.add_argument("--json", help="also write the results here")
+    a = ap.parse_args()
+    result = run(a.quick, a.base)
+    if a.json:
+        Path(a.json).write_text(json.dumps(result, indent=2), encoding="utf-8")
+    print(markdown(result))

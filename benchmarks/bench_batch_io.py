@@ -18,7 +18,6 @@ reported with the 1-minute load average.  Run:
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import re
@@ -31,7 +30,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import machine, median  # noqa: E402
+from _common import cli_with_base, machine, median  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
@@ -168,12 +167,4 @@ def markdown(res: dict) -> str:
 
 
 if __name__ == "__main__":
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--quick", action="store_true")
-    ap.add_argument("--base", help="an older checkout to run the same commands from")
-    ap.add_argument("--json", help="also write the results here")
-    a = ap.parse_args()
-    result = run(a.quick, a.base)
-    if a.json:
-        Path(a.json).write_text(json.dumps(result, indent=2), encoding="utf-8")
-    print(markdown(result))
+    cli_with_base(run, markdown)

@@ -16,7 +16,6 @@ COMMIT``).  Run: ``python benchmarks/bench_loading.py [--quick] [--base DIR]``.
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import statistics
@@ -109,12 +108,6 @@ if __name__ == "__main__":
     if len(sys.argv) > 1 and sys.argv[1] == "--one":
         print(json.dumps(one(sys.argv[2], sys.argv[3], int(sys.argv[4]))))
         sys.exit(0)
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--quick", action="store_true")
-    ap.add_argument("--base", help="an older checkout to measure too")
-    ap.add_argument("--json", help="also write the results here")
-    a = ap.parse_args()
-    result = run(a.quick, a.base)
-    if a.json:
-        Path(a.json).write_text(json.dumps(result, indent=2), encoding="utf-8")
-    print(markdown(result))
+    from _common import cli_with_base  # this script's folder is on sys.path
+
+    cli_with_base(run, markdown)

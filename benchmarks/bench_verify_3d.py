@@ -26,8 +26,10 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
 
 from _common import cli  # noqa: E402
+from strategies import random_grasps  # noqa: E402
 
 import icr_opt
 from icr_opt import icr as icr_module
@@ -40,23 +42,11 @@ def _cpu(fn):
     return r, time.process_time() - t0
 
 
-def _random_grasps(obj, n: int, seed: int) -> list:
-    rng = np.random.default_rng(seed)
-    out = []
-    for _ in range(n):
-        g = []
-        for _ in range(int(rng.integers(2, 8))):
-            link = int(rng.integers(obj.n_links))
-            g.append((link, int(rng.integers(obj.links[link].size))))
-        out.append(g)
-    return out
-
-
 def certify_rows(n: int) -> list:
     rows = []
     for name in ("box_3d", "hinged_3d", "finger_3d"):
         obj = icr_opt.load_object(name)
-        grasps = _random_grasps(obj, n, seed=1)
+        grasps = random_grasps(obj, n, seed=1)
         for backend in ("hull", "conic"):
             ref, t_one = _cpu(lambda: [icr_opt.analyze_grasp(obj, g, backend=backend) for g in grasps])
             got, t_batch = _cpu(lambda: certify_many(obj, grasps, backend=backend))

@@ -279,3 +279,16 @@ def integer_link(rng, d: int, m: int):
             zones.append(A)
         sets.append(zones)
     return flat_t, sets
+
+
+def random_grasps(obj, n: int, seed: int) -> list:
+    """``n`` random grasps of 2–7 contacts on ``obj`` (any link, any sample; repeats allowed), seeded."""
+    rng = np.random.default_rng(seed)
+    out = []
+    for _ in range(n):
+        g = []
+        for _ in range(int(rng.integers(2, 8))):
+            link = int(rng.integers(obj.n_links))
+            g.append((link, int(rng.integers(obj.links[link].size))))
+        out.append(g)
+    return out

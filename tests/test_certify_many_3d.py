@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from strategies import random_grasps
 
 import icr_opt
 from icr_opt.backends import get_backend
@@ -9,18 +10,6 @@ from icr_opt.batch import certify_many
 from icr_opt.errors import SolverError
 
 pytest.importorskip("trimesh")
-
-
-def _random_grasps(obj, n: int, seed: int) -> list:
-    rng = np.random.default_rng(seed)
-    out = []
-    for _ in range(n):
-        g = []
-        for _ in range(int(rng.integers(2, 8))):
-            link = int(rng.integers(obj.n_links))
-            g.append((link, int(rng.integers(obj.links[link].size))))
-        out.append(g)
-    return out
 
 
 def _assert_same_as_one_by_one(obj, grasps, backend):
@@ -41,7 +30,7 @@ def _assert_same_as_one_by_one(obj, grasps, backend):
 @pytest.mark.parametrize("name,n", [("box_3d", 16), ("hinged_3d", 12), ("finger_3d", 8)])
 def test_batched_3d_certification_equals_analyze_grasp(name, n, backend):
     obj = icr_opt.load_object(name)
-    grasps = _random_grasps(obj, n, seed=3)
+    grasps = random_grasps(obj, n, seed=3)
     if name == "box_3d":
         grasps.append(icr_opt.find_fc_grasp(obj, seed=0).grasp.pairs())
     got = _assert_same_as_one_by_one(obj, grasps, backend)
