@@ -59,14 +59,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .batch_local_hulls import _SUBSETS as _SUBSETS
-from .batch_local_hulls import LOCAL_EXTRA as LOCAL_EXTRA
-from .batch_local_hulls import LOCAL_ROUNDS as LOCAL_ROUNDS
 from .batch_local_hulls import _inverses, _local_hulls, _well_conditioned
-from .batch_local_hulls import _local_facets as _local_facets
-from .batch_local_hulls import _null_vectors as _null_vectors
-from .batch_local_hulls import _settle as _settle
-from .batch_local_hulls import _subsets as _subsets
 from .qhull import try_hull_planes
 from .tolerance import AFFINE_RCOND as AFFINE_RCOND
 from .tolerance import AFFINE_ROUNDING as AFFINE_ROUNDING

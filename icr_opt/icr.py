@@ -51,7 +51,6 @@ from .contacts import grasp_contacts
 from .errors import IcrError, InputError
 from .grasp import Grasp, check_reachable
 from .icr_regions import Region as Region
-from .icr_regions import _segment_lengths as _segment_lengths
 from .icr_regions import make_region, region_boundary
 from .icr_results import IcrResult as IcrResult
 from .icr_results import VerifyResult as VerifyResult
@@ -67,11 +66,6 @@ from .icr_zones import (
 )
 from .icr_zones import primitive_zone_masks as primitive_zone_masks
 from .model import ArticulatedObject
-from .redundancy import _AXES as _AXES
-from .redundancy import _keeps_quality as _keeps_quality
-from .redundancy import _planes_through as _planes_through
-from .redundancy import _refuted as _refuted
-from .redundancy import _rest_scales as _rest_scales
 from .redundancy import redundancy_refuted as redundancy_refuted
 from .redundancy import redundant_contacts
 from .redundancy import redundant_contacts_plain as redundant_contacts_plain

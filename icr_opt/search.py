@@ -43,11 +43,12 @@ from .backends.base import facet_margins
 from .errors import InputError
 from .grasp import Grasp
 from .model import ArticulatedObject
+from .search_common import MAX_CONTACTS as MAX_CONTACTS
 from .search_common import SearchResult as SearchResult
-from .search_common import Walk
+from .search_common import Walk, check_counts, check_search_options
 from .search_common import _improve as _improve
 from .search_common import _improve_once as _improve_once
-from .search_lp import check_compute_quality, lp_guided_search, search_strategy
+from .search_lp import lp_guided_search, search_strategy
 from .tolerance import DEFAULT, Tolerances, column_scales, numerical_rank, numerical_span
 from .wrench import (
     PAPER_BASIS,
@@ -62,10 +63,6 @@ from .wrench import (
 )
 
 __all__ = ["SearchResult", "default_contacts_per_link", "find_fc_grasp", "MAX_CONTACTS"]
-
-#: Largest total number of contacts a search accepts.
-MAX_CONTACTS = 1000
-
 
 def default_contacts_per_link(obj: ArticulatedObject, mu: float | None = None) -> tuple:
     """The object's ``default_contacts``, else a count per link from the kinematic tree.
@@ -92,35 +89,13 @@ def default_contacts_per_link(obj: ArticulatedObject, mu: float | None = None) -
 
 
 def _check_counts(obj: ArticulatedObject, counts, mu: float) -> tuple:
-    n = obj.n_links
-    try:
-        counts = tuple(counts)
-    except TypeError:
-        raise InputError("contacts_per_link must be a list of integers", field="contacts_per_link") from None
-    if len(counts) != n:
-        raise InputError(f"{len(counts)} entries for {n} links", field="contacts_per_link")
-    if any(isinstance(c, bool) or not isinstance(c, (int, np.integer)) or c < 0 for c in counts):
-        raise InputError(f"contacts_per_link must be non-negative integers, got {list(counts)}", field="contacts_per_link")
-    counts = tuple(int(c) for c in counts)
-    k = sum(counts)
-    if k > MAX_CONTACTS:
-        raise InputError(f"{k} contacts in all; the search handles at most {MAX_CONTACTS}", field="contacts_per_link")
-    d = obj.dim
+    counts = check_counts(obj, counts)
+    k, d = sum(counts), obj.dim
     n_prim = distinct_primitives(k, mu)
     if n_prim < d + 1:
-        per = 1 if mu == 0 else 2
-        need = -(-(d + 1) // per)
+        need = -(-(d + 1) // (1 if mu == 0 else 2))
         raise InputError(f"{k} contacts give {n_prim} {'frictionless ' if mu == 0 else ''}primitive wrenches; force"
                          f" closure in R^{d} needs at least {d + 1} (at least {need} contacts)", field="contacts_per_link")
-    if not obj.loops:  # (with loops, _check_layout_rank decides)
-        # A link whose subtree holds no contact has a joint coordinate that is always 0.
-        below = np.array(counts)
-        for i in range(n - 1, 0, -1):
-            below[obj.parents[i]] += below[i]
-        empty = np.flatnonzero(below == 0)
-        if empty.size:
-            raise InputError(f"no contact on link {int(empty[0])} or any link it carries: its joint coordinate is always"
-                             " 0, so no grasp can be force closure", field="contacts_per_link")
     return counts
 
 
@@ -189,7 +164,6 @@ def find_fc_grasp(obj: ArticulatedObject, contacts_per_link: Sequence[int] | Non
     SearchResult
     """
     basis = with_torque_length(basis, torque_length)
-    check_compute_quality(compute_quality)
     if getattr(obj, "space_dim", 2) == 3:  # 3D objects: docs/three_d.md
         from .search_mesh import find_fc_grasp_3d
 
@@ -202,12 +176,8 @@ def find_fc_grasp(obj: ArticulatedObject, contacts_per_link: Sequence[int] | Non
     mu = friction_of(obj, mu)
     counts = _check_counts(obj, default_contacts_per_link(obj, mu) if contacts_per_link is None else contacts_per_link,
                            mu)
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-        raise InputError(f"seed must be a non-negative integer, got {seed!r}", field="seed")
-    for name, v, low in (("max_iter", max_iter, 1), ("patience", patience, 1), ("improve", improve, 0),
-                         ("improve_candidates", improve_candidates, 1)):
-        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < low:
-            raise InputError(f"{name} must be an integer ≥ {low}, got {v!r}", field=name)
+    check_search_options(seed=seed, max_iter=max_iter, patience=patience, improve=improve,
+                         improve_candidates=improve_candidates, compute_quality=compute_quality)
     asked_side = candidate_side
     if candidate_side is None:
         candidate_side = "centroid" if mu > 0 else "origin"
@@ -218,8 +188,6 @@ def find_fc_grasp(obj: ArticulatedObject, contacts_per_link: Sequence[int] | Non
     mode = search_strategy(strategy, obj.dim, be)  # "facets" (the paper's) or "lp" (icr_opt.search_lp)
     if mode == "lp" and asked_side == "centroid":
         raise InputError("the LP-guided search takes candidates on the origin's far side only", field="candidate_side")
-    if improve and compute_quality is False:
-        raise InputError("improve needs Q: compute_quality=False leaves it out", field="improve")
     rng = np.random.Generator(np.random.PCG64(seed))  # = np.random.default_rng(seed), without its checks
     cache = getattr(obj, "_cache", None)
     if not isinstance(cache, dict):

@@ -14,11 +14,63 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .errors import SearchFailed
+from .errors import InputError, SearchFailed
 from .grasp import Grasp
 from .tolerance import IMPROVE_RTOL
 
-__all__ = ["SearchResult", "Walk"]
+__all__ = ["MAX_CONTACTS", "SearchResult", "Walk", "check_counts", "check_search_options"]
+
+#: Largest total number of contacts a search accepts.
+MAX_CONTACTS = 1000
+
+#: The integer options of both searches and their smallest values.
+_SMALLEST = {"seed": 0, "max_iter": 1, "patience": 1, "improve": 0, "improve_candidates": 1}
+
+
+def check_search_options(*, compute_quality, **integers) -> None:
+    """The searches' integer options (``seed``, ``max_iter``, ...) at least their :data:`_SMALLEST`, and
+    ``compute_quality`` None, True or False, not False with ``improve``; an InputError naming the option otherwise."""
+    for name, v in integers.items():
+        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < _SMALLEST[name]:
+            raise InputError(f"{name} must be an integer ≥ {_SMALLEST[name]}, got {v!r}", field=name)
+    if compute_quality is not None and not isinstance(compute_quality, (bool, np.bool_)):
+        raise InputError(f"compute_quality must be True, False or None, got {compute_quality!r}",
+                         field="compute_quality")
+    if integers.get("improve") and compute_quality is False:
+        raise InputError("improve needs Q: compute_quality=False leaves it out", field="improve")
+
+
+def check_counts(obj, counts) -> tuple:
+    """``contacts_per_link`` as a tuple of ints, checked against the object (both dimensions).
+
+    One non-negative integer per link, at most :data:`MAX_CONTACTS` in all,
+    and (on an object without closed loops) a contact on every link or on a
+    link it carries: a joint whose subtree holds no contact has a coordinate
+    that is never loaded.  What each dimension needs beyond this (enough
+    primitives, three contacts in 3D) its search checks.
+    """
+    n = obj.n_links
+    try:
+        counts = tuple(counts)
+    except TypeError:
+        raise InputError("contacts_per_link must be a list of integers", field="contacts_per_link") from None
+    if len(counts) != n:
+        raise InputError(f"{len(counts)} entries for {n} links", field="contacts_per_link")
+    if any(isinstance(c, bool) or not isinstance(c, (int, np.integer)) or c < 0 for c in counts):
+        raise InputError(f"contacts_per_link must be non-negative integers, got {list(counts)}", field="contacts_per_link")
+    counts = tuple(int(c) for c in counts)
+    if sum(counts) > MAX_CONTACTS:
+        raise InputError(f"{sum(counts)} contacts in all; the search handles at most {MAX_CONTACTS}",
+                         field="contacts_per_link")
+    if not getattr(obj, "loops", None):  # (with loops, the 2D search's layout rank check decides)
+        below = np.array(counts)
+        for i in range(n - 1, 0, -1):
+            below[obj.parents[i]] += below[i]
+        empty = np.flatnonzero(below == 0)
+        if empty.size and sum(counts):
+            raise InputError(f"no contact on link {int(empty[0])} or any link it carries: its joint coordinate is always"
+                             " 0, so no grasp can be force closure", field="contacts_per_link")
+    return counts
 
 
 @dataclass(frozen=True, eq=False)

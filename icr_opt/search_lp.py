@@ -68,13 +68,6 @@ def search_strategy(strategy, dim: int, be) -> str:
     return strategy
 
 
-def check_compute_quality(compute_quality) -> None:
-    """``compute_quality`` is None, True or False (an InputError otherwise)."""
-    if compute_quality is not None and not isinstance(compute_quality, (bool, np.bool_)):
-        raise InputError(f"compute_quality must be True, False or None, got {compute_quality!r}",
-                         field="compute_quality")
-
-
 def lp_guided_search(be, contacts, tables, links: np.ndarray, idx: np.ndarray, *, key_of, random_grasp,
                      centroid_distances, by_distance, layout_check, max_iter: int, patience: int, progress, tol,
                      compute_quality, improve: int, improve_candidates: int, seed: int, counts, t0: float

@@ -35,7 +35,7 @@ from .errors import InputError
 from .grasp import Grasp
 from .model import nonnegative_friction
 from .object3d import Object3D
-from .search_common import SearchResult, Walk
+from .search_common import SearchResult, Walk, check_counts, check_search_options
 from .tolerance import DEFAULT, Tolerances
 from .wrench import with_torque_length
 from .wrench3d import DEFAULT_CONE_EDGES, ContactSet3D, basis_3d, check_cone_edges, link_force_maps, pyramid_primitives
@@ -113,8 +113,6 @@ def find_fc_grasp_3d(obj: Object3D, contacts_per_link: Sequence[int] | None = No
     if strategy not in ("auto", "lp"):  # icr_opt.search_lp.STRATEGIES: this search is the LP-guided one
         raise InputError(f"strategy must be 'auto' or 'lp' for a 3D object (its search is LP-guided), got {strategy!r}",
                          field="strategy")
-    if improve and compute_quality is False:
-        raise InputError("improve needs Q: compute_quality=False leaves it out", field="improve")
     exact = bool(be.exact_circular)  # exact cones (conic) or friction pyramids (hull)
     torque_length = basis_3d(with_torque_length(basis, torque_length))
     if candidate_side not in (None, "origin"):
@@ -124,30 +122,16 @@ def find_fc_grasp_3d(obj: Object3D, contacts_per_link: Sequence[int] | None = No
     cone_edges = check_cone_edges(cone_edges)
     mu = obj.friction if mu is None else nonnegative_friction(mu, "friction")
     counts = default_contacts_3d(obj, mu) if contacts_per_link is None else contacts_per_link
-    try:
-        counts = tuple(int(c) if not isinstance(c, bool) and float(c) == int(c) else -1 for c in counts)
-    except (TypeError, ValueError):
-        raise InputError("contacts_per_link must be a list of integers", field="contacts_per_link") from None
+    counts = check_counts(obj, counts)
     n = obj.n_links
-    if len(counts) != n or any(c < 0 for c in counts) or sum(counts) == 0 or sum(counts) > 1000:
-        raise InputError(f"contacts_per_link must list {n} non-negative integers (1..1000 contacts in all), got"
-                         f" {list(counts)}", field="contacts_per_link")
-    below = np.array(counts)
-    for i in range(n - 1, 0, -1):
-        below[obj.parents[i]] += below[i]
-    if np.any(below == 0):
-        raise InputError(f"no contact on link {int(np.flatnonzero(below == 0)[0])} or any link it carries: its joint"
-                         " coordinate is never loaded, so no grasp can be force closure", field="contacts_per_link")
     if sum(counts) < 3:
         raise InputError("a 3D grasp needs at least 3 contacts (two point contacts never resist rotation about the"
                          " line through them)", field="contacts_per_link")
     if mu == 0 and sum(counts) < obj.dim + 1:
         raise InputError(f"{sum(counts)} frictionless contacts give {sum(counts)} primitive wrenches; force closure in"
                          f" R^{obj.dim} needs at least {obj.dim + 1} contacts", field="contacts_per_link")
-    for name, v, low in (("seed", seed, 0), ("max_iter", max_iter, 1), ("patience", patience, 1),
-                         ("improve", improve, 0), ("improve_candidates", improve_candidates, 1)):
-        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < low:
-            raise InputError(f"{name} must be an integer ≥ {low}, got {v!r}", field=name)
+    check_search_options(seed=seed, max_iter=max_iter, patience=patience, improve=improve,
+                         improve_candidates=improve_candidates, compute_quality=compute_quality)
     rng = np.random.default_rng(seed)
     Gs = [link_force_maps(obj, i, torque_length) for i in range(n)]            # (V_i, d, 3)
     means = [G[:, :, 0] for G in Gs]                                           # (V_i, d): mean primitive

@@ -25,24 +25,31 @@ def _check_keys(d: Any, allowed: set, required: set, src: str | None, where: str
         raise InputError(f"unknown field {extra[0]!r} (allowed: {', '.join(sorted(allowed))})", src, where or None)
 
 
-def _scalar(v: Any, src: str | None, where: str, what: str) -> float:
+def _scalar(v: Any, src: str | None, where: str, what: str = "") -> float:
+    what = f"{what} " if what else ""
     if isinstance(v, bool) or not isinstance(v, (int, float)):
-        raise InputError(f"{what} must be a number, got {json.dumps(v)[:40]}", src, where)
+        raise InputError(f"{what}must be a number, got {json.dumps(v)[:40]}", src, where)
     try:
         x = float(v)
     except OverflowError:
-        raise InputError(f"{what} is too large", src, where) from None
+        raise InputError(f"{what}is too large", src, where) from None
     if not math.isfinite(x):
-        raise InputError(f"{what} must be finite", src, where)
+        raise InputError(f"{what}must be finite", src, where)
     if abs(x) > MAX_MAGNITUDE:
-        raise InputError(f"{what} must be at most {MAX_MAGNITUDE:g} in magnitude, got {x:g}", src, where)
+        raise InputError(f"{what}must be at most {MAX_MAGNITUDE:g} in magnitude, got {x:g}", src, where)
     return x
 
 
-def _pair(v: Any, src: str | None, where: str, what: str) -> list:
-    if not isinstance(v, list) or len(v) != 2:
-        raise InputError(f"{what} must be a pair [x, y], got {json.dumps(v)[:40]}", src, where)
+def _vector(v: Any, n: int, src: str | None, where: str, what: str = "") -> list:
+    """A list of ``n`` numbers ([x, y] or [x, y, z]), each checked by :func:`_scalar`."""
+    if not isinstance(v, list) or len(v) != n:
+        form = "a pair [x, y]" if n == 2 else "a list [x, y, z]"
+        raise InputError(f"{what + ' ' if what else ''}must be {form}, got {json.dumps(v)[:40]}", src, where)
     return [_scalar(x, src, f"{where}[{i}]", what) for i, x in enumerate(v)]
+
+
+def _pair(v: Any, src: str | None, where: str, what: str) -> list:
+    return _vector(v, 2, src, where, what)
 
 
 def _pairs(v: Any, src: str | None, where: str, what: str) -> np.ndarray:

@@ -24,13 +24,13 @@ defaults to link 0's volume centroid.  ``description`` and
 
 from __future__ import annotations
 
-import math
 import os
 from typing import Any
 
 from ..errors import InputError
 from ..mesh import MAX_SUBDIVISIONS, PRIMITIVES, mesh_from_file, mesh_from_primitive, mesh_link, subdivide
 from ..object3d import JOINT_TYPES, Joint3D, Object3D
+from .fields import _check_keys, _number_rows, _scalar, _vector
 
 __all__ = ["is_3d_data", "object3d_from_dict"]
 
@@ -45,51 +45,22 @@ def is_3d_data(data: Any) -> bool:
     return isinstance(data, dict) and data.get("dim") == 3 and not isinstance(data.get("dim"), bool)
 
 
-def _keys(d: Any, allowed: set, required: set, src, where) -> None:
-    if not isinstance(d, dict):
-        raise InputError(f"must be a JSON object, got {type(d).__name__}", src, where or None)
-    missing = sorted(required - d.keys())
-    if missing:
-        raise InputError(f"missing field {missing[0]!r}", src, where or None)
-    extra = sorted(set(d) - allowed)
-    if extra:
-        raise InputError(f"unknown field {extra[0]!r} (allowed: {', '.join(sorted(allowed))})", src, where or None)
-
-
-def _number(v, src, where) -> float:
-    if isinstance(v, bool) or not isinstance(v, (int, float)):
-        raise InputError(f"must be a number, got {v!r}"[:80], src, where)
-    try:
-        x = float(v)
-    except OverflowError:
-        raise InputError("is too large", src, where) from None
-    if not math.isfinite(x):
-        raise InputError("must be finite", src, where)
-    return x
-
-
-def _triple(v, src, where) -> list:
-    if not isinstance(v, list) or len(v) != 3:
-        raise InputError(f"must be a list [x, y, z], got {v!r}"[:80], src, where)
-    return [_number(x, src, f"{where}[{i}]") for i, x in enumerate(v)]
-
-
 def _joint(jd, i: int, n_before: int, src) -> Joint3D:
     where = f"links[{i}].joint"
-    _keys(jd, _JOINT_KEYS, {"type", "parent", "axis"}, src, where)
+    _check_keys(jd, _JOINT_KEYS, {"type", "parent", "axis"}, src, where)
     kind = jd["type"]
     if kind not in JOINT_TYPES:
         raise InputError(f"unknown joint type {kind!r} (one of {', '.join(JOINT_TYPES)})", src, f"{where}.type")
     parent = jd["parent"]
     if isinstance(parent, bool) or not isinstance(parent, int) or not 0 <= parent < n_before:
         raise InputError(f"parent must be an earlier link (0..{n_before - 1}), got {parent!r}", src, f"{where}.parent")
-    axis = _triple(jd["axis"], src, f"{where}.axis")
+    axis = _vector(jd["axis"], 3, src, f"{where}.axis")
     if not any(axis):
         raise InputError("axis must not be zero", src, f"{where}.axis")
     if kind == "revolute":
         if "at" not in jd:
             raise InputError("a revolute joint needs 'at' (a point on its axis)", src, where)
-        at = _triple(jd["at"], src, f"{where}.at")
+        at = _vector(jd["at"], 3, src, f"{where}.at")
     else:
         if "at" in jd:
             raise InputError("a prismatic joint takes no 'at'", src, f"{where}.at")
@@ -102,7 +73,7 @@ def _joint(jd, i: int, n_before: int, src) -> Joint3D:
 
 def _link(ld, i: int, src, base_dir: str | None):
     where = f"links[{i}]"
-    _keys(ld, _LINK_KEYS, set(), src, where)
+    _check_keys(ld, _LINK_KEYS, set(), src, where)
     kinds = [k for k in _LINK_KINDS if k in ld]
     if len(kinds) != 1:
         raise InputError(f"give exactly one of {', '.join(repr(k) for k in _LINK_KINDS)}", src, where)
@@ -116,11 +87,13 @@ def _link(ld, i: int, src, base_dir: str | None):
             path = spec if os.path.isabs(spec) else os.path.join(base_dir, spec)
             link = mesh_from_file(path, fw, src)
         elif isinstance(spec, dict):
-            _keys(spec, {"vertices", "faces"}, {"vertices", "faces"}, src, fw)
+            _check_keys(spec, {"vertices", "faces"}, {"vertices", "faces"}, src, fw)
             V, F = spec["vertices"], spec["faces"]
             if not isinstance(V, list) or not all(isinstance(r, list) for r in V):
                 raise InputError("must be a list of [x, y, z] rows", src, f"{fw}.vertices")
-            rows = [_triple(r, src, f"{fw}.vertices[{j}]") for j, r in enumerate(V)]
+            rows = _number_rows(V, 3) if V else None   # whole-array check; walked only to word an error
+            if rows is None:
+                rows = [_vector(r, 3, src, f"{fw}.vertices[{j}]") for j, r in enumerate(V)]
             if not isinstance(F, list) or not all(isinstance(r, list) and len(r) == 3 and all(
                     isinstance(x, int) and not isinstance(x, bool) for x in r) for r in F):
                 raise InputError("must be a list of [a, b, c] integer vertex indices", src, f"{fw}.faces")
@@ -145,7 +118,7 @@ def _link(ld, i: int, src, base_dir: str | None):
 def _torsion(data: dict, links_data: list, source) -> tuple | None:
     """Each link's soft-finger ``γ``: its own ``torsion``, else the object's, else 0; None when none is given."""
     def gamma(d, where):
-        v = _number(d["torsion"], source, where)
+        v = _scalar(d["torsion"], source, where)
         if v < 0:
             raise InputError(f"torsion must be ≥ 0 (a length; 0: point contacts), got {v:g}", source, where)
         return v
@@ -164,7 +137,7 @@ def object3d_from_dict(data: Any, source: str | None = None, default_name: str =
     ``base_dir`` is the directory mesh paths are relative to (the JSON
     file's); None refuses relative paths.
     """
-    _keys(data, _KEYS, {"friction", "links", "dim"}, source, "")
+    _check_keys(data, _KEYS, {"friction", "links", "dim"}, source, "")
     if data["dim"] != 3 or isinstance(data["dim"], bool):
         raise InputError(f"dim must be 3 here, got {data['dim']!r}", source, "dim")
     if "loops" in data:
@@ -172,7 +145,7 @@ def object3d_from_dict(data: Any, source: str | None = None, default_name: str =
     name = data.get("name", default_name)
     if not isinstance(name, str):
         raise InputError("name must be a string", source, "name")
-    mu = _number(data["friction"], source, "friction")
+    mu = _scalar(data["friction"], source, "friction")
     if mu < 0:
         raise InputError(f"friction must be ≥ 0 (0: frictionless), got {mu:g}", source, "friction")
     links_data = data["links"]
@@ -191,7 +164,7 @@ def object3d_from_dict(data: Any, source: str | None = None, default_name: str =
             joints.append(_joint(ld["joint"], i, i, source))
     origin = None
     if "origin" in data:
-        origin = _triple(data["origin"], source, "origin")
+        origin = _vector(data["origin"], 3, source, "origin")
     dc = data.get("default_contacts")
     if dc is not None and not (isinstance(dc, list) and all(isinstance(c, int) and not isinstance(c, bool) for c in dc)):
         raise InputError("default_contacts must be a list of integers", source, "default_contacts")

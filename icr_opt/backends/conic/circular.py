@@ -59,6 +59,9 @@ from ...tolerance import (
 )
 from ...wrench3d import ContactSet3D, cap_support, pyramid_primitives
 from ..base import ForceClosureResult, QualityResult
+from . import problems
+from .margins import _solve_blocks
+from .quality import _original
 
 __all__ = [
     "NAME",
@@ -323,13 +326,6 @@ def _hull_planes(X: np.ndarray, tol: Tolerances, unmerged_first: bool = False):
                       f" one of the {len(ways)} ways tried (or gave planes that do not bound its points)")
 
 
-def _original(normals: np.ndarray, offsets: np.ndarray, D: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Planes ``a · (w / D) = h`` as unit normals and offsets in the original coordinates."""
-    n = normals / D
-    norm = np.linalg.norm(n, axis=-1)
-    return n / norm[..., None], offsets / norm
-
-
 def _new_points(X: np.ndarray, new: np.ndarray, radius: float) -> np.ndarray:
     """The rows of ``new`` farther than ``radius`` from every row of ``X`` and from the rows of ``new`` kept before."""
     kept: list = []
@@ -486,7 +482,9 @@ def cone_zone_margins(G: np.ndarray, mu, zones, threshold: float, tol: Tolerance
     ``s[j, z] = min(0, max_{‖τ‖ ≤ 1} min_r (a_r · G_j [1; μ τ]) − threshold)``
     for the rows ``a_r`` of zone ``z``: the cone of point ``j`` hits zone ``z``
     when ``s ≥ −zone_slack(scale, tol, solver=True)``.  One block-diagonal
-    SOCP per ``chunk`` (point, zone) pairs.
+    SOCP (:func:`.problems.margins_circular`, the 2D circular cone's with a
+    two-dimensional ``τ``) per ``chunk`` (point, zone) pairs, each pair's
+    lines built when its chunk is solved.
 
     Parameters
     ----------
@@ -499,65 +497,28 @@ def cone_zone_margins(G: np.ndarray, mu, zones, threshold: float, tol: Tolerance
     -------
     ndarray, shape (m, Z)
     """
-    import clarabel
-
     G = np.asarray(G, dtype=float)
-    m = G.shape[0]
+    m, d = G.shape[:2]
     mu = np.broadcast_to(np.asarray(mu, dtype=float), (m,))
     Z = len(zones)
-    out = np.zeros((m, Z))
     if m == 0 or Z == 0:
-        return out
-    scale = wrench_scale(pyramid_primitives(G, mu, 8).reshape(-1, G.shape[1]))
+        return np.zeros((m, Z))
+    scale = wrench_scale(pyramid_primitives(G, mu, 8).reshape(-1, d))
     Gs = G / scale
-    q = float(threshold) / scale
-    pairs = [(j, z) for z in range(Z) for j in range(m)]
-    lines_c, lines_g = [], []
-    for z, A in enumerate(zones):
-        A = np.asarray(A, dtype=float)
-        c = np.einsum("rd,md->mr", A, Gs[:, :, 0]) - q                        # (m, r)
-        g = mu[:, None, None] * np.einsum("rd,mdj->mrj", A, Gs[:, :, 1:])     # (m, r, 2)
-        lines_c.append(c)
-        lines_g.append(g)
-    for start in range(0, len(pairs), int(chunk)):
-        block = pairs[start:start + int(chunk)]
-        B = len(block)
-        # per pair variables (s, τ1, τ2); rows: r lines  s − g·τ ≤ c,  s ≤ 0,  SOC (1, τ)
-        A_rows, A_cols, A_vals, b = [], [], [], []
-        row = 0
-        cones_nn = 0
-        for p, (j, z) in enumerate(block):
-            c, g = lines_c[z][j], lines_g[z][j]
-            r = c.shape[0]
-            base = 3 * p
-            rr = row + np.arange(r)
-            A_rows += [rr, rr, rr]
-            A_cols += [np.full(r, base), np.full(r, base + 1), np.full(r, base + 2)]
-            A_vals += [np.ones(r), -g[:, 0], -g[:, 1]]
-            b.append(c)
-            row += r
-            A_rows.append(np.array([row]))
-            A_cols.append(np.array([base]))
-            A_vals.append(np.ones(1))
-            b.append(np.zeros(1))
-            row += 1
-            cones_nn += r + 1
-        soc_start = row
-        for p in range(B):
-            base = 3 * p
-            A_rows += [np.array([row + 1, row + 2])]
-            A_cols += [np.array([base + 1, base + 2])]
-            A_vals += [-np.ones(2)]
-            b.append(np.array([1.0, 0.0, 0.0]))
-            row += 3
-        A = sp.csc_matrix((np.concatenate(A_vals), (np.concatenate(A_rows), np.concatenate(A_cols))),
-                          shape=(row, 3 * B))
-        bb = np.concatenate(b)
-        assert bb.shape[0] == row and soc_start == cones_nn
-        qv = np.zeros(3 * B)
-        qv[0::3] = -1.0
-        cones = [clarabel.NonnegativeConeT(cones_nn)] + [clarabel.SecondOrderConeT(3)] * B
-        x, _, _ = _solve(qv, A, bb, cones, tol)
-        for p, (j, z) in enumerate(block):
-            out[j, z] = min(float(x[3 * p]), 0.0)
-    return out * scale
+    rows = [np.asarray(A, dtype=float).reshape(-1, d) for A in zones]
+    R = max(max(A.shape[0] for A in rows), 1)
+    Apad = np.zeros((Z, R, d))                       # zone rows, padded; the mask says which are lines
+    mask = np.arange(R)[None, :] < np.array([A.shape[0] for A in rows])[:, None]
+    for z, A in enumerate(rows):
+        Apad[z, :A.shape[0]] = A
+
+    def build(idx):                                  # pair p = z * m + j
+        z, j = np.divmod(idx, m)
+        c = np.einsum("brd,bd->br", Apad[z], Gs[j, :, 0]) - float(threshold) / scale
+        g = mu[j][:, None, None] * np.einsum("brd,bdt->brt", Apad[z], Gs[j, :, 1:])
+        return problems.margins_circular(c, g, mask[z])
+
+    s = np.zeros(Z * m)
+    for idx, sol in _solve_blocks("margins_circular", build, Z * m, chunk, tol, accept=_OK):
+        s[idx] = sol.values["s"]
+    return np.minimum(s, 0.0).reshape(Z, m).T * scale

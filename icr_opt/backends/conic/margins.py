@@ -24,12 +24,13 @@ __all__ = ["HIT_CHUNK", "cone_zone_hits_lp", "cone_zone_hits_lp_groups", "cone_z
 HIT_CHUNK = 64
 
 
-def _solve_blocks(kind: str, build, n: int, chunk: int, tol: Tolerances, unsolved_ok: bool = False) -> list:
+def _solve_blocks(kind: str, build, n: int, chunk: int, tol: Tolerances, unsolved_ok: bool = False,
+                 accept: tuple = ("Solved",)) -> list:
     """Solve pairs ``0..n-1`` ``chunk`` at a time; ``build(idx)`` gives the data of pairs ``idx``.
 
-    Only ``Solved`` is accepted: a chunk ending otherwise (``AlmostSolved``
-    included) is split in two and solved again; a single pair that still does
-    not end ``Solved`` raises its :class:`~icr_opt.errors.SolverError`, or,
+    Only the statuses ``accept`` (default ``Solved``) are accepted: a chunk
+    ending otherwise is split in two and solved again; a single pair that still
+    does not end so raises its :class:`~icr_opt.errors.SolverError`, or,
     with ``unsolved_ok``, comes back with the solution None (the caller
     decides it without Clarabel).  Returns ``[(idx, solution), ...]``.
     """
@@ -38,7 +39,7 @@ def _solve_blocks(kind: str, build, n: int, chunk: int, tol: Tolerances, unsolve
     while todo:
         idx = todo.pop()
         try:
-            out.append((idx, solver.solve(build(idx), tol, accept=("Solved",))))
+            out.append((idx, solver.solve(build(idx), tol, accept=accept)))
         except SolverError as exc:
             if idx.size == 1:
                 if unsolved_ok:
