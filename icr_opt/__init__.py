@@ -15,8 +15,8 @@ Layout (model → wrench → backends → icr, with I/O, CLI and plots at the ed
 
 * :mod:`icr_opt.model` – links, contours, joints, kinematics; :mod:`icr_opt.mesh`, :mod:`icr_opt.object3d` – mesh
   links and 3D objects
-* :mod:`icr_opt.wrench`, :mod:`icr_opt.wrench3d` – generalized and primitive wrenches (contours, surfaces);
-  :mod:`icr_opt.contacts` – the contact set of a grasp on either
+* :mod:`icr_opt.wrench` – the wrench core of both (contact sets, cones, per-link tables) and the contours' Jacobian;
+  :mod:`icr_opt.wrench3d` – the surfaces'; :mod:`icr_opt.contacts` – the contact set of a grasp on either
 * :mod:`icr_opt.tolerance` – the one tolerance policy
 * :mod:`icr_opt.backends` – ``hull`` (Qhull) and ``conic`` (LP/SOCP, Clarabel; exact circular cones on surfaces)
 * :mod:`icr_opt.analysis` – certify a grasp (FC, Q, nearest facet)

@@ -1,11 +1,12 @@
 """The contact set of a grasp on any object: the object's kind chooses its wrench map.
 
 One call for the algorithms that work in both dimensions (certify, search,
-regions, verify): a contour object (``space_dim`` 2) gives a
-:class:`~icr_opt.wrench.ContactSet` with two primitive wrenches per contact in
-its resolved basis; a mesh object (``space_dim`` 3) a
-:class:`~icr_opt.wrench3d.ContactSet3D` with its pyramid of ``cone_edges``
-edges in the relative (Jacobian) basis.
+regions, verify), and the one table by an object's ``space_dim``: a
+contour object (2) gives a :class:`~icr_opt.wrench.ContactSet` with two
+primitive wrenches per contact in its resolved basis; a mesh object (3) the
+same class with its pyramid of ``cone_edges`` edges in the relative
+(Jacobian) basis (:mod:`icr_opt.wrench3d`, imported on first use: a 2D run
+loads none).
 """
 
 from __future__ import annotations
@@ -24,10 +25,11 @@ def _contour_contacts(obj, pairs, basis, mu, cone_edges) -> tuple:
 
 
 def _surface_contacts(obj, pairs, basis, mu, cone_edges) -> tuple:
-    """:func:`icr_opt.wrench3d.mesh_contacts` (the 3D modules imported on first use: a 2D run loads none)."""
-    from .wrench3d import mesh_contacts
+    """(ContactSet, the basis used) on a 3D object: its one basis is the Jacobian's (``auto`` or ``relative``)."""
+    from .wrench3d import basis_3d, contact_set_3d
 
-    return mesh_contacts(obj, pairs, basis, mu, cone_edges)
+    basis = WrenchBasis("relative", basis_3d(basis))
+    return contact_set_3d(obj, pairs, mu, basis.torque_length, cone_edges), basis
 
 
 #: The wrench map of each kind of object, by its ``space_dim``.

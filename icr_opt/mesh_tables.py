@@ -23,7 +23,7 @@ from typing import Callable
 
 import numpy as np
 
-__all__ = ["LazyRows", "cached_table", "csr_neighbours", "ring_expansion"]
+__all__ = ["LazyRows", "csr_neighbours", "ring_expansion"]
 
 
 class LazyRows:
@@ -64,15 +64,6 @@ class LazyRows:
             self._rows[missing] = self._compute(missing)
             self._have[missing] = True
         return self._rows[js]
-
-
-def cached_table(obj, name: str, key, build: Callable[[], object]):
-    """``obj.__dict__[name][key]``, built by ``build()`` on first use (the per-object caches of the tables)."""
-    cache = obj.__dict__.setdefault(name, {})
-    table = cache.get(key)
-    if table is None:
-        table = cache[key] = build()
-    return table
 
 
 def csr_neighbours(indptr: np.ndarray, indices: np.ndarray, verts: np.ndarray) -> np.ndarray:

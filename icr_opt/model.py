@@ -310,12 +310,27 @@ class LoopJoint:
 
 
 class Reachability:
-    """Which samples of an object's links a finger can touch (shared by 2D and 3D objects).
+    """What 2D and 3D objects share: which samples of their links a finger can touch, their derived data.
 
     The class sets ``_compute_burial(links)``: per link, an int array of the
     link burying each sample (or -1); it is computed once per object and
-    kept in ``_burial``.
+    kept in ``_burial``.  ``_cache`` holds the other derived data.
     """
+
+    @property
+    def n_links(self) -> int:
+        """Number of links ``n``."""
+        return len(self.links)
+
+    def _check_default_contacts(self) -> None:
+        """``default_contacts`` (None, or contacts per link for the grasp search) checked and stored as a tuple."""
+        dc, n = self.default_contacts, len(self.links)
+        if dc is not None:
+            if (not isinstance(dc, (list, tuple)) or len(dc) != n or any(isinstance(c, bool)
+                    or not isinstance(c, (int, np.integer)) or not 0 <= c <= 1000 for c in dc) or sum(dc) == 0):
+                raise InputError(f"default_contacts must list {n} integers in 0..1000, not all 0, got {dc!r}",
+                                 field="default_contacts")
+            object.__setattr__(self, "default_contacts", tuple(int(c) for c in dc))
 
     def _burial_table(self) -> tuple:
         """Per link, an int array ``(m_i,)``: a link the sample is buried in, or -1 (computed once)."""
@@ -348,6 +363,14 @@ class Reachability:
             The lowest-numbered link whose contour (or mesh) buries the sample.
         """
         return self._burial_table()[self._link_number(link)]
+
+    def _share_derived(self, out):
+        """``out`` (this object with another friction) given this one's reachability table and derived data
+        (``_cache``: loop null spaces, per-link tables; their keys name any friction they depend on)."""
+        if "_burial" in self.__dict__:
+            object.__setattr__(out, "_burial", self.__dict__["_burial"])
+        out._cache.update(self._cache)
+        return out
 
     def _link_number(self, link) -> int:
         if isinstance(link, bool) or not isinstance(link, (int, np.integer)) or not 0 <= link < self.n_links:
@@ -474,24 +497,13 @@ class ArticulatedObject(Reachability):
             loops.append(LoopJoint(int(a), int(b), (float(at[0]), float(at[1]))))
         object.__setattr__(self, "loops", tuple(loops))
         object.__setattr__(self, "friction", nonnegative_friction(self.friction, "friction"))
-        dc = self.default_contacts
-        if dc is not None:
-            if (not isinstance(dc, (list, tuple)) or len(dc) != n or sum(1 for c in dc if isinstance(c, bool)
-                    or not isinstance(c, (int, np.integer)) or not 0 <= c <= 1000) or sum(dc) == 0):
-                raise InputError(f"default_contacts must list {n} integers in 0..1000, not all 0, got {dc!r}",
-                                 field="default_contacts")
-            object.__setattr__(self, "default_contacts", tuple(int(c) for c in dc))
-        object.__setattr__(self, "_cache", {})  # derived data (loop null spaces), filled on first use
+        self._check_default_contacts()
+        object.__setattr__(self, "_cache", {})  # derived data (loop null spaces, per-link tables), filled on first use
 
     def __repr__(self) -> str:
         sizes = ", ".join(str(L.size) for L in self.links)
         return (f"ArticulatedObject({self.name!r}, {self.n_links} links with [{sizes}] samples,"
                 f" friction {self.friction:g})")
-
-    @property
-    def n_links(self) -> int:
-        """Number of links ``n``."""
-        return len(self.links)
 
     @property
     def n_coordinates(self) -> int:
@@ -515,11 +527,7 @@ class ArticulatedObject(Reachability):
 
     def with_friction(self, mu: float) -> "ArticulatedObject":
         """The same object with friction coefficient ``mu`` (≥ 0)."""
-        out = self._replace(friction=mu)
-        if "_burial" in self.__dict__:  # same geometry: reuse the reachability masks
-            object.__setattr__(out, "_burial", self.__dict__["_burial"])
-        out._cache.update(self._cache)  # and the loop null spaces
-        return out
+        return self._share_derived(self._replace(friction=mu))
 
     @staticmethod
     def _compute_burial(links) -> tuple:

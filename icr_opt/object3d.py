@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .errors import InputError
+from .kinematics import ancestry
 from .mesh import MeshLink
 from .model import Reachability, nonnegative_friction, positive_number
 from .tolerance import ROTATION_ATOL
@@ -136,13 +137,8 @@ class Object3D(Reachability):
         if origin.shape != (3,) or not np.all(np.isfinite(origin)):
             raise InputError("origin must be three finite numbers", field="origin")
         object.__setattr__(self, "origin", origin)
-        dc = self.default_contacts
-        if dc is not None:
-            if (not isinstance(dc, (list, tuple)) or len(dc) != n or any(isinstance(c, bool)
-                    or not isinstance(c, (int, np.integer)) or not 0 <= c <= 1000 for c in dc) or sum(dc) == 0):
-                raise InputError(f"default_contacts must list {n} integers in 0..1000, not all 0, got {dc!r}",
-                                 field="default_contacts")
-            object.__setattr__(self, "default_contacts", tuple(int(c) for c in dc))
+        object.__setattr__(self, "_cache", {})  # derived data (the per-link tables), filled on first use
+        self._check_default_contacts()
         names = self.link_names
         if names is not None:
             if not isinstance(names, dict) or not all(isinstance(k, str) and (v is None or (
@@ -158,10 +154,6 @@ class Object3D(Reachability):
             object.__setattr__(self, "torsion", tuple(float(x) for x in g))
 
     @property
-    def n_links(self) -> int:
-        return len(self.links)
-
-    @property
     def dim(self) -> int:
         """Dimension ``6 + n − 1`` of the generalized wrench space."""
         return 5 + len(self.links)
@@ -173,18 +165,12 @@ class Object3D(Reachability):
 
     def ancestry(self) -> np.ndarray:
         """``A[i, j]`` True when link ``j`` is ``i`` or an ancestor of ``i``; shape (n, n)."""
-        from .wrench import ancestry
-
         return ancestry(self.parents)
 
     def with_friction(self, mu: float) -> Object3D:
-        """The same object with friction ``mu`` (the reachability table and the force maps are shared)."""
-        out = Object3D(self.links, self.joints, mu, self.origin, self.name, self.default_contacts, self.link_names,
-                       self.torsion)
-        for shared in ("_burial", "_force_maps"):  # neither depends on the friction
-            if shared in self.__dict__:
-                object.__setattr__(out, shared, self.__dict__[shared])
-        return out
+        """The same object with friction ``mu`` (the reachability table and the per-link tables are shared)."""
+        return self._share_derived(Object3D(self.links, self.joints, mu, self.origin, self.name,
+                                            self.default_contacts, self.link_names, self.torsion))
 
     @staticmethod
     def _compute_burial(links) -> tuple:

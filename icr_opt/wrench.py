@@ -41,18 +41,24 @@ Primitive wrenches: with inward normal ``n``, tangent ``t = rot90(n) =
 ``f^l = n + μ t`` (index 0) and ``f^r = n - μ t`` (index 1).  For ``μ = 0``
 (frictionless) both are the normal force: one distinct primitive per
 contact, kept in the same ``(…, 2, d)`` layout.
+
+Shared with surfaces (:mod:`icr_opt.wrench3d` keeps only their Jacobian,
+tangent frames and lazy tables): one :class:`ContactSet` for both
+dimensions, the friction cones of both (two edges here, the pyramids of
+:func:`pyramid_primitives` there) and the per-object cache of the per-link
+tables (:func:`link_table`).
 """
 
 from __future__ import annotations
 
 import itertools
-import weakref
 from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np
 
 from .checks import nonnegative_friction
+from .choices import DEFAULT_CONE_EDGES, MAX_CONE_EDGES
 from .errors import InputError
 from .kinematics import (
     BASIS_KINDS,
@@ -78,6 +84,12 @@ __all__ = [
     "DEFAULT_BASIS",
     "PAPER_BASIS",
     "ContactSet",
+    "cap_support",
+    "check_cone_edges",
+    "cone_edge_count",
+    "gather_rows",
+    "link_table",
+    "pyramid_primitives",
     "cross2",
     "ancestry",
     "resolve_basis",
@@ -148,41 +160,33 @@ def wrench_maps(obj: ArticulatedObject, link: int, points: np.ndarray, normals: 
     return _basis_wrenches(obj, link, points, forces, basis).transpose(0, 2, 1)  # (m, d, 2)
 
 
-# Per-object cache of whole-link arrays: {key: read-only array}.  Objects are immutable: a 2D object keeps
-# its arrays in its own ``_cache`` dict (copied by ``with_friction``, whose geometry is the same), other
-# objects in a weak-keyed table, so an object's arrays go when the object goes.
-_LINK_CACHE: "weakref.WeakKeyDictionary[ArticulatedObject, dict]" = weakref.WeakKeyDictionary()
-
-
-def _link_store(obj: ArticulatedObject) -> dict | None:
+def _link_store(obj) -> dict | None:
+    """The object's cache of derived arrays (``_cache``: 2D and 3D objects, copied by ``with_friction``), or None."""
     store = getattr(obj, "_cache", None)
-    if isinstance(store, dict):
-        return store
-    try:
-        return _LINK_CACHE.setdefault(obj, {})
-    except TypeError:  # an object that cannot be weakly referenced: no cache
-        return None
+    return store if isinstance(store, dict) else None
 
 
-def _cached(obj: ArticulatedObject, key: tuple, compute) -> np.ndarray:
+def link_table(obj, key: tuple, compute):
+    """``compute()`` kept in the object's cache under ``key`` (an array read-only): a whole link's table, both dimensions.
+
+    Objects are immutable, so a table is computed once per object and key, then shared: slice it rather than
+    recomputing windows.
+    """
     store = _link_store(obj)
     arr = None if store is None else store.get(key)
     if arr is None:
         arr = compute()
-        arr.setflags(write=False)
+        if isinstance(arr, np.ndarray):
+            arr.setflags(write=False)
         if store is not None:
             store[key] = arr
     return arr
 
 
 def link_wrench_maps(obj: ArticulatedObject, link: int, basis=DEFAULT_BASIS) -> np.ndarray:
-    """:func:`wrench_maps` for every boundary sample of ``link``; shape (m, d, 2).
-
-    Computed once per object, link and basis, then shared (read-only): slice
-    it rather than recomputing windows.
-    """
+    """:func:`wrench_maps` for every boundary sample of ``link``; shape (m, d, 2) (:func:`link_table`)."""
     L = obj.links[link]
-    return _cached(obj, ("maps", int(link), basis), lambda: wrench_maps(obj, link, L.points, L.normals, basis))
+    return link_table(obj, ("maps", int(link), basis), lambda: wrench_maps(obj, link, L.points, L.normals, basis))
 
 
 def primitive_wrenches(G: np.ndarray, mu) -> np.ndarray:
@@ -209,14 +213,56 @@ def primitive_wrenches(G: np.ndarray, mu) -> np.ndarray:
     return out
 
 
+def check_cone_edges(m) -> int:
+    """``m`` as an int if it is an integer in ``3..MAX_CONE_EDGES``, else an InputError."""
+    if isinstance(m, bool) or not isinstance(m, (int, np.integer)) or not 3 <= m <= MAX_CONE_EDGES:
+        raise InputError(f"cone_edges must be an integer in 3..{MAX_CONE_EDGES}, got {m!r}", field="cone_edges")
+    return int(m)
+
+
+def cone_edge_count(mu, cone_edges: int = DEFAULT_CONE_EDGES) -> int:
+    """Edges per contact of the pyramids: ``cone_edges``, or 1 when every ``μ`` is 0 (frictionless: the normal ray)."""
+    M = check_cone_edges(cone_edges)
+    mu = np.asarray(mu, dtype=float)
+    return 1 if mu.size and np.all(mu == 0) else M
+
+
+def pyramid_primitives(G: np.ndarray, mu, cone_edges: int = DEFAULT_CONE_EDGES) -> np.ndarray:
+    """Edges of the inscribed friction pyramid of surface contacts: ``(m, M, d)`` from ``G`` ``(m, d, 3)``.
+
+    Edge ``e`` is ``G @ [1, μ cos(2πe/M), μ sin(2πe/M)]``.  Frictionless
+    contacts (every ``μ`` 0): the cone is the normal ray, one primitive
+    ``G n`` per contact, shape ``(m, 1, d)`` (:func:`cone_edge_count`).
+    """
+    G = np.asarray(G, dtype=float)
+    mu = np.broadcast_to(np.asarray(mu, dtype=float), G.shape[:1])
+    M = cone_edge_count(mu, cone_edges) if G.shape[0] else check_cone_edges(cone_edges)
+    if M == 1:
+        return G[:, None, :, 0].copy()
+    ang = 2 * np.pi * np.arange(M) / M
+    c, s = np.cos(ang), np.sin(ang)
+    return (G[:, None, :, 0] + mu[:, None, None] * (c[None, :, None] * G[:, None, :, 1]
+                                                    + s[None, :, None] * G[:, None, :, 2]))
+
+
+def cap_support(G: np.ndarray, mu, U: np.ndarray) -> np.ndarray:
+    """Exact support ``(r, k)`` of each surface contact's cap along directions ``U`` ``(r, d)`` (any length).
+
+    ``max {u · w : w in cap c} = u · G_c n + μ_c ‖(u · G_c t₁, u · G_c t₂)‖`` for ``G`` ``(k, d, 3)`` and
+    ``mu`` a number or ``(k,)``.
+    """
+    G = np.asarray(G, dtype=float)
+    mu = np.broadcast_to(np.asarray(mu, dtype=float), G.shape[:1])
+    U = np.atleast_2d(np.asarray(U, dtype=float))
+    P = np.einsum("rd,kdj->rkj", U, G)  # (r, k, 3)
+    return P[:, :, 0] + mu[None, :] * np.linalg.norm(P[:, :, 1:], axis=2)
+
+
 def link_primitive_wrenches(obj: ArticulatedObject, link: int, basis=DEFAULT_BASIS,
                             mu: float | None = None) -> np.ndarray:
-    """Primitive wrenches of every boundary sample of ``link``; shape (m, 2, d).
-
-    Computed once per object, link, basis and friction, then shared (read-only).
-    """
+    """Primitive wrenches of every boundary sample of ``link``; shape (m, 2, d) (:func:`link_table`, per friction)."""
     mu = friction_of(obj, mu)
-    return _cached(obj, ("primitives", int(link), basis, float(mu)),
+    return link_table(obj, ("primitives", int(link), basis, float(mu)),
                    lambda: primitive_wrenches(link_wrench_maps(obj, link, basis), mu))
 
 
@@ -289,29 +335,39 @@ def link_tables(obj: ArticulatedObject, links, basis=DEFAULT_BASIS, mu: float | 
 
 @dataclass(frozen=True, eq=False)
 class ContactSet:
-    """The contacts of one grasp, as the backends see them.
+    """The contacts of one grasp, as the backends see them: on a contour or on a surface.
 
     Attributes
     ----------
-    G : ndarray, shape (k, d, 2)
-        Force maps (see :func:`wrench_maps`).
+    G : ndarray, shape (k, d, 1 + tangent_dim)
+        Force maps: the wrenches of the unit inward normal and of the unit
+        tangents (:func:`wrench_maps`; :func:`icr_opt.wrench3d.force_maps`).
     mu : ndarray, shape (k,)
         Friction coefficient of each contact.
+    cone_edges : int
+        ``M``, the edges of a surface contact's pyramid (1 is used when
+        every contact is frictionless, :attr:`edges`); a contour's cone has
+        its two edges.
+
+    ``points`` flattens the primitives contact-major, ``(k·E, d)``, row ``E c + e``.
     """
 
     G: np.ndarray
     mu: np.ndarray
+    cone_edges: int = DEFAULT_CONE_EDGES
 
-    #: Whether the ``hull`` backend should ask Qhull for unmerged facets first (3D pyramids: True).
-    degenerate_hull = False
+    @property
+    def degenerate_hull(self) -> bool:
+        """Whether the ``hull`` backend asks Qhull for unmerged facets first: on a surface, whose pyramid's m
+        edges share their normal component, a very degenerate hull (docs/three_d.md)."""
+        return self.tangent_dim == 2
 
     @property
     def exact_primitives(self) -> bool:
-        """The primitives span the friction cones exactly (2D: a cone is the conic hull of its two edges).
-
-        False for 3D pyramids, which a backend with ``exact_circular`` replaces by the circular cones.
-        """
-        return True
+        """The primitives span the friction cones exactly: on a contour (a cone is the conic hull of its two
+        edges) and for frictionless contacts (the ray).  Else (pyramids) a backend with ``exact_circular``
+        replaces them by the circular cones."""
+        return bool(self.tangent_dim == 1 or self.k == 0 or np.all(self.mu == 0))
 
     @property
     def tangent_dim(self) -> int:
@@ -328,16 +384,26 @@ class ContactSet:
         """Wrench-space dimension ``d``."""
         return int(self.G.shape[1])
 
+    @property
+    def edges(self) -> int:
+        """Primitives per contact: 2 on a contour; on a surface ``cone_edges``, or 1 when frictionless."""
+        return 2 if self.tangent_dim == 1 else cone_edge_count(self.mu, self.cone_edges)
+
+    def cap_support(self, U: np.ndarray) -> np.ndarray:
+        """Exact support ``(r, k)`` of each surface contact's cap (unit normal force, circular cone) along ``U``."""
+        return cap_support(self.G, self.mu, U)
+
     @cached_property
     def primitives(self) -> np.ndarray:
-        """Primitive wrenches, shape (k, 2, d) (computed once, read-only)."""
-        p = primitive_wrenches(self.G, self.mu)
+        """Primitive wrenches ``(k, E, d)``, ``E = edges``: two cone edges, or a pyramid (computed once, read-only)."""
+        p = (primitive_wrenches(self.G, self.mu) if self.tangent_dim == 1
+             else pyramid_primitives(self.G, self.mu, self.cone_edges))
         p.setflags(write=False)
         return p
 
     @cached_property
     def points(self) -> np.ndarray:
-        """Primitive wrenches flattened contact-major, shape (2k, d): row ``2c + e`` (read-only)."""
+        """Primitive wrenches flattened contact-major, shape (k·E, d): row ``E c + e`` (read-only)."""
         return self.primitives.reshape(-1, self.dim)
 
     @staticmethod
@@ -371,20 +437,21 @@ def distinct_primitives(k: int, mu: float) -> int:
     return k if mu == 0 else 2 * k
 
 
+def gather_rows(pairs: np.ndarray, table, shape: tuple) -> np.ndarray:
+    """Rows ``table(link)[index]`` ``(k, *shape)`` of ``pairs`` ``(k, 2)``, in grasp order (each link's table once)."""
+    out = np.zeros((pairs.shape[0], *shape))
+    for link in np.unique(pairs[:, 0]).tolist():  # rows of the cached per-link tables: the numbers the regions test
+        rows = np.flatnonzero(pairs[:, 0] == link)
+        out[rows] = table(link)[pairs[rows, 1]]
+    return out
+
+
 def contact_set(obj: ArticulatedObject, contacts, basis=DEFAULT_BASIS,
                 mu: float | None = None) -> ContactSet:
     """ContactSet of ``contacts`` (pairs ``(link, index)``) on ``obj``, in grasp order."""
     pairs = np.asarray(list(contacts), dtype=int).reshape(-1, 2)
     basis = resolve_basis(obj, basis)
-    if pairs.shape[0] == 0:
-        return ContactSet.from_arrays(np.zeros((0, obj.dim, 2)), friction_of(obj, mu))
-    # slices of the cached per-link arrays: the same numbers the regions test
     mu = float(friction_of(obj, mu))
-    rows = pairs.tolist()
-    arrays = {}  # each link's cached arrays, looked up once
-    for link, _ in rows:
-        if link not in arrays:
-            arrays[link] = (link_wrench_maps(obj, link, basis), link_primitive_wrenches(obj, link, basis, mu))
-    G = np.stack([arrays[link][0][j] for link, j in rows])
-    P = np.stack([arrays[link][1][j] for link, j in rows])
-    return ContactSet.with_primitives(G, np.full(G.shape[0], mu), P)
+    G = gather_rows(pairs, lambda link: link_wrench_maps(obj, link, basis), (obj.dim, 2))
+    P = gather_rows(pairs, lambda link: link_primitive_wrenches(obj, link, basis, mu), (2, obj.dim))
+    return ContactSet.with_primitives(G, np.full(pairs.shape[0], mu), P)
