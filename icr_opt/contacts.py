@@ -26,10 +26,10 @@ def _contour_contacts(obj, pairs, basis, mu, cone_edges) -> tuple:
 
 def _surface_contacts(obj, pairs, basis, mu, cone_edges) -> tuple:
     """(ContactSet, the basis used) on a 3D object: its one basis is the Jacobian's (``auto`` or ``relative``)."""
-    from .wrench3d import basis_3d, contact_set_3d
+    from .wrench3d import basis_3d, check_cone_edges, contact_set_3d
 
     basis = WrenchBasis("relative", basis_3d(basis))
-    return contact_set_3d(obj, pairs, mu, basis.torque_length, cone_edges), basis
+    return contact_set_3d(obj, pairs, mu, basis.torque_length, check_cone_edges(cone_edges)), basis
 
 
 #: The wrench map of each kind of object, by its ``space_dim``.

@@ -439,11 +439,9 @@ def distinct_primitives(k: int, mu: float) -> int:
 
 def gather_rows(pairs: np.ndarray, table, shape: tuple) -> np.ndarray:
     """Rows ``table(link)[index]`` ``(k, *shape)`` of ``pairs`` ``(k, 2)``, in grasp order (each link's table once)."""
-    out = np.zeros((pairs.shape[0], *shape))
-    for link in np.unique(pairs[:, 0]).tolist():  # rows of the cached per-link tables: the numbers the regions test
-        rows = np.flatnonzero(pairs[:, 0] == link)
-        out[rows] = table(link)[pairs[rows, 1]]
-    return out
+    tables: dict = {}  # rows of the cached per-link tables: the numbers the regions test
+    rows = [(tables[link] if link in tables else tables.setdefault(link, table(link)))[j] for link, j in pairs.tolist()]
+    return np.stack(rows) if rows else np.zeros((0, *shape))
 
 
 def contact_set(obj: ArticulatedObject, contacts, basis=DEFAULT_BASIS,

@@ -209,6 +209,6 @@ def lazy_pyramids(obj: Object3D, link: int, mu, cone_edges: int = DEFAULT_CONE_E
 def contact_set_3d(obj: Object3D, pairs, mu: float | None = None, torque_length: float = 1.0,
                    cone_edges: int = DEFAULT_CONE_EDGES) -> ContactSet:
     """The :class:`~icr_opt.wrench.ContactSet` of ``pairs`` ``(link, vertex)`` in grasp order."""
-    pairs, mu, M = np.asarray(list(pairs), dtype=int).reshape(-1, 2), float(friction_of(obj, mu)), check_cone_edges(cone_edges)
+    pairs, mu = np.asarray(list(pairs), dtype=int).reshape(-1, 2), float(friction_of(obj, mu))
     G = gather_rows(pairs, lambda link: lazy_force_maps(obj, link, torque_length), (obj.dim, 3))
-    return ContactSet(G, np.full(pairs.shape[0], mu), M)
+    return ContactSet(G, np.full(pairs.shape[0], mu), check_cone_edges(cone_edges))
