@@ -61,9 +61,11 @@ from .files import (
     backend_choices,
     id_key,
     jobs_from_grasps,
+    pack_jobs,
     read_jobs,
+    unpack_jobs,
 )
-from .log import ResultLog, encode_results
+from .log import ResultLog
 from .run import ObjectCache, _error, result_failed, run_chunk
 
 __all__ = [
@@ -246,14 +248,15 @@ def _run_bounded(submit: Callable, wait_some: Callable, chunks: list, in_flight:
 
 
 class _Pending:
-    """Results of this process not yet written: ``record`` gets them in one list per flush.
+    """Results of this process not yet written, as lines (:func:`run_chunk` ``encoded``): ``record`` gets them
+    joined, ``(bytes, [(id key, failed), ...])``, once per flush.
 
     :meth:`add` writes at once when ``seconds`` have passed since the last
     write (0: every result at once, as a line per job); the runner flushes at
     the end of every chunk, so a crash loses at most the chunk in progress.
     """
 
-    def __init__(self, record: Callable[[list], None], seconds: float):
+    def __init__(self, record: Callable[[tuple], None], seconds: float):
         import time
 
         self._clock = time.monotonic
@@ -262,15 +265,21 @@ class _Pending:
         self._results: list = []
         self._last = self._clock()
 
-    def add(self, result: dict) -> None:
-        self._results.append(result)
+    def add(self, encoded: tuple) -> None:
+        data, index = encoded
+        if self._seconds <= 0 and len(index) > 1:  # a line per job: the lines of a group one write each
+            for line, entry in zip(data.splitlines(keepends=True), index):
+                self._results.append((line, [entry]))
+                self.flush()
+            return
+        self._results.append(encoded)
         if self._clock() - self._last >= self._seconds:
             self.flush()
 
     def flush(self) -> None:
         results, self._results = self._results, []
         if results:
-            self._record(results)
+            self._record((b"".join(data for data, _ in results), [e for _, index in results for e in index]))
         self._last = self._clock()
 
 
@@ -361,11 +370,11 @@ def run_batch(jobs: list, log: ResultLog, defaults: JobDefaults = JobDefaults(),
         if started:
             started(summary)
         cache = ObjectCache()
-        pending = _Pending(record, flush_seconds)
+        pending = _Pending(record_encoded, flush_seconds)
         try:
             for c in chunks:  # one write (and fsync) per chunk, or sooner when flush_seconds have passed
                 with _blas(blas_threads):
-                    run_chunk(c, defaults, cache, emit=pending.add)
+                    run_chunk(c, defaults, cache, emit=pending.add, encoded=True)
                 pending.flush()
         except BaseException:
             pending.flush()  # Ctrl-C or an error of the runner: the finished jobs' results are kept
@@ -384,14 +393,16 @@ def _blas(threads: int | None):
     return blas_threads(threads)
 
 
-def _worker_chunk(jobs: list, defaults: JobDefaults, blas_threads: int | None) -> tuple:
+def _worker_chunk(packed, defaults: JobDefaults, blas_threads: int | None) -> tuple:
     """:func:`run_chunk` in a worker (its own object cache), its BLAS limited to ``blas_threads`` threads.
 
-    Returns the results encoded as lines (:func:`~icr_opt.jobs.log.encode_results`): the encoding runs
-    in the workers, and the process that writes the file only writes bytes.
+    ``packed``: the jobs as :func:`~icr_opt.jobs.files.pack_jobs` sends them.  Returns the results encoded
+    as lines (``run_chunk(..., encoded=True)``, the bytes of :func:`~icr_opt.jobs.log.encode_results`): the
+    encoding runs in the workers, and the process that writes the file only writes bytes.
     """
+    jobs = unpack_jobs(packed)
     with _blas(blas_threads):
-        return encode_results(run_chunk(jobs, defaults))
+        return run_chunk(jobs, defaults, encoded=True)
 
 
 def _new_pool(workers: int):
@@ -431,7 +442,7 @@ def _run_pool(chunks, work: tuple, workers, records: tuple, failed_chunk, pool=N
                 while not broken and queue and len(pending) < 2 * workers:
                     c = queue.popleft()
                     try:
-                        pending[ex.submit(_worker_chunk, c, *work)] = c
+                        pending[ex.submit(_worker_chunk, pack_jobs(c), *work)] = c
                     except BrokenProcessPool:
                         queue.appendleft(c)
                         broken = True
@@ -464,7 +475,7 @@ def _isolate(jobs: list, work: tuple, records: tuple) -> None:
     try:
         for job in jobs:
             try:
-                record_encoded(ex.submit(_worker_chunk, [job], *work).result())
+                record_encoded(ex.submit(_worker_chunk, pack_jobs([job]), *work).result())
             except BrokenProcessPool:
                 record([_error(job, IcrError("the worker process running this job died (killed, out of memory,"
                                              " or a crash in native code); rerun with --retry-failed to try"
@@ -505,7 +516,7 @@ def _run_dask(chunks, work: tuple, scheduler, workers, record, failed_chunk, con
 
         try:
             connected()
-            _run_bounded(lambda c: client.submit(_worker_chunk, c, *work, pure=False),
+            _run_bounded(lambda c: client.submit(_worker_chunk, pack_jobs(c), *work, pure=False),
                          lambda fs: wait(fs, return_when="FIRST_COMPLETED").done, chunks, 2 * n, on_done)
         finally:
             client.close()

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -12,7 +12,8 @@ from ..backends import backend_names
 from ..choices import BOTH  # the backend value that is no backend (defined there for the CLI's parser)
 from ..errors import InputError
 
-__all__ = ["BOTH", "BOTH_BACKENDS", "backend_choices", "DEFAULT_CERTIFY_CHUNK", "DEFAULT_JOB_CHUNK", "Job", "JobDefaults", "id_key", "read_jobs", "jobs_from_grasps"]
+__all__ = ["BOTH", "BOTH_BACKENDS", "backend_choices", "DEFAULT_CERTIFY_CHUNK", "DEFAULT_JOB_CHUNK", "Job", "JobDefaults", "id_key", "read_jobs", "jobs_from_grasps", "pack_jobs",
+           "unpack_jobs"]
 
 
 #: The backends :data:`BOTH` runs: the first certifies (and, for a solve job, searches), the second checks it.
@@ -67,6 +68,10 @@ class Job:
     object_path : str or None
         ``data["object"]`` made absolute when it names an existing file
         (workers may run elsewhere), else as given.
+    text : str or None
+        The line of the job file that ``data`` was parsed from (set by :func:`read_jobs`, not an argument:
+        a copy with other ``data`` has none); a worker gets this text rather than the pickled ``data``
+        (:func:`pack_jobs`).
     """
 
     id: Any
@@ -74,6 +79,7 @@ class Job:
     data: dict
     source: str = ""
     object_path: Any = None
+    text: str | None = field(default=None, init=False, repr=False, compare=False)
 
     @property
     def key(self) -> str:
@@ -92,7 +98,7 @@ def _valid_id(value: Any) -> bool:
 
 
 def _json_lines(path: str | os.PathLike, what: str) -> list:
-    """``(line number, parsed value)`` for every non-blank line; errors name the file and line.
+    """``(line number, parsed value, text)`` for every non-blank line; errors name the file and line.
 
     A line is parsed as the object, grasp and result files are
     (:func:`icr_opt.io.parse_json`): an object with a duplicate key, where
@@ -116,7 +122,7 @@ def _json_lines(path: str | os.PathLike, what: str) -> list:
             raise InputError(f"duplicate key {exc.args[0]!r} in one JSON object", src, f"line {n}") from None
         except (ValueError, RecursionError) as exc:
             raise InputError(f"not a JSON line ({exc})", src, f"line {n}") from None
-        out.append((n, value))
+        out.append((n, value, text))
     if not out:
         raise InputError(f"no {what}: the file is empty or has only blank lines (one {what} per line, as JSON)", src)
     return out
@@ -147,7 +153,7 @@ def read_jobs(path: str | os.PathLike) -> list[Job]:
     src = str(path)
     jobs = []
     resolved: dict = {}  # object spec -> its resolved path: one stat per object, not per job
-    for n, value in _json_lines(path, "job"):
+    for n, value, text in _json_lines(path, "job"):
         if not isinstance(value, dict):
             raise InputError(f"a job must be a JSON object, got {type(value).__name__}", src, f"line {n}")
         jid = value.get("id", n)
@@ -161,7 +167,9 @@ def read_jobs(path: str | os.PathLike) -> list[Job]:
             where = resolved[spec]
         else:
             where = _resolve_object(spec)
-        jobs.append(Job(jid, n, value, src, where))
+        job = Job(jid, n, value, src, where)
+        object.__setattr__(job, "text", text)  # frozen: the field is set once, here
+        jobs.append(job)
     return _unique(jobs, src)
 
 
@@ -173,7 +181,7 @@ def jobs_from_grasps(path: str | os.PathLike, obj_spec: str) -> list[Job]:
     src = str(path)
     jobs = []
     resolved = _resolve_object(obj_spec)
-    for n, value in _json_lines(path, "grasp"):
+    for n, value, _ in _json_lines(path, "grasp"):
         if not isinstance(value, dict):
             raise InputError(f"a grasp must be a JSON object, got {type(value).__name__}", src, f"line {n}")
         grasp = dict(value)
@@ -183,3 +191,32 @@ def jobs_from_grasps(path: str | os.PathLike, obj_spec: str) -> list[Job]:
                              f"line {n}.id")
         jobs.append(Job(jid, n, {"id": jid, "object": obj_spec, "grasp": grasp}, src, resolved))
     return _unique(jobs, src)
+
+
+def pack_jobs(jobs: list) -> Any:
+    """``jobs`` as they travel to a worker (:func:`unpack_jobs` gives them back, equal).
+
+    Jobs read from one file (:func:`read_jobs`) travel as their lines of text with their ids, line numbers
+    and object paths: a few strings and numbers per job, where a pickled ``data`` is a dozen objects to write
+    in the process that hands out the work and to rebuild in the worker.  Other jobs travel as they are.
+    """
+    if not jobs or any(j.text is None for j in jobs) or any(j.source != jobs[0].source for j in jobs):
+        return list(jobs)
+    return (jobs[0].source, [j.id for j in jobs], [j.line for j in jobs], [j.object_path for j in jobs],
+            [j.text for j in jobs])
+
+
+def unpack_jobs(packed: Any) -> list:
+    """The jobs of :func:`pack_jobs`: the lines are parsed again, at once (each was checked by :func:`read_jobs`)."""
+    if isinstance(packed, list):
+        return packed
+    source, ids, lines, paths, texts = packed
+    data = json.loads("[" + ",".join(texts) + "]")  # valid lines, each one value: one array of them
+    if len(data) != len(ids):
+        raise InputError("a packed chunk of jobs does not match its lines", source)
+    jobs = []
+    for jid, line, value, where, text in zip(ids, lines, data, paths, texts):
+        job = Job(jid, line, value, source, where)
+        object.__setattr__(job, "text", text)
+        jobs.append(job)
+    return jobs

@@ -8,20 +8,13 @@ from pathlib import Path
 
 from ..errors import InputError
 from .files import _valid_id, id_key
-from .run import result_failed
+from .lines import dump_text, result_failed
 
 __all__ = ["ResultLog", "encode_results"]
 
-_ENCODER: list = []
-
 
 def _dump_line(result: dict) -> bytes:
-    if not _ENCODER:
-        from ..io.files import _NumpyEncoder
-
-        # numpy values as io.dumps writes them, NaN refused; one compact line (one pass of the C encoder)
-        _ENCODER.append(_NumpyEncoder(separators=(",", ":"), allow_nan=False))
-    return (_ENCODER[0].encode(result) + "\n").encode("utf-8")
+    return dump_text(result).encode("utf-8")
 
 
 def encode_results(results: list) -> tuple:

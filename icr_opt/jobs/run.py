@@ -9,7 +9,18 @@ from dataclasses import dataclass
 from typing import Any
 
 from ..errors import IcrError, InputError
-from .files import _JOB_KEYS, _OPTIMIZE_KEYS, _SOLVE_KEYS, BOTH, BOTH_BACKENDS, Job, JobDefaults, backend_choices
+from .files import (
+    _JOB_KEYS,
+    _OPTIMIZE_KEYS,
+    _SOLVE_KEYS,
+    BOTH,
+    BOTH_BACKENDS,
+    Job,
+    JobDefaults,
+    backend_choices,
+    id_key,
+)
+from .lines import certify_lines, dump_text, result_failed
 
 __all__ = ["ObjectCache", "run_chunk", "result_failed"]
 
@@ -186,13 +197,20 @@ def _plain_pairs(data: Any, tables: tuple) -> list | None:
     return pairs
 
 
+def _certify_run(obj, grasps: list, opts: _Options, name: str):
+    """The certification of ``grasps`` on ``obj`` by backend ``name`` with the job's options (measure l1)."""
+    from ..batch import certify_many
+
+    return certify_many(obj, grasps, backend=name, basis=opts.basis, mu=opts.mu, certificates=opts.certificates,
+                        cone_edges=opts.cone_edges)
+
+
 def _certify_rows(obj, grasps: list, opts: _Options) -> list:
     """Result fields for resolved grasps on one object (one certify_many call per backend)."""
     from ..batch import certify_many, compare_certifications
 
     names = BOTH_BACKENDS if opts.backend == BOTH else (opts.backend,)
-    runs = {n: certify_many(obj, grasps, backend=n, basis=opts.basis, mu=opts.mu, certificates=opts.certificates,
-                            cone_edges=opts.cone_edges) for n in names}
+    runs = {n: _certify_run(obj, grasps, opts, n) for n in names}
     for m in opts.measures:  # one field per requested measure
         import numpy as np
 
@@ -299,8 +317,63 @@ def _solve(job: Job, obj, opts: _Options) -> dict:
     return out
 
 
+class _Results:
+    """Where :func:`run_chunk` puts each job's result: the dict, or (``encoded``) its line and ``(id key, failed)``."""
+
+    def __init__(self, n: int, emit: Callable | None, encoded: bool):
+        self.items: list = [None] * n
+        self.emit, self.encoded = emit, encoded
+
+    def done(self, i: int, result: dict) -> None:
+        if not self.encoded:
+            self.items[i] = result
+            if self.emit is not None:
+                self.emit(result)
+            return
+        text, entry = dump_text(result), (id_key(result["id"]), result_failed(result))
+        self.items[i] = (text, entry)
+        if self.emit is not None:
+            self.emit((text.encode("utf-8"), [entry]))
+
+    def lines(self, indices: list, texts: list, jobs: list) -> None:
+        """The lines of plain certify results (:func:`~icr_opt.jobs.lines.certify_lines`): none failed."""
+        entries = [(id_key(jobs[i].id), False) for i in indices]
+        for i, text, entry in zip(indices, texts, entries):
+            self.items[i] = (text, entry)
+        if self.emit is not None:
+            self.emit(("".join(texts).encode("utf-8"), entries))
+
+    def value(self):
+        if not self.encoded:
+            return self.items
+        return "".join(t for t, _ in self.items).encode("utf-8"), [e for _, e in self.items]
+
+
+def _group_rows(obj, grasps: list, opts: _Options, jobs: list | None = None) -> tuple:
+    """``(lines, rows)`` of certify jobs on one object with the same options (one certify_many call per backend).
+
+    With ``jobs`` (the encoded form of :func:`run_chunk`), a plain certification's lines
+    (:func:`~icr_opt.jobs.lines.certify_lines`) and no rows; else no lines and one row per grasp (an exception
+    for a grasp that fails alone: the failing job is isolated).
+    """
+    try:
+        if jobs is not None and opts.backend != BOTH and not opts.measures:
+            run = _certify_run(obj, grasps, opts, opts.backend)
+            texts = certify_lines(run, jobs, grasps)
+            return (texts, None) if texts is not None else (None, run.rows())
+        return None, _certify_rows(obj, grasps, opts)
+    except Exception:  # noqa: BLE001 - isolate the job that fails
+        rows = []
+        for g in grasps:
+            try:
+                rows.append(_certify_rows(obj, [g], opts)[0])
+            except Exception as exc:  # noqa: BLE001
+                rows.append(exc)
+        return None, rows
+
+
 def run_chunk(jobs: list, defaults: JobDefaults = JobDefaults(), cache: ObjectCache | None = None,
-              emit: Callable[[dict], None] | None = None) -> list:
+              emit: Callable | None = None, *, encoded: bool = False):
     """Run ``jobs`` and return one result dict per job (``"error"`` for a failed job), in job order.
 
     Certify jobs on the same object with the same options go through one
@@ -309,17 +382,18 @@ def run_chunk(jobs: list, defaults: JobDefaults = JobDefaults(), cache: ObjectCa
     ``emit``, when given, is called with each result as soon as it is final
     (in completion order), so that a caller can record it before the rest
     of the chunk has run.
+
+    ``encoded=True`` returns the results as the results file holds them: ``(bytes, [(id key, failed), ...])``
+    (:func:`~icr_opt.jobs.log.encode_results` of the dicts, the same bytes; plain certify results are written
+    from the arrays, :func:`~icr_opt.jobs.lines.certify_lines`), and ``emit`` gets such pairs (a job's, or
+    a certify group's).
     """
     cache = _worker_cache() if cache is None else cache
-    results: list = [None] * len(jobs)
+    out = _Results(len(jobs), emit, encoded)
+    done = out.done
     groups: dict = {}
     tables: dict = {}
     options: dict = {}
-
-    def done(i: int, result: dict) -> None:
-        results[i] = result
-        if emit is not None:
-            emit(result)
 
     for i, job in enumerate(jobs):
         try:
@@ -338,15 +412,11 @@ def run_chunk(jobs: list, defaults: JobDefaults = JobDefaults(), cache: ObjectCa
             done(i, _error(job, exc))
     for (_, opts), members in groups.items():
         obj = members[0][2]
-        try:
-            rows = _certify_rows(obj, [g for _, g, _ in members], opts)
-        except Exception:  # noqa: BLE001 - isolate the job that fails
-            rows = []
-            for _, g, _ in members:
-                try:
-                    rows.append(_certify_rows(obj, [g], opts)[0])
-                except Exception as exc:  # noqa: BLE001
-                    rows.append(exc)
+        grasps = [g for _, g, _ in members]
+        texts, rows = _group_rows(obj, grasps, opts, [jobs[i] for i, _, _ in members] if encoded else None)
+        if texts is not None:
+            out.lines([i for i, _, _ in members], texts, jobs)
+            continue
         for (i, g, _), row in zip(members, rows):
             job = jobs[i]
             if isinstance(row, BaseException):
@@ -354,12 +424,4 @@ def run_chunk(jobs: list, defaults: JobDefaults = JobDefaults(), cache: ObjectCa
             else:
                 done(i, {"id": job.id, "kind": "certify", "object": job.data.get("object"), **row,
                          "grasp": {"contacts": [{"link": a, "index": b} for a, b in g]}})
-    return results
-
-
-def result_failed(result: dict) -> bool:
-    """True when a result line records an error or a backend disagreement."""
-    if "error" in result:
-        return True
-    cmp = result.get("comparison") or (result.get("certification") or {}).get("comparison")
-    return isinstance(cmp, dict) and cmp.get("agree") is False
+    return out.value()

@@ -1,0 +1,127 @@
+"""The lines a batch writes: formatted from the arrays, or through the encoder, the same bytes; jobs sent packed."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import pickle
+
+import numpy as np
+import pytest
+
+import icr_opt
+from icr_opt.batch import BatchCertification
+from icr_opt.jobs import Job, JobDefaults, ResultLog, read_jobs, run_batch, run_chunk
+from icr_opt.jobs.files import pack_jobs, unpack_jobs
+from icr_opt.jobs.lines import certify_lines, dump_text
+from icr_opt.jobs.log import encode_results
+
+
+def _contacts(obj, rng, k):
+    reach = [np.flatnonzero(obj.reachable(i)) for i in range(obj.n_links)]
+    links = rng.integers(0, obj.n_links, size=k)
+    return {"contacts": [{"link": int(a), "index": int(rng.choice(reach[a]))} for a in links]}
+
+
+def _job_lines(rng):
+    """Certify jobs of every kind a chunk may hold: plain ones on two objects (ids of both types, names that need
+    escaping, grasps of 3 to 6 contacts), per-job options, measures, certificates, both backends, and errors."""
+    obj, box = icr_opt.load_object("paper_ex1"), icr_opt.load_object("rigid_box")
+    out = []
+    for i in range(40):
+        jid = i if i % 3 else f"j\u00e9\"{i}\\\n"
+        out.append({"id": jid, "object": "paper_ex1", "grasp": _contacts(obj, rng, 3 + i % 4)})
+    out += [{"id": 10 ** 30 + i, "object": "rigid_box", "grasp": _contacts(box, rng, 4)} for i in range(10)]
+    out += [{"id": f"mu{i}", "object": "paper_ex1", "grasp": _contacts(obj, rng, 4), "mu": 0.3} for i in range(5)]
+    out += [{"id": f"conic{i}", "object": "paper_ex1", "grasp": _contacts(obj, rng, 4), "backend": "conic"}
+            for i in range(5)]
+    out += [{"id": f"both{i}", "object": "paper_ex1", "grasp": _contacts(obj, rng, 4), "backend": "both"}
+            for i in range(3)]
+    out += [{"id": f"linf{i}", "object": "paper_ex1", "grasp": _contacts(obj, rng, 4), "measure": ["l1", "linf"]}
+            for i in range(3)]
+    out += [
+        {"id": "no-contacts", "object": "paper_ex1", "grasp": {"contacts": []}},
+        {"id": "no-link", "object": "paper_ex1", "grasp": {"contacts": [{"link": 9, "index": 0}]}},
+        {"id": "bool-link", "object": "paper_ex1", "grasp": {"contacts": [{"link": True, "index": 0}]}},
+        {"id": "no-object", "object": "no_such_object.json", "grasp": _contacts(obj, rng, 4)},
+        {"id": "bad-mu", "object": "paper_ex1", "grasp": _contacts(obj, rng, 4), "mu": -1},
+    ]
+    return out
+
+
+@pytest.fixture(scope="module")
+def job_file(tmp_path_factory):
+    path = tmp_path_factory.mktemp("lines") / "jobs.jsonl"
+    path.write_text("".join(json.dumps(j) + "\n" for j in _job_lines(np.random.default_rng(3))), encoding="utf-8")
+    return path
+
+
+@pytest.mark.parametrize("certificates", [False, True])
+def test_encoded_chunks_are_the_bytes_of_the_encoded_dicts(job_file, certificates):
+    """run_chunk(encoded=True) writes plain certify lines from the arrays: the bytes the encoder gives the dicts."""
+    jobs = read_jobs(job_file)
+    defaults = JobDefaults(certificates=certificates)
+    dicts = run_chunk(jobs, defaults)
+    assert sum("error" in r for r in dicts) == 5 and sum(r.get("force_closure") is True for r in dicts) >= 1
+    assert run_chunk(jobs, defaults, encoded=True) == encode_results(dicts)
+    pieces = []
+    data, index = run_chunk(jobs, defaults, encoded=True, emit=pieces.append)
+    # emitted as they finish: every job's line once, each with its id key
+    assert sorted(b"".join(d for d, _ in pieces).splitlines()) == sorted(data.splitlines())
+    assert sorted(e for _, ix in pieces for e in ix) == sorted(index)
+
+
+def test_certify_lines_write_nan_and_infinite_values_as_null():
+    """A certification whose quality is NaN (not computed) and whose margin is -inf: the rows' None, as null."""
+    obj = icr_opt.load_object("paper_ex1")
+    rng = np.random.default_rng(4)
+    grasps = [[(c["link"], c["index"]) for c in _contacts(obj, rng, 4)["contacts"]] for _ in range(6)]
+    run = icr_opt.certify_many(obj, grasps, compute_quality=False)
+    margin = np.array(run.margin)
+    margin[[1, 4]] = [-np.inf, np.nan]
+    run = dataclasses.replace(run, _margin=margin, _pending=None)
+    jobs = [Job(i, i + 1, {"id": i, "object": "paper_ex1"}, "t", "paper_ex1") for i in range(6)]
+    lines = certify_lines(run, jobs, grasps)
+    rows = [{"id": i, "kind": "certify", "object": "paper_ex1", **run.row(i),
+             "grasp": {"contacts": [{"link": a, "index": b} for a, b in g]}} for i, g in enumerate(grasps)]
+    assert lines == [dump_text(r) for r in rows]
+    assert all('"quality":null' in t for t in lines) and '"margin":null' in lines[1] and '"margin":null' in lines[4]
+    # a certification with more than the plain fields is not written this way
+    assert certify_lines(dataclasses.replace(run, certificates=[{}] * 6), jobs, grasps) is None
+    assert certify_lines(dataclasses.replace(run, measure="linf"), jobs, grasps) is None
+
+
+def test_packed_jobs_travel_as_their_lines_and_come_back_equal(job_file):
+    jobs = read_jobs(job_file)
+    packed = pack_jobs(jobs)
+    assert isinstance(packed, tuple)  # lines of text, not the parsed dicts
+    back = unpack_jobs(pickle.loads(pickle.dumps(packed)))
+    assert back == jobs
+    assert [(j.source, j.object_path, j.text) for j in back] == [(j.source, j.object_path, j.text) for j in jobs]
+    assert [json.dumps(j.data) for j in back] == [json.dumps(j.data) for j in jobs]  # the same key order too
+    # a job without its line (made in Python, or a copy with other data) travels as it is
+    changed = dataclasses.replace(jobs[0], data={**jobs[0].data, "mu": 0.5})
+    assert changed.text is None
+    mixed = pack_jobs([changed] + jobs[1:])
+    assert isinstance(mixed, list) and unpack_jobs(mixed)[0].data["mu"] == 0.5
+
+
+def test_pool_and_this_process_write_the_same_lines_each_id_once(job_file, tmp_path):
+    """Default chunks in this process, chunks of 7 on a pool of two: the same lines, every id once, and a rerun
+    adds nothing."""
+    jobs = read_jobs(job_file)
+    texts = {}
+    for name, kw in {"one": {}, "pool": {"workers": 2, "chunk": 7}}.items():
+        out = tmp_path / f"{name}.jsonl"
+        log = ResultLog(out)
+        summary = run_batch(jobs, log, **kw)
+        log.finish()
+        assert summary.ran == len(jobs) and summary.failed == 5
+        texts[name] = out.read_text(encoding="utf-8").splitlines()
+        log = ResultLog(out)
+        assert run_batch(jobs, log, **kw).ran == 0
+        log.finish()
+        assert out.read_text(encoding="utf-8").splitlines() == texts[name]
+    assert sorted(texts["one"]) == sorted(texts["pool"])
+    ids = [json.dumps(json.loads(t)["id"]) for t in texts["pool"]]
+    assert len(ids) == len(set(ids)) == len(jobs)
