@@ -10,7 +10,6 @@ import numpy as np
 import pytest
 
 import icr_opt
-from icr_opt.batch import BatchCertification
 from icr_opt.jobs import Job, JobDefaults, ResultLog, read_jobs, run_batch, run_chunk
 from icr_opt.jobs.files import pack_jobs, unpack_jobs
 from icr_opt.jobs.lines import certify_lines, dump_text
