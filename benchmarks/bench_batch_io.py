@@ -5,11 +5,18 @@
   :func:`icr_opt.jobs.run_batch` with its defaults (a write and an fsync per
   chunk, certify jobs 2048 per chunk) and with ``chunk=32, flush_seconds=0``
   (a write and an fsync per job, 32 jobs per ``certify_many`` call: the
-  pattern before, kept as an option);
+  pattern before, kept as an option; on the first :data:`PER_LINE_JOBS` jobs
+  only, an fsync per job being slow).  The process's heap (the job file's
+  values, the modules) is frozen out of the garbage collector's walks first
+  (``gc.freeze``, as the command does), so that ``certify_many`` is timed at
+  its best;
 * the whole command ``python -m icr_opt batch JOBS --out OUT --workers W``
-  for W = 1 and 2, its own jobs/s (from its summary line) and the wall time,
-  and with ``--base DIR`` the same commands run from an older checkout
-  (e.g. ``git worktree add /tmp/base COMMIT``), alternated.
+  for W = 1 and 2, its own jobs/s (from its summary line: the run, without
+  the start-up and the reading of the job file) and the wall time of the
+  whole command, and with ``--base DIR`` the same commands run from an older
+  checkout (e.g. ``git clone -q REPO /tmp/base && git -C /tmp/base checkout
+  -q COMMIT``), alternated.  :data:`JOBS` jobs (64,000: enough that the
+  start-up, about a second, is not the whole run; ``--quick``: 4,000).
 
 Every measurement is repeated (alternating the variants) and the median is
 reported with the 1-minute load average.  Run:
@@ -18,6 +25,7 @@ reported with the 1-minute load average.  Run:
 
 from __future__ import annotations
 
+import gc
 import json
 import os
 import re
@@ -40,6 +48,13 @@ from icr_opt.batch import certify_many  # noqa: E402
 from icr_opt.jobs import ResultLog, read_jobs, run_batch  # noqa: E402
 from icr_opt.search import default_contacts_per_link  # noqa: E402
 
+#: Certify jobs of a full run (``--quick``: :data:`QUICK_JOBS`).
+JOBS = 64000
+QUICK_JOBS = 4000
+
+#: Jobs of the ``chunk=32, flush_seconds=0`` variant (an fsync per job).
+PER_LINE_JOBS = 2000
+
 
 def write_jobs(path: Path, name: str, n: int, seed: int = 0) -> list:
     """``n`` certify jobs of random reachable grasps on ``name``; returns the grasps as pair lists."""
@@ -57,14 +72,15 @@ def in_process(jobs_path: Path, name: str, grasps: list, repeats: int, tmp: Path
     obj = icr_opt.load_object(name)
     jobs = read_jobs(jobs_path)
     certify_many(obj, grasps[:50]).rows()  # warm up
+    gc.freeze()  # the jobs, the grasps and the modules: out of the collector's walks, as in the command
 
-    def run_log(**kw) -> float:
+    def run_log(subset=None, **kw) -> float:
         out = tmp / "inproc.jsonl"
         if out.exists():
             out.unlink()
         log = ResultLog(out)
         t = time.perf_counter()
-        run_batch(jobs, log, **kw)
+        run_batch(jobs if subset is None else jobs[:subset], log, **kw)
         dt = time.perf_counter() - t
         log.finish()
         return dt
@@ -74,14 +90,15 @@ def in_process(jobs_path: Path, name: str, grasps: list, repeats: int, tmp: Path
         certify_many(obj, grasps).rows()
         return time.perf_counter() - t
 
+    per_line = min(PER_LINE_JOBS, len(jobs))
     variants = {"certify_many": many, "run_batch": run_log,
-                "run_batch_per_line": lambda: run_log(chunk=32, flush_seconds=0)}
+                "run_batch_per_line": lambda: run_log(per_line, chunk=32, flush_seconds=0)}
     times: dict = {k: [] for k in variants}
     for _ in range(repeats):
         for k, f in variants.items():
             times[k].append(f())
     n = len(grasps)
-    rates = {k: n / median(v) for k, v in times.items()}
+    rates = {k: (per_line if k == "run_batch_per_line" else n) / median(v) for k, v in times.items()}
     return {"rates": rates, "ratio": rates["run_batch"] / rates["certify_many"],
             "ratio_per_line": rates["run_batch_per_line"] / rates["certify_many"]}
 
@@ -114,7 +131,10 @@ def commands(jobs_path: Path, n: int, repeats: int, tmp: Path, base: str | None)
                 runs[f"{tag}_{w}"]["rate"].append(float(m.group(1)))
                 runs[f"{tag}_{w}"]["wall"].append(wall)
     res = {k: {"rate": median(v["rate"]), "wall": median(v["wall"])} for k, v in runs.items()}
-    res["speedup_2_vs_1"] = res["new_2"]["rate"] / res["new_1"]["rate"]
+    for tag in roots:
+        res[f"{tag}_speedup"] = {"rate": res[f"{tag}_2"]["rate"] / res[f"{tag}_1"]["rate"],
+                                 "wall": res[f"{tag}_1"]["wall"] / res[f"{tag}_2"]["wall"]}
+    res["speedup_2_vs_1"] = res["new_speedup"]["rate"]
     res["load_1min"] = [min(loads), median(loads), max(loads)]
     return res
 
@@ -123,14 +143,16 @@ def same_lines(tmp: Path, base: str | None) -> bool | None:
     """Whether the results of the new and the base command are the same lines (in any order)."""
     if not base:
         return None
-    a = sorted((tmp / "new1.jsonl").read_text(encoding="utf-8").splitlines())
-    b = sorted((tmp / "base1.jsonl").read_text(encoding="utf-8").splitlines())
-    return a == b
+    def lines(name):
+        return sorted((tmp / name).read_text(encoding="utf-8").splitlines())
+
+    base = lines("base1.jsonl")
+    return lines("new1.jsonl") == base and lines("new2.jsonl") == base and lines("base2.jsonl") == base
 
 
 def run(quick: bool = False, base: str | None = None) -> dict:
     name = "paper_ex1"
-    n, repeats = (2000, 1) if quick else (8000, 3)
+    n, repeats = (QUICK_JOBS, 1) if quick else (JOBS, 3)
     with tempfile.TemporaryDirectory() as d:
         tmp = Path(d)
         jobs_path = tmp / "jobs.jsonl"
@@ -153,18 +175,24 @@ def markdown(res: dict) -> str:
            f"| `certify_many(obj, grasps).rows()` | {r['certify_many']:.0f} | 1.00 |",
            f"| `run_batch` (defaults: a write + fsync per chunk, 2048 certify jobs per chunk) | {r['run_batch']:.0f} |"
            f" {ip['ratio']:.2f} |",
-           f"| `run_batch(chunk=32, flush_seconds=0)` (a write + fsync per job) | {r['run_batch_per_line']:.0f} |"
-           f" {ip['ratio_per_line']:.2f} |", "",
-           "| `python -m icr_opt batch JOBS --out OUT --workers W` | jobs/s (its summary) | wall s |", "|---|---|---|"]
-    for k in sorted(k for k in c if k.startswith(("new_", "base_"))):
+           f"| `run_batch(chunk=32, flush_seconds=0)` (a write + fsync per job; first {PER_LINE_JOBS} jobs) |"
+           f" {r['run_batch_per_line']:.0f} | {ip['ratio_per_line']:.2f} |", "",
+           "| `python -m icr_opt batch JOBS --out OUT --workers W` | jobs/s (its summary) | vs certify_many |"
+           " wall s (whole command) | jobs / wall s |", "|---|---|---|---|---|"]
+    for k in sorted(k for k in c if k.startswith(("new_", "base_")) and k.endswith(("_1", "_2"))):
         tag, w = k.rsplit("_", 1)
         out.append(f"| {'this branch' if tag == 'new' else 'base ' + str(res['base'])}, `--workers {w}` |"
-                   f" {c[k]['rate']:.0f} | {c[k]['wall']:.2f} |")
-    out += ["", f"`--workers 2` / `--workers 1` (this branch, jobs/s): {c['speedup_2_vs_1']:.2f}×."]
+                   f" {c[k]['rate']:.0f} | {c[k]['rate'] / r['certify_many']:.2f} | {c[k]['wall']:.2f} |"
+                   f" {res['jobs'] / c[k]['wall']:.0f} |")
+    out.append("")
+    for tag in ("new", "base"):
+        if f"{tag}_speedup" in c:
+            sp = c[f"{tag}_speedup"]
+            out.append(f"`--workers 2` / `--workers 1` ({'this branch' if tag == 'new' else 'base'}): "
+                       f"{sp['rate']:.2f}× in jobs/s, {sp['wall']:.2f}× in wall time.")
     if res["same_lines_as_base"] is not None:
-        out.append(f"Same result lines as the base run (sorted): {res['same_lines_as_base']}.")
+        out.append(f"Same result lines as the base run (sorted, both worker counts): {res['same_lines_as_base']}.")
     return "\n".join(out) + "\n"
-
 
 if __name__ == "__main__":
     cli_with_base(run, markdown)

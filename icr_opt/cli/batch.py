@@ -170,6 +170,18 @@ def _or(value, default):
     return default if value is None else value
 
 
+def _freeze_heap() -> None:
+    """The jobs and the modules live until the command ends: out of the garbage collector's walks from now on.
+
+    Without it every full collection during the run walks the whole job file's
+    values again (a large share of a certify batch's time); ``gc.freeze`` is the
+    process's own setting, which the command (not the library) may change.
+    """
+    import gc
+
+    gc.freeze()
+
+
 def run_batch_command(args) -> int:
     """``icr-opt batch``."""
     from ..jobs import WORKER_MODULES, import_worker_modules, read_jobs, start_workers
@@ -187,6 +199,7 @@ def run_batch_command(args) -> int:
         jobs = read_jobs(args.jobs)
         if pool is None and args.scheduler is None:  # this process runs the jobs: their imports before the
             import_worker_modules()                     # clock starts, so the summary's jobs/s are the jobs'
+        _freeze_heap()
         return _run(args, args.jobs, jobs, workers=args.workers, scheduler=args.scheduler, pool=pool)
     finally:
         if pool is not None:
@@ -202,4 +215,5 @@ def certify_batch(args) -> int:
         raise InputError("--batch needs --out RESULTS.jsonl", field="--out")
     load_object(args.object)  # a bad object is bad input for the whole run, not a failure of each grasp
     jobs = jobs_from_grasps(args.batch, args.object)
+    _freeze_heap()
     return _run(args, args.batch, jobs)

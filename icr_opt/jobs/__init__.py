@@ -59,6 +59,7 @@ from .files import (
     Job,
     JobDefaults,
     backend_choices,
+    gc_paused,
     id_key,
     jobs_from_grasps,
     pack_jobs,
@@ -112,6 +113,12 @@ def _certify_job(job: Job) -> bool:
     return "grasp" in job.data and "solve" not in job.data
 
 
+def _only_certify(jobs: list) -> bool:
+    """A chunk of certify jobs only: short work that makes no garbage cycles, run with the collector paused
+    (:func:`~icr_opt.jobs.files.gc_paused`; a solve job's search runs with it)."""
+    return all(_certify_job(j) for j in jobs)
+
+
 def _certify_chunk(jobs: list, workers: int) -> int:
     """Certify jobs per chunk by default: :data:`DEFAULT_CERTIFY_CHUNK`, smaller when that would leave workers idle."""
     if workers <= 1:
@@ -154,14 +161,18 @@ def _pool_worker_init(parent: int) -> None:
 
     The worker also imports what a chunk needs (the batched certification, the hull backend, the object
     loader) now, at its start: a pool started early (:func:`start_workers`) does it while the parent still
-    reads the job file, and a chunk's time is then its jobs'.
+    reads the job file, and a chunk's time is then its jobs'.  Those modules live as long as the worker:
+    they are frozen out of the garbage collector's walks (``gc.freeze``, in this process of the pool's own),
+    which would otherwise go over them again and again while the chunks run.
     """
+    import gc
     import signal
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     _release_fork_server()
     threading.Thread(target=_watch_parent, args=(os.getppid(),), daemon=True).start()
     import_worker_modules()  # already imported when a fork server preloaded them
+    gc.freeze()
 
 
 def _release_fork_server() -> None:
@@ -373,7 +384,7 @@ def run_batch(jobs: list, log: ResultLog, defaults: JobDefaults = JobDefaults(),
         pending = _Pending(record_encoded, flush_seconds)
         try:
             for c in chunks:  # one write (and fsync) per chunk, or sooner when flush_seconds have passed
-                with _blas(blas_threads):
+                with _blas(blas_threads), gc_paused(_only_certify(c)):
                     run_chunk(c, defaults, cache, emit=pending.add, encoded=True)
                 pending.flush()
         except BaseException:
@@ -401,7 +412,7 @@ def _worker_chunk(packed, defaults: JobDefaults, blas_threads: int | None) -> tu
     encoding runs in the workers, and the process that writes the file only writes bytes.
     """
     jobs = unpack_jobs(packed)
-    with _blas(blas_threads):
+    with _blas(blas_threads), gc_paused(_only_certify(jobs)):
         return run_chunk(jobs, defaults, encoded=True)
 
 

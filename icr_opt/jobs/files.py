@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import gc
 import json
 import os
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -13,7 +15,7 @@ from ..choices import BOTH  # the backend value that is no backend (defined ther
 from ..errors import InputError
 
 __all__ = ["BOTH", "BOTH_BACKENDS", "backend_choices", "DEFAULT_CERTIFY_CHUNK", "DEFAULT_JOB_CHUNK", "Job", "JobDefaults", "id_key", "read_jobs", "jobs_from_grasps", "pack_jobs",
-           "unpack_jobs"]
+           "unpack_jobs", "gc_paused"]
 
 
 #: The backends :data:`BOTH` runs: the first certifies (and, for a solve job, searches), the second checks it.
@@ -97,6 +99,28 @@ def _valid_id(value: Any) -> bool:
     return (isinstance(value, str) and value != "") or (isinstance(value, int) and not isinstance(value, bool))
 
 
+@contextmanager
+def gc_paused(pause: bool = True):
+    """A block in which the cyclic garbage collector pauses (``pause``); it resumes after the block.
+
+    For blocks that build many objects and no garbage cycles: parsed JSON
+    (the job file, a worker's chunk) and a chunk of certify jobs.  Paused, the
+    collector does not walk the growing heap again and again (several times
+    the parse itself on a large job file, a tenth of a certify chunk); a
+    block that did make cyclic garbage has it collected once the block ends.
+    Only a collector that was running is resumed (the setting is the
+    process's, as :func:`icr_opt.threads.blas_threads`'s BLAS limit is).
+    """
+    running = pause and gc.isenabled()
+    if running:
+        gc.disable()
+    try:
+        yield
+    finally:
+        if running:
+            gc.enable()
+
+
 def _json_lines(path: str | os.PathLike, what: str) -> list:
     """``(line number, parsed value, text)`` for every non-blank line; errors name the file and line.
 
@@ -113,16 +137,17 @@ def _json_lines(path: str | os.PathLike, what: str) -> list:
     raw = read_user_file(path, "JSON-lines file", max_bytes=None)
     lines = raw.replace("\r\n", "\n").replace("\r", "\n").split("\n")  # the lines text-mode reading gives
     out = []
-    for n, text in enumerate(lines, start=1):
-        if not text.strip():
-            continue
-        try:
-            value = parse_json(text)
-        except _DuplicateKey as exc:
-            raise InputError(f"duplicate key {exc.args[0]!r} in one JSON object", src, f"line {n}") from None
-        except (ValueError, RecursionError) as exc:
-            raise InputError(f"not a JSON line ({exc})", src, f"line {n}") from None
-        out.append((n, value, text))
+    with gc_paused():
+        for n, text in enumerate(lines, start=1):
+            if not text.strip():
+                continue
+            try:
+                value = parse_json(text)
+            except _DuplicateKey as exc:
+                raise InputError(f"duplicate key {exc.args[0]!r} in one JSON object", src, f"line {n}") from None
+            except (ValueError, RecursionError) as exc:
+                raise InputError(f"not a JSON line ({exc})", src, f"line {n}") from None
+            out.append((n, value, text))
     if not out:
         raise InputError(f"no {what}: the file is empty or has only blank lines (one {what} per line, as JSON)", src)
     return out
@@ -151,9 +176,14 @@ def _unique(jobs: list, src: str) -> list:
 def read_jobs(path: str | os.PathLike) -> list[Job]:
     """The jobs of a job file (see the module docstring)."""
     src = str(path)
+    with gc_paused():  # the lines' values and their jobs: no cycles
+        return _unique(_jobs_of_lines(_json_lines(path, "job"), src), src)
+
+
+def _jobs_of_lines(lines: list, src: str) -> list:
     jobs = []
     resolved: dict = {}  # object spec -> its resolved path: one stat per object, not per job
-    for n, value, text in _json_lines(path, "job"):
+    for n, value, text in lines:
         if not isinstance(value, dict):
             raise InputError(f"a job must be a JSON object, got {type(value).__name__}", src, f"line {n}")
         jid = value.get("id", n)
@@ -170,7 +200,7 @@ def read_jobs(path: str | os.PathLike) -> list[Job]:
         job = Job(jid, n, value, src, where)
         object.__setattr__(job, "text", text)  # frozen: the field is set once, here
         jobs.append(job)
-    return _unique(jobs, src)
+    return jobs
 
 
 def jobs_from_grasps(path: str | os.PathLike, obj_spec: str) -> list[Job]:
@@ -211,12 +241,13 @@ def unpack_jobs(packed: Any) -> list:
     if isinstance(packed, list):
         return packed
     source, ids, lines, paths, texts = packed
-    data = json.loads("[" + ",".join(texts) + "]")  # valid lines, each one value: one array of them
-    if len(data) != len(ids):
-        raise InputError("a packed chunk of jobs does not match its lines", source)
-    jobs = []
-    for jid, line, value, where, text in zip(ids, lines, data, paths, texts):
-        job = Job(jid, line, value, source, where)
-        object.__setattr__(job, "text", text)
-        jobs.append(job)
+    with gc_paused():
+        data = json.loads("[" + ",".join(texts) + "]")  # valid lines, each one value: one array of them
+        if len(data) != len(ids):
+            raise InputError("a packed chunk of jobs does not match its lines", source)
+        jobs = []
+        for jid, line, value, where, text in zip(ids, lines, data, paths, texts):
+            job = Job(jid, line, value, source, where)
+            object.__setattr__(job, "text", text)
+            jobs.append(job)
     return jobs
