@@ -124,3 +124,21 @@ def test_pool_and_this_process_write_the_same_lines_each_id_once(job_file, tmp_p
     assert sorted(texts["one"]) == sorted(texts["pool"])
     ids = [json.dumps(json.loads(t)["id"]) for t in texts["pool"]]
     assert len(ids) == len(set(ids)) == len(jobs)
+
+
+def test_chunks_hold_the_jobs_by_object_path_then_in_file_order():
+    """Other jobs first (chunks of 4), then the certify jobs (chunks of 5); each kind by object path, then by line."""
+    import icr_opt.jobs as jobs_mod
+
+    paths = ["b.json", "a.json", None, "b.json", 7, "a.json", "c.json"] * 5
+    jobs = [Job(i, i + 1, {"id": i, "object": p, "grasp" if i % 3 else "solve": {}}, "t", p)
+            for i, p in enumerate(paths)]
+
+    def expected(kind, size):
+        ids = sorted((j.id for j in jobs if ("grasp" in j.data) == kind), key=lambda i: (str(jobs[i].object_path), i))
+        return [ids[s:s + size] for s in range(0, len(ids), size)]
+
+    got = [[j.id for j in c] for c in jobs_mod._chunks(jobs, 4, 5)]
+    assert got == expected(False, 4) + expected(True, 5)
+    every = sorted(range(len(jobs)), key=lambda i: (str(jobs[i].object_path), i))  # without certify_size: one kind
+    assert [[j.id for j in c] for c in jobs_mod._chunks(jobs, 6)] == [every[s:s + 6] for s in range(0, len(every), 6)]

@@ -131,15 +131,20 @@ def _chunks(jobs: list, size: int, certify_size: int | None = None) -> list:
     """Jobs grouped by object (so a worker sees each object in few chunks), ``size`` per chunk.
 
     With ``certify_size``, the certify jobs (``grasp``, no ``solve``) go in chunks of that size
-    after the chunks of the other jobs.
+    after the chunks of the other jobs.  Within each kind the jobs are in the order of their object
+    paths (as text), then in their own order.
     """
     if certify_size is not None:
-        certify = [j for j in jobs if _certify_job(j)]
+        certify, other = [], []
+        for j in jobs:
+            (certify if _certify_job(j) else other).append(j)
         if certify:
-            other = [j for j in jobs if not _certify_job(j)]
             return _chunks(other, size) + _chunks(certify, certify_size)
-    order = sorted(range(len(jobs)), key=lambda i: (str(jobs[i].object_path), i))
-    return [[jobs[i] for i in order[s:s + size]] for s in range(0, len(order), size)]
+    by_object: dict = {}
+    for j in jobs:  # a stable sort by object path: one bucket per object
+        by_object.setdefault(str(j.object_path), []).append(j)
+    order = [j for key in sorted(by_object) for j in by_object[key]]
+    return [order[s:s + size] for s in range(0, len(order), size)]
 
 
 def _watch_parent(parent: int) -> None:

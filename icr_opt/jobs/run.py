@@ -126,11 +126,15 @@ def _options(job: Job, defaults: JobDefaults) -> _Options:
     return _Options(backend, basis, mu, defaults.certificates, allow, defaults.cone_edges, measures, task)
 
 
+#: The fields of a job that are not options (a job with only these has the run's defaults).
+_NO_OPTIONS = frozenset(("id", "object", "grasp"))
+
+
 def _cached_options(job: Job, defaults: JobDefaults, memo: dict) -> _Options:
     """:func:`_options`, shared by the jobs of a chunk that set the same option fields to the same values."""
     d = job.data
     try:
-        key = tuple((k, type(d[k]), d[k]) for k in d if k not in ("id", "object", "grasp"))
+        key = () if d.keys() <= _NO_OPTIONS else tuple((k, type(d[k]), d[k]) for k in d if k not in _NO_OPTIONS)
         hash(key)
     except TypeError:  # an unhashable value: read this job's options alone
         return _options(job, defaults)
