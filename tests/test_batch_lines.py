@@ -142,3 +142,40 @@ def test_chunks_hold_the_jobs_by_object_path_then_in_file_order():
     assert got == expected(False, 4) + expected(True, 5)
     every = sorted(range(len(jobs)), key=lambda i: (str(jobs[i].object_path), i))  # without certify_size: one kind
     assert [[j.id for j in c] for c in jobs_mod._chunks(jobs, 6)] == [every[s:s + 6] for s in range(0, len(every), 6)]
+
+
+def test_grasps_read_together_give_the_results_of_grasps_read_one_by_one(monkeypatch):
+    """Plain grasps of a group are checked together; one odd grasp among them (a bool link, an index out of
+    range, a buried contact, a point) sends each back to the one-by-one reading: the same results either way."""
+    from icr_opt.jobs import run as jobs_run
+
+    obj = icr_opt.load_object("paper_ex1")
+    rng = np.random.default_rng(9)
+    buried = [(link, int(np.flatnonzero(~obj.reachable(link))[0])) for link in range(obj.n_links)
+              if not obj.reachable(link).all()]
+
+    def job(i, grasp, o="paper_ex1", **extra):
+        return Job(i, i + 1, {"id": i, "object": o, "grasp": grasp, **extra}, "t", o)
+
+    same_k = [job(i, _contacts(obj, rng, 4)) for i in range(12)]
+    mixed_k = [job(100 + i, _contacts(obj, rng, 3 + i % 3), mu=0.5) for i in range(12)]
+    odd_grasps = [{"contacts": [{"link": True, "index": 0}]}, {"contacts": [{"link": 0, "index": 10 ** 20}]},
+                  {"contacts": [{"link": 1, "index": -1}]}, {"contacts": [{"link": 0, "index": 1, "x": 0}]},
+                  {"contacts": [{"link": 0, "point": [0.0, 0.0]}, {"link": 1, "index": 3}]}]
+    if buried:
+        odd_grasps.append({"contacts": [{"link": a, "index": b} for a, b in buried]})
+    odd = [job(200 + k, _contacts(obj, rng, 4), basis="relative")
+           for k in range(6)] + [job(300 + k, g, basis="relative") for k, g in enumerate(odd_grasps)]
+    jobs = same_k + mixed_k + odd
+    together = run_chunk(jobs, JobDefaults()), run_chunk(jobs, JobDefaults(), encoded=True)
+    calls = []
+    real = jobs_run._bulk_pairs
+    monkeypatch.setattr(jobs_run, "_bulk_pairs", lambda g, t: calls.append(real(g, t)) or calls[-1])
+    assert run_chunk(jobs, JobDefaults()) == together[0]
+    assert [c is not None for c in calls] == [True, True, False]  # the odd group is read one by one
+    assert calls[0][1] is not None and calls[0][1].shape == (12, 4, 2) and calls[1][1] is None
+    monkeypatch.setattr(jobs_run, "_bulk_pairs", lambda g, t: None)
+    monkeypatch.setattr(jobs_run, "_plain_pairs", lambda data, tables: None)
+    one_by_one = run_chunk(jobs, JobDefaults()), run_chunk(jobs, JobDefaults(), encoded=True)
+    assert one_by_one == together
+    assert sum("error" in r for r in together[0]) == len(odd_grasps) - 1  # the point contact is snapped

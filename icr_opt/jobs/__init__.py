@@ -37,9 +37,10 @@ Parquet file atomically when a run completes.
 :func:`run_batch` runs the jobs in this process, in a local process pool,
 or on a Dask cluster; in every case the work is :func:`run_chunk`, so the
 results are the same.  Library code: nothing here prints; progress goes to
-a hook.  Modules: :mod:`~icr_opt.jobs.files` (job files, ids, options),
-:mod:`~icr_opt.jobs.run` (:func:`run_chunk`), :mod:`~icr_opt.jobs.log`
-(:class:`ResultLog`); the runners are here.
+a hook.  Modules: :mod:`~icr_opt.jobs.files` (job files, ids, options, the
+jobs as they travel to a worker), :mod:`~icr_opt.jobs.run` (:func:`run_chunk`),
+:mod:`~icr_opt.jobs.lines` (the result lines, plain certify ones written from
+the arrays), :mod:`~icr_opt.jobs.log` (:class:`ResultLog`); the runners are here.
 """
 
 from __future__ import annotations

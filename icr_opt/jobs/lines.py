@@ -12,6 +12,7 @@ fields.
 
 from __future__ import annotations
 
+from itertools import chain
 from typing import Any
 
 import numpy as np
@@ -93,6 +94,6 @@ def certify_lines(run: Any, jobs: list, pairs: list) -> list | None:
         if form is None:
             form = contacts[k] = ",".join(['{"link":%d,"index":%d}'] * k) + "]}}\n"
         out.append('{"id":%s,"kind":"certify","object":%s,"force_closure":%s,"quality":%s,"margin":%s,"rank":%d%s'
-                   % (ident, obj, flags[fc], q, m, rank, head) + form % tuple(x for p in g for x in p))
+                   % (ident, obj, flags[fc], q, m, rank, head) + form % tuple(chain.from_iterable(g)))
     return out
 

@@ -6,7 +6,10 @@ import json
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from operator import itemgetter
 from typing import Any
+
+import numpy as np
 
 from ..errors import IcrError, InputError
 from .files import (
@@ -172,6 +175,82 @@ def _contact_tables(obj, opts: _Options) -> tuple:
     return sizes, buried
 
 
+def _contact_rows(data: Any) -> list | None:
+    """The contacts of a grasp written ``{"contacts": [...]}`` (a non-empty list), else None."""
+    if type(data) is dict and len(data) == 1:
+        rows = data.get("contacts")
+        if type(rows) is list and rows:
+            return rows
+    return None
+
+
+def _bulk_pairs(grasps: list, tables: tuple) -> tuple | None:
+    """:func:`_plain_pairs` of many grasps at once (``grasps``: their contact lists), or None when any is not plain.
+
+    Returns the pairs of each grasp and, when all have the same number of contacts, all of them as one int
+    array ``(B, k, 2)``.  The checks are those of :func:`_plain_pairs`, made on every contact together.
+    """
+    rows = [row for contacts in grasps for row in contacts]
+    if set(map(type, rows)) != {dict} or set(map(len, rows)) != {2}:
+        return None
+    try:
+        links = list(map(itemgetter("link"), rows))
+        index = list(map(itemgetter("index"), rows))
+    except KeyError:
+        return None
+    if set(map(type, links)) != {int} or set(map(type, index)) != {int}:
+        return None
+    sizes, buried = tables
+    try:
+        link_array, index_array = np.array(links, dtype=np.int64), np.array(index, dtype=np.int64)
+    except OverflowError:
+        return None
+    if link_array.min() < 0 or link_array.max() >= len(sizes) or index_array.min() < 0:
+        return None
+    if np.any(index_array >= np.array(sizes)[link_array]):
+        return None
+    if buried is not None:
+        offsets = np.concatenate(([0], np.cumsum(sizes)[:-1]))
+        if np.any(np.concatenate(buried)[offsets[link_array] + index_array] >= 0):
+            return None
+    pairs = list(zip(links, index))
+    counts = [len(contacts) for contacts in grasps]
+    out, start = [], 0
+    for k in counts:
+        out.append(pairs[start:start + k])
+        start += k
+    stacked = None
+    if len(set(counts)) == 1:
+        stacked = np.stack((link_array, index_array), axis=1).reshape(len(grasps), counts[0], 2)
+    return out, stacked
+
+
+def _read_members(members: list, tables: tuple, jobs: list, opts: _Options, done: Callable) -> tuple:
+    """The members ``(i, pairs, obj)`` of a certify group, their plain-looking grasps read, and ``stacked``.
+
+    Members ``(i, None, obj, rows)`` are read together (:func:`_bulk_pairs`); when some grasp among them is
+    not plain, each one alone (:func:`_plain_pairs`, else :func:`_grasp`, whose error is the job's result).
+    ``stacked``: every member's pairs as one array, when all were read together with the same size.
+    """
+    waiting = [m[3] for m in members if m[1] is None]
+    bulk = _bulk_pairs(waiting, tables) if waiting else None
+    read = iter(bulk[0]) if bulk is not None else None
+    out = []
+    for i, g, obj, _ in members:
+        if g is None and read is not None:
+            g = next(read)
+        elif g is None:
+            job = jobs[i]
+            try:
+                g = _plain_pairs(job.data["grasp"], tables) or _grasp(job.data["grasp"], job, obj, opts).pairs()
+            except Exception as exc:  # noqa: BLE001 - the job's result
+                done(i, _error(job, exc))
+                continue
+        out.append((i, g, obj))
+    stacked = bulk[1] if bulk is not None and len(waiting) == len(members) else None
+    return out, stacked
+
+
 def _plain_pairs(data: Any, tables: tuple) -> list | None:
     """The ``(link, index)`` pairs of a grasp written ``{"contacts": [{"link": L, "index": I}, ...]}``.
 
@@ -216,8 +295,6 @@ def _certify_rows(obj, grasps: list, opts: _Options) -> list:
     names = BOTH_BACKENDS if opts.backend == BOTH else (opts.backend,)
     runs = {n: _certify_run(obj, grasps, opts, n) for n in names}
     for m in opts.measures:  # one field per requested measure
-        import numpy as np
-
         for n in names:
             extra = certify_many(obj, grasps, backend=n, basis=opts.basis, mu=opts.mu, cone_edges=opts.cone_edges,
                                  measure=m, task=None if opts.task is None else np.array(opts.task))
@@ -353,16 +430,17 @@ class _Results:
         return "".join(t for t, _ in self.items).encode("utf-8"), [e for _, e in self.items]
 
 
-def _group_rows(obj, grasps: list, opts: _Options, jobs: list | None = None) -> tuple:
+def _group_rows(obj, grasps: list, opts: _Options, jobs: list | None = None, stacked=None) -> tuple:
     """``(lines, rows)`` of certify jobs on one object with the same options (one certify_many call per backend).
 
     With ``jobs`` (the encoded form of :func:`run_chunk`), a plain certification's lines
     (:func:`~icr_opt.jobs.lines.certify_lines`) and no rows; else no lines and one row per grasp (an exception
-    for a grasp that fails alone: the failing job is isolated).
+    for a grasp that fails alone: the failing job is isolated).  ``stacked``: the same grasps as one
+    ``(B, k, 2)`` array, when known (what certify_many would make of the lists).
     """
     try:
         if jobs is not None and opts.backend != BOTH and not opts.measures:
-            run = _certify_run(obj, grasps, opts, opts.backend)
+            run = _certify_run(obj, grasps if stacked is None else stacked, opts, opts.backend)
             texts = certify_lines(run, jobs, grasps)
             return (texts, None) if texts is not None else (None, run.rows())
         return None, _certify_rows(obj, grasps, opts)
@@ -410,14 +488,21 @@ def run_chunk(jobs: list, defaults: JobDefaults = JobDefaults(), cache: ObjectCa
             key = (job.object_path, opts)
             if key not in tables:
                 tables[key] = _contact_tables(obj, opts)
-            g = _plain_pairs(job.data["grasp"], tables[key]) or _grasp(job.data["grasp"], job, obj, opts).pairs()
-            groups.setdefault(key, []).append((i, g, obj))
+            data = job.data["grasp"]
+            contacts = _contact_rows(data)  # plain-looking contacts: read with the group's (_read_members)
+            g = None if contacts is not None else _grasp(data, job, obj, opts).pairs()
+            groups.setdefault(key, []).append((i, g, obj, contacts))
         except Exception as exc:  # noqa: BLE001 - every failure of a job is that job's result
             done(i, _error(job, exc))
-    for (_, opts), members in groups.items():
+    for key, members in groups.items():
+        opts = key[1]
+        members, stacked = _read_members(members, tables[key], jobs, opts, done)
+        if not members:
+            continue
         obj = members[0][2]
         grasps = [g for _, g, _ in members]
-        texts, rows = _group_rows(obj, grasps, opts, [jobs[i] for i, _, _ in members] if encoded else None)
+        texts, rows = _group_rows(obj, grasps, opts, [jobs[i] for i, _, _ in members] if encoded else None,
+                                  stacked)
         if texts is not None:
             out.lines([i for i, _, _ in members], texts, jobs)
             continue
