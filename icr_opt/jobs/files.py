@@ -7,6 +7,7 @@ import json
 import os
 from contextlib import contextmanager
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
 from typing import Any
 
@@ -83,9 +84,9 @@ class Job:
     object_path: Any = None
     text: str | None = field(default=None, init=False, repr=False, compare=False)
 
-    @property
+    @cached_property
     def key(self) -> str:
-        """The id as JSON text (``1`` and ``"1"`` are different ids)."""
+        """The id as JSON text (``1`` and ``"1"`` are different ids; worked out once per job)."""
         return id_key(self.id)
 
 

@@ -17,8 +17,6 @@ from typing import Any
 
 import numpy as np
 
-from .files import id_key
-
 __all__ = ["certify_lines", "dump_text", "result_failed"]
 
 _ENCODER: list = []
@@ -82,7 +80,7 @@ def certify_lines(run: Any, jobs: list, pairs: list) -> list | None:
     for job, fc, q, m, rank, g in zip(jobs, run.force_closure.tolist(), _numbers(run.quality), _numbers(margin),
                                       run.rank.tolist(), pairs):
         jid = job.id
-        ident = id_key(jid) if type(jid) is int or type(jid) is str else enc(jid)
+        ident = job.key if type(jid) is int or type(jid) is str else enc(jid)  # the key is the id's JSON text
         spec = job.data.get("object")
         obj = objects.get(spec) if type(spec) is str else None
         if obj is None:

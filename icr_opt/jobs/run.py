@@ -418,7 +418,7 @@ class _Results:
 
     def lines(self, indices: list, texts: list, jobs: list) -> None:
         """The lines of plain certify results (:func:`~icr_opt.jobs.lines.certify_lines`): none failed."""
-        entries = [(id_key(jobs[i].id), False) for i in indices]
+        entries = [(jobs[i].key, False) for i in indices]
         for i, text, entry in zip(indices, texts, entries):
             self.items[i] = (text, entry)
         if self.emit is not None:
