@@ -179,3 +179,29 @@ def test_grasps_read_together_give_the_results_of_grasps_read_one_by_one(monkeyp
     one_by_one = run_chunk(jobs, JobDefaults()), run_chunk(jobs, JobDefaults(), encoded=True)
     assert one_by_one == together
     assert sum("error" in r for r in together[0]) == len(odd_grasps) - 1  # the point contact is snapped
+
+
+def test_the_command_freezes_its_heap_only_while_it_runs(tmp_path, monkeypatch):
+    """The batch command keeps its jobs out of the collector's walks during the run, and gives them back after."""
+    import gc
+
+    from icr_opt.cli import main
+    from icr_opt.jobs import run as jobs_run
+
+    obj = icr_opt.load_object("paper_ex1")
+    path = tmp_path / "jobs.jsonl"
+    path.write_text("".join(json.dumps({"id": i, "object": "paper_ex1", "grasp": _contacts(obj, np.random.default_rng(i), 4)})
+                            + "\n" for i in range(5)), encoding="utf-8")
+    frozen = []
+    real = jobs_run.run_chunk
+
+    def run_chunk(*a, **kw):
+        frozen.append(gc.get_freeze_count())
+        return real(*a, **kw)
+
+    monkeypatch.setattr("icr_opt.jobs.run_chunk", run_chunk)
+    assert gc.get_freeze_count() == 0
+    assert main(["batch", str(path), "--out", str(tmp_path / "o.jsonl"), "--quiet"]) == 0
+    assert frozen and all(n > 0 for n in frozen)
+    assert gc.get_freeze_count() == 0
+    assert len((tmp_path / "o.jsonl").read_text(encoding="utf-8").splitlines()) == 5

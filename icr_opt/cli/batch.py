@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from contextlib import contextmanager
 
 from ..errors import InputError
 
@@ -170,16 +171,25 @@ def _or(value, default):
     return default if value is None else value
 
 
-def _freeze_heap() -> None:
-    """The jobs and the modules live until the command ends: out of the garbage collector's walks from now on.
+@contextmanager
+def _frozen_heap():
+    """The jobs and the modules live until the run ends: out of the garbage collector's walks while it runs.
 
     Without it every full collection during the run walks the whole job file's
-    values again (a large share of a certify batch's time); ``gc.freeze`` is the
-    process's own setting, which the command (not the library) may change.
+    values again (a large share of a certify batch's time).  ``gc.freeze`` is
+    the process's setting, which the command (not the library) may change; it
+    is undone after the run (unless something had frozen objects before), so a
+    process that calls the command in-process collects them as before.
     """
     import gc
 
+    thaw = gc.get_freeze_count() == 0
     gc.freeze()
+    try:
+        yield
+    finally:
+        if thaw:
+            gc.unfreeze()
 
 
 def run_batch_command(args) -> int:
@@ -199,8 +209,8 @@ def run_batch_command(args) -> int:
         jobs = read_jobs(args.jobs)
         if pool is None and args.scheduler is None:  # this process runs the jobs: their imports before the
             import_worker_modules()                     # clock starts, so the summary's jobs/s are the jobs'
-        _freeze_heap()
-        return _run(args, args.jobs, jobs, workers=args.workers, scheduler=args.scheduler, pool=pool)
+        with _frozen_heap():
+            return _run(args, args.jobs, jobs, workers=args.workers, scheduler=args.scheduler, pool=pool)
     finally:
         if pool is not None:
             pool.shutdown(wait=True, cancel_futures=True)
@@ -215,5 +225,5 @@ def certify_batch(args) -> int:
         raise InputError("--batch needs --out RESULTS.jsonl", field="--out")
     load_object(args.object)  # a bad object is bad input for the whole run, not a failure of each grasp
     jobs = jobs_from_grasps(args.batch, args.object)
-    _freeze_heap()
-    return _run(args, args.batch, jobs)
+    with _frozen_heap():
+        return _run(args, args.batch, jobs)
