@@ -37,9 +37,10 @@ Parquet file atomically when a run completes.
 :func:`run_batch` runs the jobs in this process, in a local process pool,
 or on a Dask cluster; in every case the work is :func:`run_chunk`, so the
 results are the same.  Library code: nothing here prints; progress goes to
-a hook.  Modules: :mod:`~icr_opt.jobs.files` (job files, ids, options),
-:mod:`~icr_opt.jobs.run` (:func:`run_chunk`), :mod:`~icr_opt.jobs.log`
-(:class:`ResultLog`); the runners are here.
+a hook.  Modules: :mod:`~icr_opt.jobs.files` (job files, ids, options, the
+jobs as they travel to a worker), :mod:`~icr_opt.jobs.run` (:func:`run_chunk`),
+:mod:`~icr_opt.jobs.lines` (the result lines, plain certify ones written from
+the arrays), :mod:`~icr_opt.jobs.log` (:class:`ResultLog`); the runners are here.
 """
 
 from __future__ import annotations
@@ -59,11 +60,14 @@ from .files import (
     Job,
     JobDefaults,
     backend_choices,
+    gc_paused,
     id_key,
     jobs_from_grasps,
+    pack_jobs,
     read_jobs,
+    unpack_jobs,
 )
-from .log import ResultLog, encode_results
+from .log import ResultLog
 from .run import ObjectCache, _error, result_failed, run_chunk
 
 __all__ = [
@@ -110,6 +114,12 @@ def _certify_job(job: Job) -> bool:
     return "grasp" in job.data and "solve" not in job.data
 
 
+def _only_certify(jobs: list) -> bool:
+    """A chunk of certify jobs only: short work that makes no garbage cycles, run with the collector paused
+    (:func:`~icr_opt.jobs.files.gc_paused`; a solve job's search runs with it)."""
+    return all(_certify_job(j) for j in jobs)
+
+
 def _certify_chunk(jobs: list, workers: int) -> int:
     """Certify jobs per chunk by default: :data:`DEFAULT_CERTIFY_CHUNK`, smaller when that would leave workers idle."""
     if workers <= 1:
@@ -122,15 +132,20 @@ def _chunks(jobs: list, size: int, certify_size: int | None = None) -> list:
     """Jobs grouped by object (so a worker sees each object in few chunks), ``size`` per chunk.
 
     With ``certify_size``, the certify jobs (``grasp``, no ``solve``) go in chunks of that size
-    after the chunks of the other jobs.
+    after the chunks of the other jobs.  Within each kind the jobs are in the order of their object
+    paths (as text), then in their own order.
     """
     if certify_size is not None:
-        certify = [j for j in jobs if _certify_job(j)]
+        certify, other = [], []
+        for j in jobs:
+            (certify if _certify_job(j) else other).append(j)
         if certify:
-            other = [j for j in jobs if not _certify_job(j)]
             return _chunks(other, size) + _chunks(certify, certify_size)
-    order = sorted(range(len(jobs)), key=lambda i: (str(jobs[i].object_path), i))
-    return [[jobs[i] for i in order[s:s + size]] for s in range(0, len(order), size)]
+    by_object: dict = {}
+    for j in jobs:  # a stable sort by object path: one bucket per object
+        by_object.setdefault(str(j.object_path), []).append(j)
+    order = [j for key in sorted(by_object) for j in by_object[key]]
+    return [order[s:s + size] for s in range(0, len(order), size)]
 
 
 def _watch_parent(parent: int) -> None:
@@ -152,14 +167,18 @@ def _pool_worker_init(parent: int) -> None:
 
     The worker also imports what a chunk needs (the batched certification, the hull backend, the object
     loader) now, at its start: a pool started early (:func:`start_workers`) does it while the parent still
-    reads the job file, and a chunk's time is then its jobs'.
+    reads the job file, and a chunk's time is then its jobs'.  Those modules live as long as the worker:
+    they are frozen out of the garbage collector's walks (``gc.freeze``, in this process of the pool's own),
+    which would otherwise go over them again and again while the chunks run.
     """
+    import gc
     import signal
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     _release_fork_server()
     threading.Thread(target=_watch_parent, args=(os.getppid(),), daemon=True).start()
     import_worker_modules()  # already imported when a fork server preloaded them
+    gc.freeze()
 
 
 def _release_fork_server() -> None:
@@ -246,14 +265,15 @@ def _run_bounded(submit: Callable, wait_some: Callable, chunks: list, in_flight:
 
 
 class _Pending:
-    """Results of this process not yet written: ``record`` gets them in one list per flush.
+    """Results of this process not yet written, as lines (:func:`run_chunk` ``encoded``): ``record`` gets them
+    joined, ``(bytes, [(id key, failed), ...])``, once per flush.
 
     :meth:`add` writes at once when ``seconds`` have passed since the last
     write (0: every result at once, as a line per job); the runner flushes at
     the end of every chunk, so a crash loses at most the chunk in progress.
     """
 
-    def __init__(self, record: Callable[[list], None], seconds: float):
+    def __init__(self, record: Callable[[tuple], None], seconds: float):
         import time
 
         self._clock = time.monotonic
@@ -262,15 +282,21 @@ class _Pending:
         self._results: list = []
         self._last = self._clock()
 
-    def add(self, result: dict) -> None:
-        self._results.append(result)
+    def add(self, encoded: tuple) -> None:
+        data, index = encoded
+        if self._seconds <= 0 and len(index) > 1:  # a line per job: the lines of a group one write each
+            for line, entry in zip(data.splitlines(keepends=True), index):
+                self._results.append((line, [entry]))
+                self.flush()
+            return
+        self._results.append(encoded)
         if self._clock() - self._last >= self._seconds:
             self.flush()
 
     def flush(self) -> None:
         results, self._results = self._results, []
         if results:
-            self._record(results)
+            self._record((b"".join(data for data, _ in results), [e for _, index in results for e in index]))
         self._last = self._clock()
 
 
@@ -361,11 +387,11 @@ def run_batch(jobs: list, log: ResultLog, defaults: JobDefaults = JobDefaults(),
         if started:
             started(summary)
         cache = ObjectCache()
-        pending = _Pending(record, flush_seconds)
+        pending = _Pending(record_encoded, flush_seconds)
         try:
             for c in chunks:  # one write (and fsync) per chunk, or sooner when flush_seconds have passed
-                with _blas(blas_threads):
-                    run_chunk(c, defaults, cache, emit=pending.add)
+                with _blas(blas_threads), gc_paused(_only_certify(c)):
+                    run_chunk(c, defaults, cache, emit=pending.add, encoded=True)
                 pending.flush()
         except BaseException:
             pending.flush()  # Ctrl-C or an error of the runner: the finished jobs' results are kept
@@ -384,14 +410,16 @@ def _blas(threads: int | None):
     return blas_threads(threads)
 
 
-def _worker_chunk(jobs: list, defaults: JobDefaults, blas_threads: int | None) -> tuple:
+def _worker_chunk(packed, defaults: JobDefaults, blas_threads: int | None) -> tuple:
     """:func:`run_chunk` in a worker (its own object cache), its BLAS limited to ``blas_threads`` threads.
 
-    Returns the results encoded as lines (:func:`~icr_opt.jobs.log.encode_results`): the encoding runs
-    in the workers, and the process that writes the file only writes bytes.
+    ``packed``: the jobs as :func:`~icr_opt.jobs.files.pack_jobs` sends them.  Returns the results encoded
+    as lines (``run_chunk(..., encoded=True)``, the bytes of :func:`~icr_opt.jobs.log.encode_results`): the
+    encoding runs in the workers, and the process that writes the file only writes bytes.
     """
-    with _blas(blas_threads):
-        return encode_results(run_chunk(jobs, defaults))
+    jobs = unpack_jobs(packed)
+    with _blas(blas_threads), gc_paused(_only_certify(jobs)):
+        return run_chunk(jobs, defaults, encoded=True)
 
 
 def _new_pool(workers: int):
@@ -431,7 +459,7 @@ def _run_pool(chunks, work: tuple, workers, records: tuple, failed_chunk, pool=N
                 while not broken and queue and len(pending) < 2 * workers:
                     c = queue.popleft()
                     try:
-                        pending[ex.submit(_worker_chunk, c, *work)] = c
+                        pending[ex.submit(_worker_chunk, pack_jobs(c), *work)] = c
                     except BrokenProcessPool:
                         queue.appendleft(c)
                         broken = True
@@ -464,7 +492,7 @@ def _isolate(jobs: list, work: tuple, records: tuple) -> None:
     try:
         for job in jobs:
             try:
-                record_encoded(ex.submit(_worker_chunk, [job], *work).result())
+                record_encoded(ex.submit(_worker_chunk, pack_jobs([job]), *work).result())
             except BrokenProcessPool:
                 record([_error(job, IcrError("the worker process running this job died (killed, out of memory,"
                                              " or a crash in native code); rerun with --retry-failed to try"
@@ -505,7 +533,7 @@ def _run_dask(chunks, work: tuple, scheduler, workers, record, failed_chunk, con
 
         try:
             connected()
-            _run_bounded(lambda c: client.submit(_worker_chunk, c, *work, pure=False),
+            _run_bounded(lambda c: client.submit(_worker_chunk, pack_jobs(c), *work, pure=False),
                          lambda fs: wait(fs, return_when="FIRST_COMPLETED").done, chunks, 2 * n, on_done)
         finally:
             client.close()

@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import gc
 import json
 import os
-from dataclasses import dataclass
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
 from typing import Any
 
@@ -12,7 +15,8 @@ from ..backends import backend_names
 from ..choices import BOTH  # the backend value that is no backend (defined there for the CLI's parser)
 from ..errors import InputError
 
-__all__ = ["BOTH", "BOTH_BACKENDS", "backend_choices", "DEFAULT_CERTIFY_CHUNK", "DEFAULT_JOB_CHUNK", "Job", "JobDefaults", "id_key", "read_jobs", "jobs_from_grasps"]
+__all__ = ["BOTH", "BOTH_BACKENDS", "backend_choices", "DEFAULT_CERTIFY_CHUNK", "DEFAULT_JOB_CHUNK", "Job", "JobDefaults", "id_key", "read_jobs", "jobs_from_grasps", "pack_jobs",
+           "unpack_jobs", "gc_paused"]
 
 
 #: The backends :data:`BOTH` runs: the first certifies (and, for a solve job, searches), the second checks it.
@@ -67,6 +71,10 @@ class Job:
     object_path : str or None
         ``data["object"]`` made absolute when it names an existing file
         (workers may run elsewhere), else as given.
+    text : str or None
+        The line of the job file that ``data`` was parsed from (set by :func:`read_jobs`, not an argument:
+        a copy with other ``data`` has none); a worker gets this text rather than the pickled ``data``
+        (:func:`pack_jobs`).
     """
 
     id: Any
@@ -74,10 +82,11 @@ class Job:
     data: dict
     source: str = ""
     object_path: Any = None
+    text: str | None = field(default=None, init=False, repr=False, compare=False)
 
-    @property
+    @cached_property
     def key(self) -> str:
-        """The id as JSON text (``1`` and ``"1"`` are different ids)."""
+        """The id as JSON text (``1`` and ``"1"`` are different ids; worked out once per job)."""
         return id_key(self.id)
 
 
@@ -91,8 +100,30 @@ def _valid_id(value: Any) -> bool:
     return (isinstance(value, str) and value != "") or (isinstance(value, int) and not isinstance(value, bool))
 
 
+@contextmanager
+def gc_paused(pause: bool = True):
+    """A block in which the cyclic garbage collector pauses (``pause``); it resumes after the block.
+
+    For blocks that build many objects and no garbage cycles: parsed JSON
+    (the job file, a worker's chunk) and a chunk of certify jobs.  Paused, the
+    collector does not walk the growing heap again and again (several times
+    the parse itself on a large job file, a tenth of a certify chunk); a
+    block that did make cyclic garbage has it collected once the block ends.
+    Only a collector that was running is resumed (the setting is the
+    process's, as :func:`icr_opt.threads.blas_threads`'s BLAS limit is).
+    """
+    running = pause and gc.isenabled()
+    if running:
+        gc.disable()
+    try:
+        yield
+    finally:
+        if running:
+            gc.enable()
+
+
 def _json_lines(path: str | os.PathLike, what: str) -> list:
-    """``(line number, parsed value)`` for every non-blank line; errors name the file and line.
+    """``(line number, parsed value, text)`` for every non-blank line; errors name the file and line.
 
     A line is parsed as the object, grasp and result files are
     (:func:`icr_opt.io.parse_json`): an object with a duplicate key, where
@@ -107,16 +138,17 @@ def _json_lines(path: str | os.PathLike, what: str) -> list:
     raw = read_user_file(path, "JSON-lines file", max_bytes=None)
     lines = raw.replace("\r\n", "\n").replace("\r", "\n").split("\n")  # the lines text-mode reading gives
     out = []
-    for n, text in enumerate(lines, start=1):
-        if not text.strip():
-            continue
-        try:
-            value = parse_json(text)
-        except _DuplicateKey as exc:
-            raise InputError(f"duplicate key {exc.args[0]!r} in one JSON object", src, f"line {n}") from None
-        except (ValueError, RecursionError) as exc:
-            raise InputError(f"not a JSON line ({exc})", src, f"line {n}") from None
-        out.append((n, value))
+    with gc_paused():
+        for n, text in enumerate(lines, start=1):
+            if not text.strip():
+                continue
+            try:
+                value = parse_json(text)
+            except _DuplicateKey as exc:
+                raise InputError(f"duplicate key {exc.args[0]!r} in one JSON object", src, f"line {n}") from None
+            except (ValueError, RecursionError) as exc:
+                raise InputError(f"not a JSON line ({exc})", src, f"line {n}") from None
+            out.append((n, value, text))
     if not out:
         raise InputError(f"no {what}: the file is empty or has only blank lines (one {what} per line, as JSON)", src)
     return out
@@ -145,9 +177,14 @@ def _unique(jobs: list, src: str) -> list:
 def read_jobs(path: str | os.PathLike) -> list[Job]:
     """The jobs of a job file (see the module docstring)."""
     src = str(path)
+    with gc_paused():  # the lines' values and their jobs: no cycles
+        return _unique(_jobs_of_lines(_json_lines(path, "job"), src), src)
+
+
+def _jobs_of_lines(lines: list, src: str) -> list:
     jobs = []
     resolved: dict = {}  # object spec -> its resolved path: one stat per object, not per job
-    for n, value in _json_lines(path, "job"):
+    for n, value, text in lines:
         if not isinstance(value, dict):
             raise InputError(f"a job must be a JSON object, got {type(value).__name__}", src, f"line {n}")
         jid = value.get("id", n)
@@ -161,8 +198,10 @@ def read_jobs(path: str | os.PathLike) -> list[Job]:
             where = resolved[spec]
         else:
             where = _resolve_object(spec)
-        jobs.append(Job(jid, n, value, src, where))
-    return _unique(jobs, src)
+        job = Job(jid, n, value, src, where)
+        object.__setattr__(job, "text", text)  # frozen: the field is set once, here
+        jobs.append(job)
+    return jobs
 
 
 def jobs_from_grasps(path: str | os.PathLike, obj_spec: str) -> list[Job]:
@@ -173,7 +212,7 @@ def jobs_from_grasps(path: str | os.PathLike, obj_spec: str) -> list[Job]:
     src = str(path)
     jobs = []
     resolved = _resolve_object(obj_spec)
-    for n, value in _json_lines(path, "grasp"):
+    for n, value, _ in _json_lines(path, "grasp"):
         if not isinstance(value, dict):
             raise InputError(f"a grasp must be a JSON object, got {type(value).__name__}", src, f"line {n}")
         grasp = dict(value)
@@ -183,3 +222,33 @@ def jobs_from_grasps(path: str | os.PathLike, obj_spec: str) -> list[Job]:
                              f"line {n}.id")
         jobs.append(Job(jid, n, {"id": jid, "object": obj_spec, "grasp": grasp}, src, resolved))
     return _unique(jobs, src)
+
+
+def pack_jobs(jobs: list) -> Any:
+    """``jobs`` as they travel to a worker (:func:`unpack_jobs` gives them back, equal).
+
+    Jobs read from one file (:func:`read_jobs`) travel as their lines of text with their ids, line numbers
+    and object paths: a few strings and numbers per job, where a pickled ``data`` is a dozen objects to write
+    in the process that hands out the work and to rebuild in the worker.  Other jobs travel as they are.
+    """
+    if not jobs or any(j.text is None for j in jobs) or any(j.source != jobs[0].source for j in jobs):
+        return list(jobs)
+    return (jobs[0].source, [j.id for j in jobs], [j.line for j in jobs], [j.object_path for j in jobs],
+            [j.text for j in jobs])
+
+
+def unpack_jobs(packed: Any) -> list:
+    """The jobs of :func:`pack_jobs`: the lines are parsed again, at once (each was checked by :func:`read_jobs`)."""
+    if isinstance(packed, list):
+        return packed
+    source, ids, lines, paths, texts = packed
+    with gc_paused():
+        data = json.loads("[" + ",".join(texts) + "]")  # valid lines, each one value: one array of them
+        if len(data) != len(ids):
+            raise InputError("a packed chunk of jobs does not match its lines", source)
+        jobs = []
+        for jid, line, value, where, text in zip(ids, lines, data, paths, texts):
+            job = Job(jid, line, value, source, where)
+            object.__setattr__(job, "text", text)
+            jobs.append(job)
+    return jobs

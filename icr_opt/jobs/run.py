@@ -6,10 +6,24 @@ import json
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from operator import itemgetter
 from typing import Any
 
+import numpy as np
+
 from ..errors import IcrError, InputError
-from .files import _JOB_KEYS, _OPTIMIZE_KEYS, _SOLVE_KEYS, BOTH, BOTH_BACKENDS, Job, JobDefaults, backend_choices
+from .files import (
+    _JOB_KEYS,
+    _OPTIMIZE_KEYS,
+    _SOLVE_KEYS,
+    BOTH,
+    BOTH_BACKENDS,
+    Job,
+    JobDefaults,
+    backend_choices,
+    id_key,
+)
+from .lines import certify_lines, dump_text, result_failed
 
 __all__ = ["ObjectCache", "run_chunk", "result_failed"]
 
@@ -115,11 +129,15 @@ def _options(job: Job, defaults: JobDefaults) -> _Options:
     return _Options(backend, basis, mu, defaults.certificates, allow, defaults.cone_edges, measures, task)
 
 
+#: The fields of a job that are not options (a job with only these has the run's defaults).
+_NO_OPTIONS = frozenset(("id", "object", "grasp"))
+
+
 def _cached_options(job: Job, defaults: JobDefaults, memo: dict) -> _Options:
     """:func:`_options`, shared by the jobs of a chunk that set the same option fields to the same values."""
     d = job.data
     try:
-        key = tuple((k, type(d[k]), d[k]) for k in d if k not in ("id", "object", "grasp"))
+        key = () if d.keys() <= _NO_OPTIONS else tuple((k, type(d[k]), d[k]) for k in d if k not in _NO_OPTIONS)
         hash(key)
     except TypeError:  # an unhashable value: read this job's options alone
         return _options(job, defaults)
@@ -157,6 +175,82 @@ def _contact_tables(obj, opts: _Options) -> tuple:
     return sizes, buried
 
 
+def _contact_rows(data: Any) -> list | None:
+    """The contacts of a grasp written ``{"contacts": [...]}`` (a non-empty list), else None."""
+    if type(data) is dict and len(data) == 1:
+        rows = data.get("contacts")
+        if type(rows) is list and rows:
+            return rows
+    return None
+
+
+def _bulk_pairs(grasps: list, tables: tuple) -> tuple | None:
+    """:func:`_plain_pairs` of many grasps at once (``grasps``: their contact lists), or None when any is not plain.
+
+    Returns the pairs of each grasp and, when all have the same number of contacts, all of them as one int
+    array ``(B, k, 2)``.  The checks are those of :func:`_plain_pairs`, made on every contact together.
+    """
+    rows = [row for contacts in grasps for row in contacts]
+    if set(map(type, rows)) != {dict} or set(map(len, rows)) != {2}:
+        return None
+    try:
+        links = list(map(itemgetter("link"), rows))
+        index = list(map(itemgetter("index"), rows))
+    except KeyError:
+        return None
+    if set(map(type, links)) != {int} or set(map(type, index)) != {int}:
+        return None
+    sizes, buried = tables
+    try:
+        link_array, index_array = np.array(links, dtype=np.int64), np.array(index, dtype=np.int64)
+    except OverflowError:
+        return None
+    if link_array.min() < 0 or link_array.max() >= len(sizes) or index_array.min() < 0:
+        return None
+    if np.any(index_array >= np.array(sizes)[link_array]):
+        return None
+    if buried is not None:
+        offsets = np.concatenate(([0], np.cumsum(sizes)[:-1]))
+        if np.any(np.concatenate(buried)[offsets[link_array] + index_array] >= 0):
+            return None
+    pairs = list(zip(links, index))
+    counts = [len(contacts) for contacts in grasps]
+    out, start = [], 0
+    for k in counts:
+        out.append(pairs[start:start + k])
+        start += k
+    stacked = None
+    if len(set(counts)) == 1:
+        stacked = np.stack((link_array, index_array), axis=1).reshape(len(grasps), counts[0], 2)
+    return out, stacked
+
+
+def _read_members(members: list, tables: tuple, jobs: list, opts: _Options, done: Callable) -> tuple:
+    """The members ``(i, pairs, obj)`` of a certify group, their plain-looking grasps read, and ``stacked``.
+
+    Members ``(i, None, obj, rows)`` are read together (:func:`_bulk_pairs`); when some grasp among them is
+    not plain, each one alone (:func:`_plain_pairs`, else :func:`_grasp`, whose error is the job's result).
+    ``stacked``: every member's pairs as one array, when all were read together with the same size.
+    """
+    waiting = [m[3] for m in members if m[1] is None]
+    bulk = _bulk_pairs(waiting, tables) if waiting else None
+    read = iter(bulk[0]) if bulk is not None else None
+    out = []
+    for i, g, obj, _ in members:
+        if g is None and read is not None:
+            g = next(read)
+        elif g is None:
+            job = jobs[i]
+            try:
+                g = _plain_pairs(job.data["grasp"], tables) or _grasp(job.data["grasp"], job, obj, opts).pairs()
+            except Exception as exc:  # noqa: BLE001 - the job's result
+                done(i, _error(job, exc))
+                continue
+        out.append((i, g, obj))
+    stacked = bulk[1] if bulk is not None and len(waiting) == len(members) else None
+    return out, stacked
+
+
 def _plain_pairs(data: Any, tables: tuple) -> list | None:
     """The ``(link, index)`` pairs of a grasp written ``{"contacts": [{"link": L, "index": I}, ...]}``.
 
@@ -186,16 +280,21 @@ def _plain_pairs(data: Any, tables: tuple) -> list | None:
     return pairs
 
 
+def _certify_run(obj, grasps: list, opts: _Options, name: str):
+    """The certification of ``grasps`` on ``obj`` by backend ``name`` with the job's options (measure l1)."""
+    from ..batch import certify_many
+
+    return certify_many(obj, grasps, backend=name, basis=opts.basis, mu=opts.mu, certificates=opts.certificates,
+                        cone_edges=opts.cone_edges)
+
+
 def _certify_rows(obj, grasps: list, opts: _Options) -> list:
     """Result fields for resolved grasps on one object (one certify_many call per backend)."""
     from ..batch import certify_many, compare_certifications
 
     names = BOTH_BACKENDS if opts.backend == BOTH else (opts.backend,)
-    runs = {n: certify_many(obj, grasps, backend=n, basis=opts.basis, mu=opts.mu, certificates=opts.certificates,
-                            cone_edges=opts.cone_edges) for n in names}
+    runs = {n: _certify_run(obj, grasps, opts, n) for n in names}
     for m in opts.measures:  # one field per requested measure
-        import numpy as np
-
         for n in names:
             extra = certify_many(obj, grasps, backend=n, basis=opts.basis, mu=opts.mu, cone_edges=opts.cone_edges,
                                  measure=m, task=None if opts.task is None else np.array(opts.task))
@@ -299,8 +398,64 @@ def _solve(job: Job, obj, opts: _Options) -> dict:
     return out
 
 
+class _Results:
+    """Where :func:`run_chunk` puts each job's result: the dict, or (``encoded``) its line and ``(id key, failed)``."""
+
+    def __init__(self, n: int, emit: Callable | None, encoded: bool):
+        self.items: list = [None] * n
+        self.emit, self.encoded = emit, encoded
+
+    def done(self, i: int, result: dict) -> None:
+        if not self.encoded:
+            self.items[i] = result
+            if self.emit is not None:
+                self.emit(result)
+            return
+        text, entry = dump_text(result), (id_key(result["id"]), result_failed(result))
+        self.items[i] = (text, entry)
+        if self.emit is not None:
+            self.emit((text.encode("utf-8"), [entry]))
+
+    def lines(self, indices: list, texts: list, jobs: list) -> None:
+        """The lines of plain certify results (:func:`~icr_opt.jobs.lines.certify_lines`): none failed."""
+        entries = [(jobs[i].key, False) for i in indices]
+        for i, text, entry in zip(indices, texts, entries):
+            self.items[i] = (text, entry)
+        if self.emit is not None:
+            self.emit(("".join(texts).encode("utf-8"), entries))
+
+    def value(self):
+        if not self.encoded:
+            return self.items
+        return "".join(t for t, _ in self.items).encode("utf-8"), [e for _, e in self.items]
+
+
+def _group_rows(obj, grasps: list, opts: _Options, jobs: list | None = None, stacked=None) -> tuple:
+    """``(lines, rows)`` of certify jobs on one object with the same options (one certify_many call per backend).
+
+    With ``jobs`` (the encoded form of :func:`run_chunk`), a plain certification's lines
+    (:func:`~icr_opt.jobs.lines.certify_lines`) and no rows; else no lines and one row per grasp (an exception
+    for a grasp that fails alone: the failing job is isolated).  ``stacked``: the same grasps as one
+    ``(B, k, 2)`` array, when known (what certify_many would make of the lists).
+    """
+    try:
+        if jobs is not None and opts.backend != BOTH and not opts.measures:
+            run = _certify_run(obj, grasps if stacked is None else stacked, opts, opts.backend)
+            texts = certify_lines(run, jobs, grasps)
+            return (texts, None) if texts is not None else (None, run.rows())
+        return None, _certify_rows(obj, grasps, opts)
+    except Exception:  # noqa: BLE001 - isolate the job that fails
+        rows = []
+        for g in grasps:
+            try:
+                rows.append(_certify_rows(obj, [g], opts)[0])
+            except Exception as exc:  # noqa: BLE001
+                rows.append(exc)
+        return None, rows
+
+
 def run_chunk(jobs: list, defaults: JobDefaults = JobDefaults(), cache: ObjectCache | None = None,
-              emit: Callable[[dict], None] | None = None) -> list:
+              emit: Callable | None = None, *, encoded: bool = False):
     """Run ``jobs`` and return one result dict per job (``"error"`` for a failed job), in job order.
 
     Certify jobs on the same object with the same options go through one
@@ -309,17 +464,18 @@ def run_chunk(jobs: list, defaults: JobDefaults = JobDefaults(), cache: ObjectCa
     ``emit``, when given, is called with each result as soon as it is final
     (in completion order), so that a caller can record it before the rest
     of the chunk has run.
+
+    ``encoded=True`` returns the results as the results file holds them: ``(bytes, [(id key, failed), ...])``
+    (:func:`~icr_opt.jobs.log.encode_results` of the dicts, the same bytes; plain certify results are written
+    from the arrays, :func:`~icr_opt.jobs.lines.certify_lines`), and ``emit`` gets such pairs (a job's, or
+    a certify group's).
     """
     cache = _worker_cache() if cache is None else cache
-    results: list = [None] * len(jobs)
+    out = _Results(len(jobs), emit, encoded)
+    done = out.done
     groups: dict = {}
     tables: dict = {}
     options: dict = {}
-
-    def done(i: int, result: dict) -> None:
-        results[i] = result
-        if emit is not None:
-            emit(result)
 
     for i, job in enumerate(jobs):
         try:
@@ -332,21 +488,24 @@ def run_chunk(jobs: list, defaults: JobDefaults = JobDefaults(), cache: ObjectCa
             key = (job.object_path, opts)
             if key not in tables:
                 tables[key] = _contact_tables(obj, opts)
-            g = _plain_pairs(job.data["grasp"], tables[key]) or _grasp(job.data["grasp"], job, obj, opts).pairs()
-            groups.setdefault(key, []).append((i, g, obj))
+            data = job.data["grasp"]
+            contacts = _contact_rows(data)  # plain-looking contacts: read with the group's (_read_members)
+            g = None if contacts is not None else _grasp(data, job, obj, opts).pairs()
+            groups.setdefault(key, []).append((i, g, obj, contacts))
         except Exception as exc:  # noqa: BLE001 - every failure of a job is that job's result
             done(i, _error(job, exc))
-    for (_, opts), members in groups.items():
+    for key, members in groups.items():
+        opts = key[1]
+        members, stacked = _read_members(members, tables[key], jobs, opts, done)
+        if not members:
+            continue
         obj = members[0][2]
-        try:
-            rows = _certify_rows(obj, [g for _, g, _ in members], opts)
-        except Exception:  # noqa: BLE001 - isolate the job that fails
-            rows = []
-            for _, g, _ in members:
-                try:
-                    rows.append(_certify_rows(obj, [g], opts)[0])
-                except Exception as exc:  # noqa: BLE001
-                    rows.append(exc)
+        grasps = [g for _, g, _ in members]
+        texts, rows = _group_rows(obj, grasps, opts, [jobs[i] for i, _, _ in members] if encoded else None,
+                                  stacked)
+        if texts is not None:
+            out.lines([i for i, _, _ in members], texts, jobs)
+            continue
         for (i, g, _), row in zip(members, rows):
             job = jobs[i]
             if isinstance(row, BaseException):
@@ -354,12 +513,4 @@ def run_chunk(jobs: list, defaults: JobDefaults = JobDefaults(), cache: ObjectCa
             else:
                 done(i, {"id": job.id, "kind": "certify", "object": job.data.get("object"), **row,
                          "grasp": {"contacts": [{"link": a, "index": b} for a, b in g]}})
-    return results
-
-
-def result_failed(result: dict) -> bool:
-    """True when a result line records an error or a backend disagreement."""
-    if "error" in result:
-        return True
-    cmp = result.get("comparison") or (result.get("certification") or {}).get("comparison")
-    return isinstance(cmp, dict) and cmp.get("agree") is False
+    return out.value()
