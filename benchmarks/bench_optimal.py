@@ -23,6 +23,11 @@ the largest budget with ``cover=False`` (zone-rule regions only), for
 comparison.  Last, paper_ex4 (too large to enumerate) at 2 and 10 s, with and
 without the cover: smallest region, total and the bound's ratio.
 
+Three more instances, held out (:data:`HELD_OUT`: a rigid hexagon with 3 contacts, a 2-link triangle and
+ellipse with 2+2, a 3-link chain of polygons with 1+1+1), were written before the box walk's benchmark and run
+only there.  The optimum judges every grasp of a box, two contacts on one sample too (``verify_icrs`` draws
+them); the optimum over grasps of distinct samples only is reported beside it where it differs.
+
 Run: ``python benchmarks/bench_optimal.py [--quick] [--json] [--zones]``; ``--plot FILE.png`` also draws the mean
 fraction of the optimum against the budget.
 """
@@ -52,6 +57,9 @@ QUICK_BUDGETS = (0.5, 1.0)
 #: Instances added with the cover (issue 23): the first two were run while its constants were chosen, the last
 #: one only by the benchmark of the report.
 NEW_INSTANCES = ("rigid triangle, 4 contacts", "3-link ellipses, 2+1+1 contacts", "2-link quad+ellipse, 2+1 contacts")
+#: Held-out instances (the box walk of :mod:`icr_opt.region_cover`): written before the benchmark of the report
+#: and run there only, never while the walk was developed.
+HELD_OUT = ("rigid hexagon, 3 contacts", "2-link triangle+ellipse, 2+2 contacts", "3-link polygon chain, 1+1+1 contacts")
 FRACTIONS = (0.2, 0.4, 0.6)
 
 
@@ -69,6 +77,12 @@ def instances() -> list:
     c0 = link_from_ellipse([0, 0], [0.9, 0.4], 0.1, samples=30)
     c1 = link_from_ellipse([1.5, 0.3], [0.8, 0.35], -0.3, samples=30)
     c2 = link_from_ellipse([2.8, -0.2], [0.7, 0.45], 0.4, samples=30)
+    hexa = link_from_polygon([[0, 0], [1.8, -0.3], [2.9, 0.6], [2.5, 1.7], [0.9, 2.1], [-0.3, 1.0]], 0.2)
+    e0 = link_from_polygon([[-0.9, -0.5], [0.8, -0.6], [0.3, 0.7]], 0.13)
+    e1 = link_from_ellipse([1.5, 0.4], [0.7, 0.35], 0.5, samples=34)
+    f0 = link_from_polygon([[-0.8, -0.4], [0.7, -0.5], [0.6, 0.5], [-0.7, 0.4]], 0.12)
+    f1 = link_from_polygon([[1.0, -0.3], [2.2, -0.1], [1.7, 0.8]], 0.1)
+    f2 = link_from_polygon([[2.5, 0.0], [3.6, -0.4], [3.9, 0.5], [3.0, 0.9]], 0.11)
     return [
         ("rigid pentagon, 3 contacts", serial_object([pent], None, 0.5, name="pentagon"), (3,)),
         ("rigid ellipse, 4 contacts", serial_object([ell], None, 0.3, name="ellipse4"), (4,)),
@@ -84,6 +98,13 @@ def instances() -> list:
         # added after the cover's constants were fixed: never run before the benchmark of the report
         ("2-link quad+ellipse, 2+1 contacts", serial_object([d0, d1], [[-0.4, 0], [1.0, 0.2], [2.5, 0.7]], 0.55,
                                                             name="quad_ellipse"), (2, 1)),
+        # held out (HELD_OUT): run only by the benchmark of the report
+        ("rigid hexagon, 3 contacts", serial_object([hexa], None, 0.45, name="hexagon3"), (3,)),
+        ("2-link triangle+ellipse, 2+2 contacts", serial_object([e0, e1], [[-0.5, 0], [0.85, 0.25], [2.2, 0.7]], 0.6,
+                                                                name="triangle_ellipse"), (2, 2)),
+        ("3-link polygon chain, 1+1+1 contacts", serial_object([f0, f1, f2], [[-0.5, 0], [0.85, -0.2], [2.35, 0.3],
+                                                                               [3.8, 0.2]], 0.7, name="polygon_chain"),
+         (1, 1, 1)),
     ]
 
 
@@ -101,11 +122,35 @@ def enumerate_grasps(obj, counts):
     return G, links, np.asarray(cert.quality), np.asarray(cert.force_closure)
 
 
-def exact_optimum(obj, links, G, invalid) -> tuple:
-    """``(smallest arc, total arc of that box)`` of the largest box free of the ``invalid`` grasps."""
+def enumerate_repeated(obj, counts):
+    """Every grasp with two contacts of one link on one sample (reachable samples, contacts of one link in
+    non-decreasing order): ``(G, Q, fc)``; empty when no link has two contacts."""
+    per_link = []
+    for link, c in enumerate(counts):
+        pool = np.flatnonzero(obj.reachable(link))
+        per_link.append([list(combo) for combo in itertools.combinations_with_replacement(pool.tolist(), c)])
+    rows = [sum(choice, []) for choice in itertools.product(*per_link)
+            if any(len(set(idx)) < len(idx) for idx in choice)]
+    links = np.repeat(np.arange(len(counts)), counts)
+    if not rows:
+        return np.zeros((0, links.size), dtype=np.int64), np.zeros(0), np.zeros(0, dtype=bool)
+    G = np.array(rows, dtype=np.int64)
+    pairs = np.stack([np.broadcast_to(links, G.shape), G], axis=-1)
+    cert = certify_many(obj, pairs, basis=PAPER_BASIS, margins=False)
+    return G, np.asarray(cert.quality), np.asarray(cert.force_closure)
+
+
+def exact_optimum(obj, links, G, invalid, repeated=None) -> tuple:
+    """``(smallest arc, total arc of that box)`` of the largest box free of the ``invalid`` grasps.
+
+    ``repeated``: ``(grasps, invalid)`` of the grasps with two contacts on one sample, also obstacles when invalid
+    (the box's every grasp judged, as ``verify_icrs`` draws them); without it, such grasps are not judged, and a box
+    of arcs of one link that overlap so much that it holds no grasp of distinct samples counts as valid."""
     lattice = ObstacleLattice(obj, links, max_cells=int(np.prod([obj.links[i].size for i in links])))
     assert lattice.exact
     lattice.add(G[invalid], np.ones(int(invalid.sum()), dtype=bool))
+    if repeated is not None and repeated[1].any():
+        lattice.add(repeated[0][repeated[1]], np.ones(int(repeated[1].sum()), dtype=bool), repeated=True)
     value, box = lattice.bound()
     return float(value), float(sum(box_arcs(obj, links, box))) if box else float("nan")
 
@@ -190,15 +235,18 @@ def run(quick: bool = False, zones: bool = False) -> dict:
     for name, obj, counts in (instances()[:2] if quick else instances()):
         t0 = time.perf_counter()
         G, links, Q, fc = enumerate_grasps(obj, counts)
+        R, QR, fcR = enumerate_repeated(obj, counts)
         t_enum = time.perf_counter() - t0
         qmax = float(Q[fc].max())
         for frac in FRACTIONS[:2] if quick else FRACTIONS:
             q = frac * qmax
             invalid = ~fc | (Q < q)
-            opt_small, opt_total = exact_optimum(obj, links, G, invalid)
+            distinct, _ = exact_optimum(obj, links, G, invalid)
+            opt_small, opt_total = exact_optimum(obj, links, G, invalid, (R, ~fcR | (QR < q)))
             row = {"instance": name, "samples": [obj.links[i].size for i in range(obj.n_links)],
                    "grasps": int(G.shape[0]), "enumerate_s": t_enum, "fraction": frac, "q": q,
                    "valid": int((~invalid).sum()), "optimum_smallest": opt_small, "optimum_total": opt_total,
+                   "optimum_distinct_smallest": distinct,
                    "paper": _one(obj, counts, q, None, truth=(G, links, invalid)), "budgets": {}}
             for b in budgets:
                 row["budgets"][str(b)] = _one(obj, counts, q, b, truth=(G, links, invalid))
@@ -231,10 +279,14 @@ def markdown(res: dict) -> str:
              " estimate of what one grasp's zone-rule regions can reach), as a fraction of the optimum."
              + (f" `zones {budgets[-1]} s`: the optimizer with `cover=False` (zone-rule regions only)." if zones else ""),
              "",
-             f"| instance | grasps | q/Qmax | optimum | zone | paper | {head} |"
+             "`optimum`: every grasp of the box judged, two contacts on one sample too (as `verify_icrs` draws"
+             " them); `distinct`: the optimum when only grasps of distinct samples are judged, where it differs (a"
+             " box of arcs of one link overlapping so much that it holds no grasp of distinct samples then counts"
+             " as valid); the bound must be above both.", "",
+             f"| instance | grasps | q/Qmax | optimum | distinct | zone | paper | {head} |"
              + (f" zones {budgets[-1]} s |" if zones else "")
              + f" total at {budgets[-1]} s | bound/opt | cover | unsound | verify |",
-             "|" + "---|" * (11 + len(budgets) + zones)]
+             "|" + "---|" * (12 + len(budgets) + zones)]
     sound, verified, n_sets, unsound = True, True, 0, 0
     for row in res["rows"]:
         opt = row["optimum_smallest"]
@@ -242,7 +294,9 @@ def markdown(res: dict) -> str:
         last = row["budgets"][budgets[-1]]
         ub = last.get("upper_bound")
         ratio = "-" if ub is None or opt <= 0 else f"{ub / opt:.2f}"
-        sound &= ub is None or ub >= opt - 1e-12
+        distinct = row.get("optimum_distinct_smallest", opt)
+        sound &= ub is None or ub >= max(opt, distinct) - 1e-12
+        dcell = "=" if abs(distinct - opt) <= 1e-12 else f"{distinct:.3g}"
         sets = [row["paper"], *row["budgets"].values()] + ([row["zones_only"]] if "zones_only" in row else [])
         bad = 0
         for r in sets:
@@ -253,7 +307,7 @@ def markdown(res: dict) -> str:
         unsound += bad
         zone = f"{row['zone_best'] / opt:.2f}" if opt > 0 else "-"
         how = "-" if "certified_by" not in last else ("c" if last["certified_by"] != "zones" else "z")
-        lines.append(f"| {row['instance']} | {row['grasps']} | {row['fraction']:g} | {opt:.3g} | {zone} |"
+        lines.append(f"| {row['instance']} | {row['grasps']} | {row['fraction']:g} | {opt:.3g} | {dcell} | {zone} |"
                      f" {_frac(row['paper'], 'smallest', opt)} | {' | '.join(cells)} |"
                      + (f" {_frac(row['zones_only'], 'smallest', opt)} |" if zones else "")
                      + f" {_frac(last, 'total', row['optimum_total'])} | {ratio} | {how} | {bad} |"
@@ -269,11 +323,15 @@ def markdown(res: dict) -> str:
                                                             if zones else [])
     new = [n for n in NEW_INSTANCES if any(row["instance"] == n for row in res["rows"])]
     lines += ["", f"Mean fraction of the optimum (instances with an optimum > 0): {'; '.join(means)}."
-              f" Bound never below the optimum: {sound}. Region sets checked: {n_sets}, all verified: {verified},"
+              f" Bound never below the optimum (either definition): {sound}. Region sets checked: {n_sets}, all verified: {verified},"
               f" invalid grasps inside them (enumeration): {unsound}.", ""]
+    held = [n for n in HELD_OUT if any(row["instance"] == n for row in res["rows"])]
     for label, names in [("the first four instances", [row["instance"] for row in res["rows"]
-                                                       if row["instance"] not in NEW_INSTANCES]),
-                         ("the instances added with the cover", new), ("the last instance alone", new[-1:])]:
+                                                       if row["instance"] not in NEW_INSTANCES + HELD_OUT]),
+                         ("the three instances added with the cover", new),
+                         ("the earlier seven instances together", [row["instance"] for row in res["rows"]
+                                                                   if row["instance"] not in HELD_OUT]),
+                         ("held out (added with the box walk, run only here)", held)]:
         if names:
             parts = [f"{b} s: {mean(None, b, names)}" for b in budgets]
             if zones:

@@ -140,7 +140,7 @@ class ObstacleLattice:
 
     # -- obstacles ---------------------------------------------------------------------------------------------
 
-    def add(self, grasps, invalid) -> int:
+    def add(self, grasps, invalid, repeated: bool = False) -> int:
         """Record judged grasps; those with ``invalid`` True become obstacles.
 
         Parameters
@@ -149,6 +149,10 @@ class ObstacleLattice:
             Sample index of each contact, contacts in this lattice's order (any order within one link).
         invalid : array of bool, shape (B,)
             True only for grasps *proven* not FC or FC with ``Q < q`` (never for an undecided one).
+        repeated : bool
+            Also record grasps with two contacts on one sample (skipped by default: the bound is over boxes of
+            grasps of distinct samples; the benchmark uses this for boxes whose every grasp, repeated samples
+            too, is judged, as ``verify`` draws them).
 
         Returns
         -------
@@ -158,7 +162,7 @@ class ObstacleLattice:
         G = np.asarray(grasps, dtype=np.int64).reshape(-1, self.k)
         bad = np.asarray(invalid, dtype=bool).reshape(-1)
         keep = np.all(G % self.stride == 0, axis=1)
-        for grp in self.groups:
+        for grp in [] if repeated else self.groups:
             for c, d in itertools.combinations(grp, 2):
                 keep &= G[:, c] != G[:, d]
         G, bad = G[keep] // self.stride, bad[keep]

@@ -28,6 +28,7 @@ more than the benchmark's definition of a valid box asks.
 from __future__ import annotations
 
 import time
+from collections import deque
 from dataclasses import replace
 
 import numpy as np
@@ -74,6 +75,19 @@ COVER_GROW_PER_ROUND = 2048
 COVER_GROW_PER_STEP = 25
 COVER_ZONE_TRY_WORK = 25
 
+#: Sideways moves of a box walk (:meth:`BoxCover.perturb`) per round once every side of its box is frozen.
+COVER_WALK_MOVES = 8
+
+#: Work allowed to a box walk's sideways moves per move of the climb, in the unit of :data:`COVER_GROW_PER_STEP`: once
+#: every side of its box is frozen the walk goes on only while the growth's work so far is within this (smaller)
+#: allowance, so the bound's witness boxes and the climb keep most of the budget.
+COVER_WALK_PER_STEP = 12
+
+#: Sideways moves of a box walk without a gain before it starts again: every other time from the box of the best
+#: region set, else from the zone-rule box of one of the last :data:`COVER_WALK_SEEDS` grasps evaluated.
+COVER_WALK_RESET = 24
+COVER_WALK_SEEDS = 32
+
 #: The ``certified_by`` values of a result: the zone rule of its own grasp alone, or a cover.
 CERTIFIED_BY = ("zones", "zones+enumeration")
 
@@ -112,6 +126,7 @@ class BoxCover:
         self.tracker = tracker
         self.perms = perms or [list(range(self.k))]
         self.boxes = []  # zone-rule boxes: one bool mask per contact, shape (n_c,)
+        self.recent = deque(maxlen=COVER_WALK_SEEDS)  # the last zone-rule boxes, as (start, size) per contact
         self.direct = 0  # grasps certified directly so far (every call)
         self.zone_tries = 0
         self._certified = {}  # id(result) -> (result, grasps certified directly for its box)
@@ -148,6 +163,7 @@ class BoxCover:
             m[res.regions[j].indices] = True
             masks.append(m)
         self.boxes.append(masks)
+        self.recent.append(tuple((int(res.regions[j].start), int(res.regions[j].size)) for j in p))
 
     def covered(self, axes, boxes=None) -> np.ndarray:
         """Which grasps of the grid ``axes`` lie in some zone-rule box.
@@ -380,19 +396,11 @@ class BoxCover:
             ok = box is not None and self.reachable(box) and id(best) not in self._grown
             self._growing = (best, box, {"frozen": set(), "pending": None}, self.certified_by(best)[1]) if ok else None
         if self._growing is not None and self.grow_work <= COVER_GROW_PER_STEP * moves:
-            base, box, state, direct = self._growing
             work = self.direct + COVER_ZONE_TRY_WORK * self.zone_tries
-            grown, more, done = self.grow(box, rng, deadline, state, COVER_GROW_PER_ROUND)
-            self.grow_work += self.direct + COVER_ZONE_TRY_WORK * self.zone_tries - work
-            if grown != box:
-                res = self.result(base, grown, direct + more)
+            res = self._walk(objective, rng, deadline, self.grow_work <= COVER_WALK_PER_STEP * moves)
+            if res is not None:
                 out.append(res)
-                self._growing = (res, grown, state, direct + more)  # kept growing while it stays the best
-            elif more:
-                self._growing = (base, box, state, direct + more)
-            if done:
-                self._grown[id(self._growing[0])] = self._growing[0]
-                self._growing = None
+            self.grow_work += self.direct + COVER_ZONE_TRY_WORK * self.zone_tries - work
         tries, seeded = 0, False
         while self.tracker is not None and tries < COVER_WITNESS_TRIES and time.perf_counter() < deadline:
             lattice = self.tracker.lattice
@@ -427,6 +435,104 @@ class BoxCover:
             out.append(self.result(base, wb, got))  # grown in the next rounds if it becomes the best
             break
         return out
+
+    def _walk(self, objective: str, rng, deadline: float, wander: bool = True):
+        """One round of the box walk under way (``self._growing``): grow its box (:meth:`grow`); once every side is
+        frozen, move sideways (:meth:`perturb`) and grow again, up to :data:`COVER_WALK_MOVES` sideways moves (none
+        unless ``wander``).
+
+        Returns
+        -------
+        IcrResult or None
+            The box walked to, as a region set (:meth:`result`), when it beats the box the walk started from.
+        """
+        base, box, state, direct = self._growing
+        state.setdefault("idle", 0)
+        state.setdefault("resets", 0)
+        home = self.box_of(base)
+        out, spent, sideways = None, 0, 0
+        while spent < COVER_GROW_PER_ROUND and time.perf_counter() < deadline:
+            grown, more, done = self.grow(box, rng, deadline, state, COVER_GROW_PER_ROUND - spent)
+            spent += more
+            direct += more
+            if _value(self.obj, self.links, grown, objective) > _value(self.obj, self.links, home, objective):
+                res = self._as_result(base, grown, direct)
+                if res is not None:  # the walk goes on from the new box (the optimizer's best when it wins)
+                    base, home, out = res, grown, res
+                    state["idle"] = state["resets"] = 0
+            box = grown
+            if not done:
+                break
+            if sideways >= COVER_WALK_MOVES or not wander:
+                break
+            sideways += 1
+            state["idle"] += 1
+            if state["idle"] > COVER_WALK_RESET:  # no gain for a while: start again, from the best or a recent grasp
+                state["idle"], state["resets"] = 0, state["resets"] + 1
+                box = home
+                if state["resets"] % 2 and self.recent:
+                    seed = self.recent[int(rng.integers(len(self.recent)))]
+                    box = seed if self.reachable(seed) else home
+                state["frozen"], state["pending"] = set(), None
+                continue
+            moved = self.perturb(box, rng, deadline)
+            if moved is not None:
+                box, extra = moved
+                spent += extra
+                direct += extra
+                state["frozen"], state["pending"] = set(), None
+        self._growing = (base, box, state, direct)
+        return out
+
+    def perturb(self, box, rng, deadline: float):
+        """A box next to the certified ``box`` with the same smallest arc: one arc shifted by one sample (the slab it
+        gains certified, :meth:`certify`) or, half the time when one can, one arc longer than the smallest shortened
+        by an end sample (a sub-box of a valid box is valid).  Either opens sides for :meth:`grow` again.
+
+        Returns
+        -------
+        (box, grasps certified directly) or None
+            None when the move drawn is not possible or its slab is not proven.
+        """
+        box = [tuple(side) for side in box]
+        arcs = box_arcs(self.obj, self.links, box)
+        floor = min(arcs)
+        shrink = []
+        for c, (start, size) in enumerate(box):
+            if size > 1:
+                for trial in ((start + 1) % self.n[c], size - 1), (start, size - 1):
+                    if _arc(self.obj, self.links[c], trial) >= floor and arcs[c] > floor:
+                        shrink.append((c, trial))
+        if shrink and rng.random() < 0.5:
+            c, trial = shrink[int(rng.integers(len(shrink)))]
+            box[c] = trial
+            return tuple(box), 0
+        c = int(rng.integers(self.k))
+        d = 1 if rng.random() < 0.5 else -1
+        start, size = box[c]
+        j = (start + size) % self.n[c] if d == 1 else (start - 1) % self.n[c]
+        if not self._fits(box, c, j):
+            return None
+        got = self.certify(self._axes(box, (c, j)), rng, deadline)
+        if got is None:
+            return None
+        box[c] = ((start + 1) % self.n[c], size) if d == 1 else (j, size)
+        return tuple(box), got
+
+    def _as_result(self, base, box, direct: int):
+        """:meth:`result` of ``box`` with ``base``'s grasp when it lies in the box, else with the zone rule of the
+        box's middle grasp (proven valid with the box); None when that grasp's regions fail (no verdict)."""
+        p = self.aligned(base)
+        pairs = [base.grasp.pairs()[j] for j in p]
+        inside = all((int(idx) - start) % n < size for (_, idx), (start, size), n in zip(pairs, box, self.n))
+        if not inside:
+            centre = [(int(link), int((start + (size - 1) // 2) % n))
+                      for link, (start, size), n in zip(self.links, box, self.n)]
+            try:
+                base = self.zones(centre)
+            except IcrError:
+                return None
+        return self.result(base, box, direct)
 
     def _seed(self, pairs, floor: float, objective: str, rng, deadline: float) -> list:
         """The zone-rule regions of the grasp ``pairs``, grown within one round's allowance: ``[result]`` when its
@@ -478,3 +584,14 @@ class BoxCover:
         if entry is None or entry[0] is not res:
             return CERTIFIED_BY[0], 0
         return CERTIFIED_BY[1], entry[1]
+
+
+def _arc(obj, link: int, side) -> float:
+    """Arc length of one side ``(start, size)`` on ``link``."""
+    return box_arcs(obj, [int(link)], [side])[0]
+
+
+def _value(obj, links, box, objective: str) -> tuple:
+    """The objective's comparison key of ``box``: ``(smallest, total)`` arc, or ``(total, smallest)``."""
+    arcs = box_arcs(obj, links, box)
+    return (sum(arcs), min(arcs)) if objective == "total" else (min(arcs), sum(arcs))

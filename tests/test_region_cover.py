@@ -16,7 +16,7 @@ from icr_opt.io import load_object
 from icr_opt.model import link_from_polygon, serial_object
 from icr_opt.optimize import region_score, solve
 from icr_opt.optimize_bound import BoundTracker
-from icr_opt.region_bound import ObstacleLattice
+from icr_opt.region_bound import ObstacleLattice, box_arcs
 from icr_opt.region_cover import BoxCover
 from icr_opt.results_check import solution_from_dict
 from icr_opt.wrench import PAPER_BASIS
@@ -176,3 +176,88 @@ def test_no_cover_flag_returns_zone_rule_regions(tmp_path):
     assert main(["solve", "paper_ex1", "--optimize", "regions", "--budget", "0.3", "--no-cover", "--out", str(out),
                  "--quiet"]) == 0
     assert json.loads(out.read_text())["optimization"]["certified_by"] == "zones"
+
+
+# -- the box walk (sideways moves, restarts from recent zone-rule boxes) --------------------------------------
+
+
+def _pent():
+    """A rigid pentagon with 16 samples: its 3-contact grasps can be enumerated (4,096 ordered)."""
+    link = link_from_polygon([[0, 0], [2.0, 0.1], [2.4, 1.1], [1.1, 1.8], [-0.2, 1.0]], 0.5)
+    return serial_object([link], None, 0.5, name="pent16")
+
+
+def _holds_invalid(box, n, inv) -> bool:
+    return bool(inv[np.ix_(*[(a + np.arange(m)) % n for a, m in box])].any())
+
+
+@pytest.fixture(scope="module")
+def pent_case():
+    obj = _pent()
+    first = solve(obj, seed=1)
+    q = first.icrs.quality_threshold
+    tracker = BoundTracker(obj, [0, 0, 0], q, dict(basis=PAPER_BASIS))
+    cover = BoxCover(obj, [0, 0, 0], q, tracker.judge_kw, lambda g: compute_icrs(obj, g, min_quality=q), tracker,
+                     tracker.lattice.perms)
+    cover.add_result(first.icrs)
+    return obj, first.icrs, cover, _invalid(obj, q)
+
+
+def test_sideways_moves_keep_the_smallest_arc_and_hold_no_invalid_grasp(pent_case):
+    obj, start, cover, inv = pent_case
+    n = obj.links[0].size
+    rng = np.random.default_rng(3)
+    box, _, done = cover.grow(cover.box_of(start), rng, float("inf"))
+    assert done and not _holds_invalid(box, n, inv)
+    floor = min(box_arcs(obj, [0, 0, 0], box))
+    moved = 0
+    for _ in range(40):
+        got = cover.perturb(box, rng, float("inf"))
+        if got is None:
+            continue
+        new, direct = got
+        assert direct >= 0 and new != box
+        assert min(box_arcs(obj, [0, 0, 0], new)) >= floor - 1e-12  # the value is kept
+        assert not _holds_invalid(new, n, inv)  # a shifted arc's new slab was proven, a shortened one is a sub-box
+        moved += 1
+        box, _, _ = cover.grow(new, rng, float("inf"))
+        assert not _holds_invalid(box, n, inv)
+        floor = max(floor, min(box_arcs(obj, [0, 0, 0], box)))
+    assert moved > 0
+
+
+def test_walk_results_are_sound_boxes_around_their_own_grasp(pent_case):
+    obj, start, cover, inv = pent_case
+    n = obj.links[0].size
+    rng = np.random.default_rng(5)
+    best, results = start, []
+    for step in range(1, 60):
+        for res in cover.step(best, min(best.arc_lengths), "smallest", rng, float("inf"), 4 * step):
+            results.append(res)
+            if region_score(res) > region_score(best):
+                best = res
+    assert results  # the walk (or a witness box) found larger regions than the zone rule's
+    assert region_score(best) > region_score(start)
+    for res in results:
+        box = cover.box_of(res)
+        assert not _holds_invalid(box, n, inv)
+        for (link, idx), r in zip(res.grasp.pairs(), res.regions):  # the grasp lies in its regions
+            assert idx in set(r.indices.tolist())
+        assert cover.certified_by(res)[0] == "zones+enumeration"
+
+
+def test_walk_restarts_use_recent_zone_rule_boxes(pent_case):
+    obj, start, cover, _ = pent_case
+    other = solve(obj, seed=4).icrs
+    cover.add_result(other)
+    assert cover.recent[-1] == cover.box_of(other)  # where a restarted walk may begin: a valid zone-rule box
+    assert len(cover.recent) <= cover.recent.maxlen
+
+
+def test_lattice_records_repeated_samples_only_when_asked():
+    obj = _pent()
+    lattice = ObstacleLattice(obj, [0, 0, 0])
+    assert lattice.add([[2, 2, 5]], [True]) == 0  # two contacts on one sample: never an obstacle of the bound
+    assert not lattice.obstacles.any()
+    assert lattice.add([[2, 2, 5]], [True], repeated=True) > 0  # the benchmark's box of every grasp
+    assert lattice.obstacles[2, 2, 5] and lattice.obstacles[5, 2, 2]
