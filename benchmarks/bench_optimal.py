@@ -23,9 +23,10 @@ the largest budget with ``cover=False`` (zone-rule regions only), for
 comparison.  Last, paper_ex4 (too large to enumerate) at 2 and 10 s, with and
 without the cover: smallest region, total and the bound's ratio.
 
-Three more instances, held out (:data:`HELD_OUT`: a rigid hexagon with 3 contacts, a 2-link triangle and
-ellipse with 2+2, a 3-link chain of polygons with 1+1+1), were written before the box walk's benchmark and run
-only there.  The optimum judges every grasp of a box, two contacts on one sample too (``verify_icrs`` draws
+Five more instances, held out (:data:`HELD_OUT`: a rigid hexagon with 3 contacts, a 2-link triangle and
+ellipse with 2+2, a 3-link chain of polygons with 1+1+1, a rigid kite with 4, a 2-link ellipse and pentagon with
+1+2), were written before the box walk's benchmark; the first three were run once during its development by
+mistake, the last two (:data:`UNSEEN`) only by the benchmark.  The optimum judges every grasp of a box, two contacts on one sample too (``verify_icrs`` draws
 them); the optimum over grasps of distinct samples only is reported beside it where it differs.
 
 Run: ``python benchmarks/bench_optimal.py [--quick] [--json] [--zones]``; ``--plot FILE.png`` also draws the mean
@@ -57,9 +58,12 @@ QUICK_BUDGETS = (0.5, 1.0)
 #: Instances added with the cover (issue 23): the first two were run while its constants were chosen, the last
 #: one only by the benchmark of the report.
 NEW_INSTANCES = ("rigid triangle, 4 contacts", "3-link ellipses, 2+1+1 contacts", "2-link quad+ellipse, 2+1 contacts")
-#: Held-out instances (the box walk of :mod:`icr_opt.region_cover`): written before the benchmark of the report
-#: and run there only, never while the walk was developed.
-HELD_OUT = ("rigid hexagon, 3 contacts", "2-link triangle+ellipse, 2+2 contacts", "3-link polygon chain, 1+1+1 contacts")
+#: Held-out instances of the box walk of :mod:`icr_opt.region_cover`, written before the benchmark of the report.
+#: The first three were run once while the walk was developed (a name filter matched them by mistake; no setting
+#: was chosen on them); the last two only by the benchmark of the report.
+HELD_OUT = ("rigid hexagon, 3 contacts", "2-link triangle+ellipse, 2+2 contacts", "3-link polygon chain, 1+1+1 contacts",
+            "rigid kite, 4 contacts", "2-link ellipse+pentagon, 1+2 contacts")
+UNSEEN = HELD_OUT[3:]
 FRACTIONS = (0.2, 0.4, 0.6)
 
 
@@ -83,6 +87,9 @@ def instances() -> list:
     f0 = link_from_polygon([[-0.8, -0.4], [0.7, -0.5], [0.6, 0.5], [-0.7, 0.4]], 0.12)
     f1 = link_from_polygon([[1.0, -0.3], [2.2, -0.1], [1.7, 0.8]], 0.1)
     f2 = link_from_polygon([[2.5, 0.0], [3.6, -0.4], [3.9, 0.5], [3.0, 0.9]], 0.11)
+    kite = link_from_polygon([[0, 0], [1.6, -0.6], [2.6, 0.4], [1.2, 1.5]], 0.18)
+    g0 = link_from_ellipse([0, 0], [0.8, 0.5], -0.2, samples=36)
+    g1 = link_from_polygon([[1.2, -0.5], [2.3, -0.6], [2.7, 0.3], [2.0, 0.9], [1.1, 0.5]], 0.13)
     return [
         ("rigid pentagon, 3 contacts", serial_object([pent], None, 0.5, name="pentagon"), (3,)),
         ("rigid ellipse, 4 contacts", serial_object([ell], None, 0.3, name="ellipse4"), (4,)),
@@ -105,6 +112,9 @@ def instances() -> list:
         ("3-link polygon chain, 1+1+1 contacts", serial_object([f0, f1, f2], [[-0.5, 0], [0.85, -0.2], [2.35, 0.3],
                                                                                [3.8, 0.2]], 0.7, name="polygon_chain"),
          (1, 1, 1)),
+        ("rigid kite, 4 contacts", serial_object([kite], None, 0.5, name="kite4"), (4,)),
+        ("2-link ellipse+pentagon, 1+2 contacts", serial_object([g0, g1], [[-0.4, 0.1], [0.9, -0.1], [2.4, 0.2]], 0.55,
+                                                                name="ellipse_pentagon"), (1, 2)),
     ]
 
 
@@ -331,7 +341,9 @@ def markdown(res: dict) -> str:
                          ("the three instances added with the cover", new),
                          ("the earlier seven instances together", [row["instance"] for row in res["rows"]
                                                                    if row["instance"] not in HELD_OUT]),
-                         ("held out (added with the box walk, run only here)", held)]:
+                         ("held out, run once during development by mistake", [n for n in held if n not in UNSEEN]),
+                         ("held out, never run before this benchmark", [n for n in held if n in UNSEEN]),
+                         ("all five held out", held)]:
         if names:
             parts = [f"{b} s: {mean(None, b, names)}" for b in budgets]
             if zones:
