@@ -1,4 +1,4 @@
-"""The closed-form small hulls of icr_opt.batch_hull (``_local_facets``, ``_local_hulls``).
+"""The closed-form small hulls of icr_opt.batch_local_hulls (``_local_facets``, ``_local_hulls``).
 
 The hull of the ``d + 1`` simplex points near the nearest point and up to
 three more is computed by trying every ``d``-subset in the simplex's
@@ -37,7 +37,7 @@ def test_local_facets_are_qhulls_facets(d, k):
     V = np.tile(np.arange(d + 1), (G, 1))
     Q = np.tile(np.arange(d + 1, d + 1 + k), (G, 1))
     Minv = np.stack([_frame(Y[g], V[g]) for g in range(G)])
-    normal, h, facet, unsure, face, reach = bh._local_facets(Y, Minv, V, Q)
+    normal, h, facet, unsure, face, reach = blh._local_facets(Y, Minv, V, Q)
     assert np.all(np.isnan(reach)) and not unsure.any()   # random points: every subset independent, signs clear
     for g in range(G):
         C = np.concatenate([V[g], Q[g]])
@@ -63,11 +63,11 @@ def test_local_facets_flag_points_on_a_hyperplane_and_bound_dependent_subsets():
     Y[2, 6] = Y[2, 5]                                                    # a repeated extra point
     V = np.tile(np.arange(d + 1), (3, 1))
     Minv = np.stack([_frame(Y[g], V[g]) for g in range(3)])
-    _, _, facet, unsure, face, reach = bh._local_facets(Y[:1], Minv[:1], V[:1], np.array([[5]]))
+    _, _, facet, unsure, face, reach = blh._local_facets(Y[:1], Minv[:1], V[:1], np.array([[5]]))
     on_plane = [f for f in range(face.shape[1]) if set(face[0, f]) == {0, 1, 2, 3}]
     assert len(on_plane) == 1 and unsure[0, on_plane].all() and not facet[0, on_plane].any()
     assert np.all(np.isnan(reach))
-    _, _, facet, unsure, face, reach = bh._local_facets(Y, Minv, V, np.array([[5, 6]] * 3))
+    _, _, facet, unsure, face, reach = blh._local_facets(Y, Minv, V, np.array([[5, 6]] * 3))
     for g in (1, 2):
         dep = np.flatnonzero(~np.isnan(reach[g]))
         assert dep.size and not facet[g, dep].any()
@@ -97,7 +97,7 @@ def _grasp_like_sets(rng, kind: int, B: int, N: int, d: int) -> np.ndarray:
 def test_margins_of_the_closed_form_hulls_are_the_backends(monkeypatch):
     """Margins settled without any Qhull run on candidates (``candidates=False``) equal the hull backend's,
     including grasps settled only after one, two and three points were added to the simplex."""
-    real = bh._local_facets
+    real = blh._local_facets
     extra_used = set()
     dependent_seen = []
 
