@@ -49,15 +49,17 @@ from .choices import MAX_VERIFY_SAMPLES  # defined there for the CLI's parser
 from .cone_rule import contact_masks as contact_masks
 from .contacts import grasp_contacts
 from .errors import IcrError, InputError
-from .grasp import Grasp, check_reachable
+from .grasp import Grasp
 from .icr_regions import Region as Region
 from .icr_regions import make_region, region_boundary
 from .icr_results import IcrResult as IcrResult
 from .icr_results import VerifyResult as VerifyResult
 from .icr_zones import (
     RULES,
+    SurfaceParts,
     _zone_masks,
     cyclic_run,
+    grow_regions,
     grow_run,
     qualifying_points,
     region_setup,
@@ -78,7 +80,6 @@ from .wrench import (
     WrenchBasis,
     link_primitive_wrenches,
     link_wrench_maps,
-    with_torque_length,
 )
 from .wrench import ContactSet as ContactSet
 
@@ -173,66 +174,60 @@ def compute_icrs(obj: ArticulatedObject, grasp, *, fraction: float = 0.5, rule: 
         One region per contact: the run of reachable qualifying samples
         containing the contact.
     """
-    if not isinstance(redundant, (bool, np.bool_)):
-        raise InputError(f"redundant must be True or False, got {redundant!r}", field="redundant")
-    basis = with_torque_length(basis, torque_length)
-    if getattr(obj, "space_dim", 2) == 3:  # 3D objects: regions on the mesh graph (docs/three_d.md)
-        from .icr_mesh import compute_icrs_3d
+    return grow_regions(obj, grasp, _PARTS[getattr(obj, "space_dim", 2)](), fraction=fraction, rule=rule,
+                        backend=backend, basis=basis, mu=mu, tol=tol, allow_unreachable=allow_unreachable,
+                        cone_edges=cone_edges, min_quality=min_quality, redundant=redundant,
+                        torque_length=torque_length)
 
-        return compute_icrs_3d(obj, grasp, fraction=fraction, rule=rule, backend=backend, basis=basis, mu=mu, tol=tol,
-                               allow_unreachable=allow_unreachable, cone_edges=cone_edges, min_quality=min_quality,
-                               redundant=bool(redundant))
-    t0 = time.perf_counter()
-    g, be, basis, mu_used, q0, q, zones, scale, cs, F = region_setup(obj, grasp, fraction, rule, backend, basis, mu,
-                                                                     tol, min_quality)
-    pairs = g.pairs()
-    reach = {link: obj.reachable(link) for link in {link for link, _ in pairs}}
-    if not allow_unreachable and not all(reach[link][index] for link, index in pairs):
-        check_reachable(obj, g)  # raises, naming the first buried contact
-    t1 = time.perf_counter()
-    flags = (redundant_contacts(obj, g, q, backend=be, basis=basis, mu=mu_used, tol=tol, cs=cs, facets=F) if redundant
-             else [None] * cs.k)
-    masks = {}  # links tested whole: every contact of a link at once (rules primitive and, when the backend
-    cone_masks = getattr(be, "cone_link_masks", None) if rule == "cone" else None  # offers it, cone)
+
+def _contour_tests(obj: ArticulatedObject, s, rule: str, tol: Tolerances) -> list:
+    """The zone test of each contact on a contour (:class:`~icr_opt.icr_zones.SurfaceParts`).
+
+    The contacts of a link under :data:`WHOLE_LINK_BELOW` samples are tested
+    all at once for the rule ``primitive``, and for ``cone`` when the backend
+    offers ``cone_link_masks``; the others by :func:`qualifying_points` on the
+    samples the growth asks for (every sample at once on a small link).
+    """
+    pairs = s.grasp.pairs()
+    be, zones, q, mu = s.backend, s.zones, s.q, s.mu
+    tests = [None] * len(pairs)
+    cone_masks = getattr(be, "cone_link_masks", None) if rule == "cone" else None
     if rule == "primitive" or cone_masks is not None:
-        whole = [link for link in sorted(reach) if obj.links[link].size < WHOLE_LINK_BELOW]
+        whole = [link for link in sorted({link for link, _ in pairs}) if obj.links[link].size < WHOLE_LINK_BELOW]
         on = {link: [c for c, (lk, _) in enumerate(pairs) if lk == link] for link in whole}
-        flat = {link: _link_primitives_t(obj, link, basis, mu_used) for link in whole}
+        flat = {link: _link_primitives_t(obj, link, s.basis, mu) for link in whole}
         if cone_masks is None:
-            threshold = q - zone_test_slack(scale, rule, be, tol)
+            threshold = q - zone_test_slack(s.scale, rule, be, tol)
             oks = [_zone_masks(flat[link], [zones[c] for c in on[link]], threshold) for link in whole]
         else:
-            oks = cone_masks([(flat[link], [zones[c] for c in on[link]]) for link in whole], q, scale, tol)
+            oks = cone_masks([(flat[link], [zones[c] for c in on[link]]) for link in whole], q, s.scale, tol)
         for link, ok in zip(whole, oks):  # ok: (contacts on the link, m)
-            on_link = on[link]
-            mask = ok & reach[link]
-            for j, c in enumerate(on_link):
-                index = pairs[c][1]
-                mask[j, index] = ok[j, index]  # a buried contact (allow_unreachable): its own sample counts
-                masks[c] = mask[j]
-    regions = []
-    for c, (link, index) in enumerate(pairs):
-        if c in masks:
-            regions.append(make_region(obj, link, index, *cyclic_run(masks[c], index), flags[c]))
-            continue
-        m = obj.links[link].size
-        ok = reach[link]
-        if not ok[index]:  # allow_unreachable accepted a buried contact: its own sample counts as reachable
-            ok = ok.copy()
-            ok[index] = True
-        prims = link_primitive_wrenches(obj, link, basis, mu_used)  # (m, 2, d), computed once per object
-        maps = link_wrench_maps(obj, link, basis) if rule == "cone" else None
+            for j, c in enumerate(on[link]):
+                tests[c] = (ok[j].__getitem__, True)
+    for c, (link, _) in enumerate(pairs):
+        if tests[c] is None:
+            prims = link_primitive_wrenches(obj, link, s.basis, mu)  # (m, 2, d), computed once per object
+            maps = link_wrench_maps(obj, link, s.basis) if rule == "cone" else None
 
-        def qualify(js, c=c, prims=prims, maps=maps, ok=ok):
-            G = None if maps is None else maps[js]
-            return qualifying_points(prims[js], zones[c], q, scale, rule, be, G, mu_used, tol) & ok[js]
+            def qualify(js, c=c, prims=prims, maps=maps):
+                G = None if maps is None else maps[js]
+                return qualifying_points(prims[js], zones[c], q, s.scale, rule, be, G, mu, tol)
 
-        idx, first, last = obj.links[link].grow(index, qualify, whole=m < WHOLE_LINK_BELOW)
-        regions.append(make_region(obj, link, index, idx, first, last, flags[c]))
-    t2 = time.perf_counter()
-    return IcrResult(g, tuple(regions), q0, q, float(fraction) if min_quality is None else q / q0, rule, be.name,
-                     basis, mu_used,
-                     [len(z) for z in zones], {"zones": t1 - t0, "regions": t2 - t1, "total": t2 - t0}, min_quality)
+            tests[c] = (qualify, obj.links[link].size < WHOLE_LINK_BELOW)
+    return tests
+
+
+def _mesh_parts() -> SurfaceParts:
+    from .icr_mesh import MESH_PARTS
+
+    return MESH_PARTS
+
+
+_CONTOURS = SurfaceParts(_contour_tests, lambda fields, setup: IcrResult(*fields))
+
+#: The region parts of each kind of object, by its ``space_dim`` (the mesh's imported on first use: a 2D run
+#: loads no 3D module).
+_PARTS = {2: lambda: _CONTOURS, 3: _mesh_parts}
 
 
 def _point_qualifies_naive(w_pair: np.ndarray, zones: list, threshold: float, rule: str) -> bool:
@@ -255,7 +250,7 @@ def compute_icrs_naive(obj: ArticulatedObject, grasp, *, fraction: float = 0.5, 
     if rule not in ("primitive", "paper"):
         raise InputError("the naive reference supports rules 'primitive' and 'paper'", field="rule")
     t0 = time.perf_counter()
-    g, be, basis, mu_used, q0, q, zones, scale, _, _ = region_setup(obj, grasp, fraction, rule, "hull", basis, mu, tol)
+    g, be, basis, mu_used, q0, q, zones, scale = region_setup(obj, grasp, fraction, rule, "hull", basis, mu, tol)[:8]
     threshold = q - zone_test_slack(scale, rule, "hull", tol)
     regions = []
     for c, (link, index) in enumerate(g.pairs()):

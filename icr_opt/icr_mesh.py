@@ -22,6 +22,10 @@ From an FC grasp with pyramid quality ``Q_0`` (``cone_edges`` edges, the
   vertices containing the contact on the mesh-edge graph (grown breadth
   first, each ring tested in one vectorized batch).
 
+The computation is the contour's (:func:`icr_opt.icr_zones.grow_regions`);
+this module gives it the mesh's parts (:data:`MESH_PARTS`: the vertex tests
+and the 3D result) and the cone rule's closed form.
+
 Guarantee: any grasp with one vertex from each region is FC with quality
 ≥ q — on the pyramid for rules ``primitive`` and ``paper``, on the exact
 cones for rule ``cone`` (the exact cone contains the pyramid, so the exact Q
@@ -30,20 +34,15 @@ is ≥ q for every rule).  :func:`icr_opt.icr.verify_icrs` re-tests it.
 
 from __future__ import annotations
 
-import time
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 
-from .backends.hull import compute_facets, is_force_closure
 from .errors import InputError
-from .grasp import check_reachable
-from .icr_regions import Region
 from .icr_results import IcrResult
-from .icr_zones import region_setup
+from .icr_zones import SurfaceParts, grow_regions
 from .object3d import Object3D
-from .tolerance import DEFAULT, DISC_ROUNDING, TINY, Tolerances, wrench_scale, zone_slack
-from .wrench import with_torque_length
+from .tolerance import DEFAULT, DISC_ROUNDING, TINY, Tolerances, zone_slack
 from .wrench3d import (
     DEFAULT_CONE_EDGES,
     lazy_force_maps,
@@ -54,10 +53,10 @@ from .wrench3d import (
 
 __all__ = [
     "IcrResult3D",
+    "MESH_PARTS",
     "compute_icrs_3d",
     "disc_hits_polygon",
     "disc_hits_polygon_lazy",
-    "redundant_contacts_3d",
 ]
 
 
@@ -266,112 +265,49 @@ def _stacked(zones: list) -> tuple:
     return np.concatenate(zones, axis=0), np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(np.intp)
 
 
-def _soft_link_primitives(obj, link: int, pyramids: np.ndarray, gamma: float, torque_length: float) -> np.ndarray:
-    """Every vertex's soft-finger primitives ``(V, 2E, d)`` on ``link`` with torsion ``gamma``: its pyramid's
-    edges plus and minus ``γ Gm`` (:func:`icr_opt.soft_finger.soft_primitives`), the contact set's own rows."""
-    from .soft_finger import moment_maps, soft_primitives
-
-    V = pyramids.shape[0]
-    Gm = moment_maps(obj, [(link, j) for j in range(V)], torque_length)
-    return soft_primitives(pyramids, Gm, np.full(V, gamma))
-
-
 def compute_icrs_3d(obj: Object3D, grasp, *, fraction: float = 0.5, rule: str = "primitive", backend="hull",
                     basis="auto", mu: float | None = None, tol: Tolerances = DEFAULT, allow_unreachable: bool = False,
                     cone_edges: int = DEFAULT_CONE_EDGES, min_quality: float | None = None, redundant: bool = False,
                     torque_length: float | None = None) -> IcrResult3D:
-    """Independent contact regions of an FC grasp on a 3D object (module docstring).
+    """:func:`icr_opt.icr.compute_icrs` on a 3D object (its options, in its order; ``basis`` ``"auto"`` or
+    ``"relative"``, the one basis of a 3D object): an :class:`IcrResult3D` whose ``quality`` is the pyramid's
+    ``Q_0`` and whose regions hold mesh vertices; ``redundant`` flags on the pyramids, by the ``hull`` backend."""
+    return grow_regions(obj, grasp, MESH_PARTS, fraction=fraction, rule=rule, backend=backend, basis=basis, mu=mu,
+                        tol=tol, allow_unreachable=allow_unreachable, cone_edges=cone_edges,
+                        min_quality=min_quality, redundant=redundant, torque_length=torque_length)
 
-    Parameters are those of :func:`icr_opt.icr.compute_icrs` (keyword-only, in its order; ``basis``
-    ``"auto"`` or ``"relative"``, the one basis of a 3D object): ``min_quality``
-    is an absolute threshold ``q`` (``0 < q ≤ Q_0``) instead of
-    ``fraction · Q_0`` (then ``fraction`` is recorded as ``q / Q_0``);
-    ``redundant=True`` marks each region's contact whose removal leaves the
-    grasp FC with pyramid quality ≥ q (one more hull per contact); without
-    it every flag is None (not checked).
 
-    Returns
-    -------
-    IcrResult3D
-        ``quality`` is the pyramid's ``Q_0``; each region's ``indices`` are
-        mesh vertices (``start``/``stop`` are -1: a surface patch has no ends).
-    """
-    t0 = time.perf_counter()
-    if not isinstance(redundant, (bool, np.bool_)):
-        raise InputError(f"redundant must be True or False, got {redundant!r}", field="redundant")
-    basis = with_torque_length(basis, torque_length)
-    g, be, basis, mu_used, q0, q, zones, scale, cs, F = region_setup(obj, grasp, fraction, rule, backend, basis, mu,
-                                                                     tol, min_quality, cone_edges)
-    if not allow_unreachable:
-        check_reachable(obj, g)
-    torque_length, M = basis.torque_length, cs.cone_edges
-    if min_quality is not None:
-        fraction = q / q0
+def _mesh_tests(obj: Object3D, s, rule: str, tol: Tolerances) -> list:
+    """The zone test of each contact on a mesh (:class:`~icr_opt.icr_zones.SurfaceParts`): :func:`_qualify` on
+    the vertices the breadth-first growth asks for, their force maps and pyramids read from the link's caches."""
+    cs = s.contact_set
     # a frictionless cone is its one ray: the cone rule is the primitive rule
-    rule_used = "primitive" if mu_used == 0 and rule == "cone" else rule
+    rule_used = "primitive" if s.mu == 0 and rule == "cone" else rule
     soft = getattr(cs, "torsion", None)  # soft fingers (the object's torsion): 2M primitives per contact
     if soft is not None and rule_used == "cone":
         raise InputError("rule 'cone' has no zone test for soft fingers yet (their exact sets); use 'primitive' or"
                          " 'paper'", field="rule")
-    t1 = time.perf_counter()
-    regions = []
-    for c, (link, index) in enumerate(g.pairs()):
-        L = obj.links[link]
+    torque_length, M = s.basis.torque_length, cs.cone_edges
+    tests = []
+    for c, (link, _) in enumerate(s.grasp.pairs()):
         G_all = lazy_force_maps(obj, link, torque_length)      # (V, d, 3) rows on demand, cached on the object
-        P_all = lazy_pyramids(obj, link, mu_used, M, torque_length)  # (V, E, d), the rows the growth tests
-        if soft is not None:
-            P_all = _soft_link_primitives(obj, link, link_pyramids(obj, link, mu_used, M, torque_length),
-                                          float(soft[c]), torque_length)  # (V, 2E, d)
-        stacked = _stacked(zones[c]) if zones[c] else None
+        if soft is None:
+            P_all = lazy_pyramids(obj, link, s.mu, M, torque_length)  # (V, E, d), the rows the growth tests
+        else:  # every vertex's soft primitives with the contact's torsion, the contact set's own rows (V, 2E, d)
+            from .soft_finger import moment_maps, soft_primitives
+
+            pyr = link_pyramids(obj, link, s.mu, M, torque_length)
+            Gm = moment_maps(obj, [(link, j) for j in range(len(pyr))], torque_length)
+            P_all = soft_primitives(pyr, Gm, np.full(len(pyr), float(soft[c])))
+        stacked = _stacked(s.zones[c]) if s.zones[c] else None
 
         def qualify(js, c=c, G_all=G_all, P_all=P_all, stacked=stacked):
             G = G_all[js] if rule_used == "cone" else np.empty((len(js), 0, 3))  # only the cone rule reads G
-            return _qualify(G, mu_used, zones[c], q, scale, rule_used, be, M, tol, P_all[js], stacked)
+            return _qualify(G, s.mu, s.zones[c], s.q, s.scale, rule_used, s.backend, M, tol, P_all[js], stacked)
 
-        reach = np.ones(L.size, dtype=bool) if allow_unreachable else obj.reachable(link)
-        idx = L.grow(index, qualify, reach)[0]
-        regions.append(Region(link, index, idx, -1, -1, L.size))
-    if redundant:
-        flags = redundant_contacts_3d(cs, q, tol=tol, F=F)
-        regions = [replace(r, redundant=bool(x)) for r, x in zip(regions, flags)]
-    t2 = time.perf_counter()
-    return IcrResult3D(g, tuple(regions), q0, q, float(fraction), rule, be.name,
-                       basis, mu_used, [len(z) for z in zones],
-                       {"zones": t1 - t0, "regions": t2 - t1, "total": t2 - t0},
-                       min_quality=None if min_quality is None else q, cone_edges=M)
+        tests.append((qualify, False))
+    return tests
 
 
-def redundant_contacts_3d(cs, q: float, *, tol: Tolerances = DEFAULT, F=None) -> list:
-    """Which contacts of the contact set may be lifted: without contact ``c`` the pyramids are FC with Q ≥ ``q``.
-
-    One entry per contact (within the zone tolerance of
-    :func:`icr_opt.tolerance.zone_slack`).  Decided in order of cost, each
-    step exact: with the facets ``F`` of the whole grasp, the quality of the
-    other contacts is at most their support ``max_i a_k · w_i`` along every
-    facet normal ``a_k`` (Q is the smallest support over unit directions), so
-    a support below ``q`` rules the contact out; else the hull of the other
-    contacts decides (Qhull ``Q0`` first, as for the whole grasp).
-    """
-    P = cs.primitives                                         # (k, E, d)
-    k, E, d = P.shape
-    slack = zone_slack(wrench_scale(cs.points), tol, solver=True)
-    if F is not None and F.n_facets:
-        dots = (F.normals @ cs.points.T).reshape(-1, k, E).max(axis=2)   # (F, k): best of each contact per facet
-        order = np.argsort(-dots, axis=1)
-        # the others' support along each facet normal: the best contact's, or the second best's for that contact
-        rows = np.arange(dots.shape[0])
-        first, second = dots[rows, order[:, 0]], dots[rows, order[:, 1]] if k > 1 else np.full(len(rows), -np.inf)
-        support_without = np.where(order[:, :1] == np.arange(k)[None, :], second[:, None], first[:, None])
-        possible = support_without.min(axis=0) >= q - slack               # (k,)
-    else:
-        possible = np.ones(k, dtype=bool)
-    out = []
-    for c in range(k):
-        rest = np.delete(P, c, axis=0).reshape(-1, d)
-        if not possible[c] or rest.shape[0] < d + 1:
-            out.append(False)
-            continue
-        Fr = compute_facets(rest, tol, unmerged_first=True)
-        ok = Fr.n_facets > 0 and is_force_closure(rest, Fr, tol)
-        out.append(bool(ok and float(Fr.offsets.min()) >= q - zone_slack(wrench_scale(rest), tol, solver=True)))
-    return out
+#: The mesh's parts of :func:`icr_opt.icr_zones.grow_regions`.
+MESH_PARTS = SurfaceParts(_mesh_tests, lambda fields, s: IcrResult3D(*fields, cone_edges=s.contact_set.cone_edges))

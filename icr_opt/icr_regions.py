@@ -1,7 +1,7 @@
-"""Regions of an ICR result: the run of boundary samples found for each contact (:class:`Region`).
+"""Regions of an ICR result: the samples found for each contact (:class:`Region`).
 
-:func:`make_region` builds one from the sample indices of a link's closed
-contour and measures its arc length along the contour.
+:func:`make_region` builds one from the sample indices of a link's surface
+and, on a closed contour, measures its arc length along the contour.
 """
 
 from __future__ import annotations
@@ -29,7 +29,7 @@ class Region:
         when the contact itself fails).
     start, stop : int
         First and last index of the run in contour order (the run may wrap
-        past index 0); ``-1`` when empty.
+        past index 0); ``-1`` when empty, and on a mesh (a patch has no ends).
     link_size : int
         Number of boundary samples on the link.
     arc_length : float
@@ -85,7 +85,8 @@ class Region:
 
 def make_region(obj: ArticulatedObject, link: int, contact_index: int, indices: np.ndarray, start: int,
                 stop: int, redundant: bool | None = None) -> Region:
-    """A :class:`Region` with its arc length and end-point coordinates measured on ``obj``.
+    """A :class:`Region` with its arc length and end-point coordinates measured on ``obj`` (0 and none for a
+    region without ends: empty, or a mesh patch, ``start = stop = -1``).
 
     Returns
     -------
@@ -94,7 +95,7 @@ def make_region(obj: ArticulatedObject, link: int, contact_index: int, indices: 
     pts = obj.links[link].points
     m = pts.shape[0]
     size = int(np.asarray(indices).size)
-    if size == 0:
+    if size == 0 or start < 0:
         arc, ends = 0.0, np.zeros((0, 2))
     else:
         seg = _segment_lengths(obj, link)

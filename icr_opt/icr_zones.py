@@ -8,12 +8,15 @@
   :data:`RULES`), within :func:`zone_test_slack`;
 * :func:`cyclic_run`, :func:`grow_run`: the run of qualifying points along a
   closed contour that contains the contact (testing all points, or windows
-  that grow geometrically around it).
+  that grow geometrically around it);
+* :func:`grow_regions`: the region computation of both surfaces, given the
+  parts written per surface (:class:`SurfaceParts`).
 """
 
 from __future__ import annotations
 
-from typing import NamedTuple
+import time
+from typing import Callable, NamedTuple
 
 import numpy as np
 
@@ -24,15 +27,20 @@ from .choices import RULES  # the rules a point may qualify by (defined there fo
 from .cone_rule import contact_masks
 from .contacts import grasp_contacts
 from .errors import BelowThreshold, InputError, NotForceClosure
+from .grasp import check_reachable
+from .icr_regions import make_region
+from .redundancy import redundant_contacts
 from .surface import cyclic_run as cyclic_run
 from .surface import grow_run as grow_run
 from .threads import blas_threads
 from .tolerance import DEFAULT, Tolerances, check_zone_slack, wrench_scale, zone_slack
-from .wrench import ContactSet, WrenchBasis, friction_of
+from .wrench import ContactSet, WrenchBasis, friction_of, with_torque_length
 
 __all__ = [
     "RULES",
     "RegionSetup",
+    "SurfaceParts",
+    "grow_regions",
     "region_setup",
     "search_zones",
     "qualifying_points",
@@ -46,7 +54,8 @@ __all__ = [
 
 
 class RegionSetup(NamedTuple):
-    """What the region growth of either surface starts from (:func:`region_setup`)."""
+    """What the region growth of either surface starts from (:func:`region_setup`); ``facet_backend`` is the
+    backend whose facets ``facets`` are (the one chosen on a contour, ``hull`` on a surface's pyramids)."""
 
     grasp: object
     backend: object
@@ -58,6 +67,7 @@ class RegionSetup(NamedTuple):
     scale: float
     contact_set: ContactSet
     facets: Facets
+    facet_backend: object
 
 
 def region_setup(obj, grasp, fraction, rule, backend, basis, mu, tol, min_quality=None, cone_edges=None) -> RegionSetup:
@@ -85,10 +95,10 @@ def region_setup(obj, grasp, fraction, rule, backend, basis, mu, tol, min_qualit
     mu_used = friction_of(obj, mu)
     scale = wrench_scale(cs.points)
     if cs.tangent_dim == 1:  # a contour: the backend's facets
-        F = be.facets(cs, tol)
+        fb, F = be, be.facets(cs, tol)
         fc = F.n_facets > 0 and be.is_force_closure(cs, tol, F)
     else:  # a surface: the pyramid's, by Qhull
-        F, fcr, _ = pyramid_certificate(cs, tol)
+        (F, fcr, _), fb = pyramid_certificate(cs, tol), get_backend("hull")
         fc = F.n_facets > 0 and fcr.force_closure
     if not fc:
         on = "" if cs.exact_primitives else " (on the friction pyramids)"
@@ -101,7 +111,53 @@ def region_setup(obj, grasp, fraction, rule, backend, basis, mu, tol, min_qualit
     check_zone_slack(zone_test_slack(scale, rule, be, tol), q, tol,
                      f"zone tests of this grasp (rule {rule}, backend {be.name})")
     zones = search_zones(F, cs.k, cs.points.shape[0] // max(cs.k, 1))
-    return RegionSetup(g, be, basis, mu_used, q0, q, zones, scale, cs, F)
+    return RegionSetup(g, be, basis, mu_used, q0, q, zones, scale, cs, F, fb)
+
+
+class SurfaceParts(NamedTuple):
+    """The parts of :func:`grow_regions` written per kind of surface."""
+
+    #: ``(obj, setup, rule, tol)`` -> one ``(qualify, whole)`` per contact: the test of its link's samples (an
+    #: index array to a bool array) and whether to apply it to every sample at once (:meth:`icr_opt.surface.Surface.grow`)
+    tests: Callable
+    #: ``(IcrResult's fields in order, setup)`` -> the result
+    result: Callable
+
+
+def grow_regions(obj, grasp, parts: SurfaceParts, *, fraction, rule, backend, basis, mu, tol, allow_unreachable,
+                 cone_edges, min_quality, redundant, torque_length):
+    """:func:`icr_opt.icr.compute_icrs` (its options) on the surfaces ``parts`` describes.
+
+    :func:`region_setup`, the reachability of the contacts, the redundant
+    contacts (:func:`~icr_opt.redundancy.redundant_contacts` on the zones'
+    facets), then per contact the link's :meth:`~icr_opt.surface.Surface.grow`
+    with the test ``parts.tests`` gives it, restricted to the reachable
+    samples (a buried contact accepted by ``allow_unreachable`` counts its own).
+    """
+    t0 = time.perf_counter()
+    if not isinstance(redundant, (bool, np.bool_)):
+        raise InputError(f"redundant must be True or False, got {redundant!r}", field="redundant")
+    s = region_setup(obj, grasp, fraction, rule, backend, with_torque_length(basis, torque_length), mu, tol,
+                     min_quality, cone_edges)
+    pairs = s.grasp.pairs()
+    reach = {link: obj.reachable(link) for link in {link for link, _ in pairs}}
+    if not allow_unreachable and not all(reach[link][index] for link, index in pairs):
+        check_reachable(obj, s.grasp)  # raises, naming the first buried contact
+    t1 = time.perf_counter()
+    flags = (redundant_contacts(obj, s.grasp, s.q, backend=s.facet_backend, basis=s.basis, mu=s.mu, tol=tol,
+                                cs=s.contact_set, facets=s.facets) if redundant else [None] * len(pairs))
+    regions = []
+    for (link, index), (qualify, whole), flag in zip(pairs, parts.tests(obj, s, rule, tol), flags):
+        ok = reach[link]
+        if not ok[index]:  # allow_unreachable accepted a buried contact: its own sample counts as reachable
+            ok = ok.copy()
+            ok[index] = True
+        regions.append(make_region(obj, link, index, *obj.links[link].grow(index, qualify, ok, whole=whole), flag))
+    t2 = time.perf_counter()
+    return parts.result((s.grasp, tuple(regions), s.q0, s.q, float(fraction) if min_quality is None else s.q / s.q0,
+                         rule, s.backend.name, s.basis, s.mu, [len(z) for z in s.zones],
+                         {"zones": t1 - t0, "regions": t2 - t1, "total": t2 - t0},
+                         None if min_quality is None else s.q), s)
 
 
 def search_zones(F: Facets, k: int, per_contact: int = 2) -> list:

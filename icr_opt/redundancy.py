@@ -3,6 +3,9 @@
 :func:`redundant_contacts_plain` tests every grasp with one contact removed;
 :func:`redundant_contacts` gets the same answer with less work, refuting most
 contacts from the whole grasp's hull first (:func:`redundancy_refuted`).
+Contours and surfaces alike: a contact owns ``E`` consecutive rows of the
+grasp's primitive wrenches (2 on a contour, a friction pyramid's edges on a
+surface, twice as many for soft fingers).
 """
 
 from __future__ import annotations
@@ -11,15 +14,11 @@ import numpy as np
 
 from .backends import get_backend
 from .backends.base import Facets
+from .contacts import grasp_contacts
 from .grasp import Grasp
 from .model import ArticulatedObject
 from .tolerance import DEFAULT, Tolerances, wrench_scale, zone_slack
-from .wrench import (
-    PAPER_BASIS,
-    ContactSet,
-    WrenchBasis,
-    contact_set,
-)
+from .wrench import PAPER_BASIS, ContactSet, WrenchBasis
 
 __all__ = ["redundant_contacts", "redundant_contacts_plain", "redundancy_refuted"]
 
@@ -41,7 +40,8 @@ def redundant_contacts(obj: ArticulatedObject, grasp: Grasp, q: float, *, backen
        one Qhull run per contact in the whole grasp's margin coordinates,
        none of the plain test's rank and margin work) estimates ``Q`` of the
        remaining wrenches; an estimate farther than ``tol.incidence · s``
-       from the bar decides (``s`` the remaining wrenches' scale);
+       from the bar decides (``s`` the remaining wrenches' scale); skipped
+       on a contact set with a ``degenerate_hull`` (friction pyramids);
     3. only what is still open gets the plain test.
 
     Parameters
@@ -62,23 +62,26 @@ def redundant_contacts(obj: ArticulatedObject, grasp: Grasp, q: float, *, backen
     be = get_backend(backend) if isinstance(backend, str) else backend
     pairs = grasp.pairs()
     k = len(pairs)
-    if 2 * (k - 1) < obj.dim + 1:  # too few primitives left to span the wrench space
-        return [False] * k
     if not shortcuts:
         return redundant_contacts_plain(obj, grasp, q, backend=be, basis=basis, mu=mu, tol=tol)
-    cs = contact_set(obj, pairs, basis, mu) if cs is None else cs
-    F = be.facets(cs, tol) if facets is None else facets
+    cs = grasp_contacts(obj, pairs, basis=basis, mu=mu)[0] if cs is None else cs
     W = cs.points
     N, d = W.shape
-    owner = np.arange(N) // 2
+    E = N // max(k, 1)  # primitive rows per contact: 2 on a contour, a pyramid's edges (twice for soft fingers)
+    if E * (k - 1) < d + 1:  # too few primitives left to span the wrench space
+        return [False] * k
+    F = be.facets(cs, tol) if facets is None else facets
+    owner = np.arange(N) // E
     rest = owner != np.arange(k)[:, None]                                 # (k, N): the rows left without contact c
     s = _rest_scales(W, rest)
     bar = q - zone_slack(1.0, tol, solver=True) * s                         # the plain test's bar, per contact
     band = tol.incidence * s
-    refuted = _refuted(W, F, q, tol, rest, s) if F.n_facets else np.zeros(k, dtype=bool)
+    refuted = _refuted(W, F, q, tol, rest, s, E) if F.n_facets else np.zeros(k, dtype=bool)
     open_ = np.flatnonzero(~refuted)
     decided = np.where(refuted, 0, -1)
-    estimate = getattr(be, "subset_qualities", None)  # a cheap estimate of Q (hull: Qhull, no verdict)
+    # a cheap estimate of Q (hull: Qhull, no verdict); not for a degenerate hull (pyramids), where the plain
+    # test's unmerged Qhull run is the cheaper one
+    estimate = None if cs.degenerate_hull else getattr(be, "subset_qualities", None)
     if open_.size and estimate is not None:
         big = q >= 4.0 * (N - 2) * d * max(tol.margin, tol.rank_rtol) * s  # a ball of radius q / 2 proves FC
         for c, Q in zip(open_, estimate(W, [np.flatnonzero(rest[c]) for c in open_], tol, F)):
@@ -122,10 +125,9 @@ def redundant_contacts_plain(obj: ArticulatedObject, grasp: Grasp, q: float, *, 
     out = []
     for c in range(len(pairs)):
         rest = pairs[:c] + pairs[c + 1:]
-        if 2 * len(rest) < obj.dim + 1:
-            out.append(False)
-            continue
-        out.append(_keeps_quality(be, contact_set(obj, rest, basis, mu), q, tol))
+        cs = grasp_contacts(obj, rest, basis=basis, mu=mu)[0] if rest else None
+        # too few primitives left to span the wrench space: not FC
+        out.append(cs is not None and cs.points.shape[0] >= cs.dim + 1 and _keeps_quality(be, cs, q, tol))
     return out
 
 
@@ -149,11 +151,11 @@ def _planes_through(Y: np.ndarray, scale: float, tol: Tolerances = DEFAULT) -> n
         return np.zeros((0, d))
 
 
-def redundancy_refuted(W: np.ndarray, F: Facets, q: float, tol: Tolerances = DEFAULT) -> np.ndarray:
+def redundancy_refuted(W: np.ndarray, F: Facets, q: float, tol: Tolerances = DEFAULT, per_contact: int = 2) -> np.ndarray:
     """Contacts the hull of a whole grasp proves *not* redundant, without a hull per contact; shape (k,).
 
-    ``W`` ``(2k, d)`` are the grasp's primitive wrenches (rows ``2c``, ``2c+1``
-    of contact ``c``) and ``F`` their facets; ``R_c`` are the rows without
+    ``W`` ``(E k, d)`` are the grasp's primitive wrenches (rows ``E c`` to
+    ``E c + E - 1`` of contact ``c``, ``E = per_contact``) and ``F`` their facets; ``R_c`` are the rows without
     contact ``c``, ``s_c`` their :func:`~icr_opt.tolerance.wrench_scale` and
     ``h_c(u) = max_{w ∈ R_c} u · w`` their support function.  Contact ``c`` is
     refuted when some unit direction ``u`` has
@@ -182,16 +184,17 @@ def redundancy_refuted(W: np.ndarray, F: Facets, q: float, tol: Tolerances = DEF
     r / (2 N s_c)``.)
     """
     W = np.asarray(W, dtype=float)
-    N = W.shape[0]
-    rest = np.arange(N) // 2 != np.arange(N // 2)[:, None]                # (k, N): the rows of R_c
-    return _refuted(W, F, q, tol, rest, _rest_scales(W, rest))
+    N, E = W.shape[0], int(per_contact)
+    rest = np.arange(N) // E != np.arange(N // E)[:, None]                # (k, N): the rows of R_c
+    return _refuted(W, F, q, tol, rest, _rest_scales(W, rest), E)
 
 
 #: ``[I; -I]`` per dimension ``d``: the coordinate axes, both signs (directions of :func:`redundancy_refuted`).
 _AXES: dict = {}
 
 
-def _refuted(W: np.ndarray, F: Facets, q: float, tol: Tolerances, rest: np.ndarray, s: np.ndarray) -> np.ndarray:
+def _refuted(W: np.ndarray, F: Facets, q: float, tol: Tolerances, rest: np.ndarray, s: np.ndarray,
+             E: int) -> np.ndarray:
     """:func:`redundancy_refuted` given ``rest`` ``(k, N)`` (the rows of each ``R_c``) and their scales ``s``."""
     N, d = W.shape
     bar = q - (2.0 * zone_slack(1.0, tol, solver=True) + tol.incidence) * s
@@ -199,9 +202,9 @@ def _refuted(W: np.ndarray, F: Facets, q: float, tol: Tolerances, rest: np.ndarr
     axes = _AXES.get(d)
     if axes is None:
         axes = _AXES.setdefault(d, np.concatenate([np.eye(d), -np.eye(d)]))
-    if d <= N - 2:
+    if d <= N - E:
         # the d rows of R_c (c = owner of row p) highest along mid[p]
-        owner = np.arange(N) // 2
+        owner = np.arange(N) // E
         along = mid @ W.T
         np.putmask(along, owner[:, None] == owner, -np.inf)
         n = _planes_through(W[np.argpartition(along, N - d, axis=1)[:, N - d:]], float(s.max()), tol)

@@ -297,3 +297,26 @@ def test_primitive_zone_masks_equal_one_contact_at_a_time(examples):
                 expect = qualifying_points(prims, zones[c], q, scale, "primitive")
                 assert np.array_equal(masks[:, j], expect)
                 assert 0 < expect.sum() < expect.size  # a real test: some points in, some out
+
+
+@pytest.mark.parametrize("name", ["box_3d", "hinged_3d", "drawer_3d"])
+def test_mesh_flags_are_the_plain_test_on_the_pyramids(name):
+    """On a mesh the one redundant-contact test (E = cone_edges rows per contact) gives the plain test's answers
+    on the friction pyramids by the hull backend, whatever backend the regions used."""
+    pytest.importorskip("trimesh")
+    obj = icr_opt.load_object(name)
+    seen = 0
+    for seed in (0, 1):
+        g = icr_opt.find_fc_grasp(obj, seed=seed).grasp
+        link = g.pairs()[0][0]
+        extra = g.pairs() + [(link, int(np.random.default_rng(seed).integers(obj.links[link].size)))]
+        for pairs in (g, extra):
+            for backend in ("hull", "conic"):
+                try:
+                    res = compute_icrs(obj, pairs, fraction=0.3, backend=backend, redundant=True)
+                except IcrError:
+                    continue
+                flags = [r.redundant for r in res.regions]
+                assert flags == redundant_contacts_plain(obj, res.grasp, res.quality_threshold, backend=HULL)
+                seen += sum(flags)
+    assert seen > 0  # some contact was redundant: the test is not met by "never redundant" alone

@@ -197,3 +197,14 @@ def test_3d_result_with_quality_lowered_or_raised_is_refused_naming_the_field(tm
     assert main(["verify", "box_3d", str(bad), "--samples", "5"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and str(bad) in err[0] and "quality:" in err[0], err
+
+
+def test_allow_unreachable_keeps_buried_vertices_out_of_the_regions_as_on_a_contour():
+    """allow_unreachable accepts a buried contact, but a region still holds only reachable vertices (and its
+    contact), as on a contour (one driver, icr_zones.grow_regions): on a grasp of reachable contacts the option
+    changes no region (drawer_3d has 160 buried vertices)."""
+    drawer = icr_opt.load_object("drawer_3d")
+    g = find_fc_grasp_3d(drawer, seed=0).grasp
+    plain, allowed = compute_icrs_3d(drawer, g), compute_icrs_3d(drawer, g, allow_unreachable=True)
+    assert [r.indices.tolist() for r in plain.regions] == [r.indices.tolist() for r in allowed.regions]
+    assert all(np.all(drawer.reachable(r.link)[r.indices]) for r in allowed.regions)
