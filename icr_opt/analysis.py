@@ -169,7 +169,7 @@ def analyze_grasp(obj: ArticulatedObject, grasp, *, backend="hull", basis: Wrenc
             gap = np.abs(cs.primitives @ q.normal - q.offset)  # (k, E)
             near = np.any(gap <= tol.incidence * scale, axis=1)
         on_facet = np.flatnonzero(near).tolist()
-    edges = getattr(cs, "cone_edges", None)
+    edges = cs.cone_edges if cs.tangent_dim == 2 else None  # a contour's set carries the default, unused
     quality = float(q.quality) if m is None else float(m.quality)
     return GraspAnalysis(g, bool(fc.force_closure), quality, fc, q, on_facet, cs, F, basis, be.name,
                          None if edges is None else int(edges), exact, measure, m)

@@ -18,14 +18,15 @@ from .contacts import grasp_contacts
 from .grasp import Grasp
 from .model import ArticulatedObject
 from .tolerance import DEFAULT, Tolerances, wrench_scale, zone_slack
-from .wrench import PAPER_BASIS, ContactSet, WrenchBasis
+from .wrench import DEFAULT_CONE_EDGES, PAPER_BASIS, ContactSet, WrenchBasis
 
 __all__ = ["redundant_contacts", "redundant_contacts_plain", "redundancy_refuted"]
 
 
 def redundant_contacts(obj: ArticulatedObject, grasp: Grasp, q: float, *, backend="hull",
                        basis: WrenchBasis = PAPER_BASIS, mu: float | None = None, tol: Tolerances = DEFAULT,
-                       shortcuts: bool = True, cs: ContactSet | None = None, facets: Facets | None = None) -> list:
+                       shortcuts: bool = True, cs: ContactSet | None = None, facets: Facets | None = None,
+                       cone_edges: int | None = None) -> list:
     """Which contacts may be removed: the grasp without contact ``c`` is FC with quality ≥ ``q``.
 
     The answer is that of :func:`redundant_contacts_plain` (the backend's Q of
@@ -53,6 +54,9 @@ def redundant_contacts(obj: ArticulatedObject, grasp: Grasp, q: float, *, backen
     shortcuts : bool
         False: the plain test for every contact.
     cs, facets : ContactSet and Facets of the whole grasp, when the caller has them.
+    cone_edges : int, optional
+        Surfaces: edges of the friction pyramids the sets are built with
+        (default: ``cs``'s when given, else 8); contours ignore it.
 
     Returns
     -------
@@ -62,9 +66,11 @@ def redundant_contacts(obj: ArticulatedObject, grasp: Grasp, q: float, *, backen
     be = get_backend(backend) if isinstance(backend, str) else backend
     pairs = grasp.pairs()
     k = len(pairs)
+    if cone_edges is None:
+        cone_edges = DEFAULT_CONE_EDGES if cs is None else cs.cone_edges
     if not shortcuts:
-        return redundant_contacts_plain(obj, grasp, q, backend=be, basis=basis, mu=mu, tol=tol)
-    cs = grasp_contacts(obj, pairs, basis=basis, mu=mu)[0] if cs is None else cs
+        return redundant_contacts_plain(obj, grasp, q, backend=be, basis=basis, mu=mu, tol=tol, cone_edges=cone_edges)
+    cs = grasp_contacts(obj, pairs, basis=basis, mu=mu, cone_edges=cone_edges)[0] if cs is None else cs
     W = cs.points
     N, d = W.shape
     E = N // max(k, 1)  # primitive rows per contact: 2 on a contour, a pyramid's edges (twice for soft fingers)
@@ -95,7 +101,7 @@ def redundant_contacts(obj: ArticulatedObject, grasp: Grasp, q: float, *, backen
             out.append(bool(decided[c]))
             continue
         keep = np.arange(k) != c
-        rest_cs = ContactSet.with_primitives(cs.G[keep], cs.mu[keep], cs.primitives[keep])
+        rest_cs = ContactSet.with_primitives(cs.G[keep], cs.mu[keep], cs.primitives[keep], cs.cone_edges)
         out.append(_keeps_quality(be, rest_cs, q, tol))
     return out
 
@@ -109,7 +115,7 @@ def _rest_scales(W: np.ndarray, rest: np.ndarray) -> np.ndarray:
 
 def redundant_contacts_plain(obj: ArticulatedObject, grasp: Grasp, q: float, *, backend="hull",
                              basis: WrenchBasis = PAPER_BASIS, mu: float | None = None,
-                             tol: Tolerances = DEFAULT) -> list:
+                             tol: Tolerances = DEFAULT, cone_edges: int = DEFAULT_CONE_EDGES) -> list:
     """:func:`redundant_contacts` by one quality computation per contact (the reference; slower).
 
     Contact ``c`` is redundant when the grasp without it is FC with quality
@@ -125,7 +131,7 @@ def redundant_contacts_plain(obj: ArticulatedObject, grasp: Grasp, q: float, *, 
     out = []
     for c in range(len(pairs)):
         rest = pairs[:c] + pairs[c + 1:]
-        cs = grasp_contacts(obj, rest, basis=basis, mu=mu)[0] if rest else None
+        cs = grasp_contacts(obj, rest, basis=basis, mu=mu, cone_edges=cone_edges)[0] if rest else None
         # too few primitives left to span the wrench space: not FC
         out.append(cs is not None and cs.points.shape[0] >= cs.dim + 1 and _keeps_quality(be, cs, q, tol))
     return out

@@ -130,7 +130,6 @@ class BoxCover:
         self.direct = 0  # grasps certified directly so far (every call)
         self.zone_tries = 0
         self._certified = {}  # id(result) -> (result, grasps certified directly for its box)
-        self._grown = {}  # id(result) -> result: boxes already grown as far as they go
         self._growing = None  # (result, its box, frozen sides, grasps certified directly): the growth under way
         self._tried = set()  # witness boxes already tried
         self.visits = 0  # lattice cells read by the cover's own bound updates (times the contacts)
@@ -393,7 +392,7 @@ class BoxCover:
         out = []
         if self._growing is None or self._growing[0] is not best:  # a new best: grow it from here
             box = self.box_of(best)
-            ok = box is not None and self.reachable(box) and id(best) not in self._grown
+            ok = box is not None and self.reachable(box)
             self._growing = (best, box, {"frozen": set(), "pending": None}, self.certified_by(best)[1]) if ok else None
         if self._growing is not None and self.grow_work <= COVER_GROW_PER_STEP * moves:
             work = self.direct + COVER_ZONE_TRY_WORK * self.zone_tries

@@ -10,7 +10,6 @@ friction; an edited number is refused with an
 
 from __future__ import annotations
 
-import json
 import math
 from typing import Any
 
@@ -23,7 +22,7 @@ from .errors import InputError
 from .grasp import Grasp
 from .icr import RESULT_RTOL, RULES, IcrResult, Region, VerifyResult, cyclic_run, make_region
 from .icr_mesh import IcrResult3D
-from .io.fields import _integer, _need, _number
+from .io.fields import _integer, _need, _number, shown
 from .io.grasps import grasp_from_dict, result_grasp_rows
 from .io.results import _basis_from_dict, _recorded, check_object_reference
 from .optimize import OBJECTIVES, OPTIMIZE_MODES, Solution
@@ -66,7 +65,7 @@ def region_from_dict(rd: Any, obj: Any, link: int, index: int, source: str | Non
         raise InputError(f"the region does not contain its contact (index {index})", source, f"{where}.indices")
     redundant = rd.get("redundant")
     if redundant is not None and not isinstance(redundant, bool):
-        raise InputError(f"must be true, false or null, got {json.dumps(redundant)[:40]}", source,
+        raise InputError(f"must be true, false or null, got {shown(redundant)}", source,
                          f"{where}.redundant")
     if getattr(obj, "space_dim", 2) == 3:
         return Region(int(link), int(index), np.array(sorted(ind), dtype=int), -1, -1, m, redundant=redundant)
@@ -277,7 +276,7 @@ def analysis_from_dict(data: Any, obj: Any, source: str | None = None, tol: Any 
         raise InputError(f"unknown backend {backend!r} (one of {', '.join(backend_names())})", source, "backend")
     fc = _need(data, "force_closure", source, "")
     if not isinstance(fc, bool):
-        raise InputError(f"must be true or false, got {json.dumps(fc)[:40]}", source, "force_closure")
+        raise InputError(f"must be true or false, got {shown(fc)}", source, "force_closure")
     quality = _number(data, "quality", source, "")
     mu = _number(data, "friction", source, "", default=None)
     edges = data.get("cone_edges")

@@ -407,12 +407,14 @@ class ContactSet:
         return self.primitives.reshape(-1, self.dim)
 
     @staticmethod
-    def with_primitives(G: np.ndarray, mu: np.ndarray, primitives: np.ndarray) -> "ContactSet":
-        """A contact set whose primitive wrenches ``(k, 2, d)`` are already known (sliced from a link's cache).
+    def with_primitives(G: np.ndarray, mu: np.ndarray, primitives: np.ndarray,
+                        cone_edges: int = DEFAULT_CONE_EDGES) -> "ContactSet":
+        """A contact set whose primitive wrenches ``(k, E, d)`` are already known (sliced from a link's cache).
 
-        ``primitives`` must equal ``primitive_wrenches(G, mu)``; it is stored, not recomputed.
+        ``primitives`` must equal the set's own ``primitives`` (two edges on a
+        contour, the pyramid of ``cone_edges`` edges on a surface); it is stored, not recomputed.
         """
-        cs = ContactSet(G, mu)
+        cs = ContactSet(G, mu, cone_edges)
         cs.__dict__["primitives"] = primitives  # fills the cached properties
         cs.__dict__["points"] = primitives.reshape(-1, primitives.shape[-1])
         return cs

@@ -441,3 +441,21 @@ def test_limit_applies_to_streams_without_a_size(tmp_path, monkeypatch):
         load_grasp(fifo)
     writer.join(timeout=10)
 
+
+
+@pytest.mark.parametrize("name", ["paper_ex1", "box_3d"])
+@pytest.mark.parametrize("bad", [{1, 2}, object()])
+def test_a_python_value_that_json_cannot_show_is_still_an_input_error(name, bad):
+    """Objects built in Python may hold values JSON cannot write (a set, any object): the readers still refuse
+    them with an InputError naming the field (the message shows the value's repr), never a TypeError."""
+    if name.endswith("_3d"):
+        pytest.importorskip("trimesh")
+    from icr_opt.examples.objects3d import EXAMPLES_3D, example_data_3d
+    from icr_opt.io import object_from_dict
+    from icr_opt.io.objects import builtin_example_text
+
+    data = example_data_3d(name) if name in EXAMPLES_3D else json.loads(builtin_example_text(name))
+    data["friction"] = bad
+    with pytest.raises(InputError) as info:
+        object_from_dict(data)
+    assert info.value.field == "friction" and repr(bad)[:20] in str(info.value)

@@ -320,3 +320,21 @@ def test_mesh_flags_are_the_plain_test_on_the_pyramids(name):
                 assert flags == redundant_contacts_plain(obj, res.grasp, res.quality_threshold, backend=HULL)
                 seen += sum(flags)
     assert seen > 0  # some contact was redundant: the test is not met by "never redundant" alone
+
+
+def test_mesh_flags_follow_the_pyramid_edges_asked():
+    """The public tests build their contact sets with the ``cone_edges`` asked (not the default 8): with 4 edges
+    they give the flags ``compute_icrs(cone_edges=4)`` gives, where the 8-edge flags differ on some grasp."""
+    pytest.importorskip("trimesh")
+    obj = icr_opt.load_object("box_3d")
+    differ = 0
+    for seed in (2, 3):
+        g = icr_opt.find_fc_grasp(obj, [6], seed=seed, cone_edges=4).grasp
+        res = compute_icrs(obj, g, cone_edges=4, redundant=True)
+        flags = [r.redundant for r in res.regions]
+        q = res.quality_threshold
+        assert redundant_contacts(obj, res.grasp, q, cone_edges=4) == flags
+        assert redundant_contacts(obj, res.grasp, q, cone_edges=4, shortcuts=False) == flags
+        assert redundant_contacts_plain(obj, res.grasp, q, cone_edges=4) == flags
+        differ += redundant_contacts(obj, res.grasp, q) != flags
+    assert differ  # the edge count matters on these grasps, so the test can fail

@@ -309,3 +309,19 @@ def test_redundant_flag_reads_back_as_written_and_a_wrong_type_is_refused():
     data["regions"][0]["redundant"] = "yes"
     with pytest.raises(InputError, match=r"r\.json: regions\[0\]\.redundant: must be true, false or null"):
         icr_result_from_dict(data, obj, source="r.json")
+
+
+@pytest.mark.parametrize("name, dim", [("paper_ex4", 2), ("rigid_box", 2), ("box_3d", 3)])
+def test_certify_result_states_a_cone_model_only_for_surfaces(name, dim):
+    """A contour grasp's analysis has no pyramid (``cone_edges`` None) and its JSON no 3D fields; a surface
+    grasp's has both, with the edges asked."""
+    if dim == 3:
+        pytest.importorskip("trimesh")
+    obj = icr_opt.load_object(name)
+    g = icr_opt.find_fc_grasp(obj, seed=0).grasp
+    a = analyze_grasp(obj, g, cone_edges=5)
+    d = analysis_to_dict(a, obj)
+    if dim == 2:
+        assert a.cone_edges is None and not {"space_dim", "cone", "cone_edges"} & set(d)
+    else:
+        assert a.cone_edges == 5 and d["space_dim"] == 3 and d["cone_edges"] == 5

@@ -12,7 +12,16 @@ import numpy as np
 from ..errors import InputError
 from ..model import MAX_MAGNITUDE
 
-__all__ = ["is_finite_number"]
+__all__ = ["is_finite_number", "shown"]
+
+
+def shown(v: Any) -> str:
+    """``v`` as an error message shows it: its JSON text (what the file said), else its repr, at most 40 characters."""
+    try:
+        text = json.dumps(v)
+    except (TypeError, ValueError):  # a value built in Python (numpy scalar, set, ...) rather than read from JSON
+        text = repr(v)
+    return text[:40]
 
 def _check_keys(d: Any, allowed: set, required: set, src: str | None, where: str) -> None:
     if not isinstance(d, dict):
@@ -28,7 +37,7 @@ def _check_keys(d: Any, allowed: set, required: set, src: str | None, where: str
 def _scalar(v: Any, src: str | None, where: str, what: str = "") -> float:
     what = f"{what} " if what else ""
     if isinstance(v, bool) or not isinstance(v, (int, float)):
-        raise InputError(f"{what}must be a number, got {json.dumps(v)[:40]}", src, where)
+        raise InputError(f"{what}must be a number, got {shown(v)}", src, where)
     try:
         x = float(v)
     except OverflowError:
@@ -44,7 +53,7 @@ def _vector(v: Any, n: int, src: str | None, where: str, what: str = "") -> list
     """A list of ``n`` numbers ([x, y] or [x, y, z]), each checked by :func:`_scalar`."""
     if not isinstance(v, list) or len(v) != n:
         form = "a pair [x, y]" if n == 2 else "a list [x, y, z]"
-        raise InputError(f"{what + ' ' if what else ''}must be {form}, got {json.dumps(v)[:40]}", src, where)
+        raise InputError(f"{what + ' ' if what else ''}must be {form}, got {shown(v)}", src, where)
     return [_scalar(x, src, f"{where}[{i}]", what) for i, x in enumerate(v)]
 
 
@@ -131,12 +140,12 @@ def _number(d: dict, key: str, src: str | None, where: str, low: float = 0.0, st
     field_name = f"{where}.{key}" if where else key
     ok = isinstance(v, (int, float)) and is_finite_number(v) and (float(v) > low if strict else float(v) >= low)
     if not ok:
-        raise InputError(f"must be a finite number {'>' if strict else '≥'} {low:g}, got {json.dumps(v)[:40]}", src,
+        raise InputError(f"must be a finite number {'>' if strict else '≥'} {low:g}, got {shown(v)}", src,
                          field_name)
     return float(v)
 
 
 def _integer(v: Any, src: str | None, where: str, low: int = 0) -> int:
     if isinstance(v, bool) or not isinstance(v, int) or v < low:
-        raise InputError(f"must be an integer ≥ {low}, got {json.dumps(v)[:40]}", src, where)
+        raise InputError(f"must be an integer ≥ {low}, got {shown(v)}", src, where)
     return v

@@ -2,14 +2,13 @@
 
 from __future__ import annotations
 
-import json
 import os
 from typing import Any
 
 from ..errors import InputError
 from ..grasp import Contact, Grasp
 from ..model import ArticulatedObject
-from .fields import _check_keys, _coordinates, _scalar
+from .fields import _check_keys, _coordinates, _scalar, shown
 from .files import read_json
 
 __all__ = ["grasp_to_dict", "grasp_from_dict", "result_grasp_rows", "load_grasp"]
@@ -90,12 +89,12 @@ def grasp_from_dict(data: Any, source: str | None = None) -> Grasp:
             raise InputError("give exactly one of 'index' and 'point'", source, where)
         link = row["link"]
         if isinstance(link, bool) or not isinstance(link, (int, str)) or link == "":
-            raise InputError(f"link must be an integer or a link name, got {json.dumps(link)[:40]}", source,
+            raise InputError(f"link must be an integer or a link name, got {shown(link)}", source,
                              f"{where}.link")
         if "index" in row:
             idx = row["index"]
             if isinstance(idx, bool) or not isinstance(idx, int):
-                raise InputError(f"index must be an integer, got {json.dumps(idx)[:40]}", source, f"{where}.index")
+                raise InputError(f"index must be an integer, got {shown(idx)}", source, f"{where}.index")
             contacts.append(Contact(link, idx, requested, snap, torsion))
         else:
             contacts.append(Contact(link, None, _coordinates(row["point"], source, f"{where}.point", "point"),

@@ -20,7 +20,7 @@ from ..model import (
     link_from_polygon,
     serial_object,
 )
-from .fields import _check_keys, _pair, _pairs, _relabel, _scalar
+from .fields import _check_keys, _pair, _pairs, _relabel, _scalar, shown
 from .files import dumps, parse_json, read_json
 
 __all__ = ["object_from_dict", "builtin_examples", "all_examples", "builtin_example_text", "load_object"]
@@ -53,7 +53,7 @@ def object_from_dict(data: Any, source: str | None = None, default_name: str = "
         if is_3d_data(data):
             return object3d_from_dict(data, source, default_name, base_dir)
         if data["dim"] != 2 or isinstance(data["dim"], bool):
-            raise InputError(f"dim must be 2 or 3, got {json.dumps(data['dim'])[:40]}", source, "dim")
+            raise InputError(f"dim must be 2 or 3, got {shown(data['dim'])}", source, "dim")
         data = {k: v for k, v in data.items() if k != "dim"}
     _check_keys(data, _OBJECT_KEYS, _OBJECT_REQUIRED, source, "")
     name = data.get("name", default_name)
@@ -143,12 +143,12 @@ def _tree_from_dict(data: dict, links: list, mu: float, name: str, dc, source: s
             raise InputError(f"must be a JSON object, got {type(jd).__name__}", source, where)
         kind = jd.get("type")
         if not isinstance(kind, str) or kind not in _JOINT_KEYS:
-            raise InputError(f"joint type must be 'revolute' or 'prismatic', got {json.dumps(kind)[:40]}", source,
+            raise InputError(f"joint type must be 'revolute' or 'prismatic', got {shown(kind)}", source,
                              f"{where}.type")
         _check_keys(jd, *_JOINT_KEYS[kind], source, where)
         parent = jd["parent"]
         if isinstance(parent, bool) or not isinstance(parent, int) or not 0 <= parent < i:
-            raise InputError(f"parent must be an earlier link (0..{i - 1}), got {json.dumps(parent)[:40]}", source,
+            raise InputError(f"parent must be an earlier link (0..{i - 1}), got {shown(parent)}", source,
                              f"{where}.parent")
         parents.append(parent)
         types.append(kind)
@@ -175,7 +175,7 @@ def _tree_from_dict(data: dict, links: list, mu: float, name: str, dc, source: s
         pair = lp["links"]
         if (not isinstance(pair, list) or len(pair) != 2
                 or any(isinstance(v, bool) or not isinstance(v, int) for v in pair)):
-            raise InputError(f"links must be a pair of link numbers [a, b], got {json.dumps(pair)[:40]}", source,
+            raise InputError(f"links must be a pair of link numbers [a, b], got {shown(pair)}", source,
                              f"{where}.links")
         bad = [v for v in pair if not 0 <= v < n]
         if bad:

@@ -7,13 +7,12 @@ not this package.
 
 from __future__ import annotations
 
-import json
 from typing import Any
 
 import numpy as np
 
 from ..errors import InputError
-from .fields import _number
+from .fields import _number, shown
 from .grasps import grasp_to_dict
 
 __all__ = ["object_reference", "check_object_reference", "region_to_dict", "icr_result_to_dict", "search_to_dict",
@@ -28,7 +27,7 @@ def check_object_reference(data: Any, obj: Any, source: str | None = None) -> No
     """InputError when ``data["object"]`` names another object than ``obj`` (an absent or empty name passes)."""
     name = data.get("object") if isinstance(data, dict) else None
     if name is not None and not isinstance(name, str):
-        raise InputError(f"must be the object's name, got {json.dumps(name)[:40]}", source, "object")
+        raise InputError(f"must be the object's name, got {shown(name)}", source, "object")
     if name and obj.name and name != obj.name:
         raise InputError(f"the result is for object {name!r}, not {obj.name!r}", source, "object")
 

@@ -14,6 +14,7 @@ from typing import Any
 from ..backends import backend_names
 from ..choices import BOTH  # the backend value that is no backend (defined there for the CLI's parser)
 from ..errors import InputError
+from ..io.fields import shown
 
 __all__ = ["BOTH", "BOTH_BACKENDS", "backend_choices", "DEFAULT_CERTIFY_CHUNK", "DEFAULT_JOB_CHUNK", "Job", "JobDefaults", "id_key", "read_jobs", "jobs_from_grasps", "pack_jobs",
            "unpack_jobs", "gc_paused"]
@@ -189,7 +190,7 @@ def _jobs_of_lines(lines: list, src: str) -> list:
             raise InputError(f"a job must be a JSON object, got {type(value).__name__}", src, f"line {n}")
         jid = value.get("id", n)
         if not _valid_id(jid):
-            raise InputError(f"id must be a non-empty string or an integer, got {json.dumps(jid)[:40]}", src,
+            raise InputError(f"id must be a non-empty string or an integer, got {shown(jid)}", src,
                              f"line {n}.id")
         spec = value.get("object")
         if isinstance(spec, str):
@@ -218,7 +219,7 @@ def jobs_from_grasps(path: str | os.PathLike, obj_spec: str) -> list[Job]:
         grasp = dict(value)
         jid = grasp.pop("id", n)
         if not _valid_id(jid):
-            raise InputError(f"id must be a non-empty string or an integer, got {json.dumps(jid)[:40]}", src,
+            raise InputError(f"id must be a non-empty string or an integer, got {shown(jid)}", src,
                              f"line {n}.id")
         jobs.append(Job(jid, n, {"id": jid, "object": obj_spec, "grasp": grasp}, src, resolved))
     return _unique(jobs, src)

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -12,6 +11,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import IcrError, InputError
+from ..io.fields import shown
 from .files import (
     _JOB_KEYS,
     _OPTIMIZE_KEYS,
@@ -36,7 +36,7 @@ class ObjectCache:
 
     def get(self, spec: Any):
         if not isinstance(spec, str) or not spec:
-            raise InputError(f"object must be a file name or a built-in example name, got {json.dumps(spec)[:40]}",
+            raise InputError(f"object must be a file name or a built-in example name, got {shown(spec)}",
                              field="object")
         if spec not in self._items:
             if len(self._items) >= self.size:
@@ -107,7 +107,7 @@ def _options(job: Job, defaults: JobDefaults) -> _Options:
     backend = d.get("backend", defaults.backend)
     choices = backend_choices()  # the registry's names (read now: a backend registered later counts) and BOTH
     if backend not in choices:
-        raise InputError(f"backend must be one of {', '.join(choices)}, got {json.dumps(backend)[:40]}",
+        raise InputError(f"backend must be one of {', '.join(choices)}, got {shown(backend)}",
                          field="backend")
     kind = d.get("basis", defaults.basis)
     length = d.get("torque_length", defaults.torque_length)
@@ -150,7 +150,7 @@ def _nonnegative(value: Any, name: str) -> float:
     """A finite number ≥ 0 (0: frictionless contacts, as ``--mu 0``)."""
     if (isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value)
             or value < 0):
-        raise InputError(f"{name} must be a finite number ≥ 0 (0: frictionless), got {json.dumps(value)[:40]}",
+        raise InputError(f"{name} must be a finite number ≥ 0 (0: frictionless), got {shown(value)}",
                          field=name)
     return float(value)
 
@@ -352,7 +352,7 @@ def _finite(x) -> float | None:
 def _int_option(s: dict, name: str, default: int, low: int) -> int:
     v = s.get(name, default)
     if isinstance(v, bool) or not isinstance(v, int) or v < low:
-        raise InputError(f"{name} must be an integer ≥ {low}, got {json.dumps(v)[:40]}", field=f"solve.{name}")
+        raise InputError(f"{name} must be an integer ≥ {low}, got {shown(v)}", field=f"solve.{name}")
     return v
 
 
@@ -379,7 +379,7 @@ def _solve(job: Job, obj, opts: _Options) -> dict:
                   improve=_int_option(s, "improve", 0, 0))
         fraction = s.get("fraction", 0.5)
         if isinstance(fraction, bool) or not isinstance(fraction, (int, float)) or not 0 < fraction <= 1:
-            raise InputError(f"fraction must be a number in (0, 1], got {json.dumps(fraction)[:40]}",
+            raise InputError(f"fraction must be a number in (0, 1], got {shown(fraction)}",
                              field="solve.fraction")
         kw.update(fraction=float(fraction), rule=s.get("rule", "primitive"))
     grasp = _grasp(s["grasp"], job, obj, opts) if "grasp" in s else None
