@@ -393,7 +393,7 @@ def _retest_words(be, rule: str, cs: ContactSet) -> str:
     if rule == "cone":
         exact = be if be.exact_circular else get_backend("conic")
         return f"upper bound of Q on the exact circular cones by the {exact.name} backend"
-    return f"Q of the friction pyramid of {getattr(cs, 'cone_edges', '?')} edges by the hull backend"
+    return f"Q of the friction pyramid of {cs.cone_edges} edges by the hull backend"
 
 
 def _retest(be, rule: str, cs: ContactSet, tol: Tolerances) -> tuple:
