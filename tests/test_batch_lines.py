@@ -144,6 +144,22 @@ def test_chunks_hold_the_jobs_by_object_path_then_in_file_order():
     assert [[j.id for j in c] for c in jobs_mod._chunks(jobs, 6)] == [every[s:s + 6] for s in range(0, len(every), 6)]
 
 
+def test_parallel_chunks_cut_the_last_ones_smaller_and_keep_every_job_once_in_order():
+    """With 2 workers the last 2 certify chunks are cut in pieces of a quarter (at least 32 jobs); the jobs,
+    read chunk after chunk, are the jobs of the one-worker chunks in the same order."""
+    import icr_opt.jobs as jobs_mod
+
+    jobs = [Job(i, i + 1, {"id": i, "object": "o.json", "grasp": {}}, "t", "o.json") for i in range(1000)]
+    jobs += [Job("s", 1001, {"id": "s", "object": "o.json", "solve": {}}, "t", "o.json")]
+    one = jobs_mod._chunks(jobs, 32, 200)
+    two = jobs_mod._chunks(jobs, 32, 200, workers=2)
+    assert [j.id for c in two for j in c] == [j.id for c in one for j in c]
+    assert [len(c) for c in one] == [1] + [200] * 5
+    assert [len(c) for c in two] == [1] + [200] * 3 + [50] * 8
+    small = jobs_mod._chunks(jobs[:100], 32, 40, workers=3)  # pieces never below DEFAULT_JOB_CHUNK
+    assert [len(c) for c in small] == [32, 32, 32, 4]
+
+
 def test_grasps_read_together_give_the_results_of_grasps_read_one_by_one(monkeypatch):
     """Plain grasps of a group are checked together; one odd grasp among them (a bool link, an index out of
     range, a buried contact, a point) sends each back to the one-by-one reading: the same results either way."""

@@ -128,19 +128,30 @@ def _certify_chunk(jobs: list, workers: int) -> int:
     return max(DEFAULT_JOB_CHUNK, min(DEFAULT_CERTIFY_CHUNK, -(-n // (4 * workers))))
 
 
-def _chunks(jobs: list, size: int, certify_size: int | None = None) -> list:
+#: Pieces each of the last chunks of a parallel run is cut in (:func:`_chunks`).
+TAPER = 4
+
+
+def _chunks(jobs: list, size: int, certify_size: int | None = None, workers: int = 1) -> list:
     """Jobs grouped by object (so a worker sees each object in few chunks), ``size`` per chunk.
 
     With ``certify_size``, the certify jobs (``grasp``, no ``solve``) go in chunks of that size
     after the chunks of the other jobs.  Within each kind the jobs are in the order of their object
-    paths (as text), then in their own order.
+    paths (as text), then in their own order.  With ``workers > 1`` the last ``workers`` certify chunks
+    are cut in :data:`TAPER` pieces each (of at least :data:`DEFAULT_JOB_CHUNK` jobs), so that the
+    workers finish together: without it one worker waits, idle, for the other's last whole chunk.
     """
     if certify_size is not None:
         certify, other = [], []
         for j in jobs:
             (certify if _certify_job(j) else other).append(j)
         if certify:
-            return _chunks(other, size) + _chunks(certify, certify_size)
+            tail = _chunks(certify, certify_size)
+            if workers > 1:
+                cut = max(DEFAULT_JOB_CHUNK, -(-certify_size // TAPER))
+                ends = [j for c in tail[-workers:] for j in c]
+                tail = tail[:-workers] + [ends[s:s + cut] for s in range(0, len(ends), cut)]
+            return _chunks(other, size) + tail
     by_object: dict = {}
     for j in jobs:  # a stable sort by object path: one bucket per object
         by_object.setdefault(str(j.object_path), []).append(j)
@@ -354,7 +365,7 @@ def run_batch(jobs: list, log: ResultLog, defaults: JobDefaults = JobDefaults(),
     todo = [j for j in jobs if j.key not in log.done]
     summary = BatchSummary(len(jobs), len(jobs) - len(todo), workers=workers)
     parallel = workers if scheduler is not None or workers > 1 else 1
-    chunks = (_chunks(todo, DEFAULT_JOB_CHUNK, _certify_chunk(todo, parallel)) if chunk is None
+    chunks = (_chunks(todo, DEFAULT_JOB_CHUNK, _certify_chunk(todo, parallel), parallel) if chunk is None
               else _chunks(todo, max(1, int(chunk))))
 
     def record(results: list) -> None:
