@@ -18,8 +18,10 @@
   -q COMMIT``), alternated.  :data:`JOBS` jobs (64,000: enough that the
   start-up, about a second, is not the whole run; ``--quick``: 4,000).
 
-Every measurement is repeated (alternating the variants) and the median is
-reported with the 1-minute load average.  Run:
+Every measurement is repeated (:data:`REPEATS` times, alternating the
+variants) and the median is reported with the 1-minute load average, and
+with the machine's own two-process ceiling (:func:`ceiling`: a pure-Python
+loop in two processes against one), which no pool of two workers can beat.  Run:
 ``python benchmarks/bench_batch_io.py [--quick] [--base DIR]``.
 """
 
@@ -51,6 +53,9 @@ from icr_opt.search import default_contacts_per_link  # noqa: E402
 #: Certify jobs of a full run (``--quick``: :data:`QUICK_JOBS`).
 JOBS = 64000
 QUICK_JOBS = 4000
+
+#: Alternated repeats of every measurement (medians reported): the machine's speed wanders between runs.
+REPEATS = 5
 
 #: Jobs of the ``chunk=32, flush_seconds=0`` variant (an fsync per job).
 PER_LINE_JOBS = 2000
@@ -105,13 +110,32 @@ def in_process(jobs_path: Path, name: str, grasps: list, repeats: int, tmp: Path
 
 _RATE = re.compile(r"\(([0-9.]+) jobs/s\)")
 
+#: One process's share of the machine's own two-process check (:func:`ceiling`): a pure-Python loop.
+_SPIN = "s = 0\nfor i in range(12_000_000):\n    s += i\n"
+
+
+def ceiling() -> float:
+    """What two CPU-bound processes get on this machine against one: the loop :data:`_SPIN` run once alone and
+    twice at once (two interpreters), the ratio of loops per second.  A pool of two workers cannot beat it."""
+    def wall(k: int) -> float:
+        t = time.perf_counter()
+        procs = [subprocess.Popen([sys.executable, "-c", _SPIN]) for _ in range(k)]
+        for p in procs:
+            p.wait()
+        return time.perf_counter() - t
+
+    one = wall(1)
+    return 2 * one / wall(2)
+
 
 def commands(jobs_path: Path, n: int, repeats: int, tmp: Path, base: str | None) -> dict:
     """Whole ``icr-opt batch`` commands, alternated; medians of the summary's jobs/s and of the wall time."""
     roots = {"new": str(ROOT)} | ({"base": base} if base else {})
     runs: dict = {}
     loads = []
+    ceilings = []
     for _ in range(repeats):
+        ceilings.append(ceiling())
         for tag, root in roots.items():
             for w in (1, 2):
                 out = tmp / f"{tag}{w}.jsonl"
@@ -136,6 +160,7 @@ def commands(jobs_path: Path, n: int, repeats: int, tmp: Path, base: str | None)
                                  "wall": res[f"{tag}_1"]["wall"] / res[f"{tag}_2"]["wall"]}
     res["speedup_2_vs_1"] = res["new_speedup"]["rate"]
     res["load_1min"] = [min(loads), median(loads), max(loads)]
+    res["two_process_ceiling"] = {"median": median(ceilings), "all": ceilings}
     return res
 
 
@@ -152,7 +177,7 @@ def same_lines(tmp: Path, base: str | None) -> bool | None:
 
 def run(quick: bool = False, base: str | None = None) -> dict:
     name = "paper_ex1"
-    n, repeats = (QUICK_JOBS, 1) if quick else (JOBS, 3)
+    n, repeats = (QUICK_JOBS, 1) if quick else (JOBS, REPEATS)
     with tempfile.TemporaryDirectory() as d:
         tmp = Path(d)
         jobs_path = tmp / "jobs.jsonl"
@@ -190,6 +215,12 @@ def markdown(res: dict) -> str:
             sp = c[f"{tag}_speedup"]
             out.append(f"`--workers 2` / `--workers 1` ({'this branch' if tag == 'new' else 'base'}): "
                        f"{sp['rate']:.2f}× in jobs/s, {sp['wall']:.2f}× in wall time.")
+    if "two_process_ceiling" in c:
+        ce = c["two_process_ceiling"]
+        out.append(f"Two CPU-bound processes against one on this machine (a pure-Python loop, run once per repeat"
+                   f" before the commands): {ce['median']:.2f}× (median; "
+                   + ", ".join(f"{x:.2f}" for x in ce["all"]) + f"); this branch's `--workers 2` reaches"
+                   f" {c['new_speedup']['rate'] / ce['median']:.2f} of it in jobs/s.")
     if res["same_lines_as_base"] is not None:
         out.append(f"Same result lines as the base run (sorted, both worker counts): {res['same_lines_as_base']}.")
     return "\n".join(out) + "\n"
