@@ -26,7 +26,10 @@ without the cover: smallest region, total and the bound's ratio.
 Five more instances, held out (:data:`HELD_OUT`: a rigid hexagon with 3 contacts, a 2-link triangle and
 ellipse with 2+2, a 3-link chain of polygons with 1+1+1, a rigid kite with 4, a 2-link ellipse and pentagon with
 1+2), were written before the box walk's benchmark; the first three were run once during its development by
-mistake, the last two (:data:`UNSEEN`) only by the benchmark.  The optimum judges every grasp of a box, two contacts on one sample too (``verify_icrs`` draws
+mistake, the last two (:data:`UNSEEN`) only by the benchmark.  Six more (:data:`FRESH`: a rigid L-shape and a
+rigid ellipse with 3 contacts, a rigid irregular pentagon with 4, a 2-link pentagon and triangle with 2+1, two
+3-link chains with 1+1+1 and 1+2+1) were written after the optimizer's last change and are run only by the
+benchmark of the report (:func:`fresh_instances`).  The optimum judges every grasp of a box, two contacts on one sample too (``verify_icrs`` draws
 them); the optimum over grasps of distinct samples only is reported beside it where it differs.
 
 Run: ``python benchmarks/bench_optimal.py [--quick] [--json] [--zones]``; ``--plot FILE.png`` also draws the mean
@@ -64,6 +67,11 @@ NEW_INSTANCES = ("rigid triangle, 4 contacts", "3-link ellipses, 2+1+1 contacts"
 HELD_OUT = ("rigid hexagon, 3 contacts", "2-link triangle+ellipse, 2+2 contacts", "3-link polygon chain, 1+1+1 contacts",
             "rigid kite, 4 contacts", "2-link ellipse+pentagon, 1+2 contacts")
 UNSEEN = HELD_OUT[3:]
+#: Held out: written after the optimizer's last change, run only by the benchmark of the report
+#: (:func:`fresh_instances`); no setting of the optimizer was chosen with them.
+FRESH = ("rigid L-shape, 3 contacts", "rigid ellipse, 3 contacts", "rigid irregular pentagon, 4 contacts",
+         "2-link pentagon+triangle, 2+1 contacts", "3-link ellipse+quad+ellipse, 1+1+1 contacts",
+         "3-link quad+ellipse+triangle, 1+2+1 contacts")
 FRACTIONS = (0.2, 0.4, 0.6)
 
 
@@ -116,6 +124,29 @@ def instances() -> list:
         ("2-link ellipse+pentagon, 1+2 contacts", serial_object([g0, g1], [[-0.4, 0.1], [0.9, -0.1], [2.4, 0.2]], 0.55,
                                                                 name="ellipse_pentagon"), (1, 2)),
     ]
+
+
+def fresh_instances() -> list:
+    """The :data:`FRESH` instances (held out), as :func:`instances`."""
+    ell = serial_object([link_from_polygon([[0, 0], [2.0, 0], [2.0, 0.7], [0.7, 0.7], [0.7, 1.8], [0, 1.8]], 0.2)],
+                        None, 0.5, name="l_shape3")
+    oval = serial_object([link_from_ellipse([0, 0], [1.2, 0.7], -0.4, samples=40)], None, 0.4, name="ellipse3")
+    pent = serial_object([link_from_polygon([[0, 0], [1.9, -0.2], [2.3, 0.9], [1.0, 1.7], [-0.4, 0.8]], 0.2)],
+                         None, 0.45, name="pentagon4")
+    h0 = link_from_polygon([[-1.0, -0.3], [0.2, -0.6], [0.9, 0.1], [0.3, 0.8], [-0.8, 0.5]], 0.13)
+    h1 = link_from_polygon([[1.3, -0.4], [2.4, 0.0], [1.5, 0.7]], 0.1)
+    two = serial_object([h0, h1], [[-0.5, 0.1], [1.05, 0.05], [2.2, 0.2]], 0.55, name="pentagon_triangle")
+    k0 = link_from_ellipse([0, 0], [0.8, 0.45], 0.3, samples=32)
+    k1 = link_from_polygon([[1.0, -0.5], [2.2, -0.4], [2.1, 0.5], [1.1, 0.4]], 0.12)
+    k2 = link_from_ellipse([3.1, 0.1], [0.75, 0.4], -0.2, samples=32)
+    three = serial_object([k0, k1, k2], [[-0.5, 0], [0.9, 0.0], [2.25, 0.05], [3.6, 0.1]], 0.6,
+                          name="ellipse_quad_ellipse")
+    m0 = link_from_polygon([[-0.9, -0.4], [0.7, -0.5], [0.8, 0.4], [-0.8, 0.5]], 0.14)
+    m1 = link_from_ellipse([1.7, 0.1], [0.75, 0.45], 0.4, samples=30)
+    m2 = link_from_polygon([[2.7, -0.4], [3.8, -0.1], [3.0, 0.7]], 0.12)
+    chain = serial_object([m0, m1, m2], [[-0.5, 0], [0.95, 0.0], [2.45, 0.15], [3.5, 0.1]], 0.6,
+                          name="quad_ellipse_triangle")
+    return list(zip(FRESH, (ell, oval, pent, two, three, chain), ((3,), (3,), (4,), (2, 1), (1, 1, 1), (1, 2, 1))))
 
 
 def enumerate_grasps(obj, counts):
@@ -242,7 +273,7 @@ def paper_ex4(budgets=(2.0, 10.0), seed=0) -> list:
 def run(quick: bool = False, zones: bool = False) -> dict:
     budgets = QUICK_BUDGETS if quick else BUDGETS
     rows = []
-    for name, obj, counts in (instances()[:2] if quick else instances()):
+    for name, obj, counts in (instances()[:2] if quick else instances() + fresh_instances()):
         t0 = time.perf_counter()
         G, links, Q, fc = enumerate_grasps(obj, counts)
         R, QR, fcR = enumerate_repeated(obj, counts)
@@ -337,13 +368,16 @@ def markdown(res: dict) -> str:
               f" invalid grasps inside them (enumeration): {unsound}.", ""]
     held = [n for n in HELD_OUT if any(row["instance"] == n for row in res["rows"])]
     for label, names in [("the first four instances", [row["instance"] for row in res["rows"]
-                                                       if row["instance"] not in NEW_INSTANCES + HELD_OUT]),
+                                                       if row["instance"] not in NEW_INSTANCES + HELD_OUT + FRESH]),
                          ("the three instances added with the cover", new),
                          ("the earlier seven instances together", [row["instance"] for row in res["rows"]
-                                                                   if row["instance"] not in HELD_OUT]),
+                                                                   if row["instance"] not in HELD_OUT + FRESH]),
                          ("held out, run once during development by mistake", [n for n in held if n not in UNSEEN]),
                          ("held out, never run before this benchmark", [n for n in held if n in UNSEEN]),
-                         ("all five held out", held)]:
+                         ("all five held out", held),
+                         ("six more held out, written after the optimizer's last change, never run before this"
+                          " benchmark",
+                          [n for n in FRESH if any(row["instance"] == n for row in res["rows"])])]:
         if names:
             parts = [f"{b} s: {mean(None, b, names)}" for b in budgets]
             if zones:
