@@ -295,7 +295,8 @@ def run(quick: bool = False, zones: bool = False) -> dict:
                 row["zones_only"] = _one(obj, counts, q, budgets[-1], cover=False, truth=(G, links, invalid))
             row["zone_best"] = zone_rule_best(obj, links, G[~invalid], q)
             rows.append(row)
-    return {"budgets": list(budgets), "rows": rows, "paper_ex4": [] if quick else paper_ex4()}
+    return {"budgets": list(budgets), "rows": rows, "held_out": list(HELD_OUT + FRESH),
+            "paper_ex4": [] if quick else paper_ex4()}
 
 
 def _frac(r: dict, key: str, opt: float) -> str:
@@ -398,36 +399,51 @@ def markdown(res: dict) -> str:
     return "\n".join(lines)
 
 
+def groups(res: dict) -> list:
+    """``(label, instance names)`` of the instance groups the report's means are given for."""
+    names = [row["instance"] for row in res["rows"]]
+    present = lambda group: [n for n in dict.fromkeys(names) if n in group]  # noqa: E731
+    return [("development (the earlier seven)", present([n for n in names if n not in HELD_OUT + FRESH])),
+            ("held out (five)", present(HELD_OUT)), ("held out, written last (six)", present(FRESH))]
+
+
 def plot(res: dict, path: str) -> None:
-    """Two panels against the budget: the smallest region over the optimum, the upper bound over the optimum."""
+    """Two panels against the budget: the smallest region over the optimum, the upper bound over the optimum;
+    a thin line per instance and threshold, a thick one per group of instances (their mean)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     budgets = res["budgets"]
+    xs = [0.3] + list(budgets)
     fig, (ax, bx) = plt.subplots(1, 2, figsize=(11, 4.2), layout="constrained")
-    for row in res["rows"]:
-        opt = row["optimum_smallest"]
-        if opt <= 0:
+    for (label, names), colour in zip(groups(res), ("tab:blue", "tab:orange", "tab:green")):
+        rows = [row for row in res["rows"] if row["instance"] in names and row["optimum_smallest"] > 0]
+        if not rows:
             continue
-        label = f"{row['instance']}, q = {row['fraction']:g} Qmax"
-        ys = [row["budgets"][str(b)].get("smallest", np.nan) / opt for b in budgets]
-        paper = row["paper"].get("smallest", np.nan) / opt
-        line, = ax.plot([0.3] + list(budgets), [paper] + ys, marker="o", alpha=0.6, label=label)
-        ub = [row["budgets"][str(b)].get("upper_bound") for b in budgets]
-        bx.plot(budgets, [np.nan if u is None else u / opt for u in ub], marker="o", alpha=0.6,
-                color=line.get_color())
+        fr = np.array([[row["paper"].get("smallest", np.nan) / row["optimum_smallest"]]
+                       + [row["budgets"][str(b)].get("smallest", np.nan) / row["optimum_smallest"] for b in budgets]
+                       for row in rows])
+        ub = np.array([[np.nan if row["budgets"][str(b)].get("upper_bound") is None
+                        else row["budgets"][str(b)]["upper_bound"] / row["optimum_smallest"] for b in budgets]
+                       for row in rows])
+        for y, u in zip(fr, ub):
+            ax.plot(xs, y, color=colour, alpha=0.15, lw=0.8)
+            bx.plot(budgets, u, color=colour, alpha=0.15, lw=0.8)
+        # a refused run has no smallest region (nan): left out of the mean, as in the report's means
+        ax.plot(xs, np.nanmean(fr, axis=0), color=colour, lw=2.5, marker="o", label=f"{label}: mean ({len(rows)} rows)")
+        bx.plot(budgets, np.nanmean(ub, axis=0), color=colour, lw=2.5, marker="o", label=f"{label}: mean")
     for a in (ax, bx):
         a.set_xscale("log")
         a.set_xlabel("budget (s)")
+        a.legend(fontsize=7)
     ax.set_xlabel("budget (s); 0.3 = paper mode")
     ax.set_ylabel("smallest region / exact optimum")
     ax.set_ylim(0, 1.05)
     bx.set_ylabel("reported upper bound / exact optimum")
     bx.set_yscale("log")
     bx.axhline(1.0, color="k", lw=0.8)
-    ax.legend(fontsize=6)
     fig.savefig(path, dpi=110)
 
 

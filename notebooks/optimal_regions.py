@@ -31,11 +31,14 @@
 
 # %%
 import itertools
+import json
 import time
+from pathlib import Path
 
 import matplotlib.pyplot as plt
 import numpy as np
 
+import icr_opt
 from icr_opt.batch import certify_many
 from icr_opt.icr import verify_icrs
 from icr_opt.model import link_from_polygon, serial_object
@@ -134,4 +137,52 @@ draw_object(ax, obj)
 draw_regions(ax, obj, best.icrs)
 ax.set_title(f"smallest region {min(best.icrs.arc_lengths):.3f} of optimum {optimum:.3f}")
 plt.show()
+
+# %% [markdown]
+# ## The benchmark: eighteen objects, budgets in seconds
+#
+# `benchmarks/bench_optimal.py` makes the same comparison on eighteen small
+# objects (rigid and 2–3-link, 3 or 4 contacts; eleven of them held out of the
+# optimizer's development), at thresholds 0.2, 0.4 and 0.6 of the best Q,
+# with budgets of 1, 2 and 10 seconds (seed 0), in paper mode, and checks every
+# answer against the enumeration. Its results are kept in
+# `benchmarks/optimal_regions.json` (the table of `benchmarks/report.md`);
+# this cell reads them from the repository, prints the table and plots the
+# fraction of the optimum and the bound against the budget.
+
+# %%
+places = [Path(icr_opt.__file__).resolve().parents[1], Path.cwd().parent, Path.cwd()]
+found = next((p / "benchmarks" / "optimal_regions.json" for p in places
+              if (p / "benchmarks" / "optimal_regions.json").is_file()), None)
+if found is None:
+    print("benchmarks/optimal_regions.json is not here: run the notebook from a checkout of the repository")
+else:
+    bench = json.loads(found.read_text(encoding="utf-8"))
+    budgets = [str(b) for b in bench["budgets"]]
+    print(f"{'instance':42s} q/Qmax  paper  " + "  ".join(f"{b:>5s} s" for b in budgets) + "  bound/opt")
+    for row in bench["rows"]:
+        opt = row["optimum_smallest"]
+        if opt <= 0:
+            continue
+        cells = [row["paper"]] + [row["budgets"][b] for b in budgets]
+        fr = ["  -  " if "smallest" not in c else f"{c['smallest'] / opt:5.2f}" for c in cells]
+        ub = row["budgets"][budgets[-1]].get("upper_bound")
+        print(f"{row['instance']:42s} {row['fraction']:6g}  {fr[0]}  " + "  ".join(f"{x:>7s}" for x in fr[1:])
+              + f"  {'-' if ub is None else format(ub / opt, '9.2f')}")
+    fig, ax = plt.subplots(figsize=(7, 3.6), layout="constrained")
+    xs = [float(b) for b in budgets]
+    for held, label in ((False, "development instances"), (True, "held-out instances")):
+        rows = [r for r in bench["rows"] if r["optimum_smallest"] > 0 and (r["instance"] in bench["held_out"]) == held]
+        means = [np.mean([r["budgets"][b]["smallest"] / r["optimum_smallest"] for r in rows
+                          if "smallest" in r["budgets"][b]]) for b in budgets]
+        bounds = [np.mean([r["budgets"][b]["upper_bound"] / r["optimum_smallest"] for r in rows
+                           if r["budgets"][b].get("upper_bound") is not None]) for b in budgets]
+        line, = ax.plot(xs, means, "o-", label=f"{label}: best / optimum ({len(rows)} rows)")
+        ax.plot(xs, bounds, "s--", color=line.get_color(), alpha=0.6, label=f"{label}: bound / optimum")
+    ax.axhline(1.0, color="k", lw=0.8)
+    ax.set_xscale("log")
+    ax.set_xlabel("budget (s)")
+    ax.set_ylabel("mean fraction of the exact optimum")
+    ax.legend(fontsize=8)
+    plt.show()
 print(f"notebook ran in {time.perf_counter() - T_START:.1f} s")
