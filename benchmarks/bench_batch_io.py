@@ -20,8 +20,8 @@
 
 Every measurement is repeated (:data:`REPEATS` times, alternating the
 variants) and the median is reported with the 1-minute load average, and
-with the machine's own two-process ceiling (:func:`ceiling`: a pure-Python
-loop in two processes against one), which no pool of two workers can beat.  Run:
+with the machine's own two-process ratio (:func:`ceiling`: a pure-Python
+loop in two processes against one), a reference for what two workers can get.  Run:
 ``python benchmarks/bench_batch_io.py [--quick] [--base DIR]``.
 """
 
@@ -116,7 +116,8 @@ _SPIN = "s = 0\nfor i in range(12_000_000):\n    s += i\n"
 
 def ceiling() -> float:
     """What two CPU-bound processes get on this machine against one: the loop :data:`_SPIN` run once alone and
-    twice at once (two interpreters), the ratio of loops per second.  A pool of two workers cannot beat it."""
+    twice at once (two interpreters), the ratio of loops per second: a reference for what two processes get here
+    (one short sample per repeat, taken before the commands, so a noisy one and not a bound)."""
     def wall(k: int) -> float:
         t = time.perf_counter()
         procs = [subprocess.Popen([sys.executable, "-c", _SPIN]) for _ in range(k)]

@@ -159,7 +159,7 @@ if found is None:
 else:
     bench = json.loads(found.read_text(encoding="utf-8"))
     budgets = [str(b) for b in bench["budgets"]]
-    print(f"{'instance':42s} q/Qmax  paper  " + "  ".join(f"{b:>5s} s" for b in budgets) + "  bound/opt")
+    print(f"{'instance':45s} q/Qmax  paper  " + "  ".join(f"{b:>5s} s" for b in budgets) + "  bound/opt")
     for row in bench["rows"]:
         opt = row["optimum_smallest"]
         if opt <= 0:
@@ -167,12 +167,15 @@ else:
         cells = [row["paper"]] + [row["budgets"][b] for b in budgets]
         fr = ["  -  " if "smallest" not in c else f"{c['smallest'] / opt:5.2f}" for c in cells]
         ub = row["budgets"][budgets[-1]].get("upper_bound")
-        print(f"{row['instance']:42s} {row['fraction']:6g}  {fr[0]}  " + "  ".join(f"{x:>7s}" for x in fr[1:])
+        print(f"{row['instance']:45s} {row['fraction']:6g}  {fr[0]}  " + "  ".join(f"{x:>7s}" for x in fr[1:])
               + f"  {'-' if ub is None else format(ub / opt, '9.2f')}")
     fig, ax = plt.subplots(figsize=(7, 3.6), layout="constrained")
     xs = [float(b) for b in budgets]
     for held, label in ((False, "development instances"), (True, "held-out instances")):
-        rows = [r for r in bench["rows"] if r["optimum_smallest"] > 0 and (r["instance"] in bench["held_out"]) == held]
+        rows = [r for r in bench["rows"]
+                if r["optimum_smallest"] > 0 and (r["instance"] in bench.get("held_out", [])) == held]
+        if not rows:
+            continue
         means = [np.mean([r["budgets"][b]["smallest"] / r["optimum_smallest"] for r in rows
                           if "smallest" in r["budgets"][b]]) for b in budgets]
         bounds = [np.mean([r["budgets"][b]["upper_bound"] / r["optimum_smallest"] for r in rows

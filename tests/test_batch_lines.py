@@ -156,7 +156,7 @@ def test_parallel_chunks_cut_the_last_ones_smaller_and_keep_every_job_once_in_or
     assert [j.id for c in two for j in c] == [j.id for c in one for j in c]
     assert [len(c) for c in one] == [1] + [200] * 5
     assert [len(c) for c in two] == [1] + [200] * 3 + [50] * 8
-    small = jobs_mod._chunks(jobs[:100], 32, 40, workers=3)  # pieces never below DEFAULT_JOB_CHUNK
+    small = jobs_mod._chunks(jobs[:100], 32, 40, workers=3)  # pieces of 32 (DEFAULT_JOB_CHUNK), the rest last
     assert [len(c) for c in small] == [32, 32, 32, 4]
 
 

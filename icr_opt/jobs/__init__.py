@@ -137,9 +137,10 @@ def _chunks(jobs: list, size: int, certify_size: int | None = None, workers: int
 
     With ``certify_size``, the certify jobs (``grasp``, no ``solve``) go in chunks of that size
     after the chunks of the other jobs.  Within each kind the jobs are in the order of their object
-    paths (as text), then in their own order.  With ``workers > 1`` the last ``workers`` certify chunks
-    are cut in :data:`TAPER` pieces each (of at least :data:`DEFAULT_JOB_CHUNK` jobs), so that the
-    workers finish together: without it one worker waits, idle, for the other's last whole chunk.
+    paths (as text), then in their own order.  With ``workers > 1`` the jobs of the last ``workers``
+    certify chunks are cut again in pieces of a :data:`TAPER`-th of ``certify_size`` (but not below
+    :data:`DEFAULT_JOB_CHUNK` jobs; the last piece holds what is left), so that the workers finish
+    together: without it one worker waits, idle, for the other's last whole chunk.
     """
     if certify_size is not None:
         certify, other = [], []
