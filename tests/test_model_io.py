@@ -403,6 +403,29 @@ def test_duplicate_keys_are_bad_input(tmp_path, text, key):
     assert parse_json('{"a": 1, "b": {"a": 2}}') == {"a": 1, "b": {"a": 2}}  # the same key in two objects is fine
 
 
+def test_parse_json_gives_json_loads_values_and_names_the_first_repeated_key():
+    """One shared decoder: the values of ``json.loads``, the first key that repeats (in text order) named, and
+    ``json.loads``'s own error for a byte-order mark or trailing text."""
+    import json
+
+    from icr_opt.io.files import _DuplicateKey
+
+    for text in ['{"id": 3, "grasp": {"contacts": [{"link": 0, "index": 5}]}}', '[1, 2.5, "x", null]', '"s"',
+                 '{"a": {"a": {"a": 1}}}', '{}']:
+        assert parse_json(text) == json.loads(text)
+    for text, key in [('{"a": 1, "b": 2, "b": 3, "a": 4}', "b"), ('{"b": 1, "a": 2, "a": 3, "b": 4}', "a"),
+                      ('[{"x": 1}, {"y": 1, "y": 2}]', "y")]:
+        with pytest.raises(_DuplicateKey) as exc:
+            parse_json(text)
+        assert exc.value.args[0] == key
+    for text in ["\ufeff{}", "{} x"]:
+        with pytest.raises(ValueError) as theirs:
+            json.loads(text)
+        with pytest.raises(ValueError) as mine:
+            parse_json(text)
+        assert str(mine.value) == str(theirs.value)
+
+
 def test_duplicate_key_in_a_grasp_file_exits_2(tmp_path, capsys):
     p = tmp_path / "grasp.json"
     p.write_text('{"contacts": [{"link": 0, "index": 3}, {"link": 0, "index": 40}, {"link": 0, "index": 90, '

@@ -25,17 +25,25 @@ class _DuplicateKey(ValueError):
 
 
 def _no_duplicate_keys(pairs: list) -> dict:
-    out: dict = {}
-    for key, value in pairs:
-        if key in out:
-            raise _DuplicateKey(key)
-        out[key] = value
+    out = dict(pairs)
+    if len(out) < len(pairs):  # a key repeats: name the first one that does
+        seen: set = set()
+        for key, _ in pairs:
+            if key in seen:
+                raise _DuplicateKey(key)
+            seen.add(key)
     return out
+
+
+#: One decoder for every :func:`parse_json` call (``json.loads`` with a hook builds a new one per call).
+_DECODER = json.JSONDecoder(object_pairs_hook=_no_duplicate_keys)
 
 
 def parse_json(text: str) -> Any:
     """``json.loads`` that refuses duplicate keys (raises ``ValueError`` naming the key)."""
-    return json.loads(text, object_pairs_hook=_no_duplicate_keys)
+    if not isinstance(text, str) or text.startswith("\ufeff"):  # bytes, or a BOM: json.loads's own handling
+        return json.loads(text, object_pairs_hook=_no_duplicate_keys)
+    return _DECODER.decode(text)
 
 
 def read_user_file(path: str | os.PathLike, kind: str = "JSON file", max_bytes: int | None = None) -> str:
