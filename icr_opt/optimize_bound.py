@@ -20,7 +20,7 @@ import time
 import numpy as np
 
 from .errors import BelowThreshold, IcrError, NotForceClosure
-from .region_bound import ObstacleLattice
+from .region_bound import ObstacleLattice, box_centre
 from .tolerance import BOUND_QUALITY_RTOL
 
 __all__ = ["BoundTracker", "threshold_first", "is_obstacle", "OPTIMIZE_PROBES", "OPTIMIZE_THRESHOLD_IMPROVE"]
@@ -97,8 +97,7 @@ class BoundTracker:
         box = self.lattice.witnesses[0] if self.lattice.witnesses else None
         if not box:
             return None
-        return [(int(link), int((start + (size - 1) // 2) % n))
-                for link, (start, size), n in zip(self.links, box, self.lattice.n)]
+        return box_centre(self.obj, self.links, box)
 
     def probe(self, rng, count: int = OPTIMIZE_PROBES, refresh: bool = True) -> list:
         """Certify up to ``count`` untested grasps in the witness box (brought up to date first when

@@ -31,7 +31,7 @@ import numpy as np
 from .icr_regions import _segment_lengths
 from .tolerance import BOUND_ARC_RTOL
 
-__all__ = ["MAX_LATTICE_CELLS", "ObstacleLattice", "box_arcs"]
+__all__ = ["MAX_LATTICE_CELLS", "ObstacleLattice", "box_arcs", "box_centre"]
 
 #: Largest number of lattice cells (grasps) the obstacle array may have by default; a larger grid is thinned to
 #: every g-th sample of each link.  A memory and speed switch (one decision reads every cell once per contact):
@@ -52,6 +52,13 @@ def box_arcs(obj, links, box) -> list:
         n = seg.size
         out.append(float(seg.sum()) if size >= n else float(seg[(start + np.arange(size - 1)) % n].sum()))
     return out
+
+
+def box_centre(obj, links, box) -> list:
+    """The grasp at the middle of ``box`` (one ``(start, size)`` per contact): ``(link, index)`` pairs, the middle
+    sample of each side (the lower of the two middle ones of an even side), as a region's middle."""
+    return [(int(link), int((start + (size - 1) // 2) % obj.links[int(link)].size))
+            for link, (start, size) in zip(links, box)]
 
 
 def _window_any(A: np.ndarray, counts: np.ndarray) -> np.ndarray:

@@ -37,7 +37,7 @@ from .errors import IcrError
 from .grasp import Grasp
 from .icr_regions import make_region
 from .optimize_bound import _judge, is_obstacle
-from .region_bound import box_arcs
+from .region_bound import box_arcs, box_centre
 
 __all__ = ["BoxCover", "COVER_CHUNK", "COVER_MAX_DIRECT", "COVER_MAX_GRID", "COVER_ZONE_TRIES", "COVER_GROW_PER_ROUND",
            "CERTIFIED_BY"]
@@ -420,8 +420,7 @@ class BoxCover:
                 continue
             tries += 1
             got = self.certify_box(wb, rng, deadline)
-            centre = [(int(link), int((start + (size - 1) // 2) % n))
-                      for link, (start, size), n in zip(self.links, wb, self.n)]
+            centre = box_centre(self.obj, self.links, wb)
             if got is None:
                 if not seeded and self.best_valid is not None:  # the box is not valid: grow the zone-rule regions
                     seeded = True  # of the best valid grasp its certification met instead
@@ -525,8 +524,7 @@ class BoxCover:
         pairs = [base.grasp.pairs()[j] for j in p]
         inside = all((int(idx) - start) % n < size for (_, idx), (start, size), n in zip(pairs, box, self.n))
         if not inside:
-            centre = [(int(link), int((start + (size - 1) // 2) % n))
-                      for link, (start, size), n in zip(self.links, box, self.n)]
+            centre = box_centre(self.obj, self.links, box)
             try:
                 base = self.zones(centre)
             except IcrError:
