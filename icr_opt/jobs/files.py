@@ -182,6 +182,13 @@ def read_jobs(path: str | os.PathLike) -> list[Job]:
         return _unique(_jobs_of_lines(_json_lines(path, "job"), src), src)
 
 
+def _line_job(jid, line: int, value: dict, src: str, where, text: str) -> Job:
+    """The :class:`Job` of a job file's line ``text`` (parsed as ``value``), the text kept on it."""
+    job = Job(jid, line, value, src, where)
+    object.__setattr__(job, "text", text)  # frozen: the field is set once, here
+    return job
+
+
 def _jobs_of_lines(lines: list, src: str) -> list:
     jobs = []
     resolved: dict = {}  # object spec -> its resolved path: one stat per object, not per job
@@ -199,9 +206,7 @@ def _jobs_of_lines(lines: list, src: str) -> list:
             where = resolved[spec]
         else:
             where = _resolve_object(spec)
-        job = Job(jid, n, value, src, where)
-        object.__setattr__(job, "text", text)  # frozen: the field is set once, here
-        jobs.append(job)
+        jobs.append(_line_job(jid, n, value, src, where, text))
     return jobs
 
 
@@ -247,9 +252,5 @@ def unpack_jobs(packed: Any) -> list:
         data = json.loads("[" + ",".join(texts) + "]")  # valid lines, each one value: one array of them
         if len(data) != len(ids):
             raise InputError("a packed chunk of jobs does not match its lines", source)
-        jobs = []
-        for jid, line, value, where, text in zip(ids, lines, data, paths, texts):
-            job = Job(jid, line, value, source, where)
-            object.__setattr__(job, "text", text)
-            jobs.append(job)
-    return jobs
+        return [_line_job(jid, line, value, source, where, text)
+                for jid, line, value, where, text in zip(ids, lines, data, paths, texts)]

@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["certify_lines", "dump_text", "result_failed"]
+__all__ = ["certify_lines", "dump_text", "line_entry", "result_failed"]
 
 _ENCODER: list = []
 
@@ -42,6 +42,13 @@ def result_failed(result: dict) -> bool:
         return True
     cmp = result.get("comparison") or (result.get("certification") or {}).get("comparison")
     return isinstance(cmp, dict) and cmp.get("agree") is False
+
+
+def line_entry(result: dict) -> tuple:
+    """What the results file's index keeps of a result line: ``(id key, failed)``."""
+    from .files import id_key
+
+    return id_key(result["id"]), result_failed(result)
 
 
 def _numbers(values: np.ndarray) -> list:

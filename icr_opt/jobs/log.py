@@ -8,7 +8,7 @@ from pathlib import Path
 
 from ..errors import InputError
 from .files import _valid_id, id_key
-from .lines import dump_text, result_failed
+from .lines import dump_text, line_entry
 
 __all__ = ["ResultLog", "encode_results"]
 
@@ -23,8 +23,7 @@ def encode_results(results: list) -> tuple:
     A worker encodes its chunk, so the process that writes the file only
     writes bytes: ``(bytes, [(key, failed), ...])``.
     """
-    return (b"".join(_dump_line(r) for r in results),
-            [(id_key(r["id"]), result_failed(r)) for r in results])
+    return b"".join(_dump_line(r) for r in results), [line_entry(r) for r in results]
 
 
 class _JsonLines:
@@ -150,7 +149,7 @@ class ResultLog:
             self._lines = _JsonLines(self.path)
         self.done: dict = {}
         for rec in self._old + self._lines.records:
-            self.done.setdefault(id_key(rec["id"]), result_failed(rec))
+            self.done.setdefault(*line_entry(rec))
 
     @property
     def dropped_bytes(self) -> int:
@@ -160,7 +159,7 @@ class ResultLog:
         """Append complete result lines (one write, then fsync)."""
         self._lines.append(results)
         for r in results:
-            self.done.setdefault(id_key(r["id"]), result_failed(r))
+            self.done.setdefault(*line_entry(r))
 
     def append_encoded(self, encoded: tuple) -> int:
         """Append results encoded by :func:`encode_results` (in a worker); returns how many."""
@@ -183,7 +182,7 @@ class ResultLog:
         kept = [r for r in self._old + self._lines.records if "error" not in r]
         self.done = {}
         for rec in kept:  # as retry_failed leaves them: the first line of each id without an error
-            self.done.setdefault(id_key(rec["id"]), result_failed(rec))
+            self.done.setdefault(*line_entry(rec))
         return len(self._old) + len(self._lines.records) - len(kept)
 
     def retry_failed(self) -> int:
@@ -208,7 +207,7 @@ class ResultLog:
             self._lines.rewrite(lines)
         self.done = {}
         for rec in self._old + self._lines.records:
-            self.done.setdefault(id_key(rec["id"]), result_failed(rec))
+            self.done.setdefault(*line_entry(rec))
         return dropped
 
     def finish(self) -> None:
@@ -242,7 +241,7 @@ class ResultLog:
             columns["force_closure"].append(rec.get("force_closure"))
             columns["quality"].append(rec.get("quality"))
             columns["margin"].append(rec.get("margin"))
-            columns["result"].append(_dump_line(rec).decode("utf-8").rstrip("\n"))
+            columns["result"].append(dump_text(rec).rstrip("\n"))
             for name in _MEASURE_COLUMNS:
                 columns[name].append(rec.get(name))
         schema = pa.schema([("id", pa.string()), ("kind", pa.string()), ("object", pa.string()),

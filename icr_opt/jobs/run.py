@@ -21,9 +21,8 @@ from .files import (
     Job,
     JobDefaults,
     backend_choices,
-    id_key,
 )
-from .lines import certify_lines, dump_text, result_failed
+from .lines import certify_lines, dump_text, line_entry, result_failed
 
 __all__ = ["ObjectCache", "run_chunk", "result_failed"]
 
@@ -260,10 +259,8 @@ def _plain_pairs(data: Any, tables: tuple) -> list | None:
     :class:`~icr_opt.grasp.Grasp` objects.  Anything else is ``None``, and
     :func:`_grasp` reads it (and words its error), so the results are the same.
     """
-    if type(data) is not dict or len(data) != 1:
-        return None
-    rows = data.get("contacts")
-    if type(rows) is not list or not rows:
+    rows = _contact_rows(data)
+    if rows is None:
         return None
     sizes, buried = tables
     n = len(sizes)
@@ -411,7 +408,7 @@ class _Results:
             if self.emit is not None:
                 self.emit(result)
             return
-        text, entry = dump_text(result), (id_key(result["id"]), result_failed(result))
+        text, entry = dump_text(result), line_entry(result)
         self.items[i] = (text, entry)
         if self.emit is not None:
             self.emit((text.encode("utf-8"), [entry]))
